@@ -1,0 +1,241 @@
+"""The gaitctl command line. Commands are thin: they parse, call the library, and turn its
+errors into messages and exit codes (0 ok, 1 runtime failure, 2 bad input, 75 busy,
+130 interrupted, 143 terminated). `--debug` shows the traceback behind an error."""
+
+from __future__ import annotations
+
+import functools
+import json
+import sys
+import traceback
+from enum import Enum
+from pathlib import Path
+from typing import Annotated, Callable, Optional
+
+import typer
+
+from .errors import EXIT_FAILURE, GaitctlError, InputError
+
+app = typer.Typer(name="gaitctl", no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False,
+                  help="Learn gait controllers on robots and their simulators, from YAML recipes.")
+import_app = typer.Typer(no_args_is_help=True, help="Turn measurements made elsewhere into run directories.")
+app.add_typer(import_app, name="import")
+
+_state = {"debug": False}
+_MAX_PROBLEMS = 20
+
+
+def _fail(message: str, code: int) -> typer.Exit:
+    typer.echo(message, err=True)
+    return typer.Exit(code)
+
+
+def _errors_to_exit_codes(command: Callable) -> Callable:
+    @functools.wraps(command)
+    def wrapper(*args, **kwargs):
+        try:
+            return command(*args, **kwargs)
+        except GaitctlError as exc:
+            if _state["debug"]:
+                traceback.print_exc()
+            raise _fail(_describe(exc), exc.exit_code) from None
+        except (typer.Exit, typer.Abort, KeyboardInterrupt):
+            raise
+        except Exception as exc:  # noqa: BLE001 - the one place unexpected errors become messages
+            if _state["debug"]:
+                traceback.print_exc()
+                raise _fail(f"internal error: {type(exc).__name__}: {exc}", EXIT_FAILURE) from None
+            raise _fail(f"internal error: {type(exc).__name__}: {exc}\n(run with --debug for the traceback)",
+                        EXIT_FAILURE) from None
+    return wrapper
+
+
+def _describe(exc: GaitctlError) -> str:
+    if isinstance(exc, InputError):
+        lines = [f"error: {p}" for p in exc.problems[:_MAX_PROBLEMS]]
+        if len(exc.problems) > _MAX_PROBLEMS:
+            lines.append(f"... and {len(exc.problems) - _MAX_PROBLEMS} more problems")
+        return "\n".join(lines)
+    notes = "".join(f"\n  {note}" for note in getattr(exc, "__notes__", []))
+    return f"error: {exc}{notes}"
+
+
+def _version(value: bool) -> None:
+    if value:
+        from . import __version__
+        typer.echo(f"gaitctl {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _main(
+    debug: Annotated[bool, typer.Option("--debug", help="Show tracebacks behind errors.")] = False,
+    version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True,
+                                          help="Show the version and exit.")] = False,
+) -> None:
+    _state["debug"] = debug
+
+
+Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")]
+Force = Annotated[bool, typer.Option("--force", help="Resume even though the recipe changed (logged).")]
+
+
+@app.command()
+@_errors_to_exit_codes
+def run(
+    recipe: Annotated[Path, typer.Argument(help="Recipe YAML file.")],
+    output: Annotated[Optional[Path], typer.Option("--output", "-o", help="Run directory (default: the recipe's `output`).")] = None,
+    seed: Annotated[Optional[int], typer.Option(help="Override the recipe's seed.")] = None,
+    resume: Annotated[bool, typer.Option("--resume", help="Continue the run in the directory if there is one.")] = False,
+    force: Force = False,
+    quiet: Quiet = False,
+) -> None:
+    """Run a recipe: ask, run the robot, measure, tell, log; until the budget is spent."""
+    from .recipe import load_recipe, run_dir_for
+
+    experiment = load_recipe(recipe, {"seed": seed} if seed is not None else None)
+    if output is None and resume and any(f in experiment.recipe.output for f in ("{date}", "{time}")):
+        raise InputError(f"{recipe}: output {experiment.recipe.output!r} names a new directory each time; "
+                         "pass --output RUN_DIR to resume")
+    _run(experiment, output or run_dir_for(experiment.recipe), resume=resume, force=force, quiet=quiet)
+
+
+@app.command()
+@_errors_to_exit_codes
+def resume(
+    run_dir: Annotated[Path, typer.Argument(help="Run directory to continue.")],
+    force: Force = False,
+    quiet: Quiet = False,
+) -> None:
+    """Continue an interrupted run with the recipe recorded in its log."""
+    from .recipe import experiment_from
+    from .runlog import LOG_NAME, read_log
+    from .runstate import RunState
+    from .yamlsource import Document
+
+    log_path = run_dir / LOG_NAME
+    state = RunState.from_records(read_log(log_path).records)
+    if state.header is None:
+        raise InputError(f"{run_dir}: no run log with a valid header here; start it with gaitctl run RECIPE "
+                         f"--output {run_dir} --resume")
+    _run(experiment_from(Document(str(log_path), state.recipe)), run_dir, resume=True, force=force, quiet=quiet)
+
+
+def _run(experiment, run_dir: Path, *, resume: bool, force: bool, quiet: bool) -> None:
+    from .progress import observer_for
+    from .runner import run as run_experiment
+
+    result = run_experiment(experiment, run_dir, resume=resume, force=force, observer=observer_for(quiet))
+    if result.status == "paused":
+        typer.echo(f"paused: {result.reason}\nresume with: gaitctl resume {run_dir}", err=True)
+    elif not quiet:
+        typer.echo(f"{result.status}: {result.reason}\nreport with: gaitctl report {run_dir}")
+    raise typer.Exit(result.exit_code)
+
+
+@app.command()
+@_errors_to_exit_codes
+def validate(recipes: Annotated[list[Path], typer.Argument(help="Recipe YAML files.")]) -> None:
+    """Check recipes and summarise each: dimensions, constraints, grid size, budget."""
+    from .recipe import load_recipe
+
+    problems = []
+    for path in recipes:
+        try:
+            experiment = load_recipe(path)
+        except InputError as exc:
+            problems.extend(exc.problems)
+            continue
+        typer.echo(_summary(experiment))
+    if problems:
+        raise InputError(problems)
+
+
+def _summary(experiment) -> str:
+    recipe, space = experiment.recipe, experiment.space
+    lines = [f"{experiment.source}: ok", f"  {recipe.name}: {recipe.optimiser.kind} on robot {recipe.robot.kind}, "
+             f"tracker {recipe.tracker.kind}, seed {recipe.seed}"]
+    for name, dim in space.dimensions.items():
+        if dim.is_discrete:
+            values = dim.values()
+            shape = f"{len(values)} values, {values[0]} .. {values[-1]}" if len(values) > 1 else f"fixed at {values[0]}"
+        else:
+            shape = f"continuous {dim.low:g} .. {dim.high:g}"
+        lines.append(f"  - {space.label(name)}: {shape}")
+    for constraint in space.constraints:
+        lines.append(f"  constraint: {constraint.text}")
+    if space.is_discrete:
+        lines.append(f"  parameter sets: {space.grid_size():,}")
+    budget = recipe.budget
+    clock = f", at most {budget.wall_clock:g} s" if budget.wall_clock else ""
+    lines.append(f"  budget: {budget.trials} trials x {recipe.measure.repeats} repeats{clock}; "
+                 f"confirm {recipe.confirm.repeats} repeats")
+    return "\n".join(lines)
+
+
+@app.command()
+def schema() -> None:
+    """Print the recipe JSON Schema (for editors that validate YAML)."""
+    from .recipe import json_schema
+
+    typer.echo(json.dumps(json_schema(), indent=2))
+
+
+class Format(str, Enum):
+    table = "table"
+    md = "md"
+    csv = "csv"
+    json = "json"
+
+
+@app.command()
+@_errors_to_exit_codes
+def report(
+    run_dirs: Annotated[list[Path], typer.Argument(help="Run directories.")],
+    format: Annotated[Format, typer.Option("--format", "-f", help="Output format.")] = Format.table,
+    out: Annotated[Optional[Path], typer.Option(help="Write the tables and figures here (default: RUN_DIR/report/).")] = None,
+) -> None:
+    """Summarise runs: best parameters, confirmation, learning curves."""
+    from .report import extract, render
+
+    reports = [extract(d) for d in run_dirs]
+    for r in reports:
+        if r.damaged:
+            typer.echo(f"warning: {r.run}: log ends in a damaged record ({r.damaged}); reported up to it", err=True)
+    texts = {"md": render.markdown, "csv": render.csv_text, "json": render.json_text}
+    if format is Format.table:
+        from rich.console import Console
+        Console().print(render.rich_table(reports))
+    else:
+        sys.stdout.write(texts[format.value](reports))
+    figures = []
+    for r, run_dir in zip(reports, run_dirs):
+        folder = out if out is not None else run_dir / "report"
+        figures.append(render.learning_curve(r, folder / f"{r.name}-{run_dir.name}-learning-curve.png"))
+    if out is not None:
+        for suffix, make in texts.items():
+            (out / f"report.{suffix}").write_text(make(reports))
+    if format is not Format.json:
+        typer.echo("figures: " + ", ".join(str(f) for f in figures), err=True)
+
+
+@import_app.command("csv")
+@_errors_to_exit_codes
+def import_csv(
+    file: Annotated[Path, typer.Argument(help="CSV table: parameter columns and score.")],
+    recipe: Annotated[Path, typer.Option(help="Recipe whose space and measure the table follows.")],
+    output: Annotated[Path, typer.Option("--output", "-o", help="Run directory to create.")],
+    skip_bad: Annotated[bool, typer.Option("--skip-bad", help="Import the good rows; list the bad ones.")] = False,
+) -> None:
+    """Import a table of past measurements as a run."""
+    from .importers.csv_table import import_csv as run_import
+    from .recipe import load_recipe
+
+    result = run_import(file, load_recipe(recipe), output, skip_bad=skip_bad)
+    for problem in result.skipped:
+        typer.echo(f"skipped: {problem}", err=True)
+    typer.echo(f"imported {result.rows} rows as {result.trials} trials into {result.run_dir}")
+
+
+def main() -> None:
+    app(prog_name="gaitctl")

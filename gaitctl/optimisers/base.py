@@ -1,0 +1,66 @@
+"""The base class every optimiser derives from."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import Any
+
+import numpy as np
+from pydantic import BaseModel
+
+from ..registry import Component
+from ..space import ParameterSpace
+from ..trial import FinishedTrial
+
+
+def ask_rng(seed: int, index: int) -> np.random.Generator:
+    """The generator for ask number `index` of a run seeded with `seed`."""
+    return np.random.default_rng(np.random.SeedSequence([seed, 0, index]))
+
+
+class Optimiser(Component, ABC):
+    """Proposes parameter sets and learns from their outcomes.
+
+    The runner drives every optimiser in the same order::
+
+        opt = Cls(Cls.Config(**options), space=space, seed=seed)   # stores, computes little
+        for i in 0, 1, 2, ...:
+            if opt.stop_reason() is not None: break
+            params = opt.ask(ask_rng(seed, i))    # a dict {dimension name: value} in the space
+            ...                                   # the robot runs (failed attempts are retried
+            opt.tell(trial)                       # with the same params and never told); then
+                                                  # exactly one tell per ask, in order
+
+    Rules that make runs reproducible and resumable:
+
+    * The state is a pure function of (space, options, seed, the tells so far). Resuming a run
+      rebuilds the optimiser and replays every logged tell, then asks the next index.
+    * `ask` draws randomness only from the generator it is given; no global random state.
+    * A told trial is completed (with `score`, higher is better) or abandoned (`score` None,
+      its parameters must not be proposed again).
+    * Optimisers never open ports, print or write files.
+
+    Subclasses set `Config` to a pydantic model of their recipe options and may override
+    `stop_reason` for a strategy-specific stopping rule.
+    """
+
+    def __init__(self, config: BaseModel | None = None, *, space: ParameterSpace, seed: int = 0):
+        self.space = space
+        self.config = config if config is not None else self.Config()
+        self.seed = seed
+        self.history: list[FinishedTrial] = []
+
+    @abstractmethod
+    def ask(self, rng: np.random.Generator) -> dict[str, Any]:
+        """The next parameter set to evaluate."""
+
+    def tell(self, trial: FinishedTrial) -> None:
+        self.history.append(trial)
+
+    def stop_reason(self) -> str | None:
+        """Why the strategy wants to stop before the budget is spent, or None."""
+        return None
+
+    @property
+    def completed(self) -> list[FinishedTrial]:
+        return [t for t in self.history if t.score is not None]

@@ -1,0 +1,70 @@
+"""Where and with what a run was made: recorded in the log's header."""
+
+from __future__ import annotations
+
+import getpass
+import uuid
+from datetime import datetime, timezone
+import platform
+import socket
+import subprocess
+import sys
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from .recipe import Experiment
+
+FORMAT = 1
+
+_PACKAGES = ("gaitctl", "numpy", "scipy", "scikit-learn", "pydantic", "pyyaml", "pyserial", "mujoco")
+
+
+def versions() -> dict[str, str]:
+    found = {"python": platform.python_version()}
+    for name in _PACKAGES:
+        try:
+            found[name] = version(name)
+        except PackageNotFoundError:
+            continue
+    return found
+
+
+def git_revision(folder: Path) -> dict[str, Any] | None:
+    """Revision of the git checkout holding `folder` (the recipe's), if there is one."""
+    try:
+        def git(*args: str) -> str:
+            return subprocess.run(["git", "-C", str(folder), *args], capture_output=True, text=True,
+                                  timeout=5, check=True).stdout.strip()
+        return {"revision": git("rev-parse", "HEAD"), "dirty": bool(git("status", "--porcelain"))}
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def host() -> dict[str, str]:
+    try:
+        user = getpass.getuser()
+    except (KeyError, OSError):
+        user = "unknown"
+    return {"name": socket.gethostname(), "platform": platform.platform(), "user": user,
+            "argv": " ".join(sys.argv)}
+
+
+def header(experiment: Experiment, run_dir: Path, **extra: Any) -> dict[str, Any]:
+    """Fields of a run log's header record."""
+    source = Path(experiment.source)
+    return {
+        "format": FORMAT,
+        "run_id": uuid.uuid4().hex,
+        "recipe": experiment.resolved(),
+        "recipe_hash": experiment.hash(),
+        "recipe_path": str(source),
+        "seed": experiment.recipe.seed,
+        "versions": versions(),
+        "git": git_revision(source.parent if source.exists() else Path.cwd()),
+        "host": host(),
+        "started": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "run_dir": str(run_dir),
+        **extra,
+    }

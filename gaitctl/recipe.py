@@ -1,0 +1,302 @@
+"""Recipes: YAML files that name robot, tracker, space, optimiser and budget of one run.
+
+Loading happens in two stages that report together, so a user sees every problem at once:
+the structure is validated by the pydantic models below, then each `kind:` is resolved
+through the registry and its options validated by the component's own `Config` model.
+"""
+
+from __future__ import annotations
+
+import difflib
+import hashlib
+import json
+import re
+import statistics
+import string
+import typing
+from dataclasses import dataclass
+from datetime import datetime
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, field_validator
+
+from . import registry
+from .errors import InputError, Problem
+from .space import ConstraintError, ParameterSpace, SpaceSpec
+from .yamlsource import Document, load_yaml
+
+_OUTPUT_FIELDS = {"name", "seed", "date", "time"}
+_DURATION = re.compile(r"^\s*(?:(\d+(?:\.\d+)?)h)?\s*(?:(\d+(?:\.\d+)?)m)?\s*(?:(\d+(?:\.\d+)?)s)?\s*$")
+_UNHASHED = ("output", "description")
+_AGGREGATE = {"mean": statistics.fmean, "median": statistics.median, "min": min, "max": max}
+
+
+def parse_duration(value: Any) -> Any:
+    """Seconds as a number, or text such as "90s", "30m", "2h" or "1h30m"."""
+    if isinstance(value, str):
+        match = _DURATION.match(value)
+        if not match or not any(match.groups()):
+            raise ValueError(f"expected a duration such as 90s, 30m, 2h or 1h30m, but got {value!r}")
+        hours, minutes, seconds = (float(g) if g else 0.0 for g in match.groups())
+        return hours * 3600 + minutes * 60 + seconds
+    return value
+
+
+Seconds = Annotated[float, BeforeValidator(parse_duration), Field(gt=0)]
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class ComponentSpec(BaseModel):
+    """`kind:` plus the options that component's own Config validates."""
+
+    model_config = ConfigDict(extra="allow", frozen=True)
+    kind: str
+
+    @property
+    def options(self) -> dict[str, Any]:
+        return dict(self.model_extra or {})
+
+
+class Budget(_Section):
+    trials: int = Field(ge=1, description="trials to finish (completed or abandoned)")
+    wall_clock: Seconds | None = Field(None, description="stop starting trials after this long, summed over resumes")
+
+
+class Measure(_Section):
+    repeats: int = Field(1, ge=1, description="executions per trial")
+    aggregate: Literal["mean", "median", "min", "max"] = "mean"
+    max_retry: int = Field(2, ge=0, description="retries of a failed trial before it is abandoned")
+
+    def combine(self, scores: list[float]) -> float:
+        """The trial's score from its repeats' scores."""
+        return float(_AGGREGATE[self.aggregate](scores))
+
+
+class Confirm(_Section):
+    repeats: int = Field(0, ge=0, description="re-measurements of the best parameters at the end")
+
+
+class Recipe(_Section):
+    name: str = Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]*$", max_length=100)
+    description: str = ""
+    seed: int = Field(0, ge=0, lt=2**63)
+    robot: ComponentSpec
+    tracker: ComponentSpec = ComponentSpec(kind="sim")
+    space: SpaceSpec
+    optimiser: ComponentSpec
+    budget: Budget
+    measure: Measure = Measure()
+    confirm: Confirm = Confirm()
+    output: str = Field("results/{name}/seed-{seed}", description="run directory; fields {name} {seed} {date} {time}")
+
+    @field_validator("output")
+    @classmethod
+    def _known_fields(cls, output: str) -> str:
+        try:
+            fields = {f for _, f, _, _ in string.Formatter().parse(output) if f is not None}
+        except ValueError as exc:
+            raise ValueError(f"output is not a valid template: {exc}") from None
+        if fields - _OUTPUT_FIELDS:
+            raise ValueError(f"output may use fields {sorted(_OUTPUT_FIELDS)}, but got {sorted(fields - _OUTPUT_FIELDS)}")
+        return output
+
+
+@dataclass(frozen=True)
+class Resolved:
+    """A component class and its validated options."""
+
+    cls: type
+    config: BaseModel
+
+    def as_dict(self, kind: str) -> dict[str, Any]:
+        return {"kind": kind, **self.config.model_dump(mode="json")}
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """A validated recipe with its space built and its components resolved."""
+
+    recipe: Recipe
+    source: str
+    space: ParameterSpace
+    robot: Resolved
+    tracker: Resolved
+    optimiser: Resolved
+
+    def resolved(self) -> dict[str, Any]:
+        """The recipe with every default filled in: what the run log's header records."""
+        data = self.recipe.model_dump(mode="json", exclude={"robot", "tracker", "optimiser"})
+        for name in ("robot", "tracker", "optimiser"):
+            data[name] = getattr(self, name).as_dict(getattr(self.recipe, name).kind)
+        return data
+
+    def hash(self) -> str:
+        """Identity of what the run measures; output path and description do not count."""
+        data = {k: v for k, v in self.resolved().items() if k not in _UNHASHED}
+        return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
+
+    def build(self, which: str, **kwargs: Any) -> Any:
+        part: Resolved = getattr(self, which)
+        return part.cls(part.config, **kwargs)
+
+
+def load_recipe(path: str | Path, overrides: dict[str, Any] | None = None) -> Experiment:
+    """Load and validate a recipe file; InputError lists every problem with its line."""
+    doc = load_yaml(path, "recipe (YAML)")
+    if not isinstance(doc.data, dict):
+        raise InputError(doc.problem((), f"a recipe is a mapping of keys such as name, robot, space; found {type(doc.data).__name__}"))
+    doc.data.update(overrides or {})
+    return experiment_from(doc)
+
+
+def experiment_from(doc: Document) -> Experiment:
+    """Validate data already loaded (from a file or a run log's header)."""
+    problems: list[Problem] = []
+    recipe = None
+    try:
+        recipe = Recipe.model_validate(doc.data)
+    except ValidationError as exc:
+        problems.extend(_pydantic_problems(doc, exc, Recipe))
+    space = _space(doc, problems)
+    parts: dict[str, Resolved | None] = {}
+    for name in ("robot", "tracker", "optimiser"):
+        parts[name] = _component(doc, name, space, problems)
+    robot, tracker = parts["robot"], parts["tracker"]
+    if robot and tracker and getattr(tracker.cls, "needs_truth", False) and not robot.cls.provides_truth:
+        problems.append(doc.problem(("tracker", "kind"), f"tracker {doc.data['tracker']['kind']!r} reads a "
+                                    "simulator's ground truth, but this robot has none; choose a tracker that measures the rig"))
+    if problems or recipe is None or space is None:
+        raise InputError(_unique(problems))
+    return Experiment(recipe, doc.path, space, parts["robot"], parts["tracker"], parts["optimiser"])
+
+
+def _space(doc: Document, problems: list[Problem]) -> ParameterSpace | None:
+    raw = doc.data.get("space")
+    try:
+        spec = SpaceSpec.model_validate(raw)
+    except ValidationError:
+        return None  # already reported by the Recipe model
+    try:
+        space = ParameterSpace.from_spec(spec)
+        if space.is_discrete and space.grid_size() == 0:
+            problems.append(doc.problem(("space", "constraints"), "no parameter set satisfies the constraints"))
+            return None
+    except ConstraintError as exc:
+        problems.append(doc.problem(("space", "constraints", exc.index), exc.message))
+        return None
+    except ValueError as exc:
+        problems.append(doc.problem(("space",), str(exc)))
+        return None
+    return space
+
+
+def _component(doc: Document, name: str, space: ParameterSpace | None, problems: list[Problem]) -> Resolved | None:
+    raw = doc.data.get(name, {"kind": "sim"} if name == "tracker" else None)
+    if not isinstance(raw, dict) or not isinstance(raw.get("kind"), str):
+        return None  # already reported by the Recipe model
+    group = name + "s"
+    try:
+        cls = registry.resolve(group, raw["kind"])
+    except registry.UnknownComponent as exc:
+        problems.append(doc.problem((name, "kind"), str(exc)))
+        return None
+    options = {k: v for k, v in raw.items() if k != "kind"}
+    try:
+        config = cls.Config.model_validate(options)
+    except ValidationError as exc:
+        problems.extend(_pydantic_problems(doc, exc, cls.Config, prefix=(name,)))
+        return None
+    if space is not None:
+        problems.extend(doc.problem((name, *loc), message) for loc, message in cls.check(config, space))
+    return Resolved(cls, config)
+
+
+def _pydantic_problems(doc: Document, exc: ValidationError, model: type[BaseModel], prefix: tuple = ()) -> list[Problem]:
+    problems = []
+    for error in exc.errors():
+        loc = prefix + tuple(error["loc"])
+        kind = error["type"]
+        if kind == "extra_forbidden":
+            field = loc[-1]
+            allowed = _fields_at(model, tuple(error["loc"])[:-1])
+            close = difflib.get_close_matches(str(field), allowed, n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else (f"; allowed: {', '.join(allowed)}" if allowed else "")
+            problems.append(doc.problem(loc, f"unknown field {field!r}{hint}", key=True))
+        elif kind == "missing":
+            problems.append(doc.problem(loc, f"missing required field {loc[-1]!r}"))
+        else:
+            message = error["msg"].removeprefix("Value error, ")
+            if "input" in error and "got" not in message and kind != "union_tag_invalid":
+                message += f"; found {_short(error['input'])}"
+            problems.append(doc.problem(loc, message))
+    return problems
+
+
+def _fields_at(model: Any, loc: tuple) -> list[str]:
+    """Field names of the model reached by walking `loc` (dict keys and list indices skipped)."""
+    current: Any = model
+    for part in loc:
+        current = _unwrap(current)
+        if isinstance(current, type) and issubclass(current, BaseModel):
+            if part in current.model_fields:
+                current = current.model_fields[part].annotation
+            continue
+        args = typing.get_args(current)
+        current = args[-1] if args else None
+    current = _unwrap(current)
+    if isinstance(current, type) and issubclass(current, BaseModel):
+        return list(current.model_fields)
+    return []
+
+
+def _unwrap(annotation: Any) -> Any:
+    while typing.get_origin(annotation) in (Annotated, typing.Union):
+        args = [a for a in typing.get_args(annotation) if a is not type(None)]
+        annotation = args[0]
+    return annotation
+
+
+def _short(value: Any, limit: int = 60) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _unique(problems: list[Problem]) -> list[Problem]:
+    """Each problem once, in file order."""
+    unique = {str(p): p for p in problems}
+    return sorted(unique.values(), key=lambda p: (p.line or 0, p.column or 0))
+
+
+
+def run_dir_for(recipe: Recipe, now: datetime | None = None) -> Path:
+    """The run directory named by the recipe's `output` template."""
+    now = now or datetime.now()
+    return Path(recipe.output.format(name=recipe.name, seed=recipe.seed, date=now.strftime("%Y-%m-%d"),
+                                     time=now.strftime("%H%M%S")))
+
+
+def json_schema() -> dict[str, Any]:
+    """JSON Schema of a recipe, with the options of every registered component kind."""
+    schema = Recipe.model_json_schema()
+    definitions = schema.setdefault("$defs", {})
+    for name in ("robot", "tracker", "optimiser"):
+        variants = []
+        for kind in registry.names(name + "s"):
+            try:
+                config = registry.resolve(name + "s", kind).Config
+            except Exception:  # noqa: BLE001 - a broken plugin must not break the schema of the rest
+                continue
+            sub = config.model_json_schema(ref_template="#/$defs/{model}")
+            definitions.update(sub.pop("$defs", {}))
+            sub["title"] = f"{name} {kind}"
+            sub["properties"] = {"kind": {"const": kind}, **sub.get("properties", {})}
+            sub["required"] = ["kind", *sub.get("required", [])]
+            sub["additionalProperties"] = False
+            variants.append(sub)
+        schema["properties"][name] = {"oneOf": variants, "description": f"the {name}, chosen by kind"}
+    definitions.pop("ComponentSpec", None)
+    return schema

@@ -1,0 +1,83 @@
+"""Components chosen by `kind:` strings: built-ins plus entry-point plugins.
+
+A third-party package adds an optimiser, robot or tracker by declaring an entry point:
+
+    [project.entry-points."gaitctl.optimisers"]
+    cma = "my_package.cma:CMAOptimiser"
+
+Entries are "module:attribute" strings imported only when used, so a broken plugin cannot
+stop gaitctl from starting and `gaitctl --help` stays fast.
+"""
+
+from __future__ import annotations
+
+import difflib
+import importlib
+from functools import cache
+from importlib.metadata import entry_points
+
+from typing import Any, ClassVar
+
+from pydantic import BaseModel, ConfigDict
+
+GROUPS = ("optimisers", "robots", "trackers")
+
+_BUILTIN: dict[str, dict[str, str]] = {
+    "optimisers": {
+        "random": "gaitctl.optimisers.random_search:RandomSearch",
+    },
+    "robots": {
+        "function": "gaitctl.robots.function:FunctionRobot",
+    },
+    "trackers": {
+        "sim": "gaitctl.trackers.sim:SimTracker",
+        "manual": "gaitctl.trackers.manual:ManualTracker",
+    },
+}
+
+
+class NoOptions(BaseModel):
+    """Options of a component that takes none."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class Component:
+    """What every optimiser, robot and tracker shares: its recipe options and their checks."""
+
+    Config: ClassVar[type[BaseModel]] = NoOptions
+
+    @classmethod
+    def check(cls, config: BaseModel, space: Any) -> list[tuple[tuple, str]]:
+        """Problems with `config` that need more than its own fields: (field path, message)."""
+        return []
+
+
+class UnknownComponent(LookupError):
+    def __init__(self, group: str, kind: str, known: list[str]):
+        close = difflib.get_close_matches(kind, known, n=1)
+        hint = f"did you mean {close[0]!r}? " if close else ""
+        singular = group.rstrip("s")
+        super().__init__(f"unknown {singular} kind {kind!r}; {hint}known: {', '.join(known)}")
+
+
+@cache
+def _table(group: str) -> dict[str, str]:
+    table = dict(_BUILTIN[group])
+    for entry in entry_points(group=f"gaitctl.{group}"):
+        table.setdefault(entry.name, entry.value)  # built-ins keep their names
+    return table
+
+
+def names(group: str) -> list[str]:
+    """Every kind registered in `group`, sorted."""
+    return sorted(_table(group))
+
+
+def resolve(group: str, kind: str) -> type:
+    """The class registered as `kind` in `group`; UnknownComponent suggests close names."""
+    table = _table(group)
+    if kind not in table:
+        raise UnknownComponent(group, kind, sorted(table))
+    module_name, _, attribute = table[kind].partition(":")
+    return getattr(importlib.import_module(module_name), attribute)

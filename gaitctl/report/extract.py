@@ -1,0 +1,79 @@
+"""Everything a report shows, as plain data computed from a run's log and nothing else."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ..errors import InputError, Problem
+from ..runlog import LOG_NAME, read_log
+from ..runstate import RunState
+from ..trial import TrialStatus
+
+
+@dataclass(frozen=True)
+class RunReport:
+    run: str
+    name: str
+    optimiser: str
+    robot: str
+    status: str
+    budget: int
+    trials: int
+    completed: int
+    abandoned: int
+    failed_attempts: int
+    best: dict[str, Any] | None
+    confirm: dict[str, Any] | None
+    units: dict[str, str]
+    trial_index: list[int] = field(default_factory=list)
+    scores: list[float] = field(default_factory=list)
+    best_so_far: list[float] = field(default_factory=list)
+    damaged: str | None = None
+
+    def as_json(self) -> dict[str, Any]:
+        data = asdict(self)
+        data["curve"] = {"trial": data.pop("trial_index"), "score": data.pop("scores"),
+                         "best_so_far": data.pop("best_so_far")}
+        return data
+
+
+def extract(run_dir: str | Path) -> RunReport:
+    """Read RUN_DIR/log.jsonl (without locking or changing it) into a RunReport."""
+    run_dir = Path(run_dir)
+    path = run_dir / LOG_NAME
+    if not path.is_file():
+        raise InputError(Problem(str(run_dir), f"not a run directory (no {LOG_NAME})"))
+    contents = read_log(path)
+    state = RunState.from_records(contents.records)
+    if state.header is None:
+        raise InputError(Problem(str(path), "the log has no valid header record"))
+    recipe = state.header["recipe"]
+    trial_index, scores, best_so_far = [], [], []
+    for record in state.completed:
+        trial_index.append(record["trial"])
+        scores.append(record["score"])
+        best_so_far.append(max(record["score"], best_so_far[-1]) if best_so_far else record["score"])
+    best = state.best
+    confirm = state.confirm
+    failed = sum(1 for records in state.attempts.values() for r in records if r["status"] == TrialStatus.FAILED.value)
+    return RunReport(
+        run=str(run_dir),
+        name=recipe["name"],
+        optimiser=recipe["optimiser"]["kind"],
+        robot=recipe["robot"]["kind"],
+        status=state.last_end["status"] if state.last_end else "unfinished",
+        budget=recipe["budget"]["trials"],
+        trials=len(state.final),
+        completed=len(state.completed),
+        abandoned=len(state.final) - len(state.completed),
+        failed_attempts=failed,
+        best={"trial": best["trial"], "params": best["params"], "score": best["score"]} if best else None,
+        confirm={k: confirm[k] for k in ("mean", "std", "n", "source_trial")} if confirm else None,
+        units={name: dim.get("unit", "") for name, dim in recipe["space"]["dimensions"].items()},
+        trial_index=trial_index,
+        scores=scores,
+        best_so_far=best_so_far,
+        damaged=contents.problem,
+    )

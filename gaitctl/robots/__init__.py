@@ -1,0 +1,5 @@
+"""Robots: gait models, limits and the backends that execute them."""
+
+from .base import Robot
+
+__all__ = ["Robot"]

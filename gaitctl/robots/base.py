@@ -1,0 +1,50 @@
+"""The base class every robot (simulated or real) derives from."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import Any, ClassVar
+
+import numpy as np
+from pydantic import BaseModel
+
+from ..registry import Component
+from ..space import ParameterSpace
+from ..trial import Execution
+
+
+class Robot(Component, ABC):
+    """Executes gait parameters on a simulator or a rig.
+
+    The runner drives every robot in the same order::
+
+        robot = Cls(Cls.Config(**options), space=space, seed=seed)   # no I/O yet
+        robot.connect()                        # open links, home; may raise
+        execution = robot.execute(params, rng) # once per repeat; RobotFault fails the attempt
+        robot.safe_state()                     # after a failed attempt and on every exit path
+        robot.close()
+
+    `safe_state` and `close` must be idempotent and safe to call after a failed `connect`.
+    `provides_truth` says whether `execute` fills `Execution.truth` (simulators do), which
+    the `sim` tracker reads. A robot never knows which optimiser is driving it.
+    """
+
+    provides_truth: ClassVar[bool] = False
+
+    def __init__(self, config: BaseModel, *, space: ParameterSpace, seed: int = 0):
+        self.config = config
+        self.space = space
+        self.seed = seed
+
+    def connect(self) -> None:
+        """Open links and bring the robot to its starting pose."""
+
+    @abstractmethod
+    def execute(self, params: dict[str, Any], rng: np.random.Generator) -> Execution:
+        """Run one repeat of one trial."""
+
+    def safe_state(self) -> None:
+        """Drive every output to its safe value (zero current, torque off, vents open)."""
+
+    def close(self) -> None:
+        """Release links."""

@@ -1,0 +1,301 @@
+"""The trial loop: ask, run the robot (repeats), measure, aggregate, tell, append.
+
+One loop serves every learning shape: episodic trials from a reset robot, thousands of short
+online steps whose resets are robot events, and model-based iterations whose recordings are
+stored as artifacts. Every outcome is classified and recorded (Optuna's `_run_trial`):
+completed, failed (retried with the same parameters up to `max_retry` robot faults) or
+abandoned (told to the optimiser, never proposed again).
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import provenance
+from .errors import (EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK, Aborted, InterventionRequired, OptimiserError,
+                     RobotFault, RunStateError)
+from .optimisers.base import Optimiser, ask_rng
+from .recipe import Experiment
+from .rig import Rig
+from .runlog import RunLog, store_artifact
+from .runstate import Pending, RunState, finished_trial
+from .signals import SignalGuard
+from .trial import Measurement, TrialContext, TrialStatus
+
+_ROBOT_STREAM, _TRACKER_STREAM, _CONFIRM_STREAM = 1, 2, 3
+
+
+class RunObserver:
+    """Receives what the runner does, to display it; the default shows nothing."""
+
+    def started(self, run_dir: Path, experiment: Experiment, state: RunState) -> None:
+        """The run (or its resumed segment) is about to loop."""
+
+    def record(self, record: dict[str, Any], progress: Progress) -> None:
+        """A record was appended to the log."""
+
+    def stop_requested(self) -> None:
+        """The first Ctrl-C arrived: the current trial will finish first."""
+
+
+@dataclass
+class Progress:
+    finished: int
+    budget: int
+    best: dict[str, Any] | None
+    elapsed: float
+
+
+@dataclass(frozen=True)
+class RunResult:
+    run_dir: Path
+    status: str
+    reason: str
+    exit_code: int
+    best: dict[str, Any] | None
+
+
+def repeat_rng(seed: int, stream: int, *key: int) -> np.random.Generator:
+    return np.random.default_rng(np.random.SeedSequence([seed, stream, *key]))
+
+
+def run(experiment: Experiment, run_dir: Path, *, resume: bool = False, force: bool = False,
+        observer: RunObserver | None = None) -> RunResult:
+    """Start a run in `run_dir`, or continue the one there when `resume` is set.
+
+    Raises RunStateError when the directory holds a run and `resume` is not set, or when the
+    recipe changed since the run began and `force` is not set.
+    """
+    run_dir = Path(run_dir)
+    log = RunLog.open(run_dir)
+    try:
+        state = RunState.from_records(log.records)
+        if state.header is None:
+            if log.records:
+                raise RunStateError(f"{run_dir}/log.jsonl does not start with a header")
+            log.append("header", **provenance.header(experiment, run_dir))
+            if log.recovered:
+                log.append("event", event="recovered", **log.recovered)
+        else:
+            if not resume:
+                raise RunStateError(f"{run_dir} already holds a run; continue it with --resume, "
+                                    "or choose another directory with --output")
+            _check_same_recipe(experiment, state, log, force)
+            if log.recovered:
+                log.append("event", event="recovered", **log.recovered)
+            if state.last_end and state.last_end["status"] == "completed" and state.recipe_hash == experiment.hash():
+                return RunResult(run_dir, "completed", "the run was already complete", EXIT_OK, state.best)
+            log.append("event", event="resume")
+        return _Session(experiment, log, observer or RunObserver()).execute()
+    finally:
+        log.close()
+
+
+def _check_same_recipe(experiment: Experiment, state: RunState, log: RunLog, force: bool) -> None:
+    logged, current = state.recipe_hash, experiment.hash()
+    if logged == current:
+        return
+    if not force:
+        raise RunStateError(f"the recipe differs from the one {log.run_dir} was started with "
+                            f"(hash {logged[:12]} then, {current[:12]} now); resume with --force to "
+                            "continue under the new recipe (logged)")
+    log.append("event", event="force", reason="recipe changed", previous_hash=logged, recipe_hash=current,
+               recipe=experiment.resolved())
+
+
+class _Session:
+    """One process's stretch of a run: from opening the log to its end record."""
+
+    def __init__(self, experiment: Experiment, log: RunLog, observer: RunObserver):
+        self.experiment = experiment
+        self.recipe = experiment.recipe
+        self.space = experiment.space
+        self.log = log
+        self.observer = observer
+        self.guard = SignalGuard(observer.stop_requested)
+        self.state = RunState.from_records(log.records)
+        self.started = time.monotonic()
+        self.elapsed_before = self.state.elapsed
+        self.optimiser: Optimiser = experiment.build("optimiser", space=self.space, seed=self.recipe.seed)
+
+    # -- bookkeeping -----------------------------------------------------------------------
+    def append(self, type: str, *, durable: bool = True, **fields: Any) -> dict[str, Any]:
+        with self.guard.critical():
+            record = self.log.append(type, durable=durable, **fields)
+        self.state.add(record)
+        self.observer.record(record, self.progress())
+        return record
+
+    def progress(self) -> Progress:
+        return Progress(len(self.state.final), self.recipe.budget.trials, self.state.best, self.elapsed())
+
+    def elapsed(self) -> float:
+        return self.elapsed_before + time.monotonic() - self.started
+
+    # -- the loop --------------------------------------------------------------------------
+    def execute(self) -> RunResult:
+        robot = self.experiment.build("robot", space=self.space, seed=self.recipe.seed)
+        tracker = self.experiment.build("tracker", space=self.space)
+        with self.guard:
+            try:
+                self._close_crashed_attempts()
+                for record in self.state.final.values():
+                    self.optimiser.tell(finished_trial(record, self.log.run_dir))
+                self.observer.started(self.log.run_dir, self.experiment, self.state)
+                with Rig(robot, tracker) as rig:
+                    status, reason = self._loop(rig)
+                    if status == "completed" and self.recipe.confirm.repeats and self.state.confirm is None:
+                        self._confirm(rig)
+            except Aborted as exc:
+                return self._end("aborted", str(exc), exc.exit_code)
+            except InterventionRequired as exc:
+                return self._end("paused", str(exc), EXIT_FAILURE)
+            except BaseException as exc:
+                self._end("failed", f"{type(exc).__name__}: {exc}", EXIT_FAILURE)
+                raise
+            return self._end(status, reason, EXIT_OK if status == "completed" else EXIT_INTERRUPTED)
+
+    def _end(self, status: str, reason: str, code: int) -> RunResult:
+        self.guard.wind_down()
+        best = self.state.best
+        summary = {k: best[k] for k in ("trial", "params", "score")} if best else None
+        self.append("end", status=status, reason=reason, finished=len(self.state.final), best=summary)
+        return RunResult(self.log.run_dir, status, reason, code, best)
+
+    def _close_crashed_attempts(self) -> None:
+        for start in self.state.open_starts:
+            self.append("trial", trial=start["trial"], attempt=start["attempt"], status=TrialStatus.FAILED.value,
+                        cause="crash", reason="the process ended during this trial", params=start["params"],
+                        ask_seconds=start.get("ask_seconds", 0.0), repeats=[])
+
+    def _loop(self, rig: Rig) -> tuple[str, str]:
+        while True:
+            pending = self.state.pending()
+            if self.guard.stop_requested:
+                return "interrupted", "stopped by Ctrl-C after the current trial"
+            if not pending:
+                reason = self._stop_reason()
+                if reason:
+                    return "completed", reason
+                pending = [self._ask()]
+            self._attempt(rig, pending[0])
+
+    def _stop_reason(self) -> str | None:
+        budget = self.recipe.budget
+        if len(self.state.final) >= budget.trials:
+            return f"budget of {budget.trials} trials reached"
+        if budget.wall_clock is not None and self.elapsed() >= budget.wall_clock:
+            return f"wall-clock budget of {budget.wall_clock:g} s reached"
+        return self.optimiser.stop_reason()
+
+    def _ask(self) -> Pending:
+        index = self.state.next_index
+        start = time.perf_counter()
+        params = self.optimiser.ask(ask_rng(self.recipe.seed, index))
+        ask_seconds = time.perf_counter() - start
+        problem = self.space.violation(params)
+        if problem:
+            raise OptimiserError(f"{self.recipe.optimiser.kind} proposed a point outside the space: {problem}")
+        return Pending(index, _plain(params), 1, 0, ask_seconds)
+
+    def _attempt(self, rig: Rig, pending: Pending) -> None:
+        common = {"trial": pending.trial, "attempt": pending.attempt, "params": pending.params,
+                  "ask_seconds": round(pending.ask_seconds, 6)}
+        self.append("trial_start", durable=False, **common)
+        start = time.perf_counter()
+        measurements: list[Measurement] = []
+        try:
+            # Keyed by faults, not attempts: a trial re-run after a crash measures what the
+            # uninterrupted run measured (in simulation), so resumed runs stay identical.
+            self._measure(rig, pending.params, measurements, (_ROBOT_STREAM, pending.trial, pending.faults),
+                          trial=pending.trial, attempt=pending.attempt)
+        except RobotFault as fault:
+            rig.safe_state()
+            final = pending.faults + 1 > self.recipe.measure.max_retry
+            status = TrialStatus.ABANDONED if final else TrialStatus.FAILED
+            record = self.append("trial", **common, status=status.value, cause="fault", reason=str(fault),
+                                 repeats=self._repeats(measurements), run_seconds=_since(start))
+            if final:
+                self.optimiser.tell(finished_trial(record, self.log.run_dir))
+            return
+        except BaseException as exc:
+            rig.safe_state()
+            cause = {Aborted: "aborted", InterventionRequired: "paused"}.get(type(exc), "error")
+            self.append("trial", **common, status=TrialStatus.FAILED.value, cause=cause,
+                        reason=f"{type(exc).__name__}: {exc}" if cause == "error" else str(exc),
+                        repeats=self._repeats(measurements), run_seconds=_since(start))
+            raise
+        scores = [m.score for m in measurements]
+        score = self.recipe.measure.combine(scores)
+        record = self.append("trial", **common, status=TrialStatus.COMPLETED.value, score=score,
+                             repeats=self._repeats(measurements), run_seconds=_since(start))
+        self.optimiser.tell(finished_trial(record, self.log.run_dir))
+
+    def _measure(self, rig: Rig, params: dict[str, Any], out: list[Measurement], key: tuple[int, ...],
+                 *, trial: int, attempt: int, repeats: int | None = None) -> None:
+        repeats = repeats or self.recipe.measure.repeats
+        for r in range(repeats):
+            context = TrialContext(trial, attempt, r, repeats, params)
+            robot_rng = repeat_rng(self.recipe.seed, key[0], *key[1:], r)
+            tracker_rng = repeat_rng(self.recipe.seed, _TRACKER_STREAM, *key[1:], r)
+            measurement, events = rig.repeat(params, context, robot_rng, tracker_rng)
+            for event in events:
+                self.append("event", durable=False, trial=trial, **event)
+            if not math.isfinite(measurement.score):
+                raise RobotFault(f"the tracker returned a non-finite score ({measurement.score})")
+            out.append(measurement)
+
+    def _repeats(self, measurements: list[Measurement]) -> list[dict[str, Any]]:
+        return [{"score": float(m.score), "observations": _plain(m.observations), "seconds": round(m.seconds, 6),
+                 "artifacts": [store_artifact(self.log.run_dir, name, array) for name, array in m.artifacts.items()]}
+                for m in measurements]
+
+    def _confirm(self, rig: Rig) -> None:
+        best = self.state.best
+        if best is None:
+            return
+        wanted, faults = self.recipe.confirm.repeats, 0
+        measurements: list[Measurement] = []
+        reasons = []
+        while len(measurements) < wanted:
+            try:
+                self._measure(rig, best["params"], measurements, (_CONFIRM_STREAM, len(measurements), faults),
+                              trial=best["trial"], attempt=0, repeats=1)
+            except RobotFault as fault:
+                rig.safe_state()
+                reasons.append(str(fault))
+                faults += 1
+                if faults > self.recipe.measure.max_retry:
+                    break
+        scores = [m.score for m in measurements]
+        self.append("confirm", source_trial=best["trial"], params=best["params"], repeats=self._repeats(measurements),
+                    mean=statistics.fmean(scores) if scores else None,
+                    std=statistics.stdev(scores) if len(scores) > 1 else (0.0 if scores else None),
+                    n=len(scores), failures=reasons)
+
+
+def _since(start: float) -> float:
+    return round(time.perf_counter() - start, 6)
+
+
+def _plain(value: Any) -> Any:
+    """JSON-native copy of what a component produced (numpy scalars become Python numbers)."""
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None  # strict JSON has no NaN; a lost reading is logged as null
+    return value
+

@@ -1,0 +1,121 @@
+"""What a run's log says about where the run stands: read by resume, session plans and report."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .runlog import load_artifact
+from .trial import FinishedTrial, Measurement, TrialStatus
+
+SEGMENT_STARTS = ("header", "resume")
+
+
+@dataclass
+class Pending:
+    """A trial to run (again) before anything new is asked."""
+
+    trial: int
+    params: dict[str, Any]
+    attempt: int
+    faults: int
+    ask_seconds: float
+
+
+@dataclass
+class RunState:
+    """Built record by record (`add`), so a runner can keep it current at O(1) per record."""
+
+    header: dict[str, Any] | None = None
+    final: dict[int, dict[str, Any]] = field(default_factory=dict)  # trial -> completed/abandoned record
+    attempts: dict[int, list[dict[str, Any]]] = field(default_factory=dict)  # trial -> its trial records
+    started: dict[tuple[int, int], dict[str, Any]] = field(default_factory=dict)  # unfinished attempts
+    confirm: dict[str, Any] | None = None
+    last_end: dict[str, Any] | None = None
+    best: dict[str, Any] | None = None
+    next_index: int = 0
+    unresolved: set[int] = field(default_factory=set)  # trials whose last attempt failed
+    elapsed: float = 0.0  # seconds spent in all segments (a segment starts at the header or a resume)
+    forced: dict[str, Any] | None = None  # the last `force` event: the recipe now in effect
+    _segment_start: float | None = None
+    _last_time: float | None = None
+
+    @classmethod
+    def from_records(cls, records: list[dict[str, Any]]) -> RunState:
+        state = cls()
+        for record in records:
+            state.add(record)
+        return state
+
+    def add(self, record: dict[str, Any]) -> None:
+        kind, now = record["type"], record["t"]
+        if kind in SEGMENT_STARTS:
+            self._segment_start = now
+        elif self._segment_start is not None and self._last_time is not None:
+            self.elapsed += now - self._last_time
+        self._last_time = now
+        if kind == "header":
+            self.header = record
+        elif kind == "trial_start":
+            self.started[(record["trial"], record["attempt"])] = record
+            self.next_index = max(self.next_index, record["trial"] + 1)
+        elif kind == "trial":
+            self._add_trial(record)
+        elif kind == "confirm":
+            self.confirm = record
+        elif kind == "end":
+            self.last_end = record
+        elif kind == "event" and record["event"] == "force":
+            self.forced = record
+
+    def _add_trial(self, record: dict[str, Any]) -> None:
+        self.started.pop((record["trial"], record["attempt"]), None)
+        self.attempts.setdefault(record["trial"], []).append(record)
+        self.next_index = max(self.next_index, record["trial"] + 1)
+        if not TrialStatus(record["status"]).is_final():
+            self.unresolved.add(record["trial"])
+            return
+        self.unresolved.discard(record["trial"])
+        self.final[record["trial"]] = record
+        if record["status"] == TrialStatus.COMPLETED.value and (self.best is None or record["score"] > self.best["score"]):
+            self.best = record
+
+    @property
+    def recipe(self) -> dict[str, Any]:
+        return (self.forced or self.header)["recipe"]
+
+    @property
+    def recipe_hash(self) -> str:
+        return (self.forced or self.header)["recipe_hash"]
+
+    @property
+    def open_starts(self) -> list[dict[str, Any]]:
+        """Attempts that started but never finished: the process died during them."""
+        return sorted(self.started.values(), key=lambda r: r["seq"])
+
+    @property
+    def completed(self) -> list[dict[str, Any]]:
+        return [r for _, r in sorted(self.final.items()) if r["status"] == TrialStatus.COMPLETED.value]
+
+    def pending(self) -> list[Pending]:
+        """Trials whose last attempt failed, in trial order: they are retried first."""
+        out = []
+        for trial in self.unresolved:
+            records = self.attempts[trial]
+            last = records[-1]
+            faults = sum(1 for r in records if r.get("cause") == "fault")
+            out.append(Pending(trial, last["params"], last["attempt"] + 1, faults, last.get("ask_seconds", 0.0)))
+        return sorted(out, key=lambda p: p.trial)
+
+
+def finished_trial(record: dict[str, Any], run_dir: Path) -> FinishedTrial:
+    """A final trial record as the optimiser was told it, artifacts loaded and checked."""
+    repeats = tuple(
+        Measurement(r["score"], r.get("observations", {}),
+                    {a["name"]: load_artifact(run_dir, a) for a in r.get("artifacts", [])},
+                    r.get("seconds", 0.0))
+        for r in record.get("repeats", []) if r.get("score") is not None
+    )
+    return FinishedTrial(record["trial"], record["params"], TrialStatus(record["status"]),
+                         record.get("score"), repeats, record.get("reason", ""))

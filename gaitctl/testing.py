@@ -1,0 +1,159 @@
+"""Contract suites that every optimiser and robot must pass, shipped for plugin authors too.
+
+Subclass in a test module and set the class attributes; pytest collects the `test_` methods:
+
+    class TestMyOptimiser(OptimiserContract):
+        kind = "my-optimiser"
+        options = {"step": 0.1}
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Callable, ClassVar
+
+import numpy as np
+
+from . import registry
+from .optimisers.base import Optimiser, ask_rng
+from .space import ParameterSpace, SpaceSpec
+from .trial import FinishedTrial, Measurement, TrialStatus
+
+Objective = Callable[[dict[str, Any]], float]
+
+
+def contract_spaces() -> dict[str, ParameterSpace]:
+    """Spaces of each shape the runner can hand an optimiser."""
+    specs = {
+        "continuous-constrained": {"dimensions": {"x": {"low": -1, "high": 3, "unit": "mm"},
+                                                  "y": {"low": 0, "high": 1}},
+                                   "constraints": ["x + 2*y <= 3.5", "x - y >= -1.5"]},
+        "grid-constrained": {"dimensions": {"a": {"low": 0, "high": 12, "step": 1},
+                                            "b": {"segments": [{"low": 0.5, "high": 2, "step": 0.25},
+                                                               {"low": 2, "high": 20, "step": 2}]},
+                                            "c": {"choices": [1, 2, 4, 8]},
+                                            "d": {"value": 30}},
+                             "constraints": ["b - a >= -6"]},
+        "mixed": {"dimensions": {"x": {"low": 0, "high": 1}, "n": {"low": 0, "high": 10, "step": 2},
+                                 "gait": {"choices": ["trot", "pace", "bound"]}, "k": 7}},
+    }
+    return {name: ParameterSpace.from_spec(SpaceSpec.model_validate(spec)) for name, spec in specs.items()}
+
+
+def bump(space: ParameterSpace) -> Objective:
+    """A smooth Gaussian bump peaking inside the feasible set (in unit-cube coordinates)."""
+    centre = space.encode(space.sample(np.random.default_rng(12345)))
+
+    def objective(params: dict[str, Any]) -> float:
+        u = space.encode(params)
+        return math.exp(-float(np.sum((u - centre) ** 2)) / (2 * 0.25**2))
+    return objective
+
+
+def drive(optimiser: Optimiser, objective: Objective, n: int, seed: int,
+          start: int = 0) -> list[tuple[dict[str, Any], float]]:
+    """Ask/tell `n` times as the runner does, with perfect measurements."""
+    history = []
+    for index in range(start, start + n):
+        if optimiser.stop_reason() is not None:
+            break
+        params = optimiser.ask(ask_rng(seed, index))
+        score = objective(params)
+        optimiser.tell(completed(index, params, score))
+        history.append((params, score))
+    return history
+
+
+def completed(index: int, params: dict[str, Any], score: float) -> FinishedTrial:
+    return FinishedTrial(index, dict(params), TrialStatus.COMPLETED, score, (Measurement(score),))
+
+
+class OptimiserContract:
+    kind: ClassVar[str]
+    options: ClassVar[dict[str, Any]] = {}
+    trials: ClassVar[int] = 30
+
+    def make(self, space: ParameterSpace, seed: int = 7) -> Optimiser:
+        cls = registry.resolve("optimisers", self.kind)
+        return cls(cls.Config.model_validate(self.options), space=space, seed=seed)
+
+    def supported_spaces(self) -> dict[str, ParameterSpace]:
+        cls = registry.resolve("optimisers", self.kind)
+        config = cls.Config.model_validate(self.options)
+        spaces = {name: s for name, s in contract_spaces().items() if not cls.check(config, s)}
+        if not spaces:
+            raise AssertionError(f"{self.kind} supports none of the contract spaces")
+        return spaces
+
+    def test_stays_inside_space_and_constraints(self) -> None:
+        for name, space in self.supported_spaces().items():
+            for params, _ in drive(self.make(space), bump(space), self.trials, seed=7):
+                problem = space.violation(params)
+                assert problem is None, f"{self.kind} on {name}: {problem}"
+
+    def test_same_seed_gives_same_sequence(self) -> None:
+        for name, space in self.supported_spaces().items():
+            first = drive(self.make(space, seed=3), bump(space), self.trials, seed=3)
+            second = drive(self.make(space, seed=3), bump(space), self.trials, seed=3)
+            assert [p for p, _ in first] == [p for p, _ in second], f"{self.kind} on {name} is not deterministic"
+
+    def test_replayed_history_gives_same_next_ask(self) -> None:
+        for name, space in self.supported_spaces().items():
+            history = drive(self.make(space, seed=5), bump(space), self.trials, seed=5)
+            for cut in sorted({0, 1, 4, len(history) // 2, len(history) - 1}):
+                rebuilt = self.make(space, seed=5)
+                for index, (params, score) in enumerate(history[:cut]):
+                    rebuilt.tell(completed(index, params, score))
+                assert rebuilt.ask(ask_rng(5, cut)) == history[cut][0], (
+                    f"{self.kind} on {name}: ask {cut} after replay differs from the uninterrupted run")
+
+    def test_beats_nothing_at_all_on_a_smooth_bump(self) -> None:
+        for name, space in self.supported_spaces().items():
+            objective = bump(space)
+            rng = np.random.default_rng(99)
+            baseline = float(np.median([objective(space.sample(rng)) for _ in range(500)]))
+            best = max(score for _, score in drive(self.make(space, seed=11), objective, self.trials, seed=11))
+            assert best > baseline, f"{self.kind} on {name}: best {best:.3f} <= a blind guess's median {baseline:.3f}"
+
+
+class RobotContract:
+    kind: ClassVar[str]
+    options: ClassVar[dict[str, Any]] = {}
+    space_spec: ClassVar[dict[str, Any]]
+
+    def make(self):
+        cls = registry.resolve("robots", self.kind)
+        space = ParameterSpace.from_spec(SpaceSpec.model_validate(self.space_spec))
+        return cls(cls.Config.model_validate(self.options), space=space, seed=1), space
+
+    def test_safe_state_and_close_are_idempotent_even_unconnected(self) -> None:
+        robot, _ = self.make()
+        for _ in range(2):
+            robot.safe_state()
+            robot.close()
+
+    def test_same_generator_gives_same_execution(self) -> None:
+        results = []
+        for _ in range(2):
+            robot, space = self.make()
+            robot.connect()
+            try:
+                params = space.sample(np.random.default_rng(0))
+                results.append(robot.execute(params, np.random.default_rng(42)))
+            finally:
+                robot.safe_state()
+                robot.close()
+        assert results[0].truth == results[1].truth
+        assert results[0].observations == results[1].observations
+
+    def test_truth_matches_provides_truth(self) -> None:
+        robot, space = self.make()
+        robot.connect()
+        try:
+            execution = robot.execute(space.sample(np.random.default_rng(1)), np.random.default_rng(2))
+        finally:
+            robot.close()
+        if robot.provides_truth:
+            assert execution.truth is not None and math.isfinite(execution.truth)
+        else:
+            assert execution.truth is None, "a robot without provides_truth must not fill truth"

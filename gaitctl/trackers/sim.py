@@ -1,0 +1,24 @@
+"""Reads a simulator's ground truth and adds the measurement noise of a real tracker."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from ..trial import Execution, Measurement, TrialContext
+from .base import Tracker
+
+
+class SimTrackerConfig(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    noise_std: float = Field(0.0, ge=0.0, description="standard deviation of the measurement noise")
+
+
+class SimTracker(Tracker):
+    Config = SimTrackerConfig
+    needs_truth = True
+
+    def measure(self, execution: Execution, context: TrialContext, rng: np.random.Generator) -> Measurement:
+        noise = rng.normal(0.0, self.config.noise_std) if self.config.noise_std else 0.0
+        observations = {**execution.observations, "truth": execution.truth}
+        return Measurement(execution.truth + noise, observations, execution.artifacts)

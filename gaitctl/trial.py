@@ -1,0 +1,75 @@
+"""Value objects that travel between robot, tracker, runner and optimiser."""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+
+class TrialStatus(str, enum.Enum):
+    """Ax's trial states: failed attempts are retried, abandoned trials are never proposed again."""
+
+    RUNNING = "running"
+    COMPLETED = "completed"
+    FAILED = "failed"
+    ABANDONED = "abandoned"
+
+    def is_final(self) -> bool:
+        """Final trials are told to the optimiser; failed attempts are retried instead."""
+        return self in (TrialStatus.COMPLETED, TrialStatus.ABANDONED)
+
+
+@dataclass(frozen=True)
+class Execution:
+    """What a robot reports after executing one parameter set once.
+
+    `truth` is a simulator's noise-free score (None on real hardware); `events` are things
+    that happened during the execution, such as {"event": "reset", "reason": "halted"};
+    `artifacts` are recordings (time series) kept next to the log and referenced by checksum.
+    """
+
+    truth: float | None = None
+    observations: dict[str, Any] = field(default_factory=dict)
+    artifacts: dict[str, np.ndarray] = field(default_factory=dict)
+    events: list[dict[str, Any]] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """One repeat of one trial, as measured by the tracker."""
+
+    score: float
+    observations: dict[str, Any] = field(default_factory=dict)
+    artifacts: dict[str, np.ndarray] = field(default_factory=dict)
+    seconds: float = 0.0
+
+
+@dataclass(frozen=True)
+class FinishedTrial:
+    """A trial as told to the optimiser: completed with a score, or abandoned without one."""
+
+    index: int
+    params: dict[str, Any]
+    status: TrialStatus
+    score: float | None = None
+    repeats: tuple[Measurement, ...] = ()
+    reason: str = ""
+
+    @property
+    def observations(self) -> dict[str, Any]:
+        """Observations of the last repeat: the state the robot was left in."""
+        return self.repeats[-1].observations if self.repeats else {}
+
+
+@dataclass(frozen=True)
+class TrialContext:
+    """Where a repeat stands in the run, for trackers that talk to an operator."""
+
+    trial: int
+    attempt: int
+    repeat: int
+    repeats: int
+    params: dict[str, Any]

@@ -1,0 +1,104 @@
+"""Function robots for the tests: one per learning shape, plus faulty and slow ones."""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from gaitctl.errors import RobotFault
+
+
+def bump(params):
+    return math.exp(-sum((float(v) - 0.6) ** 2 for v in params.values()) / 0.08)
+
+
+def slow_bump(params):
+    time.sleep(0.004)
+    return bump(params)
+
+
+def noisy(params, rng):
+    return bump(params) + rng.normal(0, 0.05)
+
+
+def faulty_on_high_x(params):
+    """Faults whenever x > 0.8: such trials end abandoned after their retries."""
+    if params["x"] > 0.8:
+        raise RobotFault("robot fell over")
+    return bump(params)
+
+
+class FlakyOnce:
+    """Every trial's first attempt faults; the retry succeeds."""
+
+    def __init__(self):
+        self.calls = 0
+
+    def __call__(self, params):
+        self.calls += 1
+        if self.calls % 2 == 1:
+            raise RobotFault("link dropped")
+        return bump(params)
+
+
+class Walker:
+    """Online per-step shape: the state persists between trials; a fall resets it (an event)."""
+
+    def __init__(self):
+        self.x = 0.0
+        self.steps = 0
+
+    def __call__(self, params):
+        self.steps += 1
+        self.x = 0.9 * self.x + params["gain"] - 0.5
+        events = []
+        if abs(self.x) > 1.0 or self.steps % 10 == 0:
+            reason = "halted" if abs(self.x) > 1.0 else "every 10 steps"
+            events.append({"event": "reset", "reason": reason})
+            self.x = 0.0
+        return {"score": -abs(self.x), "observations": {"state": self.x}, "events": events}
+
+
+def recorder(params, rng):
+    """Model-based shape: each trial carries a time-series recording as an artifact."""
+    t = np.linspace(0, 1, 200)
+    trace = np.sin(2 * np.pi * 3 * t * params["x"]) + rng.normal(0, 0.01, t.size)
+    return {"score": float(-np.var(trace)), "artifacts": {"pressure": trace}, "observations": {"samples": t.size}}
+
+
+def records_pid(params):
+    Path(os.environ["GAITCTL_TEST_PIDFILE"]).write_text(str(os.getpid()))
+    time.sleep(0.005)
+    return bump(params)
+
+
+class SafeStateProbe:
+    """Appends a line to $GAITCTL_TEST_PROBE for every safe_state and close; can misbehave."""
+
+    def __init__(self):
+        self.path = Path(os.environ["GAITCTL_TEST_PROBE"])
+        self.mode = os.environ.get("GAITCTL_TEST_MODE", "")
+        self.calls = 0
+
+    def _note(self, what):
+        with open(self.path, "a") as fh:
+            fh.write(what + "\n")
+
+    def __call__(self, params):
+        self.calls += 1
+        self._note("execute")
+        if self.mode == "crash" and self.calls == 3:
+            raise ZeroDivisionError("simulator blew up")
+        if self.mode == "slow":
+            time.sleep(0.05)
+        return bump(params)
+
+    def safe_state(self):
+        self._note("safe_state")
+
+    def close(self):
+        self._note("close")
