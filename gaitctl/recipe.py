@@ -201,7 +201,7 @@ def _component(doc: Document, name: str, space: ParameterSpace | None, problems:
     group = name + "s"
     try:
         cls = registry.resolve(group, raw["kind"])
-    except registry.UnknownComponent as exc:
+    except LookupError as exc:  # unknown kind, or a plugin that fails to import
         problems.append(doc.problem((name, "kind"), str(exc)))
         return None
     options = {k: v for k, v in raw.items() if k != "kind"}

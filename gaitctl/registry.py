@@ -61,6 +61,10 @@ class UnknownComponent(LookupError):
         super().__init__(f"unknown {singular} kind {kind!r}; {hint}known: {', '.join(known)}")
 
 
+class ComponentLoadError(LookupError):
+    """A registered component (usually a plugin) failed to import."""
+
+
 @cache
 def _table(group: str) -> dict[str, str]:
     table = dict(_BUILTIN[group])
@@ -79,5 +83,16 @@ def resolve(group: str, kind: str) -> type:
     table = _table(group)
     if kind not in table:
         raise UnknownComponent(group, kind, sorted(table))
-    module_name, _, attribute = table[kind].partition(":")
-    return getattr(importlib.import_module(module_name), attribute)
+    try:
+        return load(table[kind])
+    except (ImportError, AttributeError) as exc:
+        raise ComponentLoadError(f"{group.rstrip('s')} kind {kind!r} ({table[kind]}) cannot be loaded: {exc}") from exc
+
+
+def load(reference: str) -> Any:
+    """The object named by "package.module:attribute.path"."""
+    module_name, _, attribute = reference.partition(":")
+    found: Any = importlib.import_module(module_name)
+    for part in attribute.split("."):
+        found = getattr(found, part)
+    return found

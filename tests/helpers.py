@@ -102,3 +102,15 @@ class SafeStateProbe:
 
     def close(self):
         self._note("close")
+
+
+class CentreSearch:
+    """A plugin optimiser: random search that always proposes the space's centre first."""
+
+    from gaitctl.optimisers.base import Optimiser as _Base
+
+    class Impl(_Base):
+        def ask(self, rng):
+            if not self.history:
+                return self.space.decode([0.5] * len(self.space.free))
+            return self.space.sample(rng)

@@ -12,7 +12,6 @@ has them, are called when the runner applies the safe state and closes the robot
 
 from __future__ import annotations
 
-import importlib
 import inspect
 import math
 from collections.abc import Mapping
@@ -21,6 +20,7 @@ from typing import Any, Callable
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from .. import registry
 from ..errors import GaitctlError, RobotFault
 from ..trial import Execution
 from .base import Robot
@@ -35,14 +35,6 @@ class FunctionRobotConfig(BaseModel):
     noise_std: float = Field(0.0, ge=0.0, description="trial-to-trial variation added to the score")
 
 
-def load_target(target: str) -> Any:
-    module_name, _, attribute = target.partition(":")
-    obj: Any = importlib.import_module(module_name)
-    for part in attribute.split("."):
-        obj = getattr(obj, part)
-    return obj
-
-
 class FunctionRobot(Robot):
     Config = FunctionRobotConfig
     provides_truth = True
@@ -50,7 +42,7 @@ class FunctionRobot(Robot):
     @classmethod
     def check(cls, config: FunctionRobotConfig, space) -> list[tuple[tuple, str]]:
         try:
-            target = load_target(config.target)
+            target = registry.load(config.target)
         except (ImportError, AttributeError) as exc:
             return [(("target",), f"cannot load {config.target!r}: {exc}")]
         if not callable(target):
@@ -58,7 +50,7 @@ class FunctionRobot(Robot):
         return []
 
     def connect(self) -> None:
-        target = load_target(self.config.target)
+        target = registry.load(self.config.target)
         self._call: Callable[..., Any] = target() if inspect.isclass(target) else target
         try:
             self._wants_rng = "rng" in inspect.signature(self._call).parameters

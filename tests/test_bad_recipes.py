@@ -1,0 +1,133 @@
+"""A corpus of malformed recipes: each must exit 2 with file and line, no traceback, nothing written."""
+
+import pytest
+from typer.testing import CliRunner
+
+from gaitctl.cli import app
+
+GOOD = {
+    "name": "name: bad",
+    "robot": 'robot: {kind: function, target: "helpers:bump"}',
+    "space": "space:\n  dimensions:\n    x: {low: 0, high: 1, step: 0.25}",
+    "optimiser": "optimiser: {kind: random}",
+    "budget": "budget: {trials: 3}",
+}
+
+
+def recipe(**replace):
+    parts = {**GOOD, **replace}
+    return "\n".join(v for v in parts.values() if v) + "\n"
+
+
+# (id, file content, message fragment, line of the problem or None)
+CORPUS = [
+    ("empty", "", "file is empty", None),
+    ("only-comment", "# nothing here\n", "file is empty", None),
+    ("not-yaml", "name: [unclosed\nrobot: x\n", "not valid YAML", 2),
+    ("tab-indent", "name: x\nspace:\n\tdimensions: {}\n", "not valid YAML", 3),
+    ("top-level-list", "- name: x\n", "a recipe is a mapping", 1),
+    ("top-level-scalar", "just text\n", "a recipe is a mapping", 1),
+    ("python-tag", recipe(name='name: !!python/object/apply:os.system ["echo pwned"]'), "YAML tag", 1),
+    ("custom-tag", recipe(name="name: !Ref other"), "YAML tag", 1),
+    ("binary-tag", recipe(name="name: !!binary aGVsbG8="), "YAML tag", 1),
+    ("alias-bomb", "a: &a [x, x, x, x, x, x, x, x, x]\nb: &b [*a, *a, *a, *a, *a, *a, *a, *a, *a]\n"
+                   "c: [*b, *b, *b, *b, *b, *b, *b, *b, *b]\n", "aliases", 2),
+    ("merge-key", "base: &base {trials: 3}\n" + recipe(budget="budget: {<<: *base}"), "aliases", 8),
+    ("duplicate-key", recipe() + "name: again\n", "duplicate key 'name' (first defined on line 1)", 8),
+    ("unknown-top-key", recipe() + "seeds: 3\n", "unknown field 'seeds'; did you mean 'seed'?", 8),
+    ("missing-robot", recipe(robot=""), "missing required field 'robot'", 1),
+    ("missing-space", recipe(space=""), "missing required field 'space'", 1),
+    ("seed-wrong-type", recipe() + "seed: abc\n", "valid integer", 8),
+    ("seed-negative", recipe() + "seed: -1\n", "greater than or equal to 0", 8),
+    ("budget-zero", recipe(budget="budget: {trials: 0}"), "greater than or equal to 1", 7),
+    ("budget-fraction", recipe(budget="budget: {trials: 2.5}"), "valid integer", 7),
+    ("wall-clock-text", recipe(budget="budget: {trials: 3, wall_clock: soon}"), "expected a duration", 7),
+    ("repeats-zero", recipe() + "measure: {repeats: 0}\n", "greater than or equal to 1", 8),
+    ("aggregate-unknown", recipe() + "measure: {aggregate: average}\n", "'mean', 'median', 'min' or 'max'", 8),
+    ("robot-kind-typo", recipe(robot='robot: {kind: functon, target: "helpers:bump"}'), "did you mean 'function'", 2),
+    ("optimiser-kind-unknown", recipe(optimiser="optimiser: {kind: simulated-annealing}"), "unknown optimiser kind", 6),
+    ("robot-kind-not-text", recipe(robot="robot: {kind: 3}"), "valid string", 2),
+    ("target-not-importable", recipe(robot='robot: {kind: function, target: "nosuch.module:f"}'), "cannot load", 2),
+    ("target-bad-form", recipe(robot='robot: {kind: function, target: "no colon"}'), "should match pattern", 2),
+    ("noise-negative", recipe(robot='robot: {kind: function, target: "helpers:bump", noise_std: -1}'),
+     "greater than or equal to 0", 2),
+    ("tracker-unknown-option", recipe() + "tracker: {kind: sim, noise: 1}\n", "did you mean 'noise_std'", 8),
+    ("low-above-high", recipe(space="space:\n  dimensions:\n    x: {low: 2, high: 1}"), "`low < high` must hold", 5),
+    ("step-not-dividing", recipe(space="space:\n  dimensions:\n    x: {low: 0, high: 1, step: 0.3}"),
+     "whole number of steps", 5),
+    ("segments-overlap", recipe(space="space:\n  dimensions:\n    f: {segments: [{low: 0, high: 4, step: 1}, "
+                                      "{low: 2, high: 8, step: 2}]}"), "ascend without overlap", 5),
+    ("choices-duplicate", recipe(space="space:\n  dimensions:\n    g: {choices: [a, b, a]}"), "distinct", 5),
+    ("dimension-bad-name", recipe(space="space:\n  dimensions:\n    1x: {low: 0, high: 1}"), "should match pattern", 5),
+    ("dimensions-empty", recipe(space="space:\n  dimensions: {}"), "at least 1 item", 4),
+    ("constraint-unknown-name", recipe(space=GOOD["space"] + "\n  constraints: ['z >= 1']"),
+     "unknown dimension 'z'", 6),
+    ("constraint-non-linear", recipe(space=GOOD["space"] + "\n  constraints: ['x * x >= 0.1']"), "not linear", 6),
+    ("constraint-syntax", recipe(space=GOOD["space"] + "\n  constraints: ['x >= >= 1']"), "cannot parse", 6),
+    ("constraint-infeasible", recipe(space=GOOD["space"] + "\n  constraints: ['x >= 2']"),
+     "no parameter set satisfies the constraints", 6),
+    ("output-unknown-field", recipe() + "output: 'results/{user}'\n", "output may use fields", 8),
+    ("name-with-slash", recipe(name="name: a/b"), "should match pattern", 1),
+]
+
+
+def invoke(args):
+    return CliRunner().invoke(app, args)
+
+
+@pytest.mark.parametrize("case_id, content, fragment, line", CORPUS, ids=[c[0] for c in CORPUS])
+def test_malformed_recipe(tmp_path, monkeypatch, case_id, content, fragment, line):
+    monkeypatch.chdir(tmp_path)
+    path = tmp_path / f"{case_id}.yaml"
+    path.write_text(content)
+    for command in (["validate", str(path)], ["run", str(path)]):
+        result = invoke(command)
+        assert result.exit_code == 2, result.output + result.stderr
+        where = f"{path}:{line}:" if line else f"{path}:"
+        assert where in result.stderr and fragment in result.stderr, result.stderr
+        assert "Traceback" not in result.stderr + result.output
+        assert len(result.stderr.splitlines()) <= 24
+    assert not (tmp_path / "results").exists()
+
+
+def test_corpus_is_at_least_thirty_kinds():
+    assert len(CORPUS) + 4 >= 30  # plus the file-system cases below
+
+
+def test_non_utf8_file(tmp_path):
+    path = tmp_path / "latin1.yaml"
+    path.write_bytes("name: caf\xe9\n".encode("latin-1"))
+    result = invoke(["validate", str(path)])
+    assert result.exit_code == 2 and "not UTF-8" in result.stderr and str(path) in result.stderr
+
+
+def test_oversized_file(tmp_path):
+    path = tmp_path / "huge.yaml"
+    path.write_text("# " + "x" * (1 << 20) + "\n")
+    result = invoke(["validate", str(path)])
+    assert result.exit_code == 2 and "larger than 1024 KiB" in result.stderr
+
+
+def test_a_directory(tmp_path):
+    result = invoke(["run", str(tmp_path)])
+    assert result.exit_code == 2 and "is a directory" in result.stderr
+
+
+def test_a_missing_file(tmp_path):
+    result = invoke(["run", str(tmp_path / "nope.yaml")])
+    assert result.exit_code == 2 and "no such file" in result.stderr and "nope.yaml" in result.stderr
+
+
+def test_debug_shows_the_traceback(tmp_path):
+    path = tmp_path / "bad.yaml"
+    path.write_text(recipe() + "seeds: 1\n")
+    result = invoke(["--debug", "validate", str(path)])
+    assert result.exit_code == 2 and "Traceback" in result.stderr
+
+
+def test_every_problem_is_reported_at_once_in_file_order(tmp_path):
+    path = tmp_path / "many.yaml"
+    path.write_text(recipe(budget="budget: {trials: 0}") + "seeds: 3\nmeasure: {repeats: 0}\n")
+    result = invoke(["validate", str(path)])
+    lines = result.stderr.splitlines()
+    assert [int(line.split(":")[2]) for line in lines] == [7, 8, 9]

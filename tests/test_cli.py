@@ -1,0 +1,175 @@
+import csv
+import json
+from importlib.metadata import EntryPoint
+
+import pytest
+from typer.testing import CliRunner
+
+from gaitctl import registry
+from gaitctl.cli import app
+from gaitctl.runlog import LOG_NAME, read_log
+
+from conftest import BASIC, ROOT
+
+
+def invoke(*args):
+    return CliRunner().invoke(app, [str(a) for a in args])
+
+
+def test_run_then_report_in_every_format(tmp_path, write):
+    recipe = write(BASIC + "confirm: {repeats: 3}\n")
+    result = invoke("run", recipe, "--output", tmp_path / "run")
+    assert result.exit_code == 0, result.stderr
+    assert "end completed" in result.output and "\x1b[" not in result.output
+    data = json.loads(invoke("report", tmp_path / "run", "--format", "json").stdout)
+    (summary,) = data["runs"]
+    records = read_log(tmp_path / "run" / LOG_NAME).records
+    best = max((r for r in records if r["type"] == "trial"), key=lambda r: r["score"])
+    assert summary["trials"] == 12 and summary["best"]["score"] == best["score"]
+    assert summary["best"]["params"] == best["params"] and summary["confirm"]["n"] == 3
+    md = invoke("report", tmp_path / "run", "--format", "md").stdout
+    assert md.startswith("| run |") and "x=" in md and " mm" in md
+    rows = list(csv.DictReader(invoke("report", tmp_path / "run", "--format", "csv").stdout.splitlines()))
+    assert float(rows[0]["best_score"]) == best["score"] and rows[0]["x"] == str(best["params"]["x"])
+    table = invoke("report", tmp_path / "run")
+    assert table.exit_code == 0 and "random" in table.output
+    png = tmp_path / "run" / "report" / "basic-run-learning-curve.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_report_out_dir_gets_tables_and_figures(tmp_path, basic_recipe):
+    invoke("run", basic_recipe, "--output", tmp_path / "a", "-q")
+    invoke("run", basic_recipe, "--output", tmp_path / "b", "--seed", 9, "-q")
+    result = invoke("report", tmp_path / "a", tmp_path / "b", "--out", tmp_path / "out", "--format", "md")
+    assert result.exit_code == 0, result.stderr
+    assert {p.name for p in (tmp_path / "out").iterdir()} == {
+        "report.md", "report.csv", "report.json", "basic-a-learning-curve.png", "basic-b-learning-curve.png"}
+    assert len(json.loads((tmp_path / "out" / "report.json").read_text())["runs"]) == 2
+
+
+def test_report_of_a_non_run_is_bad_input(tmp_path):
+    result = invoke("report", tmp_path)
+    assert result.exit_code == 2 and "not a run directory" in result.stderr
+
+
+def test_report_warns_about_a_damaged_tail_and_reports_the_prefix(tmp_path, basic_recipe):
+    invoke("run", basic_recipe, "--output", tmp_path / "run", "-q")
+    with open(tmp_path / "run" / LOG_NAME, "ab") as fh:
+        fh.write(b'{"seq": 99, "torn')
+    result = invoke("report", tmp_path / "run", "--format", "json")
+    assert result.exit_code == 0 and "damaged record" in result.stderr
+    assert json.loads(result.stdout)["runs"][0]["trials"] == 12
+
+
+def test_seed_override_and_default_output(tmp_path, monkeypatch, basic_recipe):
+    monkeypatch.chdir(tmp_path)
+    assert invoke("run", basic_recipe, "--seed", 77, "-q").exit_code == 0
+    header = read_log(tmp_path / "results" / "basic" / "seed-77" / LOG_NAME).records[0]
+    assert header["seed"] == 77
+
+
+def test_run_twice_needs_resume(tmp_path, basic_recipe):
+    invoke("run", basic_recipe, "--output", tmp_path / "run", "-q")
+    again = invoke("run", basic_recipe, "--output", tmp_path / "run")
+    assert again.exit_code == 2 and "--resume" in again.stderr
+    resumed = invoke("run", basic_recipe, "--output", tmp_path / "run", "--resume")
+    assert resumed.exit_code == 0 and "already complete" in resumed.output
+
+
+def test_resume_of_an_empty_directory_says_how_to_start(tmp_path):
+    result = invoke("resume", tmp_path)
+    assert result.exit_code == 2 and "gaitctl run RECIPE" in result.stderr
+
+
+def test_resume_with_a_time_stamped_output_needs_an_explicit_directory(tmp_path, write):
+    recipe = write(BASIC + "output: 'results/{name}-{time}'\n")
+    result = invoke("run", recipe, "--resume")
+    assert result.exit_code == 2 and "--output" in result.stderr
+
+
+def test_validate_summarises_the_millirobot_space():
+    result = invoke("validate", ROOT / "recipes" / "millirobot_space.yaml")
+    assert result.exit_code == 0, result.stderr
+    assert "parameter sets: 203,520" in result.output
+    assert "B_max (mT): 8 values, 5 .. 12" in result.output
+    assert "f (Hz): 16 values, 0.5 .. 20" in result.output
+    assert "constraint: alpha2 - alpha1 >= 3" in result.output
+
+
+def test_every_shipped_recipe_validates():
+    recipes = sorted((ROOT / "recipes").glob("*.yaml"))
+    assert recipes
+    result = invoke("validate", *recipes)
+    assert result.exit_code == 0, result.stderr
+
+
+def test_schema_lists_component_options():
+    schema = json.loads(invoke("schema").output)
+    robots = schema["properties"]["robot"]["oneOf"]
+    function = next(r for r in robots if r["properties"]["kind"]["const"] == "function")
+    assert {"target", "noise_std"} <= set(function["properties"]) and function["additionalProperties"] is False
+    assert schema["additionalProperties"] is False
+    assert "B_max" not in json.dumps(schema)
+
+
+def test_version():
+    result = invoke("--version")
+    assert result.exit_code == 0 and result.output.startswith("gaitctl ")
+
+
+@pytest.fixture
+def plugin(monkeypatch):
+    entries = [EntryPoint("centre", "helpers:CentreSearch.Impl", "gaitctl.optimisers"),
+               EntryPoint("broken", "no_such_module:Thing", "gaitctl.optimisers")]
+    monkeypatch.setattr(registry, "entry_points", lambda group: [e for e in entries if e.group == group])
+    registry._table.cache_clear()
+    yield
+    registry._table.cache_clear()
+
+
+def test_entry_point_plugins_are_registered_lazily(plugin, tmp_path, write):
+    assert {"centre", "broken", "random"} <= set(registry.names("optimisers"))
+    recipe = write(BASIC.replace("kind: random", "kind: centre"))
+    assert invoke("run", recipe, "--output", tmp_path / "run", "-q").exit_code == 0
+    first = next(r for r in read_log(tmp_path / "run" / LOG_NAME).records if r["type"] == "trial")
+    assert first["params"] == {"x": 0.5, "y": 0.5}
+    assert invoke("schema").exit_code == 0  # the broken plugin does not break the schema
+
+
+def test_import_csv_groups_repeats_and_feeds_report(tmp_path, basic_recipe):
+    table = tmp_path / "past.csv"
+    table.write_text("x,y,score,temperature\n0.5,0.5,1.0,21\n0.5,0.5,1.2,22\n0.25,0.1,0.3,21\n")
+    result = invoke("import", "csv", table, "--recipe", basic_recipe, "--output", tmp_path / "imported")
+    assert result.exit_code == 0, result.stderr
+    assert "imported 3 rows as 2 trials" in result.output
+    records = read_log(tmp_path / "imported" / LOG_NAME).records
+    trials = [r for r in records if r["type"] == "trial"]
+    assert trials[0]["score"] == pytest.approx(1.1) and len(trials[0]["repeats"]) == 2
+    assert trials[0]["repeats"][1]["observations"] == {"temperature": 22.0}
+    assert trials[0]["source_lines"] == [2, 3]
+    assert records[0]["imported"]["rows"] == 3 and len(records[0]["imported"]["sha256"]) == 64
+    summary = json.loads(invoke("report", tmp_path / "imported", "--format", "json").stdout)["runs"][0]
+    assert summary["best"]["params"] == {"x": 0.5, "y": 0.5}
+
+
+def test_import_csv_reports_every_bad_row_and_writes_nothing(tmp_path, basic_recipe):
+    table = tmp_path / "past.csv"
+    table.write_text("x,y,score\n0.5,0.5,1.0\n0.5,0.55,1.0\nfoo,0.5,1\n0.1,0.1,0.2\n0.5,0.5,nan\n2,0.5,1\n")
+    result = invoke("import", "csv", table, "--recipe", basic_recipe, "--output", tmp_path / "imported")
+    assert result.exit_code == 2
+    lines = result.stderr.splitlines()
+    assert [line.split(":")[2] for line in lines] == ["3", "4", "5", "6", "7"]
+    assert "'0.55' is not a value of y" in lines[0] and "violates constraint" in lines[2]
+    assert not (tmp_path / "imported").exists()
+    skipped = invoke("import", "csv", table, "--recipe", basic_recipe, "--output", tmp_path / "imported",
+                     "--skip-bad")
+    assert skipped.exit_code == 0 and skipped.stderr.count("skipped:") == 5
+    header = read_log(tmp_path / "imported" / LOG_NAME).records[0]
+    assert len(header["imported"]["skipped"]) == 5
+
+
+def test_import_csv_needs_every_parameter_column(tmp_path, basic_recipe):
+    table = tmp_path / "past.csv"
+    table.write_text("x,score\n0.5,1\n")
+    result = invoke("import", "csv", table, "--recipe", basic_recipe, "--output", tmp_path / "imported")
+    assert result.exit_code == 2 and "missing column(s) y" in result.stderr and ":1:" in result.stderr

@@ -1,0 +1,61 @@
+"""Every registered optimiser passes the optimiser contract; built-in robots the robot one."""
+
+import pytest
+
+from gaitctl import registry
+from gaitctl.testing import OptimiserContract, RobotContract
+
+OPTIONS: dict[str, dict] = {}  # per-kind options for kinds whose defaults do not suffice
+
+
+@pytest.mark.parametrize("kind", registry.names("optimisers"))
+@pytest.mark.parametrize("check", [name for name in dir(OptimiserContract) if name.startswith("test_")])
+def test_every_registered_optimiser_meets_the_contract(kind, check):
+    contract = type(f"Contract_{kind}", (OptimiserContract,), {"kind": kind, "options": OPTIONS.get(kind, {})})()
+    getattr(contract, check)()
+
+
+class TestFunctionRobot(RobotContract):
+    kind = "function"
+    options = {"target": "helpers:noisy", "noise_std": 0.1}
+    space_spec = {"dimensions": {"x": {"low": 0, "high": 1}, "y": {"low": 0, "high": 1, "step": 0.5}}}
+
+
+def test_the_contract_catches_a_nondeterministic_optimiser(monkeypatch):
+    import numpy as np
+
+    from gaitctl.optimisers.random_search import RandomSearch
+
+    hidden = np.random.default_rng()
+    monkeypatch.setattr(RandomSearch, "ask", lambda self, rng: self.space.sample(hidden))
+    contract = type("C", (OptimiserContract,), {"kind": "random"})()
+    with pytest.raises(AssertionError, match="not deterministic"):
+        contract.test_same_seed_gives_same_sequence()
+
+
+def test_the_contract_catches_an_optimiser_that_ignores_constraints(monkeypatch):
+    from gaitctl.optimisers.random_search import RandomSearch
+
+    monkeypatch.setattr(RandomSearch, "ask", lambda self, rng: self.space.decode(rng.random(len(self.space.free))))
+    contract = type("C", (OptimiserContract,), {"kind": "random"})()
+    with pytest.raises(AssertionError, match="violates constraint"):
+        contract.test_stays_inside_space_and_constraints()
+
+
+def test_the_contract_catches_an_optimiser_that_does_not_search(monkeypatch):
+    from gaitctl.optimisers.random_search import RandomSearch
+
+    worst = {}
+
+    def stuck(self, rng):
+        if id(self.space) not in worst:
+            rng0 = np.random.default_rng(0)
+            worst[id(self.space)] = min((self.space.sample(rng0) for _ in range(300)),
+                                        key=lambda p: -np.abs(self.space.encode(p) - 0.5).sum())
+        return worst[id(self.space)]
+
+    import numpy as np
+    monkeypatch.setattr(RandomSearch, "ask", stuck)
+    contract = type("C", (OptimiserContract,), {"kind": "random"})()
+    with pytest.raises(AssertionError, match="blind guess"):
+        contract.test_beats_nothing_at_all_on_a_smooth_bump()
