@@ -28,6 +28,7 @@ LOG_NAME = "log.jsonl"
 LOCK_NAME = ".lock"
 ARTIFACTS = "artifacts"
 QUARANTINE = "quarantine"
+_CRC_KEY = b',"crc":'
 
 
 def _jsonable(value: Any) -> Any:
@@ -55,13 +56,23 @@ def encode_record(record: dict[str, Any]) -> bytes:
 
 
 def decode_record(line: bytes) -> dict[str, Any]:
-    """The record on one line (without its trailing newline); ValueError if it is damaged."""
-    record = json.loads(line, parse_constant=_reject_constant)
-    if not isinstance(record, dict) or not isinstance(record.get("crc"), int):
+    """The record on one line (without its trailing newline); ValueError if it is damaged.
+
+    The CRC covers the exact bytes written, so it is checked before any JSON is parsed.
+    """
+    cut = line.rfind(_CRC_KEY)
+    if cut < 0 or not line.endswith(b"}"):
         raise ValueError("not a record")
-    crc = record.pop("crc")
-    if zlib.crc32(canonical(record).encode()) != crc:
+    body = line[:cut] + b"}"
+    try:
+        crc = int(line[cut + len(_CRC_KEY):-1])
+    except ValueError:
+        raise ValueError("not a record") from None
+    if zlib.crc32(body) != crc:
         raise ValueError("CRC mismatch")
+    record = json.loads(body, parse_constant=_reject_constant)
+    if not isinstance(record, dict):
+        raise ValueError("not a record")
     return record
 
 
