@@ -93,7 +93,8 @@ class RichObserver(PlainObserver):
 
     def record(self, record: dict[str, Any], progress: Progress) -> None:
         if self.task is not None:
-            best = f"best {progress.best['score']:.4g}" if progress.best else ""
+            best = (f"best {progress.best['score']:.4g} at {format_params(progress.best['params'], self.space)}"
+                    if progress.best else "")
             self.bar.update(self.task, completed=progress.finished, best=best)
         super().record(record, progress)
         if record["type"] == "end":

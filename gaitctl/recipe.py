@@ -109,11 +109,12 @@ class Recipe(_Section):
 class Resolved:
     """A component class and its validated options."""
 
+    kind: str
     cls: type
     config: BaseModel
 
-    def as_dict(self, kind: str) -> dict[str, Any]:
-        return {"kind": kind, **self.config.model_dump(mode="json")}
+    def as_dict(self) -> dict[str, Any]:
+        return {"kind": self.kind, **self.config.model_dump(mode="json")}
 
 
 @dataclass(frozen=True)
@@ -131,7 +132,7 @@ class Experiment:
         """The recipe with every default filled in: what the run log's header records."""
         data = self.recipe.model_dump(mode="json", exclude={"robot", "tracker", "optimiser"})
         for name in ("robot", "tracker", "optimiser"):
-            data[name] = getattr(self, name).as_dict(getattr(self.recipe, name).kind)
+            data[name] = getattr(self, name).as_dict()
         return data
 
     def hash(self) -> str:
@@ -167,7 +168,7 @@ def experiment_from(doc: Document) -> Experiment:
         parts[name] = _component(doc, name, space, problems)
     robot, tracker = parts["robot"], parts["tracker"]
     if robot and tracker and getattr(tracker.cls, "needs_truth", False) and not robot.cls.provides_truth:
-        problems.append(doc.problem(("tracker", "kind"), f"tracker {doc.data['tracker']['kind']!r} reads a "
+        problems.append(doc.problem(("tracker", "kind"), f"tracker {tracker.kind!r} reads a "
                                     "simulator's ground truth, but this robot has none; choose a tracker that measures the rig"))
     if problems or recipe is None or space is None:
         raise InputError(_unique(problems))
@@ -212,7 +213,7 @@ def _component(doc: Document, name: str, space: ParameterSpace | None, problems:
         return None
     if space is not None:
         problems.extend(doc.problem((name, *loc), message) for loc, message in cls.check(config, space))
-    return Resolved(cls, config)
+    return Resolved(raw["kind"], cls, config)
 
 
 def _pydantic_problems(doc: Document, exc: ValidationError, model: type[BaseModel], prefix: tuple = ()) -> list[Problem]:

@@ -156,6 +156,7 @@ class _Session:
             except Aborted as exc:
                 return self._end("aborted", str(exc), exc.exit_code)
             except InterventionRequired as exc:
+                self.append("event", event="pause", reason=str(exc))
                 return self._end("paused", str(exc), EXIT_FAILURE)
             except BaseException as exc:
                 self._end("failed", f"{type(exc).__name__}: {exc}", EXIT_FAILURE)
@@ -218,6 +219,7 @@ class _Session:
                           trial=pending.trial, attempt=pending.attempt)
         except RobotFault as fault:
             rig.safe_state()
+            self.append("event", durable=False, event="fault", trial=pending.trial, reason=str(fault))
             final = pending.faults + 1 > self.recipe.measure.max_retry
             status = TrialStatus.ABANDONED if final else TrialStatus.FAILED
             record = self.append("trial", **common, status=status.value, cause="fault", reason=str(fault),
@@ -270,6 +272,7 @@ class _Session:
                               trial=best["trial"], attempt=0, repeats=1)
             except RobotFault as fault:
                 rig.safe_state()
+                self.append("event", durable=False, event="fault", trial=best["trial"], reason=str(fault))
                 reasons.append(str(fault))
                 faults += 1
                 if faults > self.recipe.measure.max_retry:

@@ -173,3 +173,14 @@ def test_import_csv_needs_every_parameter_column(tmp_path, basic_recipe):
     table.write_text("x,score\n0.5,1\n")
     result = invoke("import", "csv", table, "--recipe", basic_recipe, "--output", tmp_path / "imported")
     assert result.exit_code == 2 and "missing column(s) y" in result.stderr and ":1:" in result.stderr
+
+
+def test_a_second_runner_on_a_busy_directory_exits_75_at_once(tmp_path, basic_recipe):
+    from gaitctl.runlog import RunLog
+
+    holder = RunLog.open(tmp_path / "run")
+    try:
+        result = invoke("run", basic_recipe, "--output", tmp_path / "run", "--resume")
+    finally:
+        holder.close()
+    assert result.exit_code == 75 and "in use by another gaitctl process" in result.stderr

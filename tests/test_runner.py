@@ -116,6 +116,8 @@ def test_failed_attempts_are_retried_with_the_same_parameters(tmp_path, write):
         (i, a, s) for i in range(4) for a, s in ((1, "failed"), (2, "completed"))]
     for failed, done in zip(log[::2], log[1::2]):
         assert failed["params"] == done["params"] and failed["reason"] == "link dropped"
+    faults = [r for r in records(tmp_path / "run", "event") if r["event"] == "fault"]
+    assert [r["trial"] for r in faults] == [0, 1, 2, 3]
 
 
 def test_trials_that_keep_faulting_are_abandoned_and_count_against_the_budget(tmp_path, write):
