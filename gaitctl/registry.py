@@ -25,6 +25,7 @@ GROUPS = ("optimisers", "robots", "trackers")
 _BUILTIN: dict[str, dict[str, str]] = {
     "optimisers": {
         "random": "gaitctl.optimisers.random_search:RandomSearch",
+        "bayesian": "gaitctl.optimisers.bayesian:BayesianOptimisation",
     },
     "robots": {
         "function": "gaitctl.robots.function:FunctionRobot",

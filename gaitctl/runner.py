@@ -74,46 +74,56 @@ def run(experiment: Experiment, run_dir: Path, *, resume: bool = False, force: b
     recipe changed since the run began and `force` is not set.
     """
     run_dir = Path(run_dir)
+    optimiser = experiment.build("optimiser", space=experiment.space, seed=experiment.recipe.seed)
+    described = {"kind": experiment.optimiser.kind, **optimiser.describe()}
     log = RunLog.open(run_dir)
     try:
         state = RunState.from_records(log.records)
         if state.header is None:
             if log.records:
                 raise RunStateError(f"{run_dir}/log.jsonl does not start with a header")
-            log.append("header", **provenance.header(experiment, run_dir))
+            log.append("header", **provenance.header(experiment, run_dir, optimiser=described))
             if log.recovered:
                 log.append("event", event="recovered", **log.recovered)
         else:
             if not resume:
                 raise RunStateError(f"{run_dir} already holds a run; continue it with --resume, "
                                     "or choose another directory with --output")
-            _check_same_recipe(experiment, state, log, force)
+            _check_unchanged(experiment, described, state, log, force)
             if log.recovered:
                 log.append("event", event="recovered", **log.recovered)
             if state.last_end and state.last_end["status"] == "completed" and state.recipe_hash == experiment.hash():
                 return RunResult(run_dir, "completed", "the run was already complete", EXIT_OK, state.best)
             log.append("event", event="resume")
-        return _Session(experiment, log, observer or RunObserver()).execute()
+        return _Session(experiment, optimiser, log, observer or RunObserver()).execute()
     finally:
         log.close()
 
 
-def _check_same_recipe(experiment: Experiment, state: RunState, log: RunLog, force: bool) -> None:
-    logged, current = state.recipe_hash, experiment.hash()
-    if logged == current:
+def _check_unchanged(experiment: Experiment, described: dict[str, Any], state: RunState, log: RunLog,
+                     force: bool) -> None:
+    """The recipe, and the inputs its optimiser read (such as prior runs), must be those the
+    run began with, unless forced; a forced change is logged and becomes the run's own."""
+    current = experiment.hash()
+    changed = []
+    if state.recipe_hash != current:
+        changed.append(f"the recipe (hash {state.recipe_hash[:12]} then, {current[:12]} now)")
+    logged = (state.forced or state.header).get("optimiser")
+    if logged is not None and logged != described:
+        changed.append("the optimiser's inputs (for example a prior run that has grown since)")
+    if not changed:
         return
     if not force:
-        raise RunStateError(f"the recipe differs from the one {log.run_dir} was started with "
-                            f"(hash {logged[:12]} then, {current[:12]} now); resume with --force to "
-                            "continue under the new recipe (logged)")
-    log.append("event", event="force", reason="recipe changed", previous_hash=logged, recipe_hash=current,
-               recipe=experiment.resolved())
+        raise RunStateError(f"{' and '.join(changed)} differ from those {log.run_dir} was started with; "
+                            "resume with --force to continue under the new ones (logged)")
+    log.append("event", event="force", reason="; ".join(changed), previous_hash=state.recipe_hash,
+               recipe_hash=current, recipe=experiment.resolved(), optimiser=described)
 
 
 class _Session:
     """One process's stretch of a run: from opening the log to its end record."""
 
-    def __init__(self, experiment: Experiment, log: RunLog, observer: RunObserver):
+    def __init__(self, experiment: Experiment, optimiser: Optimiser, log: RunLog, observer: RunObserver):
         self.experiment = experiment
         self.recipe = experiment.recipe
         self.space = experiment.space
@@ -123,7 +133,7 @@ class _Session:
         self.state = RunState.from_records(log.records)
         self.started = time.monotonic()
         self.elapsed_before = self.state.elapsed
-        self.optimiser: Optimiser = experiment.build("optimiser", space=self.space, seed=self.recipe.seed)
+        self.optimiser = optimiser
 
     # -- bookkeeping -----------------------------------------------------------------------
     def append(self, type: str, *, durable: bool = True, **fields: Any) -> dict[str, Any]:

@@ -302,6 +302,20 @@ class ParameterSpace:
         levels = [np.asarray(level, dtype=float) for level in self._levels]
         return np.stack([levels[i][index[:, i]] for i in range(len(self.names))], axis=1)
 
+    def levels(self) -> list[np.ndarray]:
+        """Values of each dimension as floats, in dimension order (numeric grids only)."""
+        return [np.asarray(level, dtype=float) for level in self._levels]
+
+    def row(self, params: dict[str, Any]) -> int | None:
+        """Index of `params` among the feasible grid points, or None if it is not one."""
+        try:
+            index = [self.dimensions[n].values().index(params[n]) for n in self.names]
+        except (KeyError, ValueError):
+            return None
+        flat = np.ravel_multi_index(index, tuple(len(level) for level in self._levels))
+        position = int(np.searchsorted(self._feasible, flat))
+        return position if position < self._feasible.size and self._feasible[position] == flat else None
+
     def point(self, row: int) -> dict[str, Value]:
         """Parameters of feasible grid point number `row`."""
         shape = tuple(len(level) for level in self._levels)

@@ -98,7 +98,7 @@ def test_starting_over_an_existing_run_is_refused(tmp_path, basic_recipe):
 def test_changed_recipe_is_refused_unless_forced(tmp_path, write, basic_recipe):
     run(load_recipe(basic_recipe), tmp_path / "run")
     bigger = load_recipe(write(BASIC.replace("trials: 12", "trials: 15"), "bigger.yaml"))
-    with pytest.raises(RunStateError, match="--force"):
+    with pytest.raises(RunStateError, match="the recipe .* --force"):
         run(bigger, tmp_path / "run", resume=True)
     result = run(bigger, tmp_path / "run", resume=True, force=True)
     assert result.status == "completed" and len(trials(tmp_path / "run")) == 15

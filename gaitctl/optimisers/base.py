@@ -57,6 +57,11 @@ class Optimiser(Component, ABC):
     def tell(self, trial: FinishedTrial) -> None:
         self.history.append(trial)
 
+    def describe(self) -> dict[str, Any]:
+        """What the run's header should record of this optimiser (resolved hyperparameters,
+        the runs it learnt from and their checksums). JSON-serialisable."""
+        return {}
+
     def stop_reason(self) -> str | None:
         """Why the strategy wants to stop before the budget is spent, or None."""
         return None

@@ -1,0 +1,193 @@
+"""GP Bayesian optimisation with expected improvement over a discrete grid (millirobot paper,
+section III): squared-exponential kernel, hyperparameters by the paper's rules, log-EI
+maximised over every feasible point, a prior mean transferred from earlier runs, and staged
+exploration for generating that prior."""
+
+from __future__ import annotations
+
+from typing import Any, Union
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from ..errors import InputError
+from ..gp import GridGP, log_expected_improvement
+from ..space import ParameterSpace, Value
+from ..trial import FinishedTrial, TrialStatus
+from .base import Optimiser
+from .priors import max_repeat_variance, read_run, transferred_prior
+
+
+class _Options(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class FromRepeats(_Options):
+    from_repeats: str = Field(description="run directory whose largest repeat variance is the noise variance")
+
+
+class FromRuns(_Options):
+    from_runs: list[str] = Field(min_length=1, description="run directories whose GP posterior mean is the prior")
+
+
+class Stage(_Options):
+    fix: dict[str, Value] = Field(default_factory=dict, description="dimensions held at a value in this stage")
+    trials: int = Field(ge=1, description="most trials in this stage")
+    converge_after: int | None = Field(3, ge=2, description="end the stage when the same point is proposed this many times in a row")
+
+
+class BayesianConfig(_Options):
+    xi: float = Field(0.1, ge=0, description="EI exploration margin (paper: 0.1)")
+    length_scales: Union[float, dict[str, float], None] = Field(
+        None, description="per dimension; default a quarter of each dimension's range")
+    signal_variance: float | None = Field(None, gt=0, description="default half the body length")
+    body_length: float = Field(3.7, gt=0, description="robot body length (mm), for the signal-variance rule")
+    noise_variance: Union[float, FromRepeats] = Field(0.1444, description="a number, or {from_repeats: RUN_DIR}")
+    prior_mean: Union[float, FromRuns] = Field(0.0, description="a number, or {from_runs: [RUN_DIR, ...]}")
+    initial: list[dict[str, Value]] = Field(default_factory=list, description="parameter sets evaluated first")
+    initial_repeats: int = Field(1, ge=1, description="trials of each initial set")
+    stages: list[Stage] = Field(default_factory=list, description="staged exploration; empty: the full space")
+    fit_hyperparameters: bool = Field(False, description="refit kernel hyperparameters by marginal likelihood")
+
+
+def grid_gp(space: ParameterSpace, length_scales: list[float], signal_variance: float, noise_variance: float,
+            prior: np.ndarray | float) -> GridGP:
+    return GridGP(space.levels(), space._feasible, np.asarray(length_scales), signal_variance, noise_variance, prior)
+
+
+class BayesianOptimisation(Optimiser):
+    Config = BayesianConfig
+
+    @classmethod
+    def check(cls, config: BayesianConfig, space: ParameterSpace) -> list[tuple[tuple, str]]:
+        if not space.is_discrete or not all(d.is_numeric for d in space.dimensions.values()):
+            return [((), "bayesian optimisation needs a discrete numeric space (stepped, piecewise, numeric "
+                          "choices or fixed dimensions)")]
+        problems = []
+        if isinstance(config.length_scales, dict):
+            unknown = set(config.length_scales) - set(space.names)
+            missing = set(space.names) - set(config.length_scales)
+            if unknown or missing:
+                problems.append((("length_scales",), f"give every dimension; unknown {sorted(unknown)}, "
+                                                     f"missing {sorted(missing)}"))
+        for i, params in enumerate(config.initial):
+            problem = space.violation(params)
+            if problem:
+                problems.append((("initial", i), problem))
+        for i, stage in enumerate(config.stages):
+            problems += [(("stages", i, "fix", name), f"{value!r} is not a value of {name}")
+                         for name, value in stage.fix.items()
+                         if name not in space.dimensions or not space.dimensions[name].contains(value)]
+        sources = []
+        if isinstance(config.noise_variance, FromRepeats):
+            sources.append((("noise_variance", "from_repeats"), config.noise_variance.from_repeats))
+        if isinstance(config.prior_mean, FromRuns):
+            sources += [(("prior_mean", "from_runs", i), p) for i, p in enumerate(config.prior_mean.from_runs)]
+        for loc, path in sources:
+            try:
+                read_run(path)
+            except InputError as exc:
+                problems.append((loc, f"{exc.problems[0].message} at {path!r}; produce it first"))
+        return problems
+
+    def __init__(self, config: BayesianConfig | None = None, *, space: ParameterSpace, seed: int = 0):
+        super().__init__(config, space=space, seed=seed)
+        c = self.config
+        levels = space.levels()
+        if isinstance(c.length_scales, dict):
+            scales = [c.length_scales[n] for n in space.names]
+        elif c.length_scales is not None:
+            scales = [c.length_scales] * len(space.names)
+        else:  # paper: a quarter of each dimension's range (fixed dimensions: any positive value)
+            scales = [(lv[-1] - lv[0]) / 4 if lv[-1] > lv[0] else 1.0 for lv in levels]
+        self.length_scales = dict(zip(space.names, map(float, scales)))
+        self.signal_variance = c.signal_variance if c.signal_variance is not None else c.body_length / 2
+        self.noise_variance = (max_repeat_variance(c.noise_variance.from_repeats)
+                               if isinstance(c.noise_variance, FromRepeats) else float(c.noise_variance))
+        if isinstance(c.prior_mean, FromRuns):
+            self.prior, self.prior_sources = transferred_prior(c.prior_mean.from_runs, space)
+        else:
+            self.prior, self.prior_sources = np.full(space.grid_size(), float(c.prior_mean)), None
+        self.gp = self._new_gp(self.length_scales, self.signal_variance, self.noise_variance)
+        self._excluded = np.zeros(space.grid_size(), dtype=bool)
+        self._initial = [p for p in c.initial for _ in range(c.initial_repeats)]
+        self._stage, self._in_stage, self._stage_proposals = 0, 0, []
+        self._masks: dict[int, np.ndarray] = {}
+
+    def _new_gp(self, scales: dict[str, float], signal: float, noise: float) -> GridGP:
+        return grid_gp(self.space, [scales[n] for n in self.space.names], signal, noise, self.prior)
+
+    def describe(self) -> dict[str, Any]:
+        prior = {"sources": self.prior_sources} if self.prior_sources else float(self.config.prior_mean)
+        return {"hyperparameters": {
+            "length_scales": self.length_scales, "signal_variance": self.signal_variance,
+            "noise_variance": self.noise_variance, "xi": self.config.xi, "prior_mean": prior}}
+
+    # -- ask / tell ------------------------------------------------------------------------
+    def ask(self, rng: np.random.Generator) -> dict[str, Any]:
+        told = len(self.history)
+        if told < len(self._initial):
+            return dict(self._initial[told])
+        gp = self._fitted_gp() if self.config.fit_hyperparameters else self.gp
+        candidates = self._stage_mask() & ~self._excluded
+        if not candidates.any():
+            candidates = ~self._excluded
+        best = float(np.max(gp.y)) if gp.n else float(np.max(self.prior))
+        score = log_expected_improvement(gp.mean, gp.variance, best, self.config.xi)
+        score[~candidates] = -np.inf
+        return self.space.point(int(np.argmax(score)))
+
+    def tell(self, trial: FinishedTrial) -> None:
+        is_initial = len(self.history) < len(self._initial)
+        super().tell(trial)
+        row = self.space.row(trial.params)
+        if trial.status is TrialStatus.COMPLETED:
+            self.gp.add(self.gp.points[row], trial.score, self.prior[row])
+        elif row is not None:
+            self._excluded[row] = True
+        if not is_initial and self._stage < len(self.config.stages):
+            self._advance_stage(trial.params)
+
+    def stop_reason(self) -> str | None:
+        if self.config.stages and self._stage >= len(self.config.stages):
+            return f"all {len(self.config.stages)} exploration stages finished"
+        return None
+
+    # -- stages ----------------------------------------------------------------------------
+    def _advance_stage(self, params: dict[str, Any]) -> None:
+        stage = self.config.stages[self._stage]
+        self._in_stage += 1
+        self._stage_proposals.append(params)
+        k = stage.converge_after
+        converged = k is not None and len(self._stage_proposals) >= k and all(
+            p == params for p in self._stage_proposals[-k:])
+        if converged or self._in_stage >= stage.trials:
+            self._stage, self._in_stage, self._stage_proposals = self._stage + 1, 0, []
+
+    def _stage_mask(self) -> np.ndarray:
+        if self._stage >= len(self.config.stages):
+            return np.ones(len(self._excluded), dtype=bool)
+        if self._stage not in self._masks:
+            mask = np.ones(len(self._excluded), dtype=bool)
+            for name, value in self.config.stages[self._stage].fix.items():
+                mask &= self.gp.points[:, self.space.names.index(name)] == float(value)
+            self._masks[self._stage] = mask
+        return self._masks[self._stage]
+
+    # -- hyperparameter fitting (an extension beyond the paper) ----------------------------
+    def _fitted_gp(self) -> GridGP:
+        if self.gp.n < 3:
+            return self.gp
+        from sklearn.gaussian_process import GaussianProcessRegressor
+        from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
+
+        scales = np.array([self.length_scales[n] for n in self.space.names])
+        kernel = (ConstantKernel(self.signal_variance, (1e-3, 1e3)) * RBF(scales, (1e-2 * scales, 1e2 * scales))
+                  + WhiteKernel(max(self.noise_variance, 1e-6), (1e-8, 1e2)))
+        residual = self.gp.y - self.gp._prior_at_x
+        fitted = GaussianProcessRegressor(kernel, alpha=1e-10).fit(self.gp.x, residual).kernel_
+        signal, rbf, white = fitted.k1.k1.constant_value, fitted.k1.k2.length_scale, fitted.k2.noise_level
+        gp = self._new_gp(dict(zip(self.space.names, np.atleast_1d(rbf).astype(float))), signal, white)
+        for x, y, m in zip(self.gp.x, self.gp.y, self.gp._prior_at_x):
+            gp.add(x, y, m)
+        return gp
