@@ -97,6 +97,7 @@ def run(
     if output is None and resume and any(f in experiment.recipe.output for f in ("{date}", "{time}")):
         raise InputError(f"{recipe}: output {experiment.recipe.output!r} names a new directory each time; "
                          "pass --output RUN_DIR to resume")
+    _prepare(experiment, quiet=quiet)
     _run(experiment, output or run_dir_for(experiment.recipe), resume=resume, force=force, quiet=quiet)
 
 
@@ -119,6 +120,30 @@ def resume(
         raise InputError(f"{run_dir}: no run log with a valid header here; start it with gaitctl run RECIPE "
                          f"--output {run_dir} --resume")
     _run(experiment_from(Document(str(log_path), state.recipe)), run_dir, resume=True, force=force, quiet=quiet)
+
+
+def _prepare(experiment, *, quiet: bool, seen: frozenset = frozenset()) -> None:
+    """Produce the runs this recipe reads (a prior, a noise estimate) that are not complete yet."""
+    from .progress import observer_for
+    from .recipe import load_recipe
+    from .runlog import LOG_NAME, read_log
+    from .runner import run as run_experiment
+    from .runstate import RunState
+
+    for run_dir, recipe in experiment.prerequisites():
+        state = RunState.from_records(read_log(Path(run_dir) / LOG_NAME).records)
+        if state.last_end is not None and state.last_end["status"] == "completed":
+            continue
+        if recipe in seen:
+            raise InputError(f"{recipe}: recipes that produce each other's runs form a cycle")
+        if not quiet:
+            typer.echo(f"{run_dir} is needed first; producing it: gaitctl run {recipe} --output {run_dir} --resume")
+        needed = load_recipe(recipe)
+        _prepare(needed, quiet=quiet, seen=seen | {recipe})
+        result = run_experiment(needed, Path(run_dir), resume=True, observer=observer_for(quiet))
+        if result.status != "completed":
+            raise _fail(f"error: {run_dir} ended {result.status} ({result.reason}); it is needed by this run",
+                        result.exit_code or EXIT_FAILURE)
 
 
 def _run(experiment, run_dir: Path, *, resume: bool, force: bool, quiet: bool) -> None:

@@ -131,6 +131,13 @@ class GridGP:
         self.y = np.append(self.y, y)
         self._prior_at_x = np.append(self._prior_at_x, prior_at_x)
 
+    def mean_at(self, x: np.ndarray, prior_at_x: float) -> float:
+        """Posterior mean at one point anywhere (on the grid or off it)."""
+        if not self.n:
+            return prior_at_x
+        alpha = solve_triangular(self._chol.T, self._beta, lower=False, check_finite=False)
+        return prior_at_x + float(self.kernel(self.x, np.asarray(x, dtype=float)[None, :])[:, 0] @ alpha)
+
     def full_posterior(self) -> tuple[np.ndarray, np.ndarray]:
         """Mean and variance recomputed from scratch (for checking the incremental path)."""
         if not self.n:

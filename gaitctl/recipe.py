@@ -7,13 +7,11 @@ through the registry and its options validated by the component's own `Config` m
 
 from __future__ import annotations
 
-import difflib
 import hashlib
 import json
 import re
 import statistics
 import string
-import typing
 from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
@@ -24,6 +22,7 @@ from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationEr
 from . import registry
 from .errors import InputError, Problem
 from .space import ConstraintError, ParameterSpace, SpaceSpec
+from .validation import validation_problems
 from .yamlsource import Document, load_yaml
 
 _OUTPUT_FIELDS = {"name", "seed", "date", "time"}
@@ -140,6 +139,10 @@ class Experiment:
         data = {k: v for k, v in self.resolved().items() if k not in _UNHASHED}
         return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
 
+    def prerequisites(self) -> list[tuple[str, str]]:
+        """(run directory, recipe) pairs that must hold complete runs before this one starts."""
+        return [p for part in (self.robot, self.tracker, self.optimiser) for p in part.cls.prerequisites(part.config)]
+
     def build(self, which: str, **kwargs: Any) -> Any:
         part: Resolved = getattr(self, which)
         return part.cls(part.config, **kwargs)
@@ -161,7 +164,7 @@ def experiment_from(doc: Document) -> Experiment:
     try:
         recipe = Recipe.model_validate(doc.data)
     except ValidationError as exc:
-        problems.extend(_pydantic_problems(doc, exc, Recipe))
+        problems.extend(validation_problems(doc, exc, Recipe))
     space = _space(doc, problems)
     parts: dict[str, Resolved | None] = {}
     for name in ("robot", "tracker", "optimiser"):
@@ -209,61 +212,11 @@ def _component(doc: Document, name: str, space: ParameterSpace | None, problems:
     try:
         config = cls.Config.model_validate(options)
     except ValidationError as exc:
-        problems.extend(_pydantic_problems(doc, exc, cls.Config, prefix=(name,)))
+        problems.extend(validation_problems(doc, exc, cls.Config, prefix=(name,)))
         return None
     if space is not None:
         problems.extend(doc.problem((name, *loc), message) for loc, message in cls.check(config, space))
     return Resolved(raw["kind"], cls, config)
-
-
-def _pydantic_problems(doc: Document, exc: ValidationError, model: type[BaseModel], prefix: tuple = ()) -> list[Problem]:
-    problems = []
-    for error in exc.errors():
-        loc = prefix + tuple(error["loc"])
-        kind = error["type"]
-        if kind == "extra_forbidden":
-            field = loc[-1]
-            allowed = _fields_at(model, tuple(error["loc"])[:-1])
-            close = difflib.get_close_matches(str(field), allowed, n=1)
-            hint = f"; did you mean {close[0]!r}?" if close else (f"; allowed: {', '.join(allowed)}" if allowed else "")
-            problems.append(doc.problem(loc, f"unknown field {field!r}{hint}", key=True))
-        elif kind == "missing":
-            problems.append(doc.problem(loc, f"missing required field {loc[-1]!r}"))
-        else:
-            message = error["msg"].removeprefix("Value error, ")
-            if "input" in error and "got" not in message and kind != "union_tag_invalid":
-                message += f"; found {_short(error['input'])}"
-            problems.append(doc.problem(loc, message))
-    return problems
-
-
-def _fields_at(model: Any, loc: tuple) -> list[str]:
-    """Field names of the model reached by walking `loc` (dict keys and list indices skipped)."""
-    current: Any = model
-    for part in loc:
-        current = _unwrap(current)
-        if isinstance(current, type) and issubclass(current, BaseModel):
-            if part in current.model_fields:
-                current = current.model_fields[part].annotation
-            continue
-        args = typing.get_args(current)
-        current = args[-1] if args else None
-    current = _unwrap(current)
-    if isinstance(current, type) and issubclass(current, BaseModel):
-        return list(current.model_fields)
-    return []
-
-
-def _unwrap(annotation: Any) -> Any:
-    while typing.get_origin(annotation) in (Annotated, typing.Union):
-        args = [a for a in typing.get_args(annotation) if a is not type(None)]
-        annotation = args[0]
-    return annotation
-
-
-def _short(value: Any, limit: int = 60) -> str:
-    text = repr(value)
-    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def _unique(problems: list[Problem]) -> list[Problem]:

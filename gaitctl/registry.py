@@ -26,9 +26,11 @@ _BUILTIN: dict[str, dict[str, str]] = {
     "optimisers": {
         "random": "gaitctl.optimisers.random_search:RandomSearch",
         "bayesian": "gaitctl.optimisers.bayesian:BayesianOptimisation",
+        "grid": "gaitctl.optimisers.grid_sweep:GridSweep",
     },
     "robots": {
         "function": "gaitctl.robots.function:FunctionRobot",
+        "millirobot": "gaitctl.robots.millirobot:Millirobot",
     },
     "trackers": {
         "sim": "gaitctl.trackers.sim:SimTracker",
@@ -51,6 +53,12 @@ class Component:
     @classmethod
     def check(cls, config: BaseModel, space: Any) -> list[tuple[tuple, str]]:
         """Problems with `config` that need more than its own fields: (field path, message)."""
+        return []
+
+    @classmethod
+    def prerequisites(cls, config: BaseModel) -> list[tuple[str, str]]:
+        """(run directory, recipe) pairs this component reads: the recipe produces the run
+        before this one starts when the directory holds no complete run."""
         return []
 
 

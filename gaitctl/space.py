@@ -92,7 +92,22 @@ class Continuous(_Dimension):
         return isinstance(value, (int, float)) and self.low <= value <= self.high
 
 
-class Stepped(_Dimension):
+class _Grid(_Dimension):
+    """A numeric grid; `extra_values` may be evaluated (a hand-tuned 11 Hz) but are not grid points."""
+
+    extra_values: list[float] = []
+
+    def contains(self, value: Any) -> bool:
+        return super().contains(value) or (not isinstance(value, bool) and value in self.extra_values)
+
+    def _check_extra(self) -> None:
+        values = self.values()
+        for extra in self.extra_values:
+            if not values[0] <= extra <= values[-1] or extra in self._value_set:
+                raise ValueError(f"extra value {extra} must lie inside {values[0]} .. {values[-1]} and off the grid")
+
+
+class Stepped(_Grid):
     low: float
     high: float
     step: float
@@ -100,6 +115,7 @@ class Stepped(_Dimension):
     @model_validator(mode="after")
     def _check(self) -> Stepped:
         _check_multiple(self.low, self.high, self.step)
+        self._check_extra()
         return self
 
     def _compute_values(self) -> list[Value]:
@@ -118,7 +134,7 @@ class Segment(BaseModel):
         return self
 
 
-class Piecewise(_Dimension):
+class Piecewise(_Grid):
     """Closed segments, each with its own step, joined in ascending order."""
 
     segments: list[Segment] = Field(min_length=1)
@@ -128,6 +144,7 @@ class Piecewise(_Dimension):
         for before, after in zip(self.segments, self.segments[1:]):
             if after.low < before.high:
                 raise ValueError(f"segments must ascend without overlap, but {after.low} < {before.high}")
+        self._check_extra()
         return self
 
     def _compute_values(self) -> list[Value]:

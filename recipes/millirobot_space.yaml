@@ -6,9 +6,9 @@
 # rotation spans at least 3 degrees, alpha2 - alpha1 >= 3 (2 degrees gives 205,184 and
 # 4 degrees 201,728), so that is the constraint used here.
 name: millirobot-space
-description: GP-BO search space of the magnetic soft millirobot (random search placeholder optimiser)
+description: GP-BO search space of the magnetic soft millirobot
 seed: 0
-robot: {kind: function, target: "gaitctl.functions:gaussian_bump"}
+robot: {kind: millirobot, replica: 1}
 space:
   dimensions:
     B_max: {low: 5, high: 12, step: 1, unit: mT, description: maximum field magnitude}
@@ -22,5 +22,5 @@ space:
     alpha2: {low: 40, high: 80, step: 1, unit: deg, description: field angle at the end of the rotation}
   constraints:
     - "alpha2 - alpha1 >= 3"
-optimiser: {kind: random}
+optimiser: {kind: bayesian, initial: [{B_max: 10, f: 12, alpha1: 30, alpha2: 60}]}
 budget: {trials: 20}

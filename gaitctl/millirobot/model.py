@@ -68,15 +68,15 @@ class Surface:
 REPLICAS = {
     1: Body("robot 1", natural_hz=16.0, damping=0.30, magnetisation=1.00, axis_deg=44.0,
             arch_gain=0.80, foot_ratio=1.15, roll_tilt=0.62),
-    2: Body("robot 2", natural_hz=14.0, damping=0.30, magnetisation=0.96, axis_deg=48.0,
+    2: Body("robot 2", natural_hz=14.5, damping=0.30, magnetisation=0.96, axis_deg=48.0,
             arch_gain=0.76, foot_ratio=0.95, roll_tilt=0.70),
-    3: Body("robot 3", natural_hz=20.0, damping=0.30, magnetisation=0.92, axis_deg=41.0,
+    3: Body("robot 3", natural_hz=17.5, damping=0.30, magnetisation=0.92, axis_deg=41.0,
             arch_gain=0.86, foot_ratio=1.25, roll_tilt=0.66),
 }
 
 SURFACES = {
     "smooth": Surface("smooth plexiglass"),
-    "rough": Surface("60-grit sandpaper", sharpness_scale=0.8, sink=0.68, trap_hazard=0.87, lift0=0.30,
+    "rough": Surface("60-grit sandpaper", sharpness_scale=0.8, sink=0.68, trap_hazard=0.34, lift0=0.43,
                      roughness_um=85.0),
 }
 

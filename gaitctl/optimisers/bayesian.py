@@ -15,19 +15,31 @@ from ..gp import GridGP, log_expected_improvement
 from ..space import ParameterSpace, Value
 from ..trial import FinishedTrial, TrialStatus
 from .base import Optimiser
-from .priors import max_repeat_variance, read_run, transferred_prior
+from .priors import TransferredPrior, best_parameters, constant_prior, max_repeat_variance, read_run, transferred_prior
 
 
 class _Options(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
 
+class RunSource(_Options):
+    run: str = Field(description="run directory")
+    recipe: str | None = Field(None, description="recipe that produces the run when it is missing")
+
+
+RunRef = Union[str, RunSource]
+
+
+def _run_path(ref: RunRef) -> str:
+    return ref if isinstance(ref, str) else ref.run
+
+
 class FromRepeats(_Options):
-    from_repeats: str = Field(description="run directory whose largest repeat variance is the noise variance")
+    from_repeats: RunRef = Field(description="run whose largest repeat variance is the noise variance")
 
 
 class FromRuns(_Options):
-    from_runs: list[str] = Field(min_length=1, description="run directories whose GP posterior mean is the prior")
+    from_runs: list[RunRef] = Field(min_length=1, description="runs whose GP posterior mean is the prior")
 
 
 class Stage(_Options):
@@ -45,6 +57,8 @@ class BayesianConfig(_Options):
     noise_variance: Union[float, FromRepeats] = Field(0.1444, description="a number, or {from_repeats: RUN_DIR}")
     prior_mean: Union[float, FromRuns] = Field(0.0, description="a number, or {from_runs: [RUN_DIR, ...]}")
     initial: list[dict[str, Value]] = Field(default_factory=list, description="parameter sets evaluated first")
+    initial_best_of: list[RunRef] = Field(default_factory=list,
+                                          description="also evaluate first the best parameters found across these runs")
     initial_repeats: int = Field(1, ge=1, description="trials of each initial set")
     stages: list[Stage] = Field(default_factory=list, description="staged exploration; empty: the full space")
     fit_hyperparameters: bool = Field(False, description="refit kernel hyperparameters by marginal likelihood")
@@ -78,17 +92,19 @@ class BayesianOptimisation(Optimiser):
             problems += [(("stages", i, "fix", name), f"{value!r} is not a value of {name}")
                          for name, value in stage.fix.items()
                          if name not in space.dimensions or not space.dimensions[name].contains(value)]
-        sources = []
-        if isinstance(config.noise_variance, FromRepeats):
-            sources.append((("noise_variance", "from_repeats"), config.noise_variance.from_repeats))
-        if isinstance(config.prior_mean, FromRuns):
-            sources += [(("prior_mean", "from_runs", i), p) for i, p in enumerate(config.prior_mean.from_runs)]
-        for loc, path in sources:
+        for loc, ref in _sources(config):
+            if isinstance(ref, RunSource) and ref.recipe is not None:
+                continue  # produced before the run starts if missing (see prerequisites)
             try:
-                read_run(path)
+                read_run(_run_path(ref))
             except InputError as exc:
-                problems.append((loc, f"{exc.problems[0].message} at {path!r}; produce it first"))
+                problems.append((loc, f"{exc.problems[0].message} at {_run_path(ref)!r}; produce that run first, "
+                                      "or name the recipe that does as {run: ..., recipe: ...}"))
         return problems
+
+    @classmethod
+    def prerequisites(cls, config: BayesianConfig) -> list[tuple[str, str]]:
+        return [(ref.run, ref.recipe) for _, ref in _sources(config) if isinstance(ref, RunSource) and ref.recipe]
 
     def __init__(self, config: BayesianConfig | None = None, *, space: ParameterSpace, seed: int = 0):
         super().__init__(config, space=space, seed=seed)
@@ -102,26 +118,26 @@ class BayesianOptimisation(Optimiser):
             scales = [(lv[-1] - lv[0]) / 4 if lv[-1] > lv[0] else 1.0 for lv in levels]
         self.length_scales = dict(zip(space.names, map(float, scales)))
         self.signal_variance = c.signal_variance if c.signal_variance is not None else c.body_length / 2
-        self.noise_variance = (max_repeat_variance(c.noise_variance.from_repeats)
+        self.noise_variance = (max_repeat_variance(_run_path(c.noise_variance.from_repeats))
                                if isinstance(c.noise_variance, FromRepeats) else float(c.noise_variance))
-        if isinstance(c.prior_mean, FromRuns):
-            self.prior, self.prior_sources = transferred_prior(c.prior_mean.from_runs, space)
-        else:
-            self.prior, self.prior_sources = np.full(space.grid_size(), float(c.prior_mean)), None
+        self.prior = (transferred_prior([_run_path(r) for r in c.prior_mean.from_runs], space)
+                      if isinstance(c.prior_mean, FromRuns) else constant_prior(c.prior_mean, space))
         self.gp = self._new_gp(self.length_scales, self.signal_variance, self.noise_variance)
         self._excluded = np.zeros(space.grid_size(), dtype=bool)
-        self._initial = [p for p in c.initial for _ in range(c.initial_repeats)]
+        starts = [*c.initial, *([best_parameters([_run_path(r) for r in c.initial_best_of])] if c.initial_best_of else [])]
+        self._initial = [p for p in starts for _ in range(c.initial_repeats)]
         self._stage, self._in_stage, self._stage_proposals = 0, 0, []
         self._masks: dict[int, np.ndarray] = {}
 
     def _new_gp(self, scales: dict[str, float], signal: float, noise: float) -> GridGP:
-        return grid_gp(self.space, [scales[n] for n in self.space.names], signal, noise, self.prior)
+        return grid_gp(self.space, [scales[n] for n in self.space.names], signal, noise, self.prior.at_grid)
 
     def describe(self) -> dict[str, Any]:
-        prior = {"sources": self.prior_sources} if self.prior_sources else float(self.config.prior_mean)
+        prior = {"sources": self.prior.sources} if isinstance(self.prior, TransferredPrior) else float(self.config.prior_mean)
         return {"hyperparameters": {
             "length_scales": self.length_scales, "signal_variance": self.signal_variance,
-            "noise_variance": self.noise_variance, "xi": self.config.xi, "prior_mean": prior}}
+            "noise_variance": self.noise_variance, "xi": self.config.xi, "prior_mean": prior},
+            "initial": self._initial}
 
     # -- ask / tell ------------------------------------------------------------------------
     def ask(self, rng: np.random.Generator) -> dict[str, Any]:
@@ -132,7 +148,7 @@ class BayesianOptimisation(Optimiser):
         candidates = self._stage_mask() & ~self._excluded
         if not candidates.any():
             candidates = ~self._excluded
-        best = float(np.max(gp.y)) if gp.n else float(np.max(self.prior))
+        best = float(np.max(gp.y)) if gp.n else float(np.max(self.prior.at_grid))
         score = log_expected_improvement(gp.mean, gp.variance, best, self.config.xi)
         score[~candidates] = -np.inf
         return self.space.point(int(np.argmax(score)))
@@ -140,9 +156,10 @@ class BayesianOptimisation(Optimiser):
     def tell(self, trial: FinishedTrial) -> None:
         is_initial = len(self.history) < len(self._initial)
         super().tell(trial)
-        row = self.space.row(trial.params)
+        row = self.space.row(trial.params)  # None for an off-grid point such as a hand-tuned 11 Hz
         if trial.status is TrialStatus.COMPLETED:
-            self.gp.add(self.gp.points[row], trial.score, self.prior[row])
+            x = np.array([float(trial.params[n]) for n in self.space.names])
+            self.gp.add(x, trial.score, self.prior.at_grid[row] if row is not None else self.prior.at(x))
         elif row is not None:
             self._excluded[row] = True
         if not is_initial and self._stage < len(self.config.stages):
@@ -191,3 +208,14 @@ class BayesianOptimisation(Optimiser):
         for x, y, m in zip(self.gp.x, self.gp.y, self.gp._prior_at_x):
             gp.add(x, y, m)
         return gp
+
+
+def _sources(config: BayesianConfig) -> list[tuple[tuple, RunRef]]:
+    """Every earlier run the configuration reads, with its field path."""
+    found: list[tuple[tuple, RunRef]] = []
+    if isinstance(config.noise_variance, FromRepeats):
+        found.append((("noise_variance", "from_repeats"), config.noise_variance.from_repeats))
+    if isinstance(config.prior_mean, FromRuns):
+        found += [(("prior_mean", "from_runs", i), r) for i, r in enumerate(config.prior_mean.from_runs)]
+    found += [(("initial_best_of", i), r) for i, r in enumerate(config.initial_best_of)]
+    return found

@@ -24,8 +24,15 @@ MAX_DEPTH = 5
 class SourceRun:
     path: str
     log_sha256: str
-    header: dict[str, Any]
-    completed: list[dict[str, Any]]
+    state: RunState
+
+    @property
+    def header(self) -> dict[str, Any]:
+        return self.state.header
+
+    @property
+    def completed(self) -> list[dict[str, Any]]:
+        return self.state.completed
 
 
 def read_run(path: str | Path) -> SourceRun:
@@ -37,7 +44,22 @@ def read_run(path: str | Path) -> SourceRun:
     state = RunState.from_records(read_log(log).records)
     if state.header is None:
         raise InputError(Problem(str(log), "the log has no valid header"))
-    return SourceRun(str(path), hashlib.sha256(data).hexdigest(), state.header, state.completed)
+    return SourceRun(str(path), hashlib.sha256(data).hexdigest(), state)
+
+
+def best_parameters(paths: list[str]) -> dict[str, Any]:
+    """Parameters of the best result across runs: a run's confirmation mean where it has one,
+    else its best completed trial."""
+    candidates = []
+    for path in paths:
+        state = read_run(path).state
+        if state.confirm is not None and state.confirm["n"]:
+            candidates.append((state.confirm["mean"], state.confirm["params"]))
+        elif state.best is not None:
+            candidates.append((state.best["score"], state.best["params"]))
+    if not candidates:
+        raise InputError(Problem(paths[0], "no completed trial to take the best parameters from"))
+    return dict(max(candidates, key=lambda c: c[0])[1])
 
 
 def max_repeat_variance(path: str | Path) -> float:
@@ -57,12 +79,39 @@ def max_repeat_variance(path: str | Path) -> float:
     return max(variances)
 
 
-def transferred_prior(paths: list[str], space: ParameterSpace, depth: int = 0) -> tuple[np.ndarray, list[dict]]:
-    """Posterior mean, at every feasible point of `space`, of the GP the source runs fitted.
+class Prior:
+    """A prior mean: its values at the grid's candidates, and at any other point."""
 
-    The GP pools the completed trials of all `paths` and uses the hyperparameters (and the
-    prior mean, recursively) that the first of them logged. Returns the mean and a record of
-    each source run with the checksum of its log.
+    def __init__(self, at_grid: np.ndarray):
+        self.at_grid = at_grid
+
+    def at(self, x: np.ndarray) -> float:
+        return float(self.at_grid[0])
+
+
+class TransferredPrior(Prior):
+    """The posterior mean of a GP fitted to earlier runs (millirobot paper, section III-C)."""
+
+    def __init__(self, gp, source_prior: Prior, sources: list[dict[str, Any]]):
+        super().__init__(gp.mean.copy())
+        self.gp = gp
+        self.source_prior = source_prior
+        self.sources = sources
+
+    def at(self, x: np.ndarray) -> float:
+        return self.gp.mean_at(x, self.source_prior.at(x))
+
+
+def constant_prior(value: float, space: ParameterSpace) -> Prior:
+    return Prior(np.full(space.grid_size(), float(value)))
+
+
+def transferred_prior(paths: list[str], space: ParameterSpace, depth: int = 0) -> TransferredPrior:
+    """The GP the source runs fitted, over every feasible point of `space`.
+
+    It pools the completed trials of all `paths` and uses the hyperparameters (and the prior
+    mean, recursively) that the first of them logged; `sources` records each run with the
+    checksum of its log.
     """
     from .bayesian import grid_gp  # here to avoid a cycle: bayesian imports this module
 
@@ -77,16 +126,16 @@ def transferred_prior(paths: list[str], space: ParameterSpace, depth: int = 0) -
     sources = [{"run": r.path, "log_sha256": r.log_sha256, "trials": len(r.completed)} for r in runs]
     prior_spec = hyper["prior_mean"]
     if isinstance(prior_spec, dict):
-        prior, _ = transferred_prior([s["run"] for s in prior_spec["sources"]], space, depth + 1)
+        prior = transferred_prior([s["run"] for s in prior_spec["sources"]], space, depth + 1)
     else:
-        prior = np.full(space.grid_size(), float(prior_spec))
+        prior = constant_prior(prior_spec, space)
     gp = grid_gp(space, [hyper["length_scales"][n] for n in space.names], hyper["signal_variance"],
-                 hyper["noise_variance"], prior)
+                 hyper["noise_variance"], prior.at_grid)
     for run in runs:
         for record in run.completed:
-            row = space.row(record["params"])
-            if row is None:
+            if space.violation(record["params"]) is not None:
                 raise InputError(Problem(run.path, f"trial {record['trial']} ({record['params']}) is not a point "
                                                    "of this recipe's space, so its GP cannot be transferred"))
-            gp.add(gp.points[row], record["score"], prior[row])
-    return gp.mean.copy(), sources
+            x = np.array([float(record["params"][n]) for n in space.names])
+            gp.add(x, record["score"], prior.at(x))
+    return TransferredPrior(gp, prior, sources)

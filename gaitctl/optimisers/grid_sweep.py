@@ -1,0 +1,39 @@
+"""Every feasible point of a discrete space once: sweeps, hand-tuned references, calibration."""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from ..space import ParameterSpace
+from .base import Optimiser
+
+
+class GridConfig(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    order: Literal["shuffled", "ascending"] = Field(
+        "shuffled", description="shuffled (seeded) guards against drift over a session; ascending sweeps in grid order")
+
+
+class GridSweep(Optimiser):
+    Config = GridConfig
+
+    @classmethod
+    def check(cls, config: GridConfig, space: ParameterSpace) -> list[tuple[tuple, str]]:
+        return [] if space.is_discrete else [((), "a grid sweep needs a discrete space")]
+
+    def __init__(self, config: GridConfig | None = None, *, space: ParameterSpace, seed: int = 0):
+        super().__init__(config, space=space, seed=seed)
+        size = space.grid_size()
+        self._order = (np.random.default_rng(np.random.SeedSequence([seed, 4])).permutation(size)
+                       if self.config.order == "shuffled" else np.arange(size))
+
+    def ask(self, rng: np.random.Generator) -> dict[str, Any]:
+        return self.space.point(int(self._order[len(self.history) % len(self._order)]))
+
+    def stop_reason(self) -> str | None:
+        if len(self.history) >= len(self._order):
+            return f"all {len(self._order)} grid points measured"
+        return None

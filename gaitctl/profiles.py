@@ -1,0 +1,56 @@
+"""Hardware profiles: what one rig is (calibration, hard limits), validated like recipes."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+from .errors import InputError
+from .validation import validation_problems
+from .yamlsource import load_yaml
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class CoilCalibration(_Strict):
+    coil_names: list[str] = Field(min_length=6, max_length=6)
+    actuation_matrix: list[list[float]] = Field(description="3 x 6: field (mT) at the workspace centre per ampere")
+
+    @field_validator("actuation_matrix")
+    @classmethod
+    def _three_by_six(cls, rows: list[list[float]]) -> list[list[float]]:
+        if len(rows) != 3 or any(len(r) != 6 for r in rows):
+            raise ValueError(f"expected 3 rows (x, y, z) of 6 coil gains, but got {[len(r) for r in rows]}")
+        if np.linalg.matrix_rank(np.asarray(rows)) < 3:
+            raise ValueError("the coils cannot make every field direction (rank below 3)")
+        return rows
+
+
+class CoilLimits(_Strict):
+    coil_current_a: float = Field(gt=0, description="largest current in any coil")
+    field_mt: float = Field(gt=0, description="largest field magnitude asked for")
+
+
+class CoilProfile(_Strict):
+    rig: str
+    kind: Literal["coil"]
+    simulated: bool = False
+    calibration: CoilCalibration
+    limits: CoilLimits
+
+    @property
+    def actuation(self) -> np.ndarray:
+        return np.asarray(self.calibration.actuation_matrix, dtype=float)
+
+
+def load_profile(path: str | Path) -> CoilProfile:
+    doc = load_yaml(path, "hardware profile (YAML)")
+    try:
+        return CoilProfile.model_validate(doc.data)
+    except ValidationError as exc:
+        raise InputError(validation_problems(doc, exc, CoilProfile)) from None

@@ -1,0 +1,110 @@
+"""The magnetic soft millirobot on its simulated six-coil rig, seen by a simulated camera.
+
+Each trial plays the gait waveform for theta = (B_max, f, alpha1, alpha2) through the coil
+actuation matrix of the hardware profile (currents clipped to the profile's limit: the field
+the robot feels is the field those currents make), runs the reduced-order model of
+`gaitctl.millirobot.model` for `steps` steps, and films the centre of mass as a 60 fps
+camera with 27 um pixels would. The stride is the mean COM displacement per step over the
+steps, as in the paper. `truth` is that camera measurement.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from ..errors import InputError
+from ..millirobot import model, waveform
+from ..profiles import CoilProfile, load_profile
+from ..trial import Execution
+from .base import Robot
+
+PARAMETERS = {"B_max": "mT", "f": "Hz", "alpha1": "deg", "alpha2": "deg"}
+_STEP_SPREAD = 0.10  # relative step-to-step variation of the stride (stick-slip is irregular)
+_STEP_JITTER_MM = 0.04
+_CENTROID_NOISE_PX = 0.3
+
+
+class MillirobotConfig(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    replica: Literal[1, 2, 3] = Field(1, description="which fabricated robot")
+    surface: Literal["smooth", "rough"] = "smooth"
+    profile: str = Field("hardware_profiles/millirobot_sim.yaml", description="coil rig hardware profile")
+    steps: int = Field(10, ge=2, le=200, description="steps filmed per trial")
+    camera_fps: float = Field(60.0, gt=0)
+    pixel_um: float = Field(27.0, gt=0, description="camera resolution at the robot")
+    variation: bool = Field(True, description="trial-to-trial variation of friction, field and posture")
+    record_trajectory: bool = Field(False, description="store the filmed COM track as an artifact")
+
+
+class Millirobot(Robot):
+    Config = MillirobotConfig
+    provides_truth = True
+
+    @classmethod
+    def check(cls, config: MillirobotConfig, space) -> list[tuple[tuple, str]]:
+        problems = []
+        for name, unit in PARAMETERS.items():
+            if name not in space.dimensions:
+                problems.append(((), f"the millirobot needs a dimension {name!r} ({unit})"))
+            elif space.unit(name) not in ("", unit):
+                problems.append(((), f"dimension {name!r} must be in {unit}, not {space.unit(name)!r}"))
+        try:
+            load_profile(config.profile)
+        except InputError as exc:
+            problems.append((("profile",), f"{config.profile}: {exc.problems[0].message}"))
+        return problems
+
+    def connect(self) -> None:
+        self.profile: CoilProfile = load_profile(self.config.profile)
+        self.body = model.REPLICAS[self.config.replica]
+        self.surface = model.SURFACES[self.config.surface]
+
+    def execute(self, params: dict[str, Any], rng: np.random.Generator) -> Execution:
+        b_max, f = float(params["B_max"]), float(params["f"])
+        magnitude, angle, peak_current, limited = self._played_field(b_max, f, float(params["alpha1"]),
+                                                                     float(params["alpha2"]))
+        body = model.perturbed(self.body, rng) if self.config.variation else self.body
+        cycle = model.steady_cycle(body, self.surface, f, magnitude, angle)
+        steps = self._steps(cycle, f, rng)
+        track_t, track_mm = self._film(cycle, steps, f, rng)
+        stride = (track_mm[-1] - track_mm[0]) / self.config.steps
+        observations = {"steady_stride_mm": float(cycle.stride), "trapped_steps": int(np.sum(steps == 0.0)),
+                        "front_tilt": float(cycle.front_tilt), "back_tilt": float(cycle.back_tilt),
+                        "peak_current_a": peak_current, "current_limited": limited,
+                        "duration_s": self.config.steps / f}
+        artifacts = {"com_mm": np.stack([track_t, track_mm], axis=1)} if self.config.record_trajectory else {}
+        return Execution(truth=float(stride), observations=observations, artifacts=artifacts)
+
+    def _played_field(self, b_max: float, f: float, alpha1: float, alpha2: float):
+        limits = self.profile.limits
+        magnitude, angle = waveform.one_period(min(b_max, limits.field_mt), f, alpha1, alpha2)
+        currents = waveform.coil_currents(self.profile.actuation, waveform.field_vector(magnitude, angle))
+        peak = float(np.max(np.abs(currents)))
+        clipped = np.clip(currents, -limits.coil_current_a, limits.coil_current_a)
+        produced = waveform.produced_field(self.profile.actuation, clipped)
+        played = np.hypot(produced[:, 1], produced[:, 2])
+        return played, np.arctan2(produced[:, 2], produced[:, 1]), peak, bool(peak > limits.coil_current_a)
+
+    def _steps(self, cycle: model.Cycle, f: float, rng: np.random.Generator) -> np.ndarray:
+        n = self.config.steps
+        advance = cycle.stride * (1 + rng.normal(0, _STEP_SPREAD, n)) + rng.normal(0, _STEP_JITTER_MM, n)
+        trapped = rng.random(n) < model.trap_probability(self.surface, f, cycle)
+        return np.where(trapped, 0.0, advance)
+
+    def _film(self, cycle: model.Cycle, steps: np.ndarray, f: float, rng: np.random.Generator):
+        """COM position (mm) in each camera frame, quantised to pixels, from t=0 to the last step."""
+        profile = np.concatenate([[0.0], np.cumsum(cycle.advance)])
+        within = profile / profile[-1] if abs(profile[-1]) > 1e-12 else np.linspace(0, 1, profile.size)
+        duration = len(steps) / f
+        t = np.arange(int(np.floor(duration * self.config.camera_fps)) + 1) / self.config.camera_fps
+        t[-1] = duration  # the last frame is taken when the last step ends
+        step = np.minimum((t * f).astype(int), len(steps) - 1)
+        phase = t * f - step
+        done = np.concatenate([[0.0], np.cumsum(steps)])
+        x = done[step] + steps[step] * np.interp(phase, np.linspace(0, 1, profile.size), within)
+        pixel = self.config.pixel_um / 1000.0
+        seen = np.round(x / pixel + rng.normal(0, _CENTROID_NOISE_PX, x.size)) * pixel
+        return t, seen

@@ -1,0 +1,1 @@
+millirobot/prior_robot2.yaml
