@@ -216,32 +216,54 @@ class Format(str, Enum):
 @app.command()
 @_errors_to_exit_codes
 def report(
-    run_dirs: Annotated[list[Path], typer.Argument(help="Run directories.")],
+    paths: Annotated[list[Path], typer.Argument(help="Run directories, or folders holding run directories.")],
     format: Annotated[Format, typer.Option("--format", "-f", help="Output format.")] = Format.table,
-    out: Annotated[Optional[Path], typer.Option(help="Write the tables and figures here (default: RUN_DIR/report/).")] = None,
+    out: Annotated[Optional[Path], typer.Option(help="Write tables and figures here (default: RUN_DIR/report/, "
+                                                     "and report/ beside the runs for paper figures).")] = None,
 ) -> None:
-    """Summarise runs: best parameters, confirmation, learning curves."""
-    from .report import extract, render
+    """Summarise runs: best parameters, confirmation, learning curves; the papers' tables and
+    figures when the runs are a paper's."""
+    from .report import extract, find_runs, millirobot, render
 
+    run_dirs = [d for p in paths for d in find_runs(p)]
     reports = [extract(d) for d in run_dirs]
     for r in reports:
         if r.damaged:
             typer.echo(f"warning: {r.run}: log ends in a damaged record ({r.damaged}); reported up to it", err=True)
+    paper = millirobot.extract(run_dirs)
     texts = {"md": render.markdown, "csv": render.csv_text, "json": render.json_text}
-    if format is Format.table:
+    if format is Format.json:
+        data = json.loads(render.json_text(reports))
+        if paper:
+            data["millirobot"] = millirobot.as_json(paper)
+        typer.echo(json.dumps(data, indent=2))
+    elif format is Format.table:
         from rich.console import Console
-        Console().print(render.rich_table(reports))
+        from rich.markdown import Markdown
+        console = Console()
+        console.print(render.rich_table(reports))
+        if paper:
+            console.print(Markdown(millirobot.markdown(paper)))
     else:
         sys.stdout.write(texts[format.value](reports))
-    figures = []
-    for r, run_dir in zip(reports, run_dirs):
-        folder = out if out is not None else run_dir / "report"
-        figures.append(render.learning_curve(r, folder / f"{r.name}-{run_dir.name}-learning-curve.png"))
+        if paper and format is Format.md:
+            sys.stdout.write("\n" + millirobot.markdown(paper))
+    figures = [render.learning_curve(r, (out or d / "report") / f"{r.name}-{d.name}-learning-curve.png")
+               for r, d in zip(reports, run_dirs)]
     if out is not None:
         for suffix, make in texts.items():
             (out / f"report.{suffix}").write_text(make(reports))
-    if format is not Format.json:
-        typer.echo("figures: " + ", ".join(str(f) for f in figures), err=True)
+    if paper:
+        folder = out if out is not None else _common_parent(run_dirs) / "report"
+        figures += millirobot.figures(paper, folder)
+        for name, text in {**millirobot.csv_files(paper), "millirobot.md": millirobot.markdown(paper)}.items():
+            (folder / name).write_text(text)
+    typer.echo("figures: " + ", ".join(str(f) for f in figures), err=True)
+
+
+def _common_parent(paths: list[Path]) -> Path:
+    import os
+    return Path(os.path.commonpath([p.resolve() for p in paths]))
 
 
 @import_app.command("csv")

@@ -45,13 +45,10 @@ def _reject_constant(name: str) -> Any:
     raise ValueError(f"{name} is not strict JSON")
 
 
-def canonical(record: dict[str, Any]) -> str:
-    return json.dumps(record, sort_keys=True, separators=(",", ":"), allow_nan=False, default=_jsonable)
-
-
 def encode_record(record: dict[str, Any]) -> bytes:
-    """One log line: the canonical JSON of `record` with its CRC32 appended as "crc"."""
-    body = canonical(record)
+    """One log line: compact strict JSON of `record` (key order kept, so dimensions stay in
+    recipe order) with the CRC32 of those bytes appended as "crc"."""
+    body = json.dumps(record, separators=(",", ":"), allow_nan=False, default=_jsonable)
     return f'{body[:-1]},"crc":{zlib.crc32(body.encode())}}}\n'.encode()
 
 

@@ -106,12 +106,13 @@ def constant_prior(value: float, space: ParameterSpace) -> Prior:
     return Prior(np.full(space.grid_size(), float(value)))
 
 
-def transferred_prior(paths: list[str], space: ParameterSpace, depth: int = 0) -> TransferredPrior:
+def transferred_prior(paths: list[str], space: ParameterSpace, depth: int = 0,
+                      trials: int | None = None) -> TransferredPrior:
     """The GP the source runs fitted, over every feasible point of `space`.
 
-    It pools the completed trials of all `paths` and uses the hyperparameters (and the prior
-    mean, recursively) that the first of them logged; `sources` records each run with the
-    checksum of its log.
+    It pools the completed trials of all `paths` (the first `trials` of each, if given) and
+    uses the hyperparameters (and the prior mean, recursively) that the first of them logged;
+    `sources` records each run with the checksum of its log.
     """
     from .bayesian import grid_gp  # here to avoid a cycle: bayesian imports this module
 
@@ -132,7 +133,7 @@ def transferred_prior(paths: list[str], space: ParameterSpace, depth: int = 0) -
     gp = grid_gp(space, [hyper["length_scales"][n] for n in space.names], hyper["signal_variance"],
                  hyper["noise_variance"], prior.at_grid)
     for run in runs:
-        for record in run.completed:
+        for record in run.completed[:trials]:
             if space.violation(record["params"]) is not None:
                 raise InputError(Problem(run.path, f"trial {record['trial']} ({record['params']}) is not a point "
                                                    "of this recipe's space, so its GP cannot be transferred"))

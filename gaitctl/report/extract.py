@@ -39,6 +39,17 @@ class RunReport:
         return data
 
 
+def find_runs(path: str | Path) -> list[Path]:
+    """`path` if it is a run directory, else every run directory below it, in path order."""
+    path = Path(path)
+    if (path / LOG_NAME).is_file():
+        return [path]
+    found = sorted(p.parent for p in path.rglob(LOG_NAME)) if path.is_dir() else []
+    if not found:
+        raise InputError(Problem(str(path), f"not a run directory (no {LOG_NAME}) and holds none"))
+    return found
+
+
 def extract(run_dir: str | Path) -> RunReport:
     """Read RUN_DIR/log.jsonl (without locking or changing it) into a RunReport."""
     run_dir = Path(run_dir)

@@ -19,5 +19,4 @@ for robot in 1 2 3; do
   done
 done
 gaitctl run recipes/millirobot/rough_robot1.yaml --resume --quiet
-gaitctl report results/millirobot/*/robot* results/millirobot/*/robot*/seed-* \
-  --format md --out results/millirobot/report
+gaitctl report results/millirobot --format md --out results/millirobot/report

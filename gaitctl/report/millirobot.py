@@ -1,0 +1,284 @@
+"""The millirobot paper's tables and figures from its runs: Table I, Table II, P_LR (Fig. 7),
+learning curves (Fig. 3 and 5) and 2-D projections of the GP posterior (Fig. 4).
+
+Runs are recognised by their logged recipes: millirobot robot; a grid sweep with 11 Hz in it
+gives the hand-tuned reference; bayesian with stages is the prior generation; bayesian with
+a transferred prior is a "prior" learning run (on the rough surface: the adaptation run);
+bayesian without one is a "no prior" learning run.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import statistics
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..runlog import LOG_NAME, read_log
+from ..runstate import RunState
+
+HAND_TUNED = {"B_max": 10, "f": 11, "alpha1": 30, "alpha2": 60}
+PARAMS = ("B_max", "f", "alpha1", "alpha2")
+TYPES = ("no prior", "prior")
+
+
+@dataclass
+class Run:
+    path: str
+    state: RunState
+
+    @property
+    def recipe(self) -> dict[str, Any]:
+        return self.state.recipe
+
+    @property
+    def robot(self) -> int:
+        return self.recipe["robot"]["replica"]
+
+    @property
+    def surface(self) -> str:
+        return self.recipe["robot"]["surface"]
+
+    @property
+    def role(self) -> str:
+        optimiser = self.recipe["optimiser"]
+        if optimiser["kind"] == "grid":
+            return "sweep"
+        if optimiser["kind"] != "bayesian":
+            return "other"
+        if optimiser.get("stages"):
+            return "prior generation"
+        if isinstance(optimiser.get("prior_mean"), dict):
+            return "rough" if self.surface == "rough" else "prior"
+        return "no prior"
+
+    def scores(self) -> list[float]:
+        return [r["score"] for r in self.state.completed]
+
+
+@dataclass
+class Row:
+    label: str
+    params: dict[str, Any]
+    mean: float
+    std: float
+    n: int
+    run: str
+
+
+@dataclass
+class MillirobotReport:
+    table1: list[Row] = field(default_factory=list)
+    table2: list[Row] = field(default_factory=list)
+    p_lr: dict[int, dict[str, tuple[float, float, int]]] = field(default_factory=dict)
+    curves: dict[int, dict[str, list[tuple[str, list[float]]]]] = field(default_factory=dict)
+    prior_generation: str | None = None
+
+
+def load_runs(run_dirs: list[Path]) -> list[Run]:
+    runs = []
+    for run_dir in run_dirs:
+        state = RunState.from_records(read_log(Path(run_dir) / LOG_NAME).records)
+        if state.header is not None and state.recipe["robot"]["kind"] == "millirobot":
+            runs.append(Run(str(run_dir), state))
+    return runs
+
+
+def extract(run_dirs: list[Path]) -> MillirobotReport | None:
+    runs = load_runs(run_dirs)
+    if not runs:
+        return None
+    report = MillirobotReport()
+    by_role: dict[tuple[int, str], list[Run]] = {}
+    for run in runs:
+        by_role.setdefault((run.robot, run.role), []).append(run)
+    for robot in sorted({r.robot for r in runs}):
+        for kind in TYPES:
+            learning = by_role.get((robot, kind), [])
+            if not learning:
+                continue
+            row = _confirmed_best(learning, f"robot {robot}, {kind}")
+            if row:
+                report.table1.append(row)
+            scores = [s for run in learning for s in run.scores()]
+            report.p_lr.setdefault(robot, {})[kind] = (statistics.fmean(scores), _std(scores), len(scores))
+            report.curves.setdefault(robot, {})[kind] = [(run.path, run.scores()) for run in learning]
+        for sweep in by_role.get((robot, "sweep"), []):
+            hand = next((r for r in sweep.state.completed if _is_hand_tuned(r["params"])), None)
+            if hand:
+                repeats = [x["score"] for x in hand["repeats"]]
+                report.table1.append(Row(f"robot {robot}, hand-tuned", hand["params"], statistics.fmean(repeats),
+                                         _std(repeats), len(repeats), sweep.path))
+    smooth = [r for r in report.table1 if r.label == "robot 1, prior"]
+    for rough in by_role.get((1, "rough"), []):
+        if smooth:
+            report.table2.append(Row("smooth", smooth[0].params, smooth[0].mean, smooth[0].std, smooth[0].n, smooth[0].run))
+        first = rough.state.completed[: rough.recipe["optimiser"].get("initial_repeats", 1)]
+        if first and all(r["params"] == first[0]["params"] for r in first):
+            scores = [r["score"] for r in first]
+            report.table2.append(Row("smooth parameters on rough", first[0]["params"], statistics.fmean(scores),
+                                     _std(scores), len(scores), rough.path))
+        row = _confirmed_best([rough], "rough")
+        if row:
+            report.table2.append(row)
+    generation = [r for (robot, role), rs in by_role.items() if role == "prior generation" for r in rs]
+    report.prior_generation = generation[0].path if generation else None
+    return report
+
+
+def _confirmed_best(runs: list[Run], label: str) -> Row | None:
+    """theta* is the best trial across the learning runs; S is its run's confirmation."""
+    candidates = [run for run in runs if run.state.best is not None and run.state.confirm and run.state.confirm["n"]]
+    if not candidates:
+        return None
+    run = max(candidates, key=lambda r: r.state.best["score"])
+    c = run.state.confirm
+    return Row(label, c["params"], c["mean"], c["std"], c["n"], run.path)
+
+
+def _is_hand_tuned(params: dict[str, Any]) -> bool:
+    return all(float(params.get(k, -1)) == float(v) for k, v in HAND_TUNED.items())
+
+
+def _std(values: list[float]) -> float:
+    return statistics.stdev(values) if len(values) > 1 else 0.0
+
+
+# -- renderers ---------------------------------------------------------------------------------
+def _cells(row: Row) -> list[str]:
+    return [row.label, *(f"{row.params[p]:g}" for p in PARAMS), f"{row.mean:.2f} ± {row.std:.2f}", str(row.n)]
+
+
+def markdown(report: MillirobotReport) -> str:
+    head = "| | B_max (mT) | f (Hz) | alpha1 (deg) | alpha2 (deg) | S (mm), avg ± std | n |\n|---|---|---|---|---|---|---|\n"
+    out = ["## Table I: selected gait controller parameters\n", head]
+    out += ["| " + " | ".join(_cells(r)) + " |\n" for r in report.table1]
+    if report.table2:
+        out += ["\n## Table II: gait controller parameters for different surfaces (robot 1)\n", head]
+        out += ["| " + " | ".join(_cells(r)) + " |\n" for r in report.table2]
+    out += ["\n## P_LR: stride over every experiment of the learning runs (mm, avg ± std)\n",
+            "| robot | no prior | prior |\n|---|---|---|\n"]
+    for robot, kinds in sorted(report.p_lr.items()):
+        cells = [f"{kinds[k][0]:.2f} ± {kinds[k][1]:.2f} (n={kinds[k][2]})" if k in kinds else "" for k in TYPES]
+        out.append(f"| robot {robot} | {' | '.join(cells)} |\n")
+    return "".join(out)
+
+
+def csv_files(report: MillirobotReport) -> dict[str, str]:
+    tables = {}
+    for name, rows in (("table1.csv", report.table1), ("table2.csv", report.table2)):
+        buffer = io.StringIO()
+        writer = csv.writer(buffer, lineterminator="\n")
+        writer.writerow(["row", *PARAMS, "S_mean_mm", "S_std_mm", "n", "run"])
+        writer.writerows([r.label, *(r.params[p] for p in PARAMS), r.mean, r.std, r.n, r.run] for r in rows)
+        tables[name] = buffer.getvalue()
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(["robot", "type", "P_LR_mean_mm", "P_LR_std_mm", "n"])
+    writer.writerows([robot, kind, *values] for robot, kinds in sorted(report.p_lr.items()) for kind, values in kinds.items())
+    tables["p_lr.csv"] = buffer.getvalue()
+    return tables
+
+
+def as_json(report: MillirobotReport) -> dict[str, Any]:
+    def rows(items):
+        return [{"row": r.label, "params": r.params, "mean": r.mean, "std": r.std, "n": r.n, "run": r.run} for r in items]
+    return {"table1": rows(report.table1), "table2": rows(report.table2),
+            "p_lr": {str(robot): {k: {"mean": v[0], "std": v[1], "n": v[2]} for k, v in kinds.items()}
+                     for robot, kinds in report.p_lr.items()}}
+
+
+def figures(report: MillirobotReport, out: Path) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    out.mkdir(parents=True, exist_ok=True)
+    made = []
+    if report.p_lr:
+        made.append(_fig7(report, out / "fig7_p_lr.png", Figure))
+    if report.curves:
+        made.append(_learning_curves(report, out / "fig3_fig5_learning_curves.png", Figure))
+    if report.prior_generation:
+        made.append(_posterior_projections(report.prior_generation, out / "fig4_gp_projections.png", Figure))
+    return made
+
+
+def _fig7(report: MillirobotReport, path: Path, Figure) -> Path:
+    figure = Figure(figsize=(6, 4), layout="constrained")
+    axes = figure.subplots()
+    robots = sorted(report.p_lr)
+    for offset, kind in ((-0.2, "no prior"), (0.2, "prior")):
+        values = [report.p_lr[r].get(kind, (np.nan, 0, 0)) for r in robots]
+        axes.bar(np.array(robots) + offset, [v[0] for v in values], 0.4, yerr=[v[1] for v in values], capsize=4,
+                 label=kind)
+    hand = [r.mean for r in report.table1 if r.label.endswith("hand-tuned")]
+    if hand:
+        axes.axhline(max(hand), linestyle="--", color="grey", label="best hand-tuned S")
+    axes.set_xticks(robots, [f"robot {r}" for r in robots])
+    axes.set_ylabel("P_LR: stride per experiment (mm)")
+    axes.legend()
+    figure.savefig(path)
+    return path
+
+
+def _learning_curves(report: MillirobotReport, path: Path, Figure) -> Path:
+    robots = sorted(report.curves)
+    figure = Figure(figsize=(4 * len(robots), 6), layout="constrained")
+    grid = figure.subplots(2, len(robots), squeeze=False, sharey=True)
+    for column, robot in enumerate(robots):
+        for row, kind in enumerate(TYPES):
+            axes = grid[row][column]
+            for number, (_, scores) in enumerate(report.curves[robot].get(kind, []), start=1):
+                axes.plot(range(1, len(scores) + 1), scores, "o-", markersize=3, label=f"LR{number}")
+            axes.set_title(f"robot {robot}, {kind}")
+            axes.set_xlabel("experiment")
+            axes.set_ylabel("S (mm)")
+            axes.legend(fontsize=7)
+    figure.savefig(path)
+    return path
+
+
+def _posterior_projections(run_dir: str, path: Path, Figure) -> Path:
+    """Fig. 4: the GP after the hand-tuned sets only, and after the whole prior generation."""
+    from ..optimisers.priors import read_run, transferred_prior
+    from ..recipe import experiment_from
+    from ..yamlsource import Document
+
+    run = read_run(run_dir)
+    space = experiment_from(Document(run_dir, run.state.recipe)).space
+    optimiser = run.state.recipe["optimiser"]
+    initial = len(optimiser.get("initial", [])) * optimiser.get("initial_repeats", 1)
+    planes = [({"alpha1": 30, "alpha2": 60}, ("f", "B_max")), ({"B_max": 10, "f": 2}, ("alpha2", "alpha1"))]
+    figure = Figure(figsize=(10, 8), layout="constrained")
+    grid = figure.subplots(2, 2)
+    points = space.grid()
+    sampled = run.state.completed
+    for column, (trials, title) in enumerate(((initial, "hand-tuned sets only"), (None, "after prior generation"))):
+        mean = transferred_prior([run_dir], space, trials=trials).at_grid
+        for row, (fixed, (x_name, y_name)) in enumerate(planes):
+            axes = grid[row][column]
+            mask = np.ones(len(points), dtype=bool)
+            for name, value in fixed.items():
+                mask &= points[:, space.names.index(name)] == value
+            xs, ys = points[mask, space.names.index(x_name)], points[mask, space.names.index(y_name)]
+            shown = axes.tricontourf(xs, ys, mean[mask], levels=20, cmap="viridis")
+            figure.colorbar(shown, ax=axes, label="posterior mean S (mm)")
+            marks = [(float(r["params"][x_name]), float(r["params"][y_name]), i < initial)
+                     for i, r in enumerate(sampled[: trials or len(sampled)])
+                     if all(float(r["params"][n]) == float(v) for n, v in fixed.items())]
+            for is_initial, colour in ((True, "lime"), (False, "yellow")):
+                chosen = [(x, y) for x, y, flag in marks if flag == is_initial]
+                if chosen:
+                    axes.plot(*zip(*chosen), "x", color=colour, markersize=7)
+            where = ", ".join(f"{n}={v}" for n, v in fixed.items())
+            axes.set_title(f"{title}; {where}")
+            axes.set_xlabel(space.label(x_name))
+            axes.set_ylabel(space.label(y_name))
+    figure.savefig(path)
+    return path
