@@ -114,3 +114,9 @@ class CentreSearch:
             if not self.history:
                 return self.space.decode([0.5] * len(self.space.free))
             return self.space.sample(rng)
+
+
+def millirobot_like(params):
+    """A smooth stand-in for stride over (B_max, f, alpha1, alpha2), peaking at (11, 8, 25, 65)."""
+    return 3.0 * math.exp(-((params["B_max"] - 11) / 3) ** 2 - ((params["f"] - 8) / 6) ** 2
+                          - ((params["alpha1"] - 25) / 15) ** 2 - ((params["alpha2"] - 65) / 15) ** 2)

@@ -128,7 +128,7 @@ def _value(space: ParameterSpace, name: str, text: str | None) -> Any:
     value = _number(text, name)
     if isinstance(dim, Continuous):
         return value
-    for candidate in dim.values():  # snap text such as "10.0" to the grid's own value 10
+    for candidate in [*dim.values(), *getattr(dim, "extra_values", [])]:  # "10.0" -> the grid's own 10
         if isinstance(candidate, (int, float)) and math.isclose(candidate, value, rel_tol=0, abs_tol=1e-9):
             return candidate
     raise _BadCell(name, f"{text!r} is not a value of {name}")

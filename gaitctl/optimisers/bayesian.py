@@ -5,6 +5,7 @@ exploration for generating that prior."""
 
 from __future__ import annotations
 
+import warnings
 from typing import Any, Union
 
 import numpy as np
@@ -195,14 +196,17 @@ class BayesianOptimisation(Optimiser):
     def _fitted_gp(self) -> GridGP:
         if self.gp.n < 3:
             return self.gp
+        from sklearn.exceptions import ConvergenceWarning
         from sklearn.gaussian_process import GaussianProcessRegressor
         from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
 
         scales = np.array([self.length_scales[n] for n in self.space.names])
-        kernel = (ConstantKernel(self.signal_variance, (1e-3, 1e3)) * RBF(scales, (1e-2 * scales, 1e2 * scales))
+        kernel = (ConstantKernel(self.signal_variance, (1e-3, 1e3)) * RBF(scales, np.stack([1e-2 * scales, 1e2 * scales], axis=1))
                   + WhiteKernel(max(self.noise_variance, 1e-6), (1e-8, 1e2)))
         residual = self.gp.y - self.gp._prior_at_x
-        fitted = GaussianProcessRegressor(kernel, alpha=1e-10).fit(self.gp.x, residual).kernel_
+        with warnings.catch_warnings():  # with few points a hyperparameter at its bound is expected
+            warnings.simplefilter("ignore", ConvergenceWarning)
+            fitted = GaussianProcessRegressor(kernel, alpha=1e-10).fit(self.gp.x, residual).kernel_
         signal, rbf, white = fitted.k1.k1.constant_value, fitted.k1.k2.length_scale, fitted.k2.noise_level
         gp = self._new_gp(dict(zip(self.space.names, np.atleast_1d(rbf).astype(float))), signal, white)
         for x, y, m in zip(self.gp.x, self.gp.y, self.gp._prior_at_x):
