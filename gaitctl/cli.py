@@ -184,6 +184,8 @@ def _summary(experiment) -> str:
         if dim.is_discrete:
             values = dim.values()
             shape = f"{len(values)} values, {values[0]} .. {values[-1]}" if len(values) > 1 else f"fixed at {values[0]}"
+            extra = getattr(dim, "extra_values", [])
+            shape += f" (also off-grid {', '.join(map(str, extra))})" if extra else ""
         else:
             shape = f"continuous {dim.low:g} .. {dim.high:g}"
         lines.append(f"  - {space.label(name)}: {shape}")

@@ -24,7 +24,7 @@ from .errors import (EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK, Aborted, Intervent
 from .optimisers.base import Optimiser, ask_rng
 from .recipe import Experiment
 from .rig import Rig
-from .runlog import RunLog, store_artifact
+from .runlog import LOG_NAME, RunLog, read_log, store_artifact
 from .runstate import Pending, RunState, finished_trial
 from .signals import SignalGuard
 from .trial import Measurement, TrialContext, TrialStatus
@@ -74,6 +74,12 @@ def run(experiment: Experiment, run_dir: Path, *, resume: bool = False, force: b
     recipe changed since the run began and `force` is not set.
     """
     run_dir = Path(run_dir)
+    before = RunState.from_records(read_log(run_dir / LOG_NAME).records)  # read-only: nothing written yet
+    if before.header is not None and not resume:
+        raise RunStateError(f"{run_dir} already holds a run; continue it with --resume, "
+                            "or choose another directory with --output")
+    if resume and _complete(before, experiment):
+        return RunResult(run_dir, "completed", "the run was already complete", EXIT_OK, before.best)
     optimiser = experiment.build("optimiser", space=experiment.space, seed=experiment.recipe.seed)
     described = {"kind": experiment.optimiser.kind, **optimiser.describe()}
     log = RunLog.open(run_dir)
@@ -89,15 +95,20 @@ def run(experiment: Experiment, run_dir: Path, *, resume: bool = False, force: b
             if not resume:
                 raise RunStateError(f"{run_dir} already holds a run; continue it with --resume, "
                                     "or choose another directory with --output")
-            _check_unchanged(experiment, described, state, log, force)
             if log.recovered:
                 log.append("event", event="recovered", **log.recovered)
-            if state.last_end and state.last_end["status"] == "completed" and state.recipe_hash == experiment.hash():
+            if _complete(state, experiment):  # finished by another process since the check above
                 return RunResult(run_dir, "completed", "the run was already complete", EXIT_OK, state.best)
+            _check_unchanged(experiment, described, state, log, force)
             log.append("event", event="resume")
         return _Session(experiment, optimiser, log, observer or RunObserver()).execute()
     finally:
         log.close()
+
+
+def _complete(state: RunState, experiment: Experiment) -> bool:
+    return (state.last_end is not None and state.last_end["status"] == "completed"
+            and state.recipe_hash == experiment.hash())
 
 
 def _check_unchanged(experiment: Experiment, described: dict[str, Any], state: RunState, log: RunLog,

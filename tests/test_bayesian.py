@@ -150,11 +150,15 @@ def test_a_grown_prior_run_blocks_resume_unless_forced(tmp_path, write):
     run(load_recipe(source), tmp_path / "source")
     target = recipe(write, "target", f'kind: bayesian\nprior_mean: {{from_runs: ["{tmp_path / "source"}"]}}', trials=4)
     run(load_recipe(target), tmp_path / "target")
+    log = tmp_path / "target" / LOG_NAME
+    log.write_bytes(b"".join(log.read_bytes().splitlines(keepends=True)[:-3]))  # the target stopped early
     bigger = recipe(write, "source", "kind: bayesian\ninitial: [{B_max: 10, f: 11, alpha1: 30, alpha2: 60}]", trials=7)
     run(load_recipe(bigger), tmp_path / "source", resume=True, force=True)
-    more = recipe(write, "target", f'kind: bayesian\nprior_mean: {{from_runs: ["{tmp_path / "source"}"]}}', trials=4)
     with pytest.raises(RunStateError, match="optimiser's inputs"):
-        run(load_recipe(more), tmp_path / "target", resume=True)
+        run(load_recipe(target), tmp_path / "target", resume=True)
+    assert run(load_recipe(target), tmp_path / "target", resume=True, force=True).status == "completed"
+    forced = [r for r in read_log(log).records if r["type"] == "event" and r["event"] == "force"]
+    assert forced[0]["optimiser"]["hyperparameters"]["prior_mean"]["sources"][0]["trials"] == 7
 
 
 def test_missing_source_run_is_a_clear_input_error(tmp_path, write):
