@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal, Union
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError, field_validator
 
 from .errors import InputError
 from .validation import validation_problems
@@ -36,10 +36,22 @@ class CoilLimits(_Strict):
     field_mt: float = Field(gt=0, description="largest field magnitude asked for")
 
 
-class CoilProfile(_Strict):
-    rig: str
-    kind: Literal["coil"]
+class RigProfile(_Strict):
+    """What every rig profile says: which rig it is and where its lock lives."""
+
+    rig: str = Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]*$", description="rig id; one user at a time per id")
     simulated: bool = False
+    lock_file: str | None = Field(None, description="default: <lock dir>/<rig>.lock (GAITCTL_LOCK_DIR)")
+
+
+class SimProfile(RigProfile):
+    """A rig that is a simulator with no hardware of its own (function robots, models)."""
+
+    kind: Literal["sim"]
+
+
+class CoilProfile(RigProfile):
+    kind: Literal["coil"]
     calibration: CoilCalibration
     limits: CoilLimits
 
@@ -48,9 +60,18 @@ class CoilProfile(_Strict):
         return np.asarray(self.calibration.actuation_matrix, dtype=float)
 
 
-def load_profile(path: str | Path) -> CoilProfile:
+Profile = Annotated[Union[SimProfile, CoilProfile], Field(discriminator="kind")]
+_PROFILE = TypeAdapter(Profile)
+
+
+def load_profile(path: str | Path, kind: type[RigProfile] | None = None) -> RigProfile:
+    """Load a hardware profile; InputError with file, line and field on any problem."""
     doc = load_yaml(path, "hardware profile (YAML)")
     try:
-        return CoilProfile.model_validate(doc.data)
+        profile = _PROFILE.validate_python(doc.data)
     except ValidationError as exc:
-        raise InputError(validation_problems(doc, exc, CoilProfile)) from None
+        raise InputError(validation_problems(doc, exc, RigProfile)) from None
+    if kind is not None and not isinstance(profile, kind):
+        raise InputError(doc.problem(("kind",), f"expected a {kind.model_fields['kind'].annotation.__args__[0]!r} "
+                                                f"profile, found {profile.kind!r}"))
+    return profile

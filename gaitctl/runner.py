@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 import statistics
 import time
+from contextlib import nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -24,6 +25,7 @@ from .errors import (EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK, Aborted, Intervent
 from .optimisers.base import Optimiser, ask_rng
 from .recipe import Experiment
 from .rig import Rig
+from .riglock import rig_lock
 from .runlog import LOG_NAME, RunLog, read_log, store_artifact
 from .runstate import Pending, RunState, finished_trial
 from .signals import SignalGuard
@@ -67,13 +69,24 @@ def repeat_rng(seed: int, stream: int, *key: int) -> np.random.Generator:
 
 
 def run(experiment: Experiment, run_dir: Path, *, resume: bool = False, force: bool = False,
-        observer: RunObserver | None = None) -> RunResult:
+        observer: RunObserver | None = None, deadline: float | None = None, rig_wait: float = 0.0,
+        holder: str = "") -> RunResult:
     """Start a run in `run_dir`, or continue the one there when `resume` is set.
 
+    The robot's rig is held for the whole run (waiting up to `rig_wait` seconds for it). With
+    a `deadline` (a time.time() value) no trial starts that is expected, from the durations
+    logged so far, to end after it; the run then ends `stopped`, resumable.
     Raises RunStateError when the directory holds a run and `resume` is not set, or when the
-    recipe changed since the run began and `force` is not set.
+    recipe changed since the run began and `force` is not set; BusyError when the rig or the
+    run directory is taken.
     """
-    run_dir = Path(run_dir)
+    profile = experiment.robot.cls.rig_profile(experiment.robot.config)
+    with rig_lock(profile, wait=rig_wait, holder=holder or f"gaitctl run {run_dir}") if profile else nullcontext():
+        return _run(experiment, Path(run_dir), resume=resume, force=force, observer=observer, deadline=deadline)
+
+
+def _run(experiment: Experiment, run_dir: Path, *, resume: bool, force: bool, observer: RunObserver | None,
+         deadline: float | None) -> RunResult:
     before = RunState.from_records(read_log(run_dir / LOG_NAME).records)  # read-only: nothing written yet
     if before.header is not None and not resume:
         raise RunStateError(f"{run_dir} already holds a run; continue it with --resume, "
@@ -101,7 +114,7 @@ def run(experiment: Experiment, run_dir: Path, *, resume: bool = False, force: b
                 return RunResult(run_dir, "completed", "the run was already complete", EXIT_OK, state.best)
             _check_unchanged(experiment, described, state, log, force)
             log.append("event", event="resume")
-        return _Session(experiment, optimiser, log, observer or RunObserver()).execute()
+        return _Session(experiment, optimiser, log, observer or RunObserver(), deadline).execute()
     finally:
         log.close()
 
@@ -134,7 +147,8 @@ def _check_unchanged(experiment: Experiment, described: dict[str, Any], state: R
 class _Session:
     """One process's stretch of a run: from opening the log to its end record."""
 
-    def __init__(self, experiment: Experiment, optimiser: Optimiser, log: RunLog, observer: RunObserver):
+    def __init__(self, experiment: Experiment, optimiser: Optimiser, log: RunLog, observer: RunObserver,
+                 deadline: float | None = None):
         self.experiment = experiment
         self.recipe = experiment.recipe
         self.space = experiment.space
@@ -145,6 +159,7 @@ class _Session:
         self.started = time.monotonic()
         self.elapsed_before = self.state.elapsed
         self.optimiser = optimiser
+        self.deadline = deadline
 
     # -- bookkeeping -----------------------------------------------------------------------
     def append(self, type: str, *, durable: bool = True, **fields: Any) -> dict[str, Any]:
@@ -173,7 +188,12 @@ class _Session:
                 with Rig(robot, tracker) as rig:
                     status, reason = self._loop(rig)
                     if status == "completed" and self.recipe.confirm.repeats and self.state.confirm is None:
-                        self._confirm(rig)
+                        confirm_share = self.recipe.confirm.repeats / self.recipe.measure.repeats
+                        late = self._past_deadline(confirm_share)
+                        if late:
+                            status, reason = "stopped", late
+                        else:
+                            self._confirm(rig)
             except Aborted as exc:
                 return self._end("aborted", str(exc), exc.exit_code)
             except InterventionRequired as exc:
@@ -182,7 +202,7 @@ class _Session:
             except BaseException as exc:
                 self._end("failed", f"{type(exc).__name__}: {exc}", EXIT_FAILURE)
                 raise
-            return self._end(status, reason, EXIT_OK if status == "completed" else EXIT_INTERRUPTED)
+            return self._end(status, reason, EXIT_INTERRUPTED if status == "interrupted" else EXIT_OK)
 
     def _end(self, status: str, reason: str, code: int) -> RunResult:
         self.guard.wind_down()
@@ -206,8 +226,10 @@ class _Session:
                 reason = self._stop_reason()
                 if reason:
                     return "completed", reason
-                pending = [self._ask()]
-            self._attempt(rig, pending[0])
+            late = self._past_deadline(1.0)
+            if late:
+                return "stopped", late
+            self._attempt(rig, pending[0] if pending else self._ask())
 
     def _stop_reason(self) -> str | None:
         budget = self.recipe.budget
@@ -216,6 +238,16 @@ class _Session:
         if budget.wall_clock is not None and self.elapsed() >= budget.wall_clock:
             return f"wall-clock budget of {budget.wall_clock:g} s reached"
         return self.optimiser.stop_reason()
+
+    def _past_deadline(self, trials: float) -> str | None:
+        """Why `trials` more trials would end after the deadline, judged by the logged durations."""
+        if self.deadline is None:
+            return None
+        expected = trials * self.state.mean_trial_seconds
+        if time.time() + expected <= self.deadline:
+            return None
+        return (f"the time window ends in {max(0.0, self.deadline - time.time()):.0f} s and the next trial takes "
+                f"about {expected:.0f} s; resume to continue")
 
     def _ask(self) -> Pending:
         index = self.state.next_index

@@ -37,6 +37,9 @@ class RunState:
     next_index: int = 0
     unresolved: set[int] = field(default_factory=set)  # trials whose last attempt failed
     elapsed: float = 0.0  # seconds spent in all segments (a segment starts at the header or a resume)
+    trial_seconds: float = 0.0  # ask + run time of the completed trials
+    completed_count: int = 0
+
     forced: dict[str, Any] | None = None  # the last `force` event: the recipe now in effect
     _segment_start: float | None = None
     _last_time: float | None = None
@@ -78,8 +81,16 @@ class RunState:
             return
         self.unresolved.discard(record["trial"])
         self.final[record["trial"]] = record
+        if record["status"] == TrialStatus.COMPLETED.value:
+            self.trial_seconds += record.get("ask_seconds", 0.0) + record.get("run_seconds", 0.0)
+            self.completed_count += 1
         if record["status"] == TrialStatus.COMPLETED.value and (self.best is None or record["score"] > self.best["score"]):
             self.best = record
+
+    @property
+    def mean_trial_seconds(self) -> float:
+        """Expected duration of the next trial: the mean of those completed (0 before any)."""
+        return self.trial_seconds / self.completed_count if self.completed_count else 0.0
 
     @property
     def recipe(self) -> dict[str, Any]:

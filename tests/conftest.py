@@ -1,11 +1,15 @@
 from __future__ import annotations
 
+import os
+import tempfile
 import textwrap
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
+# rig locks of the tests (and of the processes they start) stay out of the user's home
+os.environ["GAITCTL_LOCK_DIR"] = tempfile.mkdtemp(prefix="gaitctl-test-locks-")
 
 
 @pytest.fixture

@@ -36,6 +36,11 @@ class Robot(Component, ABC):
         self.space = space
         self.seed = seed
 
+    @classmethod
+    def rig_profile(cls, config: BaseModel) -> str | None:
+        """Path of the hardware profile of the rig this robot occupies (locked while it runs)."""
+        return None
+
     def connect(self) -> None:
         """Open links and bring the robot to its starting pose."""
 

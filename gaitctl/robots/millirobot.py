@@ -52,13 +52,17 @@ class Millirobot(Robot):
             elif space.unit(name) not in ("", unit):
                 problems.append(((), f"dimension {name!r} must be in {unit}, not {space.unit(name)!r}"))
         try:
-            load_profile(config.profile)
+            load_profile(config.profile, CoilProfile)
         except InputError as exc:
             problems.append((("profile",), f"{config.profile}: {exc.problems[0].message}"))
         return problems
 
+    @classmethod
+    def rig_profile(cls, config: MillirobotConfig) -> str:
+        return config.profile
+
     def connect(self) -> None:
-        self.profile: CoilProfile = load_profile(self.config.profile)
+        self.profile: CoilProfile = load_profile(self.config.profile, CoilProfile)
         self.body = model.REPLICAS[self.config.replica]
         self.surface = model.SURFACES[self.config.surface]
 
