@@ -20,6 +20,9 @@ app = typer.Typer(name="gaitctl", no_args_is_help=True, add_completion=False, pr
                   help="Learn gait controllers on robots and their simulators, from YAML recipes.")
 import_app = typer.Typer(no_args_is_help=True, help="Turn measurements made elsewhere into run directories.")
 app.add_typer(import_app, name="import")
+session_app = typer.Typer(no_args_is_help=True, help="Unattended sessions: a queue of recipes on one rig, in a "
+                                                     "time window, from cron.")
+app.add_typer(session_app, name="session")
 
 _state = {"debug": False}
 _MAX_PROBLEMS = 20
@@ -89,6 +92,7 @@ def run(
     resume: Annotated[bool, typer.Option("--resume", help="Continue the run in the directory if there is one.")] = False,
     force: Force = False,
     quiet: Quiet = False,
+    rig_wait: Annotated[float, typer.Option("--rig-wait", help="Seconds to wait for a rig in use.")] = 0.0,
 ) -> None:
     """Run a recipe: ask, run the robot, measure, tell, log; until the budget is spent."""
     from .recipe import load_recipe, run_dir_for
@@ -97,8 +101,12 @@ def run(
     if output is None and resume and any(f in experiment.recipe.output for f in ("{date}", "{time}")):
         raise InputError(f"{recipe}: output {experiment.recipe.output!r} names a new directory each time; "
                          "pass --output RUN_DIR to resume")
-    _prepare(experiment, quiet=quiet)
-    _run(experiment, output or run_dir_for(experiment.recipe), resume=resume, force=force, quiet=quiet)
+    from .progress import observer_for
+    from .runner import run_prerequisites
+
+    run_prerequisites(experiment, lambda: observer_for(quiet), announce=None if quiet else typer.echo, rig_wait=rig_wait)
+    _run(experiment, output or run_dir_for(experiment.recipe), resume=resume, force=force, quiet=quiet,
+         rig_wait=rig_wait)
 
 
 @app.command()
@@ -122,35 +130,12 @@ def resume(
     _run(experiment_from(Document(str(log_path), state.recipe)), run_dir, resume=True, force=force, quiet=quiet)
 
 
-def _prepare(experiment, *, quiet: bool, seen: frozenset = frozenset()) -> None:
-    """Produce the runs this recipe reads (a prior, a noise estimate) that are not complete yet."""
-    from .progress import observer_for
-    from .recipe import load_recipe
-    from .runlog import LOG_NAME, read_log
-    from .runner import run as run_experiment
-    from .runstate import RunState
-
-    for run_dir, recipe in experiment.prerequisites():
-        state = RunState.from_records(read_log(Path(run_dir) / LOG_NAME).records)
-        if state.last_end is not None and state.last_end["status"] == "completed":
-            continue
-        if recipe in seen:
-            raise InputError(f"{recipe}: recipes that produce each other's runs form a cycle")
-        if not quiet:
-            typer.echo(f"{run_dir} is needed first; producing it: gaitctl run {recipe} --output {run_dir} --resume")
-        needed = load_recipe(recipe)
-        _prepare(needed, quiet=quiet, seen=seen | {recipe})
-        result = run_experiment(needed, Path(run_dir), resume=True, observer=observer_for(quiet))
-        if result.status != "completed":
-            raise _fail(f"error: {run_dir} ended {result.status} ({result.reason}); it is needed by this run",
-                        result.exit_code or EXIT_FAILURE)
-
-
-def _run(experiment, run_dir: Path, *, resume: bool, force: bool, quiet: bool) -> None:
+def _run(experiment, run_dir: Path, *, resume: bool, force: bool, quiet: bool, rig_wait: float = 0.0) -> None:
     from .progress import observer_for
     from .runner import run as run_experiment
 
-    result = run_experiment(experiment, run_dir, resume=resume, force=force, observer=observer_for(quiet))
+    result = run_experiment(experiment, run_dir, resume=resume, force=force, observer=observer_for(quiet),
+                            rig_wait=rig_wait)
     if result.status == "paused":
         typer.echo(f"paused: {result.reason}\nresume with: gaitctl resume {run_dir}", err=True)
     elif not quiet:
@@ -284,6 +269,71 @@ def import_csv(
     for problem in result.skipped:
         typer.echo(f"skipped: {problem}", err=True)
     typer.echo(f"imported {result.rows} rows as {result.trials} trials into {result.run_dir}")
+
+
+@session_app.command("run")
+@_errors_to_exit_codes
+def session_run(
+    file: Annotated[Path, typer.Argument(help="Session YAML file.")],
+    dry_run: Annotated[bool, typer.Option("--dry-run", help="Print the plan; touch nothing.")] = False,
+    quiet: Quiet = False,
+) -> None:
+    """Run a session's queue on its rig: resume unfinished runs, then the rest, inside the window.
+    Exit 0: nothing needs attention; 1: a run failed or is paused; 75: the rig is busy."""
+    import datetime as dt
+
+    from .session.execute import run_session
+    from .session.model import load_session
+    from .session.plan import describe
+
+    session = load_session(file)
+    if dry_run:
+        typer.echo("\n".join(describe(session, dt.datetime.now())))
+        return
+    raise typer.Exit(run_session(session, quiet=quiet).exit_code)
+
+
+@session_app.command("install")
+@_errors_to_exit_codes
+def session_install(
+    file: Annotated[Path, typer.Argument(help="Session YAML file.")],
+    cron: Annotated[str, typer.Option("--cron", help='Cron schedule, e.g. "0 22 * * *".')],
+    print_only: Annotated[bool, typer.Option("--print", help="Show the crontab entry; install nothing.")] = False,
+) -> None:
+    """Install a crontab entry that runs the session on a schedule."""
+    from .session import cron as crontab
+    from .session.model import load_session
+
+    session = load_session(file)
+    if print_only:
+        typer.echo(crontab.entry(session, cron))
+        return
+    typer.echo(f"installed: {crontab.install(session, cron)}")
+
+
+@session_app.command("list")
+@_errors_to_exit_codes
+def session_list() -> None:
+    """Installed sessions with their next run time and last outcome."""
+    from .session import cron as crontab
+
+    entries = crontab.installed()
+    if not entries:
+        typer.echo("no sessions installed")
+    for e in entries:
+        typer.echo(f"{e.name}: '{e.schedule}', next {e.next_run:%Y-%m-%d %H:%M}, last: {e.last_outcome}")
+
+
+@session_app.command("uninstall")
+@_errors_to_exit_codes
+def session_uninstall(name: Annotated[str, typer.Argument(help="Session name.")]) -> None:
+    """Remove a session's crontab entry."""
+    from .session import cron as crontab
+
+    removed = crontab.uninstall(name)
+    if not removed:
+        raise InputError(f"no installed session named {name!r}; see gaitctl session list")
+    typer.echo(f"removed {removed} entr{'y' if removed == 1 else 'ies'} of {name}")
 
 
 def main() -> None:

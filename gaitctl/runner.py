@@ -15,13 +15,13 @@ import time
 from contextlib import nullcontext
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
 from . import provenance
-from .errors import (EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK, Aborted, InterventionRequired, OptimiserError,
-                     RobotFault, RunStateError)
+from .errors import (EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK, Aborted, GaitctlError, InputError,
+                     InterventionRequired, OptimiserError, RobotFault, RunStateError)
 from .optimisers.base import Optimiser, ask_rng
 from .recipe import Experiment
 from .rig import Rig
@@ -83,6 +83,30 @@ def run(experiment: Experiment, run_dir: Path, *, resume: bool = False, force: b
     profile = experiment.robot.cls.rig_profile(experiment.robot.config)
     with rig_lock(profile, wait=rig_wait, holder=holder or f"gaitctl run {run_dir}") if profile else nullcontext():
         return _run(experiment, Path(run_dir), resume=resume, force=force, observer=observer, deadline=deadline)
+
+
+def run_prerequisites(experiment: Experiment, observer: Callable[[], RunObserver], *,
+                      announce: Callable[[str], None] | None = None, rig_wait: float = 0.0,
+                      seen: frozenset[str] = frozenset()) -> list[RunResult]:
+    """Produce, with the recipes they name, the runs `experiment` reads that are not complete."""
+    from .recipe import load_recipe
+
+    results = []
+    for run_dir, recipe in experiment.prerequisites():
+        state = RunState.from_records(read_log(Path(run_dir) / LOG_NAME).records)
+        if state.last_end is not None and state.last_end["status"] == "completed":
+            continue
+        if recipe in seen:
+            raise InputError(f"{recipe}: recipes that produce each other's runs form a cycle")
+        if announce:
+            announce(f"{run_dir} is needed first; producing it: gaitctl run {recipe} --output {run_dir} --resume")
+        needed = load_recipe(recipe)
+        results += run_prerequisites(needed, observer, announce=announce, rig_wait=rig_wait, seen=seen | {recipe})
+        result = run(needed, Path(run_dir), resume=True, observer=observer(), rig_wait=rig_wait)
+        if result.status != "completed":
+            raise GaitctlError(f"{run_dir} ended {result.status} ({result.reason}); it is needed by {experiment.source}")
+        results.append(result)
+    return results
 
 
 def _run(experiment: Experiment, run_dir: Path, *, resume: bool, force: bool, observer: RunObserver | None,

@@ -23,6 +23,11 @@ def validation_problems(doc: Document, exc: ValidationError, model: type[BaseMod
             close = difflib.get_close_matches(str(field), allowed, n=1)
             hint = f"; did you mean {close[0]!r}?" if close else (f"; allowed: {', '.join(allowed)}" if allowed else "")
             problems.append(doc.problem(loc, f"unknown field {field!r}{hint}", key=True))
+        elif kind == "union_tag_invalid" and error.get("ctx", {}).get("discriminator", "").startswith("'"):
+            ctx = error["ctx"]
+            field = ctx["discriminator"].strip("'")
+            problems.append(doc.problem(loc + (field,), f"unknown {field} {ctx['tag']!r}; expected one of "
+                                                        f"{ctx['expected_tags']}"))
         elif kind == "missing":
             problems.append(doc.problem(loc, f"missing required field {loc[-1]!r}"))
         else:

@@ -120,3 +120,12 @@ def millirobot_like(params):
     """A smooth stand-in for stride over (B_max, f, alpha1, alpha2), peaking at (11, 8, 25, 65)."""
     return 3.0 * math.exp(-((params["B_max"] - 11) / 3) ** 2 - ((params["f"] - 8) / 6) ** 2
                           - ((params["alpha1"] - 25) / 15) ** 2 - ((params["alpha2"] - 65) / 15) ** 2)
+
+
+def explodes(params):
+    raise ZeroDivisionError("simulator diverged")
+
+
+def sleepy(params):
+    time.sleep(float(os.environ.get("GAITCTL_TEST_SLEEP", "0.2")))
+    return bump(params)

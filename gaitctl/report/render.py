@@ -68,8 +68,8 @@ def rich_table(reports: list[RunReport]):
     return table
 
 
-def learning_curve(report: RunReport, path: Path) -> Path:
-    """Score per trial and best so far, as a PNG; headless."""
+def learning_curve_png(report: RunReport) -> bytes:
+    """Score per trial and best so far, as PNG bytes; headless."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -84,6 +84,12 @@ def learning_curve(report: RunReport, path: Path) -> Path:
     axes.set_title(f"{report.name} ({report.optimiser})")
     axes.grid(alpha=0.3)
     axes.legend(loc="lower right")
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png")
+    return buffer.getvalue()
+
+
+def learning_curve(report: RunReport, path: Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(path)
+    path.write_bytes(learning_curve_png(report))
     return path

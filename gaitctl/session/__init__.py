@@ -1,0 +1,1 @@
+"""Overnight sessions: a queue of recipes on one rig inside a time window, run unattended."""

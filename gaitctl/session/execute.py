@@ -1,0 +1,137 @@
+"""Running a session: hold the rig, wait for the window, run the queue, write the summary."""
+
+from __future__ import annotations
+
+import datetime as dt
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, TextIO
+
+from ..errors import EXIT_FAILURE, EXIT_OK, BusyError, GaitctlError
+from ..progress import PlainObserver
+from ..riglock import rig_lock
+from ..runner import RunResult, run, run_prerequisites
+from . import summary
+from .model import Session
+from .plan import Job, jobs, window_bounds
+
+_SIGNAL_ENDINGS = ("interrupted", "aborted")
+
+
+class _Tee:
+    """Plain lines to the session's log file and, unless quiet, to standard output."""
+
+    def __init__(self, log: TextIO, echo: TextIO | None):
+        self.streams = [log] + ([echo] if echo else [])
+
+    def write(self, text: str) -> None:
+        for stream in self.streams:
+            stream.write(text)
+
+    def flush(self) -> None:
+        for stream in self.streams:
+            stream.flush()
+
+
+@dataclass(frozen=True)
+class SessionResult:
+    folder: Path
+    outcomes: list[dict[str, Any]]
+    exit_code: int
+
+
+def run_session(session: Session, *, quiet: bool = False, now: Callable[[], dt.datetime] = dt.datetime.now,
+                sleep: Callable[[float], None] = time.sleep) -> SessionResult:
+    spec = session.spec
+    started = now()
+    folder = Path(spec.results) / started.date().isoformat() / spec.name
+    folder.mkdir(parents=True, exist_ok=True)
+    with open(folder / "session.log", "a") as log_file:
+        out = _Tee(log_file, None if quiet else sys.stdout)
+
+        def say(line: str) -> None:
+            out.write(f"{now():%Y-%m-%d %H:%M:%S} {line}\n")
+            out.flush()
+
+        with rig_lock(spec.rig, wait=spec.rig_wait or 0.0, holder=f"session {spec.name}"):
+            say(f"session {spec.name} holds rig {spec.rig}")
+            opening, closing = window_bounds(spec.window, now())
+            if opening is not None:
+                say(f"waiting until {opening:%Y-%m-%d %H:%M} for the window to open")
+                sleep(max(0.0, (opening - now()).total_seconds()))
+            # counted from now on this process's clock, whatever clock `now` reads
+            deadline = time.time() + (closing - now()).total_seconds() if closing else None
+            outcomes, code = _run_queue(session, out, say, deadline)
+        record = {"name": spec.name, "rig": spec.rig, "session_file": session.source, "started": started.isoformat(timespec="seconds"),
+                  "ended": now().isoformat(timespec="seconds"), "window": _window_text(spec.window),
+                  "exit_code": code}
+        summary.write(folder, record, outcomes)
+        say(f"summary in {folder}; " + ("needs attention" if summary.needs_attention(outcomes) else "nothing needs attention"))
+    return SessionResult(folder, outcomes, code)
+
+
+def _run_queue(session: Session, out: _Tee, say: Callable[[str], None], deadline: float | None):
+    outcomes: list[dict[str, Any]] = []
+    stop_reason, code = None, EXIT_OK
+    queue = jobs(session)
+    for number, job in enumerate(queue, start=1):
+        status = job.status()
+        if status == "complete":
+            outcomes.append(_outcome(job, "complete", "already complete"))
+            continue
+        if stop_reason is None and deadline is not None and time.time() >= deadline:
+            stop_reason = "the time window had closed"
+        if stop_reason:
+            outcomes.append(_outcome(job, "not started", stop_reason))
+            continue
+        say(f"run {number}/{len(queue)}: {job.label()} -> {job.run_dir} ({'resuming' if status == 'unfinished' else 'new'})")
+        outcome = _attempts(session, job, out, say, deadline)
+        outcomes.append(outcome)
+        if outcome["outcome"] in _SIGNAL_ENDINGS:
+            stop_reason, code = f"the session was {outcome['outcome']}", outcome["exit_code"]
+        elif outcome["outcome"] == "stopped":
+            stop_reason = "the time window closed"
+        elif outcome["outcome"] == "failed" and session.spec.failure.on_failure == "stop":
+            stop_reason = "an earlier run failed and the failure policy is stop"
+    if code == EXIT_OK and summary.needs_attention(outcomes):
+        code = EXIT_FAILURE
+    return outcomes, code
+
+
+def _attempts(session: Session, job: Job, out: _Tee, say: Callable[[str], None], deadline: float | None) -> dict[str, Any]:
+    errors: list[str] = []
+    for attempt in range(session.spec.failure.max_retries + 1):
+        try:
+            run_prerequisites(job.experiment, lambda: PlainObserver(out), announce=say)
+            result = run(job.experiment, job.run_dir, resume=True, observer=PlainObserver(out), deadline=deadline,
+                         holder=f"session {session.spec.name}")
+            return _outcome(job, result.status, result.reason, result, errors)
+        except BusyError as exc:
+            errors.append(str(exc))
+            break  # another process has the run: retrying now would not help
+        except Exception as exc:  # noqa: BLE001 - one failing run must not stop the queue
+            errors.append(f"attempt {attempt + 1}: {type(exc).__name__}: {exc}")
+            say(f"{job.label()} failed: {exc}")
+            if not isinstance(exc, GaitctlError) and attempt == session.spec.failure.max_retries:
+                say("(an unexpected error; run it alone with gaitctl --debug run ... for the traceback)")
+    return _outcome(job, "failed", errors[-1], None, errors)
+
+
+def _outcome(job: Job, outcome: str, reason: str, result: RunResult | None = None,
+             errors: list[str] | None = None) -> dict[str, Any]:
+    state = job.state()
+    best = state.best
+    return {"job": job.label(), "recipe": job.recipe, "seed": job.seed, "repeat": job.repeat,
+            "run_dir": str(job.run_dir), "outcome": outcome, "reason": reason,
+            "trials": len(state.final), "budget": job.experiment.recipe.budget.trials,
+            "best": {"trial": best["trial"], "params": best["params"], "score": best["score"]} if best else None,
+            "errors": errors or [], "exit_code": result.exit_code if result else EXIT_FAILURE}
+
+
+def _window_text(window) -> str:
+    if not window.start and not window.stop:
+        return "none"
+    start = f"{window.start:%H:%M}" if window.start else "any time"
+    return f"{start} to {f'{window.stop:%H:%M}' if window.stop else 'open end'}"

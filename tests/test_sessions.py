@@ -1,0 +1,280 @@
+import datetime as dt
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from gaitctl.cli import app
+from gaitctl.runlog import LOG_NAME, read_log
+from gaitctl.session.execute import run_session
+from gaitctl.session.model import Window, load_session
+from gaitctl.session.plan import window_bounds
+
+from conftest import ROOT
+
+TESTS = Path(__file__).resolve().parent
+
+
+def recipe_text(name, target="helpers:slow_bump", trials=6, extra=""):
+    return textwrap.dedent(f"""
+        name: {name}
+        seed: 3
+        robot: {{kind: function, target: "{target}", noise_std: 0.05}}
+        space:
+          dimensions:
+            x: {{low: 0, high: 1}}
+            y: {{low: 0, high: 1, step: 0.1}}
+        optimiser: {{kind: random}}
+        budget: {{trials: {trials}}}
+        output: "runs/{name}/seed-{{seed}}"
+        """) + extra
+
+
+@pytest.fixture
+def workdir(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "rigs").mkdir()
+    for rig in ("bench-a", "bench-b"):
+        (tmp_path / "rigs" / f"{rig}.yaml").write_text(f"rig: {rig}\nkind: sim\nsimulated: true\n")
+    return tmp_path
+
+
+def session_file(folder, name, queue, rig="bench-a", extra=""):
+    items = "".join(f"  - {item}\n" for item in queue)
+    path = folder / f"{name}.yaml"
+    path.write_text(f"name: {name}\nrig: rigs/{rig}.yaml\nresults: summaries\nqueue:\n{items}{extra}")
+    return path
+
+
+def env(**extra):
+    return {**os.environ, "PYTHONPATH": os.pathsep.join([str(TESTS), str(ROOT)]), **extra}
+
+
+def completed(run_dir):
+    return [r for r in read_log(Path(run_dir) / LOG_NAME).records if r["type"] == "trial" and r["status"] == "completed"]
+
+
+def test_a_session_runs_its_queue_and_writes_the_morning_summary(workdir):
+    (workdir / "a.yaml").write_text(recipe_text("a"))
+    (workdir / "b.yaml").write_text(recipe_text("b", trials=4))
+    path = session_file(workdir, "night", ["{recipe: a.yaml, seeds: [1, 2]}", "{recipe: b.yaml, repeats: 2}"])
+    result = run_session(load_session(path), quiet=True)
+    assert result.exit_code == 0
+    dirs = ["runs/a/seed-1", "runs/a/seed-2", "runs/b/seed-3/repeat-1", "runs/b/seed-3/repeat-2"]
+    assert [o["run_dir"] for o in result.outcomes] == dirs
+    assert all(o["outcome"] == "completed" for o in result.outcomes)
+    assert [len(completed(d)) for d in dirs] == [6, 6, 4, 4]
+    folder = workdir / "summaries" / dt.date.today().isoformat() / "night"
+    summary = json.loads((folder / "summary.json").read_text())
+    assert summary["needs_attention"] is False and summary["exit_code"] == 0 and len(summary["runs"]) == 4
+    page = (folder / "report.html").read_text()
+    assert page.count("data:image/png;base64,") == 4 and "http" not in page and 'src="file' not in page
+    log = (folder / "session.log").read_text()
+    assert "\x1b[" not in log, log
+    assert sum(line.startswith("trial ") for line in log.splitlines()) == 20
+    assert "| runs/a/seed-1 |" in (folder / "summary.md").read_text()
+
+
+def test_unfinished_runs_are_resumed_first_and_complete_ones_skipped(workdir):
+    from gaitctl.recipe import load_recipe
+    from gaitctl.runner import run
+
+    (workdir / "a.yaml").write_text(recipe_text("a"))
+    (workdir / "b.yaml").write_text(recipe_text("b"))
+    run(load_recipe("b.yaml"), Path("runs/b/seed-3"))
+    log = Path("runs/b/seed-3") / LOG_NAME
+    log.write_bytes(b"".join(log.read_bytes().splitlines(keepends=True)[:7]))  # b stopped half way
+    path = session_file(workdir, "night", ["{recipe: a.yaml}", "{recipe: b.yaml}"])
+    plan = CliRunner().invoke(app, ["session", "run", str(path), "--dry-run"]).stdout
+    assert "1. b.yaml (seed 3) -> runs/b/seed-3: resume at 3/6 trials, about" in plan
+    assert "2. a.yaml (seed 3) -> runs/a/seed-3: new run, duration unknown" in plan  # nothing of a logged yet
+    assert not Path("runs/a").exists() and not Path("summaries").exists()  # a dry run touches nothing
+    outcomes = run_session(load_session(path), quiet=True).outcomes
+    assert [o["run_dir"] for o in outcomes] == ["runs/b/seed-3", "runs/a/seed-3"]
+    again = run_session(load_session(path), quiet=True).outcomes
+    assert [o["outcome"] for o in again] == ["complete", "complete"]
+
+
+def test_a_failing_run_is_retried_then_the_queue_goes_on_or_stops_by_policy(workdir):
+    (workdir / "bad.yaml").write_text(recipe_text("bad", target="helpers:explodes"))
+    (workdir / "good.yaml").write_text(recipe_text("good", trials=3))
+    path = session_file(workdir, "night", ["{recipe: bad.yaml}", "{recipe: good.yaml}"],
+                        extra="failure: {max_retries: 2}\n")
+    result = run_session(load_session(path), quiet=True)
+    bad, good = result.outcomes
+    assert bad["outcome"] == "failed" and len(bad["errors"]) == 3 and "simulator diverged" in bad["errors"][0]
+    assert good["outcome"] == "completed" and result.exit_code == 1
+    stop = session_file(workdir, "strict", ["{recipe: bad.yaml}", "{recipe: good.yaml, seeds: [9]}"],
+                        extra="failure: {on_failure: stop, max_retries: 0}\n")
+    outcomes = run_session(load_session(stop), quiet=True).outcomes
+    assert [o["outcome"] for o in outcomes] == ["failed", "not started"]
+    assert "failure policy is stop" in outcomes[1]["reason"]
+    summary = (workdir / "summaries" / dt.date.today().isoformat() / "strict" / "summary.md").read_text()
+    assert "needs attention" in summary and "What failed" in summary
+
+
+def test_a_trial_that_would_cross_the_end_of_the_window_is_not_started(workdir, monkeypatch):
+    monkeypatch.setenv("GAITCTL_TEST_SLEEP", "0.3")
+    (workdir / "slow.yaml").write_text(recipe_text("slow", target="helpers:sleepy", trials=50))
+    path = session_file(workdir, "night", ["{recipe: slow.yaml}"], extra="window: {start: '05:00', stop: '06:00'}\n")
+    # it is 05:59:58.8: the window closes in 1.2 s, each trial takes 0.3 s
+    fake_now = dt.datetime(2026, 12, 14, 5, 59, 58, 800000)
+    began = time.monotonic()
+    result = run_session(load_session(path), quiet=True, now=lambda: fake_now + dt.timedelta(seconds=time.monotonic() - began))
+    (outcome,) = result.outcomes
+    assert outcome["outcome"] == "stopped" and "time window" in outcome["reason"]
+    assert 2 <= outcome["trials"] <= 4 and result.exit_code == 0
+    end = read_log(Path("runs/slow/seed-3") / LOG_NAME).records[-1]
+    assert end["type"] == "end" and end["status"] == "stopped"
+    assert time.monotonic() - began < 3
+
+
+@pytest.mark.parametrize("now, window, opening, closing", [
+    ("2026-12-13 21:00", ("22:00", "06:30"), "2026-12-13 22:00", "2026-12-14 06:30"),
+    ("2026-12-13 23:00", ("22:00", "06:30"), None, "2026-12-14 06:30"),
+    ("2026-12-14 02:00", ("22:00", "06:30"), None, "2026-12-14 06:30"),
+    ("2026-12-14 07:00", ("22:00", "06:30"), "2026-12-14 22:00", "2026-12-15 06:30"),
+    ("2026-12-13 09:00", ("10:00", "17:00"), "2026-12-13 10:00", "2026-12-13 17:00"),
+    ("2026-12-13 18:00", ("10:00", "17:00"), "2026-12-14 10:00", "2026-12-14 17:00"),
+    ("2026-12-13 18:00", (None, "06:00"), None, "2026-12-14 06:00"),
+    ("2026-12-13 18:00", ("20:00", None), "2026-12-13 20:00", None),
+    ("2026-12-13 18:00", (None, None), None, None),
+])
+def test_window_bounds(now, window, opening, closing):
+    parse = lambda text: dt.datetime.strptime(text, "%Y-%m-%d %H:%M") if text else None
+    spec = Window.model_validate({"start": window[0], "stop": window[1]})
+    assert window_bounds(spec, parse(now)) == (parse(opening), parse(closing))
+
+
+def test_a_session_waits_for_its_window_to_open(workdir):
+    (workdir / "a.yaml").write_text(recipe_text("a", trials=2))
+    path = session_file(workdir, "night", ["{recipe: a.yaml}"], extra="window: {start: '22:00'}\n")
+    slept = []
+    result = run_session(load_session(path), quiet=True, now=lambda: dt.datetime(2026, 12, 13, 21, 59, 30),
+                         sleep=slept.append)
+    assert slept == [30.0] and result.outcomes[0]["outcome"] == "completed"
+
+
+def test_a_needed_intervention_parks_the_run_and_the_queue_goes_on(workdir):
+    (workdir / "manual.yaml").write_text(recipe_text("manual", extra="tracker: {kind: manual}\n"))
+    (workdir / "a.yaml").write_text(recipe_text("a", trials=2))
+    path = session_file(workdir, "night", ["{recipe: manual.yaml}", "{recipe: a.yaml}"])
+    result = subprocess.run([sys.executable, "-m", "gaitctl", "session", "run", str(path)], env=env(),
+                            capture_output=True, text=True, stdin=subprocess.DEVNULL, timeout=60)
+    assert result.returncode == 1
+    assert "\x1b[" not in result.stdout + result.stderr
+    summary = json.loads(next(Path("summaries").glob("*/night/summary.json")).read_text())
+    manual, plain = summary["runs"]
+    assert manual["outcome"] == "paused" and "not a terminal" in manual["reason"] and plain["outcome"] == "completed"
+
+
+MILLIROBOT = """
+name: {name}
+robot: {{kind: millirobot, profile: rigs/coils.yaml}}
+space:
+  dimensions:
+    B_max: {{low: 5, high: 12, step: 1, unit: mT}}
+    f: {{low: 2, high: 20, step: 2, unit: Hz}}
+    alpha1: {{value: 30, unit: deg}}
+    alpha2: {{value: 60, unit: deg}}
+optimiser: {{kind: random}}
+budget: {{trials: {trials}}}
+output: runs/{name}
+"""
+
+
+def test_one_rig_one_user_and_different_rigs_side_by_side(workdir):
+    (workdir / "rigs" / "coils.yaml").write_text((ROOT / "hardware_profiles" / "millirobot_sim.yaml").read_text())
+    (workdir / "long.yaml").write_text(MILLIROBOT.format(name="long", trials=3000))
+    (workdir / "short.yaml").write_text(MILLIROBOT.format(name="short", trials=3))
+    (workdir / "other.yaml").write_text(recipe_text("other", trials=3))
+    first = session_file(workdir, "first", ["{recipe: long.yaml}"], rig="coils")
+    second = session_file(workdir, "second", ["{recipe: short.yaml}"], rig="coils")
+    patient = session_file(workdir, "patient", ["{recipe: short.yaml}"], rig="coils", extra="rig_wait: 60s\n")
+    elsewhere = session_file(workdir, "elsewhere", ["{recipe: other.yaml}"], rig="bench-b")
+    command = [sys.executable, "-m", "gaitctl", "session", "run"]
+    holder = subprocess.Popen(command + [str(first), "-q"], env=env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 20
+    while not Path("runs/long/log.jsonl").exists() and time.monotonic() < deadline:
+        time.sleep(0.02)
+    refused = subprocess.run(command + [str(second), "-q"], env=env(), capture_output=True, text=True, timeout=60)
+    assert refused.returncode == 75
+    assert "rig 'millirobot-coils-sim' is in use by pid" in refused.stderr and "(session first)" in refused.stderr
+    interactive = subprocess.run([sys.executable, "-m", "gaitctl", "run", "short.yaml", "--rig-wait", "0.5", "-q"],
+                                 env=env(), capture_output=True, text=True, timeout=60)
+    assert interactive.returncode == 75 and "waited 0.5 s" in interactive.stderr
+    assert not Path("runs/short").exists()
+    beside = subprocess.run(command + [str(elsewhere), "-q"], env=env(), capture_output=True, text=True, timeout=60)
+    assert beside.returncode == 0, beside.stderr
+    assert holder.poll() is None, "the first session should still be running"
+    waiter = subprocess.Popen(command + [str(patient), "-q"], env=env(), stdout=subprocess.DEVNULL,
+                              stderr=subprocess.PIPE, text=True)
+    assert holder.wait(timeout=120) == 0
+    assert waiter.wait(timeout=60) == 0
+    assert len(completed("runs/short")) == 3 and len(completed("runs/long")) == 3000
+
+
+def test_sigkill_at_random_moments_loses_nothing_across_the_queue(workdir):
+    for name, trials in (("a", 60), ("b", 60), ("c", 60)):
+        (workdir / f"{name}.yaml").write_text(recipe_text(name, trials=trials))
+    path = session_file(workdir, "night", ["{recipe: a.yaml, seeds: [1, 2]}", "{recipe: b.yaml}", "{recipe: c.yaml}"])
+    from gaitctl.recipe import load_recipe
+    from gaitctl.runner import run
+    reference = {}
+    for name, seed in (("a", 1), ("a", 2), ("b", 3), ("c", 3)):
+        out = workdir / "reference" / f"{name}-{seed}"
+        run(load_recipe(f"{name}.yaml", {"seed": seed}), out)
+        reference[f"runs/{name}/seed-{seed}"] = [(r["trial"], r["params"], r["score"]) for r in completed(out)]
+    chooser = random.Random(7)
+    kills = 0
+    while kills < 22:
+        process = subprocess.Popen([sys.executable, "-m", "gaitctl", "session", "run", str(path), "-q"], env=env(),
+                                   stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        try:
+            process.wait(timeout=chooser.uniform(0.3, 0.8))
+        except subprocess.TimeoutExpired:
+            process.send_signal(signal.SIGKILL)
+            process.wait()
+            kills += 1
+            continue
+        assert process.returncode == 0, process.stderr.read().decode()
+        break
+    assert kills >= 20
+    final = subprocess.run([sys.executable, "-m", "gaitctl", "session", "run", str(path), "-q"], env=env(),
+                           capture_output=True, text=True, timeout=120)
+    assert final.returncode == 0, final.stderr
+    for run_dir, want in reference.items():
+        got = [(r["trial"], r["params"], r["score"]) for r in completed(run_dir)]
+        assert got == want, run_dir
+        assert read_log(Path(run_dir) / LOG_NAME).records[-1]["status"] == "completed"
+
+
+def test_install_list_and_uninstall_with_cron(workdir, monkeypatch):
+    monkeypatch.setenv("GAITCTL_CRONTAB", str(workdir / "crontab"))
+    (workdir / "a.yaml").write_text(recipe_text("a", trials=2))
+    path = session_file(workdir, "night", ["{recipe: a.yaml}"])
+    runner = CliRunner()
+    shown = runner.invoke(app, ["session", "install", str(path), "--cron", "0 22 * * *", "--print"])
+    assert shown.exit_code == 0 and shown.stdout.startswith("0 22 * * * mkdir -p ")
+    assert f"cd {workdir}" in shown.stdout and f"{sys.executable} -m gaitctl session run {path.resolve()}" in shown.stdout
+    assert "PATH=" in shown.stdout and "cron-night.log 2>&1" in shown.stdout
+    assert not (workdir / "crontab").exists() or "night" not in (workdir / "crontab").read_text()
+    assert runner.invoke(app, ["session", "install", str(path), "--cron", "0 22 * * *"]).exit_code == 0
+    assert runner.invoke(app, ["session", "install", str(path), "--cron", "30 21 * * 1-5"]).exit_code == 0
+    assert (workdir / "crontab").read_text().count("gaitctl-session:night") == 1  # reinstalling replaces
+    run_session(load_session(path), quiet=True)
+    listing = runner.invoke(app, ["session", "list"]).stdout
+    assert "night: '30 21 * * 1-5', next " in listing and "last: ok" in listing
+    bad = runner.invoke(app, ["session", "install", str(path), "--cron", "every night"])
+    assert bad.exit_code == 2 and "not a cron schedule" in bad.stderr
+    assert runner.invoke(app, ["session", "uninstall", "night"]).exit_code == 0
+    assert "no sessions installed" in runner.invoke(app, ["session", "list"]).stdout
+    assert runner.invoke(app, ["session", "uninstall", "night"]).exit_code == 2
