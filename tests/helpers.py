@@ -129,3 +129,27 @@ def explodes(params):
 def sleepy(params):
     time.sleep(float(os.environ.get("GAITCTL_TEST_SLEEP", "0.2")))
     return bump(params)
+
+
+def kill_repeatedly(command, env, kills, low, high, seed):
+    """Start `command` and SIGKILL it after a random delay in [low, high] s, `kills` times
+    (fewer if it finishes first); returns how many times it was killed."""
+    import random
+    import signal
+    import subprocess
+
+    chooser = random.Random(seed)
+    done = 0
+    while done < kills:
+        process = subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        try:
+            process.wait(timeout=chooser.uniform(low, high))
+        except subprocess.TimeoutExpired:
+            process.send_signal(signal.SIGKILL)
+            process.wait()
+            done += 1
+            continue
+        if process.returncode != 0:
+            raise AssertionError(process.stderr.read().decode())
+        break
+    return done

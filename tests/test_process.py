@@ -1,7 +1,6 @@
 """Real processes: SIGKILL at random moments, Ctrl-C, SIGTERM, no terminal."""
 
 import os
-import random
 import signal
 import subprocess
 import sys
@@ -15,6 +14,7 @@ from gaitctl.runlog import LOG_NAME, read_log
 from gaitctl.runner import run
 
 from conftest import ROOT
+from helpers import kill_repeatedly
 
 TESTS = Path(__file__).resolve().parent
 
@@ -60,20 +60,8 @@ def test_sigkill_at_random_moments_loses_and_duplicates_nothing(tmp_path, write)
     run(load_recipe(recipe), tmp_path / "reference")
     want = [(r["trial"], r["params"], r["score"]) for r in completed(tmp_path / "reference")]
     run_dir = tmp_path / "killed"
-    chooser = random.Random(2026)
-    kills = 0
-    while kills < 32:
-        process = subprocess.Popen(gaitctl("run", str(recipe), "--output", str(run_dir), "--resume", "--quiet"),
-                                   env=env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-        try:
-            process.wait(timeout=chooser.uniform(0.2, 0.6))
-        except subprocess.TimeoutExpired:
-            process.send_signal(signal.SIGKILL)
-            process.wait()
-            kills += 1
-            continue
-        assert process.returncode == 0, process.stderr.read().decode()
-        break
+    command = gaitctl("run", str(recipe), "--output", str(run_dir), "--resume", "--quiet")
+    kills = kill_repeatedly(command, env(), 32, 0.2, 0.6, seed=2026)
     assert kills >= 30, "the run finished before 30 kills; make it longer"
     final = subprocess.run(gaitctl("run", str(recipe), "--output", str(run_dir), "--resume", "--quiet"),
                            env=env(), capture_output=True, text=True, timeout=60)

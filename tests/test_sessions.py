@@ -1,8 +1,6 @@
 import datetime as dt
 import json
 import os
-import random
-import signal
 import subprocess
 import sys
 import textwrap
@@ -19,6 +17,7 @@ from gaitctl.session.model import Window, load_session
 from gaitctl.session.plan import window_bounds
 
 from conftest import ROOT
+from helpers import kill_repeatedly
 
 TESTS = Path(__file__).resolve().parent
 
@@ -233,20 +232,8 @@ def test_sigkill_at_random_moments_loses_nothing_across_the_queue(workdir):
         out = workdir / "reference" / f"{name}-{seed}"
         run(load_recipe(f"{name}.yaml", {"seed": seed}), out)
         reference[f"runs/{name}/seed-{seed}"] = [(r["trial"], r["params"], r["score"]) for r in completed(out)]
-    chooser = random.Random(7)
-    kills = 0
-    while kills < 22:
-        process = subprocess.Popen([sys.executable, "-m", "gaitctl", "session", "run", str(path), "-q"], env=env(),
-                                   stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-        try:
-            process.wait(timeout=chooser.uniform(0.3, 0.8))
-        except subprocess.TimeoutExpired:
-            process.send_signal(signal.SIGKILL)
-            process.wait()
-            kills += 1
-            continue
-        assert process.returncode == 0, process.stderr.read().decode()
-        break
+    command = [sys.executable, "-m", "gaitctl", "session", "run", str(path), "-q"]
+    kills = kill_repeatedly(command, env(), 22, 0.3, 0.8, seed=7)
     assert kills >= 20
     final = subprocess.run([sys.executable, "-m", "gaitctl", "session", "run", str(path), "-q"], env=env(),
                            capture_output=True, text=True, timeout=120)

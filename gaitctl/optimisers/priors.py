@@ -31,6 +31,10 @@ class SourceRun:
         return self.state.header
 
     @property
+    def recipe(self) -> dict[str, Any]:
+        return self.state.recipe
+
+    @property
     def completed(self) -> list[dict[str, Any]]:
         return self.state.completed
 

@@ -18,46 +18,32 @@ from typing import Any
 
 import numpy as np
 
-from ..runlog import LOG_NAME, read_log
-from ..runstate import RunState
+from ..optimisers.priors import SourceRun, read_run
 
 HAND_TUNED = {"B_max": 10, "f": 11, "alpha1": 30, "alpha2": 60}
 PARAMS = ("B_max", "f", "alpha1", "alpha2")
 TYPES = ("no prior", "prior")
 
 
-@dataclass
-class Run:
-    path: str
-    state: RunState
+def _robot(run: SourceRun) -> int:
+    return run.recipe["robot"]["replica"]
 
-    @property
-    def recipe(self) -> dict[str, Any]:
-        return self.state.recipe
 
-    @property
-    def robot(self) -> int:
-        return self.recipe["robot"]["replica"]
+def _role(run: SourceRun) -> str:
+    optimiser = run.recipe["optimiser"]
+    if optimiser["kind"] == "grid":
+        return "sweep"
+    if optimiser["kind"] != "bayesian":
+        return "other"
+    if optimiser.get("stages"):
+        return "prior generation"
+    if isinstance(optimiser.get("prior_mean"), dict):
+        return "rough" if run.recipe["robot"]["surface"] == "rough" else "prior"
+    return "no prior"
 
-    @property
-    def surface(self) -> str:
-        return self.recipe["robot"]["surface"]
 
-    @property
-    def role(self) -> str:
-        optimiser = self.recipe["optimiser"]
-        if optimiser["kind"] == "grid":
-            return "sweep"
-        if optimiser["kind"] != "bayesian":
-            return "other"
-        if optimiser.get("stages"):
-            return "prior generation"
-        if isinstance(optimiser.get("prior_mean"), dict):
-            return "rough" if self.surface == "rough" else "prior"
-        return "no prior"
-
-    def scores(self) -> list[float]:
-        return [r["score"] for r in self.state.completed]
+def _scores(run: SourceRun) -> list[float]:
+    return [r["score"] for r in run.completed]
 
 
 @dataclass
@@ -79,13 +65,9 @@ class MillirobotReport:
     prior_generation: str | None = None
 
 
-def load_runs(run_dirs: list[Path]) -> list[Run]:
-    runs = []
-    for run_dir in run_dirs:
-        state = RunState.from_records(read_log(Path(run_dir) / LOG_NAME).records)
-        if state.header is not None and state.recipe["robot"]["kind"] == "millirobot":
-            runs.append(Run(str(run_dir), state))
-    return runs
+def load_runs(run_dirs: list[Path]) -> list[SourceRun]:
+    runs = [read_run(d) for d in run_dirs]
+    return [r for r in runs if r.recipe["robot"]["kind"] == "millirobot"]
 
 
 def extract(run_dirs: list[Path]) -> MillirobotReport | None:
@@ -93,10 +75,10 @@ def extract(run_dirs: list[Path]) -> MillirobotReport | None:
     if not runs:
         return None
     report = MillirobotReport()
-    by_role: dict[tuple[int, str], list[Run]] = {}
+    by_role: dict[tuple[int, str], list[SourceRun]] = {}
     for run in runs:
-        by_role.setdefault((run.robot, run.role), []).append(run)
-    for robot in sorted({r.robot for r in runs}):
+        by_role.setdefault((_robot(run), _role(run)), []).append(run)
+    for robot in sorted({_robot(r) for r in runs}):
         for kind in TYPES:
             learning = by_role.get((robot, kind), [])
             if not learning:
@@ -104,9 +86,9 @@ def extract(run_dirs: list[Path]) -> MillirobotReport | None:
             row = _confirmed_best(learning, f"robot {robot}, {kind}")
             if row:
                 report.table1.append(row)
-            scores = [s for run in learning for s in run.scores()]
+            scores = [s for run in learning for s in _scores(run)]
             report.p_lr.setdefault(robot, {})[kind] = (statistics.fmean(scores), _std(scores), len(scores))
-            report.curves.setdefault(robot, {})[kind] = [(run.path, run.scores()) for run in learning]
+            report.curves.setdefault(robot, {})[kind] = [(run.path, _scores(run)) for run in learning]
         for sweep in by_role.get((robot, "sweep"), []):
             hand = next((r for r in sweep.state.completed if _is_hand_tuned(r["params"])), None)
             if hand:
@@ -130,7 +112,7 @@ def extract(run_dirs: list[Path]) -> MillirobotReport | None:
     return report
 
 
-def _confirmed_best(runs: list[Run], label: str) -> Row | None:
+def _confirmed_best(runs: list[SourceRun], label: str) -> Row | None:
     """theta* is the best trial across the learning runs; S is its run's confirmation."""
     candidates = [run for run in runs if run.state.best is not None and run.state.confirm and run.state.confirm["n"]]
     if not candidates:
@@ -246,7 +228,7 @@ def _learning_curves(report: MillirobotReport, path: Path, Figure) -> Path:
 
 def _posterior_projections(run_dir: str, path: Path, Figure) -> Path:
     """Fig. 4: the GP after the hand-tuned sets only, and after the whole prior generation."""
-    from ..optimisers.priors import read_run, transferred_prior
+    from ..optimisers.priors import transferred_prior
     from ..recipe import experiment_from
     from ..yamlsource import Document
 
