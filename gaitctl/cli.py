@@ -210,41 +210,48 @@ def report(
 ) -> None:
     """Summarise runs: best parameters, confirmation, learning curves; the papers' tables and
     figures when the runs are a paper's."""
-    from .report import extract, find_runs, millirobot, render
+    from .optimisers.priors import read_run
+    from .report import explore, extract, find_runs, millirobot, quadratot, render
 
     run_dirs = [d for p in paths for d in find_runs(p)]
     reports = [extract(d) for d in run_dirs]
     for r in reports:
         if r.damaged:
             typer.echo(f"warning: {r.run}: log ends in a damaged record ({r.damaged}); reported up to it", err=True)
-    paper = millirobot.extract(run_dirs)
+    papers = {module.__name__.rsplit(".", 1)[-1]: (module, module.extract(run_dirs)) for module in (millirobot, quadratot)}
+    papers = {name: pair for name, pair in papers.items() if pair[1] is not None}
+    explored = [run for run in map(read_run, run_dirs) if explore.is_explore(run)]
     texts = {"md": render.markdown, "csv": render.csv_text, "json": render.json_text}
     if format is Format.json:
         data = json.loads(render.json_text(reports))
-        if paper:
-            data["millirobot"] = millirobot.as_json(paper)
+        data.update({name: module.as_json(paper) for name, (module, paper) in papers.items()})
+        if explored:
+            data["explore"] = [explore.as_json(run) for run in explored]
         typer.echo(json.dumps(data, indent=2))
     elif format is Format.table:
         from rich.console import Console
         from rich.markdown import Markdown
         console = Console()
         console.print(render.rich_table(reports))
-        if paper:
-            console.print(Markdown(millirobot.markdown(paper)))
+        for module, paper in papers.values():
+            console.print(Markdown(module.markdown(paper)))
     else:
         sys.stdout.write(texts[format.value](reports))
-        if paper and format is Format.md:
-            sys.stdout.write("\n" + millirobot.markdown(paper))
+        if format is Format.md:
+            for module, paper in papers.values():
+                sys.stdout.write("\n" + module.markdown(paper))
     figures = [render.learning_curve(r, (out or d / "report") / f"{r.name}-{d.name}-learning-curve.png")
                for r, d in zip(reports, run_dirs)]
+    figures += [explore.figure(run, (out or Path(run.path) / "report") / f"{run.recipe['name']}-explore.png")
+                for run in explored]
     if out is not None:
         for suffix, make in texts.items():
             (out / f"report.{suffix}").write_text(make(reports))
-    if paper:
+    for name, (module, paper) in papers.items():
         folder = out if out is not None else _common_parent(run_dirs) / "report"
-        figures += millirobot.figures(paper, folder)
-        for name, text in {**millirobot.csv_files(paper), "millirobot.md": millirobot.markdown(paper)}.items():
-            (folder / name).write_text(text)
+        figures += module.figures(paper, folder)
+        for file, text in {**module.csv_files(paper), f"{name}.md": module.markdown(paper)}.items():
+            (folder / file).write_text(text)
     typer.echo("figures: " + ", ".join(str(f) for f in figures), err=True)
 
 
@@ -269,6 +276,21 @@ def import_csv(
     for problem in result.skipped:
         typer.echo(f"skipped: {problem}", err=True)
     typer.echo(f"imported {result.rows} rows as {result.trials} trials into {result.run_dir}")
+
+
+@import_app.command("quadratot")
+@_errors_to_exit_codes
+def import_quadratot(
+    logs: Annotated[list[Path], typer.Argument(help="log_<strategy>_<vector>.txt files of the QuadraTot robot.")],
+    output: Annotated[Path, typer.Option("--output", "-o", help="Folder for the runs (one per log).")],
+) -> None:
+    """Import the original QuadraTot logs as runs; quirks are accepted with warnings."""
+    from .importers.quadratot_logs import import_logs
+
+    for imported in import_logs(logs, output):
+        for warning in imported.warnings:
+            typer.echo(f"warning: {warning}", err=True)
+        typer.echo(f"imported {imported.trials} trials into {imported.run_dir}")
 
 
 @session_app.command("run")

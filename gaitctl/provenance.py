@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import getpass
+import hashlib
+import json
 import uuid
 from datetime import datetime, timezone
 import platform
@@ -52,17 +54,23 @@ def host() -> dict[str, str]:
 
 
 def header(experiment: Experiment, run_dir: Path, **extra: Any) -> dict[str, Any]:
-    """Fields of a run log's header record."""
-    source = Path(experiment.source)
+    """Fields of the header record of a run of `experiment`."""
+    return header_fields(experiment.resolved(), experiment.source, run_dir, recipe_hash=experiment.hash(), **extra)
+
+
+def header_fields(recipe: dict[str, Any], source: str, run_dir: Path, *, recipe_hash: str | None = None,
+                  **extra: Any) -> dict[str, Any]:
+    """Fields of a header record for a resolved recipe (also for runs imported from elsewhere)."""
+    path = Path(source)
     return {
         "format": FORMAT,
         "run_id": uuid.uuid4().hex,
-        "recipe": experiment.resolved(),
-        "recipe_hash": experiment.hash(),
-        "recipe_path": str(source),
-        "seed": experiment.recipe.seed,
+        "recipe": recipe,
+        "recipe_hash": recipe_hash or hashlib.sha256(json.dumps(recipe, sort_keys=True).encode()).hexdigest(),
+        "recipe_path": str(path),
+        "seed": recipe.get("seed", 0),
         "versions": versions(),
-        "git": git_revision(source.parent if source.exists() else Path.cwd()),
+        "git": git_revision(path.parent if path.exists() else Path.cwd()),
         "host": host(),
         "started": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "run_dir": str(run_dir),

@@ -1,0 +1,1 @@
+"""The QuadraTot quadruped: its SineModel5 parameter space and its logs."""

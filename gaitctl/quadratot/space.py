@@ -1,0 +1,42 @@
+"""SineModel5's parameters and the unit of the QuadraTot report."""
+
+from __future__ import annotations
+
+from typing import Any
+
+#: the original ranges; amplitude in AX-12 servo units, wavelength (the sine's period) in s
+SINE5_DIMENSIONS: dict[str, dict[str, Any]] = {
+    "amplitude": {"low": 0, "high": 400, "unit": "servo units"},
+    "wavelength": {"low": 0.5, "high": 8, "unit": "s"},
+    "scale": {"low": -2, "high": 2, "unit": "", "description": "inner vs outer motor multiplier"},
+    "front_back": {"low": -1, "high": 1, "unit": "", "description": "front vs back multiplier"},
+    "left_right": {"low": -1, "high": 1, "unit": "", "description": "left vs right multiplier"},
+}
+SINE5 = list(SINE5_DIMENSIONS)
+
+#: the overhead Wii-remote tracker's pixels per 10 s run -> body lengths per minute
+PIXELS_PER_10S_TO_BODY_LENGTHS_PER_MIN = 0.0838
+SCORE_UNIT = "body lengths/min"
+HAND_CODED_BODY_LENGTHS_PER_MIN = 5.16
+
+#: the log names of the strategies -> gaitctl optimiser kinds
+STRATEGIES = {
+    "random": "random",
+    "uniform": "uniform_hill_climb",
+    "gaussian": "gaussian_hill_climb",
+    "gradient": "policy_gradient",
+    "simplex": "nelder_mead",
+    "linear_regression": "linear_regression",
+    "svr": "svr",
+    "hyperneat": "hyperneat",
+}
+STRATEGY_TITLES = {
+    "random": "Random search",
+    "uniform_hill_climb": "Uniform Random Hill Climbing",
+    "gaussian_hill_climb": "Gaussian Random Hill Climbing",
+    "policy_gradient": "Policy Gradient Descent",
+    "nelder_mead": "Nelder-Mead simplex",
+    "linear_regression": "Linear Regression",
+    "svr": "SVM Regression",
+    "hyperneat": "HyperNEAT",
+}

@@ -1,0 +1,150 @@
+"""The QuadraTot report's Table 1 (best gait per strategy and starting vector, in body lengths
+per minute, with the average), Fig. 2-4 (best so far per strategy, one figure per vector) and
+Fig. 5 (the average best with its standard error), from imported or simulated runs.
+
+A run is a QuadraTot run when its robot is `quadratot` or it optimised the SineModel5
+parameters; its starting vector comes from the import (`starting_vector`) or the recipe's
+`start_vector` label, and several runs in one cell (seeds) are averaged."""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import statistics
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ..optimisers.priors import SourceRun, read_run
+from ..quadratot.space import HAND_CODED_BODY_LENGTHS_PER_MIN, SINE5, STRATEGY_TITLES
+
+
+@dataclass
+class QuadratotReport:
+    vectors: list[str] = field(default_factory=list)
+    # strategy -> vector -> best score of each run in that cell
+    best: dict[str, dict[str, list[float]]] = field(default_factory=dict)
+    # vector -> strategy -> best-so-far curve of each run
+    curves: dict[str, dict[str, list[list[float]]]] = field(default_factory=dict)
+
+    def cell(self, strategy: str, vector: str) -> float | None:
+        values = self.best.get(strategy, {}).get(vector)
+        return statistics.fmean(values) if values else None
+
+    def average(self, strategy: str) -> tuple[float, float]:
+        """Mean over the vectors of the cell values, and its standard error."""
+        values = [v for v in (self.cell(strategy, x) for x in self.vectors) if v is not None]
+        spread = statistics.stdev(values) / math.sqrt(len(values)) if len(values) > 1 else 0.0
+        return statistics.fmean(values), spread
+
+
+def _vector(run: SourceRun) -> str | None:
+    imported = run.header.get("imported") or {}
+    return imported.get("starting_vector") or run.recipe.get("optimiser", {}).get("start_vector")
+
+
+def _is_quadratot(run: SourceRun) -> bool:
+    return (run.recipe["robot"]["kind"] == "quadratot" or list(run.recipe["space"]["dimensions"]) == SINE5) and \
+        run.recipe["optimiser"]["kind"] != "explore" and _vector(run) is not None
+
+
+def extract(run_dirs: list[Path]) -> QuadratotReport | None:
+    runs = [r for r in (read_run(d) for d in run_dirs) if _is_quadratot(r)]
+    if not runs:
+        return None
+    report = QuadratotReport(vectors=sorted({_vector(r) for r in runs}))
+    order = list(STRATEGY_TITLES)
+    for run in sorted(runs, key=lambda r: order.index(r.recipe["optimiser"]["kind"])
+                      if r.recipe["optimiser"]["kind"] in order else len(order)):
+        strategy, vector = run.recipe["optimiser"]["kind"], _vector(run)
+        scores = [t["score"] for t in run.completed]
+        if not scores:
+            continue
+        report.best.setdefault(strategy, {}).setdefault(vector, []).append(max(scores))
+        curve = [max(scores[: i + 1]) for i in range(len(scores))]
+        report.curves.setdefault(vector, {}).setdefault(strategy, []).append(curve)
+    return report
+
+
+def _title(strategy: str) -> str:
+    return STRATEGY_TITLES.get(strategy, strategy)
+
+
+def table(report: QuadratotReport) -> list[list[str]]:
+    rows = [["Previous hand-coded gait", *("—" for _ in report.vectors), f"{HAND_CODED_BODY_LENGTHS_PER_MIN:.2f}"]]
+    for strategy in report.best:
+        cells = [report.cell(strategy, v) for v in report.vectors]
+        rows.append([_title(strategy), *(f"{c:.2f}" if c is not None else "" for c in cells),
+                     f"{report.average(strategy)[0]:.2f}"])
+    return rows
+
+
+def markdown(report: QuadratotReport) -> str:
+    head = ["", *(v.upper() for v in report.vectors), "Average"]
+    lines = ["## Table 1: the best gaits found for each starting vector and strategy (body lengths/min)", "",
+             "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    lines += ["| " + " | ".join(row) + " |" for row in table(report)]
+    lines += ["", "## Fig. 5: average best gait over the starting vectors (± standard error)", "",
+              "| strategy | average | standard error | runs |", "|---|---|---|---|"]
+    for strategy in report.best:
+        mean, error = report.average(strategy)
+        runs = sum(len(v) for v in report.best[strategy].values())
+        lines.append(f"| {_title(strategy)} | {mean:.2f} | {error:.2f} | {runs} |")
+    return "\n".join(lines) + "\n"
+
+
+def csv_files(report: QuadratotReport) -> dict[str, str]:
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(["strategy", *report.vectors, "average", "standard_error"])
+    for strategy in report.best:
+        mean, error = report.average(strategy)
+        writer.writerow([strategy, *(report.cell(strategy, v) for v in report.vectors), mean, error])
+    return {"quadratot_table1.csv": buffer.getvalue()}
+
+
+def as_json(report: QuadratotReport) -> dict[str, Any]:
+    return {"vectors": report.vectors,
+            "table1": {s: {**{v: report.cell(s, v) for v in report.vectors},
+                           "average": report.average(s)[0], "standard_error": report.average(s)[1]}
+                       for s in report.best},
+            "hand_coded": HAND_CODED_BODY_LENGTHS_PER_MIN}
+
+
+def figures(report: QuadratotReport, out: Path) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    out.mkdir(parents=True, exist_ok=True)
+    made = []
+    for number, vector in enumerate(report.vectors, start=2):
+        figure = Figure(figsize=(6.4, 4), layout="constrained")
+        axes = figure.subplots()
+        for strategy, curves in report.curves.get(vector, {}).items():
+            length = max(len(c) for c in curves)
+            mean = [statistics.fmean(c[min(i, len(c) - 1)] for c in curves) for i in range(length)]
+            axes.plot(range(1, length + 1), mean, label=_title(strategy))
+        axes.axhline(HAND_CODED_BODY_LENGTHS_PER_MIN, linestyle="--", color="grey", label="hand-coded gait")
+        axes.set_xlabel("trial")
+        axes.set_ylabel("best so far (body lengths/min)")
+        axes.set_title(f"starting vector {vector.upper()}")
+        axes.legend(fontsize=7)
+        path = out / f"quadratot_fig{number}_vector_{vector}.png"
+        figure.savefig(path)
+        made.append(path)
+    figure = Figure(figsize=(7, 4), layout="constrained")
+    axes = figure.subplots()
+    strategies = list(report.best)
+    means = [report.average(s) for s in strategies]
+    axes.bar(range(len(strategies)), [m for m, _ in means], yerr=[e for _, e in means], capsize=4)
+    axes.set_xticks(range(len(strategies)), [_title(s) for s in strategies], rotation=30, ha="right", fontsize=8)
+    axes.axhline(HAND_CODED_BODY_LENGTHS_PER_MIN, linestyle="--", color="grey", label="hand-coded gait")
+    axes.set_ylabel("average best gait (body lengths/min)")
+    axes.legend()
+    path = out / "quadratot_fig5_average.png"
+    figure.savefig(path)
+    made.append(path)
+    return made

@@ -1,0 +1,102 @@
+"""The real QuadraTot logs: import with their quirks, and the paper's Table 1 from them."""
+
+import json
+import shutil
+
+import pytest
+from typer.testing import CliRunner
+
+from gaitctl.cli import app
+from gaitctl.runlog import LOG_NAME, read_log
+
+from conftest import ROOT
+
+LOGS = ROOT / "tests" / "data" / "quadratot_logs"
+TABLE_1 = {  # the report's Table 1, body lengths per minute, vectors A, B, C and the average
+    "random": (6.04, 17.26, 4.90, 9.40),
+    "uniform_hill_climb": (11.37, 9.44, 2.69, 7.83),
+    "gaussian_hill_climb": (3.10, 13.59, 13.40, 10.03),
+    "policy_gradient": (0.68, 14.69, 3.60, 6.32),
+    "nelder_mead": (8.51, 13.62, 14.83, 12.32),
+    "linear_regression": (27.58, 12.51, 1.95, 14.01),
+}
+
+
+@pytest.fixture(scope="module")
+def imported(tmp_path_factory):
+    out = tmp_path_factory.mktemp("quadratot")
+    result = CliRunner().invoke(app, ["import", "quadratot", *map(str, sorted(LOGS.glob("log_*.txt"))),
+                                      "--output", str(out / "runs")])
+    assert result.exit_code == 0, result.stderr
+    return out, result
+
+
+def test_every_log_becomes_a_run_and_quirks_are_warned_with_file_and_lines(imported):
+    out, result = imported
+    assert result.stdout.count("imported ") == 20
+    assert f"{LOGS}/log_linear_regression_c.txt: line 34: stray backslash after the fitness; accepted" in result.stderr
+    assert f"{LOGS}/log_gradient_a.txt: lines 3-66: a sixth parameter value repeats the fitness" in result.stderr
+    records = read_log(out / "runs" / "linear_regression" / "c" / LOG_NAME).records
+    line_34 = next(r for r in records if r["type"] == "trial" and r["source_lines"] == [34])
+    assert line_34["repeats"][0]["observations"]["fitness_px_per_10s"] == pytest.approx(12.0415945788)
+    header = records[0]
+    assert header["imported"]["starting_vector"] == "c" and len(header["imported"]["sha256"]) == 64
+    data_lines = sum(1 for line in (LOGS / "log_linear_regression_c.txt").read_text().splitlines()
+                     if line.strip() and not line.startswith("#"))
+    assert sum(r["type"] == "trial" for r in records) == data_lines  # nothing dropped
+
+
+def test_report_reproduces_table_1_to_two_decimals(imported):
+    out, _ = imported
+    result = CliRunner().invoke(app, ["report", str(out / "runs"), "--format", "json", "--out", str(out / "report")])
+    assert result.exit_code == 0, result.stderr
+    table = json.loads(result.stdout)["quadratot"]["table1"]
+    for strategy, (a, b, c, average) in TABLE_1.items():
+        row = table[strategy]
+        assert [round(row[v], 2) for v in "abc"] == [a, b, c], strategy
+        assert round(row["average"], 2) == average, strategy
+    md = (out / "report" / "quadratot.md").read_text()
+    assert "| Linear Regression | 27.58 | 12.51 | 1.95 | 14.01 |" in md
+    assert "| Previous hand-coded gait | — | — | — | 5.16 |" in md
+    assert {"quadratot_fig2_vector_a.png", "quadratot_fig5_average.png", "quadratot-explore-a-explore.png"} <= \
+        {p.name for p in (out / "report").iterdir()}
+
+
+def test_fig_5_standard_errors(imported):
+    out, _ = imported
+    data = json.loads(CliRunner().invoke(app, ["report", str(out / "runs"), "--format", "json"]).stdout)
+    table = data["quadratot"]["table1"]
+    assert table["linear_regression"]["standard_error"] == pytest.approx(7.44, abs=0.01)
+    assert table["nelder_mead"]["standard_error"] == pytest.approx(1.94, abs=0.01)
+
+
+def test_explore_logs_pair_duplicates_and_plot_each_dimension(imported):
+    out, _ = imported
+    records = read_log(out / "runs" / "explore" / "a" / LOG_NAME).records
+    trials = [r for r in records if r["type"] == "trial"]
+    assert len(trials) == 50 and all(len(t["repeats"]) == 2 for t in trials)
+    data = json.loads(CliRunner().invoke(app, ["report", str(out / "runs" / "explore"), "--format", "json"]).stdout)
+    dims = data["explore"][0]["dimensions"]
+    assert set(dims) == {"amplitude", "wavelength", "scale", "front_back", "left_right"}
+    assert all(sum(p["centre"] for p in points) == 1 for points in dims.values())
+
+
+def test_a_bad_line_rejects_the_import_with_file_and_line_and_writes_nothing(tmp_path):
+    broken = tmp_path / "log_random_a.txt"
+    text = (LOGS / "log_random_a.txt").read_text().splitlines()
+    text[5] = "216.7 7.08 1.96 0.02, not-a-number"
+    text[9] = "1 2 3, 4"
+    broken.write_text("\n".join(text) + "\n")
+    result = CliRunner().invoke(app, ["import", "quadratot", str(broken), str(LOGS / "log_random_b.txt"),
+                                      "--output", str(tmp_path / "runs")])
+    assert result.exit_code == 2
+    assert f"{broken}:6: fitness 'not-a-number' is not a number" in result.stderr
+    assert f"{broken}:10: expected 5 SineModel5 parameters, found 3" in result.stderr
+    assert not (tmp_path / "runs").exists()
+
+
+def test_an_unknown_file_name_is_refused(tmp_path):
+    odd = tmp_path / "log_annealing_a.txt"
+    shutil.copy(LOGS / "log_random_a.txt", odd)
+    result = CliRunner().invoke(app, ["import", "quadratot", str(odd), "--output", str(tmp_path / "runs")])
+    assert result.exit_code == 2 and "strategy one of" in result.stderr
