@@ -185,6 +185,51 @@ def _summary(experiment) -> str:
     return "\n".join(lines)
 
 
+@app.command("explore-dimensions")
+@_errors_to_exit_codes
+def explore_dimensions(
+    recipe: Annotated[Path, typer.Argument(help="Recipe whose robot, tracker and space to explore.")],
+    around: Annotated[str, typer.Option(help='Centre: "name=value,..." (others at the middle) or best-of:RUN_DIR.')],
+    points: Annotated[int, typer.Option(help="Values per dimension.")] = 11,
+    repeats: Annotated[int, typer.Option(help="Measurements of each point, to see the noise.")] = 2,
+    dimensions: Annotated[Optional[str], typer.Option(help="Comma-separated dimensions to vary (default: all).")] = None,
+    output: Annotated[Optional[Path], typer.Option("--output", "-o", help="Run directory (default: the recipe's, + -explore).")] = None,
+    resume: Annotated[bool, typer.Option("--resume", help="Continue the sweep in the directory if there is one.")] = False,
+    quiet: Quiet = False,
+) -> None:
+    """Vary each dimension on its own around a centre, repeating each point; a normal run
+    directory whose report plots mean ± std against each dimension."""
+    from .optimisers.explore import sweep_points
+    from .optimisers.priors import best_parameters
+    from .recipe import experiment_from, load_recipe, run_dir_for
+    from .yamlsource import load_yaml
+
+    base = load_recipe(recipe)
+    centre = best_parameters([around.removeprefix("best-of:")]) if around.startswith("best-of:") else _assignments(around)
+    doc = load_yaml(recipe, "recipe (YAML)")
+    doc.data.update(optimiser={"kind": "explore", "centre": centre, "points": points,
+                               "dimensions": dimensions.split(",") if dimensions else None},
+                    confirm={"repeats": 0}, measure={**doc.data.get("measure", {}), "repeats": repeats},
+                    budget={"trials": 1}, output=str(output or f"{run_dir_for(base.recipe)}-explore"))
+    probe = experiment_from(doc)  # checks the centre and the dimensions, with file and line
+    doc.data["budget"] = {"trials": max(1, len(sweep_points(probe.space, probe.optimiser.config, probe.recipe.seed)))}
+    experiment = experiment_from(doc)
+    _run(experiment, Path(experiment.recipe.output), resume=resume, force=False, quiet=quiet)
+
+
+def _assignments(text: str) -> dict:
+    values = {}
+    for part in filter(None, (p.strip() for p in text.split(","))):
+        name, equals, value = part.partition("=")
+        if not equals:
+            raise InputError(f"--around {text!r}: expected name=value pairs such as B_max=10,f=11")
+        try:
+            values[name.strip()] = int(value) if value.strip().lstrip("-").isdigit() else float(value)
+        except ValueError:
+            values[name.strip()] = value.strip()
+    return values
+
+
 @app.command()
 def schema() -> None:
     """Print the recipe JSON Schema (for editors that validate YAML)."""

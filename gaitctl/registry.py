@@ -27,6 +27,7 @@ _BUILTIN: dict[str, dict[str, str]] = {
         "random": "gaitctl.optimisers.random_search:RandomSearch",
         "bayesian": "gaitctl.optimisers.bayesian:BayesianOptimisation",
         "grid": "gaitctl.optimisers.grid_sweep:GridSweep",
+        "explore": "gaitctl.optimisers.explore:Explore",
     },
     "robots": {
         "function": "gaitctl.robots.function:FunctionRobot",

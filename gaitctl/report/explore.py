@@ -27,13 +27,14 @@ def is_explore(run: SourceRun) -> bool:
 
 
 def extract(run: SourceRun) -> dict[str, list[Point]]:
-    centre = run.recipe["optimiser"]["centre"]
+    centre = (run.header.get("optimiser") or {}).get("centre") or run.recipe["optimiser"]["centre"]
     names = list(run.recipe["space"]["dimensions"])
-    scores: dict[str, dict[float, list[float]]] = {n: {} for n in names}
-    for record in run.completed:
-        differing = [n for n in names if not _same(record["params"][n], centre[n])]
+    differing = [[n for n in names if not _same(r["params"][n], centre[n])] for r in run.completed]
+    swept = [n for n in names if any(d == [n] for d in differing)]
+    scores: dict[str, dict[float, list[float]]] = {n: {} for n in swept}
+    for record, changed in zip(run.completed, differing):
         repeats = [r["score"] for r in record["repeats"]] or [record["score"]]
-        for name in differing if len(differing) == 1 else (names if not differing else []):
+        for name in changed if len(changed) == 1 else (swept if not changed else []):
             scores[name].setdefault(float(record["params"][name]), []).extend(repeats)
     return {name: [Point(value, statistics.fmean(s), statistics.stdev(s) if len(s) > 1 else 0.0, len(s),
                          _same(value, centre[name]))

@@ -1,0 +1,62 @@
+import json
+
+from typer.testing import CliRunner
+
+from gaitctl.cli import app
+from gaitctl.runlog import LOG_NAME, read_log
+
+RECIPE = """
+name: ex
+seed: 2
+robot: {kind: function, target: "helpers:bump", noise_std: 0.05}
+space:
+  dimensions:
+    x: {low: 0, high: 1, unit: mm}
+    y: {low: 0, high: 1, step: 0.25}
+    k: 3
+  constraints: ["x + y <= 1.8"]
+optimiser: {kind: random}
+budget: {trials: 5}
+"""
+
+
+def invoke(*args):
+    return CliRunner().invoke(app, [str(a) for a in args])
+
+
+def test_each_dimension_is_swept_around_the_centre_with_repeats(tmp_path, write):
+    recipe = write(RECIPE)
+    result = invoke("explore-dimensions", recipe, "--around", "x=0.9,y=0.75", "--points", 6, "--repeats", 3,
+                    "--output", tmp_path / "sweep", "-q")
+    assert result.exit_code == 0, result.stderr
+    trials = [r for r in read_log(tmp_path / "sweep" / LOG_NAME).records if r["type"] == "trial"]
+    xs = [t["params"]["x"] for t in trials if t["params"]["y"] == 0.75]
+    ys = [t["params"]["y"] for t in trials if t["params"]["x"] == 0.9]
+    assert sorted(set(ys)) == [0.0, 0.25, 0.5, 0.75]  # y = 1.0 would break x + y <= 1.8
+    assert len(xs) >= 6 and all(len(t["repeats"]) == 3 for t in trials)
+    assert all(t["params"]["k"] == 3 for t in trials)
+    data = json.loads(invoke("report", tmp_path / "sweep", "--format", "json").stdout)
+    dims = data["explore"][0]["dimensions"]
+    assert set(dims) == {"x", "y"} and all(p["n"] >= 3 for points in dims.values() for p in points)
+    assert (tmp_path / "sweep" / "report" / "ex-explore.png").exists()
+
+
+def test_around_the_best_of_a_run_and_only_some_dimensions(tmp_path, write):
+    recipe = write(RECIPE)
+    assert invoke("run", recipe, "--output", tmp_path / "run", "-q").exit_code == 0
+    best = max((r for r in read_log(tmp_path / "run" / LOG_NAME).records if r["type"] == "trial"),
+               key=lambda r: r["score"])
+    result = invoke("explore-dimensions", recipe, "--around", f"best-of:{tmp_path / 'run'}", "--dimensions", "y",
+                    "--output", tmp_path / "sweep", "-q")
+    assert result.exit_code == 0, result.stderr
+    trials = [r for r in read_log(tmp_path / "sweep" / LOG_NAME).records if r["type"] == "trial"]
+    assert {t["params"]["x"] for t in trials} == {best["params"]["x"]}
+    assert len(trials) == len({t["params"]["y"] for t in trials})
+
+
+def test_a_centre_outside_the_space_is_bad_input(tmp_path, write):
+    recipe = write(RECIPE)
+    result = invoke("explore-dimensions", recipe, "--around", "x=2", "--output", tmp_path / "sweep")
+    assert result.exit_code == 2 and "optimiser.centre" in result.stderr and not (tmp_path / "sweep").exists()
+    result = invoke("explore-dimensions", recipe, "--around", "x", "--output", tmp_path / "sweep")
+    assert result.exit_code == 2 and "name=value" in result.stderr
