@@ -28,6 +28,12 @@ _BUILTIN: dict[str, dict[str, str]] = {
         "bayesian": "gaitctl.optimisers.bayesian:BayesianOptimisation",
         "grid": "gaitctl.optimisers.grid_sweep:GridSweep",
         "explore": "gaitctl.optimisers.explore:Explore",
+        "uniform_hill_climb": "gaitctl.optimisers.hill_climb:UniformHillClimb",
+        "gaussian_hill_climb": "gaitctl.optimisers.hill_climb:GaussianHillClimb",
+        "policy_gradient": "gaitctl.optimisers.policy_gradient:PolicyGradient",
+        "nelder_mead": "gaitctl.optimisers.nelder_mead:NelderMead",
+        "linear_regression": "gaitctl.optimisers.regression:LinearRegressionSearch",
+        "svr": "gaitctl.optimisers.regression:SVRSearch",
     },
     "robots": {
         "function": "gaitctl.robots.function:FunctionRobot",
