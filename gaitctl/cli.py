@@ -93,11 +93,16 @@ def run(
     force: Force = False,
     quiet: Quiet = False,
     rig_wait: Annotated[float, typer.Option("--rig-wait", help="Seconds to wait for a rig in use.")] = 0.0,
+    sets: Annotated[Optional[list[str]], typer.Option("--set", help="Override a recipe value: dotted.path=YAML "
+                                                                     "(repeatable), e.g. optimiser.xi=0.05")] = None,
 ) -> None:
     """Run a recipe: ask, run the robot, measure, tell, log; until the budget is spent."""
     from .recipe import load_recipe, run_dir_for
 
-    experiment = load_recipe(recipe, {"seed": seed} if seed is not None else None)
+    overrides = dict(_assignment(text) for text in sets or [])
+    if seed is not None:
+        overrides["seed"] = seed
+    experiment = load_recipe(recipe, overrides)
     if output is None and resume and any(f in experiment.recipe.output for f in ("{date}", "{time}")):
         raise InputError(f"{recipe}: output {experiment.recipe.output!r} names a new directory each time; "
                          "pass --output RUN_DIR to resume")
@@ -215,6 +220,19 @@ def explore_dimensions(
     doc.data["budget"] = {"trials": max(1, len(sweep_points(probe.space, probe.optimiser.config, probe.recipe.seed)))}
     experiment = experiment_from(doc)
     _run(experiment, Path(experiment.recipe.output), resume=resume, force=False, quiet=quiet)
+
+
+def _assignment(text: str) -> tuple[str, object]:
+    """One --set: a dotted path and a value read as YAML (safely)."""
+    import yaml
+
+    path, equals, value = text.partition("=")
+    if not equals or not path.strip():
+        raise InputError(f"--set {text!r}: expected dotted.path=value, e.g. optimiser.xi=0.05")
+    try:
+        return path.strip(), yaml.safe_load(value)
+    except yaml.YAMLError as exc:
+        raise InputError(f"--set {text!r}: the value is not valid YAML ({exc})") from None
 
 
 def _assignments(text: str) -> dict:

@@ -60,7 +60,39 @@ class CoilProfile(RigProfile):
         return np.asarray(self.calibration.actuation_matrix, dtype=float)
 
 
-Profile = Annotated[Union[SimProfile, CoilProfile], Field(discriminator="kind")]
+class Servo(_Strict):
+    name: str
+    id: int = Field(ge=0, le=253, description="Dynamixel bus id")
+    min: int = Field(ge=0, le=1023, description="lowest allowed position (AX-12 units)")
+    max: int = Field(ge=0, le=1023, description="highest allowed position (AX-12 units)")
+    home: int = Field(ge=0, le=1023, description="position at rest, before and after each run")
+
+
+class ServoLimits(_Strict):
+    slew_units_per_s: float = Field(gt=0, description="largest change of a commanded position per second")
+    ramp_s: float = Field(1.0, ge=0, description="smooth interpolation into and out of each run")
+    control_hz: float = Field(50.0, gt=0, description="rate at which positions are commanded")
+
+
+class ServoProfile(RigProfile):
+    """A Dynamixel AX-12 servo bus (QuadraTot): the servos, their limits and the tracker scale."""
+
+    kind: Literal["servo"]
+    servos: list[Servo] = Field(min_length=1)
+    limits: ServoLimits
+    body_length_m: float = Field(gt=0, description="for scores in body lengths per minute")
+
+    @field_validator("servos")
+    @classmethod
+    def _ordered(cls, servos: list[Servo]) -> list[Servo]:
+        for servo in servos:
+            if not servo.min <= servo.home <= servo.max:
+                raise ValueError(f"servo {servo.name}: min <= home <= max must hold, but got "
+                                 f"{servo.min}, {servo.home}, {servo.max}")
+        return servos
+
+
+Profile = Annotated[Union[SimProfile, CoilProfile, ServoProfile], Field(discriminator="kind")]
 _PROFILE = TypeAdapter(Profile)
 
 

@@ -149,12 +149,25 @@ class Experiment:
 
 
 def load_recipe(path: str | Path, overrides: dict[str, Any] | None = None) -> Experiment:
-    """Load and validate a recipe file; InputError lists every problem with its line."""
+    """Load and validate a recipe file; InputError lists every problem with its line.
+
+    `overrides` set values by dotted path, e.g. {"seed": 3, "optimiser.start_vector": "b"}.
+    """
     doc = load_yaml(path, "recipe (YAML)")
     if not isinstance(doc.data, dict):
         raise InputError(doc.problem((), f"a recipe is a mapping of keys such as name, robot, space; found {type(doc.data).__name__}"))
-    doc.data.update(overrides or {})
+    for key, value in (overrides or {}).items():
+        _set(doc.data, key.split("."), value)
     return experiment_from(doc)
+
+
+def _set(data: dict[str, Any], path: list[str], value: Any) -> None:
+    """Set data[a][b][c] = value for the path a.b.c, making mappings on the way."""
+    for part in path[:-1]:
+        if not isinstance(data.get(part), dict):
+            data[part] = {}
+        data = data[part]
+    data[path[-1]] = value
 
 
 def experiment_from(doc: Document) -> Experiment:

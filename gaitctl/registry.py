@@ -38,6 +38,7 @@ _BUILTIN: dict[str, dict[str, str]] = {
     "robots": {
         "function": "gaitctl.robots.function:FunctionRobot",
         "millirobot": "gaitctl.robots.millirobot:Millirobot",
+        "quadratot": "gaitctl.robots.quadratot:Quadratot",
     },
     "trackers": {
         "sim": "gaitctl.trackers.sim:SimTracker",

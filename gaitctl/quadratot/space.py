@@ -40,3 +40,13 @@ STRATEGY_TITLES = {
     "svr": "SVM Regression",
     "hyperneat": "HyperNEAT",
 }
+
+#: the three starting parameter vectors of the report (starting_vectors.txt)
+STARTING_VECTORS = {
+    "a": dict(zip(SINE5, [216.73579793812775, 7.0866057846066202, 1.9633554978872967, 0.028244936922466657,
+                          -0.42802372962551072])),
+    "b": dict(zip(SINE5, [201.18060199999999, 1.8206720000000001, 1.6165849999999999, -0.403862,
+                          0.75117999999999996])),
+    "c": dict(zip(SINE5, [90.161608079059036, 2.0936276321011063, 0.40692057680126537, 0.70168527110547441,
+                          0.29694496659796576])),
+}

@@ -12,6 +12,7 @@ has them, are called when the runner applies the safe state and closes the robot
 
 from __future__ import annotations
 
+import functools
 import inspect
 import math
 from collections.abc import Mapping
@@ -33,6 +34,8 @@ class FunctionRobotConfig(BaseModel):
     target: str = Field(pattern=r"^[A-Za-z_][\w.]*:[A-Za-z_][\w.]*$",
                         description='"package.module:callable"')
     noise_std: float = Field(0.0, ge=0.0, description="trial-to-trial variation added to the score")
+    arguments: dict[str, Any] = Field(default_factory=dict, description="keyword arguments for the target "
+                                                                        "(for a class: its constructor)")
 
 
 class FunctionRobot(Robot):
@@ -51,7 +54,11 @@ class FunctionRobot(Robot):
 
     def connect(self) -> None:
         target = registry.load(self.config.target)
-        self._call: Callable[..., Any] = target() if inspect.isclass(target) else target
+        arguments = self.config.arguments
+        if inspect.isclass(target):
+            self._call: Callable[..., Any] = target(**arguments)
+        else:
+            self._call = functools.partial(target, **arguments) if arguments else target
         try:
             self._wants_rng = "rng" in inspect.signature(self._call).parameters
         except (TypeError, ValueError):

@@ -40,6 +40,7 @@ class QueueItem(_Strict):
     seeds: list[Annotated[int, Field(ge=0, lt=2**63)]] | None = Field(
         None, min_length=1, description="one run per seed (default: the recipe's seed)")
     repeats: int = Field(1, ge=1, le=100, description="whole runs per seed, in run_dir/repeat-N")
+    set: dict[str, Any] = Field(default_factory=dict, description="recipe overrides by dotted path, as --set")
 
 
 class Window(_Strict):
@@ -87,7 +88,7 @@ def load_session(path: str | Path) -> Session:
     experiments = []
     for index, item in enumerate(spec.queue):
         try:
-            experiment = load_recipe(item.recipe)
+            experiment = load_recipe(item.recipe, item.set)
         except InputError as exc:
             problems.append(doc.problem(("queue", index, "recipe"), f"{item.recipe} is not a valid recipe:"))
             problems.extend(exc.problems)

@@ -45,7 +45,7 @@ def jobs(session: Session) -> list[Job]:
     found = []
     for position, (item, experiment) in enumerate(zip(session.spec.queue, session.experiments)):
         for seed in item.seeds or [experiment.recipe.seed]:
-            seeded = load_recipe(item.recipe, {"seed": seed}) if seed != experiment.recipe.seed else experiment
+            seeded = load_recipe(item.recipe, {**item.set, "seed": seed}) if seed != experiment.recipe.seed else experiment
             base = run_dir_for(seeded.recipe)
             for repeat in range(1, item.repeats + 1):
                 run_dir = base / f"repeat-{repeat}" if item.repeats > 1 else base

@@ -1,0 +1,45 @@
+"""QuadraTot's motion models: parameters -> a function from time to nine servo positions.
+
+Servo order: the inner joints of the four legs (front left, front right, back left, back
+right), their outer joints in the same order, then the centre hip. Positions are AX-12 units
+(0-1023). With s(t) = amplitude sin(2 pi t / wavelength) and, for each leg, the multiplier
+m = (front_back for the back legs, else 1) x (left_right for the right legs, else 1):
+
+    inner = 800 - m s(t)           outer = 40 + scale m s(t)           centre = 512
+
+The rest pose (inner 800, outer 40) lies outside the crop limits on purpose, as in the
+original: the servo safety layer clamps it, so a gait pushes against the limits for part of
+each cycle. SineModel7 adds a phase shift for the outer joints and one for the back legs.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+INNER_OFFSET, OUTER_OFFSET, CENTRE = 800.0, 40.0, 512.0
+BACK = np.array([0.0, 0.0, 1.0, 1.0])
+RIGHT = np.array([0.0, 1.0, 0.0, 1.0])
+SERVOS = ["inner_fl", "inner_fr", "inner_bl", "inner_br", "outer_fl", "outer_fr", "outer_bl", "outer_br", "centre"]
+
+
+def _multipliers(front_back: float, left_right: float) -> np.ndarray:
+    return np.where(BACK > 0, front_back, 1.0) * np.where(RIGHT > 0, left_right, 1.0)
+
+
+def sine_model5(params: dict[str, float], t: np.ndarray) -> np.ndarray:
+    """(len(t) x 9) commanded positions."""
+    return sine_model7({**params, "outer_phase": 0.0, "back_phase": 0.0}, t)
+
+
+def sine_model7(params: dict[str, float], t: np.ndarray) -> np.ndarray:
+    t = np.asarray(t, dtype=float)[:, None]
+    m = _multipliers(params["front_back"], params["left_right"])
+    omega = 2 * np.pi / params["wavelength"]
+    back_shift = BACK * params["back_phase"]
+    inner = INNER_OFFSET - m * params["amplitude"] * np.sin(omega * t + back_shift)
+    outer = OUTER_OFFSET + params["scale"] * m * params["amplitude"] * np.sin(omega * t + back_shift + params["outer_phase"])
+    centre = np.full((len(t), 1), CENTRE)
+    return np.concatenate([inner, outer, centre], axis=1)
+
+
+MODELS = {"sine5": sine_model5, "sine7": sine_model7}

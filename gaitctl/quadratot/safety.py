@@ -1,0 +1,42 @@
+"""The one choke point every servo command passes, in simulation and on the bus alike:
+clamp to the profile's limits, limit the slew rate (the filter HyperNEAT's gaits needed), and
+ramp smoothly from the rest pose into the gait and back at the end of each run."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..profiles import ServoProfile
+
+
+class ServoSafety:
+    def __init__(self, profile: ServoProfile):
+        self.low = np.array([s.min for s in profile.servos], dtype=float)
+        self.high = np.array([s.max for s in profile.servos], dtype=float)
+        self.home = np.array([s.home for s in profile.servos], dtype=float)
+        self.max_step = profile.limits.slew_units_per_s / profile.limits.control_hz
+        self.ramp = profile.limits.ramp_s
+        self.dt = 1.0 / profile.limits.control_hz
+
+    def run(self, commands: np.ndarray, duration: float) -> np.ndarray:
+        """Safe positions for a run of `duration` s: commands (n x servos, one row per control
+        tick from t = 0) blended in from and back out to the rest pose, clamped, slew-limited.
+        The result holds ramp_s of return to rest after the run."""
+        commands = np.asarray(commands, dtype=float)
+        n = len(commands)
+        t = np.arange(n) * self.dt
+        weight = np.clip(np.minimum(t, duration - t) / self.ramp, 0.0, 1.0) if self.ramp else np.ones(n)
+        weight = 0.5 - 0.5 * np.cos(np.pi * weight)  # smooth start and end
+        wanted = self.home + weight[:, None] * (np.clip(commands, self.low, self.high) - self.home)
+        back = np.repeat(self.home[None, :], int(round(self.ramp / self.dt)) + 1, axis=0)
+        return self.limit(np.concatenate([wanted, back]))
+
+    def limit(self, wanted: np.ndarray, start: np.ndarray | None = None) -> np.ndarray:
+        """Clamp every row, then move at most max_step per tick from the previous row."""
+        wanted = np.clip(wanted, self.low, self.high)
+        out = np.empty_like(wanted)
+        current = self.home if start is None else np.clip(start, self.low, self.high)
+        for i, row in enumerate(wanted):
+            current = current + np.clip(row - current, -self.max_step, self.max_step)
+            out[i] = current
+        return out

@@ -1,0 +1,119 @@
+"""A MuJoCo model of the 9-servo QuadraTot and one 12 s run of it.
+
+The body is two plates joined by the centre hip (a vertical hinge). Four legs sit at the
+plates' corners pointing diagonally outward; each has an inner joint at the body and an outer
+joint at the knee, both hinges about the horizontal axis across the leg, so a leg moves in
+its own vertical plane. Servos are MuJoCo position actuators with the AX-12's stall torque;
+joint angle = (position - rest position) x 300 deg / 1023. The positions `walk` receives have
+passed `ServoSafety` already.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import cache
+
+import numpy as np
+
+from ..profiles import ServoProfile
+
+TIMESTEP = 0.002
+UNITS_TO_RAD = math.radians(300.0 / 1023.0)
+STALL_TORQUE = 1.5  # N m, AX-12
+_CORNERS = {"fl": (1, 1), "fr": (1, -1), "bl": (-1, 1), "br": (-1, -1)}
+
+
+TILT = 0.6  # the inner joint's axis leans from horizontal toward vertical: it lifts and swings the leg
+KP = 12.0
+
+
+def _leg(name: str, sx: int, sy: int) -> str:
+    direction = np.array([sx, sy]) / math.sqrt(2)
+    across = np.array([-direction[1], direction[0], 0.0])
+    tilted = (1 - TILT) * across + TILT * np.array([0.0, 0.0, 1.0])
+    tilted /= np.linalg.norm(tilted)
+    inner_axis = f"{tilted[0]:.4f} {tilted[1]:.4f} {tilted[2]:.4f}"
+    axis = f"{across[0]:.4f} {across[1]:.4f} 0"
+    thigh = direction * 0.10
+    return f"""
+      <body name="thigh_{name}" pos="{0.09 * sx} {0.11 * sy} 0">
+        <joint name="inner_{name}" type="hinge" axis="{inner_axis}" range="-3 3" damping="0.15" armature="0.005"/>
+        <geom type="capsule" fromto="0 0 0 {thigh[0]:.4f} {thigh[1]:.4f} -0.03" size="0.015" mass="0.08"/>
+        <body name="shank_{name}" pos="{thigh[0]:.4f} {thigh[1]:.4f} -0.03">
+          <joint name="outer_{name}" type="hinge" axis="{axis}" range="-3 3" damping="0.15" armature="0.005"/>
+          <geom name="foot_{name}" type="capsule" fromto="0 0 0 {0.03 * direction[0]:.4f} {0.03 * direction[1]:.4f} -0.11"
+                size="0.014" mass="0.06" friction="1 0.005 0.0001"/>
+        </body>
+      </body>"""
+
+
+@cache
+def model_xml() -> str:
+    front = "".join(_leg(n, sx, sy) for n, (sx, sy) in _CORNERS.items() if sx > 0)
+    back = "".join(_leg(n, sx, sy) for n, (sx, sy) in _CORNERS.items() if sx < 0)
+    actuators = "".join(f'<position name="{kind}_{leg}" joint="{kind}_{leg}" kp="{KP}" forcerange="-{STALL_TORQUE} {STALL_TORQUE}"/>'
+                        for kind in ("inner", "outer") for leg in _CORNERS)
+    return f"""<mujoco model="quadratot">
+  <compiler angle="radian"/>
+  <option timestep="{TIMESTEP}" integrator="implicitfast"/>
+  <default><geom condim="3" solref="0.004 1"/></default>
+  <worldbody>
+    <geom name="floor" type="plane" size="20 20 0.1" friction="0.9 0.005 0.0001"/>
+    <body name="front" pos="0 0 0.16">
+      <freejoint/>
+      <geom type="box" size="0.06 0.12 0.025" pos="0.05 0 0" mass="0.55"/>
+      <site name="led" pos="0 0 0.03"/>
+      {front}
+      <body name="back" pos="0 0 0">
+        <joint name="centre" type="hinge" axis="0 0 1" range="-1 1" damping="0.2" armature="0.005"/>
+        <geom type="box" size="0.06 0.12 0.025" pos="-0.05 0 0" mass="0.55"/>
+        {back}
+      </body>
+    </body>
+  </worldbody>
+  <actuator>{actuators}<position name="centre" joint="centre" kp="12" forcerange="-{STALL_TORQUE} {STALL_TORQUE}"/></actuator>
+</mujoco>"""
+
+
+@cache
+def _model():
+    import mujoco
+
+    return mujoco.MjModel.from_xml_string(model_xml())
+
+
+@dataclass(frozen=True)
+class Walk:
+    start_xy: np.ndarray
+    end_xy: np.ndarray
+    fell: bool
+    track: np.ndarray  # LED x, y at 10 Hz
+
+
+def walk(positions: np.ndarray, profile: ServoProfile, friction: float, servo_noise: float,
+         rng: np.random.Generator) -> Walk:
+    """Simulate commanded positions (one row per control tick, 9 servos, already made safe)."""
+    import mujoco
+
+    model = _model()
+    data = mujoco.MjData(model)
+    model.geom("floor").friction[0] = friction
+    order = [model.actuator(s.name).id for s in profile.servos]
+    home = np.array([s.home for s in profile.servos], dtype=float)
+    steps_per_tick = max(1, int(round(1.0 / (profile.limits.control_hz * TIMESTEP))))
+    mujoco.mj_forward(model, data)
+    for _ in range(250):  # settle on the floor at rest
+        mujoco.mj_step(model, data)
+    led = model.site("led").id
+    start = data.site_xpos[led][:2].copy()
+    track = [start]
+    for tick, row in enumerate(positions):
+        noisy = row + rng.normal(0.0, servo_noise, len(row)) if servo_noise else row
+        data.ctrl[order] = (noisy - home) * UNITS_TO_RAD
+        for _ in range(steps_per_tick):
+            mujoco.mj_step(model, data)
+        if tick % max(1, int(profile.limits.control_hz / 10)) == 0:
+            track.append(data.site_xpos[led][:2].copy())
+    up = data.xmat[model.body("front").id].reshape(3, 3)[2, 2]
+    return Walk(start, data.site_xpos[led][:2].copy(), bool(up < 0.3), np.array(track))

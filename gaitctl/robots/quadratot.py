@@ -1,0 +1,79 @@
+"""The QuadraTot quadruped in MuJoCo, watched by a simulated overhead IR tracker.
+
+A trial plays the motion model for 12 s through the servo safety layer (ramped in from rest
+and back out, so a leaning end pose earns nothing), on a floor whose friction varies from
+trial to trial, with noise on every servo command. The tracker sees the LED on the robot at
+the start and at the end (after the return to rest) with pixel noise; the score is the
+distance between them in body lengths per minute, as the report's Table 1.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from ..errors import InputError
+from ..profiles import ServoProfile, load_profile
+from ..quadratot import motion
+from ..quadratot.simulator import walk
+from ..quadratot.safety import ServoSafety
+from ..trial import Execution
+from .base import Robot
+
+_MODEL_PARAMETERS = {"sine5": ["amplitude", "wavelength", "scale", "front_back", "left_right"]}
+_MODEL_PARAMETERS["sine7"] = _MODEL_PARAMETERS["sine5"] + ["outer_phase", "back_phase"]
+
+
+class QuadratotConfig(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    model: Literal["sine5", "sine7"] = "sine5"
+    profile: str = Field("hardware_profiles/quadratot_sim.yaml", description="servo bus hardware profile")
+    duration_s: float = Field(12.0, gt=0, le=120, description="length of one run")
+    friction: float = Field(0.9, gt=0, description="mean floor friction")
+    friction_spread: float = Field(0.1, ge=0, lt=1, description="trial-to-trial friction variation (fraction)")
+    servo_noise: float = Field(2.0, ge=0, description="noise on every servo command (AX-12 units)")
+    tracker_pixel_m: float = Field(0.003, gt=0, description="overhead tracker resolution at the floor")
+    tracker_noise_px: float = Field(0.5, ge=0)
+
+
+class Quadratot(Robot):
+    Config = QuadratotConfig
+    provides_truth = True
+
+    @classmethod
+    def check(cls, config: QuadratotConfig, space) -> list[tuple[tuple, str]]:
+        problems = [((), f"the {config.model} motion model needs a dimension {name!r}")
+                    for name in _MODEL_PARAMETERS[config.model] if name not in space.dimensions]
+        try:
+            profile = load_profile(config.profile, ServoProfile)
+            if [s.name for s in profile.servos] != motion.SERVOS:
+                problems.append((("profile",), f"the servos must be {motion.SERVOS}, in that order"))
+        except InputError as exc:
+            problems.append((("profile",), f"{config.profile}: {exc.problems[0].message}"))
+        return problems
+
+    @classmethod
+    def rig_profile(cls, config: QuadratotConfig) -> str:
+        return config.profile
+
+    def connect(self) -> None:
+        self.profile: ServoProfile = load_profile(self.config.profile, ServoProfile)
+        self.safety = ServoSafety(self.profile)
+        self.model = motion.MODELS[self.config.model]
+
+    def execute(self, params: dict[str, Any], rng: np.random.Generator) -> Execution:
+        c = self.config
+        ticks = int(round(c.duration_s * self.profile.limits.control_hz))
+        t = np.arange(ticks) / self.profile.limits.control_hz
+        positions = self.safety.run(self.model({k: float(v) for k, v in params.items()}, t), c.duration_s)
+        friction = c.friction * (1 + rng.uniform(-c.friction_spread, c.friction_spread))
+        result = walk(positions, self.profile, friction, c.servo_noise, rng)
+        seen = [np.round(xy / c.tracker_pixel_m + rng.normal(0, c.tracker_noise_px, 2)) * c.tracker_pixel_m
+                for xy in (result.start_xy, result.end_xy)]
+        distance = float(np.linalg.norm(seen[1] - seen[0]))
+        speed = distance / self.profile.body_length_m / (c.duration_s / 60.0)
+        observations = {"distance_m": distance, "heading_deg": float(np.degrees(np.arctan2(*(seen[1] - seen[0])[::-1]))),
+                        "fell": result.fell, "floor_friction": friction}
+        return Execution(truth=speed, observations=observations)

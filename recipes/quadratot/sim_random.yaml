@@ -1,0 +1,15 @@
+# random on the MuJoCo QuadraTot (12 s runs, body lengths per minute), from QuadraTot's starting vector (a);
+# sessions/quadratot_comparison.yaml runs it from (a), (b) and (c) with 10 seeds each.
+name: quadratot-sim-random
+seed: 1
+robot: {kind: quadratot}
+space:
+  dimensions:
+    amplitude: {low: 0, high: 400, unit: "servo units"}
+    wavelength: {low: 0.5, high: 8, unit: "s"}
+    scale: {low: -2, high: 2, unit: ""}
+    front_back: {low: -1, high: 1, unit: ""}
+    left_right: {low: -1, high: 1, unit: ""}
+optimiser: {kind: random, start_vector: a}
+budget: {trials: 40}
+output: "results/quadratot/sim/random/a/seed-{seed}"

@@ -1,0 +1,117 @@
+"""SineModel5/7, the servo safety layer, and the MuJoCo QuadraTot."""
+
+import numpy as np
+import pytest
+
+from gaitctl.functions import RandomBump
+from gaitctl.profiles import ServoProfile, load_profile
+from gaitctl.quadratot import simulator
+from gaitctl.quadratot.motion import SERVOS, sine_model5, sine_model7
+from gaitctl.quadratot.safety import ServoSafety
+from gaitctl.quadratot.space import SINE5_DIMENSIONS
+from gaitctl.robots.quadratot import Quadratot, QuadratotConfig
+from gaitctl.space import ParameterSpace, SpaceSpec
+from gaitctl.testing import RobotContract
+
+from conftest import ROOT
+
+PROFILE = load_profile(ROOT / "hardware_profiles" / "quadratot_sim.yaml", ServoProfile)
+SPACE = ParameterSpace.from_spec(SpaceSpec.model_validate({"dimensions": SINE5_DIMENSIONS}))
+HAND_CODED = {"amplitude": 200, "wavelength": 1.5, "scale": -1.0, "front_back": -0.5, "left_right": -0.5}
+GOOD = {"amplitude": 300, "wavelength": 1.5, "scale": -1.0, "front_back": 1.0, "left_right": -0.5}
+
+
+def test_sine_model5_positions():
+    params = {"amplitude": 100.0, "wavelength": 2.0, "scale": 0.5, "front_back": -1.0, "left_right": 0.5}
+    t = np.array([0.5])  # a quarter period: s(t) = amplitude
+    row = sine_model5(params, t)[0]
+    m = np.array([1.0, 0.5, -1.0, -0.5])  # front left, front right, back left, back right
+    assert np.allclose(row[:4], 800 - 100 * m)
+    assert np.allclose(row[4:8], 40 + 0.5 * 100 * m)
+    assert row[8] == 512 and len(SERVOS) == 9
+
+
+def test_sine_model7_shifts_the_outer_joints_and_the_back_legs():
+    params = {"amplitude": 100.0, "wavelength": 2.0, "scale": 1.0, "front_back": 1.0, "left_right": 1.0,
+              "outer_phase": np.pi / 2, "back_phase": np.pi}
+    row = sine_model7(params, np.array([0.0]))[0]
+    assert np.allclose(row[:4], [800, 800, 800, 800])
+    assert np.allclose(row[4:8], [140, 140, -60, -60])
+
+
+def test_the_safety_layer_clamps_limits_slew_and_ramps_in_and_out():
+    safety = ServoSafety(PROFILE)
+    t = np.arange(600) / 50.0
+    wanted = sine_model5({"amplitude": 400.0, "wavelength": 0.5, "scale": 2.0, "front_back": 1.0, "left_right": -1.0}, t)
+    safe = safety.run(wanted, 12.0)
+    low = np.array([s.min for s in PROFILE.servos])
+    high = np.array([s.max for s in PROFILE.servos])
+    home = np.array([s.home for s in PROFILE.servos])
+    assert np.all(safe >= low) and np.all(safe <= high)
+    assert np.max(np.abs(np.diff(safe, axis=0))) <= PROFILE.limits.slew_units_per_s / PROFILE.limits.control_hz + 1e-9
+    assert np.allclose(safe[0], home, atol=PROFILE.limits.slew_units_per_s / 50) and np.allclose(safe[-1], home)
+    assert len(safe) > len(wanted)  # it holds the return to rest after the run
+
+
+def test_every_simulated_command_has_passed_the_safety_layer(monkeypatch):
+    seen = []
+    real = simulator.walk
+    monkeypatch.setattr("gaitctl.robots.quadratot.walk", lambda positions, *a, **k: seen.append(positions) or real(positions, *a, **k))
+    robot = Quadratot(QuadratotConfig(duration_s=3.0), space=SPACE)
+    robot.connect()
+    robot.execute({"amplitude": 400, "wavelength": 0.5, "scale": 2, "front_back": 1, "left_right": 1}, np.random.default_rng(0))
+    low = np.array([s.min for s in PROFILE.servos])
+    high = np.array([s.max for s in PROFILE.servos])
+    assert seen and np.all(seen[0] >= low) and np.all(seen[0] <= high)
+
+
+def speed(params, seed=0):
+    robot = Quadratot(QuadratotConfig(), space=SPACE)
+    robot.connect()
+    return robot.execute(params, np.random.default_rng(seed)).truth
+
+
+def test_standing_still_goes_nowhere():
+    assert speed({**HAND_CODED, "amplitude": 0.0}) < 0.3
+
+
+def test_the_hand_coded_gait_is_slow_and_good_gaits_are_several_times_faster():
+    hand = np.mean([speed(HAND_CODED, s) for s in range(3)])
+    good = np.mean([speed(GOOD, s) for s in range(3)])
+    assert 3.0 <= hand <= 8.0  # the report measured 5.16 body lengths/min
+    assert good >= 2 * hand
+
+
+def test_runs_vary_with_the_floor_and_the_servos_but_repeat_with_the_seed():
+    assert speed(GOOD, 1) == speed(GOOD, 1)
+    assert speed(GOOD, 1) != speed(GOOD, 2)
+
+
+def test_the_profile_must_name_the_nine_servos_in_order(tmp_path, write):
+    text = (ROOT / "hardware_profiles" / "quadratot_sim.yaml").read_text().replace("inner_fl", "hip_fl")
+    (tmp_path / "odd.yaml").write_text(text)
+    recipe = write(f"""
+        name: q
+        robot: {{kind: quadratot, profile: {tmp_path / 'odd.yaml'}}}
+        space: {{dimensions: {{amplitude: 100, wavelength: 2, scale: 1, front_back: 0}}}}
+        optimiser: {{kind: random}}
+        budget: {{trials: 1}}
+        """)
+    from gaitctl.errors import InputError
+    from gaitctl.recipe import load_recipe
+    with pytest.raises(InputError) as caught:
+        load_recipe(recipe)
+    assert "the servos must be" in str(caught.value) and "needs a dimension 'left_right'" in str(caught.value)
+
+
+def test_the_random_bump_peaks_at_its_seeded_centre():
+    bump = RandomBump(peak=100, width=0.2, centre_seed=3)
+    centre = {n: d["low"] + bump.centre[n] * (d["high"] - d["low"]) for n, d in SINE5_DIMENSIONS.items()}
+    assert bump(centre) == pytest.approx(100)
+    assert RandomBump(centre_seed=3).centre == bump.centre != RandomBump(centre_seed=4).centre
+
+
+class TestQuadratotContract(RobotContract):
+    kind = "quadratot"
+    options = {"duration_s": 2.0}
+    space_spec = {"dimensions": SINE5_DIMENSIONS}
