@@ -22,15 +22,15 @@ def zero(params: dict[str, Any]) -> float:
 
 class RandomBump:
     """The simulated fitness QuadraTot tuned its SVR strategy on: a Gaussian of height `peak`
-    whose width is `width` of each range, centred at a random point drawn from `centre_seed`.
-    Ranges default to SineModel5's."""
+    whose width is `width` of each range, centred at a random point drawn from `centre_seed`
+    (default: the run's seed, so every seed meets another bump). Ranges default to SineModel5's."""
 
-    def __init__(self, peak: float = 100.0, width: float = 0.2, centre_seed: int = 0,
+    def __init__(self, peak: float = 100.0, width: float = 0.2, centre_seed: int | None = None, seed: int = 0,
                  ranges: dict[str, tuple[float, float]] | None = None):
         from .quadratot.space import SINE5_DIMENSIONS
 
         self.ranges = ranges or {n: (d["low"], d["high"]) for n, d in SINE5_DIMENSIONS.items()}
-        rng = random.Random(centre_seed)
+        rng = random.Random(seed if centre_seed is None else centre_seed)
         self.centre = {n: rng.random() for n in self.ranges}
         self.peak, self.width = peak, width
 

@@ -18,6 +18,12 @@ queue:
   - 10
   set:
     output: results/quadratot/bump/random/a/seed-{seed}
+    optimiser.start:
+      amplitude: 216.73579793812775
+      wavelength: 7.08660578460662
+      scale: 1.9633554978872967
+      front_back: 0.028244936922466657
+      left_right: -0.4280237296255107
     optimiser.start_vector: a
 - recipe: recipes/quadratot/bump_random.yaml
   seeds:
@@ -33,6 +39,12 @@ queue:
   - 10
   set:
     output: results/quadratot/bump/random/b/seed-{seed}
+    optimiser.start:
+      amplitude: 201.180602
+      wavelength: 1.820672
+      scale: 1.616585
+      front_back: -0.403862
+      left_right: 0.75118
     optimiser.start_vector: b
 - recipe: recipes/quadratot/bump_random.yaml
   seeds:
@@ -48,6 +60,12 @@ queue:
   - 10
   set:
     output: results/quadratot/bump/random/c/seed-{seed}
+    optimiser.start:
+      amplitude: 90.16160807905904
+      wavelength: 2.0936276321011063
+      scale: 0.40692057680126537
+      front_back: 0.7016852711054744
+      left_right: 0.29694496659796576
     optimiser.start_vector: c
 - recipe: recipes/quadratot/bump_uniform_hill_climb.yaml
   seeds:
@@ -441,6 +459,12 @@ queue:
   - 10
   set:
     output: results/quadratot/sim/random/a/seed-{seed}
+    optimiser.start:
+      amplitude: 216.73579793812775
+      wavelength: 7.08660578460662
+      scale: 1.9633554978872967
+      front_back: 0.028244936922466657
+      left_right: -0.4280237296255107
     optimiser.start_vector: a
 - recipe: recipes/quadratot/sim_random.yaml
   seeds:
@@ -456,6 +480,12 @@ queue:
   - 10
   set:
     output: results/quadratot/sim/random/b/seed-{seed}
+    optimiser.start:
+      amplitude: 201.180602
+      wavelength: 1.820672
+      scale: 1.616585
+      front_back: -0.403862
+      left_right: 0.75118
     optimiser.start_vector: b
 - recipe: recipes/quadratot/sim_random.yaml
   seeds:
@@ -471,6 +501,12 @@ queue:
   - 10
   set:
     output: results/quadratot/sim/random/c/seed-{seed}
+    optimiser.start:
+      amplitude: 90.16160807905904
+      wavelength: 2.0936276321011063
+      scale: 0.40692057680126537
+      front_back: 0.7016852711054744
+      left_right: 0.29694496659796576
     optimiser.start_vector: c
 - recipe: recipes/quadratot/sim_uniform_hill_climb.yaml
   seeds:

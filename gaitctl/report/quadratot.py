@@ -17,12 +17,13 @@ from pathlib import Path
 from typing import Any
 
 from ..optimisers.priors import SourceRun, read_run
-from ..quadratot.space import HAND_CODED_BODY_LENGTHS_PER_MIN, SINE5, STRATEGY_TITLES
+from ..quadratot.space import HAND_CODED_BODY_LENGTHS_PER_MIN, SCORE_UNIT, SINE5, STRATEGY_TITLES
 
 
 @dataclass
 class QuadratotReport:
     vectors: list[str] = field(default_factory=list)
+    physical: bool = True  # scores are body lengths per minute of the (real or simulated) robot
     # strategy -> vector -> best score of each run in that cell
     best: dict[str, dict[str, list[float]]] = field(default_factory=dict)
     # vector -> strategy -> best-so-far curve of each run
@@ -53,7 +54,8 @@ def extract(run_dirs: list[Path]) -> QuadratotReport | None:
     runs = [r for r in (read_run(d) for d in run_dirs) if _is_quadratot(r)]
     if not runs:
         return None
-    report = QuadratotReport(vectors=sorted({_vector(r) for r in runs}))
+    report = QuadratotReport(vectors=sorted({_vector(r) for r in runs}),
+                             physical=all(r.recipe["robot"]["kind"] == "quadratot" for r in runs))
     order = list(STRATEGY_TITLES)
     for run in sorted(runs, key=lambda r: order.index(r.recipe["optimiser"]["kind"])
                       if r.recipe["optimiser"]["kind"] in order else len(order)):
@@ -71,8 +73,13 @@ def _title(strategy: str) -> str:
     return STRATEGY_TITLES.get(strategy, strategy)
 
 
+def _unit(report: QuadratotReport) -> str:
+    return SCORE_UNIT if report.physical else "score"
+
+
 def table(report: QuadratotReport) -> list[list[str]]:
-    rows = [["Previous hand-coded gait", *("—" for _ in report.vectors), f"{HAND_CODED_BODY_LENGTHS_PER_MIN:.2f}"]]
+    rows = [["Previous hand-coded gait", *("—" for _ in report.vectors), f"{HAND_CODED_BODY_LENGTHS_PER_MIN:.2f}"]] \
+        if report.physical else []
     for strategy in report.best:
         cells = [report.cell(strategy, v) for v in report.vectors]
         rows.append([_title(strategy), *(f"{c:.2f}" if c is not None else "" for c in cells),
@@ -82,7 +89,7 @@ def table(report: QuadratotReport) -> list[list[str]]:
 
 def markdown(report: QuadratotReport) -> str:
     head = ["", *(v.upper() for v in report.vectors), "Average"]
-    lines = ["## Table 1: the best gaits found for each starting vector and strategy (body lengths/min)", "",
+    lines = [f"## Table 1: the best gaits found for each starting vector and strategy ({_unit(report)})", "",
              "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     lines += ["| " + " | ".join(row) + " |" for row in table(report)]
     lines += ["", "## Fig. 5: average best gait over the starting vectors (± standard error)", "",
@@ -109,7 +116,7 @@ def as_json(report: QuadratotReport) -> dict[str, Any]:
             "table1": {s: {**{v: report.cell(s, v) for v in report.vectors},
                            "average": report.average(s)[0], "standard_error": report.average(s)[1]}
                        for s in report.best},
-            "hand_coded": HAND_CODED_BODY_LENGTHS_PER_MIN}
+            "unit": _unit(report), "hand_coded": HAND_CODED_BODY_LENGTHS_PER_MIN if report.physical else None}
 
 
 def figures(report: QuadratotReport, out: Path) -> list[Path]:
@@ -127,9 +134,10 @@ def figures(report: QuadratotReport, out: Path) -> list[Path]:
             length = max(len(c) for c in curves)
             mean = [statistics.fmean(c[min(i, len(c) - 1)] for c in curves) for i in range(length)]
             axes.plot(range(1, length + 1), mean, label=_title(strategy))
-        axes.axhline(HAND_CODED_BODY_LENGTHS_PER_MIN, linestyle="--", color="grey", label="hand-coded gait")
+        if report.physical:
+            axes.axhline(HAND_CODED_BODY_LENGTHS_PER_MIN, linestyle="--", color="grey", label="hand-coded gait")
         axes.set_xlabel("trial")
-        axes.set_ylabel("best so far (body lengths/min)")
+        axes.set_ylabel(f"best so far ({_unit(report)})")
         axes.set_title(f"starting vector {vector.upper()}")
         axes.legend(fontsize=7)
         path = out / f"quadratot_fig{number}_vector_{vector}.png"
@@ -141,9 +149,10 @@ def figures(report: QuadratotReport, out: Path) -> list[Path]:
     means = [report.average(s) for s in strategies]
     axes.bar(range(len(strategies)), [m for m, _ in means], yerr=[e for _, e in means], capsize=4)
     axes.set_xticks(range(len(strategies)), [_title(s) for s in strategies], rotation=30, ha="right", fontsize=8)
-    axes.axhline(HAND_CODED_BODY_LENGTHS_PER_MIN, linestyle="--", color="grey", label="hand-coded gait")
-    axes.set_ylabel("average best gait (body lengths/min)")
-    axes.legend()
+    if report.physical:
+        axes.axhline(HAND_CODED_BODY_LENGTHS_PER_MIN, linestyle="--", color="grey", label="hand-coded gait")
+        axes.legend()
+    axes.set_ylabel(f"average best gait ({_unit(report)})")
     path = out / "quadratot_fig5_average.png"
     figure.savefig(path)
     made.append(path)

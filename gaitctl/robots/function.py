@@ -5,8 +5,8 @@ The callable receives {parameter name: value} (and the repeat's `rng` if it has 
 of that name) and returns a score, higher being better, or a mapping with `score` and any of
 `observations` (dict), `artifacts` ({name: array}) and `events` (list of dicts such as
 {"event": "reset", "reason": "halted"}). Raising gaitctl.errors.RobotFault fails the attempt.
-If the target is a class it is instantiated once per run, so it can keep state between
-trials, as an online learner's robot does; its `safe_state()` and `close()` methods, if it
+If the target is a class it is instantiated once per run (with the run's `seed` if its
+constructor takes one), so it can keep state between trials, as an online learner's robot does; its `safe_state()` and `close()` methods, if it
 has them, are called when the runner applies the safe state and closes the robot.
 """
 
@@ -56,6 +56,8 @@ class FunctionRobot(Robot):
         target = registry.load(self.config.target)
         arguments = self.config.arguments
         if inspect.isclass(target):
+            if "seed" in inspect.signature(target).parameters and "seed" not in arguments:
+                arguments = {**arguments, "seed": self.seed}  # a simulator of one's own, seeded by the run
             self._call: Callable[..., Any] = target(**arguments)
         else:
             self._call = functools.partial(target, **arguments) if arguments else target

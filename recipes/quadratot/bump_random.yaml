@@ -2,7 +2,7 @@
 # sessions/quadratot_comparison.yaml runs it from (a), (b) and (c) with 10 seeds each.
 name: quadratot-bump-random
 seed: 1
-robot: {kind: function, target: "gaitctl.functions:RandomBump", arguments: {peak: 100, width: 0.2, centre_seed: 1}}
+robot: {kind: function, target: "gaitctl.functions:RandomBump", arguments: {peak: 100, width: 0.2}}
 space:
   dimensions:
     amplitude: {low: 0, high: 400, unit: "servo units"}
@@ -10,6 +10,6 @@ space:
     scale: {low: -2, high: 2, unit: ""}
     front_back: {low: -1, high: 1, unit: ""}
     left_right: {low: -1, high: 1, unit: ""}
-optimiser: {kind: random, start_vector: a}
+optimiser: {kind: random, start: {amplitude: 216.73579793812775, wavelength: 7.08660578460662, scale: 1.9633554978872967, front_back: 0.028244936922466657, left_right: -0.4280237296255107}, start_vector: a}
 budget: {trials: 60}
 output: "results/quadratot/bump/random/a/seed-{seed}"

@@ -10,6 +10,6 @@ space:
     scale: {low: -2, high: 2, unit: ""}
     front_back: {low: -1, high: 1, unit: ""}
     left_right: {low: -1, high: 1, unit: ""}
-optimiser: {kind: random, start_vector: a}
+optimiser: {kind: random, start: {amplitude: 216.73579793812775, wavelength: 7.08660578460662, scale: 1.9633554978872967, front_back: 0.028244936922466657, left_right: -0.4280237296255107}, start_vector: a}
 budget: {trials: 40}
 output: "results/quadratot/sim/random/a/seed-{seed}"
