@@ -304,6 +304,10 @@ class ParameterSpace:
             kept.append(flat[mask])
         return np.concatenate(kept)
 
+    def flat_indices(self) -> np.ndarray:
+        """C-order indices of the feasible points into the full Cartesian grid of the levels."""
+        return self._feasible
+
     def grid_size(self) -> int:
         """Number of feasible points of a discrete space."""
         return int(self._feasible.size)

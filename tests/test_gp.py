@@ -18,7 +18,7 @@ def millirobot_gp():
     levels = space.levels()
     scales = np.array([(lv[-1] - lv[0]) / 4 for lv in levels])
     prior = np.sin(np.arange(space.grid_size()) / 5000.0)  # any prior mean over the grid
-    gp = GridGP(levels, space._feasible, scales, 1.85, 0.09, prior, chunk=1 << 15)
+    gp = GridGP(levels, space.flat_indices(), scales, 1.85, 0.09, prior, chunk=1 << 15)
     rng = np.random.default_rng(3)
     rows = rng.choice(space.grid_size(), 40, replace=False)
     for row in rows:

@@ -67,7 +67,7 @@ class BayesianConfig(_Options):
 
 def grid_gp(space: ParameterSpace, length_scales: list[float], signal_variance: float, noise_variance: float,
             prior: np.ndarray | float) -> GridGP:
-    return GridGP(space.levels(), space._feasible, np.asarray(length_scales), signal_variance, noise_variance, prior)
+    return GridGP(space.levels(), space.flat_indices(), np.asarray(length_scales), signal_variance, noise_variance, prior)
 
 
 class BayesianOptimisation(Optimiser):

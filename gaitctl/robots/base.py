@@ -38,8 +38,9 @@ class Robot(Component, ABC):
 
     @classmethod
     def rig_profile(cls, config: BaseModel) -> str | None:
-        """Path of the hardware profile of the rig this robot occupies (locked while it runs)."""
-        return None
+        """Path of the hardware profile of the rig this robot occupies (locked while it runs):
+        the `profile` option of robots that have one."""
+        return getattr(config, "profile", None)
 
     def connect(self) -> None:
         """Open links and bring the robot to its starting pose."""

@@ -57,10 +57,6 @@ class Millirobot(Robot):
             problems.append((("profile",), f"{config.profile}: {exc.problems[0].message}"))
         return problems
 
-    @classmethod
-    def rig_profile(cls, config: MillirobotConfig) -> str:
-        return config.profile
-
     def connect(self) -> None:
         self.profile: CoilProfile = load_profile(self.config.profile, CoilProfile)
         self.body = model.REPLICAS[self.config.replica]

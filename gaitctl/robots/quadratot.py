@@ -54,10 +54,6 @@ class Quadratot(Robot):
             problems.append((("profile",), f"{config.profile}: {exc.problems[0].message}"))
         return problems
 
-    @classmethod
-    def rig_profile(cls, config: QuadratotConfig) -> str:
-        return config.profile
-
     def connect(self) -> None:
         self.profile: ServoProfile = load_profile(self.config.profile, ServoProfile)
         self.safety = ServoSafety(self.profile)
