@@ -34,6 +34,7 @@ _BUILTIN: dict[str, dict[str, str]] = {
         "nelder_mead": "gaitctl.optimisers.nelder_mead:NelderMead",
         "linear_regression": "gaitctl.optimisers.regression:LinearRegressionSearch",
         "svr": "gaitctl.optimisers.regression:SVRSearch",
+        "hyperneat": "gaitctl.optimisers.hyperneat:HyperNEAT",
     },
     "robots": {
         "function": "gaitctl.robots.function:FunctionRobot",

@@ -118,7 +118,7 @@ def _run(experiment: Experiment, run_dir: Path, *, resume: bool, force: bool, ob
     if resume and _complete(before, experiment):
         return RunResult(run_dir, "completed", "the run was already complete", EXIT_OK, before.best)
     optimiser = experiment.build("optimiser", space=experiment.space, seed=experiment.recipe.seed)
-    described = {"kind": experiment.optimiser.kind, **optimiser.describe()}
+    described = _plain({"kind": experiment.optimiser.kind, **optimiser.describe()})  # as the log will hold it
     log = RunLog.open(run_dir)
     try:
         state = RunState.from_records(log.records)

@@ -184,12 +184,25 @@ class Fixed(_Dimension):
         return [self.value]
 
 
+class Structured(_Dimension):
+    """A JSON value (mapping or list) proposed whole, such as an evolved controller network.
+    Only optimisers that build such values (hyperneat) can search a space that has one."""
+
+    structured: bool = Field(description="true")
+    is_discrete: ClassVar[bool] = False
+    is_numeric: ClassVar[bool] = False
+
+    def contains(self, value: Any) -> bool:
+        return isinstance(value, (dict, list))
+
+
 def _dimension_kind(raw: Any) -> str:
     if isinstance(raw, _Dimension):
         return type(raw).__name__.lower()
     if not isinstance(raw, dict):
         return "fixed"
-    for key, kind in (("value", "fixed"), ("choices", "choices"), ("segments", "piecewise"), ("step", "stepped")):
+    for key, kind in (("structured", "structured"), ("value", "fixed"), ("choices", "choices"),
+                      ("segments", "piecewise"), ("step", "stepped")):
         if key in raw:
             return kind
     return "continuous"
@@ -211,6 +224,7 @@ Dimension = Annotated[
         Annotated[Piecewise, Tag("piecewise")],
         Annotated[Choices, Tag("choices")],
         Annotated[Fixed, Tag("fixed")],
+        Annotated[Structured, Tag("structured")],
     ],
     Discriminator(_dimension_kind),
 ]
@@ -238,8 +252,10 @@ class ParameterSpace:
         self.dimensions = dict(dimensions)
         self.constraints = list(constraints)
         self.names = list(self.dimensions)
-        self.free = [n for n, d in self.dimensions.items() if not isinstance(d, Fixed)]
+        self.free = [n for n, d in self.dimensions.items() if not isinstance(d, (Fixed, Structured))]
         self.is_discrete = all(d.is_discrete for d in self.dimensions.values())
+        #: every dimension a number or a choice: what sampling and the unit cube need
+        self.is_vector = not any(isinstance(d, Structured) for d in self.dimensions.values())
 
     @classmethod
     def from_spec(cls, spec: SpaceSpec) -> ParameterSpace:
@@ -346,6 +362,8 @@ class ParameterSpace:
     # -- sampling --------------------------------------------------------------------------
     def sample(self, rng: np.random.Generator, max_tries: int = 10_000) -> dict[str, Value]:
         """One point drawn uniformly from the feasible set."""
+        if not self.is_vector:
+            raise TypeError("a space with structured dimensions cannot be sampled")
         if self.is_discrete:
             return self.point(int(rng.integers(self.grid_size())))
         for _ in range(max_tries):

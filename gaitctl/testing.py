@@ -36,18 +36,30 @@ def contract_spaces() -> dict[str, ParameterSpace]:
                              "constraints": ["b - a >= -6"]},
         "mixed": {"dimensions": {"x": {"low": 0, "high": 1}, "n": {"low": 0, "high": 10, "step": 2},
                                  "gait": {"choices": ["trot", "pace", "bound"]}, "k": 7}},
+        "controller": {"dimensions": {"weights": {"structured": True}, "genome": {"structured": True}}},
     }
     return {name: ParameterSpace.from_spec(SpaceSpec.model_validate(spec)) for name, spec in specs.items()}
 
 
 def bump(space: ParameterSpace) -> Objective:
-    """A smooth Gaussian bump peaking inside the feasible set (in unit-cube coordinates)."""
+    """A smooth Gaussian bump peaking inside the feasible set (in unit-cube coordinates; for a
+    controller space, around a fixed 9 x 3 weight matrix)."""
+    if not space.is_vector:
+        target = np.random.default_rng(12345).uniform(-1.5, 1.5, (9, 3))
+        return lambda params: math.exp(-float(np.mean((np.asarray(params["weights"]) - target) ** 2)) / 2)
     centre = space.encode(space.sample(np.random.default_rng(12345)))
 
     def objective(params: dict[str, Any]) -> float:
         u = space.encode(params)
         return math.exp(-float(np.sum((u - centre) ** 2)) / (2 * 0.25**2))
     return objective
+
+
+def blind_guess(space: ParameterSpace, rng: np.random.Generator) -> dict[str, Any]:
+    """A point chosen with no search at all: the baseline every optimiser must beat."""
+    if not space.is_vector:
+        return {"weights": rng.uniform(-3, 3, (9, 3)).tolist(), "genome": {}}
+    return space.sample(rng)
 
 
 def drive(optimiser: Optimiser, objective: Objective, n: int, seed: int,
@@ -111,7 +123,7 @@ class OptimiserContract:
         for name, space in self.supported_spaces().items():
             objective = bump(space)
             rng = np.random.default_rng(99)
-            baseline = float(np.median([objective(space.sample(rng)) for _ in range(500)]))
+            baseline = float(np.median([objective(blind_guess(space, rng)) for _ in range(500)]))
             best = max(score for _, score in drive(self.make(space, seed=11), objective, self.trials, seed=11))
             assert best > baseline, f"{self.kind} on {name}: best {best:.3f} <= a blind guess's median {baseline:.3f}"
 

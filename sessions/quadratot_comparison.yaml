@@ -886,6 +886,18 @@ queue:
       front_back: 0.7016852711054744
       left_right: 0.29694496659796576
     optimiser.start_vector: c
+- recipe: recipes/quadratot/sim_hyperneat.yaml
+  seeds:
+  - 1
+  - 2
+  - 3
+  - 4
+  - 5
+  - 6
+  - 7
+  - 8
+  - 9
+  - 10
 failure:
   on_failure: continue
   max_retries: 1

@@ -115,3 +115,26 @@ class TestQuadratotContract(RobotContract):
     kind = "quadratot"
     options = {"duration_s": 2.0}
     space_spec = {"dimensions": SINE5_DIMENSIONS}
+
+
+def test_hyperneat_evolves_substrate_controllers_logs_genomes_and_resumes_identically(tmp_path):
+    from gaitctl.recipe import load_recipe
+    from gaitctl.runlog import LOG_NAME, read_log
+    from gaitctl.runner import run
+
+    recipe = load_recipe(ROOT / "recipes" / "quadratot" / "sim_hyperneat.yaml",
+                         {"optimiser.population": 4, "budget.trials": 10, "robot.duration_s": 2.0})
+    run(recipe, tmp_path / "reference")
+    data = (tmp_path / "reference" / LOG_NAME).read_bytes()
+    trials = [r for r in read_log(tmp_path / "reference" / LOG_NAME).records if r["type"] == "trial"]
+    assert len(trials) == 10
+    assert all(len(t["params"]["weights"]) == 9 and len(t["params"]["weights"][0]) == 3 for t in trials)
+    assert all({"nodes", "connections"} <= set(t["params"]["genome"]) for t in trials)
+    keys = [t["params"]["genome"]["key"] for t in trials]
+    assert keys[:4] == [1, 2, 3, 4] and max(keys[4:8]) > 4  # a second generation was bred (elites kept)
+    cut = [i + 1 for i, b in enumerate(data) if b == ord("\n")][14]
+    (tmp_path / "cut").mkdir()
+    (tmp_path / "cut" / LOG_NAME).write_bytes(data[:cut])
+    run(recipe, tmp_path / "cut", resume=True)
+    resumed = [r for r in read_log(tmp_path / "cut" / LOG_NAME).records if r["type"] == "trial" and r["status"] == "completed"]
+    assert [t["params"] for t in resumed] == [t["params"] for t in trials]

@@ -60,6 +60,8 @@ class Explore(Optimiser):
 
     @classmethod
     def check(cls, config: ExploreConfig, space: ParameterSpace) -> list[tuple[tuple, str]]:
+        if not space.is_vector:
+            return [((), "explore-dimensions needs a space of numbers and choices")]
         problems = []
         if config.centre is not None:
             full = {**middle(space, 0), **config.centre}

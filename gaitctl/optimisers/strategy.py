@@ -14,6 +14,7 @@ from .base import Optimiser
 from .explore import middle
 
 MAX_DRAWS = 1000
+VECTOR_ONLY = "needs a space of numbers and choices; this one has structured dimensions (use hyperneat)"
 
 
 class StrategyConfig(BaseModel):
@@ -32,6 +33,8 @@ class Strategy(Optimiser):
 
     @classmethod
     def check(cls, config: StrategyConfig, space: ParameterSpace) -> list[tuple[tuple, str]]:
+        if not space.is_vector:
+            return [((), VECTOR_ONLY)]
         if config.start is None:
             return []
         problem = space.violation({**middle(space, 0), **config.start})

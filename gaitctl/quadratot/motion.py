@@ -32,6 +32,7 @@ def sine_model5(params: dict[str, float], t: np.ndarray) -> np.ndarray:
 
 
 def sine_model7(params: dict[str, float], t: np.ndarray) -> np.ndarray:
+    params = {k: float(v) for k, v in params.items()}
     t = np.asarray(t, dtype=float)[:, None]
     m = _multipliers(params["front_back"], params["left_right"])
     omega = 2 * np.pi / params["wavelength"]
@@ -43,3 +44,13 @@ def sine_model7(params: dict[str, float], t: np.ndarray) -> np.ndarray:
 
 
 MODELS = {"sine5": sine_model5, "sine7": sine_model7}
+
+
+def substrate_controller(weights: list[list[float]], t: np.ndarray, low: np.ndarray, high: np.ndarray,
+                         period: float) -> np.ndarray:
+    """The network a HyperNEAT CPPN painted: servo i at mid_i + half_i tanh(sum_j w_ij in_j(t)),
+    with inputs sin and cos of the gait phase and a bias."""
+    phase = 2 * np.pi * np.asarray(t, dtype=float)[:, None] / period
+    inputs = np.concatenate([np.sin(phase), np.cos(phase), np.ones_like(phase)], axis=1)
+    drive = np.tanh(inputs @ np.asarray(weights, dtype=float).T)
+    return (low + high) / 2 + (high - low) / 2 * drive

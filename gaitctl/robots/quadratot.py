@@ -22,13 +22,15 @@ from ..quadratot.safety import ServoSafety
 from ..trial import Execution
 from .base import Robot
 
-_MODEL_PARAMETERS = {"sine5": ["amplitude", "wavelength", "scale", "front_back", "left_right"]}
+_MODEL_PARAMETERS = {"sine5": ["amplitude", "wavelength", "scale", "front_back", "left_right"],
+                     "cppn": ["weights"]}
 _MODEL_PARAMETERS["sine7"] = _MODEL_PARAMETERS["sine5"] + ["outer_phase", "back_phase"]
 
 
 class QuadratotConfig(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
-    model: Literal["sine5", "sine7"] = "sine5"
+    model: Literal["sine5", "sine7", "cppn"] = Field("sine5", description="cppn: a HyperNEAT substrate network")
+    cppn_period_s: float = Field(1.5, gt=0, description="gait period of the cppn model's phase inputs")
     profile: str = Field("hardware_profiles/quadratot_sim.yaml", description="servo bus hardware profile")
     duration_s: float = Field(12.0, gt=0, le=120, description="length of one run")
     friction: float = Field(0.9, gt=0, description="mean floor friction")
@@ -57,13 +59,19 @@ class Quadratot(Robot):
     def connect(self) -> None:
         self.profile: ServoProfile = load_profile(self.config.profile, ServoProfile)
         self.safety = ServoSafety(self.profile)
-        self.model = motion.MODELS[self.config.model]
+        if self.config.model == "cppn":
+            low = np.array([s.min for s in self.profile.servos], dtype=float)
+            high = np.array([s.max for s in self.profile.servos], dtype=float)
+            self.model = lambda params, t: motion.substrate_controller(params["weights"], t, low, high,
+                                                                       self.config.cppn_period_s)
+        else:
+            self.model = motion.MODELS[self.config.model]
 
     def execute(self, params: dict[str, Any], rng: np.random.Generator) -> Execution:
         c = self.config
         ticks = int(round(c.duration_s * self.profile.limits.control_hz))
         t = np.arange(ticks) / self.profile.limits.control_hz
-        positions = self.safety.run(self.model({k: float(v) for k, v in params.items()}, t), c.duration_s)
+        positions = self.safety.run(self.model(params, t), c.duration_s)
         friction = c.friction * (1 + rng.uniform(-c.friction_spread, c.friction_spread))
         result = walk(positions, self.profile, friction, c.servo_noise, rng)
         seen = [np.round(xy / c.tracker_pixel_m + rng.normal(0, c.tracker_noise_px, 2)) * c.tracker_pixel_m
