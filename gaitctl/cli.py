@@ -167,6 +167,8 @@ def validate(recipes: Annotated[list[Path], typer.Argument(help="Recipe YAML fil
 
 
 def _summary(experiment) -> str:
+    from .space import Continuous
+
     recipe, space = experiment.recipe, experiment.space
     lines = [f"{experiment.source}: ok", f"  {recipe.name}: {recipe.optimiser.kind} on robot {recipe.robot.kind}, "
              f"tracker {recipe.tracker.kind}, seed {recipe.seed}"]
@@ -176,8 +178,10 @@ def _summary(experiment) -> str:
             shape = f"{len(values)} values, {values[0]} .. {values[-1]}" if len(values) > 1 else f"fixed at {values[0]}"
             extra = getattr(dim, "extra_values", [])
             shape += f" (also off-grid {', '.join(map(str, extra))})" if extra else ""
-        else:
+        elif isinstance(dim, Continuous):
             shape = f"continuous {dim.low:g} .. {dim.high:g}"
+        else:
+            shape = "structured (built by the optimiser)"
         lines.append(f"  - {space.label(name)}: {shape}")
     for constraint in space.constraints:
         lines.append(f"  constraint: {constraint.text}")

@@ -97,10 +97,11 @@ def test_validate_summarises_the_millirobot_space():
 
 
 def test_every_shipped_recipe_validates():
-    recipes = sorted((ROOT / "recipes").glob("*.yaml"))
+    recipes = sorted((ROOT / "recipes").rglob("*.yaml"))
     assert recipes
     result = invoke("validate", *recipes)
     assert result.exit_code == 0, result.stderr
+    assert result.stdout.count(": ok") == len(recipes) and "structured (built by the optimiser)" in result.stdout
 
 
 def test_schema_lists_component_options():

@@ -265,3 +265,10 @@ def test_install_list_and_uninstall_with_cron(workdir, monkeypatch):
     assert runner.invoke(app, ["session", "uninstall", "night"]).exit_code == 0
     assert "no sessions installed" in runner.invoke(app, ["session", "list"]).stdout
     assert runner.invoke(app, ["session", "uninstall", "night"]).exit_code == 2
+
+
+def test_every_shipped_session_validates(monkeypatch):
+    monkeypatch.chdir(ROOT)
+    for path in sorted((ROOT / "sessions").glob("*.yaml")):
+        session = load_session(path)
+        assert session.experiments, path
