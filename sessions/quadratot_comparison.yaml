@@ -1,4 +1,4 @@
-# Every QuadraTot strategy from the three starting vectors, 10 seeds per cell: first on the
+# Every QuadraTot strategy from the three starting vectors, 10 seeds per cell (1-10 from (a), 11-20 from (b), 21-30 from (c), so no two cells share random draws): first on the
 # Gaussian bump (fast), then on the MuJoCo simulator. Report with
 #   gaitctl report results/quadratot/bump --format md   and   ... results/quadratot/sim
 name: quadratot-comparison
@@ -27,16 +27,16 @@ queue:
     optimiser.start_vector: a
 - recipe: recipes/quadratot/bump_random.yaml
   seeds:
-  - 1
-  - 2
-  - 3
-  - 4
-  - 5
-  - 6
-  - 7
-  - 8
-  - 9
-  - 10
+  - 11
+  - 12
+  - 13
+  - 14
+  - 15
+  - 16
+  - 17
+  - 18
+  - 19
+  - 20
   set:
     output: results/quadratot/bump/random/b/seed-{seed}
     optimiser.start:
@@ -48,16 +48,16 @@ queue:
     optimiser.start_vector: b
 - recipe: recipes/quadratot/bump_random.yaml
   seeds:
-  - 1
-  - 2
-  - 3
-  - 4
-  - 5
-  - 6
-  - 7
-  - 8
-  - 9
-  - 10
+  - 21
+  - 22
+  - 23
+  - 24
+  - 25
+  - 26
+  - 27
+  - 28
+  - 29
+  - 30
   set:
     output: results/quadratot/bump/random/c/seed-{seed}
     optimiser.start:
@@ -90,16 +90,16 @@ queue:
     optimiser.start_vector: a
 - recipe: recipes/quadratot/bump_uniform_hill_climb.yaml
   seeds:
-  - 1
-  - 2
-  - 3
-  - 4
-  - 5
-  - 6
-  - 7
-  - 8
-  - 9
-  - 10
+  - 11
+  - 12
+  - 13
+  - 14
+  - 15
+  - 16
+  - 17
+  - 18
+  - 19
+  - 20
   set:
     output: results/quadratot/bump/uniform_hill_climb/b/seed-{seed}
     optimiser.start:
@@ -111,16 +111,16 @@ queue:
     optimiser.start_vector: b
 - recipe: recipes/quadratot/bump_uniform_hill_climb.yaml
   seeds:
-  - 1
-  - 2
-  - 3
-  - 4
-  - 5
-  - 6
-  - 7
-  - 8
-  - 9
-  - 10
+  - 21
+  - 22
+  - 23
+  - 24
+  - 25
+  - 26
+  - 27
+  - 28
+  - 29
+  - 30
   set:
     output: results/quadratot/bump/uniform_hill_climb/c/seed-{seed}
     optimiser.start:
@@ -153,16 +153,16 @@ queue:
     optimiser.start_vector: a
 - recipe: recipes/quadratot/bump_gaussian_hill_climb.yaml
   seeds:
-  - 1
-  - 2
-  - 3
-  - 4
-  - 5
-  - 6
-  - 7
-  - 8
-  - 9
-  - 10
+  - 11
+  - 12
+  - 13
+  - 14
+  - 15
+  - 16
+  - 17
+  - 18
+  - 19
+  - 20
   set:
     output: results/quadratot/bump/gaussian_hill_climb/b/seed-{seed}
     optimiser.start:
@@ -174,16 +174,16 @@ queue:
     optimiser.start_vector: b
 - recipe: recipes/quadratot/bump_gaussian_hill_climb.yaml
   seeds:
-  - 1
-  - 2
-  - 3
-  - 4
-  - 5
-  - 6
-  - 7
-  - 8
-  - 9
-  - 10
+  - 21
+  - 22
+  - 23
+  - 24
+  - 25
+  - 26
+  - 27
+  - 28
+  - 29
+  - 30
   set:
     output: results/quadratot/bump/gaussian_hill_climb/c/seed-{seed}
     optimiser.start:
@@ -216,16 +216,16 @@ queue:
     optimiser.start_vector: a
 - recipe: recipes/quadratot/bump_policy_gradient.yaml
   seeds:
-  - 1
-  - 2
-  - 3
-  - 4
-  - 5
-  - 6
-  - 7
-  - 8
-  - 9
-  - 10
+  - 11
+  - 12
+  - 13
+  - 14
+  - 15
+  - 16
+  - 17
+  - 18
+  - 19
+  - 20
   set:
     output: results/quadratot/bump/policy_gradient/b/seed-{seed}
     optimiser.start:
@@ -237,16 +237,16 @@ queue:
     optimiser.start_vector: b
 - recipe: recipes/quadratot/bump_policy_gradient.yaml
   seeds:
-  - 1
-  - 2
-  - 3
-  - 4
-  - 5
-  - 6
-  - 7
-  - 8
-  - 9
-  - 10
+  - 21
+  - 22
+  - 23
+  - 24
+  - 25
+  - 26
+  - 27
+  - 28
+  - 29
+  - 30
   set:
     output: results/quadratot/bump/policy_gradient/c/seed-{seed}
     optimiser.start:
@@ -279,16 +279,16 @@ queue:
     optimiser.start_vector: a
 - recipe: recipes/quadratot/bump_nelder_mead.yaml
   seeds:
-  - 1
-  - 2
-  - 3
-  - 4
-  - 5
-  - 6
-  - 7
-  - 8
-  - 9
-  - 10
+  - 11
+  - 12
+  - 13
+  - 14
+  - 15
+  - 16
+  - 17
+  - 18
+  - 19
+  - 20
   set:
     output: results/quadratot/bump/nelder_mead/b/seed-{seed}
     optimiser.start:
@@ -300,16 +300,16 @@ queue:
     optimiser.start_vector: b
 - recipe: recipes/quadratot/bump_nelder_mead.yaml
   seeds:
-  - 1
-  - 2
-  - 3
-  - 4
-  - 5
-  - 6
-  - 7
-  - 8
-  - 9
-  - 10
+  - 21
+  - 22
+  - 23
+  - 24
+  - 25
+  - 26
+  - 27
+  - 28
+  - 29
+  - 30
   set:
     output: results/quadratot/bump/nelder_mead/c/seed-{seed}
     optimiser.start:
@@ -342,16 +342,16 @@ queue:
     optimiser.start_vector: a
 - recipe: recipes/quadratot/bump_linear_regression.yaml
   seeds:
-  - 1
-  - 2
-  - 3
-  - 4
-  - 5
-  - 6
-  - 7
-  - 8
-  - 9
-  - 10
+  - 11
+  - 12
+  - 13
+  - 14
+  - 15
+  - 16
+  - 17
+  - 18
+  - 19
+  - 20
   set:
     output: results/quadratot/bump/linear_regression/b/seed-{seed}
     optimiser.start:
@@ -363,16 +363,16 @@ queue:
     optimiser.start_vector: b
 - recipe: recipes/quadratot/bump_linear_regression.yaml
   seeds:
-  - 1
-  - 2
-  - 3
-  - 4
-  - 5
-  - 6
-  - 7
-  - 8
-  - 9
-  - 10
+  - 21
+  - 22
+  - 23
+  - 24
+  - 25
+  - 26
+  - 27
+  - 28
+  - 29
+  - 30
   set:
     output: results/quadratot/bump/linear_regression/c/seed-{seed}
     optimiser.start:
@@ -405,16 +405,16 @@ queue:
     optimiser.start_vector: a
 - recipe: recipes/quadratot/bump_svr.yaml
   seeds:
-  - 1
-  - 2
-  - 3
-  - 4
-  - 5
-  - 6
-  - 7
-  - 8
-  - 9
-  - 10
+  - 11
+  - 12
+  - 13
+  - 14
+  - 15
+  - 16
+  - 17
+  - 18
+  - 19
+  - 20
   set:
     output: results/quadratot/bump/svr/b/seed-{seed}
     optimiser.start:
@@ -426,16 +426,16 @@ queue:
     optimiser.start_vector: b
 - recipe: recipes/quadratot/bump_svr.yaml
   seeds:
-  - 1
-  - 2
-  - 3
-  - 4
-  - 5
-  - 6
-  - 7
-  - 8
-  - 9
-  - 10
+  - 21
+  - 22
+  - 23
+  - 24
+  - 25
+  - 26
+  - 27
+  - 28
+  - 29
+  - 30
   set:
     output: results/quadratot/bump/svr/c/seed-{seed}
     optimiser.start:
@@ -468,16 +468,16 @@ queue:
     optimiser.start_vector: a
 - recipe: recipes/quadratot/sim_random.yaml
   seeds:
-  - 1
-  - 2
-  - 3
-  - 4
-  - 5
-  - 6
-  - 7
-  - 8
-  - 9
-  - 10
+  - 11
+  - 12
+  - 13
+  - 14
+  - 15
+  - 16
+  - 17
+  - 18
+  - 19
+  - 20
   set:
     output: results/quadratot/sim/random/b/seed-{seed}
     optimiser.start:
@@ -489,16 +489,16 @@ queue:
     optimiser.start_vector: b
 - recipe: recipes/quadratot/sim_random.yaml
   seeds:
-  - 1
-  - 2
-  - 3
-  - 4
-  - 5
-  - 6
-  - 7
-  - 8
-  - 9
-  - 10
+  - 21
+  - 22
+  - 23
+  - 24
+  - 25
+  - 26
+  - 27
+  - 28
+  - 29
+  - 30
   set:
     output: results/quadratot/sim/random/c/seed-{seed}
     optimiser.start:
@@ -531,16 +531,16 @@ queue:
     optimiser.start_vector: a
 - recipe: recipes/quadratot/sim_uniform_hill_climb.yaml
   seeds:
-  - 1
-  - 2
-  - 3
-  - 4
-  - 5
-  - 6
-  - 7
-  - 8
-  - 9
-  - 10
+  - 11
+  - 12
+  - 13
+  - 14
+  - 15
+  - 16
+  - 17
+  - 18
+  - 19
+  - 20
   set:
     output: results/quadratot/sim/uniform_hill_climb/b/seed-{seed}
     optimiser.start:
@@ -552,16 +552,16 @@ queue:
     optimiser.start_vector: b
 - recipe: recipes/quadratot/sim_uniform_hill_climb.yaml
   seeds:
-  - 1
-  - 2
-  - 3
-  - 4
-  - 5
-  - 6
-  - 7
-  - 8
-  - 9
-  - 10
+  - 21
+  - 22
+  - 23
+  - 24
+  - 25
+  - 26
+  - 27
+  - 28
+  - 29
+  - 30
   set:
     output: results/quadratot/sim/uniform_hill_climb/c/seed-{seed}
     optimiser.start:
@@ -594,16 +594,16 @@ queue:
     optimiser.start_vector: a
 - recipe: recipes/quadratot/sim_gaussian_hill_climb.yaml
   seeds:
-  - 1
-  - 2
-  - 3
-  - 4
-  - 5
-  - 6
-  - 7
-  - 8
-  - 9
-  - 10
+  - 11
+  - 12
+  - 13
+  - 14
+  - 15
+  - 16
+  - 17
+  - 18
+  - 19
+  - 20
   set:
     output: results/quadratot/sim/gaussian_hill_climb/b/seed-{seed}
     optimiser.start:
@@ -615,16 +615,16 @@ queue:
     optimiser.start_vector: b
 - recipe: recipes/quadratot/sim_gaussian_hill_climb.yaml
   seeds:
-  - 1
-  - 2
-  - 3
-  - 4
-  - 5
-  - 6
-  - 7
-  - 8
-  - 9
-  - 10
+  - 21
+  - 22
+  - 23
+  - 24
+  - 25
+  - 26
+  - 27
+  - 28
+  - 29
+  - 30
   set:
     output: results/quadratot/sim/gaussian_hill_climb/c/seed-{seed}
     optimiser.start:
@@ -657,16 +657,16 @@ queue:
     optimiser.start_vector: a
 - recipe: recipes/quadratot/sim_policy_gradient.yaml
   seeds:
-  - 1
-  - 2
-  - 3
-  - 4
-  - 5
-  - 6
-  - 7
-  - 8
-  - 9
-  - 10
+  - 11
+  - 12
+  - 13
+  - 14
+  - 15
+  - 16
+  - 17
+  - 18
+  - 19
+  - 20
   set:
     output: results/quadratot/sim/policy_gradient/b/seed-{seed}
     optimiser.start:
@@ -678,16 +678,16 @@ queue:
     optimiser.start_vector: b
 - recipe: recipes/quadratot/sim_policy_gradient.yaml
   seeds:
-  - 1
-  - 2
-  - 3
-  - 4
-  - 5
-  - 6
-  - 7
-  - 8
-  - 9
-  - 10
+  - 21
+  - 22
+  - 23
+  - 24
+  - 25
+  - 26
+  - 27
+  - 28
+  - 29
+  - 30
   set:
     output: results/quadratot/sim/policy_gradient/c/seed-{seed}
     optimiser.start:
@@ -720,16 +720,16 @@ queue:
     optimiser.start_vector: a
 - recipe: recipes/quadratot/sim_nelder_mead.yaml
   seeds:
-  - 1
-  - 2
-  - 3
-  - 4
-  - 5
-  - 6
-  - 7
-  - 8
-  - 9
-  - 10
+  - 11
+  - 12
+  - 13
+  - 14
+  - 15
+  - 16
+  - 17
+  - 18
+  - 19
+  - 20
   set:
     output: results/quadratot/sim/nelder_mead/b/seed-{seed}
     optimiser.start:
@@ -741,16 +741,16 @@ queue:
     optimiser.start_vector: b
 - recipe: recipes/quadratot/sim_nelder_mead.yaml
   seeds:
-  - 1
-  - 2
-  - 3
-  - 4
-  - 5
-  - 6
-  - 7
-  - 8
-  - 9
-  - 10
+  - 21
+  - 22
+  - 23
+  - 24
+  - 25
+  - 26
+  - 27
+  - 28
+  - 29
+  - 30
   set:
     output: results/quadratot/sim/nelder_mead/c/seed-{seed}
     optimiser.start:
@@ -783,16 +783,16 @@ queue:
     optimiser.start_vector: a
 - recipe: recipes/quadratot/sim_linear_regression.yaml
   seeds:
-  - 1
-  - 2
-  - 3
-  - 4
-  - 5
-  - 6
-  - 7
-  - 8
-  - 9
-  - 10
+  - 11
+  - 12
+  - 13
+  - 14
+  - 15
+  - 16
+  - 17
+  - 18
+  - 19
+  - 20
   set:
     output: results/quadratot/sim/linear_regression/b/seed-{seed}
     optimiser.start:
@@ -804,16 +804,16 @@ queue:
     optimiser.start_vector: b
 - recipe: recipes/quadratot/sim_linear_regression.yaml
   seeds:
-  - 1
-  - 2
-  - 3
-  - 4
-  - 5
-  - 6
-  - 7
-  - 8
-  - 9
-  - 10
+  - 21
+  - 22
+  - 23
+  - 24
+  - 25
+  - 26
+  - 27
+  - 28
+  - 29
+  - 30
   set:
     output: results/quadratot/sim/linear_regression/c/seed-{seed}
     optimiser.start:
@@ -846,16 +846,16 @@ queue:
     optimiser.start_vector: a
 - recipe: recipes/quadratot/sim_svr.yaml
   seeds:
-  - 1
-  - 2
-  - 3
-  - 4
-  - 5
-  - 6
-  - 7
-  - 8
-  - 9
-  - 10
+  - 11
+  - 12
+  - 13
+  - 14
+  - 15
+  - 16
+  - 17
+  - 18
+  - 19
+  - 20
   set:
     output: results/quadratot/sim/svr/b/seed-{seed}
     optimiser.start:
@@ -867,16 +867,16 @@ queue:
     optimiser.start_vector: b
 - recipe: recipes/quadratot/sim_svr.yaml
   seeds:
-  - 1
-  - 2
-  - 3
-  - 4
-  - 5
-  - 6
-  - 7
-  - 8
-  - 9
-  - 10
+  - 21
+  - 22
+  - 23
+  - 24
+  - 25
+  - 26
+  - 27
+  - 28
+  - 29
+  - 30
   set:
     output: results/quadratot/sim/svr/c/seed-{seed}
     optimiser.start:

@@ -4,7 +4,7 @@ Fig. 5 (the average best with its standard error), from imported or simulated ru
 
 A run is a QuadraTot run when its robot is `quadratot` or it optimised the SineModel5
 parameters; its starting vector comes from the import (`starting_vector`) or the recipe's
-`start_vector` label, and several runs in one cell (seeds) are averaged."""
+`start_vector` label. A cell with several runs (seeds) shows the mean of their best gaits."""
 
 from __future__ import annotations
 
@@ -34,10 +34,12 @@ class QuadratotReport:
         return statistics.fmean(values) if values else None
 
     def average(self, strategy: str) -> tuple[float, float]:
-        """Mean over the vectors of the cell values, and its standard error."""
-        values = [v for v in (self.cell(strategy, x) for x in self.vectors) if v is not None]
-        spread = statistics.stdev(values) / math.sqrt(len(values)) if len(values) > 1 else 0.0
-        return statistics.fmean(values), spread
+        """Mean over the vectors of the cell values, and the standard error of the runs' best
+        values (one run per cell, as in the report: the error over the three vectors)."""
+        cells = [v for v in (self.cell(strategy, x) for x in self.vectors) if v is not None]
+        runs = [b for values in self.best[strategy].values() for b in values]
+        spread = statistics.stdev(runs) / math.sqrt(len(runs)) if len(runs) > 1 else 0.0
+        return statistics.fmean(cells), spread
 
 
 def _vector(run: SourceRun) -> str | None:
@@ -92,7 +94,7 @@ def markdown(report: QuadratotReport) -> str:
     lines = [f"## Table 1: the best gaits found for each starting vector and strategy ({_unit(report)})", "",
              "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     lines += ["| " + " | ".join(row) + " |" for row in table(report)]
-    lines += ["", "## Fig. 5: average best gait over the starting vectors (± standard error)", "",
+    lines += ["", "## Fig. 5: average best gait over the starting vectors (± standard error of the runs)", "",
               "| strategy | average | standard error | runs |", "|---|---|---|---|"]
     for strategy in report.best:
         mean, error = report.average(strategy)
