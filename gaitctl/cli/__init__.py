@@ -1,0 +1,37 @@
+"""The gaitctl command line. Commands are thin: they parse, call the library, and turn its
+errors into messages and exit codes (0 ok, 1 runtime failure, 2 bad input, 75 busy,
+130 interrupted, 143 terminated). `--debug` shows the traceback behind an error."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+import typer
+
+from .common import version_callback
+
+app = typer.Typer(name="gaitctl", no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False,
+                  help="Learn gait controllers on robots and their simulators, from YAML recipes.")
+import_app = typer.Typer(no_args_is_help=True, help="Turn measurements made elsewhere into run directories.")
+app.add_typer(import_app, name="import")
+session_app = typer.Typer(no_args_is_help=True, help="Unattended sessions: a queue of recipes on one rig, in a "
+                                                     "time window, from cron.")
+app.add_typer(session_app, name="session")
+
+
+@app.callback()
+def _main(
+    debug: Annotated[bool, typer.Option("--debug", help="Show tracebacks behind errors.")] = False,
+    version: Annotated[bool, typer.Option("--version", callback=version_callback, is_eager=True,
+                                          help="Show the version and exit.")] = False,
+) -> None:
+    from .common import state
+
+    state["debug"] = debug
+
+
+def main() -> None:
+    app(prog_name="gaitctl")
+
+
+from . import imports, reports, runs, sessions  # noqa: E402,F401 - they register their commands on the apps

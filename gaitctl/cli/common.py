@@ -1,0 +1,76 @@
+"""What every command shares: errors turned into messages and exit codes, common options,
+and running an experiment with the progress display."""
+
+from __future__ import annotations
+
+import functools
+import traceback
+from pathlib import Path
+from typing import Annotated, Callable
+
+import typer
+
+from ..errors import EXIT_FAILURE, GaitctlError, InputError
+
+state = {"debug": False}
+_MAX_PROBLEMS = 20
+
+
+def _fail(message: str, code: int) -> typer.Exit:
+    typer.echo(message, err=True)
+    return typer.Exit(code)
+
+
+def errors_to_exit_codes(command: Callable) -> Callable:
+    @functools.wraps(command)
+    def wrapper(*args, **kwargs):
+        try:
+            return command(*args, **kwargs)
+        except GaitctlError as exc:
+            if state["debug"]:
+                traceback.print_exc()
+            raise _fail(_describe(exc), exc.exit_code) from None
+        except (typer.Exit, typer.Abort, KeyboardInterrupt):
+            raise
+        except Exception as exc:  # noqa: BLE001 - the one place unexpected errors become messages
+            if state["debug"]:
+                traceback.print_exc()
+                raise _fail(f"internal error: {type(exc).__name__}: {exc}", EXIT_FAILURE) from None
+            raise _fail(f"internal error: {type(exc).__name__}: {exc}\n(run with --debug for the traceback)",
+                        EXIT_FAILURE) from None
+    return wrapper
+
+
+def _describe(exc: GaitctlError) -> str:
+    if isinstance(exc, InputError):
+        lines = [f"error: {p}" for p in exc.problems[:_MAX_PROBLEMS]]
+        if len(exc.problems) > _MAX_PROBLEMS:
+            lines.append(f"... and {len(exc.problems) - _MAX_PROBLEMS} more problems")
+        return "\n".join(lines)
+    notes = "".join(f"\n  {note}" for note in getattr(exc, "__notes__", []))
+    return f"error: {exc}{notes}"
+
+
+def version_callback(value: bool) -> None:
+    if value:
+        from .. import __version__
+        typer.echo(f"gaitctl {__version__}")
+        raise typer.Exit()
+
+
+Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")]
+Force = Annotated[bool, typer.Option("--force", help="Resume even though the recipe changed (logged).")]
+
+
+
+
+def run_experiment(experiment, run_dir: Path, *, resume: bool, force: bool, quiet: bool, rig_wait: float = 0.0) -> None:
+    from ..progress import observer_for
+    from ..runner import run
+
+    result = run(experiment, run_dir, resume=resume, force=force, observer=observer_for(quiet), rig_wait=rig_wait)
+    if result.status == "paused":
+        typer.echo(f"paused: {result.reason}\nresume with: gaitctl resume {run_dir}", err=True)
+    elif not quiet:
+        typer.echo(f"{result.status}: {result.reason}\nreport with: gaitctl report {run_dir}")
+    raise typer.Exit(result.exit_code)

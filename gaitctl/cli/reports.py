@@ -1,0 +1,83 @@
+"""gaitctl report."""
+
+from __future__ import annotations
+
+import json
+import sys
+from enum import Enum
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from . import app
+from .common import errors_to_exit_codes
+
+
+class Format(str, Enum):
+    table = "table"
+    md = "md"
+    csv = "csv"
+    json = "json"
+
+
+@app.command()
+@errors_to_exit_codes
+def report(
+    paths: Annotated[list[Path], typer.Argument(help="Run directories, or folders holding run directories.")],
+    format: Annotated[Format, typer.Option("--format", "-f", help="Output format.")] = Format.table,
+    out: Annotated[Optional[Path], typer.Option(help="Write tables and figures here (default: RUN_DIR/report/, "
+                                                     "and report/ beside the runs for paper figures).")] = None,
+) -> None:
+    """Summarise runs: best parameters, confirmation, learning curves; the papers' tables and
+    figures when the runs are a paper's."""
+    from ..optimisers.priors import read_run
+    from ..report import explore, extract, find_runs, millirobot, quadratot, render
+
+    run_dirs = [d for p in paths for d in find_runs(p)]
+    reports = [extract(d) for d in run_dirs]
+    for r in reports:
+        if r.damaged:
+            typer.echo(f"warning: {r.run}: log ends in a damaged record ({r.damaged}); reported up to it", err=True)
+    papers = {module.__name__.rsplit(".", 1)[-1]: (module, module.extract(run_dirs)) for module in (millirobot, quadratot)}
+    papers = {name: pair for name, pair in papers.items() if pair[1] is not None}
+    explored = [run for run in map(read_run, run_dirs) if explore.is_explore(run)]
+    texts = {"md": render.markdown, "csv": render.csv_text, "json": render.json_text}
+    if format is Format.json:
+        data = json.loads(render.json_text(reports))
+        data.update({name: module.as_json(paper) for name, (module, paper) in papers.items()})
+        if explored:
+            data["explore"] = [explore.as_json(run) for run in explored]
+        typer.echo(json.dumps(data, indent=2))
+    elif format is Format.table:
+        from rich.console import Console
+        from rich.markdown import Markdown
+        console = Console()
+        console.print(render.rich_table(reports))
+        for module, paper in papers.values():
+            console.print(Markdown(module.markdown(paper)))
+    else:
+        sys.stdout.write(texts[format.value](reports))
+        if format is Format.md:
+            for module, paper in papers.values():
+                sys.stdout.write("\n" + module.markdown(paper))
+    figures = [render.learning_curve(r, (out or d / "report") / f"{r.name}-{d.name}-learning-curve.png")
+               for r, d in zip(reports, run_dirs)]
+    figures += [explore.figure(run, (out or Path(run.path) / "report") / f"{run.recipe['name']}-explore.png")
+                for run in explored]
+    if out is not None:
+        for suffix, make in texts.items():
+            (out / f"report.{suffix}").write_text(make(reports))
+    for name, (module, paper) in papers.items():
+        folder = out if out is not None else _common_parent(run_dirs) / "report"
+        figures += module.figures(paper, folder)
+        for file, text in {**module.csv_files(paper), f"{name}.md": module.markdown(paper)}.items():
+            (folder / file).write_text(text)
+    typer.echo("figures: " + ", ".join(str(f) for f in figures), err=True)
+
+
+def _common_parent(paths: list[Path]) -> Path:
+    import os
+    return Path(os.path.commonpath([p.resolve() for p in paths]))
+
+

@@ -1,0 +1,179 @@
+"""Commands that run recipes: run, resume, explore-dimensions; and validate, schema."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from ..errors import InputError
+from . import app
+from .common import Force, Quiet, errors_to_exit_codes, run_experiment
+
+
+@app.command()
+@errors_to_exit_codes
+def run(
+    recipe: Annotated[Path, typer.Argument(help="Recipe YAML file.")],
+    output: Annotated[Optional[Path], typer.Option("--output", "-o", help="Run directory (default: the recipe's `output`).")] = None,
+    seed: Annotated[Optional[int], typer.Option(help="Override the recipe's seed.")] = None,
+    resume: Annotated[bool, typer.Option("--resume", help="Continue the run in the directory if there is one.")] = False,
+    force: Force = False,
+    quiet: Quiet = False,
+    rig_wait: Annotated[float, typer.Option("--rig-wait", help="Seconds to wait for a rig in use.")] = 0.0,
+    sets: Annotated[Optional[list[str]], typer.Option("--set", help="Override a recipe value: dotted.path=YAML "
+                                                                     "(repeatable), e.g. optimiser.xi=0.05")] = None,
+) -> None:
+    """Run a recipe: ask, run the robot, measure, tell, log; until the budget is spent."""
+    from ..recipe import load_recipe, run_dir_for
+
+    overrides = dict(_assignment(text) for text in sets or [])
+    if seed is not None:
+        overrides["seed"] = seed
+    experiment = load_recipe(recipe, overrides)
+    if output is None and resume and any(f in experiment.recipe.output for f in ("{date}", "{time}")):
+        raise InputError(f"{recipe}: output {experiment.recipe.output!r} names a new directory each time; "
+                         "pass --output RUN_DIR to resume")
+    from ..progress import observer_for
+    from ..runner import run_prerequisites
+
+    run_prerequisites(experiment, lambda: observer_for(quiet), announce=None if quiet else typer.echo, rig_wait=rig_wait)
+    run_experiment(experiment, output or run_dir_for(experiment.recipe), resume=resume, force=force, quiet=quiet,
+         rig_wait=rig_wait)
+
+
+@app.command()
+@errors_to_exit_codes
+def resume(
+    run_dir: Annotated[Path, typer.Argument(help="Run directory to continue.")],
+    force: Force = False,
+    quiet: Quiet = False,
+) -> None:
+    """Continue an interrupted run with the recipe recorded in its log."""
+    from ..recipe import experiment_from
+    from ..runlog import LOG_NAME, read_log
+    from ..runstate import RunState
+    from ..yamlsource import Document
+
+    log_path = run_dir / LOG_NAME
+    state = RunState.from_records(read_log(log_path).records)
+    if state.header is None:
+        raise InputError(f"{run_dir}: no run log with a valid header here; start it with gaitctl run RECIPE "
+                         f"--output {run_dir} --resume")
+    run_experiment(experiment_from(Document(str(log_path), state.recipe)), run_dir, resume=True, force=force, quiet=quiet)
+
+
+@app.command()
+@errors_to_exit_codes
+def validate(recipes: Annotated[list[Path], typer.Argument(help="Recipe YAML files.")]) -> None:
+    """Check recipes and summarise each: dimensions, constraints, grid size, budget."""
+    from ..recipe import load_recipe
+
+    problems = []
+    for path in recipes:
+        try:
+            experiment = load_recipe(path)
+        except InputError as exc:
+            problems.extend(exc.problems)
+            continue
+        typer.echo(_summary(experiment))
+    if problems:
+        raise InputError(problems)
+
+
+def _summary(experiment) -> str:
+    from ..space import Continuous
+
+    recipe, space = experiment.recipe, experiment.space
+    lines = [f"{experiment.source}: ok", f"  {recipe.name}: {recipe.optimiser.kind} on robot {recipe.robot.kind}, "
+             f"tracker {recipe.tracker.kind}, seed {recipe.seed}"]
+    for name, dim in space.dimensions.items():
+        if dim.is_discrete:
+            values = dim.values()
+            shape = f"{len(values)} values, {values[0]} .. {values[-1]}" if len(values) > 1 else f"fixed at {values[0]}"
+            extra = getattr(dim, "extra_values", [])
+            shape += f" (also off-grid {', '.join(map(str, extra))})" if extra else ""
+        elif isinstance(dim, Continuous):
+            shape = f"continuous {dim.low:g} .. {dim.high:g}"
+        else:
+            shape = "structured (built by the optimiser)"
+        lines.append(f"  - {space.label(name)}: {shape}")
+    for constraint in space.constraints:
+        lines.append(f"  constraint: {constraint.text}")
+    if space.is_discrete:
+        lines.append(f"  parameter sets: {space.grid_size():,}")
+    budget = recipe.budget
+    clock = f", at most {budget.wall_clock:g} s" if budget.wall_clock else ""
+    lines.append(f"  budget: {budget.trials} trials x {recipe.measure.repeats} repeats{clock}; "
+                 f"confirm {recipe.confirm.repeats} repeats")
+    return "\n".join(lines)
+
+
+@app.command("explore-dimensions")
+@errors_to_exit_codes
+def explore_dimensions(
+    recipe: Annotated[Path, typer.Argument(help="Recipe whose robot, tracker and space to explore.")],
+    around: Annotated[str, typer.Option(help='Centre: "name=value,..." (others at the middle) or best-of:RUN_DIR.')],
+    points: Annotated[int, typer.Option(help="Values per dimension.")] = 11,
+    repeats: Annotated[int, typer.Option(help="Measurements of each point, to see the noise.")] = 2,
+    dimensions: Annotated[Optional[str], typer.Option(help="Comma-separated dimensions to vary (default: all).")] = None,
+    output: Annotated[Optional[Path], typer.Option("--output", "-o", help="Run directory (default: the recipe's, + -explore).")] = None,
+    resume: Annotated[bool, typer.Option("--resume", help="Continue the sweep in the directory if there is one.")] = False,
+    quiet: Quiet = False,
+) -> None:
+    """Vary each dimension on its own around a centre, repeating each point; a normal run
+    directory whose report plots mean ± std against each dimension."""
+    from ..optimisers.explore import sweep_points
+    from ..optimisers.priors import best_parameters
+    from ..recipe import experiment_from, load_recipe, run_dir_for
+    from ..yamlsource import load_yaml
+
+    base = load_recipe(recipe)
+    centre = best_parameters([around.removeprefix("best-of:")]) if around.startswith("best-of:") else _assignments(around)
+    doc = load_yaml(recipe, "recipe (YAML)")
+    doc.data.update(optimiser={"kind": "explore", "centre": centre, "points": points,
+                               "dimensions": dimensions.split(",") if dimensions else None},
+                    confirm={"repeats": 0}, measure={**doc.data.get("measure", {}), "repeats": repeats},
+                    budget={"trials": 1}, output=str(output or f"{run_dir_for(base.recipe)}-explore"))
+    probe = experiment_from(doc)  # checks the centre and the dimensions, with file and line
+    doc.data["budget"] = {"trials": max(1, len(sweep_points(probe.space, probe.optimiser.config, probe.recipe.seed)))}
+    experiment = experiment_from(doc)
+    run_experiment(experiment, Path(experiment.recipe.output), resume=resume, force=False, quiet=quiet)
+
+
+def _assignment(text: str) -> tuple[str, object]:
+    """One --set: a dotted path and a value read as YAML (safely)."""
+    import yaml
+
+    path, equals, value = text.partition("=")
+    if not equals or not path.strip():
+        raise InputError(f"--set {text!r}: expected dotted.path=value, e.g. optimiser.xi=0.05")
+    try:
+        return path.strip(), yaml.safe_load(value)
+    except yaml.YAMLError as exc:
+        raise InputError(f"--set {text!r}: the value is not valid YAML ({exc})") from None
+
+
+def _assignments(text: str) -> dict:
+    values = {}
+    for part in filter(None, (p.strip() for p in text.split(","))):
+        name, equals, value = part.partition("=")
+        if not equals:
+            raise InputError(f"--around {text!r}: expected name=value pairs such as B_max=10,f=11")
+        try:
+            values[name.strip()] = int(value) if value.strip().lstrip("-").isdigit() else float(value)
+        except ValueError:
+            values[name.strip()] = value.strip()
+    return values
+
+
+@app.command()
+def schema() -> None:
+    """Print the recipe JSON Schema (for editors that validate YAML)."""
+    from ..recipe import json_schema
+
+    typer.echo(json.dumps(json_schema(), indent=2))
+
+

@@ -1,0 +1,79 @@
+"""gaitctl session run | install | list | uninstall."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from ..errors import InputError
+from . import session_app
+from .common import Quiet, errors_to_exit_codes
+
+
+@session_app.command("run")
+@errors_to_exit_codes
+def session_run(
+    file: Annotated[Path, typer.Argument(help="Session YAML file.")],
+    dry_run: Annotated[bool, typer.Option("--dry-run", help="Print the plan; touch nothing.")] = False,
+    quiet: Quiet = False,
+) -> None:
+    """Run a session's queue on its rig: resume unfinished runs, then the rest, inside the window.
+    Exit 0: nothing needs attention; 1: a run failed or is paused; 75: the rig is busy."""
+    import datetime as dt
+
+    from ..session.execute import run_session
+    from ..session.model import load_session
+    from ..session.plan import describe
+
+    session = load_session(file)
+    if dry_run:
+        typer.echo("\n".join(describe(session, dt.datetime.now())))
+        return
+    raise typer.Exit(run_session(session, quiet=quiet).exit_code)
+
+
+@session_app.command("install")
+@errors_to_exit_codes
+def session_install(
+    file: Annotated[Path, typer.Argument(help="Session YAML file.")],
+    cron: Annotated[str, typer.Option("--cron", help='Cron schedule, e.g. "0 22 * * *".')],
+    print_only: Annotated[bool, typer.Option("--print", help="Show the crontab entry; install nothing.")] = False,
+) -> None:
+    """Install a crontab entry that runs the session on a schedule."""
+    from ..session import cron as crontab
+    from ..session.model import load_session
+
+    session = load_session(file)
+    if print_only:
+        typer.echo(crontab.entry(session, cron))
+        return
+    typer.echo(f"installed: {crontab.install(session, cron)}")
+
+
+@session_app.command("list")
+@errors_to_exit_codes
+def session_list() -> None:
+    """Installed sessions with their next run time and last outcome."""
+    from ..session import cron as crontab
+
+    entries = crontab.installed()
+    if not entries:
+        typer.echo("no sessions installed")
+    for e in entries:
+        typer.echo(f"{e.name}: '{e.schedule}', next {e.next_run:%Y-%m-%d %H:%M}, last: {e.last_outcome}")
+
+
+@session_app.command("uninstall")
+@errors_to_exit_codes
+def session_uninstall(name: Annotated[str, typer.Argument(help="Session name.")]) -> None:
+    """Remove a session's crontab entry."""
+    from ..session import cron as crontab
+
+    removed = crontab.uninstall(name)
+    if not removed:
+        raise InputError(f"no installed session named {name!r}; see gaitctl session list")
+    typer.echo(f"removed {removed} entr{'y' if removed == 1 else 'ies'} of {name}")
+
+
