@@ -44,6 +44,7 @@ _BUILTIN: dict[str, dict[str, str]] = {
     "trackers": {
         "sim": "gaitctl.trackers.sim:SimTracker",
         "manual": "gaitctl.trackers.manual:ManualTracker",
+        "wiitrack": "gaitctl.trackers.wiitrack:WiiTrackTracker",
     },
 }
 

@@ -38,6 +38,7 @@ class Rig:
                tracker_rng: np.random.Generator) -> tuple[Measurement, list[dict[str, Any]]]:
         """Execute and measure once; returns the measurement and the robot's events."""
         start = time.perf_counter()
+        self.tracker.begin(context)
         execution = self.robot.execute(params, robot_rng)
         measured = self.tracker.measure(execution, context, tracker_rng)
         seconds = time.perf_counter() - start

@@ -16,8 +16,8 @@ from ..trial import Execution, Measurement, TrialContext
 class Tracker(Component, ABC):
     """Turns what a robot did into a score.
 
-    Driven like a robot: constructed without I/O, `connect()` once, `measure(...)` after each
-    execution, `close()` on every exit path. `needs_truth` trackers read `Execution.truth`
+    Driven like a robot: constructed without I/O, `connect()` once, `begin(...)` before and
+    `measure(...)` after each execution, `close()` on every exit path. `needs_truth` trackers read `Execution.truth`
     and so only work with robots whose `provides_truth` is set. A tracker that cannot see
     the robot raises RobotFault; one that needs a person who is not there raises
     InterventionRequired.
@@ -31,6 +31,9 @@ class Tracker(Component, ABC):
 
     def connect(self) -> None:
         """Open the camera, socket or prompt."""
+
+    def begin(self, context: TrialContext) -> None:
+        """Called just before each execution (a tracker that needs a start position takes it)."""
 
     @abstractmethod
     def measure(self, execution: Execution, context: TrialContext, rng: np.random.Generator) -> Measurement:

@@ -1,0 +1,158 @@
+"""The IR tracker's server and client over loopback: handshake, limits, hostile input."""
+
+import json
+import os
+import random
+import socket
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from gaitctl.errors import GaitctlError, InputError, RobotFault
+from gaitctl.trackers.wiitrack import HELLO, MAX_LINE, WiiTrackClient, WiiTrackServer, WiiTrackTracker, load_token
+from gaitctl.trial import Execution, TrialContext
+
+TOKEN = "s3cret-token-0123456789"
+
+
+class Led:
+    """A robot LED walking across the camera frame."""
+
+    def __init__(self):
+        self.x, self.y, self.visible = 100.0, 200.0, True
+
+    def __call__(self):
+        return self.x, self.y, self.visible
+
+
+@pytest.fixture
+def server():
+    led = Led()
+    with WiiTrackServer(led, TOKEN, timeout=1.0) as running:
+        running.led = led
+        yield running
+
+
+def raw(server, data: bytes, read=True) -> bytes:
+    with socket.create_connection(server.address, timeout=2) as sock:
+        sock.sendall(data)
+        if not read:
+            return b""
+        sock.shutdown(socket.SHUT_WR)
+        chunks = []
+        while True:
+            try:
+                chunk = sock.recv(65536)
+            except OSError:
+                break
+            if not chunk:
+                break
+            chunks.append(chunk)
+        return b"".join(chunks)
+
+
+def test_binds_to_loopback_by_default(server):
+    assert server.address[0] == "127.0.0.1"
+
+
+def test_handshake_and_positions(server):
+    client = WiiTrackClient(*server.address, TOKEN)
+    assert client.position() == (100.0, 200.0)
+    server.led.x = 350.5
+    assert client.position() == (350.5, 200.0)
+    server.led.visible = False
+    with pytest.raises(RobotFault, match="cannot see"):
+        client.position()
+    client.close()
+
+
+def test_a_wrong_token_is_refused(server):
+    with pytest.raises(GaitctlError, match="refused the connection"):
+        WiiTrackClient(*server.address, "not-the-token-at-all")
+
+
+@pytest.mark.parametrize("payload, answer", [
+    (b"garbage\n", "Expecting value"),
+    (json.dumps({"hello": HELLO, "token": TOKEN}).encode() + b"\n" + b'{"get": NaN}\n', "NaN is not allowed"),
+    (json.dumps({"hello": HELLO, "token": TOKEN}).encode() + b"\n" + b'{"get": "secrets"}\n', "unknown request"),
+    (b"x" * (MAX_LINE + 10) + b"\n", "longer than"),
+    (b"[1, 2, 3]\n", "expected a JSON object"),
+    (b"\xff\xfe\n", "Expecting value"),
+    (json.dumps({"hello": HELLO, "token": TOKEN}).encode() + b"\n" + b'{"get": 1e999}\n', "not a finite number"),
+])
+def test_malformed_input_is_answered_and_dropped(server, payload, answer):
+    reply = raw(server, payload)
+    assert answer in reply.decode(errors="replace")
+    assert WiiTrackClient(*server.address, TOKEN).position() == (100.0, 200.0)  # still serving
+
+
+def test_fuzzing_never_takes_the_server_down(server):
+    chooser = random.Random(11)
+    pieces = [b"{", b"}", b'"hello"', b":", HELLO.encode(), TOKEN.encode(), b"\n", b"\x00", b"NaN", b"1e999",
+              b'{"get": "position"}', b" " * 100, bytes(range(256))]
+    for _ in range(150):
+        payload = b"".join(chooser.choice(pieces) for _ in range(chooser.randint(1, 12)))
+        raw(server, payload, read=chooser.random() < 0.5)
+    time.sleep(0.2)
+    assert WiiTrackClient(*server.address, TOKEN).position() == (100.0, 200.0)
+    assert server.errors > 50
+
+
+def test_a_silent_client_times_out_and_frees_its_slot():
+    with WiiTrackServer(Led(), TOKEN, timeout=0.3, max_clients=1) as server:
+        silent = socket.create_connection(server.address)
+        time.sleep(0.6)  # longer than the server's timeout
+        assert WiiTrackClient(*server.address, TOKEN).position() == (100.0, 200.0)
+        silent.close()
+
+
+def test_the_client_rejects_bad_positions_from_a_hostile_server():
+    listener = socket.create_server(("127.0.0.1", 0))
+
+    def serve():
+        conn, _ = listener.accept()
+        conn.recv(4096)
+        conn.sendall(b'{"ok": true}\n')
+        for reply in (b'{"x": 1e999, "y": 2, "visible": true}\n', b'{"x": 5000, "y": 2, "visible": true}\n',
+                      b'{"x": "a", "y": 2, "visible": true}\n'):
+            conn.recv(4096)
+            conn.sendall(reply)
+        conn.close()
+
+    threading.Thread(target=serve, daemon=True).start()
+    client = WiiTrackClient(*listener.getsockname()[:2], TOKEN)
+    for message in ("1e999 is not a finite number", "outside the 1024x768 frame", "not two finite numbers"):
+        with pytest.raises(RobotFault, match=message):
+            client.position()
+    listener.close()
+
+
+def test_the_token_file_must_be_private(tmp_path):
+    path = tmp_path / "token"
+    path.write_text(TOKEN)
+    os.chmod(path, 0o644)
+    with pytest.raises(InputError, match="readable only by its owner"):
+        load_token(path)
+    os.chmod(path, 0o600)
+    assert load_token(path) == TOKEN
+    path.write_text("short")
+    with pytest.raises(InputError, match="shorter than 16"):
+        load_token(path)
+
+
+def test_the_tracker_turns_two_positions_into_body_lengths_per_minute(server, tmp_path):
+    token = tmp_path / "token"
+    token.write_text(TOKEN)
+    os.chmod(token, 0o600)
+    config = WiiTrackTracker.Config(port=server.address[1], token_file=str(token))
+    tracker = WiiTrackTracker(config, space=None)
+    tracker.connect()
+    context = TrialContext(0, 1, 0, 1, {})
+    tracker.begin(context)
+    server.led.x = 100.0 + 71.6 * 3  # three body lengths across the frame
+    measurement = tracker.measure(Execution(observations={"duration_s": 10.0}), context, np.random.default_rng(0))
+    tracker.close()
+    assert measurement.score == pytest.approx(3 * 6 * 71.6 / config.pixels_per_body_length, rel=1e-9)
+    assert measurement.observations["start_px"] == [100.0, 200.0]
