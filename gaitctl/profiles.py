@@ -6,7 +6,7 @@ from pathlib import Path
 from typing import Annotated, Literal, Union
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError, field_validator, model_validator
 
 from .errors import InputError
 from .validation import validation_problems
@@ -78,9 +78,18 @@ class ServoProfile(RigProfile):
     """A Dynamixel AX-12 servo bus (QuadraTot): the servos, their limits and the tracker scale."""
 
     kind: Literal["servo"]
+    port: str | None = Field(None, description="serial device or pyserial URL of the bus (real rigs)")
+    baud: int = Field(1_000_000, gt=0, description="AX-12 default: 1 Mbit/s")
+    timeout_s: float = Field(0.05, gt=0, description="read timeout of one status packet")
     servos: list[Servo] = Field(min_length=1)
     limits: ServoLimits
     body_length_m: float = Field(gt=0, description="for scores in body lengths per minute")
+
+    @model_validator(mode="after")
+    def _port_for_real_rigs(self) -> ServoProfile:
+        if not self.simulated and not self.port:
+            raise ValueError("a real servo rig needs a port (a device such as /dev/ttyUSB0)")
+        return self
 
     @field_validator("servos")
     @classmethod

@@ -183,7 +183,7 @@ def experiment_from(doc: Document) -> Experiment:
     for name in ("robot", "tracker", "optimiser"):
         parts[name] = _component(doc, name, space, problems)
     robot, tracker = parts["robot"], parts["tracker"]
-    if robot and tracker and getattr(tracker.cls, "needs_truth", False) and not robot.cls.provides_truth:
+    if robot and tracker and getattr(tracker.cls, "needs_truth", False) and not robot.cls.has_truth(robot.config):
         problems.append(doc.problem(("tracker", "kind"), f"tracker {tracker.kind!r} reads a "
                                     "simulator's ground truth, but this robot has none; choose a tracker that measures the rig"))
     if problems or recipe is None or space is None:

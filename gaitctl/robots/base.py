@@ -37,6 +37,11 @@ class Robot(Component, ABC):
         self.seed = seed
 
     @classmethod
+    def has_truth(cls, config: BaseModel) -> bool:
+        """Whether executions with this configuration fill `Execution.truth`."""
+        return cls.provides_truth
+
+    @classmethod
     def rig_profile(cls, config: BaseModel) -> str | None:
         """Path of the hardware profile of the rig this robot occupies (locked while it runs):
         the `profile` option of robots that have one."""

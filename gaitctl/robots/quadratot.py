@@ -1,14 +1,19 @@
-"""The QuadraTot quadruped in MuJoCo, watched by a simulated overhead IR tracker.
+"""The QuadraTot quadruped: in MuJoCo when its hardware profile says `simulated`, else on its
+Dynamixel servo bus; either way every command passes the same servo safety layer first.
+
+In simulation:
 
 A trial plays the motion model for 12 s through the servo safety layer (ramped in from rest
 and back out, so a leaning end pose earns nothing), on a floor whose friction varies from
 trial to trial, with noise on every servo command. The tracker sees the LED on the robot at
 the start and at the end (after the return to rest) with pixel noise; the score is the
-distance between them in body lengths per minute, as the report's Table 1.
+distance between them in body lengths per minute, as the report's Table 1. On the rig the
+positions stream to the servos at the control rate and a real tracker (wiitrack) measures.
 """
 
 from __future__ import annotations
 
+import time
 from typing import Any, Literal
 
 import numpy as np
@@ -56,9 +61,22 @@ class Quadratot(Robot):
             problems.append((("profile",), f"{config.profile}: {exc.problems[0].message}"))
         return problems
 
+    @classmethod
+    def has_truth(cls, config: QuadratotConfig) -> bool:
+        try:
+            return load_profile(config.profile, ServoProfile).simulated
+        except InputError:
+            return True  # reported by check()
+
     def connect(self) -> None:
         self.profile: ServoProfile = load_profile(self.config.profile, ServoProfile)
         self.safety = ServoSafety(self.profile)
+        self.bus = None
+        if not self.profile.simulated:
+            from ..hardware.dynamixel import DynamixelBus
+
+            self.bus = DynamixelBus(self.profile)
+            self.bus.open()
         if self.config.model == "cppn":
             low = np.array([s.min for s in self.profile.servos], dtype=float)
             high = np.array([s.max for s in self.profile.servos], dtype=float)
@@ -72,6 +90,8 @@ class Quadratot(Robot):
         ticks = int(round(c.duration_s * self.profile.limits.control_hz))
         t = np.arange(ticks) / self.profile.limits.control_hz
         positions = self.safety.run(self.model(params, t), c.duration_s)
+        if self.bus is not None:
+            return self._play(positions)
         friction = c.friction * (1 + rng.uniform(-c.friction_spread, c.friction_spread))
         result = walk(positions, self.profile, friction, c.servo_noise, rng)
         seen = [np.round(xy / c.tracker_pixel_m + rng.normal(0, c.tracker_noise_px, 2)) * c.tracker_pixel_m
@@ -81,3 +101,25 @@ class Quadratot(Robot):
         observations = {"distance_m": distance, "heading_deg": float(np.degrees(np.arctan2(*(seen[1] - seen[0])[::-1]))),
                         "fell": result.fell, "floor_friction": friction}
         return Execution(truth=speed, observations=observations)
+
+    def _play(self, positions: np.ndarray) -> Execution:
+        """Stream the safe positions to the servos, one SYNC_WRITE per control tick."""
+        period = 1.0 / self.profile.limits.control_hz
+        start = time.monotonic()
+        for tick, row in enumerate(positions):
+            self.bus.write(row)
+            delay = start + (tick + 1) * period - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+        return Execution(observations={"duration_s": self.config.duration_s, "final_positions": self.bus.read(),
+                                       "late_s": max(0.0, time.monotonic() - start - len(positions) * period)})
+
+    def safe_state(self) -> None:
+        bus = getattr(self, "bus", None)
+        if bus is not None:
+            bus.torque_off()
+
+    def close(self) -> None:
+        bus = getattr(self, "bus", None)
+        if bus is not None:
+            bus.close()

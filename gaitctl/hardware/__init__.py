@@ -1,0 +1,1 @@
+"""Drivers for real rigs, and the emulated hardware their tests run against."""

@@ -1,0 +1,145 @@
+"""Emulated Dynamixel AX-12 servos on a pseudo-terminal, speaking protocol 1.0.
+
+The host opens the pty's path exactly as it would open a USB2Dynamixel adapter. Implemented:
+PING, READ, WRITE and SYNC_WRITE over the control-table entries gaitctl uses (model number,
+id, angle limits, torque enable, goal position, moving speed, present position). The servo
+clamps goals to its own angle limits, as the real one does, and moves its present position
+toward the goal at `speed` units per second while torque is on.
+"""
+
+from __future__ import annotations
+
+import os
+import select
+import threading
+import time
+import tty
+
+MODEL_NUMBER, ID, CW_LIMIT, CCW_LIMIT, TORQUE_ENABLE, GOAL_POSITION, MOVING_SPEED, PRESENT_POSITION = \
+    0, 3, 6, 8, 24, 30, 32, 36
+PING, READ, WRITE, SYNC_WRITE = 0x01, 0x02, 0x03, 0x83
+BROADCAST = 0xFE
+ERROR_INSTRUCTION, ERROR_CHECKSUM = 0x40, 0x10
+
+
+def checksum(body: bytes) -> int:
+    return (~sum(body)) & 0xFF
+
+
+class AX12Emulator:
+    def __init__(self, ids: list[int], speed: float = 600.0, start: int = 512):
+        self.master, slave = os.openpty()
+        tty.setraw(slave)
+        self.port = os.ttyname(slave)
+        self._slave = slave
+        self.speed = speed
+        self.tables = {i: bytearray(50) for i in ids}
+        self._present = {i: float(start) for i in ids}
+        for i, table in self.tables.items():
+            table[MODEL_NUMBER:MODEL_NUMBER + 2] = (12).to_bytes(2, "little")
+            table[ID] = i
+            table[CCW_LIMIT:CCW_LIMIT + 2] = (1023).to_bytes(2, "little")
+            table[GOAL_POSITION:GOAL_POSITION + 2] = start.to_bytes(2, "little")
+        self.goals: list[tuple[float, dict[int, int]]] = []  # every goal written, for tests
+        self.checksum_errors = 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._serve, daemon=True)
+        self._last = time.monotonic()
+
+    def __enter__(self) -> AX12Emulator:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2)
+        os.close(self.master)
+        os.close(self._slave)
+
+    def word(self, servo: int, address: int) -> int:
+        self._advance()
+        return int.from_bytes(self.tables[servo][address:address + 2], "little")
+
+    def torque(self, servo: int) -> bool:
+        return bool(self.tables[servo][TORQUE_ENABLE])
+
+    # -- dynamics --------------------------------------------------------------------------
+    def _advance(self) -> None:
+        now = time.monotonic()
+        step = self.speed * (now - self._last)
+        self._last = now
+        for servo, table in self.tables.items():
+            if table[TORQUE_ENABLE]:
+                goal = int.from_bytes(table[GOAL_POSITION:GOAL_POSITION + 2], "little")
+                self._present[servo] += max(-step, min(step, goal - self._present[servo]))
+            table[PRESENT_POSITION:PRESENT_POSITION + 2] = int(round(self._present[servo])).to_bytes(2, "little")
+
+    # -- the wire --------------------------------------------------------------------------
+    def _serve(self) -> None:
+        buffer = b""
+        while not self._stop.is_set():
+            ready, _, _ = select.select([self.master], [], [], 0.02)
+            self._advance()
+            if not ready:
+                continue
+            try:
+                buffer += os.read(self.master, 1024)
+            except OSError:
+                return
+            buffer = self._packets(buffer)
+
+    def _packets(self, buffer: bytes) -> bytes:
+        while True:
+            start = buffer.find(b"\xff\xff")
+            if start < 0 or len(buffer) < start + 4:
+                return buffer[start:] if start >= 0 else b""
+            servo, length = buffer[start + 2], buffer[start + 3]
+            end = start + 4 + length
+            if len(buffer) < end:
+                return buffer[start:]
+            body, received = buffer[start + 2:end - 1], buffer[end - 1]
+            buffer = buffer[end:]
+            if checksum(body) != received:
+                self.checksum_errors += 1
+                self._reply(servo, ERROR_CHECKSUM, b"")
+                continue
+            self._handle(servo, body[2], body[3:])
+
+    def _handle(self, servo: int, instruction: int, params: bytes) -> None:
+        if instruction == SYNC_WRITE:
+            address, size = params[0], params[1]
+            written = {}
+            for offset in range(2, len(params), size + 1):
+                target = params[offset]
+                if target in self.tables:
+                    self._write(target, address, params[offset + 1:offset + 1 + size])
+                    written[target] = int.from_bytes(self.tables[target][address:address + 2], "little")
+            if address == GOAL_POSITION:
+                self.goals.append((time.monotonic(), written))
+            return
+        if servo not in self.tables:
+            return
+        if instruction == PING:
+            self._reply(servo, 0, b"")
+        elif instruction == READ:
+            self._advance()
+            address, size = params[0], params[1]
+            self._reply(servo, 0, bytes(self.tables[servo][address:address + size]))
+        elif instruction == WRITE:
+            self._write(servo, params[0], params[1:])
+            self._reply(servo, 0, b"")
+        else:
+            self._reply(servo, ERROR_INSTRUCTION, b"")
+
+    def _write(self, servo: int, address: int, data: bytes) -> None:
+        table = self.tables[servo]
+        table[address:address + len(data)] = data
+        if address <= GOAL_POSITION < address + len(data):  # the servo keeps goals inside its limits
+            low = int.from_bytes(table[CW_LIMIT:CW_LIMIT + 2], "little")
+            high = int.from_bytes(table[CCW_LIMIT:CCW_LIMIT + 2], "little")
+            goal = int.from_bytes(table[GOAL_POSITION:GOAL_POSITION + 2], "little")
+            table[GOAL_POSITION:GOAL_POSITION + 2] = min(max(goal, low), high).to_bytes(2, "little")
+
+    def _reply(self, servo: int, error: int, params: bytes) -> None:
+        body = bytes([servo, len(params) + 2, error]) + params
+        os.write(self.master, b"\xff\xff" + body + bytes([checksum(body)]))

@@ -1,0 +1,108 @@
+"""The QuadraTot servo bus: Dynamixel AX-12s through ROBOTIS's dynamixel-sdk, protocol 1.0.
+
+Opening writes the profile's limits into every servo's own angle limits (the second layer:
+the servo refuses goals outside them even if the host misbehaves) and turns torque on.
+Goals go out as one SYNC_WRITE per control tick. The safe state is torque off. The port is
+opened exclusively, so no second process can drive the bus while a run holds it.
+"""
+
+from __future__ import annotations
+
+import serial
+
+from ..errors import GaitctlError, RobotFault
+from ..profiles import ServoProfile
+
+CW_LIMIT, CCW_LIMIT, TORQUE_ENABLE, GOAL_POSITION, PRESENT_POSITION = 6, 8, 24, 30, 36
+
+
+def _port_handler(name: str, timeout: float):
+    from dynamixel_sdk import PortHandler
+
+    class ExclusivePort(PortHandler):
+        def setupPort(self, cflag_baud):  # noqa: N802 - the SDK's name
+            if self.is_open:
+                self.closePort()
+            self.ser = serial.serial_for_url(self.port_name, baudrate=self.baudrate, bytesize=serial.EIGHTBITS,
+                                             timeout=0, write_timeout=timeout, exclusive=True, do_not_open=True)
+            self.ser.open()
+            self.is_open = True
+            self.ser.reset_input_buffer()
+            self.tx_time_per_byte = (1000.0 / self.baudrate) * 10.0
+            return True
+
+    return ExclusivePort(name)
+
+
+class DynamixelBus:
+    def __init__(self, profile: ServoProfile):
+        self.profile = profile
+        self.ids = [s.id for s in profile.servos]
+        self.port = None
+
+    def open(self) -> None:
+        from dynamixel_sdk import COMM_SUCCESS, PacketHandler
+
+        self.packets = PacketHandler(1.0)
+        self.port = _port_handler(self.profile.port, self.profile.timeout_s)
+        try:
+            if not self.port.openPort() or not self.port.setBaudRate(self.profile.baud):
+                raise GaitctlError(f"cannot open the servo bus at {self.profile.port}")
+        except (OSError, serial.SerialException) as exc:
+            self.port = None
+            raise GaitctlError(f"cannot open the servo bus at {self.profile.port}: {exc}") from None
+        self.port.setPacketTimeoutMillis(self.profile.timeout_s * 1000)
+        for servo in self.profile.servos:
+            _, result, error = self.packets.ping(self.port, servo.id)
+            if result != COMM_SUCCESS:
+                raise GaitctlError(f"servo {servo.name} (id {servo.id}) does not answer on {self.profile.port}")
+            self._write2(servo.id, CW_LIMIT, servo.min)
+            self._write2(servo.id, CCW_LIMIT, servo.max)
+        for servo_id in self.ids:
+            self._write1(servo_id, TORQUE_ENABLE, 1)
+
+    def write(self, positions) -> None:
+        """Goal positions for every servo, in profile order, as one SYNC_WRITE."""
+        from dynamixel_sdk import COMM_SUCCESS, GroupSyncWrite
+
+        group = GroupSyncWrite(self.port, self.packets, GOAL_POSITION, 2)
+        for servo_id, position in zip(self.ids, positions):
+            value = int(round(position))
+            group.addParam(servo_id, [value & 0xFF, value >> 8])
+        if group.txPacket() != COMM_SUCCESS:
+            raise RobotFault("the servo bus did not take the goal positions")
+
+    def read(self) -> list[int]:
+        from dynamixel_sdk import COMM_SUCCESS
+
+        positions = []
+        for servo_id in self.ids:
+            value, result, _ = self.packets.read2ByteTxRx(self.port, servo_id, PRESENT_POSITION)
+            if result != COMM_SUCCESS:
+                raise RobotFault(f"servo {servo_id} did not report its position")
+            positions.append(value)
+        return positions
+
+    def torque_off(self) -> None:
+        if self.port is None:
+            return
+        for servo_id in self.ids:
+            self.packets.write1ByteTxRx(self.port, servo_id, TORQUE_ENABLE, 0)
+
+    def close(self) -> None:
+        if self.port is not None:
+            self.port.closePort()
+            self.port = None
+
+    def _write1(self, servo_id: int, address: int, value: int) -> None:
+        self._check(self.packets.write1ByteTxRx(self.port, servo_id, address, value), servo_id)
+
+    def _write2(self, servo_id: int, address: int, value: int) -> None:
+        self._check(self.packets.write2ByteTxRx(self.port, servo_id, address, value), servo_id)
+
+    def _check(self, outcome, servo_id: int) -> None:
+        from dynamixel_sdk import COMM_SUCCESS
+
+        result, error = outcome
+        if result != COMM_SUCCESS or error:
+            raise GaitctlError(f"servo {servo_id} refused a write ({self.packets.getTxRxResult(result)})")

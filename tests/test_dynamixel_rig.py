@@ -1,0 +1,123 @@
+"""The QuadraTot rig path against emulated AX-12 servos on a pty: the real wire protocol."""
+
+import os
+import textwrap
+import time
+
+import numpy as np
+import pytest
+
+from gaitctl.errors import GaitctlError, InputError
+from gaitctl.hardware.ax12_emulator import CW_LIMIT, GOAL_POSITION, AX12Emulator
+from gaitctl.hardware.dynamixel import DynamixelBus
+from gaitctl.profiles import ServoProfile, load_profile
+from gaitctl.recipe import load_recipe
+from gaitctl.runlog import LOG_NAME, read_log
+from gaitctl.runner import run
+from gaitctl.trackers.wiitrack import WiiTrackServer
+
+from conftest import ROOT
+
+SIM = load_profile(ROOT / "hardware_profiles" / "quadratot_sim.yaml", ServoProfile)
+TOKEN = "rig-token-0123456789abcdef"
+
+
+@pytest.fixture
+def bus_emulator():
+    with AX12Emulator([s.id for s in SIM.servos], speed=3000) as emulator:
+        yield emulator
+
+
+def rig_profile(tmp_path, port):
+    text = (ROOT / "hardware_profiles" / "quadratot_sim.yaml").read_text()
+    text = text.replace("rig: quadratot-sim", "rig: quadratot-bench").replace("simulated: true",
+                                                                            f"simulated: false\nport: {port}")
+    path = tmp_path / "rig.yaml"
+    path.write_text(text)
+    return path
+
+
+def test_opening_writes_the_limits_into_the_servos_and_turns_torque_on(bus_emulator, tmp_path):
+    profile = load_profile(rig_profile(tmp_path, bus_emulator.port), ServoProfile)
+    bus = DynamixelBus(profile)
+    bus.open()
+    try:
+        for servo in profile.servos:
+            assert bus_emulator.word(servo.id, CW_LIMIT) == servo.min and bus_emulator.torque(servo.id)
+        bus.write([700] * 4 + [100] * 4 + [512])
+        time.sleep(0.3)
+        assert bus.read() == [700] * 4 + [100] * 4 + [512]
+        bus.write([0] * 9)  # past every limit: the servos clamp it themselves
+        time.sleep(0.4)
+        assert bus.read() == [s.min for s in profile.servos]
+        bus.torque_off()
+        assert not any(bus_emulator.torque(s.id) for s in profile.servos)
+    finally:
+        bus.close()
+
+
+def test_the_bus_is_opened_exclusively(bus_emulator, tmp_path):
+    profile = load_profile(rig_profile(tmp_path, bus_emulator.port), ServoProfile)
+    first = DynamixelBus(profile)
+    first.open()
+    try:
+        with pytest.raises(GaitctlError, match="cannot open the servo bus"):
+            DynamixelBus(profile).open()
+    finally:
+        first.close()
+
+
+def test_a_missing_servo_is_a_clear_error(tmp_path):
+    with AX12Emulator([1, 2, 3]) as emulator:
+        bus = DynamixelBus(load_profile(rig_profile(tmp_path, emulator.port), ServoProfile))
+        with pytest.raises(GaitctlError, match=r"servo inner_br \(id 4\) does not answer"):
+            bus.open()
+        bus.close()
+
+
+def test_a_real_rig_needs_a_tracker_that_measures_it(bus_emulator, tmp_path, write):
+    profile = rig_profile(tmp_path, bus_emulator.port)
+    recipe = write(f"""
+        name: rig
+        robot: {{kind: quadratot, profile: {profile}}}
+        space: {{dimensions: {{amplitude: 200, wavelength: 1.5, scale: -1, front_back: 1, left_right: -0.5}}}}
+        optimiser: {{kind: random}}
+        budget: {{trials: 1}}
+        """)
+    with pytest.raises(InputError, match="reads a simulator's ground truth"):
+        load_recipe(recipe)
+
+
+def test_trials_on_the_rig_stream_safe_goals_and_end_in_the_safe_state(bus_emulator, tmp_path, write):
+    profile_path = rig_profile(tmp_path, bus_emulator.port)
+    profile = load_profile(profile_path, ServoProfile)
+    token = tmp_path / "token"
+    token.write_text(TOKEN)
+    os.chmod(token, 0o600)
+    began = time.monotonic()
+    led = lambda: (100.0 + 40.0 * (time.monotonic() - began), 300.0, True)  # noqa: E731 - the robot walks
+    with WiiTrackServer(led, TOKEN) as tracker:
+        recipe = write(textwrap.dedent(f"""
+            name: rig
+            robot: {{kind: quadratot, profile: {profile_path}, duration_s: 0.6}}
+            tracker: {{kind: wiitrack, port: {tracker.address[1]}, token_file: {token}}}
+            space:
+              dimensions:
+                amplitude: {{low: 100, high: 400}}
+                wavelength: {{low: 0.5, high: 2}}
+                scale: -1
+                front_back: 1
+                left_right: -0.5
+            optimiser: {{kind: random}}
+            budget: {{trials: 2}}
+            """))
+        result = run(load_recipe(recipe), tmp_path / "run")
+    assert result.status == "completed"
+    trials = [r for r in read_log(tmp_path / "run" / LOG_NAME).records if r["type"] == "trial"]
+    assert len(trials) == 2 and all(t["score"] > 0 for t in trials)
+    goals = np.array([[g[s.id] for s in profile.servos] for _, g in bus_emulator.goals])
+    assert len(goals) >= 2 * 0.6 * profile.limits.control_hz  # every control tick went out
+    assert np.all(goals >= [s.min for s in profile.servos]) and np.all(goals <= [s.max for s in profile.servos])
+    step = profile.limits.slew_units_per_s / profile.limits.control_hz
+    assert np.max(np.abs(np.diff(goals, axis=0))) <= step + 1  # + 1: rounding to whole units
+    assert not any(bus_emulator.torque(s.id) for s in profile.servos)  # safe state after the run
