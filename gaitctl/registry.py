@@ -45,6 +45,7 @@ _BUILTIN: dict[str, dict[str, str]] = {
         "sim": "gaitctl.trackers.sim:SimTracker",
         "manual": "gaitctl.trackers.manual:ManualTracker",
         "wiitrack": "gaitctl.trackers.wiitrack:WiiTrackTracker",
+        "mocap": "gaitctl.trackers.mocap:MocapTracker",
     },
 }
 

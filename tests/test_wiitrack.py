@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 from gaitctl.errors import GaitctlError, InputError, RobotFault
-from gaitctl.trackers.wiitrack import HELLO, MAX_LINE, WiiTrackClient, WiiTrackServer, WiiTrackTracker, load_token
+from gaitctl.trackers.wiitrack import HELLO, MAX_LINE, WiiTrackClient, WiiTrackServer, WiiTrackTracker
+from gaitctl.trackers.wire import load_token
 from gaitctl.trial import Execution, TrialContext
 
 TOKEN = "s3cret-token-0123456789"

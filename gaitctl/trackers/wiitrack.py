@@ -19,57 +19,23 @@ import hmac
 import json
 import math
 import socket
-import stat
 import threading
 import time
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from ..errors import GaitctlError, InputError, Problem, RobotFault
+from ..errors import GaitctlError, RobotFault
 from ..trial import Execution, Measurement, TrialContext
 from .base import Tracker
+from .wire import decode_strict, load_token
 
 HELLO = "gaitctl-wiitrack/1"
 MAX_LINE = 4096
 FRAME = (1024, 768)  # the Wii remote camera's resolution
 Source = Callable[[], tuple[float, float, bool]]
-
-
-def load_token(path: str | Path) -> str:
-    """The shared secret, from a file no one but its owner can read."""
-    path = Path(path)
-    try:
-        mode = path.stat().st_mode
-        text = path.read_text().strip()
-    except OSError as exc:
-        raise InputError(Problem(str(path), f"cannot read the tracker token: {exc.strerror}")) from None
-    if mode & (stat.S_IRWXG | stat.S_IRWXO):
-        raise InputError(Problem(str(path), "the tracker token must be readable only by its owner (chmod 600)"))
-    if len(text) < 16:
-        raise InputError(Problem(str(path), "the tracker token is shorter than 16 characters"))
-    return text
-
-
-def _reject_constant(name: str) -> Any:
-    raise ValueError(f"{name} is not allowed")
-
-
-def _finite(text: str) -> float:
-    value = float(text)
-    if not math.isfinite(value):
-        raise ValueError(f"{text} is not a finite number")  # 1e999 would otherwise become inf
-    return value
-
-
-def _decode(line: bytes) -> dict[str, Any]:
-    message = json.loads(line, parse_constant=_reject_constant, parse_float=_finite)
-    if not isinstance(message, dict):
-        raise ValueError("expected a JSON object")
-    return message
 
 
 def _send(sock: socket.socket, message: dict[str, Any]) -> None:
@@ -137,7 +103,7 @@ class WiiTrackServer:
         try:
             client.settimeout(self.timeout)
             lines = _Lines(client)
-            hello = _decode(lines.read() or b"null")
+            hello = decode_strict(lines.read() or b"null")
             if hello.get("hello") != HELLO or not hmac.compare_digest(str(hello.get("token", "")), self.token):
                 _send(client, {"error": "hello refused"})
                 self.errors += 1
@@ -147,7 +113,7 @@ class WiiTrackServer:
                 line = lines.read()
                 if line is None:
                     return
-                if _decode(line).get("get") != "position":
+                if decode_strict(line).get("get") != "position":
                     raise ValueError("unknown request")
                 x, y, visible = self.source()
                 _send(client, {"t": time.time(), "x": float(x), "y": float(y), "visible": bool(visible)})
@@ -181,7 +147,7 @@ class WiiTrackClient:
             line = self.lines.read()
             if line is None:
                 raise RobotFault("the tracker closed the connection")
-            return _decode(line)
+            return decode_strict(line)
         except (OSError, ValueError, UnicodeDecodeError) as exc:
             raise RobotFault(f"tracker link: {exc}") from None
 

@@ -1,0 +1,94 @@
+"""Motion capture over UDP: authenticated samples, hostile datagrams, stale markers."""
+
+import json
+import os
+import random
+import socket
+import time
+
+import numpy as np
+import pytest
+
+from gaitctl.errors import RobotFault
+from gaitctl.trackers.mocap import MAX_DATAGRAM, MocapReceiver, MocapTracker, send_sample
+from gaitctl.trial import Execution, TrialContext
+
+TOKEN = "mocap-token-0123456789abcdef"
+
+
+@pytest.fixture
+def receiver():
+    with MocapReceiver(TOKEN) as running:
+        yield running
+
+
+@pytest.fixture
+def sender():
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    yield sock
+    sock.close()
+
+
+def settle(receiver, marker, expected=None, timeout=2.0):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        sample = receiver.latest.get(marker)
+        if sample is not None and (expected is None or np.allclose(sample[1], expected)):
+            return
+        time.sleep(0.01)
+    raise AssertionError(f"marker {marker} never arrived as {expected}")
+
+
+def test_authenticated_samples_update_the_marker(receiver, sender):
+    assert receiver.address[0] == "127.0.0.1"
+    send_sample(sender, receiver.address, TOKEN, "tip", [1.0, 2.0, 3.0])
+    settle(receiver, "tip", [1, 2, 3])
+    assert np.allclose(receiver.position("tip", 1.0), [1, 2, 3])
+
+
+def test_forged_oversized_and_non_finite_datagrams_are_dropped(receiver, sender):
+    send_sample(sender, receiver.address, "the-wrong-token-entirely", "tip", [9, 9, 9])
+    body = {"marker": "tip", "t": time.time(), "xyz": [1, 2, 3]}
+    sender.sendto(json.dumps({"body": body, "mac": "00" * 32}).encode(), receiver.address)
+    sender.sendto(b'{"body": {"marker": "tip", "t": NaN, "xyz": [1, 2, 3]}, "mac": "x"}', receiver.address)
+    sender.sendto(b"x" * (MAX_DATAGRAM + 50), receiver.address)
+    chooser = random.Random(3)
+    for _ in range(200):
+        sender.sendto(bytes(chooser.randrange(256) for _ in range(chooser.randint(1, 300))), receiver.address)
+    send_sample(sender, receiver.address, TOKEN, "tip", [4.0, 5.0, 6.0])
+    settle(receiver, "tip", [4, 5, 6])
+    assert receiver.rejected >= 203 and "tip" in receiver.latest
+
+
+def test_a_stale_or_unseen_marker_is_a_fault(receiver, sender):
+    with pytest.raises(RobotFault, match="has not seen marker 'base'"):
+        receiver.position("base", 1.0)
+    send_sample(sender, receiver.address, TOKEN, "base", [0, 0, 0], t=time.time() - 5)
+    settle(receiver, "base")
+    with pytest.raises(RobotFault, match="last seen 5"):
+        receiver.position("base", 0.5)
+
+
+def test_the_tracker_scores_the_marker_displacement(tmp_path, sender):
+    token = tmp_path / "token"
+    token.write_text(TOKEN)
+    os.chmod(token, 0o600)
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    probe.bind(("127.0.0.1", 0))
+    port = probe.getsockname()[1]
+    probe.close()
+    tracker = MocapTracker(MocapTracker.Config(marker="tip", port=port, token_file=str(token)), space=None)
+    tracker.connect()
+    try:
+        address = ("127.0.0.1", port)
+        send_sample(sender, address, TOKEN, "tip", [0.0, 0.0, 0.0])
+        settle(tracker.receiver, "tip", [0, 0, 0])
+        context = TrialContext(0, 1, 0, 1, {})
+        tracker.begin(context)
+        send_sample(sender, address, TOKEN, "tip", [30.0, 40.0, 0.0])
+        settle(tracker.receiver, "tip", [30, 40, 0])
+        measurement = tracker.measure(Execution(), context, np.random.default_rng(0))
+    finally:
+        tracker.close()
+    assert measurement.score == pytest.approx(50.0)
+    assert measurement.observations["end_xyz"] == [30.0, 40.0, 0.0]
