@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from gaitctl.errors import GaitctlError, InputError
-from gaitctl.hardware.ax12_emulator import CW_LIMIT, GOAL_POSITION, AX12Emulator
+from gaitctl.hardware.ax12_emulator import CW_LIMIT, AX12Emulator
 from gaitctl.hardware.dynamixel import DynamixelBus
 from gaitctl.profiles import ServoProfile, load_profile
 from gaitctl.recipe import load_recipe
