@@ -46,6 +46,7 @@ _BUILTIN: dict[str, dict[str, str]] = {
         "manual": "gaitctl.trackers.manual:ManualTracker",
         "wiitrack": "gaitctl.trackers.wiitrack:WiiTrackTracker",
         "mocap": "gaitctl.trackers.mocap:MocapTracker",
+        "camera": "gaitctl.trackers.camera:CameraTracker",
     },
 }
 
