@@ -11,9 +11,10 @@ from __future__ import annotations
 
 import os
 import select
-import threading
 import time
 import tty
+
+from ..background import Background
 
 MODEL_NUMBER, ID, CW_LIMIT, CCW_LIMIT, TORQUE_ENABLE, GOAL_POSITION, MOVING_SPEED, PRESENT_POSITION = \
     0, 3, 6, 8, 24, 30, 32, 36
@@ -26,8 +27,9 @@ def checksum(body: bytes) -> int:
     return (~sum(body)) & 0xFF
 
 
-class AX12Emulator:
+class AX12Emulator(Background):
     def __init__(self, ids: list[int], speed: float = 600.0, start: int = 512):
+        super().__init__()
         self.master, slave = os.openpty()
         tty.setraw(slave)
         self.port = os.ttyname(slave)
@@ -42,17 +44,9 @@ class AX12Emulator:
             table[GOAL_POSITION:GOAL_POSITION + 2] = start.to_bytes(2, "little")
         self.goals: list[tuple[float, dict[int, int]]] = []  # every goal written, for tests
         self.checksum_errors = 0
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._serve, daemon=True)
         self._last = time.monotonic()
 
-    def __enter__(self) -> AX12Emulator:
-        self._thread.start()
-        return self
-
-    def __exit__(self, *exc_info) -> None:
-        self._stop.set()
-        self._thread.join(timeout=2)
+    def release(self) -> None:
         os.close(self.master)
         os.close(self._slave)
 
@@ -75,9 +69,9 @@ class AX12Emulator:
             table[PRESENT_POSITION:PRESENT_POSITION + 2] = int(round(self._present[servo])).to_bytes(2, "little")
 
     # -- the wire --------------------------------------------------------------------------
-    def _serve(self) -> None:
+    def work(self) -> None:
         buffer = b""
-        while not self._stop.is_set():
+        while not self.stopping.is_set():
             ready, _, _ = select.select([self.master], [], [], 0.02)
             self._advance()
             if not ready:

@@ -17,13 +17,13 @@ import hmac
 import json
 import math
 import socket
-import threading
 import time
 from typing import Any
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from ..background import Background
 from ..errors import RobotFault
 from ..trial import Execution, Measurement, TrialContext
 from .base import Tracker
@@ -43,8 +43,9 @@ def send_sample(sock: socket.socket, address: tuple[str, int], token: str, marke
     sock.sendto(json.dumps({"body": body, "mac": _mac(token, body)}).encode(), address)
 
 
-class MocapReceiver:
+class MocapReceiver(Background):
     def __init__(self, token: str, host: str = "127.0.0.1", port: int = 0):
+        super().__init__()
         self.token = token
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind((host, port))
@@ -52,20 +53,12 @@ class MocapReceiver:
         self.address = self.sock.getsockname()[:2]
         self.latest: dict[str, tuple[float, np.ndarray]] = {}
         self.rejected = 0
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._receive, daemon=True)
 
-    def __enter__(self) -> MocapReceiver:
-        self._thread.start()
-        return self
-
-    def __exit__(self, *exc_info) -> None:
-        self._stop.set()
-        self._thread.join(timeout=2)
+    def release(self) -> None:
         self.sock.close()
 
-    def _receive(self) -> None:
-        while not self._stop.is_set():
+    def work(self) -> None:
+        while not self.stopping.is_set():
             try:
                 datagram = self.sock.recv(MAX_DATAGRAM + 1)
             except TimeoutError:

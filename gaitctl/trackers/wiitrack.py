@@ -29,6 +29,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from ..errors import GaitctlError, RobotFault
 from ..trial import Execution, Measurement, TrialContext
+from ..background import Background
 from .base import Tracker
 from .wire import decode_strict, load_token
 
@@ -63,31 +64,24 @@ class _Lines:
         return line
 
 
-class WiiTrackServer:
+class WiiTrackServer(Background):
     """Serves positions from `source` (the Wii remote, or a simulation) to authenticated clients."""
 
     def __init__(self, source: Source, token: str, host: str = "127.0.0.1", port: int = 0,
                  timeout: float = 5.0, max_clients: int = 8):
+        super().__init__()
         self.source, self.token, self.timeout = source, token, timeout
         self._slots = threading.BoundedSemaphore(max_clients)
         self._listener = socket.create_server((host, port))
         self._listener.settimeout(0.2)
         self.address = self._listener.getsockname()[:2]
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._accept, daemon=True)
         self.errors = 0  # clients dropped for misbehaving
 
-    def __enter__(self) -> WiiTrackServer:
-        self._thread.start()
-        return self
-
-    def __exit__(self, *exc_info) -> None:
-        self._stop.set()
-        self._thread.join(timeout=2)
+    def release(self) -> None:
         self._listener.close()
 
-    def _accept(self) -> None:
-        while not self._stop.is_set():
+    def work(self) -> None:
+        while not self.stopping.is_set():
             try:
                 client, _ = self._listener.accept()
             except TimeoutError:
@@ -109,7 +103,7 @@ class WiiTrackServer:
                 self.errors += 1
                 return
             _send(client, {"ok": True})
-            while not self._stop.is_set():
+            while not self.stopping.is_set():
                 line = lines.read()
                 if line is None:
                     return
