@@ -118,9 +118,11 @@ def test_abort_records_the_trial_applies_safe_state_and_exits_nonzero(tmp_path, 
     assert process.returncode == code
     records = read_log(run_dir / LOG_NAME).records
     assert records[-1]["type"] == "end" and records[-1]["status"] in ("aborted", "interrupted")
-    if records[-1]["status"] == "aborted":
-        aborted = [r for r in records if r["type"] == "trial" and r.get("cause") == "aborted"]
-        assert len(aborted) == 1
+    starts = {(r["trial"], r["attempt"]) for r in records if r["type"] == "trial_start"}
+    finished = {(r["trial"], r["attempt"]) for r in records if r["type"] == "trial"}
+    assert starts == finished  # the interrupted trial, if any, is recorded; nothing is left open
+    aborted = [r for r in records if r["type"] == "trial" and r.get("cause") == "aborted"]
+    assert len(aborted) <= 1  # none when the signal fell between two trials
     calls = probe.read_text().split()
     assert calls[-2:] == ["safe_state", "close"]
 
