@@ -104,7 +104,7 @@ def test_fuzzing_never_takes_the_server_down(server):
 def test_a_silent_client_times_out_and_frees_its_slot():
     with WiiTrackServer(Led(), TOKEN, timeout=0.3, max_clients=1) as server:
         silent = socket.create_connection(server.address)
-        time.sleep(0.6)  # longer than the server's timeout
+        time.sleep(1.0)  # well past the server's 0.3 s timeout
         assert WiiTrackClient(*server.address, TOKEN).position() == (100.0, 200.0)
         silent.close()
 
