@@ -14,6 +14,7 @@ from ..errors import GaitctlError, RobotFault
 from ..profiles import ServoProfile
 
 CW_LIMIT, CCW_LIMIT, TORQUE_ENABLE, GOAL_POSITION, PRESENT_POSITION = 6, 8, 24, 30, 36
+ATTEMPTS = 3  # a status packet lost to noise on a half-duplex bus is asked for again
 
 
 def _port_handler(name: str, timeout: float):
@@ -53,8 +54,7 @@ class DynamixelBus:
             raise GaitctlError(f"cannot open the servo bus at {self.profile.port}: {exc}") from None
         self.port.setPacketTimeoutMillis(self.profile.timeout_s * 1000)
         for servo in self.profile.servos:
-            _, result, error = self.packets.ping(self.port, servo.id)
-            if result != COMM_SUCCESS:
+            if not any(self.packets.ping(self.port, servo.id)[1] == COMM_SUCCESS for _ in range(ATTEMPTS)):
                 raise GaitctlError(f"servo {servo.name} (id {servo.id}) does not answer on {self.profile.port}")
             self._write2(servo.id, CW_LIMIT, servo.min)
             self._write2(servo.id, CCW_LIMIT, servo.max)
@@ -77,8 +77,11 @@ class DynamixelBus:
 
         positions = []
         for servo_id in self.ids:
-            value, result, _ = self.packets.read2ByteTxRx(self.port, servo_id, PRESENT_POSITION)
-            if result != COMM_SUCCESS:
+            for _ in range(ATTEMPTS):
+                value, result, _ = self.packets.read2ByteTxRx(self.port, servo_id, PRESENT_POSITION)
+                if result == COMM_SUCCESS:
+                    break
+            else:
                 raise RobotFault(f"servo {servo_id} did not report its position")
             positions.append(value)
         return positions
@@ -95,14 +98,16 @@ class DynamixelBus:
             self.port = None
 
     def _write1(self, servo_id: int, address: int, value: int) -> None:
-        self._check(self.packets.write1ByteTxRx(self.port, servo_id, address, value), servo_id)
+        self._written(lambda: self.packets.write1ByteTxRx(self.port, servo_id, address, value), servo_id)
 
     def _write2(self, servo_id: int, address: int, value: int) -> None:
-        self._check(self.packets.write2ByteTxRx(self.port, servo_id, address, value), servo_id)
+        self._written(lambda: self.packets.write2ByteTxRx(self.port, servo_id, address, value), servo_id)
 
-    def _check(self, outcome, servo_id: int) -> None:
+    def _written(self, write, servo_id: int) -> None:
         from dynamixel_sdk import COMM_SUCCESS
 
-        result, error = outcome
-        if result != COMM_SUCCESS or error:
-            raise GaitctlError(f"servo {servo_id} refused a write ({self.packets.getTxRxResult(result)})")
+        for _ in range(ATTEMPTS):
+            result, error = write()
+            if result == COMM_SUCCESS and not error:
+                return
+        raise GaitctlError(f"servo {servo_id} refused a write ({self.packets.getTxRxResult(result)})")
