@@ -63,7 +63,7 @@ def test_sim_tracker_adds_seeded_noise_to_the_truth():
     assert np.mean(scores) == pytest.approx(2.0, abs=0.01) and np.std(scores) == pytest.approx(0.1, rel=0.1)
 
 
-def test_sim_tracker_needs_a_robot_with_truth(write):
+def test_sim_tracker_needs_a_robot_with_truth(write, monkeypatch):
     from gaitctl.errors import InputError
     from gaitctl.recipe import load_recipe
     from gaitctl.robots.function import FunctionRobot
@@ -75,9 +75,6 @@ def test_sim_tracker_needs_a_robot_with_truth(write):
         optimiser: {kind: random}
         budget: {trials: 1}
         """)
-    FunctionRobot.provides_truth = False
-    try:
-        with pytest.raises(InputError, match="reads a simulator's ground truth"):
-            load_recipe(path)
-    finally:
-        FunctionRobot.provides_truth = True
+    monkeypatch.setattr(FunctionRobot, "has_truth", classmethod(lambda cls, config: False))
+    with pytest.raises(InputError, match="reads a simulator's ground truth"):
+        load_recipe(path)

@@ -39,9 +39,10 @@ def report(
     for r in reports:
         if r.damaged:
             typer.echo(f"warning: {r.run}: log ends in a damaged record ({r.damaged}); reported up to it", err=True)
-    papers = {module.__name__.rsplit(".", 1)[-1]: (module, module.extract(run_dirs)) for module in (millirobot, quadratot)}
+    runs = [read_run(d) for d in run_dirs]  # read once, for every paper and the explore plots
+    papers = {module.__name__.rsplit(".", 1)[-1]: (module, module.extract(runs)) for module in (millirobot, quadratot)}
     papers = {name: pair for name, pair in papers.items() if pair[1] is not None}
-    explored = [run for run in map(read_run, run_dirs) if explore.is_explore(run)]
+    explored = [run for run in runs if explore.is_explore(run)]
     texts = {"md": render.markdown, "csv": render.csv_text, "json": render.json_text}
     if format is Format.json:
         data = json.loads(render.json_text(reports))

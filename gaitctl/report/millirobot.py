@@ -65,13 +65,9 @@ class MillirobotReport:
     prior_generation: str | None = None
 
 
-def load_runs(run_dirs: list[Path]) -> list[SourceRun]:
-    runs = [read_run(d) for d in run_dirs]
-    return [r for r in runs if r.recipe["robot"]["kind"] == "millirobot"]
-
-
-def extract(run_dirs: list[Path]) -> MillirobotReport | None:
-    runs = load_runs(run_dirs)
+def extract(runs: list[SourceRun]) -> MillirobotReport | None:
+    """The paper's tables and figures from those of `runs` (read with read_run) that are its."""
+    runs = [r for r in runs if r.recipe["robot"]["kind"] == "millirobot"]
     if not runs:
         return None
     report = MillirobotReport()

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..optimisers.priors import SourceRun, read_run
+from ..optimisers.priors import SourceRun
 from ..quadratot.space import HAND_CODED_BODY_LENGTHS_PER_MIN, SCORE_UNIT, SINE5, STRATEGY_TITLES
 
 
@@ -52,8 +52,9 @@ def _is_quadratot(run: SourceRun) -> bool:
         run.recipe["optimiser"]["kind"] != "explore" and _vector(run) is not None
 
 
-def extract(run_dirs: list[Path]) -> QuadratotReport | None:
-    runs = [r for r in (read_run(d) for d in run_dirs) if _is_quadratot(r)]
+def extract(runs: list[SourceRun]) -> QuadratotReport | None:
+    """Table 1 and Fig. 2-5 from those of `runs` (read with read_run) that are QuadraTot's."""
+    runs = [r for r in runs if _is_quadratot(r)]
     if not runs:
         return None
     report = QuadratotReport(vectors=sorted({_vector(r) for r in runs}),
