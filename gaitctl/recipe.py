@@ -21,6 +21,7 @@ from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationEr
 
 from . import registry
 from .errors import InputError, Problem
+from .feasibility import room_problem
 from .profiles import load_profile
 from .space import ConstraintError, ParameterSpace, SpaceSpec
 from .validation import validation_problems
@@ -200,8 +201,9 @@ def _space(doc: Document, problems: list[Problem]) -> ParameterSpace | None:
         return None  # already reported by the Recipe model
     try:
         space = ParameterSpace.from_spec(spec)
-        if space.is_discrete and space.grid_size() == 0:
-            problems.append(doc.problem(("space", "constraints"), "no parameter set satisfies the constraints"))
+        empty = room_problem(space)
+        if empty:
+            problems.append(doc.problem(("space", "constraints"), empty))
             return None
     except ConstraintError as exc:
         problems.append(doc.problem(("space", "constraints", exc.index), exc.message))

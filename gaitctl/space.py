@@ -25,6 +25,10 @@ from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, model_val
 
 from .constraints import LinearConstraint, parse_constraint
 
+#: most values one grid dimension may have (its values are held as a list)
+MAX_LEVELS = 1_000_000
+#: most points of a whole grid that are listed (sweeps, grid GPs, constraint filtering);
+#: larger grids are counted arithmetically and sampled without being listed
 MAX_ENUMERATION = 50_000_000
 _CHUNK = 1 << 20
 _DECIMALS = 12
@@ -67,14 +71,22 @@ def _grid(low: float, high: float, step: float) -> list[Value]:
     return [float(v) for v in values]
 
 
-def _check_multiple(low: float, high: float, step: float) -> None:
+def _check_multiple(low: float, high: float, step: float) -> int:
+    """Number of grid values from low to high in steps of step (checked to be few enough)."""
+    if not all(math.isfinite(x) for x in (low, high, step)):
+        raise ValueError(f"low, high and step must be finite, but got low={low}, high={high}, step={step}")
     if step <= 0:
         raise ValueError(f"`step > 0` must hold, but got step={step}")
     if high <= low:
         raise ValueError(f"`low < high` must hold, but got low={low}, high={high}")
     count = (high - low) / step
+    if not count < MAX_LEVELS:
+        values = f"{count + 1:,.0f}" if math.isfinite(count) else "too many"
+        raise ValueError(f"step={step} gives {values} values from {low} to {high}, more than the {MAX_LEVELS:,} "
+                         "a grid dimension may have; use a coarser step, or no step for a continuous dimension")
     if abs(count - round(count)) > 1e-9 * max(1.0, count):
         raise ValueError(f"high - low must be a whole number of steps, but got low={low}, high={high}, step={step}")
+    return round(count) + 1
 
 
 class Continuous(_Dimension):
@@ -84,8 +96,9 @@ class Continuous(_Dimension):
 
     @model_validator(mode="after")
     def _check(self) -> Continuous:
-        if not (math.isfinite(self.low) and math.isfinite(self.high)) or self.high <= self.low:
-            raise ValueError(f"`low < high` must hold with finite bounds, but got low={self.low}, high={self.high}")
+        if not math.isfinite(self.high - self.low) or self.high <= self.low:  # the width too: it scales the unit cube
+            raise ValueError(f"`low < high` must hold with finite bounds and width, but got low={self.low}, "
+                             f"high={self.high}")
         return self
 
     def contains(self, value: Any) -> bool:
@@ -141,6 +154,9 @@ class Piecewise(_Grid):
 
     @model_validator(mode="after")
     def _check(self) -> Piecewise:
+        count = sum(_check_multiple(s.low, s.high, s.step) for s in self.segments)
+        if count > MAX_LEVELS:
+            raise ValueError(f"the segments have {count:,} values, more than the {MAX_LEVELS:,} a grid dimension may have")
         for before, after in zip(self.segments, self.segments[1:]):
             if after.low < before.high:
                 raise ValueError(f"segments must ascend without overlap, but {after.low} < {before.high}")
@@ -264,7 +280,7 @@ class ParameterSpace:
         constraints = []
         for index, text in enumerate(spec.constraints):
             try:
-                constraints.append(parse_constraint(text, numeric))
+                constraints.append(parse_constraint(text, numeric, [n for n in spec.dimensions if n not in numeric]))
             except ValueError as exc:
                 raise ConstraintError(index, str(exc)) from None
         return cls(spec.dimensions, constraints)
@@ -299,20 +315,35 @@ class ParameterSpace:
         return [self.dimensions[n].values() for n in self.names]
 
     @cached_property
+    def _shape(self) -> tuple[int, ...]:
+        return tuple(len(level) for level in self._levels)
+
+    def grid_total(self) -> int:
+        """Points of the full Cartesian grid, before constraints (counted, never listed)."""
+        return math.prod(self._shape)
+
+    def enumeration_problem(self) -> str | None:
+        """Why the feasible grid points cannot be listed (too many of them), or None."""
+        if self.grid_total() > MAX_ENUMERATION:
+            return (f"the grid has {self.grid_total():,} points, more than the {MAX_ENUMERATION:,} that can be "
+                    "listed; use coarser steps or fewer dimensions, or an optimiser that samples")
+        return None
+
+    @cached_property
     def _feasible(self) -> np.ndarray:
         """Flat indices (into the full Cartesian grid) of the points meeting all constraints."""
-        shape = tuple(len(level) for level in self._levels)
-        total = math.prod(shape)
+        problem = self.enumeration_problem()
+        if problem:
+            raise ValueError(problem)
+        total = self.grid_total()
         if not self.constraints:
             return np.arange(total, dtype=np.int64)
-        if total > MAX_ENUMERATION:
-            raise ValueError(f"the grid has {total:,} points, more than {MAX_ENUMERATION:,} can be enumerated")
         numeric = [np.asarray(level, dtype=float) if self.dimensions[n].is_numeric else None
                    for n, level in zip(self.names, self._levels)]
         kept = []
         for start in range(0, total, _CHUNK):
             flat = np.arange(start, min(total, start + _CHUNK), dtype=np.int64)
-            index = np.unravel_index(flat, shape)
+            index = np.unravel_index(flat, self._shape)
             columns = {n: numeric[i][index[i]] for i, n in enumerate(self.names) if numeric[i] is not None}
             mask = np.ones(len(flat), dtype=bool)
             for constraint in self.constraints:
@@ -325,13 +356,12 @@ class ParameterSpace:
         return self._feasible
 
     def grid_size(self) -> int:
-        """Number of feasible points of a discrete space."""
-        return int(self._feasible.size)
+        """Number of feasible points of a discrete space (without constraints: counted, not listed)."""
+        return self.grid_total() if not self.constraints else int(self._feasible.size)
 
     def grid_indices(self) -> np.ndarray:
         """(n_points, n_dims) level indices of every feasible point, in a fixed order."""
-        shape = tuple(len(level) for level in self._levels)
-        return np.stack(np.unravel_index(self._feasible, shape), axis=1)
+        return np.stack(np.unravel_index(self._feasible, self._shape), axis=1)
 
     def grid(self) -> np.ndarray:
         """(n_points, n_dims) float values of every feasible point of a numeric grid."""
@@ -349,24 +379,26 @@ class ParameterSpace:
             index = [self.dimensions[n].values().index(params[n]) for n in self.names]
         except (KeyError, ValueError):
             return None
-        flat = np.ravel_multi_index(index, tuple(len(level) for level in self._levels))
+        flat = _ravel(index, self._shape)
+        if not self.constraints:
+            return flat
         position = int(np.searchsorted(self._feasible, flat))
         return position if position < self._feasible.size and self._feasible[position] == flat else None
 
     def point(self, row: int) -> dict[str, Value]:
         """Parameters of feasible grid point number `row`."""
-        shape = tuple(len(level) for level in self._levels)
-        index = np.unravel_index(int(self._feasible[row]), shape)
-        return {n: self._levels[i][int(index[i])] for i, n in enumerate(self.names)}
+        flat = row if not self.constraints else int(self._feasible[row])
+        index = _unravel(flat, self._shape)
+        return {n: self._levels[i][index[i]] for i, n in enumerate(self.names)}
 
     # -- sampling --------------------------------------------------------------------------
     def sample(self, rng: np.random.Generator, max_tries: int = 10_000) -> dict[str, Value]:
         """One point drawn uniformly from the feasible set."""
         if not self.is_vector:
             raise TypeError("a space with structured dimensions cannot be sampled")
-        if self.is_discrete:
+        if self.is_discrete and self.enumeration_problem() is None:
             return self.point(int(rng.integers(self.grid_size())))
-        for _ in range(max_tries):
+        for _ in range(max_tries):  # a large grid or a continuous space: uniform draws, rejected if infeasible
             params = self.decode(rng.random(len(self.free)))
             if self.violation(params) is None:
                 return params
@@ -399,6 +431,22 @@ class ParameterSpace:
                 values = dim.values()
                 params[name] = values[min(int(next(free) * len(values)), len(values) - 1)]
         return params
+
+
+def _ravel(index: list[int], shape: tuple[int, ...]) -> int:
+    """C-order flat index in Python integers: numpy's overflows int64 on grids of many dimensions."""
+    flat = 0
+    for i, size in zip(index, shape):
+        flat = flat * size + i
+    return flat
+
+
+def _unravel(flat: int, shape: tuple[int, ...]) -> list[int]:
+    index = []
+    for size in reversed(shape):
+        flat, i = divmod(flat, size)
+        index.append(i)
+    return index[::-1]
 
 
 class ConstraintError(ValueError):

@@ -14,6 +14,10 @@ GOOD = {
 }
 
 
+AP = "space:\n  dimensions:\n    amplitude: {low: 0, high: 1}\n    phase: {low: 0, high: 1}"
+BIG_GRID = "space:\n  dimensions:\n" + "".join(f"    d{i}: {{low: 0, high: 999, step: 1}}\n" for i in range(4))
+
+
 def recipe(**replace):
     parts = {**GOOD, **replace}
     return "\n".join(v for v in parts.values() if v) + "\n"
@@ -66,6 +70,22 @@ CORPUS = [
     ("constraint-syntax", recipe(space=GOOD["space"] + "\n  constraints: ['x >= >= 1']"), "cannot parse", 6),
     ("constraint-infeasible", recipe(space=GOOD["space"] + "\n  constraints: ['x >= 2']"),
      "no parameter set satisfies the constraints", 6),
+    ("constraint-infeasible-continuous", recipe(space=AP + "\n  constraints: ['amplitude + phase <= -1']"),
+     "no parameter set satisfies the constraints", 7),
+    ("constraint-only-a-boundary", recipe(space=AP + "\n  constraints: ['amplitude + phase <= 0']"),
+     "only a boundary", 7),
+    ("constraint-overflows", recipe(space=AP + "\n  constraints: ['amplitude + phase <= 1e400']"), "must be finite", 7),
+    ("constraint-on-choices", recipe(space=AP + "\n    gait: [trot, pace]\n  constraints: ['gait + phase <= 1']"),
+     "dimension 'gait' is not numeric", 8),
+    ("grid-of-a-trillion", recipe(space=BIG_GRID, optimiser="optimiser: {kind: grid}"),
+     "1,000,000,000,000 points, more than the 50,000,000", 10),
+    ("bayesian-on-a-trillion", recipe(space=BIG_GRID, optimiser="optimiser: {kind: bayesian}"),
+     "1,000,000,000,000 points", 10),
+    ("step-too-fine", recipe(space="space:\n  dimensions:\n    x: {low: 0, high: 1, step: 1e-9}"),
+     "1,000,000,001 values", 5),
+    ("step-overflows", recipe(space="space:\n  dimensions:\n    x: {low: 0, high: 1e308, step: 1e-308}"),
+     "too many values", 5),
+    ("width-overflows", recipe(space="space:\n  dimensions:\n    x: {low: -1e308, high: 1e308}"), "width", 5),
     ("output-unknown-field", recipe() + "output: 'results/{user}'\n", "output may use fields", 8),
     ("name-with-slash", recipe(name="name: a/b"), "should match pattern", 1),
 ]

@@ -34,10 +34,14 @@ def test_linear_forms(text, coefficients, op, bound):
     ("alpha1 - alpha1 >= 0", "does not involve"),
     ("alpha1 >=", "cannot parse"),
     ("True + alpha1 >= 0", "not allowed"),
+    ("alpha1 + alpha2 <= 1e400", "must be finite"),
+    ("alpha1 <= " + "9" * 400, "must be finite"),
+    ("1e200 * 1e200 * alpha1 <= 1", "must be finite"),
+    ("gait + alpha1 <= 1", "dimension 'gait' is not numeric"),
 ])
 def test_rejections(text, message):
     with pytest.raises(ConstraintSyntaxError, match=re.escape(message)):
-        parse_constraint(text, NAMES)
+        parse_constraint(text, NAMES, ["gait"])
 
 
 def test_vectorised_check_with_strictness():

@@ -98,3 +98,34 @@ def test_violation_names_the_problem():
     assert "not a value" in s.violation({"a": 0.5, "b": 1})
     assert "missing ['b']" in s.violation({"a": 0})
     assert "not a value" in s.violation({"a": True, "b": 1})
+
+
+def test_a_grid_too_large_to_list_is_counted_sampled_and_indexed_arithmetically():
+    s = space({f"d{i}": {"low": 0, "high": 999, "step": 1} for i in range(8)})  # 1e24 points
+    assert s.grid_size() == s.grid_total() == 1000**8
+    assert "1,000,000,000,000,000,000,000,000 points" in s.enumeration_problem()
+    with pytest.raises(ValueError, match="more than the 50,000,000 that can be listed"):
+        s.flat_indices()
+    point = s.sample(np.random.default_rng(0))
+    assert s.violation(point) is None
+    row = s.row(point)
+    assert row > 2**63 and s.point(row) == point  # past int64: numpy's ravel would overflow
+    assert s.point(s.grid_size() - 1) == {f"d{i}": 999 for i in range(8)}
+
+
+def test_a_large_constrained_grid_is_sampled_by_rejection():
+    s = space({f"d{i}": {"low": 0, "high": 999, "step": 1} for i in range(4)}, ["d0 + d1 <= 500"])
+    points = [s.sample(np.random.default_rng(i)) for i in range(20)]
+    assert all(p["d0"] + p["d1"] <= 500 for p in points)
+
+
+@pytest.mark.parametrize("dimension, message", [
+    ({"low": 0, "high": 1, "step": 1e-9}, "1,000,000,001 values"),
+    ({"low": 0, "high": 1e308, "step": 1e-308}, "too many values"),
+    ({"low": 0, "high": float("inf"), "step": 1}, "must be finite"),
+    ({"segments": [{"low": 0, "high": 0.6, "step": 1e-6}, {"low": 1, "high": 1.6, "step": 1e-6}]}, "1,200,002 values"),
+    ({"low": -1e308, "high": 1e308}, "finite bounds and width"),
+])
+def test_dimensions_too_fine_or_too_wide_are_refused(dimension, message):
+    with pytest.raises(ValidationError, match=message):
+        space({"x": dimension})

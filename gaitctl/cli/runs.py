@@ -102,7 +102,9 @@ def _summary(experiment) -> str:
         lines.append(f"  - {space.label(name)}: {shape}")
     for constraint in space.constraints:
         lines.append(f"  constraint: {constraint.text}")
-    if space.is_discrete:
+    if space.is_discrete and space.enumeration_problem() and space.constraints:
+        lines.append(f"  parameter sets: {space.grid_total():,} before constraints (too many to count after)")
+    elif space.is_discrete:
         lines.append(f"  parameter sets: {space.grid_size():,}")
     budget = recipe.budget
     clock = f", at most {budget.wall_clock:g} s" if budget.wall_clock else ""

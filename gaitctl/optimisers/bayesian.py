@@ -78,6 +78,9 @@ class BayesianOptimisation(Optimiser):
         if not space.is_discrete or not all(d.is_numeric for d in space.dimensions.values()):
             return [((), "bayesian optimisation needs a discrete numeric space (stepped, piecewise, numeric "
                           "choices or fixed dimensions)")]
+        too_many = space.enumeration_problem()
+        if too_many:
+            return [((), f"bayesian optimisation models every grid point, but {too_many}")]
         problems = []
         if isinstance(config.length_scales, dict):
             unknown = set(config.length_scales) - set(space.names)

@@ -22,7 +22,10 @@ class GridSweep(Optimiser):
 
     @classmethod
     def check(cls, config: GridConfig, space: ParameterSpace) -> list[tuple[tuple, str]]:
-        return [] if space.is_discrete else [((), "a grid sweep needs a discrete space")]
+        if not space.is_discrete:
+            return [((), "a grid sweep needs a discrete space")]
+        too_many = space.enumeration_problem()
+        return [((), f"a grid sweep lists every point, but {too_many}")] if too_many else []
 
     def __init__(self, config: GridConfig | None = None, *, space: ParameterSpace, seed: int = 0):
         super().__init__(config, space=space, seed=seed)
