@@ -2,8 +2,8 @@
 
 Columns are the recipe's parameter names plus `score`; fixed dimensions may be left out.
 Rows with identical parameters are repeats of one trial (as the papers' repeated hand-tuned
-sets are), combined with the recipe's `measure.aggregate`. Other numeric columns are kept as
-observations of their row. Every bad row is reported with its line number; with
+sets are), combined with the recipe's `measure.aggregate`. Other columns are kept as
+observations of their row: numbers as numbers, anything else (a note, a date) as text. Every bad row is reported with its line number; with
 `skip_bad` the good rows are imported and the skipped ones are listed in the header.
 """
 
@@ -94,7 +94,7 @@ def _parse(path: Path, text: str, space: ParameterSpace) -> tuple[list[dict[str,
             violation = space.violation(params)
             if violation:
                 raise _BadCell("", violation)
-            observations = {c: _number(row[c], c) for c in extra if row.get(c) not in (None, "")}
+            observations = {c: _observation(row[c]) for c in extra if row.get(c) not in (None, "")}
         except _BadCell as bad:
             problems.append(Problem(str(path), bad.message, bad.column, line))
             continue
@@ -117,6 +117,15 @@ def _number(text: str | None, column: str) -> float:
     if not math.isfinite(value):
         raise _BadCell(column, f"expected a finite number, found {text!r}")
     return value
+
+
+def _observation(text: str) -> float | str:
+    """An extra column's cell: a finite number as a number, anything else kept as its text."""
+    try:
+        value = float(text.strip())
+    except ValueError:
+        return text.strip()
+    return value if math.isfinite(value) else text.strip()
 
 
 def _value(space: ParameterSpace, name: str, text: str | None) -> Any:
