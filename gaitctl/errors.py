@@ -29,6 +29,8 @@ class Problem:
     column: int | None = None
 
     def __str__(self) -> str:
+        if self.file is None and self.line is None:  # the message names what it is about
+            return f"{self.field}: {self.message}" if self.field else self.message
         where = self.file or "<input>"
         if self.line is not None:
             where += f":{self.line}"

@@ -9,7 +9,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError, field_validator, model_validator
 
 from .errors import InputError
-from .validation import validation_problems
+from .validation import Checks, non_finite_problems, validation_problems
 from .yamlsource import load_yaml
 
 
@@ -147,12 +147,16 @@ _PROFILE = TypeAdapter(Profile)
 def load_profile(path: str | Path, kind: type[RigProfile] | None = None) -> RigProfile:
     """Load a hardware profile; InputError with file, line and field on any problem."""
     doc = load_yaml(path, "hardware profile (YAML)")
-    try:
-        profile = _PROFILE.validate_python(doc.data)
-    except ValidationError as exc:
-        raise InputError(validation_problems(doc, exc, RigProfile)) from None
-    if profile.tracker is not None:
-        _check_tracker(doc, profile.tracker)
+    checks = Checks(doc)
+    with checks.part():
+        try:
+            profile = _PROFILE.validate_python(doc.data)
+        except ValidationError as exc:
+            raise InputError(validation_problems(doc, exc, RigProfile)) from None
+        checks.problems.extend(non_finite_problems(doc, profile))
+        if profile.tracker is not None:
+            _check_tracker(doc, profile.tracker)
+    checks.raise_any()
     if kind is not None and not isinstance(profile, kind):
         raise InputError(doc.problem(("kind",), f"expected a {kind.model_fields['kind'].annotation.__args__[0]!r} "
                                                 f"profile, found {profile.kind!r}"))

@@ -55,7 +55,8 @@ def host() -> dict[str, str]:
 
 def header(experiment: Experiment, run_dir: Path, **extra: Any) -> dict[str, Any]:
     """Fields of the header record of a run of `experiment`."""
-    return header_fields(experiment.resolved(), experiment.source, run_dir, recipe_hash=experiment.hash(), **extra)
+    return header_fields(experiment.resolved(), experiment.source, run_dir, recipe_hash=experiment.hash(),
+                         components=experiment.components(), **extra)
 
 
 def header_fields(recipe: dict[str, Any], source: str, run_dir: Path, *, recipe_hash: str | None = None,

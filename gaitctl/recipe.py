@@ -17,19 +17,20 @@ from datetime import datetime
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, field_validator
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, WithJsonSchema, field_validator
 
 from . import registry
 from .errors import InputError, Problem
 from .feasibility import room_problem
 from .profiles import load_profile
 from .space import ConstraintError, ParameterSpace, SpaceSpec
-from .validation import validation_problems
+from .validation import Checks, non_finite_problems, validation_problems
 from .yamlsource import Document, load_yaml
 
 _OUTPUT_FIELDS = {"name", "seed", "date", "time"}
 _DURATION = re.compile(r"^\s*(?:(\d+(?:\.\d+)?)h)?\s*(?:(\d+(?:\.\d+)?)m)?\s*(?:(\d+(?:\.\d+)?)s)?\s*$")
 _UNHASHED = ("output", "description")
+_PARTS = ("robot", "tracker", "optimiser")
 _AGGREGATE = {"mean": statistics.fmean, "median": statistics.median, "min": min, "max": max}
 
 
@@ -44,7 +45,9 @@ def parse_duration(value: Any) -> Any:
     return value
 
 
-Seconds = Annotated[float, BeforeValidator(parse_duration), Field(gt=0)]
+Seconds = Annotated[float, BeforeValidator(parse_duration), Field(gt=0),
+                    WithJsonSchema({"anyOf": [{"type": "number", "exclusiveMinimum": 0},
+                                              {"type": "string", "pattern": _DURATION.pattern}]})]
 
 
 class _Section(BaseModel):
@@ -137,9 +140,22 @@ class Experiment:
         return data
 
     def hash(self) -> str:
-        """Identity of what the run measures; output path and description do not count."""
+        """Identity of what the run measures; output path and description do not count, the
+        components' identities (such as a function robot's target source) do."""
         data = {k: v for k, v in self.resolved().items() if k not in _UNHASHED}
+        identity = {name: getattr(self, name).cls.identity(getattr(self, name).config) for name in _PARTS}
+        if any(identity.values()):  # absent otherwise, so that such recipes keep their hash
+            data["identity"] = {name: found for name, found in identity.items() if found}
         return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
+
+    def components(self) -> dict[str, dict[str, Any]]:
+        """For the header: each component's kind, its plugin's distribution and version, identity."""
+        out = {}
+        for name in _PARTS:
+            part: Resolved = getattr(self, name)
+            out[name] = {"kind": part.kind, **registry.origin(name + "s", part.kind),
+                         **part.cls.identity(part.config)}
+        return out
 
     def prerequisites(self) -> list[tuple[str, str]]:
         """(run directory, recipe) pairs that must hold complete runs before this one starts."""
@@ -150,46 +166,49 @@ class Experiment:
         return part.cls(part.config, **kwargs)
 
 
-def load_recipe(path: str | Path, overrides: dict[str, Any] | None = None) -> Experiment:
+def load_recipe(path: str | Path, overrides: dict[str, Any] | None = None,
+                origins: dict[str, str] | None = None) -> Experiment:
     """Load and validate a recipe file; InputError lists every problem with its line.
 
-    `overrides` set values by dotted path, e.g. {"seed": 3, "optimiser.start_vector": "b"}.
+    `overrides` set values by dotted path, e.g. {"seed": 3, "optimiser.start_vector": "b"};
+    a problem with one names its `origins` entry (default "--set path=value"), not a line.
     """
     doc = load_yaml(path, "recipe (YAML)")
     if not isinstance(doc.data, dict):
         raise InputError(doc.problem((), f"a recipe is a mapping of keys such as name, robot, space; found {type(doc.data).__name__}"))
     for key, value in (overrides or {}).items():
-        _set(doc.data, key.split("."), value)
+        doc.override(tuple(key.split(".")), value, (origins or {}).get(key) or f"--set {key}={json.dumps(value, default=str)}")
     return experiment_from(doc)
-
-
-def _set(data: dict[str, Any], path: list[str], value: Any) -> None:
-    """Set data[a][b][c] = value for the path a.b.c, making mappings on the way."""
-    for part in path[:-1]:
-        if not isinstance(data.get(part), dict):
-            data[part] = {}
-        data = data[part]
-    data[path[-1]] = value
 
 
 def experiment_from(doc: Document) -> Experiment:
     """Validate data already loaded (from a file or a run log's header)."""
-    problems: list[Problem] = []
-    recipe = None
-    try:
-        recipe = Recipe.model_validate(doc.data)
-    except ValidationError as exc:
-        problems.extend(validation_problems(doc, exc, Recipe))
-    space = _space(doc, problems)
-    parts: dict[str, Resolved | None] = {}
-    for name in ("robot", "tracker", "optimiser"):
-        parts[name] = _component(doc, name, space, problems, _rig_tracker(parts.get("robot")))
+    checks = Checks(doc)
+    recipe = space = None
+    parts: dict[str, Resolved | None] = dict.fromkeys(("robot", "tracker", "optimiser"))
+    with checks.part():
+        try:
+            recipe = Recipe.model_validate(doc.data)
+        except ValidationError as exc:
+            checks.problems.extend(validation_problems(doc, exc, Recipe))
+    with checks.part("space"):
+        space = _space(doc, checks.problems)
+    for name in parts:
+        with checks.part(name):
+            parts[name] = _component(doc, name, space, checks.problems, _rig_tracker(parts["robot"]))
     robot, tracker = parts["robot"], parts["tracker"]
-    if robot and tracker and getattr(tracker.cls, "needs_truth", False) and not robot.cls.has_truth(robot.config):
-        problems.append(doc.problem(("tracker", "kind"), f"tracker {tracker.kind!r} reads a "
-                                    "simulator's ground truth, but this robot has none; choose a tracker that measures the rig"))
-    if problems or recipe is None or space is None:
-        raise InputError(_unique(problems))
+    with checks.part("tracker"):
+        if robot and tracker and getattr(tracker.cls, "needs_truth", False) and not robot.cls.has_truth(robot.config):
+            checks.problems.append(doc.problem(("tracker", "kind"), f"tracker {tracker.kind!r} reads a simulator's "
+                                               "ground truth, but this robot has none; choose a tracker that measures the rig"))
+    if recipe is not None:
+        checks.problems.extend(non_finite_problems(doc, recipe.model_dump(exclude=set(parts))))
+    for name, part in parts.items():
+        if part is not None:
+            checks.problems.extend(non_finite_problems(doc, part.config, (name,)))
+    checks.raise_any()
+    if recipe is None or space is None or None in parts.values():
+        raise InputError(doc.problem((), "is not a valid recipe"))  # every cause is reported above
     return Experiment(recipe, doc.path, space, parts["robot"], parts["tracker"], parts["optimiser"])
 
 
@@ -253,11 +272,6 @@ def _component(doc: Document, name: str, space: ParameterSpace | None, problems:
     return Resolved(raw["kind"], cls, config)
 
 
-def _unique(problems: list[Problem]) -> list[Problem]:
-    """Each problem once, in file order."""
-    unique = {str(p): p for p in problems}
-    return sorted(unique.values(), key=lambda p: (p.line or 0, p.column or 0))
-
 
 
 def run_dir_for(recipe: Recipe, now: datetime | None = None) -> Path:
@@ -267,10 +281,18 @@ def run_dir_for(recipe: Recipe, now: datetime | None = None) -> Path:
                                      time=now.strftime("%H%M%S")))
 
 
+SCHEMA_DRAFT = "https://json-schema.org/draft/2020-12/schema"
+
+
 def json_schema() -> dict[str, Any]:
-    """JSON Schema of a recipe, with the options of every registered component kind."""
-    schema = Recipe.model_json_schema()
+    """JSON Schema of a recipe, with the options of every registered component kind; it
+    accepts every form the loader accepts (shorthands included), if not every check it makes."""
+    schema = {"$schema": SCHEMA_DRAFT, **Recipe.model_json_schema()}
     definitions = schema.setdefault("$defs", {})
+    for pattern, dimension in definitions["SpaceSpec"]["properties"]["dimensions"]["patternProperties"].items():
+        definitions["SpaceSpec"]["properties"]["dimensions"]["patternProperties"][pattern] = {"anyOf": [
+            dimension, {"type": ["number", "string"], "description": "shorthand: a fixed value"},
+            {"type": "array", "description": "shorthand: the choices"}]}
     for name in ("robot", "tracker", "optimiser"):
         variants = []
         for kind in registry.names(name + "s"):
@@ -282,7 +304,8 @@ def json_schema() -> dict[str, Any]:
             definitions.update(sub.pop("$defs", {}))
             sub["title"] = f"{name} {kind}"
             sub["properties"] = {"kind": {"const": kind}, **sub.get("properties", {})}
-            sub["required"] = ["kind", *sub.get("required", [])]
+            # a rig's profile may supply the tracker's other required options (see _component)
+            sub["required"] = ["kind"] if name == "tracker" else ["kind", *sub.get("required", [])]
             sub["additionalProperties"] = False
             variants.append(sub)
         schema["properties"][name] = {"oneOf": variants, "description": f"the {name}, chosen by kind"}

@@ -14,7 +14,7 @@ from __future__ import annotations
 import difflib
 import importlib
 from functools import cache
-from importlib.metadata import entry_points
+from importlib.metadata import EntryPoint, entry_points
 
 from typing import Any, ClassVar
 
@@ -68,6 +68,13 @@ class Component:
         return []
 
     @classmethod
+    def identity(cls, config: BaseModel) -> dict[str, Any]:
+        """What, beyond its options, decides what this component measures or proposes (such as
+        the source of a function robot's target): part of the recipe's hash, so a change is
+        refused on resume like a changed recipe."""
+        return {}
+
+    @classmethod
     def prerequisites(cls, config: BaseModel) -> list[tuple[str, str]]:
         """(run directory, recipe) pairs this component reads: the recipe produces the run
         before this one starts when the directory holds no complete run."""
@@ -87,11 +94,36 @@ class ComponentLoadError(LookupError):
 
 
 @cache
-def _table(group: str) -> dict[str, str]:
-    table = dict(_BUILTIN[group])
+def _plugins(group: str) -> dict[str, list[EntryPoint]]:
+    """Entry points of `group` by kind; more than one for a kind, or one for a built-in kind,
+    is a conflict that resolve() reports rather than choosing silently."""
+    found: dict[str, list[EntryPoint]] = {}
     for entry in entry_points(group=f"gaitctl.{group}"):
-        table.setdefault(entry.name, entry.value)  # built-ins keep their names
-    return table
+        found.setdefault(entry.name, []).append(entry)
+    return found
+
+
+def _table(group: str) -> dict[str, str]:
+    return {**{kind: entries[0].value for kind, entries in _plugins(group).items()}, **_BUILTIN[group]}
+
+
+def origin(group: str, kind: str) -> dict[str, str]:
+    """Where the class of `kind` comes from: the distribution and version of a plugin; {} for
+    a built-in (gaitctl's own version is in every header)."""
+    if kind in _BUILTIN[group] or kind not in _plugins(group):
+        return {}
+    entry = _plugins(group)[kind][0]
+    return {"entry_point": entry.value, **_distribution(entry)}
+
+
+def _distribution(entry: EntryPoint) -> dict[str, str]:
+    dist = entry.dist
+    return {"distribution": dist.name, "version": dist.version} if dist is not None else {}
+
+
+def _describe(entry: EntryPoint) -> str:
+    dist = _distribution(entry)
+    return f"{entry.value} ({dist['distribution']} {dist['version']})" if dist else entry.value
 
 
 def names(group: str) -> list[str]:
@@ -104,6 +136,14 @@ def resolve(group: str, kind: str) -> type:
     table = _table(group)
     if kind not in table:
         raise UnknownComponent(group, kind, sorted(table))
+    singular = group.rstrip("s")
+    plugins = _plugins(group).get(kind, [])
+    if kind in _BUILTIN[group] and plugins:
+        raise ComponentLoadError(f"{singular} kind {kind!r} is built in, but the plugin "
+                                 f"{', '.join(map(_describe, plugins))} registers it too; rename the plugin's entry point")
+    if len(plugins) > 1:
+        raise ComponentLoadError(f"{singular} kind {kind!r} is registered by more than one plugin: "
+                                 f"{', '.join(map(_describe, plugins))}; uninstall or rename all but one")
     try:
         return load(table[kind])
     except (ImportError, AttributeError) as exc:

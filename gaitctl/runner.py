@@ -164,6 +164,7 @@ def _check_unchanged(experiment: Experiment, described: dict[str, Any], state: R
     changed = []
     if state.recipe_hash != current:
         changed.append(f"the recipe (hash {state.recipe_hash[:12]} then, {current[:12]} now)")
+        changed.extend(_changed_components((state.forced or state.header).get("components"), experiment.components()))
     logged = (state.forced or state.header).get("optimiser")
     if logged is not None and logged != described:
         changed.append("the optimiser's inputs (for example a prior run that has grown since)")
@@ -173,7 +174,15 @@ def _check_unchanged(experiment: Experiment, described: dict[str, Any], state: R
         raise RunStateError(f"{' and '.join(changed)} differ from those {log.run_dir} was started with; "
                             "resume with --force to continue under the new ones (logged)")
     log.append("event", event="force", reason="; ".join(changed), previous_hash=state.recipe_hash,
-               recipe_hash=current, recipe=experiment.resolved(), optimiser=described)
+               recipe_hash=current, recipe=experiment.resolved(), optimiser=described, components=experiment.components())
+
+
+def _changed_components(then: dict[str, Any] | None, now: dict[str, Any]) -> list[str]:
+    """What changed in the components' identities (such as a function robot's target source)."""
+    if then is None:
+        return []
+    return [f"{name}.{key} ({str(then.get(name, {}).get(key))[:12]} then, {str(value)[:12]} now)"
+            for name, part in now.items() for key, value in part.items() if then.get(name, {}).get(key) != value]
 
 
 class _Session:

@@ -8,6 +8,7 @@ duplicate keys, aliases (the "billion laughs" bomb) and tags such as !!binary or
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -17,17 +18,27 @@ import yaml
 from .errors import InputError, Problem
 
 MAX_BYTES = 1 << 20
+MAX_INTEGER = 2**64  # no option needs more, and every run log must be able to print it
+MAX_DEPTH = 40  # mappings and lists inside each other; a recipe needs about six
 
 _TAG = "tag:yaml.org,2002:"
 _SCALAR_TAGS = {_TAG + t for t in ("str", "int", "float", "bool", "null")}
 
 
 class _NoAliasLoader(yaml.SafeLoader):
+    depth = 0
+
     def compose_node(self, parent, index):  # noqa: ANN001 - PyYAML's signature
         if self.check_event(yaml.AliasEvent):
             mark = self.peek_event().start_mark
             raise _Located("YAML aliases (*name) are not allowed; write the value out", mark)
-        return super().compose_node(parent, index)
+        self.depth += 1
+        try:  # PyYAML composes recursively: a bound here, not Python's recursion limit
+            if self.depth > MAX_DEPTH:
+                raise _Located(f"nested more than {MAX_DEPTH} levels deep", self.peek_event().start_mark)
+            return super().compose_node(parent, index)
+        finally:
+            self.depth -= 1
 
 
 class _Located(Exception):
@@ -45,6 +56,20 @@ class Document:
     data: Any
     values: dict[tuple, tuple[int, int]] = field(default_factory=dict)
     keys: dict[tuple, tuple[int, int]] = field(default_factory=dict)
+    #: data paths set from elsewhere (a command-line option), with what set them
+    origins: dict[tuple, str] = field(default_factory=dict)
+
+    def override(self, path: tuple, value: Any, origin: str) -> None:
+        """Set data[a][b][c] = value for the path (a, b, c), making mappings on the way; problems
+        found there name `origin` (such as "--set optimiser.xi=0.05") instead of a line."""
+        data = self.data
+        for cut, part in enumerate(path[:-1], 1):
+            if not isinstance(data.get(part), dict):
+                data[part] = {}
+                self.origins.setdefault(path[:cut], origin)
+            data = data[part]
+        data[path[-1]] = value
+        self.origins[path] = origin
 
     def locate(self, loc: tuple, *, key: bool = False) -> tuple[tuple, int | None, int | None]:
         """Map a validator's location to (data path, line, column).
@@ -73,6 +98,9 @@ class Document:
 
     def problem(self, loc: tuple, message: str, *, key: bool = False) -> Problem:
         path, line, column = self.locate(loc, key=key)
+        for cut in range(len(path), 0, -1):
+            if path[:cut] in self.origins:
+                return Problem(self.origins[path[:cut]], message, dotted(path))
         return Problem(self.path, message, dotted(path), line, column)
 
 
@@ -87,38 +115,78 @@ def load_yaml(path: str | Path, what: str = "YAML file") -> Document:
     """Load one YAML document safely; raise InputError naming file and line on any problem."""
     name = str(path)
     p = Path(path)
-    if not p.exists():
+    if not _exists(p):
         raise InputError(Problem(name, f"no such file (expected a {what})"))
     if p.is_dir():
         raise InputError(Problem(name, f"is a directory, expected a {what}"))
-    with p.open("rb") as fh:
-        raw = fh.read(MAX_BYTES + 1)
+    try:
+        with p.open("rb") as fh:
+            raw = fh.read(MAX_BYTES + 1)
+    except OSError as exc:
+        raise InputError(Problem(name, f"cannot be read: {exc.strerror or exc}")) from None
     if len(raw) > MAX_BYTES:
         raise InputError(Problem(name, f"file is larger than {MAX_BYTES // 1024} KiB; a {what} is small"))
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise InputError(Problem(name, f"not UTF-8 text (byte {exc.start})")) from None
+    return load_text(text, name, what)
+
+
+def load_text(text: str, name: str, what: str = "YAML value") -> Document:
+    """Parse YAML text (a file's or a command-line value's) into a Document named `name`.
+
+    Every failure is the input's, so every exception becomes a located InputError: the
+    reader's, the parser's and anything else (a resource limit the checks here did not foresee).
+    """
     doc = Document(name, None)
-    loader = _NoAliasLoader(text)
+    loader = None
     try:
+        loader = _NoAliasLoader(text)  # its reader refuses characters YAML forbids, at once
         node = loader.get_single_node()
         if node is None:
             raise _Located(f"file is empty, expected a {what}", None)
         doc.data = _construct(loader, node, (), doc)
     except _Located as exc:
-        line, column = (exc.mark.line + 1, exc.mark.column + 1) if exc.mark else (None, None)
-        raise InputError(Problem(name, exc.message, line=line, column=column)) from None
+        raise InputError(_problem(name, exc.message, exc.mark)) from None
     except yaml.MarkedYAMLError as exc:
-        mark = exc.problem_mark or exc.context_mark
-        message = f"not valid YAML: {exc.problem or exc.context}"
-        line, column = (mark.line + 1, mark.column + 1) if mark else (None, None)
-        raise InputError(Problem(name, message, line=line, column=column)) from None
+        raise InputError(_problem(name, f"not valid YAML: {exc.problem or exc.context}",
+                                  exc.problem_mark or exc.context_mark)) from None
+    except yaml.reader.ReaderError as exc:
+        raise InputError(_problem(name, f"not valid YAML: character {_character(exc.character)} is not allowed",
+                                  _mark_at(text, exc.position))) from None
     except yaml.YAMLError as exc:
         raise InputError(Problem(name, f"not valid YAML: {exc}")) from None
+    except Exception as exc:  # noqa: BLE001 - see the docstring; --debug shows the cause
+        raise InputError(_problem(name, f"cannot be read ({type(exc).__name__}: {exc})",
+                                  loader.get_mark() if loader else None)) from exc
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()
     return doc
+
+
+def _problem(name: str, message: str, mark: yaml.Mark | None) -> Problem:
+    line, column = (mark.line + 1, mark.column + 1) if mark else (None, None)
+    return Problem(name, message, line=line, column=column)
+
+
+def _character(found: int | str) -> str:
+    code = found if isinstance(found, int) else ord(found)
+    return f"{chr(code)!r} (U+{code:04X})"
+
+
+def _mark_at(text: str, position: int) -> yaml.Mark:
+    before = text[:position]
+    line = before.count("\n")
+    return yaml.Mark("", position, line, position - (before.rfind("\n") + 1), None, None)
+
+
+def _exists(path: Path) -> bool:
+    try:
+        return path.exists()
+    except (OSError, ValueError):  # a name too long for the file system, or with a NUL in it
+        return False
 
 
 def _position(node: yaml.Node) -> tuple[int, int]:
@@ -153,4 +221,17 @@ def _scalar(loader: yaml.SafeLoader, node: yaml.ScalarNode) -> Any:
         return node.value  # dates stay text; nothing in gaitctl wants datetime objects
     if node.tag not in _SCALAR_TAGS:
         raise _Located(f"YAML tag {node.tag!r} is not allowed", node.start_mark)
-    return loader.construct_object(node)
+    try:
+        value = loader.construct_object(node)
+    except (ValueError, OverflowError) as exc:  # an integer past Python's conversion limit, say
+        raise _Located(f"cannot read {_short(node.value)} as a number: {exc}", node.start_mark) from None
+    if isinstance(value, int) and abs(value) >= MAX_INTEGER:  # hexadecimal escapes Python's digit limit
+        raise _Located(f"integer {_short(node.value)} is too large (at most {MAX_INTEGER:,} in magnitude)",
+                       node.start_mark)
+    if isinstance(value, float) and not math.isfinite(value):
+        raise _Located(f"numbers must be finite, but got {node.value}", node.start_mark)
+    return value
+
+
+def _short(text: str, limit: int = 40) -> str:
+    return repr(text) if len(text) <= limit else repr(text[:limit]) + f"... ({len(text)} characters)"

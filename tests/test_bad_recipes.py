@@ -86,6 +86,24 @@ CORPUS = [
     ("step-overflows", recipe(space="space:\n  dimensions:\n    x: {low: 0, high: 1e308, step: 1e-308}"),
      "too many values", 5),
     ("width-overflows", recipe(space="space:\n  dimensions:\n    x: {low: -1e308, high: 1e308}"), "width", 5),
+    ("nul-character", recipe(name="name: a\x00b"), "character '\\x00' (U+0000) is not allowed", 1),
+    ("bell-character", recipe() + "description: ring \x07\n", "character '\\x07' (U+0007) is not allowed", 8),
+    ("noncharacter", recipe(budget="budget: {trials: 3}  # \ufffe"), "character '\\ufffe' (U+FFFE) is not allowed", 7),
+    ("deep-lists", recipe() + "description: " + "[" * 3000 + "]" * 3000 + "\n", "nested more than 40 levels", 8),
+    ("deep-mappings", recipe() + "measure: " + "{a: " * 3000 + "1" + "}" * 3000 + "\n", "nested more than 40", 8),
+    ("enormous-integer", recipe() + "seed: " + "9" * 5000 + "\n", "as a number", 8),
+    ("integer-past-64-bits", recipe(robot='robot: {kind: function, target: "helpers:bump", arguments: {n: '
+                                          + "9" * 30 + '}}'), "is too large", 2),
+    ("enormous-hex-integer", recipe(budget="budget: {trials: 0x" + "f" * 5000 + "}"), "is too large", 7),
+    ("infinite-option", recipe(robot='robot: {kind: function, target: "helpers:bump", noise_std: .inf}'),
+     "numbers must be finite", 2),
+    ("nan-option", recipe() + "tracker: {kind: sim, noise_std: .nan}\n", "numbers must be finite", 8),
+    ("nan-in-arguments", recipe(robot='robot: {kind: function, target: "helpers:bump", arguments: {x: -.inf}}'),
+     "numbers must be finite", 2),
+    ("infinite-as-text", recipe() + "tracker: {kind: sim, noise_std: inf}\n", "must be a finite number", 8),
+    ("overflowing-text", recipe() + "tracker: {kind: sim, noise_std: 1e400}\n", "must be a finite number", 8),
+    ("field-of-another-dimension-kind", recipe(space="space:\n  dimensions:\n    g: {choices: [1, 2], low: 0}"),
+     "unknown field 'low'; allowed:", 5),
     ("output-unknown-field", recipe() + "output: 'results/{user}'\n", "output may use fields", 8),
     ("name-with-slash", recipe(name="name: a/b"), "should match pattern", 1),
 ]
@@ -151,3 +169,62 @@ def test_every_problem_is_reported_at_once_in_file_order(tmp_path):
     result = invoke(["validate", str(path)])
     lines = result.stderr.splitlines()
     assert [int(line.split(":")[2]) for line in lines] == [7, 8, 9]
+
+
+def test_did_you_mean_never_offers_the_word_typed(tmp_path):
+    path = tmp_path / "choices.yaml"
+    path.write_text(recipe(space="space:\n  dimensions:\n    g: {choices: [1, 2], low: 0}"))
+    result = invoke(["validate", str(path)])
+    assert result.exit_code == 2 and "unknown field 'low'" in result.stderr
+    assert "did you mean 'low'" not in result.stderr
+
+
+def test_a_target_module_that_fails_on_import_is_the_recipes_problem(tmp_path, monkeypatch):
+    (tmp_path / "broken_objective.py").write_text("import math\nSCALE = 1 / 0\ndef f(params):\n    return 0.0\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.chdir(tmp_path)
+    path = tmp_path / "broken.yaml"
+    path.write_text(recipe(robot='robot: {kind: function, target: "broken_objective:f"}'))
+    result = invoke(["run", str(path)])
+    assert result.exit_code == 2, result.stderr
+    assert f"{path}:2:" in result.stderr and "ZeroDivisionError" in result.stderr and "Traceback" not in result.stderr
+    assert not (tmp_path / "results").exists()
+
+
+@pytest.mark.parametrize("option, fragment", [
+    (["--set", "tracker.noise_std=.inf"], "--set tracker.noise_std=.inf: numbers must be finite"),
+    (["--set", "tracker.noise_std=.nan"], "--set tracker.noise_std=.nan: numbers must be finite"),
+    (["--set", "tracker.noise_std=inf"], "--set tracker.noise_std=inf: tracker.noise_std: must be a finite number"),
+    (["--set", "robot.noise_std=1e400"], "--set robot.noise_std=1e400: robot.noise_std: must be a finite number"),
+    (["--set", "tracker.noise_stdd=1"], "--set tracker.noise_stdd=1: tracker.noise_stdd: unknown field 'noise_stdd'; "
+                                        "did you mean 'noise_std'?"),
+    (["--set", "budget.trials=0"], "--set budget.trials=0: budget.trials: Input should be greater than or equal to 1"),
+    (["--set", "seeds=2"], "--set seeds=2: seeds: unknown field 'seeds'; did you mean 'seed'?"),
+    (["--set", "budget.trials=[1"], "--set budget.trials=[1: not valid YAML"),
+    (["--set", "budget..trials=1"], "--set budget..trials=1: expected dotted.path=value"),
+    (["--seed", "-1"], "--seed -1: seed: Input should be greater than or equal to 0"),
+])
+def test_option_errors_name_the_option_not_a_line_of_the_recipe(tmp_path, monkeypatch, option, fragment):
+    monkeypatch.chdir(tmp_path)
+    path = tmp_path / "good.yaml"
+    path.write_text(recipe() + "tracker: {kind: sim}\n")
+    result = invoke(["run", str(path), *option])
+    assert result.exit_code == 2, result.output + result.stderr
+    assert f"error: {fragment}" in result.stderr, result.stderr
+    assert str(path) not in result.stderr and "Traceback" not in result.stderr
+    assert not (tmp_path / "results").exists()
+
+
+@pytest.mark.parametrize("around, fragment", [
+    ("nosuch=1", "--around nosuch=1: optimiser.centre"),
+    ("x=inf", "--around x=inf: optimiser.centre.x: must be a finite number"),
+])
+def test_around_errors_name_the_option(tmp_path, monkeypatch, around, fragment):
+    monkeypatch.chdir(tmp_path)
+    path = tmp_path / "good.yaml"
+    path.write_text(recipe())
+    result = invoke(["explore-dimensions", str(path), "--around", around])
+    assert result.exit_code == 2, result.output + result.stderr
+    assert f"error: {fragment}" in result.stderr, result.stderr
+    assert str(path) not in result.stderr
+    assert not (tmp_path / "results").exists()

@@ -126,9 +126,9 @@ def plugin(monkeypatch):
     entries = [EntryPoint("centre", "helpers:CentreSearch.Impl", "gaitctl.optimisers"),
                EntryPoint("broken", "no_such_module:Thing", "gaitctl.optimisers")]
     monkeypatch.setattr(registry, "entry_points", lambda group: [e for e in entries if e.group == group])
-    registry._table.cache_clear()
+    registry._plugins.cache_clear()
     yield
-    registry._table.cache_clear()
+    registry._plugins.cache_clear()
 
 
 def test_entry_point_plugins_are_registered_lazily(plugin, tmp_path, write):
@@ -154,6 +154,16 @@ def test_import_csv_groups_repeats_and_feeds_report(tmp_path, basic_recipe):
     assert records[0]["imported"]["rows"] == 3 and len(records[0]["imported"]["sha256"]) == 64
     summary = json.loads(invoke("report", tmp_path / "imported", "--format", "json").stdout)["runs"][0]
     assert summary["best"]["params"] == {"x": 0.5, "y": 0.5}
+
+
+def test_import_csv_keeps_text_in_extra_columns(tmp_path, basic_recipe):
+    table = tmp_path / "past.csv"
+    table.write_text("x,y,score,note,temperature\n0.5,0.5,1.0,new battery,21\n0.25,0.1,0.3,,inf\n")
+    result = invoke("import", "csv", table, "--recipe", basic_recipe, "--output", tmp_path / "imported")
+    assert result.exit_code == 0, result.stderr
+    trials = [r for r in read_log(tmp_path / "imported" / LOG_NAME).records if r["type"] == "trial"]
+    assert [t["repeats"][0]["observations"] for t in trials] == [{"note": "new battery", "temperature": 21.0},
+                                                                  {"temperature": "inf"}]
 
 
 def test_import_csv_reports_every_bad_row_and_writes_nothing(tmp_path, basic_recipe):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 from typing import Annotated, Optional
 
@@ -29,10 +30,13 @@ def run(
     """Run a recipe: ask, run the robot, measure, tell, log; until the budget is spent."""
     from ..recipe import load_recipe, run_dir_for
 
-    overrides = dict(_assignment(text) for text in sets or [])
+    overrides, origins = {}, {}
+    for text in sets or []:
+        key, overrides[key] = _assignment(text)
+        origins[key] = f"--set {text}"
     if seed is not None:
-        overrides["seed"] = seed
-    experiment = load_recipe(recipe, overrides)
+        overrides["seed"], origins["seed"] = seed, f"--seed {seed}"
+    experiment = load_recipe(recipe, overrides, origins)
     if output is None and resume and any(f in experiment.recipe.output for f in ("{date}", "{time}")):
         raise InputError(f"{recipe}: output {experiment.recipe.output!r} names a new directory each time; "
                          "pass --output RUN_DIR to resume")
@@ -135,27 +139,32 @@ def explore_dimensions(
     base = load_recipe(recipe)
     centre = best_parameters([around.removeprefix("best-of:")]) if around.startswith("best-of:") else _assignments(around)
     doc = load_yaml(recipe, "recipe (YAML)")
-    doc.data.update(optimiser={"kind": "explore", "centre": centre, "points": points,
-                               "dimensions": dimensions.split(",") if dimensions else None},
-                    confirm={"repeats": 0}, measure={**doc.data.get("measure", {}), "repeats": repeats},
-                    budget={"trials": 1}, output=str(output or f"{run_dir_for(base.recipe)}-explore"))
-    probe = experiment_from(doc)  # checks the centre and the dimensions, with file and line
+    doc.data.update(optimiser={"kind": "explore"}, confirm={"repeats": 0}, budget={"trials": 1})
+    doc.override(("optimiser", "centre"), centre, f"--around {around}")
+    doc.override(("optimiser", "points"), points, f"--points {points}")
+    if dimensions:
+        doc.override(("optimiser", "dimensions"), dimensions.split(","), f"--dimensions {dimensions}")
+    doc.override(("measure", "repeats"), repeats, f"--repeats {repeats}")
+    doc.data["output"] = str(output or f"{run_dir_for(base.recipe)}-explore")
+    probe = experiment_from(doc)  # checks the centre and the dimensions, naming the option that set them
     doc.data["budget"] = {"trials": max(1, len(sweep_points(probe.space, probe.optimiser.config, probe.recipe.seed)))}
     experiment = experiment_from(doc)
     run_experiment(experiment, Path(experiment.recipe.output), resume=resume, force=False, quiet=quiet)
 
 
 def _assignment(text: str) -> tuple[str, object]:
-    """One --set: a dotted path and a value read as YAML (safely)."""
-    import yaml
+    """One --set: a dotted path and a value read as YAML, as safely as a recipe is."""
+    from ..yamlsource import load_text
 
     path, equals, value = text.partition("=")
-    if not equals or not path.strip():
-        raise InputError(f"--set {text!r}: expected dotted.path=value, e.g. optimiser.xi=0.05")
+    if not equals or not all(part.strip() for part in path.split(".")):
+        raise InputError(f"--set {text}: expected dotted.path=value, e.g. optimiser.xi=0.05")
+    if not value.strip():
+        return path.strip(), None
     try:
-        return path.strip(), yaml.safe_load(value)
-    except yaml.YAMLError as exc:
-        raise InputError(f"--set {text!r}: the value is not valid YAML ({exc})") from None
+        return path.strip(), load_text(value, f"--set {text}").data
+    except InputError as exc:  # the option names the place; a line and column of one value add nothing
+        raise InputError([replace(p, line=None, column=None) for p in exc.problems]) from None
 
 
 def _assignments(text: str) -> dict:

@@ -13,9 +13,12 @@ has them, are called when the runner applies the safe state and closes the robot
 from __future__ import annotations
 
 import functools
+import hashlib
+import importlib
 import inspect
 import math
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
@@ -48,9 +51,20 @@ class FunctionRobot(Robot):
             target = registry.load(config.target)
         except (ImportError, AttributeError) as exc:
             return [(("target",), f"cannot load {config.target!r}: {exc}")]
+        except Exception as exc:  # noqa: BLE001 - the module is the user's and may fail any way on import
+            return [(("target",), f"cannot load {config.target!r}: its module raised {type(exc).__name__}: {exc}")]
         if not callable(target):
             return [(("target",), f"{config.target!r} is not callable")]
         return []
+
+    @classmethod
+    def identity(cls, config: FunctionRobotConfig) -> dict[str, Any]:
+        """The hash of the file that defines the target: an edited objective is a new experiment."""
+        try:
+            source = inspect.getsourcefile(importlib.import_module(config.target.partition(":")[0]))
+            return {"target_source_sha256": hashlib.sha256(Path(source).read_bytes()).hexdigest()} if source else {}
+        except Exception:  # noqa: BLE001 - a target that cannot be loaded is reported by check()
+            return {}
 
     def connect(self) -> None:
         target = registry.load(self.config.target)

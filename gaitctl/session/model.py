@@ -88,7 +88,7 @@ def load_session(path: str | Path) -> Session:
     experiments = []
     for index, item in enumerate(spec.queue):
         try:
-            experiment = load_recipe(item.recipe, item.set)
+            experiment = load_recipe(item.recipe, item.set, _origins(doc, index, item.set))
         except InputError as exc:
             problems.append(doc.problem(("queue", index, "recipe"), f"{item.recipe} is not a valid recipe:"))
             problems.extend(exc.problems)
@@ -101,3 +101,12 @@ def load_session(path: str | Path) -> Session:
     if problems:
         raise InputError(problems)
     return Session(spec, doc.path, experiments)
+
+
+def _origins(doc, index: int, overrides: dict[str, Any]) -> dict[str, str]:
+    """Where each of a queue item's `set:` overrides is written, for problems they cause."""
+    origins = {}
+    for key in overrides:
+        _, line, column = doc.locate(("queue", index, "set", key), key=True)
+        origins[key] = f"{doc.path}:{line}:{column}"
+    return origins
