@@ -47,6 +47,10 @@ CASES = [
     ("python-tag", session(name="name: !!python/name:os.system"), "YAML tag", 1),
     ("other-rig", session(queue="queue:\n  - recipe: coil.yaml"), "runs on rig 'millirobot-coils-sim', but this session holds rig 'sim'", 4),
     ("name-slash", session(name="name: a/b"), "should match pattern", 1),
+    ("set-out-of-range", session(queue="queue:\n  - recipe: r.yaml\n    set: {budget.trials: 0}"),
+     "budget.trials: Input should be greater than or equal to 1", 5),
+    ("set-unknown-field", session(queue="queue:\n  - recipe: r.yaml\n    set:\n      optimiser.xii: 1"),
+     "optimiser.xii: unknown field 'xii'", 6),
 ]
 
 
