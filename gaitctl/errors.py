@@ -66,6 +66,19 @@ class RunStateError(GaitctlError):
     exit_code = EXIT_BAD_INPUT
 
 
+class DamagedLog(RunStateError):
+    """A run's log is damaged where valid records follow: cutting it would lose them, so
+    nothing is cut or written until `gaitctl repair` is asked to keep every valid record."""
+
+    def __init__(self, run_dir, damage):  # noqa: ANN001 - a Path and a runlog.Damage
+        self.run_dir, self.damage = run_dir, damage
+        super().__init__(
+            f"{run_dir}/log.jsonl is {damage}.\n"
+            "  This is not a torn tail, so nothing was cut, written or run.\n"
+            f"  See what a repair would keep:  gaitctl repair {run_dir} --dry-run\n"
+            f"  Keep every valid record (the damaged lines go to quarantine/), then resume:  gaitctl repair {run_dir}")
+
+
 class OptimiserError(GaitctlError):
     """An optimiser misbehaved, for example proposed parameters outside the space."""
 

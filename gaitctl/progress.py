@@ -46,10 +46,22 @@ def describe(record: dict[str, Any], progress: Progress, space: ParameterSpace |
     return None
 
 
-class PlainObserver(RunObserver):
+class QuietObserver(RunObserver):
+    """Nothing but warnings, on standard error (or on the stream given, such as a session's log)."""
+
+    def __init__(self, stream: TextIO | None = None):
+        self.warnings = stream or sys.stderr
+
+    def warn(self, message: str) -> None:
+        self.warnings.write(f"warning: {message}\n")
+        self.warnings.flush()
+
+
+class PlainObserver(QuietObserver):
     """One line per trial, no ANSI codes: for cron, pipes and log files."""
 
     def __init__(self, stream: TextIO | None = None):
+        super().__init__(stream)
         self.stream = stream or sys.stdout
         self.space: ParameterSpace | None = None
 
@@ -115,5 +127,5 @@ class RichObserver(PlainObserver):
 
 def observer_for(quiet: bool) -> RunObserver:
     if quiet:
-        return RunObserver()
+        return QuietObserver()
     return RichObserver() if sys.stdout.isatty() else PlainObserver()

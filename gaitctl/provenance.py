@@ -77,3 +77,25 @@ def header_fields(recipe: dict[str, Any], source: str, run_dir: Path, *, recipe_
         "run_dir": str(run_dir),
         **extra,
     }
+
+
+def recipe_changes(then: Any, now: Any, path: str = "") -> list[str]:
+    """The fields in which two resolved recipes differ, one readable line each
+    ("budget.trials: 250 -> 300"), in the recipes' own order."""
+    if isinstance(then, dict) and isinstance(now, dict):
+        changes = []
+        for key in [*then, *(k for k in now if k not in then)]:
+            where = f"{path}.{key}" if path else str(key)
+            if key not in now:
+                changes.append(f"{where}: {_shown(then[key])} -> (removed)")
+            elif key not in then:
+                changes.append(f"{where}: (absent) -> {_shown(now[key])}")
+            else:
+                changes += recipe_changes(then[key], now[key], where)
+        return changes
+    return [] if then == now else [f"{path}: {_shown(then)} -> {_shown(now)}"]
+
+
+def _shown(value: Any) -> str:
+    text = json.dumps(value, separators=(", ", ": "))
+    return text if len(text) <= 60 else text[:57] + "..."

@@ -4,7 +4,9 @@ Each line is one strict-JSON record with a sequence number `seq`, a wall-clock t
 a CRC32 of the rest of the record. A record is acknowledged once written, flushed and
 fsynced. Reading stops at the first line that is torn, unparsable, fails its CRC or breaks
 the sequence: everything before it is the exact prefix of acknowledged records. Opening a
-log for writing cuts such a tail off (after copying it to quarantine/) under the run lock.
+log for writing cuts a torn tail (no valid record after the bad bytes: a write the process
+did not finish) off, after copying it to quarantine/, under the run lock. Damage with valid
+records after it is refused: only `gaitctl repair` (logrepair.py) changes such a log.
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import BusyError, RunStateError
+from .errors import BusyError, DamagedLog, RunStateError
 
 LOG_NAME = "log.jsonl"
 LOCK_NAME = ".lock"
@@ -74,37 +76,90 @@ def decode_record(line: bytes) -> dict[str, Any]:
 
 
 @dataclass(frozen=True)
+class Damage:
+    """Where a log stops being readable, and whether valid records follow (then it is not a
+    torn tail, and cutting it would throw acknowledged records away)."""
+
+    offset: int  # byte at which the good prefix ends
+    record: int  # the seq the damaged record should have had
+    reason: str
+    valid_after: int  # CRC-valid complete lines after the bad bytes
+    next_seq: int | None  # the seq of the first of them
+
+    @property
+    def torn(self) -> bool:
+        return self.valid_after == 0
+
+    def __str__(self) -> str:
+        where = f"record {self.record} (byte {self.offset}"
+        where += f", after seq {self.record - 1})" if self.record else ", the header)"
+        if self.torn:
+            return f"torn at {where}: {self.reason}; no valid record follows"
+        follow = "1 valid record follows" if self.valid_after == 1 else f"{self.valid_after} valid records follow"
+        return f"damaged at {where}: {self.reason}; {follow}, the first with seq {self.next_seq}"
+
+
+@dataclass(frozen=True)
 class LogContents:
     records: list[dict[str, Any]]
     good_bytes: int
     tail: bytes
-    problem: str | None
+    damage: Damage | None
+
+    @property
+    def problem(self) -> str | None:
+        return str(self.damage) if self.damage else None
+
+
+def split_lines(data: bytes) -> list[tuple[int, bytes, bool]]:
+    """(byte offset, line without its newline, whether the newline was written) for each line."""
+    lines, position = [], 0
+    while position < len(data):
+        end = data.find(b"\n", position)
+        if end < 0:
+            lines.append((position, data[position:], False))
+            break
+        lines.append((position, data[position:end], True))
+        position = end + 1
+    return lines
+
+
+def try_decode(line: bytes, complete: bool) -> tuple[dict[str, Any] | None, str]:
+    """The record on a line, or None and why not (a line without its newline is torn)."""
+    if not complete:
+        return None, "the line was never finished"
+    try:
+        return decode_record(line), ""
+    except (ValueError, UnicodeDecodeError) as exc:
+        return None, str(exc)
 
 
 def read_log(path: Path) -> LogContents:
     """Parse a log without modifying it; safe on a log that another process is writing."""
     data = path.read_bytes() if path.exists() else b""
     records: list[dict[str, Any]] = []
-    position, problem = 0, None
-    while position < len(data):
-        end = data.find(b"\n", position)
-        if end < 0:
-            problem = f"torn record at byte {position}"
-            break
-        try:
-            record = decode_record(data[position:end])
-        except (ValueError, UnicodeDecodeError) as exc:
-            problem = f"damaged record at byte {position} ({exc})"
-            break
-        if record.get("seq") != len(records):
-            problem = f"record at byte {position} has seq {record.get('seq')}, expected {len(records)}"
-            break
+    lines = split_lines(data)
+    for index, (position, line, complete) in enumerate(lines):
+        record, reason = try_decode(line, complete)
+        if record is not None and record.get("seq") != len(records):
+            record, reason = None, f"seq {record.get('seq')} where {len(records)} was expected"
+        if record is None:
+            after = [r for r, _ in (try_decode(l, c) for _, l, c in lines[index + 1:]) if r is not None]
+            damage = Damage(position, len(records), reason, len(after), after[0].get("seq") if after else None)
+            return LogContents(records, position, data[position:], damage)
         records.append(record)
-        position = end + 1
-    return LogContents(records, position, data[position:], problem)
+    return LogContents(records, len(data), b"", None)
 
 
-def _fsync_dir(path: Path) -> None:
+def read_intact(run_dir: Path) -> LogContents:
+    """A run's log before it is continued: DamagedLog when the damage is more than a torn tail."""
+    contents = read_log(Path(run_dir) / LOG_NAME)
+    if contents.damage and not contents.damage.torn:
+        raise DamagedLog(run_dir, contents.damage)
+    return contents
+
+
+def fsync_dir(path: Path) -> None:
     fd = os.open(path, os.O_RDONLY)
     try:
         os.fsync(fd)
@@ -149,18 +204,19 @@ class RunLog:
 
     @classmethod
     def open(cls, run_dir: Path) -> RunLog:
-        """Lock `run_dir` and open its log, cutting any damaged tail into quarantine first.
+        """Lock `run_dir` and open its log, cutting a torn tail into quarantine first.
 
         A fresh directory gets an empty log. The records read are in `.records`; when a tail
         was cut, `.recovered` holds the fields of the `recovered` event the caller should log.
+        Raises DamagedLog, changing nothing, when valid records follow the damage.
         """
         run_dir = Path(run_dir)
         lock = RunLock(run_dir)
         try:
             path = run_dir / LOG_NAME
-            contents = read_log(path)
+            contents = read_intact(run_dir)
             if contents.tail:
-                saved = cls._quarantine(run_dir, contents)
+                saved = quarantine(run_dir, f"log-tail-at-{contents.good_bytes}", contents.tail)
                 with open(path, "r+b") as fh:
                     fh.truncate(contents.good_bytes)
                     os.fsync(fh.fileno())
@@ -169,20 +225,9 @@ class RunLog:
             lock.release()
             raise
         if contents.tail:
-            log.recovered = {"reason": contents.problem, "bytes": len(contents.tail),
-                             "quarantine": str(saved.relative_to(run_dir))}
+            log.recovered = {"reason": str(contents.damage), "offset": contents.good_bytes,
+                             "bytes": len(contents.tail), "quarantine": str(saved.relative_to(run_dir))}
         return log
-
-    @staticmethod
-    def _quarantine(run_dir: Path, contents: LogContents) -> Path:
-        folder = run_dir / QUARANTINE
-        folder.mkdir(exist_ok=True)
-        saved = folder / f"log-tail-at-{contents.good_bytes}-{time.strftime('%Y%m%dT%H%M%S')}.bin"
-        with open(saved, "wb") as fh:
-            fh.write(contents.tail)
-            os.fsync(fh.fileno())
-        _fsync_dir(folder)
-        return saved
 
     def append(self, type: str, *, durable: bool = True, **fields: Any) -> dict[str, Any]:
         """Write one record; with `durable` it is fsynced (acknowledged) before returning."""
@@ -193,7 +238,7 @@ class RunLog:
         if durable:
             os.fsync(self._fh.fileno())
             if record["seq"] == 0:
-                _fsync_dir(self.run_dir)
+                fsync_dir(self.run_dir)
         self.records.append(record)
         return record
 
@@ -203,6 +248,18 @@ class RunLog:
             os.fsync(self._fh.fileno())
             self._fh.close()
         self._lock.release()
+
+
+def quarantine(run_dir: Path, stem: str, data: bytes) -> Path:
+    """Keep `data` (bytes taken out of a log) durably under RUN_DIR/quarantine/."""
+    folder = run_dir / QUARANTINE
+    folder.mkdir(exist_ok=True)
+    saved = folder / f"{stem}-{time.strftime('%Y%m%dT%H%M%S')}.bin"
+    with open(saved, "wb") as fh:
+        fh.write(data)
+        os.fsync(fh.fileno())
+    fsync_dir(folder)
+    return saved
 
 
 def store_artifact(run_dir: Path, name: str, array: np.ndarray) -> dict[str, Any]:
@@ -220,7 +277,7 @@ def store_artifact(run_dir: Path, name: str, array: np.ndarray) -> dict[str, Any
             fh.write(data)
             os.fsync(fh.fileno())
         os.replace(temporary, path)
-        _fsync_dir(folder)
+        fsync_dir(folder)
     return {"name": name, "sha256": digest, "shape": list(np.shape(array)), "dtype": str(np.asarray(array).dtype)}
 
 

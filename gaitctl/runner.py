@@ -24,10 +24,10 @@ from .errors import (EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK, Aborted, GaitctlEr
                      InterventionRequired, OptimiserError, RobotFault, RobotLost, RunStateError)
 from .operator import Operator
 from .optimisers.base import Optimiser, ask_rng
-from .recipe import Experiment
+from .recipe import _UNHASHED, Experiment
 from .rig import Rig
 from .riglock import rig_lock
-from .runlog import LOG_NAME, RunLog, read_log, store_artifact
+from .runlog import LOG_NAME, RunLog, read_intact, read_log, store_artifact
 from .runstate import Pending, RunState, finished_trial
 from .signals import SignalGuard
 from .trial import Measurement, TrialContext, TrialStatus
@@ -46,6 +46,9 @@ class RunObserver:
 
     def stop_requested(self) -> None:
         """The first Ctrl-C arrived: the current trial will finish first."""
+
+    def warn(self, message: str) -> None:
+        """Something the operator must hear about even with --quiet (a recovered log)."""
 
     def interrupted_display(self) -> ContextManager[None]:
         """Held while the operator is asked something: a live display steps aside."""
@@ -119,7 +122,7 @@ def run_prerequisites(experiment: Experiment, observer: Callable[[], RunObserver
 
 def _run(experiment: Experiment, run_dir: Path, *, resume: bool, force: bool, observer: RunObserver | None,
          deadline: float | None, operator: Operator) -> RunResult:
-    before = RunState.from_records(read_log(run_dir / LOG_NAME).records)  # read-only: nothing written yet
+    before = RunState.from_records(read_intact(run_dir).records)  # read-only: nothing written yet
     if before.header is not None and not resume:
         raise RunStateError(f"{run_dir} already holds a run; continue it with --resume, "
                             "or choose another directory with --output")
@@ -127,6 +130,7 @@ def _run(experiment: Experiment, run_dir: Path, *, resume: bool, force: bool, ob
         return RunResult(run_dir, "completed", "the run was already complete", EXIT_OK, before.best)
     optimiser = experiment.build("optimiser", space=experiment.space, seed=experiment.recipe.seed)
     described = _plain({"kind": experiment.optimiser.kind, **optimiser.describe()})  # as the log will hold it
+    observer = observer or RunObserver()
     log = RunLog.open(run_dir)
     try:
         state = RunState.from_records(log.records)
@@ -134,21 +138,29 @@ def _run(experiment: Experiment, run_dir: Path, *, resume: bool, force: bool, ob
             if log.records:
                 raise RunStateError(f"{run_dir}/log.jsonl does not start with a header")
             log.append("header", **provenance.header(experiment, run_dir, optimiser=described))
-            if log.recovered:
-                log.append("event", event="recovered", **log.recovered)
+            _report_recovery(log, observer)
         else:
             if not resume:
                 raise RunStateError(f"{run_dir} already holds a run; continue it with --resume, "
                                     "or choose another directory with --output")
-            if log.recovered:
-                log.append("event", event="recovered", **log.recovered)
+            _report_recovery(log, observer)
             if _complete(state, experiment):  # finished by another process since the check above
                 return RunResult(run_dir, "completed", "the run was already complete", EXIT_OK, state.best)
-            _check_unchanged(experiment, described, state, log, force)
-            log.append("event", event="resume")
-        return _Session(experiment, optimiser, log, observer or RunObserver(), deadline, operator).execute()
+            forced = _check_unchanged(experiment, described, state, log.run_dir, force)
+            log.append("event", event="resume")  # first: the resumed segment's clock starts here
+            if forced:
+                log.append("event", event="force", **forced)
+        return _Session(experiment, optimiser, log, observer, deadline, operator).execute()
     finally:
         log.close()
+
+
+def _report_recovery(log: RunLog, observer: RunObserver) -> None:
+    """A torn tail cut off when the log was opened: logged, and said on the console."""
+    if log.recovered:
+        log.append("event", event="recovered", **log.recovered)
+        observer.warn(f"recovered {log.run_dir}/{LOG_NAME}: its last record was {log.recovered['reason']}; "
+                      f"{log.recovered['bytes']} bytes were cut off into {log.recovered['quarantine']}")
 
 
 def _complete(state: RunState, experiment: Experiment) -> bool:
@@ -156,25 +168,33 @@ def _complete(state: RunState, experiment: Experiment) -> bool:
             and state.recipe_hash == experiment.hash())
 
 
-def _check_unchanged(experiment: Experiment, described: dict[str, Any], state: RunState, log: RunLog,
-                     force: bool) -> None:
+def _hashed(recipe: dict[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in recipe.items() if k not in _UNHASHED}
+
+
+def _check_unchanged(experiment: Experiment, described: dict[str, Any], state: RunState, run_dir: Path,
+                     force: bool) -> dict[str, Any] | None:
     """The recipe, and the inputs its optimiser read (such as prior runs), must be those the
-    run began with, unless forced; a forced change is logged and becomes the run's own."""
+    run began with, unless forced; a forced change (the fields returned, to be logged as a
+    `force` event) becomes the run's own."""
     current = experiment.hash()
     changed = []
     if state.recipe_hash != current:
-        changed.append(f"the recipe (hash {state.recipe_hash[:12]} then, {current[:12]} now)")
-        changed.extend(_changed_components((state.forced or state.header).get("components"), experiment.components()))
+        then, now = _hashed(state.recipe), _hashed(experiment.resolved())
+        fields = [f"recipe {c}" for c in provenance.recipe_changes(then, now)]
+        fields += _changed_components((state.forced or state.header).get("components"), experiment.components())
+        changed += fields or [f"recipe hash {state.recipe_hash[:12]} -> {current[:12]}"]
     logged = (state.forced or state.header).get("optimiser")
     if logged is not None and logged != described:
-        changed.append("the optimiser's inputs (for example a prior run that has grown since)")
+        changed.append("the optimiser's inputs (for example a prior run that has grown since): "
+                       + "; ".join(provenance.recipe_changes(logged, described)))
     if not changed:
-        return
+        return None
     if not force:
-        raise RunStateError(f"{' and '.join(changed)} differ from those {log.run_dir} was started with; "
-                            "resume with --force to continue under the new ones (logged)")
-    log.append("event", event="force", reason="; ".join(changed), previous_hash=state.recipe_hash,
-               recipe_hash=current, recipe=experiment.resolved(), optimiser=described, components=experiment.components())
+        raise RunStateError(f"{run_dir} was started with other inputs than these; resume with --force to "
+                            "continue under the new ones (logged):\n" + "\n".join(f"  {c}" for c in changed))
+    return {"reason": "; ".join(changed), "previous_hash": state.recipe_hash, "recipe_hash": current,
+            "recipe": experiment.resolved(), "optimiser": described, "components": experiment.components()}
 
 
 def _changed_components(then: dict[str, Any] | None, now: dict[str, Any]) -> list[str]:

@@ -9,7 +9,7 @@ from typing import Any
 from .runlog import load_artifact
 from .trial import FinishedTrial, Measurement, TrialStatus
 
-SEGMENT_STARTS = ("header", "resume")
+OFF_CLOCK_EVENTS = ("recovered", "repaired", "damaged")  # written between segments, or for records lost
 
 
 @dataclass
@@ -36,13 +36,13 @@ class RunState:
     best: dict[str, Any] | None = None
     next_index: int = 0
     unresolved: set[int] = field(default_factory=set)  # trials whose last attempt failed
-    elapsed: float = 0.0  # seconds spent in all segments (a segment starts at the header or a resume)
+    elapsed: float = 0.0  # seconds spent in the segments (header or resume event to the last record before
+    # the next end or resume): time while no process ran the run is not counted
     trial_seconds: float = 0.0  # ask + run time of the completed trials
     completed_count: int = 0
 
     forced: dict[str, Any] | None = None  # the last `force` event: the recipe now in effect
-    _segment_start: float | None = None
-    _last_time: float | None = None
+    _last_time: float | None = None  # of the segment's latest record; None between segments
 
     @classmethod
     def from_records(cls, records: list[dict[str, Any]]) -> RunState:
@@ -52,12 +52,9 @@ class RunState:
         return state
 
     def add(self, record: dict[str, Any]) -> None:
-        kind, now = record["type"], record["t"]
-        if kind in SEGMENT_STARTS:
-            self._segment_start = now
-        elif self._segment_start is not None and self._last_time is not None:
-            self.elapsed += now - self._last_time
-        self._last_time = now
+        kind, event = record["type"], record.get("event")
+        if event not in OFF_CLOCK_EVENTS:
+            self._clock(record["t"], kind == "header" or event == "resume", kind == "end")
         if kind == "header":
             self.header = record
         elif kind == "trial_start":
@@ -69,8 +66,15 @@ class RunState:
             self.confirm = record
         elif kind == "end":
             self.last_end = record
-        elif kind == "event" and record["event"] == "force":
+        elif event == "force":
             self.forced = record
+        elif event == "repaired" and record["lost_seqs"]:
+            self.last_end = None  # records were lost after it was written: the run is open again
+
+    def _clock(self, now: float, starts: bool, ends: bool) -> None:
+        if not starts and self._last_time is not None:
+            self.elapsed += now - self._last_time
+        self._last_time = None if ends else now
 
     def _add_trial(self, record: dict[str, Any]) -> None:
         self.started.pop((record["trial"], record["attempt"]), None)

@@ -60,7 +60,7 @@ def test_report_warns_about_a_damaged_tail_and_reports_the_prefix(tmp_path, basi
     with open(tmp_path / "run" / LOG_NAME, "ab") as fh:
         fh.write(b'{"seq": 99, "torn')
     result = invoke("report", tmp_path / "run", "--format", "json")
-    assert result.exit_code == 0 and "damaged record" in result.stderr
+    assert result.exit_code == 0 and "log.jsonl torn at record" in result.stderr and "reported up to it" in result.stderr
     assert json.loads(result.stdout)["runs"][0]["trials"] == 12
 
 

@@ -96,8 +96,9 @@ def test_starting_over_an_existing_run_is_refused(tmp_path, basic_recipe):
 def test_changed_recipe_is_refused_unless_forced(tmp_path, write, basic_recipe):
     run(load_recipe(basic_recipe), tmp_path / "run")
     bigger = load_recipe(write(BASIC.replace("trials: 12", "trials: 15"), "bigger.yaml"))
-    with pytest.raises(RunStateError, match="the recipe .* --force"):
+    with pytest.raises(RunStateError, match="--force") as refused:
         run(bigger, tmp_path / "run", resume=True)
+    assert str(refused.value).splitlines()[1:] == ["  recipe budget.trials: 12 -> 15"]
     result = run(bigger, tmp_path / "run", resume=True, force=True)
     assert result.status == "completed" and len(trials(tmp_path / "run")) == 15
     forced = [r for r in records(tmp_path / "run", "event") if r["event"] == "force"]
@@ -191,6 +192,29 @@ def test_wall_clock_budget_stops_starting_trials(tmp_path, write):
     result = run(load_recipe(recipe), tmp_path / "run")
     assert result.status == "completed" and "wall-clock" in result.reason
     assert 3 <= len(trials(tmp_path / "run")) < 200
+
+
+def test_wall_clock_budget_sums_the_segments_not_the_time_between_a_stop_and_the_resume(tmp_path, write,
+                                                                                       monkeypatch):
+    import time
+    from types import SimpleNamespace
+
+    import gaitctl.runlog
+
+    recipe = write(BASIC.replace("helpers:bump", "helpers:slow_bump").replace("trials: 12", "trials: 100000")
+                   .replace("budget: {", "budget: {wall_clock: 1.5s, "))
+    experiment = load_recipe(recipe)
+    first = run(experiment, tmp_path / "run", deadline=time.time() + 0.4)
+    assert first.status == "stopped"
+    before = len(trials(tmp_path / "run"))
+    for later in (60, 120):  # each resume comes a minute after the stop (by the log's clock): breaks, not run time
+        monkeypatch.setattr(gaitctl.runlog, "time", SimpleNamespace(time=lambda: time.time() + later,
+                                                                    strftime=time.strftime))
+        result = run(experiment, tmp_path / "run", resume=True, deadline=time.time() + 0.4 if later == 60 else None)
+    assert result.status == "completed" and "wall-clock budget of 1.5 s" in result.reason
+    assert len(trials(tmp_path / "run")) > before
+    state = RunState.from_records(records(tmp_path / "run"))
+    assert 1.5 <= state.elapsed < 30
 
 
 def test_an_optimiser_leaving_the_space_fails_the_run_clearly(tmp_path, basic_recipe, monkeypatch):

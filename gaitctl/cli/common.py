@@ -64,6 +64,9 @@ Force = Annotated[bool, typer.Option("--force", help="Resume even though the rec
 
 
 
+RESUMABLE = ("paused", "interrupted", "aborted", "stopped")
+
+
 def run_experiment(experiment, run_dir: Path, *, resume: bool, force: bool, quiet: bool, rig_wait: float = 0.0) -> None:
     from ..operator import operator_for_terminal
     from ..progress import observer_for
@@ -71,8 +74,8 @@ def run_experiment(experiment, run_dir: Path, *, resume: bool, force: bool, quie
 
     result = run(experiment, run_dir, resume=resume, force=force, observer=observer_for(quiet), rig_wait=rig_wait,
                  operator=operator_for_terminal())
-    if result.status == "paused":
-        typer.echo(f"paused: {result.reason}\nresume with: gaitctl resume {run_dir}", err=True)
+    if result.status in RESUMABLE:  # said even with --quiet: the run is not finished
+        typer.echo(f"{result.status}: {result.reason}\nresume with: gaitctl resume {run_dir}", err=True)
     elif not quiet:
         typer.echo(f"{result.status}: {result.reason}\nreport with: gaitctl report {run_dir}")
     raise typer.Exit(result.exit_code)

@@ -38,7 +38,7 @@ def report(
     reports = [extract(d) for d in run_dirs]
     for r in reports:
         if r.damaged:
-            typer.echo(f"warning: {r.run}: log ends in a damaged record ({r.damaged}); reported up to it", err=True)
+            typer.echo(f"warning: {r.run}: {r.damaged}", err=True)
     runs = [read_run(d) for d in run_dirs]  # read once, for every paper and the explore plots
     papers = {module.__name__.rsplit(".", 1)[-1]: (module, module.extract(runs)) for module in (millirobot, quadratot)}
     papers = {name: pair for name, pair in papers.items() if pair[1] is not None}

@@ -57,16 +57,33 @@ def resume(
 ) -> None:
     """Continue an interrupted run with the recipe recorded in its log."""
     from ..recipe import experiment_from
-    from ..runlog import LOG_NAME, read_log
+    from ..runlog import LOG_NAME, read_intact
     from ..runstate import RunState
     from ..yamlsource import Document
 
     log_path = run_dir / LOG_NAME
-    state = RunState.from_records(read_log(log_path).records)
+    state = RunState.from_records(read_intact(run_dir).records)
     if state.header is None:
         raise InputError(f"{run_dir}: no run log with a valid header here; start it with gaitctl run RECIPE "
                          f"--output {run_dir} --resume")
     run_experiment(experiment_from(Document(str(log_path), state.recipe)), run_dir, resume=True, force=force, quiet=quiet)
+
+
+@app.command()
+@errors_to_exit_codes
+def repair(
+    run_dir: Annotated[Path, typer.Argument(help="Run directory whose log is damaged.")],
+    dry_run: Annotated[bool, typer.Option("--dry-run", help="Say what would be kept and taken out; change nothing.")] = False,
+) -> None:
+    """Keep every valid record of a damaged log; damaged lines go to quarantine/. Then resume."""
+    from ..logrepair import repair as repair_log
+
+    result = repair_log(run_dir, dry_run=dry_run)
+    typer.echo("\n".join(result.summary(run_dir)))
+    if result.needed:
+        typer.echo(f"dry run: nothing changed; repair with: gaitctl repair {run_dir}" if dry_run else
+                   f"repaired; the log as it was and the lines taken out are in {run_dir}/quarantine/\n"
+                   f"resume with: gaitctl resume {run_dir}")
 
 
 @app.command()

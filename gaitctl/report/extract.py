@@ -86,5 +86,15 @@ def extract(run_dir: str | Path) -> RunReport:
         trial_index=trial_index,
         scores=scores,
         best_so_far=best_so_far,
-        damaged=contents.problem,
+        damaged=_damage_note(contents.damage, run_dir),
     )
+
+
+def _damage_note(damage, run_dir: Path) -> str | None:  # noqa: ANN001 - a runlog.Damage or None
+    """What a report must say about a log it could read only up to a damaged record."""
+    if damage is None:
+        return None
+    if damage.torn:
+        return f"log.jsonl {damage}; reported up to it (resuming cuts the torn record off)"
+    return (f"log.jsonl {damage}; only the records before it are reported "
+            f"(`gaitctl repair {run_dir}` keeps the valid records after it)")
