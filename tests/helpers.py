@@ -131,9 +131,16 @@ def sleepy(params):
     return bump(params)
 
 
-def kill_repeatedly(command, env, kills, low, high, seed):
-    """Start `command` and SIGKILL it after a random delay in [low, high] s, `kills` times
-    (fewer if it finishes first); returns how many times it was killed."""
+def log_bytes(folder):
+    """A measure of a run's (or a queue's) progress: the bytes of every log.jsonl under `folder`."""
+    return sum(p.stat().st_size for p in Path(folder).rglob("log.jsonl"))
+
+
+def kill_repeatedly(command, env, kills, folder, seed, most=4000):
+    """Start `command` and SIGKILL it once its logs under `folder` have grown by a random
+    1..`most` bytes, `kills` times (fewer if it finishes first); returns how many times it was
+    killed. Kills are timed by what the process wrote, not by the clock, so a loaded machine
+    (a slow start-up) moves them no nearer the start."""
     import random
     import signal
     import subprocess
@@ -141,10 +148,11 @@ def kill_repeatedly(command, env, kills, low, high, seed):
     chooser = random.Random(seed)
     done = 0
     while done < kills:
+        target = log_bytes(folder) + chooser.randint(1, most)
         process = subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-        try:
-            process.wait(timeout=chooser.uniform(low, high))
-        except subprocess.TimeoutExpired:
+        while process.poll() is None and log_bytes(folder) < target:
+            time.sleep(0.001)
+        if process.poll() is None:
             process.send_signal(signal.SIGKILL)
             process.wait()
             done += 1

@@ -61,8 +61,8 @@ def test_sigkill_at_random_moments_loses_and_duplicates_nothing(tmp_path, write)
     want = [(r["trial"], r["params"], r["score"]) for r in completed(tmp_path / "reference")]
     run_dir = tmp_path / "killed"
     command = gaitctl("run", str(recipe), "--output", str(run_dir), "--resume", "--quiet")
-    kills = kill_repeatedly(command, env(), 32, 0.2, 0.6, seed=2026)
-    assert kills >= 30, "the run finished before 30 kills; make it longer"
+    kills = kill_repeatedly(command, env(), 20, run_dir, seed=2026)
+    assert kills == 20, "the run finished before 20 kills; make it longer"
     final = subprocess.run(gaitctl("run", str(recipe), "--output", str(run_dir), "--resume", "--quiet"),
                            env=env(), capture_output=True, text=True, timeout=60)
     assert final.returncode == 0, final.stderr
@@ -87,6 +87,7 @@ def test_first_ctrl_c_finishes_the_trial_and_exits_130_then_resume_completes(tmp
     out, err = process.communicate(timeout=30)
     assert process.returncode == 130, err
     assert "stopping after the current trial" in out
+    assert err.splitlines()[-1] == f"resume with: gaitctl resume {run_dir}"
     records = read_log(run_dir / LOG_NAME).records
     assert records[-1]["type"] == "end" and records[-1]["status"] == "interrupted"
     trials = [r for r in records if r["type"] == "trial"]
@@ -114,8 +115,9 @@ def test_abort_records_the_trial_applies_safe_state_and_exits_nonzero(tmp_path, 
         process.send_signal(signal.SIGINT)
         time.sleep(0.005)
         process.send_signal(signal.SIGINT)
-    process.communicate(timeout=30)
+    _, err = process.communicate(timeout=30)
     assert process.returncode == code
+    assert f"resume with: gaitctl resume {run_dir}" in err
     records = read_log(run_dir / LOG_NAME).records
     assert records[-1]["type"] == "end" and records[-1]["status"] in ("aborted", "interrupted")
     starts = {(r["trial"], r["attempt"]) for r in records if r["type"] == "trial_start"}

@@ -233,8 +233,8 @@ def test_sigkill_at_random_moments_loses_nothing_across_the_queue(workdir):
         run(load_recipe(f"{name}.yaml", {"seed": seed}), out)
         reference[f"runs/{name}/seed-{seed}"] = [(r["trial"], r["params"], r["score"]) for r in completed(out)]
     command = [sys.executable, "-m", "gaitctl", "session", "run", str(path), "-q"]
-    kills = kill_repeatedly(command, env(), 22, 0.3, 0.8, seed=7)
-    assert kills >= 20
+    kills = kill_repeatedly(command, env(), 14, workdir / "runs", seed=7)
+    assert kills == 14
     final = subprocess.run([sys.executable, "-m", "gaitctl", "session", "run", str(path), "-q"], env=env(),
                            capture_output=True, text=True, timeout=120)
     assert final.returncode == 0, final.stderr
