@@ -225,9 +225,11 @@ class _Session:
 
     # -- bookkeeping -----------------------------------------------------------------------
     def append(self, type: str, *, durable: bool = True, **fields: Any) -> dict[str, Any]:
+        # The state is updated inside the critical section: a SIGTERM held during the write is
+        # raised only once the log and the state (and so the end record) agree on the record.
         with self.guard.critical():
             record = self.log.append(type, durable=durable, **fields)
-        self.state.add(record)
+            self.state.add(record)
         self.observer.record(record, self.progress())
         return record
 
@@ -257,6 +259,7 @@ class _Session:
                         else:
                             self._confirm(rig)
             except Aborted as exc:
+                self._close_open_attempts("aborted", str(exc))  # wherever the signal landed
                 return self._end("aborted", str(exc), exc.exit_code)
             except InterventionRequired as exc:
                 self.append("event", event="pause", reason=str(exc))
@@ -274,9 +277,13 @@ class _Session:
         return RunResult(self.log.run_dir, status, reason, code, best)
 
     def _close_crashed_attempts(self) -> None:
+        self._close_open_attempts("crash", "the process ended during this trial")
+
+    def _close_open_attempts(self, cause: str, reason: str) -> None:
+        """Record as failed every attempt whose start is logged and whose end is not."""
         for start in self.state.open_starts:
             self.append("trial", trial=start["trial"], attempt=start["attempt"], status=TrialStatus.FAILED.value,
-                        cause="crash", reason="the process ended during this trial", params=start["params"],
+                        cause=cause, reason=reason, params=start["params"],
                         ask_seconds=start.get("ask_seconds", 0.0), repeats=[])
 
     def _loop(self, rig: Rig) -> tuple[str, str]:
@@ -324,10 +331,10 @@ class _Session:
     def _attempt(self, rig: Rig, pending: Pending) -> None:
         common = {"trial": pending.trial, "attempt": pending.attempt, "params": pending.params,
                   "ask_seconds": round(pending.ask_seconds, 6)}
-        self.append("trial_start", durable=False, **common)
         start = time.perf_counter()
         measurements: list[Measurement] = []
         try:
+            self.append("trial_start", durable=False, **common)
             # Keyed by faults, not attempts: a trial re-run after a crash measures what the
             # uninterrupted run measured (in simulation), so resumed runs stay identical.
             self._measure(rig, pending.params, measurements, (_ROBOT_STREAM, pending.trial, pending.faults),
@@ -344,6 +351,8 @@ class _Session:
             return
         except BaseException as exc:
             rig.safe_state()
+            if (pending.trial, pending.attempt) not in self.state.started:
+                raise  # the signal came before the start was written: there is no attempt to close
             cause = {Aborted: "aborted", InterventionRequired: "paused"}.get(type(exc), "error")
             self.append("trial", **common, status=TrialStatus.FAILED.value, cause=cause,
                         reason=f"{type(exc).__name__}: {exc}" if cause == "error" else str(exc),
