@@ -32,7 +32,9 @@ from .runstate import Pending, RunState, finished_trial
 from .signals import SignalGuard
 from .trial import Measurement, TrialContext, TrialStatus
 
-_ROBOT_STREAM, _TRACKER_STREAM, _CONFIRM_STREAM = 1, 2, 3
+# (robot, tracker) noise streams: a confirmation's repeats draw from streams of their own,
+# not from the trials' (their keys, a repeat number and faults, would otherwise be trials').
+_TRIAL_STREAMS, _CONFIRM_STREAMS = (1, 2), (3, 4)
 
 
 class RunObserver:
@@ -337,7 +339,7 @@ class _Session:
             self.append("trial_start", durable=False, **common)
             # Keyed by faults, not attempts: a trial re-run after a crash measures what the
             # uninterrupted run measured (in simulation), so resumed runs stay identical.
-            self._measure(rig, pending.params, measurements, (_ROBOT_STREAM, pending.trial, pending.faults),
+            self._measure(rig, pending.params, measurements, _TRIAL_STREAMS, (pending.trial, pending.faults),
                           trial=pending.trial, attempt=pending.attempt)
         except RobotFault as fault:
             rig.safe_state()
@@ -364,13 +366,12 @@ class _Session:
                              repeats=self._repeats(measurements), run_seconds=_since(start))
         self.optimiser.tell(finished_trial(record, self.log.run_dir))
 
-    def _measure(self, rig: Rig, params: dict[str, Any], out: list[Measurement], key: tuple[int, ...],
-                 *, trial: int, attempt: int, repeats: int | None = None) -> None:
+    def _measure(self, rig: Rig, params: dict[str, Any], out: list[Measurement], streams: tuple[int, int],
+                 key: tuple[int, ...], *, trial: int, attempt: int, repeats: int | None = None) -> None:
         repeats = repeats or self.recipe.measure.repeats
         for r in range(repeats):
             context = TrialContext(trial, attempt, r, repeats, params)
-            robot_rng = repeat_rng(self.recipe.seed, key[0], *key[1:], r)
-            tracker_rng = repeat_rng(self.recipe.seed, _TRACKER_STREAM, *key[1:], r)
+            robot_rng, tracker_rng = (repeat_rng(self.recipe.seed, stream, *key, r) for stream in streams)
             while True:
                 try:
                     measurement, events = rig.repeat(params, context, robot_rng, tracker_rng)
@@ -380,8 +381,7 @@ class _Session:
                     if measurement is not None:
                         break
                     # retried: the same repeat again, with the same random streams
-                    robot_rng = repeat_rng(self.recipe.seed, key[0], *key[1:], r)
-                    tracker_rng = repeat_rng(self.recipe.seed, _TRACKER_STREAM, *key[1:], r)
+                    robot_rng, tracker_rng = (repeat_rng(self.recipe.seed, stream, *key, r) for stream in streams)
             for event in events:
                 self.append("event", durable=False, trial=trial, **event)
             if not math.isfinite(measurement.score):
@@ -418,7 +418,7 @@ class _Session:
         reasons = []
         while len(measurements) < wanted:
             try:
-                self._measure(rig, best["params"], measurements, (_CONFIRM_STREAM, len(measurements), faults),
+                self._measure(rig, best["params"], measurements, _CONFIRM_STREAMS, (len(measurements), faults),
                               trial=best["trial"], attempt=0, repeats=1)
             except RobotFault as fault:
                 rig.safe_state()

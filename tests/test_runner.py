@@ -186,6 +186,20 @@ def test_model_based_shape_stores_recordings_as_checked_artifacts(tmp_path, writ
     assert trace.shape == (200,) and float(-np.var(trace)) == pytest.approx(done[2]["score"])
 
 
+def test_confirmation_repeats_draw_tracker_noise_of_their_own_not_the_first_trials(tmp_path, write):
+    recipe = write(BASIC + "tracker: {kind: sim, noise_std: 0.02}\nconfirm: {repeats: 5}\n")
+    run(load_recipe(recipe), tmp_path / "run")
+
+    def noise(repeat):  # to 1e-9: (truth + noise) - truth is the noise only to rounding
+        return round(repeat["score"] - repeat["observations"]["truth"], 9)
+
+    (confirm,) = records(tmp_path / "run", "confirm")
+    confirm_noise = [noise(r) for r in confirm["repeats"]]
+    trial_noise = [noise(t["repeats"][0]) for t in trials(tmp_path / "run")]
+    assert len(set(confirm_noise)) == 5 and all(n != 0 for n in confirm_noise)
+    assert not set(confirm_noise) & set(trial_noise)
+
+
 def test_wall_clock_budget_stops_starting_trials(tmp_path, write):
     recipe = write(BASIC.replace("helpers:bump", "helpers:slow_bump").replace("trials: 12", "trials: 100000")
                    .replace("budget: {", "budget: {wall_clock: 0.15s, "))
