@@ -49,6 +49,9 @@ class Optimiser(Component, ABC):
         self.config = config if config is not None else self.Config()
         self.seed = seed
         self.history: list[FinishedTrial] = []
+        # kept as trials are told, so that no ask or stopping rule scans the history
+        self._completed: list[FinishedTrial] = []
+        self._best: FinishedTrial | None = None
 
     @abstractmethod
     def ask(self, rng: np.random.Generator) -> dict[str, Any]:
@@ -56,6 +59,10 @@ class Optimiser(Component, ABC):
 
     def tell(self, trial: FinishedTrial) -> None:
         self.history.append(trial)
+        if trial.score is not None:
+            self._completed.append(trial)
+            if self._best is None or (trial.score, -trial.index) > (self._best.score, -self._best.index):
+                self._best = trial
 
     def describe(self) -> dict[str, Any]:
         """What the run's header should record of this optimiser (resolved hyperparameters,
@@ -68,4 +75,10 @@ class Optimiser(Component, ABC):
 
     @property
     def completed(self) -> list[FinishedTrial]:
-        return [t for t in self.history if t.score is not None]
+        """The trials told with a score, in the order told (the optimiser's own list: read only)."""
+        return self._completed
+
+    @property
+    def best_trial(self) -> FinishedTrial | None:
+        """The completed trial with the highest score (the earliest of equals), or None."""
+        return self._best

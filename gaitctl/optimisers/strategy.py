@@ -10,6 +10,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from ..space import ParameterSpace, Value
+from ..trial import FinishedTrial
 from .base import Optimiser
 from .explore import middle
 
@@ -43,6 +44,13 @@ class Strategy(Optimiser):
     def __init__(self, config: BaseModel | None = None, *, space: ParameterSpace, seed: int = 0):
         super().__init__(config, space=space, seed=seed)
         self.start = {**middle(space, seed), **(self.config.start or {})}
+        self._top: float | None = None  # the highest score told, and where it first came among
+        self._top_at = -1  # the completed trials (for the stopping rule)
+
+    def tell(self, trial: FinishedTrial) -> None:
+        super().tell(trial)
+        if trial.score is not None and (self._top is None or trial.score > self._top):
+            self._top, self._top_at = trial.score, len(self.completed) - 1
 
     def ask(self, rng: np.random.Generator) -> dict[str, Any]:
         if not self.history:
@@ -55,10 +63,8 @@ class Strategy(Optimiser):
 
     # -- helpers ---------------------------------------------------------------------------
     def best(self) -> dict[str, Any]:
-        completed = self.completed
-        if not completed:
-            return dict(self.start)
-        return dict(max(completed, key=lambda t: (t.score, -t.index)).params)
+        best = self.best_trial
+        return dict(best.params if best is not None else self.start)
 
     def feasible(self, u: np.ndarray) -> dict[str, Any] | None:
         params = self.space.decode(u)
@@ -75,11 +81,10 @@ class Strategy(Optimiser):
         return self.space.sample(rng)
 
     def stop_reason(self) -> str | None:
-        patience = self.config.patience
-        scores = [t.score for t in self.completed]
-        if patience is None or len(scores) < self.config.min_trials:
+        patience, seen = self.config.patience, len(self.completed)
+        if patience is None or seen < self.config.min_trials:
             return None
-        since = len(scores) - 1 - int(np.argmax(scores))
-        if since > patience * len(scores):
-            return f"no improvement in the last {since} of {len(scores)} trials"
+        since = seen - 1 - self._top_at
+        if since > patience * seen:
+            return f"no improvement in the last {since} of {seen} trials"
         return None
