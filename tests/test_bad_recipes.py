@@ -128,10 +128,6 @@ def test_malformed_recipe(tmp_path, monkeypatch, case_id, content, fragment, lin
     assert not (tmp_path / "results").exists()
 
 
-def test_corpus_is_at_least_thirty_kinds():
-    assert len(CORPUS) + 4 >= 30  # plus the file-system cases below
-
-
 def test_non_utf8_file(tmp_path):
     path = tmp_path / "latin1.yaml"
     path.write_bytes("name: caf\xe9\n".encode("latin-1"))

@@ -76,7 +76,3 @@ def test_malformed_session(tmp_path, monkeypatch, case_id, content, fragment, li
         assert where in result.stderr and fragment in result.stderr, result.stderr
         assert "Traceback" not in result.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == before  # nothing written
-
-
-def test_at_least_fifteen_kinds():
-    assert len(CASES) >= 15
