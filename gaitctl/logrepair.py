@@ -21,6 +21,7 @@ from typing import Any
 from .errors import RunStateError
 from .runlog import LOG_NAME, QUARANTINE, RunLock, encode_record, fsync_dir, quarantine, split_lines, try_decode
 
+
 @dataclass
 class Repair:
     """What a repair keeps and takes out; `lines` is the repaired log, line by line."""
@@ -32,7 +33,7 @@ class Repair:
 
     @property
     def needed(self) -> bool:
-        return bool(self.removed)
+        return bool(self.removed or self.lost)
 
     def summary(self, run_dir: Path) -> list[str]:
         if not self.needed:

@@ -83,7 +83,7 @@ class Damage:
     offset: int  # byte at which the good prefix ends
     record: int  # the seq the damaged record should have had
     reason: str
-    valid_after: int  # CRC-valid complete lines after the bad bytes
+    valid_after: int  # CRC-valid complete lines from the offset on (a record out of sequence is one)
     next_seq: int | None  # the seq of the first of them
 
     @property
@@ -95,8 +95,8 @@ class Damage:
         where += f", after seq {self.record - 1})" if self.record else ", the header)"
         if self.torn:
             return f"torn at {where}: {self.reason}; no valid record follows"
-        follow = "1 valid record follows" if self.valid_after == 1 else f"{self.valid_after} valid records follow"
-        return f"damaged at {where}: {self.reason}; {follow}, the first with seq {self.next_seq}"
+        valid = "1 valid record" if self.valid_after == 1 else f"{self.valid_after} valid records"
+        return f"damaged at {where}: {self.reason}; {valid} from there on, the first with seq {self.next_seq}"
 
 
 @dataclass(frozen=True)
@@ -144,7 +144,7 @@ def read_log(path: Path) -> LogContents:
         if record is not None and record.get("seq") != len(records):
             record, reason = None, f"seq {record.get('seq')} where {len(records)} was expected"
         if record is None:
-            after = [r for r, _ in (try_decode(l, c) for _, l, c in lines[index + 1:]) if r is not None]
+            after = [r for r, _ in (try_decode(l, c) for _, l, c in lines[index:]) if r is not None]
             damage = Damage(position, len(records), reason, len(after), after[0].get("seq") if after else None)
             return LogContents(records, position, data[position:], damage)
         records.append(record)

@@ -118,3 +118,16 @@ def test_a_torn_tail_is_cut_and_the_recovery_is_said_on_the_console(tmp_path, wr
     assert "warning: recovered" in result.stderr and "quarantine/log-tail-at-" in result.stderr
     events = [r for r in read_log(path).records if r["type"] == "event" and r["event"] == "recovered"]
     assert len(events) == 1 and events[0]["bytes"] == len(data) - 20 - events[0]["offset"]
+
+
+def test_a_valid_last_record_after_a_lost_one_is_not_a_torn_tail(tmp_path, write):
+    recipe, run_dir = completed_run(tmp_path, write, trials=3)
+    path = run_dir / LOG_NAME
+    lines = path.read_bytes().splitlines(keepends=True)
+    path.write_bytes(b"".join(lines[:-2] + lines[-1:]))  # the last trial record lost, the end kept
+    result = invoke("run", recipe, "--output", run_dir, "--resume")
+    assert result.exit_code == 2 and f"seq {len(lines) - 1} where {len(lines) - 2} was expected" in result.stderr
+    assert path.read_bytes() == b"".join(lines[:-2] + lines[-1:])
+    assert invoke("repair", run_dir).exit_code == 0
+    records = read_log(path).records
+    assert records[-3]["event"] == "damaged" and records[-2]["type"] == "end" and records[-1]["lost_seqs"] == [len(lines) - 2]

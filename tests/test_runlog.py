@@ -83,7 +83,7 @@ def test_out_of_sequence_record_ends_the_good_prefix(tmp_path):
     (contents_path / LOG_NAME).write_bytes(lines[0] + lines[1] + lines[1] + lines[2])
     contents = read_log(contents_path / LOG_NAME)
     assert len(contents.records) == 2 and "seq 1 where 2 was expected" in contents.problem
-    assert not contents.damage.torn and contents.damage.next_seq == 2
+    assert not contents.damage.torn and (contents.damage.valid_after, contents.damage.next_seq) == (2, 1)
 
 
 def test_second_writer_on_the_same_directory_is_refused_at_once(tmp_path):
