@@ -193,8 +193,9 @@ def _check_unchanged(experiment: Experiment, described: dict[str, Any], state: R
     if not changed:
         return None
     if not force:
-        raise RunStateError(f"{run_dir} was started with other inputs than these; resume with --force to "
-                            "continue under the new ones (logged):\n" + "\n".join(f"  {c}" for c in changed))
+        raise RunStateError(f"{run_dir} was started with other inputs than these:\n"
+                            + "".join(f"  {c}\n" for c in changed)
+                            + "resume with --force to continue under the new ones (logged)")
     return {"reason": "; ".join(changed), "previous_hash": state.recipe_hash, "recipe_hash": current,
             "recipe": experiment.resolved(), "optimiser": described, "components": experiment.components()}
 

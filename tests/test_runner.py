@@ -98,7 +98,7 @@ def test_changed_recipe_is_refused_unless_forced(tmp_path, write, basic_recipe):
     bigger = load_recipe(write(BASIC.replace("trials: 12", "trials: 15"), "bigger.yaml"))
     with pytest.raises(RunStateError, match="--force") as refused:
         run(bigger, tmp_path / "run", resume=True)
-    assert str(refused.value).splitlines()[1:] == ["  recipe budget.trials: 12 -> 15"]
+    assert str(refused.value).splitlines()[1:-1] == ["  recipe budget.trials: 12 -> 15"]
     result = run(bigger, tmp_path / "run", resume=True, force=True)
     assert result.status == "completed" and len(trials(tmp_path / "run")) == 15
     forced = [r for r in records(tmp_path / "run", "event") if r["event"] == "force"]
