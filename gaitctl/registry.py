@@ -35,11 +35,14 @@ _BUILTIN: dict[str, dict[str, str]] = {
         "linear_regression": "gaitctl.optimisers.regression:LinearRegressionSearch",
         "svr": "gaitctl.optimisers.regression:SVRSearch",
         "hyperneat": "gaitctl.optimisers.hyperneat:HyperNEAT",
+        "actor_critic": "gaitctl.optimisers.actor_critic:ActorCritic",
+        "biped_feedback": "gaitctl.optimisers.biped_feedback:BipedFeedback",
     },
     "robots": {
         "function": "gaitctl.robots.function:FunctionRobot",
         "millirobot": "gaitctl.robots.millirobot:Millirobot",
         "quadratot": "gaitctl.robots.quadratot:Quadratot",
+        "biped": "gaitctl.robots.biped:Biped",
     },
     "trackers": {
         "sim": "gaitctl.trackers.sim:SimTracker",

@@ -250,7 +250,9 @@ class _Session:
             try:
                 self._close_crashed_attempts()
                 for record in self.state.final.values():
-                    self.optimiser.tell(finished_trial(record, self.log.run_dir))
+                    trial = finished_trial(record, self.log.run_dir)
+                    self.optimiser.tell(trial)
+                    robot.replay(trial)
                 self.observer.started(self.log.run_dir, self.experiment, self.state)
                 with Rig(robot, tracker) as rig:
                     status, reason = self._loop(rig)

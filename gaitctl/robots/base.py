@@ -12,7 +12,7 @@ from ..errors import InputError
 from ..profiles import load_profile
 from ..registry import Component
 from ..space import ParameterSpace
-from ..trial import Execution
+from ..trial import Execution, FinishedTrial
 
 
 class Robot(Component, ABC):
@@ -21,6 +21,7 @@ class Robot(Component, ABC):
     The runner drives every robot in the same order::
 
         robot = Cls(Cls.Config(**options), space=space, seed=seed)   # no I/O yet
+        robot.replay(trial)                    # on resume, each logged final trial in order
         robot.connect()                        # open links, home; may raise
         execution = robot.execute(params, rng) # once per repeat; RobotFault fails the attempt
         robot.safe_state()                     # after a failed attempt and on every exit path
@@ -55,6 +56,11 @@ class Robot(Component, ABC):
         """Path of the hardware profile of the rig this robot occupies (locked while it runs):
         the `profile` option of robots that have one."""
         return getattr(config, "profile", None)
+
+    def replay(self, trial: FinishedTrial) -> None:
+        """A final trial of this run from its log, before a resumed run goes on: a simulator
+        whose state persists between trials (an online walker) restores it from the last
+        trial's observations, so the run continues as if it had never stopped."""
 
     def connect(self) -> None:
         """Open links and bring the robot to its starting pose."""

@@ -1,0 +1,78 @@
+"""Non-overlapping tile coding: the ankle policy over (roll, roll velocity) and the value
+estimate over roll velocity. A state outside a tiling's range activates no tile."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+
+@dataclass(frozen=True)
+class Axis:
+    low: float
+    high: float
+    tiles: int
+
+    def index(self, x: float) -> int:
+        """The tile holding x, or -1 outside [low, high]."""
+        if not self.low <= x <= self.high:
+            return -1
+        return min(int((x - self.low) / (self.high - self.low) * self.tiles), self.tiles - 1)
+
+    def centres(self) -> list[float]:
+        width = (self.high - self.low) / self.tiles
+        return [self.low + (i + 0.5) * width for i in range(self.tiles)]
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"low": self.low, "high": self.high, "tiles": self.tiles}
+
+
+@dataclass(frozen=True)
+class TilePolicy:
+    """u = sum_i w_i phi_i(roll, roll velocity): tile (i, j) is roll tile i, velocity tile j,
+    weight index i * velocity.tiles + j."""
+
+    roll: Axis
+    velocity: Axis
+    weights: Sequence[float]
+
+    @property
+    def size(self) -> int:
+        return self.roll.tiles * self.velocity.tiles
+
+    def tile(self, roll: float, velocity: float) -> int:
+        i, j = self.roll.index(roll), self.velocity.index(velocity)
+        return -1 if i < 0 or j < 0 else i * self.velocity.tiles + j
+
+    def command(self, roll: float, velocity: float) -> tuple[float, int]:
+        k = self.tile(roll, velocity)
+        return (self.weights[k], k) if k >= 0 else (0.0, -1)
+
+    def as_params(self) -> dict[str, Any]:
+        return {"roll": self.roll.as_dict(), "roll_velocity": self.velocity.as_dict(), "weights": list(self.weights)}
+
+    @classmethod
+    def from_params(cls, value: Any) -> TilePolicy:
+        """The policy a trial's `policy` parameter describes; ValueError when it is malformed."""
+        try:
+            roll, velocity = Axis(**value["roll"]), Axis(**value["roll_velocity"])
+            weights = [float(w) for w in value["weights"]]
+        except (KeyError, TypeError) as exc:
+            raise ValueError(f"a policy needs roll, roll_velocity and weights: {exc}") from None
+        if len(weights) != roll.tiles * velocity.tiles:
+            raise ValueError(f"{len(weights)} weights for {roll.tiles} x {velocity.tiles} tiles")
+        return cls(roll, velocity, weights)
+
+    @classmethod
+    def of(cls, law, roll: Axis, velocity: Axis) -> TilePolicy:
+        """A law u(roll, velocity) sampled at the tile centres."""
+        return cls(roll, velocity, [law(r, v) for r in roll.centres() for v in velocity.centres()])
+
+
+ZERO_ROLL = Axis(-0.3, 0.3, 5)
+ZERO_VELOCITY = Axis(-2.0, 2.0, 7)
+
+
+def passive() -> TilePolicy:
+    """w = 0: the ankles hold their zero position and the robot is the passive walker."""
+    return TilePolicy(ZERO_ROLL, ZERO_VELOCITY, [0.0] * (ZERO_ROLL.tiles * ZERO_VELOCITY.tiles))

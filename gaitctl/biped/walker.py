@@ -1,0 +1,263 @@
+"""One step on the return map: from one crossing of theta_roll = 0 (rolling onto the left
+foot) to the next, with the ankle policy evaluated at 100 Hz on a noisy state estimate.
+
+Integration is hand-rolled: classical RK4 on (phi, phi') at the control period, the ankle
+servos propagated in closed form within it, and every event (touch-down, crossing, fall)
+located by bisection on a re-integrated partial step. scipy's solve_ivp with event functions
+does the same job but costs ~0.3 ms per call and a step needs 125 of them (one per control
+period, since the command changes); this loop takes ~2 ms for the whole step (benchmarks/).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .model import G_EARTH, Body, Plant, Terrain
+from .servo import Servo
+from .tiles import TilePolicy
+
+CONTROL_PERIOD = 0.01  # s, the paper's 100 Hz controller
+MAX_STEP_S = 4.0  # a step that does not reach the next crossing in this long has halted
+FALL_ROLL = 0.35  # rad, the centre of mass passes the outer edge of the foot
+REST_SPEED = 0.03  # rad/s: a touch-down slower than this leaves both feet on the ground
+_SEARCHES = 8
+_UNARMED_DEPTH = 0.0002
+_EVENTS = ("touchdown", "crossing", "fall")
+
+
+@dataclass(frozen=True)
+class Noise:
+    """Disturbances D(t) (a roll torque, held for a control period) and state estimation."""
+
+    torque: float = 0.05  # N m, standard deviation
+    roll: float = 0.005  # rad, estimate of theta_roll
+    roll_velocity: float = 0.05  # rad/s, estimate of its rate (gyro)
+
+
+@dataclass
+class State:
+    """The walker at the start of a step: which foot is down, the stance foot's roll and
+    rate, and each ankle's (angle, rate), stance first. Exactly what a resumed run restores."""
+
+    side: int = 1
+    phi: float = 0.0
+    dphi: float = 0.0
+    ankles: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0, 0.0])
+    foothold: float = 0.0  # height of the next foothold above the stance ground (m)
+    lift: float = 0.0  # the swing foot's highest lift since it left the ground (m)
+
+    def as_list(self) -> list[float]:
+        return [float(self.side), self.phi, self.dphi, *self.ankles, self.foothold, self.lift]
+
+    @classmethod
+    def from_list(cls, values) -> State:
+        return cls(int(values[0]), values[1], values[2], list(values[3:7]), values[7], values[8])
+
+    @classmethod
+    def crossing(cls, roll_velocity: float) -> State:
+        """Standing with both feet down at theta_roll = 0, rolling onto the left foot."""
+        return cls(1, 0.0, roll_velocity)
+
+
+@dataclass
+class Step:
+    outcome: str  # "crossed", "halted" or "fell"
+    roll: float  # the estimate x^(n+1) at the step's end
+    roll_velocity: float
+    true_roll_velocity: float
+    duration: float
+    clearance: float  # m: the lower of the two swing feet's highest lift
+    tiles: list[int]
+    touchdowns: int
+    trajectory: list[tuple[float, float]] | None = None
+
+
+class Walker:
+    def __init__(self, body: Body, servo: Servo = Servo(), noise: Noise = Noise()):
+        self.body, self.servo, self.noise = body, servo, noise
+        self._plants: dict[Terrain, Plant] = {}
+
+    def step(self, state: State, policy: TilePolicy, terrain: Terrain, rng: np.random.Generator,
+             record: bool = False) -> tuple[Step, State]:
+        """Walk one step from `state`; returns the step and the state it ends in."""
+        plant = self._plants.get(terrain) or self._plants.setdefault(terrain, Plant(self.body, terrain))
+        ticks = int(MAX_STEP_S / CONTROL_PERIOD)
+        draws = rng.standard_normal((4, ticks))
+        roll_noise = (self.noise.roll * draws[0]).tolist()
+        rate_noise = (self.noise.roll_velocity * draws[1]).tolist()
+        torques = (self.noise.torque * draws[2]).tolist()
+        bumps = rng.standard_normal(4) * terrain.bumps_mm / 1000.0
+        s = _Integration(plant, self.servo, state, terrain, bumps)
+        tiles: set[int] = set()
+        trajectory = [] if record else None
+        limit = self.servo.limit
+        for tick in range(ticks):
+            roll, rate = s.roll()
+            roll_hat, rate_hat = roll + roll_noise[tick], rate + rate_noise[tick]
+            u_right, k_right = policy.command(roll_hat, rate_hat)
+            u_left, k_left = policy.command(-roll_hat, -rate_hat)
+            tiles.update(k for k in (k_right, k_left) if k >= 0)
+            u_left, u_right = min(max(u_left, -limit), limit), min(max(u_right, -limit), limit)
+            commands = (u_left, u_right) if s.side > 0 else (u_right, u_left)
+            if trajectory is not None:
+                trajectory.append((s.time, roll))
+            outcome = s.advance(CONTROL_PERIOD, commands, torques[tick])
+            if outcome:
+                break
+        else:
+            outcome = "halted"
+        if outcome == "halted":
+            s.rest()
+        roll, rate = s.roll() if outcome != "fell" else (s.roll()[0], 0.0)
+        end = State(s.side, s.phi, s.dphi, list(s.ankles), s.foothold, s.lift)
+        estimate = (roll + self.noise.roll * draws[3, 0], rate + self.noise.roll_velocity * draws[3, 1])
+        lifts = s.lifts if len(s.lifts) >= 2 else s.lifts + [0.0]
+        return Step(outcome, estimate[0], estimate[1], rate, s.time, min(lifts[-2:]) if outcome == "crossed"
+                    else min(lifts), sorted(tiles), s.touchdowns, trajectory), end
+
+
+class _Integration:
+    """The continuous state during one step, advanced a control period at a time."""
+
+    def __init__(self, plant: Plant, servo: Servo, state: State, terrain: Terrain, bumps: np.ndarray):
+        self.plant, self.servo, self.terrain, self.bumps = plant, servo, terrain, bumps
+        self.side, self.phi, self.dphi = state.side, state.phi, state.dphi
+        self.ankles = list(state.ankles)
+        self.foothold = state.foothold
+        self.time = 0.0
+        self.touchdowns = 0
+        self.lifts: list[float] = []
+        self.lift = state.lift
+        self.stepper = {1: plant.stepper(1), -1: plant.stepper(-1)}
+        self.margins = self._margins()
+
+    def roll(self) -> tuple[float, float]:
+        return self.side * (self.phi + self.ankles[0]), self.side * (self.dphi + self.ankles[1])
+
+    def rest(self) -> None:
+        self.phi, self.dphi, self.foothold = -self.ankles[0], 0.0, 0.0
+
+    def advance(self, dt: float, commands: tuple[float, float], torque: float) -> str | None:
+        """Integrate one control period; the name of the step's end if it ended."""
+        left = dt
+        while left > 1e-12:
+            start = self._snapshot()
+            self._rk4(left, commands, torque)
+            event, fraction = self._first_event(start, left, commands, torque)
+            if event is None:
+                self.time += left
+                self._note_lift()
+                return None
+            self._restore(start)
+            self._rk4(left * fraction, commands, torque)
+            self.time += left * fraction
+            left -= left * fraction
+            ended = self._handle(event)
+            self.margins = self._margins()
+            if ended:
+                return ended
+            if event == "touchdown" and start[0] * (start[1] + start[3][0]) < 0.0 <= self.roll()[0] \
+                    and self.roll()[1] > 0.0:
+                return "crossed"
+        return None
+
+    # -- events ----------------------------------------------------------------------------
+    def _margins(self) -> tuple[float, float, float]:
+        """Touch-down, crossing and fall margins: each event happens where its margin turns
+        from negative to non-negative during a sub-step."""
+        roll, _ = self.roll()
+        lift, _ = self.plant.swing_lift(self.phi, self.ankles[0], self.ankles[2])
+        # Armed once the swing foot has risen above its landing height; a foot pushed into the
+        # ground by its ankle before that lands too, 0.2 mm deep at the latest.
+        armed = self.lift - max(self.foothold, 0.0) > 1e-9
+        touchdown = self.foothold - lift - (0.0 if armed else _UNARMED_DEPTH)
+        return touchdown, roll, abs(roll) - FALL_ROLL
+
+    def _first_event(self, start: tuple, dt: float, commands, torque) -> tuple[str | None, float]:
+        end = self._snapshot()
+        after = self._margins()
+        before, self.margins = self.margins, after
+        rate = self.roll()[1]
+        happened = [i for i in range(3) if before[i] < 0.0 <= after[i] and (i != 1 or rate > 0.0)]
+        if not happened:
+            return None, 1.0
+        found = {i: self._locate(i, start, dt, commands, torque, before[i], after[i]) for i in happened}
+        self._restore(end)
+        self.margins = None  # the state moves to the event: margins are taken afresh there
+        # a touch-down at the crossing comes first: the section is taken just after it
+        first = min(found, key=lambda i: found[i] - (1e-3 if i == 0 else 0.0))
+        return _EVENTS[first], found[first]
+
+    def _locate(self, index: int, start: tuple, dt: float, commands, torque, low_value: float,
+                high_value: float) -> float:
+        """Where margin `index` reaches zero, by Illinois regula falsi on re-integrated partial
+        steps; returns a fraction at or just past the event."""
+        low, high = 0.0, 1.0
+        for _ in range(_SEARCHES):
+            mid = (low * high_value - high * low_value) / (high_value - low_value)
+            mid = min(max(mid, low + 1e-6), high - 1e-6)
+            self._restore(start)
+            self._rk4(dt * mid, commands, torque)
+            value = self._margins()[index]
+            if value >= 0.0:
+                high, high_value = mid, value
+                low_value *= 0.5
+            else:
+                low, low_value = mid, value
+                high_value *= 0.5
+            if high - low < 1e-4:
+                break
+        return high
+
+    def _handle(self, event: str) -> str | None:
+        if event == "fall":
+            return "fell"
+        if event == "crossing":
+            return "crossed"
+        self._note_lift()
+        self.lifts.append(self.lift)
+        # the sagittal step is as long as the swing foot's clearance lets it be (scuffing below)
+        stride = min(1.0, self.lift / WALKING_LIFT)
+        phi, dphi = self.plant.impact(self.phi, self.dphi, *self.ankles, self.foothold)
+        self.touchdowns += 1
+        if self.terrain.ramp > 0 and stride > 0:
+            gain = stride * self.plant.body.sagittal_coupling * self.plant.m * G_EARTH * self.plant.body.step_length * \
+                math.sin(self.terrain.ramp)
+            dphi = math.copysign(math.sqrt(dphi * dphi + 2.0 * gain / self.plant.roll_inertia()), dphi)
+        self.side = -self.side
+        self.phi, self.dphi = phi, dphi
+        self.ankles = [self.ankles[2], self.ankles[3], self.ankles[0], self.ankles[1]]
+        self.foothold = -self.foothold + self.bumps[self.touchdowns % len(self.bumps)]
+        self.lift = 0.0
+        if dphi < REST_SPEED:
+            return "halted"
+        return None
+
+    def _note_lift(self) -> None:
+        lift, _ = self.plant.swing_lift(self.phi, self.ankles[0], self.ankles[2])
+        self.lift = max(self.lift, lift)
+
+    # -- integration -----------------------------------------------------------------------
+    def _snapshot(self) -> tuple:
+        return (self.side, self.phi, self.dphi, list(self.ankles), self.lift)
+
+    def _restore(self, snap: tuple) -> None:
+        self.side, self.phi, self.dphi, self.ankles, self.lift = snap[0], snap[1], snap[2], list(snap[3]), snap[4]
+
+    def _rk4(self, h: float, commands: tuple[float, float], torque: float) -> None:
+        servo = self.servo
+        a0, r0, b0, q0 = self.ankles
+        u_st, u_sw = commands
+        am, rm = servo.advance(a0, r0, u_st, 0.5 * h)
+        a1, r1 = servo.advance(a0, r0, u_st, h)
+        self.phi, self.dphi = self.stepper[self.side](
+            self.phi, self.dphi, h, (a0, r0, servo.acceleration(a0, r0, u_st)),
+            (am, rm, servo.acceleration(am, rm, u_st)), (a1, r1, servo.acceleration(a1, r1, u_st)), torque)
+        b1, q1 = servo.advance(b0, q0, u_sw, h)
+        self.ankles = [a1, r1, b1, q1]
+
+
+WALKING_LIFT = 0.002  # m: the swing foot clears the ground by 2 mm, enough to swing it forward

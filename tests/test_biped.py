@@ -1,0 +1,235 @@
+"""The biped simulator's physical properties, its robot's resets and resume, and eq. 8-11."""
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from gaitctl.biped.model import FLAT, G_EARTH, Body, Plant, Terrain
+from gaitctl.biped.returnmap import bootstrap, fit_eigenvalue, fixed_point, next_crossing
+from gaitctl.biped.tiles import Axis, TilePolicy, passive
+from gaitctl.biped.walker import Noise, State, Walker
+from gaitctl.optimisers.actor_critic import ActorCritic, ActorCriticConfig, initial_value
+from gaitctl.optimisers.biped_feedback import BipedFeedback, BipedFeedbackConfig, law
+from gaitctl.robots.biped import Biped, BipedConfig, cost
+from gaitctl.space import ParameterSpace, Structured
+from gaitctl.trial import FinishedTrial, Measurement, TrialStatus
+
+QUIET = Noise(0.0, 0.0, 0.0)
+SPACE = ParameterSpace({"policy": Structured(structured=True), "noise": Structured(structured=True)})
+
+
+def walk(policy, start, steps, terrain=FLAT, noise=QUIET, seed=0):
+    walker, state, rng = Walker(Body(), noise=noise), State.crossing(start), np.random.default_rng(seed)
+    out = []
+    for _ in range(steps):
+        step, state = walker.step(state, policy, terrain, rng)
+        out.append(step)
+        if step.outcome != "crossed":
+            break
+    return out
+
+
+def feedback_policy():
+    return TilePolicy.of(law(BipedFeedbackConfig()), Axis(-0.3, 0.3, 41), Axis(-2.0, 2.0, 41))
+
+
+def energy(plant, phi, dphi):
+    gx, gy, _, _ = plant.com(phi, phi)
+    return 0.5 * (plant.m * (gx * gx + gy * gy) + plant.I) * dphi ** 2 + plant.m * G_EARTH * gy
+
+
+def test_touchdown_keeps_angular_momentum_about_the_new_contact():
+    body = Body()
+    plant = Plant(body, FLAT)
+    _, new_rate = plant.impact(0.0, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # rolling back onto the other foot
+    k2, h2, d2 = body.gyration ** 2, body.com_height ** 2, body.half_spacing ** 2
+    assert new_rate == pytest.approx((k2 + h2 - d2) / (k2 + h2 + d2), rel=1e-12)
+
+
+def test_energy_is_conserved_between_touchdowns_without_losses():
+    body = replace(Body(), rolling_damping=0.0)
+    plant = Plant(body, FLAT)
+    step = plant.stepper(1)
+    still = (0.0, 0.0, 0.0)
+    phi, dphi = 0.0, 0.8
+    start = energy(plant, phi, dphi)
+    for _ in range(30):  # 0.3 s of one stance, ankles held
+        phi, dphi = step(phi, dphi, 0.01, still, still, still, 0.0)
+    assert phi > 0.02 and energy(plant, phi, dphi) == pytest.approx(start, rel=1e-6)
+
+
+def test_passive_rocking_on_flat_ground_decays_to_standing_still():
+    steps = walk(passive(), 0.8, 300)
+    speeds = [s.true_roll_velocity for s in steps[:-1]]
+    assert all(b < a for a, b in zip(speeds, speeds[1:]))
+    assert steps[-1].outcome == "halted" and steps[-1].true_roll_velocity == 0.0  # both feet down
+
+
+@pytest.mark.parametrize("start", [0.15, 0.4, 0.7, 1.0, 1.3])
+def test_with_the_ankles_still_the_only_fixed_point_is_standing(start):
+    rng = np.random.default_rng(0)
+    assert next_crossing(Walker(Body(), noise=QUIET), passive(), FLAT, start, rng) < start
+    assert fixed_point(Walker(Body(), noise=QUIET), passive(), FLAT) is None
+
+
+def test_the_ankles_add_energy():
+    passive_steps, pumped = walk(passive(), 0.3, 10), walk(feedback_policy(), 0.3, 10)
+    assert passive_steps[-1].true_roll_velocity < 0.3 < 0.6 < pumped[-1].true_roll_velocity
+
+
+def test_the_desired_state_is_reachable_and_held():
+    steps = walk(feedback_policy(), 0.4, 40)
+    assert all(s.outcome == "crossed" for s in steps)
+    assert all(abs(s.true_roll_velocity - 1.0) < 0.1 for s in steps[-10:])
+    assert min(s.clearance for s in steps[-10:]) > 0.002
+
+
+def test_the_ramp_is_the_passive_walkers_energy_source():
+    point = fixed_point(Walker(Body(), noise=QUIET), passive(), Terrain(ramp=0.03))
+    assert point == pytest.approx(1.0, abs=0.01)  # the calibration's target
+
+
+@pytest.mark.parametrize("change", [{"lateral_slope": 0.03}, {"rolling_damping": 0.05}, {"bumps_mm": 3.0},
+                                    {"ramp": 0.02}])
+def test_terrain_changes_the_dynamics(change):
+    flat = [s.true_roll_velocity for s in walk(passive(), 0.9, 6, seed=4)]
+    other = [s.true_roll_velocity for s in walk(passive(), 0.9, 6, Terrain(**change), seed=4)]
+    assert max(abs(a - b) for a, b in zip(flat, other)) > 0.01
+
+
+def test_disturbances_and_estimates_are_seeded():
+    a, b = walk(passive(), 0.9, 5, noise=Noise(), seed=3), walk(passive(), 0.9, 5, noise=Noise(), seed=3)
+    c = walk(passive(), 0.9, 5, noise=Noise(), seed=4)
+    assert [s.roll_velocity for s in a] == [s.roll_velocity for s in b] != [s.roll_velocity for s in c]
+    assert any(s.roll_velocity != s.true_roll_velocity for s in a)
+
+
+def test_eigenvalue_fit_recovers_a_known_linear_map():
+    rng = np.random.default_rng(1)
+    rows = []
+    for _ in range(40):
+        x, equilibrium = rng.uniform(-1, 1), rng.uniform(0.8, 1.2)
+        row = []
+        for _ in range(30):
+            row.append(equilibrium + x)
+            x = 0.6 * x + rng.normal(0, 0.01)
+        rows.append(row)
+    value, low, high = bootstrap(np.array(rows), draws=200)
+    assert low < 0.6 < high and value == pytest.approx(0.6, abs=0.03) and high - low < 0.1
+
+
+# -- the robot -----------------------------------------------------------------------------
+def robot(**options):
+    return Biped(BipedConfig(**options), space=SPACE, seed=0)
+
+
+def params(policy=None):
+    policy = policy or passive()
+    return {"policy": policy.as_params(), "noise": [0.0] * policy.size}
+
+
+def finished(index, p, execution):
+    return FinishedTrial(index, p, TrialStatus.COMPLETED, execution.truth,
+                         (Measurement(execution.truth, execution.observations),))
+
+
+def test_a_trial_is_one_step_and_the_robot_walks_on_between_trials():
+    walker = robot(start_roll_velocity=0.9)
+    first = walker.execute(params(), np.random.default_rng(0))
+    second = walker.execute(params(), np.random.default_rng(1))
+    seen = first.observations
+    assert first.events == [{"event": "reset", "reason": "start", "roll_velocity": 0.9}]
+    assert second.observations["start_roll_velocity"] == seen["roll_velocity"]
+    assert first.truth == -cost(seen["roll"], seen["roll_velocity"], 1.0) == -seen["cost"]
+    assert 0.6 < seen["duration_s"] < 1.6 and seen["tiles"] and seen["outcome"] == "crossed"
+
+
+def test_resets_when_halted_and_every_ten_seconds_as_events():
+    halting = robot(start_roll_velocity=0.12)
+    events = [halting.execute(params(), np.random.default_rng(i)).events for i in range(6)]
+    assert {"event": "reset", "reason": "halted"}.items() <= events[0][-1].items() or any(
+        e and e[-1]["reason"] == "halted" for e in events)
+    walking = robot(start_roll_velocity=0.9)
+    policy = feedback_policy()
+    clock, reasons = 0.0, []
+    for i in range(14):
+        execution = walking.execute(params(policy), np.random.default_rng(i))
+        clock += execution.observations["duration_s"]
+        reasons += [(round(clock, 1), e["reason"]) for e in execution.events if e["reason"] != "start"]
+    assert reasons and reasons[0][1] == "10 s of walking" and 10.0 <= reasons[0][0] < 11.5
+
+
+def test_resets_favour_the_least_visited_states():
+    walker = robot()
+    walker.visits[:] = 50.0
+    walker.visits[3] = 0.0
+    r = walker.config.reset
+    width = (r.high - r.low) / r.bins
+    picks = [walker._reset(np.random.default_rng(i), "halted")["roll_velocity"] for i in range(300)]
+    chosen = np.array([int((p - r.low) / width) for p in picks])
+    assert np.mean(chosen == 3) > 0.5 and len(set(chosen)) > 3
+
+
+def test_replay_restores_the_walk_exactly():
+    policy = feedback_policy()
+    original = robot()
+    trials = []
+    for i in range(8):
+        execution = original.execute(params(policy), np.random.default_rng(i))
+        trials.append(finished(i, params(policy), execution))
+    resumed = robot()
+    for trial in trials[:5]:
+        resumed.replay(trial)
+    for i in range(5, 8):
+        again = resumed.execute(params(policy), np.random.default_rng(i))
+        assert again.observations == trials[i].observations
+
+
+def test_terrain_changes_from_a_step_on():
+    walker = robot(terrain_changes=[{"from_step": 3, "lateral_slope": 0.02}])
+    assert walker.terrain(2) == Terrain() and walker.terrain(3) == Terrain(lateral_slope=0.02)
+
+
+# -- the learner ---------------------------------------------------------------------------
+def observed(start, end, tiles, score):
+    return {"start_roll_velocity": start, "roll_velocity": end, "tiles": tiles, "target_roll_velocity": 1.0,
+            "cost": -score}
+
+
+def test_updates_follow_equations_8_to_11():
+    gamma, eta_w, eta_v = 0.2, 0.5, 0.3
+    learner = ActorCritic(ActorCriticConfig(gamma=gamma, eta_w=eta_w, eta_v=eta_v), space=SPACE)
+    v = initial_value(learner.value_axis, 1.0, gamma)
+    assert learner.estimate(0.5) == 0.0 and v[learner.value_axis.index(0.5)] == pytest.approx(0.125 / 0.8)
+    z1, z2 = np.linspace(-0.01, 0.01, 35), np.linspace(0.02, -0.02, 35)
+    steps = [(0.5, 0.7, [3, 10], -0.045, z1), (0.7, 0.95, [10, 17, 24], -0.00125, z2)]
+    w, e = np.zeros(35), np.zeros(35)
+    for n, (start, end, tiles, score, z) in enumerate(steps):
+        p = {"policy": learner.policy().as_params(), "noise": z.tolist()}
+        learner.tell(FinishedTrial(n, p, TrialStatus.COMPLETED, score,
+                                   (Measurement(score, observed(start, end, tiles, score)),)))
+        k_start, k_end = learner.value_axis.index(start), learner.value_axis.index(end)
+        delta = -score + gamma * v[k_end] - v[k_start]                      # eq. 8
+        b = np.isin(np.arange(35), tiles).astype(float)
+        e = gamma * e + b * z                                                # eq. 9
+        w = w - eta_w * delta * e                                            # eq. 10
+        v[k_start] += eta_v * delta                                          # eq. 11
+        np.testing.assert_allclose(learner.weights, w, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(learner.trace, e, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(learner.value, v, rtol=1e-12)
+    assert set(np.flatnonzero(learner.weights)) <= {3, 10, 17, 24}  # only tiles used in some step move
+
+
+def test_exploration_is_gaussian_per_weight_and_frozen_when_not_learning():
+    learner = ActorCritic(ActorCriticConfig(sigma=0.02), space=SPACE)
+    draws = np.array([learner.ask(np.random.default_rng(i))["noise"] for i in range(400)])
+    assert draws.shape == (400, 35) and abs(draws.std() - 0.02) < 0.001 and abs(draws.mean()) < 0.001
+    frozen = ActorCritic(ActorCriticConfig(learn=False), space=SPACE)
+    assert frozen.ask(np.random.default_rng(0))["noise"] == [0.0] * 35
+
+
+def test_the_hand_designed_controller_never_changes():
+    controller = BipedFeedback(space=SPACE)
+    assert controller.ask(np.random.default_rng(0)) == controller.ask(np.random.default_rng(1))

@@ -1,0 +1,93 @@
+"""Biped runs through the runner: bad learner options, and SIGKILL at moments chosen by the
+log's progress, after which the resumed run has the same weights and the same next proposal."""
+
+import random
+import signal
+import subprocess
+import time
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from gaitctl.cli import app
+from gaitctl.optimisers.actor_critic import learned
+from gaitctl.recipe import load_recipe
+from gaitctl.runlog import LOG_NAME, read_log
+from gaitctl.runner import run
+
+from test_process import completed, env, gaitctl
+
+RECIPE = """name: biped-short
+seed: 5
+robot: {kind: biped, start_roll_velocity: 0.5}
+space:
+  dimensions:
+    policy: {structured: true}
+    noise: {structured: true}
+optimiser: {kind: actor_critic%s}
+budget: {trials: %d}
+"""
+
+
+def write(tmp_path, options="", trials=40, name="recipe.yaml"):
+    path = tmp_path / name
+    path.write_text(RECIPE % (options, trials))
+    return path
+
+
+@pytest.mark.parametrize("options, field, fragment", [
+    (", eta_w: -0.5", "optimiser.eta_w", "greater than or equal to 0"),
+    (", eta_v: -1", "optimiser.eta_v", "greater than or equal to 0"),
+    (", gamma: 1.0", "optimiser.gamma", "less than 1"),
+    (", gamma: -0.1", "optimiser.gamma", "greater than or equal to 0"),
+    (", sigma: -0.01", "optimiser.sigma", "greater than or equal to 0"),
+    (", policy_roll: {low: -0.1, high: 0.1, tiles: 5}", "optimiser.policy_roll", "activate no tile"),
+    (", value_roll_velocity: {low: 0.5, high: 2, tiles: 11}", "optimiser.value_roll_velocity", "activate no tile"),
+    (", policy_roll_velocity: {low: 1, high: -1, tiles: 7}", "optimiser.policy_roll_velocity", "`low < high`"),
+])
+def test_bad_learner_options_are_located_exit_2_errors(tmp_path, monkeypatch, options, field, fragment):
+    monkeypatch.chdir(tmp_path)
+    path = write(tmp_path, options)
+    for command in (["validate", str(path)], ["run", str(path)]):
+        result = CliRunner().invoke(app, command)
+        assert result.exit_code == 2, result.output + result.stderr
+        assert f"{path}:8:" in result.stderr and field in result.stderr and fragment in result.stderr, result.stderr
+        assert "Traceback" not in result.stderr
+    assert not (tmp_path / "results").exists()
+
+
+def records(run_dir):
+    return [(r["trial"], r["params"], r["score"], r["repeats"][0]["observations"]) for r in completed(run_dir)]
+
+
+def test_sigkill_at_log_moments_resumes_with_the_same_weights_and_next_proposal(tmp_path):
+    recipe = write(tmp_path, trials=30)
+    reference = tmp_path / "reference"
+    run(load_recipe(recipe), reference)
+    want = records(reference)
+    killed = tmp_path / "killed"
+    command = gaitctl("run", str(recipe), "--output", str(killed), "--resume", "--quiet")
+    chooser, kills = random.Random(11), 0
+    while True:
+        done = len(completed(killed)) if (killed / LOG_NAME).exists() else 0
+        target = done + chooser.randint(2, 7)
+        process = subprocess.Popen(command, env=env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        while process.poll() is None and not ((killed / LOG_NAME).exists() and len(completed(killed)) >= target):
+            time.sleep(0.01)  # polling: the kill follows the log's progress, not a clock
+        if process.poll() is not None:
+            assert process.returncode == 0, process.stderr.read().decode()
+            break
+        process.send_signal(signal.SIGKILL)
+        process.wait()
+        kills += 1
+    assert kills >= 3
+    assert records(killed) == want  # same proposals, same steps walked, same costs
+    w_ref, v_ref, _ = learned(str(reference), load_recipe(recipe).space)
+    w_got, v_got, _ = learned(str(killed), load_recipe(recipe).space)
+    assert np.array_equal(w_ref, w_got) and np.array_equal(v_ref, v_got) and np.any(w_got != 0)
+    events = [r for r in read_log(killed / LOG_NAME).records if r["type"] == "event" and r.get("event") == "reset"]
+    reference_events = [r for r in read_log(reference / LOG_NAME).records if r["type"] == "event"
+                        and r.get("event") == "reset"]
+    assert [(e["trial"], e["reason"], e["roll_velocity"]) for e in events] == \
+        [(e["trial"], e["reason"], e["roll_velocity"]) for e in reference_events]
