@@ -223,7 +223,7 @@ def test_updates_follow_equations_8_to_11():
 
 
 def test_exploration_is_gaussian_per_weight_and_frozen_when_not_learning():
-    learner = ActorCritic(ActorCriticConfig(sigma=0.02), space=SPACE)
+    learner = ActorCritic(ActorCriticConfig(sigma=0.02), space=SPACE)  # not the default: the test sets its own
     draws = np.array([learner.ask(np.random.default_rng(i))["noise"] for i in range(400)])
     assert draws.shape == (400, 35) and abs(draws.std() - 0.02) < 0.001 and abs(draws.mean()) < 0.001
     frozen = ActorCritic(ActorCriticConfig(learn=False), space=SPACE)

@@ -1,0 +1,82 @@
+"""What the biped report computes from runs: per-run learning statistics against the paper's
+acceptance (clearance within 100 steps, crossing velocity by step 1,000), and the return-map
+eigenvalues of the passive walker, the hand-designed feedback and a learned policy, each from
+many trials started at random return-map states (deterministic seeds: a pure function of the
+log)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .model import FLAT, Body, Terrain
+from .returnmap import Trials, bootstrap
+from .tiles import Axis, TilePolicy, passive
+from .walker import WALKING_LIFT, Noise, Walker
+
+PASSIVE_RAMP = 0.027  # rad, the paper's passive-walking measurement
+TRIALS, CROSSINGS = 40, 25  # random starts per controller, crossings walked from each
+CLEARANCE_BY, VELOCITY_BY = 100, 1000
+
+
+@dataclass(frozen=True)
+class Learning:
+    run: str
+    seed: int
+    costs: np.ndarray
+    velocities: np.ndarray
+    clearance_mm: np.ndarray
+
+    def walking_share(self, first: int, last: int) -> float:
+        """Share of steps first+1 .. last whose swing foot cleared the ground."""
+        lifts = self.clearance_mm[first:last]
+        return float(np.mean(lifts >= 1000 * WALKING_LIFT)) if len(lifts) else float("nan")
+
+    def velocity_at(self, step: int, window: int = 100) -> float:
+        """Median crossing roll velocity over the `window` steps up to `step`."""
+        part = self.velocities[max(0, step - window):step]
+        return float(np.median(part)) if len(part) else float("nan")
+
+    def clears_by(self, step: int = CLEARANCE_BY) -> bool:
+        return self.walking_share(step // 2, step) >= 0.9
+
+    def on_target_by(self, step: int = VELOCITY_BY, target: float = 1.0) -> bool:
+        return len(self.velocities) >= step and abs(self.velocity_at(step) - target) <= 0.1 * target
+
+
+@dataclass(frozen=True)
+class Eigenvalue:
+    controller: str
+    terrain: str
+    value: float
+    low: float
+    high: float
+    trials: int
+    crossings: np.ndarray
+
+
+def starts(seed: int, n: int = TRIALS) -> np.ndarray:
+    return np.random.default_rng([seed, 77]).uniform(0.3, 1.4, n)
+
+
+def eigenvalue(name: str, policy: TilePolicy, terrain: Terrain, noise: Noise, seed: int, label: str,
+               trials: int = TRIALS, crossings: int = CROSSINGS) -> Eigenvalue:
+    """The largest (here the only) eigenvalue of the return map, fitted over `trials` random
+    starts of `crossings` steps, each trial's equilibrium its mean over its last 10 crossings."""
+    trials = Trials.run(Walker(Body(), noise=noise), policy, terrain, starts(seed, trials), crossings, seed)
+    value, low, high = bootstrap(trials.crossings, seed=seed, tail=min(10, crossings // 2))
+    whole = int((~np.isnan(trials.crossings).any(axis=1)).sum())
+    return Eigenvalue(name, label, value, low, high, whole, trials.crossings)
+
+
+def controllers(learned: TilePolicy, feedback: TilePolicy, noise: Noise, seed: int, **size) -> list[Eigenvalue]:
+    """The paper's comparison: passive walking down its ramp, then both controllers on flat ground."""
+    return [eigenvalue("passive walking", passive(), Terrain(ramp=PASSIVE_RAMP), noise, seed,
+                       f"{PASSIVE_RAMP} rad ramp", **size),
+            eigenvalue("hand-designed feedback", feedback, FLAT, noise, seed, "flat", **size),
+            eigenvalue("learned feedback", learned, FLAT, noise, seed, "flat", **size)]
+
+
+def fine_axes() -> tuple[Axis, Axis]:
+    return Axis(-0.3, 0.3, 41), Axis(-2.0, 2.0, 41)

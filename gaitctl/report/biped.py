@@ -1,0 +1,136 @@
+"""The biped paper's results from actor_critic runs on the biped: the learning curve (Fig. 2),
+the roll trajectory from standing still (Fig. 3), the learned policy (Fig. 4), the return maps
+before and after learning (Fig. 5), the acceptance per seed and the return-map eigenvalue table
+with bootstrap intervals. Data first (`extract`), renderers second."""
+
+from __future__ import annotations
+
+import csv
+import io
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..biped.analysis import (CLEARANCE_BY, CROSSINGS, TRIALS, VELOCITY_BY, Eigenvalue, Learning, controllers,
+                              eigenvalue, fine_axes)
+from ..biped.model import FLAT, Body
+from ..biped.tiles import TilePolicy, passive
+from ..biped.walker import Noise, State, Walker
+from ..optimisers.actor_critic import ActorCritic, ActorCriticConfig, learned
+from ..optimisers.biped_feedback import BipedFeedbackConfig, law
+from ..optimisers.priors import SourceRun
+from ..robots.biped import Biped, BipedConfig
+from ..space import ParameterSpace, Structured
+
+PAPER = {"passive walking": 0.88, "hand-designed feedback": 0.78, "learned feedback": 0.74}
+_SPACE = ParameterSpace({"policy": Structured(structured=True), "noise": Structured(structured=True)})
+
+
+@dataclass(frozen=True)
+class BipedReport:
+    learning: list[Learning]
+    policy: TilePolicy  # the first run's learned policy
+    eigenvalues: list[Eigenvalue]
+    per_run: dict[str, float]  # each run's learned eigenvalue
+    trajectory: list[tuple[float, float]]
+    before: np.ndarray  # return-map sequences of the passive walker on flat ground (Fig. 5, left)
+
+
+def _is_learning(run: SourceRun) -> bool:
+    optimiser = run.recipe["optimiser"]
+    return run.recipe["robot"]["kind"] == "biped" and optimiser["kind"] == "actor_critic" and \
+        optimiser.get("learn", True) and bool(run.completed)
+
+
+def _learning(run: SourceRun) -> Learning:
+    seen = [r["repeats"][-1]["observations"] for r in run.completed]
+    return Learning(run.path, run.recipe.get("seed", 0), np.array([o["cost"] for o in seen]),
+                    np.array([o["roll_velocity"] for o in seen]), np.array([o["clearance_mm"] for o in seen]))
+
+
+def _noise(run: SourceRun) -> Noise:
+    options = {k: v for k, v in run.recipe["robot"].items() if k != "kind"}
+    return Biped(BipedConfig(**options), space=_SPACE).walker.noise
+
+
+def _policy(run: SourceRun) -> TilePolicy:
+    weights, _, _ = learned(run.path, _SPACE)
+    options = {k: v for k, v in run.recipe["optimiser"].items() if k not in ("kind", "start_from")}
+    return ActorCritic(ActorCriticConfig(**options), space=_SPACE).policy(weights)
+
+
+def extract(runs: list[SourceRun], trials: int = TRIALS, crossings: int = CROSSINGS,
+            standstill_s: float = 15.0) -> BipedReport | None:
+    """The report of the learning runs among `runs` (None if there are none); `trials` random
+    starts of `crossings` steps each per controller for the eigenvalues, `standstill_s` of
+    walking from standing still for Fig. 3."""
+    runs = sorted((r for r in runs if _is_learning(r)), key=lambda r: r.recipe.get("seed", 0))
+    if not runs:
+        return None
+    noise, policy = _noise(runs[0]), _policy(runs[0])
+    feedback = TilePolicy.of(law(BipedFeedbackConfig()), *fine_axes())
+    size = {"trials": trials, "crossings": crossings}
+    table = controllers(policy, feedback, noise, seed=0, **size)
+    per_run = {r.path: controllers(_policy(r), feedback, noise, seed=0, **size)[2].value for r in runs[1:]}
+    per_run[runs[0].path] = table[2].value
+    walker, state = Walker(Body(), noise=noise), State.crossing(0.05)
+    rng, trajectory, clock = np.random.default_rng(0), [], 0.0
+    while clock < standstill_s:
+        step, state = walker.step(state, policy, FLAT, rng, record=True)
+        trajectory += [(clock + t, roll) for t, roll in step.trajectory]
+        clock += step.duration
+    before = eigenvalue("passive walking", passive(), FLAT, noise, 0, "flat", **size).crossings
+    return BipedReport([_learning(r) for r in runs], policy, table, per_run, trajectory, before)
+
+
+def _fmt(e: Eigenvalue) -> str:
+    return f"{e.value:.2f} [{e.low:.2f}, {e.high:.2f}]"
+
+
+def markdown(report: BipedReport) -> str:
+    lines = ["## Acceptance per seed (from w = 0 on flat ground)", "",
+             f"| run | seed | steps | walking share, steps {CLEARANCE_BY // 2 + 1}-{CLEARANCE_BY} | "
+             f"median crossing velocity, steps {VELOCITY_BY - 99}-{VELOCITY_BY} (rad/s) | clears | on target | "
+             "learned eigenvalue |", "|---|---|---|---|---|---|---|---|"]
+    for run in report.learning:
+        lines.append(f"| {run.run} | {run.seed} | {len(run.costs)} | {run.walking_share(CLEARANCE_BY // 2, CLEARANCE_BY):.2f}"
+                     f" | {run.velocity_at(VELOCITY_BY):.3f} | {'yes' if run.clears_by() else 'no'} | "
+                     f"{'yes' if run.on_target_by() else 'no'} | {report.per_run[run.run]:.2f} |")
+    clear = sum(r.clears_by() for r in report.learning)
+    target = sum(r.on_target_by() for r in report.learning)
+    passive_value, feedback_value = report.eigenvalues[0].value, report.eigenvalues[1].value
+    below = sum(v < min(passive_value, feedback_value) for v in report.per_run.values())
+    n = len(report.learning)
+    lines += ["", f"Clearance within {CLEARANCE_BY} steps: {clear} of {n}; within 10 % of 1.0 rad/s by step "
+              f"{VELOCITY_BY}: {target} of {n}; learned eigenvalue below passive and hand-designed: {below} of {n}.",
+              "", "## Return-map eigenvalues (1-D map of the crossing roll velocity; 95 % bootstrap intervals)", "",
+              "| controller | terrain | trials | largest eigenvalue | paper (9-D, largest) |", "|---|---|---|---|---|"]
+    for e in report.eigenvalues:
+        lines.append(f"| {e.controller} | {e.terrain} | {e.trials} | {_fmt(e)} | {PAPER[e.controller]:.2f} |")
+    return "\n".join(lines) + "\n"
+
+
+def csv_files(report: BipedReport) -> dict[str, str]:
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(["controller", "terrain", "trials", "eigenvalue", "low", "high", "paper"])
+    for e in report.eigenvalues:
+        writer.writerow([e.controller, e.terrain, e.trials, e.value, e.low, e.high, PAPER[e.controller]])
+    return {"biped_eigenvalues.csv": buffer.getvalue()}
+
+
+def as_json(report: BipedReport) -> dict[str, Any]:
+    return {"eigenvalues": [{"controller": e.controller, "terrain": e.terrain, "trials": e.trials, "value": e.value,
+                             "interval": [e.low, e.high], "paper": PAPER[e.controller]} for e in report.eigenvalues],
+            "runs": [{"run": r.run, "seed": r.seed, "steps": len(r.costs), "clears_by_100": r.clears_by(),
+                      "on_target_by_1000": r.on_target_by(), "eigenvalue": report.per_run[r.run]}
+                     for r in report.learning],
+            "policy": report.policy.as_params()}
+
+
+def figures(report: BipedReport, out: Path) -> list[Path]:
+    from .biped_figures import draw
+
+    return draw(report, out)

@@ -1,0 +1,36 @@
+"""The biped report on a short learning run: acceptance table, eigenvalue table, Fig. 2-5."""
+
+import numpy as np
+
+from gaitctl.optimisers.actor_critic import learned
+from gaitctl.optimisers.priors import read_run
+from gaitctl.recipe import load_recipe
+from gaitctl.report import biped
+from gaitctl.runner import run
+
+from test_biped_runs import write
+
+
+def test_report_of_a_short_learning_run(tmp_path):
+    recipe = write(tmp_path, trials=30)
+    run(load_recipe(recipe), tmp_path / "run")
+    report = biped.extract([read_run(tmp_path / "run")], trials=3, crossings=8, standstill_s=3.0)
+    assert len(report.learning) == 1 and len(report.learning[0].costs) == 30
+    weights, _, _ = learned(str(tmp_path / "run"), load_recipe(recipe).space)
+    assert list(report.policy.weights) == list(weights)
+    assert [e.controller for e in report.eigenvalues] == list(biped.PAPER)
+    assert all(e.low <= e.value <= e.high for e in report.eigenvalues)
+    assert report.eigenvalues[0].crossings.shape == (3, 9)
+    text = biped.markdown(report)
+    assert "| passive walking | 0.027 rad ramp | 3 |" in text and "0.88 |" in text and "seed" in text
+    paths = biped.figures(report, tmp_path / "figures")
+    assert [p.name for p in paths] == ["biped_fig2_learning_curve.png", "biped_fig3_roll_from_standstill.png",
+                                       "biped_fig4_policy.png", "biped_fig5_return_maps.png"]
+    assert all(p.stat().st_size > 5000 for p in paths)
+    assert max(t for t, _ in report.trajectory) >= 2.0 and np.isfinite(report.before).any()
+
+
+def test_only_learning_runs_of_the_biped_are_its_papers(tmp_path):
+    recipe = write(tmp_path, options=", learn: false", trials=3)
+    run(load_recipe(recipe), tmp_path / "frozen")
+    assert biped.extract([read_run(tmp_path / "frozen")]) is None
