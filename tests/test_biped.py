@@ -1,13 +1,12 @@
 """The biped simulator's physical properties, its robot's resets and resume, and eq. 8-11."""
 
-import math
 from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from gaitctl.biped.model import FLAT, G_EARTH, Body, Plant, Terrain
-from gaitctl.biped.returnmap import bootstrap, fit_eigenvalue, fixed_point, next_crossing
+from gaitctl.biped.returnmap import bootstrap, fixed_point, next_crossing
 from gaitctl.biped.tiles import Axis, TilePolicy, passive
 from gaitctl.biped.walker import Noise, State, Walker
 from gaitctl.optimisers.actor_critic import ActorCritic, ActorCriticConfig, initial_value
@@ -223,7 +222,7 @@ def test_updates_follow_equations_8_to_11():
 
 
 def test_exploration_is_gaussian_per_weight_and_frozen_when_not_learning():
-    learner = ActorCritic(ActorCriticConfig(sigma=0.02), space=SPACE)  # not the default: the test sets its own
+    learner = ActorCritic(ActorCriticConfig(sigma=0.02), space=SPACE)
     draws = np.array([learner.ask(np.random.default_rng(i))["noise"] for i in range(400)])
     assert draws.shape == (400, 35) and abs(draws.std() - 0.02) < 0.001 and abs(draws.mean()) < 0.001
     frozen = ActorCritic(ActorCriticConfig(learn=False), space=SPACE)
