@@ -37,13 +37,17 @@ def contract_spaces() -> dict[str, ParameterSpace]:
         "mixed": {"dimensions": {"x": {"low": 0, "high": 1}, "n": {"low": 0, "high": 10, "step": 2},
                                  "gait": {"choices": ["trot", "pace", "bound"]}, "k": 7}},
         "controller": {"dimensions": {"weights": {"structured": True}, "genome": {"structured": True}}},
+        "ankle-policy": {"dimensions": {"policy": {"structured": True}, "noise": {"structured": True}}},
     }
     return {name: ParameterSpace.from_spec(SpaceSpec.model_validate(spec)) for name, spec in specs.items()}
 
 
 def bump(space: ParameterSpace) -> Objective:
     """A smooth Gaussian bump peaking inside the feasible set (in unit-cube coordinates; for a
-    controller space, around a fixed 9 x 3 weight matrix)."""
+    controller space, around a fixed 9 x 3 weight matrix; for a tile-coded ankle policy, around
+    the biped's hand-designed law)."""
+    if "policy" in space.dimensions:
+        return _ankle_policy_bump()
     if not space.is_vector:
         target = np.random.default_rng(12345).uniform(-1.5, 1.5, (9, 3))
         return lambda params: math.exp(-float(np.mean((np.asarray(params["weights"]) - target) ** 2)) / 2)
@@ -55,8 +59,30 @@ def bump(space: ParameterSpace) -> Objective:
     return objective
 
 
+def _ankle_policy_bump() -> Objective:
+    """How close a policy's ankle commands are to the hand-designed law's, over a grid of states
+    (whatever tiling either uses)."""
+    from .biped.tiles import TilePolicy
+    from .optimisers.biped_feedback import BipedFeedbackConfig, law
+
+    target = law(BipedFeedbackConfig())
+    states = [(r, v) for r in np.linspace(-0.25, 0.25, 9) for v in np.linspace(-1.8, 1.8, 9)]
+    wanted = np.array([target(r, v) for r, v in states])
+
+    def objective(params: dict[str, Any]) -> float:
+        policy = TilePolicy.from_params(params["policy"])
+        got = np.array([policy.command(r, v)[0] for r, v in states])
+        return math.exp(-float(np.mean((got - wanted) ** 2)) / (2 * 0.05**2))
+    return objective
+
+
 def blind_guess(space: ParameterSpace, rng: np.random.Generator) -> dict[str, Any]:
     """A point chosen with no search at all: the baseline every optimiser must beat."""
+    if "policy" in space.dimensions:
+        from .biped.tiles import ZERO_ROLL, ZERO_VELOCITY, TilePolicy
+
+        policy = TilePolicy(ZERO_ROLL, ZERO_VELOCITY, rng.uniform(-0.15, 0.15, 35).tolist())
+        return {"policy": policy.as_params(), "noise": [0.0] * 35}
     if not space.is_vector:
         return {"weights": rng.uniform(-3, 3, (9, 3)).tolist(), "genome": {}}
     return space.sample(rng)
