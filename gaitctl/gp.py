@@ -171,6 +171,18 @@ def log_expected_improvement(mean: np.ndarray, variance: np.ndarray, best: float
     return np.log(sigma) + _log_h(z)
 
 
+def log_expected_improvement_with_gradient(mean: np.ndarray, variance: np.ndarray, best: float, xi: float):
+    """log EI and its derivatives with respect to the mean and to the variance.
+
+    d log h / dz = Phi(z) / h(z), taken in log space so that it stays finite where h underflows.
+    """
+    sigma = np.sqrt(variance)
+    z = (mean - best - xi) / sigma
+    log_h = _log_h(z)
+    ratio = np.exp(log_ndtr(z) - log_h)
+    return np.log(sigma) + log_h, ratio / sigma, (1.0 - ratio * z) / (2.0 * variance)
+
+
 def _log_h(z: np.ndarray) -> np.ndarray:
     out = np.empty_like(z)
     upper = z > -1.0

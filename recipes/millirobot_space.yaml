@@ -22,5 +22,5 @@ space:
     alpha2: {low: 40, high: 80, step: 1, unit: deg, description: field angle at the end of the rotation}
   constraints:
     - "alpha2 - alpha1 >= 3"
-optimiser: {kind: bayesian, initial: [{B_max: 10, f: 12, alpha1: 30, alpha2: 60}]}
+optimiser: {kind: bayesian, mode: paper, initial: [{B_max: 10, f: 12, alpha1: 30, alpha2: 60}]}
 budget: {trials: 20}

@@ -35,26 +35,26 @@ def trials(run_dir):
 
 
 def space_of(write):
-    return load_recipe(recipe(write, "s", "kind: bayesian")).space
+    return load_recipe(recipe(write, "s", "kind: bayesian\nmode: paper")).space
 
 
 def test_hyperparameters_follow_the_papers_rules(write):
-    bo = BayesianOptimisation(space=space_of(write))
+    bo = BayesianOptimisation(BayesianConfig(mode="paper"), space=space_of(write))
     assert bo.length_scales == {"B_max": 1.75, "f": 4.875, "alpha1": 10.0, "alpha2": 10.0}
     assert bo.signal_variance == 1.85  # half the 3.7 mm body length
-    assert BayesianOptimisation(BayesianConfig(length_scales=2.0, signal_variance=1.0),
+    assert BayesianOptimisation(BayesianConfig(mode="paper", length_scales=2.0, signal_variance=1.0),
                                 space=space_of(write)).length_scales["f"] == 2.0
 
 
 def test_noise_variance_from_the_largest_repeat_variance_of_a_run(tmp_path, write):
     from gaitctl.importers.csv_table import import_csv
 
-    space_recipe = recipe(write, "s", "kind: bayesian")
+    space_recipe = recipe(write, "s", "kind: bayesian\nmode: paper")
     table = tmp_path / "sweep.csv"
     table.write_text("B_max,f,alpha1,alpha2,score\n10,11,30,60,1.0\n10,11,30,60,1.4\n10,11,30,60,1.2\n"
                      "10,2,30,60,0.5\n10,2,30,60,0.6\n12,8,20,65,2.0\n")
     import_csv(table, load_recipe(space_recipe), tmp_path / "sweep")
-    bo = BayesianOptimisation(BayesianConfig(noise_variance={"from_repeats": str(tmp_path / "sweep")}),
+    bo = BayesianOptimisation(BayesianConfig(mode="paper", noise_variance={"from_repeats": str(tmp_path / "sweep")}),
                               space=space_of(write))
     assert bo.noise_variance == pytest.approx(np.var([1.0, 1.4, 1.2], ddof=1))
 
@@ -62,6 +62,7 @@ def test_noise_variance_from_the_largest_repeat_variance_of_a_run(tmp_path, writ
 def test_initial_sets_come_first_even_off_the_grid_then_ei_chooses(tmp_path, write):
     path = recipe(write, "initial", """
         kind: bayesian
+        mode: paper
         initial: [{B_max: 10, f: 11, alpha1: 30, alpha2: 60}, {B_max: 12, f: 8, alpha1: 20, alpha2: 65}]
         initial_repeats: 2
         """, trials=8)
@@ -75,6 +76,7 @@ def test_initial_sets_come_first_even_off_the_grid_then_ei_chooses(tmp_path, wri
 def test_stages_hold_their_dimensions_converge_and_stop(tmp_path, write):
     path = recipe(write, "stages", """
         kind: bayesian
+        mode: paper
         noise_variance: 0.01
         initial: [{B_max: 10, f: 11, alpha1: 30, alpha2: 60}]
         stages:
@@ -95,7 +97,7 @@ def test_stages_hold_their_dimensions_converge_and_stop(tmp_path, write):
 def test_a_late_run_ranks_by_log_ei_not_by_index_zero():
     spec = SpaceSpec.model_validate({"dimensions": {"x": {"low": 0, "high": 99, "step": 1}}})
     space = ParameterSpace.from_spec(spec)
-    bo = BayesianOptimisation(BayesianConfig(prior_mean=-50.0, signal_variance=1e-2, length_scales=5.0,
+    bo = BayesianOptimisation(BayesianConfig(mode="paper", prior_mean=-50.0, signal_variance=1e-2, length_scales=5.0,
                                              noise_variance=1e-4), space=space)
     bo.tell(completed(0, {"x": 50}, 10.0))
     mean, variance = bo.gp.mean, bo.gp.variance
@@ -111,7 +113,7 @@ def test_a_late_run_ranks_by_log_ei_not_by_index_zero():
 def test_abandoned_points_are_not_proposed_again(write):
     from gaitctl.trial import FinishedTrial, TrialStatus
 
-    bo = BayesianOptimisation(BayesianConfig(initial=[{"B_max": 10, "f": 11, "alpha1": 30, "alpha2": 60}]),
+    bo = BayesianOptimisation(BayesianConfig(mode="paper", initial=[{"B_max": 10, "f": 11, "alpha1": 30, "alpha2": 60}]),
                               space=space_of(write))
     bo.tell(completed(0, {"B_max": 10, "f": 11, "alpha1": 30, "alpha2": 60}, 1.5))
     first = bo.ask(ask_rng(0, 1))
@@ -120,10 +122,11 @@ def test_abandoned_points_are_not_proposed_again(write):
 
 
 def test_prior_mean_is_the_posterior_mean_of_the_source_run(tmp_path, write):
-    source = recipe(write, "source", "kind: bayesian\ninitial: [{B_max: 10, f: 11, alpha1: 30, alpha2: 60}]", trials=10)
+    source = recipe(write, "source", "kind: bayesian\nmode: paper\ninitial: [{B_max: 10, f: 11, alpha1: 30, alpha2: 60}]", trials=10)
     run(load_recipe(source), tmp_path / "source")
     target = recipe(write, "target", f"""
         kind: bayesian
+        mode: paper
         prior_mean: {{from_runs: ["{tmp_path / 'source'}"]}}
         initial: [{{B_max: 10, f: 11, alpha1: 30, alpha2: 60}}]
         """, trials=6)
@@ -146,13 +149,13 @@ def test_prior_mean_is_the_posterior_mean_of_the_source_run(tmp_path, write):
 
 
 def test_a_grown_prior_run_blocks_resume_unless_forced(tmp_path, write):
-    source = recipe(write, "source", "kind: bayesian\ninitial: [{B_max: 10, f: 11, alpha1: 30, alpha2: 60}]", trials=5)
+    source = recipe(write, "source", "kind: bayesian\nmode: paper\ninitial: [{B_max: 10, f: 11, alpha1: 30, alpha2: 60}]", trials=5)
     run(load_recipe(source), tmp_path / "source")
-    target = recipe(write, "target", f'kind: bayesian\nprior_mean: {{from_runs: ["{tmp_path / "source"}"]}}', trials=4)
+    target = recipe(write, "target", f'kind: bayesian\nmode: paper\nprior_mean: {{from_runs: ["{tmp_path / "source"}"]}}', trials=4)
     run(load_recipe(target), tmp_path / "target")
     log = tmp_path / "target" / LOG_NAME
     log.write_bytes(b"".join(log.read_bytes().splitlines(keepends=True)[:-3]))  # the target stopped early
-    bigger = recipe(write, "source", "kind: bayesian\ninitial: [{B_max: 10, f: 11, alpha1: 30, alpha2: 60}]", trials=7)
+    bigger = recipe(write, "source", "kind: bayesian\nmode: paper\ninitial: [{B_max: 10, f: 11, alpha1: 30, alpha2: 60}]", trials=7)
     run(load_recipe(bigger), tmp_path / "source", resume=True, force=True)
     with pytest.raises(RunStateError, match="optimiser's inputs"):
         run(load_recipe(target), tmp_path / "target", resume=True)
@@ -162,26 +165,26 @@ def test_a_grown_prior_run_blocks_resume_unless_forced(tmp_path, write):
 
 
 def test_missing_source_run_is_a_clear_input_error(tmp_path, write):
-    path = recipe(write, "t", f'kind: bayesian\nprior_mean: {{from_runs: ["{tmp_path / "nothing"}"]}}')
+    path = recipe(write, "t", f'kind: bayesian\nmode: paper\nprior_mean: {{from_runs: ["{tmp_path / "nothing"}"]}}')
     with pytest.raises(InputError, match=r"optimiser.prior_mean.from_runs\[0\]: not a run directory"):
         load_recipe(path)
 
 
-def test_bayesian_needs_a_discrete_numeric_space(write):
+def test_the_paper_mode_needs_a_discrete_numeric_space(write):
     path = write("""
         name: c
         robot: {kind: function, target: "helpers:bump"}
         space: {dimensions: {x: {low: 0, high: 1}}}
-        optimiser: {kind: bayesian}
+        optimiser: {kind: bayesian, mode: paper}
         budget: {trials: 3}
         """)
-    with pytest.raises(InputError, match="discrete numeric space"):
+    with pytest.raises(InputError, match="optimiser.mode: mode: paper needs a discrete numeric space"):
         load_recipe(path)
 
 
 def test_marginal_likelihood_fitting_changes_the_hyperparameters(write):
     space = space_of(write)
-    bo = BayesianOptimisation(BayesianConfig(fit_hyperparameters=True), space=space)
+    bo = BayesianOptimisation(BayesianConfig(mode="paper", fit_hyperparameters=True), space=space)
     rng = np.random.default_rng(0)
     from helpers import millirobot_like
     for i in range(8):

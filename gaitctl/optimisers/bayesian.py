@@ -1,12 +1,20 @@
-"""GP Bayesian optimisation with expected improvement over a discrete grid (millirobot paper,
-section III): squared-exponential kernel, hyperparameters by the paper's rules, log-EI
+"""GP Bayesian optimisation with expected improvement, in two modes (docs/bayesian.md).
+
+`mode: fitted` (the default) works on any space of numbers and choices: hyperparameters fitted
+by maximum a posteriori under current BO practice's priors, inputs in the unit cube, outputs
+standardised, the incumbent the best posterior mean at an observed point, a Sobol initial
+design, and log-EI maximised exactly over a grid or by gradient search
+(`bayesian_fitted.FittedModel`).
+
+`mode: paper` is the millirobot paper's (section III), on a discrete grid: squared-exponential
+kernel, hyperparameters by the paper's rules, the best observation as incumbent, log-EI
 maximised over every feasible point, a prior mean transferred from earlier runs, and staged
 exploration for generating that prior."""
 
 from __future__ import annotations
 
 import warnings
-from typing import Any, Union
+from typing import Any, Literal, Union
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
@@ -16,6 +24,7 @@ from ..gp import GridGP, log_expected_improvement
 from ..space import ParameterSpace, Value
 from ..trial import FinishedTrial, TrialStatus
 from .base import Optimiser
+from .bayesian_fitted import FittedModel
 from .priors import TransferredPrior, best_parameters, constant_prior, max_repeat_variance, read_run, transferred_prior
 
 
@@ -50,7 +59,21 @@ class Stage(_Options):
 
 
 class BayesianConfig(_Options):
-    xi: float = Field(0.1, ge=0, description="EI exploration margin (paper: 0.1)")
+    mode: Literal["fitted", "paper"] = Field(
+        "fitted", description="fitted: hyperparameters fitted to the data, any space; paper: the millirobot "
+                              "paper's fixed rules on a discrete grid")
+    xi: float | None = Field(None, ge=0, description="EI exploration margin in score units; default 0.1 in paper "
+                                                     "mode (the paper's), 0 in fitted mode")
+    initial_design: int | None = Field(None, ge=0, description="fitted mode: quasi-random points measured first when "
+                                                               "no `initial` is given; default one more than the "
+                                                               "number of free dimensions, at least 3")
+    design: Literal["sobol", "random"] = Field("sobol", description="fitted mode: how the initial design is drawn")
+    restarts: int = Field(3, ge=1, description="fitted mode: starts of the hyperparameter fit")
+    length_scale_prior: bool = Field(True, description="fitted mode: log-normal priors on length scales and noise "
+                                                       "(false: plain maximum likelihood)")
+    incumbent: Literal["posterior_mean", "observed"] = Field(
+        "posterior_mean", description="fitted mode: EI improves on the best posterior mean at an observed point, "
+                                      "or on the best noisy observation")
     length_scales: Union[float, dict[str, float], None] = Field(
         None, description="per dimension; default a quarter of each dimension's range")
     signal_variance: float | None = Field(None, gt=0, description="default half the body length")
@@ -62,7 +85,12 @@ class BayesianConfig(_Options):
                                           description="also evaluate first the best parameters found across these runs")
     initial_repeats: int = Field(1, ge=1, description="trials of each initial set")
     stages: list[Stage] = Field(default_factory=list, description="staged exploration; empty: the full space")
-    fit_hyperparameters: bool = Field(False, description="refit kernel hyperparameters by marginal likelihood")
+    fit_hyperparameters: bool = Field(False, description="paper mode: refit kernel hyperparameters by marginal "
+                                                         "likelihood")
+
+    @property
+    def resolved_xi(self) -> float:
+        return self.xi if self.xi is not None else (0.1 if self.mode == "paper" else 0.0)
 
 
 def grid_gp(space: ParameterSpace, length_scales: list[float], signal_variance: float, noise_variance: float,
@@ -75,27 +103,12 @@ class BayesianOptimisation(Optimiser):
 
     @classmethod
     def check(cls, config: BayesianConfig, space: ParameterSpace) -> list[tuple[tuple, str]]:
-        if not space.is_discrete or not all(d.is_numeric for d in space.dimensions.values()):
-            return [((), "bayesian optimisation needs a discrete numeric space (stepped, piecewise, numeric "
-                          "choices or fixed dimensions)")]
-        too_many = space.enumeration_problem()
-        if too_many:
-            return [((), f"bayesian optimisation models every grid point, but {too_many}")]
-        problems = []
-        if isinstance(config.length_scales, dict):
-            unknown = set(config.length_scales) - set(space.names)
-            missing = set(space.names) - set(config.length_scales)
-            if unknown or missing:
-                problems.append((("length_scales",), f"give every dimension; unknown {sorted(unknown)}, "
-                                                     f"missing {sorted(missing)}"))
+        problems = (FittedModel.check(config, space) if config.mode == "fitted"
+                    else cls._check_paper(config, space))
         for i, params in enumerate(config.initial):
             problem = space.violation(params)
             if problem:
                 problems.append((("initial", i), problem))
-        for i, stage in enumerate(config.stages):
-            problems += [(("stages", i, "fix", name), f"{value!r} is not a value of {name}")
-                         for name, value in stage.fix.items()
-                         if name not in space.dimensions or not space.dimensions[name].contains(value)]
         for loc, ref in _sources(config):
             if isinstance(ref, RunSource) and ref.recipe is not None:
                 continue  # produced before the run starts if missing (see prerequisites)
@@ -107,12 +120,41 @@ class BayesianOptimisation(Optimiser):
         return problems
 
     @classmethod
+    def _check_paper(cls, config: BayesianConfig, space: ParameterSpace) -> list[tuple[tuple, str]]:
+        if not space.is_discrete or not all(d.is_numeric for d in space.dimensions.values()):
+            return [(("mode",), "mode: paper needs a discrete numeric space (stepped, piecewise, numeric choices or "
+                                "fixed dimensions); the default mode (fitted) works on any space")]
+        too_many = space.enumeration_problem()
+        if too_many:
+            return [(("mode",), f"mode: paper models every grid point, but {too_many}")]
+        problems = []
+        if isinstance(config.length_scales, dict):
+            unknown = set(config.length_scales) - set(space.names)
+            missing = set(space.names) - set(config.length_scales)
+            if unknown or missing:
+                problems.append((("length_scales",), f"give every dimension; unknown {sorted(unknown)}, "
+                                                     f"missing {sorted(missing)}"))
+        for i, stage in enumerate(config.stages):
+            problems += [(("stages", i, "fix", name), f"{value!r} is not a value of {name}")
+                         for name, value in stage.fix.items()
+                         if name not in space.dimensions or not space.dimensions[name].contains(value)]
+        return problems
+
+    @classmethod
     def prerequisites(cls, config: BayesianConfig) -> list[tuple[str, str]]:
         return [(ref.run, ref.recipe) for _, ref in _sources(config) if isinstance(ref, RunSource) and ref.recipe]
 
     def __init__(self, config: BayesianConfig | None = None, *, space: ParameterSpace, seed: int = 0):
         super().__init__(config, space=space, seed=seed)
         c = self.config
+        starts = [*c.initial, *([best_parameters([_run_path(r) for r in c.initial_best_of])] if c.initial_best_of else [])]
+        self._initial = [p for p in starts for _ in range(c.initial_repeats)]
+        if c.mode == "fitted":
+            prior = (transferred_prior([_run_path(r) for r in c.prior_mean.from_runs], space)
+                     if isinstance(c.prior_mean, FromRuns) else None)
+            self.model = FittedModel(space, c, seed, self._initial, prior)
+            return
+        self.model = None
         levels = space.levels()
         if isinstance(c.length_scales, dict):
             scales = [c.length_scales[n] for n in space.names]
@@ -128,8 +170,6 @@ class BayesianOptimisation(Optimiser):
                       if isinstance(c.prior_mean, FromRuns) else constant_prior(c.prior_mean, space))
         self.gp = self._new_gp(self.length_scales, self.signal_variance, self.noise_variance)
         self._excluded = np.zeros(space.grid_size(), dtype=bool)
-        starts = [*c.initial, *([best_parameters([_run_path(r) for r in c.initial_best_of])] if c.initial_best_of else [])]
-        self._initial = [p for p in starts for _ in range(c.initial_repeats)]
         self._stage, self._in_stage, self._stage_proposals = 0, 0, []
         self._masks: dict[int, np.ndarray] = {}
 
@@ -137,14 +177,18 @@ class BayesianOptimisation(Optimiser):
         return grid_gp(self.space, [scales[n] for n in self.space.names], signal, noise, self.prior.at_grid)
 
     def describe(self) -> dict[str, Any]:
+        if self.model is not None:
+            return self.model.describe()
         prior = {"sources": self.prior.sources} if isinstance(self.prior, TransferredPrior) else float(self.config.prior_mean)
         return {"hyperparameters": {
             "length_scales": self.length_scales, "signal_variance": self.signal_variance,
-            "noise_variance": self.noise_variance, "xi": self.config.xi, "prior_mean": prior},
+            "noise_variance": self.noise_variance, "xi": self.config.resolved_xi, "prior_mean": prior},
             "initial": self._initial}
 
     # -- ask / tell ------------------------------------------------------------------------
     def ask(self, rng: np.random.Generator) -> dict[str, Any]:
+        if self.model is not None:
+            return self.model.ask(rng)
         told = len(self.history)
         if told < len(self._initial):
             return dict(self._initial[told])
@@ -153,13 +197,16 @@ class BayesianOptimisation(Optimiser):
         if not candidates.any():
             candidates = ~self._excluded
         best = float(np.max(gp.y)) if gp.n else float(np.max(self.prior.at_grid))
-        score = log_expected_improvement(gp.mean, gp.variance, best, self.config.xi)
+        score = log_expected_improvement(gp.mean, gp.variance, best, self.config.resolved_xi)
         score[~candidates] = -np.inf
         return self.space.point(int(np.argmax(score)))
 
     def tell(self, trial: FinishedTrial) -> None:
         is_initial = len(self.history) < len(self._initial)
         super().tell(trial)
+        if self.model is not None:
+            self.model.tell(trial)
+            return
         row = self.space.row(trial.params)  # None for an off-grid point such as a hand-tuned 11 Hz
         if trial.status is TrialStatus.COMPLETED:
             x = np.array([float(trial.params[n]) for n in self.space.names])

@@ -124,9 +124,10 @@ def transferred_prior(paths: list[str], space: ParameterSpace, depth: int = 0,
         raise InputError(Problem(paths[0], f"prior runs nest deeper than {MAX_DEPTH} levels"))
     runs = [read_run(p) for p in paths]
     logged = runs[0].header.get("optimiser") or {}
-    if logged.get("kind") != "bayesian":
-        raise InputError(Problem(runs[0].path, "a prior mean is taken from runs of the bayesian optimiser; this "
-                                               "run logged no GP hyperparameters"))
+    if logged.get("kind") != "bayesian" or "hyperparameters" not in logged:
+        raise InputError(Problem(runs[0].path, "a prior mean is taken from runs of the bayesian optimiser in mode: "
+                                               "paper, whose fixed hyperparameters the log records; this run logged "
+                                               "none"))
     hyper = logged["hyperparameters"]
     sources = [{"run": r.path, "log_sha256": r.log_sha256, "trials": len(r.completed)} for r in runs]
     prior_spec = hyper["prior_mean"]

@@ -16,6 +16,7 @@ space:
   constraints: ["alpha2 - alpha1 >= 3"]
 optimiser:
   kind: bayesian
+  mode: paper   # the millirobot paper's fixed hyperparameter rules (docs/bayesian.md)
   noise_variance:
     from_repeats: {run: results/millirobot/freq-sweep/robot1, recipe: recipes/millirobot/freq_sweep_robot1.yaml}
   initial: [{B_max: 10, f: 11, alpha1: 30, alpha2: 60}]

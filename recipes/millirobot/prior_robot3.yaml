@@ -16,6 +16,7 @@ space:
   constraints: ["alpha2 - alpha1 >= 3"]
 optimiser:
   kind: bayesian
+  mode: paper   # the millirobot paper's fixed hyperparameter rules (docs/bayesian.md)
   noise_variance:
     from_repeats: {run: results/millirobot/freq-sweep/robot3, recipe: recipes/millirobot/freq_sweep_robot3.yaml}
   prior_mean:

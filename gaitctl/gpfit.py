@@ -1,0 +1,138 @@
+"""A Gaussian process with fitted hyperparameters, for Bayesian optimisation on any space.
+
+Inputs live in the unit cube, outputs are standardised; the kernel is squared-exponential with
+one length scale per input. Hyperparameters are maximum a posteriori estimates under the priors
+of current BO practice (docs/bayesian.md):
+
+* length scales: log-normal with location sqrt(2) + log(D) / 2 and scale sqrt(3) (Hvarfner,
+  Hellsten and Nardi, "Vanilla Bayesian optimization performs great in high dimensions", 2024;
+  BoTorch's default since 0.12), so that longer scales are preferred as the dimension grows;
+* noise variance (of the standardised outputs): log-normal with location -4 and scale 1
+  (BoTorch's default), bounded below by `MIN_NOISE`;
+* signal variance: 1, the variance of the standardised outputs.
+
+Written here rather than taken from scikit-learn because GaussianProcessRegressor has no
+priors on its hyperparameters (only bounds, which make few-point fits run to a bound) and
+gives no gradient of its posterior with respect to the inputs, which a gradient-based search
+of the acquisition function needs. Its posterior equals scikit-learn's for the same
+hyperparameters (tests/test_bayesian_fitted.py).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import cho_factor, cho_solve, solve_triangular
+from scipy.optimize import minimize
+
+MIN_NOISE = 1e-6
+MAX_NOISE = 1.0
+LOG_SCALE_BOUNDS = (math.log(1e-3), math.log(1e3))
+NOISE_PRIOR = (-4.0, 1.0)
+JITTER = 1e-9
+
+
+def length_scale_prior(dims: int) -> tuple[float, float]:
+    """(location, scale) of the log-normal prior on each length scale in D dimensions."""
+    return math.sqrt(2) + 0.5 * math.log(dims), math.sqrt(3)
+
+
+@dataclass(frozen=True)
+class Hyperparameters:
+    length_scales: np.ndarray
+    noise_variance: float  # of the standardised outputs
+
+    def as_dict(self, names: list[str]) -> dict:
+        return {"length_scales": dict(zip(names, map(float, self.length_scales))),
+                "noise_variance": float(self.noise_variance)}
+
+
+def _sq_dist(a: np.ndarray, b: np.ndarray, scales: np.ndarray) -> np.ndarray:
+    a, b = a / scales, b / scales
+    d = (a * a).sum(1)[:, None] + (b * b).sum(1)[None, :] - 2 * a @ b.T
+    return np.maximum(d, 0.0)
+
+
+def _neg_log_posterior(theta: np.ndarray, x: np.ndarray, y: np.ndarray, prior: tuple[float, float]):
+    """Minus (log marginal likelihood + log prior) and its gradient in theta = (log l, log s2)."""
+    scales, noise = np.exp(theta[:-1]), math.exp(theta[-1])
+    n = len(y)
+    diff2 = (x[:, None, :] - x[None, :, :]) ** 2 / scales**2  # (n, n, D)
+    k = np.exp(-0.5 * diff2.sum(-1))
+    try:
+        factor = cho_factor(k + (noise + JITTER) * np.eye(n), lower=True)
+    except np.linalg.LinAlgError:
+        return 1e25, np.zeros_like(theta)
+    alpha = cho_solve(factor, y)
+    lml = -0.5 * y @ alpha - np.log(np.diag(factor[0])).sum() - 0.5 * n * math.log(2 * math.pi)
+    w = np.outer(alpha, alpha) - cho_solve(factor, np.eye(n))
+    grad = np.empty_like(theta)
+    grad[:-1] = 0.5 * np.einsum("ij,ijd->d", w * k, diff2)
+    grad[-1] = 0.5 * noise * np.trace(w)
+    loc, spread = prior
+    log_prior = -0.5 * (((theta[:-1] - loc) / spread) ** 2).sum() - 0.5 * ((theta[-1] - NOISE_PRIOR[0]) / NOISE_PRIOR[1]) ** 2
+    grad[:-1] -= (theta[:-1] - loc) / spread**2
+    grad[-1] -= (theta[-1] - NOISE_PRIOR[0]) / NOISE_PRIOR[1] ** 2
+    return -(lml + log_prior), -grad
+
+
+def fit_hyperparameters(x: np.ndarray, y: np.ndarray, rng: np.random.Generator, restarts: int = 3,
+                        use_prior: bool = True) -> Hyperparameters:
+    """MAP hyperparameters for standardised `y` at unit-cube inputs `x`: L-BFGS-B from the prior's
+    mode and from `restarts - 1` draws of the prior (or plain maximum likelihood from the same
+    starts when `use_prior` is false)."""
+    dims = x.shape[1]
+    loc, spread = length_scale_prior(dims)
+    prior = (loc, spread) if use_prior else (loc, math.inf)
+    starts = [np.r_[np.full(dims, loc), NOISE_PRIOR[0]]]
+    for _ in range(restarts - 1):
+        starts.append(np.r_[rng.normal(loc, spread, dims), rng.normal(*NOISE_PRIOR)])
+    bounds = [LOG_SCALE_BOUNDS] * dims + [(math.log(MIN_NOISE), math.log(MAX_NOISE))]
+    best = None
+    for start in starts:
+        start = np.clip(start, [b[0] for b in bounds], [b[1] for b in bounds])
+        result = minimize(_neg_log_posterior, start, args=(x, y, prior), jac=True, method="L-BFGS-B",
+                          bounds=bounds, options={"maxiter": 200})
+        if best is None or result.fun < best.fun:
+            best = result
+    return Hyperparameters(np.exp(best.x[:-1]), float(math.exp(best.x[-1])))
+
+
+class FittedGP:
+    """Posterior of a zero-mean, unit-variance GP on standardised observations."""
+
+    def __init__(self, x: np.ndarray, y: np.ndarray, hyper: Hyperparameters):
+        self.x, self.y, self.hyper = x, y, hyper
+        n = len(y)
+        k = np.exp(-0.5 * _sq_dist(x, x, hyper.length_scales))
+        self._factor = cho_factor(k + (hyper.noise_variance + JITTER) * np.eye(n), lower=True)
+        self._alpha = cho_solve(self._factor, y)
+
+    def predict(self, points: np.ndarray, chunk: int = 65_536) -> tuple[np.ndarray, np.ndarray]:
+        """Posterior mean and variance at `points` (m, D), in chunks to bound memory."""
+        means, variances = [], []
+        lower = self._factor[0]
+        for start in range(0, len(points), chunk):
+            ks = np.exp(-0.5 * _sq_dist(points[start:start + chunk], self.x, self.hyper.length_scales))
+            v = solve_triangular(lower, ks.T, lower=True)
+            means.append(ks @ self._alpha)
+            variances.append(np.maximum(1.0 - (v * v).sum(0), 1e-12))
+        return np.concatenate(means), np.concatenate(variances)
+
+    def predict_with_gradient(self, points: np.ndarray):
+        """Mean and variance at `points` (m, D) and their gradients (m, D) with respect to them."""
+        scales2 = self.hyper.length_scales ** 2
+        ks = np.exp(-0.5 * _sq_dist(points, self.x, self.hyper.length_scales))  # (m, n)
+        diff = points[:, None, :] - self.x[None, :, :]  # (m, n, D)
+        dks = -ks[:, :, None] * diff / scales2  # d k(p, x_j) / d p
+        mean = ks @ self._alpha
+        dmean = np.einsum("mnd,n->md", dks, self._alpha)
+        kinv_ks = cho_solve(self._factor, ks.T).T  # (m, n)
+        variance = 1.0 - (ks * kinv_ks).sum(1)
+        dvariance = -2 * np.einsum("mnd,mn->md", dks, kinv_ks)
+        floor = variance < 1e-12
+        variance = np.where(floor, 1e-12, variance)
+        dvariance[floor] = 0.0
+        return mean, variance, dmean, dvariance
