@@ -62,12 +62,12 @@ def _neg_log_posterior(theta: np.ndarray, x: np.ndarray, y: np.ndarray, prior: t
     diff2 = (x[:, None, :] - x[None, :, :]) ** 2 / scales**2  # (n, n, D)
     k = np.exp(-0.5 * diff2.sum(-1))
     try:
-        factor = cho_factor(k + (noise + JITTER) * np.eye(n), lower=True)
+        factor = cho_factor(k + (noise + JITTER) * np.eye(n), lower=True, check_finite=False)
     except np.linalg.LinAlgError:
         return 1e25, np.zeros_like(theta)
-    alpha = cho_solve(factor, y)
+    alpha = cho_solve(factor, y, check_finite=False)
     lml = -0.5 * y @ alpha - np.log(np.diag(factor[0])).sum() - 0.5 * n * math.log(2 * math.pi)
-    w = np.outer(alpha, alpha) - cho_solve(factor, np.eye(n))
+    w = np.outer(alpha, alpha) - cho_solve(factor, np.eye(n), check_finite=False)
     grad = np.empty_like(theta)
     grad[:-1] = 0.5 * np.einsum("ij,ijd->d", w * k, diff2)
     grad[-1] = 0.5 * noise * np.trace(w)
@@ -107,8 +107,8 @@ class FittedGP:
         self.x, self.y, self.hyper = x, y, hyper
         n = len(y)
         k = np.exp(-0.5 * _sq_dist(x, x, hyper.length_scales))
-        self._factor = cho_factor(k + (hyper.noise_variance + JITTER) * np.eye(n), lower=True)
-        self._alpha = cho_solve(self._factor, y)
+        self._factor = cho_factor(k + (hyper.noise_variance + JITTER) * np.eye(n), lower=True, check_finite=False)
+        self._alpha = cho_solve(self._factor, y, check_finite=False)
 
     def predict(self, points: np.ndarray, chunk: int = 65_536) -> tuple[np.ndarray, np.ndarray]:
         """Posterior mean and variance at `points` (m, D), in chunks to bound memory."""
@@ -116,7 +116,7 @@ class FittedGP:
         lower = self._factor[0]
         for start in range(0, len(points), chunk):
             ks = np.exp(-0.5 * _sq_dist(points[start:start + chunk], self.x, self.hyper.length_scales))
-            v = solve_triangular(lower, ks.T, lower=True)
+            v = solve_triangular(lower, ks.T, lower=True, check_finite=False)
             means.append(ks @ self._alpha)
             variances.append(np.maximum(1.0 - (v * v).sum(0), 1e-12))
         return np.concatenate(means), np.concatenate(variances)
@@ -129,7 +129,7 @@ class FittedGP:
         dks = -ks[:, :, None] * diff / scales2  # d k(p, x_j) / d p
         mean = ks @ self._alpha
         dmean = np.einsum("mnd,n->md", dks, self._alpha)
-        kinv_ks = cho_solve(self._factor, ks.T).T  # (m, n)
+        kinv_ks = cho_solve(self._factor, ks.T, check_finite=False).T  # (m, n)
         variance = 1.0 - (ks * kinv_ks).sum(1)
         dvariance = -2 * np.einsum("mnd,mn->md", dks, kinv_ks)
         floor = variance < 1e-12
