@@ -29,7 +29,7 @@ from scipy.optimize import minimize
 
 MIN_NOISE = 1e-6
 MAX_NOISE = 1.0
-LOG_SCALE_BOUNDS = (math.log(1e-3), math.log(1e3))
+LOG_SCALE_BOUNDS = (math.log(2.5e-2), math.log(1e3))  # BoTorch's lower bound
 NOISE_PRIOR = (-4.0, 1.0)
 JITTER = 1e-9
 
@@ -71,24 +71,36 @@ def _neg_log_posterior(theta: np.ndarray, x: np.ndarray, y: np.ndarray, prior: t
     grad = np.empty_like(theta)
     grad[:-1] = 0.5 * np.einsum("ij,ijd->d", w * k, diff2)
     grad[-1] = 0.5 * noise * np.trace(w)
-    loc, spread = prior
-    log_prior = -0.5 * (((theta[:-1] - loc) / spread) ** 2).sum() - 0.5 * ((theta[-1] - NOISE_PRIOR[0]) / NOISE_PRIOR[1]) ** 2
-    grad[:-1] -= (theta[:-1] - loc) / spread**2
-    grad[-1] -= (theta[-1] - NOISE_PRIOR[0]) / NOISE_PRIOR[1] ** 2
-    return -(lml + log_prior), -grad
+    # log-normal densities of the length scales and the noise variance themselves (not of
+    # their logarithms), as BoTorch adds them: hence the -theta term, which puts the prior's
+    # mode at exp(loc - scale^2)
+    log_prior, prior_grad = _log_normal(theta[:-1], *prior)
+    noise_prior, noise_grad = _log_normal(theta[-1:], *NOISE_PRIOR)
+    grad[:-1] += prior_grad
+    grad[-1] += noise_grad[0]
+    return -(lml + log_prior + noise_prior), -grad
+
+
+def _log_normal(theta: np.ndarray, loc: float, spread: float) -> tuple[float, np.ndarray]:
+    """log density (up to a constant) of exp(theta) under LogNormal(loc, spread), and its
+    gradient in theta; flat when spread is infinite (maximum likelihood)."""
+    if math.isinf(spread):
+        return 0.0, np.zeros_like(theta)
+    z = (theta - loc) / spread
+    return float((-theta - 0.5 * z * z).sum()), -1.0 - z / spread
 
 
 def fit_hyperparameters(x: np.ndarray, y: np.ndarray, rng: np.random.Generator, restarts: int = 3,
                         use_prior: bool = True) -> Hyperparameters:
-    """MAP hyperparameters for standardised `y` at unit-cube inputs `x`: L-BFGS-B from the prior's
-    mode and from `restarts - 1` draws of the prior (or plain maximum likelihood from the same
-    starts when `use_prior` is false)."""
+    """MAP hyperparameters for standardised `y` at unit-cube inputs `x`: L-BFGS-B from the priors'
+    modes and from `restarts - 1` random starts around them (or plain maximum likelihood from the
+    same starts when `use_prior` is false)."""
     dims = x.shape[1]
     loc, spread = length_scale_prior(dims)
-    prior = (loc, spread) if use_prior else (loc, math.inf)
-    starts = [np.r_[np.full(dims, loc), NOISE_PRIOR[0]]]
+    starts = [np.r_[np.full(dims, loc - spread**2), NOISE_PRIOR[0] - NOISE_PRIOR[1] ** 2]]  # the modes
     for _ in range(restarts - 1):
-        starts.append(np.r_[rng.normal(loc, spread, dims), rng.normal(*NOISE_PRIOR)])
+        starts.append(np.r_[rng.normal(loc - spread**2, spread, dims), rng.normal(*NOISE_PRIOR)])
+    prior = (loc, spread) if use_prior else (loc, math.inf)
     bounds = [LOG_SCALE_BOUNDS] * dims + [(math.log(MIN_NOISE), math.log(MAX_NOISE))]
     best = None
     for start in starts:

@@ -81,7 +81,7 @@ def test_the_prior_keeps_a_fit_on_three_points_away_from_the_bounds():
     x = np.array([[0.1, 0.2], [0.5, 0.9], [0.8, 0.4]])
     y = np.array([-1.0, 0.2, 0.8])
     hyper = fit_hyperparameters(x, y, np.random.default_rng(0))
-    assert np.all((hyper.length_scales > 1.5e-3) & (hyper.length_scales < 0.9e3))
+    assert np.all((hyper.length_scales > 3e-2) & (hyper.length_scales < 0.9e3))
     assert 1.5e-6 < hyper.noise_variance < 0.9
 
 
