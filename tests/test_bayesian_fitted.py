@@ -140,19 +140,22 @@ def test_a_grid_is_ranked_exactly_and_abandoned_points_are_never_proposed_again(
 
 def test_the_incumbent_is_the_best_posterior_mean_not_the_luckiest_measurement():
     s = space({"x": {"low": 0, "high": 1}})
-    opt = BayesianOptimisation(BayesianConfig(initial_design=0, initial=[{"x": v} for v in np.linspace(0, 1, 9)]),
-                               space=s, seed=0)
+    truth = {0.2: 0.3, 0.5: 0.5, 0.8: 0.4}
     rng = np.random.default_rng(4)
-    for i, x in enumerate(np.linspace(0, 1, 9)):
-        score = 0.1 * math.sin(6 * x) + rng.normal(0, 0.02) + (1.0 if i == 4 else 0.0)  # one wild reading
-        opt.tell(completed(i, {"x": float(x)}, score))
-    posterior = opt.model.posterior(np.random.default_rng(0))
-    assert posterior.best < 1.0 + 0.1 * math.sin(6 * 0.5) - 0.05
-    observed = BayesianOptimisation(BayesianConfig(initial_design=0, incumbent="observed",
-                                                   initial=[{"x": 0.0}]), space=s, seed=0)
-    for i, t in enumerate(opt.history):
-        observed.tell(t)
-    assert observed.model.posterior(np.random.default_rng(0)).best == max(t.score for t in opt.history)
+    trials = [completed(i, {"x": x}, truth[x] + rng.normal(0, 0.1))
+              for i, x in enumerate([0.2, 0.5, 0.8] * 4)]  # each set measured four times
+    lucky = max(t.score for t in trials)
+    models = {}
+    for incumbent in ("posterior_mean", "observed"):
+        opt = BayesianOptimisation(BayesianConfig(incumbent=incumbent, initial=[t.params for t in trials]),
+                                   space=s, seed=0)
+        for t in trials:
+            opt.tell(t)
+        models[incumbent] = opt.model.posterior(np.random.default_rng(0)).best
+    at_best = np.mean([t.score for t in trials if t.params["x"] == 0.5])
+    assert models["posterior_mean"] < lucky - 0.05  # the luckiest reading is not believed
+    assert abs(models["posterior_mean"] - at_best) < 0.1  # but the repeats around it are
+    assert models["observed"] == lucky
 
 
 def test_the_initial_design_does_not_depend_on_the_scores_and_the_model_does():
