@@ -36,11 +36,12 @@ def profile_for(board: CoilBoard, folder: Path) -> Path:
 
 
 def zero_after(board: CoilBoard, event: str, t: float) -> tuple[float, float]:
-    """(board seconds, wall seconds) from the event to every output zero for good (0 if already)."""
-    board.wait_for(lambda: time.monotonic() - t > 0.5 and not any(board.values_at(time.monotonic())), 5)
-    last = board.last_nonzero()
+    """(board seconds, wall seconds) from the event to the change that left every output at zero
+    for good (the last coil's step to zero, not the last non-zero value before it)."""
+    board.wait_for(lambda: time.monotonic() - t > 0.5 and board.zeroed() is not None, 5)
+    zeroed = board.zeroed()
     mark = [e for e in board.events if e.word == event and e.t >= t - 0.05][0] if event else None
-    return max(0.0, last.sim - mark.sim) if mark else float("nan"), max(0.0, last.t - t)
+    return max(0.0, zeroed.sim - mark.sim) if mark else float("nan"), max(0.0, zeroed.t - t)
 
 
 def killed_host(board: CoilBoard, profile: Path, chooser: random.Random) -> tuple[float, float]:
@@ -77,7 +78,8 @@ def main() -> None:
     chooser = random.Random(0)
     with tempfile.TemporaryDirectory() as folder:
         folder = Path(folder)
-        subprocess.run(["make", "-s", "-C", str(FIRMWARE), f"BUILD={folder}", "all", "harness"], check=True)
+        subprocess.run(["make", "-s", "-C", str(FIRMWARE), f"BUILD={folder}", "BOOTLOADER=none", "all", "harness"],
+                       check=True)
         for name, trial in (("host killed", killed_host), ("STOP byte", stop_byte)):
             board = CoilBoard(folder / "coil_controller.elf", folder / "coil_harness", folder / "tty")
             try:

@@ -36,6 +36,9 @@ class CoilCalibration(_Strict):
 class CoilLimits(_Strict):
     coil_current_a: float = Field(gt=0, description="largest current in any coil")
     field_mt: float = Field(gt=0, description="largest field magnitude asked for")
+    coil_continuous_a: float = Field(3.0, gt=0, description="current a coil may carry for ever (heating)")
+    coil_heat_a2s: float = Field(300.0, gt=0, le=65535, description="I^2 t above the continuous current a coil may "
+                                                                    "take before the firmware zeroes every coil")
 
 
 class RigProfile(_Strict):

@@ -44,7 +44,7 @@ def check_rig(path: str | Path, actuate: bool = False) -> tuple[RigProfile, list
 
 
 def _coils(profile: CoilProfile, actuate: bool) -> list[Check]:
-    from .hardware.coil import STATE_DONE, STATE_IDLE, STATES, CoilController, Gait, limit_mismatches
+    from .hardware.coil import STATE_DONE, STATE_IDLE, STATE_STOPPED, STATES, CoilController, Gait, limit_mismatches
 
     controller = CoilController(profile)
     try:
@@ -64,8 +64,12 @@ def _coils(profile: CoilProfile, actuate: bool) -> list[Check]:
                    or [Check("profile vs firmware", True, "the profile states the firmware's limits")])
         if banner.watchdog_reset:
             checks.append(Check("last reset", False, "the board last reset by its watchdog: the firmware hung"))
+        elif not banner.reset_cause_known:
+            checks.append(Check("last reset", True, "unknown: the board's bootloader clears the reset cause, so a "
+                                                    "watchdog reset cannot be reported (docs/rigs.md: optiboot)"))
         if actuate and all(c.ok for c in checks):
             controller.calibrate()
+            controller.arm()
             field = min(_GENTLE_FIELD_MT, profile.limits.field_mt)
             played = controller.play(Gait(field, _GENTLE_F_HZ, 30.0, 60.0, periods=2))
             checks.append(Check("actuate", True, f"played 2 periods at {field:g} mT, {_GENTLE_F_HZ:g} Hz: "
@@ -73,7 +77,7 @@ def _coils(profile: CoilProfile, actuate: bool) -> list[Check]:
                                                  f"{played.telemetry.peak_ma / 1000:.2f} A"))
         else:
             state = controller.heartbeat().state
-            checks.append(Check("controller", state in (STATE_IDLE, STATE_DONE),
+            checks.append(Check("controller", state in (STATE_IDLE, STATE_DONE, STATE_STOPPED),
                                 f"{STATES.get(state, state)}; nothing was driven"))
     except GaitctlError as exc:
         checks.append(Check("controller", False, str(exc)))
@@ -106,8 +110,10 @@ def _servos(profile: ServoProfile, actuate: bool) -> list[Check]:
     except GaitctlError as exc:
         checks.append(Check("servos", False, str(exc)))
     finally:
-        bus.torque_off()
+        unconfirmed = bus.torque_off()
         bus.close()
+    if unconfirmed:
+        checks.append(Check("torque off", False, f"servo ids {unconfirmed} did not confirm torque off"))
     return checks
 
 

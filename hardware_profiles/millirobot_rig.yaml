@@ -9,7 +9,7 @@ port: /dev/ttyACM0          # or a pyserial URL: rfc2217://bench-pc:4000, socket
 baud: 115200
 read_timeout_s: 0.1
 write_timeout_s: 0.1
-boot_timeout_s: 3.0         # the board resets when the port opens
+boot_timeout_s: 5.0         # the board resets when the port opens (and may wait 2 s for the drivers)
 heartbeat_s: 0.05           # the firmware zeroes the coils after 200 ms without one
 calibration:
   coil_names: [x1, x2, y1, y2, z1, z2]
@@ -23,6 +23,8 @@ calibration:
 limits:
   coil_current_a: 6.0       # COIL_LIMIT_MA in config.h: the firmware clamps every sample to it
   field_mt: 15.0            # at most FIELD_LIMIT_UT in config.h
+  coil_continuous_a: 3.0    # at most COIL_CONTINUOUS_MA: a coil may carry this for ever
+  coil_heat_a2s: 300        # at most COIL_HEAT_A2S: I^2 t above it before the firmware zeroes every coil
 tracker:
   kind: camera
   device: 0

@@ -55,8 +55,9 @@ def build(out: Path) -> tuple[Path, Path]:
         if os.environ.get("GAITCTL_REQUIRE_HIL"):
             pytest.fail(f"hardware-in-the-loop tests required but {missing}")
         pytest.skip(missing)
-    subprocess.run(["make", "-s", "-C", str(FIRMWARE), f"BUILD={out}", "all", "harness"], check=True,
-                   capture_output=True)
+    # no bootloader in simavr: the firmware reads the reset cause itself
+    subprocess.run(["make", "-s", "-C", str(FIRMWARE), f"BUILD={out}", "BOOTLOADER=none", "all", "harness"],
+                   check=True, capture_output=True)
     return out / "coil_controller.elf", out / "coil_harness"
 
 
@@ -82,7 +83,8 @@ class CoilBoard:
     def __init__(self, elf: Path, harness: Path, port: Path, boot_ms: int = 300):
         self.port = str(port)
         self.process = subprocess.Popen([str(harness), str(elf), "--link", self.port, "--boot-ms", str(boot_ms)],
-                                        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                                        stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                        text=True)
         self.outputs: list[Output] = []
         self.events: list[Event] = []
         self._ready = threading.Event()
@@ -112,6 +114,23 @@ class CoilBoard:
     def last_nonzero(self) -> Output | None:
         """The last change of a driver to a non-zero output."""
         return next((o for o in reversed(self.outputs) if o.value != 0), None)
+
+    def zeroed(self) -> Output | None:
+        """The change that left every driver at zero for good: the last change of all, when every
+        output is zero now; None while one is still driven (or none ever was)."""
+        outputs = list(self.outputs)
+        if not outputs or any(self.values_at(float("inf"))):
+            return None
+        return outputs[-1]
+
+    def command(self, line: str) -> None:
+        """`estop 1`, `estop 0` or `reset` (see the harness)."""
+        self.process.stdin.write(line + "\n")
+        self.process.stdin.flush()
+
+    def loads(self) -> list[tuple[int, int, int]]:
+        """(samples, longest and mean sample in CPU cycles) of each 0.25 s of board time that played."""
+        return [tuple(int(v) for v in e.rest) for e in self.events if e.word == "load"]
 
     def lag_between(self, start: float, end: float) -> float:
         """Seconds of wall time the simulation lost (and absorbed) between two wall times."""

@@ -10,7 +10,7 @@ from gaitctl.errors import RobotFault
 from gaitctl.recipe import load_recipe
 from gaitctl.robots.millirobot import Millirobot, MillirobotConfig
 from gaitctl.trackers.camera import CameraTracker, render_video
-from gaitctl.trial import TrialContext
+from gaitctl.trial import Execution, TrialContext
 
 from conftest import ROOT
 
@@ -72,6 +72,45 @@ def test_a_dead_camera_cannot_hang_the_run(tmp_path):
     with pytest.raises(RobotFault, match="no frame in 0.3 s"):
         tracker.measure(None, TrialContext(0, 1, 0, 1, {}), np.random.default_rng(0))
     assert time.monotonic() - began < 1.0
+
+
+def test_a_live_camera_measures_the_execution_however_fast_frames_keep_coming(monkeypatch):
+    """A 30 fps camera never stops delivering: measure takes the frames of the execution and
+    returns, instead of waiting for a gap that never comes."""
+    import cv2
+
+    frame = np.full((160, 320, 3), 220, dtype=np.uint8)
+    frame[60:100, 100:140] = 30  # the robot, standing still
+
+    class Live:
+        def __init__(self, index):
+            self.next = time.monotonic()
+
+        def isOpened(self):  # noqa: N802 - OpenCV's name
+            return True
+
+        def read(self):
+            self.next += 1 / 30
+            time.sleep(max(0.0, self.next - time.monotonic()))
+            return True, frame
+
+        def release(self):
+            return None
+
+    monkeypatch.setattr(cv2, "VideoCapture", Live)
+    tracker = CameraTracker(CameraTracker.Config(device=0, frame_timeout_s=2.0, steps=1), space=SPACE)
+    tracker.connect()
+    context = TrialContext(0, 1, 0, 1, {})
+    tracker.begin(context)
+    time.sleep(0.5)  # the robot executes
+    result = []
+    measuring = threading.Thread(target=lambda: result.append(tracker.measure(Execution(), context,
+                                                                               np.random.default_rng(0))), daemon=True)
+    measuring.start()
+    measuring.join(timeout=10)  # its deadline is 2 s after the call
+    assert not measuring.is_alive(), "measure() did not return while frames kept coming"
+    (measurement,) = result
+    assert measurement.score == 0.0 and 2 <= measurement.observations["frames_tracked"] <= 0.5 * 30 + 2 * 30
 
 
 def test_exactly_one_source():

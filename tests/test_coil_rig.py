@@ -135,7 +135,8 @@ def test_a_gait_plays_the_waveform_on_the_drivers(board, tmp_path):
     assert played.telemetry.state == coil.STATE_DONE and played.telemetry.periods == 4
     assert played.telemetry.samples == pytest.approx(4 * 1200 / 4.0, abs=2)
     # 1 s on the board's clock; on the wall clock up to a heartbeat more, and what load took
-    assert 0.95 < played.seconds < 1.0 + 0.15 + board.lag_between(start, start + played.seconds)
+    # (a stall is reported when the simulation resumes, so up to a poll after it)
+    assert 0.95 < played.seconds < 1.0 + 0.15 + board.lag_between(start, start + played.seconds + 0.25)
     expected = expected_duties(profile, gait)
     seen = [o for o in board.outputs if o.t >= start]
     for k in range(6):
@@ -171,7 +172,7 @@ def test_out_of_limit_requests_are_clamped_and_reported(board, tmp_path):
         flags = controller.request(coil.MSG_GAIT, Gait(40.0, 4.0, 30.0, 60.0, 2).payload(), coil.MSG_ACK)[1]
         assert flags & coil.FLAG_FIELD_CLAMPED
         # a calibration asking 0.9 A per mT: 15 mT would need 13.5 A, past the 6 A limit
-        strong = b"".join(int(9000).to_bytes(2, "big", signed=True) * 2 for _ in range(6))
+        strong = b"".join(int(9000).to_bytes(2, "big", signed=True) * 2 for _ in range(6)) + bytes([11, 184, 1, 44])
         controller.request(coil.MSG_CALIBRATE, strong, coil.MSG_ACK)
         played = controller.play(Gait(15.0, 4.0, 30.0, 60.0, 2))
     finally:
@@ -189,12 +190,11 @@ def test_the_stop_byte_zeroes_every_coil_at_once(board, tmp_path):
         assert board.wait_for(lambda: any(board.values_at(time.monotonic())))
         stopped = time.monotonic()
         controller.port.write(bytes([coil.STOP]))
-        time.sleep(0.3)
+        assert board.wait_for(lambda: board.zeroed() is not None and board.zeroed().t > stopped)
         assert controller.heartbeat().state == coil.STATE_STOPPED
-        assert not any(board.values_at(time.monotonic()))
-        last = board.last_nonzero().t
-        # the bytes already on the buses, no more (and whatever a loaded machine took from the simulation)
-        assert last - stopped < 0.02 + board.lag_between(stopped, last)
+        zeroed = board.zeroed().t
+        # the packets already on the buses, no more (and whatever a loaded machine took from the simulation)
+        assert zeroed - stopped < 0.02 + board.lag_between(stopped, zeroed + 0.25)
     finally:
         controller.close()
 
@@ -214,12 +214,12 @@ def test_a_killed_host_leaves_the_coils_at_zero_within_250_ms(board, tmp_path):
         host.kill()
     assert board.wait_for(lambda: time.monotonic() - killed > 0.4 and not any(board.values_at(time.monotonic())))
     (gone,) = [e for e in board.events if e.word == "disconnect"]
-    last = board.last_nonzero()
-    # On the board's own clock: zero 150-200 ms after the kill, the heartbeat period short of the
-    # deadline; so the deadline did it, not the kill itself.
-    assert 0.1 < last.sim - gone.sim < 0.25, "a coil stayed driven after the deadline"
+    zeroed = board.zeroed()  # the moment the last coil went to zero, not its last non-zero value
+    # On the board's own clock: zero 150-200 ms after the kill (plus the packets on the buses),
+    # the heartbeat period short of the deadline; so the deadline did it, not the kill itself.
+    assert 0.1 < zeroed.sim - gone.sim < 0.25, "a coil stayed driven after the deadline"
     # On the wall clock the same, but for time a loaded machine took from the simulation
-    assert last.t - killed < 0.25 + board.lag_between(killed, last.t)
+    assert zeroed.t - killed < 0.25 + board.lag_between(killed, zeroed.t + 0.25)
 
 
 def test_a_dead_link_fails_the_trial_and_the_next_one_reconnects_or_ends_the_run(firmware, board, tmp_path):
@@ -344,8 +344,146 @@ def test_sigterm_mid_trial_stops_the_coils_through_the_safe_state_not_the_deadli
         assert process.wait(20) == 143, process.stderr.read()
     finally:
         process.kill()
-    assert board.wait_for(lambda: not any(board.values_at(time.monotonic())))
-    last = board.last_nonzero().t
-    assert last - terminated < 0.1 + board.lag_between(terminated, last)  # STOP, well before the 200 ms deadline
+    assert board.wait_for(lambda: board.zeroed() is not None)
+    zeroed = board.zeroed().t
+    assert zeroed - terminated < 0.1 + board.lag_between(terminated, zeroed + 0.25)  # STOP, well before the deadline
     (trial,) = [r for r in read_log(tmp_path / "run" / LOG_NAME).records if r["type"] == "trial"]
     assert trial["status"] == "failed" and trial["cause"] == "aborted"
+
+
+def test_stop_latches_a_gait_sent_just_before_it_never_plays_until_armed(board, tmp_path):
+    controller = CoilController(rig_profile(tmp_path, board.port))
+    controller.open()
+    try:
+        for seq in (90, 91, 92):  # a gait, and right behind it the STOP, in one write each time
+            controller.port.write(encode(seq, coil.MSG_GAIT, Gait(12.0, 4.0, 30.0, 60.0, 40).payload())
+                                  + bytes([coil.STOP]))
+            time.sleep(0.1)
+        telemetry = controller.heartbeat()
+        assert telemetry.state == coil.STATE_STOPPED and board.last_nonzero() is None
+        with pytest.raises(RobotFault, match="not armed"):  # the host knows it is latched
+            controller.play(Gait(12.0, 4.0, 30.0, 60.0, 1))
+        with pytest.raises(RobotFault, match="refused 'G': stopped"):  # and so does the firmware
+            controller.request(coil.MSG_GAIT, Gait(12.0, 4.0, 30.0, 60.0, 1).payload(), coil.MSG_ACK)
+        assert board.last_nonzero() is None
+        controller.arm()
+        assert controller.play(Gait(12.0, 8.0, 30.0, 60.0, 1)).telemetry.state == coil.STATE_DONE
+        assert board.last_nonzero() is not None
+    finally:
+        controller.close()
+
+
+def test_a_sample_takes_at_most_half_of_its_tick(board, tmp_path):
+    """Cycles per sample on the firmware's sample pin, interrupts included: the budget is 50% of
+    the 13,333-cycle tick at 1.2 kHz, so a slower build or a division back in the path fails."""
+    controller = CoilController(rig_profile(tmp_path, board.port))
+    controller.open()
+    try:
+        controller.play(Gait(15.0, 4.0, -170.0, 150.0, periods=2))  # the widest sweep, the largest field
+    finally:
+        controller.close()
+    loads = board.loads()
+    assert sum(n for n, _, _ in loads) >= 500
+    assert max(longest for _, longest, _ in loads) <= 16_000_000 / 1200 / 2, loads
+
+
+def test_a_sweep_past_16_bits_is_refused_by_host_and_firmware(board, tmp_path):
+    controller = CoilController(rig_profile(tmp_path, board.port))
+    controller.open()
+    try:
+        with pytest.raises(RobotFault, match="more than 327.67 deg"):
+            controller.play(Gait(10.0, 4.0, -170.0, 170.0, 1))
+        raw = Gait(10.0, 4.0, 0.0, 0.0, 1).payload()[:4] + (-17000).to_bytes(2, "big", signed=True) \
+            + (17000).to_bytes(2, "big", signed=True) + (1).to_bytes(2, "big")
+        with pytest.raises(RobotFault, match="value out of range"):
+            controller.request(coil.MSG_GAIT, raw, coil.MSG_ACK)
+        assert board.last_nonzero() is None
+    finally:
+        controller.close()
+
+
+def test_a_weak_field_limit_holds_in_the_relaxed_phase_too(board, tmp_path):
+    """The waveform relaxes at 4 mT; a profile allowing 1 mT must not see 4 mT there."""
+    profile = rig_profile(tmp_path, board.port, field_mt=1.0)
+    robot = Millirobot(MillirobotConfig(profile=str(tmp_path / "rig.yaml"), steps=2), space=None)
+    robot.connect()
+    try:
+        robot.execute({"B_max": 10.0, "f": 8.0, "alpha1": 30.0, "alpha2": 60.0}, np.random.default_rng(0))
+    finally:
+        robot.safe_state()
+        robot.close()
+    gains = np.linalg.norm(np.linalg.pinv(profile.actuation)[:, 1:], axis=1)  # A per mT in each coil
+    allowed = np.round(1.0 * gains / 12.0 * 127) + 1
+    assert board.last_nonzero() is not None
+    for out in board.outputs:
+        assert abs(out.value) <= allowed[out.coil], out
+
+
+def test_the_estop_input_zeroes_latches_and_rebauds_the_drivers_after_release(board, tmp_path):
+    controller = CoilController(rig_profile(tmp_path, board.port))
+    controller.open()
+    try:
+        controller.request(coil.MSG_GAIT, Gait(12.0, 2.0, 30.0, 60.0, 100).payload(), coil.MSG_ACK)
+        assert board.wait_for(lambda: any(board.values_at(time.monotonic())))
+        board.command("estop 1")
+        assert board.wait_for(lambda: controller.heartbeat().state == coil.STATE_ESTOP)
+        assert controller.heartbeat().duty == (0,) * 6
+        with pytest.raises(RobotFault, match="e-stop is pressed"):
+            controller.arm()
+        released = time.monotonic()
+        board.command("estop 0")  # the drivers' supply returns: they start deaf, then need bauding
+        assert board.wait_for(lambda: len([e for e in board.events if e.word == "baud" and e.t > released]) == 3,
+                              timeout=30)
+        bauded = [e for e in board.events if e.word == "baud" and e.t > released]
+        power = [e for e in board.events if e.word == "power" and e.rest == ["1"]][-1]
+        assert all(e.sim - power.sim >= 2.0 for e in bauded)  # after SYREN_POWER_UP_MS, on the board's clock
+        assert board.wait_for(lambda: controller.heartbeat().state == coil.STATE_STOPPED)  # still latched
+        assert not any(board.values_at(time.monotonic()))
+        controller.arm()
+        before = len(board.outputs)
+        controller.play(Gait(12.0, 8.0, 30.0, 60.0, 1))
+        assert any(o.value for o in board.outputs[before:])  # the re-bauded drivers drive again
+    finally:
+        controller.close()
+
+
+def test_a_coil_past_its_heat_budget_zeroes_every_coil_and_stays_latched(board, tmp_path):
+    controller = CoilController(rig_profile(tmp_path, board.port, coil_heat_a2s=2, coil_continuous_a=0.5))
+    controller.open()
+    try:
+        with pytest.raises(RobotFault, match="heat budget"):
+            controller.play(Gait(15.0, 2.0, 0.0, 0.0, 40))
+        assert not any(board.values_at(time.monotonic())) and controller.heartbeat().state == coil.STATE_HOT
+        with pytest.raises(RobotFault, match="let it cool"):
+            controller.arm()
+    finally:
+        controller.close()
+
+
+def test_a_board_that_resets_itself_mid_trial_fails_the_trial_with_the_reason(board, tmp_path):
+    controller = CoilController(rig_profile(tmp_path, board.port))
+    controller.open()
+    try:
+        controller.request(coil.MSG_GAIT, Gait(12.0, 2.0, 30.0, 60.0, 20).payload(), coil.MSG_ACK)
+        assert board.wait_for(lambda: any(board.values_at(time.monotonic())))
+        board.command("reset")  # a watchdog or brown-out reset, the port left open
+        with pytest.raises(RobotFault, match="restarted"):
+            while True:  # heartbeats, as during a trial, until the board's own banner comes
+                try:
+                    controller.heartbeat()
+                except RobotFault as fault:
+                    if "no reply" not in str(fault):  # lost while the board was in its bootloader
+                        raise
+        assert controller.broken  # so the robot reconnects, calibrating and arming again
+    finally:
+        controller.close()
+
+
+def test_the_banner_says_when_the_bootloader_hid_the_reset_cause():
+    fields = dict(protocol=2, major=2, minor=0, coils=6, first_address=128, sample_rate_hz=1200, coil_limit_ma=6000,
+                  full_scale_ma=12000, field_limit_ut=15000, max_frequency_mhz=40000, deadline_ms=200,
+                  continuous_ma=3000, heat_a2s=300)
+    assert coil.Banner(**fields, reset_cause=coil.WATCHDOG_RESET).watchdog_reset
+    unknown = coil.Banner(**fields, reset_cause=coil.RESET_CAUSE_UNKNOWN | coil.WATCHDOG_RESET)
+    assert not unknown.reset_cause_known and not unknown.watchdog_reset
+    assert unknown.as_dict()["last_reset_by_watchdog"] is None

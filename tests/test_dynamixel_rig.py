@@ -28,13 +28,29 @@ def bus_emulator():
         yield emulator
 
 
-def rig_profile(tmp_path, port):
+# The emulator is a Python thread on a shared, loaded machine: a status packet may take far
+# longer than an AX-12's 0.5 ms. The profile's reply timeout says so (a missing servo costs
+# ATTEMPTS of it); nothing in these tests waits a fixed time for the servos instead.
+REPLY_TIMEOUT_S = 1.0
+
+
+def rig_profile(tmp_path, port, timeout_s: float = REPLY_TIMEOUT_S):
     text = (ROOT / "hardware_profiles" / "quadratot_sim.yaml").read_text()
     text = text.replace("rig: quadratot-sim", "rig: quadratot-bench").replace(
-        "simulated: true", f"simulated: false\nport: {port}\nread_timeout_s: 0.25")  # the emulator is a Python thread
+        "simulated: true", f"simulated: false\nport: {port}\nread_timeout_s: {timeout_s}")
     path = tmp_path / "rig.yaml"
     path.write_text(text)
     return path
+
+
+def settles(bus, expected, timeout: float = 20.0) -> bool:
+    """Whether the servos report `expected` before `timeout` (their motion takes what load gives it)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if bus.read() == expected:
+            return True
+        time.sleep(0.02)
+    return False
 
 
 def test_opening_writes_the_limits_into_the_servos_and_turns_torque_on(bus_emulator, tmp_path):
@@ -45,12 +61,10 @@ def test_opening_writes_the_limits_into_the_servos_and_turns_torque_on(bus_emula
         for servo in profile.servos:
             assert bus_emulator.word(servo.id, CW_LIMIT) == servo.min and bus_emulator.torque(servo.id)
         bus.write([700] * 4 + [100] * 4 + [512])
-        time.sleep(0.3)
-        assert bus.read() == [700] * 4 + [100] * 4 + [512]
+        assert settles(bus, [700] * 4 + [100] * 4 + [512])
         bus.write([0] * 9)  # past every limit: the servos clamp it themselves
-        time.sleep(0.4)
-        assert bus.read() == [s.min for s in profile.servos]
-        bus.torque_off()
+        assert settles(bus, [s.min for s in profile.servos])
+        assert bus.torque_off() == []
         assert not any(bus_emulator.torque(s.id) for s in profile.servos)
     finally:
         bus.close()
@@ -69,7 +83,7 @@ def test_the_bus_is_opened_exclusively(bus_emulator, tmp_path):
 
 def test_a_missing_servo_is_a_clear_error(tmp_path):
     with AX12Emulator([1, 2, 3]) as emulator:
-        bus = DynamixelBus(load_profile(rig_profile(tmp_path, emulator.port), ServoProfile))
+        bus = DynamixelBus(load_profile(rig_profile(tmp_path, emulator.port, timeout_s=0.2), ServoProfile))
         with pytest.raises(GaitctlError, match=r"no answer .* from servo inner_br \(id 4\), "):
             bus.open()
         bus.close()
@@ -147,7 +161,7 @@ def test_rig_check_fails_a_missing_servo_and_a_bad_profile_exits_2(tmp_path):
     from gaitctl.cli import app
 
     with AX12Emulator([1, 2, 3, 5, 6, 7, 8, 9]) as emulator:
-        result = CliRunner().invoke(app, ["rig", "check", str(rig_profile(tmp_path, emulator.port))])
+        result = CliRunner().invoke(app, ["rig", "check", str(rig_profile(tmp_path, emulator.port, timeout_s=0.2))])
     assert result.exit_code == 1
     assert "FAIL servo inner_br" in result.output and "id 4 does not answer" in result.output
     bad = tmp_path / "bad.yaml"
@@ -167,8 +181,7 @@ def test_servo_offsets_apply_on_the_wire_and_come_off_the_readings(bus_emulator,
     try:
         assert bus_emulator.word(1, CW_LIMIT) == 125 and bus_emulator.word(2, CW_LIMIT) == 150
         bus.write([600] * 9)
-        time.sleep(0.3)
-        assert bus.read() == [600] * 9
+        assert settles(bus, [600] * 9)
         assert bus_emulator.goals[-1][1][1] == 575 and bus_emulator.goals[-1][1][2] == 600
     finally:
         bus.close()
@@ -215,3 +228,108 @@ def test_a_dead_bus_fails_the_trial_then_ends_the_run_when_it_stays_dead(tmp_pat
     finally:
         robot.safe_state()
         robot.close()
+
+
+PARAMS = {"amplitude": 200, "wavelength": 1.5, "scale": -1, "front_back": 1, "left_right": -0.5}
+
+
+def rig_robot(tmp_path, emulator):
+    from gaitctl.robots.quadratot import Quadratot
+
+    robot = Quadratot(Quadratot.Config(profile=str(rig_profile(tmp_path, emulator.port)), duration_s=0.2), space=None)
+    robot.connect()
+    return robot
+
+
+def test_after_a_park_the_next_trial_arms_the_servos_again(bus_emulator, tmp_path):
+    robot = rig_robot(tmp_path, bus_emulator)
+    try:
+        robot.execute(PARAMS, np.random.default_rng(0))
+        robot.safe_state()  # parked for the operator: torque off
+        assert not any(bus_emulator.torque(s.id) for s in SIM.servos)
+        start = len(bus_emulator.goals)
+        robot.execute(PARAMS, np.random.default_rng(1))  # the operator's retry
+        assert all(bus_emulator.torque(s.id) for s in SIM.servos)  # the goals went to servos that hold them
+        assert len(bus_emulator.goals) > start
+    finally:
+        robot.safe_state()
+        robot.close()
+
+
+def test_a_limp_or_overloaded_servo_fails_the_health_check(bus_emulator, tmp_path):
+    from gaitctl.errors import RobotLost
+    from gaitctl.hardware.ax12_emulator import ERROR_OVERLOAD, TORQUE_ENABLE
+
+    robot = rig_robot(tmp_path, bus_emulator)
+    try:
+        bus_emulator.alarm(5, ERROR_OVERLOAD)  # outer_fl overloads: its alarm shutdown turns torque off
+        with pytest.raises(RobotLost, match="servo outer_fl overload and has torque off"):
+            robot.execute(PARAMS, np.random.default_rng(0))
+        robot.safe_state()  # the runner parks the rig for the operator
+        bus_emulator.alarm(5, 0)
+        robot.execute(PARAMS, np.random.default_rng(1))  # cleared, and armed again
+        bus_emulator.tables[9][TORQUE_ENABLE] = 0  # limp without an alarm (a brown-out)
+        with pytest.raises(RobotLost, match="servo centre has torque off"):
+            robot.execute(PARAMS, np.random.default_rng(2))
+    finally:
+        robot.safe_state()
+        robot.close()
+
+
+def test_torque_off_is_confirmed_servo_by_servo_and_retried(bus_emulator, tmp_path):
+    robot = rig_robot(tmp_path, bus_emulator)
+    try:
+        robot.execute(PARAMS, np.random.default_rng(0))
+        bus_emulator.deaf[3] = 2  # noise eats two instructions to servo 3: the third try gets through
+        robot.safe_state()
+        assert not any(bus_emulator.torque(s.id) for s in SIM.servos)
+        robot.bus.arm()
+        bus_emulator.deaf[7] = 100  # servo 7's cable is off
+        with pytest.raises(GaitctlError, match=r"servo ids \[7\] did not confirm torque off"):
+            robot.safe_state()
+        assert robot.bus.broken
+    finally:
+        bus_emulator.deaf.clear()
+        robot.safe_state()
+        robot.close()
+
+
+def test_the_emulator_answers_as_an_ax12_does(bus_emulator):
+    """ROBOTIS protocol 1.0: broadcast instructions are carried out and never answered, a bad
+    checksum is answered only by the servo named, a short packet is an instruction error."""
+    from gaitctl.hardware.ax12_emulator import BROADCAST, ERROR_CHECKSUM, ERROR_INSTRUCTION, READ, WRITE, checksum
+
+    def packet(servo, instruction, *params, good=True):
+        body = bytes([servo, len(params) + 2, instruction, *params])
+        return b"\xff\xff" + body + bytes([checksum(body) ^ (0 if good else 0xFF)])
+
+    def replies(data: bytes, wait: float = 0.3) -> bytes:
+        os.write(fd, data)
+        got, deadline = b"", time.monotonic() + wait
+        while time.monotonic() < deadline:
+            ready, _, _ = select.select([fd], [], [], 0.05)
+            if ready:
+                got += os.read(fd, 256)
+        return got
+
+    import select
+    import tty
+
+    fd = os.open(bus_emulator.port, os.O_RDWR | os.O_NOCTTY)
+    tty.setraw(fd)
+    try:
+        assert replies(packet(BROADCAST, READ, 36, 2)) == b""  # nobody answers a broadcast read
+        assert replies(packet(BROADCAST, WRITE, 24, 1)) == b""  # a broadcast write is obeyed, silently
+        assert all(bus_emulator.torque(s.id) for s in SIM.servos)
+        assert replies(packet(42, READ, 36, 2)) == b""  # no servo 42 on this bus
+        assert replies(packet(BROADCAST, READ, 36, 2, good=False)) == b""
+        bad = replies(packet(3, READ, 36, 2, good=False))
+        assert bad[:5] == bytes([0xFF, 0xFF, 3, 2, ERROR_CHECKSUM])
+        short = replies(packet(4, READ))  # READ without its address and length, checksum valid
+        assert short[:5] == bytes([0xFF, 0xFF, 4, 2, ERROR_INSTRUCTION])
+        assert replies(b"\xff\xff\x05\x01" + bytes([checksum(b"\x05\x01")])) == b""  # shorter than any instruction
+        assert bus_emulator._thread.is_alive()  # and still serving
+        good = replies(packet(5, READ, 36, 2))
+        assert good[:5] == bytes([0xFF, 0xFF, 5, 4, 0])
+    finally:
+        os.close(fd)

@@ -91,15 +91,17 @@ def firmware(tmp_path_factory):
 
 @st.composite
 def coil_rigs(draw):
-    """Coil pairs of any strength the firmware can calibrate, with some cross-coupling."""
-    strength = [draw(st.floats(0.5, 3.0)) for _ in range(3)]
+    """Coil pairs of any strength the firmware can calibrate (weak ones need more than the current
+    limit for the field asked), with some cross-coupling, and field limits below the relaxed
+    phase's 4 mT as well as above it."""
+    strength = [draw(st.floats(0.3, 3.0)) for _ in range(3)]
     matrix = np.zeros((3, 6))
     for axis in range(3):
         matrix[axis, 2 * axis:2 * axis + 2] = strength[axis] * np.array([draw(st.floats(0.8, 1.2)) for _ in range(2)])
     matrix += np.array([[draw(st.floats(-0.1, 0.1)) for _ in range(6)] for _ in range(3)])
     return {"rig": "bench-coils", "kind": "coil", "calibration": {"coil_names": ["x1", "x2", "y1", "y2", "z1", "z2"],
             "actuation_matrix": matrix.round(4).tolist(), "full_scale_current_a": 12.0},
-            "limits": {"coil_current_a": 6.0, "field_mt": draw(st.floats(1.0, 15.0))}}
+            "limits": {"coil_current_a": 6.0, "field_mt": draw(st.floats(0.5, 15.0))}}
 
 
 NOMINAL_RIG = {"rig": "bench-coils", "kind": "coil", "calibration": {
@@ -108,33 +110,98 @@ NOMINAL_RIG = {"rig": "bench-coils", "kind": "coil", "calibration": {
     "limits": {"coil_current_a": 6.0, "field_mt": 8.0}}
 
 
-@given(coil_rigs(), st.fixed_dictionaries({"B_max": ANY_FLOAT, "f": st.one_of(ANY_FLOAT, st.floats(2, 60)),
-                                          "alpha1": st.floats(-360, 360), "alpha2": st.floats(-360, 360)}))
+# Mostly gaits that drive the coils (what an optimiser proposes), some that cannot be played.
+DRIVING = st.fixed_dictionaries({"B_max": st.one_of(st.floats(0.5, 40), ANY_FLOAT), "f": st.floats(4, 60),
+                                 "alpha1": st.floats(-170, 170), "alpha2": st.floats(-170, 170)})
+WEAK_RIG = {**NOMINAL_RIG, "calibration": {**NOMINAL_RIG["calibration"], "actuation_matrix": [
+    [0.4, 0.4, 0, 0, 0, 0], [0, 0, 0.4, 0.4, 0, 0], [0, 0, 0, 0, 0.4, 0.4]]}, "limits": {"coil_current_a": 6.0,
+                                                                                        "field_mt": 15.0}}
+
+
+@given(coil_rigs(), DRIVING)
 @example(NOMINAL_RIG, {"B_max": 40.0, "f": 8.0, "alpha1": 30.0, "alpha2": 60.0})  # past the field limit
-@settings(PROPERTY, max_examples=8)
-def test_no_coil_drive_outside_the_profile_reaches_the_drivers(firmware, tmp_path, rig, params):
-    board = CoilBoard(*firmware, tmp_path / f"tty-{time.monotonic_ns()}")
+@example({**NOMINAL_RIG, "limits": {"coil_current_a": 6.0, "field_mt": 1.0}},  # below the relaxed phase's 4 mT
+         {"B_max": 10.0, "f": 8.0, "alpha1": 30.0, "alpha2": 60.0})
+@example(WEAK_RIG, {"B_max": 15.0, "f": 8.0, "alpha1": 0.0, "alpha2": 90.0})  # past the current limit
+@settings(PROPERTY, max_examples=6)
+def test_no_coil_drive_outside_the_profile_reaches_the_drivers(board, tmp_path, rig, params):
+    start = len(board.outputs)
+    path = tmp_path / "coils.yaml"
+    path.write_text(yaml.safe_dump({**rig, "port": board.port, "read_timeout_s": 2.0}))
+    robot = Millirobot(MillirobotConfig(profile=str(path), steps=2), space=None)
+    robot.connect()  # opening the port resets the board: every example starts from boot
     try:
-        path = tmp_path / "coils.yaml"
-        path.write_text(yaml.safe_dump({**rig, "port": board.port, "read_timeout_s": 0.5}))
-        robot = Millirobot(MillirobotConfig(profile=str(path), steps=2), space=None)
-        robot.connect()
-        try:
-            robot.execute(params, np.random.default_rng(0))
-            played = True
-        except RobotFault:
-            played = False  # refused, by the host or the firmware: nothing was driven for it
-        finally:
-            robot.safe_state()
-            robot.close()
+        robot.execute(params, np.random.default_rng(0))
+        played = True
+    except RobotFault:
+        played = False  # refused, by the host or the firmware: nothing was driven for it
     finally:
-        board.stop()
+        robot.safe_state()
+        robot.close()
     gains = np.linalg.pinv(np.array(rig["calibration"]["actuation_matrix"]))[:, 1:]  # A per mT, y and z
     # the largest current any field of the profile's magnitude asks of each coil, as a duty
     allowed = np.minimum(np.floor(6.0 / 12.0 * 127), np.round(rig["limits"]["field_mt"] * np.linalg.norm(gains, axis=1)
                                                               / 12.0 * 127) + 1)
-    for out in board.outputs:
+    driven = board.outputs[start:]
+    for out in driven:
         assert abs(out.value) <= allowed[out.coil], (out, allowed)
     assert board.values_at(time.monotonic()) == [0] * 6
     if played and params["B_max"] >= 1:
-        assert board.last_nonzero() is not None  # the gait did reach the drivers
+        assert any(o.value for o in driven)  # the gait did reach the drivers
+
+
+# -- the firmware on its own: gaits straight to the wire, past every host-side limit ---------------
+
+@pytest.fixture(scope="module")
+def board(firmware, tmp_path_factory):
+    """One simulated board for all examples (a new harness each would take most of the time)."""
+    board = CoilBoard(*firmware, tmp_path_factory.mktemp("board") / "tty")
+    yield board
+    board.stop()
+
+
+@pytest.fixture(scope="module")
+def wire(board, tmp_path_factory):
+    """An open controller for all examples: each calibrates, arms and plays."""
+    from gaitctl.hardware.coil import CoilController
+    from gaitctl.profiles import CoilProfile, load_profile
+
+    folder = tmp_path_factory.mktemp("wire")
+    path = folder / "coils.yaml"
+    path.write_text(yaml.safe_dump({**NOMINAL_RIG, "port": board.port, "read_timeout_s": 2.0}))
+    controller = CoilController(load_profile(path, CoilProfile))
+    controller.open()
+    yield board, controller
+    controller.close()
+
+
+FIELD_LIMIT_MT, CURRENT_LIMIT_A, FULL_SCALE_A = 15.0, 6.0, 12.0  # config.h
+
+
+@given(st.lists(st.tuples(st.floats(-0.9, 0.9), st.floats(-0.9, 0.9)), min_size=6, max_size=6),
+       st.floats(0.5, 65), st.floats(8, 40), st.floats(-170, 170), st.floats(-150, 150))
+@example([(0.0, 0.2)] * 6, 40.0, 8.0, 90.0, 90.0)   # the field limit binds before the current limit
+@example([(0.0, 0.85)] * 6, 15.0, 8.0, 90.0, 90.0)  # the current limit binds
+@settings(PROPERTY, max_examples=8)
+def test_the_firmware_clamps_field_and_current_whatever_the_host_sends(wire, gains, b_max, f, alpha1, sweep):
+    """Gains in A per mT along y and z for each coil, sent as the calibration; a gait asking up to
+    65 mT, sent as raw bytes: the firmware alone must keep every duty inside its limits."""
+    from gaitctl.hardware import coil
+
+    board, controller = wire
+    payload = b"".join(int(round(g * 10_000)).to_bytes(2, "big", signed=True) for pair in gains for g in pair)
+    controller.request(coil.MSG_CALIBRATE, payload + bytes([11, 184, 1, 44]), coil.MSG_ACK)
+    controller.arm()
+    start = len(board.outputs)
+    gait = coil.Gait(1.0, f, alpha1, alpha1 + sweep, periods=1)
+    raw = int(round(b_max * 1000)).to_bytes(2, "big") + gait.payload()[2:]
+    controller.armed = True
+    flags = controller._driven(coil.MSG_GAIT, raw, 1 / f).flags
+    if b_max > FIELD_LIMIT_MT:
+        assert flags & coil.FLAG_FIELD_CLAMPED
+    limit = np.floor(CURRENT_LIMIT_A / FULL_SCALE_A * 127)
+    allowed = np.minimum(limit, np.round(np.linalg.norm(gains, axis=1) * FIELD_LIMIT_MT / FULL_SCALE_A * 127) + 1)
+    driven = board.outputs[start:]
+    assert all(abs(o.value) <= allowed[o.coil] for o in driven), (allowed, driven[:12])
+    assert driven or np.all(allowed <= 1)  # it did drive, unless the gains are too small to
+    assert board.wait_for(lambda: not any(board.values_at(time.monotonic())))

@@ -6,7 +6,8 @@ MCU = atmega2560
 F_CPU = 16000000UL
 BUILD ?= build
 CC_AVR = avr-gcc
-CFLAGS_AVR = -mmcu=$(MCU) -DF_CPU=$(F_CPU) -Os -std=gnu99 -Wall -Wextra -Werror
+BOOTLOADER ?= stk500v2
+CFLAGS_AVR = -mmcu=$(MCU) -DF_CPU=$(F_CPU) -DBOOTLOADER_$(shell echo $(BOOTLOADER) | tr a-z A-Z) -Os -std=gnu99 -Wall -Wextra -Werror
 SIMAVR = $(shell pkg-config --cflags --libs simavr simavrparts 2>/dev/null || echo -I/usr/include/simavr -lsimavr)
 
 all: $(BUILD)/coil_controller.hex

@@ -7,13 +7,20 @@
  * USART1-3, one coil pair per bus. Safety does not depend on the host:
  *   - every current and field is clamped to config.h before it reaches a driver;
  *   - the Timer1 interrupt zeroes the outputs when no valid frame came for HOST_DEADLINE_MS;
- *   - a STOP byte zeroes them from the receive interrupt, before any parsing;
+ *   - a STOP byte zeroes them from the receive interrupt, before any parsing, and latches until
+ *     ARM: a frame that arrived before the STOP is never acted on;
+ *   - the e-stop input zeroes and latches them from the sample clock; once released, the
+ *     drivers (whose supply the e-stop cut) are bauded again before anything can drive;
+ *   - each coil's I^2 t above its continuous rating is summed every sample, and every output
+ *     zeroes and latches when one coil has used its heat budget;
  *   - the hardware watchdog resets a hung board, which streams zeros again straight after.
  * SyRen25s have no serial timeout of their own in packetized mode: they hold the last
  * command while their line is silent, so the buses never stop; every packet carries the
  * latest duty, zero when idle.
  * The waveform arithmetic is fixed point (a quarter-wave sine table, 32-bit integers): the AVR
- * has no floating-point unit, and a sample has 833 us for everything. */
+ * has no floating-point unit and no divider, and a sample has 833 us for everything. Every
+ * division happens once per gait or calibration; a sample only multiplies and shifts. Pin 13
+ * (PB7, the board's LED) is high while a sample is computed: a scope on it shows the time. */
 #include <avr/interrupt.h>
 #include <avr/io.h>
 #include <avr/sleep.h>
@@ -37,14 +44,32 @@
 #define RISEN 26214u     /* 0.40 */
 #define ROTATED 45875u   /* 0.70 */
 #define FALLEN 62259u    /* 0.95 */
-#define RELAXED_FIELD_UT 4000
+#define RELAXED_FIELD_UT 4000  /* the relaxed phase's field, or B_max when that is lower */
+#define Q 14                   /* fraction bits of the per-gait slopes */
+#define GAIN_SHIFT 20          /* fraction bits of the per-coil duty gains */
+#define GAIN_MAX (0x7FFFFFFFL / (FIELD_LIMIT_UT * 3L / 2))  /* |gain x field| stays inside 32 bits */
+#define HEAT_PER_A2S ((int64_t)127 * 127 * SAMPLE_RATE_HZ * 1000000 / ((int64_t)COIL_FULL_SCALE_MA * COIL_FULL_SCALE_MA))
+#define ESTOP_PRESSED() (PINE & _BV(PE4))
+#define SAMPLE_PIN_ON() (PORTB |= _BV(PB7))
+#define SAMPLE_PIN_OFF() (PORTB &= ~_BV(PB7))
 
 /* ---- watchdog: cleared before anything else, or a watchdog reset would loop ---------------- */
 uint8_t reset_cause __attribute__((section(".noinit")));
 
+/* Which reset brought us here. Optiboot copies MCUSR into r2 and clears it before starting the
+ * application; the Mega's stock stk500v2 bootloader clears it and passes nothing, so the cause
+ * is unknown there (docs/rigs.md: flash optiboot, or the firmware over ISP without a bootloader). */
 void early_boot(void) __attribute__((naked, used, section(".init3")));
 void early_boot(void) {
-    reset_cause = MCUSR;
+#if defined(BOOTLOADER_OPTIBOOT)
+    uint8_t passed;
+    __asm__ volatile("mov %0, r2" : "=r"(passed));
+    reset_cause = passed & 0x1F;
+#elif defined(BOOTLOADER_NONE)
+    reset_cause = MCUSR & 0x1F;
+#else
+    reset_cause = RESET_CAUSE_UNKNOWN;
+#endif
     MCUSR = 0;
     wdt_disable();
 }
@@ -55,6 +80,12 @@ static volatile bool fault_pending;
 static volatile uint32_t ticks;
 static volatile uint32_t last_host_tick;
 static volatile int8_t duty[COILS];     /* signed SyRen value, -127..127, read by the bus ISRs */
+static volatile uint8_t stops_received; /* STOP bytes seen by the receive interrupt */
+static volatile uint8_t rebaud_buses;   /* bit b: bus b sends the bauding byte next */
+static volatile bool estop_active;      /* pressed, or released but the drivers not yet bauded */
+static volatile uint16_t estop_released_ticks;
+static volatile int32_t heat[COILS];    /* excess duty^2 x samples above the continuous rating */
+static int32_t heat_budget, continuous_duty_sq;  /* written by the main loop with interrupts off */
 
 #define RX_SIZE 128                      /* power of two */
 static volatile uint8_t rx_ring[RX_SIZE];
@@ -67,15 +98,21 @@ static volatile uint8_t tx_head, tx_tail;
 
 /* ---- owned by the main loop ---------------------------------------------------------------- */
 static bool calibrated;
-static int16_t gain_y[COILS], gain_z[COILS];  /* 0.1 mA per mT */
-static uint16_t b_max_ut;
-static int16_t alpha1_cdeg, alpha2_cdeg;
+static int32_t duty_y[COILS], duty_z[COILS];  /* duty per uT of field along y and z, Q20 */
+static uint8_t stops_parsed;                  /* STOP markers taken from the receive ring */
+/* the gait, precomputed: magnitude and angle are straight lines between breakpoints */
+static int16_t b_max_ut, relaxed_ut;
+static int32_t relax_slope, rise_slope, fall_slope, turn_slope;  /* per phase unit, Q14 */
+static uint16_t turn1, turn2;                 /* alpha1, alpha2 in 1/65536 turn */
 static uint32_t phase, phase_step;
 static uint16_t periods_wanted, periods_done;
+static int8_t drive_coil = -1, drive_duty;    /* MSG_DRIVE: one coil, steady; -1 plays the gait */
+static uint32_t drive_left;
 static uint32_t samples;
 static uint32_t sample_ticks;
 static uint8_t flags;
-static uint16_t peak_ma, rejected;
+static uint32_t peak_raw;                     /* largest requested duty, Q20 */
+static uint16_t rejected;
 static int16_t sine_table[257];  /* quarter wave, Q15 */
 
 static uint32_t now_ticks(void) {
@@ -87,8 +124,15 @@ static uint32_t now_ticks(void) {
 static void zero_outputs(uint8_t new_state) {
     ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
         for (uint8_t k = 0; k < COILS; k++) duty[k] = 0;
-        state = new_state;
+        if (state < STATE_STOPPED) state = new_state;  /* a latched stop stays latched */
     }
+}
+
+/* Interrupt context only: every output to zero now, latched in `why`. */
+static void trip(uint8_t why) {
+    for (uint8_t k = 0; k < COILS; k++) duty[k] = 0;
+    if (state != STATE_ESTOP && state != STATE_HOT) state = why;  /* the stronger latch stays */
+    fault_pending = true;
 }
 
 /* ---- SyRen buses (USART1-3) ------------------------------------------------------------------ */
@@ -109,6 +153,10 @@ static void syren_packet(uint8_t *packet, uint8_t address, uint8_t command, uint
 /* The next byte for bus b: the pair's coils alternate, each packet carrying the latest duty. */
 static uint8_t bus_next_byte(uint8_t b) {
     bus_t *bus = &buses[b];
+    if (bus->next >= 4 && (rebaud_buses & _BV(b))) {  /* between packets: the drivers' supply is back */
+        rebaud_buses &= ~_BV(b);
+        return 0xAA;
+    }
     if (bus->next >= 4) {
         uint8_t k = 2 * b + bus->coil;
         int8_t d = duty[k];
@@ -147,10 +195,8 @@ static void syren_start(void) {
 ISR(USART0_RX_vect) {
     uint8_t byte = UDR0;
     if (byte == STOP) {
-        for (uint8_t k = 0; k < COILS; k++) duty[k] = 0;
-        state = STATE_STOPPED;
-        fault_pending = true;
-        return;
+        trip(STATE_STOPPED);
+        stops_received++;  /* and a marker in the ring, so that what came before it is dropped */
     }
     uint8_t next = (rx_head + 1) & (RX_SIZE - 1);
     if (next == rx_tail) {
@@ -208,8 +254,10 @@ static uint8_t *put16(uint8_t *p, uint16_t v) {
 
 static uint16_t get16(const uint8_t *p) { return ((uint16_t)p[0] << 8) | p[1]; }
 
+static uint16_t continuous_ma = COIL_CONTINUOUS_MA, heat_a2s = COIL_HEAT_A2S;  /* as the host asked */
+
 static void send_banner(uint8_t seq) {
-    uint8_t payload[20], *p = payload;
+    uint8_t payload[24], *p = payload;
     *p++ = PROTOCOL_VERSION;
     *p++ = FIRMWARE_MAJOR;
     *p++ = FIRMWARE_MINOR;
@@ -221,6 +269,8 @@ static void send_banner(uint8_t seq) {
     p = put16(p, FIELD_LIMIT_UT);
     p = put16(p, MAX_FREQUENCY_MHZ);
     p = put16(p, HOST_DEADLINE_MS);
+    p = put16(p, COIL_CONTINUOUS_MA);
+    p = put16(p, COIL_HEAT_A2S);
     *p++ = reset_cause;
     send_frame(seq, MSG_BANNER, payload, p - payload);
 }
@@ -236,8 +286,17 @@ static void send_error(uint8_t seq, uint8_t type, uint8_t code) {
     send_frame(seq, MSG_ERROR, payload, 2);
 }
 
+static int32_t hottest(void) {
+    int32_t most = 0;
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
+        for (uint8_t k = 0; k < COILS; k++)
+            if (heat[k] > most) most = heat[k];
+    }
+    return most;
+}
+
 static void send_telemetry(uint8_t seq) {
-    uint8_t payload[18], *p = payload;
+    uint8_t payload[19], *p = payload;
     *p++ = state;
     *p++ = flags;
     uint32_t n = samples;
@@ -245,23 +304,95 @@ static void send_telemetry(uint8_t seq) {
     p = put16(p, n & 0xFFFF);
     p = put16(p, periods_done);
     p = put16(p, rejected);
-    p = put16(p, peak_ma);
+    uint32_t ma = (uint32_t)(((uint64_t)peak_raw * COIL_FULL_SCALE_MA / 127) >> GAIN_SHIFT);
+    p = put16(p, ma > 0xFFFF ? 0xFFFF : ma);
     for (uint8_t k = 0; k < COILS; k++) *p++ = (uint8_t)duty[k];
+    int32_t most = hottest();
+    *p++ = heat_budget > 0 ? (uint8_t)((int64_t)most * 100 / heat_budget) : 0;
     send_frame(seq, MSG_TELEMETRY, payload, p - payload);
 }
 
 /* ---- commands ------------------------------------------------------------------------------ */
+/* Refuses (and answers) a command that would drive while a stop is latched. */
+static bool refused_while_latched(uint8_t seq, uint8_t type) {
+    uint8_t s = state;
+    if (s == STATE_ESTOP) send_error(seq, type, ERR_ESTOP);
+    else if (s == STATE_STOPPED || s == STATE_HOT) send_error(seq, type, ERR_STOPPED);
+    else return false;
+    return true;
+}
+
+static int32_t duty_gain(int16_t gain) {  /* 0.1 mA per mT -> duty per uT, Q20 */
+    return (int32_t)(((int64_t)gain * 127 << GAIN_SHIFT) / (10000LL * COIL_FULL_SCALE_MA));
+}
+
+static void set_heat_limits(uint16_t cont_ma, uint16_t a2s) {
+    continuous_ma = cont_ma < COIL_CONTINUOUS_MA ? cont_ma : COIL_CONTINUOUS_MA;
+    heat_a2s = a2s < COIL_HEAT_A2S ? a2s : COIL_HEAT_A2S;
+    int32_t c = (int32_t)continuous_ma * 127 / COIL_FULL_SCALE_MA;
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
+        continuous_duty_sq = c * c;
+        heat_budget = (int32_t)(heat_a2s * HEAT_PER_A2S);
+    }
+}
+
 static void calibrate(uint8_t seq, const uint8_t *p, uint8_t n) {
-    if (n != 4 * COILS) {
+    if (n != 4 * COILS + 4) {
         send_error(seq, MSG_CALIBRATE, ERR_LENGTH);
         return;
     }
+    int32_t y[COILS], z[COILS];
     for (uint8_t k = 0; k < COILS; k++) {
-        gain_y[k] = (int16_t)get16(p + 4 * k);
-        gain_z[k] = (int16_t)get16(p + 4 * k + 2);
+        y[k] = duty_gain((int16_t)get16(p + 4 * k));
+        z[k] = duty_gain((int16_t)get16(p + 4 * k + 2));
+        if (y[k] > GAIN_MAX || y[k] < -GAIN_MAX || z[k] > GAIN_MAX || z[k] < -GAIN_MAX) {
+            send_error(seq, MSG_CALIBRATE, ERR_VALUE);
+            return;
+        }
     }
+    zero_outputs(STATE_IDLE);
+    for (uint8_t k = 0; k < COILS; k++) {
+        duty_y[k] = y[k];
+        duty_z[k] = z[k];
+    }
+    set_heat_limits(get16(p + 4 * COILS), get16(p + 4 * COILS + 2));
     calibrated = true;
     send_ack(seq, MSG_CALIBRATE);
+}
+
+static void arm(uint8_t seq) {
+    uint8_t code = 0;
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
+        if (estop_active) code = ERR_ESTOP;
+        else if (stops_parsed != stops_received) code = ERR_STOPPED;  /* a STOP came after this frame */
+        else {
+            for (uint8_t k = 0; k < COILS; k++)
+                if (heat[k] > heat_budget / 2) code = ERR_HOT;
+        }
+        if (!code && (state == STATE_STOPPED || state == STATE_HOT)) state = STATE_IDLE;
+    }
+    if (code) send_error(seq, MSG_ARM, code);
+    else send_ack(seq, MSG_ARM);
+}
+
+static int32_t slope(int32_t rise, uint16_t run) { return (rise << Q) / run; }
+
+/* Starts what gait() or drive() prepared, unless a stop latched meanwhile (the STOP byte can
+ * arrive while they compute); answers either way. */
+static void start_playing(uint8_t seq, uint8_t type) {
+    phase = 0;
+    periods_done = 0;
+    samples = 0;
+    bool started = false;
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
+        if (state < STATE_STOPPED && stops_parsed == stops_received) {
+            sample_ticks = ticks;
+            state = STATE_PLAYING;
+            started = true;
+        }
+    }
+    if (started) send_ack(seq, type);
+    else send_error(seq, type, ERR_STOPPED);
 }
 
 static void gait(uint8_t seq, const uint8_t *p, uint8_t n) {
@@ -274,11 +405,15 @@ static void gait(uint8_t seq, const uint8_t *p, uint8_t n) {
         return;
     }
     uint16_t b = get16(p), f = get16(p + 2), periods = get16(p + 8);
-    int16_t a1 = (int16_t)get16(p + 4), a2 = (int16_t)get16(p + 6);
-    if (f == 0 || periods == 0 || a1 < -18000 || a1 > 18000 || a2 < -18000 || a2 > 18000) {
+    int32_t a1 = (int16_t)get16(p + 4), a2 = (int16_t)get16(p + 6);
+    /* |alpha2 - alpha1| past 327.67 deg would not fit the 16 bits the host's range allows */
+    int32_t sweep = a2 - a1;
+    if (f == 0 || periods == 0 || a1 < -18000 || a1 > 18000 || a2 < -18000 || a2 > 18000 || sweep > 32767 ||
+        sweep < -32767) {
         send_error(seq, MSG_GAIT, ERR_VALUE);
         return;
     }
+    if (refused_while_latched(seq, MSG_GAIT)) return;
     zero_outputs(STATE_IDLE);
     flags = 0;
     if (b > FIELD_LIMIT_UT) {
@@ -290,19 +425,48 @@ static void gait(uint8_t seq, const uint8_t *p, uint8_t n) {
         flags |= FLAG_FREQUENCY_CLAMPED;
     }
     b_max_ut = b;
-    alpha1_cdeg = a1;
-    alpha2_cdeg = a2;
-    phase = 0;
+    relaxed_ut = b < RELAXED_FIELD_UT ? b : RELAXED_FIELD_UT;
+    relax_slope = slope(relaxed_ut, RELAXED);
+    rise_slope = slope(b_max_ut - relaxed_ut, RISEN - RELAXED);
+    fall_slope = slope(b_max_ut, FALLEN - ROTATED);
+    int32_t t1 = a1 * 65536 / 36000, sweep_turns = sweep * 65536 / 36000;
+    turn1 = (uint16_t)t1;
+    turn2 = (uint16_t)(t1 + sweep_turns);
+    turn_slope = slope(sweep_turns, ROTATED - RISEN);
     phase_step = (uint32_t)(((uint64_t)f << 32) / ((uint32_t)SAMPLE_RATE_HZ * 1000));
     periods_wanted = periods;
-    periods_done = 0;
-    samples = 0;
-    peak_ma = 0;
-    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
-        sample_ticks = ticks;
-        state = STATE_PLAYING;
+    drive_coil = -1;
+    peak_raw = 0;
+    start_playing(seq, MSG_GAIT);
+}
+
+static void drive(uint8_t seq, const uint8_t *p, uint8_t n) {
+    if (n != 5) {
+        send_error(seq, MSG_DRIVE, ERR_LENGTH);
+        return;
     }
-    send_ack(seq, MSG_GAIT);
+    uint8_t coil = p[0];
+    int32_t ma = (int16_t)get16(p + 1);
+    uint16_t ms = get16(p + 3);
+    if (coil >= COILS || ms == 0 || ms > MAX_DRIVE_MS) {
+        send_error(seq, MSG_DRIVE, ERR_VALUE);
+        return;
+    }
+    if (refused_while_latched(seq, MSG_DRIVE)) return;
+    zero_outputs(STATE_IDLE);
+    flags = 0;
+    int32_t size = ma < 0 ? -ma : ma;
+    int32_t d = (size * 127 + COIL_FULL_SCALE_MA / 2) / COIL_FULL_SCALE_MA;
+    if (d > DUTY_LIMIT) {
+        d = DUTY_LIMIT;
+        flags |= FLAG_CURRENT_CLAMPED;
+    }
+    drive_coil = coil;
+    drive_duty = (int8_t)(ma < 0 ? -d : d);
+    drive_left = (uint32_t)ms * SAMPLE_RATE_HZ / 1000;
+    periods_wanted = 0;
+    peak_raw = (uint32_t)size * 127 / COIL_FULL_SCALE_MA << GAIN_SHIFT;
+    start_playing(seq, MSG_DRIVE);
 }
 
 static void handle_frame(const uint8_t *frame, uint8_t n, bool overlong) {
@@ -323,7 +487,9 @@ static void handle_frame(const uint8_t *frame, uint8_t n, bool overlong) {
     switch (type) {
     case MSG_QUERY: send_banner(seq); break;
     case MSG_CALIBRATE: calibrate(seq, payload, len); break;
+    case MSG_ARM: arm(seq); break;
     case MSG_GAIT: gait(seq, payload, len); break;
+    case MSG_DRIVE: drive(seq, payload, len); break;
     case MSG_HEARTBEAT: send_telemetry(seq); break;
     case MSG_ZERO:
         zero_outputs(STATE_IDLE);
@@ -333,7 +499,8 @@ static void handle_frame(const uint8_t *frame, uint8_t n, bool overlong) {
     }
 }
 
-/* Un-stuffs received bytes into frames; a FLAG ends one frame and starts the next. */
+/* Un-stuffs received bytes into frames; a FLAG ends one frame and starts the next. A STOP
+ * marker drops the frame in progress: nothing sent before a STOP is acted on after it. */
 static void parse_received(void) {
     static uint8_t frame[MAX_PAYLOAD + 4];
     static uint8_t n;
@@ -341,8 +508,14 @@ static void parse_received(void) {
     while (rx_tail != rx_head) {
         uint8_t byte = rx_ring[rx_tail];
         rx_tail = (rx_tail + 1) & (RX_SIZE - 1);
+        if (byte == STOP) {
+            stops_parsed++;
+            n = 0;
+            escaped = overlong = false;
+            continue;
+        }
         if (byte == FLAG) {
-            if (n || overlong) handle_frame(frame, n, overlong);
+            if ((n || overlong) && stops_parsed == stops_received) handle_frame(frame, n, overlong);
             n = 0;
             escaped = overlong = false;
             continue;
@@ -360,72 +533,120 @@ static void parse_received(void) {
         else
             overlong = true;
     }
+    if (stops_parsed != stops_received) {  /* a marker the full ring could not take */
+        ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
+            if (rx_tail == rx_head) stops_parsed = stops_received;
+        }
+        n = 0;
+    }
 }
 
-/* ---- waveform (fixed point) ---------------------------------------------------------------- */
+/* ---- waveform (fixed point, no division) ------------------------------------------------- */
 /* sin of a phase in 1/65536 turn, Q15, from the quarter-wave table with linear interpolation. */
 static int16_t sine(uint16_t turn) {
     uint8_t quadrant = turn >> 14;
     uint16_t within = turn & 0x3FFF;  /* 0..16383 in the quadrant */
     if (quadrant & 1) within = 0x4000 - within;
     uint16_t index = within >> 6, frac = within & 63;
-    int32_t v = sine_table[index];
-    if (index < 256) v += ((int32_t)(sine_table[index + 1] - sine_table[index]) * frac) >> 6;
-    return quadrant & 2 ? -(int16_t)v : (int16_t)v;
+    int16_t v = sine_table[index];
+    if (index < 256) v += (int16_t)(((int32_t)(sine_table[index + 1] - v) * frac) >> 6);
+    return quadrant & 2 ? -v : v;
 }
 
-static uint16_t turn_of(int16_t cdeg) { return (uint16_t)(((int32_t)cdeg * 65536L) / 36000L); }
+static int32_t along(int32_t slope_q, uint16_t from) { return (slope_q * (int32_t)from) >> Q; }
 
 static int32_t magnitude_ut(uint16_t u) {
-    if (u < RELAXED) return (int32_t)RELAXED_FIELD_UT * u / RELAXED;
-    if (u < RISEN) return RELAXED_FIELD_UT + ((int32_t)b_max_ut - RELAXED_FIELD_UT) * (u - RELAXED) / (RISEN - RELAXED);
+    if (u < RELAXED) return along(relax_slope, u);
+    if (u < RISEN) return relaxed_ut + along(rise_slope, u - RELAXED);
     if (u < ROTATED) return b_max_ut;
-    if (u < FALLEN) return (int32_t)b_max_ut * (FALLEN - u) / (FALLEN - ROTATED);
+    if (u < FALLEN) return b_max_ut - along(fall_slope, u - ROTATED);
     return 0;
 }
 
-static int16_t angle_cdeg(uint16_t u) {
-    if (u < RISEN) return alpha1_cdeg;
-    if (u < ROTATED) return alpha1_cdeg + (int32_t)(alpha2_cdeg - alpha1_cdeg) * (u - RISEN) / (ROTATED - RISEN);
-    return alpha2_cdeg;
+static uint16_t turn_at(uint16_t u) {
+    if (u < RISEN) return turn1;
+    if (u < ROTATED) return turn1 + (uint16_t)along(turn_slope, u - RISEN);
+    return turn2;
 }
 
-static void play_sample(void) {
+static void next_duties(int8_t *next) {
+    if (drive_coil >= 0) {
+        for (uint8_t k = 0; k < COILS; k++) next[k] = k == drive_coil ? drive_duty : 0;
+        return;
+    }
     uint16_t u = phase >> 16;
     int32_t m = magnitude_ut(u);
-    uint16_t turn = turn_of(angle_cdeg(u));
+    if (m < 0) m = 0;
+    uint16_t turn = turn_at(u);
     int32_t by = (m * sine(turn + 0x4000)) >> 15, bz = (m * sine(turn)) >> 15;
-    int8_t next[COILS];
     for (uint8_t k = 0; k < COILS; k++) {
-        int32_t ma = ((int32_t)gain_y[k] * by + (int32_t)gain_z[k] * bz) / 10000;  /* 0.1 mA/mT x uT */
-        int32_t size = ma < 0 ? -ma : ma;
-        if (size > peak_ma) peak_ma = size > 0xFFFF ? 0xFFFF : size;
+        int32_t raw = duty_y[k] * by + duty_z[k] * bz;  /* duty, Q20 */
+        uint32_t size = raw < 0 ? -raw : raw;
+        if (size > peak_raw) peak_raw = size;
         /* clamped as a duty, not a current, so rounding cannot carry it past the limit */
-        int32_t d = (size * 127 + COIL_FULL_SCALE_MA / 2) / COIL_FULL_SCALE_MA;
+        int32_t d = (size + (1UL << (GAIN_SHIFT - 1))) >> GAIN_SHIFT;
         if (d > DUTY_LIMIT) {
             d = DUTY_LIMIT;
             flags |= FLAG_CURRENT_CLAMPED;
         }
-        next[k] = (int8_t)(ma < 0 ? -d : d);
+        next[k] = (int8_t)(raw < 0 ? -d : d);
     }
+}
+
+static void play_sample(void) {
+    SAMPLE_PIN_ON();
+    int8_t next[COILS];
+    next_duties(next);
     ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
         if (state == STATE_PLAYING)  /* an interrupt may have zeroed the outputs meanwhile */
             for (uint8_t k = 0; k < COILS; k++) duty[k] = next[k];
     }
     samples++;
-    uint32_t before = phase;
-    phase += phase_step;
-    if (phase < before && ++periods_done >= periods_wanted) zero_outputs(STATE_DONE);
+    if (drive_coil >= 0) {
+        if (--drive_left == 0) zero_outputs(STATE_DONE);
+    } else {
+        uint32_t before = phase;
+        phase += phase_step;
+        if (phase < before && ++periods_done >= periods_wanted) zero_outputs(STATE_DONE);
+    }
+    SAMPLE_PIN_OFF();
 }
 
-/* ---- Timer1: the sample clock and the host-silence deadline ------------------------------- */
+/* ---- Timer1: the sample clock, the host-silence deadline, the e-stop, coil heating -------- */
+static void watch_estop(void) {
+    if (ESTOP_PRESSED()) {
+        estop_released_ticks = 0;
+        if (!estop_active || state != STATE_ESTOP) {
+            estop_active = true;
+            rebaud_buses = 0;
+            for (uint8_t k = 0; k < COILS; k++) duty[k] = 0;
+            state = STATE_ESTOP;
+            fault_pending = true;
+        }
+    } else if (estop_active && rebaud_buses == 0) {
+        /* released: the drivers' supply is back; they start deaf, so wait, then baud them */
+        if (++estop_released_ticks == TICKS_PER_MS(ESTOP_RELEASE_MS + SYREN_POWER_UP_MS)) rebaud_buses = 0x07;
+        else if (estop_released_ticks > TICKS_PER_MS(ESTOP_RELEASE_MS + SYREN_POWER_UP_MS)) {
+            estop_active = false;  /* every bus has sent its bauding byte: latched as a STOP */
+            state = STATE_STOPPED;
+        }
+    }
+}
+
+static void add_heat(void) {
+    for (uint8_t k = 0; k < COILS; k++) {
+        int16_t d = duty[k];
+        int32_t h = heat[k] + (int32_t)(d * d) - continuous_duty_sq;
+        heat[k] = h < 0 ? 0 : h;
+        if (h > heat_budget && d) trip(STATE_HOT);
+    }
+}
+
 ISR(TIMER1_COMPA_vect) {
     ticks++;
-    if (state == STATE_PLAYING && ticks - last_host_tick > DEADLINE_TICKS) {
-        for (uint8_t k = 0; k < COILS; k++) duty[k] = 0;
-        state = STATE_TRIPPED;
-        fault_pending = true;
-    }
+    if (state == STATE_PLAYING && ticks - last_host_tick > DEADLINE_TICKS) trip(STATE_TRIPPED);
+    watch_estop();
+    add_heat();
 }
 
 static void start_sample_clock(void) {
@@ -443,11 +664,16 @@ static void start_host_link(void) {
 
 int main(void) {
     wdt_enable(WDTO_250MS);
-    if (reset_cause & _BV(PORF))
+    DDRB |= _BV(PB7);   /* the sample pin */
+    PORTE |= _BV(PE4);  /* the e-stop input's pull-up */
+    /* after power-up, a brown-out or an unknown reset the drivers may be starting too */
+    if (reset_cause & (_BV(PORF) | _BV(BORF) | RESET_CAUSE_UNKNOWN))
         for (uint16_t ms = 0; ms < SYREN_POWER_UP_MS; ms++) {
             _delay_ms(1);
             wdt_reset();
         }
+    state = STATE_STOPPED;  /* nothing drives until the host has armed the board */
+    set_heat_limits(COIL_CONTINUOUS_MA, COIL_HEAT_A2S);
     syren_start();  /* zeros on every bus first, before anything else after a reset */
     sei();
     for (uint16_t i = 0; i <= 256; i++) {

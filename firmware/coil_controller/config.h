@@ -4,7 +4,7 @@
 #ifndef COIL_CONFIG_H
 #define COIL_CONFIG_H
 
-#define FIRMWARE_MAJOR 1
+#define FIRMWARE_MAJOR 2
 #define FIRMWARE_MINOR 0
 
 #define COILS 6
@@ -20,12 +20,26 @@
 #define COIL_LIMIT_MA 6000          /* largest current any coil may carry */
 #define FIELD_LIMIT_UT 15000        /* largest field magnitude that may be asked for (15 mT) */
 #define MAX_FREQUENCY_MHZ 40000     /* 40 Hz: at least 30 samples per gait period */
+#define MAX_DRIVE_MS 10000          /* longest single-coil drive (calibration) */
+
+/* Coil heating: a coil may carry COIL_CONTINUOUS_MA for ever; above it, the excess I^2 t
+ * (A^2 s) may add up to COIL_HEAT_A2S before the firmware zeroes every coil. The profile
+ * may ask for less of either, never more. */
+#define COIL_CONTINUOUS_MA 3000
+#define COIL_HEAT_A2S 300
+
+/* E-stop input: Mega digital pin 2 (PE4), wired through the e-stop's normally closed
+ * contact to GND, internal pull-up on. Pressed (or a broken wire) reads high. */
+#define ESTOP_RELEASE_MS 50         /* released only after reading low this long (contact bounce) */
 
 #if FIELD_LIMIT_UT > 30000
 #error "FIELD_LIMIT_UT above 30 mT overflows the 32-bit current arithmetic"
 #endif
 #if COIL_LIMIT_MA > COIL_FULL_SCALE_MA
 #error "COIL_LIMIT_MA cannot exceed what full duty drives"
+#endif
+#if COIL_CONTINUOUS_MA > COIL_LIMIT_MA
+#error "COIL_CONTINUOUS_MA cannot exceed COIL_LIMIT_MA"
 #endif
 #if HOST_DEADLINE_MS > 250
 #error "the host-silence deadline must be 250 ms or less"

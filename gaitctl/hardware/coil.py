@@ -27,23 +27,31 @@ from ..profiles import CoilProfile
 from . import LINK_ERRORS, Link
 
 # protocol.h, value for value (tests/test_coil_rig.py compares them)
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSION = 2
 FLAG, ESC, STOP = 0x7E, 0x7D, 0x18
 MAX_PAYLOAD = 32
-MSG_QUERY, MSG_CALIBRATE, MSG_GAIT, MSG_HEARTBEAT, MSG_ZERO = b"QCGHZ"
+MSG_QUERY, MSG_CALIBRATE, MSG_ARM, MSG_GAIT, MSG_DRIVE, MSG_HEARTBEAT, MSG_ZERO = b"QCRGDHZ"
 MSG_BANNER, MSG_ACK, MSG_TELEMETRY, MSG_FAULT, MSG_ERROR = b"BATFE"
-STATE_IDLE, STATE_PLAYING, STATE_DONE, STATE_TRIPPED, STATE_STOPPED = range(5)
+STATE_IDLE, STATE_PLAYING, STATE_DONE, STATE_TRIPPED, STATE_STOPPED, STATE_ESTOP, STATE_HOT = range(7)
 FLAG_FIELD_CLAMPED, FLAG_FREQUENCY_CLAMPED, FLAG_CURRENT_CLAMPED, FLAG_RX_OVERFLOW = 0x01, 0x02, 0x04, 0x08
-ERR_CRC, ERR_LENGTH, ERR_TYPE, ERR_NOT_CALIBRATED, ERR_VALUE = range(1, 6)
+ERR_CRC, ERR_LENGTH, ERR_TYPE, ERR_NOT_CALIBRATED, ERR_VALUE, ERR_STOPPED, ERR_ESTOP, ERR_HOT = range(1, 9)
+RESET_CAUSE_UNKNOWN = 0x80
 
 STATES = {STATE_IDLE: "idle", STATE_PLAYING: "playing", STATE_DONE: "done",
-          STATE_TRIPPED: "tripped: the host fell silent", STATE_STOPPED: "stopped by the stop byte"}
+          STATE_TRIPPED: "tripped: the host fell silent", STATE_STOPPED: "stopped (latched until armed)",
+          STATE_ESTOP: "the e-stop is pressed (or the drivers are powering up after it)",
+          STATE_HOT: "a coil used up its heat budget (I^2 t)"}
 ERRORS = {ERR_CRC: "bad CRC", ERR_LENGTH: "bad length", ERR_TYPE: "unknown message",
-          ERR_NOT_CALIBRATED: "not calibrated", ERR_VALUE: "value out of range"}
+          ERR_NOT_CALIBRATED: "not calibrated", ERR_VALUE: "value out of range",
+          ERR_STOPPED: "stopped: not armed, or a STOP followed the request",
+          ERR_ESTOP: "the e-stop is pressed, or the drivers are still powering up after it",
+          ERR_HOT: "a coil is still above half its heat budget: let it cool"}
 WATCHDOG_RESET = 0x08  # WDRF in MCUSR
-_BANNER = struct.Struct(">5B6HB")
-_TELEMETRY = struct.Struct(">BBIHHH6b")
+MAX_SWEEP_DEG = 327.67  # |alpha2 - alpha1| the firmware's 16-bit sweep can hold
+_BANNER = struct.Struct(">5B8HB")
+_TELEMETRY = struct.Struct(">BBIHHH6bB")
 _QUERY_EVERY_S = 0.25
+_STALLED_S = 1.0
 
 
 def encode(seq: int, kind: int, payload: bytes = b"") -> bytes:
@@ -110,6 +118,8 @@ class Banner:
     field_limit_ut: int
     max_frequency_mhz: int
     deadline_ms: int
+    continuous_ma: int
+    heat_a2s: int
     reset_cause: int
 
     @classmethod
@@ -125,13 +135,19 @@ class Banner:
 
     @property
     def watchdog_reset(self) -> bool:
-        return bool(self.reset_cause & WATCHDOG_RESET)
+        return not self.reset_cause & RESET_CAUSE_UNKNOWN and bool(self.reset_cause & WATCHDOG_RESET)
+
+    @property
+    def reset_cause_known(self) -> bool:
+        return not self.reset_cause & RESET_CAUSE_UNKNOWN
 
     def as_dict(self) -> dict[str, object]:
         return {"firmware": self.version, "protocol": self.protocol, "sample_rate_hz": self.sample_rate_hz,
                 "coil_limit_a": self.coil_limit_ma / 1000, "full_scale_current_a": self.full_scale_ma / 1000,
                 "field_limit_mt": self.field_limit_ut / 1000, "max_frequency_hz": self.max_frequency_mhz / 1000,
-                "host_deadline_ms": self.deadline_ms, "last_reset_by_watchdog": self.watchdog_reset}
+                "host_deadline_ms": self.deadline_ms, "continuous_current_a": self.continuous_ma / 1000,
+                "heat_budget_a2s": self.heat_a2s,
+                "last_reset_by_watchdog": self.watchdog_reset if self.reset_cause_known else None}
 
 
 @dataclass(frozen=True)
@@ -143,11 +159,12 @@ class Telemetry:
     rejected: int
     peak_ma: int
     duty: tuple[int, ...]
+    heat_percent: int  # the hottest coil's I^2 t, in % of its budget
 
     @classmethod
     def parse(cls, payload: bytes) -> Telemetry:
-        state, flags, samples, periods, rejected, peak, *duty = _TELEMETRY.unpack(payload)
-        return cls(state, flags, samples, periods, rejected, peak, tuple(duty))
+        state, flags, samples, periods, rejected, peak, *duty, heat = _TELEMETRY.unpack(payload)
+        return cls(state, flags, samples, periods, rejected, peak, tuple(duty), heat)
 
 
 @dataclass(frozen=True)
@@ -161,6 +178,9 @@ class Gait:
     periods: int
 
     def payload(self) -> bytes:
+        if abs(self.alpha2_deg - self.alpha1_deg) > MAX_SWEEP_DEG:
+            raise RobotFault(f"gait {self} sweeps the field through more than {MAX_SWEEP_DEG} deg, beyond the "
+                             "coil controller's range")
         try:
             return struct.pack(">HHhhH", round(self.b_max_mt * 1000), round(self.f_hz * 1000),
                                round(self.alpha1_deg * 100), round(self.alpha2_deg * 100), self.periods)
@@ -194,6 +214,10 @@ def limit_mismatches(banner: Banner, profile: CoilProfile) -> list[str]:
     if 1000 * profile.limits.field_mt > banner.field_limit_ut:
         problems.append(f"the profile allows {profile.limits.field_mt:g} mT but the firmware clamps the field at "
                         f"{banner.field_limit_ut / 1000:g} mT")
+    limits = profile.limits
+    if 1000 * limits.coil_continuous_a > banner.continuous_ma + 0.5 or limits.coil_heat_a2s > banner.heat_a2s:
+        problems.append(f"the profile allows {limits.coil_continuous_a:g} A continuous and {limits.coil_heat_a2s:g} A^2 s "
+                        f"above it, the firmware at most {banner.continuous_ma / 1000:g} A and {banner.heat_a2s} A^2 s")
     if 1000 * profile.heartbeat_s > banner.deadline_ms / 2:
         problems.append(f"heartbeat_s {profile.heartbeat_s:g} s is too slow for the firmware's "
                         f"{banner.deadline_ms} ms host deadline (at most half of it)")
@@ -201,11 +225,13 @@ def limit_mismatches(banner: Banner, profile: CoilProfile) -> list[str]:
 
 
 def calibration_payload(profile: CoilProfile) -> bytes:
-    """Coil current per mT of field along y and z (the waveform's plane), in 0.1 mA per mT."""
+    """Coil current per mT of field along y and z (the waveform's plane), in 0.1 mA per mT, then
+    the profile's heating limits (the firmware takes them if at most its own)."""
     gains = np.linalg.pinv(profile.actuation)[:, 1:] * 10_000  # (6 x 2), A per mT -> 0.1 mA per mT
     if np.any(np.abs(gains) > 32767):
         raise GaitctlError("the actuation matrix needs more than 3.2 A per mT in a coil, beyond the firmware's range")
-    return b"".join(struct.pack(">hh", *np.round(row).astype(int)) for row in gains)
+    heat = struct.pack(">HH", round(1000 * profile.limits.coil_continuous_a), round(profile.limits.coil_heat_a2s))
+    return b"".join(struct.pack(">hh", *np.round(row).astype(int)) for row in gains) + heat
 
 
 class CoilController(Link):
@@ -217,11 +243,13 @@ class CoilController(Link):
         self.banner: Banner | None = None
         self.deframer = Deframer()
         self.fault: int | None = None  # the last state the firmware reported in a fault frame
+        self.reset: Banner | None = None  # the banner of a reset the board went through on its own
+        self.armed = False
         self._seq = 0
 
     # -- link ---------------------------------------------------------------------------------
     def open(self) -> Banner:
-        """Connect, refuse firmware whose limits disagree with the profile, and calibrate."""
+        """Connect, refuse firmware whose limits disagree with the profile, calibrate and arm."""
         banner = self.connect()
         try:
             problems = limit_mismatches(banner, self.profile)
@@ -229,6 +257,7 @@ class CoilController(Link):
                 raise GaitctlError(f"the coil controller at {self.profile.port} does not match profile "
                                    f"{self.profile.rig!r}:\n  " + "\n  ".join(problems))
             self.calibrate()
+            self.arm()
         except BaseException:
             self.close()
             raise
@@ -236,6 +265,11 @@ class CoilController(Link):
 
     def calibrate(self) -> None:
         self.request(MSG_CALIBRATE, calibration_payload(self.profile), MSG_ACK)
+
+    def arm(self) -> None:
+        """Leave the latched stop the board boots in (and enters on STOP, e-stop or overheating)."""
+        self.request(MSG_ARM, b"", MSG_ACK)
+        self.armed = True
 
     def connect(self) -> Banner:
         """Open the port and wait for the ready banner; nothing is sent that drives a coil."""
@@ -246,6 +280,7 @@ class CoilController(Link):
         except (*LINK_ERRORS, ValueError) as exc:
             raise GaitctlError(f"cannot open the coil controller at {p.port}: {exc}") from None
         try:
+            self.banner = None  # a banner before ours is the boot we caused, not a reset mid-trial
             self.banner = self._wait_for_banner()
         except BaseException:
             self.close()
@@ -267,6 +302,7 @@ class CoilController(Link):
         the coils by itself once the host has been silent for its deadline."""
         if self.port is None:
             return
+        self.armed = False  # the firmware latches the STOP until the next explicit arm
         try:
             self.port.write(bytes([STOP]))
             self.port.flush()
@@ -305,6 +341,10 @@ class CoilController(Link):
             for frame in self.deframer.feed(data):
                 if frame.kind == MSG_FAULT and frame.payload:
                     self.fault = frame.payload[0]
+                elif frame.kind == MSG_BANNER and frame.seq == 0 and self.banner is not None:
+                    self.reset = Banner.parse(frame.payload)  # the board booted again on its own
+                    self.broken = True
+                    return None
                 elif wanted(frame):
                     return frame
             if time.monotonic() >= until:
@@ -315,6 +355,10 @@ class CoilController(Link):
         seq = self._send(kind, payload)
         frame = self._receive(lambda f: f.seq == seq and f.kind in (reply, MSG_ERROR),
                               time.monotonic() + self.profile.read_timeout_s)
+        if self.reset is not None:
+            cause = "its watchdog" if self.reset.watchdog_reset else "a reset"
+            raise RobotFault(f"the coil controller restarted ({cause}): the coils were zeroed and it must be "
+                             "calibrated and armed again")
         if frame is None:
             self.broken = True
             raise RobotFault(f"coil link: no reply to {chr(kind)!r} within {self.profile.read_timeout_s:g} s "
@@ -330,21 +374,38 @@ class CoilController(Link):
 
     def play(self, gait: Gait) -> Played:
         """Play the gait to its end, heartbeating; RobotFault as soon as anything is wrong."""
-        self.fault = None
-        flags = self.request(MSG_GAIT, gait.payload(), MSG_ACK)[1]
+        seconds = gait.periods / min(gait.f_hz, self.banner.max_frequency_mhz / 1000)
+        return self._driven(MSG_GAIT, gait.payload(), seconds)
+
+    def drive(self, coil: int, current_a: float, seconds: float) -> Played:
+        """One coil alone at a steady current (the firmware clamps it to its limit), for calibration."""
+        payload = struct.pack(">BhH", coil, round(1000 * current_a), round(1000 * seconds))
+        return self._driven(MSG_DRIVE, payload, seconds)
+
+    def _driven(self, kind: int, payload: bytes, expected: float) -> Played:
+        if not self.armed:
+            raise RobotFault("the coil controller is not armed (it was stopped): arm it first")
+        self.fault = self.reset = None
+        flags = self.request(kind, payload, MSG_ACK)[1]
         start = time.monotonic()
-        expected = gait.periods / min(gait.f_hz, self.banner.max_frequency_mhz / 1000)
-        beat = start
+        beat = progressed = start
+        samples = 0
         while True:
             telemetry = self.heartbeat()
             flags |= telemetry.flags
+            if telemetry.samples != samples:
+                samples, progressed = telemetry.samples, time.monotonic()
             if self.fault is not None:
                 raise RobotFault(f"the coil controller zeroed the coils mid-trial: {STATES.get(self.fault, self.fault)}")
             if telemetry.state == STATE_DONE:
                 return Played(telemetry, flags, time.monotonic() - start)
             if telemetry.state != STATE_PLAYING:
                 raise RobotFault(f"the coil controller stopped playing: {STATES.get(telemetry.state, telemetry.state)}")
-            if time.monotonic() - start > expected + 1.0:
+            # The board's own clock says when it should have ended; the wall clock only catches a
+            # board that stopped counting (a simulated one on a loaded machine runs slower than real time).
+            if telemetry.samples > (expected + 0.1) * self.banner.sample_rate_hz:
                 raise RobotFault(f"the gait should have ended after {expected:.2f} s but is still playing")
+            if time.monotonic() - progressed > _STALLED_S:
+                raise RobotFault(f"the coil controller played no sample for {_STALLED_S:g} s")
             beat += self.profile.heartbeat_s
             time.sleep(max(0.0, beat - time.monotonic()))

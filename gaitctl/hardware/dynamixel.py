@@ -1,9 +1,13 @@
 """The QuadraTot servo bus: Dynamixel AX-12s through ROBOTIS's dynamixel-sdk, protocol 1.0.
 
 Opening writes the profile's limits into every servo's own angle limits (the second layer:
-the servo refuses goals outside them even if the host misbehaves) and turns torque on.
-Goals go out as one SYNC_WRITE per control tick. The safe state is torque off. The port is
-opened exclusively, so no second process can drive the bus while a run holds it.
+the servo refuses goals outside them even if the host misbehaves) and arms the bus (torque on,
+each write confirmed). Goals go out as one SYNC_WRITE per control tick. The safe state is
+torque off, confirmed servo by servo and retried; it disarms the bus, and the robot arms it
+again, explicitly, before the next trial. Every status packet's alarm bits are kept: an
+overloaded or overheated servo (which turns its own torque off) fails the health check, as a
+limp one does. The port is opened exclusively, so no second process can drive the bus while a
+run holds it.
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ from . import LINK_ERRORS, Link
 
 CW_LIMIT, CCW_LIMIT, TORQUE_ENABLE, GOAL_POSITION, PRESENT_POSITION = 6, 8, 24, 30, 36
 ATTEMPTS = 3  # a status packet lost to noise on a half-duplex bus is asked for again
+ALARMS = {0x01: "input voltage out of range", 0x04: "overheating", 0x20: "overload"}  # status error bits
 
 
 def _port_handler(name: str, timeout: float):
@@ -46,6 +51,8 @@ class DynamixelBus(Link):
         self.ids = [s.id for s in profile.servos]
         self.offsets = [s.offset for s in profile.servos]  # positions are the model's; the wire's add these
         self.port = None
+        self.armed = False
+        self.alarms: dict[int, int] = {}  # servo id -> alarm bits of its last status packet
 
     def open(self) -> None:
         """Connect, write the profile's limits into the servos, turn torque on."""
@@ -56,8 +63,35 @@ class DynamixelBus(Link):
         for servo in self.profile.servos:
             self._write2(servo.id, CW_LIMIT, servo.min + servo.offset)
             self._write2(servo.id, CCW_LIMIT, servo.max + servo.offset)
+        self.arm()
+
+    def arm(self) -> None:
+        """Torque on in every servo, each confirmed; GaitctlError if one refuses (an alarm)."""
         for servo_id in self.ids:
             self._write1(servo_id, TORQUE_ENABLE, 1)
+        self.armed = True
+
+    def health(self) -> list[str]:
+        """What is wrong with each servo that answers: torque off (limp) or an alarm bit set."""
+        from dynamixel_sdk import COMM_SUCCESS
+
+        problems = []
+        for servo in self.profile.servos:
+            for _ in range(ATTEMPTS):
+                try:
+                    torque, result, error = self.packets.read1ByteTxRx(self.port, servo.id, TORQUE_ENABLE)
+                except LINK_ERRORS:
+                    result = None
+                if result == COMM_SUCCESS:
+                    break
+            else:
+                self.broken = True
+                raise RobotFault(f"servo bus link: servo {servo.id} did not report its torque")
+            alarms = [name for bit, name in ALARMS.items() if error & bit]
+            if alarms or not torque:
+                problems.append(f"servo {servo.name} " + (", ".join(alarms) if alarms else "") +
+                                (" and " if alarms and not torque else "") + ("" if torque else "has torque off"))
+        return problems
 
     def connect(self) -> None:
         """Open the bus port exclusively; nothing is written to the servos."""
@@ -82,10 +116,11 @@ class DynamixelBus(Link):
 
         for _ in range(ATTEMPTS):
             try:
-                value, result, _ = self.packets.read2ByteTxRx(self.port, servo_id, PRESENT_POSITION)
+                value, result, error = self.packets.read2ByteTxRx(self.port, servo_id, PRESENT_POSITION)
             except LINK_ERRORS:
                 return None
             if result == COMM_SUCCESS:
+                self.alarms[servo_id] = error
                 return value - offset
         return None
 
@@ -134,17 +169,29 @@ class DynamixelBus(Link):
             positions.append(position)
         return positions
 
-    def torque_off(self) -> None:
-        """The safe state. On a dead bus nothing can be sent: AX-12s then hold their last goal
-        (they have no watchdog), so the rig's power switch is the last layer."""
+    def torque_off(self) -> list[int]:
+        """The safe state: torque off in every servo, each write confirmed and retried. Returns
+        the ids that never confirmed. On a dead bus nothing can be sent: AX-12s then hold their
+        last goal (they have no watchdog), so the rig's power switch is the last layer."""
+        from dynamixel_sdk import COMM_SUCCESS
+
+        self.armed = False
         if self.port is None:
-            return
+            return []
+        unconfirmed = []
         for servo_id in self.ids:
-            try:
-                self.packets.write1ByteTxRx(self.port, servo_id, TORQUE_ENABLE, 0)
-            except LINK_ERRORS:
-                self.broken = True
-                return
+            for _ in range(ATTEMPTS):
+                try:
+                    result, _ = self.packets.write1ByteTxRx(self.port, servo_id, TORQUE_ENABLE, 0)
+                except LINK_ERRORS:
+                    result = None
+                if result == COMM_SUCCESS:
+                    break
+            else:
+                unconfirmed.append(servo_id)
+        if unconfirmed:
+            self.broken = True
+        return unconfirmed
 
     def close(self) -> None:
         if self.port is not None:
@@ -167,4 +214,6 @@ class DynamixelBus(Link):
             result, error = write()
             if result == COMM_SUCCESS and not error:
                 return
-        raise GaitctlError(f"servo {servo_id} refused a write ({self.packets.getTxRxResult(result)})")
+        alarms = [name for bit, name in ALARMS.items() if error & bit]
+        reason = ", ".join(alarms) if alarms and result == COMM_SUCCESS else self.packets.getTxRxResult(result)
+        raise GaitctlError(f"servo {servo_id} refused a write ({reason})")

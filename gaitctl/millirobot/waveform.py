@@ -2,7 +2,8 @@
 
 One period of 1/f, as fractions of the period:
 
-    0.00-0.20  relaxed:        |B| ramps 0 -> 4 mT at alpha1 (the robot stays flat below 4 mT)
+    0.00-0.20  relaxed:        |B| ramps 0 -> 4 mT at alpha1 (the robot stays flat below 4 mT),
+                               or to B_max when that is lower: no phase exceeds B_max
     0.20-0.40  front stance:   |B| rises 4 mT -> B_max at alpha1
     0.40-0.70  double -> back: the field rotates alpha1 -> alpha2 at B_max
     0.70-0.95  relaxing:       |B| falls B_max -> 0 at alpha2
@@ -28,9 +29,10 @@ def period_samples(f: float, rate: float = CONTROL_RATE_HZ) -> int:
 def field(b_max, alpha1_deg, alpha2_deg, phase: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """|B| (mT) and angle (rad) at each phase in [0, 1); the parameters broadcast against it."""
     u = np.mod(phase, 1.0)
-    rise = RELAXED_FIELD_MT + (b_max - RELAXED_FIELD_MT) * (u - _RELAXED) / (_RISEN - _RELAXED)
+    relaxed = np.minimum(RELAXED_FIELD_MT, b_max)
+    rise = relaxed + (b_max - relaxed) * (u - _RELAXED) / (_RISEN - _RELAXED)
     fall = b_max * (1 - (u - _ROTATED) / (_FALLEN - _ROTATED))
-    magnitude = np.where(u < _RELAXED, RELAXED_FIELD_MT * u / _RELAXED,
+    magnitude = np.where(u < _RELAXED, relaxed * u / _RELAXED,
                          np.where(u < _RISEN, rise, np.where(u < _ROTATED, b_max, np.where(u < _FALLEN, fall, 0.0))))
     turn = alpha1_deg + (alpha2_deg - alpha1_deg) * (u - _RISEN) / (_ROTATED - _RISEN)
     angle = np.where(u < _RISEN, alpha1_deg, np.where(u < _ROTATED, turn, alpha2_deg))

@@ -19,7 +19,7 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from ..errors import InputError, RobotFault, RobotLost
+from ..errors import GaitctlError, InputError, RobotFault, RobotLost
 from ..profiles import ServoProfile, load_profile
 from ..quadratot import motion
 from ..quadratot.simulator import walk
@@ -92,6 +92,9 @@ class Quadratot(Robot):
             if self.bus.broken:
                 self.bus.reconnect()
                 self.commanded = self.bus.rest(self.safety)
+            elif not self.bus.armed:  # parked (torque off) since the last trial: arm again, explicitly
+                self.bus.arm()
+                self.commanded = self.bus.rest(self.safety)
             return self._play(self.safety.run(commands, c.duration_s, start=self.commanded))
         positions = self.safety.run(commands, c.duration_s)  # each simulated run starts at rest
         friction = c.friction * (1 + rng.uniform(-c.friction_spread, c.friction_spread))
@@ -111,8 +114,12 @@ class Quadratot(Robot):
                                        "late_s": late})
 
     def _settled(self) -> list[int]:
-        """Where the servos came to rest; RobotLost when one cannot get to its goal (health check)."""
+        """Where the servos came to rest; RobotLost when one is limp or in alarm, or cannot get
+        to its goal (health check)."""
         limits = self.profile.limits
+        problems = self.bus.health()
+        if problems:
+            raise RobotLost("; ".join(problems) + ": the run did not play as commanded")
         deadline = time.monotonic() + limits.settle_s
         while True:
             final = self.bus.read()
@@ -132,8 +139,10 @@ class Quadratot(Robot):
 
     def safe_state(self) -> None:
         bus = getattr(self, "bus", None)
-        if bus is not None:
-            bus.torque_off()
+        unconfirmed = bus.torque_off() if bus is not None else []
+        if unconfirmed:
+            raise GaitctlError(f"servo ids {unconfirmed} did not confirm torque off: they may still hold their "
+                               "last goal; switch the rig's power off")
 
     def close(self) -> None:
         bus = getattr(self, "bus", None)

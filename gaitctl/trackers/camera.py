@@ -2,9 +2,11 @@
 centroid, converts pixels to mm and reports the stride, the mean displacement per step.
 
 The source is a live device (`device: 0`) or recorded videos (`video: "clips/trial-{trial}.avi"`,
-one per trial). Frames are grabbed by a worker thread from `begin` to `measure`; a camera
-that delivers no frame within `frame_timeout_s` is a RobotFault, so a dead camera cannot
-hang the run. `render_video` draws a simulator's COM track as such a video, for testing the
+one per trial). Frames are grabbed by a worker thread, each stamped with its time. A live
+camera measures the execution: the frames from `begin` until `measure` is called (the robot
+has finished), taken within `frame_timeout_s` of that moment, however fast frames keep coming.
+A video is read to its end. A camera that delivers no frame within `frame_timeout_s` is a
+RobotFault, so a dead camera cannot hang the run. `render_video` draws a simulator's COM track as such a video, for testing the
 tracker on a known stride.
 """
 
@@ -56,7 +58,7 @@ def centroid(frame: np.ndarray, threshold: int, min_area: int) -> tuple[float, f
 
 
 class _Grabber(threading.Thread):
-    """Reads frames into a queue until stopped or the source ends."""
+    """Reads (time, frame) pairs into a queue until stopped or the source ends, then None."""
 
     def __init__(self, capture):
         super().__init__(daemon=True)
@@ -68,9 +70,9 @@ class _Grabber(threading.Thread):
         while not self.stopping.is_set():
             ok, frame = self.capture.read()
             if not ok:
-                self.frames.put(None)
-                return
-            self.frames.put(frame)
+                break
+            self.frames.put((time.monotonic(), frame))
+        self.frames.put(None)
 
 
 class CameraTracker(Tracker):
@@ -99,24 +101,27 @@ class CameraTracker(Tracker):
 
     def measure(self, execution: Execution, context: TrialContext, rng: np.random.Generator) -> Measurement:
         c = self.config
+        live = c.device is not None
+        ended = time.monotonic()
+        if live:
+            self._grabber.stopping.set()  # the execution is over: no frame after it counts
         points = []
-        deadline = time.monotonic() + c.frame_timeout_s
+        deadline = ended + c.frame_timeout_s  # for a live camera, the whole measurement's
         try:
             while True:
                 try:
-                    frame = self._grabber.frames.get(timeout=max(0.0, deadline - time.monotonic()))
+                    item = self._grabber.frames.get(timeout=max(0.0, deadline - time.monotonic()))
                 except queue.Empty:
-                    if c.device is not None and points:
-                        break  # a live camera: the execution is over, keep what was seen
+                    if live and points:
+                        break  # the grabber is stuck in a read: keep what was seen
                     raise RobotFault(f"the camera delivered no frame in {c.frame_timeout_s:g} s") from None
-                if frame is None:
+                if item is None or (live and item[0] > ended):
                     break
-                deadline = time.monotonic() + c.frame_timeout_s
-                found = centroid(frame, c.threshold, c.min_area_px)
+                if not live:
+                    deadline = time.monotonic() + c.frame_timeout_s
+                found = centroid(item[1], c.threshold, c.min_area_px)
                 if found is not None:
                     points.append(found)
-                if c.device is not None and self._grabber.frames.empty() and not self._grabber.is_alive():
-                    break
         finally:
             self._grabber.stopping.set()
             self._capture.release()

@@ -4,6 +4,11 @@
  *
  *   coil_harness FIRMWARE.elf [--link PATH] [--boot-ms N]
  *
+ * Lines on stdin act on the board: `estop 1` presses the e-stop (which also cuts the drivers'
+ * supply: they lose their output and their bauding), `estop 0` releases it (the drivers then
+ * start, deaf for SYREN_BOOT_MS, and wait for a bauding byte), `reset` resets the board (a
+ * watchdog or brown-out reset: through the bootloader, the port left open).
+ *
  * The host opens the pty (or the symlink PATH) exactly like /dev/ttyACM0. As on the board,
  * opening the port resets the AVR, which then sits in its bootloader for --boot-ms before the
  * firmware starts; bytes sent meanwhile are lost. Simulated time is paced to wall time, so the
@@ -14,6 +19,9 @@
  *   out T S COIL VALUE      a driver's output changed (-127..127, as the SyRen would drive it)
  *   bad T S BUS             a SyRen packet with a wrong checksum
  *   lag T S MS              simulation fell behind wall time by MS (a loaded host), absorbed
+ *   power T S ON            the drivers' supply went off (0) or came back (1)
+ *   load T S N MAX MEAN     the samples computed in the last 0.25 s of board time: how many, and
+ *                           the longest and mean in CPU cycles (pin 13 high, interrupts included)
  *
  * simavr's uart_pty part is not used: it feeds the UART from a second thread and misreads a
  * pty whose peer has closed, which is exactly the host-killed case tested here; this bridge
@@ -32,6 +40,7 @@
 #include <time.h>
 #include <unistd.h>
 
+#include "avr_ioport.h"
 #include "avr_uart.h"
 #include "sim_avr.h"
 #include "sim_elf.h"
@@ -42,6 +51,8 @@
 #define FREQUENCY 16000000UL
 #define POLL_CYCLES 800                              /* 50 us of simulated time */
 #define HOST_BYTE_CYCLES (FREQUENCY * 10 / HOST_BAUD) /* one byte at the line rate */
+#define SYREN_BOOT_MS 500                            /* a driver is deaf this long after its supply returns */
+#define LOAD_WINDOW_CYCLES (FREQUENCY / 4)
 
 static volatile sig_atomic_t quitting;
 static avr_t *avr;
@@ -68,6 +79,8 @@ typedef struct {
 
 static syren_bus_t buses[3];
 static int output[COILS];
+static int powered = 1;
+static avr_cycle_count_t deaf_until;  /* drivers starting after their supply returned */
 
 static void set_output(int coil, int value) {
     if (output[coil] == value) return;
@@ -91,19 +104,68 @@ static void syren_byte(struct avr_irq_t *irq, uint32_t value, void *param) {
     int bus = (int)(long)param;
     syren_bus_t *s = &buses[bus];
     unsigned char byte = value & 0xFF;
-    if (!s->bauded) {  /* a SyRen ignores everything before its bauding byte */
-        if (byte == 0xAA) {
-            s->bauded = 1;
-            printf("baud %lld %lld %d\n", now_us(), sim_us(), bus);
-        }
+    if (!powered || avr->cycle < deaf_until) return;
+    if (byte == 0xAA) {  /* the bauding byte: sets the rate of a driver that has none, else ignored */
+        if (!s->bauded) printf("baud %lld %lld %d\n", now_us(), sim_us(), bus);
+        s->bauded = 1;
+        s->n = 5;
         return;
     }
+    if (!s->bauded) return;  /* a SyRen ignores everything before its bauding byte */
     if (byte & 0x80) s->n = 0;  /* addresses have the top bit set; a packet starts with one */
     if (s->n < 4) s->packet[s->n++] = byte;
     if (s->n == 4) {
         syren_packet(bus, s->packet);
         s->n = 5;
     }
+}
+
+/* ---- the e-stop: the input pin, and the drivers' supply it cuts ------------------------------ */
+static avr_irq_t *estop_pin;
+
+/* Released, the normally closed contact holds the pin at GND; pressed, it opens and the
+ * firmware's pull-up reads high. */
+static void hold_estop_pin(int pressed) {
+    avr_ioport_external_t wiring = {.name = 'E', .mask = 1 << 4, .value = pressed ? 1 << 4 : 0};
+    avr_ioctl(avr, AVR_IOCTL_IOPORT_SET_EXTERNAL('E'), &wiring);
+    avr_raise_irq(estop_pin, pressed);
+}
+
+static void press_estop(int pressed) {
+    hold_estop_pin(pressed);
+    powered = !pressed;
+    printf("power %lld %lld %d\n", now_us(), sim_us(), powered);
+    if (pressed) {
+        memset(buses, 0, sizeof buses);  /* unpowered drivers forget their bauding */
+        for (int k = 0; k < COILS; k++) set_output(k, 0);
+    } else {
+        deaf_until = avr->cycle + FREQUENCY / 1000 * SYREN_BOOT_MS;
+    }
+}
+
+/* ---- CPU load: the sample pin's high time -------------------------------------------------- */
+static avr_cycle_count_t window_start, pin_rose;
+static unsigned long long pin_cycles, pin_max, pin_count;
+
+static void sample_pin(struct avr_irq_t *irq, uint32_t value, void *param) {
+    (void)irq, (void)param;
+    if (value) {
+        pin_rose = avr->cycle;
+    } else if (pin_rose) {
+        unsigned long long width = avr->cycle - pin_rose;
+        pin_cycles += width;
+        pin_count++;
+        if (width > pin_max) pin_max = width;
+        pin_rose = 0;
+    }
+}
+
+static void report_load(void) {
+    if (avr->cycle - window_start < LOAD_WINDOW_CYCLES) return;
+    if (pin_count)
+        printf("load %lld %lld %llu %llu %llu\n", now_us(), sim_us(), pin_count, pin_max, pin_cycles / pin_count);
+    window_start = avr->cycle;
+    pin_cycles = pin_max = pin_count = 0;
 }
 
 /* ---- host link: UART0 <-> pty ------------------------------------------------------------- */
@@ -126,8 +188,11 @@ static void uart0_xoff(struct avr_irq_t *irq, uint32_t value, void *param) { (vo
 
 static void reset_board(void) {
     avr_reset(avr);
+    int bauded[3];
+    for (int b = 0; b < 3; b++) bauded[b] = buses[b].bauded;
     memset(buses, 0, sizeof buses);  /* not the drivers: they keep power and their bauding */
-    for (int b = 0; b < 3; b++) buses[b].bauded = 1;
+    for (int b = 0; b < 3; b++) buses[b].bauded = bauded[b];
+    hold_estop_pin(!powered);
     printf("reset %lld %lld\n", now_us(), sim_us());
 }
 
@@ -141,6 +206,27 @@ static void bootloader(int boot_ms) {
     }
     rx_len = rx_done = 0;
     origin_us = now_us() - sim_us();
+}
+
+/* Commands on stdin: `estop 0|1`, `reset`. */
+static void poll_commands(int boot_ms) {
+    static char line[64];
+    static size_t used;
+    char c;
+    while (read(0, &c, 1) == 1) {
+        if (c != '\n') {
+            if (used < sizeof line - 1) line[used++] = c;
+            continue;
+        }
+        line[used] = 0;
+        used = 0;
+        if (!strcmp(line, "estop 1")) press_estop(1);
+        else if (!strcmp(line, "estop 0")) press_estop(0);
+        else if (!strcmp(line, "reset")) {
+            reset_board();
+            bootloader(boot_ms);
+        }
+    }
 }
 
 static void poll_host(int boot_ms) {
@@ -220,6 +306,10 @@ int main(int argc, char **argv) {
     avr->frequency = FREQUENCY;
     avr->log = 0;
     avr_load_firmware(avr, &f);
+    estop_pin = avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ('E'), 4);
+    hold_estop_pin(0);
+    avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ('B'), 7), sample_pin, NULL);
+    fcntl(0, F_SETFL, fcntl(0, F_GETFL) | O_NONBLOCK);
 
     int slave;
     char name[128];
@@ -269,6 +359,8 @@ int main(int argc, char **argv) {
         if (avr->cycle >= next_poll) {
             next_poll = avr->cycle + POLL_CYCLES;
             poll_host(boot_ms);
+            poll_commands(boot_ms);
+            report_load();
             pace();
         }
     }
