@@ -82,9 +82,12 @@ class CoilBoard:
 
     def __init__(self, elf: Path, harness: Path, port: Path, boot_ms: int = 300):
         self.port = str(port)
+        # Niced: on a loaded machine the simulation, not the host, waits for the CPU. Its stalls
+        # pause the board's clock (absorbed lag); a host stalled past the firmware's deadline
+        # would trip it, as it would on the rig.
         self.process = subprocess.Popen([str(harness), str(elf), "--link", self.port, "--boot-ms", str(boot_ms)],
                                         stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                        text=True)
+                                        text=True, preexec_fn=lambda: os.nice(10))
         self.outputs: list[Output] = []
         self.events: list[Event] = []
         self._ready = threading.Event()

@@ -134,11 +134,13 @@ def test_a_gait_plays_the_waveform_on_the_drivers(board, tmp_path):
         controller.close()
     assert played.telemetry.state == coil.STATE_DONE and played.telemetry.periods == 4
     assert played.telemetry.samples == pytest.approx(4 * 1200 / 4.0, abs=2)
-    # 1 s on the board's clock; on the wall clock up to a heartbeat more, and what load took
-    # (a stall is reported when the simulation resumes, so up to a poll after it)
-    assert 0.95 < played.seconds < 1.0 + 0.15 + board.lag_between(start, start + played.seconds + 0.25)
-    expected = expected_duties(profile, gait)
+    # 1 s on the board's clock, from the first driven output to the last coil at zero; never
+    # less on the wall clock (how much more depends on what else the machine runs)
     seen = [o for o in board.outputs if o.t >= start]
+    first = next(o for o in seen if o.value)
+    assert 0.9 < board.zeroed().sim - first.sim < 1.0 + 0.01  # the field is zero for 5% of each period
+    assert played.seconds > 0.95
+    expected = expected_duties(profile, gait)
     for k in range(6):
         values = [board.values_at(start)[k]] + [o.value for o in seen if o.coil == k]
         # every driver swings through the waveform's extremes, within one duty step

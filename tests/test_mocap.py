@@ -10,10 +10,16 @@ import numpy as np
 import pytest
 
 from gaitctl.errors import RobotFault
-from gaitctl.trackers.mocap import MAX_SAMPLE, MocapReceiver, MocapTracker, send_sample
+from gaitctl.trackers.mocap import MAX_SAMPLE, MocapReceiver, MocapSender, MocapTracker
 from gaitctl.trial import Execution, TrialContext
 
 TOKEN = "mocap-token-0123456789abcdef"
+BRIDGES: dict[str, MocapSender] = {}
+
+
+def send_sample(sock, address, token, marker, xyz, t=None):
+    """As the lab's bridge sends: one numbered sender per token."""
+    BRIDGES.setdefault(token, MocapSender(token)).send(sock, address, marker, xyz, t)
 
 
 @pytest.fixture
@@ -60,13 +66,14 @@ def test_forged_oversized_and_non_finite_datagrams_are_dropped(receiver, sender)
     assert receiver.rejected >= 203 and "tip" in receiver.latest
 
 
-def test_a_stale_or_unseen_marker_is_a_fault(receiver, sender):
-    with pytest.raises(RobotFault, match="has not seen marker 'base'"):
-        receiver.position("base", 1.0)
-    send_sample(sender, receiver.address, TOKEN, "base", [0, 0, 0], t=time.time() - 5)
-    settle(receiver, "base")
-    with pytest.raises(RobotFault, match="last seen 5"):
-        receiver.position("base", 0.5)
+def test_a_stale_or_unseen_marker_is_a_fault(sender):
+    with MocapReceiver(TOKEN, window_s=10.0) as receiver:
+        with pytest.raises(RobotFault, match="has not seen marker 'base'"):
+            receiver.position("base", 1.0)
+        send_sample(sender, receiver.address, TOKEN, "base", [0, 0, 0], t=time.time() - 5)
+        settle(receiver, "base")
+        with pytest.raises(RobotFault, match="last seen 5"):
+            receiver.position("base", 0.5)
 
 
 def test_the_tracker_scores_the_marker_displacement(tmp_path, sender):
@@ -98,7 +105,7 @@ def test_the_tracker_scores_the_marker_displacement(tmp_path, sender):
 
 @pytest.fixture
 def tcp_receiver():
-    with MocapReceiver(TOKEN, transport="tcp") as running:
+    with MocapReceiver(TOKEN, transport="tcp", per_address=25) as running:  # the tests' clients all share 127.0.0.1
         yield running
 
 
@@ -129,3 +136,56 @@ def test_a_tcp_sender_overrunning_the_line_cap_is_hung_up_on_and_others_go_on(tc
         send_sample(honest, tcp_receiver.address, TOKEN, "tip", [1.0, 2.0, 3.0])
         settle(tcp_receiver, "tip", [1, 2, 3])
     assert tcp_receiver.rejected >= 21
+
+
+def test_deep_json_does_not_stop_the_receiver(receiver, sender):
+    sender.sendto(b"[" * 1000, receiver.address)  # one unauthenticated kilobyte of brackets
+    sender.sendto(b'{"body": ' * 120 + b"1" + b"}" * 120, receiver.address)
+    send_sample(sender, receiver.address, TOKEN, "tip", [1.0, 1.0, 1.0])
+    settle(receiver, "tip", [1, 1, 1])
+    assert receiver.rejected == 2
+
+
+def test_replays_and_samples_outside_the_time_window_are_refused(receiver, sender):
+    bridge = MocapSender(TOKEN)
+    old = bridge.message("tip", [1.0, 0.0, 0.0])
+    bridge.send(sender, receiver.address, "tip", [2.0, 0.0, 0.0])
+    settle(receiver, "tip", [2, 0, 0])
+    sender.sendto(old, receiver.address)  # an attacker replays a captured, older sample
+    bridge.send(sender, receiver.address, "tip", [3.0, 0.0, 0.0], t=time.time() + 5)  # from the future
+    bridge.send(sender, receiver.address, "tip", [4.0, 0.0, 0.0], t=time.time() - 5)  # long past
+    fresh = bridge.message("tip", [5.0, 0.0, 0.0])
+    sender.sendto(fresh, receiver.address)
+    settle(receiver, "tip", [5, 0, 0])
+    sender.sendto(fresh, receiver.address)  # the fresh one replayed at once
+    other = MocapSender(TOKEN)  # a second camera bridge numbers its own samples
+    other.send(sender, receiver.address, "base", [0.0, 0.0, 0.0])
+    settle(receiver, "base", [0, 0, 0])
+    assert receiver.rejected == 4 and np.allclose(receiver.latest["tip"][1], [5, 0, 0])
+
+
+def test_a_trickling_tcp_sender_is_hung_up_on_and_one_address_cannot_take_every_slot():
+    with MocapReceiver(TOKEN, transport="tcp", per_address=2, max_senders=4, line_s=0.5) as receiver:
+        tricklers = [socket.create_connection(receiver.address, timeout=10) for _ in range(2)]
+        third = socket.create_connection(receiver.address, timeout=10)
+        assert third.recv(16) == b""  # closed at once: this address has its share
+        began = time.monotonic()
+        for trickler in tricklers:
+            trickler.sendall(b"{")  # a byte, then silence: less than a line within line_s
+        for trickler in tricklers:
+            try:
+                assert trickler.recv(16) == b""
+            except ConnectionResetError:
+                pass
+        assert time.monotonic() - began < 5
+        deadline = time.monotonic() + 10
+        while "tip" not in receiver.latest and time.monotonic() < deadline:  # the slots are free again
+            try:
+                with socket.create_connection(receiver.address, timeout=2) as honest:
+                    send_sample(honest, receiver.address, TOKEN, "tip", [1.0, 2.0, 3.0])
+                    settle(receiver, "tip", [1, 2, 3], timeout=1.0)
+            except (OSError, AssertionError):
+                time.sleep(0.05)
+        assert np.allclose(receiver.latest["tip"][1], [1, 2, 3])
+        for sock in tricklers + [third]:
+            sock.close()

@@ -74,6 +74,18 @@ def test_a_wrong_token_is_refused(server):
         WiiTrackClient(*server.address, "not-the-token-at-all")
 
 
+def serves(server, timeout: float = 10.0) -> bool:
+    """Whether an honest client gets a position before `timeout` (the server's threads for the
+    clients before it may still be closing on a loaded machine, holding their address's slots)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            return WiiTrackClient(*server.address, TOKEN).position() == (100.0, 200.0)
+        except (GaitctlError, RobotFault):
+            time.sleep(0.05)
+    return False
+
+
 @pytest.mark.parametrize("payload, answer", [
     (b"garbage\n", "Expecting value"),
     (json.dumps({"hello": HELLO, "token": TOKEN}).encode() + b"\n" + b'{"get": NaN}\n', "NaN is not allowed"),
@@ -96,8 +108,7 @@ def test_fuzzing_never_takes_the_server_down(server):
     for _ in range(150):
         payload = b"".join(chooser.choice(pieces) for _ in range(chooser.randint(1, 12)))
         raw(server, payload, read=chooser.random() < 0.5)
-    time.sleep(0.2)
-    assert WiiTrackClient(*server.address, TOKEN).position() == (100.0, 200.0)
+    assert serves(server)
     assert server.errors > 50
 
 
@@ -157,3 +168,40 @@ def test_the_tracker_turns_two_positions_into_body_lengths_per_minute(server, tm
     tracker.close()
     assert measurement.score == pytest.approx(3 * 6 * 71.6 / config.pixels_per_body_length, rel=1e-9)
     assert measurement.observations["start_px"] == [100.0, 200.0]
+
+
+def test_a_non_ascii_token_or_deep_json_is_refused_cleanly_and_only_that_client_goes(server):
+    hello = json.dumps({"hello": HELLO, "token": "\u00e9t\u00e9-" + TOKEN}).encode() + b"\n"
+    assert b"hello refused" in raw(server, hello)
+    assert b"nested deeper" in raw(server, b"[" * 3000 + b"\n")
+    deep_request = json.dumps({"hello": HELLO, "token": TOKEN}).encode() + b"\n" + b"{\"get\": " * 500 + b"\n"
+    assert b"nested deeper" in raw(server, deep_request)
+    assert serves(server)
+
+
+def test_a_trickled_hello_is_cut_off_at_its_deadline_and_one_address_cannot_take_every_slot():
+    with WiiTrackServer(Led(), TOKEN, timeout=5.0, hello_s=0.5, per_address=2) as server:
+        trickler = socket.create_connection(server.address, timeout=10)
+        began = time.monotonic()
+        hello = json.dumps({"hello": HELLO, "token": TOKEN}).encode() + b"\n"
+        try:
+            for byte in hello:  # one byte every 0.1 s: each within the per-read timeout, the whole too slow
+                trickler.sendall(bytes([byte]))
+                time.sleep(0.1)
+        except OSError:
+            pass  # hung up on mid-hello
+        trickler.settimeout(10)
+        reply = b""
+        try:
+            while chunk := trickler.recv(1024):
+                reply += chunk
+        except OSError:
+            pass
+        assert b'"ok"' not in reply and time.monotonic() - began < len(hello) * 0.1 + 1
+        trickler.close()
+        held = [socket.create_connection(server.address) for _ in range(2)]  # two slots from one address
+        third = socket.create_connection(server.address, timeout=10)
+        assert third.recv(16) == b""  # closed at once: the address has its share
+        for sock in held + [third]:
+            sock.close()
+        assert serves(server)

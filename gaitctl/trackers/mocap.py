@@ -1,21 +1,29 @@
 """Motion-capture positions streamed over UDP (one datagram per sample) or TCP (one line per
-sample): {"body": {"marker": name, "t": seconds, "xyz": [x, y, z]}, "mac": hex}, where mac is
-the HMAC-SHA256 of the body's compact JSON under the shared token. A bridge from the lab's
-mocap system sends them with `send_sample`.
+sample): {"body": {"marker": name, "t": seconds, "xyz": [x, y, z], "sender": id, "seq": n},
+"mac": hex}, where mac is the HMAC-SHA256 of the body's compact JSON under the shared token.
+A bridge from the lab's mocap system sends them with a `MocapSender`.
 
 Hardening, as the IR tracker's: the receiver binds to loopback unless told otherwise; the
-token comes from an owner-only file; samples over MAX_SAMPLE bytes, with a wrong MAC, with
-non-finite numbers or of the wrong shape are counted and dropped (a TCP sender that overruns
-the line cap or falls silent is hung up on); a sample older than `max_age_s` is a lost
-marker, not a silent stale reading. Nothing a sender does stops the receiver.
+token comes from an owner-only file; samples over MAX_SAMPLE bytes, nested deeper than
+MAX_DEPTH, with a wrong MAC, with non-finite numbers or of the wrong shape are counted and
+dropped. Replays are refused: each sender numbers its samples, and a sample whose number is
+not above the last one seen from that sender is dropped; so is one whose time `t` lies more
+than `window_s` from the receiver's clock, in the past or the future. That needs the two
+clocks in step (chrony or PTP on both machines, within a few ms; docs/rigs.md). A TCP sender
+must send a complete line within `line_s` (a trickle of bytes does not hold the connection),
+one address holds at most `per_address` connections, and one that overruns the line cap is
+hung up on. A sample older than `max_age_s` is a lost marker, not a silent stale reading.
+Nothing a sender does stops the receiver or another sender.
 """
 
 from __future__ import annotations
 
 import hashlib
 import hmac
+import itertools
 import json
 import math
+import os
 import socket
 import threading
 import time
@@ -28,10 +36,10 @@ from ..background import Background
 from ..errors import RobotFault, RobotLost
 from ..trial import Execution, Measurement, TrialContext
 from .base import Tracker
-from .wire import LineReader, decode_strict, load_token
+from .wire import AddressCap, LineReader, decode_strict, load_token
 
 MAX_SAMPLE = 1024
-_SILENT_SENDER_S = 5.0
+_LINE_S = 5.0
 
 
 def _mac(token: str, body: dict[str, Any]) -> str:
@@ -39,27 +47,39 @@ def _mac(token: str, body: dict[str, Any]) -> str:
     return hmac.new(token.encode(), payload, hashlib.sha256).hexdigest()
 
 
-def sample_message(token: str, marker: str, xyz: list[float], t: float | None = None) -> bytes:
-    body = {"marker": marker, "t": time.time() if t is None else t, "xyz": [float(v) for v in xyz]}
-    return json.dumps({"body": body, "mac": _mac(token, body)}).encode()
+class MocapSender:
+    """Signs and numbers one sender's samples (a sender id is unique per bridge process)."""
 
+    def __init__(self, token: str, sender: str | None = None):
+        self.token = token
+        self.sender = sender or f"{socket.gethostname()}:{os.getpid()}:{id(self):x}"
+        self._seq = itertools.count(1)
 
-def send_sample(sock: socket.socket, address: tuple[str, int], token: str, marker: str,
-                xyz: list[float], t: float | None = None) -> None:
-    """One sample: a datagram on a UDP socket, a line on a connected TCP one."""
-    message = sample_message(token, marker, xyz, t)
-    if sock.type == socket.SOCK_DGRAM:
-        sock.sendto(message, address)
-    else:
-        sock.sendall(message + b"\n")
+    def message(self, marker: str, xyz: list[float], t: float | None = None) -> bytes:
+        body = {"marker": marker, "t": time.time() if t is None else t, "xyz": [float(v) for v in xyz],
+                "sender": self.sender, "seq": next(self._seq)}
+        return json.dumps({"body": body, "mac": _mac(self.token, body)}).encode()
+
+    def send(self, sock: socket.socket, address: tuple[str, int], marker: str, xyz: list[float],
+             t: float | None = None) -> None:
+        """One sample: a datagram on a UDP socket, a line on a connected TCP one."""
+        message = self.message(marker, xyz, t)
+        if sock.type == socket.SOCK_DGRAM:
+            sock.sendto(message, address)
+        else:
+            sock.sendall(message + b"\n")
 
 
 class MocapReceiver(Background):
     def __init__(self, token: str, host: str = "127.0.0.1", port: int = 0, transport: str = "udp",
-                 max_senders: int = 4):
+                 max_senders: int = 4, window_s: float = 1.0, per_address: int = 2, line_s: float = _LINE_S):
         super().__init__()
         self.token = token
         self.transport = transport
+        self.window_s, self.line_s = window_s, line_s
+        self.last_seq: dict[str, int] = {}
+        self._take_lock = threading.Lock()
+        self._addresses = AddressCap(per_address)
         if transport == "udp":
             self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
             self.sock.bind((host, port))
@@ -80,24 +100,27 @@ class MocapReceiver(Background):
                 if self.transport == "udp":
                     self._take(self.sock.recv(MAX_SAMPLE + 1))
                 else:
-                    self._accept(self.sock.accept()[0])
+                    self._accept(*self.sock.accept())
             except TimeoutError:
                 continue
             except OSError:
                 return
 
-    def _accept(self, conn: socket.socket) -> None:
-        if not self._senders.acquire(blocking=False):
+    def _accept(self, conn: socket.socket, peer: tuple) -> None:
+        if not self._addresses.take(peer[0]):
             conn.close()
             return
-        threading.Thread(target=self._serve, args=(conn,), daemon=True).start()
+        if not self._senders.acquire(blocking=False):
+            self._addresses.give_back(peer[0])
+            conn.close()
+            return
+        threading.Thread(target=self._serve, args=(conn, peer[0]), daemon=True).start()
 
-    def _serve(self, conn: socket.socket) -> None:
+    def _serve(self, conn: socket.socket, address: str) -> None:
         try:
-            conn.settimeout(_SILENT_SENDER_S)
             lines = LineReader(conn, MAX_SAMPLE)
             while not self.stopping.is_set():
-                line = lines.read()
+                line = lines.read(within=self.line_s)
                 if line is None:
                     return
                 self._take(line)
@@ -106,29 +129,37 @@ class MocapReceiver(Background):
         finally:
             conn.close()
             self._senders.release()
+            self._addresses.give_back(address)
 
     def _take(self, sample: bytes) -> None:
         try:
-            marker, t, xyz = self._parse(sample)
+            marker, t, xyz, sender, seq = self._parse(sample)
         except (ValueError, TypeError, KeyError, UnicodeDecodeError):
             self.rejected += 1
             return
-        self.latest[marker] = (t, xyz)
+        with self._take_lock:  # TCP senders are served in threads of their own
+            if seq <= self.last_seq.get(sender, 0) or abs(time.time() - t) > self.window_s:
+                self.rejected += 1  # a replay, or a time outside the window
+                return
+            self.last_seq[sender] = seq
+            self.latest[marker] = (t, xyz)
 
-    def _parse(self, sample: bytes) -> tuple[str, float, np.ndarray]:
+    def _parse(self, sample: bytes) -> tuple[str, float, np.ndarray, str, int]:
         if len(sample) > MAX_SAMPLE:
             raise ValueError("sample too large")
         message = decode_strict(sample)
         body, mac = message["body"], message["mac"]
-        if not isinstance(body, dict) or not isinstance(mac, str) or not hmac.compare_digest(_mac(self.token, body), mac):
+        if not isinstance(body, dict) or not isinstance(mac, str) or not hmac.compare_digest(
+                _mac(self.token, body).encode(), mac.encode("utf-8", "replace")):
             raise ValueError("bad MAC")
-        marker, t, xyz = body["marker"], body["t"], body["xyz"]
-        if not isinstance(marker, str) or not isinstance(xyz, list) or len(xyz) != 3:
+        marker, t, xyz, sender, seq = body["marker"], body["t"], body["xyz"], body["sender"], body["seq"]
+        if not isinstance(marker, str) or not isinstance(xyz, list) or len(xyz) != 3 or not isinstance(sender, str) \
+                or not isinstance(seq, int) or isinstance(seq, bool):
             raise ValueError("bad shape")
         values = [float(v) for v in [t, *xyz] if not isinstance(v, bool)]
         if len(values) != 4 or not all(math.isfinite(v) for v in values):
             raise ValueError("not finite")
-        return marker, values[0], np.array(values[1:])
+        return marker, values[0], np.array(values[1:]), sender, seq
 
     def position(self, marker: str, max_age_s: float) -> np.ndarray:
         sample = self.latest.get(marker)
@@ -148,6 +179,8 @@ class MocapConfig(BaseModel):
     port: int = Field(ge=1, le=65535)
     token_file: str = Field(description="file holding the shared token, readable only by its owner")
     max_age_s: float = Field(0.5, gt=0, description="older samples count as a lost marker")
+    window_s: float = Field(1.0, gt=0, description="samples stamped further from this clock are refused "
+                                                   "(the sender's clock must be in step: chrony or PTP)")
 
 
 class MocapTracker(Tracker):
@@ -157,7 +190,8 @@ class MocapTracker(Tracker):
 
     def connect(self) -> None:
         c = self.config
-        self.receiver = MocapReceiver(load_token(c.token_file), c.host, c.port, c.transport).__enter__()
+        self.receiver = MocapReceiver(load_token(c.token_file), c.host, c.port, c.transport,
+                                      window_s=c.window_s).__enter__()
 
     def begin(self, context: TrialContext) -> None:
         self._start = self.receiver.position(self.config.marker, self.config.max_age_s).copy()

@@ -7,9 +7,11 @@ Wire protocol: JSON objects, one per line, over TCP. The client opens with
 {"t": seconds, "x": px, "y": px, "visible": bool}.
 
 Hardening: the server binds to loopback unless told otherwise; the token comes from a file
-only its owner may read; lines are capped at MAX_LINE bytes; every socket has a timeout;
-strict JSON (NaN and Infinity refused); a malformed or hostile client is answered with an
-error and dropped, and never takes the server down.
+only its owner may read; lines are capped at MAX_LINE bytes and JSON at MAX_DEPTH levels;
+the whole hello must arrive within `hello_s`, and each request within `timeout`; one address
+holds at most `per_address` connections; strict JSON (NaN and Infinity refused); a malformed
+or hostile client (a non-ASCII token, deep JSON) is answered with an error and dropped, and
+never takes the server or another client down.
 """
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ from ..errors import GaitctlError, RobotFault, RobotLost
 from ..trial import Execution, Measurement, TrialContext
 from ..background import Background
 from .base import Tracker
-from .wire import LineReader, decode_strict, load_token
+from .wire import AddressCap, LineReader, decode_strict, load_token
 
 HELLO = "gaitctl-wiitrack/1"
 MAX_LINE = 4096
@@ -47,10 +49,11 @@ class WiiTrackServer(Background):
     """Serves positions from `source` (the Wii remote, or a simulation) to authenticated clients."""
 
     def __init__(self, source: Source, token: str, host: str = "127.0.0.1", port: int = 0,
-                 timeout: float = 5.0, max_clients: int = 8):
+                 timeout: float = 5.0, max_clients: int = 8, hello_s: float = 2.0, per_address: int = 4):
         super().__init__()
-        self.source, self.token, self.timeout = source, token, timeout
+        self.source, self.token, self.timeout, self.hello_s = source, token.encode(), timeout, hello_s
         self._slots = threading.BoundedSemaphore(max_clients)
+        self._addresses = AddressCap(per_address)
         self._listener = socket.create_server((host, port))
         self._listener.settimeout(0.2)
         self.address = self._listener.getsockname()[:2]
@@ -62,28 +65,33 @@ class WiiTrackServer(Background):
     def work(self) -> None:
         while not self.stopping.is_set():
             try:
-                client, _ = self._listener.accept()
+                client, (address, *_) = self._listener.accept()
             except TimeoutError:
                 continue
             except OSError:
                 return
-            if not self._slots.acquire(blocking=False):
+            if not self._addresses.take(address):
                 client.close()
                 continue
-            threading.Thread(target=self._serve, args=(client,), daemon=True).start()
+            if not self._slots.acquire(blocking=False):
+                self._addresses.give_back(address)
+                client.close()
+                continue
+            threading.Thread(target=self._serve, args=(client, address), daemon=True).start()
 
-    def _serve(self, client: socket.socket) -> None:
+    def _serve(self, client: socket.socket, address: str) -> None:
         try:
             client.settimeout(self.timeout)
             lines = LineReader(client, MAX_LINE)
-            hello = decode_strict(lines.read() or b"null")
-            if hello.get("hello") != HELLO or not hmac.compare_digest(str(hello.get("token", "")), self.token):
+            hello = decode_strict(lines.read(within=min(self.hello_s, self.timeout)) or b"null")
+            token = str(hello.get("token", "")).encode("utf-8", "replace")
+            if hello.get("hello") != HELLO or not hmac.compare_digest(token, self.token):
                 _send(client, {"error": "hello refused"})
                 self.errors += 1
                 return
             _send(client, {"ok": True})
             while not self.stopping.is_set():
-                line = lines.read()
+                line = lines.read(within=self.timeout)
                 if line is None:
                     return
                 if decode_strict(line).get("get") != "position":
@@ -97,6 +105,7 @@ class WiiTrackServer(Background):
         finally:
             client.close()
             self._slots.release()
+            self._addresses.give_back(address)
 
 
 class WiiTrackClient:
