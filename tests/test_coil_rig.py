@@ -489,3 +489,38 @@ def test_the_banner_says_when_the_bootloader_hid_the_reset_cause():
     unknown = coil.Banner(**fields, reset_cause=coil.RESET_CAUSE_UNKNOWN | coil.WATCHDOG_RESET)
     assert not unknown.reset_cause_known and not unknown.watchdog_reset
     assert unknown.as_dict()["last_reset_by_watchdog"] is None
+
+
+def test_rig_calibrate_fits_the_actuation_matrix_and_the_camera_scale_into_the_profile(board, tmp_path):
+    import cv2
+
+    frame = np.full((480, 640, 3), 220, dtype=np.uint8)
+    frame[100:300, 200:400] = 20  # a 5.4 mm square target seen at 27 um per pixel: 200 px a side
+    writer = cv2.VideoWriter(str(tmp_path / "target.avi"), cv2.VideoWriter_fourcc(*"MJPG"), 10, (640, 480))
+    writer.write(frame)
+    writer.release()
+    rig_profile(tmp_path, board.port, video=f"{tmp_path}/target.avi", pixel_um=99.0)
+    path = tmp_path / "rig.yaml"
+    truth = np.array([[1.50, 1.55, 0.05, -0.03, 0.02, 0.01],
+                      [0.03, -0.02, 1.80, 1.75, 0.02, -0.02],
+                      [0.02, 0.01, -0.01, 0.04, 1.40, 1.45]])
+    background = np.array([0.02, -0.04, 0.05])  # the Earth's field, in mT
+    noise = np.random.default_rng(3)
+    answers = []
+    for k in range(6):
+        for current in (1.5, -1.5):
+            field = truth[:, k] * current + background + noise.normal(0, 0.002, 3)
+            answers += ["", " ".join(f"{v:.4f}" for v in field)]
+    answers.insert(1, "12 mT")  # a typo is asked again, not taken
+    result = CliRunner().invoke(app, ["rig", "calibrate", str(path), "--current", "1.5", "--levels", "2",
+                                      "--hold", "0.5", "--camera-target-mm", "5.4"], input="\n".join(answers) + "\n")
+    assert result.exit_code == 0, result.output
+    assert "expected three numbers" in result.output and "camera: 27 um per pixel" in result.output
+    written = load_profile(path, CoilProfile)
+    assert np.allclose(written.actuation, truth, atol=0.01)
+    assert written.tracker["pixel_um"] == pytest.approx(27.0, abs=0.2)
+    assert "# fitted by gaitctl rig calibrate at 1.5 A" in path.read_text()
+    assert "# field (mT) at the workspace centre" in path.read_text()  # the profile's own comments stay
+    for k in range(6):  # each coil was driven alone, at 1.5 A as a duty
+        assert max(abs(o.value) for o in board.outputs if o.coil == k) == round(1.5 / 12 * 127)
+    assert board.values_at(time.monotonic()) == [0] * 6
