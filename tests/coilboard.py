@@ -31,12 +31,15 @@ controller.play(Gait(12.0, 2.0, 30.0, 60.0, 1000))
 """
 
 
+REPLY_TIMEOUT_S = 2.0
+
+
 def rig_profile_text(port: str) -> str:
     """The shipped rig profile on `port`. The board is a simulation on a shared machine, which
-    may stall it for a moment: the reply timeout allows for that (0.1 s on the real board);
-    the firmware's deadline cannot be stretched by it."""
-    return RIG.read_text().replace("port: /dev/ttyACM0", f"port: {port}").replace("read_timeout_s: 0.1",
-                                                                                "read_timeout_s: 0.5")
+    may stall it for a while: the reply timeout allows for that generously (0.1 s on the real
+    board); the firmware's deadline cannot be stretched by it."""
+    return RIG.read_text().replace("port: /dev/ttyACM0", f"port: {port}").replace(
+        "read_timeout_s: 0.1", f"read_timeout_s: {REPLY_TIMEOUT_S}")
 
 
 def toolchain_missing() -> str | None:

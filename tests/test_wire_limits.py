@@ -19,7 +19,7 @@ from gaitctl.quadratot.safety import ServoSafety
 from gaitctl.robots.millirobot import Millirobot, MillirobotConfig
 from gaitctl.robots.quadratot import Quadratot, QuadratotConfig
 
-from coilboard import CoilBoard, build
+from coilboard import REPLY_TIMEOUT_S, CoilBoard, build
 
 ANY_FLOAT = st.floats(allow_nan=True, allow_infinity=True)
 PROPERTY = settings(deadline=None, derandomize=True, database=None,
@@ -66,7 +66,7 @@ def test_the_servo_safety_layer_keeps_any_commands_inside_the_limits(limits, com
 def test_no_servo_command_outside_the_profile_reaches_the_bus(tmp_path, limits, params):
     with AX12Emulator(list(range(1, 10)), speed=5000) as emulator:
         path = tmp_path / "rig.yaml"
-        path.write_text(yaml.safe_dump({**limits, "port": emulator.port, "read_timeout_s": 0.25}))
+        path.write_text(yaml.safe_dump({**limits, "port": emulator.port, "read_timeout_s": 1.0}))  # a Python thread
         robot = Quadratot(QuadratotConfig(profile=str(path), duration_s=0.2), space=None)
         robot.connect()
         try:
@@ -127,7 +127,7 @@ WEAK_RIG = {**NOMINAL_RIG, "calibration": {**NOMINAL_RIG["calibration"], "actuat
 def test_no_coil_drive_outside_the_profile_reaches_the_drivers(board, tmp_path, rig, params):
     start = len(board.outputs)
     path = tmp_path / "coils.yaml"
-    path.write_text(yaml.safe_dump({**rig, "port": board.port, "read_timeout_s": 2.0}))
+    path.write_text(yaml.safe_dump({**rig, "port": board.port, "read_timeout_s": REPLY_TIMEOUT_S}))
     robot = Millirobot(MillirobotConfig(profile=str(path), steps=2), space=None)
     robot.connect()  # opening the port resets the board: every example starts from boot
     try:
@@ -168,7 +168,7 @@ def wire(board, tmp_path_factory):
 
     folder = tmp_path_factory.mktemp("wire")
     path = folder / "coils.yaml"
-    path.write_text(yaml.safe_dump({**NOMINAL_RIG, "port": board.port, "read_timeout_s": 2.0}))
+    path.write_text(yaml.safe_dump({**NOMINAL_RIG, "port": board.port, "read_timeout_s": REPLY_TIMEOUT_S}))
     controller = CoilController(load_profile(path, CoilProfile))
     controller.open()
     yield board, controller
