@@ -404,6 +404,22 @@ def test_a_sweep_past_16_bits_is_refused_by_host_and_firmware(board, tmp_path):
         controller.close()
 
 
+def test_after_a_park_the_next_trial_arms_the_coils_again(board, tmp_path):
+    rig_profile(tmp_path, board.port)
+    robot = Millirobot(MillirobotConfig(profile=str(tmp_path / "rig.yaml"), steps=2), space=None)
+    robot.connect()
+    gait = {"B_max": 8.0, "f": 8.0, "alpha1": 30.0, "alpha2": 60.0}
+    try:
+        robot.execute(gait, np.random.default_rng(0))
+        robot.safe_state()  # parked for the operator: STOP, latched in the firmware
+        start = len(board.outputs)
+        assert robot.execute(gait, np.random.default_rng(1)).observations["samples"] == pytest.approx(300, abs=2)
+        assert any(o.value for o in board.outputs[start:])
+    finally:
+        robot.safe_state()
+        robot.close()
+
+
 def test_a_weak_field_limit_holds_in_the_relaxed_phase_too(board, tmp_path):
     """The waveform relaxes at 4 mT; a profile allowing 1 mT must not see 4 mT there."""
     profile = rig_profile(tmp_path, board.port, field_mt=1.0)

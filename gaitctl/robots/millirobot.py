@@ -98,6 +98,8 @@ class Millirobot(Robot):
 
         if self.coils.broken:  # the last trial's link fault: reset the board to a known state
             self.coils.reconnect()
+        elif not self.coils.armed:  # parked (STOP, which the firmware latches) since the last trial
+            self.coils.arm()
         played = self.coils.play(Gait(b_max, f, alpha1, alpha2, periods=self.config.steps))
         telemetry = played.telemetry
         return Execution(observations={
