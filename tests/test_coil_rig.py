@@ -285,7 +285,7 @@ def test_rig_check_reads_the_firmware_and_moves_nothing_unless_asked(board, tmp_
     rig_profile(tmp_path, board.port, video=f"{tmp_path}/clip.avi")
     result = CliRunner().invoke(app, ["rig", "check", str(tmp_path / "rig.yaml")])
     assert result.exit_code == 0, result.output
-    assert "coil controller firmware 1.0" in result.output and "6 A per coil, 15 mT" in result.output
+    assert "coil controller firmware 2.0" in result.output and "6 A per coil, 15 mT" in result.output
     assert "the profile states the firmware's limits" in result.output and "nothing was driven" in result.output
     assert board.last_nonzero() is None
     result = CliRunner().invoke(app, ["rig", "check", str(tmp_path / "rig.yaml"), "--actuate"])
