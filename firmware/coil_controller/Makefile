@@ -2,6 +2,7 @@
 #   make                         build build/coil_controller.elf and .hex
 #   make flash PORT=/dev/ttyACM0 flash the board through its bootloader (avrdude)
 #   make harness                 build build/coil_harness (needs libsimavr-dev, libelf-dev)
+#   BOOTLOADER=stk500v2|optiboot|none   how the reset cause reaches the firmware (docs/rigs.md)
 MCU = atmega2560
 F_CPU = 16000000UL
 BUILD ?= build
