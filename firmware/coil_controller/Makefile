@@ -2,11 +2,13 @@
 #   make                         build build/coil_controller.elf and .hex
 #   make flash PORT=/dev/ttyACM0 flash the board through its bootloader (avrdude)
 #   make harness                 build build/coil_harness (needs libsimavr-dev, libelf-dev)
+#   BOOTLOADER=stk500v2|optiboot|none   how the reset cause reaches the firmware (docs/rigs.md)
 MCU = atmega2560
 F_CPU = 16000000UL
 BUILD ?= build
 CC_AVR = avr-gcc
-CFLAGS_AVR = -mmcu=$(MCU) -DF_CPU=$(F_CPU) -Os -std=gnu99 -Wall -Wextra -Werror
+BOOTLOADER ?= stk500v2
+CFLAGS_AVR = -mmcu=$(MCU) -DF_CPU=$(F_CPU) -DBOOTLOADER_$(shell echo $(BOOTLOADER) | tr a-z A-Z) -Os -std=gnu99 -Wall -Wextra -Werror
 SIMAVR = $(shell pkg-config --cflags --libs simavr simavrparts 2>/dev/null || echo -I/usr/include/simavr -lsimavr)
 
 all: $(BUILD)/coil_controller.hex
