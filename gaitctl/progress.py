@@ -34,6 +34,10 @@ def describe(record: dict[str, Any], progress: Progress, space: ParameterSpace |
     if kind == "event":
         details = ", ".join(f"{k}={v}" for k, v in record.items() if k not in ("seq", "t", "type", "event", "recipe"))
         return f"event {record['event']}" + (f": {details}" if details else "")
+    if kind == "learnt":
+        notes = ", ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in record.items()
+                          if k not in ("seq", "t", "type", "trial", "artifacts"))
+        return f"trial {record['trial']} learnt" + (f": {notes}" if notes else "")
     if kind == "confirm":
         if not record["n"]:
             return "confirmation failed: " + "; ".join(record["failures"])

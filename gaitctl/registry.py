@@ -35,11 +35,13 @@ _BUILTIN: dict[str, dict[str, str]] = {
         "linear_regression": "gaitctl.optimisers.regression:LinearRegressionSearch",
         "svr": "gaitctl.optimisers.regression:SVRSearch",
         "hyperneat": "gaitctl.optimisers.hyperneat:HyperNEAT",
+        "cpg_bootstrap": "gaitctl.optimisers.cpg_bootstrap:CPGBootstrap",
     },
     "robots": {
         "function": "gaitctl.robots.function:FunctionRobot",
         "millirobot": "gaitctl.robots.millirobot:Millirobot",
         "quadratot": "gaitctl.robots.quadratot:Quadratot",
+        "soft_arm": "gaitctl.robots.soft_arm:SoftArm",
     },
     "trackers": {
         "sim": "gaitctl.trackers.sim:SimTracker",

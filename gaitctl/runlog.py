@@ -12,6 +12,7 @@ records after it is refused: only `gaitctl repair` (logrepair.py) changes such a
 from __future__ import annotations
 
 import fcntl
+import gzip
 import hashlib
 import io
 import json
@@ -30,6 +31,7 @@ LOG_NAME = "log.jsonl"
 LOCK_NAME = ".lock"
 ARTIFACTS = "artifacts"
 QUARANTINE = "quarantine"
+COMPRESS_FROM = 64 * 1024  # bytes of .npy from which an artifact is stored compressed
 _CRC_KEY = b',"crc":'
 
 
@@ -262,15 +264,27 @@ def quarantine(run_dir: Path, stem: str, data: bytes) -> Path:
     return saved
 
 
+def _artifact_path(run_dir: Path, ref: dict[str, Any]) -> Path:
+    return Path(run_dir) / ARTIFACTS / (f"{ref['sha256']}.npy" + (".gz" if ref.get("encoding") == "gzip" else ""))
+
+
 def store_artifact(run_dir: Path, name: str, array: np.ndarray) -> dict[str, Any]:
-    """Save `array` content-addressed under artifacts/ (durably) and return its reference."""
+    """Save `array` content-addressed under artifacts/ (durably) and return its reference.
+
+    Arrays of COMPRESS_FROM bytes or more (recordings) are stored gzip-compressed (`.npy.gz`,
+    no timestamp in the header, so equal arrays still give equal files and checksums)."""
     buffer = io.BytesIO()
     np.save(buffer, np.asarray(array), allow_pickle=False)
     data = buffer.getvalue()
+    compressed = len(data) >= COMPRESS_FROM
+    if compressed:
+        data = gzip.compress(data, compresslevel=6, mtime=0)
     digest = hashlib.sha256(data).hexdigest()
+    ref = {"name": name, "sha256": digest, "shape": list(np.shape(array)), "dtype": str(np.asarray(array).dtype),
+           **({"encoding": "gzip"} if compressed else {})}
     folder = run_dir / ARTIFACTS
     folder.mkdir(exist_ok=True)
-    path = folder / f"{digest}.npy"
+    path = _artifact_path(run_dir, ref)
     if not path.exists():
         temporary = path.with_suffix(".tmp")
         with open(temporary, "wb") as fh:
@@ -278,16 +292,18 @@ def store_artifact(run_dir: Path, name: str, array: np.ndarray) -> dict[str, Any
             os.fsync(fh.fileno())
         os.replace(temporary, path)
         fsync_dir(folder)
-    return {"name": name, "sha256": digest, "shape": list(np.shape(array)), "dtype": str(np.asarray(array).dtype)}
+    return ref
 
 
 def load_artifact(run_dir: Path, ref: dict[str, Any]) -> np.ndarray:
     """The array behind a reference, checked against its checksum."""
-    path = Path(run_dir) / ARTIFACTS / f"{ref['sha256']}.npy"
+    path = _artifact_path(run_dir, ref)
     try:
         data = path.read_bytes()
     except FileNotFoundError:
         raise RunStateError(f"artifact {ref['name']!r} ({path}) is missing") from None
     if hashlib.sha256(data).hexdigest() != ref["sha256"]:
         raise RunStateError(f"artifact {ref['name']!r} ({path}) does not match its checksum")
+    if ref.get("encoding") == "gzip":
+        data = gzip.decompress(data)
     return np.load(io.BytesIO(data), allow_pickle=False)

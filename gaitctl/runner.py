@@ -249,8 +249,8 @@ class _Session:
         with self.guard:
             try:
                 self._close_crashed_attempts()
-                for record in self.state.final.values():
-                    self.optimiser.tell(finished_trial(record, self.log.run_dir))
+                for record in list(self.state.final.values()):
+                    self._tell(record)
                 self.observer.started(self.log.run_dir, self.experiment, self.state)
                 with Rig(robot, tracker) as rig:
                     status, reason = self._loop(rig)
@@ -350,7 +350,7 @@ class _Session:
             record = self.append("trial", **common, status=status.value, cause="fault", reason=str(fault),
                                  repeats=self._repeats(measurements), run_seconds=_since(start))
             if final:
-                self.optimiser.tell(finished_trial(record, self.log.run_dir))
+                self._tell(record)
             return
         except BaseException as exc:
             rig.safe_state()
@@ -365,7 +365,17 @@ class _Session:
         score = self.recipe.measure.combine(scores)
         record = self.append("trial", **common, status=TrialStatus.COMPLETED.value, score=score,
                              repeats=self._repeats(measurements), run_seconds=_since(start))
-        self.optimiser.tell(finished_trial(record, self.log.run_dir))
+        self._tell(record)
+
+    def _tell(self, record: dict[str, Any]) -> None:
+        """Tell a final trial (live or replayed) and keep what the optimiser learnt from it,
+        unless the log holds it already (a process killed while learning learns it again)."""
+        logged = self.state.learnt.get(record["trial"])
+        self.optimiser.tell(finished_trial(record, self.log.run_dir, logged))
+        learnt = None if logged is not None else self.optimiser.learnt()
+        if learnt is not None:
+            self.append("learnt", trial=record["trial"], **_plain(learnt.notes),
+                        artifacts=[store_artifact(self.log.run_dir, n, a) for n, a in learnt.arrays.items()])
 
     def _measure(self, rig: Rig, params: dict[str, Any], out: list[Measurement], streams: tuple[int, int],
                  key: tuple[int, ...], *, trial: int, attempt: int, repeats: int | None = None) -> None:

@@ -40,6 +40,7 @@ class RunState:
     # the next end or resume): time while no process ran the run is not counted
     trial_seconds: float = 0.0  # ask + run time of the completed trials
     completed_count: int = 0
+    learnt: dict[int, dict[str, Any]] = field(default_factory=dict)  # trial -> its learnt record
 
     forced: dict[str, Any] | None = None  # the last `force` event: the recipe now in effect
     _last_time: float | None = None  # of the segment's latest record; None between segments
@@ -62,6 +63,8 @@ class RunState:
             self.next_index = max(self.next_index, record["trial"] + 1)
         elif kind == "trial":
             self._add_trial(record)
+        elif kind == "learnt":
+            self.learnt[record["trial"]] = record
         elif kind == "confirm":
             self.confirm = record
         elif kind == "end":
@@ -124,13 +127,15 @@ class RunState:
         return sorted(out, key=lambda p: p.trial)
 
 
-def finished_trial(record: dict[str, Any], run_dir: Path) -> FinishedTrial:
-    """A final trial record as the optimiser was told it, artifacts loaded and checked."""
+def finished_trial(record: dict[str, Any], run_dir: Path, learnt: dict[str, Any] | None = None) -> FinishedTrial:
+    """A final trial record as the optimiser was told it, artifacts loaded and checked; with
+    the trial's `learnt` record, what the optimiser learnt from it too."""
     repeats = tuple(
         Measurement(r["score"], r.get("observations", {}),
                     {a["name"]: load_artifact(run_dir, a) for a in r.get("artifacts", [])},
                     r.get("seconds", 0.0))
         for r in record.get("repeats", []) if r.get("score") is not None
     )
+    arrays = {a["name"]: load_artifact(run_dir, a) for a in (learnt or {}).get("artifacts", [])}
     return FinishedTrial(record["trial"], record["params"], TrialStatus(record["status"]),
-                         record.get("score"), repeats, record.get("reason", ""))
+                         record.get("score"), repeats, record.get("reason", ""), arrays)

@@ -57,11 +57,22 @@ class FinishedTrial:
     score: float | None = None
     repeats: tuple[Measurement, ...] = ()
     reason: str = ""
+    learnt: dict[str, np.ndarray] = field(default_factory=dict)  # on replay: what `Optimiser.learnt` gave
+
 
     @property
     def observations(self) -> dict[str, Any]:
         """Observations of the last repeat: the state the robot was left in."""
         return self.repeats[-1].observations if self.repeats else {}
+
+
+@dataclass(frozen=True)
+class Learnt:
+    """What an optimiser learnt from one trial and the log keeps: `notes` (JSON fields, such as
+    a prediction beside the measurement) and `arrays` (a trained model), stored as artifacts."""
+
+    notes: dict[str, Any] = field(default_factory=dict)
+    arrays: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)

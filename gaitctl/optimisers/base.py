@@ -10,7 +10,7 @@ from pydantic import BaseModel
 
 from ..registry import Component
 from ..space import ParameterSpace
-from ..trial import FinishedTrial
+from ..trial import FinishedTrial, Learnt
 
 
 def ask_rng(seed: int, index: int) -> np.random.Generator:
@@ -63,6 +63,13 @@ class Optimiser(Component, ABC):
             self._completed.append(trial)
             if self._best is None or (trial.score, -trial.index) > (self._best.score, -self._best.index):
                 self._best = trial
+
+    def learnt(self) -> Learnt | None:
+        """What the last tell learnt that is worth keeping (a model-based optimiser's trained
+        model), or None. The runner appends it to the log as that trial's `learnt` record, its
+        arrays as artifacts; on replay the trial is told with those arrays in
+        `FinishedTrial.learnt`, so the optimiser restores the model rather than training it again."""
+        return None
 
     def describe(self) -> dict[str, Any]:
         """What the run's header should record of this optimiser (resolved hyperparameters,

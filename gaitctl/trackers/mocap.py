@@ -8,6 +8,12 @@ token comes from an owner-only file; samples over MAX_SAMPLE bytes, with a wrong
 non-finite numbers or of the wrong shape are counted and dropped (a TCP sender that overruns
 the line cap or falls silent is hung up on); a sample older than `max_age_s` is a lost
 marker, not a silent stale reading. Nothing a sender does stops the receiver.
+
+With `record`, the tracker keeps every sample of those markers from `begin` to `measure` and
+hands them on as the `tips` artifact (t, x, y per marker), resampled to `record_hz`: the soft
+arm's forward models train on it. Its score is then minus the tracking error against the
+positions the robot was to reach, `execution.observations["targets"]` ({"t": times, "xy":
+rows of x, y per marker, null where free}); the clocks of robot and mocap are taken to agree.
 """
 
 from __future__ import annotations
@@ -28,6 +34,7 @@ from ..background import Background
 from ..errors import RobotFault, RobotLost
 from ..trial import Execution, Measurement, TrialContext
 from .base import Tracker
+from .targets import tracking_error
 from .wire import LineReader, decode_strict, load_token
 
 MAX_SAMPLE = 1024
@@ -68,6 +75,7 @@ class MocapReceiver(Background):
         self.sock.settimeout(0.1)
         self.address = self.sock.getsockname()[:2]
         self.latest: dict[str, tuple[float, np.ndarray]] = {}
+        self.recording: dict[str, list[tuple[float, np.ndarray]]] | None = None  # marker -> samples
         self.rejected = 0
         self._senders = threading.BoundedSemaphore(max_senders)
 
@@ -114,6 +122,18 @@ class MocapReceiver(Background):
             self.rejected += 1
             return
         self.latest[marker] = (t, xyz)
+        recording = self.recording
+        if recording is not None and marker in recording:
+            recording[marker].append((t, xyz))
+
+    def record(self, markers: list[str]) -> None:
+        """Keep every sample of `markers` from now on (until `recorded`)."""
+        self.recording = {m: [] for m in markers}
+
+    def recorded(self) -> dict[str, list[tuple[float, np.ndarray]]]:
+        """The samples kept since `record`, and stop keeping them."""
+        recording, self.recording = self.recording or {}, None
+        return recording
 
     def _parse(self, sample: bytes) -> tuple[str, float, np.ndarray]:
         if len(sample) > MAX_SAMPLE:
@@ -148,10 +168,14 @@ class MocapConfig(BaseModel):
     port: int = Field(ge=1, le=65535)
     token_file: str = Field(description="file holding the shared token, readable only by its owner")
     max_age_s: float = Field(0.5, gt=0, description="older samples count as a lost marker")
+    record: list[str] = Field(default_factory=list,
+                              description="markers whose XY is recorded through each execution (the `tips` artifact)")
+    record_hz: float = Field(100.0, ge=100, le=2000, description="rate the recording is resampled to")
 
 
 class MocapTracker(Tracker):
-    """Score: how far (mm) the marker moved between the start and the end of the execution."""
+    """Score: how far (mm) the marker moved between the start and the end of the execution;
+    with `record`, minus the tracking error (mm^2) of the recorded markers."""
 
     Config = MocapConfig
 
@@ -161,12 +185,44 @@ class MocapTracker(Tracker):
 
     def begin(self, context: TrialContext) -> None:
         self._start = self.receiver.position(self.config.marker, self.config.max_age_s).copy()
+        if self.config.record:
+            self._began = time.time()
+            self.receiver.record(self.config.record)
 
     def measure(self, execution: Execution, context: TrialContext, rng: np.random.Generator) -> Measurement:
+        if self.config.record:
+            return self._recorded(execution)
         end = self.receiver.position(self.config.marker, self.config.max_age_s)
         return Measurement(float(np.linalg.norm(end - self._start)),
                            {**execution.observations, "start_xyz": self._start.tolist(), "end_xyz": end.tolist()},
                            execution.artifacts)
+
+    def _recorded(self, execution: Execution) -> Measurement:
+        samples, end = self.receiver.recorded(), time.time()
+        grid = np.arange(self._began, end, 1.0 / self.config.record_hz)
+        columns = [grid]
+        for marker in self.config.record:
+            t, xy = self._track(marker, samples.get(marker, []), end)
+            columns += [np.interp(grid, t, xy[:, 0]), np.interp(grid, t, xy[:, 1])]
+        tips = np.column_stack(columns)
+        targets = execution.observations.get("targets")
+        if not targets:
+            raise RobotFault("the robot gave no target positions to score the recorded markers against")
+        want = np.array(targets["xy"], dtype=float)  # null (free) -> NaN
+        at = np.stack([np.interp(targets["t"], tips[:, 0], tips[:, 1 + n]) for n in range(want.shape[1])], axis=1)
+        return Measurement(-float(tracking_error(at, want)), {**execution.observations, "samples": len(grid)},
+                           {**execution.artifacts, "tips": tips})
+
+    def _track(self, marker: str, samples: list, end: float) -> tuple[np.ndarray, np.ndarray]:
+        """One marker's samples in time order; a gap longer than max_age_s is a lost marker."""
+        if not samples:
+            raise RobotLost(f"motion capture saw marker {marker!r} not once during the execution")
+        samples = sorted(samples, key=lambda s: s[0])
+        t = np.array([s[0] for s in samples])
+        gaps = np.diff(np.concatenate([[self._began], t, [end]]))
+        if gaps.max() > self.config.max_age_s:
+            raise RobotLost(f"marker {marker!r} was lost for {gaps.max():.2f} s during the execution")
+        return t, np.array([s[1][:2] for s in samples])
 
     def close(self) -> None:
         receiver = getattr(self, "receiver", None)
