@@ -173,7 +173,7 @@ def _stream(port, stop, silent_distal_after=None):
 def _recording_tracker(tmp_path):
     port = _free_port()
     config = MocapTracker.Config(marker="distal", port=port, token_file=str(_token(tmp_path)),
-                                 record=["proximal", "distal"], max_age_s=0.2)
+                                 record=["proximal", "distal"], max_age_s=1.0)
     return MocapTracker(config, space=None), port
 
 
@@ -222,7 +222,12 @@ def test_mocap_recording_a_lost_tip_is_a_lost_robot(tmp_path):
         tracker.receiver.latest["distal"] = (time.time(), np.zeros(3))
         tracker.begin(TrialContext(0, 1, 0, 1, {}))
         threading.Thread(target=_stream, args=(port, stop, 0.2), daemon=True).start()
-        _wait_samples(tracker.receiver, "proximal", 120)  # the distal marker fell silent after 0.2 s
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:  # until the distal marker has been silent for 1.5 s
+            recording = tracker.receiver.recording
+            if recording["distal"] and recording["proximal"] and recording["proximal"][-1][0] - recording["distal"][-1][0] > 1.5:
+                break
+            time.sleep(0.01)
         with pytest.raises(RobotLost, match="'distal' was lost"):
             tracker.measure(Execution(observations={"targets": {"t": [], "xy": []}}), TrialContext(0, 1, 0, 1, {}),
                             np.random.default_rng(0))
