@@ -6,9 +6,12 @@ from gaitctl import registry
 from gaitctl.testing import OptimiserContract, RobotContract
 
 OPTIONS: dict[str, dict] = {}  # per-kind options for kinds whose defaults do not suffice
+# Learns from its robot's recordings, not from scores alone, so a bump objective cannot drive
+# it; test_cpg_bootstrap.py runs it through the runner (same seed, same gaits; resume).
+MODEL_BASED = {"cpg_bootstrap"}
 
 
-@pytest.mark.parametrize("kind", registry.names("optimisers"))
+@pytest.mark.parametrize("kind", [k for k in registry.names("optimisers") if k not in MODEL_BASED])
 @pytest.mark.parametrize("check", [name for name in dir(OptimiserContract) if name.startswith("test_")])
 def test_every_registered_optimiser_meets_the_contract(kind, check):
     contract = type(f"Contract_{kind}", (OptimiserContract,), {"kind": kind, "options": OPTIONS.get(kind, {})})()

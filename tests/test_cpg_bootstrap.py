@@ -16,6 +16,8 @@ from gaitctl.runlog import LOG_NAME, load_artifact, read_log
 from gaitctl.runner import run
 from gaitctl.soft_arm import forward_model, tasks
 
+from gaitctl.testing import RobotContract
+
 from conftest import ROOT
 
 TRAJECTORY = ROOT / "recipes" / "soft_arm" / "trajectory.yaml"
@@ -32,6 +34,12 @@ def small_recipe(write, *, trials=3, epochs=20, babbling=10, extra_robot="", opt
     text = text.replace("epochs: 1000", f"epochs: {epochs}").replace("particles: 50", "particles: 8")
     text = text.replace("iterations: 500", "iterations: 5" + optimiser).replace("trials: 10", f"trials: {trials}")
     return write(text, name)
+
+
+class TestSoftArmContract(RobotContract):
+    kind = "soft_arm"
+    options = {"babbling_cycles": 4}
+    space_spec = {"dimensions": {n: {"low": 0, "high": 90, "unit": "kPa"} for n in tasks.dimension_names()}}
 
 
 def records(run_dir, kind):
