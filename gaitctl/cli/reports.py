@@ -32,7 +32,7 @@ def report(
     """Summarise runs: best parameters, confirmation, learning curves; the papers' tables and
     figures when the runs are a paper's."""
     from ..optimisers.priors import read_run
-    from ..report import explore, extract, find_runs, millirobot, quadratot, render
+    from ..report import explore, extract, find_runs, millirobot, quadratot, render, soft_arm
 
     run_dirs = [d for p in paths for d in find_runs(p)]
     reports = [extract(d) for d in run_dirs]
@@ -40,7 +40,7 @@ def report(
         if r.damaged:
             typer.echo(f"warning: {r.run}: {r.damaged}", err=True)
     runs = [read_run(d) for d in run_dirs]  # read once, for every paper and the explore plots
-    papers = {module.__name__.rsplit(".", 1)[-1]: (module, module.extract(runs)) for module in (millirobot, quadratot)}
+    papers = {module.__name__.rsplit(".", 1)[-1]: (module, module.extract(runs)) for module in (millirobot, quadratot, soft_arm)}
     papers = {name: pair for name, pair in papers.items() if pair[1] is not None}
     explored = [run for run in runs if explore.is_explore(run)]
     texts = {"md": render.markdown, "csv": render.csv_text, "json": render.json_text}

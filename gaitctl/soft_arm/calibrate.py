@@ -41,12 +41,16 @@ def response_delay(arm: Arm, cycles: int = 60, seed: int = 0) -> float:
     t = np.arange(int(cycles * cpg.period() / _DT)) * _DT
     u = cpg.commands(gaits, cpg.phase(t))
     y = tips(arm, u, _DT)[len(t) // 10:]
-    u = u[len(t) // 10:]
+    lags, corr = lagged_correlation(u[len(t) // 10:], y, _DT)
+    return float(_peak(lags, corr))
+
+
+def lagged_correlation(u: np.ndarray, y: np.ndarray, dt: float, longest_s: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Correlation of |u(t) - mean u| with |y(t + lag) - mean y| for lags 0..longest_s (s)."""
     a = np.linalg.norm(u - u.mean(axis=0), axis=1)
     b = np.linalg.norm(y - y.mean(axis=0), axis=1)
-    lags = np.arange(0, int(1.0 / _DT))
-    corr = [np.corrcoef(a[:len(a) - lag], b[lag:])[0, 1] for lag in lags]
-    return float(_peak(lags * _DT, np.array(corr)))
+    lags = np.arange(0, int(longest_s / dt))
+    return lags * dt, np.array([np.corrcoef(a[:len(a) - lag], b[lag:])[0, 1] for lag in lags])
 
 
 def amplitude(arm: Arm, period_s: float, cycles: int = 12) -> float:

@@ -1,0 +1,175 @@
+"""The soft arm paper's figures from bootstrapping runs (robot `soft_arm`, optimiser `cpg_bootstrap`):
+
+  Fig. 3  measured and predicted performance error per iteration, mean and 95 % t-interval
+          over the runs (seeds) of each task
+  Fig. 4  estimation error of model c on dataset c' (one run), and across all runs the
+          correlation of that error with the base-gait difference |beta^c - beta^c'|^2
+  Fig. 2  commands and tip trajectories against the targets, early (first synthesised), best
+          and last iteration of one run
+  Fig. 6  the response F^1 predicts to a change of one command, by phases later, beside the
+          measured lag correlation of |u| and |y| in the first recording
+Everything is computed from the logs and their artifacts (recordings and trained models).
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy import stats
+
+from ..optimisers.priors import SourceRun
+from ..runlog import load_artifact
+from ..soft_arm import calibrate, cpg, forward_model, tasks
+
+
+@dataclass
+class Iteration:
+    trial: int
+    gait: np.ndarray
+    measured: float
+    predicted: float | None
+    model: forward_model.PhaseModels
+    recording: dict[str, np.ndarray]
+    selected: list[str]
+
+
+@dataclass
+class ArmRun:
+    path: str
+    task: str
+    strategy: str
+    target: np.ndarray
+    iterations: list[Iteration] = field(default_factory=list)
+
+    def matrix(self) -> tuple[np.ndarray, np.ndarray]:
+        """Estimation error of model c on dataset c' (mm^2) and the base-gait differences (kPa^2)."""
+        data = [forward_model.dataset(i.recording["gaits"], i.recording["commands"], i.recording["tips"])
+                for i in self.iterations]
+        error = np.array([[forward_model.estimation_error(i.model, d) for d in data] for i in self.iterations])
+        gaits = np.array([i.gait.ravel() for i in self.iterations])
+        return error, ((gaits[:, None] - gaits[None]) ** 2).sum(axis=2)
+
+    def correlation(self) -> float:
+        error, difference = self.matrix()
+        return float(np.corrcoef(error.ravel(), difference.ravel())[0, 1])
+
+
+def _load(run: SourceRun) -> ArmRun | None:
+    recipe = run.recipe
+    if recipe["robot"]["kind"] != "soft_arm" or recipe["optimiser"]["kind"] != "cpg_bootstrap":
+        return None
+    out = ArmRun(run.path, recipe["robot"].get("task", "double_loop"),
+                 recipe["optimiser"].get("strategy", "select-last-three"), np.empty(0))
+    for trial, record in sorted(run.state.final.items()):
+        learnt = run.state.learnt.get(trial)
+        if record["status"] != "completed" or learnt is None:
+            continue
+        repeat = record["repeats"][-1]
+        out.target = np.array(repeat["observations"]["target"], dtype=float)
+        model = forward_model.PhaseModels.from_arrays({a["name"]: load_artifact(run.path, a) for a in learnt["artifacts"]})
+        out.iterations.append(Iteration(trial, tasks.gait_from_params(record["params"]), -record["score"],
+                                        learnt.get("predicted_error"), model,
+                                        {a["name"]: load_artifact(run.path, a) for a in repeat["artifacts"]},
+                                        learnt.get("selected", [])))
+    return out if out.iterations else None
+
+
+@dataclass
+class SoftArmReport:
+    runs: list[ArmRun]
+
+    def by_task(self) -> dict[str, list[ArmRun]]:
+        groups: dict[str, list[ArmRun]] = {}
+        for run in self.runs:
+            groups.setdefault(f"{run.task} ({run.strategy})", []).append(run)
+        return groups
+
+
+def extract(runs: list[SourceRun]) -> SoftArmReport | None:
+    loaded = [r for r in (_load(run) for run in runs) if r is not None]
+    return SoftArmReport(loaded) if loaded else None
+
+
+def _interval(values: list[float]) -> tuple[float, float]:
+    """Mean and the half-width of its 95 % t-interval (0 for a single value)."""
+    mean = statistics.fmean(values)
+    if len(values) < 2:
+        return mean, 0.0
+    return mean, float(stats.t.ppf(0.975, len(values) - 1) * statistics.stdev(values) / math.sqrt(len(values)))
+
+
+def summary(report: SoftArmReport) -> dict[str, dict[str, Any]]:
+    out = {}
+    for name, runs in report.by_task().items():
+        first = [r.iterations[0].measured for r in runs]
+        last = [r.iterations[-1].measured for r in runs]
+        best = [min(i.measured for i in r.iterations) for r in runs]
+        correlations = [r.correlation() for r in runs if len(r.iterations) > 2]
+        out[name] = {"runs": len(runs), "iterations": [len(r.iterations) for r in runs],
+                     "first": _interval(first), "last": _interval(last), "best": _interval(best),
+                     "improved": sum(b < a for a, b in zip(first, last)),
+                     "correlation": _interval(correlations) if correlations else None,
+                     "positive_correlations": sum(c > 0 for c in correlations)}
+    return out
+
+
+def markdown(report: SoftArmReport) -> str:
+    lines = ["## Soft arm: bootstrapping the CPG-phase forward-model ensemble", "",
+             "| task | runs | iterations | error at iteration 1 (mm²) | at the last | best | improved | "
+             "error-context correlation |", "|---|---|---|---|---|---|---|---|"]
+    for name, s in summary(report).items():
+        corr = s["correlation"]
+        corr_text = f"{corr[0]:.2f} ± {corr[1]:.2f} ({s['positive_correlations']} positive)" if corr else ""
+        lines.append(f"| {name} | {s['runs']} | {min(s['iterations'])}-{max(s['iterations'])} | "
+                     f"{s['first'][0]:.0f} ± {s['first'][1]:.0f} | {s['last'][0]:.0f} ± {s['last'][1]:.0f} | "
+                     f"{s['best'][0]:.0f} ± {s['best'][1]:.0f} | {s['improved']} of {s['runs']} | {corr_text} |")
+    lines += ["", "Means with 95 % t-intervals over the runs; errors are K⁻¹ Σ_k ‖y(Φ_k) − y*(Φ_k)‖², "
+              "measured on the noise-free tips of the base gait's measured cycles.", ""]
+    return "\n".join(lines)
+
+
+def as_json(report: SoftArmReport) -> dict[str, Any]:
+    return {"tasks": summary(report),
+            "runs": [{"run": r.path, "task": r.task, "measured": [i.measured for i in r.iterations],
+                      "predicted": [i.predicted for i in r.iterations]} for r in report.runs]}
+
+
+def csv_files(report: SoftArmReport) -> dict[str, str]:
+    rows = ["run,task,trial,measured_error_mm2,predicted_error_mm2"]
+    rows += [f"{r.path},{r.task},{i.trial},{i.measured:.6g},{'' if i.predicted is None else f'{i.predicted:.6g}'}"
+             for r in report.runs for i in r.iterations]
+    return {"soft_arm_errors.csv": "\n".join(rows) + "\n"}
+
+
+def predicted_response(model: forward_model.PhaseModels, gait: np.ndarray, rng: np.random.Generator,
+                       repeats: int = 10) -> np.ndarray:
+    """Fig. 6: mean magnitude (mm) of the change F predicts d = 0..K-1 phases after one random
+    change of the command of a phase of the base gait, over phases and `repeats` changes."""
+    base = model.predict_gaits(gait[None])[0]
+    response = np.zeros(cpg.K)
+    for _ in range(repeats):
+        for k in range(cpg.K):
+            changed = cpg.repeated_windows(gait[None])[0].reshape(cpg.K, cpg.K * cpg.J, 6).copy()
+            value = rng.uniform(0, 90, 6)
+            for d in range(cpg.K):  # phase k + d sees the change d crossings back in its window
+                changed[(k + d) % cpg.K, -1 - d] = value
+            moved = model.predict(changed.reshape(1, cpg.K, -1))[0]
+            response += np.array([np.linalg.norm(moved[(k + d) % cpg.K] - base[(k + d) % cpg.K]) for d in range(cpg.K)])
+    return response / (repeats * cpg.K)
+
+
+def measured_lag(recording: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    commands, tips = recording["commands"], recording["tips"]
+    dt = float(commands[1, 0] - commands[0, 0])
+    return calibrate.lagged_correlation(commands[:, 2:], tips[:, 1:], dt)
+
+
+def figures(report: SoftArmReport, out: Path) -> list[Path]:
+    from .soft_arm_figures import draw
+
+    return draw(report, out)
