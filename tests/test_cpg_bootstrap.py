@@ -11,7 +11,9 @@ import time
 import numpy as np
 import pytest
 
+from gaitctl.optimisers.priors import read_run
 from gaitctl.recipe import load_recipe
+from gaitctl.report import soft_arm as soft_arm_report
 from gaitctl.runlog import LOG_NAME, load_artifact, read_log
 from gaitctl.runner import run
 from gaitctl.soft_arm import forward_model, tasks
@@ -64,6 +66,20 @@ def test_each_iteration_logs_its_model_and_the_predicted_error_beside_the_measur
                                                    for a in learnt[1]["artifacts"]})
     gait = tasks.gait_from_params(trials[1]["params"])
     assert model.predict_gaits(gait[None]).shape == (1, 8, 4)
+    # the report: errors per iteration as logged, the model x dataset matrix, the figures
+    paper = soft_arm_report.extract([read_run(tmp_path / "run")])
+    (arm_run,) = paper.runs
+    assert [i.measured for i in arm_run.iterations] == [-t["score"] for t in trials]
+    error, difference = arm_run.matrix()
+    assert error.shape == (3, 3) and np.all(np.diag(difference) == 0) and np.all(error > 0)
+    assert np.isfinite(arm_run.correlation())
+    improved = int(trials[-1]["score"] > trials[0]["score"])
+    assert f"| {improved} of 1 |" in soft_arm_report.markdown(paper)
+    made = soft_arm_report.figures(paper, tmp_path / "figures")
+    assert sorted(p.name for p in made) == [f"soft_arm_fig{n}_double_loop.png" for n in (2, 3, 4, 6)]
+    response = soft_arm_report.predicted_response(arm_run.iterations[0].model, arm_run.iterations[0].gait,
+                                                  np.random.default_rng(0), repeats=2)
+    assert response.shape == (8,) and np.all(response >= 0)
 
 
 def test_reuse_reads_the_ensemble_and_selects_the_competent_models(tmp_path, write):
