@@ -37,12 +37,14 @@ _BUILTIN: dict[str, dict[str, str]] = {
         "hyperneat": "gaitctl.optimisers.hyperneat:HyperNEAT",
         "actor_critic": "gaitctl.optimisers.actor_critic:ActorCritic",
         "biped_feedback": "gaitctl.optimisers.biped_feedback:BipedFeedback",
+        "cpg_bootstrap": "gaitctl.optimisers.cpg_bootstrap:CPGBootstrap",
     },
     "robots": {
         "function": "gaitctl.robots.function:FunctionRobot",
         "millirobot": "gaitctl.robots.millirobot:Millirobot",
         "quadratot": "gaitctl.robots.quadratot:Quadratot",
         "biped": "gaitctl.robots.biped:Biped",
+        "soft_arm": "gaitctl.robots.soft_arm:SoftArm",
     },
     "trackers": {
         "sim": "gaitctl.trackers.sim:SimTracker",
