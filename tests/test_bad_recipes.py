@@ -79,7 +79,7 @@ CORPUS = [
      "dimension 'gait' is not numeric", 8),
     ("grid-of-a-trillion", recipe(space=BIG_GRID, optimiser="optimiser: {kind: grid}"),
      "1,000,000,000,000 points, more than the 50,000,000", 10),
-    ("bayesian-on-a-trillion", recipe(space=BIG_GRID, optimiser="optimiser: {kind: bayesian}"),
+    ("bayesian-paper-on-a-trillion", recipe(space=BIG_GRID, optimiser="optimiser: {kind: bayesian, mode: paper}"),
      "1,000,000,000,000 points", 10),
     ("step-too-fine", recipe(space="space:\n  dimensions:\n    x: {low: 0, high: 1, step: 1e-9}"),
      "1,000,000,001 values", 5),

@@ -210,3 +210,11 @@ def test_the_shipped_millirobot_recipes_name_the_paper_mode():
         recipe = load_recipe(path)
         if recipe.recipe.optimiser.kind == "bayesian":
             assert recipe.optimiser.config.mode == "paper", path.name
+
+
+def test_a_grid_too_large_to_list_is_searched_by_gradient_and_snapped():
+    s = space({f"d{i}": {"low": 0, "high": 999, "step": 1} for i in range(4)})  # 10^12 points
+    results = drive(BayesianOptimisation(space=s, seed=0),
+                    lambda p: -sum((p[f"d{i}"] - 700) ** 2 for i in range(4)) / 1e5, 12)
+    assert all(s.violation(p) is None for p, _ in results)
+    assert max(score for _, score in results) > max(score for _, score in results[:5])  # the model improves on the design
