@@ -60,3 +60,19 @@ def test_a_centre_outside_the_space_is_bad_input(tmp_path, write):
     assert result.exit_code == 2 and "optimiser.centre" in result.stderr and not (tmp_path / "sweep").exists()
     result = invoke("explore-dimensions", recipe, "--around", "x", "--output", tmp_path / "sweep")
     assert result.exit_code == 2 and "name=value" in result.stderr
+
+
+def test_every_sweep_measures_the_centre_among_its_values():
+    from gaitctl.optimisers.explore import ExploreConfig, sweep_points
+    from gaitctl.quadratot.space import SINE5_DIMENSIONS, STARTING_VECTORS
+    from gaitctl.space import ParameterSpace, SpaceSpec
+
+    space = ParameterSpace.from_spec(SpaceSpec.model_validate({"dimensions": SINE5_DIMENSIONS}))
+    centre = STARTING_VECTORS["a"]
+    points = sweep_points(space, ExploreConfig(centre=centre, points=10))
+    assert len(points) == 55  # 10 values and the centre, for each of the five dimensions
+    for i, name in enumerate(space.names):
+        sweep = points[11 * i:11 * (i + 1)]
+        assert all(p[n] == centre[n] for p in sweep for n in space.names if n != name)
+        swept = [p[name] for p in sweep]
+        assert centre[name] in swept and swept == sorted(swept), name

@@ -1,6 +1,8 @@
 """Each dimension on its own through its range, around a centre (QuadraTot's
 explore_dimensions; the millirobot's frequency sweep): shows which dimensions matter and,
-with repeats, how noisy each point is."""
+with repeats, how noisy each point is. Every sweep measures the centre itself too, in its
+place among the swept values (as the original RunManager did), so the sweeps cross at a
+measured point."""
 
 from __future__ import annotations
 
@@ -35,6 +37,16 @@ def middle(space: ParameterSpace, seed: int) -> dict[str, Value]:
     return space.sample(np.random.default_rng(np.random.SeedSequence([seed, 5])))
 
 
+def _with_centre(values: list, centre: Value) -> list:
+    """The swept values with the centre's own value in its place (unless already among them)."""
+    numeric = isinstance(centre, (int, float))
+    if any(v == centre or (numeric and isinstance(v, float) and np.isclose(v, centre)) for v in values):
+        return values
+    after = next((i for i, v in enumerate(values) if numeric and isinstance(v, (int, float)) and v > centre),
+                 len(values))
+    return values[:after] + [centre] + values[after:]
+
+
 def sweep_points(space: ParameterSpace, config: ExploreConfig, seed: int = 0) -> list[dict[str, Value]]:
     """The points to measure, dimension after dimension; those breaking a constraint are left out."""
     centre = {**middle(space, seed), **(config.centre or {})}
@@ -48,7 +60,7 @@ def sweep_points(space: ParameterSpace, config: ExploreConfig, seed: int = 0) ->
             grid = dim.values()
             picks = np.unique(np.round(np.linspace(0, len(grid) - 1, min(config.points, len(grid)))).astype(int))
             values = [grid[i] for i in picks]
-        for value in values:
+        for value in _with_centre(values, centre[name]):
             params = {**centre, name: value}
             if space.violation(params) is None:
                 points.append(params)

@@ -1,5 +1,6 @@
 """Nelder-Mead simplex (QuadraTot): d + 1 vertices, the starting vector and one tenth of each
-range added to one dimension at a time; reflection, expansion, contraction and shrink by the
+range added to one dimension at a time (subtracted where adding would leave the range, as the
+original code did, so every vertex is a full step away); reflection, expansion, contraction and shrink by the
 standard rules, in the order scipy.optimize's Nelder-Mead applies them (checked against it in
 the tests), in unit-cube coordinates with vertices kept inside the cube.
 
@@ -73,7 +74,8 @@ class NelderMead(Strategy):
     def __init__(self, config=None, *, space, seed: int = 0):
         super().__init__(config, space=space, seed=seed)
         start = space.encode(self.start)
-        vertices = [start] + [start + self.config.initial_step * np.eye(len(start))[i] for i in range(len(start))]
+        step = np.where(start + self.config.initial_step < 1.0, self.config.initial_step, -self.config.initial_step)
+        vertices = [start] + [start + step[i] * np.eye(len(start))[i] for i in range(len(start))]
         self._steps = simplex_steps(np.array(vertices), lambda x: np.clip(x, 0.0, 1.0))
         self._pending = self._next(None)
 

@@ -17,7 +17,11 @@ class LinearRegressionConfig(StrategyConfig):
 
 
 class LinearRegressionSearch(Strategy):
-    """Fit score ~ a + b.u to every trial so far; step from the best point along b."""
+    """Fit score ~ a + b.u to every trial so far and step along b: the first step from the best
+    of the random vectors, every later one from the point the last step reached, as the
+    original code and its logs do (a chain of steps, not a restart from the best each time).
+    A step never proposes a point already measured: dimensions pinned at a bound by the step
+    are dropped from it, and if none is left free the next point is drawn at random."""
 
     Config = LinearRegressionConfig
 
@@ -28,13 +32,23 @@ class LinearRegressionSearch(Strategy):
         from sklearn.linear_model import LinearRegression
 
         u = np.array([self.space.encode(t.params) for t in completed])
-        model = LinearRegression().fit(u, [t.score for t in completed])
-        gradient = model.coef_
-        norm = np.linalg.norm(gradient)
-        if norm == 0:
-            return self.space.sample(rng)
-        nxt = np.clip(self.space.encode(self.best()) + self.config.step * gradient / norm, 0, 1)
-        return self.feasible(nxt) or self.space.sample(rng)
+        gradient = LinearRegression().fit(u, [t.score for t in completed]).coef_
+        chained = len(self.history) > self.config.initial
+        origin = self.space.encode(self.history[-1].params if chained else self.best())
+        seen = np.array([self.space.encode(t.params) for t in self.history])
+        for _ in range(len(gradient)):
+            norm = np.linalg.norm(gradient)
+            if norm == 0:
+                break
+            nxt = np.clip(origin + self.config.step * gradient / norm, 0, 1)
+            params = self.feasible(nxt)
+            if params is not None and not np.any(np.all(np.isclose(seen, self.space.encode(params)), axis=1)):
+                return params
+            pinned = np.isclose(nxt, np.where(gradient > 0, 1.0, 0.0)) & (gradient != 0)
+            if not pinned.any():
+                break
+            gradient = np.where(pinned, 0.0, gradient)
+        return self.space.sample(rng)
 
 
 class SVRConfig(StrategyConfig):
