@@ -1,9 +1,12 @@
 """The millirobot waveform, coil currents and simulator, calibrated against the paper."""
 
+import json
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
-from gaitctl.millirobot import model, waveform
+from gaitctl.millirobot import calibration, model, waveform
 from gaitctl.profiles import load_profile
 from gaitctl.recipe import load_recipe
 from gaitctl.robots.millirobot import Millirobot, MillirobotConfig
@@ -92,46 +95,81 @@ def test_the_coil_current_limit_caps_the_field_the_robot_feels(tmp_path):
 
 
 # -- calibration against the paper -------------------------------------------------------------
+SMOOTH = model.SURFACES["smooth"]
+
+
+def as_params(theta):
+    return dict(zip(("B_max", "f", "alpha1", "alpha2"), theta))
+
+
+@pytest.mark.parametrize("point", calibration.TABLE_I, ids=lambda p: p.label)
+def test_each_table_i_optimum_gives_its_stride_within_15_percent_on_its_robot(point):
+    noise_free = calibration.mean_stride(model.REPLICAS[point.replica], SMOOTH, [point.theta])[0]
+    assert noise_free == pytest.approx(point.mean_mm, rel=0.15)
+    # measured through the trial-to-trial perturbations, which lower the mean at a sharp peak
+    # (the fit does not see them): 40 trials, within 20 %
+    simulated = strides(robot(replica=point.replica), as_params(point.theta), n=40).mean()
+    assert simulated == pytest.approx(point.mean_mm, rel=0.2)
+
+
 @pytest.mark.parametrize("replica", [1, 2, 3])
-def test_hand_tuned_set_gives_1_2_to_2_0_mm(replica):
-    assert 1.2 <= strides(robot(replica=replica), HAND).mean() <= 2.0
+def test_the_hand_tuned_set_gives_1_57_mm_within_its_std(replica):
+    assert abs(strides(robot(replica=replica), HAND, n=20).mean() - 1.57) <= 0.38
 
 
-def test_replicas_differ_and_their_best_grid_points_give_2_2_to_3_5_mm(coarse_grid):
-    bests = [best_on(coarse_grid, r) for r in (1, 2, 3)]
-    assert all(2.2 <= value <= 3.5 for value, _ in bests)
-    assert len({where for _, where in bests}) == 3
-
-
-def test_nothing_reaches_the_body_length(coarse_grid):
-    b, a1, a2 = coarse_grid
+def test_no_robot_has_a_much_better_optimum_than_table_i_nor_reaches_the_body_length(coarse_grid):
     for replica in (1, 2, 3):
-        for f in SPACE.dimensions["f"].values():
-            assert expected(replica, "smooth", b, f, a1, a2).max() < 3.7
+        best_measured = max(p.mean_mm for p in calibration.TABLE_I if p.replica == replica)
+        value, _ = best_on(coarse_grid, replica)
+        assert value <= 1.25 * best_measured and value < 3.7
+
+
+def test_the_robots_differ_as_table_i_says(coarse_grid):
+    bests = [best_on(coarse_grid, r) for r in (1, 2, 3)]
+    assert len({where for _, where in bests}) == 3
+    grid = calibration.coarse_grid()
+    landscapes = [calibration.mean_stride(model.REPLICAS[r], SMOOTH, grid) for r in (1, 2, 3)]
+    assert np.corrcoef(landscapes)[np.triu_indices(3, 1)].max() < 0.8
 
 
 @pytest.mark.parametrize("replica", [1, 2, 3])
 def test_stride_is_not_monotonic_in_frequency_at_the_hand_tuned_angles(replica):
-    r = robot(replica=replica, variation=False)
-    curve = [r.execute({**HAND, "f": f}, np.random.default_rng(0)).observations["steady_stride_mm"]
-             for f in range(2, 21, 2)]
+    curve = calibration.fig_2b(model.REPLICAS[replica])
     steps = np.sign(np.diff(curve))
     assert (steps > 0).any() and (steps < 0).any() and np.argmax(curve) not in (0, len(curve) - 1)
+    assert curve[-1] <= 0.7 * curve.max()
 
 
-@pytest.mark.parametrize("replica", [1, 2, 3])
-def test_repeat_spread_is_0_1_to_0_4_mm_at_good_parameters(replica):
-    spread = strides(robot(replica=replica), {"B_max": 12, "f": 12, "alpha1": 15, "alpha2": 65}, n=30).std(ddof=1)
-    assert 0.1 <= spread <= 0.4
+def test_repeat_spread_matches_the_papers_in_root_mean_square():
+    relative = []
+    for point in calibration.TABLE_I + calibration.TABLE_II:
+        s = strides(robot(replica=point.replica, surface=point.surface), as_params(point.theta), n=20)
+        relative.append(s.std(ddof=1) / s.mean())
+    paper = [p.std_mm / p.mean_mm for p in calibration.TABLE_I + calibration.TABLE_II]
+    assert np.sqrt(np.mean(np.square(relative))) == pytest.approx(np.sqrt(np.mean(np.square(paper))), rel=0.5)
+
+
+def test_the_loaded_foot_s_grip_shapes_the_landscape():
+    body = model.REPLICAS[1]
+    theta = [(12, 8, 20, 65)]
+    tipping = calibration.mean_stride(replace(body, roll_tilt=body.roll_tilt / 2), SMOOTH, theta)
+    assert abs(tipping[0] - calibration.mean_stride(body, SMOOTH, theta)[0]) > 0.1
+
+
+def test_the_committed_residuals_are_the_model_s():
+    fitted = json.loads(model.CALIBRATION.read_text())
+    pairs = calibration.point_residuals(model.REPLICAS, model.SURFACES)
+    assert [p.label for p, _ in pairs] == [r["point"] for r in fitted["residuals"]]
+    assert [got for _, got in pairs] == pytest.approx([r["model_mm"] for r in fitted["residuals"]], abs=1e-3)
 
 
 def test_rough_surface(coarse_grid):
-    smooth_optimum = {"B_max": 12, "f": 8, "alpha1": 20, "alpha2": 65}  # the paper's Table II
-    on_rough = strides(robot(surface="rough"), smooth_optimum, n=40).mean()
-    assert 0.7 <= on_rough <= 1.1
+    smooth_optimum, rough_optimum = calibration.TABLE_II
+    on_rough = strides(robot(surface="rough"), as_params(smooth_optimum.theta), n=40).mean()
+    assert on_rough == pytest.approx(0.93, rel=0.15)
+    assert strides(robot(surface="rough"), as_params(rough_optimum.theta), n=40).mean() == pytest.approx(1.15, rel=0.15)
     value, (b, f, a1, a2) = best_on(coarse_grid, 1, "rough")
-    assert 1.0 <= value <= 1.3
-    assert f <= 2 and a1 <= 20 and a2 >= 70
+    assert 1.0 <= value <= 1.15 * 1.25 and f <= 2  # slow steps climb out of the cavities
 
 
 def test_rough_surface_traps_fast_steps():

@@ -57,7 +57,7 @@ def test_report_reproduces_table_1_to_two_decimals(imported):
         assert round(row["average"], 2) == average, strategy
     md = (out / "report" / "quadratot.md").read_text()
     assert "| Linear Regression | 27.58 | 12.51 | 1.95 | 14.01 |" in md
-    assert "| Previous hand-coded gait | — | — | — | 5.16 |" in md
+    assert "| Previous hand-coded gait (the report's number) | — | — | — | 5.16 |" in md
     assert {"quadratot_fig2_vector_a.png", "quadratot_fig5_average.png", "quadratot-explore-a-explore.png"} <= \
         {p.name for p in (out / "report").iterdir()}
 

@@ -138,3 +138,26 @@ def test_hyperneat_evolves_substrate_controllers_logs_genomes_and_resumes_identi
     run(recipe, tmp_path / "cut", resume=True)
     resumed = [r for r in read_log(tmp_path / "cut" / LOG_NAME).records if r["type"] == "trial" and r["status"] == "completed"]
     assert [t["params"] for t in resumed] == [t["params"] for t in trials]
+
+
+def test_the_reports_hand_coded_number_labels_real_logs_only(tmp_path, write):
+    import json
+
+    from typer.testing import CliRunner
+
+    from gaitctl.cli import app
+
+    recipe = write(f"""
+name: sim-random
+seed: 1
+robot: {{kind: quadratot, duration_s: 2.0, profile: {ROOT / "hardware_profiles" / "quadratot_sim.yaml"}}}
+space: {{dimensions: {json.dumps(SINE5_DIMENSIONS)}}}
+optimiser: {{kind: random, start_vector: a}}
+budget: {{trials: 2}}
+""")
+    assert CliRunner().invoke(app, ["run", str(recipe), "--output", str(tmp_path / "run"), "-q"]).exit_code == 0
+    result = CliRunner().invoke(app, ["report", str(tmp_path / "run"), "--format", "json"])
+    data = json.loads(result.stdout)
+    assert data["quadratot"]["hand_coded"] is None  # 5.16 is the paper's robot, never a simulated row
+    md = CliRunner().invoke(app, ["report", str(tmp_path / "run"), "--format", "md"]).stdout
+    assert "Random search" in md and "hand-coded" not in md

@@ -14,7 +14,9 @@ elastic sheet. Per sample of the field waveform (|B| in mT, angle alpha):
                          first bending mode (viscoelastic: a resonance, then a falling gain)
   span        l(t)     = L (1 - a k(t))                                      (arching pulls the feet together)
   loads       n_f      = (1 + p) / 2,  n_b = (1 - p) / 2                     (tilt shifts the weight)
-  stick-slip  share_f  = (mu_b n_b)^q / ((mu_f n_f)^q + (mu_b n_b)^q)        (the foot with less
+  grip        g_f, g_b = 1 / (1 + (load tilt / p_roll)^6)                  (the foot the tilt loads tips
+                         onto its edge: too much tilt loosens the anchor)
+  stick-slip  share_f  = (g_b mu_b n_b)^q / ((g_f mu_f n_f)^q + (g_b mu_b n_b)^q)  (the foot with less
                          friction slides; q -> infinity is ideal Coulomb stick-slip; q falls as
                          a strong field lifts the feet: q = q0 / (1 + (m B / B_lift)^4))
   motion      dx_f = share_f dl,  dx_b = -(1 - share_f) dl,  COM = (x_f + x_b) / 2
@@ -24,11 +26,17 @@ frequency domain (one FFT per period), and the stride per step is the COM advanc
 period. A rough surface traps feet in its cavities: each step is lost with probability
 1 - exp(-hazard), hazard = h (f / 2 Hz)^1.5 exp(-lift / lift0), where lift is the mean tilt
 reached in the two stances (tilting frees the feet; slow steps give time to climb out).
+
+The replicas' and the sandpaper's free parameters are fitted to the paper's measurements by
+recipes/millirobot/fit_model.py (see gaitctl/millirobot/calibration.py) and loaded from
+calibration.json; the hand-set values below are the fit's starting point.
 """
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, replace
+from pathlib import Path
 
 import numpy as np
 
@@ -53,6 +61,7 @@ class Body:
     roll_tilt: float = 0.9
     lift_mt: float = 17.0
     sharpness: float = 3.0
+    trial_spread: float = 0.0  # relative trial-to-trial spread of the stride (surface dust, posture, set-down)
 
 
 @dataclass(frozen=True)
@@ -65,7 +74,8 @@ class Surface:
     roughness_um: float = 0.38
 
 
-REPLICAS = {
+#: the three fabricated robots before calibration: the fit's starting point
+UNFITTED = {
     1: Body("robot 1", natural_hz=16.0, damping=0.30, magnetisation=1.00, axis_deg=44.0,
             arch_gain=0.80, foot_ratio=1.15, roll_tilt=0.62),
     2: Body("robot 2", natural_hz=14.5, damping=0.30, magnetisation=0.96, axis_deg=48.0,
@@ -73,12 +83,22 @@ REPLICAS = {
     3: Body("robot 3", natural_hz=17.5, damping=0.30, magnetisation=0.92, axis_deg=41.0,
             arch_gain=0.86, foot_ratio=1.25, roll_tilt=0.66),
 }
+UNFITTED_ROUGH = Surface("60-grit sandpaper", sharpness_scale=0.8, sink=0.68, trap_hazard=0.34, lift0=0.43,
+                          roughness_um=85.0)
+CALIBRATION = Path(__file__).with_name("calibration.json")
 
-SURFACES = {
-    "smooth": Surface("smooth plexiglass"),
-    "rough": Surface("60-grit sandpaper", sharpness_scale=0.8, sink=0.68, trap_hazard=0.34, lift0=0.43,
-                     roughness_um=85.0),
-}
+
+def _calibrated() -> tuple[dict[int, Body], dict[str, Surface]]:
+    """The replicas and surfaces with the parameters recipes/millirobot/fit_model.py fitted to the paper."""
+    fitted = json.loads(CALIBRATION.read_text()) if CALIBRATION.exists() else {"replicas": {}, "surfaces": {}}
+    spread = fitted.get("trial_spread", 0.0)
+    replicas = {r: replace(body, trial_spread=spread, **fitted["replicas"].get(str(r), {}))
+                for r, body in UNFITTED.items()}
+    rough = replace(UNFITTED_ROUGH, **fitted["surfaces"].get("rough", {}))
+    return replicas, {"smooth": Surface("smooth plexiglass"), "rough": rough}
+
+
+REPLICAS, SURFACES = _calibrated()
 
 
 def perturbed(body: Body, rng: np.random.Generator) -> Body:
@@ -127,12 +147,17 @@ def steady_cycle(body: Body, surface: Surface, f: float, magnitude: np.ndarray, 
     span = body.length_mm * (1 - body.arch_gain * arch)
     d_span = np.roll(span, -1, axis=-1) - span
     sharpness = surface.sharpness_scale * body.sharpness / (1 + (field / body.lift_mt) ** 4)
-    roll = 1 / (1 + (np.abs(tilt) / body.roll_tilt) ** 6)  # a foot tipped onto its edge grips less
-    front = (body.foot_ratio * roll * (1 + tilt) / 2) ** sharpness
-    back = (roll * (1 - tilt) / 2) ** sharpness
+    # the loaded foot tipped onto its edge grips less: only the foot the tilt loads rolls, so
+    # too much tilt loosens the anchor the stance needs (the angles' interior optimum)
+    front = (body.foot_ratio * _grip(tilt, body.roll_tilt) * (1 + tilt) / 2) ** sharpness
+    back = (_grip(-tilt, body.roll_tilt) * (1 - tilt) / 2) ** sharpness
     share_front = back / (front + back)
     advance = surface.sink * (2 * share_front - 1) * d_span / 2
     return Cycle(advance, tilt.max(axis=-1), -tilt.min(axis=-1))
+
+
+def _grip(load_tilt: np.ndarray, roll_tilt: float) -> np.ndarray:
+    return 1 / (1 + (np.clip(load_tilt, 0.0, None) / roll_tilt) ** 6)
 
 
 def trap_probability(surface: Surface, f: float, cycle: Cycle) -> np.ndarray:

@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from ..millirobot.calibration import HAND_TUNED_PAPER, PAPER_P_LR
 from ..optimisers.priors import SourceRun, read_run
 
 HAND_TUNED = {"B_max": 10, "f": 11, "alpha1": 30, "alpha2": 60}
@@ -61,6 +62,8 @@ class MillirobotReport:
     table1: list[Row] = field(default_factory=list)
     table2: list[Row] = field(default_factory=list)
     p_lr: dict[int, dict[str, tuple[float, float, int]]] = field(default_factory=dict)
+    run_means: dict[int, dict[str, list[float]]] = field(default_factory=dict)  # P_LR of each learning run
+    sweeps: dict[int, list[tuple[float, float, float]]] = field(default_factory=dict)  # Fig. 2b: f, mean, std
     curves: dict[int, dict[str, list[tuple[str, list[float]]]]] = field(default_factory=dict)
     prior_generation: str | None = None
 
@@ -85,7 +88,10 @@ def extract(runs: list[SourceRun]) -> MillirobotReport | None:
             scores = [s for run in learning for s in _scores(run)]
             report.p_lr.setdefault(robot, {})[kind] = (statistics.fmean(scores), _std(scores), len(scores))
             report.curves.setdefault(robot, {})[kind] = [(run.path, _scores(run)) for run in learning]
+            report.run_means.setdefault(robot, {})[kind] = [statistics.fmean(_scores(r)) for r in learning if _scores(r)]
         for sweep in by_role.get((robot, "sweep"), []):
+            report.sweeps[robot] = sorted((float(r["params"]["f"]), *_mean_std([x["score"] for x in r["repeats"]]))
+                                          for r in sweep.state.completed if r.get("repeats"))
             hand = next((r for r in sweep.state.completed if _is_hand_tuned(r["params"])), None)
             if hand:
                 repeats = [x["score"] for x in hand["repeats"]]
@@ -122,6 +128,10 @@ def _is_hand_tuned(params: dict[str, Any]) -> bool:
     return all(float(params.get(k, -1)) == float(v) for k, v in HAND_TUNED.items())
 
 
+def _mean_std(values: list[float]) -> tuple[float, float]:
+    return statistics.fmean(values), _std(values)
+
+
 def _std(values: list[float]) -> float:
     return statistics.stdev(values) if len(values) > 1 else 0.0
 
@@ -143,7 +153,54 @@ def markdown(report: MillirobotReport) -> str:
     for robot, kinds in sorted(report.p_lr.items()):
         cells = [f"{kinds[k][0]:.2f} ± {kinds[k][1]:.2f} (n={kinds[k][2]})" if k in kinds else "" for k in TYPES]
         out.append(f"| robot {robot} | {' | '.join(cells)} |\n")
+    return "".join(out) + gain_markdown(report)
+
+
+def mean_ci(values: list[float]) -> tuple[float, float, float]:
+    """Mean of the learning runs' P_LR and its 95 % t interval over the runs."""
+    from scipy import stats
+
+    mean = statistics.fmean(values)
+    if len(values) < 2:
+        return mean, np.nan, np.nan
+    half = stats.t.ppf(0.975, len(values) - 1) * statistics.stdev(values) / np.sqrt(len(values))
+    return mean, mean - half, mean + half
+
+
+def gain_ci(no_prior: list[float], prior: list[float]) -> tuple[float, float, float]:
+    """P_LR gain of the prior (%) and its 95 % bootstrap interval, resampling runs of each kind."""
+    from scipy import stats
+
+    def gain(a, b, axis=-1):
+        return 100 * (np.mean(b, axis=axis) / np.mean(a, axis=axis) - 1)
+
+    point = float(gain(no_prior, prior))
+    if min(len(no_prior), len(prior)) < 2:
+        return point, np.nan, np.nan
+    result = stats.bootstrap((no_prior, prior), gain, n_resamples=4000, method="percentile",
+                             random_state=np.random.default_rng(0))
+    return point, float(result.confidence_interval.low), float(result.confidence_interval.high)
+
+
+def gain_markdown(report: MillirobotReport) -> str:
+    """Per robot: P_LR with and without the prior over the learning runs, and the gain, with
+    95 % intervals over the runs, beside the paper's numbers (three runs each there)."""
+    out = ["\n## P_LR gain of the transferred prior, 95 % intervals over the learning runs\n",
+           "| robot | runs | no prior (mm) | prior (mm) | gain (%) | paper: no prior, prior (mm) | paper gain (%) |\n",
+           "|---|---|---|---|---|---|---|\n"]
+    for robot, kinds in sorted(report.run_means.items()):
+        if not all(kinds.get(k) for k in TYPES):
+            continue
+        cells = [_interval(*mean_ci(kinds[k]), "{:.2f}") for k in TYPES]
+        gain = _interval(*gain_ci(kinds["no prior"], kinds["prior"]), "{:+.0f}")
+        no_prior, prior, paper_gain = PAPER_P_LR[robot]
+        out.append(f"| robot {robot} | {len(kinds['no prior'])}, {len(kinds['prior'])} | {cells[0]} | {cells[1]} | "
+                   f"{gain} | {no_prior:.2f}, {prior:.2f} | {paper_gain:+.1f} |\n")
     return "".join(out)
+
+
+def _interval(value: float, low: float, high: float, form: str) -> str:
+    return form.format(value) + ("" if np.isnan(low) else f" [{form.format(low)}, {form.format(high)}]")
 
 
 def csv_files(report: MillirobotReport) -> dict[str, str]:
@@ -178,6 +235,8 @@ def figures(report: MillirobotReport, out: Path) -> list[Path]:
 
     out.mkdir(parents=True, exist_ok=True)
     made = []
+    if report.sweeps:
+        made.append(_fig2b(report, out / "fig2b_stride_vs_f.png", Figure))
     if report.p_lr:
         made.append(_fig7(report, out / "fig7_p_lr.png", Figure))
     if report.curves:
@@ -195,12 +254,37 @@ def _fig7(report: MillirobotReport, path: Path, Figure) -> Path:
         values = [report.p_lr[r].get(kind, (np.nan, 0, 0)) for r in robots]
         axes.bar(np.array(robots) + offset, [v[0] for v in values], 0.4, yerr=[v[1] for v in values], capsize=4,
                  label=kind)
-    hand = [r.mean for r in report.table1 if r.label.endswith("hand-tuned")]
+    for robot in robots:  # the paper's P_LR, for comparison
+        for offset, value in zip((-0.2, 0.2), PAPER_P_LR.get(robot, ())[:2]):
+            axes.plot(robot + offset, value, "k_", markersize=18, markeredgewidth=2,
+                      label="paper's P_LR" if (robot, offset) == (robots[0], -0.2) else None)
+    hand = [r for r in report.table1 if r.label.endswith("hand-tuned")]
     if hand:
-        axes.axhline(max(hand), linestyle="--", color="grey", label="best hand-tuned S")
+        best = max(hand, key=lambda r: r.mean)
+        axes.axhline(best.mean, linestyle="--", color="grey",
+                     label=f"hand-tuned set (10 mT, 11 Hz, 30°, 60°) on the best replica here ({best.label.split(',')[0]})")
+    axes.axhline(HAND_TUNED_PAPER[0], linestyle=":", color="black",
+                 label=f"paper's S_best: the robot of [14], {HAND_TUNED_PAPER[0]:.2f} mm")
     axes.set_xticks(robots, [f"robot {r}" for r in robots])
     axes.set_ylabel("P_LR: stride per experiment (mm)")
-    axes.legend()
+    axes.legend(fontsize=7)
+    figure.savefig(path)
+    return path
+
+
+def _fig2b(report: MillirobotReport, path: Path, Figure) -> Path:
+    """Fig. 2b: stride against f at the hand-tuned field, each point the mean +- std of its repeats."""
+    figure = Figure(figsize=(6, 4), layout="constrained")
+    axes = figure.subplots()
+    for robot, points in sorted(report.sweeps.items()):
+        f, mean, std = np.array(points).T
+        axes.errorbar(f, mean, yerr=std, marker="o", markersize=4, capsize=3, label=f"robot {robot} (simulated)")
+    axes.errorbar([HAND_TUNED["f"]], [HAND_TUNED_PAPER[0]], yerr=[HAND_TUNED_PAPER[1]], fmt="k*", markersize=10,
+                  capsize=3, label="paper: the robot of [14] at 11 Hz")
+    axes.set_xlabel("f (Hz)")
+    axes.set_ylabel("S (mm)")
+    axes.set_title("B_max = 10 mT, alpha1 = 30°, alpha2 = 60°")
+    axes.legend(fontsize=7)
     figure.savefig(path)
     return path
 

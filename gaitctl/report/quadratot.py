@@ -24,6 +24,7 @@ from ..quadratot.space import HAND_CODED_BODY_LENGTHS_PER_MIN, SCORE_UNIT, SINE5
 class QuadratotReport:
     vectors: list[str] = field(default_factory=list)
     physical: bool = True  # scores are body lengths per minute of the (real or simulated) robot
+    real: bool = False  # every run is an imported log of the real robot
     # strategy -> vector -> best score of each run in that cell
     best: dict[str, dict[str, list[float]]] = field(default_factory=dict)
     # vector -> strategy -> best-so-far curve of each run
@@ -58,7 +59,8 @@ def extract(runs: list[SourceRun]) -> QuadratotReport | None:
     if not runs:
         return None
     report = QuadratotReport(vectors=sorted({_vector(r) for r in runs}),
-                             physical=all(r.recipe["robot"]["kind"] == "quadratot" for r in runs))
+                             physical=all(r.recipe["robot"]["kind"] == "quadratot" for r in runs),
+                             real=all(r.header.get("imported") for r in runs))
     order = list(STRATEGY_TITLES)
     for run in sorted(runs, key=lambda r: order.index(r.recipe["optimiser"]["kind"])
                       if r.recipe["optimiser"]["kind"] in order else len(order)):
@@ -72,6 +74,9 @@ def extract(runs: list[SourceRun]) -> QuadratotReport | None:
     return report
 
 
+HAND_CODED_LABEL = "Previous hand-coded gait (the report's number)"
+
+
 def _title(strategy: str) -> str:
     return STRATEGY_TITLES.get(strategy, strategy)
 
@@ -81,8 +86,9 @@ def _unit(report: QuadratotReport) -> str:
 
 
 def table(report: QuadratotReport) -> list[list[str]]:
-    rows = [["Previous hand-coded gait", *("—" for _ in report.vectors), f"{HAND_CODED_BODY_LENGTHS_PER_MIN:.2f}"]] \
-        if report.physical else []
+    # the report's own number for its hand-coded gait: no log of it exists, so it is quoted, not computed
+    rows = [[HAND_CODED_LABEL, *("—" for _ in report.vectors), f"{HAND_CODED_BODY_LENGTHS_PER_MIN:.2f}"]] \
+        if report.real else []
     for strategy in report.best:
         cells = [report.cell(strategy, v) for v in report.vectors]
         rows.append([_title(strategy), *(f"{c:.2f}" if c is not None else "" for c in cells),
@@ -119,7 +125,7 @@ def as_json(report: QuadratotReport) -> dict[str, Any]:
             "table1": {s: {**{v: report.cell(s, v) for v in report.vectors},
                            "average": report.average(s)[0], "standard_error": report.average(s)[1]}
                        for s in report.best},
-            "unit": _unit(report), "hand_coded": HAND_CODED_BODY_LENGTHS_PER_MIN if report.physical else None}
+            "unit": _unit(report), "hand_coded": HAND_CODED_BODY_LENGTHS_PER_MIN if report.real else None}
 
 
 def figures(report: QuadratotReport, out: Path) -> list[Path]:
@@ -137,8 +143,8 @@ def figures(report: QuadratotReport, out: Path) -> list[Path]:
             length = max(len(c) for c in curves)
             mean = [statistics.fmean(c[min(i, len(c) - 1)] for c in curves) for i in range(length)]
             axes.plot(range(1, length + 1), mean, label=_title(strategy))
-        if report.physical:
-            axes.axhline(HAND_CODED_BODY_LENGTHS_PER_MIN, linestyle="--", color="grey", label="hand-coded gait")
+        if report.real:
+            axes.axhline(HAND_CODED_BODY_LENGTHS_PER_MIN, linestyle="--", color="grey", label=HAND_CODED_LABEL)
         axes.set_xlabel("trial")
         axes.set_ylabel(f"best so far ({_unit(report)})")
         axes.set_title(f"starting vector {vector.upper()}")
@@ -152,8 +158,8 @@ def figures(report: QuadratotReport, out: Path) -> list[Path]:
     means = [report.average(s) for s in strategies]
     axes.bar(range(len(strategies)), [m for m, _ in means], yerr=[e for _, e in means], capsize=4)
     axes.set_xticks(range(len(strategies)), [_title(s) for s in strategies], rotation=30, ha="right", fontsize=8)
-    if report.physical:
-        axes.axhline(HAND_CODED_BODY_LENGTHS_PER_MIN, linestyle="--", color="grey", label="hand-coded gait")
+    if report.real:
+        axes.axhline(HAND_CODED_BODY_LENGTHS_PER_MIN, linestyle="--", color="grey", label=HAND_CODED_LABEL)
         axes.legend()
     axes.set_ylabel(f"average best gait ({_unit(report)})")
     path = out / "quadratot_fig5_average.png"

@@ -125,7 +125,8 @@ class Millirobot(Robot):
 
     def _steps(self, cycle: model.Cycle, f: float, rng: np.random.Generator) -> np.ndarray:
         n = self.config.steps
-        advance = cycle.stride * (1 + rng.normal(0, _STEP_SPREAD, n)) + rng.normal(0, _STEP_JITTER_MM, n)
+        trial = float(np.exp(rng.normal(0, self.body.trial_spread))) if self.config.variation else 1.0
+        advance = trial * cycle.stride * (1 + rng.normal(0, _STEP_SPREAD, n)) + rng.normal(0, _STEP_JITTER_MM, n)
         trapped = rng.random(n) < model.trap_probability(self.surface, f, cycle)
         return np.where(trapped, 0.0, advance)
 
