@@ -46,12 +46,28 @@ def describe(record: dict[str, Any], progress: Progress, space: ParameterSpace |
     return None
 
 
+def eta_seconds(elapsed: float, finished: int, budget: int, wall_clock: float | None = None) -> float | None:
+    """Seconds until the budget is spent, at the pace of the trials so far (None before the
+    first one); a wall-clock budget that ends sooner bounds it."""
+    if finished <= 0:
+        return None
+    left = max(0, budget - finished) * elapsed / finished
+    return min(left, max(0.0, wall_clock - elapsed)) if wall_clock else left
+
+
+def format_duration(seconds: float) -> str:
+    seconds = int(round(seconds))
+    hours, rest = divmod(seconds, 3600)
+    return f"{hours}:{rest // 60:02d}:{rest % 60:02d}"
+
+
 class PlainObserver(RunObserver):
     """One line per trial, no ANSI codes: for cron, pipes and log files."""
 
     def __init__(self, stream: TextIO | None = None):
         self.stream = stream or sys.stdout
         self.space: ParameterSpace | None = None
+        self.ended = False  # an end line was shown: the command need not say it again
 
     def started(self, run_dir: Path, experiment: Experiment, state: RunState) -> None:
         self.space = experiment.space
@@ -61,8 +77,12 @@ class PlainObserver(RunObserver):
 
     def record(self, record: dict[str, Any], progress: Progress) -> None:
         line = describe(record, progress, self.space)
-        if line:
+        if line and self.shows(record):
             self._write(line)
+        self.ended = self.ended or record["type"] == "end"
+
+    def shows(self, record: dict[str, Any]) -> bool:
+        return True
 
     def stop_requested(self) -> None:
         self._write("stopping after the current trial; Ctrl-C again aborts it")
@@ -73,33 +93,45 @@ class PlainObserver(RunObserver):
 
 
 class RichObserver(PlainObserver):
-    """A progress bar with trials done, ETA and the best score, above the plain lines."""
+    """On a terminal: one live line per run (trials done, ETA, best so far) in place of the
+    trial lines; what needs reading (faults, interventions, confirmation, the end) stays."""
 
-    def __init__(self) -> None:
+    NOTABLE_EVENTS = frozenset({"fault", "recovered", "force", "intervention", "pause"})
+
+    def __init__(self, console=None) -> None:
         super().__init__()
         from rich.console import Console
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress as Bar, TextColumn, TimeRemainingColumn
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress as Bar, TextColumn
 
-        self.console = Console()
-        self.bar = Bar(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                       TimeRemainingColumn(), TextColumn("{task.fields[best]}"), console=self.console,
+        self.console = console or Console()
+        self.bar = Bar(TextColumn("{task.description}"), BarColumn(bar_width=20), MofNCompleteColumn(),
+                       TextColumn("{task.fields[eta]}"), TextColumn("{task.fields[best]}"), console=self.console,
                        transient=True)
         self.task = None
+        self.wall_clock: float | None = None
 
     def started(self, run_dir: Path, experiment: Experiment, state: RunState) -> None:
         super().started(run_dir, experiment, state)
+        self.wall_clock = experiment.recipe.budget.wall_clock
         self.bar.start()
         self.task = self.bar.add_task(experiment.recipe.name, total=experiment.recipe.budget.trials,
-                                      completed=len(state.final), best="")
+                                      completed=len(state.final), best="", eta="ETA -:--:--")
+
+    def shows(self, record: dict[str, Any]) -> bool:
+        kind = record["type"]
+        return kind in ("confirm", "end") or (kind == "event" and record["event"] in self.NOTABLE_EVENTS)
 
     def record(self, record: dict[str, Any], progress: Progress) -> None:
         if self.task is not None:
-            best = (f"best {progress.best['score']:.4g} at {format_params(progress.best['params'], self.space)}"
-                    if progress.best else "")
-            self.bar.update(self.task, completed=progress.finished, best=best)
-        super().record(record, progress)
+            best = progress.best
+            eta = eta_seconds(progress.elapsed, progress.finished, progress.budget, self.wall_clock)
+            self.bar.update(self.task, completed=progress.finished,
+                            eta=f"ETA {format_duration(eta)}" if eta is not None else "ETA -:--:--",
+                            best=f"best {best['score']:.4g} (trial {best['trial']})" if best else "")
+            self.bar.refresh()
         if record["type"] == "end":
             self.bar.stop()
+        super().record(record, progress)
 
     @contextmanager
     def interrupted_display(self) -> Iterator[None]:

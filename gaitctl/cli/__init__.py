@@ -10,7 +10,8 @@ import typer
 
 from .common import version_callback
 
-app = typer.Typer(name="gaitctl", no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False,
+# Plain click help: typer's rich panels label every flag `<bool>`, as if it took a value.
+app = typer.Typer(name="gaitctl", no_args_is_help=True, pretty_exceptions_enable=False, rich_markup_mode=None,
                   help="Learn gait controllers on robots and their simulators, from YAML recipes.")
 import_app = typer.Typer(no_args_is_help=True, help="Turn measurements made elsewhere into run directories.")
 app.add_typer(import_app, name="import")

@@ -14,7 +14,7 @@ from .common import errors_to_exit_codes
 @import_app.command("csv")
 @errors_to_exit_codes
 def import_csv(
-    file: Annotated[Path, typer.Argument(help="CSV table: parameter columns and score.")],
+    file: Annotated[Path, typer.Argument(metavar="FILE", help="CSV table: parameter columns and score.")],
     recipe: Annotated[Path, typer.Option(help="Recipe whose space and measure the table follows.")],
     output: Annotated[Path, typer.Option("--output", "-o", help="Run directory to create.")],
     skip_bad: Annotated[bool, typer.Option("--skip-bad", help="Import the good rows; list the bad ones.")] = False,
@@ -32,7 +32,7 @@ def import_csv(
 @import_app.command("quadratot")
 @errors_to_exit_codes
 def import_quadratot(
-    logs: Annotated[list[Path], typer.Argument(help="log_<strategy>_<vector>.txt files of the QuadraTot robot.")],
+    logs: Annotated[list[Path], typer.Argument(metavar="LOG", help="log_<strategy>_<vector>.txt files of the QuadraTot robot.")],
     output: Annotated[Path, typer.Option("--output", "-o", help="Folder for the runs (one per log).")],
 ) -> None:
     """Import the original QuadraTot logs as runs; quirks are accepted with warnings."""

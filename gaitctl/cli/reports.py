@@ -24,7 +24,7 @@ class Format(str, Enum):
 @app.command()
 @errors_to_exit_codes
 def report(
-    paths: Annotated[list[Path], typer.Argument(help="Run directories, or folders holding run directories.")],
+    paths: Annotated[list[Path], typer.Argument(metavar="PATH", help="Run directories, or folders holding run directories.")],
     format: Annotated[Format, typer.Option("--format", "-f", help="Output format.")] = Format.table,
     out: Annotated[Optional[Path], typer.Option(help="Write tables and figures here (default: RUN_DIR/report/, "
                                                      "and report/ beside the runs for paper figures).")] = None,
@@ -34,7 +34,7 @@ def report(
     from ..optimisers.priors import read_run
     from ..report import explore, extract, find_runs, millirobot, quadratot, render
 
-    run_dirs = [d for p in paths for d in find_runs(p)]
+    run_dirs = list(dict.fromkeys(d for p in paths for d in find_runs(p)))  # a run named twice is one run
     reports = [extract(d) for d in run_dirs]
     for r in reports:
         if r.damaged:
@@ -54,7 +54,7 @@ def report(
         from rich.console import Console
         from rich.markdown import Markdown
         console = Console()
-        console.print(render.rich_table(reports))
+        console.print(render.rich_table(reports, console.width))
         for module, paper in papers.values():
             console.print(Markdown(module.markdown(paper)))
     else:
@@ -62,10 +62,12 @@ def report(
         if format is Format.md:
             for module, paper in papers.values():
                 sys.stdout.write("\n" + module.markdown(paper))
-    figures = [render.learning_curve(r, (out or d / "report") / f"{r.name}-{d.name}-learning-curve.png")
+    stems = render.figure_stems([r.name for r in reports], [r.run for r in reports])
+    figures = [render.learning_curve(r, (out or d / "report") / f"{stems[r.run]}-learning-curve.png")
                for r, d in zip(reports, run_dirs)]
-    figures += [explore.figure(run, (out or Path(run.path) / "report") / f"{run.recipe['name']}-explore.png")
-                for run in explored]
+    figures += [explore.figure(run, (out or Path(run.path) / "report") / f"{stems[run.path]}-explore.png",
+                               render.score_label(report.score_unit, "score (mean ± std)"))
+                for run, report in zip(runs, reports) if explore.is_explore(run)]
     if out is not None:
         for suffix, make in texts.items():
             (out / f"report.{suffix}").write_text(make(reports))

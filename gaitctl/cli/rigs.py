@@ -14,7 +14,7 @@ from .common import errors_to_exit_codes
 @rig_app.command("check")
 @errors_to_exit_codes
 def rig_check(
-    profile: Annotated[Path, typer.Argument(help="Hardware profile YAML file.")],
+    profile: Annotated[Path, typer.Argument(metavar="PROFILE", help="Hardware profile YAML file.")],
     actuate: Annotated[bool, typer.Option("--actuate", help="Also move: two gentle coil periods, or the servos "
                                                             "to their rest pose.")] = False,
 ) -> None:

@@ -16,14 +16,14 @@ from .common import Force, Quiet, errors_to_exit_codes, run_experiment
 @app.command()
 @errors_to_exit_codes
 def run(
-    recipe: Annotated[Path, typer.Argument(help="Recipe YAML file.")],
+    recipe: Annotated[Path, typer.Argument(metavar="RECIPE", help="Recipe YAML file.")],
     output: Annotated[Optional[Path], typer.Option("--output", "-o", help="Run directory (default: the recipe's `output`).")] = None,
     seed: Annotated[Optional[int], typer.Option(help="Override the recipe's seed.")] = None,
     resume: Annotated[bool, typer.Option("--resume", help="Continue the run in the directory if there is one.")] = False,
     force: Force = False,
     quiet: Quiet = False,
     rig_wait: Annotated[float, typer.Option("--rig-wait", help="Seconds to wait for a rig in use.")] = 0.0,
-    sets: Annotated[Optional[list[str]], typer.Option("--set", help="Override a recipe value: dotted.path=YAML "
+    sets: Annotated[Optional[list[str]], typer.Option("--set", metavar="PATH=VALUE", help="Override a recipe value: dotted.path=YAML "
                                                                      "(repeatable), e.g. optimiser.xi=0.05")] = None,
 ) -> None:
     """Run a recipe: ask, run the robot, measure, tell, log; until the budget is spent."""
@@ -47,7 +47,7 @@ def run(
 @app.command()
 @errors_to_exit_codes
 def resume(
-    run_dir: Annotated[Path, typer.Argument(help="Run directory to continue.")],
+    run_dir: Annotated[Path, typer.Argument(metavar="RUN_DIR", help="Run directory to continue.")],
     force: Force = False,
     quiet: Quiet = False,
 ) -> None:
@@ -67,7 +67,7 @@ def resume(
 
 @app.command()
 @errors_to_exit_codes
-def validate(recipes: Annotated[list[Path], typer.Argument(help="Recipe YAML files.")]) -> None:
+def validate(recipes: Annotated[list[Path], typer.Argument(metavar="RECIPE", help="Recipe YAML files.")]) -> None:
     """Check recipes and summarise each: dimensions, constraints, grid size, budget."""
     from ..recipe import load_recipe
 
@@ -114,7 +114,7 @@ def _summary(experiment) -> str:
 @app.command("explore-dimensions")
 @errors_to_exit_codes
 def explore_dimensions(
-    recipe: Annotated[Path, typer.Argument(help="Recipe whose robot, tracker and space to explore.")],
+    recipe: Annotated[Path, typer.Argument(metavar="RECIPE", help="Recipe whose robot, tracker and space to explore.")],
     around: Annotated[str, typer.Option(help='Centre: "name=value,..." (others at the middle) or best-of:RUN_DIR.')],
     points: Annotated[int, typer.Option(help="Values per dimension.")] = 11,
     repeats: Annotated[int, typer.Option(help="Measurements of each point, to see the noise.")] = 2,

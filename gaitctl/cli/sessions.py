@@ -15,7 +15,7 @@ from .common import Quiet, errors_to_exit_codes
 @session_app.command("run")
 @errors_to_exit_codes
 def session_run(
-    file: Annotated[Path, typer.Argument(help="Session YAML file.")],
+    file: Annotated[Path, typer.Argument(metavar="SESSION", help="Session YAML file.")],
     dry_run: Annotated[bool, typer.Option("--dry-run", help="Print the plan; touch nothing.")] = False,
     quiet: Quiet = False,
 ) -> None:
@@ -37,7 +37,7 @@ def session_run(
 @session_app.command("install")
 @errors_to_exit_codes
 def session_install(
-    file: Annotated[Path, typer.Argument(help="Session YAML file.")],
+    file: Annotated[Path, typer.Argument(metavar="SESSION", help="Session YAML file.")],
     cron: Annotated[str, typer.Option("--cron", help='Cron schedule, e.g. "0 22 * * *".')],
     print_only: Annotated[bool, typer.Option("--print", help="Show the crontab entry; install nothing.")] = False,
 ) -> None:
@@ -67,7 +67,7 @@ def session_list() -> None:
 
 @session_app.command("uninstall")
 @errors_to_exit_codes
-def session_uninstall(name: Annotated[str, typer.Argument(help="Session name.")]) -> None:
+def session_uninstall(name: Annotated[str, typer.Argument(metavar="NAME", help="Session name.")]) -> None:
     """Remove a session's crontab entry."""
     from ..session import cron as crontab
 

@@ -23,7 +23,8 @@ class Point:
 
 
 def is_explore(run: SourceRun) -> bool:
-    return run.recipe["optimiser"]["kind"] == "explore"
+    """An explore run with something to plot."""
+    return run.recipe["optimiser"]["kind"] == "explore" and bool(run.completed) and bool(extract(run))
 
 
 def extract(run: SourceRun) -> dict[str, list[Point]]:
@@ -47,7 +48,7 @@ def as_json(run: SourceRun) -> dict[str, Any]:
                                             for name, points in extract(run).items()}}
 
 
-def figure(run: SourceRun, path: Path) -> Path:
+def figure(run: SourceRun, path: Path, ylabel: str = "score (mean ± std)") -> Path:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -65,7 +66,7 @@ def figure(run: SourceRun, path: Path) -> Path:
             axes.plot([centre[0].value], [centre[0].mean], "o", markersize=12, markerfacecolor="none", color="red")
         unit = dims[name].get("unit", "")
         axes.set_xlabel(f"{name} ({unit})" if unit else name)
-        axes.set_ylabel("score (mean ± std)")
+        axes.set_ylabel(ylabel)
     figure.suptitle(f"{run.recipe['name']}: each dimension around the centre (circled)")
     path.parent.mkdir(parents=True, exist_ok=True)
     figure.savefig(path)

@@ -27,6 +27,7 @@ class RunReport:
     best: dict[str, Any] | None
     confirm: dict[str, Any] | None
     units: dict[str, str]
+    score_unit: str = ""
     trial_index: list[int] = field(default_factory=list)
     scores: list[float] = field(default_factory=list)
     best_so_far: list[float] = field(default_factory=list)
@@ -48,6 +49,23 @@ def find_runs(path: str | Path) -> list[Path]:
     if not found:
         raise InputError(Problem(str(path), f"not a run directory (no {LOG_NAME}) and holds none"))
     return found
+
+
+def score_unit(recipe: dict[str, Any]) -> str:
+    """The unit of a run's scores: its tracker's, or for a tracker that reads a simulator's
+    truth, its robot's; "" when neither says (or a plugin named in the log is gone)."""
+    from .. import registry
+
+    def unit(group: str, section: dict[str, Any]) -> str | None:
+        options = {k: v for k, v in section.items() if k != "kind"}
+        try:
+            cls = registry.resolve(group, section["kind"])
+            return cls.score_unit(cls.Config.model_validate(options))
+        except (LookupError, ValueError):
+            return ""
+
+    tracker = unit("trackers", recipe.get("tracker") or {"kind": "sim"})
+    return unit("robots", recipe["robot"]) if tracker is None else tracker
 
 
 def extract(run_dir: str | Path) -> RunReport:
@@ -83,6 +101,7 @@ def extract(run_dir: str | Path) -> RunReport:
         best={"trial": best["trial"], "params": best["params"], "score": best["score"]} if best else None,
         confirm={k: confirm[k] for k in ("mean", "std", "n", "source_trial")} if confirm else None,
         units={name: dim.get("unit", "") for name, dim in recipe["space"]["dimensions"].items()},
+        score_unit=score_unit(recipe),
         trial_index=trial_index,
         scores=scores,
         best_so_far=best_so_far,

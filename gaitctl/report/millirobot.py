@@ -5,6 +5,10 @@ Runs are recognised by their logged recipes: millirobot robot; a grid sweep with
 gives the hand-tuned reference; bayesian with stages is the prior generation; bayesian with
 a transferred prior is a "prior" learning run (on the rough surface: the adaptation run);
 bayesian without one is a "no prior" learning run.
+
+The paper's set is three learning runs per robot and type (seeds 1, 2 and 3, LR1-LR3) and one
+run of each other role per robot (the lowest seed). Other runs below the folder, such as a
+fourth seed, stay out of the tables and are listed with the reason.
 """
 
 from __future__ import annotations
@@ -19,10 +23,12 @@ from typing import Any
 import numpy as np
 
 from ..optimisers.priors import SourceRun, read_run
+from .render import integer_ticks, legend_below
 
 HAND_TUNED = {"B_max": 10, "f": 11, "alpha1": 30, "alpha2": 60}
 PARAMS = ("B_max", "f", "alpha1", "alpha2")
 TYPES = ("no prior", "prior")
+LEARNING_SEEDS = (1, 2, 3)
 
 
 def _robot(run: SourceRun) -> int:
@@ -63,6 +69,7 @@ class MillirobotReport:
     p_lr: dict[int, dict[str, tuple[float, float, int]]] = field(default_factory=dict)
     curves: dict[int, dict[str, list[tuple[str, list[float]]]]] = field(default_factory=dict)
     prior_generation: str | None = None
+    excluded: list[tuple[str, str]] = field(default_factory=list)  # (run, why it is not in the tables)
 
 
 def extract(runs: list[SourceRun]) -> MillirobotReport | None:
@@ -72,8 +79,18 @@ def extract(runs: list[SourceRun]) -> MillirobotReport | None:
         return None
     report = MillirobotReport()
     by_role: dict[tuple[int, str], list[SourceRun]] = {}
-    for run in runs:
+    for run in sorted(runs, key=lambda r: (r.recipe["seed"], r.path)):
         by_role.setdefault((_robot(run), _role(run)), []).append(run)
+    for (robot, role), members in by_role.items():
+        if role in TYPES:
+            kept = [r for r in members if r.recipe["seed"] in LEARNING_SEEDS]
+            why = f"seed outside the paper's learning runs (seeds {', '.join(map(str, LEARNING_SEEDS))})"
+        else:
+            kept = members[:1]
+            why = f"a further {role} run of robot {robot}; the tables use {members[0].path}"
+        report.excluded += [(r.path, why if role != "other" else "not one of the paper's kinds of run")
+                            for r in members if r not in kept or role == "other"]
+        by_role[(robot, role)] = kept if role != "other" else []
     for robot in sorted({_robot(r) for r in runs}):
         for kind in TYPES:
             learning = by_role.get((robot, kind), [])
@@ -143,6 +160,9 @@ def markdown(report: MillirobotReport) -> str:
     for robot, kinds in sorted(report.p_lr.items()):
         cells = [f"{kinds[k][0]:.2f} ± {kinds[k][1]:.2f} (n={kinds[k][2]})" if k in kinds else "" for k in TYPES]
         out.append(f"| robot {robot} | {' | '.join(cells)} |\n")
+    if report.excluded:
+        out += ["\n## Runs below the folder that are not in these tables\n\n"]
+        out += [f"- {run}: {why}\n" for run, why in report.excluded]
     return "".join(out)
 
 
@@ -167,7 +187,8 @@ def as_json(report: MillirobotReport) -> dict[str, Any]:
         return [{"row": r.label, "params": r.params, "mean": r.mean, "std": r.std, "n": r.n, "run": r.run} for r in items]
     return {"table1": rows(report.table1), "table2": rows(report.table2),
             "p_lr": {str(robot): {k: {"mean": v[0], "std": v[1], "n": v[2]} for k, v in kinds.items()}
-                     for robot, kinds in report.p_lr.items()}}
+                     for robot, kinds in report.p_lr.items()},
+            "excluded": [{"run": run, "reason": why} for run, why in report.excluded]}
 
 
 def figures(report: MillirobotReport, out: Path) -> list[Path]:
@@ -188,36 +209,47 @@ def figures(report: MillirobotReport, out: Path) -> list[Path]:
 
 
 def _fig7(report: MillirobotReport, path: Path, Figure) -> Path:
-    figure = Figure(figsize=(6, 4), layout="constrained")
+    figure = Figure(figsize=(6, 4.4), layout="constrained")
     axes = figure.subplots()
     robots = sorted(report.p_lr)
-    for offset, kind in ((-0.2, "no prior"), (0.2, "prior")):
-        values = [report.p_lr[r].get(kind, (np.nan, 0, 0)) for r in robots]
-        axes.bar(np.array(robots) + offset, [v[0] for v in values], 0.4, yerr=[v[1] for v in values], capsize=4,
-                 label=kind)
+    kinds = [k for k in TYPES if any(k in report.p_lr[r] for r in robots)]
+    width = 0.8 / len(kinds)
+    for number, kind in enumerate(kinds):
+        shown = [r for r in robots if kind in report.p_lr[r]]
+        values = [report.p_lr[r][kind] for r in shown]
+        axes.bar(np.array(shown) + (number - (len(kinds) - 1) / 2) * width, [v[0] for v in values], width,
+                 yerr=[v[1] for v in values], capsize=4, label=kind)
     hand = [r.mean for r in report.table1 if r.label.endswith("hand-tuned")]
     if hand:
         axes.axhline(max(hand), linestyle="--", color="grey", label="best hand-tuned S")
     axes.set_xticks(robots, [f"robot {r}" for r in robots])
     axes.set_ylabel("P_LR: stride per experiment (mm)")
-    axes.legend()
+    legend_below(figure, axes)
     figure.savefig(path)
     return path
 
 
 def _learning_curves(report: MillirobotReport, path: Path, Figure) -> Path:
+    """Fig. 3 and 5: one panel per robot and type that has runs; none left empty."""
     robots = sorted(report.curves)
-    figure = Figure(figsize=(4 * len(robots), 6), layout="constrained")
-    grid = figure.subplots(2, len(robots), squeeze=False, sharey=True)
+    kinds = [k for k in TYPES if any(report.curves[r].get(k) for r in robots)]
+    figure = Figure(figsize=(4 * len(robots), 3.2 * len(kinds) + 0.6), layout="constrained")
+    grid = figure.subplots(len(kinds), len(robots), squeeze=False, sharey=True)
     for column, robot in enumerate(robots):
-        for row, kind in enumerate(TYPES):
+        for row, kind in enumerate(kinds):
             axes = grid[row][column]
-            for number, (_, scores) in enumerate(report.curves[robot].get(kind, []), start=1):
+            runs = report.curves[robot].get(kind, [])
+            for number, (_, scores) in enumerate(runs, start=1):
                 axes.plot(range(1, len(scores) + 1), scores, "o-", markersize=3, label=f"LR{number}")
+            if not runs:
+                axes.remove()  # this robot has no run of this type
+                continue
             axes.set_title(f"robot {robot}, {kind}")
             axes.set_xlabel("experiment")
-            axes.set_ylabel("S (mm)")
-            axes.legend(fontsize=7)
+            axes.set_ylabel("S (mm per step)")
+            integer_ticks(axes)
+    fullest = max((a for a in figure.axes), key=lambda a: len(a.lines))
+    legend_below(figure, fullest)  # LR1-LR3 take the same colours in every panel
     figure.savefig(path)
     return path
 

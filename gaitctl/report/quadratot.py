@@ -18,6 +18,7 @@ from typing import Any
 
 from ..optimisers.priors import SourceRun
 from ..quadratot.space import HAND_CODED_BODY_LENGTHS_PER_MIN, SCORE_UNIT, SINE5, STRATEGY_TITLES
+from .render import integer_ticks, legend_below
 
 
 @dataclass
@@ -142,7 +143,8 @@ def figures(report: QuadratotReport, out: Path) -> list[Path]:
         axes.set_xlabel("trial")
         axes.set_ylabel(f"best so far ({_unit(report)})")
         axes.set_title(f"starting vector {vector.upper()}")
-        axes.legend(fontsize=7)
+        integer_ticks(axes)
+        legend_below(figure, axes)
         path = out / f"quadratot_fig{number}_vector_{vector}.png"
         figure.savefig(path)
         made.append(path)
@@ -154,7 +156,7 @@ def figures(report: QuadratotReport, out: Path) -> list[Path]:
     axes.set_xticks(range(len(strategies)), [_title(s) for s in strategies], rotation=30, ha="right", fontsize=8)
     if report.physical:
         axes.axhline(HAND_CODED_BODY_LENGTHS_PER_MIN, linestyle="--", color="grey", label="hand-coded gait")
-        axes.legend()
+        legend_below(figure, axes)
     axes.set_ylabel(f"average best gait ({_unit(report)})")
     path = out / "quadratot_fig5_average.png"
     figure.savefig(path)

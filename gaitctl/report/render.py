@@ -12,15 +12,16 @@ from .extract import RunReport
 COLUMNS = ("run", "optimiser", "status", "trials", "best score", "confirmed", "best parameters")
 
 
-def _params(report: RunReport) -> str:
+def _value(name: str, value, units: dict[str, str]) -> str:
+    unit = units.get(name, "")
+    shown = f"{value:.4g}" if isinstance(value, float) else str(value)
+    return f"{name}={shown}{' ' + unit if unit else ''}"
+
+
+def _params(report: RunReport, separator: str = ", ") -> str:
     if not report.best:
         return ""
-    parts = []
-    for name, value in report.best["params"].items():
-        unit = report.units.get(name, "")
-        shown = f"{value:.4g}" if isinstance(value, float) else str(value)
-        parts.append(f"{name}={shown}{' ' + unit if unit else ''}")
-    return ", ".join(parts)
+    return separator.join(_value(n, v, report.units) for n, v in report.best["params"].items())
 
 
 def _confirmed(report: RunReport) -> str:
@@ -28,6 +29,24 @@ def _confirmed(report: RunReport) -> str:
     if not c or not c["n"]:
         return ""
     return f"{c['mean']:.4g} ± {c['std']:.2g} (n={c['n']})"
+
+
+def short_names(runs: list[str]) -> dict[str, str]:
+    """Each run path cut to the components that tell it from the others: the common leading
+    folders go (they are named once, in the title); a lone run keeps its last folder."""
+    parts = [Path(r).parts for r in runs]
+    common = 0
+    while all(len(p) > common + 1 for p in parts) and len({p[common] for p in parts}) == 1:
+        common += 1
+    return {run: str(Path(*p[common:])) for run, p in zip(runs, parts)}
+
+
+def common_folder(runs: list[str]) -> str:
+    """The folder the short names are relative to."""
+    names = short_names(runs)
+    first = runs[0]
+    cut = len(Path(first).parts) - len(Path(names[first]).parts)
+    return str(Path(*Path(first).parts[:cut])) if cut else ""
 
 
 def rows(reports: list[RunReport]) -> list[tuple[str, ...]]:
@@ -59,31 +78,103 @@ def json_text(reports: list[RunReport]) -> str:
     return json.dumps({"runs": [r.as_json() for r in reports]}, indent=2) + "\n"
 
 
-def rich_table(reports: list[RunReport]):
+def _wrap(text: str, separator: str, width: int) -> str:
+    """`text` broken into lines of at most `width` after its separators (path slashes,
+    underscores), so a narrow cell breaks between words of a name, not inside them."""
+    lines, line = [], ""
+    for piece in text.replace(separator, separator + "\0").split("\0"):
+        if line and len(line) + len(piece) > width:
+            lines.append(line)
+            line = ""
+        line += piece
+    return "\n".join(lines + [line])
+
+
+def _fit(natural: list[int], least: list[int], width: int, order: tuple[int, ...]) -> list[int]:
+    """Column widths: natural ones if they fit, else the columns in `order` are narrowed,
+    one after the other, down to their least widths."""
+    widths = list(natural)
+    excess = sum(widths) - width
+    for i in order:
+        if excess <= 0:
+            break
+        cut = min(excess, max(0, widths[i] - least[i]))
+        widths[i] -= cut
+        excess -= cut
+    return widths
+
+
+def rich_table(reports: list[RunReport], width: int = 80):
+    """The terminal table, fitted to `width` columns without cutting a cell: runs named by
+    what tells them apart, parameters one per line, names broken between their words."""
+    from rich import box
     from rich.table import Table
 
-    table = Table(*COLUMNS, title="gaitctl report")
-    for row in rows(reports):
-        table.add_row(*row)
+    names = short_names([r.run for r in reports])
+    folder = common_folder([r.run for r in reports])
+    units = {r.score_unit for r in reports}
+    unit = f"scores in {next(iter(units))}" if len(units) == 1 and "" not in units else ""
+    title = "gaitctl report" + (f": {folder}" if folder else "") + (f" ({unit})" if unit else "")
+    cells = [[names[r.run], r.optimiser, f"{r.status}\n{r.completed}/{r.budget}",
+              f"{r.best['score']:.4g}" if r.best else "",
+              f"{r.confirm['mean']:.4g} ± {r.confirm['std']:.2g}\nn={r.confirm['n']}" if r.confirm and r.confirm["n"] else "",
+              _params(r, "\n")] for r in reports]
+    heads = ["run", "optimiser", "status\ntrials", "best\nscore", "confirmed\nmean ± std", "best parameters"]
+    natural = [max(len(line) for cell in [head, *(row[i] for row in cells)] for line in cell.split("\n"))
+               for i, head in enumerate(heads)]
+    longest_word = [max(len(w) for cell in [head, *(row[i] for row in cells)]
+                        for w in cell.replace("/", " ").replace("_", " ").split()) for i, head in enumerate(heads)]
+    longest_item = max((len(line) for row in cells for line in row[5].split("\n")), default=0)
+    least = [max(10, longest_word[0]), longest_word[1], *natural[2:5], max(longest_item, longest_word[5])]
+    widths = _fit(natural, least, width - 3 * (len(heads) - 1), order=(5, 0, 1))  # a space each side of a rule
+    table = Table(title=title, box=box.SIMPLE_HEAD, show_edge=False, pad_edge=False, title_justify="left")
+    for i, head in enumerate(heads):
+        table.add_column(head, width=widths[i], overflow="fold", justify="right" if i in (3, 4) else "left")
+    for row in cells:
+        table.add_row(_wrap(row[0], "/", widths[0]), _wrap(row[1], "_", widths[1]), *row[2:])
     return table
 
 
+def score_label(unit: str, what: str = "score") -> str:
+    return f"{what} ({unit})" if unit else what
+
+
+def integer_ticks(axes) -> None:
+    """Trials and experiments are counted: no tick at trial 2.5."""
+    from matplotlib.ticker import MaxNLocator
+
+    axes.xaxis.set_major_locator(MaxNLocator(integer=True))
+
+
+def legend_below(figure, axes, **options) -> None:
+    """A legend outside the axes, under them, so it never covers data."""
+    if axes.get_legend_handles_labels()[0]:
+        figure.legend(*axes.get_legend_handles_labels(), loc="outside lower center", ncols=3, fontsize=8,
+                      frameon=False, **options)
+
+
 def learning_curve_png(report: RunReport) -> bytes:
-    """Score per trial and best so far, as PNG bytes; headless."""
+    """Score per trial, best so far and the confirmation (mean ± std), as PNG bytes; headless."""
     import matplotlib
 
     matplotlib.use("Agg")
     from matplotlib.figure import Figure
 
-    figure = Figure(figsize=(6.4, 4.0), dpi=100, layout="constrained")
+    figure = Figure(figsize=(6.4, 4.2), dpi=100, layout="constrained")
     axes = figure.subplots()
     axes.plot(report.trial_index, report.scores, "o", markersize=3, alpha=0.6, label="score per trial")
     axes.plot(report.trial_index, report.best_so_far, "-", linewidth=2, label="best so far")
+    c = report.confirm
+    if c and c["n"]:
+        x = (max(report.trial_index) + 1) if report.trial_index else 0
+        axes.errorbar([x], [c["mean"]], yerr=[c["std"]], fmt="s", color="tab:red", capsize=5,
+                      label=f"confirmation of trial {c['source_trial']}: mean ± std, n={c['n']}")
     axes.set_xlabel("trial")
-    axes.set_ylabel("score")
+    axes.set_ylabel(score_label(report.score_unit))
     axes.set_title(f"{report.name} ({report.optimiser})")
+    integer_ticks(axes)
     axes.grid(alpha=0.3)
-    axes.legend(loc="lower right")
+    legend_below(figure, axes)
     buffer = io.BytesIO()
     figure.savefig(buffer, format="png")
     return buffer.getvalue()
@@ -93,3 +184,27 @@ def learning_curve(report: RunReport, path: Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_bytes(learning_curve_png(report))
     return path
+
+
+def figure_stems(names: list[str], runs: list[str]) -> dict[str, str]:
+    """A file-name stem per run, unique among them: its recipe name and the folders that tell
+    it from the others (two runs of one recipe in results/a/seed-1 and results/b/seed-1 differ)."""
+    short = short_names(runs)
+    stems: dict[str, str] = {}
+    for name, run in zip(names, runs):
+        base = stem = _join_overlapping(name, short[run].replace("/", "-"))
+        number = 1
+        while stem in stems.values():  # "a-b/c" and "a/b-c"
+            number += 1
+            stem = f"{base}-{number}"
+        stems[run] = stem
+    return stems
+
+
+def _join_overlapping(name: str, folders: str) -> str:
+    """"millirobot-prior-robot2" + "prior-robot2-seed-1" -> "millirobot-prior-robot2-seed-1"."""
+    head, tail = name.replace("_", "-").split("-"), folders.replace("_", "-").split("-")
+    for size in range(min(len(head), len(tail)), 0, -1):
+        if head[-size:] == tail[:size]:
+            return "-".join([*head, *tail[size:]])
+    return f"{name}-{folders}"

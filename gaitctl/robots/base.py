@@ -56,6 +56,11 @@ class Robot(Component, ABC):
         the `profile` option of robots that have one."""
         return getattr(config, "profile", None)
 
+    @classmethod
+    def score_unit(cls, config: BaseModel) -> str:
+        """The unit of the truth a simulator fills in (a report's score axis); "" if none."""
+        return ""
+
     def connect(self) -> None:
         """Open links and bring the robot to its starting pose."""
 

@@ -47,6 +47,10 @@ class Millirobot(Robot):
     provides_truth = True
 
     @classmethod
+    def score_unit(cls, config: MillirobotConfig) -> str:
+        return "mm per step"
+
+    @classmethod
     def check(cls, config: MillirobotConfig, space) -> list[tuple[tuple, str]]:
         problems = []
         for name, unit in PARAMETERS.items():

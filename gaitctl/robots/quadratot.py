@@ -24,6 +24,7 @@ from ..profiles import ServoProfile, load_profile
 from ..quadratot import motion
 from ..quadratot.simulator import walk
 from ..quadratot.safety import ServoSafety
+from ..quadratot.space import SCORE_UNIT
 from ..trial import Execution
 from .base import Robot
 
@@ -48,6 +49,10 @@ class QuadratotConfig(BaseModel):
 class Quadratot(Robot):
     Config = QuadratotConfig
     provides_truth = True
+
+    @classmethod
+    def score_unit(cls, config: QuadratotConfig) -> str:
+        return SCORE_UNIT
 
     @classmethod
     def check(cls, config: QuadratotConfig, space) -> list[tuple[tuple, str]]:

@@ -29,6 +29,11 @@ class Tracker(Component, ABC):
         self.config = config
         self.space = space
 
+    @classmethod
+    def score_unit(cls, config: BaseModel) -> str | None:
+        """The unit of the scores it measures ("" if it has none); None: the robot's own."""
+        return ""
+
     def connect(self) -> None:
         """Open the camera, socket or prompt."""
 

@@ -76,6 +76,10 @@ class _Grabber(threading.Thread):
 class CameraTracker(Tracker):
     Config = CameraConfig
 
+    @classmethod
+    def score_unit(cls, config: CameraConfig) -> str:
+        return "mm per step"
+
     def connect(self) -> None:
         import cv2
 

@@ -26,6 +26,10 @@ class ManualTrackerConfig(BaseModel):
 class ManualTracker(Tracker):
     Config = ManualTrackerConfig
 
+    @classmethod
+    def score_unit(cls, config: ManualTrackerConfig) -> str:
+        return config.unit
+
     def __init__(self, config: ManualTrackerConfig, *, space, stdin: TextIO | None = None,
                  stdout: TextIO | None = None):
         super().__init__(config, space=space)

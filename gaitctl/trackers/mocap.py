@@ -155,6 +155,10 @@ class MocapTracker(Tracker):
 
     Config = MocapConfig
 
+    @classmethod
+    def score_unit(cls, config: MocapConfig) -> str:
+        return "mm"
+
     def connect(self) -> None:
         c = self.config
         self.receiver = MocapReceiver(load_token(c.token_file), c.host, c.port, c.transport).__enter__()

@@ -18,6 +18,10 @@ class SimTracker(Tracker):
     Config = SimTrackerConfig
     needs_truth = True
 
+    @classmethod
+    def score_unit(cls, config: SimTrackerConfig) -> None:
+        return None  # it reads the simulator's truth, in the simulator's unit
+
     def measure(self, execution: Execution, context: TrialContext, rng: np.random.Generator) -> Measurement:
         noise = rng.normal(0.0, self.config.noise_std) if self.config.noise_std else 0.0
         observations = {**execution.observations, "truth": execution.truth}

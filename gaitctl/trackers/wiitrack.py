@@ -157,6 +157,10 @@ class WiiTrackTracker(Tracker):
 
     Config = WiiTrackConfig
 
+    @classmethod
+    def score_unit(cls, config: WiiTrackConfig) -> str:
+        return "body lengths/min"
+
     def connect(self) -> None:
         c = self.config
         self.client = WiiTrackClient(c.host, c.port, load_token(c.token_file), c.timeout_s)

@@ -1,0 +1,158 @@
+"""What `gaitctl report` shows a reader: a table that fits 80 columns, figures that say what
+they plot, and no run folded silently into a paper's numbers."""
+
+import json
+import shutil
+import warnings
+
+import pytest
+from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
+from typer.testing import CliRunner
+
+from gaitctl.cli import app
+
+from conftest import BASIC, ROOT
+
+LONG = "a-rather-long-project-folder/experiments-on-the-bench"
+
+
+def invoke(*args):
+    return CliRunner().invoke(app, [str(a) for a in args], env={"COLUMNS": "80"})
+
+
+@pytest.fixture
+def three_runs(tmp_path, write):
+    recipe = write(BASIC + "confirm: {repeats: 3}\n")
+    runs = [tmp_path / LONG / "robot-2" / "seed-1", tmp_path / LONG / "robot-2" / "seed-2",
+            tmp_path / LONG / "robot-3" / "seed-1"]
+    for seed, run in enumerate(runs, start=1):
+        assert invoke("run", recipe, "--output", run, "--seed", seed, "-q").exit_code == 0
+    return runs
+
+
+def test_the_default_table_fits_80_columns_in_a_pipe_without_cutting_a_cell(tmp_path, three_runs):
+    result = invoke("report", tmp_path / LONG)
+    assert result.exit_code == 0, result.stderr
+    lines = result.stdout.splitlines()
+    assert all(len(line.rstrip()) <= 80 for line in lines), max(lines, key=len)
+    assert "…" not in result.stdout and "..." not in result.stdout
+    title = "".join(line.strip() for line in lines[:lines.index(next(l for l in lines if l.startswith("run ")))])
+    assert title.replace(" ", "").startswith(f"gaitctlreport:{tmp_path / LONG}".replace(" ", ""))  # named once
+    for name in ("robot-2/seed-1", "robot-2/seed-2", "robot-3/seed-1"):
+        assert any(line.startswith(name) for line in lines), name  # what tells the runs apart, whole
+    data = json.loads(invoke("report", tmp_path / LONG, "--format", "json").stdout)
+    for run in data["runs"]:  # each best parameter on a line of its own, with its unit
+        x = run["best"]["params"]["x"]
+        assert any(line.rstrip().endswith(f"x={x:.4g} mm") for line in lines), x
+        assert f"{run['confirm']['mean']:.4g} ± {run['confirm']['std']:.2g}" in result.stdout
+
+
+def test_report_out_names_figures_of_runs_that_share_a_recipe_and_leaf_folder_apart(tmp_path, three_runs):
+    result = invoke("report", tmp_path / LONG, "--out", tmp_path / "out")
+    assert result.exit_code == 0, result.stderr
+    curves = sorted(p.name for p in (tmp_path / "out").glob("*learning-curve.png"))
+    assert curves == ["basic-robot-2-seed-1-learning-curve.png", "basic-robot-2-seed-2-learning-curve.png",
+                      "basic-robot-3-seed-1-learning-curve.png"]
+
+
+def _figures(monkeypatch) -> list[Figure]:
+    saved = []
+    original = Figure.savefig
+
+    def keep(self, *args, **kwargs):
+        saved.append(self)
+        return original(self, *args, **kwargs)
+    monkeypatch.setattr(Figure, "savefig", keep)
+    return saved
+
+
+def _legend_covers_data(figure: Figure) -> list[str]:
+    """Legends drawn over a data point of any axes of the figure."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    renderer = FigureCanvasAgg(figure).get_renderer()
+    figure.draw(renderer)
+    legends = [*figure.legends, *(a.get_legend() for a in figure.axes if a.get_legend())]
+    covered = []
+    for legend in legends:
+        box = legend.get_window_extent(renderer)
+        for axes in figure.axes:
+            for line in axes.lines:
+                for x, y in axes.transData.transform(line.get_xydata()):
+                    if box.contains(x, y):
+                        covered.append(f"{axes.get_title()}: {line.get_label()}")
+    return covered
+
+
+@pytest.mark.filterwarnings("error")
+def test_learning_curve_has_units_integer_trials_the_confirmation_and_a_legend_off_the_data(
+        tmp_path, three_runs, monkeypatch):
+    figures = _figures(monkeypatch)
+    assert invoke("report", three_runs[0]).exit_code == 0
+    (figure,) = figures
+    (axes,) = figure.axes
+    assert axes.get_xlabel() == "trial" and isinstance(axes.xaxis.get_major_locator(), MaxNLocator)
+    assert all(float(t).is_integer() for t in axes.get_xticks())
+    confirm = json.loads(invoke("report", three_runs[0], "--format", "json").stdout)["runs"][0]["confirm"]
+    bars = [c for c in axes.containers if hasattr(c, "has_yerr") and c.has_yerr]
+    assert len(bars) == 1
+    (x, y), = bars[0].lines[0].get_xydata()
+    assert y == pytest.approx(confirm["mean"])
+    low, high = bars[0].lines[2][0].get_segments()[0][:, 1]
+    assert (high - low) / 2 == pytest.approx(confirm["std"])
+    assert not _legend_covers_data(figure)
+
+
+def _millirobot_runs(tmp_path, seeds):
+    for folder in ("recipes", "hardware_profiles"):
+        shutil.copytree(ROOT / folder, tmp_path / folder, symlinks=True)
+    for seed in seeds:
+        result = invoke("run", tmp_path / "recipes/millirobot/no_prior_robot1.yaml", "--seed", seed,
+                        "--output", tmp_path / f"results/millirobot/no-prior/robot1/seed-{seed}", "-q",
+                        "--set", "budget.trials=3", "--set", "confirm.repeats=2",
+                        "--set", "optimiser.noise_variance=0.05")
+        assert result.exit_code == 0, result.stderr
+
+
+@pytest.mark.filterwarnings("error")
+def test_millirobot_figures_have_no_empty_panels_warnings_or_legends_over_data(tmp_path, monkeypatch):
+    _millirobot_runs(tmp_path, seeds=(1, 2))
+    figures = _figures(monkeypatch)
+    result = invoke("report", tmp_path / "results/millirobot", "--out", tmp_path / "out")
+    assert result.exit_code == 0, result.stderr
+    curves = next(f for f in figures if any("no prior" in a.get_title() for a in f.axes))
+    assert [a.get_title() for a in curves.axes] == ["robot 1, no prior"]  # no panel for the absent type
+    assert all(a.lines for f in figures for a in f.axes if not a.images and not a.collections)
+    for figure in figures:
+        assert not _legend_covers_data(figure), [a.get_title() for a in figure.axes]
+        for axes in figure.axes:
+            assert axes.get_ylabel(), axes.get_title()
+
+
+@pytest.mark.filterwarnings("error")
+def test_quadratot_figures_have_units_and_legends_off_the_data(tmp_path, monkeypatch):
+    logs = [str(ROOT / "tests/data/quadratot_logs" / f"log_{s}_a.txt") for s in ("random", "uniform", "linear_regression")]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the import warns about the logs' own quirks
+        assert invoke("import", "quadratot", *logs, "--output", tmp_path / "real").exit_code == 0
+    figures = _figures(monkeypatch)
+    assert invoke("report", tmp_path / "real", "--out", tmp_path / "out").exit_code == 0
+    labelled = [a for f in figures for a in f.axes]
+    assert any("body lengths/min" in a.get_ylabel() for a in labelled)
+    for figure in figures:
+        assert not _legend_covers_data(figure), [a.get_title() for a in figure.axes]
+
+
+def test_a_run_outside_the_papers_set_is_listed_not_folded_into_its_numbers(tmp_path):
+    _millirobot_runs(tmp_path, seeds=(1, 9))
+    result = invoke("report", tmp_path / "results/millirobot", "--format", "json")
+    assert result.exit_code == 0, result.stderr
+    data = json.loads(result.stdout)
+    assert len(data["runs"]) == 2  # both in the run table
+    paper = data["millirobot"]
+    assert paper["p_lr"]["1"]["no prior"]["n"] == 3  # seed 1's three trials, not seed 9's too
+    (excluded,) = paper["excluded"]
+    assert excluded["run"].endswith("seed-9") and "seed" in excluded["reason"]
+    table = invoke("report", tmp_path / "results/millirobot").stdout
+    assert "not in these tables" in table and "seed-9" in table
