@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import os
+import threading
 import time
 from pathlib import Path
 
@@ -176,3 +177,13 @@ class LosesSight:
         if self.marker.exists():
             with open(self.marker, "a") as fh:
                 fh.write("parked\n")
+
+
+GATE = threading.Semaphore(0)
+
+
+def gated_bump(params):
+    """Waits for the test to let each trial through (GATE.release()), at most 60 s."""
+    if not GATE.acquire(timeout=60):
+        raise RobotFault("the test never let this trial through")
+    return bump(params)

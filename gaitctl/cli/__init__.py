@@ -37,4 +37,4 @@ def main() -> None:
     app(prog_name="gaitctl")
 
 
-from . import imports, reports, rigs, runs, sessions  # noqa: E402,F401 - they register their commands on the apps
+from . import imports, reports, rigs, runs, serve, sessions  # noqa: E402,F401 - they register their commands on the apps

@@ -28,18 +28,27 @@ def report(
     format: Annotated[Format, typer.Option("--format", "-f", help="Output format.")] = Format.table,
     out: Annotated[Optional[Path], typer.Option(help="Write tables and figures here (default: RUN_DIR/report/, "
                                                      "and report/ beside the runs for paper figures).")] = None,
+    trials: Annotated[bool, typer.Option("--trials", help="With --format csv: one row per trial of every run "
+                                                          "(parameters, score, status, durations), nothing else.")] = False,
 ) -> None:
     """Summarise runs: best parameters, confirmation, learning curves; the papers' tables and
     figures when the runs are a paper's."""
-    from ..optimisers.priors import read_run
-    from ..report import explore, extract, find_runs, millirobot, quadratot, render
+    from ..errors import InputError
+    from ..report import explore, find_runs, millirobot, quadratot, render
+    from ..report.run import load_run
 
+    if trials and format is not Format.csv:
+        raise InputError("--trials goes with --format csv")
     run_dirs = list(dict.fromkeys(d for p in paths for d in find_runs(p)))  # a run named twice is one run
-    reports = [extract(d) for d in run_dirs]
+    loaded = [load_run(d) for d in run_dirs]
+    reports = [run.summary for run in loaded]
     for r in reports:
         if r.damaged:
             typer.echo(f"warning: {r.run}: log ends in a damaged record ({r.damaged}); reported up to it", err=True)
-    runs = [read_run(d) for d in run_dirs]  # read once, for every paper and the explore plots
+    if trials:
+        sys.stdout.write(render.trials_csv(loaded))
+        return
+    runs = loaded  # read once, for the table, every paper and the explore plots
     papers = {module.__name__.rsplit(".", 1)[-1]: (module, module.extract(runs)) for module in (millirobot, quadratot)}
     papers = {name: pair for name, pair in papers.items() if pair[1] is not None}
     explored = [run for run in runs if explore.is_explore(run)]

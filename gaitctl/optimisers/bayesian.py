@@ -145,7 +145,7 @@ class BayesianOptimisation(Optimiser):
         told = len(self.history)
         if told < len(self._initial):
             return dict(self._initial[told])
-        gp = self._fitted_gp() if self.config.fit_hyperparameters else self.gp
+        gp = self.model()
         candidates = self._stage_mask() & ~self._excluded
         if not candidates.any():
             candidates = ~self._excluded
@@ -153,6 +153,10 @@ class BayesianOptimisation(Optimiser):
         score = log_expected_improvement(gp.mean, gp.variance, best, self.config.xi)
         score[~candidates] = -np.inf
         return self.space.point(int(np.argmax(score)))
+
+    def model(self) -> GridGP:
+        """The GP posterior the next ask ranks the grid with (refitted, if so configured)."""
+        return self._fitted_gp() if self.config.fit_hyperparameters else self.gp
 
     def tell(self, trial: FinishedTrial) -> None:
         is_initial = len(self.history) < len(self._initial)

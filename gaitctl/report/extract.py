@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import InputError, Problem
-from ..runlog import LOG_NAME, read_log
+from ..runlog import LOG_NAME, LogContents, read_log
 from ..runstate import RunState
 from ..trial import TrialStatus
 
@@ -68,9 +68,8 @@ def score_unit(recipe: dict[str, Any]) -> str:
     return unit("robots", recipe["robot"]) if tracker is None else tracker
 
 
-def extract(run_dir: str | Path) -> RunReport:
-    """Read RUN_DIR/log.jsonl (without locking or changing it) into a RunReport."""
-    run_dir = Path(run_dir)
+def read_state(run_dir: Path) -> tuple[LogContents, RunState]:
+    """The log of RUN_DIR read without locking or changing it (a run may be appending to it)."""
     path = run_dir / LOG_NAME
     if not path.is_file():
         raise InputError(Problem(str(run_dir), f"not a run directory (no {LOG_NAME})"))
@@ -78,7 +77,17 @@ def extract(run_dir: str | Path) -> RunReport:
     state = RunState.from_records(contents.records)
     if state.header is None:
         raise InputError(Problem(str(path), "the log has no valid header record"))
-    recipe = state.header["recipe"]
+    return contents, state
+
+
+def extract(run_dir: str | Path) -> RunReport:
+    """Read RUN_DIR/log.jsonl (without locking or changing it) into a RunReport."""
+    run_dir = Path(run_dir)
+    return summarise(run_dir, *read_state(run_dir))
+
+
+def summarise(run_dir: Path, contents: LogContents, state: RunState) -> RunReport:
+    recipe = state.recipe
     trial_index, scores, best_so_far = [], [], []
     for record in state.completed:
         trial_index.append(record["trial"])
@@ -92,7 +101,7 @@ def extract(run_dir: str | Path) -> RunReport:
         name=recipe["name"],
         optimiser=recipe["optimiser"]["kind"],
         robot=recipe["robot"]["kind"],
-        status=state.last_end["status"] if state.last_end else "unfinished",
+        status=_status(contents.records, state),
         budget=recipe["budget"]["trials"],
         trials=len(state.final),
         completed=len(state.completed),
@@ -107,3 +116,13 @@ def extract(run_dir: str | Path) -> RunReport:
         best_so_far=best_so_far,
         damaged=contents.problem,
     )
+
+
+def _status(records: list[dict[str, Any]], state: RunState) -> str:
+    """The last end record's status, or "unfinished" when the latest segment (the header or
+    a resume) has none yet: running now, or killed."""
+    last_start = next((r["seq"] for r in reversed(records)
+                       if r["type"] == "header" or (r["type"] == "event" and r["event"] == "resume")), -1)
+    if state.last_end is None or state.last_end["seq"] < last_start:
+        return "unfinished"
+    return state.last_end["status"]

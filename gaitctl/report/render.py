@@ -74,6 +74,28 @@ def csv_text(reports: list[RunReport]) -> str:
     return out.getvalue()
 
 
+def trials_csv(runs) -> str:
+    """Every trial of every run (gaitctl.load_run's runs): run, trial, one column per
+    parameter (the union over the runs, in first-seen order), then score, status and timing."""
+    from .run import TRIAL_COLUMNS
+
+    names = list(dict.fromkeys(n for run in runs for n in run.recipe["space"]["dimensions"]))
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n")
+    writer.writerow(["run", *TRIAL_COLUMNS[:1], *names, *TRIAL_COLUMNS[1:]])
+    for run in runs:
+        for row in run.trial_rows():
+            writer.writerow([str(run.path), *(_cell(row.get(c)) for c in (*TRIAL_COLUMNS[:1], *names, *TRIAL_COLUMNS[1:]))])
+    return out.getvalue()
+
+
+def _cell(value) -> str:
+    """A CSV cell: structured parameters (lists, mappings) as JSON, None as empty."""
+    if value is None:
+        return ""
+    return json.dumps(value) if isinstance(value, (list, dict)) else str(value)
+
+
 def json_text(reports: list[RunReport]) -> str:
     return json.dumps({"runs": [r.as_json() for r in reports]}, indent=2) + "\n"
 

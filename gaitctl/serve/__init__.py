@@ -1,0 +1,1 @@
+"""`gaitctl serve`: a read-only local web page that watches the runs below a folder."""

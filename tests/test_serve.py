@@ -1,0 +1,169 @@
+"""gaitctl serve end to end in headless chromium (Debian's, driven by Playwright), and its
+access rules: loopback by default, a token anywhere else, GET only, nothing written."""
+
+import json
+import os
+import threading
+import urllib.error
+import urllib.request
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from gaitctl.cli import app
+from gaitctl.recipe import load_recipe
+from gaitctl.runner import run
+from gaitctl.serve.server import LiveView
+
+import helpers
+from conftest import BASIC
+
+CHROMIUM = Path("/usr/bin/chromium")
+ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+        "--disable-component-update", "--disable-sync", "--no-first-run"]
+BAYESIAN = BASIC.replace("x: {low: 0, high: 1, unit: mm}", "x: {low: 0, high: 1, step: 0.05, unit: mm}").replace(
+    "optimiser: {kind: random}", "optimiser: {kind: bayesian, noise_variance: 0.001, signal_variance: 0.5}") \
+    + "confirm: {repeats: 3}\n"
+LIVE = BASIC.replace("helpers:bump", "helpers:gated_bump").replace("trials: 12", "trials: 8")
+
+
+@pytest.fixture
+def served(tmp_path):
+    servers = []
+
+    def start(root, **options):
+        server = LiveView(root, port=0, **options)
+        threading.Thread(target=server.serve_forever, daemon=True).start()
+        servers.append(server)
+        return server
+    yield start
+    for server in servers:
+        server.shutdown()
+        server.server_close()
+
+
+def _snapshot(folder: Path) -> dict[str, tuple[int, int]]:
+    return {str(p): (p.stat().st_size, p.stat().st_mtime_ns) for p in folder.rglob("*") if p.is_file()}
+
+
+def test_the_page_shows_every_run_and_a_trial_appended_meanwhile_within_5_s(tmp_path, write, served):
+    if not CHROMIUM.exists():
+        if os.environ.get("GAITCTL_REQUIRE_HIL"):  # CI installs it: there the test must run
+            pytest.fail("/usr/bin/chromium is missing (apt-get install chromium)")
+        pytest.skip("needs Debian's chromium (apt-get install chromium)")
+    from playwright.sync_api import sync_playwright
+
+    from gaitctl.session import summary
+
+    results = tmp_path / "results"
+    bo_dir = results / "bench" / "bayesian" / "seed-4"
+    finished = run(load_recipe(write(BAYESIAN, "bo.yaml")), bo_dir)
+    summary.write(results / "sessions" / "2026-12-14" / "bench-overnight", {
+        "name": "bench-overnight", "rig": "hardware_profiles/bench.yaml", "started": "2026-12-14T22:00:00",
+        "ended": "2026-12-14T22:41:07", "window": "22:00-06:00", "exit_code": 0},
+        [{"job": "bo.yaml (seed 4)", "outcome": "completed", "reason": finished.reason, "trials": 12, "budget": 12,
+          "best": finished.best, "run_dir": str(bo_dir)}])
+    live_dir = results / "bench" / "random" / "seed-4"
+    live = threading.Thread(target=run, args=(load_recipe(write(LIVE, "live.yaml")), live_dir), daemon=True)
+    live.start()
+    for _ in range(3):
+        helpers.GATE.release()
+    server = served(results)
+    shots = Path(os.environ.get("GAITCTL_SCREENSHOTS", tmp_path))
+    errors = []
+    try:
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=str(CHROMIUM), args=ARGS)
+            page = browser.new_page(viewport={"width": 1280, "height": 900})
+            page.set_default_timeout(120_000)  # loading plotly on a loaded machine; the live update keeps 5 s
+            page.on("pageerror", lambda e: errors.append(str(e)))
+            page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+            page.goto(server.url)
+            page.wait_for_selector("#runs tbody tr >> nth=1")
+            rows = page.inner_text("#runs tbody")
+            assert "bayesian/seed-4" in rows and "random/seed-4" in rows and "completed" in rows
+            assert "bench-overnight" in page.inner_text("#sessions")
+            page.wait_for_selector("#runs tbody tr:has-text('running') >> text=3/8")
+            page.screenshot(path=str(shots / "serve_overview.png"), full_page=True)
+
+            page.click("#runs tbody tr:has-text('random/seed-4')")
+            page.wait_for_selector('#run-facts[data-trials="3"]')
+            assert page.evaluate("document.getElementById('curve').data[0].x.length") == 3
+            helpers.GATE.release()  # the run appends trial 3 now; the page must show it
+            page.wait_for_selector('#run-facts[data-trials="4"]', timeout=5000)
+            page.wait_for_function("document.getElementById('curve').data[0].x.length === 4", timeout=5000)
+            assert page.locator("#trials tbody tr").count() == 4
+            assert page.evaluate("document.getElementById('parallel').data[0].dimensions.length") == 3  # x, y, score
+
+            page.goto(server.url + "#run=" + "bench/bayesian/seed-4")
+            page.wait_for_selector('#run-facts[data-trials="12"]')
+            page.wait_for_function("(document.getElementById('posterior').data || []).length === 8", timeout=60000)
+            axes = page.evaluate("document.getElementById('slices').data.map(t => t.xaxis)")
+            assert axes == ["x", "x2"]
+            page.wait_for_timeout(300)  # let plotly finish its transitions before the picture
+            page.screenshot(path=str(shots / "serve_run.png"), full_page=True)
+            browser.close()
+    finally:
+        for _ in range(8):
+            helpers.GATE.release()
+        live.join(timeout=60)
+    assert not errors, "\n".join(errors)
+
+
+def _get(url: str, **headers) -> tuple[int, bytes]:
+    request = urllib.request.Request(url, headers=headers)
+    try:
+        with urllib.request.urlopen(request, timeout=30) as answer:
+            return answer.status, answer.read()
+    except urllib.error.HTTPError as error:
+        return error.code, error.read()
+
+
+def test_the_api_is_read_only_and_never_writes(tmp_path, basic_recipe, served):
+    run(load_recipe(basic_recipe), tmp_path / "r" / "a")
+    before = _snapshot(tmp_path / "r")
+    server = served(tmp_path / "r")
+    status, body = _get(server.url + "api/runs")
+    (summary,) = json.loads(body)["runs"]
+    assert status == 200 and summary["id"] == "a" and summary["trials"] == 12 and summary["status"] == "completed"
+    status, body = _get(server.url + "api/run?id=a")
+    detail = json.loads(body)
+    assert len(detail["trials_table"]) == 12 and detail["curve"]["best_so_far"][-1] == summary["best"]["score"]
+    assert _get(server.url + "api/run?id=a&version=" + detail["version"])[1] == \
+        json.dumps({"unchanged": True, "version": detail["version"]}).encode()
+    assert _get(server.url + "api/run?id=../../etc")[0] == 404
+    assert _get(server.url + "static/../../runner.py")[0] == 404
+    request = urllib.request.Request(server.url + "api/runs", data=b"{}", method="POST")
+    with pytest.raises(urllib.error.HTTPError) as refused:
+        urllib.request.urlopen(request, timeout=30)
+    assert refused.value.code == 405
+    assert _snapshot(tmp_path / "r") == before
+
+
+def test_a_log_being_appended_is_read_up_to_its_last_whole_record(tmp_path, basic_recipe, served):
+    run(load_recipe(basic_recipe), tmp_path / "r" / "a")
+    with open(tmp_path / "r" / "a" / "log.jsonl", "ab") as fh:
+        fh.write(b'{"seq":40,"t":1.0,"type":"tri')  # a record half written
+    server = served(tmp_path / "r")
+    (summary,) = json.loads(_get(server.url + "api/runs")[1])["runs"]
+    assert summary["trials"] == 12 and summary["damaged"]
+
+
+def test_beyond_loopback_a_token_from_an_owner_only_file_is_required(tmp_path, basic_recipe, served):
+    run(load_recipe(basic_recipe), tmp_path / "r" / "a")
+    with pytest.raises(Exception, match="--token-file"):
+        LiveView(tmp_path / "r", host="0.0.0.0", port=0)
+    secret = "s3cret-token-of-enough-length"
+    server = served(tmp_path / "r", token=secret)
+    assert _get(server.url + "api/runs")[0] == 401
+    assert _get(server.url + "api/runs?token=wrong-token-wrong-token")[0] == 401
+    assert _get(server.url + "api/runs?token=" + secret)[0] == 200
+    assert _get(server.url + "api/runs", Authorization=f"Bearer {secret}")[0] == 200
+    token_file = tmp_path / "token"
+    token_file.write_text(secret)
+    token_file.chmod(0o644)
+    result = CliRunner().invoke(app, ["serve", str(tmp_path / "r"), "--host", "0.0.0.0", "--token-file", str(token_file)])
+    assert result.exit_code == 2 and "readable only by its owner" in result.stderr
+    result = CliRunner().invoke(app, ["serve", str(tmp_path / "r"), "--host", "0.0.0.0"])
+    assert result.exit_code == 2 and "--token-file" in result.stderr
