@@ -90,28 +90,43 @@ class OptimiserContract:
         return cls(cls.Config.model_validate(self.options), space=space, seed=seed)
 
     def supported_spaces(self) -> dict[str, ParameterSpace]:
+        """The contract spaces the optimiser's `check` accepts: it is tested on those only, so
+        `check` must refuse what `ask` cannot serve (the base class refuses structured spaces
+        unless `handles_structured` is set)."""
         cls = registry.resolve("optimisers", self.kind)
         config = cls.Config.model_validate(self.options)
         spaces = {name: s for name, s in contract_spaces().items() if not cls.check(config, s)}
         if not spaces:
-            raise AssertionError(f"{self.kind} supports none of the contract spaces")
+            raise AssertionError(f"{self.kind}: its check() refuses every contract space "
+                                 f"({', '.join(contract_spaces())}); it must accept at least one")
         return spaces
+
+    def drive(self, name: str, space: ParameterSpace, seed: int) -> list[tuple[dict[str, Any], float]]:
+        try:
+            return drive(self.make(space, seed=seed), bump(space), self.trials, seed=seed)
+        except Exception as exc:
+            if space.is_vector:
+                raise
+            raise AssertionError(
+                f"{self.kind} failed on the {name!r} space, which has structured dimensions ({exc}); its check() "
+                "accepted that space, so either make ask() build structured values (and set handles_structured) "
+                "or let check() start from super().check(config, space), which refuses such spaces") from exc
 
     def test_stays_inside_space_and_constraints(self) -> None:
         for name, space in self.supported_spaces().items():
-            for params, _ in drive(self.make(space), bump(space), self.trials, seed=7):
+            for params, _ in self.drive(name, space, seed=7):
                 problem = space.violation(params)
                 assert problem is None, f"{self.kind} on {name}: {problem}"
 
     def test_same_seed_gives_same_sequence(self) -> None:
         for name, space in self.supported_spaces().items():
-            first = drive(self.make(space, seed=3), bump(space), self.trials, seed=3)
-            second = drive(self.make(space, seed=3), bump(space), self.trials, seed=3)
+            first = self.drive(name, space, seed=3)
+            second = self.drive(name, space, seed=3)
             assert [p for p, _ in first] == [p for p, _ in second], f"{self.kind} on {name} is not deterministic"
 
     def test_replayed_history_gives_same_next_ask(self) -> None:
         for name, space in self.supported_spaces().items():
-            history = drive(self.make(space, seed=5), bump(space), self.trials, seed=5)
+            history = self.drive(name, space, seed=5)
             for cut in sorted({0, 1, 4, len(history) // 2, len(history) - 1}):
                 rebuilt = self.make(space, seed=5)
                 for index, (params, score) in enumerate(history[:cut]):
@@ -124,7 +139,7 @@ class OptimiserContract:
             objective = bump(space)
             rng = np.random.default_rng(99)
             baseline = float(np.median([objective(blind_guess(space, rng)) for _ in range(500)]))
-            best = max(score for _, score in drive(self.make(space, seed=11), objective, self.trials, seed=11))
+            best = max(score for _, score in self.drive(name, space, seed=11))
             assert best > baseline, f"{self.kind} on {name}: best {best:.3f} <= a blind guess's median {baseline:.3f}"
 
 

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from pydantic import BaseModel
@@ -43,6 +43,19 @@ class Optimiser(Component, ABC):
     Subclasses set `Config` to a pydantic model of their recipe options and may override
     `stop_reason` for a strategy-specific stopping rule.
     """
+
+    #: set by optimisers that build structured values (weight matrices, genomes) themselves
+    handles_structured: ClassVar[bool] = False
+
+    @classmethod
+    def check(cls, config: BaseModel, space: ParameterSpace) -> list[tuple[tuple, str]]:
+        """Problems with this configuration on `space`. The default refuses spaces with
+        structured dimensions unless `handles_structured` is set, so an optimiser that
+        proposes numbers and choices only gets a recipe error, not a failure in `ask`.
+        Overrides should start from `super().check(config, space)`."""
+        if not space.is_vector and not cls.handles_structured:
+            return [((), "proposes numbers and choices only; this space has structured dimensions")]
+        return []
 
     def __init__(self, config: BaseModel | None = None, *, space: ParameterSpace, seed: int = 0):
         self.space = space

@@ -52,6 +52,7 @@ def _seeded(*key: int) -> Iterator[None]:
 
 
 class HyperNEAT(Optimiser):
+    handles_structured = True
     Config = HyperNEATConfig
 
     @classmethod
