@@ -38,7 +38,7 @@ def test_each_dimension_is_swept_around_the_centre_with_repeats(tmp_path, write)
     data = json.loads(invoke("report", tmp_path / "sweep", "--format", "json").stdout)
     dims = data["explore"][0]["dimensions"]
     assert set(dims) == {"x", "y"} and all(p["n"] >= 3 for points in dims.values() for p in points)
-    assert (tmp_path / "sweep" / "report" / "ex-explore.png").exists()
+    assert (tmp_path / "sweep" / "report" / "ex-sweep-explore.png").exists()  # recipe name + run folder
 
 
 def test_around_the_best_of_a_run_and_only_some_dimensions(tmp_path, write):
