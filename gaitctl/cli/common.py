@@ -73,8 +73,8 @@ def run_experiment(experiment, run_dir: Path, *, resume: bool, force: bool, quie
     result = run(experiment, run_dir, resume=resume, force=force, observer=observer, rig_wait=rig_wait,
                  operator=operator_for_terminal())
     said = getattr(observer, "ended", False)  # the observer showed the end line
-    if result.status == "paused":
-        typer.echo(("" if said else f"paused: {result.reason}\n") + f"resume with: gaitctl resume {run_dir}", err=True)
+    if result.status == "paused":  # on stderr too, with why: cron mails what needs a person
+        typer.echo(f"paused: {result.reason}\nresume with: gaitctl resume {run_dir}", err=True)
     elif not quiet:
         typer.echo(("" if said else f"{result.status}: {result.reason}\n") + f"report with: gaitctl report {run_dir}")
     raise typer.Exit(result.exit_code)
