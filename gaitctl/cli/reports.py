@@ -24,22 +24,31 @@ class Format(str, Enum):
 @app.command()
 @errors_to_exit_codes
 def report(
-    paths: Annotated[list[Path], typer.Argument(help="Run directories, or folders holding run directories.")],
+    paths: Annotated[list[Path], typer.Argument(metavar="PATH", help="Run directories, or folders holding run directories.")],
     format: Annotated[Format, typer.Option("--format", "-f", help="Output format.")] = Format.table,
     out: Annotated[Optional[Path], typer.Option(help="Write tables and figures here (default: RUN_DIR/report/, "
                                                      "and report/ beside the runs for paper figures).")] = None,
+    trials: Annotated[bool, typer.Option("--trials", help="With --format csv: one row per trial of every run "
+                                                          "(parameters, score, status, durations), nothing else.")] = False,
 ) -> None:
     """Summarise runs: best parameters, confirmation, learning curves; the papers' tables and
     figures when the runs are a paper's."""
-    from ..optimisers.priors import read_run
-    from ..report import biped, explore, extract, find_runs, millirobot, quadratot, render, soft_arm
+    from ..errors import InputError
+    from ..report import biped, explore, find_runs, millirobot, quadratot, render, soft_arm
+    from ..report.run import load_run
 
-    run_dirs = [d for p in paths for d in find_runs(p)]
-    reports = [extract(d) for d in run_dirs]
+    if trials and format is not Format.csv:
+        raise InputError("--trials goes with --format csv")
+    run_dirs = list(dict.fromkeys(d for p in paths for d in find_runs(p)))  # a run named twice is one run
+    loaded = [load_run(d) for d in run_dirs]
+    reports = [run.summary for run in loaded]
     for r in reports:
         if r.damaged:
             typer.echo(f"warning: {r.run}: {r.damaged}", err=True)
-    runs = [read_run(d) for d in run_dirs]  # read once, for every paper and the explore plots
+    if trials:
+        sys.stdout.write(render.trials_csv(loaded))
+        return
+    runs = loaded  # read once, for the table, every paper and the explore plots
     papers = {module.__name__.rsplit(".", 1)[-1]: (module, module.extract(runs))
               for module in (millirobot, quadratot, biped, soft_arm)}
     papers = {name: pair for name, pair in papers.items() if pair[1] is not None}
@@ -55,7 +64,7 @@ def report(
         from rich.console import Console
         from rich.markdown import Markdown
         console = Console()
-        console.print(render.rich_table(reports))
+        console.print(render.rich_table(reports, console.width))
         for module, paper in papers.values():
             console.print(Markdown(module.markdown(paper)))
     else:
@@ -63,10 +72,12 @@ def report(
         if format is Format.md:
             for module, paper in papers.values():
                 sys.stdout.write("\n" + module.markdown(paper))
-    figures = [render.learning_curve(r, (out or d / "report") / f"{r.name}-{d.name}-learning-curve.png")
+    stems = render.figure_stems([r.name for r in reports], [r.run for r in reports])
+    figures = [render.learning_curve(r, (out or d / "report") / f"{stems[r.run]}-learning-curve.png")
                for r, d in zip(reports, run_dirs)]
-    figures += [explore.figure(run, (out or Path(run.path) / "report") / f"{run.recipe['name']}-explore.png")
-                for run in explored]
+    figures += [explore.figure(run, (out or Path(run.path) / "report") / f"{stems[run.path]}-explore.png",
+                               render.score_label(report.score_unit, "score (mean ± std)"))
+                for run, report in zip(runs, reports) if explore.is_explore(run)]
     if out is not None:
         for suffix, make in texts.items():
             (out / f"report.{suffix}").write_text(make(reports))

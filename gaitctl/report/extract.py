@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import InputError, Problem
-from ..runlog import LOG_NAME, read_log
+from ..runlog import LOG_NAME, LogContents, read_log
 from ..runstate import RunState
 from ..trial import TrialStatus
 
@@ -27,6 +27,7 @@ class RunReport:
     best: dict[str, Any] | None
     confirm: dict[str, Any] | None
     units: dict[str, str]
+    score_unit: str = ""
     trial_index: list[int] = field(default_factory=list)
     scores: list[float] = field(default_factory=list)
     best_so_far: list[float] = field(default_factory=list)
@@ -50,9 +51,25 @@ def find_runs(path: str | Path) -> list[Path]:
     return found
 
 
-def extract(run_dir: str | Path) -> RunReport:
-    """Read RUN_DIR/log.jsonl (without locking or changing it) into a RunReport."""
-    run_dir = Path(run_dir)
+def score_unit(recipe: dict[str, Any]) -> str:
+    """The unit of a run's scores: its tracker's, or for a tracker that reads a simulator's
+    truth, its robot's; "" when neither says (or a plugin named in the log is gone)."""
+    from .. import registry
+
+    def unit(group: str, section: dict[str, Any]) -> str | None:
+        options = {k: v for k, v in section.items() if k != "kind"}
+        try:
+            cls = registry.resolve(group, section["kind"])
+            return cls.score_unit(cls.Config.model_validate(options))
+        except (LookupError, ValueError):
+            return ""
+
+    tracker = unit("trackers", recipe.get("tracker") or {"kind": "sim"})
+    return unit("robots", recipe["robot"]) if tracker is None else tracker
+
+
+def read_state(run_dir: Path) -> tuple[LogContents, RunState]:
+    """The log of RUN_DIR read without locking or changing it (a run may be appending to it)."""
     path = run_dir / LOG_NAME
     if not path.is_file():
         raise InputError(Problem(str(run_dir), f"not a run directory (no {LOG_NAME})"))
@@ -60,7 +77,17 @@ def extract(run_dir: str | Path) -> RunReport:
     state = RunState.from_records(contents.records)
     if state.header is None:
         raise InputError(Problem(str(path), "the log has no valid header record"))
-    recipe = state.header["recipe"]
+    return contents, state
+
+
+def extract(run_dir: str | Path) -> RunReport:
+    """Read RUN_DIR/log.jsonl (without locking or changing it) into a RunReport."""
+    run_dir = Path(run_dir)
+    return summarise(run_dir, *read_state(run_dir))
+
+
+def summarise(run_dir: Path, contents: LogContents, state: RunState) -> RunReport:
+    recipe = state.recipe
     trial_index, scores, best_so_far = [], [], []
     for record in state.completed:
         trial_index.append(record["trial"])
@@ -74,7 +101,7 @@ def extract(run_dir: str | Path) -> RunReport:
         name=recipe["name"],
         optimiser=recipe["optimiser"]["kind"],
         robot=recipe["robot"]["kind"],
-        status=state.last_end["status"] if state.last_end else "unfinished",
+        status=_status(contents.records, state),
         budget=recipe["budget"]["trials"],
         trials=len(state.final),
         completed=len(state.completed),
@@ -83,6 +110,7 @@ def extract(run_dir: str | Path) -> RunReport:
         best={"trial": best["trial"], "params": best["params"], "score": best["score"]} if best else None,
         confirm={k: confirm[k] for k in ("mean", "std", "n", "source_trial")} if confirm else None,
         units={name: dim.get("unit", "") for name, dim in recipe["space"]["dimensions"].items()},
+        score_unit=score_unit(recipe),
         trial_index=trial_index,
         scores=scores,
         best_so_far=best_so_far,
@@ -98,3 +126,13 @@ def _damage_note(damage, run_dir: Path) -> str | None:  # noqa: ANN001 - a runlo
         return f"log.jsonl {damage}; reported up to it (resuming cuts the torn record off)"
     return (f"log.jsonl {damage}; only the records before it are reported "
             f"(`gaitctl repair {run_dir}` keeps the valid records after it)")
+
+
+def _status(records: list[dict[str, Any]], state: RunState) -> str:
+    """The last end record's status, or "unfinished" when the latest segment (the header or
+    a resume) has none yet: running now, or killed."""
+    last_start = next((r["seq"] for r in reversed(records)
+                       if r["type"] == "header" or (r["type"] == "event" and r["event"] == "resume")), -1)
+    if state.last_end is None or state.last_end["seq"] < last_start:
+        return "unfinished"
+    return state.last_end["status"]

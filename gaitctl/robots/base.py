@@ -62,6 +62,11 @@ class Robot(Component, ABC):
         whose state persists between trials (an online walker) restores it from the last
         trial's observations, so the run continues as if it had never stopped."""
 
+    @classmethod
+    def score_unit(cls, config: BaseModel) -> str:
+        """The unit of the truth a simulator fills in (a report's score axis); "" if none."""
+        return ""
+
     def connect(self) -> None:
         """Open links and bring the robot to its starting pose."""
 
