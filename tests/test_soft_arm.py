@@ -12,7 +12,7 @@ from sklearn.neural_network import MLPRegressor
 
 from gaitctl.errors import RobotLost
 from gaitctl.soft_arm import arm, calibrate, cpg, forward_model, pso, tasks
-from gaitctl.trackers.mocap import MocapTracker, send_sample
+from gaitctl.trackers.mocap import MocapSender, MocapTracker
 from gaitctl.trial import Execution, TrialContext
 
 ARM = arm.Arm()
@@ -160,12 +160,13 @@ def _free_port():
 def _stream(port, stop, silent_distal_after=None):
     """Both tips at 200 Hz, moving linearly in time: x = 10 t, y = -5 t (distal twice that)."""
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sender = MocapSender("mocap-token-0123456789abcdef")
     start = time.time()
     while not stop.is_set():
         now = time.time()
-        send_sample(sock, ("127.0.0.1", port), "mocap-token-0123456789abcdef", "proximal", [10 * now, -5 * now, 0], now)
+        sender.send(sock, ("127.0.0.1", port), "proximal", [10 * now, -5 * now, 0], now)
         if silent_distal_after is None or now - start < silent_distal_after:
-            send_sample(sock, ("127.0.0.1", port), "mocap-token-0123456789abcdef", "distal", [20 * now, -10 * now, 0], now)
+            sender.send(sock, ("127.0.0.1", port), "distal", [20 * now, -10 * now, 0], now)
         stop.wait(0.005)
     sock.close()
 
