@@ -77,8 +77,7 @@ def run_experiment(experiment, run_dir: Path, *, resume: bool, force: bool, quie
                  operator=operator_for_terminal())
     said = getattr(observer, "ended", False)  # the observer showed the end line
     if result.status in RESUMABLE:  # said even with --quiet, on stderr: the run is not finished
-        typer.echo(f"{result.status}: {result.reason}
-resume with: gaitctl resume {run_dir}", err=True)
+        typer.echo(f"{result.status}: {result.reason}\nresume with: gaitctl resume {run_dir}", err=True)
     elif not quiet:
         typer.echo(("" if said else f"{result.status}: {result.reason}\n") + f"report with: gaitctl report {run_dir}")
     raise typer.Exit(result.exit_code)
