@@ -151,7 +151,7 @@ def test_the_incumbent_is_the_best_posterior_mean_not_the_luckiest_measurement()
                                    space=s, seed=0)
         for t in trials:
             opt.tell(t)
-        models[incumbent] = opt.model.posterior(np.random.default_rng(0)).best
+        models[incumbent] = opt.fitted.posterior(np.random.default_rng(0)).best
     at_best = np.mean([t.score for t in trials if t.params["x"] == 0.5])
     assert models["posterior_mean"] < lucky - 0.05  # the luckiest reading is not believed
     assert abs(models["posterior_mean"] - at_best) < 0.1  # but the repeats around it are

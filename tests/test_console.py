@@ -30,7 +30,10 @@ def test_help_shows_flags_as_flags():
 
 
 def test_shell_completion_installs_and_completes(tmp_path):
-    installed = gaitctl("--install-completion", "bash", env={"HOME": str(tmp_path)})
+    # from a bash prompt, as a user types it: typer finds the shell among the parent processes
+    installed = subprocess.run(["bash", "-c", f"{sys.executable} -m gaitctl --install-completion"],
+                               capture_output=True, text=True, timeout=120,
+                               env={**os.environ, "PYTHONPATH": str(ROOT), "HOME": str(tmp_path)})
     assert installed.returncode == 0, installed.stderr
     assert "_GAITCTL_COMPLETE" in (tmp_path / ".bash_completions" / "gaitctl.sh").read_text()
     assert "gaitctl.sh" in (tmp_path / ".bashrc").read_text()

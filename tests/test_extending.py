@@ -66,7 +66,8 @@ def _contract(monkeypatch, cls):
 
 def test_a_simple_plugin_is_tested_on_the_spaces_it_can_serve(monkeypatch):
     contract = _contract(monkeypatch, Simple)
-    assert set(contract.supported_spaces()) == set(contract_spaces()) - {"controller"}
+    structured = {name for name, space in contract_spaces().items() if not space.is_vector}
+    assert structured and set(contract.supported_spaces()) == set(contract_spaces()) - structured
     for name in dir(contract):
         if name.startswith("test_"):
             getattr(contract, name)()

@@ -23,7 +23,7 @@ CHROMIUM = Path("/usr/bin/chromium")
 ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
         "--disable-component-update", "--disable-sync", "--no-first-run"]
 BAYESIAN = BASIC.replace("x: {low: 0, high: 1, unit: mm}", "x: {low: 0, high: 1, step: 0.05, unit: mm}").replace(
-    "optimiser: {kind: random}", "optimiser: {kind: bayesian, noise_variance: 0.001, signal_variance: 0.5}") \
+    "optimiser: {kind: random}", "optimiser: {kind: bayesian, mode: paper, noise_variance: 0.001, signal_variance: 0.5}") \
     + "confirm: {repeats: 3}\n"
 LIVE = BASIC.replace("helpers:bump", "helpers:gated_bump").replace("trials: 12", "trials: 8")
 

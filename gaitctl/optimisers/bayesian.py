@@ -152,9 +152,9 @@ class BayesianOptimisation(Optimiser):
         if c.mode == "fitted":
             prior = (transferred_prior([_run_path(r) for r in c.prior_mean.from_runs], space)
                      if isinstance(c.prior_mean, FromRuns) else None)
-            self.model = FittedModel(space, c, seed, self._initial, prior)
+            self.fitted = FittedModel(space, c, seed, self._initial, prior)
             return
-        self.model = None
+        self.fitted = None
         levels = space.levels()
         if isinstance(c.length_scales, dict):
             scales = [c.length_scales[n] for n in space.names]
@@ -177,8 +177,8 @@ class BayesianOptimisation(Optimiser):
         return grid_gp(self.space, [scales[n] for n in self.space.names], signal, noise, self.prior.at_grid)
 
     def describe(self) -> dict[str, Any]:
-        if self.model is not None:
-            return self.model.describe()
+        if self.fitted is not None:
+            return self.fitted.describe()
         prior = {"sources": self.prior.sources} if isinstance(self.prior, TransferredPrior) else float(self.config.prior_mean)
         return {"hyperparameters": {
             "length_scales": self.length_scales, "signal_variance": self.signal_variance,
@@ -187,8 +187,8 @@ class BayesianOptimisation(Optimiser):
 
     # -- ask / tell ------------------------------------------------------------------------
     def ask(self, rng: np.random.Generator) -> dict[str, Any]:
-        if self.model is not None:
-            return self.model.ask(rng)
+        if self.fitted is not None:
+            return self.fitted.ask(rng)
         told = len(self.history)
         if told < len(self._initial):
             return dict(self._initial[told])
@@ -202,14 +202,15 @@ class BayesianOptimisation(Optimiser):
         return self.space.point(int(np.argmax(score)))
 
     def model(self) -> GridGP:
-        """The GP posterior the next ask ranks the grid with (refitted, if so configured)."""
+        """The GP posterior the next ask ranks the grid with in mode: paper (refitted, if so
+        configured); the fitted mode's is `fitted.posterior`."""
         return self._fitted_gp() if self.config.fit_hyperparameters else self.gp
 
     def tell(self, trial: FinishedTrial) -> None:
         is_initial = len(self.history) < len(self._initial)
         super().tell(trial)
-        if self.model is not None:
-            self.model.tell(trial)
+        if self.fitted is not None:
+            self.fitted.tell(trial)
             return
         row = self.space.row(trial.params)  # None for an off-grid point such as a hand-tuned 11 Hz
         if trial.status is TrialStatus.COMPLETED:

@@ -38,6 +38,8 @@ class PosteriorCache:
         for record in finals[told:]:
             optimiser.tell(finished_trial(record, run.path))
         self._built[key] = (recipe_hash, space, optimiser, len(finals))
+        if optimiser.fitted is not None:
+            return _fitted_slices(optimiser.fitted, run.best["params"])
         return _slices(space, optimiser.model(), run.best["params"])
 
 
@@ -68,3 +70,22 @@ def _slices(space, gp, best: dict[str, Any]) -> dict[str, Any]:
         out[name] = {"x": points[others, j][order].tolist(), "mean": gp.mean[others][order].tolist(),
                      "std": std[others][order].tolist()}
     return {"dimensions": out, "through": dict(zip(space.names, through.tolist()))}
+
+
+def _fitted_slices(fitted, best: dict[str, Any], points: int = 60) -> dict[str, Any] | None:
+    """The same for the fitted mode: its GP, fitted as the next ask fits it, along each numeric
+    dimension through the best point (its grid values, or `points` steps of a continuous one)."""
+    from ..optimisers.bayesian_fitted import MIN_POINTS
+
+    if len(fitted._y) < MIN_POINTS:
+        return None
+    posterior = fitted.posterior(np.random.default_rng(0))
+    out = {}
+    for n in fitted.encoding.numeric:
+        xs = n.values if n.values is not None else np.linspace(n.low, n.high, points)
+        params = [{**best, n.name: float(x)} for x in xs]
+        mean, variance = posterior.mean_and_variance(np.array([fitted.encoding.encode(p) for p in params]))
+        if fitted.prior is not None:
+            mean = mean + np.array([fitted._prior_of(p) for p in params])
+        out[n.name] = {"x": np.asarray(xs, dtype=float).tolist(), "mean": mean.tolist(), "std": np.sqrt(variance).tolist()}
+    return {"dimensions": out, "through": {k: v for k, v in best.items()}}
