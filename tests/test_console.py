@@ -38,7 +38,7 @@ def test_shell_completion_installs_and_completes(tmp_path):
     assert "_GAITCTL_COMPLETE" in (tmp_path / ".bash_completions" / "gaitctl.sh").read_text()
     assert "gaitctl.sh" in (tmp_path / ".bashrc").read_text()
     completed = gaitctl(env={"_GAITCTL_COMPLETE": "complete_bash", "COMP_WORDS": "gaitctl re", "COMP_CWORD": "1"})
-    assert set(completed.stdout.split()) == {"report", "resume"}
+    assert set(completed.stdout.split()) == {"repair", "report", "resume"}
 
 
 def test_one_end_line_per_run(tmp_path, basic_recipe):
