@@ -28,7 +28,7 @@ from .recipe import _UNHASHED, Experiment
 from .rig import Rig
 from .riglock import rig_lock
 from .runlog import LOG_NAME, RunLog, read_intact, read_log, store_artifact
-from .runstate import Pending, RunState, finished_trial
+from .runstate import Pending, RunState, finished_trial, is_complete
 from .signals import SignalGuard
 from .trial import Measurement, TrialContext, TrialStatus
 
@@ -107,13 +107,13 @@ def run_prerequisites(experiment: Experiment, observer: Callable[[], RunObserver
     results = []
     for run_dir, recipe in experiment.prerequisites():
         state = RunState.from_records(read_log(Path(run_dir) / LOG_NAME).records)
-        if state.last_end is not None and state.last_end["status"] == "completed":
+        needed = load_recipe(recipe)
+        if is_complete(state, needed):
             continue
         if recipe in seen:
             raise InputError(f"{recipe}: recipes that produce each other's runs form a cycle")
         if announce:
             announce(f"{run_dir} is needed first; producing it: gaitctl run {recipe} --output {run_dir} --resume")
-        needed = load_recipe(recipe)
         results += run_prerequisites(needed, observer, announce=announce, rig_wait=rig_wait, seen=seen | {recipe})
         result = run(needed, Path(run_dir), resume=True, observer=observer(), rig_wait=rig_wait)
         if result.status != "completed":
@@ -125,11 +125,11 @@ def run_prerequisites(experiment: Experiment, observer: Callable[[], RunObserver
 def _run(experiment: Experiment, run_dir: Path, *, resume: bool, force: bool, observer: RunObserver | None,
          deadline: float | None, operator: Operator) -> RunResult:
     before = RunState.from_records(read_intact(run_dir).records)  # read-only: nothing written yet
+    if is_complete(before, experiment):  # run again, or resumed: nothing to do, and it is said
+        return RunResult(run_dir, "completed", "the run was already complete", EXIT_OK, before.best)
     if before.header is not None and not resume:
         raise RunStateError(f"{run_dir} already holds a run; continue it with --resume, "
                             "or choose another directory with --output")
-    if resume and _complete(before, experiment):
-        return RunResult(run_dir, "completed", "the run was already complete", EXIT_OK, before.best)
     optimiser = experiment.build("optimiser", space=experiment.space, seed=experiment.recipe.seed)
     described = _plain({"kind": experiment.optimiser.kind, **optimiser.describe()})  # as the log will hold it
     observer = observer or RunObserver()
@@ -146,7 +146,7 @@ def _run(experiment: Experiment, run_dir: Path, *, resume: bool, force: bool, ob
                 raise RunStateError(f"{run_dir} already holds a run; continue it with --resume, "
                                     "or choose another directory with --output")
             _report_recovery(log, observer)
-            if _complete(state, experiment):  # finished by another process since the check above
+            if is_complete(state, experiment):  # finished by another process since the check above
                 return RunResult(run_dir, "completed", "the run was already complete", EXIT_OK, state.best)
             forced = _check_unchanged(experiment, described, state, log.run_dir, force)
             log.append("event", event="resume")  # first: the resumed segment's clock starts here
@@ -163,11 +163,6 @@ def _report_recovery(log: RunLog, observer: RunObserver) -> None:
         log.append("event", event="recovered", **log.recovered)
         observer.warn(f"recovered {log.run_dir}/{LOG_NAME}: its last record was {log.recovered['reason']}; "
                       f"{log.recovered['bytes']} bytes were cut off into {log.recovered['quarantine']}")
-
-
-def _complete(state: RunState, experiment: Experiment) -> bool:
-    return (state.last_end is not None and state.last_end["status"] == "completed"
-            and state.recipe_hash == experiment.hash())
 
 
 def _hashed(recipe: dict[str, Any]) -> dict[str, Any]:

@@ -4,10 +4,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from .runlog import load_artifact
 from .trial import FinishedTrial, Measurement, TrialStatus
+
+if TYPE_CHECKING:
+    from .recipe import Experiment
 
 OFF_CLOCK_EVENTS = ("recovered", "repaired", "damaged")  # written between segments, or for records lost
 
@@ -139,3 +142,11 @@ def finished_trial(record: dict[str, Any], run_dir: Path, learnt: dict[str, Any]
     arrays = {a["name"]: load_artifact(run_dir, a) for a in (learnt or {}).get("artifacts", [])}
     return FinishedTrial(record["trial"], record["params"], TrialStatus(record["status"]),
                          record.get("score"), repeats, record.get("reason", ""), arrays)
+
+
+def is_complete(state: RunState, experiment: Experiment) -> bool:
+    """The one answer to "is this run done?" (runner, needed runs, session plans): it ended
+    completed under the recipe it would be run with now. A run completed under another recipe
+    is not complete for this one: resuming it is refused unless forced."""
+    return (state.header is not None and state.last_end is not None and state.last_end["status"] == "completed"
+            and state.recipe_hash == experiment.hash())

@@ -71,12 +71,16 @@ def test_seed_override_and_default_output(tmp_path, monkeypatch, basic_recipe):
     assert header["seed"] == 77
 
 
-def test_run_twice_needs_resume(tmp_path, basic_recipe):
+def test_a_complete_run_run_again_says_so_and_an_unfinished_one_needs_resume(tmp_path, basic_recipe):
     invoke("run", basic_recipe, "--output", tmp_path / "run", "-q")
-    again = invoke("run", basic_recipe, "--output", tmp_path / "run")
-    assert again.exit_code == 2 and "--resume" in again.stderr
+    again = invoke("run", basic_recipe, "--output", tmp_path / "run")  # the Quick start, twice
+    assert again.exit_code == 0 and "already complete" in again.output
+    log = tmp_path / "run" / "log.jsonl"
+    log.write_bytes(b"".join(log.read_bytes().splitlines(keepends=True)[:-1]))  # killed before its end record
+    unfinished = invoke("run", basic_recipe, "--output", tmp_path / "run")
+    assert unfinished.exit_code == 2 and "--resume" in unfinished.stderr
     resumed = invoke("run", basic_recipe, "--output", tmp_path / "run", "--resume")
-    assert resumed.exit_code == 0 and "already complete" in resumed.output
+    assert resumed.exit_code == 0 and "completed" in resumed.output
 
 
 def test_resume_of_an_empty_directory_says_how_to_start(tmp_path):

@@ -86,11 +86,17 @@ def test_a_complete_run_is_left_alone_on_resume(tmp_path, basic_recipe):
     assert (tmp_path / "run" / LOG_NAME).read_bytes() == before
 
 
-def test_starting_over_an_existing_run_is_refused(tmp_path, basic_recipe):
+def test_starting_over_an_unfinished_run_is_refused_and_a_complete_one_is_said_to_be_complete(tmp_path, write,
+                                                                                              basic_recipe):
     experiment = load_recipe(basic_recipe)
     run(experiment, tmp_path / "run")
-    with pytest.raises(RunStateError, match="already holds a run"):
-        run(experiment, tmp_path / "run")
+    log = (tmp_path / "run" / LOG_NAME).read_bytes()
+    again = run(experiment, tmp_path / "run")  # the same command twice: nothing to do, and it says so
+    assert again.status == "completed" and again.reason == "the run was already complete" and again.exit_code == 0
+    assert (tmp_path / "run" / LOG_NAME).read_bytes() == log
+    bigger = load_recipe(write(BASIC.replace("trials: 12", "trials: 15"), "bigger.yaml"))
+    with pytest.raises(RunStateError, match="already holds a run"):  # not complete under this recipe
+        run(bigger, tmp_path / "run")
 
 
 def test_changed_recipe_is_refused_unless_forced(tmp_path, write, basic_recipe):
@@ -254,3 +260,17 @@ def test_safe_state_on_normal_end_and_on_an_unexpected_error(tmp_path, write, mo
     failed = [r for r in records(tmp_path / "crash", "trial") if r["status"] == "failed"]
     assert failed[0]["cause"] == "error" and "simulator blew up" in failed[0]["reason"]
     assert records(tmp_path / "crash")[-1]["status"] == "failed"
+
+
+def test_one_answer_to_is_this_run_complete_for_runner_needed_runs_and_sessions(tmp_path, write, basic_recipe):
+    from gaitctl.runstate import is_complete
+    from gaitctl.session.plan import Job
+
+    experiment = load_recipe(basic_recipe)
+    run(experiment, tmp_path / "run")
+    state = RunState.from_records(read_log(tmp_path / "run" / LOG_NAME).records)
+    bigger = load_recipe(write(BASIC.replace("trials: 12", "trials: 15"), "bigger.yaml"))
+    assert is_complete(state, experiment) and not is_complete(state, bigger)
+    job = lambda e: Job(0, "r.yaml", 4, None, tmp_path / "run", e)  # noqa: E731
+    assert job(experiment).status() == "complete"
+    assert job(bigger).status() == "unfinished"  # a changed recipe is not done: its resume is refused, not skipped

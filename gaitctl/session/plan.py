@@ -8,7 +8,7 @@ from pathlib import Path
 
 from ..recipe import Experiment, load_recipe, run_dir_for
 from ..runlog import LOG_NAME, read_log
-from ..runstate import RunState
+from ..runstate import RunState, is_complete
 from .model import Session, Window
 
 
@@ -28,7 +28,7 @@ class Job:
         state = self.state()
         if state.header is None:
             return "new"
-        if state.last_end is not None and state.last_end["status"] == "completed":
+        if is_complete(state, self.experiment):
             return "complete"
         return "unfinished"
 
