@@ -107,7 +107,8 @@ def run_prerequisites(experiment: Experiment, observer: Callable[[], RunObserver
     results = []
     for run_dir, recipe in experiment.prerequisites():
         state = RunState.from_records(read_log(Path(run_dir) / LOG_NAME).records)
-        needed = load_recipe(recipe)
+        # a needed run may have been produced with its own seed (`--seed 2 --output .../seed-2`)
+        needed = load_recipe(recipe, {"seed": state.header["seed"]}) if state.header else load_recipe(recipe)
         if is_complete(state, needed):
             continue
         if recipe in seen:

@@ -31,7 +31,8 @@ def test_help_shows_flags_as_flags():
 
 def test_shell_completion_installs_and_completes(tmp_path):
     # from a bash prompt, as a user types it: typer finds the shell among the parent processes
-    installed = subprocess.run(["bash", "-c", f"{sys.executable} -m gaitctl --install-completion"],
+    # (`; exit $?` keeps bash from replacing itself with the command)
+    installed = subprocess.run(["bash", "-c", f"{sys.executable} -m gaitctl --install-completion; exit $?"],
                                capture_output=True, text=True, timeout=120,
                                env={**os.environ, "PYTHONPATH": str(ROOT), "HOME": str(tmp_path)})
     assert installed.returncode == 0, installed.stderr
