@@ -20,7 +20,7 @@ from typing import Any, Callable, ContextManager
 import numpy as np
 
 from . import provenance
-from .errors import (EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK, Aborted, GaitctlError, InputError,
+from .errors import (EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK, EXIT_TERMINATED, Aborted, GaitctlError, InputError,
                      InterventionRequired, OptimiserError, RobotFault, RobotLost, RunStateError)
 from .operator import Operator
 from .optimisers.base import Optimiser, ask_rng
@@ -117,6 +117,8 @@ def run_prerequisites(experiment: Experiment, observer: Callable[[], RunObserver
             announce(f"{run_dir} is needed first; producing it: gaitctl run {recipe} --output {run_dir} --resume")
         results += run_prerequisites(needed, observer, announce=announce, rig_wait=rig_wait, seen=seen | {recipe})
         result = run(needed, Path(run_dir), resume=True, observer=observer(), rig_wait=rig_wait)
+        if result.exit_code in (EXIT_INTERRUPTED, EXIT_TERMINATED):  # the signal ends what needed it too
+            raise Aborted("SIGINT" if result.exit_code == EXIT_INTERRUPTED else "SIGTERM", result.exit_code)
         if result.status != "completed":
             raise GaitctlError(f"{run_dir} ended {result.status} ({result.reason}); it is needed by {experiment.source}")
         results.append(result)

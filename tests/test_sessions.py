@@ -1,6 +1,7 @@
 import datetime as dt
 import json
 import os
+import signal
 import subprocess
 import sys
 import textwrap
@@ -12,6 +13,7 @@ from typer.testing import CliRunner
 
 from gaitctl.cli import app
 from gaitctl.runlog import LOG_NAME, read_log
+from gaitctl.session.cron import installed
 from gaitctl.session.execute import run_session
 from gaitctl.session.model import Window, load_session
 from gaitctl.session.plan import window_bounds
@@ -272,3 +274,86 @@ def test_every_shipped_session_validates(monkeypatch):
     for path in sorted((ROOT / "sessions").glob("*.yaml")):
         session = load_session(path)
         assert session.experiments, path
+
+
+def _lock_is_free(profile_path):
+    """Whether another process could take the rig now (flock conflicts across open files)."""
+    import fcntl
+
+    from gaitctl.profiles import load_profile
+    from gaitctl.riglock import lock_path
+
+    path = lock_path(load_profile(profile_path))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "a+") as fh:
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            return False
+        fcntl.flock(fh, fcntl.LOCK_UN)
+        return True
+
+
+@pytest.mark.parametrize("signum, code, ending", [(signal.SIGTERM, 143, "terminated"), (signal.SIGINT, 130, "interrupted")])
+def test_a_session_waits_for_its_window_without_the_rig_and_a_signal_still_writes_the_summary(workdir, signum, code, ending):
+    (workdir / "a.yaml").write_text(recipe_text("a", trials=2))
+    path = session_file(workdir, "night", ["{recipe: a.yaml}"], extra="window: {start: '22:00', stop: '23:00'}\n")
+    seen = []
+
+    def wait(seconds):  # the signal lands while the session waits, as from cron's kill or an operator
+        seen.append((seconds, _lock_is_free(workdir / "rigs" / "bench-a.yaml")))
+        os.kill(os.getpid(), signum)
+
+    result = run_session(load_session(path), quiet=True, now=lambda: dt.datetime(2026, 12, 13, 1, 0), sleep=wait)
+    assert seen == [(21 * 3600.0, True)], "the session must wait for its window without holding the rig"
+    assert result.exit_code == code and not Path("runs/a").exists()
+    summary = json.loads((result.folder / "summary.json").read_text())
+    assert summary["exit_code"] == code and summary["needs_attention"] is True
+    assert [(r["outcome"], r["reason"]) for r in summary["runs"]] == [("not started", f"the session was {ending}")]
+    assert "waiting until 2026-12-13 22:00" in (result.folder / "session.log").read_text()
+
+
+def test_a_night_the_rig_was_busy_is_summarised_and_listed(workdir, monkeypatch):
+    import fcntl
+
+    from gaitctl.profiles import load_profile
+    from gaitctl.riglock import lock_path
+
+    monkeypatch.setenv("GAITCTL_CRONTAB", str(workdir / "crontab"))
+    (workdir / "a.yaml").write_text(recipe_text("a", trials=2))
+    path = session_file(workdir, "night", ["{recipe: a.yaml}"])
+    runner = CliRunner()
+    assert runner.invoke(app, ["session", "install", str(path), "--cron", "0 22 * * *"]).exit_code == 0
+    lock = lock_path(load_profile(workdir / "rigs" / "bench-a.yaml"))
+    lock.parent.mkdir(parents=True, exist_ok=True)
+    with open(lock, "a+") as other_user:  # another process's hold on the rig
+        fcntl.flock(other_user, fcntl.LOCK_EX)
+        busy = runner.invoke(app, ["session", "run", str(path), "-q"])
+    assert busy.exit_code == 75 and "is in use by" in busy.stderr
+    summary = json.loads(next(Path("summaries").glob("*/night/summary.json")).read_text())
+    assert summary["exit_code"] == 75 and summary["needs_attention"] is True
+    assert summary["runs"][0]["outcome"] == "not started" and "the rig was busy" in summary["runs"][0]["reason"]
+    assert "last: rig busy (" in runner.invoke(app, ["session", "list"]).stdout
+    assert not Path("runs/a").exists()
+
+
+def test_install_replaces_the_session_of_that_name_from_anywhere_and_escapes_percent(workdir, monkeypatch):
+    monkeypatch.setenv("GAITCTL_CRONTAB", str(workdir / "crontab"))
+    (workdir / "a.yaml").write_text(recipe_text("a", trials=2))
+    path = workdir / "night.yaml"  # paths in it are absolute, so it can be installed from anywhere
+    path.write_text(f"name: night\nrig: {workdir}/rigs/bench-a.yaml\nresults: summaries\n"
+                    f"queue:\n  - {{recipe: {workdir}/a.yaml}}\n")
+    runner = CliRunner()
+    assert runner.invoke(app, ["session", "install", str(path), "--cron", "0 22 * * *"]).exit_code == 0
+    elsewhere = workdir / "lab 100%"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)  # installed again from another folder, so its results go elsewhere
+    shown = runner.invoke(app, ["session", "install", str(path), "--cron", "0 23 * * *", "--print"])
+    assert shown.exit_code == 0 and "lab 100\\%" in shown.stdout
+    assert runner.invoke(app, ["session", "install", str(path), "--cron", "0 23 * * *"]).exit_code == 0
+    text = (workdir / "crontab").read_text()
+    assert text.count("gaitctl-session:night ") == 1 and text.startswith("0 23 * * * ")
+    assert "lab 100\\%" in text and "100%" not in text.replace("100\\%", "")  # cron reads a bare % as a newline
+    assert [e.name for e in installed()] == ["night"]
+    run_session(load_session(path), quiet=True)
+    assert "last: ok" in runner.invoke(app, ["session", "list"]).stdout  # its summaries found under the % folder

@@ -15,7 +15,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..errors import GaitctlError, InputError
+from ..errors import EXIT_BUSY, EXIT_INTERRUPTED, EXIT_TERMINATED, GaitctlError, InputError
 from .model import Session
 
 _TAG = "gaitctl-session:"
@@ -46,27 +46,41 @@ def command(session: Session) -> str:
 
 
 def entry(session: Session, schedule: str) -> str:
-    _check_schedule(schedule)
-    return f"{schedule} {command(session)} # {_comment(session)}"
+    """The line `install` would write (python-crontab escapes the `%` cron reads as a newline)."""
+    from crontab import CronTab
+
+    return str(_add(CronTab(tab=""), session, schedule))
 
 
 def install(session: Session, schedule: str) -> str:
-    _check_schedule(schedule)
+    """Install the session, replacing any entry of the same name (whatever its results folder
+    or the directory it was installed from)."""
     tab = _tab()
-    tab.remove_all(comment=_comment(session))
-    job = tab.new(command=command(session), comment=_comment(session))
-    job.setall(schedule)
+    for job in _named(tab, session.spec.name):
+        tab.remove(job)
+    job = _add(tab, session, schedule)
     tab.write()
     return str(job)
 
 
 def uninstall(name: str) -> int:
     tab = _tab()
-    found = [job for job in tab if job.comment.startswith(f"{_TAG}{name} ")]
+    found = _named(tab, name)
     for job in found:
         tab.remove(job)
     tab.write()
     return len(found)
+
+
+def _add(tab, session: Session, schedule: str):  # noqa: ANN001, ANN202 - python-crontab's types
+    _check_schedule(schedule)
+    job = tab.new(command=command(session), comment=_comment(session))
+    job.setall(schedule)
+    return job
+
+
+def _named(tab, name: str) -> list:  # noqa: ANN001 - python-crontab's CronTab
+    return [job for job in tab if job.comment.startswith(f"{_TAG}{name} ")]
 
 
 @dataclass(frozen=True)
@@ -86,22 +100,28 @@ def installed(now: dt.datetime | None = None) -> list[Installed]:
         if not job.comment.startswith(_TAG):
             continue
         name, _, results = job.comment[len(_TAG):].partition(" results=")
+        results = results.replace("\\%", "%")
         schedule = str(job.slices)
         out.append(Installed(name, schedule, croniter(schedule, now).get_next(dt.datetime), _last_outcome(name, results)))
     return out
 
 
+_ENDINGS = {EXIT_BUSY: "rig busy", EXIT_INTERRUPTED: "interrupted", EXIT_TERMINATED: "terminated"}
+
+
 def _last_outcome(name: str, results: str) -> str:
-    summaries = sorted(Path(results).glob(f"*/{name}/summary.json"))
+    summaries = sorted(Path(results).glob(f"*/{name}/summary.json"), key=lambda p: p.stat().st_mtime)
     if not summaries:
         return "never run"
     data = json.loads(summaries[-1].read_text())
-    verdict = "needs attention" if data["needs_attention"] else "ok"
+    verdict = _ENDINGS.get(data["exit_code"], "needs attention" if data["needs_attention"] else "ok")
     return f"{verdict} ({data['ended']}, exit {data['exit_code']})"
 
 
 def _comment(session: Session) -> str:
-    return f"{_TAG}{session.spec.name} results={(Path.cwd() / session.spec.results).resolve()}"
+    # cron reads the whole line, comment included, and sends what follows a bare % to stdin
+    results = str((Path.cwd() / session.spec.results).resolve()).replace("%", "\\%")
+    return f"{_TAG}{session.spec.name} results={results}"
 
 
 def _check_schedule(schedule: str) -> None:

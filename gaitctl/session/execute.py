@@ -1,4 +1,4 @@
-"""Running a session: hold the rig, wait for the window, run the queue, write the summary."""
+"""Running a session: wait for the window, hold the rig, run the queue, write the summary."""
 
 from __future__ import annotations
 
@@ -9,10 +9,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, TextIO
 
-from ..errors import EXIT_FAILURE, EXIT_OK, BusyError, GaitctlError
+from ..errors import EXIT_BUSY, EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK, Aborted, BusyError, GaitctlError
 from ..progress import PlainObserver
 from ..riglock import rig_lock
 from ..runner import RunResult, run, run_prerequisites
+from ..signals import SignalGuard
 from . import summary
 from .model import Session
 from .plan import Job, jobs, window_bounds
@@ -44,10 +45,13 @@ class SessionResult:
 
 def run_session(session: Session, *, quiet: bool = False, now: Callable[[], dt.datetime] = dt.datetime.now,
                 sleep: Callable[[float], None] = time.sleep) -> SessionResult:
+    """Wait for the window without the rig, then hold the rig for the whole queue. Whatever ends
+    the night (the queue, the window, a busy rig, Ctrl-C or SIGTERM) the summary is written."""
     spec = session.spec
     started = now()
     folder = Path(spec.results) / started.date().isoformat() / spec.name
     folder.mkdir(parents=True, exist_ok=True)
+    busy: BusyError | None = None
     with open(folder / "session.log", "a") as log_file:
         out = _Tee(log_file, None if quiet else sys.stdout)
 
@@ -55,47 +59,84 @@ def run_session(session: Session, *, quiet: bool = False, now: Callable[[], dt.d
             out.write(f"{now():%Y-%m-%d %H:%M:%S} {line}\n")
             out.flush()
 
-        with rig_lock(spec.rig, wait=spec.rig_wait or 0.0, holder=f"session {spec.name}"):
-            say(f"session {spec.name} holds rig {spec.rig}")
-            opening, closing = window_bounds(spec.window, now())
-            if opening is not None:
-                say(f"waiting until {opening:%Y-%m-%d %H:%M} for the window to open")
-                sleep(max(0.0, (opening - now()).total_seconds()))
-            # counted from now on this process's clock, whatever clock `now` reads
-            deadline = time.time() + (closing - now()).total_seconds() if closing else None
-            outcomes, code = _run_queue(session, out, say, deadline)
+        waiting = False
+
+        def stop_waiting() -> None:
+            if waiting:  # nothing is in progress, so the first Ctrl-C ends the wait
+                raise Aborted("SIGINT", EXIT_INTERRUPTED)
+
+        try:
+            with SignalGuard(stop_waiting) as guard:
+                opening, closing = window_bounds(spec.window, now())
+                if opening is not None:
+                    # the rig stays free for others until the window opens
+                    say(f"waiting until {opening:%Y-%m-%d %H:%M} for the window to open")
+                    waiting = True
+                    sleep(max(0.0, (opening - now()).total_seconds()))
+                    waiting = False
+                with rig_lock(spec.rig, wait=spec.rig_wait or 0.0, holder=f"session {spec.name}"):
+                    say(f"session {spec.name} holds rig {spec.rig}")
+                    # counted from now on this process's clock, whatever clock `now` reads
+                    deadline = time.time() + (closing - now()).total_seconds() if closing else None
+                    outcomes, code = _run_queue(session, out, say, deadline, guard)
+        except Aborted as exc:
+            say(f"the session was {_ending(exc)} before its queue started")
+            outcomes, code = _not_started(session, f"the session was {_ending(exc)}"), exc.exit_code
+        except BusyError as exc:
+            say(str(exc))
+            busy, outcomes, code = exc, _not_started(session, f"the rig was busy: {exc}"), EXIT_BUSY
         record = {"name": spec.name, "rig": spec.rig, "session_file": session.source, "started": started.isoformat(timespec="seconds"),
                   "ended": now().isoformat(timespec="seconds"), "window": _window_text(spec.window),
                   "exit_code": code}
+        attention = summary.needs_attention(outcomes, code)
         summary.write(folder, record, outcomes)
-        say(f"summary in {folder}; " + ("needs attention" if summary.needs_attention(outcomes) else "nothing needs attention"))
+        say(f"summary in {folder}; " + ("needs attention" if attention else "nothing needs attention"))
+    if busy is not None:
+        raise busy  # exit 75 with the holder's name, after the summary says the night was lost
     return SessionResult(folder, outcomes, code)
 
 
-def _run_queue(session: Session, out: _Tee, say: Callable[[str], None], deadline: float | None):
+def _ending(exc: Aborted) -> str:
+    return "interrupted" if exc.exit_code == EXIT_INTERRUPTED else "terminated"
+
+
+def _not_started(session: Session, reason: str) -> list[dict[str, Any]]:
+    return [_outcome(job, "complete", "already complete") if job.status() == "complete"
+            else _outcome(job, "not started", reason) for job in jobs(session)]
+
+
+def _run_queue(session: Session, out: _Tee, say: Callable[[str], None], deadline: float | None,
+               guard: SignalGuard):
     outcomes: list[dict[str, Any]] = []
     stop_reason, code = None, EXIT_OK
     queue = jobs(session)
-    for number, job in enumerate(queue, start=1):
-        status = job.status()
-        if status == "complete":
-            outcomes.append(_outcome(job, "complete", "already complete"))
-            continue
-        if stop_reason is None and deadline is not None and time.time() >= deadline:
-            stop_reason = "the time window had closed"
-        if stop_reason:
-            outcomes.append(_outcome(job, "not started", stop_reason))
-            continue
-        say(f"run {number}/{len(queue)}: {job.label()} -> {job.run_dir} ({'resuming' if status == 'unfinished' else 'new'})")
-        outcome = _attempts(session, job, out, say, deadline)
-        outcomes.append(outcome)
-        if outcome["outcome"] in _SIGNAL_ENDINGS:
-            stop_reason, code = f"the session was {outcome['outcome']}", outcome["exit_code"]
-        elif outcome["outcome"] == "stopped":
-            stop_reason = "the time window closed"
-        elif outcome["outcome"] == "failed" and session.spec.failure.on_failure == "stop":
-            stop_reason = "an earlier run failed and the failure policy is stop"
-    if code == EXIT_OK and summary.needs_attention(outcomes):
+    try:
+        for number, job in enumerate(queue, start=1):
+            status = job.status()
+            if status == "complete":
+                outcomes.append(_outcome(job, "complete", "already complete"))
+                continue
+            if stop_reason is None and guard.stop_requested:  # Ctrl-C between two runs
+                stop_reason, code = "the session was interrupted", EXIT_INTERRUPTED
+            if stop_reason is None and deadline is not None and time.time() >= deadline:
+                stop_reason = "the time window had closed"
+            if stop_reason:
+                outcomes.append(_outcome(job, "not started", stop_reason))
+                continue
+            say(f"run {number}/{len(queue)}: {job.label()} -> {job.run_dir} ({'resuming' if status == 'unfinished' else 'new'})")
+            outcome = _attempts(session, job, out, say, deadline)
+            outcomes.append(outcome)
+            if outcome["outcome"] in _SIGNAL_ENDINGS:
+                stop_reason, code = f"the session was {outcome['outcome']}", outcome["exit_code"]
+            elif outcome["outcome"] == "stopped":
+                stop_reason = "the time window closed"
+            elif outcome["outcome"] == "failed" and session.spec.failure.on_failure == "stop":
+                stop_reason = "an earlier run failed and the failure policy is stop"
+    except Aborted as exc:  # a signal between two runs: what has not run is left for the next night
+        stop_reason, code = f"the session was {_ending(exc)}", exc.exit_code
+        done = {o["run_dir"] for o in outcomes}
+        outcomes += [_outcome(job, "not started", stop_reason) for job in queue if str(job.run_dir) not in done]
+    if code == EXIT_OK and summary.needs_attention(outcomes, code):
         code = EXIT_FAILURE
     return outcomes, code
 
@@ -108,6 +149,8 @@ def _attempts(session: Session, job: Job, out: _Tee, say: Callable[[str], None],
             result = run(job.experiment, job.run_dir, resume=True, observer=PlainObserver(out), deadline=deadline,
                          holder=f"session {session.spec.name}")
             return _outcome(job, result.status, result.reason, result, errors)
+        except Aborted:
+            raise  # the session is ending: no retry
         except BusyError as exc:
             errors.append(str(exc))
             break  # another process has the run: retrying now would not help

@@ -8,18 +8,20 @@ import json
 from pathlib import Path
 from typing import Any
 
+from ..errors import EXIT_OK
 from ..report import extract, render
 
 ATTENTION = ("failed", "paused")
 
 
-def needs_attention(outcomes: list[dict[str, Any]]) -> bool:
-    return any(o["outcome"] in ATTENTION for o in outcomes)
+def needs_attention(outcomes: list[dict[str, Any]], exit_code: int = EXIT_OK) -> bool:
+    """A run failed or paused, or the night itself ended early: the rig was busy or a signal ended it."""
+    return exit_code != EXIT_OK or any(o["outcome"] in ATTENTION for o in outcomes)
 
 
 def write(folder: Path, session: dict[str, Any], outcomes: list[dict[str, Any]]) -> list[Path]:
     folder.mkdir(parents=True, exist_ok=True)
-    data = {**session, "needs_attention": needs_attention(outcomes), "runs": outcomes}
+    data = {**session, "needs_attention": needs_attention(outcomes, session["exit_code"]), "runs": outcomes}
     paths = [folder / "summary.json", folder / "summary.md", folder / "report.html"]
     paths[0].write_text(json.dumps(data, indent=2) + "\n")
     paths[1].write_text(_markdown(data))
