@@ -121,6 +121,8 @@ class ServoLimits(_Strict):
     stall_units: int = Field(60, gt=0, description="health check: a servo still this far from its goal after a "
                                                    "run is stuck or overloaded, and the operator looks")
     settle_s: float = Field(0.5, ge=0, description="how long servos may take to reach the rest pose after a run")
+    read_hz: float = Field(50.0, ge=0, description="present positions read during a run (one servo a read, in "
+                                                   "turn), only in the slack between control ticks; 0: none")
 
 
 class ServoProfile(SerialRig):

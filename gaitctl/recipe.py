@@ -23,13 +23,14 @@ from . import registry
 from .errors import InputError, Problem
 from .feasibility import room_problem
 from .profiles import load_profile
+from .rawdata import RawCapture
 from .space import ConstraintError, ParameterSpace, SpaceSpec
 from .validation import Checks, non_finite_problems, validation_problems
 from .yamlsource import Document, load_yaml
 
 _OUTPUT_FIELDS = {"name", "seed", "date", "time"}
 _DURATION = re.compile(r"^\s*(?:(\d+(?:\.\d+)?)h)?\s*(?:(\d+(?:\.\d+)?)m)?\s*(?:(\d+(?:\.\d+)?)s)?\s*$")
-_UNHASHED = ("output", "description")
+_UNHASHED = ("output", "description", "raw")
 _PARTS = ("robot", "tracker", "optimiser")
 _AGGREGATE = {"mean": statistics.fmean, "median": statistics.median, "min": min, "max": max}
 
@@ -95,6 +96,7 @@ class Recipe(_Section):
     budget: Budget
     measure: Measure = Measure()
     confirm: Confirm = Confirm()
+    raw: RawCapture = RawCapture()
     output: str = Field("results/{name}/seed-{seed}", description="run directory; fields {name} {seed} {date} {time}")
 
     @field_validator("output")
@@ -140,7 +142,7 @@ class Experiment:
         return data
 
     def hash(self) -> str:
-        """Identity of what the run measures; output path and description do not count, the
+        """Identity of what the run measures; output path, description and raw capture do not count, the
         components' identities (such as a function robot's target source) do."""
         data = {k: v for k, v in self.resolved().items() if k not in _UNHASHED}
         identity = {name: getattr(self, name).cls.identity(getattr(self, name).config) for name in _PARTS}

@@ -42,7 +42,8 @@ class Rig:
         execution = self.robot.execute(params, robot_rng)
         measured = self.tracker.measure(execution, context, tracker_rng)
         seconds = time.perf_counter() - start
-        return Measurement(measured.score, measured.observations, measured.artifacts, seconds), execution.events
+        raw = {**execution.raw, **measured.raw}
+        return Measurement(measured.score, measured.observations, measured.artifacts, seconds, raw), execution.events
 
     def _shut_down(self, pending: BaseException | None) -> None:
         # Every step runs even when an earlier one raises, as Bluesky stops every device.

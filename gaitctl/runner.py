@@ -27,6 +27,7 @@ from .optimisers.base import Optimiser, ask_rng
 from .recipe import _UNHASHED, Experiment
 from .rig import Rig
 from .riglock import rig_lock
+from .rawdata import store_raw
 from .runlog import LOG_NAME, RunLog, read_intact, read_log, store_artifact
 from .runstate import Pending, RunState, finished_trial, is_complete
 from .signals import SignalGuard
@@ -416,9 +417,14 @@ class _Session:
         raise InterventionRequired(f"{lost}; reposition the robot, then resume the run")
 
     def _repeats(self, measurements: list[Measurement]) -> list[dict[str, Any]]:
-        return [{"score": float(m.score), "observations": _plain(m.observations), "seconds": round(m.seconds, 6),
-                 "artifacts": [store_artifact(self.log.run_dir, name, array) for name, array in m.artifacts.items()]}
-                for m in measurements]
+        repeats = []
+        for m in measurements:
+            raw = store_raw(self.log.run_dir, m.raw, self.recipe.raw)
+            repeats.append({"score": float(m.score), "observations": _plain(m.observations),
+                            "seconds": round(m.seconds, 6),
+                            "artifacts": [store_artifact(self.log.run_dir, n, a) for n, a in m.artifacts.items()],
+                            **({"raw": raw} if raw else {})})
+        return repeats
 
     def _confirm(self, rig: Rig) -> None:
         best = self.state.best

@@ -23,28 +23,47 @@ class TrialStatus(str, enum.Enum):
 
 
 @dataclass(frozen=True)
+class Series:
+    """A raw recording kept for re-analysis: one row per sample, `columns` naming each column
+    with its unit (time first, in seconds from the start of the repeat)."""
+
+    columns: tuple[str, ...]
+    values: np.ndarray
+
+    def __post_init__(self) -> None:
+        if np.ndim(self.values) != 2 or np.shape(self.values)[1] != len(self.columns):
+            raise ValueError(f"a series with columns {self.columns} needs rows of {len(self.columns)} values, "
+                             f"but got shape {np.shape(self.values)}")
+
+
+@dataclass(frozen=True)
 class Execution:
     """What a robot reports after executing one parameter set once.
 
     `truth` is a simulator's noise-free score (None on real hardware); `events` are things
     that happened during the execution, such as {"event": "reset", "reason": "halted"};
-    `artifacts` are recordings (time series) kept next to the log and referenced by checksum.
+    `artifacts` are recordings (time series) kept next to the log and referenced by checksum,
+    which the optimiser is told; `raw` is what the rig commanded and sensed (`gaitctl.rawdata`),
+    kept for re-analysis only.
     """
 
     truth: float | None = None
     observations: dict[str, Any] = field(default_factory=dict)
     artifacts: dict[str, np.ndarray] = field(default_factory=dict)
     events: list[dict[str, Any]] = field(default_factory=list)
+    raw: dict[str, Series] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
 class Measurement:
-    """One repeat of one trial, as measured by the tracker."""
+    """One repeat of one trial, as measured by the tracker (its `raw`: the tracker's samples;
+    the rig adds the robot's)."""
 
     score: float
     observations: dict[str, Any] = field(default_factory=dict)
     artifacts: dict[str, np.ndarray] = field(default_factory=dict)
     seconds: float = 0.0
+    raw: dict[str, Series] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)

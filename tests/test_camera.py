@@ -32,6 +32,9 @@ def test_the_camera_measures_the_stride_the_simulator_walked(tmp_path, params):
     measurement = tracker.measure(execution, context, np.random.default_rng(0))
     assert measurement.score == pytest.approx(execution.truth, abs=0.0027)  # one pixel over ten steps
     assert measurement.observations["frames_tracked"] == len(track)
+    centroids = measurement.raw["camera_centroid"].values  # every tracked frame, time first
+    assert len(centroids) == len(track) and centroids[0, 0] == 0.0
+    assert (centroids[-1, 1] - centroids[0, 1]) * 27.0 / 1000 == pytest.approx(track[-1] - track[0], abs=0.03)
 
 
 def test_a_missing_video_and_an_empty_one_are_faults(tmp_path):

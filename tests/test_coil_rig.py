@@ -24,6 +24,7 @@ from gaitctl.millirobot import waveform
 from gaitctl.profiles import CoilProfile, load_profile
 from gaitctl.recipe import load_recipe
 from gaitctl.robots.millirobot import Millirobot, MillirobotConfig
+from gaitctl.rawdata import load_raw
 from gaitctl.runlog import LOG_NAME, read_log
 from gaitctl.runner import run
 from gaitctl.trackers.camera import render_video
@@ -277,6 +278,11 @@ def test_a_full_run_on_the_rig(board, tmp_path, write):
         assert trial["score"] == pytest.approx(0.8, abs=0.05)  # the camera's stride
         assert observed["samples"] == pytest.approx(4 * 1200 / trial["params"]["f"], abs=2)
         assert observed["current_limited"] is False
+        raw = load_raw(tmp_path / "run", trial["repeats"][0])  # what the host commanded, the firmware reported
+        assert len(raw["coil_duty"].values) == pytest.approx(observed["samples"], abs=2)
+        beats = raw["coil_heartbeats"].values
+        assert np.all(np.diff(beats[:, 1]) >= 0) and beats[-1, 1] == observed["samples"]
+        assert np.abs(beats[:, 3:9]).max() <= 6.0 / 12.0 + 1 / 127  # within the firmware's current limit
     assert board.values_at(time.monotonic()) == [0] * 6
 
 

@@ -12,6 +12,7 @@ from gaitctl.hardware.ax12_emulator import CW_LIMIT, AX12Emulator
 from gaitctl.hardware.dynamixel import DynamixelBus
 from gaitctl.profiles import ServoProfile, load_profile
 from gaitctl.recipe import load_recipe
+from gaitctl.rawdata import load_raw
 from gaitctl.runlog import LOG_NAME, read_log
 from gaitctl.runner import run
 from gaitctl.trackers.wiitrack import WiiTrackServer
@@ -129,6 +130,12 @@ def test_trials_on_the_rig_stream_safe_goals_and_end_in_the_safe_state(bus_emula
     assert result.status == "completed"
     trials = [r for r in read_log(tmp_path / "run" / LOG_NAME).records if r["type"] == "trial"]
     assert len(trials) == 2 and all(t["score"] > 0 for t in trials)
+    raw = load_raw(tmp_path / "run", trials[0]["repeats"][0])
+    assert raw["servo_goals"].columns[1:] == tuple(s.name for s in profile.servos)
+    present = raw["servo_present"].values
+    ticks = len(raw["servo_goals"].values)  # the run and its ramps
+    assert 0 < len(present) <= ticks / profile.limits.control_hz * profile.limits.read_hz  # in the slack, bounded
+    assert np.all(np.sum(np.isfinite(present[:, 1:]), axis=1) == 1)  # one servo a read
     goals = np.array([[g[s.id] for s in profile.servos] for _, g in bus_emulator.goals])
     assert len(goals) >= 2 * 0.6 * profile.limits.control_hz  # every control tick went out
     assert np.all(goals >= [s.min for s in profile.servos]) and np.all(goals <= [s.max for s in profile.servos])

@@ -99,6 +99,8 @@ def test_the_tracker_scores_the_marker_displacement(tmp_path, sender):
         tracker.close()
     assert measurement.score == pytest.approx(50.0)
     assert measurement.observations["end_xyz"] == [30.0, 40.0, 0.0]
+    samples = measurement.raw["mocap_tip"].values  # the marker's samples during the execution
+    assert samples[-1, 1:].tolist() == [30.0, 40.0, 0.0] and samples[0, 0] >= 0.0
 
 
 # -- over TCP ---------------------------------------------------------------------------------------------

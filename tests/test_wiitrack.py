@@ -168,6 +168,7 @@ def test_the_tracker_turns_two_positions_into_body_lengths_per_minute(server, tm
     tracker.close()
     assert measurement.score == pytest.approx(3 * 6 * 71.6 / config.pixels_per_body_length, rel=1e-9)
     assert measurement.observations["start_px"] == [100.0, 200.0]
+    assert measurement.raw["wiitrack_led"].values[:, 1].tolist() == [100.0, 100.0 + 71.6 * 3]
 
 
 def test_a_non_ascii_token_or_deep_json_is_refused_cleanly_and_only_that_client_goes(server):

@@ -30,6 +30,10 @@ def report(
                                                      "and report/ beside the runs for paper figures).")] = None,
     trials: Annotated[bool, typer.Option("--trials", help="With --format csv: one row per trial of every run "
                                                           "(parameters, score, status, durations), nothing else.")] = False,
+    raw: Annotated[Optional[int], typer.Option("--raw", metavar="TRIAL", help="The raw data of one trial of one run "
+                                                                               "(coil duties, servo positions, tracker "
+                                                                               "samples): a summary, and a figure per "
+                                                                               "repeat, nothing else.")] = None,
 ) -> None:
     """Summarise runs: best parameters, confirmation, learning curves; the papers' tables and
     figures when the runs are a paper's."""
@@ -40,6 +44,9 @@ def report(
     if trials and format is not Format.csv:
         raise InputError("--trials goes with --format csv")
     run_dirs = list(dict.fromkeys(d for p in paths for d in find_runs(p)))  # a run named twice is one run
+    if raw is not None:
+        _raw_report(run_dirs, raw, out)
+        return
     loaded = [load_run(d) for d in run_dirs]
     reports = [run.summary for run in loaded]
     for r in reports:
@@ -86,6 +93,20 @@ def report(
         figures += module.figures(paper, folder)
         for file, text in {**module.csv_files(paper), f"{name}.md": module.markdown(paper)}.items():
             (folder / file).write_text(text)
+    typer.echo("figures: " + ", ".join(str(f) for f in figures), err=True)
+
+
+def _raw_report(run_dirs: list[Path], trial: int, out: Path | None) -> None:
+    from ..errors import InputError
+    from ..report import raw as raw_report
+    from ..report.run import load_run
+
+    if len(run_dirs) != 1:
+        raise InputError(f"--raw {trial} reads one run, but {len(run_dirs)} were given: "
+                         + ", ".join(map(str, run_dirs)))
+    found = raw_report.extract(load_run(run_dirs[0]), trial)
+    typer.echo(raw_report.summary(found))
+    figures = raw_report.figures(found, out or run_dirs[0] / "report")
     typer.echo("figures: " + ", ".join(str(f) for f in figures), err=True)
 
 

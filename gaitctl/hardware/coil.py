@@ -188,11 +188,15 @@ class Gait:
             raise RobotFault(f"gait {self} cannot be sent to the coil controller (out of its number range)") from None
 
 
+HEARTBEAT_COLUMNS = ("t_s", "samples", "peak_a", *(f"duty_{k}" for k in range(1, 7)), "heat_percent")
+
+
 @dataclass(frozen=True)
 class Played:
     telemetry: Telemetry
     flags: int  # everything clamped, from the acknowledgement and the heartbeats
     seconds: float
+    heartbeats: np.ndarray  # the firmware's account at each heartbeat: HEARTBEAT_COLUMNS, duty as a fraction of full
 
 
 def limit_mismatches(banner: Banner, profile: CoilProfile) -> list[str]:
@@ -390,15 +394,18 @@ class CoilController(Link):
         start = time.monotonic()
         beat = progressed = start
         samples = 0
+        heartbeats = []
         while True:
             telemetry = self.heartbeat()
+            heartbeats.append((time.monotonic() - start, telemetry.samples, telemetry.peak_ma / 1000,
+                               *(d / 127 for d in telemetry.duty), telemetry.heat_percent))
             flags |= telemetry.flags
             if telemetry.samples != samples:
                 samples, progressed = telemetry.samples, time.monotonic()
             if self.fault is not None:
                 raise RobotFault(f"the coil controller zeroed the coils mid-trial: {STATES.get(self.fault, self.fault)}")
             if telemetry.state == STATE_DONE:
-                return Played(telemetry, flags, time.monotonic() - start)
+                return Played(telemetry, flags, time.monotonic() - start, np.array(heartbeats, dtype=float))
             if telemetry.state != STATE_PLAYING:
                 raise RobotFault(f"the coil controller stopped playing: {STATES.get(telemetry.state, telemetry.state)}")
             # The board's own clock says when it should have ended; the wall clock only catches a

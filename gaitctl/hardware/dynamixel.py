@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import time
 
+import numpy as np
 import serial
 
 from ..errors import GaitctlError, RobotFault
@@ -22,6 +23,7 @@ from . import LINK_ERRORS, Link
 
 CW_LIMIT, CCW_LIMIT, TORQUE_ENABLE, GOAL_POSITION, PRESENT_POSITION = 6, 8, 24, 30, 36
 ATTEMPTS = 3  # a status packet lost to noise on a half-duplex bus is asked for again
+_FIRST_READ_GUESS_S = 0.002  # one AX-12 status round trip at 1 Mbit/s through a low-latency adapter
 ALARMS = {0x01: "input voltage out of range", 0x04: "overheating", 0x20: "overload"}  # status error bits
 
 
@@ -111,10 +113,10 @@ class DynamixelBus(Link):
         """(name, id, present position or None when it does not answer) of every servo."""
         return [(servo.name, servo.id, self._present(servo.id, servo.offset)) for servo in self.profile.servos]
 
-    def _present(self, servo_id: int, offset: int) -> int | None:
+    def _present(self, servo_id: int, offset: int, attempts: int = ATTEMPTS) -> int | None:
         from dynamixel_sdk import COMM_SUCCESS
 
-        for _ in range(ATTEMPTS):
+        for _ in range(attempts):
             try:
                 value, result, error = self.packets.read2ByteTxRx(self.port, servo_id, PRESENT_POSITION)
             except LINK_ERRORS:
@@ -147,16 +149,28 @@ class DynamixelBus(Link):
         self.stream(path, self.profile.limits.control_hz)
         return path[-1]
 
-    def stream(self, positions, rate_hz: float) -> float:
-        """Send rows of positions at `rate_hz`, one SYNC_WRITE each; returns how late it ended (s)."""
+    def stream(self, positions, rate_hz: float, read_hz: float = 0.0) -> tuple[float, np.ndarray]:
+        """Send rows of positions at `rate_hz`, one SYNC_WRITE each; returns how late it ended (s)
+        and the present positions read on the way: rows (t, servo index, position), one servo a
+        read in turn, at most `read_hz` reads a second, each only when the time left before the
+        next tick exceeds the longest read so far (a read must never delay a goal)."""
         period = 1.0 / rate_hz
         start = time.monotonic()
+        reads: list[tuple[float, int, int]] = []
+        longest = _FIRST_READ_GUESS_S
         for tick, row in enumerate(positions):
             self.write(row)
-            delay = start + (tick + 1) * period - time.monotonic()
+            due = start + (tick + 1) * period
+            if read_hz > 0 and len(reads) < (tick + 1) * period * read_hz and due - time.monotonic() > longest:
+                servo = len(reads) % len(self.ids)
+                began = time.monotonic()
+                position = self._present(self.ids[servo], self.offsets[servo], attempts=1)
+                longest = max(longest, time.monotonic() - began)
+                reads.append((began - start, servo, np.nan if position is None else position))
+            delay = due - time.monotonic()
             if delay > 0:
                 time.sleep(delay)
-        return max(0.0, time.monotonic() - start - len(positions) * period)
+        return max(0.0, time.monotonic() - start - len(positions) * period), np.array(reads, dtype=float).reshape(-1, 3)
 
     def read(self) -> list[int]:
         """Present positions, in the motion model's units (the offsets taken off)."""

@@ -88,12 +88,14 @@ class Walk:
     start_xy: np.ndarray
     end_xy: np.ndarray
     fell: bool
-    track: np.ndarray  # LED x, y at 10 Hz
+    track: np.ndarray  # t (s), LED x, y (m) at 10 Hz
+    reads: np.ndarray  # t (s), servo index, present position (units): what the rig's bus reads would see
 
 
 def walk(positions: np.ndarray, profile: ServoProfile, friction: float, servo_noise: float,
          rng: np.random.Generator) -> Walk:
-    """Simulate commanded positions (one row per control tick, 9 servos, already made safe)."""
+    """Simulate commanded positions (one row per control tick, 9 servos, already made safe);
+    present positions are read as the rig reads them, one servo in turn at `limits.read_hz`."""
     import mujoco
 
     model = _model()
@@ -106,14 +108,20 @@ def walk(positions: np.ndarray, profile: ServoProfile, friction: float, servo_no
     for _ in range(250):  # settle on the floor at rest
         mujoco.mj_step(model, data)
     led = model.site("led").id
+    joints = [model.jnt_qposadr[model.joint(s.name).id] for s in profile.servos]
     start = data.site_xpos[led][:2].copy()
-    track = [start]
+    period, read_hz = 1.0 / profile.limits.control_hz, profile.limits.read_hz
+    track, reads = [(0.0, *start)], []
     for tick, row in enumerate(positions):
         noisy = row + rng.normal(0.0, servo_noise, len(row)) if servo_noise else row
         data.ctrl[order] = (noisy - home) * UNITS_TO_RAD
         for _ in range(steps_per_tick):
             mujoco.mj_step(model, data)
         if tick % max(1, int(profile.limits.control_hz / 10)) == 0:
-            track.append(data.site_xpos[led][:2].copy())
+            track.append(((tick + 1) * period, *data.site_xpos[led][:2]))
+        if read_hz > 0 and len(reads) < (tick + 1) * period * read_hz:
+            servo = len(reads) % len(joints)
+            reads.append(((tick + 1) * period, servo, round(data.qpos[joints[servo]] / UNITS_TO_RAD + home[servo])))
     up = data.xmat[model.body("front").id].reshape(3, 3)[2, 2]
-    return Walk(start, data.site_xpos[led][:2].copy(), bool(up < 0.3), np.array(track))
+    return Walk(start, data.site_xpos[led][:2].copy(), bool(up < 0.3), np.array(track),
+                np.array(reads, dtype=float).reshape(-1, 3))

@@ -21,7 +21,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from ..errors import InputError, RobotFault
 from ..millirobot import model, waveform
 from ..profiles import CoilProfile, load_profile
-from ..trial import Execution
+from ..trial import Execution, Series
 from .base import Robot
 
 PARAMETERS = {"B_max": "mT", "f": "Hz", "alpha1": "deg", "alpha2": "deg"}
@@ -83,8 +83,8 @@ class Millirobot(Robot):
         b_max, f = min(values[0], self.profile.limits.field_mt), values[1]
         if self.coils is not None:
             return self._play(b_max, f, float(params["alpha1"]), float(params["alpha2"]))
-        magnitude, angle, peak_current, limited = self._played_field(b_max, f, float(params["alpha1"]),
-                                                                     float(params["alpha2"]))
+        currents = self._currents(b_max, f, float(params["alpha1"]), float(params["alpha2"]))
+        magnitude, angle, peak_current, limited = self._played_field(currents)
         body = model.perturbed(self.body, rng) if self.config.variation else self.body
         cycle = model.steady_cycle(body, self.surface, f, magnitude, angle)
         steps = self._steps(cycle, f, rng)
@@ -95,10 +95,12 @@ class Millirobot(Robot):
                         "peak_current_a": peak_current, "current_limited": limited,
                         "duration_s": self.config.steps / f, "steps": self.config.steps}
         artifacts = {"com_mm": np.stack([track_t, track_mm], axis=1)} if self.config.record_trajectory else {}
-        return Execution(truth=float(stride), observations=observations, artifacts=artifacts)
+        raw = {"coil_duty": self._duties(currents, f), "camera_com": Series(("t_s", "com_mm"),
+                                                                           np.column_stack([track_t, track_mm]))}
+        return Execution(truth=float(stride), observations=observations, artifacts=artifacts, raw=raw)
 
     def _play(self, b_max: float, f: float, alpha1: float, alpha2: float) -> Execution:
-        from ..hardware.coil import FLAG_CURRENT_CLAMPED, FLAG_FIELD_CLAMPED, Gait
+        from ..hardware.coil import FLAG_CURRENT_CLAMPED, FLAG_FIELD_CLAMPED, HEARTBEAT_COLUMNS, Gait
 
         if self.coils.broken:  # the last trial's link fault: reset the board to a known state
             self.coils.reconnect()
@@ -106,10 +108,12 @@ class Millirobot(Robot):
             self.coils.arm()
         played = self.coils.play(Gait(b_max, f, alpha1, alpha2, periods=self.config.steps))
         telemetry = played.telemetry
+        raw = {"coil_duty": self._duties(self._currents(b_max, f, alpha1, alpha2), f),
+               "coil_heartbeats": Series(HEARTBEAT_COLUMNS, played.heartbeats)}
         return Execution(observations={
             "peak_current_a": telemetry.peak_ma / 1000, "current_limited": bool(played.flags & FLAG_CURRENT_CLAMPED),
             "field_limited": bool(played.flags & FLAG_FIELD_CLAMPED), "samples": telemetry.samples,
-            "duration_s": played.seconds, "steps": self.config.steps})
+            "duration_s": played.seconds, "steps": self.config.steps}, raw=raw)
 
     def safe_state(self) -> None:
         if getattr(self, "coils", None) is not None:
@@ -119,10 +123,24 @@ class Millirobot(Robot):
         if getattr(self, "coils", None) is not None:
             self.coils.close()
 
-    def _played_field(self, b_max: float, f: float, alpha1: float, alpha2: float):
-        limits = self.profile.limits
+    def _currents(self, b_max: float, f: float, alpha1: float, alpha2: float) -> np.ndarray:
+        """One period of coil currents (A) at the control rate, as the host computes them."""
         magnitude, angle = waveform.one_period(b_max, f, alpha1, alpha2)
-        currents = waveform.coil_currents(self.profile.actuation, waveform.field_vector(magnitude, angle))
+        return waveform.coil_currents(self.profile.actuation, waveform.field_vector(magnitude, angle))
+
+    def _duties(self, currents: np.ndarray, f: float) -> Series:
+        """What the coils are commanded at every sample of the trial's periods: each coil's
+        current clamped to the limit, as a fraction of full driver duty (the firmware's -127..127
+        divided by 127)."""
+        limit = self.profile.limits.coil_current_a
+        duty = np.clip(currents, -limit, limit) / self.profile.calibration.full_scale_current_a
+        duty = np.tile(duty, (self.config.steps, 1))
+        t = np.arange(len(duty)) / waveform.CONTROL_RATE_HZ
+        names = tuple(f"duty_{name}" for name in self.profile.calibration.coil_names)
+        return Series(("t_s", *names), np.column_stack([t, duty]))
+
+    def _played_field(self, currents: np.ndarray):
+        limits = self.profile.limits
         peak = float(np.max(np.abs(currents)))
         clipped = np.clip(currents, -limits.coil_current_a, limits.coil_current_a)
         produced = waveform.produced_field(self.profile.actuation, clipped)

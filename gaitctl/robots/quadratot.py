@@ -25,7 +25,7 @@ from ..quadratot import motion
 from ..quadratot.simulator import walk
 from ..quadratot.safety import ServoSafety
 from ..quadratot.space import SCORE_UNIT
-from ..trial import Execution
+from ..trial import Execution, Series
 from .base import Robot
 
 _MODEL_PARAMETERS = {"sine5": ["amplitude", "wavelength", "scale", "front_back", "left_right"],
@@ -110,13 +110,24 @@ class Quadratot(Robot):
         speed = distance / self.profile.body_length_m / (c.duration_s / 60.0)
         observations = {"distance_m": distance, "heading_deg": float(np.degrees(np.arctan2(*(seen[1] - seen[0])[::-1]))),
                         "fell": result.fell, "floor_friction": friction}
-        return Execution(truth=speed, observations=observations)
+        raw = {**self._servo_series(positions, result.reads), "led": Series(("t_s", "x_m", "y_m"), result.track)}
+        return Execution(truth=speed, observations=observations, raw=raw)
 
     def _play(self, positions: np.ndarray) -> Execution:
-        late = self._send(positions)
+        late, reads = self._send(positions)
         final = self._settled()
         return Execution(observations={"duration_s": self.config.duration_s, "final_positions": final,
-                                       "late_s": late})
+                                       "late_s": late}, raw=self._servo_series(positions, reads))
+
+    def _servo_series(self, goals: np.ndarray, reads: np.ndarray) -> dict[str, Series]:
+        """The goals sent at every control tick, and the present positions read during the run
+        (rows (t, servo index, position)) as one column per servo, NaN where another was read."""
+        names = tuple(s.name for s in self.profile.servos)
+        t = np.arange(len(goals)) / self.profile.limits.control_hz
+        present = np.full((len(reads), len(names)), np.nan)
+        present[np.arange(len(reads)), reads[:, 1].astype(int)] = reads[:, 2]
+        return {"servo_goals": Series(("t_s", *names), np.column_stack([t, goals])),
+                "servo_present": Series(("t_s", *names), np.column_stack([reads[:, 0], present]))}
 
     def _settled(self) -> list[int]:
         """Where the servos came to rest; RobotLost when one is limp or in alarm, or cannot get
@@ -137,10 +148,10 @@ class Quadratot(Robot):
                                 f"after the run: a leg is stuck, or the robot has fallen")
             time.sleep(0.02)
 
-    def _send(self, positions: np.ndarray) -> float:
-        late = self.bus.stream(positions, self.profile.limits.control_hz)
+    def _send(self, positions: np.ndarray) -> tuple[float, np.ndarray]:
+        late, reads = self.bus.stream(positions, self.profile.limits.control_hz, self.profile.limits.read_hz)
         self.commanded = positions[-1]
-        return late
+        return late, reads
 
     def safe_state(self) -> None:
         bus = getattr(self, "bus", None)

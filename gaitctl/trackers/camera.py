@@ -20,7 +20,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from ..errors import GaitctlError, RobotFault, RobotLost
-from ..trial import Execution, Measurement, TrialContext
+from ..trial import Execution, Measurement, Series, TrialContext
 from .base import Tracker
 
 
@@ -109,7 +109,7 @@ class CameraTracker(Tracker):
         ended = time.monotonic()
         if live:
             self._grabber.stopping.set()  # the execution is over: no frame after it counts
-        points = []
+        points, times = [], []
         deadline = ended + c.frame_timeout_s  # for a live camera, the whole measurement's
         try:
             while True:
@@ -126,6 +126,7 @@ class CameraTracker(Tracker):
                 found = centroid(item[1], c.threshold, c.min_area_px)
                 if found is not None:
                     points.append(found)
+                    times.append(item[0])
         finally:
             self._grabber.stopping.set()
             self._capture.release()
@@ -133,9 +134,10 @@ class CameraTracker(Tracker):
             raise RobotLost(f"the camera lost the robot: seen in {len(points)} frames, at least 2 needed")
         dx_px = points[-1][0] - points[0][0]
         stride_mm = dx_px * c.pixel_um / 1000.0 / int(execution.observations.get("steps", c.steps))
+        track = Series(("t_s", "x_px", "y_px"), np.column_stack([np.subtract(times, times[0]), points]))
         return Measurement(stride_mm, {**execution.observations, "frames_tracked": len(points),
                                        "track_px": [round(p[0], 2) for p in points[:: max(1, len(points) // 50)]]},
-                           execution.artifacts)
+                           execution.artifacts, raw={"camera_centroid": track})
 
 
 def render_video(path: str, track_mm: np.ndarray, pixel_um: float = 27.0, fps: float = 60.0,

@@ -24,6 +24,7 @@ rows of x, y per marker, null where free}); the clocks of robot and mocap are ta
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import hmac
 import itertools
@@ -40,7 +41,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from ..background import Background
 from ..errors import RobotFault, RobotLost
-from ..trial import Execution, Measurement, TrialContext
+from ..trial import Execution, Measurement, Series, TrialContext
 from .base import Tracker
 from .targets import tracking_error
 from .wire import AddressCap, LineReader, decode_strict, load_token
@@ -223,20 +224,25 @@ class MocapTracker(Tracker):
 
     def begin(self, context: TrialContext) -> None:
         self._start = self.receiver.position(self.config.marker, self.config.max_age_s).copy()
-        if self.config.record:
-            self._began = time.time()
-            self.receiver.record(self.config.record)
+        self._began = time.time()
+        self.receiver.record(list(dict.fromkeys([self.config.marker, *self.config.record])))  # raw samples too
 
     def measure(self, execution: Execution, context: TrialContext, rng: np.random.Generator) -> Measurement:
+        samples = self.receiver.recorded()
+        raw = {f"mocap_{marker}": Series(("t_s", "x_mm", "y_mm", "z_mm"),
+                                         np.array([(t - self._began, *xyz) for t, xyz in kept]).reshape(-1, 4))
+               for marker, kept in samples.items()}
         if self.config.record:
-            return self._recorded(execution)
-        end = self.receiver.position(self.config.marker, self.config.max_age_s)
-        return Measurement(float(np.linalg.norm(end - self._start)),
-                           {**execution.observations, "start_xyz": self._start.tolist(), "end_xyz": end.tolist()},
-                           execution.artifacts)
+            measured = self._recorded(execution, samples)
+        else:
+            end = self.receiver.position(self.config.marker, self.config.max_age_s)
+            measured = Measurement(float(np.linalg.norm(end - self._start)),
+                                   {**execution.observations, "start_xyz": self._start.tolist(),
+                                    "end_xyz": end.tolist()}, execution.artifacts)
+        return dataclasses.replace(measured, raw=raw)
 
-    def _recorded(self, execution: Execution) -> Measurement:
-        samples, end = self.receiver.recorded(), time.time()
+    def _recorded(self, execution: Execution, samples: dict[str, list]) -> Measurement:
+        end = time.time()
         grid = np.arange(self._began, end, 1.0 / self.config.record_hz)
         columns = [grid]
         for marker in self.config.record:

@@ -30,7 +30,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from ..errors import GaitctlError, RobotFault, RobotLost
-from ..trial import Execution, Measurement, TrialContext
+from ..trial import Execution, Measurement, Series, TrialContext
 from ..background import Background
 from .base import Tracker
 from .wire import AddressCap, LineReader, decode_strict, load_token
@@ -176,14 +176,16 @@ class WiiTrackTracker(Tracker):
 
     def begin(self, context: TrialContext) -> None:
         self._start = self.client.position()
+        self._began = time.monotonic()
 
     def measure(self, execution: Execution, context: TrialContext, rng: np.random.Generator) -> Measurement:
         end = self.client.position()
         pixels = math.dist(self._start, end)
         seconds = float(execution.observations.get("duration_s", self.config.run_s))
         speed = pixels / self.config.pixels_per_body_length / (seconds / 60.0)
+        samples = Series(("t_s", "x_px", "y_px"), np.array([(0.0, *self._start), (time.monotonic() - self._began, *end)]))
         return Measurement(speed, {**execution.observations, "start_px": list(self._start), "end_px": list(end)},
-                           execution.artifacts)
+                           execution.artifacts, raw={"wiitrack_led": samples})
 
     def close(self) -> None:
         client = getattr(self, "client", None)
