@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from .runlog import load_artifact
+from .runlog import LOG_NAME, load_artifact, read_log
 from .trial import FinishedTrial, Measurement, TrialStatus
 
 if TYPE_CHECKING:
@@ -150,3 +150,11 @@ def is_complete(state: RunState, experiment: Experiment) -> bool:
     is not complete for this one: resuming it is refused unless forced."""
     return (state.header is not None and state.last_end is not None and state.last_end["status"] == "completed"
             and state.recipe_hash == experiment.hash())
+
+
+def run_status(run_dir: Path, experiment: Experiment) -> str:
+    """"new" (no run yet), "complete" (is_complete) or "unfinished": what a plan lists."""
+    state = RunState.from_records(read_log(Path(run_dir) / LOG_NAME).records)
+    if state.header is None:
+        return "new"
+    return "complete" if is_complete(state, experiment) else "unfinished"

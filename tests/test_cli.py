@@ -104,7 +104,7 @@ def test_validate_summarises_the_millirobot_space():
 
 
 def test_every_shipped_recipe_validates():
-    recipes = sorted((ROOT / "recipes").rglob("*.yaml"))
+    recipes = sorted(p for p in (ROOT / "recipes").rglob("*.yaml") if "campaigns" not in p.parts)
     assert recipes
     result = invoke("validate", *recipes)
     assert result.exit_code == 0, result.stderr

@@ -18,6 +18,9 @@ app.add_typer(import_app, name="import")
 session_app = typer.Typer(no_args_is_help=True, help="Unattended sessions: a queue of recipes on one rig, in a "
                                                      "time window, from cron.")
 app.add_typer(session_app, name="session")
+campaign_app = typer.Typer(no_args_is_help=True, help="Campaigns: recipes x optimisers x seeds as runs under one "
+                                                       "folder, run in parallel, reported together.")
+app.add_typer(campaign_app, name="campaign")
 rig_app = typer.Typer(no_args_is_help=True, help="Real rigs: check a rig against its hardware profile.")
 app.add_typer(rig_app, name="rig")
 
@@ -37,4 +40,4 @@ def main() -> None:
     app(prog_name="gaitctl")
 
 
-from . import imports, reports, rigs, runs, serve, sessions  # noqa: E402,F401 - they register their commands on the apps
+from . import campaigns, imports, reports, rigs, runs, serve, sessions  # noqa: E402,F401 - they register their commands on the apps

@@ -7,13 +7,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field
 
 from ..errors import InputError, Problem
 from ..profiles import load_profile
 from ..recipe import Experiment, Seconds, load_recipe
-from ..validation import validation_problems
-from ..yamlsource import load_yaml
+from ..validation import load_model
 
 
 def _clock_time(value: Any) -> Any:
@@ -72,13 +71,7 @@ class Session:
 
 def load_session(path: str | Path) -> Session:
     """Validate the session file and every recipe in its queue; InputError lists all problems."""
-    doc = load_yaml(path, "session file (YAML)")
-    if not isinstance(doc.data, dict):
-        raise InputError(doc.problem((), "a session file is a mapping with name, rig and queue"))
-    try:
-        spec = SessionSpec.model_validate(doc.data)
-    except ValidationError as exc:
-        raise InputError(validation_problems(doc, exc, SessionSpec)) from None
+    doc, spec = load_model(path, SessionSpec, "session file", "name, rig and queue")
     problems: list[Problem] = []
     try:
         rig = load_profile(spec.rig)

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from ..recipe import Experiment, load_recipe, run_dir_for
 from ..runlog import LOG_NAME, read_log
-from ..runstate import RunState, is_complete
+from ..runstate import RunState, run_status
 from .model import Session, Window
 
 
@@ -25,12 +25,7 @@ class Job:
         return RunState.from_records(read_log(self.run_dir / LOG_NAME).records)
 
     def status(self) -> str:
-        state = self.state()
-        if state.header is None:
-            return "new"
-        if is_complete(state, self.experiment):
-            return "complete"
-        return "unfinished"
+        return run_status(self.run_dir, self.experiment)
 
     def remaining_trials(self) -> int:
         return max(0, self.experiment.recipe.budget.trials - len(self.state().final))

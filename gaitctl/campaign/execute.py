@@ -1,0 +1,196 @@
+"""Running a campaign's runs: each one the way `gaitctl run RECIPE --resume` runs it, in a process
+of its own (a local pool) or on a Dask cluster; runs on real hardware one at a time, here.
+
+Workers write their run directories themselves, so the cluster's workers must see the same
+file system as the client (a shared disk); nothing but a short outcome comes back.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing
+import os
+import signal
+import sys
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+from ..errors import EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK, GaitctlError, InputError
+from ..profiles import load_profile
+from ..recipe import Experiment
+from ..runstate import run_status
+from .expand import MANIFEST, Campaign, PlannedRun
+
+
+@dataclass(frozen=True)
+class Task:
+    """What a worker needs to run one run: plain, picklable values, paths absolute."""
+
+    recipe: str
+    overrides: dict[str, Any]
+    origins: dict[str, str]
+    run_dir: str
+
+    @classmethod
+    def of(cls, planned: PlannedRun) -> Task:
+        return cls(planned.recipe, planned.overrides, planned.origins, str(planned.run_dir.resolve()))
+
+
+@dataclass(frozen=True)
+class Outcome:
+    run_dir: str
+    status: str
+    reason: str
+    exit_code: int
+    best: float | None = None
+
+
+def run_task(task: Task) -> Outcome:
+    """One run, as `gaitctl run RECIPE --set ... --output RUN_DIR --resume` runs it: resumed if
+    a killed campaign left it unfinished, said to be complete if it is."""
+    from ..recipe import load_recipe
+    from ..runner import RunObserver, run
+
+    try:
+        experiment = load_recipe(task.recipe, task.overrides, task.origins)
+        result = run(experiment, Path(task.run_dir), resume=True, observer=RunObserver(),
+                     holder=f"gaitctl campaign run {task.run_dir}")
+    except GaitctlError as exc:  # the run's own trouble is its outcome, not the campaign's end
+        return Outcome(task.run_dir, "error", str(exc), exc.exit_code)
+    return Outcome(task.run_dir, result.status, result.reason, result.exit_code,
+                   result.best["score"] if result.best else None)
+
+
+def exclusive(experiment: Experiment) -> bool:
+    """Whether the run occupies real hardware: such runs go one at a time under the rig lock,
+    never to a pool or a cluster."""
+    path = experiment.robot.cls.rig_profile(experiment.robot.config)
+    return bool(path) and not load_profile(path).simulated
+
+
+def _worker_init() -> None:
+    """A pool worker: Ctrl-C reaches the run it is running (which stops after its trial), not
+    the worker's idle loop; it dies with the campaign (a SIGKILL of the campaign kills its
+    runs, never leaves them running without it); one BLAS thread, as each run is one core's."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.platform == "linux":
+        import ctypes
+
+        PR_SET_PDEATHSIG = 1
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(1)
+
+
+def write_manifest(campaign: Campaign) -> None:
+    """ROOT/campaign.json: each run's labels (problem, optimiser, seed, budget, optimum), for the report."""
+    campaign.root.mkdir(parents=True, exist_ok=True)
+    data = {"campaign": campaign.spec.name, "source": campaign.source,
+            "runs": [{"run": str(r.run_dir.relative_to(campaign.root)), **r.labels()} for r in campaign.runs]}
+    temporary = campaign.root / f".{MANIFEST}.{os.getpid()}"
+    temporary.write_text(json.dumps(data, indent=2) + "\n")
+    os.replace(temporary, campaign.root / MANIFEST)
+
+
+def read_manifest(root: Path) -> dict[str, Any] | None:
+    path = Path(root) / MANIFEST
+    return json.loads(path.read_text()) if path.is_file() else None
+
+
+def run_campaign(campaign: Campaign, *, workers: int | None = None, scheduler: str | None = None,
+                 say: Callable[[str], None] = lambda line: None) -> int:
+    """Run every run that is not complete; the exit code: 0 when all are complete."""
+    todo = [r for r in campaign.runs if run_status(r.run_dir, r.experiment) != "complete"]
+    skipped = len(campaign.runs) - len(todo)
+    say(f"campaign {campaign.spec.name}: {len(campaign.runs)} runs in {campaign.root}, {skipped} complete, "
+        f"{len(todo)} to run")
+    client = _dask_client(scheduler) if scheduler else None  # a missing extra is said before anything is written
+    write_manifest(campaign)
+    _prerequisites(todo, say)
+    alone = [r for r in todo if exclusive(r.experiment)]
+    fanned = [r for r in todo if r not in alone]
+    outcomes: list[Outcome] = []
+    shown = {Task.of(r).run_dir: str(r.run_dir) for r in todo}  # as the user named it
+    report = _reporter(len(todo), outcomes, say, shown)
+    try:
+        if client is not None:
+            _on_dask(client, fanned, alone, report)
+        elif (workers or os.cpu_count() or 1) > 1 and len(fanned) > 1:
+            _on_pool(workers or os.cpu_count() or 1, fanned, alone, report)
+        else:
+            for planned in fanned + alone:
+                report(run_task(Task.of(planned)))
+    except KeyboardInterrupt:
+        say("interrupted: the runs in progress stopped after their trial; run the campaign again to resume")
+        return EXIT_INTERRUPTED
+    finally:
+        if client is not None:
+            client.close()
+    if any(o.exit_code == EXIT_INTERRUPTED for o in outcomes):
+        return EXIT_INTERRUPTED
+    return EXIT_OK if all(o.status == "completed" for o in outcomes) else EXIT_FAILURE
+
+
+def _reporter(total: int, outcomes: list[Outcome], say: Callable[[str], None],
+              shown: dict[str, str]) -> Callable[[Outcome], None]:
+    def report(outcome: Outcome) -> None:
+        outcomes.append(outcome)
+        best = f", best {outcome.best:.4g}" if outcome.best is not None else ""
+        said = "" if outcome.status == "completed" else f" ({outcome.reason})"
+        say(f"[{len(outcomes)}/{total}] {shown.get(outcome.run_dir, outcome.run_dir)}: {outcome.status}{best}{said}")
+    return report
+
+
+def _prerequisites(todo: list[PlannedRun], say: Callable[[str], None]) -> None:
+    """Runs that runs read (a prior's source) are produced first, here, once each: two workers
+    must never race to produce the same one."""
+    from ..runner import RunObserver, run_prerequisites
+
+    for planned in todo:
+        if planned.experiment.prerequisites():  # those already complete are skipped
+            run_prerequisites(planned.experiment, RunObserver, announce=say)
+
+
+def _on_pool(workers: int, fanned: list[PlannedRun], alone: list[PlannedRun], report) -> None:
+    # spawn, not fork: a worker starts from a clean interpreter whatever threads the client has
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=min(workers, len(fanned)), mp_context=context,
+                             initializer=_worker_init) as pool:
+        futures = {pool.submit(run_task, Task.of(r)) for r in fanned}
+        try:
+            for planned in alone:  # the rig's runs, here, while the pool works through the rest
+                report(run_task(Task.of(planned)))
+            while futures:
+                done, futures = wait(futures, return_when=FIRST_COMPLETED)
+                for future in done:
+                    report(future.result())
+        except KeyboardInterrupt:
+            for future in futures:
+                future.cancel()
+            raise
+
+
+def _dask_client(address: str):
+    try:
+        import distributed
+    except ImportError:
+        raise InputError(f"--scheduler {address}: running on a Dask cluster needs Dask: "
+                         "pip install 'gaitctl[dask]'") from None
+    try:
+        return distributed.Client(address, timeout="10s")
+    except (OSError, TimeoutError) as exc:
+        raise GaitctlError(f"--scheduler {address}: cannot reach the Dask scheduler ({exc})") from None
+
+
+def _on_dask(client, fanned: list[PlannedRun], alone: list[PlannedRun], report) -> None:
+    from distributed import as_completed
+
+    futures: list[Future] = [client.submit(run_task, Task.of(r), pure=False)
+                             for r in fanned]
+    for planned in alone:
+        report(run_task(Task.of(planned)))
+    for future in as_completed(futures):
+        report(future.result())

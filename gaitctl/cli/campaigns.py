@@ -1,0 +1,44 @@
+"""gaitctl campaign run | report."""
+
+from __future__ import annotations
+
+from enum import Enum
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from ..errors import InputError
+from . import campaign_app
+from .common import Quiet, errors_to_exit_codes
+
+
+@campaign_app.command("run")
+@errors_to_exit_codes
+def campaign_run(
+    file: Annotated[Path, typer.Argument(metavar="CAMPAIGN", help="Campaign YAML file.")],
+    root: Annotated[Optional[Path], typer.Option("--root", help="Folder of the runs (default: the file's `root`).")] = None,
+    dry_run: Annotated[bool, typer.Option("--dry-run", help="List the runs and their state; write nothing.")] = False,
+    workers: Annotated[Optional[int], typer.Option("--workers", min=1, help="Runs at a time in a local process pool "
+                                                                            "(default: every core).")] = None,
+    scheduler: Annotated[Optional[str], typer.Option("--scheduler", metavar="ADDRESS", help="Run on an existing Dask "
+                                                     "cluster, e.g. tcp://HOST:8786 (shared file system).")] = None,
+    quiet: Quiet = False,
+) -> None:
+    """Run every run of a campaign that is not complete; complete ones are skipped, killed ones
+    resumed. Exit 0: every run complete; 1: a run did not complete; 130: interrupted."""
+    from ..campaign.execute import run_campaign
+    from ..campaign.expand import load_campaign
+    from ..runstate import run_status
+
+    if scheduler is not None and workers is not None:
+        raise InputError("--workers is for the local pool; a Dask cluster has its own workers (drop one option)")
+    campaign = load_campaign(file, root)
+    if dry_run:
+        for planned in campaign.runs:
+            typer.echo(f"{run_status(planned.run_dir, planned.experiment):10} {planned.run_dir}  "
+                       f"({planned.experiment.recipe.optimiser.kind}, {planned.budget} trials)")
+        typer.echo(f"{len(campaign.runs)} runs; dry run: nothing written")
+        return
+    raise typer.Exit(run_campaign(campaign, workers=workers, scheduler=scheduler,
+                                  say=(lambda line: None) if quiet else typer.echo))

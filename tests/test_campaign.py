@@ -1,0 +1,219 @@
+"""Campaigns: the matrix expanded into ordinary runs, run in parallel, resumed after a kill."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from gaitctl.campaign.execute import run_campaign
+from gaitctl.campaign.expand import load_campaign
+from gaitctl.cli import app
+from gaitctl.errors import InputError
+from gaitctl.runlog import LOG_NAME, read_log
+
+from conftest import ROOT
+
+TESTS = Path(__file__).resolve().parent
+
+RECIPE = """
+name: hill
+seed: 0
+robot: {kind: function, target: "helpers:bump", noise_std: 0.05}
+space:
+  dimensions:
+    x: {low: 0, high: 1}
+    y: {low: 0, high: 1, step: 0.05}
+optimiser: {kind: random}
+budget: {trials: 30}
+"""
+
+CAMPAIGN = """
+name: small
+root: camp
+problems:
+  - recipe: hill.yaml
+optimisers:
+  - {kind: random}
+  - {kind: nelder_mead, initial_step: 0.3}
+seeds: [1, 2]
+evaluations: {evaluations}
+"""
+
+
+@pytest.fixture
+def workdir(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "hill.yaml").write_text(textwrap.dedent(RECIPE).lstrip())
+    return tmp_path
+
+
+def campaign_file(folder, text=CAMPAIGN, evaluations="6", name="small.yaml"):
+    path = folder / name
+    path.write_text(textwrap.dedent(text).lstrip().replace("{evaluations}", evaluations))
+    return path
+
+
+def trials(run_dir):
+    return [r for r in read_log(Path(run_dir) / LOG_NAME).records if r["type"] == "trial"]
+
+
+def measured(run_dir):
+    """The completed trials' parameters and scores, as bytes: what must not depend on the executor."""
+    return json.dumps([(r["trial"], r["params"], r["score"]) for r in trials(run_dir)
+                       if r["status"] == "completed"]).encode()
+
+
+def env():
+    return {**os.environ, "PYTHONPATH": os.pathsep.join([str(TESTS), str(ROOT)])}
+
+
+def test_the_matrix_expands_into_one_run_directory_each_in_a_readable_layout(workdir):
+    text = CAMPAIGN + textwrap.dedent("""
+        variants:
+          - {name: quiet, set: {robot.noise_std: 0.0}}
+          - {name: loud, set: {robot.noise_std: 0.2}}
+        """)
+    campaign = load_campaign(campaign_file(workdir, text, evaluations="[4, 8]"))
+    dirs = [str(r.run_dir) for r in campaign.runs]
+    assert len(dirs) == len(set(dirs)) == 1 * 2 * 2 * 2 * 2  # problems x variants x optimisers x budgets x seeds
+    assert dirs[:3] == ["camp/hill-quiet/random/trials-4/seed-1", "camp/hill-quiet/random/trials-4/seed-2",
+                        "camp/hill-quiet/random/trials-8/seed-1"]
+    loud_nm = next(r for r in campaign.runs if str(r.run_dir) == "camp/hill-loud/nelder_mead/trials-8/seed-2")
+    recipe = loud_nm.experiment.recipe
+    assert (recipe.seed, recipe.budget.trials, recipe.name, recipe.output) == (2, 8, "hill-loud", str(loud_nm.run_dir))
+    assert loud_nm.experiment.robot.config.noise_std == 0.2
+    assert loud_nm.experiment.optimiser.as_dict()["initial_step"] == 0.3
+    single = load_campaign(campaign_file(workdir, evaluations="5"), root=workdir / "elsewhere")
+    assert [str(r.run_dir.relative_to(workdir)) for r in single.runs] == [
+        "elsewhere/hill/random/seed-1", "elsewhere/hill/random/seed-2",
+        "elsewhere/hill/nelder_mead/seed-1", "elsewhere/hill/nelder_mead/seed-2"]
+    ranged = load_campaign(campaign_file(workdir, CAMPAIGN.replace("[1, 2]", "{start: 5, count: 3}")))
+    assert sorted({r.seed for r in ranged.runs}) == [5, 6, 7]
+
+
+def test_dry_run_lists_the_runs_and_their_state_and_writes_nothing(workdir):
+    path = campaign_file(workdir)
+    run_campaign(load_campaign(path, root="done"), workers=1)  # one complete campaign to compare with
+    before = sorted(p for p in workdir.rglob("*"))
+    shown = CliRunner().invoke(app, ["campaign", "run", str(path), "--dry-run"])
+    assert shown.exit_code == 0, shown.output
+    assert "new        camp/hill/random/seed-1" in shown.stdout and "4 runs; dry run" in shown.stdout
+    done = CliRunner().invoke(app, ["campaign", "run", str(path), "--root", "done", "--dry-run"]).stdout
+    assert done.count("complete ") == 4
+    assert sorted(p for p in workdir.rglob("*")) == before
+
+
+BAD = [
+    ("name: small\nproblems: [{recipe: hill.yaml}]\noptimisers: [{kind: random}]\nseeds: [1]\nbudgte: 3\n",
+     "small.yaml:5:1: budgte: unknown field 'budgte'"),
+    ("name: small\nproblems: [{recipe: hill.yaml}]\noptimisers: [{kind: random}]\nseeds: [1, 1]\n",
+     "small.yaml:4:8: seeds: seeds must be distinct"),
+    ("name: small\nproblems: [{recipe: hill.yaml}]\noptimisers:\n  - {kind: nelder_mead, initial_step: 5}\nseeds: [1]\n",
+     "small.yaml:4:39: optimiser.initial_step: Input should be less than or equal to 1"),
+    ("name: small\nproblems: [{recipe: hill.yaml}]\noptimisers:\n  - {kind: simplex}\nseeds: [1]\n",
+     "small.yaml:4:12: optimiser.kind: unknown optimiser kind 'simplex'"),
+    ("name: small\nproblems:\n  - {recipe: hill.yaml, set: {robot.noise: 1}}\noptimisers: [{kind: random}]\nseeds: [1]\n",
+     "small.yaml:3:31: robot.noise: unknown field 'noise'"),
+    ("name: small\nproblems:\n  - {recipe: nowhere.yaml}\noptimisers: [{kind: random}]\nseeds: [1]\n",
+     "small.yaml:3:14: problems[0].recipe: nowhere.yaml is not a valid recipe:\nerror: nowhere.yaml: no such file"),
+    ("name: small\nproblems: [{recipe: hill.yaml}]\noptimisers: [{kind: random}, {kind: random}]\nseeds: [1]\n",
+     "optimisers need distinct names"),
+]
+
+
+@pytest.mark.parametrize("text, expected", BAD)
+def test_a_bad_campaign_file_is_exit_2_naming_file_line_and_field_and_writes_nothing(workdir, text, expected):
+    (workdir / "small.yaml").write_text(text)
+    before = sorted(p for p in workdir.rglob("*"))
+    result = CliRunner().invoke(app, ["campaign", "run", "small.yaml"])
+    assert result.exit_code == 2, result.output
+    assert expected in result.stderr
+    assert "Traceback" not in result.output
+    assert sorted(p for p in workdir.rglob("*")) == before
+
+
+def test_a_run_campaign_is_complete_and_run_again_everything_is_skipped(workdir):
+    path = campaign_file(workdir)
+    first = CliRunner().invoke(app, ["campaign", "run", str(path), "--workers", "1"])
+    assert first.exit_code == 0, first.output
+    assert "4 runs in camp, 0 complete, 4 to run" in first.stdout
+    logs = {p: p.read_bytes() for p in workdir.rglob(LOG_NAME)}
+    assert len(logs) == 4 and all(len(trials(p.parent)) == 6 for p in logs)
+    again = CliRunner().invoke(app, ["campaign", "run", str(path)])
+    assert again.exit_code == 0 and "4 complete, 0 to run" in again.stdout
+    assert {p: p.read_bytes() for p in workdir.rglob(LOG_NAME)} == logs
+    # each is an ordinary run: report and resume work on it
+    one = "camp/hill/nelder_mead/seed-2"
+    assert CliRunner().invoke(app, ["report", one, "--format", "csv"]).exit_code == 0
+    resumed = CliRunner().invoke(app, ["resume", one])
+    assert resumed.exit_code == 0 and "already complete" in resumed.stdout
+
+
+def test_a_local_pool_and_a_dask_cluster_measure_byte_for_byte_what_serial_runs_measure(workdir):
+    distributed = pytest.importorskip("distributed")
+    path = campaign_file(workdir)
+    assert run_campaign(load_campaign(path, root="serial"), workers=1) == 0
+    assert run_campaign(load_campaign(path, root="pool"), workers=2) == 0
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None) as cluster:
+        assert run_campaign(load_campaign(path, root="dask"), scheduler=cluster.scheduler_address) == 0
+    runs = [r.run_dir.relative_to("serial") for r in load_campaign(path, root="serial").runs]
+    for run in runs:
+        reference = measured(workdir / "serial" / run)
+        assert len(trials(workdir / "serial" / run)) == 6
+        assert measured(workdir / "pool" / run) == reference, run
+        assert measured(workdir / "dask" / run) == reference, run
+
+
+def test_without_dask_a_scheduler_is_exit_2_saying_what_to_install(workdir, monkeypatch):
+    monkeypatch.setitem(sys.modules, "distributed", None)  # import distributed raises ImportError
+    result = CliRunner().invoke(app, ["campaign", "run", str(campaign_file(workdir)), "--scheduler", "tcp://h:8786"])
+    assert result.exit_code == 2
+    assert "pip install 'gaitctl[dask]'" in result.stderr
+    assert not (workdir / "camp").exists()
+
+
+def test_a_campaign_killed_with_sigkill_and_run_again_loses_and_duplicates_no_run(workdir):
+    text = CAMPAIGN.replace("helpers:bump", "helpers:slow_bump").replace("seeds: [1, 2]", "seeds: [1, 2, 3]")
+    (workdir / "hill.yaml").write_text(textwrap.dedent(RECIPE).lstrip().replace("helpers:bump", "helpers:slow_bump"))
+    path = campaign_file(workdir, text, evaluations="40")
+    command = [sys.executable, "-m", "gaitctl", "campaign", "run", str(path), "--workers", "2", "-q"]
+    process = subprocess.Popen(command, env=env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 60
+    while process.poll() is None and time.monotonic() < deadline:  # until both workers' logs hold trials
+        counts = [len(trials(p.parent)) for p in (workdir / "camp").rglob(LOG_NAME)] if (workdir / "camp").exists() else []
+        if len([c for c in counts if c >= 3]) >= 2:
+            break
+        time.sleep(0.002)
+    assert process.poll() is None, process.stderr.read().decode()
+    process.send_signal(signal.SIGKILL)  # the campaign alone: its workers die with it
+    process.wait()
+    unfinished = [p.parent for p in (workdir / "camp").rglob(LOG_NAME) if read_log(p).records[-1]["type"] != "end"]
+    assert unfinished  # killed in the middle of runs
+    final = subprocess.run(command, env=env(), capture_output=True, text=True, timeout=120)
+    assert final.returncode == 0, final.stderr
+    reference = load_campaign(path, root="reference")
+    assert run_campaign(reference, workers=1) == 0
+    for planned in reference.runs:
+        run_dir = workdir / "camp" / planned.run_dir.relative_to("reference")
+        records = read_log(run_dir / LOG_NAME).records
+        assert [r["seq"] for r in records] == list(range(len(records)))
+        assert sum(r["type"] == "header" for r in records) == 1
+        completed = [r for r in trials(run_dir) if r["status"] == "completed"]
+        assert [r["trial"] for r in completed] == list(range(len(completed)))
+        assert len(completed) == 40 or planned.optimiser == "nelder_mead"  # a converged simplex stops early
+        assert measured(run_dir) == measured(planned.run_dir), run_dir
+
+
+def test_every_shipped_campaign_validates(monkeypatch):
+    monkeypatch.chdir(ROOT)
+    shipped = sorted((ROOT / "recipes" / "campaigns").glob("*.yaml"))
+    assert shipped
+    for path in shipped:
+        assert load_campaign(path).runs, path
