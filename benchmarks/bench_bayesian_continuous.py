@@ -12,20 +12,14 @@ import time
 
 import numpy as np
 
-A = np.array([[10, 3, 17, 3.5, 1.7, 8], [0.05, 10, 17, 0.1, 8, 14], [3, 3.5, 1.7, 10, 17, 8], [17, 8, 0.05, 10, 0.1, 14]])
-P = 1e-4 * np.array([[1312, 1696, 5569, 124, 8283, 5886], [2329, 4135, 8307, 3736, 1004, 9991],
-                     [2348, 1451, 3522, 2883, 3047, 6650], [4047, 8828, 8732, 5743, 1091, 381]])
-ALPHA = np.array([1.0, 1.2, 3.0, 3.2])
+from gaitctl.functions import hartmann6
+
 NAMES = [f"x{i}" for i in range(1, 7)]
-
-
-def hartmann6(x: np.ndarray) -> float:
-    return float(-np.sum(ALPHA * np.exp(-np.sum(A * (x - P) ** 2, axis=1))))
 
 
 def history(n: int) -> tuple[np.ndarray, np.ndarray]:
     x = np.random.default_rng(0).random((n, 6))
-    return x, np.array([hartmann6(row) for row in x])
+    return x, np.array([hartmann6.value(row) for row in x])
 
 
 def ours(n: int, rounds: int) -> list[float]:

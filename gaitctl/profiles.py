@@ -44,7 +44,7 @@ class CoilLimits(_Strict):
 class RigProfile(_Strict):
     """What every rig profile says: which rig it is, where its lock lives, what tracks it."""
 
-    rig: str = Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]*$", description="rig id; one user at a time per id")
+    rig: str = Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]*$", description="rig id; one user at a time per id (real hardware)")
     simulated: bool = False
     lock_file: str | None = Field(None, description="default: <lock dir>/<rig>.lock (GAITCTL_LOCK_DIR)")
     tracker: dict[str, Any] | None = Field(None, description="the rig's tracker, {kind: ..., options}: used when a "
@@ -57,6 +57,12 @@ class RigProfile(_Strict):
         if tracker is not None and not isinstance(tracker.get("kind"), str):
             raise ValueError("a tracker needs a kind, such as camera or wiitrack")
         return tracker
+
+    @property
+    def exclusive(self) -> bool:
+        """Whether one user at a time holds this rig: real hardware is; a simulator holds no
+        device, so any number of runs and sessions share it."""
+        return not self.simulated
 
 
 class SerialRig(RigProfile):

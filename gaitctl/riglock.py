@@ -1,4 +1,5 @@
 """One rig, one user: an exclusive lock per rig profile, held for a whole run or session.
+Only rigs with real hardware are locked (`RigProfile.exclusive`); a simulated one is shared.
 
 The lock is an flock on the profile's lock file, so the kernel releases it when the holder
 dies (even by SIGKILL). Within one process it is re-entrant: a session holds it, and the runs
@@ -30,8 +31,12 @@ def lock_path(profile: RigProfile) -> Path:
 
 @contextmanager
 def rig_lock(profile_path: str | Path, *, wait: float = 0.0, holder: str = "") -> Iterator[RigProfile]:
-    """Hold the rig of `profile_path`, waiting up to `wait` seconds for another user to finish."""
+    """Hold the rig of `profile_path`, waiting up to `wait` seconds for another user to finish;
+    a rig that is not exclusive is only loaded."""
     profile = load_profile(profile_path)
+    if not profile.exclusive:
+        yield profile
+        return
     path = lock_path(profile)
     key = str(path.resolve())
     if key in _held:

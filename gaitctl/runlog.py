@@ -170,13 +170,14 @@ def fsync_dir(path: Path) -> None:
 
 
 class RunLock:
-    """An exclusive advisory lock on a run directory; the kernel drops it if the process dies."""
+    """An exclusive advisory lock on a run directory; the kernel drops it if the process dies.
+    With `wait` it blocks until the holder lets go (a run another process is producing)."""
 
-    def __init__(self, run_dir: Path):
+    def __init__(self, run_dir: Path, *, wait: bool = False):
         run_dir.mkdir(parents=True, exist_ok=True)
         self._fh = open(run_dir / LOCK_NAME, "a+")
         try:
-            fcntl.flock(self._fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            fcntl.flock(self._fh, fcntl.LOCK_EX | (0 if wait else fcntl.LOCK_NB))
         except BlockingIOError:
             self._fh.seek(0)
             holder = self._fh.read().strip() or "unknown"
@@ -205,15 +206,16 @@ class RunLog:
         self.recovered: dict[str, Any] | None = None
 
     @classmethod
-    def open(cls, run_dir: Path) -> RunLog:
-        """Lock `run_dir` and open its log, cutting a torn tail into quarantine first.
+    def open(cls, run_dir: Path, *, wait: bool = False) -> RunLog:
+        """Lock `run_dir` (waiting for another holder with `wait`) and open its log, cutting a
+        torn tail into quarantine first.
 
         A fresh directory gets an empty log. The records read are in `.records`; when a tail
         was cut, `.recovered` holds the fields of the `recovered` event the caller should log.
         Raises DamagedLog, changing nothing, when valid records follow the damage.
         """
         run_dir = Path(run_dir)
-        lock = RunLock(run_dir)
+        lock = RunLock(run_dir, wait=wait)
         try:
             path = run_dir / LOG_NAME
             contents = read_intact(run_dir)

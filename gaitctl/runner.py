@@ -81,10 +81,11 @@ def repeat_rng(seed: int, stream: int, *key: int) -> np.random.Generator:
 
 def run(experiment: Experiment, run_dir: Path, *, resume: bool = False, force: bool = False,
         observer: RunObserver | None = None, deadline: float | None = None, rig_wait: float = 0.0,
-        holder: str = "", operator: Operator | None = None) -> RunResult:
+        holder: str = "", operator: Operator | None = None, wait_for_dir: bool = False) -> RunResult:
     """Start a run in `run_dir`, or continue the one there when `resume` is set.
 
-    The robot's rig is held for the whole run (waiting up to `rig_wait` seconds for it). With
+    The robot's rig is held for the whole run when it is exclusive (waiting up to `rig_wait`
+    seconds for it); `wait_for_dir` waits for another process holding `run_dir`. With
     a `deadline` (a time.time() value) no trial starts that is expected, from the durations
     logged so far, to end after it; the run then ends `stopped`, resumable. When the tracker
     loses the robot, the rig is parked and the `operator` decides; with none (unattended) the
@@ -96,7 +97,7 @@ def run(experiment: Experiment, run_dir: Path, *, resume: bool = False, force: b
     profile = experiment.robot.cls.rig_profile(experiment.robot.config)
     with rig_lock(profile, wait=rig_wait, holder=holder or f"gaitctl run {run_dir}") if profile else nullcontext():
         return _run(experiment, Path(run_dir), resume=resume, force=force, observer=observer, deadline=deadline,
-                    operator=operator or Operator())
+                    operator=operator or Operator(), wait_for_dir=wait_for_dir)
 
 
 def run_prerequisites(experiment: Experiment, observer: Callable[[], RunObserver], *,
@@ -117,7 +118,8 @@ def run_prerequisites(experiment: Experiment, observer: Callable[[], RunObserver
         if announce:
             announce(f"{run_dir} is needed first; producing it: gaitctl run {recipe} --output {run_dir} --resume")
         results += run_prerequisites(needed, observer, announce=announce, rig_wait=rig_wait, seen=seen | {recipe})
-        result = run(needed, Path(run_dir), resume=True, observer=observer(), rig_wait=rig_wait)
+        # another process may be producing the same run: wait for it, then find it complete
+        result = run(needed, Path(run_dir), resume=True, observer=observer(), rig_wait=rig_wait, wait_for_dir=True)
         if result.exit_code in (EXIT_INTERRUPTED, EXIT_TERMINATED):  # the signal ends what needed it too
             raise Aborted("SIGINT" if result.exit_code == EXIT_INTERRUPTED else "SIGTERM", result.exit_code)
         if result.status != "completed":
@@ -127,7 +129,7 @@ def run_prerequisites(experiment: Experiment, observer: Callable[[], RunObserver
 
 
 def _run(experiment: Experiment, run_dir: Path, *, resume: bool, force: bool, observer: RunObserver | None,
-         deadline: float | None, operator: Operator) -> RunResult:
+         deadline: float | None, operator: Operator, wait_for_dir: bool = False) -> RunResult:
     before = RunState.from_records(read_intact(run_dir).records)  # read-only: nothing written yet
     if is_complete(before, experiment):  # run again, or resumed: nothing to do, and it is said
         return RunResult(run_dir, "completed", "the run was already complete", EXIT_OK, before.best)
@@ -137,7 +139,7 @@ def _run(experiment: Experiment, run_dir: Path, *, resume: bool, force: bool, ob
     optimiser = experiment.build("optimiser", space=experiment.space, seed=experiment.recipe.seed)
     described = _plain({"kind": experiment.optimiser.kind, **optimiser.describe()})  # as the log will hold it
     observer = observer or RunObserver()
-    log = RunLog.open(run_dir)
+    log = RunLog.open(run_dir, wait=wait_for_dir)
     try:
         state = RunState.from_records(log.records)
         if state.header is None:

@@ -1,5 +1,5 @@
 # A simulated rig with no hardware: function robots and models that need no coils or servos.
-# Sessions lock it like any rig, so two sessions on it take turns.
+# It holds no device, so it takes no rig lock: any number of runs and sessions share it.
 rig: sim
 kind: sim
 simulated: true

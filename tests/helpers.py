@@ -195,3 +195,14 @@ def gated_bump(params):
     if not GATE.acquire(timeout=60):
         raise RobotFault("the test never let this trial through")
     return bump(params)
+
+
+def gate_file_bump(params):
+    """Waits for the test to create the file $GAITCTL_TEST_GATE (at most 60 s): a run in another
+    process that lasts until the test lets it end."""
+    gate, deadline = Path(os.environ["GAITCTL_TEST_GATE"]), time.monotonic() + 60
+    while not gate.exists():
+        if time.monotonic() > deadline:
+            raise RobotFault("the test never opened the gate")
+        time.sleep(0.01)
+    return bump(params)

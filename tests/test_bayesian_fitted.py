@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from gaitctl.acquisition import Encoding
+from gaitctl.functions import branin
 from gaitctl.gp import log_expected_improvement_with_gradient
 from gaitctl.gpfit import FittedGP, Hyperparameters, _neg_log_posterior, fit_hyperparameters, length_scale_prior
 from gaitctl.optimisers.base import ask_rng
@@ -87,12 +88,6 @@ def test_the_prior_keeps_a_fit_on_three_points_away_from_the_bounds():
 
 def test_fitted_mode_finds_the_optimum_of_a_continuous_function():
     s = space({"x": {"low": -5, "high": 10}, "y": {"low": 0, "high": 15}})
-
-    def branin(p):
-        x1, x2 = p["x"], p["y"]
-        return -((x2 - 5.1 / (4 * math.pi**2) * x1**2 + 5 / math.pi * x1 - 6) ** 2
-                 + 10 * (1 - 1 / (8 * math.pi)) * math.cos(x1) + 10)
-
     best = max(score for _, score in drive(BayesianOptimisation(space=s, seed=3), branin, 30, seed=3))
     assert -best < 0.45  # optimum 0.397887; random search's median best of 30 is about 3
 

@@ -205,9 +205,10 @@ def test_a_second_runner_on_a_busy_directory_exits_75_at_once(tmp_path, basic_re
 
 
 def test_rig_check_waits_for_no_one_a_rig_in_use_exits_75():
-    profile = ROOT / "hardware_profiles" / "millirobot_sim.yaml"
-    with rig_lock(profile, holder="a session"):
-        result = subprocess.run([sys.executable, "-m", "gaitctl", "rig", "check", str(profile)],
+    real, simulated = (ROOT / "hardware_profiles" / name for name in ("millirobot_rig.yaml", "millirobot_sim.yaml"))
+    with rig_lock(real, holder="a session"), rig_lock(simulated, holder="a session"):
+        result = subprocess.run([sys.executable, "-m", "gaitctl", "rig", "check", str(real)],
                                 capture_output=True, text=True, timeout=60)
+        shared = invoke("rig", "check", simulated)  # a simulator holds no device: nothing to wait for
     assert result.returncode == 75 and "in use by pid" in result.stderr and "a session" in result.stderr
-    assert invoke("rig", "check", profile).exit_code == 0
+    assert shared.exit_code == 0

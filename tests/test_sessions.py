@@ -48,6 +48,12 @@ def workdir(tmp_path, monkeypatch):
     return tmp_path
 
 
+def write_real_rig(workdir):
+    """rigs/coils.yaml: the real coil rig's profile. The sessions on it run function robots,
+    which need none of its hardware, so the tests hold it without a board."""
+    (workdir / "rigs" / "coils.yaml").write_text((ROOT / "hardware_profiles" / "millirobot_rig.yaml").read_text())
+
+
 def session_file(folder, name, queue, rig="bench-a", extra=""):
     items = "".join(f"  - {item}\n" for item in queue)
     path = folder / f"{name}.yaml"
@@ -193,34 +199,39 @@ output: runs/{name}
 
 
 def test_one_rig_one_user_and_different_rigs_side_by_side(workdir):
-    (workdir / "rigs" / "coils.yaml").write_text((ROOT / "hardware_profiles" / "millirobot_sim.yaml").read_text())
-    (workdir / "long.yaml").write_text(MILLIROBOT.format(name="long", trials=3000))
-    (workdir / "short.yaml").write_text(MILLIROBOT.format(name="short", trials=3))
+    # a rig with real hardware is exclusive (a simulated one is shared: tests/test_parallel_runs.py)
+    write_real_rig(workdir)
+    (workdir / "long.yaml").write_text(recipe_text("long", target="helpers:gate_file_bump", trials=3))
+    (workdir / "short.yaml").write_text(recipe_text("short", trials=3))
+    (workdir / "on-rig.yaml").write_text(MILLIROBOT.format(name="on-rig", trials=3))
     (workdir / "other.yaml").write_text(recipe_text("other", trials=3))
     first = session_file(workdir, "first", ["{recipe: long.yaml}"], rig="coils")
     second = session_file(workdir, "second", ["{recipe: short.yaml}"], rig="coils")
     patient = session_file(workdir, "patient", ["{recipe: short.yaml}"], rig="coils", extra="rig_wait: 60s\n")
     elsewhere = session_file(workdir, "elsewhere", ["{recipe: other.yaml}"], rig="bench-b")
     command = [sys.executable, "-m", "gaitctl", "session", "run"]
-    holder = subprocess.Popen(command + [str(first), "-q"], env=env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    gate = workdir / "gate"  # the first session's trials wait for it
+    holder = subprocess.Popen(command + [str(first), "-q"], env=env(GAITCTL_TEST_GATE=str(gate)),
+                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     deadline = time.monotonic() + 20
-    while not Path("runs/long/log.jsonl").exists() and time.monotonic() < deadline:
+    while not Path("runs/long/seed-3/log.jsonl").exists() and time.monotonic() < deadline:
         time.sleep(0.02)
     refused = subprocess.run(command + [str(second), "-q"], env=env(), capture_output=True, text=True, timeout=60)
     assert refused.returncode == 75
-    assert "rig 'millirobot-coils-sim' is in use by pid" in refused.stderr and "(session first)" in refused.stderr
-    interactive = subprocess.run([sys.executable, "-m", "gaitctl", "run", "short.yaml", "--rig-wait", "0.5", "-q"],
+    assert "rig 'millirobot-coils' is in use by pid" in refused.stderr and "(session first)" in refused.stderr
+    interactive = subprocess.run([sys.executable, "-m", "gaitctl", "run", "on-rig.yaml", "--rig-wait", "0.5", "-q"],
                                  env=env(), capture_output=True, text=True, timeout=60)
     assert interactive.returncode == 75 and "waited 0.5 s" in interactive.stderr
-    assert not Path("runs/short").exists()
+    assert not Path("runs/on-rig").exists() and not Path("runs/short").exists()
     beside = subprocess.run(command + [str(elsewhere), "-q"], env=env(), capture_output=True, text=True, timeout=60)
     assert beside.returncode == 0, beside.stderr
     assert holder.poll() is None, "the first session should still be running"
     waiter = subprocess.Popen(command + [str(patient), "-q"], env=env(), stdout=subprocess.DEVNULL,
                               stderr=subprocess.PIPE, text=True)
+    gate.touch()
     assert holder.wait(timeout=120) == 0
     assert waiter.wait(timeout=60) == 0
-    assert len(completed("runs/short")) == 3 and len(completed("runs/long")) == 3000
+    assert len(completed("runs/short/seed-3")) == 3 and len(completed("runs/long/seed-3")) == 3
 
 
 def test_sigkill_at_random_moments_loses_nothing_across_the_queue(workdir):
@@ -321,10 +332,11 @@ def test_a_night_the_rig_was_busy_is_summarised_and_listed(workdir, monkeypatch)
 
     monkeypatch.setenv("GAITCTL_CRONTAB", str(workdir / "crontab"))
     (workdir / "a.yaml").write_text(recipe_text("a", trials=2))
-    path = session_file(workdir, "night", ["{recipe: a.yaml}"])
+    write_real_rig(workdir)  # a simulated rig is shared: only real hardware is ever busy
+    path = session_file(workdir, "night", ["{recipe: a.yaml}"], rig="coils")
     runner = CliRunner()
     assert runner.invoke(app, ["session", "install", str(path), "--cron", "0 22 * * *"]).exit_code == 0
-    lock = lock_path(load_profile(workdir / "rigs" / "bench-a.yaml"))
+    lock = lock_path(load_profile(workdir / "rigs" / "coils.yaml"))
     lock.parent.mkdir(parents=True, exist_ok=True)
     with open(lock, "a+") as other_user:  # another process's hold on the rig
         fcntl.flock(other_user, fcntl.LOCK_EX)

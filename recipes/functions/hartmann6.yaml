@@ -1,0 +1,17 @@
+# Hartmann-6 on the unit cube: one global minimum of -3.32237 at
+# (0.20169, 0.150011, 0.476874, 0.275332, 0.311652, 0.6573); the best score is 3.32237.
+name: hartmann6
+description: Hartmann-6 with fitted Bayesian optimisation
+seed: 1
+robot: {kind: function, target: "gaitctl.functions:hartmann6"}
+space:
+  dimensions:
+    x1: {low: 0, high: 1}
+    x2: {low: 0, high: 1}
+    x3: {low: 0, high: 1}
+    x4: {low: 0, high: 1}
+    x5: {low: 0, high: 1}
+    x6: {low: 0, high: 1}
+optimiser: {kind: bayesian}
+budget: {trials: 50}
+output: "results/functions/hartmann6/seed-{seed}"

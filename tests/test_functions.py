@@ -1,0 +1,53 @@
+"""The standard test problems: their optima at their argmins, and their recipes run."""
+
+import numpy as np
+import pytest
+
+from gaitctl.errors import GaitctlError
+from gaitctl.functions import branin, hartmann6, rosenbrock
+from gaitctl.recipe import load_recipe
+from gaitctl.runner import run
+
+from conftest import ROOT
+
+RECIPES = sorted((ROOT / "recipes" / "functions").glob("*.yaml"))
+
+
+@pytest.mark.parametrize("problem", [branin, hartmann6, rosenbrock], ids=lambda p: p.name)
+def test_the_optimum_is_the_value_at_every_argmin_and_nothing_nearby_is_lower(problem):
+    rng = np.random.default_rng(0)
+    for argmin in problem.argmins:
+        assert problem.value(argmin) == pytest.approx(problem.optimum, abs=1e-5)
+        around = np.asarray(argmin) + rng.normal(0, 1e-2, (50, len(argmin)))
+        assert min(problem.value(x) for x in around) > problem.optimum - 1e-5
+    assert problem(dict(zip("abcdef", problem.argmins[0]))) == pytest.approx(-problem.optimum, abs=1e-5)
+
+
+def test_rosenbrock_takes_any_number_of_dimensions_and_the_others_their_own():
+    assert rosenbrock.argmins_in(5) == ((1.0,) * 5,) and rosenbrock.value([1.0] * 5) == 0.0
+    assert rosenbrock.value([0.0, 0.0, 0.0]) == 2.0
+    with pytest.raises(GaitctlError, match="hartmann6 takes 6 numeric parameters, but got 2"):
+        hartmann6({"x": 0.1, "y": 0.2})
+
+
+def test_the_function_recipes_are_valid_and_the_noisy_ones_add_noise():
+    experiments = {path.stem: load_recipe(path) for path in RECIPES}
+    assert set(experiments) == {"branin", "branin_noisy", "hartmann6", "hartmann6_noisy", "rosenbrock",
+                                "rosenbrock_noisy"}
+    for name, experiment in experiments.items():
+        assert (experiment.robot.config.noise_std > 0) == name.endswith("_noisy"), name
+
+
+@pytest.mark.parametrize("name", ["branin", "hartmann6_noisy"])
+def test_a_function_recipe_runs_and_scores_minus_the_function(tmp_path, name):
+    experiment = load_recipe(ROOT / "recipes" / "functions" / f"{name}.yaml",
+                             {"budget.trials": 3, "confirm.repeats": 0})
+    result = run(experiment, tmp_path / "run")
+    assert result.status == "completed"
+    problem = {"branin": branin, "hartmann6_noisy": hartmann6}[name]
+    params = result.best["params"]
+    noiseless = -problem.value(list(params.values()))
+    if name == "branin":
+        assert result.best["score"] == pytest.approx(noiseless)
+    else:
+        assert result.best["score"] != pytest.approx(noiseless) and abs(result.best["score"] - noiseless) < 1
