@@ -188,9 +188,13 @@ def _check_unchanged(experiment: Experiment, described: dict[str, Any], state: R
         fields += _changed_components((state.forced or state.header).get("components"), experiment.components())
         changed += fields or [f"recipe hash {state.recipe_hash[:12]} -> {current[:12]}"]
     logged = (state.forced or state.header).get("optimiser")
-    if logged is not None and logged != described:
-        changed.append("the optimiser's inputs (for example a prior run that has grown since): "
-                       + "; ".join(provenance.recipe_changes(logged, described)))
+    # The optimiser's record repeats the options it was given: a change the recipe's own lines
+    # already show ("optimiser.xi: 0.1 -> 0.05" and "xi: 0.1 -> 0.05") is named once.
+    shown = {change.partition(": ")[2] for change in changed}
+    inputs = [] if logged is None else [c for c in provenance.recipe_changes(logged, described)
+                                        if c.partition(": ")[2] not in shown]
+    if inputs:
+        changed.append("the optimiser's inputs (for example a prior run that has grown since): " + "; ".join(inputs))
     if not changed:
         return None
     if not force:

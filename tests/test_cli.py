@@ -99,7 +99,8 @@ def test_validate_summarises_the_millirobot_space():
     assert result.exit_code == 0, result.stderr
     assert "parameter sets: 203,520" in result.output
     assert "B_max (mT): 8 values, 5 .. 12" in result.output
-    assert "f (Hz): 16 values, 0.5 .. 20" in result.output
+    assert "f (Hz): 16 values, 0.5 .. 20\n" in result.output  # as the recipe writes it, not 20.0
+    assert "budget: 20 trials x 1 repeat; confirm 0 repeats" in result.output
     assert "constraint: alpha2 - alpha1 >= 3" in result.output
 
 

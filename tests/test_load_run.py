@@ -45,6 +45,13 @@ def test_load_run_gives_header_trials_and_a_frame_with_a_column_per_parameter(fa
     assert (frame.duration_s >= 0).all() and str(frame.finished_at.dtype).startswith("datetime64")
 
 
+def test_the_frame_sorts_and_groups_by_trial_and_finds_a_trial_by_its_number(faulty_run):
+    frame = gaitctl.load_run(faulty_run).trials_frame()
+    assert list(frame.sort_values("trial", ascending=False).trial) == list(range(11, -1, -1))
+    assert frame.groupby("trial").size().to_dict() == {trial: 1 for trial in range(12)}
+    assert frame.loc[5, "trial"] == 5
+
+
 def test_report_csv_trials_is_the_same_table_as_a_file(faulty_run, tmp_path, write):
     other = tmp_path / "other"
     run(load_recipe(write(BASIC, "other.yaml")), other)

@@ -48,6 +48,29 @@ def test_the_default_table_fits_80_columns_in_a_pipe_without_cutting_a_cell(tmp_
         assert f"{run['confirm']['mean']:.4g} ± {run['confirm']['std']:.2g}" in result.stdout
 
 
+def test_a_table_of_many_parameters_and_deep_folders_breaks_no_word_or_number_at_80_columns(tmp_path):
+    runs = [tmp_path / "results" / folder for folder in ("quickstart/seed-1", "other/seed-1",
+                                                        "millirobot/prior-generation/robot1")]
+    for run in runs:
+        assert invoke("run", ROOT / "recipes/quickstart.yaml", "--output", run, "-q", "--set", "budget.trials=4",
+                      "--set", "confirm.repeats=3").exit_code == 0
+    result = invoke("report", tmp_path / "results")
+    assert result.exit_code == 0, result.stderr
+    lines = result.stdout.splitlines()
+    assert all(len(line.rstrip()) <= 80 for line in lines), max(lines, key=len)
+    words = {word for line in lines for word in line.split()}
+    assert {"optimiser", "completed", "4/4", "random"} <= words
+    for run in json.loads(invoke("report", tmp_path / "results", "--format", "json").stdout)["runs"]:
+        assert f"{run['best']['score']:.4g}" in words  # a number whole on one line
+        assert {f"{run['confirm']['mean']:.4g}", f"{run['confirm']['std']:.2g}", "n=3"} <= words
+        for name, value in run["best"]["params"].items():
+            assert any(line.rstrip().endswith(f"{name}={value:.4g}" + (" s" if name == "period" else
+                                                                       " cycle" if name == "phase" else " rad"))
+                       for line in lines), name
+    for folder in ("quickstart/", "other/", "millirobot/", "seed-1", "robot1", "generation/"):
+        assert any(line.startswith(folder) for line in lines), folder  # broken between folders, not inside
+
+
 def test_report_out_names_figures_of_runs_that_share_a_recipe_and_leaf_folder_apart(tmp_path, three_runs):
     result = invoke("report", tmp_path / LONG, "--out", tmp_path / "out")
     assert result.exit_code == 0, result.stderr
@@ -130,6 +153,17 @@ def test_millirobot_figures_have_no_empty_panels_warnings_or_legends_over_data(t
             assert axes.get_ylabel(), axes.get_title()
 
 
+def test_figures_are_named_as_the_runs_were_relative_or_absolute(tmp_path, monkeypatch):
+    _millirobot_runs(tmp_path, seeds=(1,))
+    monkeypatch.chdir(tmp_path)
+    for given in ("results/millirobot", tmp_path / "results/millirobot"):
+        result = invoke("report", given)
+        assert result.exit_code == 0, result.stderr
+        figures = result.stderr.removeprefix("figures: ").strip().split(", ")
+        assert any(f.endswith("fig7_p_lr.png") for f in figures) and any("learning-curve" in f for f in figures)
+        assert all(f.startswith(str(given)) for f in figures), figures
+
+
 @pytest.mark.filterwarnings("error")
 def test_quadratot_figures_have_units_and_legends_off_the_data(tmp_path, monkeypatch):
     logs = [str(ROOT / "tests/data/quadratot_logs" / f"log_{s}_a.txt") for s in ("random", "uniform", "linear_regression")]
@@ -156,3 +190,5 @@ def test_a_run_outside_the_papers_set_is_listed_not_folded_into_its_numbers(tmp_
     assert excluded["run"].endswith("seed-9") and "seed" in excluded["reason"]
     table = invoke("report", tmp_path / "results/millirobot").stdout
     assert "not in these tables" in table and "seed-9" in table
+    gain = invoke("report", tmp_path / "results/millirobot", "--format", "md").stdout.split("## P_LR gain")[1]
+    assert "| robot | runs |" not in gain and "None yet" in gain  # no runs with the prior: no empty table

@@ -113,6 +113,15 @@ def test_changed_recipe_is_refused_unless_forced(tmp_path, write, basic_recipe):
     assert run(bigger, tmp_path / "run", resume=True).reason == "the run was already complete"
 
 
+def test_a_refused_resume_names_a_changed_option_once(tmp_path, write):
+    recipe = BASIC.replace("{kind: random}", "{kind: bayesian, xi: 0.01}").replace("trials: 12", "trials: 2")
+    run(load_recipe(write(recipe)), tmp_path / "run")
+    changed = load_recipe(write(recipe.replace("xi: 0.01", "xi: 0.05"), "changed.yaml"))
+    with pytest.raises(RunStateError, match="--force") as refused:  # the optimiser's record of xi changed too
+        run(changed, tmp_path / "run", resume=True)
+    assert str(refused.value).splitlines()[1:-1] == ["  recipe optimiser.xi: 0.01 -> 0.05"]
+
+
 def test_failed_attempts_are_retried_with_the_same_parameters(tmp_path, write):
     recipe = write(BASIC.replace("helpers:bump", "helpers:FlakyOnce").replace("trials: 12", "trials: 4"))
     run(load_recipe(recipe), tmp_path / "run")

@@ -111,7 +111,7 @@ def _raw_report(run_dirs: list[Path], trial: int, out: Path | None) -> None:
 
 
 def _common_parent(paths: list[Path]) -> Path:
+    """The folder holding every run, written as the runs were: relative when they all were."""
     import os
-    return Path(os.path.commonpath([p.resolve() for p in paths]))
-
-
+    parent = os.path.commonpath([os.path.abspath(p) for p in paths])
+    return Path(parent if any(p.is_absolute() for p in paths) else os.path.relpath(parent))

@@ -113,9 +113,10 @@ def _summary(experiment) -> str:
     for name, dim in space.dimensions.items():
         if dim.is_discrete:
             values = dim.values()
-            shape = f"{len(values)} values, {values[0]} .. {values[-1]}" if len(values) > 1 else f"fixed at {values[0]}"
+            shape = (f"{len(values)} values, {_number(values[0])} .. {_number(values[-1])}" if len(values) > 1
+                     else f"fixed at {_number(values[0])}")
             extra = getattr(dim, "extra_values", [])
-            shape += f" (also off-grid {', '.join(map(str, extra))})" if extra else ""
+            shape += f" (also off-grid {', '.join(map(_number, extra))})" if extra else ""
         elif isinstance(dim, Continuous):
             shape = f"continuous {dim.low:g} .. {dim.high:g}"
         else:
@@ -129,9 +130,18 @@ def _summary(experiment) -> str:
         lines.append(f"  parameter sets: {space.grid_size():,}")
     budget = recipe.budget
     clock = f", at most {budget.wall_clock:g} s" if budget.wall_clock else ""
-    lines.append(f"  budget: {budget.trials} trials x {recipe.measure.repeats} repeats{clock}; "
-                 f"confirm {recipe.confirm.repeats} repeats")
+    lines.append(f"  budget: {_count(budget.trials, 'trial')} x {_count(recipe.measure.repeats, 'repeat')}{clock}; "
+                 f"confirm {_count(recipe.confirm.repeats, 'repeat')}")
     return "\n".join(lines)
+
+
+def _number(value) -> str:
+    """A grid value as the recipe would write it: 20, not 20.0."""
+    return f"{value:g}" if isinstance(value, float) else str(value)
+
+
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}{'' if n == 1 else 's'}"
 
 
 @app.command("explore-dimensions")

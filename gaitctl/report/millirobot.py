@@ -205,12 +205,13 @@ def gain_ci(no_prior: list[float], prior: list[float]) -> tuple[float, float, fl
 def gain_markdown(report: MillirobotReport) -> str:
     """Per robot: P_LR with and without the prior over the learning runs, and the gain, with
     95 % intervals over the runs, beside the paper's numbers (three runs each there)."""
-    out = ["\n## P_LR gain of the transferred prior, 95 % intervals over the learning runs\n",
-           "| robot | runs | no prior (mm) | prior (mm) | gain (%) | paper: no prior, prior (mm) | paper gain (%) |\n",
+    title = "\n## P_LR gain of the transferred prior, 95 % intervals over the learning runs\n"
+    both = {robot: kinds for robot, kinds in sorted(report.run_means.items()) if all(kinds.get(k) for k in TYPES)}
+    if not both:
+        return title + "\nNone yet: the gain needs learning runs of one robot both with and without the prior.\n"
+    out = [title, "| robot | runs | no prior (mm) | prior (mm) | gain (%) | paper: no prior, prior (mm) | paper gain (%) |\n",
            "|---|---|---|---|---|---|---|\n"]
-    for robot, kinds in sorted(report.run_means.items()):
-        if not all(kinds.get(k) for k in TYPES):
-            continue
+    for robot, kinds in both.items():
         cells = [_interval(*mean_ci(kinds[k]), "{:.2f}") for k in TYPES]
         gain = _interval(*gain_ci(kinds["no prior"], kinds["prior"]), "{:+.0f}")
         no_prior, prior, paper_gain = PAPER_P_LR[robot]

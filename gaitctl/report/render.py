@@ -24,11 +24,13 @@ def _params(report: RunReport, separator: str = ", ") -> str:
     return separator.join(_value(n, v, report.units) for n, v in report.best["params"].items())
 
 
-def _confirmed(report: RunReport) -> str:
+def _confirmed(report: RunReport, lines: bool = False) -> str:
+    """"mean ± std (n=N)"; with `lines`, n on a line of its own."""
     c = report.confirm
     if not c or not c["n"]:
         return ""
-    return f"{c['mean']:.4g} ± {c['std']:.2g} (n={c['n']})"
+    shown = f"{c['mean']:.4g} ± {c['std']:.2g}"
+    return f"{shown}\nn={c['n']}" if lines else f"{shown} (n={c['n']})"
 
 
 def short_names(runs: list[str]) -> dict[str, str]:
@@ -100,16 +102,36 @@ def json_text(reports: list[RunReport]) -> str:
     return json.dumps({"runs": [r.as_json() for r in reports]}, indent=2) + "\n"
 
 
-def _wrap(text: str, separator: str, width: int) -> str:
-    """`text` broken into lines of at most `width` after its separators (path slashes,
-    underscores), so a narrow cell breaks between words of a name, not inside them."""
+def _pieces(text: str, separators: str) -> list[str]:
+    """`text` cut after each of `separators`, the separator kept at the end of its piece."""
+    for separator in separators:
+        text = text.replace(separator, separator + "\0")
+    return [piece for piece in text.split("\0") if piece]
+
+
+def _wrap(text: str, width: int, separators: str = "/", finer: str = "-_") -> str:
+    """`text` broken into lines of at most `width` after its separators (path slashes), and
+    after the `finer` ones (hyphens, underscores) only inside a piece still too long, so a
+    narrow cell breaks between the words of a name, never inside a word."""
+    pieces = [fine for piece in _pieces(text, separators)
+              for fine in (_pieces(piece, finer) if len(piece) > width else [piece])]
     lines, line = [], ""
-    for piece in text.replace(separator, separator + "\0").split("\0"):
+    for piece in pieces:
         if line and len(line) + len(piece) > width:
             lines.append(line)
             line = ""
         line += piece
     return "\n".join(lines + [line])
+
+
+def _longest_word(cells: list[str]) -> int:
+    """The longest piece a cell may not be broken inside: a word between spaces, slashes,
+    hyphens and underscores."""
+    return max(len(word) for cell in cells for piece in cell.split() for word in _pieces(piece, "/-_"))
+
+
+def _longest_line(cells: list[str]) -> int:
+    return max(len(line) for cell in cells for line in cell.split("\n"))
 
 
 def _fit(natural: list[int], least: list[int], width: int, order: tuple[int, ...]) -> list[int]:
@@ -126,6 +148,11 @@ def _fit(natural: list[int], least: list[int], width: int, order: tuple[int, ...
     return widths
 
 
+def _narrow_confirmed(cell: str) -> str:
+    """"mean ± std / n=N" as three lines: mean, "± std", n."""
+    return cell.replace(" ±", "\n±", 1)
+
+
 def rich_table(reports: list[RunReport], width: int = 80):
     """The terminal table, fitted to `width` columns without cutting a cell: runs named by
     what tells them apart, parameters one per line, names broken between their words."""
@@ -138,22 +165,22 @@ def rich_table(reports: list[RunReport], width: int = 80):
     unit = f"scores in {next(iter(units))}" if len(units) == 1 and "" not in units else ""
     title = "gaitctl report" + (f": {folder}" if folder else "") + (f" ({unit})" if unit else "")
     cells = [[names[r.run], r.optimiser, f"{r.status}\n{r.completed}/{r.budget}",
-              f"{r.best['score']:.4g}" if r.best else "",
-              f"{r.confirm['mean']:.4g} ± {r.confirm['std']:.2g}\nn={r.confirm['n']}" if r.confirm and r.confirm["n"] else "",
-              _params(r, "\n")] for r in reports]
+              f"{r.best['score']:.4g}" if r.best else "", _confirmed(r, lines=True), _params(r, "\n")] for r in reports]
     heads = ["run", "optimiser", "status\ntrials", "best\nscore", "confirmed\nmean ± std", "best parameters"]
-    natural = [max(len(line) for cell in [head, *(row[i] for row in cells)] for line in cell.split("\n"))
-               for i, head in enumerate(heads)]
-    longest_word = [max(len(w) for cell in [head, *(row[i] for row in cells)]
-                        for w in cell.replace("/", " ").replace("_", " ").split()) for i, head in enumerate(heads)]
-    longest_item = max((len(line) for row in cells for line in row[5].split("\n")), default=0)
-    least = [max(10, longest_word[0]), longest_word[1], *natural[2:5], max(longest_item, longest_word[5])]
-    widths = _fit(natural, least, width - 3 * (len(heads) - 1), order=(5, 0, 1))  # a space each side of a rule
+    columns = [[head, *(row[i] for row in cells)] for i, head in enumerate(heads)]
+    natural = [_longest_line(column) for column in columns]
+    # The narrowest each column can go without breaking a word: a run's path between its folders
+    # (or its names' words), the confirmation as mean, "± std" and n on lines of their own.
+    least = [_longest_word(columns[0]), _longest_word(columns[1]), natural[2], natural[3],
+             _longest_line(["confirmed", *(_narrow_confirmed(row[4]) for row in cells)]),
+             _longest_line(["parameters", *(row[5] for row in cells)])]
+    widths = _fit(natural, least, width - 3 * (len(heads) - 1), order=(5, 0, 4, 1))  # a space each side of a rule
     table = Table(title=title, box=box.SIMPLE_HEAD, show_edge=False, pad_edge=False, title_justify="left")
     for i, head in enumerate(heads):
         table.add_column(head, width=widths[i], overflow="fold", justify="right" if i in (3, 4) else "left")
     for row in cells:
-        table.add_row(_wrap(row[0], "/", widths[0]), _wrap(row[1], "_", widths[1]), *row[2:])
+        confirmed = row[4] if max(map(len, row[4].split("\n"))) <= widths[4] else _narrow_confirmed(row[4])
+        table.add_row(_wrap(row[0], widths[0]), _wrap(row[1], widths[1], "_", ""), *row[2:4], confirmed, row[5])
     return table
 
 

@@ -63,7 +63,7 @@ class Run(SourceRun):
         names = list(self.recipe["space"]["dimensions"])
         frame = pd.DataFrame(rows, columns=[*TRIAL_COLUMNS[:1], *names, *TRIAL_COLUMNS[1:]])
         frame["finished_at"] = pd.to_datetime(frame["finished_at"], unit="s", utc=True)
-        return frame.set_index("trial", drop=False)
+        return frame.set_index("trial", drop=False).rename_axis(None)  # unnamed: "trial" means the column
 
     def __repr__(self) -> str:
         s = self.summary
