@@ -1,12 +1,17 @@
-"""Hardware profiles: what one rig is (calibration, hard limits), validated like recipes."""
+"""Hardware profiles: what one rig is (calibration, hard limits), validated like recipes.
+
+A profile's `kind` picks its model through the registry's `profiles` group: the built-in
+`sim`, `coil` and `servo` below, or a plugin's `RigProfile` subclass (entry point group
+`gaitctl.profiles`), which brings its own `gaitctl rig check` section (`rig_check`).
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Any, Literal, Union
+from typing import Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from .errors import InputError
 from .validation import Checks, non_finite_problems, validation_problems
@@ -64,6 +69,13 @@ class RigProfile(_Strict):
         device, so any number of runs and sessions share it."""
         return not self.simulated
 
+    def rig_check(self, actuate: bool) -> list:
+        """`gaitctl rig check`'s section for a real rig of this kind (`gaitctl.rigcheck.Check`
+        items): open the link, read what the hardware says about itself, compare it with the
+        profile. Nothing may move unless `actuate`. Not called for simulated profiles; the
+        profile's tracker is checked after it by rigcheck."""
+        return []
+
 
 class SerialRig(RigProfile):
     """A rig reached over a serial link: a device path or any pyserial URL."""
@@ -101,6 +113,11 @@ class CoilProfile(SerialRig):
     @property
     def actuation(self) -> np.ndarray:
         return np.asarray(self.calibration.actuation_matrix, dtype=float)
+
+    def rig_check(self, actuate: bool) -> list:
+        from .rigcheck import coil_section
+
+        return coil_section(self, actuate)
 
 
 class Servo(_Strict):
@@ -150,20 +167,22 @@ class ServoProfile(SerialRig):
                                  f"{servo.min}, {servo.home}, {servo.max}")
         return servos
 
+    def rig_check(self, actuate: bool) -> list:
+        from .rigcheck import servo_section
 
-Profile = Annotated[Union[SimProfile, CoilProfile, ServoProfile], Field(discriminator="kind")]
-_PROFILE = TypeAdapter(Profile)
+        return servo_section(self, actuate)
 
 
 def load_profile(path: str | Path, kind: type[RigProfile] | None = None) -> RigProfile:
     """Load a hardware profile; InputError with file, line and field on any problem."""
     doc = load_yaml(path, "hardware profile (YAML)")
+    model = profile_model(doc)
     checks = Checks(doc)
     with checks.part():
         try:
-            profile = _PROFILE.validate_python(doc.data)
+            profile = model.model_validate(doc.data)
         except ValidationError as exc:
-            raise InputError(validation_problems(doc, exc, RigProfile)) from None
+            raise InputError(validation_problems(doc, exc, model)) from None
         checks.problems.extend(non_finite_problems(doc, profile))
         if profile.tracker is not None:
             _check_tracker(doc, profile.tracker)
@@ -172,6 +191,26 @@ def load_profile(path: str | Path, kind: type[RigProfile] | None = None) -> RigP
         raise InputError(doc.problem(("kind",), f"expected a {kind.model_fields['kind'].annotation.__args__[0]!r} "
                                                 f"profile, found {profile.kind!r}"))
     return profile
+
+
+def profile_model(doc) -> type[RigProfile]:
+    """The model of the profile in `doc`, by its `kind` (built in or a plugin's); InputError at
+    the kind for a missing, unknown, clashing or broken one."""
+    from . import registry
+
+    data = doc.data if isinstance(doc.data, dict) else {}
+    kind = data.get("kind")
+    if not isinstance(kind, str):
+        raise InputError([doc.problem(("kind",) if "kind" in data else (), "a hardware profile needs a kind, one of "
+                                      + ", ".join(registry.names("profiles")))])
+    try:
+        model = registry.resolve("profiles", kind)
+    except LookupError as exc:  # unknown, a plugin shadowing a built-in or another plugin, or one that fails to import
+        raise InputError([doc.problem(("kind",), str(exc))]) from None
+    if not (isinstance(model, type) and issubclass(model, RigProfile)):
+        raise InputError([doc.problem(("kind",), f"profile kind {kind!r} is registered as {model!r}, which is not "
+                                                 "a gaitctl.profiles.RigProfile")])
+    return model
 
 
 def _check_tracker(doc, tracker: dict[str, Any]) -> None:

@@ -1,9 +1,13 @@
 """Components chosen by `kind:` strings: built-ins plus entry-point plugins.
 
-A third-party package adds an optimiser, robot or tracker by declaring an entry point:
+A third-party package adds an optimiser, robot, tracker or hardware-profile kind by
+declaring an entry point:
 
     [project.entry-points."gaitctl.optimisers"]
     cma = "my_package.cma:CMAOptimiser"
+
+    [project.entry-points."gaitctl.profiles"]
+    hopper_bench = "my_package.bench:HopperBenchProfile"   # a profiles.RigProfile with its rig check
 
 Entries are "module:attribute" strings imported only when used, so a broken plugin cannot
 stop gaitctl from starting and `gaitctl --help` stays fast.
@@ -20,7 +24,7 @@ from typing import Any, ClassVar
 
 from pydantic import BaseModel, ConfigDict
 
-GROUPS = ("optimisers", "robots", "trackers")
+GROUPS = ("optimisers", "robots", "trackers", "profiles")
 
 _BUILTIN: dict[str, dict[str, str]] = {
     "optimisers": {
@@ -52,6 +56,11 @@ _BUILTIN: dict[str, dict[str, str]] = {
         "wiitrack": "gaitctl.trackers.wiitrack:WiiTrackTracker",
         "mocap": "gaitctl.trackers.mocap:MocapTracker",
         "camera": "gaitctl.trackers.camera:CameraTracker",
+    },
+    "profiles": {  # hardware-profile kinds: the `kind:` of a profile file, not of a recipe
+        "sim": "gaitctl.profiles:SimProfile",
+        "coil": "gaitctl.profiles:CoilProfile",
+        "servo": "gaitctl.profiles:ServoProfile",
     },
 }
 

@@ -30,20 +30,20 @@ class Check:
 
 
 def check_rig(path: str | Path, actuate: bool = False) -> tuple[RigProfile, list[Check]]:
+    """The profile's checks: its own kind's section (`RigProfile.rig_check`, built in or a
+    plugin's) for a real rig, then its tracker."""
     profile = load_profile(path)
     checks = [Check("profile", True, f"{path}: rig {profile.rig!r}, {profile.kind}"
                                      f"{', simulated' if profile.simulated else ''}")]
     if profile.simulated:
         checks.append(Check("link", True, "a simulator: there is nothing to open"))
-    elif isinstance(profile, CoilProfile):
-        checks += _coils(profile, actuate)
-    elif isinstance(profile, ServoProfile):
-        checks += _servos(profile, actuate)
+    else:
+        checks += profile.rig_check(actuate)
     checks += _tracker(profile)
     return profile, checks
 
 
-def _coils(profile: CoilProfile, actuate: bool) -> list[Check]:
+def coil_section(profile: CoilProfile, actuate: bool) -> list[Check]:
     from .hardware.coil import STATE_DONE, STATE_IDLE, STATE_STOPPED, STATES, CoilController, Gait, limit_mismatches
 
     controller = CoilController(profile)
@@ -86,7 +86,7 @@ def _coils(profile: CoilProfile, actuate: bool) -> list[Check]:
     return checks
 
 
-def _servos(profile: ServoProfile, actuate: bool) -> list[Check]:
+def servo_section(profile: ServoProfile, actuate: bool) -> list[Check]:
     from .hardware.dynamixel import DynamixelBus
 
     bus = DynamixelBus(profile)

@@ -41,7 +41,7 @@ CASES = [
     ("policy-unknown", session() + "failure: {on_failure: retry}\n", "'continue' or 'stop'", 5),
     ("retries-negative", session() + "failure: {max_retries: -1}\n", "greater than or equal to 0", 5),
     ("rig-missing", session(rig="rig: rigs/nope.yaml"), "no such file", 2),
-    ("rig-invalid", session(rig="rig: rigs/broken-rig.yaml"), "broken-rig.yaml:2:7: kind: unknown kind 'laser'", 2),
+    ("rig-invalid", session(rig="rig: rigs/broken-rig.yaml"), "broken-rig.yaml:2:7: kind: unknown profile kind 'laser'", 2),
     ("rig-wait-text", session() + "rig_wait: soon\n", "expected a duration", 5),
     ("duplicate-key", session() + "name: again\n", "duplicate key 'name'", 5),
     ("python-tag", session(name="name: !!python/name:os.system"), "YAML tag", 1),

@@ -2,6 +2,7 @@
 entry points, meeting the contract suites and running a recipe; and the contract's word to a
 plugin that cannot serve a structured space."""
 
+import importlib.metadata
 import os
 import shutil
 import subprocess
@@ -9,8 +10,10 @@ import sys
 
 import numpy as np
 import pytest
+from typer.testing import CliRunner
 
 from gaitctl import registry
+from gaitctl.cli import app
 from gaitctl.optimisers.base import Optimiser
 from gaitctl.testing import OptimiserContract, contract_spaces
 
@@ -46,6 +49,36 @@ def test_the_example_plugin_installs_registers_passes_the_contracts_and_runs(ins
     assert '"score_unit": "m/s"' in report.stdout
 
 
+def gaitctl(installed, *args):
+    work, target = installed
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(target), str(ROOT)])}
+    return subprocess.run([sys.executable, "-m", "gaitctl", *map(str, args)], cwd=work, env=env,
+                          capture_output=True, text=True, timeout=300)
+
+
+def test_the_example_profile_kind_is_loaded_through_its_entry_point_and_its_rig_check_runs(installed):
+    work, _ = installed
+    bench = (work / "source" / "hopper_bench.yaml").read_text()
+    real = work / "bench_rig.yaml"
+    real.write_text(bench.replace("simulated: true", "simulated: false\nport: loop://"))
+    checked = gaitctl(installed, "rig", "check", real)
+    assert checked.returncode == 0, checked.stdout + checked.stderr
+    assert "rig 'hopper-bench', hopper_bench" in checked.stdout
+    assert "bench link  loop:// at 115200 baud" in checked.stdout and "150-1800 N/m fitted" in checked.stdout
+    gone = work / "bench_gone.yaml"
+    gone.write_text(bench.replace("simulated: true", f"simulated: false\nport: {work}/no-such-device"))
+    failed = gaitctl(installed, "rig", "check", gone)
+    assert failed.returncode == 1 and "FAIL bench link" in failed.stdout
+    bad = work / "bench_bad.yaml"
+    bad.write_text(bench.replace("spring_max_n_per_m: 1800", "spring_max_n_per_m: 100"))
+    refused = gaitctl(installed, "rig", "check", bad)
+    assert refused.returncode == 2 and "bench_bad.yaml" in refused.stderr and "spring_min_n_per_m <" in refused.stderr
+    ran = gaitctl(installed, "run", work / "source" / "recipe.yaml", "--output", work / "bench-run", "--set",
+                  f"robot.profile={work / 'source' / 'hopper_bench.yaml'}", "--set", "budget.trials=3")
+    assert ran.returncode == 0, ran.stderr
+    assert "end completed" in ran.stdout
+
+
 class Simple(Optimiser):
     """What a first plugin looks like: numbers and choices only, no check() of its own."""
 
@@ -79,3 +112,34 @@ def test_a_plugin_that_accepts_a_space_it_cannot_serve_is_told_what_to_implement
     contract = _contract(monkeypatch, Overconfident)
     with pytest.raises(AssertionError, match=r"handles_structured.*super\(\)\.check"):
         contract.test_stays_inside_space_and_constraints()
+
+
+@pytest.fixture
+def profile_plugins(monkeypatch):
+    def install(*entries):
+        found = [importlib.metadata.EntryPoint(name, value, "gaitctl.profiles") for name, value in entries]
+        monkeypatch.setattr(registry, "entry_points", lambda group: [e for e in found if e.group == group])
+        registry._plugins.cache_clear()
+    yield install
+    registry._plugins.cache_clear()
+
+
+def test_a_profile_kind_that_shadows_a_built_in_is_refused(profile_plugins):
+    profile_plugins(("coil", "gaitctl_example.bench:HopperBenchProfile"))
+    result = CliRunner().invoke(app, ["rig", "check", str(ROOT / "hardware_profiles" / "millirobot_sim.yaml")])
+    assert result.exit_code == 2
+    assert "millirobot_sim.yaml" in result.stderr and "kind" in result.stderr
+    assert "profile kind 'coil' is built in, but the plugin gaitctl_example.bench:HopperBenchProfile registers it " \
+           "too" in result.stderr
+
+
+def test_a_profile_kind_must_be_a_rig_profile_and_an_unknown_one_is_named(profile_plugins, tmp_path):
+    profile_plugins(("bench", "gaitctl.trial:Series"))
+    path = tmp_path / "bench.yaml"
+    path.write_text("rig: b\nkind: bench\n")
+    result = CliRunner().invoke(app, ["rig", "check", str(path)])
+    assert result.exit_code == 2 and "not a gaitctl.profiles.RigProfile" in result.stderr
+    path.write_text("rig: b\nkind: servos\n")
+    result = CliRunner().invoke(app, ["rig", "check", str(path)])
+    assert result.exit_code == 2 and "unknown profile kind 'servos'; did you mean 'servo'?" in result.stderr
+    assert "bench.yaml:2" in result.stderr

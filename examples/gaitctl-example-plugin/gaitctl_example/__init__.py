@@ -1,1 +1,2 @@
-"""An example gaitctl plugin: a coordinate-search optimiser and a simulated spring hopper."""
+"""An example gaitctl plugin: a coordinate-search optimiser, a simulated spring hopper and its
+bench's hardware-profile kind."""
