@@ -183,8 +183,9 @@ def load_recipe(path: str | Path, overrides: dict[str, Any] | None = None,
     return experiment_from(doc)
 
 
-def experiment_from(doc: Document) -> Experiment:
-    """Validate data already loaded (from a file or a run log's header)."""
+def experiment_from(doc: Document, logged: bool = False) -> Experiment:
+    """Validate data already loaded: from a file, or (`logged`) a run log's header, whose
+    recipe has every default written out."""
     checks = Checks(doc)
     recipe = space = None
     parts: dict[str, Resolved | None] = dict.fromkeys(("robot", "tracker", "optimiser"))
@@ -197,7 +198,7 @@ def experiment_from(doc: Document) -> Experiment:
         space = _space(doc, checks.problems)
     for name in parts:
         with checks.part(name):
-            parts[name] = _component(doc, name, space, checks.problems, _rig_tracker(parts["robot"]))
+            parts[name] = _component(doc, name, space, checks.problems, _rig_tracker(parts["robot"]), logged)
     robot, tracker = parts["robot"], parts["tracker"]
     with checks.part("tracker"):
         if robot and tracker and getattr(tracker.cls, "needs_truth", False) and not robot.cls.has_truth(robot.config):
@@ -247,7 +248,7 @@ def _rig_tracker(robot: Resolved | None) -> dict[str, Any] | None:
 
 
 def _component(doc: Document, name: str, space: ParameterSpace | None, problems: list[Problem],
-               rig_tracker: dict[str, Any] | None) -> Resolved | None:
+               rig_tracker: dict[str, Any] | None, logged: bool = False) -> Resolved | None:
     raw = doc.data.get(name)
     if name == "tracker":
         # The rig's profile says what tracks it; a recipe that names the same kind refines it.
@@ -264,6 +265,8 @@ def _component(doc: Document, name: str, space: ParameterSpace | None, problems:
         problems.append(doc.problem((name, "kind"), str(exc)))
         return None
     options = {k: v for k, v in raw.items() if k != "kind"}
+    if logged:
+        options = _without_defaults(cls.Config, options)
     try:
         config = cls.Config.model_validate(options)
     except ValidationError as exc:
@@ -274,6 +277,20 @@ def _component(doc: Document, name: str, space: ParameterSpace | None, problems:
     return Resolved(raw["kind"], cls, config)
 
 
+
+
+def _without_defaults(config: type[BaseModel], options: dict[str, Any]) -> dict[str, Any]:
+    """A logged component's options less those at their defaults, as its recipe had them: a
+    check that refuses an option set where it does not belong (a paper-mode option of
+    `bayesian` in fitted mode) sees the recipe the run started with, and the values are the same."""
+    from pydantic_core import to_jsonable_python
+
+    kept = {}
+    for key, value in options.items():
+        field = config.model_fields.get(key)
+        if field is None or field.is_required() or to_jsonable_python(field.get_default(call_default_factory=True)) != value:
+            kept[key] = value
+    return kept
 
 
 def run_dir_for(recipe: Recipe, now: datetime | None = None) -> Path:

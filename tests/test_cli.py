@@ -213,3 +213,16 @@ def test_rig_check_waits_for_no_one_a_rig_in_use_exits_75():
         shared = invoke("rig", "check", simulated)  # a simulator holds no device: nothing to wait for
     assert result.returncode == 75 and "in use by pid" in result.stderr and "a session" in result.stderr
     assert shared.exit_code == 0
+
+
+def test_resume_continues_a_run_of_bayesian_in_its_default_fitted_mode(tmp_path, write):
+    recipe = write(BASIC.replace("optimiser: {kind: random}", "optimiser: {kind: bayesian}").replace("trials: 12", "trials: 6"))
+    assert invoke("run", recipe, "--output", tmp_path / "reference", "-q").exit_code == 0
+    log = (tmp_path / "reference" / LOG_NAME).read_bytes().splitlines(keepends=True)
+    (tmp_path / "cut").mkdir()  # as a run stopped after its fourth trial left it
+    (tmp_path / "cut" / LOG_NAME).write_bytes(b"".join(log[:9]))
+    result = invoke("resume", tmp_path / "cut", "-q")  # its header's recipe lists every option, defaults too
+    assert result.exit_code == 0, result.stderr
+    params = [[r["params"] for r in read_log(d / LOG_NAME).records if r["type"] == "trial"] for d in
+              (tmp_path / "reference", tmp_path / "cut")]
+    assert params[0] == params[1] and len(params[1]) == 6

@@ -167,3 +167,72 @@ def test_beyond_loopback_a_token_from_an_owner_only_file_is_required(tmp_path, b
     assert result.exit_code == 2 and "readable only by its owner" in result.stderr
     result = CliRunner().invoke(app, ["serve", str(tmp_path / "r"), "--host", "0.0.0.0"])
     assert result.exit_code == 2 and "--token-file" in result.stderr
+
+
+FITTED = BASIC.replace("helpers:bump", "gaitctl.functions:gaussian_bump").replace(
+    "    y: {low: 0, high: 1, step: 0.1}\n", "    y: {low: 0, high: 1, step: 0.1}\n    gait: [trot, pace]\n").replace(
+    "optimiser: {kind: random}", "optimiser: {kind: bayesian}").replace("trials: 12", "trials: 7")
+
+
+def _served_posterior(served, results: Path, ident: str) -> dict:
+    status, body = _get(served(results).url + f"api/posterior?id={ident}")
+    assert status == 200, body
+    return json.loads(body)["posterior"]
+
+
+def _replayed(recipe: Path, run_dir: Path):
+    """The run's optimiser built from its recipe and told its logged trials, as a resume does."""
+    import gaitctl
+    from gaitctl.runstate import finished_trial
+
+    experiment = load_recipe(recipe)
+    optimiser = experiment.build("optimiser", space=experiment.space, seed=experiment.recipe.seed)
+    for record in gaitctl.load_run(run_dir).state.final.values():
+        optimiser.tell(finished_trial(record, run_dir))
+    return experiment.space, optimiser
+
+
+def test_the_posterior_of_a_fitted_bayesian_run_is_its_models_prediction_through_the_best_point(
+        tmp_path, write, served):
+    import numpy as np
+
+    recipe = write(FITTED)
+    run_dir = tmp_path / "results" / "bo" / "seed-4"
+    best = run(load_recipe(recipe), run_dir).best
+    shown = _served_posterior(served, tmp_path / "results", "bo/seed-4")
+    assert shown["through"] == best["params"] and set(shown["dimensions"]) == {"x", "y"}  # gait is a choice
+
+    space, optimiser = _replayed(recipe, run_dir)
+    fitted = optimiser.fitted
+    assert fitted is not None and len(fitted._y) == 7  # the default mode: fitted, told every trial
+    posterior = fitted.posterior(np.random.default_rng(0))
+    for name, values in shown["dimensions"].items():
+        xs = np.array(values["x"])
+        expected_x = space.dimensions[name].values() if name == "y" else np.linspace(0, 1, len(xs))
+        assert xs == pytest.approx(np.asarray(expected_x, dtype=float))  # every y level; x across its range
+        points = np.array([fitted.encoding.encode({**best["params"], name: float(x)}) for x in xs])
+        mean, variance = posterior.gp.predict(points)  # standardised: back to the run's own score units
+        assert values["mean"] == pytest.approx(posterior.constant + posterior.centre + posterior.scale * mean, rel=1e-9)
+        assert values["std"] == pytest.approx(posterior.scale * np.sqrt(variance), rel=1e-9)
+        assert all(s > 0 for s in values["std"])
+    y = shown["dimensions"]["y"]  # through the best point: the model there, near what was measured there
+    at_best = y["x"].index(pytest.approx(best["params"]["y"]))
+    assert abs(y["mean"][at_best] - best["score"]) < 3 * y["std"][at_best] + 0.05
+
+
+def test_the_posterior_of_a_paper_mode_run_is_its_grid_gp_through_the_best_point(tmp_path, write, served):
+    import numpy as np
+
+    recipe = write(BAYESIAN)
+    run_dir = tmp_path / "results" / "paper" / "seed-4"
+    best = run(load_recipe(recipe), run_dir).best
+    shown = _served_posterior(served, tmp_path / "results", "paper/seed-4")
+    assert shown["through"] == pytest.approx(best["params"]) and set(shown["dimensions"]) == {"x", "y"}
+
+    space, optimiser = _replayed(recipe, run_dir)
+    gp = optimiser.model()
+    for name, values in shown["dimensions"].items():
+        assert values["x"] == pytest.approx([float(v) for v in space.dimensions[name].values()])
+        rows = [space.row({**best["params"], name: x}) for x in values["x"]]
+        assert values["mean"] == pytest.approx(gp.mean[rows], rel=1e-9)
+        assert values["std"] == pytest.approx(np.sqrt(gp.variance[rows]), rel=1e-9)

@@ -66,7 +66,7 @@ def resume(
     if state.header is None:
         raise InputError(f"{run_dir}: no run log with a valid header here; start it with gaitctl run RECIPE "
                          f"--output {run_dir} --resume")
-    run_experiment(experiment_from(Document(str(log_path), state.recipe)), run_dir, resume=True, force=force, quiet=quiet)
+    run_experiment(experiment_from(Document(str(log_path), state.recipe), logged=True), run_dir, resume=True, force=force, quiet=quiet)
 
 
 @app.command()

@@ -343,7 +343,7 @@ def _posterior_projections(run_dir: str, path: Path, Figure) -> Path:
     from ..yamlsource import Document
 
     run = read_run(run_dir)
-    space = experiment_from(Document(run_dir, run.state.recipe)).space
+    space = experiment_from(Document(run_dir, run.state.recipe), logged=True).space
     optimiser = run.state.recipe["optimiser"]
     initial = len(optimiser.get("initial", [])) * optimiser.get("initial_repeats", 1)
     planes = [({"alpha1": 30, "alpha2": 60}, ("f", "B_max")), ({"B_max": 10, "f": 2}, ("alpha2", "alpha1"))]

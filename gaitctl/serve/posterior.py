@@ -52,7 +52,7 @@ def _optimiser(run: Run):
     noise = (logged.get("hyperparameters") or {}).get("noise_variance")
     if noise is not None:  # the number the run used, without reading the run it came from again
         recipe["optimiser"] = {**recipe["optimiser"], "noise_variance": noise}
-    experiment = experiment_from(Document(str(run.path), recipe))
+    experiment = experiment_from(Document(str(run.path), recipe), logged=True)
     return experiment.space, experiment.build("optimiser", space=experiment.space, seed=experiment.recipe.seed)
 
 
