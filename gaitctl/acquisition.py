@@ -134,6 +134,31 @@ class Encoding:
                 lower.append(rhs + margin), upper.append(np.inf)
         return LinearConstraint(np.array(rows), np.array(lower), np.array(upper))
 
+    def nearest_feasible(self, u: np.ndarray, rng: np.random.Generator) -> dict[str, Any]:
+        """The point of the space nearest `u` that meets the constraints: `u` moved to the
+        nearest point of the constrained cube (SLSQP on the squared distance), then decoded; if
+        snapping a discrete coordinate left the constraints, a uniform feasible draw from `rng`."""
+        params = self.decode(self._into_constraints(np.asarray(u, dtype=float)))
+        return params if self.space.violation(params) is None else self.space.sample(rng)
+
+    def _into_constraints(self, u: np.ndarray) -> np.ndarray:
+        constraint = self.linear_constraints()
+        if constraint is None:
+            return u
+        columns = self.numeric_columns
+        lhs = constraint.A @ u
+        if np.all((lhs >= constraint.lb - 1e-12) & (lhs <= constraint.ub + 1e-12)):
+            return u
+        a = constraint.A[:, columns]
+        offset = lhs - a @ u[columns]
+        target = u[columns]
+        result = minimize(lambda v: (float(((v - target) ** 2).sum()), 2 * (v - target)), target, jac=True,
+                          method="SLSQP", bounds=[(0.0, 1.0)] * columns.size,
+                          constraints=[LinearConstraint(a, constraint.lb - offset, constraint.ub - offset)])
+        out = u.copy()
+        out[columns] = np.clip(result.x, 0.0, 1.0)
+        return out
+
     def _single_valued(self) -> dict[str, float]:
         return {n: float(d.values()[0]) for n, d in self.space.dimensions.items()
                 if not isinstance(d, (Fixed, Continuous)) and d.is_numeric and len(d.values()) == 1}

@@ -42,6 +42,9 @@ _BUILTIN: dict[str, dict[str, str]] = {
         "actor_critic": "gaitctl.optimisers.actor_critic:ActorCritic",
         "biped_feedback": "gaitctl.optimisers.biped_feedback:BipedFeedback",
         "cpg_bootstrap": "gaitctl.optimisers.cpg_bootstrap:CPGBootstrap",
+        "optuna_tpe": "gaitctl.optimisers.optuna_peers:OptunaTPE",
+        "optuna_gp": "gaitctl.optimisers.optuna_peers:OptunaGP",
+        "skopt_gp": "gaitctl.optimisers.skopt_gp:SkoptGP",
     },
     "robots": {
         "function": "gaitctl.robots.function:FunctionRobot",

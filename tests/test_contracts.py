@@ -3,9 +3,15 @@
 import pytest
 
 from gaitctl import registry
+from gaitctl.optimisers.peers import missing_packages
 from gaitctl.testing import OptimiserContract, RobotContract
 
-OPTIONS: dict[str, dict] = {}  # per-kind options for kinds whose defaults do not suffice
+OPTIONS: dict[str, dict] = {  # per-kind options for kinds whose defaults do not suffice
+    # the GP peers refit on every ask: a short design and few asks keep the contract quick
+    "optuna_gp": {"n_startup_trials": 3},
+    "skopt_gp": {"n_initial_points": 3, "acq_optimizer": "sampling", "acq_func": "EI"},
+}
+TRIALS = {"optuna_gp": 8, "skopt_gp": 6}  # per-kind asks per drive, where the default 30 is slow
 # Learns from its robot's recordings, not from scores alone, so a bump objective cannot drive
 # it; test_cpg_bootstrap.py runs it through the runner (same seed, same gaits; resume).
 MODEL_BASED = {"cpg_bootstrap"}
@@ -14,7 +20,11 @@ MODEL_BASED = {"cpg_bootstrap"}
 @pytest.mark.parametrize("kind", [k for k in registry.names("optimisers") if k not in MODEL_BASED])
 @pytest.mark.parametrize("check", [name for name in dir(OptimiserContract) if name.startswith("test_")])
 def test_every_registered_optimiser_meets_the_contract(kind, check):
-    contract = type(f"Contract_{kind}", (OptimiserContract,), {"kind": kind, "options": OPTIONS.get(kind, {})})()
+    requires = getattr(registry.resolve("optimisers", kind), "requires", None)  # the peers' optional extras
+    if requires and missing_packages(*requires):
+        pytest.skip(f"{kind} {missing_packages(*requires)}")
+    contract = type(f"Contract_{kind}", (OptimiserContract,),
+                    {"kind": kind, "options": OPTIONS.get(kind, {}), "trials": TRIALS.get(kind, 30)})()
     getattr(contract, check)()
 
 

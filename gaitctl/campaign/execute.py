@@ -67,7 +67,7 @@ def exclusive(experiment: Experiment) -> bool:
     """Whether the run occupies real hardware: such runs go one at a time under the rig lock,
     never to a pool or a cluster."""
     path = experiment.robot.cls.rig_profile(experiment.robot.config)
-    return bool(path) and not load_profile(path).simulated
+    return bool(path) and load_profile(path).exclusive
 
 
 def _worker_init() -> None:

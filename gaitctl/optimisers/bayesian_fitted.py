@@ -14,7 +14,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.optimize import LinearConstraint, minimize
 from scipy.stats import qmc
 
 from ..acquisition import MAX_EXACT, Encoding, maximise, ranked_exactly
@@ -123,30 +122,7 @@ class FittedModel:
             u = sequence.random_base2(max(0, int(np.ceil(np.log2(index + 1)))))[index]
         else:
             u = rng.random(width)
-        params = self.encoding.decode(self._into_constraints(u))
-        if self.space.violation(params) is None:
-            return params
-        return self.space.sample(rng)  # snapping a discrete dimension left the constraints
-
-    def _into_constraints(self, u: np.ndarray) -> np.ndarray:
-        constraint = self.encoding.linear_constraints()
-        if constraint is None:
-            return u
-        columns = self.encoding.numeric_columns
-        lhs = constraint.A @ u
-        if np.all((lhs >= constraint.lb - 1e-12) & (lhs <= constraint.ub + 1e-12)):
-            return u
-        a = constraint.A[:, columns]
-        offset = lhs - a @ u[columns]
-        target = u[columns]
-        result = minimize(lambda v: (float(((v - target) ** 2).sum()), 2 * (v - target)), target, jac=True,
-                          method="SLSQP", bounds=[(0.0, 1.0)] * columns.size,
-                          constraints=[LinearConstraint(a, constraint.lb - offset, constraint.ub - offset)])
-        out = u.copy()
-        out[columns] = np.clip(result.x, 0.0, 1.0)
-        return out
-
-
+        return self.encoding.nearest_feasible(u, rng)
 
 
 @dataclass(frozen=True)
