@@ -308,11 +308,13 @@ def _lock_is_free(profile_path):
 @pytest.mark.parametrize("signum, code, ending", [(signal.SIGTERM, 143, "terminated"), (signal.SIGINT, 130, "interrupted")])
 def test_a_session_waits_for_its_window_without_the_rig_and_a_signal_still_writes_the_summary(workdir, signum, code, ending):
     (workdir / "a.yaml").write_text(recipe_text("a", trials=2))
-    path = session_file(workdir, "night", ["{recipe: a.yaml}"], extra="window: {start: '22:00', stop: '23:00'}\n")
+    write_real_rig(workdir)  # exclusive, so holding it would show
+    path = session_file(workdir, "night", ["{recipe: a.yaml}"], rig="coils",
+                        extra="window: {start: '22:00', stop: '23:00'}\n")
     seen = []
 
     def wait(seconds):  # the signal lands while the session waits, as from cron's kill or an operator
-        seen.append((seconds, _lock_is_free(workdir / "rigs" / "bench-a.yaml")))
+        seen.append((seconds, _lock_is_free(workdir / "rigs" / "coils.yaml")))
         os.kill(os.getpid(), signum)
 
     result = run_session(load_session(path), quiet=True, now=lambda: dt.datetime(2026, 12, 13, 1, 0), sleep=wait)
