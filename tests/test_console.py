@@ -29,6 +29,18 @@ def test_help_shows_flags_as_flags():
     assert "<bool>" not in text and "--set PATH=VALUE" in text
 
 
+def test_every_commands_help_names_its_arguments_in_capitals():
+    import typer.main
+
+    def commands(group, path):
+        for name, command in group.commands.items():
+            yield from commands(command, [*path, name]) if hasattr(command, "commands") else [[*path, name]]
+    for path in commands(typer.main.get_command(app), []):
+        usage = CliRunner().invoke(app, [*path, "--help"], env={"COLUMNS": "100"}).stdout.splitlines()[0]
+        arguments = re.findall(r"[{\[]([A-Za-z_]+)[}\]]", usage.split("[OPTIONS]")[1])
+        assert all(a.isupper() for a in arguments), usage
+
+
 def test_shell_completion_installs_and_completes(tmp_path):
     # from a bash prompt, as a user types it: typer finds the shell among the parent processes
     # (`; exit $?` keeps bash from replacing itself with the command)

@@ -5,6 +5,7 @@ import json
 import shutil
 import warnings
 
+import numpy as np
 import pytest
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
@@ -147,6 +148,8 @@ def test_millirobot_figures_have_no_empty_panels_warnings_or_legends_over_data(t
     curves = next(f for f in figures if any("no prior" in a.get_title() for a in f.axes))
     assert [a.get_title() for a in curves.axes] == ["robot 1, no prior"]  # no panel for the absent type
     assert all(a.lines for f in figures for a in f.axes if not a.images and not a.collections)
+    bars = [c for f in figures for a in f.axes for c in a.containers if hasattr(c, "patches")]
+    assert bars and all(any(np.isfinite(p.get_height()) for p in c.patches) for c in bars)  # no bar of nothing
     for figure in figures:
         assert not _legend_covers_data(figure), [a.get_title() for a in figure.axes]
         for axes in figure.axes:
@@ -162,6 +165,18 @@ def test_figures_are_named_as_the_runs_were_relative_or_absolute(tmp_path, monke
         figures = result.stderr.removeprefix("figures: ").strip().split(", ")
         assert any(f.endswith("fig7_p_lr.png") for f in figures) and any("learning-curve" in f for f in figures)
         assert all(f.startswith(str(given)) for f in figures), figures
+
+
+def test_a_paper_report_needs_no_hardware_profile_so_it_runs_from_any_folder(tmp_path, monkeypatch):
+    run_dir = tmp_path / "results/millirobot/prior-generation/robot1"
+    result = invoke("run", ROOT / "recipes/millirobot/prior_generation.yaml", "--output", run_dir, "-q",
+                    "--set", "optimiser.initial_repeats=1", "--set", "optimiser.noise_variance=0.05",
+                    "--set", "budget.trials=10")  # from the checkout, where its profile is
+    assert result.exit_code == 0, result.stderr
+    monkeypatch.chdir(tmp_path)  # elsewhere: the logged profile path leads nowhere, and a report needs none
+    result = invoke("report", tmp_path / "results/millirobot", "--out", tmp_path / "out")
+    assert result.exit_code == 0, result.stderr
+    assert (tmp_path / "out" / "fig4_gp_projections.png").exists()
 
 
 @pytest.mark.filterwarnings("error")

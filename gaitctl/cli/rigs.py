@@ -35,7 +35,8 @@ def rig_check(
 @rig_app.command("calibrate")
 @errors_to_exit_codes
 def rig_calibrate(
-    profile: Annotated[Path, typer.Argument(help="Coil rig hardware profile YAML file; rewritten in place.")],
+    profile: Annotated[Path, typer.Argument(metavar="PROFILE", help="Coil rig hardware profile YAML file; "
+                                                                   "rewritten in place.")],
     current: Annotated[float, typer.Option("--current", help="Largest coil current to drive (A); at most the "
                                                              "profile's limit.")] = 2.0,
     levels: Annotated[int, typer.Option("--levels", min=2, max=9, help="Currents per coil, from +current to "

@@ -273,6 +273,8 @@ def _fig7(report: MillirobotReport, path: Path, Figure) -> Path:
     axes = figure.subplots()
     robots = sorted(report.p_lr)
     for offset, kind in ((-0.2, "no prior"), (0.2, "prior")):
+        if not any(kind in report.p_lr[r] for r in robots):
+            continue  # no bar, and no legend entry, for a kind of run there is none of
         values = [report.p_lr[r].get(kind, (np.nan, 0, 0)) for r in robots]
         axes.bar(np.array(robots) + offset, [v[0] for v in values], 0.4, yerr=[v[1] for v in values], capsize=4,
                  label=kind)
@@ -339,11 +341,10 @@ def _learning_curves(report: MillirobotReport, path: Path, Figure) -> Path:
 def _posterior_projections(run_dir: str, path: Path, Figure) -> Path:
     """Fig. 4: the GP after the hand-tuned sets only, and after the whole prior generation."""
     from ..optimisers.priors import transferred_prior
-    from ..recipe import experiment_from
-    from ..yamlsource import Document
+    from ..space import ParameterSpace, SpaceSpec
 
     run = read_run(run_dir)
-    space = experiment_from(Document(run_dir, run.state.recipe), logged=True).space
+    space = ParameterSpace.from_spec(SpaceSpec.model_validate(run.state.recipe["space"]))  # the robot is not needed
     optimiser = run.state.recipe["optimiser"]
     initial = len(optimiser.get("initial", [])) * optimiser.get("initial_repeats", 1)
     planes = [({"alpha1": 30, "alpha2": 60}, ("f", "B_max")), ({"B_max": 10, "f": 2}, ("alpha2", "alpha1"))]
