@@ -206,3 +206,21 @@ def gate_file_bump(params):
             raise RobotFault("the test never opened the gate")
         time.sleep(0.01)
     return bump(params)
+
+
+class Scripted:
+    """Scores read from a table: the run with seed s scores table[s][i] on its trial i, whatever
+    the parameters, so a report of its runs has best-so-far values known in advance."""
+
+    def __init__(self, seed, table):
+        self.scores = iter(table[seed])
+
+    def __call__(self, params):
+        return next(self.scores)
+
+
+def notes_pid(params):
+    """Appends the pid of the process measuring the trial to $GAITCTL_TEST_PIDS."""
+    with open(os.environ["GAITCTL_TEST_PIDS"], "a") as fh:
+        fh.write(f"{os.getpid()}\n")
+    return bump(params)

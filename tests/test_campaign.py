@@ -158,12 +158,15 @@ def test_a_run_campaign_is_complete_and_run_again_everything_is_skipped(workdir)
 
 def test_a_local_pool_and_a_dask_cluster_measure_byte_for_byte_what_serial_runs_measure(workdir):
     distributed = pytest.importorskip("distributed")
-    path = campaign_file(workdir)
+    # a fitted GP too: its proposals change with the last digit of a sum, such as another BLAS thread count sums
+    text = CAMPAIGN.replace("seeds:", "  - {kind: bayesian, initial_design: 5, restarts: 1}\nseeds:")
+    path = campaign_file(workdir, text)
     assert run_campaign(load_campaign(path, root="serial"), workers=1) == 0
     assert run_campaign(load_campaign(path, root="pool"), workers=2) == 0
     with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None) as cluster:
         assert run_campaign(load_campaign(path, root="dask"), scheduler=cluster.scheduler_address) == 0
     runs = [r.run_dir.relative_to("serial") for r in load_campaign(path, root="serial").runs]
+    assert len(runs) == 6
     for run in runs:
         reference = measured(workdir / "serial" / run)
         assert len(trials(workdir / "serial" / run)) == 6
@@ -217,3 +220,4 @@ def test_every_shipped_campaign_validates(monkeypatch):
     assert shipped
     for path in shipped:
         assert load_campaign(path).runs, path
+    assert (ROOT / "recipes/campaigns/quick.yaml").read_text() in (ROOT / "docs/campaign.md").read_text()

@@ -59,6 +59,8 @@ def run_task(task: Task) -> Outcome:
                      holder=f"gaitctl campaign run {task.run_dir}")
     except GaitctlError as exc:  # the run's own trouble is its outcome, not the campaign's end
         return Outcome(task.run_dir, "error", str(exc), exc.exit_code)
+    except Exception as exc:  # noqa: BLE001 - likewise: the other runs go on, and this one is listed
+        return Outcome(task.run_dir, "error", f"internal error: {type(exc).__name__}: {exc}", EXIT_FAILURE)
     return Outcome(task.run_dir, result.status, result.reason, result.exit_code,
                    result.best["score"] if result.best else None)
 
@@ -73,16 +75,15 @@ def exclusive(experiment: Experiment) -> bool:
 def _worker_init() -> None:
     """A pool worker: Ctrl-C reaches the run it is running (which stops after its trial), not
     the worker's idle loop; it dies with the campaign (a SIGKILL of the campaign kills its
-    runs, never leaves them running without it); one BLAS thread, as each run is one core's."""
+    runs, never leaves them running without it). Its BLAS keeps the thread count a run started
+    by `gaitctl run` has: a different count sums in another order, and a fitted GP's last digits,
+    then its proposals, would differ from a serial run's."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     if sys.platform == "linux":
         import ctypes
 
         PR_SET_PDEATHSIG = 1
         ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
-    from threadpoolctl import threadpool_limits
-
-    threadpool_limits(1)
 
 
 def write_manifest(campaign: Campaign) -> None:

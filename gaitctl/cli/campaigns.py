@@ -42,3 +42,33 @@ def campaign_run(
         return
     raise typer.Exit(run_campaign(campaign, workers=workers, scheduler=scheduler,
                                   say=(lambda line: None) if quiet else typer.echo))
+
+
+class Format(str, Enum):
+    md = "md"
+    csv = "csv"
+    latex = "latex"
+
+
+@campaign_app.command("report")
+@errors_to_exit_codes
+def campaign_report(
+    root: Annotated[Path, typer.Argument(metavar="ROOT", help="The campaign's folder of runs.")],
+    format: Annotated[Format, typer.Option("--format", "-f", help="What to print.")] = Format.md,
+    out: Annotated[Optional[Path], typer.Option(help="Write every table and figure here (default: ROOT/report/).")] = None,
+) -> None:
+    """Optimisers compared per problem and budget over seeds: median and IQR of best so far,
+    regret, P_LR, ranks and Mann-Whitney U tests; Markdown, CSV, LaTeX and PNG."""
+    from dataclasses import replace
+
+    from ..campaign.report import members_of_campaign
+    from ..report import comparison_render
+    from ..report.comparison import compare
+
+    members, missing = members_of_campaign(root)
+    comparison = compare(members)
+    comparison = replace(comparison, skipped=missing + comparison.skipped)
+    show = {"md": comparison_render.markdown, "csv": comparison_render.ranks_csv, "latex": comparison_render.latex}
+    typer.echo(show[format.value](comparison), nl=False)
+    written = comparison_render.write(comparison, out or root / "report")
+    typer.echo("written: " + ", ".join(map(str, written)), err=True)

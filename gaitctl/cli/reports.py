@@ -34,6 +34,9 @@ def report(
                                                                                "(coil duties, servo positions, tracker "
                                                                                "samples): a summary, and a figure per "
                                                                                "repeat, nothing else.")] = None,
+    compare: Annotated[bool, typer.Option("--compare", help="Compare optimisers over seeds: runs grouped by problem "
+                                                            "(recipe name), optimiser and budget; median and IQR of "
+                                                            "best so far, ranks, Mann-Whitney U.")] = False,
 ) -> None:
     """Summarise runs: best parameters, confirmation, learning curves; the papers' tables and
     figures when the runs are a paper's."""
@@ -44,6 +47,11 @@ def report(
     if trials and format is not Format.csv:
         raise InputError("--trials goes with --format csv")
     run_dirs = list(dict.fromkeys(d for p in paths for d in find_runs(p)))  # a run named twice is one run
+    if compare:
+        if trials or raw is not None:
+            raise InputError("--compare is a report of its own; drop --trials and --raw")
+        _compare(run_dirs, format, out)
+        return
     if raw is not None:
         _raw_report(run_dirs, raw, out)
         return
@@ -108,6 +116,20 @@ def _raw_report(run_dirs: list[Path], trial: int, out: Path | None) -> None:
     typer.echo(raw_report.summary(found))
     figures = raw_report.figures(found, out or run_dirs[0] / "report")
     typer.echo("figures: " + ", ".join(str(f) for f in figures), err=True)
+
+
+def _compare(run_dirs: list[Path], format: Format, out: Path | None) -> None:
+    from ..report import comparison_render
+    from ..report.comparison import compare, members_of_runs
+
+    comparison = compare(members_of_runs(run_dirs))
+    if format is Format.json:
+        typer.echo(json.dumps(comparison.as_json(), indent=2))
+    else:
+        sys.stdout.write(comparison_render.ranks_csv(comparison) if format is Format.csv
+                         else comparison_render.markdown(comparison))
+    written = comparison_render.write(comparison, out or _common_parent(run_dirs) / "report")
+    typer.echo("written: " + ", ".join(str(f) for f in written), err=True)
 
 
 def _common_parent(paths: list[Path]) -> Path:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import statistics
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -38,6 +39,13 @@ class RunReport:
         data["curve"] = {"trial": data.pop("trial_index"), "score": data.pop("scores"),
                          "best_so_far": data.pop("best_so_far")}
         return data
+
+
+def p_lr(scores: list[float]) -> float:
+    """P_LR, the millirobot paper's learning performance: the mean score over a learning run's
+    trials (or over the trials of several runs pooled), so it rewards learning fast, not only
+    the best found."""
+    return statistics.fmean(scores)
 
 
 def find_runs(path: str | Path) -> list[Path]:

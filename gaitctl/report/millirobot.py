@@ -24,6 +24,7 @@ import numpy as np
 
 from ..millirobot.calibration import HAND_TUNED_PAPER, PAPER_P_LR
 from ..optimisers.priors import SourceRun, read_run
+from .extract import p_lr
 from .render import integer_ticks, legend_below
 
 HAND_TUNED = {"B_max": 10, "f": 11, "alpha1": 30, "alpha2": 60}
@@ -103,9 +104,9 @@ def extract(runs: list[SourceRun]) -> MillirobotReport | None:
             if row:
                 report.table1.append(row)
             scores = [s for run in learning for s in _scores(run)]
-            report.p_lr.setdefault(robot, {})[kind] = (statistics.fmean(scores), _std(scores), len(scores))
+            report.p_lr.setdefault(robot, {})[kind] = (p_lr(scores), _std(scores), len(scores))
             report.curves.setdefault(robot, {})[kind] = [(run.path, _scores(run)) for run in learning]
-            report.run_means.setdefault(robot, {})[kind] = [statistics.fmean(_scores(r)) for r in learning if _scores(r)]
+            report.run_means.setdefault(robot, {})[kind] = [p_lr(_scores(r)) for r in learning if _scores(r)]
         for sweep in by_role.get((robot, "sweep"), []):
             report.sweeps[robot] = sorted((float(r["params"]["f"]), *_mean_std([x["score"] for x in r["repeats"]]))
                                           for r in sweep.state.completed if r.get("repeats"))

@@ -1,0 +1,145 @@
+"""Optimisers compared over seeds, as plain data: per problem, budget and optimiser the median
+and inter-quartile range of the best-so-far curves, simple regret, P_LR and ranks, and a
+two-sided Mann-Whitney U test between each pair of optimisers.
+
+The runs come labelled (`Member`): by a campaign's manifest, or, for any set of runs, by what
+their logs say (problem = recipe name, optimiser = kind, budget = budget.trials).
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .extract import RunReport, p_lr
+
+
+@dataclass(frozen=True)
+class Member:
+    problem: str
+    optimiser: str
+    budget: int
+    seed: int
+    optimum: float | None
+    report: RunReport
+
+
+@dataclass(frozen=True)
+class Curve:
+    """Best so far after each completed trial: median and quartiles over the runs reaching it."""
+
+    problem: str
+    budget: int
+    optimiser: str
+    runs: list[int]  # per trial: how many runs it summarises
+    median: list[float]
+    q25: list[float]
+    q75: list[float]
+
+
+@dataclass(frozen=True)
+class Rank:
+    problem: str
+    budget: int
+    optimiser: str
+    runs: int
+    median_best: float
+    q25_best: float
+    q75_best: float
+    median_regret: float | None  # optimum - best, where the optimum is known
+    median_p_lr: float
+    mean_rank: float  # among every run of the problem at this budget; 1 is the best
+
+
+@dataclass(frozen=True)
+class Pair:
+    problem: str
+    budget: int
+    first: str
+    second: str
+    u: float  # the first optimiser's U statistic
+    p: float  # two-sided
+
+
+@dataclass(frozen=True)
+class Comparison:
+    curves: list[Curve]
+    ranks: list[Rank]
+    pairs: list[Pair]
+    score_unit: str = ""
+    skipped: list[tuple[str, str]] = field(default_factory=list)  # (run, why it is not compared)
+
+    def as_json(self) -> dict:
+        return asdict(self)
+
+
+def members_of_runs(run_dirs: list[Path]) -> list[Member]:
+    """Runs labelled by their logs: problem = recipe name, optimiser = its kind."""
+    from .run import load_run
+
+    members = []
+    for run in map(load_run, run_dirs):
+        report = run.summary
+        members.append(Member(report.name, report.optimiser, report.budget, run.recipe["seed"], None, report))
+    return members
+
+
+def compare(members: list[Member]) -> Comparison:
+    groups: dict[tuple[str, int], dict[str, list[Member]]] = {}
+    skipped = [(m.report.run, "no completed trial") for m in members if not m.report.best_so_far]
+    for m in members:
+        if m.report.best_so_far:
+            groups.setdefault((m.problem, m.budget), {}).setdefault(m.optimiser, []).append(m)
+    curves, ranks, pairs = [], [], []
+    for (problem, budget), by_optimiser in sorted(groups.items()):
+        curves += [_curve(problem, budget, name, runs) for name, runs in by_optimiser.items()]
+        ranks += _ranks(problem, budget, by_optimiser)
+        pairs += _pairs(problem, budget, by_optimiser)
+    units = {m.report.score_unit for m in members}
+    return Comparison(curves, ranks, pairs, units.pop() if len(units) == 1 else "", skipped)
+
+
+def _finals(runs: list[Member]) -> np.ndarray:
+    return np.array([m.report.best_so_far[-1] for m in runs])
+
+
+def _curve(problem: str, budget: int, optimiser: str, runs: list[Member]) -> Curve:
+    length = max(len(m.report.best_so_far) for m in runs)
+    table = np.full((len(runs), length), np.nan)
+    for row, m in zip(table, runs):
+        row[: len(m.report.best_so_far)] = m.report.best_so_far
+    q25, median, q75 = np.nanpercentile(table, [25, 50, 75], axis=0)
+    return Curve(problem, budget, optimiser, np.sum(~np.isnan(table), axis=0).tolist(), median.tolist(),
+                 q25.tolist(), q75.tolist())
+
+
+def _ranks(problem: str, budget: int, by_optimiser: dict[str, list[Member]]) -> list[Rank]:
+    from scipy.stats import rankdata
+
+    names = list(by_optimiser)
+    finals = [_finals(by_optimiser[n]) for n in names]
+    ranked = rankdata(-np.concatenate(finals))  # the highest score ranks 1; ties share the mean rank
+    bounds = np.cumsum([0, *map(len, finals)])
+    rows = []
+    for i, name in enumerate(names):
+        runs, values = by_optimiser[name], finals[i]
+        optimum = runs[0].optimum
+        q25, median, q75 = np.percentile(values, [25, 50, 75])
+        rows.append(Rank(problem, budget, name, len(runs), float(median), float(q25), float(q75),
+                         float(np.median(optimum - values)) if optimum is not None else None,
+                         float(np.median([p_lr(m.report.scores) for m in runs])),
+                         float(np.mean(ranked[bounds[i]:bounds[i + 1]]))))
+    return sorted(rows, key=lambda r: r.mean_rank)
+
+
+def _pairs(problem: str, budget: int, by_optimiser: dict[str, list[Member]]) -> list[Pair]:
+    from scipy.stats import mannwhitneyu
+
+    out = []
+    for first, second in itertools.combinations(by_optimiser, 2):
+        test = mannwhitneyu(_finals(by_optimiser[first]), _finals(by_optimiser[second]), alternative="two-sided")
+        out.append(Pair(problem, budget, first, second, float(test.statistic), float(test.pvalue)))
+    return out

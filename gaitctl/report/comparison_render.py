@@ -1,0 +1,145 @@
+"""A Comparison as Markdown, CSV, LaTeX and PNG (median best so far, IQR band, per problem).
+
+The tables are written with the standard library: pandas' to_latex needs jinja2 and pandas is
+an optional extra, and a tabular is a few lines.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from pathlib import Path
+
+from .comparison import Comparison, Rank
+from .render import integer_ticks, legend_below, score_label
+
+RANK_HEADS = ("problem", "trials", "optimiser", "runs", "median best", "IQR best", "median regret",
+              "median P_LR", "mean rank")
+PAIR_HEADS = ("problem", "trials", "optimiser A", "optimiser B", "U", "p (two-sided)")
+
+
+def _number(value: float | None) -> str:
+    return "" if value is None else f"{value:.4g}"
+
+
+def _rank_cells(r: Rank, between: str = " .. ") -> list[str]:
+    return [r.problem, str(r.budget), r.optimiser, str(r.runs), _number(r.median_best),
+            f"{_number(r.q25_best)}{between}{_number(r.q75_best)}", _number(r.median_regret), _number(r.median_p_lr),
+            f"{r.mean_rank:.2f}"]
+
+
+def _pair_cells(comparison: Comparison) -> list[list[str]]:
+    return [[p.problem, str(p.budget), p.first, p.second, f"{p.u:g}", f"{p.p:.3g}"] for p in comparison.pairs]
+
+
+def _md_table(heads, rows) -> list[str]:
+    lines = ["| " + " | ".join(heads) + " |", "|" + "---|" * len(heads)]
+    return lines + ["| " + " | ".join(cell.replace("|", "\\|") for cell in row) + " |" for row in rows]
+
+
+def markdown(comparison: Comparison) -> str:
+    unit = f" (scores in {comparison.score_unit})" if comparison.score_unit else ""
+    lines = [f"## Optimisers compared{unit}", "",
+             "Best score at the end of each run: median and inter-quartile range over seeds; regret = optimum - "
+             "best; P_LR = mean score over a run's trials; rank 1 = best among every run of the problem.", ""]
+    lines += _md_table(RANK_HEADS, [_rank_cells(r) for r in comparison.ranks])
+    if comparison.pairs:
+        lines += ["", "### Mann-Whitney U, two-sided, on the runs' best scores", ""]
+        lines += _md_table(PAIR_HEADS, _pair_cells(comparison))
+    lines += [f"\nnot compared: {run} ({why})" for run, why in comparison.skipped]
+    return "\n".join(lines) + "\n"
+
+
+def _csv(heads, rows) -> str:
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n")
+    writer.writerow(heads)
+    writer.writerows(rows)
+    return out.getvalue()
+
+
+def ranks_csv(comparison: Comparison) -> str:
+    heads = ("problem", "trials", "optimiser", "runs", "median_best", "q25_best", "q75_best", "median_regret",
+             "median_p_lr", "mean_rank")
+    return _csv(heads, [[r.problem, r.budget, r.optimiser, r.runs, r.median_best, r.q25_best, r.q75_best,
+                         "" if r.median_regret is None else r.median_regret, r.median_p_lr, r.mean_rank]
+                        for r in comparison.ranks])
+
+
+def pairs_csv(comparison: Comparison) -> str:
+    return _csv(("problem", "trials", "optimiser_a", "optimiser_b", "u", "p"),
+                [[p.problem, p.budget, p.first, p.second, p.u, p.p] for p in comparison.pairs])
+
+
+def curves_csv(comparison: Comparison) -> str:
+    return _csv(("problem", "trials", "optimiser", "trial", "runs", "median", "q25", "q75"),
+                [[c.problem, c.budget, c.optimiser, i + 1, n, m, lo, hi]
+                 for c in comparison.curves for i, (n, m, lo, hi) in enumerate(zip(c.runs, c.median, c.q25, c.q75))])
+
+
+_LATEX_SPECIAL = {"\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#", "_": r"\_",
+                  "{": r"\{", "}": r"\}", "~": r"\textasciitilde{}", "^": r"\textasciicircum{}"}
+
+
+def _tex(text: str) -> str:
+    return "".join(_LATEX_SPECIAL.get(c, c) for c in text)
+
+
+def _tabular(heads, rows, align: str) -> list[str]:
+    lines = [rf"\begin{{tabular}}{{{align}}}", r"\hline", " & ".join(map(_tex, heads)) + r" \\", r"\hline"]
+    lines += [" & ".join(map(_tex, row)) + r" \\" for row in rows]
+    return lines + [r"\hline", r"\end{tabular}"]
+
+
+def latex(comparison: Comparison) -> str:
+    lines = ["% best score at the end of each run over seeds; rank 1 = best",
+             *_tabular(RANK_HEADS, [_rank_cells(r, "--") for r in comparison.ranks], "lrlrrrrrr")]
+    if comparison.pairs:
+        lines += ["", "% Mann-Whitney U, two-sided, on the runs' best scores",
+                  *_tabular(PAIR_HEADS, _pair_cells(comparison), "lrllrr")]
+    return "\n".join(lines) + "\n"
+
+
+def figures(comparison: Comparison, folder: Path) -> list[Path]:
+    """One PNG per problem: each optimiser's median best so far, its IQR shaded."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    folder.mkdir(parents=True, exist_ok=True)
+    made = []
+    for problem in dict.fromkeys(c.problem for c in comparison.curves):
+        curves = [c for c in comparison.curves if c.problem == problem]
+        budgets = sorted({c.budget for c in curves}, reverse=True)
+        colours = {name: f"C{i}" for i, name in enumerate(dict.fromkeys(c.optimiser for c in curves))}
+        figure = Figure(figsize=(6.4, 4.2), dpi=100, layout="constrained")
+        axes = figure.subplots()
+        for curve in curves:  # an optimiser keeps its colour; a shorter budget is dashed
+            x = range(1, len(curve.median) + 1)
+            label = f"{curve.optimiser}, {curve.budget} trials" if len(budgets) > 1 else curve.optimiser
+            style = ("-", "--", ":", "-.")[min(budgets.index(curve.budget), 3)]
+            axes.plot(x, curve.median, style, color=colours[curve.optimiser], linewidth=2, label=label)
+            axes.fill_between(x, curve.q25, curve.q75, color=colours[curve.optimiser], alpha=0.15, linewidth=0)
+        axes.set_xlabel("trial")
+        axes.set_ylabel(score_label(comparison.score_unit, "best so far"))
+        seeds = max(max(c.runs) for c in curves)
+        axes.set_title(f"{problem}: median best so far over {seeds} seeds, inter-quartile range shaded", fontsize=10)
+        integer_ticks(axes)
+        axes.grid(alpha=0.3)
+        legend_below(figure, axes)
+        path = folder / f"{problem}.png"
+        figure.savefig(path)
+        made.append(path)
+    return made
+
+
+def write(comparison: Comparison, folder: Path) -> list[Path]:
+    """Every table (md, csv, tex) and figure into `folder`; the paths written."""
+    folder.mkdir(parents=True, exist_ok=True)
+    texts = {"comparison.md": markdown(comparison), "ranks.csv": ranks_csv(comparison),
+             "pairs.csv": pairs_csv(comparison), "curves.csv": curves_csv(comparison),
+             "comparison.tex": latex(comparison)}
+    for name, text in texts.items():
+        (folder / name).write_text(text)
+    return [folder / name for name in texts] + figures(comparison, folder)

@@ -1,0 +1,107 @@
+"""Campaign reports and `report --compare` on runs whose best-so-far values are known in advance."""
+
+import csv
+import io
+import json
+import textwrap
+
+import numpy as np
+import pytest
+from scipy.stats import mannwhitneyu
+from typer.testing import CliRunner
+
+from gaitctl.cli import app
+from gaitctl.recipe import load_recipe
+from gaitctl.runner import run
+
+RECIPE = """
+name: scripted
+robot: {kind: function, target: "helpers:Scripted"}
+space:
+  dimensions:
+    x: {low: 0, high: 1}
+    y: {low: 0, high: 1}
+optimiser: {kind: random}
+budget: {trials: 4}
+"""
+
+# trial scores of seeds 0, 1 and 2; best so far of random: [.1 .5 .5 .5] [.2 .2 .9 .9] [.4 .4 .4 .6]
+TABLES = {"random": [[0.1, 0.5, 0.3, 0.2], [0.2, 0.2, 0.9, 0.1], [0.4, 0.1, 0.1, 0.6]],
+          "nelder_mead": [[1.0, 0.2, 0.3, 0.4], [0.7, 0.8, 0.1, 0.1], [0.3, 0.3, 0.3, 0.95]]}
+LABELS = {"random": "rs", "nelder_mead": "nm"}
+MEDIAN_CURVE = {"random": [0.2, 0.4, 0.5, 0.6], "nelder_mead": [0.7, 0.8, 0.8, 0.95]}
+FINALS = {"random": [0.5, 0.9, 0.6], "nelder_mead": [1.0, 0.8, 0.95]}
+
+
+@pytest.fixture(scope="module")
+def root(tmp_path_factory):
+    """A campaign's folder made run by run, with the manifest `campaign run` writes."""
+    folder = tmp_path_factory.mktemp("campaign")
+    recipe = folder / "scripted.yaml"
+    recipe.write_text(textwrap.dedent(RECIPE).lstrip())
+    entries = []
+    for kind, table in TABLES.items():
+        for seed in range(3):
+            where = f"scripted/{LABELS[kind]}/seed-{seed}"
+            optimiser = {"kind": kind, **({"patience": None} if kind == "nelder_mead" else {})}
+            run(load_recipe(recipe, {"optimiser": optimiser, "seed": seed, "robot.arguments": {"table": table}}),
+                folder / where)
+            entries.append({"run": where, "problem": "scripted", "optimiser": LABELS[kind], "seed": seed,
+                            "budget": 4, "variant": None, "optimum": 1.0})
+    (folder / "campaign.json").write_text(json.dumps({"campaign": "scripted", "runs": entries}))
+    return folder
+
+
+def rows_of(text):
+    return list(csv.DictReader(io.StringIO(text)))
+
+
+def test_campaign_report_writes_md_csv_latex_and_png_with_the_medians_of_the_runs(root):
+    result = CliRunner().invoke(app, ["campaign", "report", str(root), "--format", "csv"])
+    assert result.exit_code == 0, result.output
+    ranks = {r["optimiser"]: r for r in rows_of(result.stdout)}
+    assert list(ranks) == ["nm", "rs"]  # best mean rank first
+    for kind, label in LABELS.items():
+        row = ranks[label]
+        finals = np.array(FINALS[kind])
+        assert float(row["median_best"]) == pytest.approx(np.median(finals))
+        assert (float(row["q25_best"]), float(row["q75_best"])) == pytest.approx(tuple(np.percentile(finals, [25, 75])))
+        assert float(row["median_regret"]) == pytest.approx(np.median(1.0 - finals))
+        assert float(row["median_p_lr"]) == pytest.approx(np.median([np.mean(s) for s in TABLES[kind]]))
+    assert float(ranks["nm"]["mean_rank"]) == pytest.approx((1 + 2 + 4) / 3)
+    assert float(ranks["rs"]["mean_rank"]) == pytest.approx((3 + 5 + 6) / 3)
+    folder = root / "report"
+    curves = rows_of((folder / "curves.csv").read_text())
+    for kind, label in LABELS.items():
+        assert [float(r["median"]) for r in curves if r["optimiser"] == label] == pytest.approx(MEDIAN_CURVE[kind])
+    assert (folder / "ranks.csv").read_text() == result.stdout
+    markdown = (folder / "comparison.md").read_text()
+    assert "| scripted | 4 | rs | 3 | 0.6 | 0.55 .. 0.75 | 0.4 | 0.3 | 4.67 |" in markdown
+    latex = (folder / "comparison.tex").read_text()
+    assert r"scripted & 4 & nm & 3 & 0.95 & 0.875--0.975 & 0.05 & 0.4625 & 2.33 \\" in latex
+    assert latex.count(r"\begin{tabular}") == 2
+    assert (folder / "scripted.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_mann_whitney_p_values_are_scipys_on_the_same_arrays(root):
+    result = CliRunner().invoke(app, ["campaign", "report", str(root), "--out", str(root / "elsewhere")])
+    assert result.exit_code == 0, result.output
+    (pair,) = rows_of((root / "elsewhere" / "pairs.csv").read_text())
+    first = "random" if pair["optimiser_a"] == "rs" else "nelder_mead"
+    expected = mannwhitneyu(FINALS[first], FINALS["nelder_mead" if first == "random" else "random"],
+                            alternative="two-sided")
+    assert (float(pair["u"]), float(pair["p"])) == (float(expected.statistic), float(expected.pvalue))
+    assert f"{expected.pvalue:.3g}" in result.stdout
+
+
+def test_report_compare_groups_any_runs_by_problem_and_optimiser(root, tmp_path):
+    runs = [str(p) for p in sorted((root / "scripted").glob("*/seed-*"))]
+    result = CliRunner().invoke(app, ["report", *runs, "--compare", "--format", "csv", "--out", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    ranks = {r["optimiser"]: r for r in rows_of(result.stdout)}
+    assert set(ranks) == {"random", "nelder_mead"}  # labelled by their logs: the optimisers' kinds
+    assert float(ranks["random"]["median_best"]) == pytest.approx(0.6)
+    assert float(ranks["nelder_mead"]["median_best"]) == pytest.approx(0.95)
+    assert ranks["random"]["median_regret"] == ""  # no optimum is known outside a campaign
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["comparison.md", "comparison.tex", "curves.csv",
+                                                         "pairs.csv", "ranks.csv", "scripted.png"]
