@@ -63,6 +63,11 @@ class Problem:
     bounds: tuple[tuple[float, float], ...]  # the usual search box (Rosenbrock's in 2 dimensions)
     dimensions: int | None  # None: any number from 2
 
+    @property
+    def best_score(self) -> float:
+        """The best score a function robot can measure on it: -optimum (a campaign's regret)."""
+        return -self.optimum
+
     def argmins_in(self, dimensions: int) -> tuple[tuple[float, ...], ...]:
         """The argmin(s) in `dimensions` dimensions."""
         self._check(dimensions)

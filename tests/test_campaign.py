@@ -15,7 +15,7 @@ from typer.testing import CliRunner
 from gaitctl.campaign.execute import run_campaign
 from gaitctl.campaign.expand import load_campaign
 from gaitctl.cli import app
-from gaitctl.errors import InputError
+from gaitctl.recipe import load_recipe
 from gaitctl.runlog import LOG_NAME, read_log
 
 from conftest import ROOT
@@ -221,3 +221,34 @@ def test_every_shipped_campaign_validates(monkeypatch):
     for path in shipped:
         assert load_campaign(path).runs, path
     assert (ROOT / "recipes/campaigns/quick.yaml").read_text() in (ROOT / "docs/campaign.md").read_text()
+    optima = {r.problem: r.optimum for r in load_campaign(ROOT / "recipes/campaigns/functions.yaml").runs}
+    assert optima == {"branin": -0.397887, "hartmann6-noisy": 3.32237}  # the problems' own: scores are -f
+
+
+def test_runs_on_a_real_rig_run_here_one_at_a_time_and_the_rest_go_to_the_pool(workdir, monkeypatch):
+    from gaitctl.campaign import execute
+
+    (workdir / "hill.yaml").write_text(textwrap.dedent(RECIPE).lstrip().replace("helpers:bump", "helpers:notes_pid"))
+    pids = workdir / "pids"
+    monkeypatch.setenv("GAITCTL_TEST_PIDS", str(pids))
+    path = campaign_file(workdir)
+    on_rig = {"nelder_mead"}  # as if its runs' robot named a real rig's profile
+    monkeypatch.setattr(execute, "exclusive", lambda experiment: experiment.optimiser.kind in on_rig)
+    assert run_campaign(load_campaign(path), workers=2) == 0
+    here = [p for p in pids.read_text().split()].count(str(os.getpid()))
+    assert here == 2 * 6  # both nelder_mead runs, in this process; the random ones elsewhere
+    assert len(set(pids.read_text().split())) > 1
+    spans = sorted((r["t"], p.parent.name) for p in (workdir / "camp/hill/nelder_mead").rglob(LOG_NAME)
+                   for r in read_log(p).records if r["type"] in ("header", "end"))
+    assert [name for _, name in spans] == ["seed-1", "seed-1", "seed-2", "seed-2"]  # one after the other
+
+
+def test_exclusive_asks_the_rig_profile(workdir, monkeypatch):
+    from gaitctl.campaign.execute import exclusive
+
+    function = load_campaign(campaign_file(workdir)).runs[0].experiment
+    monkeypatch.chdir(ROOT)
+    on_sim = load_recipe(ROOT / "recipes/millirobot/no_prior_robot1.yaml")
+    on_rig = load_recipe(ROOT / "recipes/millirobot/no_prior_robot1.yaml",
+                         {"robot.profile": str(ROOT / "hardware_profiles/millirobot_rig.yaml")})
+    assert (exclusive(on_sim), exclusive(on_rig), exclusive(function)) == (False, True, False)

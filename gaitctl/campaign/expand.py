@@ -164,9 +164,10 @@ def _add_recipe_problems(doc: Document, found: list[Problem], index: int, recipe
 
 
 def declared_optimum(experiment: Experiment) -> float | None:
-    """The best score of a function robot's target, when the target says (an `optimum` attribute)."""
+    """The best score of a function robot's target, when the target says (a `best_score`
+    attribute, as the standard problems of gaitctl.functions have)."""
     target = getattr(experiment.robot.config, "target", None)
     if experiment.robot.kind != "function" or not target:
         return None
-    found = getattr(registry.load(target), "optimum", None)
+    found = getattr(registry.load(target), "best_score", None)
     return float(found) if isinstance(found, (int, float)) and not isinstance(found, bool) else None

@@ -18,7 +18,7 @@ class Problem(_Strict):
     name: str | None = Field(None, pattern=_NAME, max_length=100, description="folder and label (default: the "
                                                                               "recipe's name)")
     optimum: float | None = Field(None, description="best score there is, for simple regret (default: the function "
-                                                    "robot target's `optimum` attribute, if it has one)")
+                                                    "robot target's `best_score`, as the standard problems have)")
     set: dict[str, Any] = Field(default_factory=dict, description="recipe overrides by dotted path, as --set")
 
 
