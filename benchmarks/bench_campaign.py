@@ -1,6 +1,6 @@
 """A campaign one run after the other (--workers 1) against a local pool (--workers 2).
 
-4 optimisers x 6 seeds on the quick-start bump, 25 trials each; Bayesian optimisation (fitted
+4 optimisers x 6 seeds on the quick-start bump, 40 trials each; Bayesian optimisation (fitted
 GP) gives each run enough work to matter. Both executors run the same campaign in one process,
 in alternating rounds, into fresh folders; their trial records must agree.
     nice -n 10 python benchmarks/bench_campaign.py [--rounds 1] [--workers 2]
@@ -33,7 +33,7 @@ optimisers:
   - {{name: bo-fitted, kind: bayesian, initial_design: 5}}
   - {{name: bo-observed, kind: bayesian, initial_design: 5, incumbent: observed}}
 seeds: {{start: 1, count: 6}}
-evaluations: 25
+evaluations: 40
 """
 
 
