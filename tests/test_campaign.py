@@ -182,25 +182,27 @@ def test_without_dask_a_scheduler_is_exit_2_saying_what_to_install(workdir, monk
     assert not (workdir / "camp").exists()
 
 
-def test_a_campaign_killed_with_sigkill_and_run_again_loses_and_duplicates_no_run(workdir):
-    text = CAMPAIGN.replace("helpers:bump", "helpers:slow_bump").replace("seeds: [1, 2]", "seeds: [1, 2, 3]")
+def slow_campaign(workdir, trials):
+    text = CAMPAIGN.replace("seeds: [1, 2]", "seeds: [1, 2, 3]")
     (workdir / "hill.yaml").write_text(textwrap.dedent(RECIPE).lstrip().replace("helpers:bump", "helpers:slow_bump"))
-    path = campaign_file(workdir, text, evaluations="40")
-    command = [sys.executable, "-m", "gaitctl", "campaign", "run", str(path), "--workers", "2", "-q"]
-    process = subprocess.Popen(command, env=env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    return campaign_file(workdir, text, evaluations=str(trials))
+
+
+def start_and_wait_for_trials(command, workdir, **options):
+    """The campaign started, once two of its runs' logs hold trials (it is then mid-campaign)."""
+    process = subprocess.Popen(command, env=env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, **options)
     deadline = time.monotonic() + 60
-    while process.poll() is None and time.monotonic() < deadline:  # until both workers' logs hold trials
+    while process.poll() is None and time.monotonic() < deadline:
         counts = [len(trials(p.parent)) for p in (workdir / "camp").rglob(LOG_NAME)] if (workdir / "camp").exists() else []
         if len([c for c in counts if c >= 3]) >= 2:
             break
         time.sleep(0.002)
     assert process.poll() is None, process.stderr.read().decode()
-    process.send_signal(signal.SIGKILL)  # the campaign alone: its workers die with it
-    process.wait()
-    unfinished = [p.parent for p in (workdir / "camp").rglob(LOG_NAME) if read_log(p).records[-1]["type"] != "end"]
-    assert unfinished  # killed in the middle of runs
-    final = subprocess.run(command, env=env(), capture_output=True, text=True, timeout=120)
-    assert final.returncode == 0, final.stderr
+    return process
+
+
+def assert_whole_and_as_serial(workdir, path):
+    """Every run of the campaign in camp/ as a serial campaign measures it: no trial run twice or lost."""
     reference = load_campaign(path, root="reference")
     assert run_campaign(reference, workers=1) == 0
     for planned in reference.runs:
@@ -210,8 +212,35 @@ def test_a_campaign_killed_with_sigkill_and_run_again_loses_and_duplicates_no_ru
         assert sum(r["type"] == "header" for r in records) == 1
         completed = [r for r in trials(run_dir) if r["status"] == "completed"]
         assert [r["trial"] for r in completed] == list(range(len(completed)))
-        assert len(completed) == 40 or planned.optimiser == "nelder_mead"  # a converged simplex stops early
+        assert len(completed) == planned.budget or planned.optimiser == "nelder_mead"  # a converged simplex stops early
         assert measured(run_dir) == measured(planned.run_dir), run_dir
+
+
+def test_a_campaign_killed_with_sigkill_and_run_again_loses_and_duplicates_no_run(workdir):
+    path = slow_campaign(workdir, 40)
+    command = [sys.executable, "-m", "gaitctl", "campaign", "run", str(path), "--workers", "2", "-q"]
+    process = start_and_wait_for_trials(command, workdir)
+    process.send_signal(signal.SIGKILL)  # the campaign alone: its workers die with it
+    process.wait()
+    unfinished = [p.parent for p in (workdir / "camp").rglob(LOG_NAME) if read_log(p).records[-1]["type"] != "end"]
+    assert unfinished  # killed in the middle of runs
+    final = subprocess.run(command, env=env(), capture_output=True, text=True, timeout=120)
+    assert final.returncode == 0, final.stderr
+    assert_whole_and_as_serial(workdir, path)
+
+
+def test_ctrl_c_stops_the_runs_after_their_trial_starts_no_other_and_run_again_finishes(workdir):
+    path = slow_campaign(workdir, 100)
+    command = [sys.executable, "-m", "gaitctl", "campaign", "run", str(path), "--workers", "2"]
+    process = start_and_wait_for_trials(command, workdir, start_new_session=True)
+    os.killpg(process.pid, signal.SIGINT)  # as a terminal's Ctrl-C reaches the campaign and its workers
+    assert process.wait(timeout=60) == 130, process.stderr.read().decode()
+    ends = [read_log(p).records[-1] for p in (workdir / "camp").rglob(LOG_NAME)]
+    assert ends and {e.get("status") for e in ends} == {"interrupted"}  # each run started was stopped, none left open
+    assert len(ends) < 6  # and the runs not started stay so
+    final = subprocess.run(command, env=env(), capture_output=True, text=True, timeout=120)
+    assert final.returncode == 0, final.stderr
+    assert_whole_and_as_serial(workdir, path)
 
 
 def test_every_shipped_campaign_validates(monkeypatch):

@@ -47,12 +47,17 @@ class Outcome:
     best: float | None = None
 
 
+_stopping = {"worker": False, "asked": False}  # in a pool worker: Ctrl-C came, so no further run starts here
+
+
 def run_task(task: Task) -> Outcome:
     """One run, as `gaitctl run RECIPE --set ... --output RUN_DIR --resume` runs it: resumed if
     a killed campaign left it unfinished, said to be complete if it is."""
     from ..recipe import load_recipe
     from ..runner import RunObserver, run
 
+    if _stopping["asked"]:
+        return Outcome(task.run_dir, "not started", "interrupted before it started", EXIT_INTERRUPTED)
     try:
         experiment = load_recipe(task.recipe, task.overrides, task.origins)
         result = run(experiment, Path(task.run_dir), resume=True, observer=RunObserver(),
@@ -61,6 +66,8 @@ def run_task(task: Task) -> Outcome:
         return Outcome(task.run_dir, "error", str(exc), exc.exit_code)
     except Exception as exc:  # noqa: BLE001 - likewise: the other runs go on, and this one is listed
         return Outcome(task.run_dir, "error", f"internal error: {type(exc).__name__}: {exc}", EXIT_FAILURE)
+    if _stopping["worker"] and result.exit_code == EXIT_INTERRUPTED:
+        _stopping["asked"] = True
     return Outcome(task.run_dir, result.status, result.reason, result.exit_code,
                    result.best["score"] if result.best else None)
 
@@ -73,12 +80,13 @@ def exclusive(experiment: Experiment) -> bool:
 
 
 def _worker_init() -> None:
-    """A pool worker: Ctrl-C reaches the run it is running (which stops after its trial), not
-    the worker's idle loop; it dies with the campaign (a SIGKILL of the campaign kills its
+    """A pool worker: Ctrl-C reaches the run it is running (which stops after its trial), and
+    between runs only keeps the next from starting, never breaks the worker; it dies with the campaign (a SIGKILL of the campaign kills its
     runs, never leaves them running without it). Its BLAS keeps the thread count a run started
     by `gaitctl run` has: a different count sums in another order, and a fitted GP's last digits,
     then its proposals, would differ from a serial run's."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _stopping["worker"] = True
+    signal.signal(signal.SIGINT, lambda signum, frame: _stopping.update(asked=True))
     if sys.platform == "linux":
         import ctypes
 
@@ -122,8 +130,7 @@ def run_campaign(campaign: Campaign, *, workers: int | None = None, scheduler: s
         elif (workers or os.cpu_count() or 1) > 1 and len(fanned) > 1:
             _on_pool(workers or os.cpu_count() or 1, fanned, alone, report)
         else:
-            for planned in fanned + alone:
-                report(run_task(Task.of(planned)))
+            _run_here(fanned + alone, report)
     except KeyboardInterrupt:
         say("interrupted: the runs in progress stopped after their trial; run the campaign again to resume")
         return EXIT_INTERRUPTED
@@ -155,6 +162,16 @@ def _prerequisites(todo: list[PlannedRun], say: Callable[[str], None]) -> None:
             run_prerequisites(planned.experiment, RunObserver, announce=say)
 
 
+def _run_here(planned: list[PlannedRun], report: Callable[[Outcome], None]) -> None:
+    """Runs in this process, one at a time (the serial executor, and runs on a real rig); a
+    run that stopped for Ctrl-C stops the campaign."""
+    for run in planned:
+        outcome = run_task(Task.of(run))
+        report(outcome)
+        if outcome.exit_code == EXIT_INTERRUPTED:
+            raise KeyboardInterrupt
+
+
 def _on_pool(workers: int, fanned: list[PlannedRun], alone: list[PlannedRun], report) -> None:
     # spawn, not fork: a worker starts from a clean interpreter whatever threads the client has
     context = multiprocessing.get_context("spawn")
@@ -162,13 +179,12 @@ def _on_pool(workers: int, fanned: list[PlannedRun], alone: list[PlannedRun], re
                              initializer=_worker_init) as pool:
         futures = {pool.submit(run_task, Task.of(r)) for r in fanned}
         try:
-            for planned in alone:  # the rig's runs, here, while the pool works through the rest
-                report(run_task(Task.of(planned)))
+            _run_here(alone, report)  # the rig's runs, here, while the pool works through the rest
             while futures:
                 done, futures = wait(futures, return_when=FIRST_COMPLETED)
                 for future in done:
                     report(future.result())
-        except KeyboardInterrupt:
+        except KeyboardInterrupt:  # the workers' runs stop after their trial; none starts after them
             for future in futures:
                 future.cancel()
             raise
@@ -189,9 +205,8 @@ def _dask_client(address: str):
 def _on_dask(client, fanned: list[PlannedRun], alone: list[PlannedRun], report) -> None:
     from distributed import as_completed
 
-    futures: list[Future] = [client.submit(run_task, Task.of(r), pure=False)
-                             for r in fanned]
-    for planned in alone:
-        report(run_task(Task.of(planned)))
+    # Ctrl-C here releases the futures: the cluster starts no more of them (runs going on finish)
+    futures: list[Future] = [client.submit(run_task, Task.of(r), pure=False) for r in fanned]
+    _run_here(alone, report)
     for future in as_completed(futures):
         report(future.result())
