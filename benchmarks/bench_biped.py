@@ -1,6 +1,7 @@
 """The biped: wall time of one simulated return-map step, and runner overhead over a long run.
 
     python benchmarks/bench_biped.py step [--steps 1000]       # median ms per step, target <= 5
+    python benchmarks/bench_biped.py step --against /tmp/old   # beside another checkout, same load
     python benchmarks/bench_biped.py overhead [--steps 20000]  # per-step cost at step 1,000 vs 20,000
 
 `step` walks the hand-designed feedback at ~1 rad/s (1.25 s steps, the paper's gait) with the
@@ -51,15 +52,16 @@ class StandIn:
         return {"score": -observations["cost"], "observations": observations, "events": events}
 
 
-def step(steps: int) -> None:
+def step_times(steps: int, seed: int = 0) -> tuple[list[float], list[float], list[float]]:
+    """Wall and CPU seconds of each of `steps` steps, and the simulated seconds each covered."""
+    from gaitctl.biped.analysis import fine_axes
     from gaitctl.biped.model import FLAT, Body
     from gaitctl.biped.tiles import TilePolicy
     from gaitctl.biped.walker import State, Walker
     from gaitctl.optimisers.biped_feedback import BipedFeedbackConfig, law
-    from gaitctl.biped.analysis import fine_axes
 
     walker, policy = Walker(Body()), TilePolicy.of(law(BipedFeedbackConfig()), *fine_axes())
-    state, rng, times, cpu, durations = State.crossing(1.0), np.random.default_rng(0), [], [], []
+    state, rng, times, cpu, durations = State.crossing(1.0), np.random.default_rng(seed), [], [], []
     for _ in range(steps):
         start, start_cpu = time.perf_counter(), time.process_time()
         result, state = walker.step(state, policy, FLAT, rng)
@@ -68,11 +70,42 @@ def step(steps: int) -> None:
         durations.append(result.duration)
         if result.outcome != "crossed":
             state = State.crossing(1.0)
+    return times, cpu, durations
+
+
+def summary(times: list[float], cpu: list[float], durations: list[float]) -> str:
     median = statistics.median(times)
-    print(f"{steps} steps: median {1000 * median:.2f} ms wall ({1000 * statistics.median(cpu):.2f} ms of this "
-          f"process's CPU), p90 {1000 * np.percentile(times, 90):.2f} ms, simulated "
-          f"{statistics.fmean(durations):.2f} s a step: {statistics.fmean(durations) / median:.0f}x real time; "
-          f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
+    return (f"{len(times)} steps: median {1000 * median:.2f} ms wall ({1000 * statistics.median(cpu):.2f} ms of this "
+            f"process's CPU), p90 {1000 * np.percentile(times, 90):.2f} ms, simulated "
+            f"{statistics.fmean(durations):.2f} s a step: {statistics.fmean(durations) / median:.0f}x real time")
+
+
+def step(steps: int) -> None:
+    print(summary(*step_times(steps)) + f"; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
+
+
+def against(steps: int, checkout: str, rounds: int = 5) -> None:
+    """This tree's step time beside another checkout's (e.g. `git worktree add /tmp/old COMMIT`),
+    in alternating rounds of steps/rounds steps, so that both see the same machine load."""
+    import json
+    import subprocess
+    import sys
+
+    here = str(Path(__file__).resolve().parent.parent)
+    got: dict[str, list[list[float]]] = {here: [[], [], []], checkout: [[], [], []]}
+    loads = [os.getloadavg()[0]]
+    for r in range(rounds):
+        for tree in (checkout, here):
+            out = subprocess.run([sys.executable, __file__, "step", "--steps", str(steps // rounds), "--seed", str(r),
+                                  "--json"], env={**os.environ, "PYTHONPATH": tree}, check=True,
+                                 capture_output=True, text=True).stdout
+            for column, values in zip(got[tree], json.loads(out)):
+                column.extend(values)
+        loads.append(os.getloadavg()[0])
+    for name, tree in (("other", checkout), ("this", here)):
+        print(f"{name:5s} {tree}: {summary(*got[tree])}")
+    print(f"ratio {statistics.median(got[checkout][0]) / statistics.median(got[here][0]):.2f}x; load average "
+          f"{min(loads):.1f} - {max(loads):.1f} on {os.cpu_count()} CPUs")
 
 
 def overhead(steps: int) -> None:
@@ -100,8 +133,17 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("what", choices=["step", "overhead"])
     parser.add_argument("--steps", type=int)
+    parser.add_argument("--seed", type=int, default=0, help="step: the disturbances' seed")
+    parser.add_argument("--json", action="store_true", help="step: print the raw times as JSON")
+    parser.add_argument("--against", metavar="CHECKOUT", help="step: time another checkout alongside this one")
     args = parser.parse_args()
-    if args.what == "step":
+    if args.what == "step" and args.against:
+        against(args.steps or 1000, args.against)
+    elif args.what == "step" and args.json:
+        import json
+
+        print(json.dumps(step_times(args.steps or 1000, args.seed)))
+    elif args.what == "step":
         step(args.steps or 1000)
     else:
         overhead(args.steps or 20000)

@@ -51,12 +51,59 @@ def test_energy_is_conserved_between_touchdowns_without_losses():
     body = replace(Body(), rolling_damping=0.0)
     plant = Plant(body, FLAT)
     step = plant.stepper(1)
-    still = (0.0, 0.0, 0.0)
+    still = (0.0,) * 9  # the stance ankle's angle, rate and acceleration at start, middle and end
     phi, dphi = 0.0, 0.8
     start = energy(plant, phi, dphi)
     for _ in range(30):  # 0.3 s of one stance, ankles held
-        phi, dphi = step(phi, dphi, 0.01, still, still, still, 0.0)
+        phi, dphi = step(phi, dphi, 0.01, *still, 0.0)
     assert phi > 0.02 and energy(plant, phi, dphi) == pytest.approx(start, rel=1e-6)
+
+
+def test_the_rk4_stepper_agrees_with_solve_ivp_under_a_moving_ankle():
+    """The hand-rolled integrator against scipy's adaptive solver at tight tolerance, one
+    stance of 0.4 s with the ankle servo tracking a new command every control period and a
+    disturbance torque: the stepper's error stays at RK4's h^4 level, the servo's closed form
+    at rounding level."""
+    from scipy.integrate import solve_ivp
+
+    from gaitctl.biped.servo import Servo
+    from gaitctl.biped.walker import CONTROL_PERIOD
+
+    plant, servo = Plant(Body(), Terrain(lateral_slope=0.02)), Servo()
+    w, z = servo.natural_frequency, servo.damping
+    f, step = plant.acceleration(-1), plant.stepper(-1)
+    commands = 0.04 * np.sin(np.arange(40) * 0.7)
+    torque = 0.03
+
+    def rhs(_, y, u):  # (phi, phi', alpha, alpha') with the servo's own ODE
+        ddalpha = -w * w * (y[2] - u) - 2 * z * w * y[3]
+        return [y[1], f(y[0], y[1], y[2], y[3], ddalpha, torque), y[3], ddalpha]
+
+    y, errors = np.array([0.0, 0.7, 0.0, 0.0]), []
+    phi, dphi, alpha, rate = 0.0, 0.7, 0.0, 0.0
+    h = CONTROL_PERIOD
+    for u in commands:
+        y = solve_ivp(rhs, (0, h), y, args=(u,), rtol=1e-11, atol=1e-13).y[:, -1]
+        stages = []
+        for dt in (0.0, 0.5 * h, h):
+            p = servo.propagator(dt)
+            a, r = u + p[0] * (alpha - u) + p[1] * rate, p[2] * (alpha - u) + p[3] * rate
+            stages += [a, r, -w * w * (a - u) - 2 * z * w * r]
+        phi, dphi = step(phi, dphi, h, *stages, torque)
+        alpha, rate = stages[6], stages[7]
+        errors.append((abs(phi - y[0]), abs(dphi - y[1]), abs(alpha - y[2])))
+    # measured: 5.7e-7 rad, 2.5e-6 rad/s (the state estimate's noise is 0.005 rad, 0.05 rad/s)
+    assert np.all(np.max(errors, axis=0) < (2e-6, 1e-5, 1e-11))
+    assert phi > 0.03  # it rolled well onto the foot: the comparison covered a real swing
+
+
+def test_the_walkers_mirrored_lookup_is_the_policys_command_clipped():
+    rng = np.random.default_rng(2)
+    policy = TilePolicy(Axis(-0.3, 0.3, 5), Axis(-2.0, 2.0, 7), list(rng.normal(0, 0.2, 35)))
+    commands, clip = policy.mirrored(0.15), lambda u: min(max(u, -0.15), 0.15)
+    for roll, rate in zip(rng.uniform(-0.4, 0.4, 300), rng.uniform(-2.5, 2.5, 300)):
+        (u_right, k_right), (u_left, k_left) = policy.command(roll, rate), policy.command(-roll, -rate)
+        assert commands(roll, rate) == (clip(u_right), k_right, clip(u_left), k_left)
 
 
 def test_passive_rocking_on_flat_ground_decays_to_standing_still():

@@ -80,10 +80,9 @@ class Plant:
         qy = self.d * math.sin(theta) + self.H * math.cos(theta)
         return self.L * math.sin(phi) + qx, self.R - self.L * math.cos(phi) + qy, qx, qy
 
-    def stepper(self, side: int):
-        """A fused classical RK4 step of (phi, phi') with the stance ankle's (alpha, alpha',
-        alpha'') given at the step's start, middle and end: the integrator's inner loop, with
-        every constant bound locally because it runs ~500 times a step."""
+    def acceleration(self, side: int):
+        """phi'' as a function of (phi, phi', alpha, alpha', alpha'', torque) on this side's
+        stance: the equation of motion above with every constant bound locally."""
         m, inertia, R, L, d, H, c = self.m, self.I, self.R, self.L, self.d, self.H, self.c
         gx0, gy0 = side * self.gx_left, self.gy
         sin, cos = math.sin, math.cos
@@ -100,17 +99,36 @@ class Plant:
             force = m * (-gx0 * gy + gy0 * gx) - m * (-gy * ax + gx * ay)
             return (force - inertia * dda - c * v + torque) / (m * (gx * gx + gy * gy) + inertia)
 
-        def step(p, v, h, s0, s1, s2, torque):
-            k1 = f(p, v, s0[0], s0[1], s0[2], torque)
+        return f
+
+    def stepper(self, side: int):
+        """A fused classical RK4 step of (phi, phi') with the stance ankle's angle, rate and
+        acceleration given at the step's start (a0, r0, c0), middle (a1, ...) and end (a2, ...):
+        the integrator's inner loop (~150 calls a step), taking plain floats, not tuples."""
+        f = self.acceleration(side)
+
+        def step(p, v, h, a0, r0, c0, a1, r1, c1, a2, r2, c2, torque):
+            k1 = f(p, v, a0, r0, c0, torque)
             v2 = v + 0.5 * h * k1
-            k2 = f(p + 0.5 * h * v, v2, s1[0], s1[1], s1[2], torque)
+            k2 = f(p + 0.5 * h * v, v2, a1, r1, c1, torque)
             v3 = v + 0.5 * h * k2
-            k3 = f(p + 0.5 * h * v2, v3, s1[0], s1[1], s1[2], torque)
+            k3 = f(p + 0.5 * h * v2, v3, a1, r1, c1, torque)
             v4 = v + h * k3
-            k4 = f(p + h * v3, v4, s2[0], s2[1], s2[2], torque)
+            k4 = f(p + h * v3, v4, a2, r2, c2, torque)
             return p + h / 6.0 * (v + 2 * v2 + 2 * v3 + v4), v + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
 
         return step
+
+    def lift(self, phi: float, alpha: float, alpha_swing: float) -> float:
+        """The swing foot's lowest point above the stance ground (`swing_lift`'s height, with
+        each sine and cosine taken once: it runs at every sub-step)."""
+        theta = phi + alpha
+        ct, st = math.cos(theta), math.sin(theta)
+        d, H = self.d, self.H
+        qy = d * st + H * ct
+        gy = self.R - self.L * math.cos(phi) + qy
+        ay = gy + d * st - H * ct
+        return ay + self.L * math.cos(theta + alpha_swing) - self.R
 
     def swing_lift(self, phi: float, alpha: float, alpha_swing: float) -> tuple[float, float]:
         """Height of the swing foot's lowest point above the stance ground, and its x."""

@@ -1,6 +1,9 @@
 """The ankle-roll position servo: a linear second-order loop (natural frequency w, damping
 zeta) tracking a command held for one control period, propagated in closed form so that the
-integrator sees the exact ankle trajectory between commands."""
+integrator sees the exact ankle trajectory between commands:
+
+    alpha'' = -w^2 (alpha - u) - 2 zeta w alpha'         (the walker's `_rk4` applies it)
+"""
 
 from __future__ import annotations
 
@@ -24,12 +27,3 @@ class Servo:
         c, s = math.cos(wd * dt), math.sin(wd * dt)
         return (decay * (c + z * w / wd * s), decay * s / wd,
                 -decay * w * w / wd * s, decay * (c - z * w / wd * s))
-
-    def advance(self, alpha: float, rate: float, command: float, dt: float) -> tuple[float, float]:
-        p00, p01, p10, p11 = self.propagator(dt)
-        e = alpha - command
-        return command + p00 * e + p01 * rate, p10 * e + p11 * rate
-
-    def acceleration(self, alpha: float, rate: float, command: float) -> float:
-        w = self.natural_frequency
-        return -w * w * (alpha - command) - 2.0 * self.damping * w * rate

@@ -48,6 +48,32 @@ class TilePolicy:
         k = self.tile(roll, velocity)
         return (self.weights[k], k) if k >= 0 else (0.0, -1)
 
+    def mirrored(self, limit: float):
+        """The walker's per-tick query as one closure with the tilings' numbers bound (it runs
+        at every control tick): for a state (roll, rate) the right ankle's command at (roll,
+        rate) and the left's at its mirror image (-roll, -rate), each clipped to +-limit, and
+        the tile each used (-1 for none)."""
+        r_low, r_high, r_tiles = self.roll.low, self.roll.high, self.roll.tiles
+        v_low, v_high, v_tiles = self.velocity.low, self.velocity.high, self.velocity.tiles
+        r_span, v_span = r_high - r_low, v_high - v_low
+        weights = [min(max(float(w), -limit), limit) for w in self.weights]
+
+        def commands(roll: float, rate: float) -> tuple[float, int, float, int]:
+            if r_low <= roll <= r_high and v_low <= rate <= v_high:
+                right = min(int((roll - r_low) / r_span * r_tiles), r_tiles - 1) * v_tiles + \
+                    min(int((rate - v_low) / v_span * v_tiles), v_tiles - 1)
+                u_right = weights[right]
+            else:
+                right, u_right = -1, 0.0
+            roll, rate = -roll, -rate
+            if r_low <= roll <= r_high and v_low <= rate <= v_high:
+                left = min(int((roll - r_low) / r_span * r_tiles), r_tiles - 1) * v_tiles + \
+                    min(int((rate - v_low) / v_span * v_tiles), v_tiles - 1)
+                return u_right, right, weights[left], left
+            return u_right, right, 0.0, -1
+
+        return commands
+
     def as_params(self) -> dict[str, Any]:
         return {"roll": self.roll.as_dict(), "roll_velocity": self.velocity.as_dict(), "weights": list(self.weights)}
 

@@ -4,8 +4,9 @@ foot) to the next, with the ankle policy evaluated at 100 Hz on a noisy state es
 Integration is hand-rolled: classical RK4 on (phi, phi') at the control period, the ankle
 servos propagated in closed form within it, and every event (touch-down, crossing, fall)
 located by bisection on a re-integrated partial step. scipy's solve_ivp with event functions
-does the same job but costs ~0.3 ms per call and a step needs 125 of them (one per control
-period, since the command changes); this loop takes ~2 ms for the whole step (benchmarks/).
+does the same job but costs ~0.15 ms per call (three event functions) and a step needs 125 of them (one per control
+period, since the command changes); this loop takes ~2 ms for the whole step (benchmarks/README.md),
+and `tests/test_biped.py` checks its RK4 step against solve_ivp.
 """
 
 from __future__ import annotations
@@ -91,20 +92,21 @@ class Walker:
         torques = (self.noise.torque * draws[2]).tolist()
         bumps = rng.standard_normal(4) * terrain.bumps_mm / 1000.0
         s = _Integration(plant, self.servo, state, terrain, bumps)
+        commands = policy.mirrored(self.servo.limit)
         tiles: set[int] = set()
         trajectory = [] if record else None
-        limit = self.servo.limit
         for tick in range(ticks):
-            roll, rate = s.roll()
-            roll_hat, rate_hat = roll + roll_noise[tick], rate + rate_noise[tick]
-            u_right, k_right = policy.command(roll_hat, rate_hat)
-            u_left, k_left = policy.command(-roll_hat, -rate_hat)
-            tiles.update(k for k in (k_right, k_left) if k >= 0)
-            u_left, u_right = min(max(u_left, -limit), limit), min(max(u_right, -limit), limit)
-            commands = (u_left, u_right) if s.side > 0 else (u_right, u_left)
+            side, ankles = s.side, s.ankles
+            roll, rate = side * (s.phi + ankles[0]), side * (s.dphi + ankles[1])
+            u_right, k_right, u_left, k_left = commands(roll + roll_noise[tick], rate + rate_noise[tick])
+            if k_right >= 0:
+                tiles.add(k_right)
+            if k_left >= 0:
+                tiles.add(k_left)
             if trajectory is not None:
                 trajectory.append((s.time, roll))
-            outcome = s.advance(CONTROL_PERIOD, commands, torques[tick])
+            outcome = s.advance(CONTROL_PERIOD, u_left if side > 0 else u_right, u_right if side > 0 else u_left,
+                                torques[tick])
             if outcome:
                 break
         else:
@@ -120,18 +122,23 @@ class Walker:
 
 
 class _Integration:
-    """The continuous state during one step, advanced a control period at a time."""
+    """The continuous state during one step, advanced a control period at a time. The ankles
+    are one tuple (stance angle, rate, swing angle, rate), so a snapshot copies nothing."""
 
     def __init__(self, plant: Plant, servo: Servo, state: State, terrain: Terrain, bumps: np.ndarray):
         self.plant, self.servo, self.terrain, self.bumps = plant, servo, terrain, bumps
         self.side, self.phi, self.dphi = state.side, state.phi, state.dphi
-        self.ankles = list(state.ankles)
+        self.ankles = tuple(state.ankles)
         self.foothold = state.foothold
         self.time = 0.0
         self.touchdowns = 0
         self.lifts: list[float] = []
         self.lift = state.lift
         self.stepper = {1: plant.stepper(1), -1: plant.stepper(-1)}
+        w = servo.natural_frequency
+        self._stiffness, self._viscosity = -w * w, 2.0 * servo.damping * w
+        # the servo's propagators over half and all of a plain control period
+        self._plain = servo.propagator(0.5 * CONTROL_PERIOD), servo.propagator(CONTROL_PERIOD)
         self.margins = self._margins()
 
     def roll(self) -> tuple[float, float]:
@@ -140,19 +147,25 @@ class _Integration:
     def rest(self) -> None:
         self.phi, self.dphi, self.foothold = -self.ankles[0], 0.0, 0.0
 
-    def advance(self, dt: float, commands: tuple[float, float], torque: float) -> str | None:
-        """Integrate one control period; the name of the step's end if it ended."""
+    def advance(self, dt: float, u_stance: float, u_swing: float, torque: float) -> str | None:
+        """Integrate one control period with the stance and swing ankles commanded to
+        `u_stance`, `u_swing`; the name of the step's end if it ended."""
+        self.commands, self.torque = (u_stance, u_swing), torque
         left = dt
         while left > 1e-12:
-            start = self._snapshot()
-            self._rk4(left, commands, torque)
-            event, fraction = self._first_event(start, left, commands, torque)
+            start = (self.side, self.phi, self.dphi, self.ankles, self.lift)
+            self._rk4(left)
+            after = self._margins()
+            before, self.margins = self.margins, after
+            event, fraction = self._first_event(start, left, before, after) \
+                if before[0] < 0.0 <= after[0] or before[1] < 0.0 <= after[1] or before[2] < 0.0 <= after[2] \
+                else (None, 1.0)
             if event is None:
                 self.time += left
-                self._note_lift()
+                self.lift = max(self.lift, self._lift_here)
                 return None
             self._restore(start)
-            self._rk4(left * fraction, commands, torque)
+            self._rk4(left * fraction)
             self.time += left * fraction
             left -= left * fraction
             ended = self._handle(event)
@@ -167,32 +180,33 @@ class _Integration:
     # -- events ----------------------------------------------------------------------------
     def _margins(self) -> tuple[float, float, float]:
         """Touch-down, crossing and fall margins: each event happens where its margin turns
-        from negative to non-negative during a sub-step."""
-        roll, _ = self.roll()
-        lift, _ = self.plant.swing_lift(self.phi, self.ankles[0], self.ankles[2])
+        from negative to non-negative during a sub-step. Keeps the swing foot's height here
+        in `_lift_here` for the lift bookkeeping that follows."""
+        a = self.ankles
+        roll = self.side * (self.phi + a[0])
+        lift = self._lift_here = self.plant.lift(self.phi, a[0], a[2])
         # Armed once the swing foot has risen above its landing height; a foot pushed into the
         # ground by its ankle before that lands too, 0.2 mm deep at the latest.
         armed = self.lift - max(self.foothold, 0.0) > 1e-9
         touchdown = self.foothold - lift - (0.0 if armed else _UNARMED_DEPTH)
         return touchdown, roll, abs(roll) - FALL_ROLL
 
-    def _first_event(self, start: tuple, dt: float, commands, torque) -> tuple[str | None, float]:
-        end = self._snapshot()
-        after = self._margins()
-        before, self.margins = self.margins, after
+    def _first_event(self, start: tuple, dt: float, before: tuple, after: tuple) -> tuple[str | None, float]:
+        """The earliest event whose margin crossed zero during the sub-step of `dt` from
+        `start` (None if the only crossing was the roll's on the way back)."""
         rate = self.roll()[1]
         happened = [i for i in range(3) if before[i] < 0.0 <= after[i] and (i != 1 or rate > 0.0)]
         if not happened:
             return None, 1.0
-        found = {i: self._locate(i, start, dt, commands, torque, before[i], after[i]) for i in happened}
+        end = (self.side, self.phi, self.dphi, self.ankles, self.lift)
+        found = {i: self._locate(i, start, dt, before[i], after[i]) for i in happened}
         self._restore(end)
         self.margins = None  # the state moves to the event: margins are taken afresh there
         # a touch-down at the crossing comes first: the section is taken just after it
         first = min(found, key=lambda i: found[i] - (1e-3 if i == 0 else 0.0))
         return _EVENTS[first], found[first]
 
-    def _locate(self, index: int, start: tuple, dt: float, commands, torque, low_value: float,
-                high_value: float) -> float:
+    def _locate(self, index: int, start: tuple, dt: float, low_value: float, high_value: float) -> float:
         """Where margin `index` reaches zero, by Illinois regula falsi on re-integrated partial
         steps; returns a fraction at or just past the event."""
         low, high = 0.0, 1.0
@@ -200,7 +214,7 @@ class _Integration:
             mid = (low * high_value - high * low_value) / (high_value - low_value)
             mid = min(max(mid, low + 1e-6), high - 1e-6)
             self._restore(start)
-            self._rk4(dt * mid, commands, torque)
+            self._rk4(dt * mid)
             value = self._margins()[index]
             if value >= 0.0:
                 high, high_value = mid, value
@@ -229,7 +243,8 @@ class _Integration:
             dphi = math.copysign(math.sqrt(dphi * dphi + 2.0 * gain / self.plant.roll_inertia()), dphi)
         self.side = -self.side
         self.phi, self.dphi = phi, dphi
-        self.ankles = [self.ankles[2], self.ankles[3], self.ankles[0], self.ankles[1]]
+        a = self.ankles
+        self.ankles = (a[2], a[3], a[0], a[1])
         self.foothold = -self.foothold + self.bumps[self.touchdowns % len(self.bumps)]
         self.lift = 0.0
         if dphi < REST_SPEED:
@@ -237,27 +252,30 @@ class _Integration:
         return None
 
     def _note_lift(self) -> None:
-        lift, _ = self.plant.swing_lift(self.phi, self.ankles[0], self.ankles[2])
-        self.lift = max(self.lift, lift)
+        self.lift = max(self.lift, self.plant.lift(self.phi, self.ankles[0], self.ankles[2]))
 
     # -- integration -----------------------------------------------------------------------
-    def _snapshot(self) -> tuple:
-        return (self.side, self.phi, self.dphi, list(self.ankles), self.lift)
-
     def _restore(self, snap: tuple) -> None:
-        self.side, self.phi, self.dphi, self.ankles, self.lift = snap[0], snap[1], snap[2], list(snap[3]), snap[4]
+        self.side, self.phi, self.dphi, self.ankles, self.lift = snap
 
-    def _rk4(self, h: float, commands: tuple[float, float], torque: float) -> None:
-        servo = self.servo
+    def _rk4(self, h: float) -> None:
+        """One RK4 step of the body, the servos in closed form (the stance ankle's angle, rate
+        and acceleration at the start, middle and end of the step)."""
         a0, r0, b0, q0 = self.ankles
-        u_st, u_sw = commands
-        am, rm = servo.advance(a0, r0, u_st, 0.5 * h)
-        a1, r1 = servo.advance(a0, r0, u_st, h)
+        u_st, u_sw = self.commands
+        if h == CONTROL_PERIOD:
+            half, (p00, p01, p10, p11) = self._plain
+        else:
+            half, (p00, p01, p10, p11) = self.servo.propagator(0.5 * h), self.servo.propagator(h)
+        e = a0 - u_st
+        am, rm = u_st + half[0] * e + half[1] * r0, half[2] * e + half[3] * r0
+        a1, r1 = u_st + p00 * e + p01 * r0, p10 * e + p11 * r0
+        k, c = self._stiffness, self._viscosity
         self.phi, self.dphi = self.stepper[self.side](
-            self.phi, self.dphi, h, (a0, r0, servo.acceleration(a0, r0, u_st)),
-            (am, rm, servo.acceleration(am, rm, u_st)), (a1, r1, servo.acceleration(a1, r1, u_st)), torque)
-        b1, q1 = servo.advance(b0, q0, u_sw, h)
-        self.ankles = [a1, r1, b1, q1]
+            self.phi, self.dphi, h, a0, r0, k * (a0 - u_st) - c * r0, am, rm, k * (am - u_st) - c * rm,
+            a1, r1, k * (a1 - u_st) - c * r1, self.torque)
+        e = b0 - u_sw
+        self.ankles = (a1, r1, u_sw + p00 * e + p01 * q0, p10 * e + p11 * q0)
 
 
 WALKING_LIFT = 0.002  # m: the swing foot clears the ground by 2 mm, enough to swing it forward
