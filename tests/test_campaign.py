@@ -96,6 +96,11 @@ def test_the_matrix_expands_into_one_run_directory_each_in_a_readable_layout(wor
         "elsewhere/hill/nelder_mead/seed-1", "elsewhere/hill/nelder_mead/seed-2"]
     ranged = load_campaign(campaign_file(workdir, CAMPAIGN.replace("[1, 2]", "{start: 5, count: 3}")))
     assert sorted({r.seed for r in ranged.runs}) == [5, 6, 7]
+    only = CAMPAIGN.replace("  - recipe: hill.yaml\n", "  - recipe: hill.yaml\n  - {recipe: hill.yaml, name: "
+                            "steep, optimisers: [nelder_mead], set: {robot.noise_std: 0.0}}\n")
+    restricted = load_campaign(campaign_file(workdir, only, evaluations="5"))
+    assert [(r.problem, r.optimiser) for r in restricted.runs if r.seed == 1] == [
+        ("hill", "random"), ("hill", "nelder_mead"), ("steep", "nelder_mead")]
 
 
 def test_dry_run_lists_the_runs_and_their_state_and_writes_nothing(workdir):
@@ -125,6 +130,8 @@ BAD = [
      "small.yaml:3:14: problems[0].recipe: nowhere.yaml is not a valid recipe:\nerror: nowhere.yaml: no such file"),
     ("name: small\nproblems: [{recipe: hill.yaml}]\noptimisers: [{kind: random}, {kind: random}]\nseeds: [1]\n",
      "optimisers need distinct names"),
+    ("name: small\nproblems:\n  - {recipe: hill.yaml, optimisers: [random, bayesian]}\noptimisers: [{kind: random}]\n"
+     "seeds: [1]\n", "small.yaml:3:37: problems[0].optimisers: 'bayesian': not among the campaign's optimisers ['random']"),
 ]
 
 

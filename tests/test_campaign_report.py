@@ -105,3 +105,22 @@ def test_report_compare_groups_any_runs_by_problem_and_optimiser(root, tmp_path)
     assert ranks["random"]["median_regret"] == ""  # no optimum is known outside a campaign
     assert sorted(p.name for p in tmp_path.iterdir()) == ["comparison.md", "comparison.tex", "curves.csv",
                                                          "pairs.csv", "ranks.csv", "scripted.png"]
+
+
+def test_at_compares_every_run_after_its_first_n_evaluations(root, tmp_path):
+    result = CliRunner().invoke(app, ["campaign", "report", str(root), "--format", "csv", "--at", "2,4",
+                                      "--out", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    rows = {(r["trials"], r["optimiser"]): r for r in rows_of(result.stdout)}
+    assert sorted(rows) == [("2", "nm"), ("2", "rs"), ("4", "nm"), ("4", "rs")]
+    for kind, label in LABELS.items():  # best after two trials of each seed
+        after_two = [max(scores[:2]) for scores in TABLES[kind]]
+        assert float(rows[("2", label)]["median_best"]) == pytest.approx(np.median(after_two))
+        assert float(rows[("2", label)]["median_p_lr"]) == pytest.approx(np.median([np.mean(s[:2]) for s in TABLES[kind]]))
+        assert float(rows[("4", label)]["median_best"]) == pytest.approx(np.median(FINALS[kind]))
+    runs = [str(p) for p in sorted((root / "scripted").glob("*/seed-*"))]
+    compared = CliRunner().invoke(app, ["report", *runs, "--compare", "--at", "2", "--format", "csv", "--out", str(tmp_path)])
+    assert {r["trials"] for r in rows_of(compared.stdout)} == {"2"}
+    bad = CliRunner().invoke(app, ["campaign", "report", str(root), "--at", "20,x"])
+    assert bad.exit_code == 2 and "--at '20,x'" in bad.stderr
+    assert CliRunner().invoke(app, ["report", *runs, "--at", "2"]).exit_code == 2  # --at goes with --compare

@@ -79,7 +79,12 @@ def _root(doc: Document, spec: CampaignSpec, problems: list[Problem]) -> Path | 
 def _problem_names(doc: Document, spec: CampaignSpec, problems: list[Problem]) -> list[str | None]:
     """Each problem's folder: its `name:`, else its recipe's name; None where the recipe is bad."""
     names: list[str | None] = []
+    labels = [o.label for o in spec.optimisers]
     for index, problem in enumerate(spec.problems):
+        unknown = [name for name in problem.optimisers or [] if name not in labels]
+        if unknown:
+            problems.append(doc.problem(("problems", index, "optimisers"), f"{', '.join(map(repr, unknown))}: not "
+                                                                           f"among the campaign's optimisers {labels}"))
         overrides = {key: copy.deepcopy(value) for key, value in problem.set.items()}
         try:
             recipe = load_recipe(problem.recipe, overrides, _set_origins(doc, ("problems", index, "set"), problem.set))
@@ -102,6 +107,8 @@ def _expand(doc: Document, spec: CampaignSpec, root: Path, names: list[str], pro
         for v, variant in enumerate(spec.variants or [None]):
             label = f"{names[p]}-{variant.name}" if variant else names[p]
             for o, optimiser in enumerate(spec.optimisers):
+                if problem.optimisers is not None and optimiser.label not in problem.optimisers:
+                    continue
                 for b, budget in enumerate(spec.budget_list):
                     for s, seed in enumerate(spec.seed_list):
                         run_dir = root / label / optimiser.label

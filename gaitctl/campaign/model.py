@@ -20,6 +20,9 @@ class Problem(_Strict):
     optimum: float | None = Field(None, description="best score there is, for simple regret (default: the function "
                                                     "robot target's `best_score`, as the standard problems have)")
     set: dict[str, Any] = Field(default_factory=dict, description="recipe overrides by dotted path, as --set")
+    optimisers: list[str] | None = Field(None, min_length=1, description="the labels of the campaign's optimisers "
+                                                                         "this problem runs (default: every one), "
+                                                                         "such as those using a prior only it has")
 
 
 class Optimiser(BaseModel):

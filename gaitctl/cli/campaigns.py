@@ -10,7 +10,7 @@ import typer
 
 from ..errors import InputError
 from . import campaign_app
-from .common import Quiet, errors_to_exit_codes
+from .common import At, Quiet, errors_to_exit_codes, evaluations_at
 
 
 @campaign_app.command("run")
@@ -56,6 +56,7 @@ def campaign_report(
     root: Annotated[Path, typer.Argument(metavar="ROOT", help="The campaign's folder of runs.")],
     format: Annotated[Format, typer.Option("--format", "-f", help="What to print.")] = Format.md,
     out: Annotated[Optional[Path], typer.Option(help="Write every table and figure here (default: ROOT/report/).")] = None,
+    at: At = None,
 ) -> None:
     """Optimisers compared per problem and budget over seeds: median and IQR of best so far,
     regret, P_LR, ranks and Mann-Whitney U tests; Markdown, CSV, LaTeX and PNG."""
@@ -63,10 +64,11 @@ def campaign_report(
 
     from ..campaign.report import members_of_campaign
     from ..report import comparison_render
-    from ..report.comparison import compare
+    from ..report.comparison import at_evaluations, compare
 
+    counts = evaluations_at(at)
     members, missing = members_of_campaign(root)
-    comparison = compare(members)
+    comparison = compare(at_evaluations(members, counts) if counts else members)
     comparison = replace(comparison, skipped=missing + comparison.skipped)
     show = {"md": comparison_render.markdown, "csv": comparison_render.ranks_csv, "latex": comparison_render.latex}
     typer.echo(show[format.value](comparison), nl=False)

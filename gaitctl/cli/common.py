@@ -6,7 +6,7 @@ from __future__ import annotations
 import functools
 import traceback
 from pathlib import Path
-from typing import Annotated, Callable
+from typing import Annotated, Callable, Optional
 
 import typer
 
@@ -59,6 +59,22 @@ def version_callback(value: bool) -> None:
 
 
 Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")]
+At = Annotated[Optional[str], typer.Option("--at", metavar="N,N...", help="Compare after the first N evaluations "
+                                                                          "of each run whose budget reaches N (e.g. "
+                                                                          "20,50), instead of at each run's budget.")]
+
+
+def evaluations_at(text: str | None) -> list[int]:
+    """The --at option as evaluation counts."""
+    if text is None:
+        return []
+    try:
+        values = [int(part) for part in text.split(",")]
+    except ValueError:
+        values = []
+    if not values or any(v < 1 for v in values):
+        raise InputError(f"--at {text!r}: give evaluation counts of at least 1, separated by commas, e.g. 20,50")
+    return sorted(set(values))
 Force = Annotated[bool, typer.Option("--force", help="Resume even though the recipe changed (logged).")]
 
 

@@ -11,7 +11,7 @@ from typing import Annotated, Optional
 import typer
 
 from . import app
-from .common import errors_to_exit_codes
+from .common import At, errors_to_exit_codes, evaluations_at
 
 
 class Format(str, Enum):
@@ -37,6 +37,7 @@ def report(
     compare: Annotated[bool, typer.Option("--compare", help="Compare optimisers over seeds: runs grouped by problem "
                                                             "(recipe name), optimiser and budget; median and IQR of "
                                                             "best so far, ranks, Mann-Whitney U.")] = False,
+    at: At = None,
 ) -> None:
     """Summarise runs: best parameters, confirmation, learning curves; the papers' tables and
     figures when the runs are a paper's."""
@@ -47,10 +48,12 @@ def report(
     if trials and format is not Format.csv:
         raise InputError("--trials goes with --format csv")
     run_dirs = list(dict.fromkeys(d for p in paths for d in find_runs(p)))  # a run named twice is one run
+    if at is not None and not compare:
+        raise InputError("--at goes with --compare")
     if compare:
         if trials or raw is not None:
             raise InputError("--compare is a report of its own; drop --trials and --raw")
-        _compare(run_dirs, format, out)
+        _compare(run_dirs, format, out, evaluations_at(at))
         return
     if raw is not None:
         _raw_report(run_dirs, raw, out)
@@ -118,11 +121,12 @@ def _raw_report(run_dirs: list[Path], trial: int, out: Path | None) -> None:
     typer.echo("figures: " + ", ".join(str(f) for f in figures), err=True)
 
 
-def _compare(run_dirs: list[Path], format: Format, out: Path | None) -> None:
+def _compare(run_dirs: list[Path], format: Format, out: Path | None, at: list[int]) -> None:
     from ..report import comparison_render
-    from ..report.comparison import compare, members_of_runs
+    from ..report.comparison import at_evaluations, compare, members_of_runs
 
-    comparison = compare(members_of_runs(run_dirs))
+    members = members_of_runs(run_dirs)
+    comparison = compare(at_evaluations(members, at) if at else members)
     if format is Format.json:
         typer.echo(json.dumps(comparison.as_json(), indent=2))
     else:

@@ -9,7 +9,7 @@ their logs say (problem = recipe name, optimiser = kind, budget = budget.trials)
 from __future__ import annotations
 
 import itertools
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -85,6 +85,24 @@ def members_of_runs(run_dirs: list[Path]) -> list[Member]:
         report = run.summary
         members.append(Member(report.name, report.optimiser, report.budget, run.recipe["seed"], None, report))
     return members
+
+
+def at_evaluations(members: list[Member], counts: list[int]) -> list[Member]:
+    """Each run read after its first N trials, for every N in `counts` its budget reaches, and
+    labelled with budget N: one campaign of 50-trial runs compared at 20 and at 50. (An optimiser
+    that does not plan by its budget proposes the same first 20 trials in a run of 20 as in
+    one of 50.)"""
+    out = []
+    for count in counts:
+        for m in members:
+            if m.budget < count:
+                continue
+            keep = [i for i, trial in enumerate(m.report.trial_index) if trial < count]
+            report = replace(m.report, trial_index=[m.report.trial_index[i] for i in keep],
+                             scores=[m.report.scores[i] for i in keep],
+                             best_so_far=[m.report.best_so_far[i] for i in keep])
+            out.append(replace(m, budget=count, report=report))
+    return out
 
 
 def compare(members: list[Member]) -> Comparison:
