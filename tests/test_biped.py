@@ -132,6 +132,32 @@ def test_the_desired_state_is_reachable_and_held():
     assert min(s.clearance for s in steps[-10:]) > 0.002
 
 
+def test_the_first_step_from_both_feet_down_reports_the_clearance_of_its_swings():
+    # one foot is down at the start, so the step has one touch-down; the other swing is still
+    # in the air at the crossing (it used to count as a scuff, 0 mm, on every step after a reset)
+    first = [walk(feedback_policy(), v, 1)[0] for v in (0.9, 1.0, 1.05)]
+    assert all(s.outcome == "crossed" and s.clearance > 0.002 for s in first)
+    assert [s.touchdowns for s in first].count(1) >= 2
+
+
+def test_each_ankle_keeps_its_own_command_through_a_touchdown():
+    from gaitctl.biped.servo import Servo
+    from gaitctl.biped.walker import CONTROL_PERIOD, _Integration
+
+    plant, servo = Plant(Body(), FLAT), Servo()
+    s = _Integration(plant, servo, State.crossing(1.0), FLAT, np.zeros(4))
+    u_left, u_right = 0.03, -0.02  # different set-points, so a swap would show
+    p = servo.propagator(CONTROL_PERIOD)
+    while s.touchdowns == 0:
+        side, (a, r, b, q) = s.side, s.ankles
+        left, right = ((a, r), (b, q)) if side > 0 else ((b, q), (a, r))
+        assert s.advance(CONTROL_PERIOD, u_left, u_right, 0.0) is None
+    assert s.side == -side  # this period held the touch-down: the stance changed inside it
+    for (angle, rate), u, now in ((left, u_left, s.ankles[2:]), (right, u_right, s.ankles[:2])):
+        e = angle - u  # the servo's closed form over the whole period, towards its own command
+        assert now == pytest.approx((u + p[0] * e + p[1] * rate, p[2] * e + p[3] * rate), abs=1e-12)
+
+
 def test_the_ramp_is_the_passive_walkers_energy_source():
     point = fixed_point(Walker(Body(), noise=QUIET), passive(), Terrain(ramp=0.03))
     assert point == pytest.approx(1.0, abs=0.01)  # the calibration's target

@@ -105,8 +105,7 @@ class Walker:
                 tiles.add(k_left)
             if trajectory is not None:
                 trajectory.append((s.time, roll))
-            outcome = s.advance(CONTROL_PERIOD, u_left if side > 0 else u_right, u_right if side > 0 else u_left,
-                                torques[tick])
+            outcome = s.advance(CONTROL_PERIOD, u_left, u_right, torques[tick])
             if outcome:
                 break
         else:
@@ -116,9 +115,8 @@ class Walker:
         roll, rate = s.roll() if outcome != "fell" else (s.roll()[0], 0.0)
         end = State(s.side, s.phi, s.dphi, list(s.ankles), s.foothold, s.lift)
         estimate = (roll + self.noise.roll * draws[3, 0], rate + self.noise.roll_velocity * draws[3, 1])
-        lifts = s.lifts if len(s.lifts) >= 2 else s.lifts + [0.0]
-        return Step(outcome, estimate[0], estimate[1], rate, s.time, min(lifts[-2:]) if outcome == "crossed"
-                    else min(lifts), sorted(tiles), s.touchdowns, trajectory), end
+        return Step(outcome, estimate[0], estimate[1], rate, s.time, s.clearance(outcome), sorted(tiles),
+                    s.touchdowns, trajectory), end
 
 
 class _Integration:
@@ -147,10 +145,20 @@ class _Integration:
     def rest(self) -> None:
         self.phi, self.dphi, self.foothold = -self.ankles[0], 0.0, 0.0
 
-    def advance(self, dt: float, u_stance: float, u_swing: float, torque: float) -> str | None:
-        """Integrate one control period with the stance and swing ankles commanded to
-        `u_stance`, `u_swing`; the name of the step's end if it ended."""
-        self.commands, self.torque = (u_stance, u_swing), torque
+    def clearance(self, outcome: str) -> float:
+        """The lower of the last two swings' highest lifts. A step that crossed after a single
+        touch-down (from both feet down, or with the crossing just before the other foot
+        landed) counts the swing still in the air as its second; a step that halted or fell
+        with fewer than two touch-downs did not walk."""
+        if outcome == "crossed":
+            return min(self.lifts[-2:] if len(self.lifts) >= 2 else self.lifts + [self.lift])
+        return min(self.lifts) if len(self.lifts) >= 2 else 0.0
+
+    def advance(self, dt: float, u_left: float, u_right: float, torque: float) -> str | None:
+        """Integrate one control period with the left and right ankles commanded to `u_left`,
+        `u_right` (each servo keeps its own command through a touch-down within the period);
+        the name of the step's end if it ended."""
+        self.commands, self.torque = (u_left, u_right), torque
         left = dt
         while left > 1e-12:
             start = (self.side, self.phi, self.dphi, self.ankles, self.lift)
@@ -262,7 +270,7 @@ class _Integration:
         """One RK4 step of the body, the servos in closed form (the stance ankle's angle, rate
         and acceleration at the start, middle and end of the step)."""
         a0, r0, b0, q0 = self.ankles
-        u_st, u_sw = self.commands
+        u_st, u_sw = self.commands if self.side > 0 else self.commands[::-1]
         if h == CONTROL_PERIOD:
             half, (p00, p01, p10, p11) = self._plain
         else:

@@ -33,7 +33,7 @@ class BipedReport:
     learning: list[Learning]
     policy: TilePolicy  # the first run's learned policy
     eigenvalues: list[Eigenvalue]
-    per_run: dict[str, float]  # each run's learned eigenvalue
+    per_run: dict[str, Eigenvalue]  # each run's learned eigenvalue, with its interval
     trajectory: list[tuple[float, float]]
     before: np.ndarray  # return-map sequences of the passive walker on flat ground (Fig. 5, left)
 
@@ -73,8 +73,8 @@ def extract(runs: list[SourceRun], trials: int = TRIALS, crossings: int = CROSSI
     feedback = TilePolicy.of(law(BipedFeedbackConfig()), *fine_axes())
     size = {"trials": trials, "crossings": crossings}
     table = controllers(policy, feedback, noise, seed=0, **size)
-    per_run = {r.path: controllers(_policy(r), feedback, noise, seed=0, **size)[2].value for r in runs[1:]}
-    per_run[runs[0].path] = table[2].value
+    per_run = {r.path: eigenvalue("learned feedback", _policy(r), FLAT, noise, 0, "flat", **size) for r in runs[1:]}
+    per_run[runs[0].path] = table[2]
     walker, state = Walker(Body(), noise=noise), State.crossing(0.05)
     rng, trajectory, clock = np.random.default_rng(0), [], 0.0
     while clock < standstill_s:
@@ -93,18 +93,20 @@ def markdown(report: BipedReport) -> str:
     lines = ["## Acceptance per seed (from w = 0 on flat ground)", "",
              f"| run | seed | steps | walking share, steps {CLEARANCE_BY // 2 + 1}-{CLEARANCE_BY} | "
              f"median crossing velocity, steps {VELOCITY_BY - 99}-{VELOCITY_BY} (rad/s) | clears | on target | "
-             "learned eigenvalue |", "|---|---|---|---|---|---|---|---|"]
+             "learned eigenvalue [95 % interval] |", "|---|---|---|---|---|---|---|---|"]
     for run in report.learning:
         lines.append(f"| {run.run} | {run.seed} | {len(run.costs)} | {run.walking_share(CLEARANCE_BY // 2, CLEARANCE_BY):.2f}"
                      f" | {run.velocity_at(VELOCITY_BY):.3f} | {'yes' if run.clears_by() else 'no'} | "
-                     f"{'yes' if run.on_target_by() else 'no'} | {report.per_run[run.run]:.2f} |")
+                     f"{'yes' if run.on_target_by() else 'no'} | {_fmt(report.per_run[run.run])} |")
     clear = sum(r.clears_by() for r in report.learning)
     target = sum(r.on_target_by() for r in report.learning)
     passive_value, feedback_value = report.eigenvalues[0].value, report.eigenvalues[1].value
-    below = sum(v < min(passive_value, feedback_value) for v in report.per_run.values())
+    below = sum(e.value < min(passive_value, feedback_value) for e in report.per_run.values())
+    clearly = sum(e.high < min(report.eigenvalues[0].low, report.eigenvalues[1].low) for e in report.per_run.values())
     n = len(report.learning)
     lines += ["", f"Clearance within {CLEARANCE_BY} steps: {clear} of {n}; within 10 % of 1.0 rad/s by step "
-              f"{VELOCITY_BY}: {target} of {n}; learned eigenvalue below passive and hand-designed: {below} of {n}.",
+              f"{VELOCITY_BY}: {target} of {n}; learned eigenvalue below passive and hand-designed: {below} of {n} "
+              f"({clearly} of {n} with the intervals apart).",
               "", "## Return-map eigenvalues (1-D map of the crossing roll velocity; 95 % bootstrap intervals)", "",
               "| controller | terrain | trials | largest eigenvalue | paper (9-D, largest) |", "|---|---|---|---|---|"]
     for e in report.eigenvalues:
@@ -125,7 +127,8 @@ def as_json(report: BipedReport) -> dict[str, Any]:
     return {"eigenvalues": [{"controller": e.controller, "terrain": e.terrain, "trials": e.trials, "value": e.value,
                              "interval": [e.low, e.high], "paper": PAPER[e.controller]} for e in report.eigenvalues],
             "runs": [{"run": r.run, "seed": r.seed, "steps": len(r.costs), "clears_by_100": r.clears_by(),
-                      "on_target_by_1000": r.on_target_by(), "eigenvalue": report.per_run[r.run]}
+                      "on_target_by_1000": r.on_target_by(), "eigenvalue": report.per_run[r.run].value,
+                      "eigenvalue_interval": [report.per_run[r.run].low, report.per_run[r.run].high]}
                      for r in report.learning],
             "policy": report.policy.as_params()}
 
