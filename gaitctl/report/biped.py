@@ -97,7 +97,8 @@ def markdown(report: BipedReport) -> str:
     for run in report.learning:
         lines.append(f"| {run.run} | {run.seed} | {len(run.costs)} | {run.walking_share(CLEARANCE_BY // 2, CLEARANCE_BY):.2f}"
                      f" | {run.velocity_at(VELOCITY_BY):.3f} | {'yes' if run.clears_by() else 'no'} | "
-                     f"{'yes' if run.on_target_by() else 'no'} | {_fmt(report.per_run[run.run])} |")
+                     f"{'yes' if run.on_target_by() else 'no'} | {_fmt(report.per_run[run.run])} "
+                     f"({report.per_run[run.run].trials} trials) |")
     clear = sum(r.clears_by() for r in report.learning)
     target = sum(r.on_target_by() for r in report.learning)
     passive_value, feedback_value = report.eigenvalues[0].value, report.eigenvalues[1].value
