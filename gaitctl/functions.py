@@ -53,8 +53,8 @@ class RandomBump:
 @dataclass(frozen=True)
 class Problem:
     """A standard minimisation problem with its known optimum and argmin(s). Called with
-    {parameter name: value}, it reads x from the numeric parameters in the space's order and
-    returns the score -f(x)."""
+    {parameter name: value}, it reads x from the parameters named x1, x2, ... xd, whatever the
+    order the recipe lists them in, and returns the score -f(x)."""
 
     name: str
     f: Callable[[np.ndarray], float]
@@ -80,7 +80,26 @@ class Problem:
         return float(self.f(x))
 
     def __call__(self, params: dict[str, Any]) -> float:
-        return 0.0 - self.value([float(v) for v in params.values() if isinstance(v, (int, float))])
+        return 0.0 - self.value([float(params[f"x{i}"]) for i in range(1, (self.dimensions or len(params)) + 1)])
+
+    def check_space(self, space: Any) -> list[str]:
+        """Why `space` is not this problem's, or nothing: its dimensions must be the numbers
+        x1 ... xd (d fixed by the problem, or any from 2), so a recipe cannot name them by
+        position and the check is made before a run directory exists."""
+        names = list(space.dimensions)
+        d = self.dimensions or max(2, len(names))
+        wanted = [f"x{i}" for i in range(1, d + 1)]
+        problems = []
+        if set(names) != set(wanted):
+            missing = [n for n in wanted if n not in names]
+            extra = [n for n in names if n not in wanted]
+            problems.append(f"{self.name} takes {'the' if self.dimensions else 'at least 2'} numeric dimensions "
+                            f"{', '.join(wanted) if self.dimensions else 'x1, x2, ...'}; space.dimensions has "
+                            f"{', '.join(names)}" + (f", missing {', '.join(missing)}" if missing else "")
+                            + (f", unexpected {', '.join(extra)}" if extra else ""))
+        problems += [f"{self.name} takes a number for {n}; space.dimensions.{n} is not numeric"
+                     for n in wanted if n in space.dimensions and not space.dimensions[n].is_numeric]
+        return problems
 
     def _check(self, dimensions: int) -> None:
         if (self.dimensions or dimensions) != dimensions or dimensions < 2:

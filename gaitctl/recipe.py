@@ -22,7 +22,7 @@ from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationEr
 from . import registry
 from .errors import InputError, Problem
 from .feasibility import room_problem
-from .profiles import load_profile
+from .profiles import RigProfile, load_profile
 from .rawdata import RawCapture
 from .space import ConstraintError, ParameterSpace, SpaceSpec
 from .validation import Checks, non_finite_problems, validation_problems
@@ -158,6 +158,11 @@ class Experiment:
             out[name] = {"kind": part.kind, **registry.origin(name + "s", part.kind),
                          **part.cls.identity(part.config)}
         return out
+
+    def rig(self) -> RigProfile | None:
+        """The hardware profile of the rig the robot runs on, or None for a robot with no rig."""
+        path = self.robot.cls.rig_profile(self.robot.config)
+        return load_profile(path) if path else None
 
     def prerequisites(self) -> list[tuple[str, str]]:
         """(run directory, recipe) pairs that must hold complete runs before this one starts."""

@@ -35,7 +35,7 @@ def check_rig(path: str | Path, actuate: bool = False) -> tuple[RigProfile, list
     profile = load_profile(path)
     checks = [Check("profile", True, f"{path}: rig {profile.rig!r}, {profile.kind}"
                                      f"{', simulated' if profile.simulated else ''}")]
-    if profile.simulated:
+    if not profile.exclusive:
         checks.append(Check("link", True, "a simulator: there is nothing to open"))
     else:
         checks += profile.rig_check(actuate)

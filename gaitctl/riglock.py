@@ -30,10 +30,11 @@ def lock_path(profile: RigProfile) -> Path:
 
 
 @contextmanager
-def rig_lock(profile_path: str | Path, *, wait: float = 0.0, holder: str = "") -> Iterator[RigProfile]:
-    """Hold the rig of `profile_path`, waiting up to `wait` seconds for another user to finish;
-    a rig that is not exclusive is only loaded."""
-    profile = load_profile(profile_path)
+def rig_lock(profile: RigProfile | str | Path, *, wait: float = 0.0, holder: str = "") -> Iterator[RigProfile]:
+    """Hold the rig of `profile` (loaded, or its file), waiting up to `wait` seconds for another
+    user to finish; a rig that is not exclusive is only loaded."""
+    if not isinstance(profile, RigProfile):
+        profile = load_profile(profile)
     if not profile.exclusive:
         yield profile
         return

@@ -94,7 +94,7 @@ def run(experiment: Experiment, run_dir: Path, *, resume: bool = False, force: b
     recipe changed since the run began and `force` is not set; BusyError when the rig or the
     run directory is taken.
     """
-    profile = experiment.robot.cls.rig_profile(experiment.robot.config)
+    profile = experiment.rig()
     with rig_lock(profile, wait=rig_wait, holder=holder or f"gaitctl run {run_dir}") if profile else nullcontext():
         return _run(experiment, Path(run_dir), resume=resume, force=force, observer=observer, deadline=deadline,
                     operator=operator or Operator(), wait_for_dir=wait_for_dir)
@@ -175,6 +175,19 @@ def _hashed(recipe: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in recipe.items() if k not in _UNHASHED}
 
 
+def _unshown_input_changes(changed: list[str], logged: dict[str, Any], described: dict[str, Any]) -> list[str]:
+    """The changes in the optimiser's record that the recipe's change lines do not already name:
+    the record repeats the options it was given, so a field shown as "recipe optimiser.xi:
+    0.1 -> 0.05" is not named again as "xi: 0.1 -> 0.05" (another field with the same values is)."""
+    shown = {_optimiser_field(change.removeprefix("recipe ")) for change in changed}
+    return [c for c in provenance.recipe_changes(logged, described) if _optimiser_field(c) not in shown]
+
+
+def _optimiser_field(change: str) -> str:
+    """The field a change line names, as the optimiser's own record names it."""
+    return change.partition(": ")[0].removeprefix("optimiser.")
+
+
 def _check_unchanged(experiment: Experiment, described: dict[str, Any], state: RunState, run_dir: Path,
                      force: bool) -> dict[str, Any] | None:
     """The recipe, and the inputs its optimiser read (such as prior runs), must be those the
@@ -188,11 +201,7 @@ def _check_unchanged(experiment: Experiment, described: dict[str, Any], state: R
         fields += _changed_components((state.forced or state.header).get("components"), experiment.components())
         changed += fields or [f"recipe hash {state.recipe_hash[:12]} -> {current[:12]}"]
     logged = (state.forced or state.header).get("optimiser")
-    # The optimiser's record repeats the options it was given: a change the recipe's own lines
-    # already show ("optimiser.xi: 0.1 -> 0.05" and "xi: 0.1 -> 0.05") is named once.
-    shown = {change.partition(": ")[2] for change in changed}
-    inputs = [] if logged is None else [c for c in provenance.recipe_changes(logged, described)
-                                        if c.partition(": ")[2] not in shown]
+    inputs = [] if logged is None else _unshown_input_changes(changed, logged, described)
     if inputs:
         changed.append("the optimiser's inputs (for example a prior run that has grown since): " + "; ".join(inputs))
     if not changed:

@@ -8,7 +8,8 @@ import sys
 
 import pytest
 
-from gaitctl.profiles import load_profile
+from gaitctl.profiles import RigProfile, load_profile
+from gaitctl.rigcheck import check_rig
 from gaitctl.riglock import rig_lock
 from gaitctl.runlog import LOG_NAME, read_log
 
@@ -46,3 +47,13 @@ def test_only_real_hardware_is_exclusive(tmp_path):
         taken = subprocess.run([sys.executable, "-c", probe, str(real)], env=env, capture_output=True, text=True)
     assert shared.returncode == 0, shared.stderr
     assert "BusyError" in taken.stderr and "in use by pid" in taken.stderr and "(the bench)" in taken.stderr
+
+
+def test_rig_check_opens_nothing_on_a_rig_that_is_not_exclusive(tmp_path, monkeypatch):
+    """`rig check`, the rig lock and the campaign ask one question: is the rig exclusive."""
+    real = tmp_path / "rig.yaml"
+    real.write_text((ROOT / "hardware_profiles" / "millirobot_rig.yaml").read_text())
+    monkeypatch.setattr(RigProfile, "exclusive", property(lambda self: False))
+    monkeypatch.setattr(RigProfile, "rig_check", lambda self, actuate: pytest.fail("opened the rig's link"))
+    _, checks = check_rig(real)
+    assert [c.detail for c in checks if c.what == "link"] == ["a simulator: there is nothing to open"]

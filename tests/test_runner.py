@@ -5,7 +5,7 @@ import pytest
 from gaitctl.errors import OptimiserError, RunStateError
 from gaitctl.recipe import load_recipe
 from gaitctl.runlog import LOG_NAME, read_log
-from gaitctl.runner import run
+from gaitctl.runner import _unshown_input_changes, run
 from gaitctl.runstate import RunState, finished_trial
 
 from conftest import BASIC
@@ -283,3 +283,10 @@ def test_one_answer_to_is_this_run_complete_for_runner_needed_runs_and_sessions(
     job = lambda e: Job(0, "r.yaml", 4, None, tmp_path / "run", e)  # noqa: E731
     assert job(experiment).status() == "complete"
     assert job(bigger).status() == "unfinished"  # a changed recipe is not done: its resume is refused, not skipped
+
+
+def test_a_refused_resume_names_each_changed_optimiser_field_once_even_when_two_share_their_values():
+    changed = ["recipe optimiser.xi: 0.1 -> 0.05"]
+    logged = {"kind": "bayesian", "xi": 0.1, "kappa": 0.1}
+    described = {"kind": "bayesian", "xi": 0.05, "kappa": 0.05}
+    assert _unshown_input_changes(changed, logged, described) == ["kappa: 0.1 -> 0.05"]

@@ -216,6 +216,8 @@ def test_one_rig_one_user_and_different_rigs_side_by_side(workdir):
     deadline = time.monotonic() + 20
     while not Path("runs/long/seed-3/log.jsonl").exists() and time.monotonic() < deadline:
         time.sleep(0.02)
+    assert Path("runs/long/seed-3/log.jsonl").exists(), "the first session never started its run: " + (
+        holder.stderr.read().decode() if holder.poll() is not None else "it is still running")
     refused = subprocess.run(command + [str(second), "-q"], env=env(), capture_output=True, text=True, timeout=60)
     assert refused.returncode == 75
     assert "rig 'millirobot-coils' is in use by pid" in refused.stderr and "(session first)" in refused.stderr

@@ -75,8 +75,7 @@ def run_task(task: Task) -> Outcome:
 def exclusive(experiment: Experiment) -> bool:
     """Whether the run occupies real hardware: such runs go one at a time under the rig lock,
     never to a pool or a cluster."""
-    path = experiment.robot.cls.rig_profile(experiment.robot.config)
-    return bool(path) and load_profile(path).exclusive
+    return (rig := experiment.rig()) is not None and rig.exclusive
 
 
 def _worker_init() -> None:

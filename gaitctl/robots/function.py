@@ -55,7 +55,8 @@ class FunctionRobot(Robot):
             return [(("target",), f"cannot load {config.target!r}: its module raised {type(exc).__name__}: {exc}")]
         if not callable(target):
             return [(("target",), f"{config.target!r} is not callable")]
-        return []
+        check_space = getattr(target, "check_space", None)  # a standard problem: gaitctl.functions.Problem
+        return [(("target",), message) for message in check_space(space)] if callable(check_space) else []
 
     @classmethod
     def identity(cls, config: FunctionRobotConfig) -> dict[str, Any]:

@@ -86,10 +86,10 @@ def load_session(path: str | Path) -> Session:
             problems.append(doc.problem(("queue", index, "recipe"), f"{item.recipe} is not a valid recipe:"))
             problems.extend(exc.problems)
             continue
-        needs = experiment.robot.cls.rig_profile(experiment.robot.config)
-        if needs and rig is not None and load_profile(needs).rig != rig.rig:
+        needs = experiment.rig()
+        if needs and rig is not None and needs.rig != rig.rig:
             problems.append(doc.problem(("queue", index, "recipe"), f"{item.recipe} runs on rig "
-                                        f"{load_profile(needs).rig!r}, but this session holds rig {rig.rig!r}"))
+                                        f"{needs.rig!r}, but this session holds rig {rig.rig!r}"))
         experiments.append(experiment)
     if problems:
         raise InputError(problems)
