@@ -224,3 +224,19 @@ def notes_pid(params):
     with open(os.environ["GAITCTL_TEST_PIDS"], "a") as fh:
         fh.write(f"{os.getpid()}\n")
     return bump(params)
+
+
+def sigterm_once(params):
+    """Sends its own process SIGTERM at the first trial (the file GAITCTL_TEST_SIGTERM says it did)."""
+    import signal
+
+    marker = Path(os.environ["GAITCTL_TEST_SIGTERM"])
+    if not marker.exists():
+        marker.write_text("sent\n")
+        os.kill(os.getpid(), signal.SIGTERM)
+    return bump(params)
+
+
+def dies(params):
+    """The process running the trial dies at once, as one the kernel killed for memory."""
+    os._exit(9)

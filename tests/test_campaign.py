@@ -170,7 +170,7 @@ def test_a_local_pool_and_a_dask_cluster_measure_byte_for_byte_what_serial_runs_
     path = campaign_file(workdir, text)
     assert run_campaign(load_campaign(path, root="serial"), workers=1) == 0
     assert run_campaign(load_campaign(path, root="pool"), workers=2) == 0
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None) as cluster:
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
         assert run_campaign(load_campaign(path, root="dask"), scheduler=cluster.scheduler_address) == 0
     runs = [r.run_dir.relative_to("serial") for r in load_campaign(path, root="serial").runs]
     assert len(runs) == 6
@@ -199,12 +199,15 @@ def start_and_wait_for_trials(command, workdir, **options):
     """The campaign started, once two of its runs' logs hold trials (it is then mid-campaign)."""
     process = subprocess.Popen(command, env=env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, **options)
     deadline = time.monotonic() + 60
+    started = False
     while process.poll() is None and time.monotonic() < deadline:
         counts = [len(trials(p.parent)) for p in (workdir / "camp").rglob(LOG_NAME)] if (workdir / "camp").exists() else []
-        if len([c for c in counts if c >= 3]) >= 2:
+        started = len([c for c in counts if c >= 3]) >= 2
+        if started:
             break
         time.sleep(0.002)
     assert process.poll() is None, process.stderr.read().decode()
+    assert started, "no two runs held 3 trials within 60 s"
     return process
 
 
@@ -288,3 +291,81 @@ def test_exclusive_asks_the_rig_profile(workdir, monkeypatch):
     on_rig = load_recipe(ROOT / "recipes/millirobot/no_prior_robot1.yaml",
                          {"robot.profile": str(ROOT / "hardware_profiles/millirobot_rig.yaml")})
     assert (exclusive(on_sim), exclusive(on_rig), exclusive(function)) == (False, True, False)
+
+
+def test_sigterm_to_a_campaign_running_its_runs_here_stops_it_with_143(workdir, monkeypatch):
+    (workdir / "hill.yaml").write_text(textwrap.dedent(RECIPE).lstrip().replace("helpers:bump", "helpers:sigterm_once"))
+    monkeypatch.setenv("GAITCTL_TEST_SIGTERM", str(workdir / "sent"))
+    said = []
+    assert run_campaign(load_campaign(campaign_file(workdir)), workers=1, say=said.append) == 143
+    logs = list((workdir / "camp").rglob(LOG_NAME))
+    assert len(logs) == 1, said  # the next run never started
+    assert read_log(logs[0]).records[-1]["type"] == "end"
+    assert "SIGTERM" in said[-1]
+
+
+def test_sigterm_to_a_pooled_campaign_ends_every_run_it_started_and_run_again_finishes(workdir):
+    path = slow_campaign(workdir, 40)
+    command = [sys.executable, "-m", "gaitctl", "campaign", "run", str(path), "--workers", "2"]
+    process = start_and_wait_for_trials(command, workdir)
+    process.send_signal(signal.SIGTERM)  # the campaign alone, as a service manager stops it
+    assert process.wait(timeout=60) == 143, process.stderr.read().decode()
+    ends = [read_log(p).records[-1] for p in (workdir / "camp").rglob(LOG_NAME)]
+    assert len(ends) >= 2 and {e["type"] for e in ends} == {"end"}  # no trial left open
+    final = subprocess.run(command, env=env(), capture_output=True, text=True, timeout=120)
+    assert final.returncode == 0, final.stderr
+    assert_whole_and_as_serial(workdir, path)
+
+
+def test_a_pool_worker_that_dies_fails_its_runs_and_the_others_are_listed(workdir):
+    (workdir / "dead.yaml").write_text(textwrap.dedent(RECIPE).lstrip().replace("helpers:bump", "helpers:dies")
+                                       .replace("name: hill", "name: dead"))
+    text = CAMPAIGN.replace("  - recipe: hill.yaml\n", "  - recipe: hill.yaml\n  - recipe: dead.yaml\n")
+    said = []
+    assert run_campaign(load_campaign(campaign_file(workdir, text)), workers=2, say=said.append) == 1
+    listed = [line for line in said if line.startswith("[")]
+    assert len(listed) == 8, said  # every run's outcome, the dead ones too
+    assert any("worker died" in line for line in listed)
+    assert "run the campaign again" in said[-1]
+
+
+def test_a_root_that_is_a_file_is_exit_2_naming_the_option_and_writes_nothing(workdir):
+    path = campaign_file(workdir)
+    (workdir / "taken").write_text("")
+    before = sorted(workdir.rglob("*"))
+    result = CliRunner().invoke(app, ["campaign", "run", str(path), "--root", "taken/camp"])
+    assert result.exit_code == 2, result.output
+    assert "--root: taken/camp:" in result.stderr and "is not a folder" in result.stderr
+    assert "Traceback" not in result.output and sorted(workdir.rglob("*")) == before
+
+
+def test_a_bad_hardware_profile_is_found_when_the_campaign_is_expanded(workdir, monkeypatch):
+    from gaitctl.campaign import expand
+    from gaitctl.errors import InputError
+
+    def bad_profile(experiment):
+        raise InputError("rig.yaml:1:1: kind: unknown profile kind")
+    monkeypatch.setattr(expand, "exclusive", bad_profile)
+    with pytest.raises(InputError, match="unknown profile kind"):
+        load_campaign(campaign_file(workdir))
+
+
+def test_a_worker_runs_a_task_in_the_clients_working_directory(workdir, monkeypatch):
+    from gaitctl.campaign.execute import Task, run_task
+
+    planned = load_campaign(campaign_file(workdir)).runs[0]
+    task = Task("hill.yaml", planned.overrides, planned.origins, str(workdir / "one"), str(workdir))
+    (workdir / "elsewhere").mkdir()
+    monkeypatch.chdir(workdir / "elsewhere")  # a worker started in another folder
+    assert run_task(task).status == "completed"
+    assert os.getcwd() == str(workdir)
+
+
+def test_dask_workers_with_more_than_one_thread_are_refused_before_anything_is_written(workdir):
+    distributed = pytest.importorskip("distributed")
+    from gaitctl.errors import InputError
+
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None) as cluster:
+        with pytest.raises(InputError, match="--nthreads 1"):
+            run_campaign(load_campaign(campaign_file(workdir)), scheduler=cluster.scheduler_address)
+    assert not (workdir / "camp").exists()

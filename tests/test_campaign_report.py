@@ -3,6 +3,7 @@
 import csv
 import io
 import json
+import shutil
 import textwrap
 
 import numpy as np
@@ -66,7 +67,7 @@ def test_campaign_report_writes_md_csv_latex_and_png_with_the_medians_of_the_run
         finals = np.array(FINALS[kind])
         assert float(row["median_best"]) == pytest.approx(np.median(finals))
         assert (float(row["q25_best"]), float(row["q75_best"])) == pytest.approx(tuple(np.percentile(finals, [25, 75])))
-        assert float(row["median_regret"]) == pytest.approx(np.median(1.0 - finals))
+        assert float(row["median_regret_of_measured_best"]) == pytest.approx(np.median(1.0 - finals))
         assert float(row["median_p_lr"]) == pytest.approx(np.median([np.mean(s) for s in TABLES[kind]]))
     assert float(ranks["nm"]["mean_rank"]) == pytest.approx((1 + 2 + 4) / 3)
     assert float(ranks["rs"]["mean_rank"]) == pytest.approx((3 + 5 + 6) / 3)
@@ -95,15 +96,19 @@ def test_mann_whitney_p_values_are_scipys_on_the_same_arrays(root):
 
 
 def test_report_compare_groups_any_runs_by_problem_and_optimiser(root, tmp_path):
-    runs = [str(p) for p in sorted((root / "scripted").glob("*/seed-*"))]
+    inside = [str(p) for p in sorted((root / "scripted").glob("*/seed-*"))]
+    labelled = CliRunner().invoke(app, ["report", *inside, "--compare", "--format", "csv", "--out", str(tmp_path)])
+    assert {r["optimiser"] for r in rows_of(labelled.stdout)} == {"rs", "nm"}  # as the campaign's manifest names them
+    shutil.copytree(root / "scripted", tmp_path / "loose")
+    runs = [str(p) for p in sorted((tmp_path / "loose").glob("*/seed-*"))]
     result = CliRunner().invoke(app, ["report", *runs, "--compare", "--format", "csv", "--out", str(tmp_path)])
     assert result.exit_code == 0, result.output
     ranks = {r["optimiser"]: r for r in rows_of(result.stdout)}
     assert set(ranks) == {"random", "nelder_mead"}  # labelled by their logs: the optimisers' kinds
     assert float(ranks["random"]["median_best"]) == pytest.approx(0.6)
     assert float(ranks["nelder_mead"]["median_best"]) == pytest.approx(0.95)
-    assert ranks["random"]["median_regret"] == ""  # no optimum is known outside a campaign
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["comparison.md", "comparison.tex", "curves.csv",
+    assert ranks["random"]["median_regret_of_measured_best"] == ""  # no optimum is known outside a campaign
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["comparison.md", "comparison.tex", "curves.csv", "loose",
                                                          "pairs.csv", "ranks.csv", "scripted.png"]
 
 
@@ -124,3 +129,34 @@ def test_at_compares_every_run_after_its_first_n_evaluations(root, tmp_path):
     bad = CliRunner().invoke(app, ["campaign", "report", str(root), "--at", "20,x"])
     assert bad.exit_code == 2 and "--at '20,x'" in bad.stderr
     assert CliRunner().invoke(app, ["report", *runs, "--at", "2"]).exit_code == 2  # --at goes with --compare
+
+
+def test_report_compare_keeps_two_configurations_of_one_kind_apart(root, tmp_path):
+    recipe = root / "scripted.yaml"
+    for step in (0.1, 0.5):
+        for seed in range(2):
+            optimiser = {"kind": "nelder_mead", "patience": None, "initial_step": step}
+            run(load_recipe(recipe, {"optimiser": optimiser, "seed": seed,
+                                     "robot.arguments": {"table": TABLES["nelder_mead"]}}),
+                tmp_path / f"nm-{step}" / f"seed-{seed}")
+    runs = [str(p) for p in sorted(tmp_path.glob("nm-*/seed-*"))]
+    result = CliRunner().invoke(app, ["report", *runs, "--compare", "--format", "csv", "--out", str(tmp_path / "out")])
+    assert result.exit_code == 0, result.output
+    ranks = {r["optimiser"]: r["runs"] for r in rows_of(result.stdout)}
+    assert ranks == {"nelder_mead(initial_step=0.1)": "2", "nelder_mead(initial_step=0.5)": "2"}
+
+
+def test_a_run_short_of_the_count_compared_is_skipped_not_ranked(root, tmp_path):
+    folder = tmp_path / "camp"
+    shutil.copytree(root, folder, ignore=shutil.ignore_patterns("report", "elsewhere"))
+    log = folder / "scripted/rs/seed-0/log.jsonl"  # cut to its header and first two trials: a run still going
+    lines = log.read_text().splitlines(keepends=True)
+    trial_lines = [i for i, line in enumerate(lines) if '"type": "trial"' in line or '"type":"trial"' in line]
+    log.write_text("".join(lines[: trial_lines[1] + 1]))
+    result = CliRunner().invoke(app, ["campaign", "report", str(folder), "--at", "2,4", "--out", str(tmp_path / "r")])
+    assert result.exit_code == 0, result.output
+    assert f"not compared: {folder}/scripted/rs/seed-0 (at 4: 2 of 4 trials)" in result.stdout
+    assert "| scripted | 4 | rs | 2 |" in result.stdout and "| scripted | 2 | rs | 3 |" in result.stdout
+    unfinished = CliRunner().invoke(app, ["campaign", "report", str(folder), "--out", str(tmp_path / "r")])
+    assert "| scripted | 4 | rs | 2 |" in unfinished.stdout and "2 of 4 trials" in unfinished.stdout
+    assert "regret of measured best" in unfinished.stdout

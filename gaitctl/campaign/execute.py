@@ -12,30 +12,32 @@ import multiprocessing
 import os
 import signal
 import sys
+import threading
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
-from ..errors import EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK, GaitctlError, InputError
-from ..profiles import load_profile
-from ..recipe import Experiment
+from ..errors import EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK, EXIT_TERMINATED, GaitctlError, InputError
 from ..runstate import run_status
-from .expand import MANIFEST, Campaign, PlannedRun
+from .expand import MANIFEST, Campaign, PlannedRun, exclusive
 
 
 @dataclass(frozen=True)
 class Task:
-    """What a worker needs to run one run: plain, picklable values, paths absolute."""
+    """What a worker needs to run one run: plain, picklable values, and the client's working
+    directory, against which the recipe's relative paths (robot.profile, a prior's run) resolve."""
 
     recipe: str
     overrides: dict[str, Any]
     origins: dict[str, str]
     run_dir: str
+    cwd: str
 
     @classmethod
     def of(cls, planned: PlannedRun) -> Task:
-        return cls(planned.recipe, planned.overrides, planned.origins, str(planned.run_dir.resolve()))
+        return cls(planned.recipe, planned.overrides, planned.origins, str(planned.run_dir.resolve()), os.getcwd())
 
 
 @dataclass(frozen=True)
@@ -47,7 +49,16 @@ class Outcome:
     best: float | None = None
 
 
-_stopping = {"worker": False, "asked": False}  # in a pool worker: Ctrl-C came, so no further run starts here
+_stopping = {"worker": False, "asked": False}  # in a pool worker: Ctrl-C or SIGTERM came, so no further run starts here
+STOPPED = (EXIT_INTERRUPTED, EXIT_TERMINATED)  # a run's exit codes that stop the campaign
+
+
+class Stop(Exception):
+    """The campaign stops for a signal: Ctrl-C (130) or SIGTERM (143)."""
+
+    def __init__(self, exit_code: int):
+        super().__init__(exit_code)
+        self.exit_code = exit_code
 
 
 def run_task(task: Task) -> Outcome:
@@ -58,6 +69,8 @@ def run_task(task: Task) -> Outcome:
 
     if _stopping["asked"]:
         return Outcome(task.run_dir, "not started", "interrupted before it started", EXIT_INTERRUPTED)
+    if os.getcwd() != task.cwd:  # a Dask worker started elsewhere (one task per worker process: see _check_threads)
+        os.chdir(task.cwd)
     try:
         experiment = load_recipe(task.recipe, task.overrides, task.origins)
         result = run(experiment, Path(task.run_dir), resume=True, observer=RunObserver(),
@@ -66,16 +79,10 @@ def run_task(task: Task) -> Outcome:
         return Outcome(task.run_dir, "error", str(exc), exc.exit_code)
     except Exception as exc:  # noqa: BLE001 - likewise: the other runs go on, and this one is listed
         return Outcome(task.run_dir, "error", f"internal error: {type(exc).__name__}: {exc}", EXIT_FAILURE)
-    if _stopping["worker"] and result.exit_code == EXIT_INTERRUPTED:
+    if _stopping["worker"] and result.exit_code in STOPPED:
         _stopping["asked"] = True
     return Outcome(task.run_dir, result.status, result.reason, result.exit_code,
                    result.best["score"] if result.best else None)
-
-
-def exclusive(experiment: Experiment) -> bool:
-    """Whether the run occupies real hardware: such runs go one at a time under the rig lock,
-    never to a pool or a cluster."""
-    return (rig := experiment.rig()) is not None and rig.exclusive
 
 
 def _worker_init() -> None:
@@ -85,7 +92,8 @@ def _worker_init() -> None:
     by `gaitctl run` has: a different count sums in another order, and a fitted GP's last digits,
     then its proposals, would differ from a serial run's."""
     _stopping["worker"] = True
-    signal.signal(signal.SIGINT, lambda signum, frame: _stopping.update(asked=True))
+    for signum in (signal.SIGINT, signal.SIGTERM):  # the SIGTERM the campaign forwards (see _on_pool)
+        signal.signal(signum, lambda signum, frame: _stopping.update(asked=True))
     if sys.platform == "linux":
         import ctypes
 
@@ -123,6 +131,8 @@ def run_campaign(campaign: Campaign, *, workers: int | None = None, scheduler: s
     outcomes: list[Outcome] = []
     shown = {Task.of(r).run_dir: str(r.run_dir) for r in todo}  # as the user named it
     report = _reporter(len(todo), outcomes, say, shown)
+    here = threading.current_thread() is threading.main_thread()  # only there can a handler be set
+    previous = signal.signal(signal.SIGTERM, _terminate) if here else None  # a run here sets its own, then this again
     try:
         if client is not None:
             _on_dask(client, fanned, alone, report)
@@ -133,12 +143,27 @@ def run_campaign(campaign: Campaign, *, workers: int | None = None, scheduler: s
     except KeyboardInterrupt:
         say("interrupted: the runs in progress stopped after their trial; run the campaign again to resume")
         return EXIT_INTERRUPTED
+    except Stop as stop:
+        said = "stopped after their trial" if stop.exit_code == EXIT_INTERRUPTED else "aborted their trial"
+        say(f"{'interrupted' if stop.exit_code == EXIT_INTERRUPTED else 'terminated (SIGTERM)'}: the runs in "
+            f"progress {said} and wrote their end; run the campaign again to resume")
+        return stop.exit_code
     finally:
+        if here:
+            signal.signal(signal.SIGTERM, previous)
         if client is not None:
             client.close()
-    if any(o.exit_code == EXIT_INTERRUPTED for o in outcomes):
-        return EXIT_INTERRUPTED
+    for code in STOPPED:
+        if any(o.exit_code == code for o in outcomes):
+            return code
+    if any(o.status == "failed" for o in outcomes):
+        say("a worker died; run the campaign again to resume the runs it had")
     return EXIT_OK if all(o.status == "completed" for o in outcomes) else EXIT_FAILURE
+
+
+def _terminate(signum, frame) -> None:  # noqa: ANN001 - signal API
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)  # once: the clean-up that follows is not cut short
+    raise Stop(EXIT_TERMINATED)
 
 
 def _reporter(total: int, outcomes: list[Outcome], say: Callable[[str], None],
@@ -163,12 +188,12 @@ def _prerequisites(todo: list[PlannedRun], say: Callable[[str], None]) -> None:
 
 def _run_here(planned: list[PlannedRun], report: Callable[[Outcome], None]) -> None:
     """Runs in this process, one at a time (the serial executor, and runs on a real rig); a
-    run that stopped for Ctrl-C stops the campaign."""
+    run that stopped for Ctrl-C or SIGTERM stops the campaign with the signal's exit code."""
     for run in planned:
         outcome = run_task(Task.of(run))
         report(outcome)
-        if outcome.exit_code == EXIT_INTERRUPTED:
-            raise KeyboardInterrupt
+        if outcome.exit_code in STOPPED:
+            raise Stop(outcome.exit_code)
 
 
 def _on_pool(workers: int, fanned: list[PlannedRun], alone: list[PlannedRun], report) -> None:
@@ -176,17 +201,36 @@ def _on_pool(workers: int, fanned: list[PlannedRun], alone: list[PlannedRun], re
     context = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=min(workers, len(fanned)), mp_context=context,
                              initializer=_worker_init) as pool:
-        futures = {pool.submit(run_task, Task.of(r)) for r in fanned}
+        tasks = {pool.submit(run_task, task): task for task in map(Task.of, fanned)}
+        futures = set(tasks)
         try:
             _run_here(alone, report)  # the rig's runs, here, while the pool works through the rest
             while futures:
                 done, futures = wait(futures, return_when=FIRST_COMPLETED)
                 for future in done:
-                    report(future.result())
+                    report(_result(future, tasks[future]))
         except KeyboardInterrupt:  # the workers' runs stop after their trial; none starts after them
             for future in futures:
                 future.cancel()
             raise
+        except Stop as stop:
+            for future in futures:
+                future.cancel()
+            if stop.exit_code == EXIT_TERMINATED:  # each worker's run aborts its trial and writes its end
+                for process in list(pool._processes.values()):  # the pool names no public way to its workers
+                    if process.is_alive():
+                        os.kill(process.pid, signal.SIGTERM)
+            for future in wait([f for f in futures if not f.cancelled()]).done:
+                report(_result(future, tasks[future]))
+            raise
+
+
+def _result(future: Future, task: Task) -> Outcome:
+    """A run's outcome; a worker that died (killed, out of memory) fails its runs, not the campaign."""
+    try:
+        return future.result()
+    except BrokenProcessPool as exc:
+        return Outcome(task.run_dir, "failed", f"worker died: {exc}", EXIT_FAILURE)
 
 
 def _dask_client(address: str):
@@ -196,9 +240,26 @@ def _dask_client(address: str):
         raise InputError(f"--scheduler {address}: running on a Dask cluster needs Dask: "
                          "pip install 'gaitctl[dask]'") from None
     try:
-        return distributed.Client(address, timeout="10s")
+        client = distributed.Client(address, timeout="10s")
     except (OSError, TimeoutError) as exc:
         raise GaitctlError(f"--scheduler {address}: cannot reach the Dask scheduler ({exc})") from None
+    try:
+        _check_threads(client, address)
+    except InputError:
+        client.close()
+        raise
+    return client
+
+
+def _check_threads(client, address: str) -> None:
+    """Each worker runs one task at a time: a run sets its process's BLAS thread count
+    (threadpoolctl, process-wide) and working directory, which two tasks at once would share."""
+    threads = {w.get("name", key): w["nthreads"] for key, w in client.scheduler_info()["workers"].items()}
+    many = {name: n for name, n in threads.items() if n != 1}
+    if many:
+        raise InputError(f"--scheduler {address}: workers {sorted(map(str, many))} run {sorted(set(many.values()))} "
+                         "threads each; start them with one (dask worker ... --nthreads 1) so runs measure what "
+                         "serial runs measure")
 
 
 def _on_dask(client, fanned: list[PlannedRun], alone: list[PlannedRun], report) -> None:

@@ -8,6 +8,7 @@ layout does not change when a value is added to a list it already has.
 from __future__ import annotations
 
 import copy
+import os
 import string
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -58,6 +59,8 @@ def load_campaign(path: str | Path, root: str | Path | None = None) -> Campaign:
     doc, spec = load_model(path, CampaignSpec, "campaign file", "name, problems, optimisers and seeds")
     problems: list[Problem] = []
     folder = Path(root) if root is not None else _root(doc, spec, problems)
+    if folder is not None:
+        _check_root(folder, problems, doc if root is None else None)
     names = _problem_names(doc, spec, problems)
     runs = _expand(doc, spec, folder, names, problems) if folder is not None and None not in names else []
     if problems:  # each once, in the order found: a recipe's own problems follow the entry naming it
@@ -74,6 +77,17 @@ def _root(doc: Document, spec: CampaignSpec, problems: list[Problem]) -> Path | 
     except ValueError as exc:
         problems.append(doc.problem(("root",), str(exc)))
         return None
+
+
+def _check_root(folder: Path, problems: list[Problem], doc: Document | None) -> None:
+    """The root is a folder that can be made and written to: found before anything is written.
+    `doc` is None when --root names it."""
+    existing = next(p for p in (folder, *folder.absolute().parents) if p.exists() or p == Path(p.anchor))
+    why = (f"{existing} is not a folder" if not existing.is_dir() else
+           f"{existing} is not writable" if not os.access(existing, os.W_OK | os.X_OK) else None)
+    if why:
+        message = f"{folder}: {why}; name a folder the runs can be written to"
+        problems.append(Problem(None, message, "--root") if doc is None else doc.problem(("root",), message))
 
 
 def _problem_names(doc: Document, spec: CampaignSpec, problems: list[Problem]) -> list[str | None]:
@@ -123,6 +137,7 @@ def _expand(doc: Document, spec: CampaignSpec, root: Path, names: list[str], pro
                             overrides[key], origins[key] = value, _at(doc, ("problems", p))
                         try:
                             experiment = load_recipe(problem.recipe, overrides, origins)
+                            exclusive(experiment)  # a bad hardware profile is found now, not mid-campaign
                         except InputError as exc:
                             _add_recipe_problems(doc, problems, p, problem.recipe, exc.problems)
                             continue
@@ -168,6 +183,12 @@ def _add_recipe_problems(doc: Document, found: list[Problem], index: int, recipe
     if any(not (p.file or "").startswith(doc.path) for p in problems):
         found.append(doc.problem(("problems", index, "recipe"), f"{recipe} is not a valid recipe:"))
     found.extend(problems)
+
+
+def exclusive(experiment: Experiment) -> bool:
+    """Whether the run occupies real hardware: such runs go one at a time under the rig lock,
+    never to a pool or a cluster."""
+    return (rig := experiment.rig()) is not None and rig.exclusive
 
 
 def declared_optimum(experiment: Experiment) -> float | None:

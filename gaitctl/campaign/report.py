@@ -27,7 +27,35 @@ def members_of_campaign(root: Path) -> tuple[list[Member], list[tuple[str, str]]
         if not (run_dir / LOG_NAME).is_file():
             missing.append((str(run_dir), "not started"))
             continue
-        run = load_run(run_dir)
-        members.append(Member(entry["problem"], entry["optimiser"], entry["budget"], entry["seed"], entry["optimum"],
-                              run.summary))
+        members.append(_member(entry, run_dir))
     return members, missing
+
+
+def members_of(run_dirs: list[Path]) -> list[Member]:
+    """Any runs, for `report --compare`: those below a campaign's root labelled by its manifest,
+    as `campaign report` labels them; the others by their logs."""
+    members: dict[Path, Member] = {}
+    manifests: dict[Path, dict] = {}
+    for run_dir in run_dirs:
+        root = _campaign_root(Path(run_dir))
+        if root is None:
+            continue
+        manifest = manifests.setdefault(root, read_manifest(root))
+        entry = next((e for e in manifest["runs"] if (root / e["run"]).resolve() == Path(run_dir).resolve()), None)
+        if entry is not None:
+            members[Path(run_dir)] = _member(entry, Path(run_dir))
+    others = [Path(d) for d in run_dirs if Path(d) not in members]
+    members.update(zip(others, members_of_runs(others)))
+    return [members[Path(d)] for d in run_dirs]
+
+
+def _campaign_root(run_dir: Path) -> Path | None:
+    for folder in run_dir.resolve().parents:
+        if (folder / MANIFEST).is_file():
+            return folder
+    return None
+
+
+def _member(entry: dict, run_dir: Path) -> Member:
+    return Member(entry["problem"], entry["optimiser"], entry["budget"], entry["seed"], entry["optimum"],
+                  load_run(run_dir).summary)

@@ -60,16 +60,13 @@ def campaign_report(
 ) -> None:
     """Optimisers compared per problem and budget over seeds: median and IQR of best so far,
     regret, P_LR, ranks and Mann-Whitney U tests; Markdown, CSV, LaTeX and PNG."""
-    from dataclasses import replace
-
     from ..campaign.report import members_of_campaign
     from ..report import comparison_render
-    from ..report.comparison import at_evaluations, compare
+    from ..report.comparison import comparable, compare
 
-    counts = evaluations_at(at)
     members, missing = members_of_campaign(root)
-    comparison = compare(at_evaluations(members, counts) if counts else members)
-    comparison = replace(comparison, skipped=missing + comparison.skipped)
+    members, skipped = comparable(members, evaluations_at(at))
+    comparison = compare(members, missing + skipped)
     show = {"md": comparison_render.markdown, "csv": comparison_render.ranks_csv, "latex": comparison_render.latex}
     typer.echo(show[format.value](comparison), nl=False)
     written = comparison_render.write(comparison, out or root / "report")

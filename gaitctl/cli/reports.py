@@ -123,10 +123,10 @@ def _raw_report(run_dirs: list[Path], trial: int, out: Path | None) -> None:
 
 def _compare(run_dirs: list[Path], format: Format, out: Path | None, at: list[int]) -> None:
     from ..report import comparison_render
-    from ..report.comparison import at_evaluations, compare, members_of_runs
+    from ..campaign.report import members_of
+    from ..report.comparison import comparable, compare
 
-    members = members_of_runs(run_dirs)
-    comparison = compare(at_evaluations(members, at) if at else members)
+    comparison = compare(*comparable(members_of(run_dirs), at))
     if format is Format.json:
         typer.echo(json.dumps(comparison.as_json(), indent=2))
     else:

@@ -49,7 +49,7 @@ class Rank:
     median_best: float
     q25_best: float
     q75_best: float
-    median_regret: float | None  # optimum - best, where the optimum is known
+    median_regret: float | None  # optimum - the best measured score, where the optimum is known (noise included)
     median_p_lr: float
     mean_rank: float  # among every run of the problem at this budget; 1 is the best
 
@@ -77,37 +77,64 @@ class Comparison:
 
 
 def members_of_runs(run_dirs: list[Path]) -> list[Member]:
-    """Runs labelled by their logs: problem = recipe name, optimiser = its kind."""
+    """Runs labelled by their logs: problem = recipe name, optimiser = its kind and the options
+    in which runs of that kind differ (`nelder_mead(initial_step=0.3)`), so two configurations
+    of one kind are never one row."""
     from .run import load_run
 
-    members = []
-    for run in map(load_run, run_dirs):
-        report = run.summary
-        members.append(Member(report.name, report.optimiser, report.budget, run.recipe["seed"], None, report))
-    return members
+    runs = list(map(load_run, run_dirs))
+    sections = [run.recipe.get("optimiser") or {} for run in runs]
+    return [Member(run.summary.name, _optimiser_label(section, sections), run.summary.budget, run.recipe["seed"],
+                   None, run.summary) for run, section in zip(runs, sections)]
 
 
-def at_evaluations(members: list[Member], counts: list[int]) -> list[Member]:
+def _optimiser_label(section: dict, sections: list[dict]) -> str:
+    kind = section.get("kind", "")
+    same_kind = [s for s in sections if s.get("kind", "") == kind]
+    keys = sorted({key for s in same_kind for key in s} - {"kind"})
+    differing = [key for key in keys if len({repr(s.get(key)) for s in same_kind}) > 1]
+    if not differing:
+        return kind
+    return f"{kind}({', '.join(f'{key}={section.get(key)!r}' for key in differing)})"
+
+
+def comparable(members: list[Member], counts: list[int] | None) -> tuple[list[Member], list[tuple[str, str]]]:
+    """The members to compare, and those left out with why: without `counts`, runs that have
+    not ended completed; with them, each run read at every count N (`at_evaluations`), where a
+    run that has not done N trials, and has not ended completed (a converged simplex may end
+    early), is left out of row N."""
+    if counts:
+        return at_evaluations(members, counts)
+    unfinished = [m for m in members if m.report.status != "completed"]
+    return ([m for m in members if m not in unfinished],
+            [(m.report.run, f"{m.report.status}, {m.report.trials} of {m.budget} trials") for m in unfinished])
+
+
+def at_evaluations(members: list[Member], counts: list[int]) -> tuple[list[Member], list[tuple[str, str]]]:
     """Each run read after its first N trials, for every N in `counts` its budget reaches, and
     labelled with budget N: one campaign of 50-trial runs compared at 20 and at 50. (An optimiser
     that does not plan by its budget proposes the same first 20 trials in a run of 20 as in
-    one of 50.)"""
-    out = []
+    one of 50.) A run short of N trials that has not ended completed is listed as skipped."""
+    out, skipped = [], []
     for count in counts:
         for m in members:
             if m.budget < count:
+                continue
+            if m.report.trials < count and m.report.status != "completed":
+                skipped.append((m.report.run, f"at {count}: {m.report.trials} of {count} trials"))
                 continue
             keep = [i for i, trial in enumerate(m.report.trial_index) if trial < count]
             report = replace(m.report, trial_index=[m.report.trial_index[i] for i in keep],
                              scores=[m.report.scores[i] for i in keep],
                              best_so_far=[m.report.best_so_far[i] for i in keep])
             out.append(replace(m, budget=count, report=report))
-    return out
+    return out, skipped
 
 
-def compare(members: list[Member]) -> Comparison:
+def compare(members: list[Member], skipped: list[tuple[str, str]] = ()) -> Comparison:
+    """`skipped`: runs already left out (`comparable`), listed with the report."""
     groups: dict[tuple[str, int], dict[str, list[Member]]] = {}
-    skipped = [(m.report.run, "no completed trial") for m in members if not m.report.best_so_far]
+    skipped = [*skipped, *((m.report.run, "no completed trial") for m in members if not m.report.best_so_far)]
     for m in members:
         if m.report.best_so_far:
             groups.setdefault((m.problem, m.budget), {}).setdefault(m.optimiser, []).append(m)

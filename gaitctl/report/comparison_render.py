@@ -13,7 +13,7 @@ from pathlib import Path
 from .comparison import Comparison, Rank
 from .render import integer_ticks, legend_below, score_label
 
-RANK_HEADS = ("problem", "trials", "optimiser", "runs", "median best", "IQR best", "median regret",
+RANK_HEADS = ("problem", "trials", "optimiser", "runs", "median best", "IQR best", "median regret of measured best",
               "median P_LR", "mean rank")
 PAIR_HEADS = ("problem", "trials", "optimiser A", "optimiser B", "U", "p (two-sided)")
 
@@ -41,7 +41,7 @@ def markdown(comparison: Comparison) -> str:
     unit = f" (scores in {comparison.score_unit})" if comparison.score_unit else ""
     lines = [f"## Optimisers compared{unit}", "",
              "Best score at the end of each run: median and inter-quartile range over seeds; regret = optimum - "
-             "best; P_LR = mean score over a run's trials; rank 1 = best among every run of the problem.", ""]
+             "best measured score (on a noisy robot the noise is in it, so it can be below 0); P_LR = mean score over a run's trials; rank 1 = best among every run of the problem.", ""]
     lines += _md_table(RANK_HEADS, [_rank_cells(r) for r in comparison.ranks])
     if comparison.pairs:
         lines += ["", "### Mann-Whitney U, two-sided, on the runs' best scores", ""]
@@ -59,7 +59,7 @@ def _csv(heads, rows) -> str:
 
 
 def ranks_csv(comparison: Comparison) -> str:
-    heads = ("problem", "trials", "optimiser", "runs", "median_best", "q25_best", "q75_best", "median_regret",
+    heads = ("problem", "trials", "optimiser", "runs", "median_best", "q25_best", "q75_best", "median_regret_of_measured_best",
              "median_p_lr", "mean_rank")
     return _csv(heads, [[r.problem, r.budget, r.optimiser, r.runs, r.median_best, r.q25_best, r.q75_best,
                          "" if r.median_regret is None else r.median_regret, r.median_p_lr, r.mean_rank]
@@ -97,6 +97,7 @@ def latex(comparison: Comparison) -> str:
     if comparison.pairs:
         lines += ["", "% Mann-Whitney U, two-sided, on the runs' best scores",
                   *_tabular(PAIR_HEADS, _pair_cells(comparison), "lrllrr")]
+    lines += [f"% not compared: {run} ({why})" for run, why in comparison.skipped]
     return "\n".join(lines) + "\n"
 
 
