@@ -10,15 +10,14 @@ from __future__ import annotations
 
 import fcntl
 import os
-import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
 from .errors import BusyError
+from .lockwait import acquire, holder_of
 from .profiles import RigProfile, load_profile
 
-_POLL_SECONDS = 0.2
 _held: dict[str, int] = {}
 
 
@@ -49,19 +48,10 @@ def rig_lock(profile: RigProfile | str | Path, *, wait: float = 0.0, holder: str
         return
     path.parent.mkdir(parents=True, exist_ok=True)
     fh = open(path, "a+")
-    deadline = time.monotonic() + wait
     try:
-        while True:
-            try:
-                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-                break
-            except BlockingIOError:
-                if time.monotonic() >= deadline:
-                    fh.seek(0)
-                    who = fh.read().strip() or "another process"
-                    raise BusyError(f"rig {profile.rig!r} is in use by {who}; waited {wait:g} s for it "
-                                    f"(lock {path})") from None
-                time.sleep(min(_POLL_SECONDS, max(0.0, deadline - time.monotonic())))
+        if not acquire(fh, wait):
+            raise BusyError(f"rig {profile.rig!r} is in use by {holder_of(fh) or 'another process'}; "
+                            f"waited {wait:g} s for it (lock {path})")
         fh.seek(0)
         fh.truncate()
         fh.write(f"pid {os.getpid()}" + (f" ({holder})" if holder else ""))

@@ -16,16 +16,18 @@ import gzip
 import hashlib
 import io
 import json
+import math
 import os
 import time
 import zlib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
 from .errors import BusyError, DamagedLog, RunStateError
+from .lockwait import acquire, holder_of
 
 LOG_NAME = "log.jsonl"
 LOCK_NAME = ".lock"
@@ -171,19 +173,23 @@ def fsync_dir(path: Path) -> None:
 
 class RunLock:
     """An exclusive advisory lock on a run directory; the kernel drops it if the process dies.
-    With `wait` it blocks until the holder lets go (a run another process is producing)."""
+    With `wait` it waits until the holder lets go (a run another process is producing), telling
+    `on_wait` once whom it waits for; a signal ends the wait."""
 
-    def __init__(self, run_dir: Path, *, wait: bool = False):
+    def __init__(self, run_dir: Path, *, wait: bool = False, on_wait: Callable[[str], None] | None = None):
         run_dir.mkdir(parents=True, exist_ok=True)
         self._fh = open(run_dir / LOCK_NAME, "a+")
+        told = (lambda pid: on_wait(f"waiting for pid {pid or 'unknown'}, which is producing {run_dir}")) if on_wait else None
         try:
-            fcntl.flock(self._fh, fcntl.LOCK_EX | (0 if wait else fcntl.LOCK_NB))
-        except BlockingIOError:
-            self._fh.seek(0)
-            holder = self._fh.read().strip() or "unknown"
+            taken = acquire(self._fh, math.inf if wait else 0.0, told)
+        except BaseException:
+            self._fh.close()
+            raise
+        if not taken:
+            holder = holder_of(self._fh) or "unknown"
             self._fh.close()
             raise BusyError(f"{run_dir} is in use by another gaitctl process (pid {holder}); "
-                            "wait for it to finish or stop it first") from None
+                            "wait for it to finish or stop it first")
         self._fh.seek(0)
         self._fh.truncate()
         self._fh.write(str(os.getpid()))
@@ -206,16 +212,16 @@ class RunLog:
         self.recovered: dict[str, Any] | None = None
 
     @classmethod
-    def open(cls, run_dir: Path, *, wait: bool = False) -> RunLog:
-        """Lock `run_dir` (waiting for another holder with `wait`) and open its log, cutting a
-        torn tail into quarantine first.
+    def open(cls, run_dir: Path, *, wait: bool = False, on_wait: Callable[[str], None] | None = None) -> RunLog:
+        """Lock `run_dir` (waiting for another holder with `wait`, as RunLock says) and open its
+        log, cutting a torn tail into quarantine first.
 
         A fresh directory gets an empty log. The records read are in `.records`; when a tail
         was cut, `.recovered` holds the fields of the `recovered` event the caller should log.
         Raises DamagedLog, changing nothing, when valid records follow the damage.
         """
         run_dir = Path(run_dir)
-        lock = RunLock(run_dir, wait=wait)
+        lock = RunLock(run_dir, wait=wait, on_wait=on_wait)
         try:
             path = run_dir / LOG_NAME
             contents = read_intact(run_dir)

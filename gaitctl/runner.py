@@ -139,7 +139,7 @@ def _run(experiment: Experiment, run_dir: Path, *, resume: bool, force: bool, ob
     optimiser = experiment.build("optimiser", space=experiment.space, seed=experiment.recipe.seed)
     described = _plain({"kind": experiment.optimiser.kind, **optimiser.describe()})  # as the log will hold it
     observer = observer or RunObserver()
-    log = RunLog.open(run_dir, wait=wait_for_dir)
+    log = RunLog.open(run_dir, wait=wait_for_dir, on_wait=observer.warn)
     try:
         state = RunState.from_records(log.records)
         if state.header is None:

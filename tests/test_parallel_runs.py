@@ -1,32 +1,64 @@
 """Simulated rigs hold no device: runs on them go side by side, and two runs that need the
-same earlier run produce it once (the second waits for the first, then finds it complete)."""
+same earlier run produce it once (each waits for the process producing it, then finds it complete)."""
 
+import fcntl
 import os
+import select
 import shutil
+import signal
 import subprocess
 import sys
+import time
 
 import pytest
 
+from gaitctl import lockwait
+from gaitctl.errors import Aborted
 from gaitctl.profiles import RigProfile, load_profile
 from gaitctl.rigcheck import check_rig
 from gaitctl.riglock import rig_lock
-from gaitctl.runlog import LOG_NAME, read_log
+from gaitctl.runlog import LOG_NAME, RunLock, read_log
+from gaitctl.signals import SignalGuard
 
 from conftest import ROOT
 
 NEEDED = ("freq-sweep/robot1", "freq-sweep/robot2", "prior-generation/robot1")
 
 
+def _read_until(stream, text, deadline):
+    """What `stream` (a process's pipe) says up to and including a line holding `text`; fails at
+    the deadline or when the process closes it first."""
+    said = b""
+    while text.encode() not in said:
+        ready, _, _ = select.select([stream], [], [], max(0.0, deadline - time.monotonic()))
+        chunk = os.read(stream.fileno(), 4096) if ready else b""
+        assert chunk, f"never said {text!r} (deadline or end); said:\n{said.decode()}"
+        said += chunk
+    return said.decode()
+
+
 def test_two_simulated_runs_in_parallel_share_the_rig_and_their_needed_runs(tmp_path):
     for folder in ("recipes", "hardware_profiles"):
         shutil.copytree(ROOT / folder, tmp_path / folder, symlinks=True)
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    runs = [subprocess.Popen([sys.executable, "-m", "gaitctl", "run", "recipes/bo_prior.yaml", "--seed", str(seed),
-                              "--output", f"out/{seed}", "--set", "budget.trials=2", "--set", "confirm.repeats=0",
-                              "-q"], cwd=tmp_path, env=env, stderr=subprocess.PIPE, text=True)
-            for seed in (1, 2)]
-    errors = [run.communicate(timeout=120)[1] for run in runs]
+    needed = tmp_path / "results" / "millirobot" / NEEDED[2]
+    needed.mkdir(parents=True)
+    with open(needed / ".lock", "a+") as producer:  # another process is producing a run both need
+        fcntl.flock(producer, fcntl.LOCK_EX)
+        producer.write("4242")
+        producer.flush()
+        runs = [subprocess.Popen([sys.executable, "-m", "gaitctl", "run", "recipes/bo_prior.yaml", "--seed", str(seed),
+                                  "--output", f"out/{seed}", "--set", "budget.trials=2", "--set", "confirm.repeats=0",
+                                  "-q"], cwd=tmp_path, env=env, stderr=subprocess.PIPE)
+                for seed in (1, 2)]
+        try:
+            deadline = time.monotonic() + 60
+            waiting = f"waiting for pid 4242, which is producing results/millirobot/{NEEDED[2]}"
+            said = [_read_until(run.stderr, waiting, deadline) for run in runs]  # both wait, neither produces it
+            assert not (needed / LOG_NAME).exists()
+        finally:
+            fcntl.flock(producer, fcntl.LOCK_UN)
+        errors = [said[i] + run.communicate(timeout=120)[1].decode() for i, run in enumerate(runs)]
     assert [run.returncode for run in runs] == [0, 0], errors
     for name in NEEDED:  # produced once: one header, one end, never resumed by the other
         types = [r["type"] for r in read_log(tmp_path / "results" / "millirobot" / name / LOG_NAME).records]
@@ -57,3 +89,21 @@ def test_rig_check_opens_nothing_on_a_rig_that_is_not_exclusive(tmp_path, monkey
     monkeypatch.setattr(RigProfile, "rig_check", lambda self, actuate: pytest.fail("opened the rig's link"))
     _, checks = check_rig(real)
     assert [c.detail for c in checks if c.what == "link"] == ["a simulator: there is nothing to open"]
+
+
+def test_waiting_for_a_run_directory_says_whom_it_waits_for_and_the_first_ctrl_c_ends_it(tmp_path, monkeypatch):
+    polls = []
+
+    def poll(seconds):  # Ctrl-C while the wait sleeps between two tries
+        polls.append(seconds)
+        os.kill(os.getpid(), signal.SIGINT)
+
+    monkeypatch.setattr(lockwait, "_sleep", poll)
+    said = []
+    with open(tmp_path / ".lock", "a+") as producer:  # another process producing the run
+        fcntl.flock(producer, fcntl.LOCK_EX)
+        producer.write("77")
+        producer.flush()
+        with SignalGuard(), pytest.raises(Aborted):  # as a session, whose first Ctrl-C only asks to stop
+            RunLock(tmp_path, wait=True, on_wait=said.append)
+    assert said == [f"waiting for pid 77, which is producing {tmp_path}"] and len(polls) == 1

@@ -353,6 +353,35 @@ def test_a_night_the_rig_was_busy_is_summarised_and_listed(workdir, monkeypatch)
     assert not Path("runs/a").exists()
 
 
+def test_the_first_ctrl_c_ends_a_sessions_wait_for_a_busy_rig(workdir, monkeypatch):
+    import fcntl
+
+    from gaitctl import lockwait
+    from gaitctl.profiles import load_profile
+    from gaitctl.riglock import lock_path
+
+    (workdir / "a.yaml").write_text(recipe_text("a", trials=2))
+    write_real_rig(workdir)
+    path = session_file(workdir, "night", ["{recipe: a.yaml}"], rig="coils", extra="rig_wait: 1h\n")
+    polls = []
+
+    def poll(seconds):  # Ctrl-C while the session waits for the rig
+        polls.append(seconds)
+        os.kill(os.getpid(), signal.SIGINT)
+
+    monkeypatch.setattr(lockwait, "_sleep", poll)
+    lock = lock_path(load_profile(workdir / "rigs" / "coils.yaml"))
+    lock.parent.mkdir(parents=True, exist_ok=True)
+    with open(lock, "a+") as other_user:  # another process's hold on the rig
+        fcntl.flock(other_user, fcntl.LOCK_EX)
+        result = run_session(load_session(path), quiet=True)
+    assert len(polls) == 1, "the wait must end on the first Ctrl-C"
+    assert result.exit_code == 130
+    summary = json.loads((result.folder / "summary.json").read_text())
+    assert [(r["outcome"], r["reason"]) for r in summary["runs"]] == [("not started", "the session was interrupted")]
+    assert not Path("runs/a").exists()
+
+
 def test_install_replaces_the_session_of_that_name_from_anywhere_and_escapes_percent(workdir, monkeypatch):
     monkeypatch.setenv("GAITCTL_CRONTAB", str(workdir / "crontab"))
     (workdir / "a.yaml").write_text(recipe_text("a", trials=2))

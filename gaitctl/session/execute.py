@@ -59,21 +59,15 @@ def run_session(session: Session, *, quiet: bool = False, now: Callable[[], dt.d
             out.write(f"{now():%Y-%m-%d %H:%M:%S} {line}\n")
             out.flush()
 
-        waiting = False
-
-        def stop_waiting() -> None:
-            if waiting:  # nothing is in progress, so the first Ctrl-C ends the wait
-                raise Aborted("SIGINT", EXIT_INTERRUPTED)
-
         try:
-            with SignalGuard(stop_waiting) as guard:
+            with SignalGuard() as guard:
                 opening, closing = window_bounds(spec.window, now())
                 if opening is not None:
                     # the rig stays free for others until the window opens
                     say(f"waiting until {opening:%Y-%m-%d %H:%M} for the window to open")
-                    waiting = True
-                    sleep(max(0.0, (opening - now()).total_seconds()))
-                    waiting = False
+                    with guard.waiting():  # nothing is in progress, so the first Ctrl-C ends the wait
+                        sleep(max(0.0, (opening - now()).total_seconds()))
+                # the rig's wait, too, ends on the first Ctrl-C (lockwait.acquire)
                 with rig_lock(spec.rig, wait=spec.rig_wait or 0.0, holder=f"session {spec.name}"):
                     say(f"session {spec.name} holds rig {spec.rig}")
                     # counted from now on this process's clock, whatever clock `now` reads
