@@ -1,0 +1,15 @@
+#!/usr/bin/env bash
+# Bayesian optimisation beside its peers, and the fitted mode one choice at a time: the
+# campaigns of docs/campaign.md and docs/bayesian.md, their reports, and the figures in docs/.
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+python -m pip install -q -e '.[optuna,skopt]'
+for campaign in bo_peers bo_ablations; do
+    python -m gaitctl campaign run "recipes/campaigns/$campaign.yaml"
+    python -m gaitctl campaign report "results/campaigns/$campaign" --at 20,50 --out "results/campaigns/$campaign/report"
+done
+# the figures: best so far over all 50 evaluations
+python -m gaitctl campaign report results/campaigns/bo_peers --out results/campaigns/bo_peers/figures >/dev/null
+for figure in results/campaigns/bo_peers/figures/*.png; do
+    cp "$figure" "docs/campaign_$(basename "$figure")"
+done
