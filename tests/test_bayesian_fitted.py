@@ -87,7 +87,7 @@ def test_the_prior_keeps_a_fit_on_three_points_away_from_the_bounds():
 
 
 def test_fitted_mode_finds_the_optimum_of_a_continuous_function():
-    s = space({"x": {"low": -5, "high": 10}, "y": {"low": 0, "high": 15}})
+    s = space({"x1": {"low": -5, "high": 10}, "x2": {"low": 0, "high": 15}})
     best = max(score for _, score in drive(BayesianOptimisation(space=s, seed=3), branin, 30, seed=3))
     assert -best < 0.45  # optimum 0.397887; random search's median best of 30 is about 3
 

@@ -92,7 +92,8 @@ def test_a_missing_extra_is_a_recipe_error_naming_what_to_install(tmp_path, monk
     monkeypatch.setitem(sys.modules, {"optuna": "optuna", "skopt": "skopt"}[extra], None)  # not importable
     result = CliRunner().invoke(app, ["validate", str(recipe)])
     assert result.exit_code == 2 and "Traceback" not in result.output
-    assert "recipe.yaml:12:12: optimiser: needs the optional" in result.stderr
+    line = recipe.read_text().splitlines().index(f"optimiser: {{kind: {kind}}}") + 1
+    assert f"recipe.yaml:{line}:12: optimiser: needs the optional" in result.stderr
     assert f"pip install 'gaitctl[{extra}]'" in result.stderr
 
 

@@ -11,6 +11,7 @@ import pytest
 import yaml
 from typer.testing import CliRunner
 
+from gaitctl.campaign.expand import load_campaign
 from gaitctl.cli import app
 from gaitctl.profiles import load_profile
 from gaitctl.recipe import load_recipe
@@ -18,7 +19,8 @@ from gaitctl.session.model import load_session
 
 from conftest import ROOT
 
-RECIPES = sorted((ROOT / "recipes").rglob("*.yaml"))
+# campaign files are not recipes: tests/test_campaign.py validates them
+RECIPES = sorted(p for p in (ROOT / "recipes").rglob("*.yaml") if "campaigns" not in p.parts)
 DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 _FENCE = re.compile(r"^```ya?ml\n(.*?)^```", re.M | re.S)
 
@@ -61,13 +63,15 @@ def test_every_yaml_example_in_the_docs_loads(validator, tmp_path, monkeypatch, 
     path.write_text(text)
     if "queue" in data:
         load_session(path)
+    elif "problems" in data and "optimisers" in data:
+        load_campaign(path)
     elif "robot" in data:
         load_recipe(path)
         assert _schema_errors(validator, data) == []
     elif "rig" in data and "kind" in data:
         load_profile(path)
     else:
-        pytest.fail(f"{where}: not a recipe, session or profile; say which the example is")
+        pytest.fail(f"{where}: not a recipe, session, campaign or profile; say which the example is")
 
 
 def test_the_docs_have_examples():
