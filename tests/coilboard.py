@@ -142,6 +142,12 @@ class CoilBoard:
         """Seconds of wall time the simulation lost (and absorbed) between two wall times."""
         return sum(int(e.rest[0]) / 1000 for e in self.events if e.word == "lag" and start <= e.t <= end)
 
+    def all_zero(self, timeout: float = 5.0) -> bool:
+        """Whether every driver's latest output is zero, waiting for the board's output lines to
+        be read: they are timestamped as they are read, so on a loaded machine the line of a
+        change the firmware made before the host heard of it can still be in the pipe."""
+        return self.wait_for(lambda: not any(self.values_at(float("inf"))), timeout)
+
     def wait_for(self, predicate, timeout: float = 5.0) -> bool:
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:

@@ -147,7 +147,7 @@ def test_a_gait_plays_the_waveform_on_the_drivers(board, tmp_path):
         # every driver swings through the waveform's extremes, within one duty step
         assert max(values) == pytest.approx(expected[:, k].max(), abs=1), k
         assert min(values) == pytest.approx(expected[:, k].min(), abs=1), k
-    assert board.values_at(time.monotonic()) == [0] * 6
+    assert board.all_zero()
 
 
 def test_corrupted_frames_are_rejected_and_nothing_moves(board, tmp_path):
@@ -283,7 +283,7 @@ def test_a_full_run_on_the_rig(board, tmp_path, write):
         beats = raw["coil_heartbeats"].values
         assert np.all(np.diff(beats[:, 1]) >= 0) and beats[-1, 1] == observed["samples"]
         assert np.abs(beats[:, 3:9]).max() <= 6.0 / 12.0 + 1 / 127  # within the firmware's current limit
-    assert board.values_at(time.monotonic()) == [0] * 6
+    assert board.all_zero()
 
 
 def test_rig_check_reads_the_firmware_and_moves_nothing_unless_asked(board, tmp_path):
@@ -297,7 +297,7 @@ def test_rig_check_reads_the_firmware_and_moves_nothing_unless_asked(board, tmp_
     result = CliRunner().invoke(app, ["rig", "check", str(tmp_path / "rig.yaml"), "--actuate"])
     assert result.exit_code == 0, result.output
     assert "played 2 periods at 5 mT" in result.output and board.last_nonzero() is not None
-    assert board.values_at(time.monotonic()) == [0] * 6
+    assert board.all_zero()
 
 
 def test_rig_check_names_each_disagreement(board, tmp_path):
@@ -462,7 +462,7 @@ def test_the_estop_input_zeroes_latches_and_rebauds_the_drivers_after_release(bo
         power = [e for e in board.events if e.word == "power" and e.rest == ["1"]][-1]
         assert all(e.sim - power.sim >= 2.0 for e in bauded)  # after SYREN_POWER_UP_MS, on the board's clock
         assert board.wait_for(lambda: controller.heartbeat().state == coil.STATE_STOPPED)  # still latched
-        assert not any(board.values_at(time.monotonic()))
+        assert board.all_zero()
         controller.arm()
         before = len(board.outputs)
         controller.play(Gait(12.0, 8.0, 30.0, 60.0, 1))
@@ -477,7 +477,7 @@ def test_a_coil_past_its_heat_budget_zeroes_every_coil_and_stays_latched(board, 
     try:
         with pytest.raises(RobotFault, match="heat budget"):
             controller.play(Gait(15.0, 2.0, 0.0, 0.0, 40))
-        assert not any(board.values_at(time.monotonic())) and controller.heartbeat().state == coil.STATE_HOT
+        assert board.all_zero() and controller.heartbeat().state == coil.STATE_HOT
         with pytest.raises(RobotFault, match="let it cool"):
             controller.arm()
     finally:
@@ -545,4 +545,4 @@ def test_rig_calibrate_fits_the_actuation_matrix_and_the_camera_scale_into_the_p
     assert "# field (mT) at the workspace centre" in path.read_text()  # the profile's own comments stay
     for k in range(6):  # each coil was driven alone, at 1.5 A as a duty
         assert max(abs(o.value) for o in board.outputs if o.coil == k) == round(1.5 / 12 * 127)
-    assert board.values_at(time.monotonic()) == [0] * 6
+    assert board.all_zero()

@@ -145,7 +145,7 @@ def test_no_coil_drive_outside_the_profile_reaches_the_drivers(board, tmp_path, 
     driven = board.outputs[start:]
     for out in driven:
         assert abs(out.value) <= allowed[out.coil], (out, allowed)
-    assert board.values_at(time.monotonic()) == [0] * 6
+    assert board.all_zero()
     if played and params["B_max"] >= 1:
         assert any(o.value for o in driven)  # the gait did reach the drivers
 
