@@ -41,7 +41,10 @@ def raw(server, data: bytes, read=True) -> bytes:
         sock.sendall(data)
         if not read:
             return b""
-        sock.shutdown(socket.SHUT_WR)
+        try:
+            sock.shutdown(socket.SHUT_WR)
+        except OSError:  # the server has already answered and dropped the connection
+            pass
         chunks = []
         while True:
             try:
@@ -115,7 +118,9 @@ def test_fuzzing_never_takes_the_server_down(server):
 def test_a_silent_client_times_out_and_frees_its_slot():
     with WiiTrackServer(Led(), TOKEN, timeout=0.3, max_clients=1) as server:
         silent = socket.create_connection(server.address)
-        time.sleep(1.0)  # well past the server's 0.3 s timeout
+        silent.settimeout(30)
+        told = b"".join(iter(lambda: silent.recv(1024), b""))  # until the server hangs up: its slot is free
+        assert b"timed out" in told
         assert WiiTrackClient(*server.address, TOKEN).position() == (100.0, 200.0)
         silent.close()
 
