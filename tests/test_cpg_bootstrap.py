@@ -2,6 +2,7 @@
 artifacts, the predicted error beside the measured one, reuse of an ensemble, and SIGKILL
 during training and during a recording."""
 
+import dataclasses
 import os
 import signal
 import subprocess
@@ -75,8 +76,11 @@ def test_each_iteration_logs_its_model_and_the_predicted_error_beside_the_measur
     assert np.isfinite(arm_run.correlation())
     improved = int(trials[-1]["score"] > trials[0]["score"])
     assert f"| {improved} of 1 |" in soft_arm_report.markdown(paper)
-    made = soft_arm_report.figures(paper, tmp_path / "figures")
-    assert sorted(p.name for p in made) == [f"soft_arm_fig{n}_double_loop.png" for n in (2, 3, 4, 6)]
+    reused = dataclasses.replace(arm_run, strategy="select-competent-three")  # a task's reuse is a group of its own
+    made = soft_arm_report.figures(soft_arm_report.SoftArmReport([arm_run, reused]), tmp_path / "figures")
+    assert sorted(p.name for p in made) == sorted(f"soft_arm_fig{n}_double_loop_{strategy}.png" for n in (2, 3, 4, 6)
+                                                  for strategy in ("select-last-three", "select-competent-three"))
+    assert len(list((tmp_path / "figures").iterdir())) == 8  # none overwrites another
     response = soft_arm_report.predicted_response(arm_run.iterations[0].model, arm_run.iterations[0].gait,
                                                   np.random.default_rng(0), repeats=2)
     assert response.shape == (8,) and np.all(response >= 0)

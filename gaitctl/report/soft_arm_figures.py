@@ -20,7 +20,10 @@ def _figure(size=(6.4, 4)):
 
 
 def _slug(name: str) -> str:
-    return name.split(" ")[0]
+    """A file name part for a group "task (strategy)": both, since reuse shares its task with the
+    run whose ensemble it reads."""
+    task, strategy = name.rstrip(")").split(" (")
+    return f"{task}_{strategy}"
 
 
 def fig3(name: str, runs: list[ArmRun], out: Path) -> Path:

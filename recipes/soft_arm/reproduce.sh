@@ -3,15 +3,13 @@
 # bootstrapping iterations), dynamic reaching beyond the static reach (22 iterations), reuse of
 # that ensemble for a new point, then the report (Fig. 2, 3, 4, 6 and the summary table).
 #   bash recipes/soft_arm/reproduce.sh            # from the repository root
-# About 30 s of CPU per iteration (benchmarks/README.md): some 45 minutes on an idle 2-core
+# About 30 s of CPU per iteration (benchmarks/README.md): some 30 minutes on an idle 2-core
 # machine. Runs already complete are left alone, interrupted ones resumed.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 gaitctl() { python -m gaitctl "$@"; }
 
-for seed in 1 2 3 4 5 6; do
-  gaitctl run recipes/soft_arm/trajectory.yaml --seed "$seed" --resume --quiet
-done
+gaitctl campaign run recipes/campaigns/soft_arm_trajectory.yaml --quiet   # the six seeds, one per core
 gaitctl run recipes/soft_arm/reach.yaml --resume --quiet
 gaitctl run recipes/soft_arm/reuse.yaml --resume --quiet
 gaitctl report results/soft_arm --format md --out results/soft_arm/report
