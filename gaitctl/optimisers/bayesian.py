@@ -13,17 +13,16 @@ exploration for generating that prior."""
 
 from __future__ import annotations
 
-import functools
 import warnings
-from typing import Any, Callable, Literal, TypeVar, Union
+from typing import Any, Literal, Union
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
-from threadpoolctl import threadpool_limits
 
 from ..errors import InputError
 from ..gp import GridGP, log_expected_improvement
 from ..space import ParameterSpace, Value
+from ..threads import single_threaded
 from ..trial import FinishedTrial, TrialStatus
 from .base import Optimiser
 from .bayesian_fitted import FittedModel
@@ -58,21 +57,6 @@ class Stage(_Options):
     fix: dict[str, Value] = Field(default_factory=dict, description="dimensions held at a value in this stage")
     trials: int = Field(ge=1, description="most trials in this stage")
     converge_after: int | None = Field(3, ge=2, description="end the stage when the same point is proposed this many times in a row")
-
-
-_Method = TypeVar("_Method", bound=Callable[..., Any])
-
-
-def _single_threaded(method: _Method) -> _Method:
-    """BLAS on one thread: the GP's matrices are small (N x N, or N x grid), so threads add only
-    their start-up and, on a busy machine, oversubscription (measured: a 143-point step on the
-    203,520-point grid 32 ms on one thread, 75 ms on two, with other work running;
-    benchmarks/README.md)."""
-    @functools.wraps(method)
-    def wrapper(*args: Any, **kwargs: Any) -> Any:
-        with threadpool_limits(1):
-            return method(*args, **kwargs)
-    return wrapper  # type: ignore[return-value]
 
 
 class BayesianConfig(_Options):
@@ -203,7 +187,7 @@ class BayesianOptimisation(Optimiser):
             "initial": self._initial}
 
     # -- ask / tell ------------------------------------------------------------------------
-    @_single_threaded
+    @single_threaded
     def ask(self, rng: np.random.Generator) -> dict[str, Any]:
         if self.fitted is not None:
             return self.fitted.ask(rng)
@@ -224,7 +208,7 @@ class BayesianOptimisation(Optimiser):
         configured); the fitted mode's is `fitted.posterior`."""
         return self._fitted_gp() if self.config.fit_hyperparameters else self.gp
 
-    @_single_threaded
+    @single_threaded
     def tell(self, trial: FinishedTrial) -> None:
         is_initial = len(self.history) < len(self._initial)
         super().tell(trial)

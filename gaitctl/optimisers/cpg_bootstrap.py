@@ -23,12 +23,12 @@ from typing import Any, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
-from threadpoolctl import threadpool_limits
 
 from ..errors import InputError
 from ..runlog import load_artifact
 from ..soft_arm import cpg, forward_model, pso, tasks
 from ..space import Continuous, ParameterSpace
+from ..threads import one_blas_thread
 from ..trial import FinishedTrial, Learnt, TrialStatus
 from .base import Optimiser
 from .bayesian import RunRef, RunSource, _run_path
@@ -128,7 +128,7 @@ class CPGBootstrap(Optimiser):
         if self.target is None or not self.members:
             return tasks.params_from_gait(np.clip(0.0, self.low, self.high))  # iteration 1: beta = 0
         members = self.selection()
-        with threadpool_limits(1):
+        with one_blas_thread():
             found = pso.minimise(lambda x: self.predicted_errors(x.reshape(-1, 6, cpg.K), members), self.low, self.high,
                                  particles=self.config.particles, iterations=self.config.iterations, rng=rng)
         return tasks.params_from_gait(found.best.reshape(6, cpg.K))

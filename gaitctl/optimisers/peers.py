@@ -30,11 +30,11 @@ from typing import Any, ClassVar
 
 import numpy as np
 from pydantic import BaseModel
-from threadpoolctl import threadpool_limits
 
 from ..acquisition import Encoding
 from ..space import Choices, Continuous, ParameterSpace
 from ..errors import OptimiserError
+from ..threads import one_blas_thread
 from .base import Optimiser
 
 _REDRAWS = 1000
@@ -123,9 +123,7 @@ class PeerOptimiser(Optimiser):
 
     def ask(self, rng: np.random.Generator) -> dict[str, Any]:
         sampler_seed = int(rng.integers(2**32))  # drawn first, so the peer's draws do not depend on repairs
-        # One BLAS/OpenMP thread: the peers' models are small (hundreds of points), and on a
-        # shared machine their threads spend more waiting for each other than they compute.
-        with threadpool_limits(limits=1):
+        with one_blas_thread():  # the peers' models are small too (gaitctl.threads)
             raw = self._propose(sampler_seed) if self.dims else {}
         params = from_peer(self.space, self.dims, raw)
         if self.space.violation(params) is not None:

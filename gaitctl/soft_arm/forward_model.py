@@ -16,9 +16,9 @@ from dataclasses import dataclass
 import numpy as np
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.neural_network import MLPRegressor
-from threadpoolctl import threadpool_limits
 
 from . import cpg
+from ..threads import one_blas_thread
 from .arm import P_MAX_KPA
 
 _FIELDS = ("w1", "b1", "w2", "b2", "y_mean", "y_scale")
@@ -99,9 +99,8 @@ def train(data: Dataset, *, hidden: int = 100, epochs: int = 1000, l2: float = 1
         # Every epoch is run (the paper trains for a fixed 1,000): no early stop on a plateau.
         net = MLPRegressor(hidden_layer_sizes=(hidden,), activation="tanh", solver="adam", alpha=l2, max_iter=epochs,
                            n_iter_no_change=epochs + 1, tol=0.0, random_state=seed + k, shuffle=True)
-        # One BLAS thread: these matrices are small, and threads contending on a busy machine
-        # made training ten times slower (and the sums' order, so the weights, less certain).
-        with warnings.catch_warnings(), threadpool_limits(1):
+        # one BLAS thread (gaitctl.threads): also fixes the sums' order, so the weights
+        with warnings.catch_warnings(), one_blas_thread():
             warnings.simplefilter("ignore", ConvergenceWarning)
             net.fit(scaled(x), (y - mean) / scale)
         parts.append((net.coefs_[0], net.intercepts_[0], net.coefs_[1], net.intercepts_[1], mean, scale))
