@@ -140,6 +140,19 @@ def test_the_first_step_from_both_feet_down_reports_the_clearance_of_its_swings(
     assert [s.touchdowns for s in first].count(1) >= 2
 
 
+def test_a_step_that_halts_ends_standing_still_whatever_the_ankles_do():
+    # a middle-tile pump too strong for the rocking stops it at a touch-down while the servos
+    # still move: the step used to report the ankle's rate (-0.61 rad/s) as its crossing
+    # velocity, and a cost of 1.3 instead of standing still's 0.5
+    weights = np.zeros(35)
+    weights[16], weights[18] = 0.06, -0.06
+    policy = TilePolicy(Axis(-0.3, 0.3, 5), Axis(-2.0, 2.0, 7), list(weights))
+    step, end = Walker(Body(), noise=QUIET).step(State.crossing(0.3), policy, FLAT, np.random.default_rng(0))
+    assert step.outcome == "halted" and abs(end.ankles[1]) > 0.3  # the stance servo is moving
+    assert step.roll_velocity == step.true_roll_velocity == 0.0 and step.roll == pytest.approx(0.0, abs=1e-12)
+    assert cost(step.roll, step.roll_velocity, 1.0) == pytest.approx(0.5)
+
+
 def test_each_ankle_keeps_its_own_command_through_a_touchdown():
     from gaitctl.biped.servo import Servo
     from gaitctl.biped.walker import CONTROL_PERIOD, _Integration

@@ -112,7 +112,10 @@ class Walker:
             outcome = "halted"
         if outcome == "halted":
             s.rest()
-        roll, rate = s.roll() if outcome != "fell" else (s.roll()[0], 0.0)
+        # A step that halted ends standing still (both feet down: the ankles move the feet, not
+        # the body) and one that fell ends on the ground: neither returns to the map with a
+        # roll velocity, so it is 0, not the ankle servo's rate at that instant.
+        roll, rate = s.roll()[0], s.roll()[1] if outcome == "crossed" else 0.0
         end = State(s.side, s.phi, s.dphi, list(s.ankles), s.foothold, s.lift)
         estimate = (roll + self.noise.roll * draws[3, 0], rate + self.noise.roll_velocity * draws[3, 1])
         return Step(outcome, estimate[0], estimate[1], rate, s.time, s.clearance(outcome), sorted(tiles),
