@@ -184,6 +184,21 @@ def test_terrain_changes_the_dynamics(change):
     assert max(abs(a - b) for a, b in zip(flat, other)) > 0.01
 
 
+def test_each_foothold_is_its_own_draw_so_the_two_floors_do_not_drift_apart():
+    # the next foothold's height was drawn relative to the last one's, so the heights of the
+    # two feet's floors random-walked: 2.2 mm apart after five steps of 1 mm bumps, and the
+    # hand-designed law fell or stopped in 9 of 20 walks of 15 steps
+    walker, terrain, relative = Walker(Body(), noise=QUIET), Terrain(bumps_mm=1.0), []
+    for seed in range(20):
+        state, rng = State.crossing(1.0), np.random.default_rng(seed)
+        for n in range(15):
+            step, state = walker.step(state, feedback_policy(), terrain, rng)
+            assert step.outcome == "crossed"
+            if n >= 5:
+                relative.append(state.foothold)
+    assert np.std(relative) < 0.0016  # two independent 1 mm draws: sqrt(2) mm apart
+
+
 def test_disturbances_and_estimates_are_seeded():
     a, b = walk(passive(), 0.9, 5, noise=Noise(), seed=3), walk(passive(), 0.9, 5, noise=Noise(), seed=3)
     c = walk(passive(), 0.9, 5, noise=Noise(), seed=4)

@@ -49,13 +49,15 @@ class State:
     ankles: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0, 0.0])
     foothold: float = 0.0  # height of the next foothold above the stance ground (m)
     lift: float = 0.0  # the swing foot's highest lift since it left the ground (m)
+    ground: float = 0.0  # height of the stance foothold above the level floor (m)
 
     def as_list(self) -> list[float]:
-        return [float(self.side), self.phi, self.dphi, *self.ankles, self.foothold, self.lift]
+        return [float(self.side), self.phi, self.dphi, *self.ankles, self.foothold, self.lift, self.ground]
 
     @classmethod
     def from_list(cls, values) -> State:
-        return cls(int(values[0]), values[1], values[2], list(values[3:7]), values[7], values[8])
+        ground = values[9] if len(values) > 9 else 0.0  # logs written before the floor was tracked
+        return cls(int(values[0]), values[1], values[2], list(values[3:7]), values[7], values[8], ground)
 
     @classmethod
     def crossing(cls, roll_velocity: float) -> State:
@@ -116,7 +118,7 @@ class Walker:
         # the body) and one that fell ends on the ground: neither returns to the map with a
         # roll velocity, so it is 0, not the ankle servo's rate at that instant.
         roll, rate = s.roll()[0], s.roll()[1] if outcome == "crossed" else 0.0
-        end = State(s.side, s.phi, s.dphi, list(s.ankles), s.foothold, s.lift)
+        end = State(s.side, s.phi, s.dphi, list(s.ankles), s.foothold, s.lift, s.ground)
         estimate = (roll + self.noise.roll * draws[3, 0], rate + self.noise.roll_velocity * draws[3, 1])
         return Step(outcome, estimate[0], estimate[1], rate, s.time, s.clearance(outcome), sorted(tiles),
                     s.touchdowns, trajectory), end
@@ -130,7 +132,7 @@ class _Integration:
         self.plant, self.servo, self.terrain, self.bumps = plant, servo, terrain, bumps
         self.side, self.phi, self.dphi = state.side, state.phi, state.dphi
         self.ankles = tuple(state.ankles)
-        self.foothold = state.foothold
+        self.foothold, self.ground = state.foothold, state.ground
         self.time = 0.0
         self.touchdowns = 0
         self.lifts: list[float] = []
@@ -256,7 +258,11 @@ class _Integration:
         self.phi, self.dphi = phi, dphi
         a = self.ankles
         self.ankles = (a[2], a[3], a[0], a[1])
-        self.foothold = -self.foothold + self.bumps[self.touchdowns % len(self.bumps)]
+        # each foothold's height above the level floor is its own draw: the next one is
+        # measured from the new stance foothold (heights relative to the last foothold would
+        # random-walk, the two feet's floors drifting apart by centimetres in a few seconds)
+        self.ground += self.foothold
+        self.foothold = self.bumps[self.touchdowns % len(self.bumps)] - self.ground
         self.lift = 0.0
         if dphi < REST_SPEED:
             return "halted"
