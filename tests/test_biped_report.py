@@ -34,3 +34,29 @@ def test_only_learning_runs_of_the_biped_are_its_papers(tmp_path):
     recipe = write(tmp_path, options=", learn: false", trials=3)
     run(load_recipe(recipe), tmp_path / "frozen")
     assert biped.extract([read_run(tmp_path / "frozen")]) is None
+
+
+def test_runs_that_do_not_learn_from_w_0_get_their_own_tables(tmp_path):
+    from test_biped_runs import RECIPE
+
+    learning = write(tmp_path, trials=12)
+    run(load_recipe(learning), tmp_path / "learning")
+    other = {"feedback": RECIPE.replace("{kind: actor_critic%s}", "{kind: biped_feedback}") % 12,
+             "passive": RECIPE % (", learn: false", 12),
+             "frozen": RECIPE % (f", learn: false, start_from: {{run: {tmp_path / 'learning'}, recipe: {learning}}}", 12),
+             "terrain": RECIPE.replace("start_roll_velocity: 0.5}", "start_roll_velocity: 0.5, terrain_changes: "
+                                       "[{from_step: 6, lateral_slope: 0.02}]}") % ("", 12)}
+    for name, text in other.items():
+        (tmp_path / f"{name}.yaml").write_text(text)
+        run(load_recipe(tmp_path / f"{name}.yaml"), tmp_path / name)
+    runs = [read_run(tmp_path / name) for name in ["learning", *other]]
+    report = biped.extract(runs, trials=2, crossings=6, standstill_s=1.0)
+    assert len(report.learning) == 1  # only the learner from w = 0 on flat ground is the acceptance's
+    assert {o.kind for o in report.others} == {"hand-designed feedback", "w = 0", "frozen", "terrain change"}
+    text = biped.markdown(report)
+    for row in ("| learned (actor_critic from w = 0) | 1 |", "| hand-designed feedback | 1 |", "| w = 0 | 1 |",
+                f"| {tmp_path / 'terrain'} | 6 |", f"| {tmp_path / 'frozen'} | {tmp_path / 'learning'} | 12 |"):
+        assert row in text, text
+    frozen = next(o for o in report.others if o.kind == "frozen")
+    cost, _, _ = frozen.window(0, 12)
+    assert cost == np.mean(frozen.learning.costs) and frozen.learning.costs.shape == (12,)

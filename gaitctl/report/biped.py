@@ -29,6 +29,23 @@ _SPACE = ParameterSpace({"policy": Structured(structured=True), "noise": Structu
 
 
 @dataclass(frozen=True)
+class Windowed:
+    """A run that is not learning from w = 0 on flat ground, summarised over step windows."""
+
+    run: str
+    kind: str  # "hand-designed feedback", "w = 0", "terrain change", "frozen"
+    learning: Learning
+    change: int | None = None  # the first step on the changed terrain
+    source: str | None = None  # the run a frozen policy was learned in
+
+    def window(self, first: int, last: int) -> tuple[float, float, float]:
+        """Mean cost, median crossing velocity and walking share of steps first+1 .. last."""
+        part = slice(first, last)
+        return (float(np.mean(self.learning.costs[part])), float(np.median(self.learning.velocities[part])),
+                self.learning.walking_share(first, last))
+
+
+@dataclass(frozen=True)
 class BipedReport:
     learning: list[Learning]
     policy: TilePolicy  # the first run's learned policy
@@ -36,12 +53,31 @@ class BipedReport:
     per_run: dict[str, Eigenvalue]  # each run's learned eigenvalue, with its interval
     trajectory: list[tuple[float, float]]
     before: np.ndarray  # return-map sequences of the passive walker on flat ground (Fig. 5, left)
+    others: tuple[Windowed, ...] = ()  # the same robot's other runs: references, terrain, frozen
 
 
-def _is_learning(run: SourceRun) -> bool:
-    optimiser = run.recipe["optimiser"]
-    return run.recipe["robot"]["kind"] == "biped" and optimiser["kind"] == "actor_critic" and \
-        optimiser.get("learn", True) and bool(run.completed)
+def _kind(run: SourceRun) -> str | None:
+    """What a biped run is to this report: "learning" from w = 0 on flat ground (the
+    acceptance), or one of `Windowed.kind`; None for anything else."""
+    robot, optimiser = run.recipe["robot"], run.recipe["optimiser"]
+    if robot["kind"] != "biped" or not run.completed:
+        return None
+    if optimiser["kind"] == "biped_feedback":
+        return "hand-designed feedback"
+    if optimiser["kind"] != "actor_critic":
+        return None
+    if optimiser.get("start_from"):
+        return None if optimiser.get("learn", True) else "frozen"
+    if not optimiser.get("learn", True):
+        return "w = 0"
+    return "terrain change" if robot.get("terrain_changes") else "learning"
+
+
+def _windowed(run: SourceRun, kind: str) -> Windowed:
+    changes = run.recipe["robot"].get("terrain_changes") or []
+    source = run.recipe["optimiser"].get("start_from")
+    return Windowed(run.path, kind, _learning(run), changes[0]["from_step"] if changes else None,
+                    source["run"] if source else None)
 
 
 def _learning(run: SourceRun) -> Learning:
@@ -66,7 +102,9 @@ def extract(runs: list[SourceRun], trials: int = TRIALS, crossings: int = CROSSI
     """The report of the learning runs among `runs` (None if there are none); `trials` random
     starts of `crossings` steps each per controller for the eigenvalues, `standstill_s` of
     walking from standing still for Fig. 3."""
-    runs = sorted((r for r in runs if _is_learning(r)), key=lambda r: r.recipe.get("seed", 0))
+    kinds = {r.path: _kind(r) for r in runs}
+    others = [_windowed(r, kinds[r.path]) for r in runs if kinds[r.path] not in (None, "learning")]
+    runs = sorted((r for r in runs if kinds[r.path] == "learning"), key=lambda r: r.recipe.get("seed", 0))
     if not runs:
         return None
     noise, policy = _noise(runs[0]), _policy(runs[0])
@@ -82,7 +120,7 @@ def extract(runs: list[SourceRun], trials: int = TRIALS, crossings: int = CROSSI
         trajectory += [(clock + t, roll) for t, roll in step.trajectory]
         clock += step.duration
     before = eigenvalue("passive walking", passive(), FLAT, noise, 0, "flat", **size).crossings
-    return BipedReport([_learning(r) for r in runs], policy, table, per_run, trajectory, before)
+    return BipedReport([_learning(r) for r in runs], policy, table, per_run, trajectory, before, tuple(others))
 
 
 def _fmt(e: Eigenvalue) -> str:
@@ -112,7 +150,60 @@ def markdown(report: BipedReport) -> str:
               "| controller | terrain | trials | largest eigenvalue | paper (9-D, largest) |", "|---|---|---|---|---|"]
     for e in report.eigenvalues:
         lines.append(f"| {e.controller} | {e.terrain} | {e.trials} | {_fmt(e)} | {PAPER[e.controller]:.2f} |")
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines + _references(report) + _terrain(report) + _frozen(report)) + "\n"
+
+
+def _span(values: list[float], digits: int) -> str:
+    return f"{min(values):.{digits}f} - {max(values):.{digits}f}" if values else "-"
+
+
+def _references(report: BipedReport) -> list[str]:
+    """The acceptance statistics of the learner beside those of the runs that do not learn,
+    under the same robot and resets."""
+    groups = {"learned (actor_critic from w = 0)": report.learning}
+    for kind in ("hand-designed feedback", "w = 0"):
+        groups[kind] = [o.learning for o in report.others if o.kind == kind]
+    if not any(groups[kind] for kind in ("hand-designed feedback", "w = 0")):
+        return []
+    rows = []
+    for name, group in groups.items():
+        if group:
+            shares = [g.walking_share(CLEARANCE_BY // 2, CLEARANCE_BY) for g in group]
+            speeds = [g.velocity_at(VELOCITY_BY) for g in group if len(g.velocities) >= VELOCITY_BY]
+            rows.append([name, str(len(group)), f"{sum(g.clears_by() for g in group)} ({_span(shares, 2)})",
+                         f"{sum(g.on_target_by() for g in group)} ({_span(speeds, 3)})"])
+    return _section("The acceptance statistics under the same robot and resets",
+                    ["controller", "runs", f"walking share >= 0.9, steps {CLEARANCE_BY // 2 + 1}-{CLEARANCE_BY} (range)",
+                     f"median crossing velocity within 10 %, steps {VELOCITY_BY - 99}-{VELOCITY_BY} (range, rad/s)"],
+                    rows)
+
+
+def _section(title: str, columns: list[str], rows: list[list[str]]) -> list[str]:
+    """A markdown table under its heading, or nothing when there are no rows."""
+    if not rows:
+        return []
+    return ["", f"## {title}", "", "| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)] + \
+        ["| " + " | ".join(row) + " |" for row in rows]
+
+
+def _terrain(report: BipedReport) -> list[str]:
+    rows = []
+    for o in (o for o in report.others if o.kind == "terrain change"):
+        n, at = len(o.learning.costs), o.change
+        cells = [o.window(max(0, at - 100), at), o.window(at, min(n, at + 100)), o.window(n - 100, n)]
+        rows.append([o.run, str(at)] + [f"{c:.3f}, {v:.2f} rad/s, {w:.2f}" for c, v, w in cells])
+    return _section("Terrain change mid-run (mean cost, median crossing velocity, walking share)",
+                    ["run", "change at step", "100 steps before", "first 100 after", "last 100"], rows)
+
+
+def _frozen(report: BipedReport) -> list[str]:
+    rows = []
+    for o in (o for o in report.others if o.kind == "frozen"):
+        n = len(o.learning.costs)
+        cost, speed, share = o.window(0, n)
+        rows.append([o.run, str(o.source), str(n), f"{cost:.3f}", f"{speed:.3f}", f"{share:.2f}"])
+    return _section("A learned policy frozen", ["run", "learned in", "steps", "mean cost",
+                                                "median crossing velocity (rad/s)", "walking share"], rows)
 
 
 def csv_files(report: BipedReport) -> dict[str, str]:
@@ -131,7 +222,10 @@ def as_json(report: BipedReport) -> dict[str, Any]:
                       "on_target_by_1000": r.on_target_by(), "eigenvalue": report.per_run[r.run].value,
                       "eigenvalue_interval": [report.per_run[r.run].low, report.per_run[r.run].high]}
                      for r in report.learning],
-            "policy": report.policy.as_params()}
+            "policy": report.policy.as_params(),
+            "others": [{"run": o.run, "kind": o.kind, "steps": len(o.learning.costs), "change": o.change,
+                        "source": o.source, "clears_by_100": o.learning.clears_by(),
+                        "on_target_by_1000": o.learning.on_target_by()} for o in report.others]}
 
 
 def figures(report: BipedReport, out: Path) -> list[Path]:

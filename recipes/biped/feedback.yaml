@@ -1,11 +1,13 @@
-# The hand-designed ankle-roll feedback (docs/biped.md) walking on flat ground: the baseline.
+# The hand-designed ankle-roll feedback (docs/biped.md) walking on flat ground under the same
+# robot and resets as recipes/biped/flat.yaml, step for step as long: the baseline, and what the
+# resets alone allow a controller that needs no learning. reproduce.sh runs seeds 1-10.
 name: biped-feedback
-seed: 201
+seed: 1
 robot: {kind: biped}
 space:
   dimensions:
     policy: {structured: true, description: "the ankle-roll law run this step, sampled on 41 x 41 tiles, rad"}
     noise: {structured: true, description: "always zero: the law does not explore"}
 optimiser: {kind: biped_feedback}
-budget: {trials: 200}
+budget: {trials: 1000}
 output: "results/biped/feedback/seed-{seed}"
