@@ -55,7 +55,7 @@ def test_runs_that_do_not_learn_from_w_0_get_their_own_tables(tmp_path):
     assert {o.kind for o in report.others} == {"hand-designed feedback", "w = 0", "frozen", "terrain change"}
     text = biped.markdown(report)
     for row in ("| learned (actor_critic from w = 0) | 1 |", "| hand-designed feedback | 1 |", "| w = 0 | 1 |",
-                f"| {tmp_path / 'terrain'} | 6 |", f"| {tmp_path / 'frozen'} | {tmp_path / 'learning'} | 12 |"):
+                f"| {tmp_path / 'terrain'} | 1-6 (before the change) |", f"| {tmp_path / 'terrain'} | 7-12 |", f"| {tmp_path / 'frozen'} | {tmp_path / 'learning'} | 12 |"):
         assert row in text, text
     frozen = next(o for o in report.others if o.kind == "frozen")
     cost, _, _ = frozen.window(0, 12)

@@ -27,6 +27,7 @@ class Learning:
     costs: np.ndarray
     velocities: np.ndarray
     clearance_mm: np.ndarray
+    outcomes: tuple[str, ...] = ()  # each step's "crossed", "halted" or "fell"
 
     def walking_share(self, first: int, last: int) -> float:
         """Share of steps first+1 .. last whose swing foot cleared the ground."""

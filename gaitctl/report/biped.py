@@ -83,7 +83,8 @@ def _windowed(run: SourceRun, kind: str) -> Windowed:
 def _learning(run: SourceRun) -> Learning:
     seen = [r["repeats"][-1]["observations"] for r in run.completed]
     return Learning(run.path, run.recipe.get("seed", 0), np.array([o["cost"] for o in seen]),
-                    np.array([o["roll_velocity"] for o in seen]), np.array([o["clearance_mm"] for o in seen]))
+                    np.array([o["roll_velocity"] for o in seen]), np.array([o["clearance_mm"] for o in seen]),
+                    tuple(o["outcome"] for o in seen))
 
 
 def _noise(run: SourceRun) -> Noise:
@@ -186,14 +187,25 @@ def _section(title: str, columns: list[str], rows: list[list[str]]) -> list[str]
         ["| " + " | ".join(row) + " |" for row in rows]
 
 
+TERRAIN_WINDOW = 100
+
+
 def _terrain(report: BipedReport) -> list[str]:
+    """Each terrain-change run in windows of 100 steps, from the last one before the change."""
     rows = []
     for o in (o for o in report.others if o.kind == "terrain change"):
         n, at = len(o.learning.costs), o.change
-        cells = [o.window(max(0, at - 100), at), o.window(at, min(n, at + 100)), o.window(n - 100, n)]
-        rows.append([o.run, str(at)] + [f"{c:.3f}, {v:.2f} rad/s, {w:.2f}" for c, v, w in cells])
-    return _section("Terrain change mid-run (mean cost, median crossing velocity, walking share)",
-                    ["run", "change at step", "100 steps before", "first 100 after", "last 100"], rows)
+        windows = [(max(0, at - TERRAIN_WINDOW), at)] + [(k, min(n, k + TERRAIN_WINDOW))
+                                                          for k in range(at, n, TERRAIN_WINDOW)]
+        for first, last in windows:
+            cost, speed, share = o.window(first, last)
+            outcomes = o.learning.outcomes[first:last]
+            rows.append([o.run, f"{first + 1}-{last}" + (" (before the change)" if first < at else ""),
+                         f"{cost:.3f}", f"{speed:.2f}", f"{share:.2f}", str(outcomes.count("halted")),
+                         str(outcomes.count("fell"))])
+    return _section("Terrain change mid-run, in windows of 100 steps",
+                    ["run", "steps", "mean cost", "median crossing velocity (rad/s)", "walking share", "halts",
+                     "falls"], rows)
 
 
 def _frozen(report: BipedReport) -> list[str]:
