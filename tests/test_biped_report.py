@@ -28,6 +28,10 @@ def test_report_of_a_short_learning_run(tmp_path):
                                        "biped_fig4_policy.png", "biped_fig5_return_maps.png"]
     assert all(p.stat().st_size > 5000 for p in paths)
     assert max(t for t, _ in report.trajectory) >= 2.0 and np.isfinite(report.before).any()
+    # the law's own gain gives the table's hand-designed eigenvalue; a weaker gain walks slower
+    assert [r.gain for r in report.gains][-1] == 0.1 and report.gains[-1].eigenvalue.value == report.eigenvalues[1].value
+    assert report.gains[0].fixed_point < report.gains[-1].fixed_point and "| 0.01 | 0.78 rad/s |" in text
+    assert report.usage["steps"] == 30 and 0 < report.usage["policy_tiles"] <= 35 and "of the 35 policy tiles" in text
 
 
 def test_only_learning_runs_of_the_biped_are_its_papers(tmp_path):

@@ -6,7 +6,7 @@ log)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -28,6 +28,8 @@ class Learning:
     velocities: np.ndarray
     clearance_mm: np.ndarray
     outcomes: tuple[str, ...] = ()  # each step's "crossed", "halted" or "fell"
+    starts: np.ndarray = field(default_factory=lambda: np.zeros(0))  # each step's starting crossing velocity x(n), estimated
+    tiles: tuple[tuple[int, ...], ...] = ()  # the policy tiles each step used
 
     def walking_share(self, first: int, last: int) -> float:
         """Share of steps first+1 .. last whose swing foot cleared the ground."""

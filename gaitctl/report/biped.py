@@ -16,6 +16,7 @@ import numpy as np
 from ..biped.analysis import (CLEARANCE_BY, CROSSINGS, TRIALS, VELOCITY_BY, Eigenvalue, Learning, controllers,
                               eigenvalue, fine_axes)
 from ..biped.model import FLAT, Body
+from ..biped.returnmap import fixed_point, slope
 from ..biped.tiles import TilePolicy, passive
 from ..biped.walker import Noise, State, Walker
 from ..optimisers.actor_critic import ActorCritic, ActorCriticConfig, learned
@@ -54,6 +55,49 @@ class BipedReport:
     trajectory: list[tuple[float, float]]
     before: np.ndarray  # return-map sequences of the passive walker on flat ground (Fig. 5, left)
     others: tuple[Windowed, ...] = ()  # the same robot's other runs: references, terrain, frozen
+    gains: tuple[GainRow, ...] = ()  # the hand-designed law at other gains
+    usage: dict[str, float] | None = None  # how much of the tilings the learning runs' steps used
+
+
+FEEDBACK_GAINS = (0.01, 0.02, 0.03, 0.05, 0.1)  # k of the hand-designed law; 0.1 is its own
+SLOW_START = 0.3  # rad/s: below it the middle roll-velocity tile holds the whole rocking
+
+
+@dataclass(frozen=True)
+class GainRow:
+    gain: float
+    fixed_point: float | None  # noise-free
+    slope: float | None  # noise-free, at the fixed point
+    eigenvalue: Eigenvalue
+
+
+def _gains(noise: Noise, size: dict[str, int]) -> tuple[GainRow, ...]:
+    """The hand-designed law's offset against its speed: its noise-free fixed point and slope,
+    and the eigenvalue fitted as for the table, at each of `FEEDBACK_GAINS`."""
+    quiet, rows = Walker(Body(), noise=Noise(0.0, 0.0, 0.0)), []
+    for gain in FEEDBACK_GAINS:
+        policy = TilePolicy.of(law(BipedFeedbackConfig(gain=gain)), *fine_axes())
+        point = fixed_point(quiet, policy, FLAT)
+        rows.append(GainRow(gain, point, slope(quiet, policy, FLAT, point) if point else None,
+                            eigenvalue("hand-designed feedback", policy, FLAT, noise, 0, "flat", **size)))
+    return tuple(rows)
+
+
+def _usage(runs: list[SourceRun], learning: list[Learning]) -> dict[str, float]:
+    """The share of steps that started slower than `SLOW_START`, and how many policy and value
+    tiles were used in at least 1 % of the steps (the policy's) or were ever a step's start (the
+    value's), over all the learning runs (tilings of the first run)."""
+    options = {k: v for k, v in runs[0].recipe["optimiser"].items() if k not in ("kind", "start_from")}
+    learner = ActorCritic(ActorCriticConfig(**options), space=_SPACE)
+    starts = np.concatenate([run.starts for run in learning])
+    counts = np.zeros(learner.weights.size)
+    for run in learning:
+        for used in run.tiles:
+            counts[list(used)] += 1
+    value_tiles = {learner.value_axis.index(v) for v in starts} - {-1}
+    return {"steps": float(len(starts)), "slow_starts": float(np.mean(starts < SLOW_START)),
+            "policy_tiles": float(np.sum(counts >= 0.01 * len(starts))), "policy_size": float(counts.size),
+            "value_tiles": float(len(value_tiles)), "value_size": float(learner.value_axis.tiles)}
 
 
 def _kind(run: SourceRun) -> str | None:
@@ -84,7 +128,8 @@ def _learning(run: SourceRun) -> Learning:
     seen = [r["repeats"][-1]["observations"] for r in run.completed]
     return Learning(run.path, run.recipe.get("seed", 0), np.array([o["cost"] for o in seen]),
                     np.array([o["roll_velocity"] for o in seen]), np.array([o["clearance_mm"] for o in seen]),
-                    tuple(o["outcome"] for o in seen))
+                    tuple(o["outcome"] for o in seen), np.array([o["start_roll_velocity"] for o in seen]),
+                    tuple(tuple(o["tiles"]) for o in seen))
 
 
 def _noise(run: SourceRun) -> Noise:
@@ -121,7 +166,9 @@ def extract(runs: list[SourceRun], trials: int = TRIALS, crossings: int = CROSSI
         trajectory += [(clock + t, roll) for t, roll in step.trajectory]
         clock += step.duration
     before = eigenvalue("passive walking", passive(), FLAT, noise, 0, "flat", **size).crossings
-    return BipedReport([_learning(r) for r in runs], policy, table, per_run, trajectory, before, tuple(others))
+    learning = [_learning(r) for r in runs]
+    return BipedReport(learning, policy, table, per_run, trajectory, before, tuple(others), _gains(noise, size),
+                       _usage(runs, learning))
 
 
 def _fmt(e: Eigenvalue) -> str:
@@ -151,7 +198,29 @@ def markdown(report: BipedReport) -> str:
               "| controller | terrain | trials | largest eigenvalue | paper (9-D, largest) |", "|---|---|---|---|---|"]
     for e in report.eigenvalues:
         lines.append(f"| {e.controller} | {e.terrain} | {e.trials} | {_fmt(e)} | {PAPER[e.controller]:.2f} |")
-    return "\n".join(lines + _references(report) + _terrain(report) + _frozen(report)) + "\n"
+    return "\n".join(lines + _gain_table(report) + _usage_lines(report) + _references(report) + _terrain(report)
+                     + _frozen(report)) + "\n"
+
+
+def _gain_table(report: BipedReport) -> list[str]:
+    def number(value: float | None, unit: str = "") -> str:
+        return "-" if value is None else f"{value:.2f}{unit}"
+
+    return _section("The hand-designed law at other gains (its offset against its speed)",
+                    ["gain k (rad per rad/s)", "fixed point (noise-free)", "local slope (noise-free)",
+                     "fitted eigenvalue [95 %]"],
+                    [[f"{r.gain:g}", number(r.fixed_point, " rad/s"), number(r.slope), _fmt(r.eigenvalue)]
+                     for r in report.gains])
+
+
+def _usage_lines(report: BipedReport) -> list[str]:
+    u = report.usage
+    if not u:
+        return []
+    return ["", f"Tiles used over the {int(u['steps'])} steps of the learning runs: {int(u['policy_tiles'])} of the "
+                f"{int(u['policy_size'])} policy tiles in at least 1 % of the steps, {int(u['value_tiles'])} of the "
+                f"{int(u['value_size'])} value tiles as a step's start; {100 * u['slow_starts']:.0f} % of the steps "
+                f"started below {SLOW_START} rad/s."]
 
 
 def _span(values: list[float], digits: int) -> str:
@@ -235,6 +304,10 @@ def as_json(report: BipedReport) -> dict[str, Any]:
                       "eigenvalue_interval": [report.per_run[r.run].low, report.per_run[r.run].high]}
                      for r in report.learning],
             "policy": report.policy.as_params(),
+            "feedback_gains": [{"gain": r.gain, "fixed_point": r.fixed_point, "slope": r.slope,
+                                "eigenvalue": r.eigenvalue.value,
+                                "interval": [r.eigenvalue.low, r.eigenvalue.high]} for r in report.gains],
+            "tile_usage": report.usage,
             "others": [{"run": o.run, "kind": o.kind, "steps": len(o.learning.costs), "change": o.change,
                         "source": o.source, "clears_by_100": o.learning.clears_by(),
                         "on_target_by_1000": o.learning.on_target_by()} for o in report.others]}
