@@ -7,19 +7,12 @@ import pytest
 from typer.testing import CliRunner
 
 from gaitctl.cli import app
+from gaitctl.quadratot.space import ROBOT_TABLE1 as TABLE_1  # the report's Table 1: the logs must give it
 from gaitctl.runlog import LOG_NAME, read_log
 
 from conftest import ROOT
 
 LOGS = ROOT / "tests" / "data" / "quadratot_logs"
-TABLE_1 = {  # the report's Table 1, body lengths per minute, vectors A, B, C and the average
-    "random": (6.04, 17.26, 4.90, 9.40),
-    "uniform_hill_climb": (11.37, 9.44, 2.69, 7.83),
-    "gaussian_hill_climb": (3.10, 13.59, 13.40, 10.03),
-    "policy_gradient": (0.68, 14.69, 3.60, 6.32),
-    "nelder_mead": (8.51, 13.62, 14.83, 12.32),
-    "linear_regression": (27.58, 12.51, 1.95, 14.01),
-}
 
 
 @pytest.fixture(scope="module")
@@ -100,3 +93,26 @@ def test_an_unknown_file_name_is_refused(tmp_path):
     shutil.copy(LOGS / "log_random_a.txt", odd)
     result = CliRunner().invoke(app, ["import", "quadratot", str(odd), "--output", str(tmp_path / "runs")])
     assert result.exit_code == 2 and "strategy one of" in result.stderr
+
+
+def test_simulated_runs_are_set_beside_the_robots_table_1_with_95_percent_intervals():
+    from gaitctl.report import quadratot as q
+
+    report = q.QuadratotReport(vectors=["a", "b", "c"], physical=True, real=False)
+    report.best = {"random": {"a": [1.0, 2.0, 3.0], "b": [4.0, 5.0, 6.0], "c": [7.0, 8.0, 9.0]},
+                   "linear_regression": {"a": [10.0, 12.0], "b": [10.0, 11.0], "c": [9.0, 13.0]},
+                   "svr": {"a": [0.5, 0.7], "b": [0.6, 0.8], "c": [0.4, 0.9]}}
+    mean, low, high = report.cell_interval("random", "a")
+    assert mean == 2.0 and low == pytest.approx(2.0 - 4.303 * 1 / 3 ** 0.5, abs=1e-3) and high > 3.0
+    average, low, high = report.average_interval("random")
+    assert average == 5.0 and 4.0 < low < 5.0 < high < 6.0  # resampled within each vector
+    lines = q.beside_the_robot(report)
+    cells = [line.strip("| ").split(" | ") for line in lines if line.startswith("| ") and "---" not in line]
+    rows = {row[0]: row for row in cells}
+    assert rows["Linear Regression"][5] == "1" and rows["Random search"][5] == "2"  # ranks here
+    assert rows["Linear Regression"][8] == "1" and rows["Random search"][8] == "4"  # ranks on the robot
+    assert rows["Random search"][6] == "6.04, 17.26, 4.90" and rows["SVM Regression"][6] == "—"
+    assert "[" in rows["Random search"][1] and "[" in rows["Random search"][4]
+    assert "Table 1 here beside the robot's" in q.markdown(report)
+    report.real = True
+    assert "beside the robot's" not in q.markdown(report)

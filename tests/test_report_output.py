@@ -193,17 +193,22 @@ def test_quadratot_figures_have_units_and_legends_off_the_data(tmp_path, monkeyp
         assert not _legend_covers_data(figure), [a.get_title() for a in figure.axes]
 
 
-def test_a_run_outside_the_papers_set_is_listed_not_folded_into_its_numbers(tmp_path):
+def test_every_seed_of_a_learning_experiment_is_pooled_and_another_experiment_listed_apart(tmp_path):
     _millirobot_runs(tmp_path, seeds=(1, 9))
+    result = invoke("run", tmp_path / "recipes/millirobot/no_prior_robot1.yaml", "--seed", 2, "-q",
+                    "--output", tmp_path / "results/millirobot/no-prior/robot1/longer", "--set", "budget.trials=4",
+                    "--set", "confirm.repeats=2", "--set", "optimiser.noise_variance=0.05")
+    assert result.exit_code == 0, result.stderr
     result = invoke("report", tmp_path / "results/millirobot", "--format", "json")
     assert result.exit_code == 0, result.stderr
     data = json.loads(result.stdout)
-    assert len(data["runs"]) == 2  # both in the run table
+    assert len(data["runs"]) == 3  # all in the run table
     paper = data["millirobot"]
-    assert paper["p_lr"]["1"]["no prior"]["n"] == 3  # seed 1's three trials, not seed 9's too
+    assert paper["p_lr"]["1"]["no prior"]["n"] == 6  # seeds 1 and 9, three trials each; not the 4-trial run
     (excluded,) = paper["excluded"]
-    assert excluded["run"].endswith("seed-9") and "seed" in excluded["reason"]
+    assert excluded["run"].endswith("longer") and "other budget than" in excluded["reason"]
+    assert excluded["reason"].endswith("seed-1")
     table = invoke("report", tmp_path / "results/millirobot").stdout
-    assert "not in these tables" in table and "seed-9" in table
+    assert "not in these tables" in table and "longer" in table
     gain = invoke("report", tmp_path / "results/millirobot", "--format", "md").stdout.split("## P_LR gain")[1]
     assert "| robot | runs |" not in gain and "None yet" in gain  # no runs with the prior: no empty table

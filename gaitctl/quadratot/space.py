@@ -1,4 +1,4 @@
-"""SineModel5's parameters and the unit of the QuadraTot report."""
+"""SineModel5's and SineModel7's parameters and the unit of the QuadraTot report."""
 
 from __future__ import annotations
 
@@ -13,11 +13,30 @@ SINE5_DIMENSIONS: dict[str, dict[str, Any]] = {
     "left_right": {"low": -1, "high": 1, "unit": "", "description": "left vs right multiplier"},
 }
 SINE5 = list(SINE5_DIMENSIONS)
+#: SineModel7: SineModel5 with the outer joints' sine and the back legs' sine shifted in time
+#: (the report's "seven parameter model which allowed sine waves shifted in time"), a phase
+#: in radians over the whole cycle
+SINE7_DIMENSIONS: dict[str, dict[str, Any]] = {
+    **SINE5_DIMENSIONS,
+    "outer_phase": {"low": -3.14159, "high": 3.14159, "unit": "rad", "description": "outer joints' phase after the inner's"},
+    "back_phase": {"low": -3.14159, "high": 3.14159, "unit": "rad", "description": "back legs' phase after the front's"},
+}
+SINE7 = list(SINE7_DIMENSIONS)
 
 #: the overhead Wii-remote tracker's pixels per 10 s run -> body lengths per minute
 PIXELS_PER_10S_TO_BODY_LENGTHS_PER_MIN = 0.0838
 SCORE_UNIT = "body lengths/min"
 HAND_CODED_BODY_LENGTHS_PER_MIN = 5.16
+#: the report's Table 1 (the real robot, one run a cell): vectors a, b, c and the average;
+#: the same numbers come out of the logs (tests/test_quadratot_import.py)
+ROBOT_TABLE1 = {
+    "random": (6.04, 17.26, 4.90, 9.40),
+    "uniform_hill_climb": (11.37, 9.44, 2.69, 7.83),
+    "gaussian_hill_climb": (3.10, 13.59, 13.40, 10.03),
+    "policy_gradient": (0.68, 14.69, 3.60, 6.32),
+    "nelder_mead": (8.51, 13.62, 14.83, 12.32),
+    "linear_regression": (27.58, 12.51, 1.95, 14.01),
+}
 
 #: the log names of the strategies -> gaitctl optimiser kinds
 STRATEGIES = {

@@ -25,12 +25,13 @@ import numpy as np
 from ..millirobot.calibration import HAND_TUNED_PAPER, PAPER_P_LR
 from ..optimisers.priors import SourceRun, read_run
 from .extract import p_lr
+from .intervals import format_interval, mean_ci
 from .render import integer_ticks, legend_below
 
 HAND_TUNED = {"B_max": 10, "f": 11, "alpha1": 30, "alpha2": 60}
 PARAMS = ("B_max", "f", "alpha1", "alpha2")
 TYPES = ("no prior", "prior")
-LEARNING_SEEDS = (1, 2, 3)
+_PER_RUN = ("seed", "output", "name")  # what repeated learning runs of one experiment may differ in
 
 
 def _robot(run: SourceRun) -> int:
@@ -48,6 +49,12 @@ def _role(run: SourceRun) -> str:
     if isinstance(optimiser.get("prior_mean"), dict):
         return "rough" if run.recipe["robot"]["surface"] == "rough" else "prior"
     return "no prior"
+
+
+def _differs(run: SourceRun, first: SourceRun) -> list[str]:
+    """The recipe's top-level sections in which `run` differs from `first`, beyond _PER_RUN."""
+    keys = (set(run.recipe) | set(first.recipe)) - set(_PER_RUN)
+    return sorted(k for k in keys if run.recipe.get(k) != first.recipe.get(k))
 
 
 def _scores(run: SourceRun) -> list[float]:
@@ -87,13 +94,19 @@ def extract(runs: list[SourceRun]) -> MillirobotReport | None:
         by_role.setdefault((_robot(run), _role(run)), []).append(run)
     for (robot, role), members in by_role.items():
         if role in TYPES:
-            kept = [r for r in members if r.recipe["seed"] in LEARNING_SEEDS]
-            why = f"seed outside the paper's learning runs (seeds {', '.join(map(str, LEARNING_SEEDS))})"
+            # every seed of one experiment is pooled; a run whose recipe differs in more than its
+            # seed and folder is another experiment, listed apart rather than averaged in
+            kept = [r for r in members if not _differs(r, members[0])]
+
+            def why(r, first=members[0]):
+                return f"a learning run with other {', '.join(_differs(r, first))} than {first.path}"
         else:
             kept = members[:1]
-            why = f"a further {role} run of robot {robot}; the tables use {members[0].path}"
-        report.excluded += [(r.path, why if role != "other" else "not one of the paper's kinds of run")
-                            for r in members if r not in kept or role == "other"]
+
+            def why(r, role=role, robot=robot, first=members[0]):
+                return (f"a further {role} run of robot {robot}; the tables use {first.path}" if role != "other"
+                        else "not one of the paper's kinds of run")
+        report.excluded += [(r.path, why(r)) for r in members if r not in kept or role == "other"]
         by_role[(robot, role)] = kept if role != "other" else []
     for robot in sorted({_robot(r) for r in runs}):
         for kind in TYPES:
@@ -177,17 +190,6 @@ def markdown(report: MillirobotReport) -> str:
     return "".join(out) + gain_markdown(report)
 
 
-def mean_ci(values: list[float]) -> tuple[float, float, float]:
-    """Mean of the learning runs' P_LR and its 95 % t interval over the runs."""
-    from scipy import stats
-
-    mean = statistics.fmean(values)
-    if len(values) < 2:
-        return mean, np.nan, np.nan
-    half = stats.t.ppf(0.975, len(values) - 1) * statistics.stdev(values) / np.sqrt(len(values))
-    return mean, mean - half, mean + half
-
-
 def gain_ci(no_prior: list[float], prior: list[float]) -> tuple[float, float, float]:
     """P_LR gain of the prior (%) and its 95 % bootstrap interval, resampling runs of each kind."""
     from scipy import stats
@@ -213,16 +215,12 @@ def gain_markdown(report: MillirobotReport) -> str:
     out = [title, "| robot | runs | no prior (mm) | prior (mm) | gain (%) | paper: no prior, prior (mm) | paper gain (%) |\n",
            "|---|---|---|---|---|---|---|\n"]
     for robot, kinds in both.items():
-        cells = [_interval(*mean_ci(kinds[k]), "{:.2f}") for k in TYPES]
-        gain = _interval(*gain_ci(kinds["no prior"], kinds["prior"]), "{:+.0f}")
+        cells = [format_interval(*mean_ci(kinds[k]), "{:.2f}") for k in TYPES]
+        gain = format_interval(*gain_ci(kinds["no prior"], kinds["prior"]), "{:+.0f}")
         no_prior, prior, paper_gain = PAPER_P_LR[robot]
         out.append(f"| robot {robot} | {len(kinds['no prior'])}, {len(kinds['prior'])} | {cells[0]} | {cells[1]} | "
                    f"{gain} | {no_prior:.2f}, {prior:.2f} | {paper_gain:+.1f} |\n")
     return "".join(out)
-
-
-def _interval(value: float, low: float, high: float, form: str) -> str:
-    return form.format(value) + ("" if np.isnan(low) else f" [{form.format(low)}, {form.format(high)}]")
 
 
 def csv_files(report: MillirobotReport) -> dict[str, str]:

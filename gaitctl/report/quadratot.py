@@ -17,7 +17,8 @@ from pathlib import Path
 from typing import Any
 
 from ..optimisers.priors import SourceRun
-from ..quadratot.space import HAND_CODED_BODY_LENGTHS_PER_MIN, SCORE_UNIT, SINE5, STRATEGY_TITLES
+from ..quadratot.space import HAND_CODED_BODY_LENGTHS_PER_MIN, ROBOT_TABLE1, SCORE_UNIT, SINE5, STRATEGY_TITLES
+from .intervals import format_interval, mean_ci, mean_of_means_ci
 from .render import integer_ticks, legend_below
 
 
@@ -42,6 +43,16 @@ class QuadratotReport:
         runs = [b for values in self.best[strategy].values() for b in values]
         spread = statistics.stdev(runs) / math.sqrt(len(runs)) if len(runs) > 1 else 0.0
         return statistics.fmean(cells), spread
+
+    def cell_interval(self, strategy: str, vector: str) -> tuple[float, float, float] | None:
+        """The cell's mean best and its 95 % t interval over the cell's runs (seeds)."""
+        values = self.best.get(strategy, {}).get(vector)
+        return mean_ci(values) if values else None
+
+    def average_interval(self, strategy: str) -> tuple[float, float, float]:
+        """The average over the vectors and its 95 % bootstrap interval (runs resampled within
+        each vector)."""
+        return mean_of_means_ci([self.best[strategy].get(v, []) for v in self.vectors])
 
 
 def _vector(run: SourceRun) -> str | None:
@@ -108,23 +119,48 @@ def markdown(report: QuadratotReport) -> str:
         mean, error = report.average(strategy)
         runs = sum(len(v) for v in report.best[strategy].values())
         lines.append(f"| {_title(strategy)} | {mean:.2f} | {error:.2f} | {runs} |")
+    if not report.real and report.physical:
+        lines += ["", *beside_the_robot(report)]
     return "\n".join(lines) + "\n"
+
+
+def beside_the_robot(report: QuadratotReport) -> list[str]:
+    """Simulated runs beside the report's Table 1 (one run per cell on the robot): each cell
+    the mean best over its seeds with its 95 % interval, and both rankings of the averages."""
+    ours = {s: report.average_interval(s) for s in report.best}
+    robot_order = sorted(ROBOT_TABLE1, key=lambda s: -ROBOT_TABLE1[s][3])
+    our_order = sorted((s for s in ours if s in ROBOT_TABLE1), key=lambda s: -ours[s][0])
+    head = ["strategy", *(f"{v.upper()} [95 %]" for v in report.vectors), "average [95 %]", "rank",
+            "robot: A, B, C (Table 1)", "robot average", "robot rank"]
+    lines = [f"## Table 1 here beside the robot's (mean best over the seeds, {_unit(report)})", "",
+             "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for strategy, interval in sorted(ours.items(), key=lambda item: -item[1][0]):
+        cells = [format_interval(*c) if (c := report.cell_interval(strategy, v)) else "" for v in report.vectors]
+        robot = ROBOT_TABLE1.get(strategy)
+        rank = str(our_order.index(strategy) + 1) if strategy in our_order else "—"
+        robot_cells = [", ".join(f"{x:.2f}" for x in robot[:3]), f"{robot[3]:.2f}",
+                       str(robot_order.index(strategy) + 1)] if robot else ["—", "—", "—"]
+        lines.append("| " + " | ".join([_title(strategy), *cells, format_interval(*interval), rank, *robot_cells]) + " |")
+    lines += ["", "Ranks are among the strategies the robot ran; the robot's cells are one run each."]
+    return lines
 
 
 def csv_files(report: QuadratotReport) -> dict[str, str]:
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(["strategy", *report.vectors, "average", "standard_error"])
+    writer.writerow(["strategy", *report.vectors, "average", "standard_error", "average_ci_low", "average_ci_high"])
     for strategy in report.best:
         mean, error = report.average(strategy)
-        writer.writerow([strategy, *(report.cell(strategy, v) for v in report.vectors), mean, error])
+        _, low, high = report.average_interval(strategy)
+        writer.writerow([strategy, *(report.cell(strategy, v) for v in report.vectors), mean, error, low, high])
     return {"quadratot_table1.csv": buffer.getvalue()}
 
 
 def as_json(report: QuadratotReport) -> dict[str, Any]:
     return {"vectors": report.vectors,
             "table1": {s: {**{v: report.cell(s, v) for v in report.vectors},
-                           "average": report.average(s)[0], "standard_error": report.average(s)[1]}
+                           "average": report.average(s)[0], "standard_error": report.average(s)[1],
+                           "average_interval": [None if math.isnan(x) else x for x in report.average_interval(s)[1:]]}
                        for s in report.best},
             "unit": _unit(report), "hand_coded": HAND_CODED_BODY_LENGTHS_PER_MIN if report.real else None}
 

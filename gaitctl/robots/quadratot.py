@@ -22,7 +22,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from ..errors import GaitctlError, InputError, RobotFault, RobotLost
 from ..profiles import ServoProfile, load_profile
 from ..quadratot import motion
-from ..quadratot.simulator import walk
+from ..quadratot.simulator import calibrated_body, walk
 from ..quadratot.safety import ServoSafety
 from ..quadratot.space import SCORE_UNIT
 from ..trial import Execution, Series
@@ -69,6 +69,7 @@ class Quadratot(Robot):
     def connect(self) -> None:
         self.profile: ServoProfile = load_profile(self.config.profile, ServoProfile)
         self.safety = ServoSafety(self.profile)
+        self.body = calibrated_body()  # the simulated robot's fitted model
         self.bus = None
         if not self.profile.simulated:
             from ..hardware.dynamixel import DynamixelBus
@@ -103,7 +104,7 @@ class Quadratot(Robot):
             return self._play(self.safety.run(commands, c.duration_s, start=self.commanded))
         positions = self.safety.run(commands, c.duration_s)  # each simulated run starts at rest
         friction = c.friction * (1 + rng.uniform(-c.friction_spread, c.friction_spread))
-        result = walk(positions, self.profile, friction, c.servo_noise, rng)
+        result = walk(positions, self.profile, friction, c.servo_noise, rng, self.body)
         seen = [np.round(xy / c.tracker_pixel_m + rng.normal(0, c.tracker_noise_px, 2)) * c.tracker_pixel_m
                 for xy in (result.start_xy, result.end_xy)]
         distance = float(np.linalg.norm(seen[1] - seen[0]))
