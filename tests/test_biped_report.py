@@ -61,6 +61,7 @@ def test_runs_that_do_not_learn_from_w_0_get_their_own_tables(tmp_path):
     for row in ("| learned (actor_critic from w = 0) | 1 |", "| hand-designed feedback | 1 |", "| w = 0 | 1 |",
                 f"| {tmp_path / 'terrain'} | 1-6 (before the change) |", f"| {tmp_path / 'terrain'} | 7-12 |", f"| {tmp_path / 'frozen'} | {tmp_path / 'learning'} | 12 |"):
         assert row in text, text
+    assert "that did not clear (of them started below 0.3 rad/s) |" in text
     frozen = next(o for o in report.others if o.kind == "frozen")
     cost, _, _ = frozen.window(0, 12)
     assert cost == np.mean(frozen.learning.costs) and frozen.learning.costs.shape == (12,)

@@ -18,7 +18,7 @@ from ..biped.analysis import (CLEARANCE_BY, CROSSINGS, TRIALS, VELOCITY_BY, Eige
 from ..biped.model import FLAT, Body
 from ..biped.returnmap import fixed_point, slope
 from ..biped.tiles import TilePolicy, passive
-from ..biped.walker import Noise, State, Walker
+from ..biped.walker import WALKING_LIFT, Noise, State, Walker
 from ..optimisers.actor_critic import ActorCritic, ActorCriticConfig, learned
 from ..optimisers.biped_feedback import BipedFeedbackConfig, law
 from ..optimisers.priors import SourceRun
@@ -240,10 +240,15 @@ def _references(report: BipedReport) -> list[str]:
         if group:
             shares = [g.walking_share(CLEARANCE_BY // 2, CLEARANCE_BY) for g in group]
             speeds = [g.velocity_at(VELOCITY_BY) for g in group if len(g.velocities) >= VELOCITY_BY]
+            window = slice(CLEARANCE_BY // 2, CLEARANCE_BY)
+            scuffs = [g.starts[window][g.clearance_mm[window] < 1000 * WALKING_LIFT] for g in group]
             rows.append([name, str(len(group)), f"{sum(g.clears_by() for g in group)} ({_span(shares, 2)})",
+                         f"{sum(len(x) for x in scuffs)} ({sum(int(np.sum(x < SLOW_START)) for x in scuffs)})",
                          f"{sum(g.on_target_by() for g in group)} ({_span(speeds, 3)})"])
     return _section("The acceptance statistics under the same robot and resets",
                     ["controller", "runs", f"walking share >= 0.9, steps {CLEARANCE_BY // 2 + 1}-{CLEARANCE_BY} (range)",
+                     f"steps {CLEARANCE_BY // 2 + 1}-{CLEARANCE_BY} that did not clear (of them started below "
+                     f"{SLOW_START} rad/s)",
                      f"median crossing velocity within 10 %, steps {VELOCITY_BY - 99}-{VELOCITY_BY} (range, rad/s)"],
                     rows)
 
