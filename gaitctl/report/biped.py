@@ -287,9 +287,13 @@ def _frozen(report: BipedReport) -> list[str]:
     for o in (o for o in report.others if o.kind == "frozen"):
         n = len(o.learning.costs)
         cost, speed, share = o.window(0, n)
-        rows.append([o.run, str(o.source), str(n), f"{cost:.3f}", f"{speed:.3f}", f"{share:.2f}"])
+        scuffs = o.learning.starts[o.learning.clearance_mm < 1000 * WALKING_LIFT]
+        rows.append([o.run, str(o.source), str(n), f"{cost:.3f}", f"{speed:.3f}", f"{share:.2f}",
+                     f"{len(scuffs)} ({int(np.sum(scuffs < SLOW_START))})"])
     return _section("A learned policy frozen", ["run", "learned in", "steps", "mean cost",
-                                                "median crossing velocity (rad/s)", "walking share"], rows)
+                                                "median crossing velocity (rad/s)", "walking share",
+                                                f"steps that did not clear (of them started below {SLOW_START} rad/s)"],
+                    rows)
 
 
 def csv_files(report: BipedReport) -> dict[str, str]:
