@@ -86,14 +86,39 @@ def test_phase_period_and_the_softmax_commands():
     assert psi[np.argmax(u)] == pytest.approx(3 * 2 * np.pi / 8, abs=0.01)  # peaks at Phi_3, smoothed
 
 
+def record(gaits):
+    """Play consecutive gaits (cycles, 6, 8) from rest: the command log (t, psi, u) and the tips (t, xy)."""
+    t = np.arange(int(np.ceil(len(gaits) * cpg.period() / DT)) + 1) * DT
+    psi = cpg.phase(t)
+    u = cpg.commands(gaits, psi)
+    return np.column_stack([t, psi, u]), np.column_stack([t, arm.tips(ARM, u, DT)])
+
+
+def test_the_model_inputs_are_the_commands_sent_at_the_sampling_times():
+    # eq. 4: mu(t) = (u(sampling time of Phi_k))_k, the smoothed commands of eq. 7-8 read at the
+    # crossings, not the embedding values they are made from
+    gaits = np.random.default_rng(0).uniform(0, 90, (6, 6, 8))
+    commands, tips = record(gaits)
+    data = forward_model.dataset(gaits, commands, tips)
+    times = cpg.crossing_times(commands[:, 0], commands[:, 1], 6 * 8)
+    sent = np.stack([np.interp(times, commands[:, 0], commands[:, 2 + m]) for m in range(6)], axis=1)
+    assert np.allclose(data.windows[0].reshape(24, 6), sent[:24])
+    assert np.allclose(data.windows[-1].reshape(24, 6)[-1], sent[-1])
+    assert np.abs(sent - cpg.crossing_values(gaits)).max() > 20  # the smoothing moves them far from mu[k]
+    cut = forward_model.dataset(gaits, commands[:-44], tips)  # a log that stops 2.5 crossings short
+    assert len(cut.phases) == len(data.phases) - 3 and np.allclose(cut.windows, data.windows[:-3])
+
+
 def test_the_window_of_a_repeated_gait_is_what_a_recording_of_it_gives():
     gait = np.random.default_rng(0).uniform(0, 90, (6, 8))
-    ends, phases, windows = cpg.windows(cpg.crossing_values(np.repeat(gait[None], 5, axis=0)))
+    gaits = np.repeat(gait[None], 5, axis=0)
+    data = forward_model.dataset(gaits, *record(gaits))
     repeated = cpg.repeated_windows(gait[None])[0]
-    assert len(ends) == 5 * 8 - 24 + 1
-    for p, w in zip(phases, windows):
-        assert np.array_equal(w, repeated[p])
-    assert np.array_equal(repeated[7][-6:], gait[:, 7])  # the newest entry is the phase's own command
+    assert len(data.phases) == 5 * 8 - 24 + 1
+    for p, w in zip(data.phases, data.windows):
+        assert np.allclose(w, repeated[p], atol=0.05)  # the log's 100 Hz samples, interpolated
+    newest = cpg.crossing_commands(gait[None])[7]  # phase 8's own command, as eq. 7-8 send it
+    assert np.allclose(repeated[7][-6:], newest) and not np.allclose(newest, gait[:, 7], atol=5)
 
 
 # -- forward model --------------------------------------------------------------------------------
@@ -113,15 +138,13 @@ def test_numpy_prediction_equals_scikit_learn_and_round_trips():
 def test_a_model_trained_on_babbling_predicts_the_arm_better_than_the_mean():
     rng = np.random.default_rng(2)
     gaits = np.clip(45 + rng.normal(0, 15, (60, 6, 8)), 0, 90)
-    t = np.arange(int(60 * cpg.period() / DT)) * DT
-    psi = cpg.phase(t)
-    xy = arm.tips(ARM, cpg.commands(gaits, psi), DT)
-    data = forward_model.dataset(gaits, np.column_stack([t, psi]), np.column_stack([t, xy]))
+    data = forward_model.dataset(gaits, *record(gaits))
     train = forward_model.Dataset(data.windows[:300], data.tips[:300], data.phases[:300])
     test = forward_model.Dataset(data.windows[300:], data.tips[300:], data.phases[300:])
     model, _ = forward_model.train(train, hidden=32, epochs=300, seed=0)
     spread = np.mean(np.sum((test.tips - train.tips.mean(0)) ** 2, axis=1))
-    assert forward_model.estimation_error(model, test) < 0.9 * spread  # held-out cycles
+    # held-out cycles: 0.59 of the spread from the commands sent, 0.86 from the embedding values
+    assert forward_model.estimation_error(model, test) < 0.7 * spread
 
 
 # -- particle swarm -------------------------------------------------------------------------------

@@ -8,8 +8,12 @@ Commands (eq. 7-8):   u(phi) = sum_k softmax_k(-d(phi, Phi_k)^2) mu[k], d the di
                       (eq. 8 prints the exponent without its minus sign; a softmax that weights the
                       nearest phase most needs it). Near a cycle's ends the neighbouring crossings
                       of the adjacent cycles take part, so consecutive gaits join without a jump.
-Motor history (eq. 4): at crossing j the window U_j is the commanded values of crossings
-                      j - JK + 1 .. j (oldest first), M x K x J numbers.
+Motor history (eq. 4): mu(t) = (u(sampling time of Phi_k))_k, the commands u(t) read at the
+                      crossings, so at crossing j the window U_j is the commands at crossings
+                      j - JK + 1 .. j (oldest first), M x K x J numbers. The commands, not the
+                      embedding values: eq. 7-8 smooth each value over its neighbours (at a crossing
+                      u = 0.44 mu[k] + 0.24 (mu[k-1] + mu[k+1]) + ...), so the embedding carries
+                      directions the arm never sees, and the next crossing's value already acts.
 """
 
 from __future__ import annotations
@@ -62,13 +66,19 @@ def commands(gaits: np.ndarray, psi: np.ndarray, k: int = K) -> np.ndarray:
     return np.einsum("tn,tnm->tm", weights, picked)
 
 
+def crossing_commands(gaits: np.ndarray, k: int = K) -> np.ndarray:
+    """The commands (eq. 7-8) at crossings 1..cycles * K, (cycles * K, M), of consecutive gaits."""
+    return commands(gaits, 2 * np.pi * np.arange(1, len(gaits) * k + 1) / k, k)
+
+
 def crossing_times(t: np.ndarray, psi: np.ndarray, count: int, k: int = K) -> np.ndarray:
     """Times of crossings 1..count from a recorded unwrapped phase (interpolated)."""
     return np.interp(2 * np.pi * np.arange(1, count + 1) / k, psi, t)
 
 
 def windows(values: np.ndarray, k: int = K, j: int = J) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Motor histories at every crossing with J full cycles behind it.
+    """Motor histories at every crossing with J full cycles behind it, from the commands at the
+    crossings (crossings, M).
 
     Returns (crossing indices from 0, phase indices 0..K-1, windows (n, J*K*M) oldest first)."""
     span = k * j
@@ -79,7 +89,8 @@ def windows(values: np.ndarray, k: int = K, j: int = J) -> tuple[np.ndarray, np.
 
 def repeated_windows(gaits: np.ndarray, k: int = K, j: int = J) -> np.ndarray:
     """For base gaits (P, M, K) repeated J times: the window each phase model sees, (P, K, J*K*M)."""
-    values = np.transpose(gaits, (0, 2, 1))  # (P, K, M), crossing order within a cycle
+    smoothing = crossing_commands(np.eye(k)[None], k)  # (crossing, phase): eq. 7-8 weights of a repeated gait
+    values = np.einsum("ic,pmc->pim", smoothing, gaits)  # (P, K, M): the commands at a cycle's crossings
     cyclic = np.concatenate([values] * (j + 1), axis=1)  # enough history for every phase
     out = [cyclic[:, p + 1:p + 1 + k * j] for p in range(k)]  # the J*K crossings ending at phase p
     return np.stack(out, axis=1).reshape(gaits.shape[0], k, -1)

@@ -73,11 +73,13 @@ class Dataset:
 
 def dataset(gaits: np.ndarray, commands: np.ndarray, tips: np.ndarray) -> Dataset:
     """Embed a recording: per-cycle embeddings (cycles, M, K), the command log (t, psi, u...) and
-    the tracked tips (t, y...). Tips are read at each crossing time (eq. 4); crossings without J
-    full cycles of history are left out (the arm was still leaving rest)."""
-    values = cpg.crossing_values(gaits)
+    the tracked tips (t, y...). Commands and tips are read at each crossing time (eq. 4: the
+    commands sent, as logged); crossings without J full cycles of history are left out (the arm
+    was still leaving rest)."""
+    logged = int(np.floor(commands[-1, 1] / (2 * np.pi / cpg.K) + 1e-9))  # crossings the log reaches
+    times = cpg.crossing_times(commands[:, 0], commands[:, 1], min(len(gaits) * cpg.K, logged))
+    values = np.stack([np.interp(times, commands[:, 0], commands[:, 2 + m]) for m in range(gaits.shape[1])], axis=1)
     ends, phases, windows = cpg.windows(values)
-    times = cpg.crossing_times(commands[:, 0], commands[:, 1], len(values))
     inside = times[ends] <= tips[-1, 0]
     y = np.stack([np.interp(times[ends], tips[:, 0], tips[:, 1 + n]) for n in range(tips.shape[1] - 1)], axis=1)
     return Dataset(windows[inside], y[inside], phases[inside])
