@@ -12,6 +12,8 @@ import time
 import numpy as np
 import pytest
 
+from gaitctl.errors import InputError
+from gaitctl.optimisers.cpg_bootstrap import CPGBootstrap
 from gaitctl.optimisers.priors import read_run
 from gaitctl.recipe import load_recipe
 from gaitctl.report import soft_arm as soft_arm_report
@@ -99,6 +101,18 @@ def test_reuse_reads_the_ensemble_and_selects_the_competent_models(tmp_path, wri
     second = records(tmp_path / "reuse", "learnt")[1]
     assert len(second["selected"]) == 2 and all("source" in s or s == "trial 0" for s in second["selected"])
     assert second["measured_error"] == pytest.approx(-records(tmp_path / "reuse", "trial")[1]["score"])
+
+
+def test_reuse_refuses_models_trained_on_the_embedding_values(tmp_path, write, monkeypatch):
+    source = small_recipe(write, trials=1, name="source.yaml")
+    described = CPGBootstrap.describe
+    monkeypatch.setattr(CPGBootstrap, "describe", lambda self: {k: v for k, v in described(self).items() if k != "inputs"})
+    run(load_recipe(source), tmp_path / "source")  # a run as logged before the inputs were the commands
+    monkeypatch.undo()
+    reuse = small_recipe(write, trials=1, optimiser=f", ensemble: {{run: {tmp_path / 'source'}}}", name="reuse.yaml")
+    with pytest.raises(InputError, match="trained on the gait embedding's values"):
+        run(load_recipe(reuse), tmp_path / "reuse")
+    assert not (tmp_path / "reuse").exists()
 
 
 def _env():

@@ -35,6 +35,9 @@ from .bayesian import RunRef, RunSource, _run_path
 from .priors import read_run
 
 _TRAIN_STREAM = 4
+# What the phase models take in, said in the log's header so that a reuse can refuse models
+# trained on other inputs (runs from before the inputs became the commands have no marker).
+_INPUTS = "commands at the sampling phases"
 
 
 class CPGBootstrapConfig(BaseModel):
@@ -93,6 +96,9 @@ class CPGBootstrap(Optimiser):
 
     def _read_ensemble(self, path: str) -> None:
         run = read_run(path)
+        if run.header.get("optimiser", {}).get("inputs") != _INPUTS:
+            raise InputError(f"{path}: its forward models were trained on the gait embedding's values, not on "
+                             "the commands at the sampling phases (eq. 4) that this version feeds them; run it again")
         for trial, record in sorted(run.state.learnt.items()):
             arrays = {a["name"]: load_artifact(path, a) for a in record.get("artifacts", [])}
             model = forward_model.PhaseModels.from_arrays(arrays)
@@ -105,7 +111,7 @@ class CPGBootstrap(Optimiser):
     def describe(self) -> dict[str, Any]:
         c = self.config
         return {"strategy": c.strategy, "selected": c.selected, "hidden": c.hidden, "epochs": c.epochs, "l2": c.l2,
-                "particles": c.particles, "iterations": c.iterations, "K": cpg.K, "J": cpg.J,
+                "particles": c.particles, "iterations": c.iterations, "K": cpg.K, "J": cpg.J, "inputs": _INPUTS,
                 **({"ensemble": self.source} if self.source else {})}
 
     # -- the ensemble ------------------------------------------------------------------------
