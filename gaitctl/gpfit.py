@@ -1,7 +1,8 @@
 """A Gaussian process with fitted hyperparameters, for Bayesian optimisation on any space.
 
-Inputs live in the unit cube, outputs are standardised; the kernel is squared-exponential with
-one length scale per input. Hyperparameters are maximum a posteriori estimates under the priors
+Inputs live in the unit cube, outputs are standardised; the kernel is Matern 5/2 (as Optuna's
+GPSampler and scikit-optimize's gp_minimize use) or squared-exponential, with one length scale
+per input. Hyperparameters are maximum a posteriori estimates under the priors
 of current BO practice (docs/bayesian.md):
 
 * length scales: log-normal with location sqrt(2) + log(D) / 2 and scale sqrt(3) (Hvarfner,
@@ -15,7 +16,7 @@ Written here rather than taken from scikit-learn because GaussianProcessRegresso
 priors on its hyperparameters (only bounds, which make few-point fits run to a bound) and
 gives no gradient of its posterior with respect to the inputs, which a gradient-based search
 of the acquisition function needs. Its posterior equals scikit-learn's for the same
-hyperparameters (tests/test_bayesian_fitted.py).
+hyperparameters and kernel (tests/test_bayesian_fitted.py).
 """
 
 from __future__ import annotations
@@ -39,10 +40,29 @@ def length_scale_prior(dims: int) -> tuple[float, float]:
     return math.sqrt(2) + 0.5 * math.log(dims), math.sqrt(3)
 
 
+def kernel_of(kind: str, r2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """k(r) and g = -2 dk/d(r^2) at scaled squared distances `r2`: every derivative the fit and
+    the acquisition search need follows from g (d k / d log l_d = g * r2_d, d k / d p = -g * diff / l^2).
+    In place where it can be: over a whole grid these arrays are the ask's largest."""
+    if kind == "rbf":
+        k = np.exp(-0.5 * r2)
+        return k, k
+    root = np.sqrt(5.0 * r2)
+    decay = np.exp(-root)
+    g = root + 1.0
+    k = np.multiply(r2, 5.0 / 3.0)
+    k += g
+    k *= decay
+    g *= decay
+    g *= 5.0 / 3.0
+    return k, g
+
+
 @dataclass(frozen=True)
 class Hyperparameters:
     length_scales: np.ndarray
     noise_variance: float  # of the standardised outputs
+    kernel: str  # "matern52" or "rbf"
 
     def as_dict(self, names: list[str]) -> dict:
         return {"length_scales": dict(zip(names, map(float, self.length_scales))),
@@ -51,16 +71,19 @@ class Hyperparameters:
 
 def _sq_dist(a: np.ndarray, b: np.ndarray, scales: np.ndarray) -> np.ndarray:
     a, b = a / scales, b / scales
-    d = (a * a).sum(1)[:, None] + (b * b).sum(1)[None, :] - 2 * a @ b.T
-    return np.maximum(d, 0.0)
+    d = a @ b.T
+    d *= -2.0
+    d += (a * a).sum(1)[:, None]
+    d += (b * b).sum(1)[None, :]
+    return np.maximum(d, 0.0, out=d)
 
 
-def _neg_log_posterior(theta: np.ndarray, x: np.ndarray, y: np.ndarray, prior: tuple[float, float]):
+def _neg_log_posterior(theta: np.ndarray, x: np.ndarray, y: np.ndarray, prior: tuple[float, float], kernel: str):
     """Minus (log marginal likelihood + log prior) and its gradient in theta = (log l, log s2)."""
     scales, noise = np.exp(theta[:-1]), math.exp(theta[-1])
     n = len(y)
     diff2 = (x[:, None, :] - x[None, :, :]) ** 2 / scales**2  # (n, n, D)
-    k = np.exp(-0.5 * diff2.sum(-1))
+    k, g = kernel_of(kernel, diff2.sum(-1))
     try:
         factor = cho_factor(k + (noise + JITTER) * np.eye(n), lower=True, check_finite=False)
     except np.linalg.LinAlgError:
@@ -69,7 +92,7 @@ def _neg_log_posterior(theta: np.ndarray, x: np.ndarray, y: np.ndarray, prior: t
     lml = -0.5 * y @ alpha - np.log(np.diag(factor[0])).sum() - 0.5 * n * math.log(2 * math.pi)
     w = np.outer(alpha, alpha) - cho_solve(factor, np.eye(n), check_finite=False)
     grad = np.empty_like(theta)
-    grad[:-1] = 0.5 * np.einsum("ij,ijd->d", w * k, diff2)
+    grad[:-1] = 0.5 * np.einsum("ij,ijd->d", w * g, diff2)
     grad[-1] = 0.5 * noise * np.trace(w)
     # log-normal densities of the length scales and the noise variance themselves (not of
     # their logarithms), as BoTorch adds them: hence the -theta term, which puts the prior's
@@ -90,7 +113,7 @@ def _log_normal(theta: np.ndarray, loc: float, spread: float) -> tuple[float, np
     return float((-theta - 0.5 * z * z).sum()), -1.0 - z / spread
 
 
-def fit_hyperparameters(x: np.ndarray, y: np.ndarray, rng: np.random.Generator, restarts: int = 3,
+def fit_hyperparameters(x: np.ndarray, y: np.ndarray, rng: np.random.Generator, kernel: str, restarts: int = 3,
                         use_prior: bool = True) -> Hyperparameters:
     """MAP hyperparameters for standardised `y` at unit-cube inputs `x`: L-BFGS-B from the priors'
     modes and from `restarts - 1` random starts around them (or plain maximum likelihood from the
@@ -105,11 +128,11 @@ def fit_hyperparameters(x: np.ndarray, y: np.ndarray, rng: np.random.Generator, 
     best = None
     for start in starts:
         start = np.clip(start, [b[0] for b in bounds], [b[1] for b in bounds])
-        result = minimize(_neg_log_posterior, start, args=(x, y, prior), jac=True, method="L-BFGS-B",
+        result = minimize(_neg_log_posterior, start, args=(x, y, prior, kernel), jac=True, method="L-BFGS-B",
                           bounds=bounds, options={"maxiter": 200})
         if best is None or result.fun < best.fun:
             best = result
-    return Hyperparameters(np.exp(best.x[:-1]), float(math.exp(best.x[-1])))
+    return Hyperparameters(np.exp(best.x[:-1]), float(math.exp(best.x[-1])), kernel)
 
 
 class FittedGP:
@@ -118,16 +141,18 @@ class FittedGP:
     def __init__(self, x: np.ndarray, y: np.ndarray, hyper: Hyperparameters):
         self.x, self.y, self.hyper = x, y, hyper
         n = len(y)
-        k = np.exp(-0.5 * _sq_dist(x, x, hyper.length_scales))
+        k, _ = kernel_of(hyper.kernel, _sq_dist(x, x, hyper.length_scales))
         self._factor = cho_factor(k + (hyper.noise_variance + JITTER) * np.eye(n), lower=True, check_finite=False)
         self._alpha = cho_solve(self._factor, y, check_finite=False)
 
-    def predict(self, points: np.ndarray, chunk: int = 65_536) -> tuple[np.ndarray, np.ndarray]:
-        """Posterior mean and variance at `points` (m, D), in chunks to bound memory."""
+    def predict(self, points: np.ndarray, chunk: int = 2_048) -> tuple[np.ndarray, np.ndarray]:
+        """Posterior mean and variance at `points` (m, D), in chunks small enough to stay in cache
+        (over the 203,520-point millirobot grid at N = 143: 2.2 s of CPU in chunks of 65,536, 0.8 s
+        in chunks of 2,048, to the same bits)."""
         means, variances = [], []
         lower = self._factor[0]
         for start in range(0, len(points), chunk):
-            ks = np.exp(-0.5 * _sq_dist(points[start:start + chunk], self.x, self.hyper.length_scales))
+            ks, _ = kernel_of(self.hyper.kernel, _sq_dist(points[start:start + chunk], self.x, self.hyper.length_scales))
             v = solve_triangular(lower, ks.T, lower=True, check_finite=False)
             means.append(ks @ self._alpha)
             variances.append(np.maximum(1.0 - (v * v).sum(0), 1e-12))
@@ -136,9 +161,9 @@ class FittedGP:
     def predict_with_gradient(self, points: np.ndarray):
         """Mean and variance at `points` (m, D) and their gradients (m, D) with respect to them."""
         scales2 = self.hyper.length_scales ** 2
-        ks = np.exp(-0.5 * _sq_dist(points, self.x, self.hyper.length_scales))  # (m, n)
+        ks, g = kernel_of(self.hyper.kernel, _sq_dist(points, self.x, self.hyper.length_scales))  # (m, n)
         diff = points[:, None, :] - self.x[None, :, :]  # (m, n, D)
-        dks = -ks[:, :, None] * diff / scales2  # d k(p, x_j) / d p
+        dks = -g[:, :, None] * diff / scales2  # d k(p, x_j) / d p
         mean = ks @ self._alpha
         dmean = np.einsum("mnd,n->md", dks, self._alpha)
         kinv_ks = cho_solve(self._factor, ks.T, check_finite=False).T  # (m, n)

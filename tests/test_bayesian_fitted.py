@@ -41,36 +41,63 @@ def numeric_gradient(f, x, h=1e-6):
     return grad
 
 
-def test_posterior_equals_scikit_learn_for_the_same_hyperparameters():
+def sklearn_kernel(kind, length_scales):
+    from sklearn.gaussian_process.kernels import RBF, Matern
+
+    return Matern(length_scales, nu=2.5) if kind == "matern52" else RBF(length_scales)
+
+
+@pytest.mark.parametrize("kernel", ["matern52", "rbf"])
+def test_posterior_equals_scikit_learn_for_the_same_hyperparameters(kernel):
     from sklearn.gaussian_process import GaussianProcessRegressor
-    from sklearn.gaussian_process.kernels import RBF, WhiteKernel
+    from sklearn.gaussian_process.kernels import WhiteKernel
 
     rng = np.random.default_rng(0)
     x, y = rng.random((25, 3)), rng.normal(size=25)
-    hyper = Hyperparameters(np.array([0.3, 0.7, 1.5]), 0.05)
+    hyper = Hyperparameters(np.array([0.3, 0.7, 1.5]), 0.05, kernel)
     ours = FittedGP(x, y, hyper)
-    theirs = GaussianProcessRegressor(RBF(hyper.length_scales) + WhiteKernel(0.05), optimizer=None, alpha=1e-9).fit(x, y)
-    test = rng.random((40, 3))
+    theirs = GaussianProcessRegressor(sklearn_kernel(kernel, hyper.length_scales) + WhiteKernel(0.05),
+                                      optimizer=None, alpha=1e-9).fit(x, y)
+    test = np.vstack([rng.random((40, 3)), x[:3]])  # at observed points too, where r = 0
     mean, variance = ours.predict(test)
     want_mean, want_std = theirs.predict(test, return_std=True)
     np.testing.assert_allclose(mean, want_mean, atol=1e-8)
     np.testing.assert_allclose(variance, want_std**2 - 0.05, atol=1e-8)  # ours is of the latent function
 
 
-def test_gradients_of_the_posterior_the_fit_objective_and_log_ei_match_finite_differences():
+@pytest.mark.parametrize("kernel", ["matern52", "rbf"])
+def test_gradients_of_the_posterior_and_the_fit_objective_match_finite_differences(kernel):
     rng = np.random.default_rng(1)
     x, y = rng.random((12, 2)), rng.normal(size=12)
-    gp = FittedGP(x, y, Hyperparameters(np.array([0.4, 0.25]), 0.01))
-    p = rng.random((1, 2))
-    _, _, dmean, dvariance = gp.predict_with_gradient(p)
-    np.testing.assert_allclose(dmean[0], numeric_gradient(lambda q: gp.predict(q[None])[0][0], p[0]), rtol=1e-5)
-    np.testing.assert_allclose(dvariance[0], numeric_gradient(lambda q: gp.predict(q[None])[1][0], p[0]), rtol=1e-5)
+    gp = FittedGP(x, y, Hyperparameters(np.array([0.4, 0.25]), 0.01, kernel))
+    for p in (rng.random((1, 2)), x[:1]):  # anywhere, and at an observed point (r = 0)
+        _, _, dmean, dvariance = gp.predict_with_gradient(p)
+        np.testing.assert_allclose(dmean[0], numeric_gradient(lambda q: gp.predict(q[None])[0][0], p[0]), rtol=1e-5)
+        np.testing.assert_allclose(dvariance[0], numeric_gradient(lambda q: gp.predict(q[None])[1][0], p[0]),
+                                   rtol=1e-5, atol=1e-8)
 
     theta = np.array([math.log(0.3), math.log(0.6), math.log(0.02)])
-    _, grad = _neg_log_posterior(theta, x, y, length_scale_prior(2))
-    np.testing.assert_allclose(grad, numeric_gradient(lambda t: _neg_log_posterior(t, x, y, length_scale_prior(2))[0],
-                                                      theta), rtol=1e-5)
+    f = lambda t: _neg_log_posterior(t, x, y, length_scale_prior(2), kernel)
+    np.testing.assert_allclose(f(theta)[1], numeric_gradient(lambda t: f(t)[0], theta), rtol=1e-5)
 
+
+def test_the_fit_of_either_kernel_matches_scikit_learns_maximum_likelihood():
+    from sklearn.gaussian_process import GaussianProcessRegressor
+    from sklearn.gaussian_process.kernels import WhiteKernel
+
+    rng = np.random.default_rng(5)
+    x = rng.random((30, 2))
+    y = np.sin(6 * x[:, 0]) + 0.3 * x[:, 1] + rng.normal(0, 0.05, 30)
+    y = (y - y.mean()) / y.std()
+    for kernel in ("matern52", "rbf"):
+        ours = fit_hyperparameters(x, y, np.random.default_rng(0), kernel, restarts=3, use_prior=False)
+        theirs = GaussianProcessRegressor(sklearn_kernel(kernel, [0.5, 0.5]) + WhiteKernel(0.01, (1e-6, 1.0)),
+                                          alpha=1e-9, n_restarts_optimizer=1, random_state=0).fit(x, y)
+        # sklearn's kernel has no signal variance here either, so the two maximise the same likelihood
+        np.testing.assert_allclose(ours.length_scales, theirs.kernel_.k1.length_scale, rtol=0.05)
+
+
+def test_log_ei_gradient_matches_finite_differences():
     for mean, variance in ((0.3, 0.2), (-3.0, 0.01), (-40.0, 0.5)):  # the last far into underflow of EI
         _, d_mean, d_variance = log_expected_improvement_with_gradient(np.array([mean]), np.array([variance]), 0.5, 0.0)
         f = lambda m, v: log_expected_improvement_with_gradient(np.array([m]), np.array([v]), 0.5, 0.0)[0][0]
@@ -81,9 +108,10 @@ def test_gradients_of_the_posterior_the_fit_objective_and_log_ei_match_finite_di
 def test_the_prior_keeps_a_fit_on_three_points_away_from_the_bounds():
     x = np.array([[0.1, 0.2], [0.5, 0.9], [0.8, 0.4]])
     y = np.array([-1.0, 0.2, 0.8])
-    hyper = fit_hyperparameters(x, y, np.random.default_rng(0))
-    assert np.all((hyper.length_scales > 3e-2) & (hyper.length_scales < 0.9e3))
-    assert 1.5e-6 < hyper.noise_variance < 0.9
+    for kernel in ("matern52", "rbf"):
+        hyper = fit_hyperparameters(x, y, np.random.default_rng(0), kernel)
+        assert np.all((hyper.length_scales > 3e-2) & (hyper.length_scales < 0.9e3))
+        assert 1.5e-6 < hyper.noise_variance < 0.9
 
 
 def test_fitted_mode_finds_the_optimum_of_a_continuous_function():
@@ -155,15 +183,18 @@ def test_the_incumbent_is_the_best_posterior_mean_not_the_luckiest_measurement()
 
 def test_the_initial_design_does_not_depend_on_the_scores_and_the_model_does():
     s = space({"x": {"low": 0, "high": 1}, "y": {"low": 0, "high": 1}, "z": {"low": 0, "high": 1}})
-    first = drive(BayesianOptimisation(space=s, seed=9), lambda p: p["x"], 5, seed=9)
-    second = drive(BayesianOptimisation(space=s, seed=9), lambda p: -p["x"], 5, seed=9)
-    assert [p for p, _ in first[:4]] == [p for p, _ in second[:4]]  # d + 1 = 4 design points
-    assert first[4][0] != second[4][0]
-    xs = sorted(p["x"] for p, _ in first[:4])
-    assert xs[0] < 0.5 < xs[-1]  # a Sobol design spreads over each dimension
-    random = drive(BayesianOptimisation(BayesianConfig(design="random", initial_design=6), space=s, seed=9),
-                   lambda p: p["x"], 6, seed=9)
-    assert [p for p, _ in random[:4]] != [p for p, _ in first[:4]]
+    first = drive(BayesianOptimisation(space=s, seed=9), lambda p: p["x"], 11, seed=9)
+    second = drive(BayesianOptimisation(space=s, seed=9), lambda p: -p["x"], 11, seed=9)
+    assert [p for p, _ in first[:10]] == [p for p, _ in second[:10]]  # 10 design points by default
+    assert first[10][0] != second[10][0]
+    assert len({p["x"] for p, _ in first[:10]}) == 10  # uniform draws by default
+    sobol = drive(BayesianOptimisation(BayesianConfig(design="sobol", initial_design=4), space=s, seed=9),
+                  lambda p: p["x"], 4, seed=9)
+    xs = sorted(p["x"] for p, _ in sobol)
+    assert [sum(x < 0.5 for x in xs), sum(x >= 0.5 for x in xs)] == [2, 2]  # a Sobol design is balanced
+    assert [p for p, _ in sobol] != [p for p, _ in first[:4]]
+    big = BayesianOptimisation(space=space({f"d{i}": {"low": 0, "high": 1} for i in range(12)}), seed=0)
+    assert big.fitted.design_size == 13  # D + 1 where that is more than 10
 
 
 def test_encoding_round_trips_every_kind_of_dimension():
@@ -175,6 +206,13 @@ def test_encoding_round_trips_every_kind_of_dimension():
     params = {"x": 0.25, "f": 6, "c": 4, "g": "b", "k": 7}
     assert enc.decode(enc.encode(params)) == params
     assert enc.decode(np.array([2.0, 0.0, 0.47, 0.2, 0.9]))["c"] == 4  # 0.47 of 1..8 is 4.29: nearest 4
+
+
+def test_fitted_only_options_are_refused_in_paper_mode():
+    s = space({"a": {"low": 0, "high": 10, "step": 1}})
+    problems = BayesianOptimisation.check(BayesianConfig(mode="paper", kernel="rbf"), s)
+    assert [loc for loc, _ in problems] == [("kernel",)] and "fitted mode" in problems[0][1]
+    assert BayesianOptimisation.check(BayesianConfig(mode="paper"), s) == []
 
 
 def test_paper_only_options_are_refused_in_fitted_mode_with_their_location(write):
@@ -209,7 +247,22 @@ def test_the_shipped_millirobot_recipes_name_the_paper_mode():
 
 def test_a_grid_too_large_to_list_is_searched_by_gradient_and_snapped():
     s = space({f"d{i}": {"low": 0, "high": 999, "step": 1} for i in range(4)})  # 10^12 points
-    results = drive(BayesianOptimisation(space=s, seed=0),
+    results = drive(BayesianOptimisation(BayesianConfig(initial_design=5), space=s, seed=0),
                     lambda p: -sum((p[f"d{i}"] - 700) ** 2 for i in range(4)) / 1e5, 12)
     assert all(s.violation(p) is None for p, _ in results)
     assert max(score for _, score in results) > max(score for _, score in results[:5])  # the model improves on the design
+
+
+def test_the_search_of_log_ei_does_at_least_as_well_as_a_dense_random_search():
+    from gaitctl.acquisition import maximise
+    from gaitctl.functions import hartmann6
+
+    names = [f"x{i}" for i in range(1, 7)]
+    s = space({n: {"low": 0, "high": 1} for n in names})
+    opt = BayesianOptimisation(space=s, seed=2)
+    drive(opt, lambda p: -hartmann6.value(np.array([p[n] for n in names])), 20, seed=2)
+    posterior = opt.fitted.posterior(np.random.default_rng(0))
+    found = maximise(opt.fitted.encoding, posterior.log_ei, posterior.log_ei_with_gradient,
+                     np.random.default_rng(1), posterior.gp.x, set())
+    dense = posterior.log_ei(np.random.default_rng(2).random((50_000, 6))).max()
+    assert posterior.log_ei(np.array([[found[n] for n in names]]))[0] >= dense

@@ -25,7 +25,7 @@ from ..space import ParameterSpace, Value
 from ..threads import single_threaded
 from ..trial import FinishedTrial, TrialStatus
 from .base import Optimiser
-from .bayesian_fitted import FittedModel
+from .bayesian_fitted import FITTED_ONLY, FittedModel
 from .priors import TransferredPrior, best_parameters, constant_prior, max_repeat_variance, read_run, transferred_prior
 
 
@@ -65,10 +65,13 @@ class BayesianConfig(_Options):
                               "paper's fixed rules on a discrete grid")
     xi: float | None = Field(None, ge=0, description="EI exploration margin in score units; default 0.1 in paper "
                                                      "mode (the paper's), 0 in fitted mode")
-    initial_design: int | None = Field(None, ge=0, description="fitted mode: quasi-random points measured first when "
-                                                               "no `initial` is given; default one more than the "
-                                                               "number of free dimensions, at least 3")
-    design: Literal["sobol", "random"] = Field("sobol", description="fitted mode: how the initial design is drawn")
+    initial_design: int | None = Field(None, ge=0, description="fitted mode: points measured first when no `initial` "
+                                                               "is given; default 10, or one more than the number of "
+                                                               "free dimensions where that is more")
+    design: Literal["random", "sobol"] = Field("random", description="fitted mode: how the initial design is drawn: "
+                                                                     "uniform draws or a scrambled Sobol sequence")
+    kernel: Literal["matern52", "rbf"] = Field("matern52", description="fitted mode: the GP's kernel, Matern 5/2 or "
+                                                                       "squared-exponential, one length scale per input")
     restarts: int = Field(3, ge=1, description="fitted mode: starts of the hyperparameter fit")
     length_scale_prior: bool = Field(True, description="fitted mode: log-normal priors on length scales and noise "
                                                        "(false: plain maximum likelihood)")
@@ -128,7 +131,9 @@ class BayesianOptimisation(Optimiser):
         too_many = space.enumeration_problem()
         if too_many:
             return [(("mode",), f"mode: paper models every grid point, but {too_many}")]
-        problems = []
+        problems = [((name,), (f"`{name}` belongs to the fitted mode; mode: paper keeps the paper's model "
+                               "(leave out mode: paper to use the fitted mode)"))
+                    for name in sorted(config.model_fields_set) if name in FITTED_ONLY]
         if isinstance(config.length_scales, dict):
             unknown = set(config.length_scales) - set(space.names)
             missing = set(space.names) - set(config.length_scales)

@@ -4,8 +4,9 @@ Each ask: the scores (less any transferred prior mean) are standardised, the GP'
 scales and noise are fitted by maximum a posteriori (`gpfit`), and log-EI over the incumbent,
 the best posterior mean at an observed point (robust to a lucky noisy measurement), is
 maximised over the space (`acquisition.maximise`). Before there is a model, the `initial` sets
-and then a scrambled Sobol design are measured. Every step is a pure function of the recipe,
-the seed and the tells, so a resumed run proposes what the uninterrupted one would have.
+and then an initial design (uniform draws, or a scrambled Sobol sequence) are measured. Every
+step is a pure function of the recipe, the seed and the tells, so a resumed run proposes what
+the uninterrupted one would have.
 """
 
 from __future__ import annotations
@@ -24,7 +25,10 @@ from ..trial import FinishedTrial, TrialStatus
 
 #: options of mode: paper, refused in fitted mode, where the hyperparameters are fitted
 PAPER_ONLY = ("length_scales", "signal_variance", "body_length", "noise_variance", "stages", "fit_hyperparameters")
+#: options of the fitted mode, refused in mode: paper, whose model is fixed by the paper
+FITTED_ONLY = ("kernel", "initial_design", "design", "restarts", "length_scale_prior", "incumbent")
 MIN_POINTS = 2  # a model needs this many completed trials; until then the design goes on
+DESIGN_SIZE = 10  # Optuna's GPSampler's and gp_minimize's; measured against D + 1 in docs/bayesian.md
 
 
 class FittedModel:
@@ -35,7 +39,7 @@ class FittedModel:
         self.prior = prior  # a TransferredPrior over the grid, or None
         free = self.encoding.width
         self.design_size = (config.initial_design if config.initial_design is not None
-                            else (0 if initial else max(3, free + 1)))
+                            else (0 if initial else max(DESIGN_SIZE, free + 1)))
         self.told = 0
         self._x: list[np.ndarray] = []
         self._y: list[float] = []
@@ -57,7 +61,7 @@ class FittedModel:
     def describe(self) -> dict[str, Any]:
         c = self.config
         loc, spread = length_scale_prior(max(1, self.encoding.width))
-        return {"mode": "fitted", "xi": c.resolved_xi, "incumbent": c.incumbent, "initial": self.initial,
+        return {"mode": "fitted", "kernel": c.kernel, "xi": c.resolved_xi, "incumbent": c.incumbent, "initial": self.initial,
                 "initial_design": {"size": self.design_size, "design": c.design},
                 "priors": ({"log_length_scale": {"loc": loc, "scale": spread}, "log_noise": {"loc": -4.0, "scale": 1.0}}
                            if c.length_scale_prior else None),
@@ -96,7 +100,7 @@ class FittedModel:
         centre, scale = float(residual.mean()), float(residual.std())
         scale = scale if scale > 1e-12 else 1.0
         standardised = (residual - centre) / scale
-        gp = FittedGP(x, standardised, fit_hyperparameters(x, standardised, rng, c.restarts, c.length_scale_prior))
+        gp = FittedGP(x, standardised, fit_hyperparameters(x, standardised, rng, c.kernel, c.restarts, c.length_scale_prior))
         observed_mean = prior_at + centre + scale * gp.predict(x)[0]
         best = float(observed_mean.max() if c.incumbent == "posterior_mean" else max(self._y))
         return Posterior(gp, centre, scale, best, c.resolved_xi, self.prior,
@@ -112,8 +116,9 @@ class FittedModel:
 
     # -- the initial design ----------------------------------------------------------------
     def _design_point(self, index: int, rng: np.random.Generator) -> dict[str, Any]:
-        """Point `index` of the design: a scrambled Sobol sequence fixed by the seed (or uniform
-        draws), moved into the constraints by the nearest feasible point of the cube."""
+        """Point `index` of the design: a uniform draw from the ask's generator (or a scrambled
+        Sobol sequence fixed by the seed), moved into the constraints by the nearest feasible
+        point of the cube."""
         width = self.encoding.width
         if width == 0:
             return self.encoding.decode(np.zeros(0))
