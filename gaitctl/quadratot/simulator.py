@@ -1,11 +1,12 @@
 """A MuJoCo model of the 9-servo QuadraTot and one 12 s run of it.
 
 The body is two plates joined by the centre hip (a vertical hinge). Four legs sit at the
-plates' corners pointing diagonally outward; each has an inner joint at the body and an outer
-joint at the knee, both hinges about the horizontal axis across the leg, so a leg moves in
-its own vertical plane. Servos are MuJoCo position actuators with the AX-12's stall torque;
-joint angle = (position - rest position) x 300 deg / 1023. The positions `walk` receives have
-passed `ServoSafety` already.
+plates' corners pointing diagonally outward; each has an inner joint at the body (its axis
+leaning from across the leg toward vertical, so it lifts and swings the leg) and an outer
+joint at the knee (across the leg). Servos are MuJoCo position actuators with the AX-12's
+stall torque; joint angle = (position - rest position) x 300 deg / 1023, turned the way the
+servo's mounting turns it. The free parameters (`Body`) are fitted to the real robot's logs.
+The positions `walk` receives have passed `ServoSafety` already.
 """
 
 from __future__ import annotations

@@ -22,10 +22,13 @@ from gaitctl.quadratot.simulator import CALIBRATION  # noqa: E402
 from gaitctl.report import quadratot  # noqa: E402
 from gaitctl.report.docsections import replace_section  # noqa: E402
 from gaitctl.report.extract import find_runs  # noqa: E402
+from gaitctl.report.intervals import format_interval, mean_ci  # noqa: E402
 
 DOC = ROOT / "docs" / "quadratot.md"
 SCRIPT = "recipes/quadratot/update_docs.py"
 SIM_RESULTS = ROOT / "results" / "quadratot" / "sim"
+BUMP_RESULTS = ROOT / "results" / "quadratot" / "bump"
+NOT_RUN = "Not run yet: `bash recipes/quadratot/reproduce.sh`."
 
 
 def calibration_table(fitted: dict) -> str:
@@ -47,22 +50,43 @@ def calibration_table(fitted: dict) -> str:
             + ", ".join(body.split("\n")) + ".\n")
 
 
+def _runs(folder: Path):
+    return [read_run(str(d)) for d in find_runs(folder)] if folder.exists() else []
+
+
 def comparison() -> str:
-    if not SIM_RESULTS.exists():
-        return "Not run yet: `bash recipes/quadratot/reproduce.sh`."
-    report = quadratot.extract([read_run(str(d)) for d in find_runs(SIM_RESULTS)])
+    runs = _runs(SIM_RESULTS)
+    report = quadratot.extract(runs)
     if report is None:
-        return "Not run yet: `bash recipes/quadratot/reproduce.sh`."
+        return NOT_RUN
     fig5 = SIM_RESULTS / "report" / "quadratot_fig5_average.png"
     if fig5.exists():
         shutil.copyfile(fig5, DOC.parent / "quadratot_sim_fig5.png")
-    runs = sum(len(v) for cells in report.best.values() for v in cells.values())
-    return "\n".join(quadratot.beside_the_robot(report)[2:]) + f"\n\n{runs} runs.\n"
+    count = sum(len(v) for cells in report.best.values() for v in cells.values())
+    text = "\n".join(quadratot.beside_the_robot(report)[2:]) + f"\n\n{count} runs."
+    hyperneat = [max(t["score"] for t in r.completed) for r in runs
+                 if r.recipe["optimiser"]["kind"] == "hyperneat" and r.completed]
+    if hyperneat:
+        text += (f" HyperNEAT (no starting vector; {len(hyperneat)} seeds): mean best "
+                 f"{format_interval(*mean_ci(hyperneat))}.")
+    return text + "\n"
+
+
+def bump() -> str:
+    report = quadratot.extract(_runs(BUMP_RESULTS))
+    if report is None:
+        return NOT_RUN
+    head = ["", *(v.upper() for v in report.vectors), "Average ± standard error"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for strategy, row in zip(report.best, quadratot.table(report)):
+        lines.append("| " + " | ".join([*row[:-1], f"{row[-1]} ± {report.average(strategy)[1]:.2f}"]) + " |")
+    return "\n".join(lines) + "\n"
 
 
 def main() -> None:
     replace_section(DOC, "calibration table", calibration_table(json.loads(CALIBRATION.read_text())), SCRIPT)
     replace_section(DOC, "comparison", comparison(), SCRIPT)
+    replace_section(DOC, "bump comparison", bump(), SCRIPT)
     print("updated", DOC)
 
 
