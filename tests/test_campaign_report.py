@@ -160,3 +160,28 @@ def test_a_run_short_of_the_count_compared_is_skipped_not_ranked(root, tmp_path)
     unfinished = CliRunner().invoke(app, ["campaign", "report", str(folder), "--out", str(tmp_path / "r")])
     assert "| scripted | 4 | rs | 2 |" in unfinished.stdout and "2 of 4 trials" in unfinished.stdout
     assert "regret of measured best" in unfinished.stdout
+
+
+def test_a_curve_read_after_fewer_trials_is_marked_not_drawn_again_and_each_problem_keeps_its_unit(root, tmp_path,
+                                                                                                     monkeypatch):
+    from matplotlib.figure import Figure
+
+    drawn = []
+    real_savefig = Figure.savefig
+    monkeypatch.setattr(Figure, "savefig", lambda self, *a, **k: drawn.append(self) or real_savefig(self, *a, **k))
+    result = CliRunner().invoke(app, ["campaign", "report", str(root), "--at", "2,4", "--out", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    (axes,) = drawn[0].axes
+    assert sorted(line.get_label() for line in axes.lines if not line.get_label().startswith("_")) == ["nm", "rs"]
+    assert [line.get_xdata()[0] for line in axes.lines if line.get_label().startswith("_")] == [2]  # the mark at 2
+    assert any(text.get_text() == "2 trials" for text in axes.texts)
+
+    from gaitctl.report.comparison import Comparison, Curve
+    from gaitctl.report.comparison_render import figures, markdown
+
+    drawn.clear()
+    curves = [Curve(problem, 2, "rs", [3, 3], [0.1, 0.2], [0.1, 0.1], [0.2, 0.3]) for problem in ("bump", "branin")]
+    mixed = Comparison(curves, [], [], "", [], {"bump": "mm per step", "branin": ""})
+    assert "Scores in bump: mm per step." in markdown(mixed)
+    figures(mixed, tmp_path / "mixed")
+    assert [f.axes[0].get_ylabel() for f in drawn] == ["best so far (mm per step)", "best so far"]

@@ -69,8 +69,12 @@ class Comparison:
     curves: list[Curve]
     ranks: list[Rank]
     pairs: list[Pair]
-    score_unit: str = ""
+    score_unit: str = ""  # the unit every problem shares, "" when they differ
     skipped: list[tuple[str, str]] = field(default_factory=list)  # (run, why it is not compared)
+    problem_units: dict[str, str] = field(default_factory=dict)  # each problem's own unit
+
+    def unit_of(self, problem: str) -> str:
+        return self.problem_units.get(problem, self.score_unit)
 
     def as_json(self) -> dict:
         return asdict(self)
@@ -144,7 +148,11 @@ def compare(members: list[Member], skipped: list[tuple[str, str]] = ()) -> Compa
         ranks += _ranks(problem, budget, by_optimiser)
         pairs += _pairs(problem, budget, by_optimiser)
     units = {m.report.score_unit for m in members}
-    return Comparison(curves, ranks, pairs, units.pop() if len(units) == 1 else "", skipped)
+    by_problem: dict[str, set[str]] = {}
+    for m in members:
+        by_problem.setdefault(m.problem, set()).add(m.report.score_unit)
+    return Comparison(curves, ranks, pairs, units.pop() if len(units) == 1 else "", skipped,
+                      {problem: found.pop() for problem, found in by_problem.items() if len(found) == 1})
 
 
 def _finals(runs: list[Member]) -> np.ndarray:

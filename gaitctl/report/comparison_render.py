@@ -39,7 +39,9 @@ def _md_table(heads, rows) -> list[str]:
 
 def markdown(comparison: Comparison) -> str:
     unit = f" (scores in {comparison.score_unit})" if comparison.score_unit else ""
+    units = "; ".join(f"{problem}: {found}" for problem, found in comparison.problem_units.items() if found)
     lines = [f"## Optimisers compared{unit}", "",
+             *([f"Scores in {units}.", ""] if units and not comparison.score_unit else []),
              "Best score at the end of each run: median and inter-quartile range over seeds; regret = optimum - "
              "best measured score (on a noisy robot the noise is in it, so it can be below 0); P_LR = mean score over a run's trials; rank 1 = best among every run of the problem.", ""]
     lines += _md_table(RANK_HEADS, [_rank_cells(r) for r in comparison.ranks])
@@ -101,6 +103,10 @@ def latex(comparison: Comparison) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _prefix_of(short: list[float], long: list[float]) -> bool:
+    return len(short) <= len(long) and all(a == b or (a != a and b != b) for a, b in zip(short, long))
+
+
 def figures(comparison: Comparison, folder: Path) -> list[Path]:
     """One PNG per problem: each optimiser's median best so far, its IQR shaded."""
     import matplotlib
@@ -116,14 +122,28 @@ def figures(comparison: Comparison, folder: Path) -> list[Path]:
         colours = {name: f"C{i}" for i, name in enumerate(dict.fromkeys(c.optimiser for c in curves))}
         figure = Figure(figsize=(6.4, 4.2), dpi=100, layout="constrained")
         axes = figure.subplots()
-        for curve in curves:  # an optimiser keeps its colour; a shorter budget is dashed
+        longest = {}
+        for curve in curves:
+            if len(curve.median) > len(longest.get(curve.optimiser, ())):
+                longest[curve.optimiser] = curve.median
+        read_at = set()
+        for curve in curves:  # an optimiser keeps its colour; a shorter budget of other runs is dashed
+            if _prefix_of(curve.median, longest[curve.optimiser]):
+                if len(curve.median) < len(longest[curve.optimiser]):
+                    read_at.add(len(curve.median))  # the same curve, read after fewer trials (--at)
+                    continue
             x = range(1, len(curve.median) + 1)
-            label = f"{curve.optimiser}, {curve.budget} trials" if len(budgets) > 1 else curve.optimiser
+            shorter = any(len(c.median) > len(curve.median) and c.optimiser == curve.optimiser for c in curves)
+            label = f"{curve.optimiser}, {curve.budget} trials" if shorter else curve.optimiser
             style = ("-", "--", ":", "-.")[min(budgets.index(curve.budget), 3)]
             axes.plot(x, curve.median, style, color=colours[curve.optimiser], linewidth=2, label=label)
             axes.fill_between(x, curve.q25, curve.q75, color=colours[curve.optimiser], alpha=0.15, linewidth=0)
+        for count in sorted(read_at):
+            axes.axvline(count, color="0.4", linestyle=":", linewidth=1)
+            axes.annotate(f"{count} trials", (count, 1), xycoords=("data", "axes fraction"), xytext=(3, -12),
+                          textcoords="offset points", fontsize=8, color="0.3")
         axes.set_xlabel("trial")
-        axes.set_ylabel(score_label(comparison.score_unit, "best so far"))
+        axes.set_ylabel(score_label(comparison.unit_of(problem), "best so far"))
         seeds = max(max(c.runs) for c in curves)
         axes.set_title(f"{problem}: median best so far over {seeds} seeds, inter-quartile range shaded", fontsize=10)
         integer_ticks(axes)
