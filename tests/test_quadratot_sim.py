@@ -91,6 +91,10 @@ def test_sine_model7_at_zero_phases_is_sine_model5_and_its_recipe_learns_the_pha
     assert len(trials) == 4 and trials[0]["params"]["outer_phase"] == 0
     assert any(t["params"]["outer_phase"] != 0 and t["params"]["back_phase"] != 0 for t in trials[1:])
     assert all(t["score"] >= 0 for t in trials)
+    from gaitctl.optimisers.priors import read_run
+    from gaitctl.report import quadratot
+
+    assert quadratot.extract([read_run(str(tmp_path / "run"))]) is None  # no SineModel5 run for Table 1
 
 
 def test_the_safety_layer_clamps_limits_slew_and_ramps_in_and_out():
@@ -127,6 +131,15 @@ def speed(params, seed=0):
 
 def test_standing_still_goes_nowhere():
     assert speed({**GOOD, "amplitude": 0.0}) < 0.3
+
+
+def test_the_floor_friction_is_what_the_feet_grip():
+    def on(friction):
+        robot = Quadratot(QuadratotConfig(friction=friction, friction_spread=0.0, servo_noise=0.0), space=SPACE)
+        robot.connect()
+        return robot.execute(GOOD, np.random.default_rng(0)).truth
+
+    assert on(0.5) != on(0.8) != on(0.99)  # the floor's friction, not the larger of floor and foot
 
 
 def test_runs_vary_with_the_floor_and_the_servos_but_repeat_with_the_seed():

@@ -83,7 +83,7 @@ def model_xml(body: Body = Body()) -> str:
   <option timestep="{TIMESTEP}" integrator="implicitfast"/>
   <default><geom condim="3" solref="0.004 1"/></default>
   <worldbody>
-    <geom name="floor" type="plane" size="20 20 0.1" friction="0.9 0.005 0.0001"/>
+    <geom name="floor" type="plane" size="20 20 0.1" friction="0.9 0.005 0.0001" priority="1"/>
     <body name="front" pos="0 0 {0.05 + body.shank_m:.4f}">
       <freejoint/>
       <geom type="box" size="0.06 0.12 0.025" pos="0.05 0 0" mass="0.55"/>

@@ -61,8 +61,11 @@ def _vector(run: SourceRun) -> str | None:
 
 
 def _is_quadratot(run: SourceRun) -> bool:
-    return (run.recipe["robot"]["kind"] == "quadratot" or list(run.recipe["space"]["dimensions"]) == SINE5) and \
-        run.recipe["optimiser"]["kind"] != "explore" and _vector(run) is not None
+    """A SineModel5 run from a starting vector: the report's tables are of those only."""
+    robot = run.recipe["robot"]
+    return (robot["kind"] == "quadratot" or list(run.recipe["space"]["dimensions"]) == SINE5) and \
+        robot.get("model", "sine5") == "sine5" and run.recipe["optimiser"]["kind"] != "explore" and \
+        _vector(run) is not None
 
 
 def extract(runs: list[SourceRun]) -> QuadratotReport | None:
@@ -118,7 +121,7 @@ def markdown(report: QuadratotReport) -> str:
     for strategy in report.best:
         mean, error = report.average(strategy)
         runs = sum(len(v) for v in report.best[strategy].values())
-        lines.append(f"| {_title(strategy)} | {mean:.2f} | {error:.2f} | {runs} |")
+        lines.append(f"| {_title(strategy)} | {mean:.2f} | {f'{error:.2f}' if runs > 1 else '—'} | {runs} |")
     if not report.real and report.physical:
         lines += ["", *beside_the_robot(report)]
     return "\n".join(lines) + "\n"

@@ -26,7 +26,7 @@ from gaitctl.report.docsections import replace_section  # noqa: E402
 DOC = ROOT / "docs" / "millirobot.md"
 SCRIPT = "recipes/millirobot/update_docs.py"
 READINGS = {"variance 1.85 mm² (the text)": ("results/millirobot", 1.85),
-            "sigma_f = 1.85 mm (the reason given)": ("results/millirobot-sigma-f", 1.85**2)}
+            "sigma_f = 1.85 mm, variance 3.42 mm² (the reason given)": ("results/millirobot-sigma-f", 1.85**2)}
 
 
 def evidence(signal_variance: float) -> float | None:
@@ -75,7 +75,7 @@ def reproduction() -> str:
         gains = text[text.index("## P_LR gain"):] if "## P_LR gain" in text else ""
         lml = evidence(variance)
         said = f"; log marginal likelihood of the prior-generation data: {lml:.1f}" if lml is not None else ""
-        out.append(f"### Signal variance: {reading}, {variance:.4g} mm²{said}\n\n"
+        out.append(f"### Signal variance: {reading}{said}\n\n"
                    + gains.split("\n", 1)[1].strip() + "\n")
     return "\n".join(out) or "Not run yet: `bash recipes/millirobot/reproduce.sh`."
 

@@ -6,7 +6,7 @@ the agreement reached, to gaitctl/quadratot/calibration.json.
 The points are the robot's 200 random-search gaits and its explore sweeps around vectors
 (a) and (b) (gaitctl/quadratot/calibration.py). The residuals are the random-search speed
 quantiles on a log scale, one minus the gait-by-gait rank correlation, and one minus each
-sweep's correlation. The two servo mountings (which way a rising position turns the inner and
+sweep's correlation weighted by one half (ten sweeps against one distribution). The two servo mountings (which way a rising position turns the inner and
 the outer joint) are discrete: each of the four is tried first at the unfitted geometry; the
 best then gets a scrambled Sobol design over the continuous parameters and a Nelder-Mead
 polish from its best point. Nelder-Mead rather than least squares: each residual is a
