@@ -70,6 +70,16 @@ def simulate(params: list[dict[str, float]], body=None, first_seed: int = 0) -> 
 SWEEP_SEED = 1000
 
 
+def walk_groups(real: RealData) -> list[tuple[str, list[dict[str, float]], int]]:
+    """(name, gaits, seed of the first) of every group of calibration walks: "random", then
+    each sweep ("a:wavelength"), seeded one after another from SWEEP_SEED."""
+    groups, seed = [("random", real.random_params, 0)], SWEEP_SEED
+    for key, (params, _) in real.sweeps.items():
+        groups.append((key, params, seed))
+        seed += len(params)
+    return groups
+
+
 @dataclass
 class Agreement:
     """The simulator's statistics beside the robot's, and the residuals a fit minimises."""
@@ -101,12 +111,3 @@ def agreement(real: RealData, random_sim: np.ndarray, sweep_sim: dict[str, np.nd
         real_max=float(real.random_speeds.max()), sim_max=float(random_sim.max()),
         random_spearman=float(spearmanr(real.random_speeds, random_sim).statistic),
         sweep_r={key: r(real.sweeps[key][1], sweep_sim[key]) for key in real.sweeps})
-
-
-def simulate_all(real: RealData, body=None) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-    random_sim = simulate(real.random_params, body)
-    sweep_sim, seed = {}, SWEEP_SEED
-    for key, (params, _) in real.sweeps.items():
-        sweep_sim[key] = simulate(params, body, seed)
-        seed += len(params)
-    return random_sim, sweep_sim

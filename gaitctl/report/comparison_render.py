@@ -10,6 +10,8 @@ import csv
 import io
 from pathlib import Path
 
+import numpy as np
+
 from .comparison import Comparison, Rank
 from .render import integer_ticks, legend_below, score_label
 
@@ -104,7 +106,7 @@ def latex(comparison: Comparison) -> str:
 
 
 def _prefix_of(short: list[float], long: list[float]) -> bool:
-    return len(short) <= len(long) and all(a == b or (a != a and b != b) for a, b in zip(short, long))
+    return len(short) <= len(long) and np.array_equal(short, long[:len(short)], equal_nan=True)
 
 
 def figures(comparison: Comparison, folder: Path) -> list[Path]:

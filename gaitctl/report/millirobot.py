@@ -93,20 +93,19 @@ def extract(runs: list[SourceRun]) -> MillirobotReport | None:
     for run in sorted(runs, key=lambda r: (r.recipe["seed"], r.path)):
         by_role.setdefault((_robot(run), _role(run)), []).append(run)
     for (robot, role), members in by_role.items():
-        if role in TYPES:
-            # every seed of one experiment is pooled; a run whose recipe differs in more than its
-            # seed and folder is another experiment, listed apart rather than averaged in
-            kept = [r for r in members if not _differs(r, members[0])]
-
-            def why(r, first=members[0]):
-                return f"a learning run with other {', '.join(_differs(r, first))} than {first.path}"
-        else:
-            kept = members[:1]
-
-            def why(r, role=role, robot=robot, first=members[0]):
-                return (f"a further {role} run of robot {robot}; the tables use {first.path}" if role != "other"
-                        else "not one of the paper's kinds of run")
-        report.excluded += [(r.path, why(r)) for r in members if r not in kept or role == "other"]
+        first = members[0]
+        for r in members:
+            if role == "other":
+                report.excluded.append((r.path, "not one of the paper's kinds of run"))
+            elif role in TYPES and _differs(r, first):
+                # every seed of one experiment is pooled; a run whose recipe differs in more than
+                # its seed and folder is another experiment, listed apart rather than averaged in
+                report.excluded.append((r.path, f"a learning run with other {', '.join(_differs(r, first))} "
+                                                f"than {first.path}"))
+            elif role not in TYPES and r is not first:
+                report.excluded.append((r.path, f"a further {role} run of robot {robot}; the tables use {first.path}"))
+        excluded = {path for path, _ in report.excluded}
+        kept = [r for r in members if r.path not in excluded]
         by_role[(robot, role)] = kept if role != "other" else []
     for robot in sorted({_robot(r) for r in runs}):
         for kind in TYPES:

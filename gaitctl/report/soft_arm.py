@@ -13,18 +13,16 @@ Everything is computed from the logs and their artifacts (recordings and trained
 
 from __future__ import annotations
 
-import math
-import statistics
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy import stats
 
 from ..optimisers.priors import SourceRun
 from ..runlog import load_artifact
 from ..soft_arm import calibrate, cpg, forward_model, tasks
+from .intervals import mean_ci
 
 
 @dataclass
@@ -97,10 +95,8 @@ def extract(runs: list[SourceRun]) -> SoftArmReport | None:
 
 def _interval(values: list[float]) -> tuple[float, float]:
     """Mean and the half-width of its 95 % t-interval (0 for a single value)."""
-    mean = statistics.fmean(values)
-    if len(values) < 2:
-        return mean, 0.0
-    return mean, float(stats.t.ppf(0.975, len(values) - 1) * statistics.stdev(values) / math.sqrt(len(values)))
+    mean, low, high = mean_ci(values)
+    return mean, 0.0 if np.isnan(low) else float(high - mean)
 
 
 def summary(report: SoftArmReport) -> dict[str, dict[str, Any]]:

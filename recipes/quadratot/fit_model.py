@@ -51,13 +51,8 @@ class Objective:
         self.real, self.pool, self.workers, self.log = real, pool, workers, []
 
     def _speeds(self, body: Body):
-        groups = [("random", self.real.random_params, 0)]
-        seed = cal.SWEEP_SEED
-        for key, (params, _) in self.real.sweeps.items():
-            groups.append((key, params, seed))
-            seed += len(params)
         jobs, owners = [], []
-        for key, params, first in groups:
+        for key, params, first in cal.walk_groups(self.real):
             for part in np.array_split(np.arange(len(params)), max(1, self.workers * len(params) // 100)):
                 if len(part):
                     jobs.append(([params[i] for i in part], body, first + int(part[0])))
