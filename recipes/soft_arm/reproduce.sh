@@ -3,8 +3,8 @@
 # bootstrapping iterations), dynamic reaching beyond the static reach (22 iterations), reuse of
 # that ensemble for a new point, then the report (Fig. 2, 3, 4, 6 and the summary table).
 #   bash recipes/soft_arm/reproduce.sh            # from the repository root
-# About 30 s of CPU per iteration (benchmarks/README.md): some 30 minutes on an idle 2-core
-# machine. Runs already complete are left alone, interrupted ones resumed.
+# About 7-8 s per iteration on an idle 2-core machine (benchmarks/README.md), some 90
+# iterations in all: about 10 minutes, the six double-loop runs two at a time. Runs already complete are left alone, interrupted ones resumed.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 gaitctl() { python -m gaitctl "$@"; }
