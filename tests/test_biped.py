@@ -5,6 +5,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from gaitctl.biped.analysis import start_up
 from gaitctl.biped.model import FLAT, G_EARTH, Body, Plant, Terrain
 from gaitctl.biped.returnmap import bootstrap, fixed_point, next_crossing
 from gaitctl.biped.tiles import Axis, TilePolicy, passive
@@ -130,6 +131,14 @@ def test_the_desired_state_is_reachable_and_held():
     assert all(s.outcome == "crossed" for s in steps)
     assert all(abs(s.true_roll_velocity - 1.0) < 0.1 for s in steps[-10:])
     assert min(s.clearance for s in steps[-10:]) > 0.002
+
+
+def test_from_a_slow_reset_no_controller_walks_before_the_next_one():
+    """The share of walks that reach the desired gait within 10 s: none from 0.1 rad/s, even for
+    the hand-designed law; all of the law's from 0.4 rad/s; none of the passive walker's."""
+    law_shares = start_up(feedback_policy(), Noise(), 0, speeds=(0.1, 0.4), trials=3)
+    assert law_shares == [0.0, 1.0]
+    assert start_up(passive(), Noise(), 0, speeds=(0.4, 0.8), trials=2) == [0.0, 0.0]
 
 
 def test_the_first_step_from_both_feet_down_reports_the_clearance_of_its_swings():

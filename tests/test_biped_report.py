@@ -14,7 +14,7 @@ from test_biped_runs import write
 def test_report_of_a_short_learning_run(tmp_path):
     recipe = write(tmp_path, trials=30)
     run(load_recipe(recipe), tmp_path / "run")
-    report = biped.extract([read_run(tmp_path / "run")], trials=3, crossings=8, standstill_s=3.0)
+    report = biped.extract([read_run(tmp_path / "run")], trials=3, crossings=8, standstill_s=3.0, start_trials=2)
     assert len(report.learning) == 1 and len(report.learning[0].costs) == 30
     weights, _, _ = learned(str(tmp_path / "run"), load_recipe(recipe).space)
     assert list(report.policy.weights) == list(weights)
@@ -31,6 +31,10 @@ def test_report_of_a_short_learning_run(tmp_path):
     # the law's own gain gives the table's hand-designed eigenvalue; a weaker gain walks slower
     assert [r.gain for r in report.gains][-1] == 0.1 and report.gains[-1].eigenvalue.value == report.eigenvalues[1].value
     assert report.gains[0].fixed_point < report.gains[-1].fixed_point and "| 0.01 | 0.78 rad/s |" in text
+    starts = dict(report.start_ups)
+    assert list(starts) == ["w = 0", "hand-designed feedback", "hand-designed feedback on 161 x 161 tiles", "learned, seed 5"]
+    assert starts["w = 0"] == [0.0] * 6 and starts["hand-designed feedback"][-1] == 1.0
+    assert "| hand-designed feedback | 0.0 |" in text and "before the next reset" in text
     assert report.usage["steps"] == 30 and 0 < report.usage["policy_tiles"] <= 35 and "of the 35 policy tiles" in text
 
 

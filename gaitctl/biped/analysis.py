@@ -13,7 +13,7 @@ import numpy as np
 from .model import FLAT, Body, Terrain
 from .returnmap import Trials, bootstrap
 from .tiles import Axis, TilePolicy, passive
-from .walker import WALKING_LIFT, Noise, Walker
+from .walker import WALKING_LIFT, Noise, State, Walker
 
 PASSIVE_RAMP = 0.027  # rad, the paper's passive-walking measurement
 TRIALS, CROSSINGS = 40, 25  # random starts per controller, crossings walked from each
@@ -79,6 +79,31 @@ def controllers(learned: TilePolicy, feedback: TilePolicy, noise: Noise, seed: i
                        f"{PASSIVE_RAMP} rad ramp", **size),
             eigenvalue("hand-designed feedback", feedback, FLAT, noise, seed, "flat", **size),
             eigenvalue("learned feedback", learned, FLAT, noise, seed, "flat", **size)]
+
+
+START_SPEEDS = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6)  # rad/s, crossing velocities a reset can place the robot at
+
+
+def start_up(policy: TilePolicy, noise: Noise, seed: int, speeds: tuple[float, ...] = START_SPEEDS,
+             trials: int = 10, within_s: float = 10.0, target: float = 1.0) -> list[float]:
+    """For each start speed, the share of `trials` walks (with the robot's noise) that reach a
+    crossing within 10 % of `target` within `within_s` of walking: the reset's 10 s, so the
+    share of resets to that speed from which the controller walks before the next reset."""
+    walker, shares = Walker(Body(), noise=noise), []
+    for k, speed in enumerate(speeds):
+        reached = 0
+        for i in range(trials):
+            rng, state, clock = np.random.default_rng([seed, k, i]), State.crossing(speed), 0.0
+            while clock < within_s:
+                step, state = walker.step(state, policy, FLAT, rng)
+                clock += step.duration
+                if step.outcome != "crossed":
+                    break
+                if abs(step.true_roll_velocity - target) <= 0.1 * target:
+                    reached += 1
+                    break
+        shares.append(reached / trials)
+    return shares
 
 
 def fine_axes() -> tuple[Axis, Axis]:

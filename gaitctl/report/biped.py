@@ -13,11 +13,12 @@ from typing import Any
 
 import numpy as np
 
-from ..biped.analysis import (CLEARANCE_BY, CROSSINGS, TRIALS, VELOCITY_BY, Eigenvalue, Learning, controllers,
+from ..biped.analysis import (CLEARANCE_BY, CROSSINGS, START_SPEEDS, TRIALS, VELOCITY_BY, Eigenvalue, Learning,
+                               controllers, start_up,
                               eigenvalue, fine_axes)
 from ..biped.model import FLAT, Body
 from ..biped.returnmap import fixed_point, slope
-from ..biped.tiles import TilePolicy, passive
+from ..biped.tiles import Axis, TilePolicy, passive
 from ..biped.walker import WALKING_LIFT, Noise, State, Walker
 from ..optimisers.actor_critic import ActorCritic, ActorCriticConfig, learned
 from ..optimisers.biped_feedback import BipedFeedbackConfig, law
@@ -57,6 +58,7 @@ class BipedReport:
     others: tuple[Windowed, ...] = ()  # the same robot's other runs: references, terrain, frozen
     gains: tuple[GainRow, ...] = ()  # the hand-designed law at other gains
     usage: dict[str, float] | None = None  # how much of the tilings the learning runs' steps used
+    start_ups: tuple[tuple[str, list[float]], ...] = ()  # controller, share walking from each START_SPEEDS
 
 
 FEEDBACK_GAINS = (0.01, 0.02, 0.03, 0.05, 0.1)  # k of the hand-designed law; 0.1 is its own
@@ -81,6 +83,21 @@ def _gains(noise: Noise, size: dict[str, int]) -> tuple[GainRow, ...]:
         rows.append(GainRow(gain, point, slope(quiet, policy, FLAT, point) if point else None,
                             eigenvalue("hand-designed feedback", policy, FLAT, noise, 0, "flat", **size)))
     return tuple(rows)
+
+
+FINE_TILES = 161  # the hand-designed law sampled finer: how much of its start-up is the tiling's
+
+
+def _start_ups(learned: list[tuple[str, TilePolicy]], noise: Noise, trials: int) -> tuple[tuple[str, list[float]], ...]:
+    """From each of `START_SPEEDS`, the share of walks that reach the desired gait before the
+    next reset: w = 0, the hand-designed law on its tiles and on `FINE_TILES` squared, and each
+    learned policy."""
+    fine = tuple(Axis(a.low, a.high, FINE_TILES) for a in fine_axes())
+    reference = [("w = 0", passive()),
+                 ("hand-designed feedback", TilePolicy.of(law(BipedFeedbackConfig()), *fine_axes())),
+                 (f"hand-designed feedback on {FINE_TILES} x {FINE_TILES} tiles",
+                  TilePolicy.of(law(BipedFeedbackConfig(roll_tiles=FINE_TILES, velocity_tiles=FINE_TILES)), *fine))]
+    return tuple((name, start_up(policy, noise, 0, trials=trials)) for name, policy in reference + learned)
 
 
 def _usage(runs: list[SourceRun], learning: list[Learning]) -> dict[str, float]:
@@ -144,10 +161,10 @@ def _policy(run: SourceRun) -> TilePolicy:
 
 
 def extract(runs: list[SourceRun], trials: int = TRIALS, crossings: int = CROSSINGS,
-            standstill_s: float = 15.0) -> BipedReport | None:
+            standstill_s: float = 15.0, start_trials: int = 10) -> BipedReport | None:
     """The report of the learning runs among `runs` (None if there are none); `trials` random
     starts of `crossings` steps each per controller for the eigenvalues, `standstill_s` of
-    walking from standing still for Fig. 3."""
+    walking from standing still for Fig. 3, `start_trials` walks from each start speed."""
     kinds = {r.path: _kind(r) for r in runs}
     others = [_windowed(r, kinds[r.path]) for r in runs if kinds[r.path] not in (None, "learning")]
     runs = sorted((r for r in runs if kinds[r.path] == "learning"), key=lambda r: r.recipe.get("seed", 0))
@@ -167,8 +184,10 @@ def extract(runs: list[SourceRun], trials: int = TRIALS, crossings: int = CROSSI
         clock += step.duration
     before = eigenvalue("passive walking", passive(), FLAT, noise, 0, "flat", **size).crossings
     learning = [_learning(r) for r in runs]
+    start_ups = _start_ups([(f"learned, seed {r.recipe.get('seed', 0)}", _policy(r)) for r in runs], noise,
+                           start_trials)
     return BipedReport(learning, policy, table, per_run, trajectory, before, tuple(others), _gains(noise, size),
-                       _usage(runs, learning))
+                       _usage(runs, learning), start_ups)
 
 
 def _fmt(e: Eigenvalue) -> str:
@@ -198,7 +217,7 @@ def markdown(report: BipedReport) -> str:
               "| controller | terrain | trials | largest eigenvalue | paper (9-D, largest) |", "|---|---|---|---|---|"]
     for e in report.eigenvalues:
         lines.append(f"| {e.controller} | {e.terrain} | {e.trials} | {_fmt(e)} | {PAPER[e.controller]:.2f} |")
-    return "\n".join(lines + _gain_table(report) + _usage_lines(report) + _references(report) + _terrain(report)
+    return "\n".join(lines + _gain_table(report) + _start_up_table(report) + _usage_lines(report) + _references(report) + _terrain(report)
                      + _frozen(report)) + "\n"
 
 
@@ -211,6 +230,13 @@ def _gain_table(report: BipedReport) -> list[str]:
                      "fitted eigenvalue [95 %]"],
                     [[f"{r.gain:g}", number(r.fixed_point, " rad/s"), number(r.slope), _fmt(r.eigenvalue)]
                      for r in report.gains])
+
+
+def _start_up_table(report: BipedReport) -> list[str]:
+    return _section("Walking from a reset: the share of walks from each crossing velocity that reach the desired "
+                    "gait (within 10 %) before the next reset (10 s of walking), with the robot's noise",
+                    ["controller"] + [f"{speed:g} rad/s" for speed in START_SPEEDS],
+                    [[name] + [f"{share:.1f}" for share in shares] for name, shares in report.start_ups])
 
 
 def _usage_lines(report: BipedReport) -> list[str]:
@@ -317,6 +343,7 @@ def as_json(report: BipedReport) -> dict[str, Any]:
                                 "eigenvalue": r.eigenvalue.value,
                                 "interval": [r.eigenvalue.low, r.eigenvalue.high]} for r in report.gains],
             "tile_usage": report.usage,
+            "start_up": {"speeds": list(START_SPEEDS), "shares": {name: shares for name, shares in report.start_ups}},
             "others": [{"run": o.run, "kind": o.kind, "steps": len(o.learning.costs), "change": o.change,
                         "source": o.source, "clears_by_100": o.learning.clears_by(),
                         "on_target_by_1000": o.learning.on_target_by()} for o in report.others]}
