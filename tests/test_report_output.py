@@ -68,8 +68,69 @@ def test_a_table_of_many_parameters_and_deep_folders_breaks_no_word_or_number_at
             assert any(line.rstrip().endswith(f"{name}={value:.4g}" + (" s" if name == "period" else
                                                                        " cycle" if name == "phase" else " rad"))
                        for line in lines), name
-    for folder in ("quickstart/", "other/", "millirobot/", "seed-1", "robot1", "generation/"):
-        assert any(line.startswith(folder) for line in lines), folder  # broken between folders, not inside
+    pieces = [line.split()[0] for line in lines[lines.index(next(l for l in lines if l.startswith("run "))) + 2:]
+              if not line.startswith(" ")]
+    folders = {"quickstart", "other", "millirobot", "seed-1", "robot1", "prior-generation"}
+    assert pieces and all(set(piece.rstrip("/").split("/")) <= folders for piece in pieces), pieces  # whole folders
+
+
+def _campaign_like(tmp_path, optimisers=("nelder_mead", "random")):
+    """Runs in folders named as a campaign names them: problem/optimiser/trials-N/seed-S."""
+    runs = [tmp_path / "bump" / kind / "trials-4" / f"seed-{seed}" for kind in optimisers for seed in (1, 2)]
+    for run in runs:
+        result = invoke("run", ROOT / "recipes/quickstart.yaml", "--output", run, "-q", "--seed", run.name[-1],
+                        "--set", f"optimiser={{kind: {run.parts[-3]}}}", "--set", "budget.trials=4",
+                        "--set", "measure.repeats=1", "--set", "confirm.repeats=2")
+        assert result.exit_code == 0, result.stderr
+    return runs
+
+
+def _run_column(lines):
+    """The first column's text of each line under the header."""
+    start = lines.index(next(line for line in lines if line.startswith("run "))) + 2
+    return [line.split()[0] for line in lines[start:] if not line.startswith(" ")]
+
+
+def test_names_of_optimisers_and_of_a_campaigns_folders_stay_whole_at_80_columns(tmp_path):
+    _campaign_like(tmp_path)
+    result = invoke("report", tmp_path / "bump")
+    assert result.exit_code == 0, result.stderr
+    lines = result.stdout.splitlines()
+    assert all(len(line.rstrip()) <= 80 for line in lines), max(lines, key=len)
+    assert "nelder_mead" in {word for line in lines for word in line.split()}  # the optimiser's name whole
+    assert "nelder_" not in result.stdout.replace("nelder_mead", "")
+    pieces = _run_column(lines)
+    assert pieces and all(set(piece.rstrip("/").split("/")) <= {"nelder_mead", "random", "trials-4", "seed-1", "seed-2"}
+                          for piece in pieces), pieces  # broken between folders, never inside one
+
+
+def test_a_table_too_wide_for_the_terminal_is_wider_rather_than_cut(tmp_path):
+    _campaign_like(tmp_path, optimisers=("nelder_mead",))
+    result = CliRunner().invoke(app, ["report", str(tmp_path / "bump" / "nelder_mead")], env={"COLUMNS": "40"})
+    assert result.exit_code == 0, result.stderr
+    words = {word for line in result.stdout.splitlines() for word in line.split()}
+    data = json.loads(invoke("report", tmp_path / "bump" / "nelder_mead", "--format", "json").stdout)
+    for run in data["runs"]:
+        x = run["best"]["params"]
+        assert {"completed", "4/4", f"{run['best']['score']:.4g}", f"{run['confirm']['mean']:.4g}",
+                f"{run['confirm']['std']:.2g}", "n=2", f"amplitude={x['amplitude']:.4g}"} <= words, words
+
+
+def test_a_single_run_report_names_the_run_and_a_folder_report_the_folder(tmp_path, three_runs):
+    def title(*paths):
+        result = invoke("report", *paths)
+        assert result.exit_code == 0, result.stderr
+        lines = result.stdout.splitlines()
+        heading = next(i for i, line in enumerate(lines) if line.startswith((" ", "run ")))
+        return "".join(line.strip() for line in lines[:heading])  # the title, wrapped or not
+
+    def named(path):
+        return f"gaitctlreport:{path}".replace(" ", "")
+
+    assert title(three_runs[0]).replace(" ", "") == named(three_runs[0])
+    assert title(tmp_path / LONG / "robot-3").replace(" ", "") == named(three_runs[2])  # a folder of one run
+    assert title(three_runs[0], three_runs[1]).replace(" ", "") == named(tmp_path / LONG / "robot-2")
+    assert title(tmp_path / LONG).replace(" ", "") == named(tmp_path / LONG)
 
 
 def test_report_out_names_figures_of_runs_that_share_a_recipe_and_leaf_folder_apart(tmp_path, three_runs):

@@ -82,7 +82,7 @@ def report(
         from rich.console import Console
         from rich.markdown import Markdown
         console = Console()
-        console.print(render.rich_table(reports, console.width))
+        console.print(render.rich_table(reports, console.width), crop=False)  # wider than the terminal rather than cut
         for module, paper in papers.values():
             console.print(Markdown(module.markdown(paper)))
     else:

@@ -43,8 +43,11 @@ def short_names(runs: list[str]) -> dict[str, str]:
     return {run: str(Path(*p[common:])) for run, p in zip(runs, parts)}
 
 
-def common_folder(runs: list[str]) -> str:
-    """The folder the short names are relative to."""
+def subject(runs: list[str]) -> str:
+    """What a report is of, for its title: the run itself when there is one, else the folder
+    holding them all, which their short names are relative to ("" when none holds them all)."""
+    if len(runs) == 1:
+        return runs[0]
     names = short_names(runs)
     first = runs[0]
     cut = len(Path(first).parts) - len(Path(names[first]).parts)
@@ -124,10 +127,9 @@ def _wrap(text: str, width: int, separators: str = "/", finer: str = "-_") -> st
     return "\n".join(lines + [line])
 
 
-def _longest_word(cells: list[str]) -> int:
-    """The longest piece a cell may not be broken inside: a word between spaces, slashes,
-    hyphens and underscores."""
-    return max(len(word) for cell in cells for piece in cell.split() for word in _pieces(piece, "/-_"))
+def _longest_word(cells: list[str], separators: str) -> int:
+    """The longest piece a cell may not be broken inside: a word between spaces and `separators`."""
+    return max(len(word) for cell in cells for piece in cell.split() for word in _pieces(piece, separators))
 
 
 def _longest_line(cells: list[str]) -> int:
@@ -153,31 +155,41 @@ def _narrow_confirmed(cell: str) -> str:
     return cell.replace(" ±", "\n±", 1)
 
 
+GAP = 2  # columns between two cells: their padding collapsed to one space, and the rule's
+
+
 def rich_table(reports: list[RunReport], width: int = 80):
-    """The terminal table, fitted to `width` columns without cutting a cell: runs named by
-    what tells them apart, parameters one per line, names broken between their words."""
+    """The terminal table, fitted to `width` columns without cutting a word or a number: runs
+    named by what tells them apart and broken between their folders, optimiser names, statuses
+    and numbers whole, parameters one per line. A table that fits no narrower is wider than
+    `width` (print it with crop=False), never cut."""
     from rich import box
     from rich.table import Table
 
     names = short_names([r.run for r in reports])
-    folder = common_folder([r.run for r in reports])
+    named = subject([r.run for r in reports])
     units = {r.score_unit for r in reports}
     unit = f"scores in {next(iter(units))}" if len(units) == 1 and "" not in units else ""
-    title = "gaitctl report" + (f": {folder}" if folder else "") + (f" ({unit})" if unit else "")
+    title = "gaitctl report" + (f": {named}" if named else "") + (f" ({unit})" if unit else "")
     cells = [[names[r.run], r.optimiser, f"{r.status}\n{r.completed}/{r.budget}",
               f"{r.best['score']:.4g}" if r.best else "", _confirmed(r, lines=True), _params(r, "\n")] for r in reports]
     heads = ["run", "optimiser", "status\ntrials", "best\nscore", "confirmed\nmean ± std", "best parameters"]
     columns = [[head, *(row[i] for row in cells)] for i, head in enumerate(heads)]
     natural = [_longest_line(column) for column in columns]
-    # The narrowest each column can go without breaking a word: a run's path between its folders
-    # (or its names' words), the confirmation as mean, "± std" and n on lines of their own.
-    least = [_longest_word(columns[0]), _longest_word(columns[1]), natural[2], natural[3],
-             _longest_line(["confirmed", *(_narrow_confirmed(row[4]) for row in cells)]),
-             _longest_line(["parameters", *(row[5] for row in cells)])]
-    widths = _fit(natural, least, width - 3 * (len(heads) - 1), order=(5, 0, 4, 1))  # a space each side of a rule
-    table = Table(title=title, box=box.SIMPLE_HEAD, show_edge=False, pad_edge=False, title_justify="left")
+    # The narrowest each column can go with every word whole: a run's path between its folders,
+    # the confirmation as mean, "± std" and n on lines of their own. Rich's own collapsing
+    # narrows the widest columns evenly, below their longest word, so the widths are set here.
+    whole = [_longest_word(columns[0], "/"), *natural[1:4],
+             _longest_line(["confirmed", *(_narrow_confirmed(row[4]) for row in cells)]), natural[5]]
+    # Only when that is too wide: a folder's or an optimiser's name broken between its words.
+    words = [_longest_word(columns[0], "/-_"), _longest_word(columns[1], "_"), *whole[2:]]
+    room = width - GAP * (len(heads) - 1)
+    widths = _fit(_fit(natural, whole, room, order=(0, 4)), words, room, order=(0, 1))
+    table = Table(title=title, box=box.SIMPLE_HEAD, show_edge=False, pad_edge=False, collapse_padding=True,
+                  title_justify="left", width=sum(widths) + GAP * (len(heads) - 1))
     for i, head in enumerate(heads):
-        table.add_column(head, width=widths[i], overflow="fold", justify="right" if i in (3, 4) else "left")
+        table.add_column(head, width=widths[i], no_wrap=i in (1, 2, 3), overflow="fold",
+                         justify="right" if i in (3, 4) else "left")
     for row in cells:
         confirmed = row[4] if max(map(len, row[4].split("\n"))) <= widths[4] else _narrow_confirmed(row[4])
         table.add_row(_wrap(row[0], widths[0]), _wrap(row[1], widths[1], "_", ""), *row[2:4], confirmed, row[5])
