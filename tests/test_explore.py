@@ -1,4 +1,5 @@
 import json
+from pathlib import Path
 
 from typer.testing import CliRunner
 
@@ -52,6 +53,11 @@ def test_around_the_best_of_a_run_and_only_some_dimensions(tmp_path, write):
     trials = [r for r in read_log(tmp_path / "sweep" / LOG_NAME).records if r["type"] == "trial"]
     assert {t["params"]["x"] for t in trials} == {best["params"]["x"]}
     assert len(trials) == len({t["params"]["y"] for t in trials})
+    result = invoke("report", tmp_path)
+    assert result.exit_code == 0, result.stderr
+    figures = {Path(f).name for f in result.stderr.split("figures: ")[1].strip().split(", ")}
+    assert figures == {"ex-run-learning-curve.png", "ex-sweep-explore.png"}  # a sweep is no learning run
+    assert not list((tmp_path / "sweep" / "report").glob("*learning-curve*"))
 
 
 def test_a_centre_outside_the_space_is_bad_input(tmp_path, write):

@@ -70,7 +70,7 @@ def report(
     papers = {module.__name__.rsplit(".", 1)[-1]: (module, module.extract(runs))
               for module in (millirobot, quadratot, biped, soft_arm)}
     papers = {name: pair for name, pair in papers.items() if pair[1] is not None}
-    explored = [run for run in runs if explore.is_explore(run)]
+    explored = [run for run in runs if explore.has_points(run)]
     texts = {"md": render.markdown, "csv": render.csv_text, "json": render.json_text}
     if format is Format.json:
         data = json.loads(render.json_text(reports))
@@ -92,10 +92,10 @@ def report(
                 sys.stdout.write("\n" + module.markdown(paper))
     stems = render.figure_stems([r.name for r in reports], [r.run for r in reports])
     figures = [render.learning_curve(r, (out or d / "report") / f"{stems[r.run]}-learning-curve.png")
-               for r, d in zip(reports, run_dirs)]
+               for r, d, run in zip(reports, run_dirs, runs) if not explore.is_explore(run)]
     figures += [explore.figure(run, (out or Path(run.path) / "report") / f"{stems[run.path]}-explore.png",
                                render.score_label(report.score_unit, "score (mean ± std)"))
-                for run, report in zip(runs, reports) if explore.is_explore(run)]
+                for run, report in zip(runs, reports) if explore.has_points(run)]
     if out is not None:
         for suffix, make in texts.items():
             (out / f"report.{suffix}").write_text(make(reports))

@@ -23,8 +23,14 @@ class Point:
 
 
 def is_explore(run: SourceRun) -> bool:
+    """A sweep around a centre (`gaitctl explore-dimensions`, or an imported explore log), not
+    a learning run: its figure is the score along each dimension, never a learning curve."""
+    return run.recipe["optimiser"]["kind"] == "explore"
+
+
+def has_points(run: SourceRun) -> bool:
     """An explore run with something to plot."""
-    return run.recipe["optimiser"]["kind"] == "explore" and bool(run.completed) and bool(extract(run))
+    return is_explore(run) and bool(run.completed) and bool(extract(run))
 
 
 def extract(run: SourceRun) -> dict[str, list[Point]]:

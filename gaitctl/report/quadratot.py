@@ -18,6 +18,7 @@ from typing import Any
 
 from ..optimisers.priors import SourceRun
 from ..quadratot.space import HAND_CODED_BODY_LENGTHS_PER_MIN, ROBOT_TABLE1, SCORE_UNIT, SINE5, STRATEGY_TITLES
+from . import explore
 from .intervals import format_interval, mean_ci, mean_of_means_ci
 from .render import integer_ticks, legend_below
 
@@ -64,7 +65,7 @@ def _is_quadratot(run: SourceRun) -> bool:
     """A SineModel5 run from a starting vector: the report's tables are of those only."""
     robot = run.recipe["robot"]
     return (robot["kind"] == "quadratot" or list(run.recipe["space"]["dimensions"]) == SINE5) and \
-        robot.get("model", "sine5") == "sine5" and run.recipe["optimiser"]["kind"] != "explore" and \
+        robot.get("model", "sine5") == "sine5" and not explore.is_explore(run) and \
         _vector(run) is not None
 
 
