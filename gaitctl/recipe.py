@@ -133,6 +133,7 @@ class Experiment:
     robot: Resolved
     tracker: Resolved
     optimiser: Resolved
+    warnings: tuple[Problem, ...] = ()  # the components' warnings, located as problems are
 
     def resolved(self) -> dict[str, Any]:
         """The recipe with every default filled in: what the run log's header records."""
@@ -201,9 +202,12 @@ def experiment_from(doc: Document, logged: bool = False) -> Experiment:
             checks.problems.extend(validation_problems(doc, exc, Recipe))
     with checks.part("space"):
         space = _space(doc, checks.problems)
+    warnings: list[Problem] = []
     for name in parts:
         with checks.part(name):
-            parts[name] = _component(doc, name, space, checks.problems, _rig_tracker(parts["robot"]), logged)
+            parts[name] = part = _component(doc, name, space, checks.problems, _rig_tracker(parts["robot"]), logged)
+            if part is not None and space is not None:
+                warnings += [doc.problem((name, *loc), message) for loc, message in part.cls.warnings(part.config, space)]
     robot, tracker = parts["robot"], parts["tracker"]
     with checks.part("tracker"):
         if robot and tracker and getattr(tracker.cls, "needs_truth", False) and not robot.cls.has_truth(robot.config):
@@ -217,7 +221,7 @@ def experiment_from(doc: Document, logged: bool = False) -> Experiment:
     checks.raise_any()
     if recipe is None or space is None or None in parts.values():
         raise InputError(doc.problem((), "is not a valid recipe"))  # every cause is reported above
-    return Experiment(recipe, doc.path, space, parts["robot"], parts["tracker"], parts["optimiser"])
+    return Experiment(recipe, doc.path, space, parts["robot"], parts["tracker"], parts["optimiser"], tuple(warnings))
 
 
 def _space(doc: Document, problems: list[Problem]) -> ParameterSpace | None:

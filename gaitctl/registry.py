@@ -85,6 +85,12 @@ class Component:
         return []
 
     @classmethod
+    def warnings(cls, config: BaseModel, space: Any) -> list[tuple[tuple, str]]:
+        """What is valid but seldom meant (field path, message): said when a recipe is run or
+        validated, never refused, since a test or a probe may mean it."""
+        return []
+
+    @classmethod
     def identity(cls, config: BaseModel) -> dict[str, Any]:
         """What, beyond its options, decides what this component measures or proposes (such as
         the source of a function robot's target): part of the recipe's hash, so a change is

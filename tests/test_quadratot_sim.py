@@ -221,3 +221,33 @@ budget: {{trials: 2}}
     assert data["quadratot"]["hand_coded"] is None  # 5.16 is the paper's robot, never a simulated row
     md = CliRunner().invoke(app, ["report", str(tmp_path / "run"), "--format", "md"]).stdout
     assert "Random search" in md and "hand-coded" not in md
+
+
+@pytest.mark.parametrize("duration, warned", [(2.0, True), (2.05, False)])
+def test_a_trial_of_at_most_two_ramps_is_run_with_a_warning_naming_file_line_field_and_ramp(
+        tmp_path, write, duration, warned):
+    import json
+
+    from typer.testing import CliRunner
+
+    from gaitctl.cli import app
+
+    profile = ROOT / "hardware_profiles" / "quadratot_sim.yaml"
+    recipe = write(f"""
+name: short
+seed: 1
+robot:
+  kind: quadratot
+  duration_s: {duration}
+  profile: {profile}
+space: {{dimensions: {json.dumps(SINE5_DIMENSIONS)}}}
+optimiser: {{kind: random}}
+budget: {{trials: 1}}
+""")
+    assert PROFILE.limits.ramp_s == 1.0  # two ramps: 2 s
+    warning = (f"warning: {recipe}:5:15: robot.duration_s: {duration:g} s is at most two ramps of ramp_s 1 s "
+               f"({profile})")
+    for args in (["validate", str(recipe)], ["run", str(recipe), "--output", str(tmp_path / "run"), "-q"]):
+        result = CliRunner().invoke(app, args)
+        assert result.exit_code == 0, result.stderr  # a short trial may be meant: said, not refused
+        assert (warning in result.stderr) is warned, result.stderr

@@ -80,6 +80,12 @@ Force = Annotated[bool, typer.Option("--force", help="Resume even though the rec
 
 
 
+def say_warnings(experiment) -> None:
+    """A recipe's warnings (valid, seldom meant), on standard error, before anything runs."""
+    for problem in experiment.warnings:
+        typer.echo(f"warning: {problem}", err=True)
+
+
 RESUMABLE = ("paused", "interrupted", "aborted", "stopped")
 
 

@@ -11,7 +11,7 @@ import typer
 
 from ..errors import InputError
 from . import app
-from .common import Force, Quiet, errors_to_exit_codes, run_experiment
+from .common import Force, Quiet, errors_to_exit_codes, run_experiment, say_warnings
 
 
 @app.command()
@@ -37,6 +37,7 @@ def run(
     if seed is not None:
         overrides["seed"], origins["seed"] = seed, f"--seed {seed}"
     experiment = load_recipe(recipe, overrides, origins)
+    say_warnings(experiment)
     if output is None and resume and any(f in experiment.recipe.output for f in ("{date}", "{time}")):
         raise InputError(f"{recipe}: output {experiment.recipe.output!r} names a new directory each time; "
                          "pass --output RUN_DIR to resume")
@@ -99,6 +100,7 @@ def validate(recipes: Annotated[list[Path], typer.Argument(metavar="RECIPE", hel
         except InputError as exc:
             problems.extend(exc.problems)
             continue
+        say_warnings(experiment)
         typer.echo(_summary(experiment))
     if problems:
         raise InputError(problems)
@@ -176,6 +178,7 @@ def explore_dimensions(
     probe = experiment_from(doc)  # checks the centre and the dimensions, naming the option that set them
     doc.data["budget"] = {"trials": max(1, len(sweep_points(probe.space, probe.optimiser.config, probe.recipe.seed)))}
     experiment = experiment_from(doc)
+    say_warnings(experiment)
     run_experiment(experiment, Path(experiment.recipe.output), resume=resume, force=False, quiet=quiet)
 
 

@@ -66,6 +66,18 @@ class Quadratot(Robot):
             problems.append((("profile",), f"{config.profile}: {exc.problems[0].message}"))
         return problems
 
+    @classmethod
+    def warnings(cls, config: QuadratotConfig, space) -> list[tuple[tuple, str]]:
+        try:
+            ramp = load_profile(config.profile, ServoProfile).limits.ramp_s
+        except InputError:
+            return []  # an error of check's
+        if config.duration_s > 2 * ramp:
+            return []
+        return [(("duration_s",), f"{config.duration_s:g} s is at most two ramps of ramp_s {ramp:g} s "
+                                  f"({config.profile}), so the gait never plays at full amplitude and the speed "
+                                  f"measured is mostly ramp; a gait's speed needs duration_s above {2 * ramp:g} s")]
+
     def connect(self) -> None:
         self.profile: ServoProfile = load_profile(self.config.profile, ServoProfile)
         self.safety = ServoSafety(self.profile)
