@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
 # Bayesian optimisation beside its peers, and the fitted mode one choice at a time: the
-# campaigns of docs/campaign.md and docs/bayesian.md, their reports, and the figures in docs/.
+# campaigns of docs/campaign.md and docs/bayesian.md (and the design-size studies on seeds
+# 11-30), their reports, and the figures in docs/.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 python -m pip install -q -e '.[optuna,skopt]'
-for campaign in bo_peers bo_ablations; do
+for campaign in bo_peers bo_ablations bo_design_size bo_hartmann6_at_20; do
     python -m gaitctl campaign run "recipes/campaigns/$campaign.yaml"
     python -m gaitctl campaign report "results/campaigns/$campaign" --at 20,50 --out "results/campaigns/$campaign/report"
 done
