@@ -12,6 +12,7 @@ import socket
 import subprocess
 import sys
 from importlib.metadata import PackageNotFoundError, version
+from collections.abc import Iterable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -42,6 +43,18 @@ def git_revision(folder: Path) -> dict[str, Any] | None:
         return {"revision": git("rev-parse", "HEAD"), "dirty": bool(git("status", "--porcelain"))}
     except (OSError, subprocess.SubprocessError):
         return None
+
+
+def source_sha256(files: Iterable[Path], root: Path) -> str:
+    """The SHA-256 of source or data files: each file's path relative to `root` and its bytes,
+    in path order, so the same files give the same hash wherever they are installed and a file
+    renamed, added or removed changes it. Each part is length-prefixed: no two file sets can
+    hash the same bytes."""
+    digest = hashlib.sha256()
+    for name, path in sorted((Path(f).relative_to(root).as_posix(), Path(f)) for f in files):
+        for part in (name.encode(), path.read_bytes()):
+            digest.update(len(part).to_bytes(8, "big") + part)
+    return digest.hexdigest()
 
 
 def host() -> dict[str, str]:

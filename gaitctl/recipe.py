@@ -144,7 +144,7 @@ class Experiment:
 
     def hash(self) -> str:
         """Identity of what the run measures; output path, description and raw capture do not count, the
-        components' identities (such as a function robot's target source) do."""
+        components' identities (a simulator's code and data, a function robot's target source) do."""
         data = {k: v for k, v in self.resolved().items() if k not in _UNHASHED}
         identity = {name: getattr(self, name).cls.identity(getattr(self, name).config) for name in _PARTS}
         if any(identity.values()):  # absent otherwise, so that such recipes keep their hash

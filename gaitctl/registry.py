@@ -93,8 +93,8 @@ class Component:
     @classmethod
     def identity(cls, config: BaseModel) -> dict[str, Any]:
         """What, beyond its options, decides what this component measures or proposes (such as
-        the source of a function robot's target): part of the recipe's hash, so a change is
-        refused on resume like a changed recipe."""
+        a simulated robot's simulator, `Robot.identity`, or the source of a function robot's
+        target): part of the recipe's hash, so a change is refused on resume like a changed recipe."""
         return {}
 
     @classmethod

@@ -24,12 +24,12 @@ from .errors import (EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK, EXIT_TERMINATED, A
                      InterventionRequired, OptimiserError, RobotFault, RobotLost, RunStateError)
 from .operator import Operator
 from .optimisers.base import Optimiser, ask_rng
-from .recipe import _UNHASHED, Experiment
+from .recipe import Experiment
 from .rig import Rig
 from .riglock import rig_lock
 from .rawdata import store_raw
 from .runlog import LOG_NAME, RunLog, read_intact, read_log, store_artifact
-from .runstate import Pending, RunState, finished_trial, is_complete
+from .runstate import Pending, RunState, finished_trial, input_changes, is_complete
 from .signals import SignalGuard
 from .trial import Measurement, TrialContext, TrialStatus
 
@@ -171,10 +171,6 @@ def _report_recovery(log: RunLog, observer: RunObserver) -> None:
                       f"{log.recovered['bytes']} bytes were cut off into {log.recovered['quarantine']}")
 
 
-def _hashed(recipe: dict[str, Any]) -> dict[str, Any]:
-    return {k: v for k, v in recipe.items() if k not in _UNHASHED}
-
-
 def _unshown_input_changes(changed: list[str], logged: dict[str, Any], described: dict[str, Any]) -> list[str]:
     """The changes in the optimiser's record that the recipe's change lines do not already name:
     the record repeats the options it was given, so a field shown as "recipe optimiser.xi:
@@ -193,13 +189,7 @@ def _check_unchanged(experiment: Experiment, described: dict[str, Any], state: R
     """The recipe, and the inputs its optimiser read (such as prior runs), must be those the
     run began with, unless forced; a forced change (the fields returned, to be logged as a
     `force` event) becomes the run's own."""
-    current = experiment.hash()
-    changed = []
-    if state.recipe_hash != current:
-        then, now = _hashed(state.recipe), _hashed(experiment.resolved())
-        fields = [f"recipe {c}" for c in provenance.recipe_changes(then, now)]
-        fields += _changed_components((state.forced or state.header).get("components"), experiment.components())
-        changed += fields or [f"recipe hash {state.recipe_hash[:12]} -> {current[:12]}"]
+    changed = input_changes(state, experiment)
     logged = (state.forced or state.header).get("optimiser")
     inputs = [] if logged is None else _unshown_input_changes(changed, logged, described)
     if inputs:
@@ -210,16 +200,8 @@ def _check_unchanged(experiment: Experiment, described: dict[str, Any], state: R
         raise RunStateError(f"{run_dir} was started with other inputs than these:\n"
                             + "".join(f"  {c}\n" for c in changed)
                             + "resume with --force to continue under the new ones (logged)")
-    return {"reason": "; ".join(changed), "previous_hash": state.recipe_hash, "recipe_hash": current,
+    return {"reason": "; ".join(changed), "previous_hash": state.recipe_hash, "recipe_hash": experiment.hash(),
             "recipe": experiment.resolved(), "optimiser": described, "components": experiment.components()}
-
-
-def _changed_components(then: dict[str, Any] | None, now: dict[str, Any]) -> list[str]:
-    """What changed in the components' identities (such as a function robot's target source)."""
-    if then is None:
-        return []
-    return [f"{name}.{key} ({str(then.get(name, {}).get(key))[:12]} then, {str(value)[:12]} now)"
-            for name, part in now.items() for key, value in part.items() if then.get(name, {}).get(key) != value]
 
 
 class _Session:

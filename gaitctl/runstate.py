@@ -152,9 +152,66 @@ def is_complete(state: RunState, experiment: Experiment) -> bool:
             and state.recipe_hash == experiment.hash())
 
 
+#: What a component's identity key stands for, in a refused resume's words.
+_IDENTITY_WORDS = {"simulator_sha256": "the simulator's code", "profile_sha256": "the simulated rig's hardware profile",
+                   "target_source_sha256": "the target's source"}
+
+
+def input_changes(state: RunState, experiment: Experiment) -> list[str]:
+    """How the recipe a run began (or was last forced) with differs from `experiment`'s, one
+    readable line each: the recipe's fields ("recipe budget.trials: 250 -> 300"), then the
+    components' identities ("the simulator's code changed since the run began (quadratot ...)").
+    Empty when the hashes agree. The optimiser's inputs are compared on resume only (runner)."""
+    current = experiment.hash()
+    if state.header is None or state.recipe_hash == current:
+        return []
+    from .provenance import recipe_changes
+    from .recipe import _UNHASHED
+
+    began = state.forced or state.header
+    then, now = ({k: v for k, v in r.items() if k not in _UNHASHED} for r in (state.recipe, experiment.resolved()))
+    changes = [f"recipe {c}" for c in recipe_changes(then, now)]
+    changes += _changed_components(began.get("components"), experiment.components(),
+                                   "the run began" if state.forced is None else "it was last forced")
+    return changes or [f"recipe hash {state.recipe_hash[:12]} -> {current[:12]}"]
+
+
+def _changed_components(then: dict[str, Any] | None, now: dict[str, Any], since: str) -> list[str]:
+    if then is None:  # a header written before components were recorded
+        return []
+
+    def shown(value: Any) -> str:
+        return "not recorded" if value is None else str(value)[:12]
+
+    changes = []
+    for name, part in now.items():
+        logged = then.get(name, {})
+        for key in [*part, *(k for k in logged if k not in part)]:
+            if key != "kind" and logged.get(key) != part.get(key):  # a changed kind is a recipe line
+                what = _IDENTITY_WORDS.get(key, f"{name}.{key}")
+                changes.append(f"{what} changed since {since} ({part['kind']} {shown(logged.get(key))} then, "
+                               f"{shown(part.get(key))} now)")
+    return changes
+
+
+def changes_in_brief(state: RunState, experiment: Experiment, most: int = 2) -> str:
+    """input_changes for a plan's line: the first `most` of them, and how many more."""
+    changes = input_changes(state, experiment)
+    more = f"; and {len(changes) - most} more" if len(changes) > most else ""
+    return "; ".join(changes[:most]) + more
+
+
+def read_state(run_dir: Path) -> RunState:
+    """The state of the run in `run_dir`, read without locking it (empty if there is none)."""
+    return RunState.from_records(read_log(Path(run_dir) / LOG_NAME).records)
+
+
 def run_status(run_dir: Path, experiment: Experiment) -> str:
-    """"new" (no run yet), "complete" (is_complete) or "unfinished": what a plan lists."""
-    state = RunState.from_records(read_log(Path(run_dir) / LOG_NAME).records)
+    """What a plan lists: "new" (no run yet), "complete" (is_complete), "changed" (begun with
+    other inputs: its resume is refused without --force, see input_changes) or "unfinished"."""
+    state = read_state(run_dir)
     if state.header is None:
         return "new"
-    return "complete" if is_complete(state, experiment) else "unfinished"
+    if is_complete(state, experiment):
+        return "complete"
+    return "changed" if state.recipe_hash != experiment.hash() else "unfinished"

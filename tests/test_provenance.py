@@ -71,6 +71,6 @@ def test_a_changed_objective_is_refused_on_resume(tmp_path, monkeypatch, write):
     run(load_recipe(recipe), tmp_path / "run")
     module.write_text("def score(params):\n    return -params['x']\n")
     sys.modules.pop("objective_under_test", None)
-    with pytest.raises(RunStateError, match=r"(?s)robot\.target_source_sha256 .* --force"):
+    with pytest.raises(RunStateError, match=r"(?s)the target's source changed since the run began \(function .* --force"):
         run(load_recipe(recipe), tmp_path / "run", resume=True)
 

@@ -282,7 +282,7 @@ def test_one_answer_to_is_this_run_complete_for_runner_needed_runs_and_sessions(
     assert is_complete(state, experiment) and not is_complete(state, bigger)
     job = lambda e: Job(0, "r.yaml", 4, None, tmp_path / "run", e)  # noqa: E731
     assert job(experiment).status() == "complete"
-    assert job(bigger).status() == "unfinished"  # a changed recipe is not done: its resume is refused, not skipped
+    assert job(bigger).status() == "changed"  # a changed recipe is not done: its resume is refused, not skipped
 
 
 def test_a_refused_resume_names_each_changed_optimiser_field_once_even_when_two_share_their_values():

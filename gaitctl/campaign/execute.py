@@ -34,10 +34,12 @@ class Task:
     origins: dict[str, str]
     run_dir: str
     cwd: str
+    force: bool = False  # resume a run begun with other inputs (logged), as `gaitctl run --force` does
 
     @classmethod
-    def of(cls, planned: PlannedRun) -> Task:
-        return cls(planned.recipe, planned.overrides, planned.origins, str(planned.run_dir.resolve()), os.getcwd())
+    def of(cls, planned: PlannedRun, force: bool = False) -> Task:
+        return cls(planned.recipe, planned.overrides, planned.origins, str(planned.run_dir.resolve()), os.getcwd(),
+                   force)
 
 
 @dataclass(frozen=True)
@@ -62,8 +64,8 @@ class Stop(Exception):
 
 
 def run_task(task: Task) -> Outcome:
-    """One run, as `gaitctl run RECIPE --set ... --output RUN_DIR --resume` runs it: resumed if
-    a killed campaign left it unfinished, said to be complete if it is."""
+    """One run, as `gaitctl run RECIPE --set ... --output RUN_DIR --resume [--force]` runs it:
+    resumed if a killed campaign left it unfinished, said to be complete if it is."""
     from ..recipe import load_recipe
     from ..runner import RunObserver, run
 
@@ -73,7 +75,7 @@ def run_task(task: Task) -> Outcome:
         os.chdir(task.cwd)
     try:
         experiment = load_recipe(task.recipe, task.overrides, task.origins)
-        result = run(experiment, Path(task.run_dir), resume=True, observer=RunObserver(),
+        result = run(experiment, Path(task.run_dir), resume=True, force=task.force, observer=RunObserver(),
                      holder=f"gaitctl campaign run {task.run_dir}")
     except GaitctlError as exc:  # the run's own trouble is its outcome, not the campaign's end
         return Outcome(task.run_dir, "error", str(exc), exc.exit_code)
@@ -117,19 +119,23 @@ def read_manifest(root: Path) -> dict[str, Any] | None:
 
 
 def run_campaign(campaign: Campaign, *, workers: int | None = None, scheduler: str | None = None,
-                 say: Callable[[str], None] = lambda line: None) -> int:
-    """Run every run that is not complete; the exit code: 0 when all are complete."""
-    todo = [r for r in campaign.runs if run_status(r.run_dir, r.experiment) != "complete"]
-    skipped = len(campaign.runs) - len(todo)
+                 force: bool = False, say: Callable[[str], None] = lambda line: None) -> int:
+    """Run every run that is not complete; the exit code: 0 when all are complete. A run begun
+    with other inputs (`run_status` "changed") is refused, as its resume is, unless `force`."""
+    statuses = [run_status(r.run_dir, r.experiment) for r in campaign.runs]
+    todo = [r for r, status in zip(campaign.runs, statuses) if status != "complete"]
+    changed, skipped = statuses.count("changed"), statuses.count("complete")
+    refused = f" ({changed} changed since they began: refused without --force)" if changed and not force else ""
     say(f"campaign {campaign.spec.name}: {len(campaign.runs)} runs in {campaign.root}, {skipped} complete, "
-        f"{len(todo)} to run")
+        f"{len(todo)} to run{refused}")
     client = _dask_client(scheduler) if scheduler else None  # a missing extra is said before anything is written
     write_manifest(campaign)
     _prerequisites(todo, say)
-    alone = [r for r in todo if exclusive(r.experiment)]
-    fanned = [r for r in todo if r not in alone]
+    tasks = [(Task.of(r, force), exclusive(r.experiment)) for r in todo]
+    alone = [task for task, on_rig in tasks if on_rig]
+    fanned = [task for task, on_rig in tasks if not on_rig]
     outcomes: list[Outcome] = []
-    shown = {Task.of(r).run_dir: str(r.run_dir) for r in todo}  # as the user named it
+    shown = {task.run_dir: str(r.run_dir) for (task, _), r in zip(tasks, todo)}  # as the user named it
     report = _reporter(len(todo), outcomes, say, shown)
     here = threading.current_thread() is threading.main_thread()  # only there can a handler be set
     previous = signal.signal(signal.SIGTERM, _terminate) if here else None  # a run here sets its own, then this again
@@ -186,22 +192,22 @@ def _prerequisites(todo: list[PlannedRun], say: Callable[[str], None]) -> None:
             run_prerequisites(planned.experiment, RunObserver, announce=say)
 
 
-def _run_here(planned: list[PlannedRun], report: Callable[[Outcome], None]) -> None:
+def _run_here(tasks: list[Task], report: Callable[[Outcome], None]) -> None:
     """Runs in this process, one at a time (the serial executor, and runs on a real rig); a
     run that stopped for Ctrl-C or SIGTERM stops the campaign with the signal's exit code."""
-    for run in planned:
-        outcome = run_task(Task.of(run))
+    for task in tasks:
+        outcome = run_task(task)
         report(outcome)
         if outcome.exit_code in STOPPED:
             raise Stop(outcome.exit_code)
 
 
-def _on_pool(workers: int, fanned: list[PlannedRun], alone: list[PlannedRun], report) -> None:
+def _on_pool(workers: int, fanned: list[Task], alone: list[Task], report) -> None:
     # spawn, not fork: a worker starts from a clean interpreter whatever threads the client has
     context = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=min(workers, len(fanned)), mp_context=context,
                              initializer=_worker_init) as pool:
-        tasks = {pool.submit(run_task, task): task for task in map(Task.of, fanned)}
+        tasks = {pool.submit(run_task, task): task for task in fanned}
         futures = set(tasks)
         try:
             _run_here(alone, report)  # the rig's runs, here, while the pool works through the rest
@@ -262,11 +268,11 @@ def _check_threads(client, address: str) -> None:
                          "serial runs measure")
 
 
-def _on_dask(client, fanned: list[PlannedRun], alone: list[PlannedRun], report) -> None:
+def _on_dask(client, fanned: list[Task], alone: list[Task], report) -> None:
     from distributed import as_completed
 
     # Ctrl-C here releases the futures: the cluster starts no more of them (runs going on finish)
-    futures: list[Future] = [client.submit(run_task, Task.of(r), pure=False) for r in fanned]
+    futures: list[Future] = [client.submit(run_task, task, pure=False) for task in fanned]
     _run_here(alone, report)
     for future in as_completed(futures):
         report(future.result())

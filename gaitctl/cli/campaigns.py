@@ -10,7 +10,7 @@ import typer
 
 from ..errors import InputError
 from . import campaign_app
-from .common import At, Quiet, errors_to_exit_codes, evaluations_at
+from .common import At, Force, Quiet, errors_to_exit_codes, evaluations_at
 
 
 @campaign_app.command("run")
@@ -23,24 +23,29 @@ def campaign_run(
                                                                             "(default: every core).")] = None,
     scheduler: Annotated[Optional[str], typer.Option("--scheduler", metavar="ADDRESS", help="Run on an existing Dask "
                                                      "cluster, e.g. tcp://HOST:8786 (shared file system).")] = None,
+    force: Force = False,
     quiet: Quiet = False,
 ) -> None:
     """Run every run of a campaign that is not complete; complete ones are skipped, killed ones
     resumed. Exit 0: every run complete; 1: a run did not complete; 130: interrupted."""
     from ..campaign.execute import run_campaign
     from ..campaign.expand import load_campaign
-    from ..runstate import run_status
+    from ..runstate import changes_in_brief, read_state, run_status
 
     if scheduler is not None and workers is not None:
         raise InputError("--workers is for the local pool; a Dask cluster has its own workers (drop one option)")
     campaign = load_campaign(file, root)
     if dry_run:
         for planned in campaign.runs:
-            typer.echo(f"{run_status(planned.run_dir, planned.experiment):10} {planned.run_dir}  "
-                       f"({planned.experiment.recipe.optimiser.kind}, {planned.budget} trials)")
+            status = run_status(planned.run_dir, planned.experiment)
+            changed = "" if status != "changed" else (
+                f": {changes_in_brief(read_state(planned.run_dir), planned.experiment)}; "
+                + ("--force continues it (logged)" if force else "refused without --force"))
+            typer.echo(f"{status:10} {planned.run_dir}  ({planned.experiment.recipe.optimiser.kind}, "
+                       f"{planned.budget} trials){changed}")
         typer.echo(f"{len(campaign.runs)} runs; dry run: nothing written")
         return
-    raise typer.Exit(run_campaign(campaign, workers=workers, scheduler=scheduler,
+    raise typer.Exit(run_campaign(campaign, workers=workers, scheduler=scheduler, force=force,
                                   say=(lambda line: None) if quiet else typer.echo))
 
 

@@ -9,7 +9,7 @@ import typer
 
 from ..errors import InputError
 from . import session_app
-from .common import Quiet, errors_to_exit_codes
+from .common import Force, Quiet, errors_to_exit_codes
 
 
 @session_app.command("run")
@@ -17,6 +17,7 @@ from .common import Quiet, errors_to_exit_codes
 def session_run(
     file: Annotated[Path, typer.Argument(metavar="SESSION", help="Session YAML file.")],
     dry_run: Annotated[bool, typer.Option("--dry-run", help="Print the plan; touch nothing.")] = False,
+    force: Force = False,
     quiet: Quiet = False,
 ) -> None:
     """Run a session's queue on its rig: resume unfinished runs, then the rest, inside the window.
@@ -29,9 +30,9 @@ def session_run(
 
     session = load_session(file)
     if dry_run:
-        typer.echo("\n".join(describe(session, dt.datetime.now())))
+        typer.echo("\n".join(describe(session, dt.datetime.now(), force)))
         return
-    raise typer.Exit(run_session(session, quiet=quiet).exit_code)
+    raise typer.Exit(run_session(session, quiet=quiet, force=force).exit_code)
 
 
 @session_app.command("install")

@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+import sys
 from abc import ABC, abstractmethod
+from functools import cache
+from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
 from pydantic import BaseModel
 
+from .. import provenance
 from ..errors import InputError
 from ..profiles import load_profile
 from ..registry import Component
@@ -33,6 +37,10 @@ class Robot(Component, ABC):
     """
 
     provides_truth: ClassVar[bool] = False
+    #: The simulator's code and data, as paths inside the robot's top-level package (gaitctl's
+    #: own: "quadratot", "robots/quadratot.py"); a folder stands for its .py and .json files,
+    #: a model package and the calibration it loads. Part of a simulated run's identity.
+    simulator: ClassVar[tuple[str, ...]] = ()
 
     def __init__(self, config: BaseModel, *, space: ParameterSpace, seed: int = 0):
         self.config = config
@@ -50,6 +58,26 @@ class Robot(Component, ABC):
             return load_profile(path).simulated
         except InputError:
             return True  # reported by the robot's check()
+
+    @classmethod
+    def identity(cls, config: BaseModel) -> dict[str, Any]:
+        """A simulated run measures its simulator as much as its options: the hash of the
+        simulator's code and data, and of the simulated rig's hardware profile, so a run resumed
+        after either changed is refused like one whose recipe changed. A run on a real rig (a
+        profile that is not simulated) has none: the physical robot, seen by its tracker, is
+        what it measures, and has no source. An emulated board (the coil board of the tests,
+        hardware/ax12_emulator.py) counts as such a rig: it stands in for the serial link, and a
+        tracker measures, not a simulator."""
+        if not cls.simulator or not cls.has_truth(config):
+            return {}
+        found = {"simulator_sha256": simulator_sha256(cls.__module__.partition(".")[0], cls.simulator)}
+        profile = cls.rig_profile(config)
+        try:
+            if profile:
+                found["profile_sha256"] = provenance.source_sha256([Path(profile)], Path(profile).parent)
+        except OSError:
+            pass  # a profile that cannot be read is reported by check()
+        return found
 
     @classmethod
     def rig_profile(cls, config: BaseModel) -> str | None:
@@ -79,3 +107,23 @@ class Robot(Component, ABC):
 
     def close(self) -> None:
         """Release links."""
+
+
+@cache
+def simulator_sha256(package: str, paths: tuple[str, ...]) -> str:
+    """The hash of a simulator's files (`Robot.simulator`), once per process: plans hash many
+    recipes, and a process's simulator is the one it imported."""
+    return provenance.source_sha256(simulator_files(package, paths), _folder(package))
+
+
+def simulator_files(package: str, paths: tuple[str, ...]) -> list[Path]:
+    """The files `Robot.simulator` names, inside the top-level package `package`."""
+    files: list[Path] = []
+    for name in paths:
+        path = _folder(package) / name
+        files += [*path.glob("*.py"), *path.glob("*.json")] if path.is_dir() else [path]
+    return files
+
+
+def _folder(package: str) -> Path:
+    return Path(sys.modules[package].__file__).parent

@@ -82,6 +82,7 @@ def cost(roll: float, roll_velocity: float, target: float) -> float:
 class Biped(Robot):
     Config = BipedConfig
     provides_truth = True
+    simulator = ("biped", "robots/biped.py")  # its body is in model.py: it reads no data file
 
     @classmethod
     def check(cls, config: BipedConfig, space) -> list[tuple[tuple, str]]:

@@ -13,7 +13,6 @@ has them, are called when the runner applies the safe state and closes the robot
 from __future__ import annotations
 
 import functools
-import hashlib
 import importlib
 import inspect
 import math
@@ -24,7 +23,7 @@ from typing import Any, Callable
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from .. import registry
+from .. import provenance, registry
 from ..errors import GaitctlError, RobotFault
 from ..trial import Execution
 from .base import Robot
@@ -63,7 +62,9 @@ class FunctionRobot(Robot):
         """The hash of the file that defines the target: an edited objective is a new experiment."""
         try:
             source = inspect.getsourcefile(importlib.import_module(config.target.partition(":")[0]))
-            return {"target_source_sha256": hashlib.sha256(Path(source).read_bytes()).hexdigest()} if source else {}
+            if not source:
+                return {}
+            return {"target_source_sha256": provenance.source_sha256([Path(source)], Path(source).parent)}
         except Exception:  # noqa: BLE001 - a target that cannot be loaded is reported by check()
             return {}
 

@@ -45,6 +45,7 @@ class MillirobotConfig(BaseModel):
 class Millirobot(Robot):
     Config = MillirobotConfig
     provides_truth = True
+    simulator = ("millirobot", "robots/millirobot.py")  # the model package reads calibration.json
 
     @classmethod
     def score_unit(cls, config: MillirobotConfig) -> str:

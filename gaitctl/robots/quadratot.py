@@ -49,6 +49,7 @@ class QuadratotConfig(BaseModel):
 class Quadratot(Robot):
     Config = QuadratotConfig
     provides_truth = True
+    simulator = ("quadratot", "robots/quadratot.py")  # the model package reads calibration.json
 
     @classmethod
     def score_unit(cls, config: QuadratotConfig) -> str:

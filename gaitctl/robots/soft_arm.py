@@ -44,6 +44,7 @@ class SoftArmConfig(BaseModel):
 class SoftArm(Robot):
     Config = SoftArmConfig
     provides_truth = True
+    simulator = ("soft_arm", "robots/soft_arm.py", "trackers/targets.py")  # the last scores its truth
 
     @classmethod
     def check(cls, config: SoftArmConfig, space) -> list[tuple[tuple, str]]:

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, TextIO
 
-from ..errors import EXIT_BUSY, EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK, Aborted, BusyError, GaitctlError
+from ..errors import EXIT_BUSY, EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK, Aborted, BusyError, GaitctlError, RunStateError
 from ..progress import PlainObserver
 from ..riglock import rig_lock
 from ..runner import RunResult, run, run_prerequisites
@@ -43,10 +43,12 @@ class SessionResult:
     exit_code: int
 
 
-def run_session(session: Session, *, quiet: bool = False, now: Callable[[], dt.datetime] = dt.datetime.now,
+def run_session(session: Session, *, quiet: bool = False, force: bool = False,
+                now: Callable[[], dt.datetime] = dt.datetime.now,
                 sleep: Callable[[float], None] = time.sleep) -> SessionResult:
     """Wait for the window without the rig, then hold the rig for the whole queue. Whatever ends
-    the night (the queue, the window, a busy rig, Ctrl-C or SIGTERM) the summary is written."""
+    the night (the queue, the window, a busy rig, Ctrl-C or SIGTERM) the summary is written.
+    `force` resumes runs begun with other inputs (logged), as `gaitctl run --force` does."""
     spec = session.spec
     started = now()
     folder = Path(spec.results) / started.date().isoformat() / spec.name
@@ -72,7 +74,7 @@ def run_session(session: Session, *, quiet: bool = False, now: Callable[[], dt.d
                     say(f"session {spec.name} holds rig {spec.rig}")
                     # counted from now on this process's clock, whatever clock `now` reads
                     deadline = time.time() + (closing - now()).total_seconds() if closing else None
-                    outcomes, code = _run_queue(session, out, say, deadline, guard)
+                    outcomes, code = _run_queue(session, out, say, deadline, guard, force)
         except Aborted as exc:
             say(f"the session was {_ending(exc)} before its queue started")
             outcomes, code = _not_started(session, f"the session was {_ending(exc)}"), exc.exit_code
@@ -100,7 +102,7 @@ def _not_started(session: Session, reason: str) -> list[dict[str, Any]]:
 
 
 def _run_queue(session: Session, out: _Tee, say: Callable[[str], None], deadline: float | None,
-               guard: SignalGuard):
+               guard: SignalGuard, force: bool):
     outcomes: list[dict[str, Any]] = []
     stop_reason, code = None, EXIT_OK
     queue = jobs(session)
@@ -117,8 +119,8 @@ def _run_queue(session: Session, out: _Tee, say: Callable[[str], None], deadline
             if stop_reason:
                 outcomes.append(_outcome(job, "not started", stop_reason))
                 continue
-            say(f"run {number}/{len(queue)}: {job.label()} -> {job.run_dir} ({'resuming' if status == 'unfinished' else 'new'})")
-            outcome = _attempts(session, job, out, say, deadline)
+            say(f"run {number}/{len(queue)}: {job.label()} -> {job.run_dir} ({_starting(status, force)})")
+            outcome = _attempts(session, job, out, say, deadline, force)
             outcomes.append(outcome)
             if outcome["outcome"] in _SIGNAL_ENDINGS:
                 stop_reason, code = f"the session was {outcome['outcome']}", outcome["exit_code"]
@@ -135,19 +137,26 @@ def _run_queue(session: Session, out: _Tee, say: Callable[[str], None], deadline
     return outcomes, code
 
 
-def _attempts(session: Session, job: Job, out: _Tee, say: Callable[[str], None], deadline: float | None) -> dict[str, Any]:
+def _starting(status: str, force: bool) -> str:
+    if status == "changed":
+        return "changed since it began: " + ("resuming under --force" if force else "refused without --force")
+    return "resuming" if status == "unfinished" else "new"
+
+
+def _attempts(session: Session, job: Job, out: _Tee, say: Callable[[str], None], deadline: float | None,
+              force: bool) -> dict[str, Any]:
     errors: list[str] = []
     for attempt in range(session.spec.failure.max_retries + 1):
         try:
             run_prerequisites(job.experiment, lambda: PlainObserver(out), announce=say)
-            result = run(job.experiment, job.run_dir, resume=True, observer=PlainObserver(out), deadline=deadline,
-                         holder=f"session {session.spec.name}")
+            result = run(job.experiment, job.run_dir, resume=True, force=force, observer=PlainObserver(out),
+                         deadline=deadline, holder=f"session {session.spec.name}")
             return _outcome(job, result.status, result.reason, result, errors)
         except Aborted:
             raise  # the session is ending: no retry
-        except BusyError as exc:
+        except (BusyError, RunStateError) as exc:
             errors.append(str(exc))
-            break  # another process has the run: retrying now would not help
+            break  # another process has the run, or its log refuses this resume: retrying would not help
         except Exception as exc:  # noqa: BLE001 - one failing run must not stop the queue
             errors.append(f"attempt {attempt + 1}: {type(exc).__name__}: {exc}")
             say(f"{job.label()} failed: {exc}")

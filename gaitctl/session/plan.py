@@ -7,9 +7,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..recipe import Experiment, load_recipe, run_dir_for
-from ..runlog import LOG_NAME, read_log
-from ..runstate import RunState, run_status
+from ..runstate import RunState, changes_in_brief, read_state, run_status
 from .model import Session, Window
+
+
+RESUMED = ("unfinished", "changed")  # runs that exist and are not complete; a changed one resumes only forced
 
 
 @dataclass
@@ -22,7 +24,7 @@ class Job:
     experiment: Experiment
 
     def state(self) -> RunState:
-        return RunState.from_records(read_log(self.run_dir / LOG_NAME).records)
+        return read_state(self.run_dir)
 
     def status(self) -> str:
         return run_status(self.run_dir, self.experiment)
@@ -36,7 +38,7 @@ class Job:
 
 
 def jobs(session: Session) -> list[Job]:
-    """Every run of the queue: unfinished runs first, then the rest in queue order."""
+    """Every run of the queue: unfinished (and changed) runs first, then the rest in queue order."""
     found = []
     for position, (item, experiment) in enumerate(zip(session.spec.queue, session.experiments)):
         for seed in item.seeds or [experiment.recipe.seed]:
@@ -45,7 +47,7 @@ def jobs(session: Session) -> list[Job]:
             for repeat in range(1, item.repeats + 1):
                 run_dir = base / f"repeat-{repeat}" if item.repeats > 1 else base
                 found.append(Job(position, item.recipe, seed, repeat if item.repeats > 1 else None, run_dir, seeded))
-    return sorted(found, key=lambda job: job.status() != "unfinished")
+    return sorted(found, key=lambda job: job.status() not in RESUMED)
 
 
 def estimate_seconds(job: Job, all_jobs: list[Job]) -> float | None:
@@ -86,8 +88,9 @@ def window_bounds(window: Window, now: dt.datetime) -> tuple[dt.datetime | None,
     return None, None
 
 
-def describe(session: Session, now: dt.datetime) -> list[str]:
-    """The plan as lines, touching nothing: order, what resumes, estimates, whether it fits."""
+def describe(session: Session, now: dt.datetime, force: bool = False) -> list[str]:
+    """The plan as lines, touching nothing: order, what resumes, estimates, whether it fits;
+    a run begun with other inputs is refused (and takes no time) unless `force`."""
     opening, closing = window_bounds(session.spec.window, now)
     begin = opening or now
     lines = [f"session {session.spec.name} on rig {session.spec.rig}",
@@ -101,7 +104,13 @@ def describe(session: Session, now: dt.datetime) -> list[str]:
             lines.append(f"{number}. {job.label()} -> {job.run_dir}: complete, skipped")
             continue
         done = job.experiment.recipe.budget.trials - job.remaining_trials()
-        what = f"resume at {done}/{job.experiment.recipe.budget.trials} trials" if status == "unfinished" else "new run"
+        what = f"resume at {done}/{job.experiment.recipe.budget.trials} trials" if status in RESUMED else "new run"
+        if status == "changed":
+            changed = f"changed since it began ({changes_in_brief(job.state(), job.experiment)})"
+            if not force:
+                lines.append(f"{number}. {job.label()} -> {job.run_dir}: {changed}: refused without --force")
+                continue
+            what += f" under --force, {changed}"
         estimate = estimate_seconds(job, queue)
         if estimate is None:
             unknown = True
