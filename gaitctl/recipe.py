@@ -12,7 +12,7 @@ import json
 import re
 import statistics
 import string
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from datetime import datetime
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -218,10 +218,27 @@ def experiment_from(doc: Document, logged: bool = False) -> Experiment:
     for name, part in parts.items():
         if part is not None:
             checks.problems.extend(non_finite_problems(doc, part.config, (name,)))
+    checks.problems = [_kind_set_elsewhere(doc, p) for p in checks.problems]
+    warnings = [_kind_set_elsewhere(doc, p) for p in warnings]
     checks.raise_any()
     if recipe is None or space is None or None in parts.values():
         raise InputError(doc.problem((), "is not a valid recipe"))  # every cause is reported above
     return Experiment(recipe, doc.path, space, parts["robot"], parts["tracker"], parts["optimiser"], tuple(warnings))
+
+
+def _kind_set_elsewhere(doc: Document, problem: Problem) -> Problem:
+    """`problem` of a component whose kind was set elsewhere (`--set optimiser.kind=bayesian`, a
+    session's `set:`): the kind decides every check of its options, so a problem with the component
+    as a whole names where the kind was set, not the file's line of the component, and one at a
+    value of the file says as which kind it was checked."""
+    name = problem.field.split(".")[0]
+    origin = doc.origins.get((name, "kind"))
+    if name not in _PARTS or origin is None or problem.file != doc.path:
+        return problem
+    if problem.field == name:
+        return Problem(origin, problem.message, name)
+    kind = doc.data[name]["kind"]
+    return replace(problem, message=f"{problem.message} (checked as {name} kind {kind!r}, from {origin})")
 
 
 def _space(doc: Document, problems: list[Problem]) -> ParameterSpace | None:

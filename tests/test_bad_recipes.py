@@ -199,6 +199,8 @@ def test_a_target_module_that_fails_on_import_is_the_recipes_problem(tmp_path, m
     (["--set", "budget.trials=[1"], "--set budget.trials=[1: not valid YAML"),
     (["--set", "budget..trials=1"], "--set budget..trials=1: expected dotted.path=value"),
     (["--seed", "-1"], "--seed -1: seed: Input should be greater than or equal to 0"),
+    (["--set", "optimiser.kind=actor_critic"], "--set optimiser.kind=actor_critic: optimiser: actor_critic searches"),
+    (["--set", "robot={kind: biped}"], "--set robot={kind: biped}: robot: the biped runs a tile-coded ankle policy"),
 ])
 def test_option_errors_name_the_option_not_a_line_of_the_recipe(tmp_path, monkeypatch, option, fragment):
     monkeypatch.chdir(tmp_path)
@@ -208,6 +210,17 @@ def test_option_errors_name_the_option_not_a_line_of_the_recipe(tmp_path, monkey
     assert result.exit_code == 2, result.output + result.stderr
     assert f"error: {fragment}" in result.stderr, result.stderr
     assert str(path) not in result.stderr and "Traceback" not in result.stderr
+    assert not (tmp_path / "results").exists()
+
+
+def test_an_option_of_the_file_refused_by_a_kind_set_on_the_command_line_says_so(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    path = tmp_path / "good.yaml"
+    path.write_text(recipe())
+    result = invoke(["run", str(path), "--set", "robot.kind=biped"])
+    assert result.exit_code == 2, result.output + result.stderr
+    assert f"error: {path}:2:25: robot.target: unknown field 'target'" in result.stderr, result.stderr
+    assert "(checked as robot kind 'biped', from --set robot.kind=biped)" in result.stderr
     assert not (tmp_path / "results").exists()
 
 
