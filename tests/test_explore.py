@@ -82,3 +82,58 @@ def test_every_sweep_measures_the_centre_among_its_values():
         assert all(p[n] == centre[n] for p in sweep for n in space.names if n != name)
         swept = [p[name] for p in sweep]
         assert centre[name] in swept and swept == sorted(swept), name
+
+
+CHOICES = """
+name: gaits
+seed: 3
+robot: {kind: function, target: "gaitctl.functions:gaussian_bump"}
+space:
+  dimensions:
+    x: {low: 0, high: 1}
+    y: {low: 0, high: 1, step: 0.5}
+    gait: {choices: [trot, pace, bound]}
+    mode: fast
+  constraints: ["x + y <= 1.8"]
+optimiser: {kind: random}
+budget: {trials: 3}
+"""
+
+
+def test_a_swept_choice_has_a_point_per_value_in_the_recipes_order(tmp_path, write):
+    recipe = write(CHOICES)
+    result = invoke("explore-dimensions", recipe, "--around", "gait=pace", "--points", 3, "--repeats", 1,
+                    "--output", tmp_path / "sweep", "-q")
+    assert result.exit_code == 0, result.stderr
+    result = invoke("report", tmp_path / "sweep", "--format", "json")
+    assert result.exit_code == 0, result.stderr
+    dims = json.loads(result.stdout)["explore"][0]["dimensions"]
+    assert [(p["value"], p["centre"]) for p in dims["gait"]] == [("trot", False), ("pace", True), ("bound", False)]
+    assert [p["value"] for p in dims["x"]] == [0.0, 0.5, 1.0] and set(dims) == {"x", "y", "gait"}
+    assert (tmp_path / "sweep" / "report" / "gaits-sweep-explore.png").exists()
+    for form in ("table", "csv", "md"):
+        assert invoke("report", tmp_path, "--format", form).exit_code == 0, form
+
+
+def test_a_choice_held_at_the_centre_is_compared_by_equality(tmp_path, write):
+    recipe = write(CHOICES)
+    result = invoke("explore-dimensions", recipe, "--around", "gait=bound", "--dimensions", "y", "--repeats", 1,
+                    "--output", tmp_path / "sweep", "-q")
+    assert result.exit_code == 0, result.stderr
+    dims = json.loads(invoke("report", tmp_path / "sweep", "--format", "json").stdout)["explore"][0]["dimensions"]
+    assert {name: [p["value"] for p in points] for name, points in dims.items()} == {"y": [0, 0.5, 1]}
+
+
+def test_a_trial_without_a_value_for_a_dimension_is_bad_input(tmp_path, write):
+    from gaitctl.runlog import encode_record
+
+    recipe = write(CHOICES)
+    assert invoke("explore-dimensions", recipe, "--around", "gait=pace", "--output", tmp_path / "sweep",
+                  "-q").exit_code == 0
+    records = read_log(tmp_path / "sweep" / LOG_NAME).records
+    trial = next(r for r in records if r["type"] == "trial")
+    del trial["params"]["gait"]
+    (tmp_path / "sweep" / LOG_NAME).write_bytes(b"".join(encode_record(r) for r in records))
+    result = invoke("report", tmp_path / "sweep")
+    assert result.exit_code == 2, result.output
+    assert f"trial {trial['trial']} has no value for gait" in result.stderr and "internal" not in result.stderr
