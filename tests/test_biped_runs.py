@@ -57,6 +57,24 @@ def test_bad_learner_options_are_located_exit_2_errors(tmp_path, monkeypatch, op
     assert not (tmp_path / "results").exists()
 
 
+@pytest.mark.parametrize("options, warning", [
+    (", sigma: 0", "8:40: optimiser.sigma: is 0 while learn is true, so the policy never changes"),
+    (", eta_w: 0.0", "8:40: optimiser.eta_w: is 0 while learn is true, so the policy never changes"),
+    (", sigma: 0, learn: false", None),
+    (", eta_w: 0.5", None),
+])
+def test_learning_with_no_exploration_or_no_step_is_run_with_a_warning(tmp_path, monkeypatch, options, warning):
+    monkeypatch.chdir(tmp_path)
+    path = write(tmp_path, options, trials=1)
+    for command in (["validate", str(path)], ["run", str(path), "-q"]):
+        result = CliRunner().invoke(app, command)
+        assert result.exit_code == 0, result.output + result.stderr  # a probe may mean it: said, not refused
+        if warning:
+            assert f"warning: {path}:{warning}" in result.stderr, result.stderr
+        else:
+            assert "warning" not in result.stderr, result.stderr
+
+
 def records(run_dir):
     return [(r["trial"], r["params"], r["score"], r["repeats"][0]["observations"]) for r in completed(run_dir)]
 

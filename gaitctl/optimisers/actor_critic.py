@@ -100,6 +100,15 @@ class ActorCritic(Optimiser):
         return []
 
     @classmethod
+    def warnings(cls, config: ActorCriticConfig, space: ParameterSpace) -> list[tuple[tuple, str]]:
+        # w changes by eta_w * delta * e, and e is built from z ~ N(0, sigma^2): either at 0 keeps w
+        if not config.learn:
+            return []
+        return [((name,), f"is 0 while learn is true, so the policy never changes and nothing is learned; "
+                          f"set learn: false to run the policy frozen")
+                for name in ("sigma", "eta_w") if getattr(config, name) == 0]
+
+    @classmethod
     def prerequisites(cls, config: ActorCriticConfig) -> list[tuple[str, str]]:
         source = config.start_from
         return [(source.run, source.recipe)] if source and source.recipe else []
