@@ -131,6 +131,15 @@ def test_report_raw_summarises_and_plots_one_trial(write, tmp_path):
     assert missing.exit_code == 2 and "no trial 7 (trials logged: 0-1)" in missing.output
 
 
+def test_report_raw_of_a_trial_that_kept_nothing_writes_nothing(write, tmp_path):
+    millirobot(write, tmp_path, trials=1, extra="raw: {capture: false}")
+    result = CliRunner().invoke(app, ["report", str(tmp_path / "run"), "--raw", "0"])
+    assert result.exit_code == 0, result.output
+    assert "repeat 0: score" in result.output and "no raw data kept" in result.output
+    assert "no figure written" in result.output and "figures:" not in result.output
+    assert not (tmp_path / "run" / "report").exists()
+
+
 def test_raw_section_is_validated_like_the_recipe(write, tmp_path):
     recipe = write(MILLIROBOT.format(trials=1, extra="raw: {max_rows: 1}"))
     result = CliRunner().invoke(app, ["validate", str(recipe)])

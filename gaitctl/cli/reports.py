@@ -118,7 +118,8 @@ def _raw_report(run_dirs: list[Path], trial: int, out: Path | None) -> None:
     found = raw_report.extract(load_run(run_dirs[0]), trial)
     typer.echo(raw_report.summary(found))
     figures = raw_report.figures(found, out or run_dirs[0] / "report")
-    typer.echo("figures: " + ", ".join(str(f) for f in figures), err=True)
+    if figures:
+        typer.echo("figures: " + ", ".join(str(f) for f in figures), err=True)
 
 
 def _compare(run_dirs: list[Path], format: Format, out: Path | None, at: list[int]) -> None:

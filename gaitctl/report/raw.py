@@ -61,23 +61,23 @@ def summary(raw: RawTrial) -> str:
             spread = f", {finite.min():.4g} to {finite.max():.4g}" if finite.size else ""
             lines.append(f"    {name}: {kept} over {t[-1] - t[0] if len(t) else 0:.3f} s, "
                          f"{', '.join(ref['columns'][1:])}{spread}")
+    if not any(repeat.series for repeat in raw.repeats):
+        lines.append("no figure written: no repeat of this trial kept raw data")
     return "\n".join(lines)
 
 
 def figure_png(repeat: RawRepeat, title: str) -> bytes:
-    """One panel per series, its columns against time (NaN gaps, such as servos read in turn,
-    are skipped per column), as PNG bytes; headless."""
+    """One panel per series of a repeat that kept some, its columns against time (NaN gaps, such
+    as servos read in turn, are skipped per column), as PNG bytes; headless."""
     import matplotlib
 
     matplotlib.use("Agg")
     from matplotlib.figure import Figure
 
-    panels = max(1, len(repeat.series))
+    panels = len(repeat.series)
     figure = Figure(figsize=(7.5, 2.2 * panels + 0.6), dpi=100, layout="constrained")
     figure.suptitle(title)
     axes = figure.subplots(panels, 1, squeeze=False)[:, 0]
-    if not repeat.series:
-        axes[0].text(0.5, 0.5, "no raw data kept", ha="center", va="center", transform=axes[0].transAxes)
     for ax, (name, series) in zip(axes, repeat.series.items()):
         t = series.values[:, 0]
         for column, label in list(enumerate(series.columns))[1:_MAX_LINES + 1]:
@@ -93,9 +93,10 @@ def figure_png(repeat: RawRepeat, title: str) -> bytes:
 
 
 def figures(raw: RawTrial, folder: Path) -> list[Path]:
-    folder.mkdir(parents=True, exist_ok=True)
+    """A PNG per repeat that kept raw data; nothing (not even the folder) when none did."""
     paths = []
-    for repeat in raw.repeats:
+    for repeat in (r for r in raw.repeats if r.series):
+        folder.mkdir(parents=True, exist_ok=True)
         path = folder / f"trial-{raw.trial}-repeat-{repeat.index}-raw.png"
         path.write_bytes(figure_png(repeat, f"trial {raw.trial}, repeat {repeat.index} ({raw.status})"))
         paths.append(path)
