@@ -42,7 +42,7 @@ class RunObserver:
     """Receives what the runner does, to display it; the default shows nothing."""
 
     def started(self, run_dir: Path, experiment: Experiment, state: RunState) -> None:
-        """The run (or its resumed segment) is about to loop."""
+        """The run (or its resumed segment) begins, before the logged trials are replayed."""
 
     def record(self, record: dict[str, Any], progress: Progress) -> None:
         """A record was appended to the log."""
@@ -244,10 +244,12 @@ class _Session:
         tracker = self.experiment.build("tracker", space=self.space)
         with self.guard:
             try:
+                # said first: what closing and replaying append (a crashed attempt, a model
+                # learnt again) is part of the resumed segment
+                self.observer.started(self.log.run_dir, self.experiment, self.state)
                 self._close_crashed_attempts()
                 for record in list(self.state.final.values()):
                     robot.replay(self._tell(record))
-                self.observer.started(self.log.run_dir, self.experiment, self.state)
                 with Rig(robot, tracker) as rig:
                     status, reason = self._loop(rig)
                     if status == "completed" and self.recipe.confirm.repeats and self.state.confirm is None:

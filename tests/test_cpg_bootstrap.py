@@ -115,6 +115,23 @@ def test_reuse_refuses_models_trained_on_the_embedding_values(tmp_path, write, m
     assert not (tmp_path / "reuse").exists()
 
 
+def test_a_resume_that_learns_a_trials_model_again_says_it_is_resuming_first(tmp_path, write):
+    from typer.testing import CliRunner
+
+    from gaitctl.cli import app
+
+    recipe = small_recipe(write, trials=2, babbling=4)
+    run(load_recipe(recipe), tmp_path / "run")
+    log = tmp_path / "run" / LOG_NAME
+    lines = log.read_text().splitlines(keepends=True)
+    last_learnt = max(i for i, line in enumerate(lines) if '"type":"learnt"' in line)
+    log.write_text("".join(lines[:last_learnt]))  # as a kill while trial 1's model was trained leaves it
+    result = CliRunner().invoke(app, ["resume", str(tmp_path / "run")])
+    assert result.exit_code == 0, result.output + result.stderr
+    shown = [line.split(":")[0] for line in result.stdout.splitlines() if line.startswith(("resuming", "trial 1 learnt"))]
+    assert len(shown) == 2 and shown[0].startswith("resuming ") and shown[1] == "trial 1 learnt", result.stdout
+
+
 def _env():
     return {**os.environ, "PYTHONPATH": str(ROOT)}
 
