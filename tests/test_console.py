@@ -41,6 +41,21 @@ def test_every_commands_help_names_its_arguments_in_capitals():
         assert all(a.isupper() for a in arguments), usage
 
 
+def test_every_commands_summary_is_a_whole_sentence_at_80_columns():
+    import typer.main
+
+    def groups(group, path):
+        yield path
+        for name, command in group.commands.items():
+            if hasattr(command, "commands"):
+                yield from groups(command, [*path, name])
+    for path in groups(typer.main.get_command(app), []):
+        text = CliRunner().invoke(app, [*path, "--help"], env={"COLUMNS": "80"}).stdout
+        summaries = [line.split(None, 1)[1] for line in text.split("Commands:")[1].splitlines() if line.strip()]
+        assert summaries and all(s.endswith(".") and not s.endswith("...") for s in summaries), text
+    assert "calibrate" in CliRunner().invoke(app, ["rig", "--help"]).stdout.split("Options:")[0]
+
+
 def test_shell_completion_installs_and_completes(tmp_path):
     # from a bash prompt, as a user types it: typer finds the shell among the parent processes
     # (`; exit $?` keeps bash from replacing itself with the command)

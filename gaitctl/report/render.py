@@ -200,11 +200,12 @@ def score_label(unit: str, what: str = "score") -> str:
     return f"{what} ({unit})" if unit else what
 
 
-def integer_ticks(axes) -> None:
-    """Trials and experiments are counted: no tick at trial 2.5."""
+def integer_ticks(axes, y: bool = False) -> None:
+    """Trials and experiments are counted: no tick at trial 2.5 (on the y axis too if `y`)."""
     from matplotlib.ticker import MaxNLocator
 
-    axes.xaxis.set_major_locator(MaxNLocator(integer=True))
+    for axis in (axes.xaxis, axes.yaxis) if y else (axes.xaxis,):
+        axis.set_major_locator(MaxNLocator(integer=True))
 
 
 def legend_below(figure, axes, **options) -> None:

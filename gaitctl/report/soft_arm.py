@@ -22,7 +22,7 @@ import numpy as np
 from ..optimisers.priors import SourceRun
 from ..runlog import load_artifact
 from ..soft_arm import calibrate, cpg, forward_model, tasks
-from .intervals import mean_ci
+from .intervals import format_plus_minus, mean_half_width
 
 
 @dataclass
@@ -93,12 +93,6 @@ def extract(runs: list[SourceRun]) -> SoftArmReport | None:
     return SoftArmReport(loaded) if loaded else None
 
 
-def _interval(values: list[float]) -> tuple[float, float]:
-    """Mean and the half-width of its 95 % t-interval (0 for a single value)."""
-    mean, low, high = mean_ci(values)
-    return mean, 0.0 if np.isnan(low) else float(high - mean)
-
-
 def summary(report: SoftArmReport) -> dict[str, dict[str, Any]]:
     out = {}
     for name, runs in report.by_task().items():
@@ -107,9 +101,9 @@ def summary(report: SoftArmReport) -> dict[str, dict[str, Any]]:
         best = [min(i.measured for i in r.iterations) for r in runs]
         correlations = [r.correlation() for r in runs if len(r.iterations) > 2]
         out[name] = {"runs": len(runs), "iterations": [len(r.iterations) for r in runs],
-                     "first": _interval(first), "last": _interval(last), "best": _interval(best),
+                     "first": mean_half_width(first), "last": mean_half_width(last), "best": mean_half_width(best),
                      "improved": sum(b < a for a, b in zip(first, last)),
-                     "correlation": _interval(correlations) if correlations else None,
+                     "correlation": mean_half_width(correlations) if correlations else None,
                      "positive_correlations": sum(c > 0 for c in correlations)}
     return out
 
@@ -120,11 +114,13 @@ def markdown(report: SoftArmReport) -> str:
              "error-context correlation |", "|---|---|---|---|---|---|---|---|"]
     for name, s in summary(report).items():
         corr = s["correlation"]
-        corr_text = f"{corr[0]:.2f} ± {corr[1]:.2f} ({s['positive_correlations']} positive)" if corr else ""
-        lines.append(f"| {name} | {s['runs']} | {min(s['iterations'])}-{max(s['iterations'])} | "
-                     f"{s['first'][0]:.0f} ± {s['first'][1]:.0f} | {s['last'][0]:.0f} ± {s['last'][1]:.0f} | "
-                     f"{s['best'][0]:.0f} ± {s['best'][1]:.0f} | {s['improved']} of {s['runs']} | {corr_text} |")
-    lines += ["", "Means with 95 % t-intervals over the runs; errors are K⁻¹ Σ_k ‖y(Φ_k) − y*(Φ_k)‖², "
+        corr_text = f"{format_plus_minus(*corr)}, {s['positive_correlations']} positive" if corr else ""
+        fewest, most = min(s["iterations"]), max(s["iterations"])
+        errors = [format_plus_minus(*s[key], "{:.0f}") for key in ("first", "last", "best")]
+        lines.append(f"| {name} | {s['runs']} | {fewest if fewest == most else f'{fewest}-{most}'} | "
+                     f"{' | '.join(errors)} | {s['improved']} of {s['runs']} | {corr_text} |")
+    lines += ["", "Means with 95 % t-intervals over the runs (none for a single run); errors are "
+              "K⁻¹ Σ_k ‖y(Φ_k) − y*(Φ_k)‖², "
               "measured on the noise-free tips of the base gait's measured cycles.", ""]
     return "\n".join(lines)
 

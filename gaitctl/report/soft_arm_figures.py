@@ -7,7 +7,9 @@ from pathlib import Path
 import numpy as np
 
 from ..soft_arm import cpg
-from .soft_arm import ArmRun, SoftArmReport, _interval, measured_lag, predicted_response
+from .intervals import mean_half_width, runs_label
+from .render import integer_ticks
+from .soft_arm import ArmRun, SoftArmReport, measured_lag, predicted_response
 
 
 def _figure(size=(6.4, 4)):
@@ -35,13 +37,14 @@ def fig3(name: str, runs: list[ArmRun], out: Path) -> Path:
         for n in range(longest):
             values = [value(r.iterations[n]) for r in runs if len(r.iterations) > n and value(r.iterations[n]) is not None]
             if values:
-                m, h = _interval(values)
-                x.append(n + 1), mean.append(m), half.append(h)
+                m, h = mean_half_width(values)
+                x.append(n + 1), mean.append(m), half.append(np.nan if h is None else h)
         mean, half = np.array(mean), np.array(half)
-        axes.plot(x, mean, marker="o", label=f"{label} (mean of {len(runs)} runs)")
-        axes.fill_between(x, mean - half, mean + half, alpha=0.2)
+        axes.plot(x, mean, marker="o", label=f"{label} ({'' if len(runs) == 1 else 'mean of '}{runs_label(len(runs))})")
+        axes.fill_between(x, mean - half, mean + half, alpha=0.2)  # no band where one run leaves no interval
     axes.set(xlabel="bootstrapping iteration", ylabel="performance error (mm²)", yscale="log",
-             title=f"Fig. 3: {name}")
+             title=f"Fig. 3: {name}" + (" (1 run, no interval)" if len(runs) == 1 else ", 95 % t-intervals"))
+    integer_ticks(axes)
     axes.legend()
     path = out / f"soft_arm_fig3_{_slug(name)}.png"
     figure.savefig(path, dpi=120)
@@ -52,14 +55,17 @@ def fig4(name: str, runs: list[ArmRun], out: Path) -> Path:
     figure = _figure((10, 4))
     left, right = figure.subplots(1, 2)
     error, _ = runs[0].matrix()
-    shown = left.imshow(np.log10(error), cmap="viridis")
+    n = len(error)  # model and dataset of iteration c, numbered from 1 as in Fig. 3
+    shown = left.imshow(np.log10(error), cmap="viridis", extent=(0.5, n + 0.5, n + 0.5, 0.5))
     figure.colorbar(shown, ax=left, label="log10 estimation error (mm²)")
     left.set(xlabel="dataset c'", ylabel="model c", title=f"{runs[0].path}")
+    integer_ticks(left, y=True)
     for run in runs:
         e, d = run.matrix()
         right.scatter(d.ravel(), e.ravel(), s=8, alpha=0.6, label=f"r = {run.correlation():.2f}")
     right.set(xlabel="context difference |β^c − β^c'|² (kPa²)", ylabel="estimation error (mm²)", yscale="log",
               title=f"Fig. 4: {name}")
+    right.ticklabel_format(axis="x", style="sci", scilimits=(-3, 4))  # kPa² run to 10^5: no overlapping labels
     right.legend(fontsize=7)
     path = out / f"soft_arm_fig4_{_slug(name)}.png"
     figure.savefig(path, dpi=120)
