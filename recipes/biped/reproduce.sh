@@ -19,3 +19,6 @@ gaitctl run recipes/biped/evaluate.yaml --resume --quiet
 mkdir -p results/biped/report
 gaitctl report results/biped/flat results/biped/feedback results/biped/passive results/biped/terrain \
   results/biped/evaluate --format md --out results/biped/report > results/biped/report/summary.md
+for figure in results/biped/report/biped_fig*.png; do   # the figures docs/biped.md shows
+  cp "$figure" docs/
+done

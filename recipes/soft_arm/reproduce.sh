@@ -13,3 +13,6 @@ gaitctl campaign run recipes/campaigns/soft_arm_trajectory.yaml --quiet   # the 
 gaitctl run recipes/soft_arm/reach.yaml --resume --quiet
 gaitctl run recipes/soft_arm/reuse.yaml --resume --quiet
 gaitctl report results/soft_arm --format md --out results/soft_arm/report
+for figure in fig2_double_loop fig3_double_loop fig4_double_loop fig6_double_loop fig3_reach; do   # the figures docs/soft_arm.md shows
+  cp "results/soft_arm/report/soft_arm_${figure}_select-last-three.png" "docs/soft_arm_${figure}.png"
+done
