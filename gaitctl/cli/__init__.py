@@ -15,13 +15,17 @@ app = typer.Typer(name="gaitctl", no_args_is_help=True, pretty_exceptions_enable
                   help="Learn gait controllers on robots and their simulators, from YAML recipes.")
 import_app = typer.Typer(no_args_is_help=True, help="Turn measurements made elsewhere into run directories.")
 app.add_typer(import_app, name="import")
-session_app = typer.Typer(no_args_is_help=True, help="Unattended sessions: a queue of recipes on one rig, in a "
-                                                     "time window, from cron.")
+session_app = typer.Typer(no_args_is_help=True, help="Run queues of recipes on a rig unattended, from cron.\n\n"
+                                                     "A session is a queue of recipes run on one rig in a "
+                                                     "time window.")
 app.add_typer(session_app, name="session")
-campaign_app = typer.Typer(no_args_is_help=True, help="Campaigns: recipes x optimisers x seeds as runs under one "
-                                                       "folder, run in parallel, reported together.")
+campaign_app = typer.Typer(no_args_is_help=True, help="Run and compare campaigns of many runs.\n\n"
+                                                       "A campaign is recipes x optimisers x seeds as runs under "
+                                                       "one folder, run in parallel, reported together.")
 app.add_typer(campaign_app, name="campaign")
-rig_app = typer.Typer(no_args_is_help=True, help="Real rigs: check a rig against its hardware profile.")
+rig_app = typer.Typer(no_args_is_help=True, help="Check real rigs and calibrate them.\n\n"
+                                               "check compares a rig with its hardware profile; calibrate "
+                                               "writes a coil rig's actuation matrix and camera scale into it.")
 app.add_typer(rig_app, name="rig")
 
 

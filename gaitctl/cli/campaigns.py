@@ -26,8 +26,9 @@ def campaign_run(
     force: Force = False,
     quiet: Quiet = False,
 ) -> None:
-    """Run every run of a campaign that is not complete; complete ones are skipped, killed ones
-    resumed. Exit 0: every run complete; 1: a run did not complete; 130: interrupted."""
+    """Run every run of a campaign that is not complete.
+
+    Complete runs are skipped, killed ones resumed. Exit 0: every run complete; 1: a run did not complete; 130: interrupted."""
     from ..campaign.execute import run_campaign
     from ..campaign.expand import load_campaign
     from ..runstate import changes_in_brief, read_state, run_status
@@ -63,7 +64,9 @@ def campaign_report(
     out: Annotated[Optional[Path], typer.Option(help="Write every table and figure here (default: ROOT/report/).")] = None,
     at: At = None,
 ) -> None:
-    """Optimisers compared per problem and budget over seeds: median and IQR of best so far,
+    """Compare a campaign's optimisers per problem and budget.
+
+    Over seeds: median and IQR of best so far,
     regret, P_LR, ranks and Mann-Whitney U tests; Markdown, CSV, LaTeX and PNG."""
     from ..campaign.report import members_of_campaign
     from ..report import comparison_render

@@ -35,7 +35,9 @@ def import_quadratot(
     logs: Annotated[list[Path], typer.Argument(metavar="LOG", help="log_<strategy>_<vector>.txt files of the QuadraTot robot.")],
     output: Annotated[Path, typer.Option("--output", "-o", help="Folder for the runs (one per log).")],
 ) -> None:
-    """Import the original QuadraTot logs as runs; quirks are accepted with warnings."""
+    """Import the original QuadraTot logs as runs.
+
+    Their quirks are accepted, with warnings."""
     from ..importers.quadratot_logs import import_logs
 
     for imported in import_logs(logs, output):

@@ -39,8 +39,10 @@ def report(
                                                             "best so far, ranks, Mann-Whitney U.")] = False,
     at: At = None,
 ) -> None:
-    """Summarise runs: best parameters, confirmation, learning curves; the papers' tables and
-    figures when the runs are a paper's."""
+    """Summarise runs and their learning curves.
+
+    Best parameters, confirmation and learning curves; the papers' tables and figures when the
+    runs are a paper's."""
     from ..errors import InputError
     from ..report import biped, explore, find_runs, millirobot, quadratot, render, soft_arm
     from ..report.run import load_run

@@ -18,7 +18,9 @@ def rig_check(
     actuate: Annotated[bool, typer.Option("--actuate", help="Also move: two gentle coil periods, or the servos "
                                                             "to their rest pose.")] = False,
 ) -> None:
-    """Open the rig's link, read what the hardware says about itself, compare it with the
+    """Check a rig against its hardware profile.
+
+    Open the rig's link, read what the hardware says about itself, compare it with the
     profile and connect its tracker. Moves nothing unless --actuate. Exit 0 when every check
     passes, 1 when one fails, 2 for a bad profile, 75 when a run holds the rig."""
     from ..riglock import rig_lock
@@ -46,7 +48,9 @@ def rig_calibrate(
                                                     "side of the dark square target in view (mm).")] = None,
     coils: Annotated[bool, typer.Option("--coils/--no-coils", help="Measure the actuation matrix.")] = True,
 ) -> None:
-    """Measure the coils' actuation matrix with a gaussmeter (one coil at a time, the readings
+    """Measure a coil rig's actuation matrix and camera scale.
+
+    Measure the coils' actuation matrix with a gaussmeter (one coil at a time, the readings
     typed at the prompts) and, with --camera-target-mm, the camera's um per pixel; write both
     into the profile. Exit 0 when done, 2 for a bad profile or option, 75 when a run holds the rig."""
     from ..riglock import rig_lock

@@ -27,7 +27,9 @@ def run(
     sets: Annotated[Optional[list[str]], typer.Option("--set", metavar="PATH=VALUE", help="Override a recipe value: dotted.path=YAML "
                                                                      "(repeatable), e.g. optimiser.xi=0.05")] = None,
 ) -> None:
-    """Run a recipe: ask, run the robot, measure, tell, log; until the budget is spent."""
+    """Run a recipe until its budget is spent.
+
+    Ask the optimiser, run the robot, measure, tell, log; trial after trial."""
     from ..recipe import load_recipe, run_dir_for
 
     overrides, origins = {}, {}
@@ -56,7 +58,9 @@ def resume(
     force: Force = False,
     quiet: Quiet = False,
 ) -> None:
-    """Continue an interrupted run with the recipe recorded in its log."""
+    """Continue an interrupted run.
+
+    The recipe is the one recorded in the run's log."""
     from ..recipe import experiment_from
     from ..runlog import LOG_NAME, read_intact
     from ..runstate import RunState
@@ -76,7 +80,9 @@ def repair(
     run_dir: Annotated[Path, typer.Argument(metavar="RUN_DIR", help="Run directory whose log is damaged.")],
     dry_run: Annotated[bool, typer.Option("--dry-run", help="Say what would be kept and taken out; change nothing.")] = False,
 ) -> None:
-    """Keep every valid record of a damaged log; damaged lines go to quarantine/. Then resume."""
+    """Keep every valid record of a damaged log.
+
+    The damaged lines go to quarantine/; then resume the run."""
     from ..logrepair import repair as repair_log
 
     result = repair_log(run_dir, dry_run=dry_run)
@@ -90,7 +96,9 @@ def repair(
 @app.command()
 @errors_to_exit_codes
 def validate(recipes: Annotated[list[Path], typer.Argument(metavar="RECIPE", help="Recipe YAML files.")]) -> None:
-    """Check recipes and summarise each: dimensions, constraints, grid size, budget."""
+    """Check recipes and summarise each.
+
+    The summary: dimensions, constraints, grid size, budget."""
     from ..recipe import load_recipe
 
     problems = []
@@ -158,8 +166,10 @@ def explore_dimensions(
     resume: Annotated[bool, typer.Option("--resume", help="Continue the sweep in the directory if there is one.")] = False,
     quiet: Quiet = False,
 ) -> None:
-    """Vary each dimension on its own around a centre, repeating each point; a normal run
-    directory whose report plots mean ± std against each dimension."""
+    """Vary each dimension on its own around a centre.
+
+    Each point is repeated; the run directory is a normal one, whose report plots mean ± std
+    against each dimension."""
     from ..optimisers.explore import sweep_points
     from ..optimisers.priors import best_parameters
     from ..recipe import experiment_from, load_recipe, run_dir_for
@@ -212,7 +222,9 @@ def _assignments(text: str) -> dict:
 
 @app.command()
 def schema() -> None:
-    """Print the recipe JSON Schema (for editors that validate YAML)."""
+    """Print the recipe JSON Schema.
+
+    For editors that validate YAML."""
     from ..recipe import json_schema
 
     typer.echo(json.dumps(json_schema(), indent=2))

@@ -22,7 +22,9 @@ def serve(
     token_file: Annotated[Optional[Path], typer.Option("--token-file", help="File holding the token a browser "
                                                                            "must give (?token=...); owner-only.")] = None,
 ) -> None:
-    """A read-only web page of every run below RESULTS_DIR, updated live: status, best so
+    """Serve a live, read-only web page of the runs.
+
+    Every run below RESULTS_DIR, updated live: status, best so
     far, ETA; per run the learning curve, trials, slice plots, parallel coordinates and the
     GP posterior of bayesian runs; sessions with their morning summaries."""
     from ..errors import InputError

@@ -20,8 +20,9 @@ def session_run(
     force: Force = False,
     quiet: Quiet = False,
 ) -> None:
-    """Run a session's queue on its rig: resume unfinished runs, then the rest, inside the window.
-    Exit 0: nothing needs attention; 1: a run failed or is paused; 75: the rig is busy."""
+    """Run a session's queue on its rig, inside its window.
+
+    Unfinished runs are resumed first, then the rest are run. Exit 0: nothing needs attention; 1: a run failed or is paused; 75: the rig is busy."""
     import datetime as dt
 
     from ..session.execute import run_session
@@ -56,7 +57,7 @@ def session_install(
 @session_app.command("list")
 @errors_to_exit_codes
 def session_list() -> None:
-    """Installed sessions with their next run time and last outcome."""
+    """List installed sessions, their next run and last outcome."""
     from ..session import cron as crontab
 
     entries = crontab.installed()
