@@ -273,3 +273,37 @@ def test_every_seed_of_a_learning_experiment_is_pooled_and_another_experiment_li
     assert "not in these tables" in table and "longer" in table
     gain = invoke("report", tmp_path / "results/millirobot", "--format", "md").stdout.split("## P_LR gain")[1]
     assert "| robot | runs |" not in gain and "None yet" in gain  # no runs with the prior: no empty table
+
+
+def _arm_run(path, errors):
+    from gaitctl.report import soft_arm
+
+    iterations = [soft_arm.Iteration(t, None, measured, predicted, None, {}, [])
+                  for t, (measured, predicted) in enumerate(errors)]
+    return soft_arm.ArmRun(path, "reach", "select-last-three", np.empty(0), iterations)
+
+
+def test_a_soft_arm_report_of_one_run_has_no_interval_and_counts_iterations_whole(tmp_path, monkeypatch):
+    from gaitctl.report import soft_arm, soft_arm_figures
+
+    one = soft_arm.SoftArmReport([_arm_run("seed-1", [(56137.0, None), (2650.0, 13000.0)])])
+    row = soft_arm.markdown(one).splitlines()[4]
+    assert "| 2650 (1 run, no interval) |" in row and "±" not in row and "| 2 |" in row
+    assert soft_arm.summary(one)["reach (select-last-three)"]["last"] == (2650.0, None)
+    figures = _figures(monkeypatch)
+    soft_arm_figures.fig3("reach (select-last-three)", one.runs, tmp_path)
+    (axes,) = figures[0].axes
+    assert axes.get_legend_handles_labels()[1] == ["measured (1 run)", "predicted (1 run)"]
+    assert all(float(t).is_integer() for t in axes.get_xticks())
+    two = soft_arm.SoftArmReport([*one.runs, _arm_run("seed-2", [(50000.0, None), (2750.0, 12000.0)])])
+    assert "| 2700 ± 635 |" in soft_arm.markdown(two)
+    soft_arm_figures.fig3("reach (select-last-three)", two.runs, tmp_path)
+    assert figures[1].axes[0].get_legend_handles_labels()[1][0] == "measured (mean of 2 runs)"
+
+
+def test_an_interval_of_one_run_says_there_is_none():
+    from gaitctl.report.intervals import format_interval, format_plus_minus, mean_ci, mean_half_width
+
+    assert format_interval(*mean_ci([0.52])) == "0.52 (no interval)"
+    assert format_plus_minus(*mean_half_width([2650.0]), "{:.0f}") == "2650 (1 run, no interval)"
+    assert format_interval(*mean_ci([1.0, 2.0, 3.0])) == "2.00 [-0.48, 4.48]"
