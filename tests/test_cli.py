@@ -104,6 +104,25 @@ def test_validate_summarises_the_millirobot_space():
     assert "constraint: alpha2 - alpha1 >= 3" in result.output
 
 
+def test_validate_names_the_values_of_choices(write):
+    recipe = write("""
+        name: choices
+        robot: {kind: function, target: "helpers:bump"}
+        space:
+          dimensions:
+            gait: {choices: [trot, pace, bound]}
+            f: {choices: [0.5, 1, 2], unit: Hz}
+            shape: {choices: [a, b, c, d, e, f, g, h, i, j, k, l]}
+            x: {low: 0, high: 1}
+        optimiser: {kind: random}
+        budget: {trials: 3}
+        """)
+    result = invoke("validate", recipe)
+    assert result.exit_code == 0, result.stderr
+    assert "  - gait: trot, pace, bound\n" in result.output and "  - f (Hz): 0.5, 1, 2\n" in result.output
+    assert "  - shape: a, b, c, d, e, f, ..., l (12 values)\n" in result.output
+
+
 def test_every_shipped_recipe_validates():
     recipes = sorted(p for p in (ROOT / "recipes").rglob("*.yaml") if "campaigns" not in p.parts)
     assert recipes

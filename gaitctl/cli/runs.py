@@ -115,7 +115,7 @@ def validate(recipes: Annotated[list[Path], typer.Argument(metavar="RECIPE", hel
 
 
 def _summary(experiment) -> str:
-    from ..space import Continuous
+    from ..space import Choices, Continuous
 
     recipe, space = experiment.recipe, experiment.space
     lines = [f"{experiment.source}: ok", f"  {recipe.name}: {recipe.optimiser.kind} on robot {recipe.robot.kind}, "
@@ -123,8 +123,12 @@ def _summary(experiment) -> str:
     for name, dim in space.dimensions.items():
         if dim.is_discrete:
             values = dim.values()
-            shape = (f"{len(values)} values, {_number(values[0])} .. {_number(values[-1])}" if len(values) > 1
-                     else f"fixed at {_number(values[0])}")
+            if len(values) == 1:
+                shape = f"fixed at {_number(values[0])}"
+            elif isinstance(dim, Choices):  # choices need not be ordered: each one is named
+                shape = _listed(values)
+            else:
+                shape = f"{len(values)} values, {_number(values[0])} .. {_number(values[-1])}"
             extra = getattr(dim, "extra_values", [])
             shape += f" (also off-grid {', '.join(map(_number, extra))})" if extra else ""
         elif isinstance(dim, Continuous):
@@ -148,6 +152,14 @@ def _summary(experiment) -> str:
 def _number(value) -> str:
     """A grid value as the recipe would write it: 20, not 20.0."""
     return f"{value:g}" if isinstance(value, float) else str(value)
+
+
+def _listed(values: list, most: int = 8) -> str:
+    """Every value, or when there are more than `most` the first and last few and the count."""
+    shown = [_number(v) for v in values]
+    if len(shown) <= most:
+        return ", ".join(shown)
+    return ", ".join([*shown[:most - 2], "...", shown[-1]]) + f" ({len(values)} values)"
 
 
 def _count(n: int, noun: str) -> str:
