@@ -20,7 +20,7 @@ import numpy as np
 from scipy.optimize import LinearConstraint, minimize
 from scipy.stats import qmc
 
-from .space import Continuous, Fixed, ParameterSpace
+from .space import Continuous, Fixed, ParameterSpace, from_unit
 
 #: at most this many feasible points are ranked exhaustively; larger grids use the gradient search
 MAX_EXACT = 4_000_000
@@ -77,14 +77,14 @@ class Encoding:
         return u
 
     def decode(self, u: np.ndarray) -> dict[str, Any]:
-        """The point of the space nearest `u`: numbers clipped and snapped to their grid, the
-        largest one-hot coordinate's choice."""
+        """The point of the space nearest `u`: numbers clipped (onto a bound within ON_FACE of
+        it) and snapped to their grid, the largest one-hot coordinate's choice."""
         params: dict[str, Any] = {n: d.value for n, d in self.space.dimensions.items() if isinstance(d, Fixed)}
         for name, dim in self.space.dimensions.items():
             if name not in params and not isinstance(dim, Continuous) and dim.is_numeric and len(dim.values()) == 1:
                 params[name] = dim.values()[0]
         for n in self.numeric:
-            value = n.low + float(np.clip(u[n.column], 0.0, 1.0)) * (n.high - n.low)
+            value = from_unit(float(u[n.column]), n.low, n.high)
             if n.values is None:
                 params[n.name] = value
             else:

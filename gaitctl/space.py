@@ -32,6 +32,9 @@ MAX_LEVELS = 1_000_000
 MAX_ENUMERATION = 50_000_000
 _CHUNK = 1 << 20
 _DECIMALS = 12
+#: unit-cube coordinates this close to a face are on it: a gradient search that stops at a bound
+#: returns it with float noise (1e-14, not 0), which would be logged as phase=1.063e-14
+ON_FACE = 1e-9
 
 Value = Union[int, float, str]
 
@@ -103,6 +106,16 @@ class Continuous(_Dimension):
 
     def contains(self, value: Any) -> bool:
         return isinstance(value, (int, float)) and self.low <= value <= self.high
+
+
+def from_unit(u: float, low: float, high: float) -> float:
+    """The value at unit coordinate `u` of [low, high]: clipped into it, and exactly low or high
+    within ON_FACE of either end."""
+    if u <= ON_FACE:
+        return float(low)
+    if u >= 1.0 - ON_FACE:
+        return float(high)
+    return float(low + u * (high - low))
 
 
 class _Grid(_Dimension):
@@ -418,7 +431,8 @@ class ParameterSpace:
         return out
 
     def decode(self, u: np.ndarray) -> dict[str, Value]:
-        """Parameters for a unit-cube vector; clips into the cube and snaps to the grid."""
+        """Parameters for a unit-cube vector; clips into the cube (onto a face within ON_FACE of
+        it) and snaps to the grid."""
         u = np.clip(np.asarray(u, dtype=float), 0.0, 1.0)
         params: dict[str, Value] = {}
         free = iter(u)
@@ -426,7 +440,7 @@ class ParameterSpace:
             if isinstance(dim, Fixed):
                 params[name] = dim.value
             elif isinstance(dim, Continuous):
-                params[name] = float(dim.low + next(free) * (dim.high - dim.low))
+                params[name] = from_unit(next(free), dim.low, dim.high)
             else:
                 values = dim.values()
                 params[name] = values[min(int(next(free) * len(values)), len(values) - 1)]

@@ -208,6 +208,16 @@ def test_encoding_round_trips_every_kind_of_dimension():
     assert enc.decode(np.array([2.0, 0.0, 0.47, 0.2, 0.9]))["c"] == 4  # 0.47 of 1..8 is 4.29: nearest 4
 
 
+def test_a_proposal_at_a_bound_is_the_bound_itself():
+    # a gradient search stopped at a face leaves float noise (phase=1.063e-14); decoding removes it
+    s = space({"phase": {"low": 0, "high": 6.283}, "x": {"low": 0.1, "high": 0.7}}, ["phase + x <= 6.5"])
+    noisy = np.array([1.7e-15, 1 - 3e-16])
+    assert Encoding(s).decode(noisy) == s.decode(noisy) == {"phase": 0.0, "x": 0.7}
+    assert Encoding(s).decode(np.array([1e-6, 0.5]))["phase"] == pytest.approx(6.283e-6)  # off the face: as it is
+    results = drive(BayesianOptimisation(space=s, seed=1), lambda p: p["phase"] - p["x"], 12, seed=1)
+    assert [(p["phase"], p["x"]) for p, _ in results[10:]] == [(6.283, 0.1)] * 2  # the best corner, exactly
+
+
 def test_fitted_only_options_are_refused_in_paper_mode():
     s = space({"a": {"low": 0, "high": 10, "step": 1}})
     problems = BayesianOptimisation.check(BayesianConfig(mode="paper", kernel="rbf"), s)
