@@ -12,7 +12,7 @@ import json
 import re
 import statistics
 import string
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from datetime import datetime
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -134,6 +134,7 @@ class Experiment:
     tracker: Resolved
     optimiser: Resolved
     warnings: tuple[Problem, ...] = ()  # the components' warnings, located as problems are
+    document: Document | None = field(default=None, compare=False, repr=False)  # where each value was written
 
     def resolved(self) -> dict[str, Any]:
         """The recipe with every default filled in: what the run log's header records."""
@@ -168,6 +169,12 @@ class Experiment:
     def prerequisites(self) -> list[tuple[str, str]]:
         """(run directory, recipe) pairs that must hold complete runs before this one starts."""
         return [p for part in (self.robot, self.tracker, self.optimiser) for p in part.cls.prerequisites(part.config)]
+
+    def prerequisite_problem(self, run_dir: str, recipe: str, message: str) -> Problem:
+        """`message` located at the option that names the prerequisite {run: run_dir, recipe: recipe}."""
+        doc = self.document
+        path = _path_of(doc.data, {"run": run_dir, "recipe": recipe}) if doc is not None else None
+        return doc.problem(path, message) if path is not None else Problem(self.source, message)
 
     def build(self, which: str, **kwargs: Any) -> Any:
         part: Resolved = getattr(self, which)
@@ -223,7 +230,20 @@ def experiment_from(doc: Document, logged: bool = False) -> Experiment:
     checks.raise_any()
     if recipe is None or space is None or None in parts.values():
         raise InputError(doc.problem((), "is not a valid recipe"))  # every cause is reported above
-    return Experiment(recipe, doc.path, space, parts["robot"], parts["tracker"], parts["optimiser"], tuple(warnings))
+    return Experiment(recipe, doc.path, space, parts["robot"], parts["tracker"], parts["optimiser"], tuple(warnings),
+                      doc)
+
+
+def _path_of(data: Any, wanted: dict[str, Any], path: tuple = ()) -> tuple | None:
+    """The path of the first mapping in `data` that holds every item of `wanted`."""
+    if isinstance(data, dict) and wanted.items() <= data.items():
+        return path
+    children = data.items() if isinstance(data, dict) else enumerate(data) if isinstance(data, list) else ()
+    for key, value in children:
+        found = _path_of(value, wanted, path + (key,))
+        if found is not None:
+            return found
+    return None
 
 
 def _kind_set_elsewhere(doc: Document, problem: Problem) -> Problem:

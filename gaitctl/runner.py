@@ -113,6 +113,10 @@ def run_prerequisites(experiment: Experiment, observer: Callable[[], RunObserver
         needed = load_recipe(recipe, {"seed": state.header["seed"]}) if state.header else load_recipe(recipe)
         if is_complete(state, needed):
             continue
+        changed = input_changes(state, needed)
+        if changed:  # neither made by that recipe nor to be made by it without a decision
+            raise InputError(experiment.prerequisite_problem(run_dir, recipe, _made_otherwise(
+                run_dir, recipe, state.header["seed"], changed)))
         if recipe in seen:
             raise InputError(f"{recipe}: recipes that produce each other's runs form a cycle")
         if announce:
@@ -126,6 +130,14 @@ def run_prerequisites(experiment: Experiment, observer: Callable[[], RunObserver
             raise GaitctlError(f"{run_dir} ended {result.status} ({result.reason}); it is needed by {experiment.source}")
         results.append(result)
     return results
+
+
+def _made_otherwise(run_dir: str, recipe: str, seed: int, changed: list[str]) -> str:
+    return (f"{run_dir}, the run this reads, was made with other inputs than {recipe}, the recipe "
+            "named to make it (the run's -> the recipe's):\n" + "".join(f"  {c}\n" for c in changed)
+            + "  name in `recipe:` the recipe the run was made with, or leave `recipe:` out to read the run as it is; "
+            f"to continue it under {recipe} instead: gaitctl run {recipe} --output {run_dir} --seed {seed} "
+            "--resume --force")
 
 
 def _run(experiment: Experiment, run_dir: Path, *, resume: bool, force: bool, observer: RunObserver | None,

@@ -75,6 +75,35 @@ def test_learning_with_no_exploration_or_no_step_is_run_with_a_warning(tmp_path,
             assert "warning" not in result.stderr, result.stderr
 
 
+def test_a_policy_read_from_a_run_made_with_other_inputs_than_its_recipe_says_what_to_do(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    write(tmp_path, trials=3, name="flat.yaml")
+    assert CliRunner().invoke(app, ["run", "flat.yaml", "--output", "flat", "-q", "--set", "budget.trials=2"]).exit_code == 0
+    evaluate = write(tmp_path, ", learn: false,\n            start_from: {run: flat, recipe: flat.yaml}", 2, "evaluate.yaml")
+    for force in ([], ["--force"]):  # the evaluation's --force is not the source run's
+        result = CliRunner().invoke(app, ["run", str(evaluate), "--output", "evaluated", *force])
+        assert result.exit_code == 2, result.output + result.stderr
+        assert result.stderr.startswith(f"error: {evaluate}:9:25: optimiser.start_from: flat, the run this reads, was "
+                                        "made with other inputs than flat.yaml"), result.stderr
+        assert "  recipe budget.trials: 2 -> 3\n" in result.stderr and "leave `recipe:` out" in result.stderr
+        assert "resume with --force" not in result.stderr and not (tmp_path / "evaluated").exists()
+    command = result.stderr.split("instead: ")[1].split()  # what it says, done: the evaluation then runs
+    assert command[:2] == ["gaitctl", "run"] and "--force" in command
+    assert CliRunner().invoke(app, [*command[1:], "-q"]).exit_code == 0
+    assert CliRunner().invoke(app, ["run", str(evaluate), "--output", "evaluated", "-q"]).exit_code == 0
+
+
+def test_a_policy_is_read_only_into_the_tilings_it_was_learned_on(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert CliRunner().invoke(app, ["run", str(write(tmp_path, trials=2)), "--output", "learnt", "-q"]).exit_code == 0
+    other = write(tmp_path, ", policy_roll: {low: -0.3, high: 0.3, tiles: 3}, start_from: {run: learnt}", 1, "other.yaml")
+    result = CliRunner().invoke(app, ["run", str(other), "--output", "other"])
+    assert result.exit_code == 2, result.output + result.stderr
+    assert (f"{other}:8:" in result.stderr and "optimiser.start_from: learnt: it learned on the tiling policy_roll: "
+            "{low: -0.3, high: 0.3, tiles: 5}, not this recipe's {low: -0.3, high: 0.3, tiles: 3}") in result.stderr
+    assert not (tmp_path / "other").exists()
+
+
 def records(run_dir):
     return [(r["trial"], r["params"], r["score"], r["repeats"][0]["observations"]) for r in completed(run_dir)]
 

@@ -290,3 +290,21 @@ def test_a_refused_resume_names_each_changed_optimiser_field_once_even_when_two_
     logged = {"kind": "bayesian", "xi": 0.1, "kappa": 0.1}
     described = {"kind": "bayesian", "xi": 0.05, "kappa": 0.05}
     assert _unshown_input_changes(changed, logged, described) == ["kappa: 0.1 -> 0.05"]
+
+
+def test_a_needed_run_made_with_other_inputs_than_its_recipe_is_refused_where_it_is_named(tmp_path, write, monkeypatch):
+    from typer.testing import CliRunner
+
+    from gaitctl.cli import app
+
+    monkeypatch.chdir(tmp_path)
+    write(BASIC, "source.yaml")
+    reader = write(BASIC.replace("optimiser: {kind: random}", "optimiser:\n  kind: bayesian\n  initial_best_of:\n"
+                                 "    - made\n    - {run: made, recipe: source.yaml}"), "reader.yaml")
+    assert CliRunner().invoke(app, ["run", "source.yaml", "--output", "made", "-q", "--set", "budget.trials=5"]).exit_code == 0
+    result = CliRunner().invoke(app, ["run", str(reader), "--output", "read", "--force"])
+    assert result.exit_code == 2, result.output + result.stderr
+    assert result.stderr.startswith(f"error: {reader}:13:7: optimiser.initial_best_of[1]: made, the run this reads, "
+                                    "was made with other inputs than source.yaml"), result.stderr
+    assert "recipe budget.trials: 5 -> 12" in result.stderr and "is needed first" not in result.output
+    assert not (tmp_path / "read").exists()

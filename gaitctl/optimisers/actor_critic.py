@@ -19,6 +19,7 @@ from its `noise` parameter: the log alone replays the whole learning history.
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
@@ -26,13 +27,15 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from ..biped.tiles import Axis, TilePolicy
 from ..errors import InputError, Problem
+from ..runlog import LOG_NAME
 from ..space import ParameterSpace, Structured
 from ..trial import FinishedTrial
 from .base import Optimiser
 from .bayesian import RunSource
-from .priors import read_run
+from .priors import SourceRun, read_run
 
 DIMENSIONS = ("policy", "noise")
+TILINGS = ("policy_roll", "policy_roll_velocity", "value_roll_velocity")
 # The states the walker visits below falling: each tiling must cover them.
 ROLL_RANGE = (-0.25, 0.25)
 VELOCITY_RANGE = (-1.8, 1.8)
@@ -97,6 +100,11 @@ class ActorCritic(Optimiser):
                                                                for n in DIMENSIONS):
             return [((), "actor_critic searches a space of exactly two structured dimensions, "
                           "policy: {structured: true} and noise: {structured: true}")]
+        source = getattr(config, "start_from", None)  # biped_feedback shares this check and reads no run
+        if source is not None and (Path(source.run) / LOG_NAME).is_file():  # one yet to be made is checked when read
+            problem = source_problem(read_run(source.run), config)
+            if problem:
+                return [(("start_from",), f"{source.run}: {problem}")]
         return []
 
     @classmethod
@@ -123,6 +131,9 @@ class ActorCritic(Optimiser):
         self.value: np.ndarray | None = None  # set from the first step's target (x_d is the robot's)
         self.source: dict[str, Any] | None = None
         if c.start_from is not None:
+            problem = source_problem(read_run(c.start_from.run), c)
+            if problem:  # a run made before this one started (a prerequisite)
+                raise InputError(Problem(c.start_from.run, problem))
             self.weights, self.value, self.source = learned(c.start_from.run, space)
 
     def policy(self, weights: np.ndarray | None = None) -> TilePolicy:
@@ -167,12 +178,31 @@ def initial_value(axis: Axis, target: float, gamma: float) -> np.ndarray:
     return np.array([0.5 * (centre - target) ** 2 / (1.0 - gamma) for centre in axis.centres()])
 
 
+def source_problem(run: SourceRun, config: ActorCriticConfig | None = None) -> str | None:
+    """Why `run` cannot give its learned w and v (to a learner with `config`'s tilings, if given):
+    a weight is a tile's, so the tilings must be the same; the learning rates need not be."""
+    logged = run.recipe.get("optimiser") or {}
+    if logged.get("kind") != "actor_critic":
+        return "a learned policy is taken from a run of the actor_critic optimiser"
+    for name in TILINGS if config is not None else ():
+        mine = getattr(config, name).model_dump()
+        if logged.get(name, mine) != mine:
+            return (f"it learned on the tiling {name}: {_tiling(logged[name])}, not this recipe's "
+                    f"{_tiling(mine)}; its weights and values belong to its own tiles")
+    return None
+
+
+def _tiling(values: dict[str, Any]) -> str:
+    return "{" + ", ".join(f"{k}: {v:g}" for k, v in values.items()) + "}"
+
+
 def learned(path: str, space: ParameterSpace) -> tuple[np.ndarray, np.ndarray | None, dict[str, Any]]:
     """The w and v an actor_critic run ended with: its logged trials replayed through it."""
     run = read_run(path)
-    options = dict(run.recipe.get("optimiser") or {})
-    if options.pop("kind", None) != "actor_critic":
-        raise InputError(Problem(path, "a learned policy is taken from a run of the actor_critic optimiser"))
+    problem = source_problem(run)
+    if problem:
+        raise InputError(Problem(path, problem))
+    options = {k: v for k, v in run.recipe["optimiser"].items() if k != "kind"}
     learner = ActorCritic(ActorCriticConfig(**{**options, "start_from": None}), space=space,
                           seed=run.recipe.get("seed", 0))
     from ..runstate import finished_trial  # here: runstate imports the optimisers' package

@@ -9,7 +9,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, TextIO
 
-from ..errors import EXIT_BUSY, EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK, Aborted, BusyError, GaitctlError, RunStateError
+from ..errors import (EXIT_BUSY, EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK, Aborted, BusyError, GaitctlError, InputError,
+                      RunStateError)
 from ..progress import PlainObserver
 from ..riglock import rig_lock
 from ..runner import RunResult, run, run_prerequisites
@@ -154,9 +155,10 @@ def _attempts(session: Session, job: Job, out: _Tee, say: Callable[[str], None],
             return _outcome(job, result.status, result.reason, result, errors)
         except Aborted:
             raise  # the session is ending: no retry
-        except (BusyError, RunStateError) as exc:
+        except (BusyError, RunStateError, InputError) as exc:
             errors.append(str(exc))
-            break  # another process has the run, or its log refuses this resume: retrying would not help
+            break  # another process has the run, its log refuses this resume, or its input (a run it
+            # reads) is wrong: retrying would not help
         except Exception as exc:  # noqa: BLE001 - one failing run must not stop the queue
             errors.append(f"attempt {attempt + 1}: {type(exc).__name__}: {exc}")
             say(f"{job.label()} failed: {exc}")
