@@ -8,29 +8,36 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Iterator, TextIO
 
+from .online import is_online, recent_text
+from .paramtext import format_params
 from .recipe import Experiment
 from .runner import Progress, RunObserver
 from .runstate import RunState
 from .space import ParameterSpace
 
 
-def format_params(params: dict[str, Any], space: ParameterSpace | None = None) -> str:
-    def one(name: str, value: Any) -> str:
-        shown = f"{value:.4g}" if isinstance(value, float) else str(value)
-        unit = space.unit(name) if space is not None and name in space.dimensions else ""
-        return f"{name}={shown}{' ' + unit if unit else ''}"
-    return ", ".join(one(n, v) for n, v in params.items())
+def _units(space: ParameterSpace | None) -> dict[str, str]:
+    return space.units() if space is not None else {}
 
 
-def describe(record: dict[str, Any], progress: Progress, space: ParameterSpace | None) -> str | None:
+def standing(progress: Progress, online: bool) -> str:
+    """Where the run stands, for the trial lines and the live line: the best trial so far, or
+    for an online learner the mean score of its last trials (online.py says why)."""
+    if online:
+        return recent_text(progress.recent)
+    best = progress.best
+    return f"best {best['score']:.4g} (trial {best['trial']})" if best else ""
+
+
+def describe(record: dict[str, Any], progress: Progress, space: ParameterSpace | None,
+             online: bool = False) -> str | None:
     """One line for a record, or None for records not worth a line."""
     kind = record["type"]
     if kind == "trial":
         score = f"score {record['score']:.4g}" if record.get("score") is not None else record.get("reason", "")
-        best = progress.best
-        best_text = f" | best {best['score']:.4g} (trial {best['trial']})" if best else ""
+        now = standing(progress, online)
         return (f"trial {record['trial']} [{progress.finished}/{progress.budget}] {record['status']}: {score}"
-                f"{best_text} | {format_params(record['params'], space)}")
+                f"{' | ' + now if now else ''} | {format_params(record['params'], _units(space))}")
     if kind == "event":
         details = ", ".join(f"{k}={v}" for k, v in record.items() if k not in ("seq", "t", "type", "event", "recipe"))
         return f"event {record['event']}" + (f": {details}" if details else "")
@@ -44,10 +51,17 @@ def describe(record: dict[str, Any], progress: Progress, space: ParameterSpace |
         return (f"confirmation of trial {record['source_trial']}: {record['mean']:.4g} +/- {record['std']:.2g} "
                 f"over {record['n']} repeats")
     if kind == "end":
-        best = record.get("best")
-        best_text = f"; best {best['score']:.4g} at trial {best['trial']} ({format_params(best['params'], space)})" if best else ""
-        return f"end {record['status']}: {record['reason']}{best_text}"
+        return f"end {record['status']}: {record['reason']}{_result(record, progress, space, online)}"
     return None
+
+
+def _result(end: dict[str, Any], progress: Progress, space: ParameterSpace | None, online: bool) -> str:
+    if online:
+        now, final = recent_text(progress.recent), end.get("final")
+        return (f"; {now}" if now else "") + (f"; final {format_params(final, _units(space))}" if final else "")
+    best = end.get("best")
+    return f"; best {best['score']:.4g} at trial {best['trial']} ({format_params(best['params'], _units(space))})" \
+        if best else ""
 
 
 def eta_seconds(elapsed: float, finished: int, budget: int, wall_clock: float | None = None) -> float | None:
@@ -83,16 +97,18 @@ class PlainObserver(QuietObserver):
         super().__init__(stream)
         self.stream = stream or sys.stdout
         self.space: ParameterSpace | None = None
+        self.online = False
         self.ended = False  # an end line was shown: the command need not say it again
 
     def started(self, run_dir: Path, experiment: Experiment, state: RunState) -> None:
         self.space = experiment.space
+        self.online = is_online(experiment.optimiser.kind)
         verb = "resuming" if state.final or state.attempts else "starting"
         self._write(f"{verb} {experiment.recipe.name} in {run_dir} "
                     f"({len(state.final)}/{experiment.recipe.budget.trials} trials done)")
 
     def record(self, record: dict[str, Any], progress: Progress) -> None:
-        line = describe(record, progress, self.space)
+        line = describe(record, progress, self.space, self.online)
         if line and self.shows(record):
             self._write(line)
         self.ended = self.ended or record["type"] == "end"
@@ -109,7 +125,7 @@ class PlainObserver(QuietObserver):
 
 
 class RichObserver(PlainObserver):
-    """On a terminal: one live line per run (trials done, ETA, best so far) in place of the
+    """On a terminal: one live line per run (trials done, ETA, where it stands) in place of the
     trial lines; what needs reading (faults, interventions, confirmation, the end) stays."""
 
     NOTABLE_EVENTS = frozenset({"fault", "recovered", "force", "intervention", "pause"})
@@ -139,11 +155,10 @@ class RichObserver(PlainObserver):
 
     def record(self, record: dict[str, Any], progress: Progress) -> None:
         if self.task is not None:
-            best = progress.best
             eta = eta_seconds(progress.elapsed, progress.finished, progress.budget, self.wall_clock)
             self.bar.update(self.task, completed=progress.finished,
                             eta=f"ETA {format_duration(eta)}" if eta is not None else "ETA -:--:--",
-                            best=f"best {best['score']:.4g} (trial {best['trial']})" if best else "")
+                            best=standing(progress, self.online))
             self.bar.refresh()
         if record["type"] == "end":
             self.bar.stop()

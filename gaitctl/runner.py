@@ -15,7 +15,7 @@ import time
 from contextlib import nullcontext
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, ContextManager
+from typing import Any, Callable, ContextManager, Sequence
 
 import numpy as np
 
@@ -64,6 +64,7 @@ class Progress:
     budget: int
     best: dict[str, Any] | None
     elapsed: float
+    recent: Sequence[float] = ()  # the last completed trials' scores (online.RECENT of them)
 
 
 @dataclass(frozen=True)
@@ -245,7 +246,8 @@ class _Session:
         return record
 
     def progress(self) -> Progress:
-        return Progress(len(self.state.final), self.recipe.budget.trials, self.state.best, self.elapsed())
+        return Progress(len(self.state.final), self.recipe.budget.trials, self.state.best, self.elapsed(),
+                        self.state.recent)
 
     def elapsed(self) -> float:
         return self.elapsed_before + time.monotonic() - self.started
@@ -286,7 +288,9 @@ class _Session:
         self.guard.wind_down()
         best = self.state.best
         summary = {k: best[k] for k in ("trial", "params", "score")} if best else None
-        self.append("end", status=status, reason=reason, finished=len(self.state.final), best=summary)
+        final = self.optimiser.final_params()  # an online learner's result, beside its best step
+        self.append("end", status=status, reason=reason, finished=len(self.state.final), best=summary,
+                    **({"final": _plain(final)} if final is not None else {}))
         return RunResult(self.log.run_dir, status, reason, code, best)
 
     def _close_crashed_attempts(self) -> None:

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from .online import RECENT
 from .runlog import LOG_NAME, load_artifact, read_log
 from .trial import FinishedTrial, Measurement, TrialStatus
 
@@ -44,6 +46,7 @@ class RunState:
     trial_seconds: float = 0.0  # ask + run time of the completed trials
     completed_count: int = 0
     learnt: dict[int, dict[str, Any]] = field(default_factory=dict)  # trial -> its learnt record
+    recent: deque[float] = field(default_factory=lambda: deque(maxlen=RECENT))  # the last completed scores
 
     forced: dict[str, Any] | None = None  # the last `force` event: the recipe now in effect
     _last_time: float | None = None  # of the segment's latest record; None between segments
@@ -94,6 +97,7 @@ class RunState:
         if record["status"] == TrialStatus.COMPLETED.value:
             self.trial_seconds += record.get("ask_seconds", 0.0) + record.get("run_seconds", 0.0)
             self.completed_count += 1
+            self.recent.append(record["score"])
         if record["status"] == TrialStatus.COMPLETED.value and (self.best is None or record["score"] > self.best["score"]):
             self.best = record
 

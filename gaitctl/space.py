@@ -301,6 +301,9 @@ class ParameterSpace:
     def unit(self, name: str) -> str:
         return self.dimensions[name].unit
 
+    def units(self) -> dict[str, str]:
+        return {name: dim.unit for name, dim in self.dimensions.items()}
+
     def label(self, name: str) -> str:
         unit = self.unit(name)
         return f"{name} ({unit})" if unit else name

@@ -9,12 +9,14 @@ Subclass in a test module and set the class attributes; pytest collects the `tes
 
 from __future__ import annotations
 
+import json
 import math
 from typing import Any, Callable, ClassVar
 
 import numpy as np
 
 from . import registry
+from .online import is_online
 from .optimisers.base import Optimiser, ask_rng
 from .space import ParameterSpace, SpaceSpec
 from .trial import FinishedTrial, Measurement, TrialStatus
@@ -167,6 +169,19 @@ class OptimiserContract:
             baseline = float(np.median([objective(blind_guess(space, rng)) for _ in range(500)]))
             best = max(score for _, score in self.drive(name, space, seed=11))
             assert best > baseline, f"{self.kind} on {name}: best {best:.3f} <= a blind guess's median {baseline:.3f}"
+
+
+    def test_only_an_online_learner_has_final_parameters_and_they_are_of_its_space(self) -> None:
+        for name, space in self.supported_spaces().items():
+            if not is_online(self.kind):
+                assert self.make(space).final_params() is None, f"{self.kind} is not online: final_params is None"
+                continue
+            optimiser = self.make(space, seed=3)
+            drive(optimiser, bump(space), self.trials, seed=3)
+            final = optimiser.final_params()
+            assert final and set(final) <= set(space.names), f"{self.kind} on {name}: final parameters {final}"
+            assert all(space.dimensions[k].contains(v) for k, v in final.items()), f"{self.kind} on {name}: {final}"
+            json.dumps(final)  # the runner writes them into the end record
 
 
 class RobotContract:

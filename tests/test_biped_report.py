@@ -38,10 +38,26 @@ def test_report_of_a_short_learning_run(tmp_path):
     assert report.usage["steps"] == 30 and 0 < report.usage["policy_tiles"] <= 35 and "of the 35 policy tiles" in text
 
 
-def test_only_learning_runs_of_the_biped_are_its_papers(tmp_path):
-    recipe = write(tmp_path, options=", learn: false", trials=3)
-    run(load_recipe(recipe), tmp_path / "frozen")
-    assert biped.extract([read_run(tmp_path / "frozen")]) is None
+def test_runs_that_do_not_learn_are_reported_without_a_learning_run(tmp_path):
+    """An evaluation of a frozen policy (and w = 0 beside it) gets its tables on its own; the
+    acceptance, the eigenvalues and Fig. 2-5 need a learning run."""
+    from test_biped_runs import RECIPE
+
+    learning = write(tmp_path, trials=8)
+    run(load_recipe(learning), tmp_path / "learning")
+    for name, options in {"frozen": f", learn: false, start_from: {{run: {tmp_path / 'learning'}}}",
+                          "passive": ", learn: false"}.items():
+        (tmp_path / f"{name}.yaml").write_text(RECIPE % (options, 10))
+        run(load_recipe(tmp_path / f"{name}.yaml"), tmp_path / name)
+    report = biped.extract([read_run(tmp_path / "frozen")])
+    text = biped.markdown(report)
+    assert text.startswith("## A learned policy frozen\n") and f"| {tmp_path / 'frozen'} | {tmp_path / 'learning'} | 10 |" in text
+    assert "Acceptance" not in text and "eigenvalue" not in text and "w = 0" not in text
+    assert biped.figures(report, tmp_path / "figures") == [] and biped.csv_files(report) == {}
+    assert biped.as_json(report)["policy"] is None and biped.as_json(report)["others"][0]["kind"] == "frozen"
+    both = biped.markdown(biped.extract([read_run(tmp_path / name) for name in ("frozen", "passive")]))
+    assert "| w = 0 | 1 |" in both and "learned (actor_critic" not in both and "## A learned policy frozen" in both
+    assert biped.extract([]) is None  # no biped run at all: no biped report
 
 
 def test_runs_that_do_not_learn_from_w_0_get_their_own_tables(tmp_path):

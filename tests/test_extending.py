@@ -38,7 +38,7 @@ def test_the_example_plugin_installs_registers_passes_the_contracts_and_runs(ins
     contracts = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", str(work / "source" / "tests")],
                                cwd=work, env=env, capture_output=True, text=True, timeout=600)
     assert contracts.returncode == 0, contracts.stdout[-3000:]
-    assert "7 passed" in contracts.stdout  # four optimiser checks, three robot checks
+    assert "8 passed" in contracts.stdout  # five optimiser checks, three robot checks
     ran = subprocess.run([sys.executable, "-m", "gaitctl", "run", str(work / "source" / "recipe.yaml"), "--output",
                           str(work / "run")], cwd=work, env=env, capture_output=True, text=True, timeout=300)
     assert ran.returncode == 0, ran.stderr

@@ -93,6 +93,7 @@ class ActorCriticConfig(BaseModel):
 
 class ActorCritic(Optimiser):
     Config = ActorCriticConfig
+    online = True
 
     @classmethod
     def check(cls, config: ActorCriticConfig, space: ParameterSpace) -> list[tuple[tuple, str]]:
@@ -171,6 +172,10 @@ class ActorCritic(Optimiser):
 
     def describe(self) -> dict[str, Any]:
         return {"sources": [self.source]} if self.source else {}
+
+    def final_params(self) -> dict[str, Any]:
+        """The policy w as learnt so far (without the exploration z)."""
+        return {"policy": self.policy().as_params()}
 
 
 def initial_value(axis: Axis, target: float, gamma: float) -> np.ndarray:

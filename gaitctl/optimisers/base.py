@@ -46,6 +46,10 @@ class Optimiser(Component, ABC):
 
     #: set by optimisers that build structured values (weight matrices, genomes) themselves
     handles_structured: ClassVar[bool] = False
+    #: set by online learners, whose every trial is one step of a policy that changes a little
+    #: each step: their best trial is one lucky step, so runs of them show the mean score of
+    #: the last trials and `final_params` instead (read through `online.is_online` only)
+    online: ClassVar[bool] = False
 
     @classmethod
     def check(cls, config: BaseModel, space: ParameterSpace) -> list[tuple[tuple, str]]:
@@ -88,6 +92,12 @@ class Optimiser(Component, ABC):
         """What the run's header should record of this optimiser (resolved hyperparameters,
         the runs it learnt from and their checksums). JSON-serialisable."""
         return {}
+
+    def final_params(self) -> dict[str, Any] | None:
+        """An online learner's result: the parameters it has arrived at, as it would run
+        them without exploring (by dimension name; only those that say what it learnt).
+        The runner writes them into the end record. None for other optimisers."""
+        return None
 
     def stop_reason(self) -> str | None:
         """Why the strategy wants to stop before the budget is spent, or None."""

@@ -53,9 +53,15 @@ def law(config: BipedFeedbackConfig, body: Body = Body()):
 class BipedFeedback(Optimiser):
     Config = BipedFeedbackConfig
     check = ActorCritic.check
+    online = True  # one step a trial, as the learner it is compared with
+
+    def policy(self) -> TilePolicy:
+        c = self.config
+        return TilePolicy.of(law(c), Axis(-0.3, 0.3, c.roll_tiles), Axis(-2.0, 2.0, c.velocity_tiles))
 
     def ask(self, rng: np.random.Generator) -> dict[str, Any]:
-        c = self.config
-        roll, velocity = Axis(-0.3, 0.3, c.roll_tiles), Axis(-2.0, 2.0, c.velocity_tiles)
-        policy = TilePolicy.of(law(c), roll, velocity)
+        policy = self.policy()
         return {"policy": policy.as_params(), "noise": [0.0] * policy.size}
+
+    def final_params(self) -> dict[str, Any]:
+        return {"policy": self.policy().as_params()}

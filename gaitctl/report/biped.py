@@ -1,7 +1,9 @@
 """The biped paper's results from actor_critic runs on the biped: the learning curve (Fig. 2),
 the roll trajectory from standing still (Fig. 3), the learned policy (Fig. 4), the return maps
 before and after learning (Fig. 5), the acceptance per seed and the return-map eigenvalue table
-with bootstrap intervals. Data first (`extract`), renderers second."""
+with bootstrap intervals; and the tables of the runs that do not learn from w = 0 (references,
+a terrain change, a frozen policy), which need no learning run beside them. Data first
+(`extract`), renderers second."""
 
 from __future__ import annotations
 
@@ -49,12 +51,15 @@ class Windowed:
 
 @dataclass(frozen=True)
 class BipedReport:
+    """With no learning run (only references, a terrain change or a frozen policy) the
+    learning fields are empty and only the tables of the other runs are shown."""
+
     learning: list[Learning]
-    policy: TilePolicy  # the first run's learned policy
+    policy: TilePolicy | None  # the first run's learned policy
     eigenvalues: list[Eigenvalue]
     per_run: dict[str, Eigenvalue]  # each run's learned eigenvalue, with its interval
     trajectory: list[tuple[float, float]]
-    before: np.ndarray  # return-map sequences of the passive walker on flat ground (Fig. 5, left)
+    before: np.ndarray | None  # return-map sequences of the passive walker on flat ground (Fig. 5, left)
     others: tuple[Windowed, ...] = ()  # the same robot's other runs: references, terrain, frozen
     gains: tuple[GainRow, ...] = ()  # the hand-designed law at other gains
     usage: dict[str, float] | None = None  # how much of the tilings the learning runs' steps used
@@ -162,14 +167,16 @@ def _policy(run: SourceRun) -> TilePolicy:
 
 def extract(runs: list[SourceRun], trials: int = TRIALS, crossings: int = CROSSINGS,
             standstill_s: float = 15.0, start_trials: int = 10) -> BipedReport | None:
-    """The report of the learning runs among `runs` (None if there are none); `trials` random
-    starts of `crossings` steps each per controller for the eigenvalues, `standstill_s` of
-    walking from standing still for Fig. 3, `start_trials` walks from each start speed."""
+    """The report of the biped runs among `runs` (None if there are none): the learning runs'
+    acceptance, eigenvalues and figures, with `trials` random starts of `crossings` steps each
+    per controller for the eigenvalues, `standstill_s` of walking from standing still for
+    Fig. 3, `start_trials` walks from each start speed; the other runs' tables with or without
+    learning runs."""
     kinds = {r.path: _kind(r) for r in runs}
     others = [_windowed(r, kinds[r.path]) for r in runs if kinds[r.path] not in (None, "learning")]
     runs = sorted((r for r in runs if kinds[r.path] == "learning"), key=lambda r: r.recipe.get("seed", 0))
     if not runs:
-        return None
+        return BipedReport([], None, [], {}, [], None, tuple(others)) if others else None
     noise, policy = _noise(runs[0]), _policy(runs[0])
     feedback = TilePolicy.of(law(BipedFeedbackConfig()), *fine_axes())
     size = {"trials": trials, "crossings": crossings}
@@ -195,6 +202,12 @@ def _fmt(e: Eigenvalue) -> str:
 
 
 def markdown(report: BipedReport) -> str:
+    learned = _learning_tables(report) if report.learning else []
+    others = _references(report) + _terrain(report) + _frozen(report)
+    return "\n".join(learned + (others if learned else others[1:])) + "\n"  # no blank line first
+
+
+def _learning_tables(report: BipedReport) -> list[str]:
     lines = ["## Acceptance per seed (from w = 0 on flat ground)", "",
              f"| run | seed | steps | walking share, steps {CLEARANCE_BY // 2 + 1}-{CLEARANCE_BY} | "
              f"median crossing velocity, steps {VELOCITY_BY - 99}-{VELOCITY_BY} (rad/s) | clears | on target | "
@@ -217,8 +230,7 @@ def markdown(report: BipedReport) -> str:
               "| controller | terrain | trials | largest eigenvalue | paper (9-D, largest) |", "|---|---|---|---|---|"]
     for e in report.eigenvalues:
         lines.append(f"| {e.controller} | {e.terrain} | {e.trials} | {_fmt(e)} | {PAPER[e.controller]:.2f} |")
-    return "\n".join(lines + _gain_table(report) + _start_up_table(report) + _usage_lines(report) + _references(report) + _terrain(report)
-                     + _frozen(report)) + "\n"
+    return lines + _gain_table(report) + _start_up_table(report) + _usage_lines(report)
 
 
 def _gain_table(report: BipedReport) -> list[str]:
@@ -323,6 +335,8 @@ def _frozen(report: BipedReport) -> list[str]:
 
 
 def csv_files(report: BipedReport) -> dict[str, str]:
+    if not report.eigenvalues:
+        return {}
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
     writer.writerow(["controller", "terrain", "trials", "eigenvalue", "low", "high", "paper"])
@@ -338,7 +352,7 @@ def as_json(report: BipedReport) -> dict[str, Any]:
                       "on_target_by_1000": r.on_target_by(), "eigenvalue": report.per_run[r.run].value,
                       "eigenvalue_interval": [report.per_run[r.run].low, report.per_run[r.run].high]}
                      for r in report.learning],
-            "policy": report.policy.as_params(),
+            "policy": report.policy.as_params() if report.policy else None,
             "feedback_gains": [{"gain": r.gain, "fixed_point": r.fixed_point, "slope": r.slope,
                                 "eigenvalue": r.eigenvalue.value,
                                 "interval": [r.eigenvalue.low, r.eigenvalue.high]} for r in report.gains],
@@ -352,4 +366,4 @@ def as_json(report: BipedReport) -> dict[str, Any]:
 def figures(report: BipedReport, out: Path) -> list[Path]:
     from .biped_figures import draw
 
-    return draw(report, out)
+    return draw(report, out) if report.learning else []  # Fig. 2-5 are of learning runs

@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import InputError, Problem
+from ..online import is_online, moving_mean, recent_mean
 from ..runlog import LOG_NAME, LogContents, read_log
 from ..runstate import RunState
 from ..trial import TrialStatus
@@ -33,11 +34,21 @@ class RunReport:
     scores: list[float] = field(default_factory=list)
     best_so_far: list[float] = field(default_factory=list)
     damaged: str | None = None
+    # an online learner's run (gaitctl/online.py): what it shows in place of its best trial
+    online: bool = False
+    recent: dict[str, Any] | None = None  # {"mean": of the last online.RECENT scores, "trials": how many}
+    final: dict[str, Any] | None = None  # the parameters it ended with (its end record's), while not unfinished
+    moving_mean: list[float] = field(default_factory=list)  # online only: after each trial, the recent mean
+
+    @property
+    def result_params(self) -> dict[str, Any] | None:
+        """The parameters that stand for the run: an online run's final ones, else its best trial's."""
+        return self.final if self.online else (self.best or {}).get("params")
 
     def as_json(self) -> dict[str, Any]:
         data = asdict(self)
         data["curve"] = {"trial": data.pop("trial_index"), "score": data.pop("scores"),
-                         "best_so_far": data.pop("best_so_far")}
+                         "best_so_far": data.pop("best_so_far"), "moving_mean": data.pop("moving_mean")}
         return data
 
 
@@ -104,12 +115,15 @@ def summarise(run_dir: Path, contents: LogContents, state: RunState) -> RunRepor
     best = state.best
     confirm = state.confirm
     failed = sum(1 for records in state.attempts.values() for r in records if r["status"] == TrialStatus.FAILED.value)
+    status = _status(contents.records, state)
+    online = is_online(recipe["optimiser"]["kind"])
+    recent = recent_mean(scores) if online else None
     return RunReport(
         run=str(run_dir),
         name=recipe["name"],
         optimiser=recipe["optimiser"]["kind"],
         robot=recipe["robot"]["kind"],
-        status=_status(contents.records, state),
+        status=status,
         budget=recipe["budget"]["trials"],
         trials=len(state.final),
         completed=len(state.completed),
@@ -123,6 +137,10 @@ def summarise(run_dir: Path, contents: LogContents, state: RunState) -> RunRepor
         scores=scores,
         best_so_far=best_so_far,
         damaged=_damage_note(contents.damage, run_dir),
+        online=online,
+        recent={"mean": recent[0], "trials": recent[1]} if recent else None,
+        final=state.last_end.get("final") if online and status != "unfinished" else None,
+        moving_mean=moving_mean(scores) if online else [],
     )
 
 

@@ -7,21 +7,43 @@ import io
 import json
 from pathlib import Path
 
+from ..online import RECENT
+from ..paramtext import format_params
 from .extract import RunReport
 
-COLUMNS = ("run", "optimiser", "status", "trials", "best score", "confirmed", "best parameters")
+FIXED_COLUMNS = ("run", "optimiser", "status", "trials")
 
 
-def _value(name: str, value, units: dict[str, str]) -> str:
-    unit = units.get(name, "")
-    shown = f"{value:.4g}" if isinstance(value, float) else str(value)
-    return f"{name}={shown}{' ' + unit if unit else ''}"
+def _heads(reports: list[RunReport]) -> tuple[str, str]:
+    """The score's and the parameters' column heads: a run's best trial, or an online run's
+    mean of its last trials and its final parameters (gaitctl/online.py); a line break where a
+    narrow table may break the head."""
+    online = {r.online for r in reports}
+    if online == {True}:
+        return f"mean of\nlast {RECENT}", "final parameters"
+    if True in online:
+        return f"best score\n(online: mean\nof last {RECENT})", "best parameters\n(online: final)"
+    return "best\nscore", "best parameters"
+
+
+def columns(reports: list[RunReport]) -> tuple[str, ...]:
+    score, params = _heads(reports)
+    return (*FIXED_COLUMNS, score.replace("\n", " "), "confirmed", params.replace("\n", " "))
+
+
+def _score(report: RunReport) -> str:
+    """The best score, or an online run's recent mean (with its count when short of RECENT)."""
+    if not report.online:
+        return f"{report.best['score']:.4g}" if report.best else ""
+    recent = report.recent
+    if not recent:
+        return ""
+    return f"{recent['mean']:.4g}" + (f" (of {recent['trials']})" if recent["trials"] < RECENT else "")
 
 
 def _params(report: RunReport, separator: str = ", ") -> str:
-    if not report.best:
-        return ""
-    return separator.join(_value(n, v, report.units) for n, v in report.best["params"].items())
+    params = report.result_params
+    return format_params(params, report.units, separator) if params else ""
 
 
 def _confirmed(report: RunReport, lines: bool = False) -> str:
@@ -55,12 +77,13 @@ def subject(runs: list[str]) -> str:
 
 
 def rows(reports: list[RunReport]) -> list[tuple[str, ...]]:
-    return [(r.run, r.optimiser, r.status, f"{r.completed}/{r.budget}",
-             f"{r.best['score']:.4g}" if r.best else "", _confirmed(r), _params(r)) for r in reports]
+    return [(r.run, r.optimiser, r.status, f"{r.completed}/{r.budget}", _score(r), _confirmed(r), _params(r))
+            for r in reports]
 
 
 def markdown(reports: list[RunReport]) -> str:
-    lines = ["| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
+    heads = columns(reports)
+    lines = ["| " + " | ".join(heads) + " |", "|" + "---|" * len(heads)]
     lines += ["| " + " | ".join(cell.replace("|", "\\|") for cell in row) + " |" for row in rows(reports)]
     return "\n".join(lines) + "\n"
 
@@ -70,12 +93,13 @@ def csv_text(reports: list[RunReport]) -> str:
     out = io.StringIO()
     writer = csv.writer(out, lineterminator="\n")
     writer.writerow(["run", "name", "optimiser", "status", "trials", "completed", "best_trial", "best_score",
-                     "confirm_mean", "confirm_std", "confirm_n", *names])
+                     "confirm_mean", "confirm_std", "confirm_n", "online_recent_mean", "online_recent_trials", *names])
     for r in reports:
-        best, c = r.best or {}, r.confirm or {}
+        best, c, recent = r.best or {}, r.confirm or {}, r.recent or {}
         writer.writerow([r.run, r.name, r.optimiser, r.status, r.trials, r.completed, best.get("trial", ""),
                          best.get("score", ""), c.get("mean", ""), c.get("std", ""), c.get("n", ""),
-                         *[best.get("params", {}).get(n, "") for n in names]])
+                         recent.get("mean", ""), recent.get("trials", ""),
+                         *[_cell(best.get("params", {}).get(n)) for n in names]])
     return out.getvalue()
 
 
@@ -105,14 +129,15 @@ def json_text(reports: list[RunReport]) -> str:
     return json.dumps({"runs": [r.as_json() for r in reports]}, indent=2) + "\n"
 
 
-def _pieces(text: str, separators: str) -> list[str]:
-    """`text` cut after each of `separators`, the separator kept at the end of its piece."""
+def _pieces(text: str, separators: str | tuple[str, ...]) -> list[str]:
+    """`text` cut after each of `separators` (the characters of a string, or the strings of a
+    tuple), the separator kept at the end of its piece."""
     for separator in separators:
         text = text.replace(separator, separator + "\0")
     return [piece for piece in text.split("\0") if piece]
 
 
-def _wrap(text: str, width: int, separators: str = "/", finer: str = "-_") -> str:
+def _wrap(text: str, width: int, separators: str | tuple[str, ...] = "/", finer: str = "-_") -> str:
     """`text` broken into lines of at most `width` after its separators (path slashes), and
     after the `finer` ones (hyphens, underscores) only inside a piece still too long, so a
     narrow cell breaks between the words of a name, never inside a word."""
@@ -120,11 +145,20 @@ def _wrap(text: str, width: int, separators: str = "/", finer: str = "-_") -> st
               for fine in (_pieces(piece, finer) if len(piece) > width else [piece])]
     lines, line = [], ""
     for piece in pieces:
-        if line and len(line) + len(piece) > width:
-            lines.append(line)
+        if line and len(line) + len(piece.rstrip()) > width:
+            lines.append(line.rstrip())
             line = ""
         line += piece
     return "\n".join(lines + [line])
+
+
+CLAUSE = (", ",)  # a structured parameter's summary breaks between its clauses
+
+
+def _wrap_lines(cell: str, width: int) -> str:
+    """Each line of a parameters cell broken between its clauses where it is wider than `width`,
+    and between the words of a clause still too wide."""
+    return "\n".join(_wrap(line, width, CLAUSE, " ") for line in cell.split("\n"))
 
 
 def _longest_word(cells: list[str], separators: str) -> int:
@@ -172,8 +206,9 @@ def rich_table(reports: list[RunReport], width: int = 80):
     unit = f"scores in {next(iter(units))}" if len(units) == 1 and "" not in units else ""
     title = "gaitctl report" + (f": {named}" if named else "") + (f" ({unit})" if unit else "")
     cells = [[names[r.run], r.optimiser, f"{r.status}\n{r.completed}/{r.budget}",
-              f"{r.best['score']:.4g}" if r.best else "", _confirmed(r, lines=True), _params(r, "\n")] for r in reports]
-    heads = ["run", "optimiser", "status\ntrials", "best\nscore", "confirmed\nmean ± std", "best parameters"]
+              _score(r).replace(" (", "\n("), _confirmed(r, lines=True), _params(r, "\n")] for r in reports]
+    score, params = _heads(reports)
+    heads = ["run", "optimiser", "status\ntrials", score, "confirmed\nmean ± std", params]
     columns = [[head, *(row[i] for row in cells)] for i, head in enumerate(heads)]
     natural = [_longest_line(column) for column in columns]
     # The narrowest each column can go with every word whole: a run's path between its folders,
@@ -181,10 +216,15 @@ def rich_table(reports: list[RunReport], width: int = 80):
     # narrows the widest columns evenly, below their longest word, so the widths are set here.
     whole = [_longest_word(columns[0], "/"), *natural[1:4],
              _longest_line(["confirmed", *(_narrow_confirmed(row[4]) for row in cells)]), natural[5]]
-    # Only when that is too wide: a folder's or an optimiser's name broken between its words.
-    words = [_longest_word(columns[0], "/-_"), _longest_word(columns[1], "_"), *whole[2:]]
+    # When that is too wide: a structured parameter's summary broken between its clauses; then
+    # a folder's or an optimiser's name broken between its words; last, parameters between theirs.
+    clauses = [*whole[:5], max(len(piece.rstrip()) for cell in columns[5] for line in cell.split("\n")
+                                for piece in _pieces(line, CLAUSE))]
+    words = [_longest_word(columns[0], "/-_"), _longest_word(columns[1], "_"), *clauses[2:5],
+             _longest_word(columns[5], "")]
     room = width - GAP * (len(heads) - 1)
-    widths = _fit(_fit(natural, whole, room, order=(0, 4)), words, room, order=(0, 1))
+    widths = _fit(_fit(_fit(natural, whole, room, order=(0, 4)), clauses, room, order=(5,)), words, room,
+                  order=(0, 1, 5))
     table = Table(title=title, box=box.SIMPLE_HEAD, show_edge=False, pad_edge=False, collapse_padding=True,
                   title_justify="left", width=sum(widths) + GAP * (len(heads) - 1))
     for i, head in enumerate(heads):
@@ -192,7 +232,8 @@ def rich_table(reports: list[RunReport], width: int = 80):
                          justify="right" if i in (3, 4) else "left")
     for row in cells:
         confirmed = row[4] if max(map(len, row[4].split("\n"))) <= widths[4] else _narrow_confirmed(row[4])
-        table.add_row(_wrap(row[0], widths[0]), _wrap(row[1], widths[1], "_", ""), *row[2:4], confirmed, row[5])
+        table.add_row(_wrap(row[0], widths[0]), _wrap(row[1], widths[1], "_", ""), *row[2:4], confirmed,
+                      _wrap_lines(row[5], widths[5]))
     return table
 
 
@@ -216,7 +257,8 @@ def legend_below(figure, axes, **options) -> None:
 
 
 def learning_curve_png(report: RunReport) -> bytes:
-    """Score per trial, best so far and the confirmation (mean ± std), as PNG bytes; headless."""
+    """Score per trial, best so far (an online run: the mean of its last trials) and the
+    confirmation (mean ± std), as PNG bytes; headless."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -225,7 +267,11 @@ def learning_curve_png(report: RunReport) -> bytes:
     figure = Figure(figsize=(6.4, 4.2), dpi=100, layout="constrained")
     axes = figure.subplots()
     axes.plot(report.trial_index, report.scores, "o", markersize=3, alpha=0.6, label="score per trial")
-    axes.plot(report.trial_index, report.best_so_far, "-", linewidth=2, label="best so far")
+    if report.online:  # its best trial is one lucky step: how it does lately instead
+        axes.plot(report.trial_index, report.moving_mean, "-", linewidth=2,
+                  label=f"mean of the last {RECENT} trials")
+    else:
+        axes.plot(report.trial_index, report.best_so_far, "-", linewidth=2, label="best so far")
     c = report.confirm
     if c and c["n"]:
         x = (max(report.trial_index) + 1) if report.trial_index else 0

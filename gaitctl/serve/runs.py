@@ -13,6 +13,8 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import InputError
+from ..online import RECENT
+from ..paramtext import format_params, format_value
 from ..progress import eta_seconds
 from ..report.run import Run, load_run
 from ..report.render import short_names
@@ -101,7 +103,10 @@ class RunIndex:
         return {"name": s.name, "optimiser": s.optimiser, "robot": s.robot, "status": status,
                 "trials": s.trials, "completed": s.completed, "budget": s.budget, "abandoned": s.abandoned,
                 "best": s.best, "confirm": s.confirm, "score_unit": s.score_unit, "eta_s": eta,
-                "updated": last, "damaged": s.damaged, "path": str(run_dir)}
+                "updated": last, "damaged": s.damaged, "path": str(run_dir),
+                # an online learner shows its recent mean and final parameters, not its best step
+                "online": s.online, "recent": s.recent, "recent_window": RECENT,
+                "params_text": format_params(s.result_params, s.units) if s.result_params else ""}
 
     def detail(self, ident: str) -> dict[str, Any] | None:
         """Everything the run's page draws; None for an unknown id (nothing else is served)."""
@@ -118,8 +123,9 @@ class RunIndex:
         dims = run.recipe["space"]["dimensions"]
         data = {**self._row(run_dir, run), "id": ident, "label": ident, "version": stamp,
                 "dimensions": [_dimension(name, spec) for name, spec in dims.items()],
-                "curve": {"trial": s.trial_index, "score": s.scores, "best_so_far": s.best_so_far},
-                "trials_table": run.trial_rows(), "bayesian": s.optimiser == "bayesian"}
+                "curve": {"trial": s.trial_index, "score": s.scores, "best_so_far": s.best_so_far,
+                          "moving_mean": s.moving_mean},
+                "trials_table": [_shown(row, dims) for row in run.trial_rows()], "bayesian": s.optimiser == "bayesian"}
         with self._lock:
             self._details[run_dir] = (stamp, data)
         return data
@@ -135,6 +141,11 @@ class RunIndex:
 
     def _find(self, ident: str) -> Path | None:
         return next((d for d in self.run_dirs() if self.ident(d) == ident), None)
+
+
+def _shown(row: dict[str, Any], dims: dict[str, Any]) -> dict[str, Any]:
+    """A trial's row with its structured parameters as their summaries (the page lists every trial)."""
+    return {k: format_value(v) if k in dims and isinstance(v, (dict, list)) else v for k, v in row.items()}
 
 
 def _dimension(name: str, spec: dict[str, Any]) -> dict[str, Any]:

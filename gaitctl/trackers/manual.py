@@ -10,6 +10,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from ..errors import InterventionRequired, RobotFault
+from ..paramtext import format_params
 from ..trial import Execution, Measurement, TrialContext
 from .base import Tracker
 
@@ -44,8 +45,7 @@ class ManualTracker(Tracker):
 
     def measure(self, execution: Execution, context: TrialContext, rng: np.random.Generator) -> Measurement:
         unit = f" ({self.config.unit})" if self.config.unit else ""
-        shown = ", ".join(f"{k}={v}{self.space.unit(k) and ' ' + self.space.unit(k)}"
-                          for k, v in context.params.items())
+        shown = format_params(context.params, self.space.units())
         prompt = (f"trial {context.trial} repeat {context.repeat + 1}/{context.repeats} [{shown}]\n"
                   f"  measured {self.config.quantity}{unit}, or 'fail': ")
         for _ in range(self.config.max_attempts):

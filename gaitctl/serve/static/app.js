@@ -41,6 +41,17 @@ function ago(t) {
     : s < 86400 ? `${Math.round(s / 3600)} h ago` : new Date(t * 1000).toLocaleString();
 }
 
+// An online learner's run (gaitctl/online.py) stands by its recent mean, not its best step.
+// [value, what it is] for the overview's "best so far" column and the run's facts.
+function standing(run, overview) {
+  if (run.online) {
+    const what = `${overview ? "online: " : ""}mean of the last ${run.recent ? run.recent.trials : run.recent_window} trials`;
+    return [run.recent ? `${fmt(run.recent.mean)}${unitOf(run)}` : "", what];
+  }
+  if (!run.best) return ["", overview ? "" : "best"];
+  return [`${fmt(run.best.score)}${unitOf(run)}`, `${overview ? "" : "best, "}trial ${run.best.trial}`];
+}
+
 function params(p) {
   return Object.entries(p || {}).map(([k, v]) => `${k}=${typeof v === "number" ? fmt(v) : JSON.stringify(v)}`).join(", ");
 }
@@ -62,8 +73,7 @@ function drawOverview(data) {
       el("td", {}, run.optimiser, el("div", { class: "sub" }, run.robot)),
       el("td", {}, el("span", { class: `badge ${run.status}` }, run.status)),
       el("td", { class: "num" }, bar, `${run.trials}/${run.budget}`),
-      el("td", { class: "num", title: params(run.best && run.best.params) },
-        run.best ? `${fmt(run.best.score)}${unitOf(run)}` : "", el("div", { class: "sub" }, run.best ? `trial ${run.best.trial}` : "")),
+      el("td", { class: "num", title: run.params_text }, standing(run, true)[0], el("div", { class: "sub" }, standing(run, true)[1])),
       el("td", { class: "num" }, run.confirm && run.confirm.n ? `${fmt(run.confirm.mean)} ± ${fmt(run.confirm.std)}` : ""),
       el("td", { class: "num" }, run.status === "running" ? duration(run.eta_s) || "…" : ""),
       el("td", { class: "num sub", dataset: { t: run.updated } }, ago(run.updated)));
@@ -98,7 +108,10 @@ function drawCurve(run) {
   const c = run.curve, score = `score${run.score_unit ? ` (${run.score_unit})` : ""}`;
   const traces = [
     { x: c.trial, y: c.score, mode: "markers", name: "score per trial", marker: { color: COLOURS.score, size: 7, opacity: 0.75 } },
-    { x: c.trial, y: c.best_so_far, mode: "lines", line: { shape: "hv", width: 2.5, color: COLOURS.best }, name: "best so far" },
+    run.online
+      ? { x: c.trial, y: c.moving_mean, mode: "lines", line: { width: 2.5, color: COLOURS.best },
+          name: `mean of the last ${run.recent_window} trials` }
+      : { x: c.trial, y: c.best_so_far, mode: "lines", line: { shape: "hv", width: 2.5, color: COLOURS.best }, name: "best so far" },
   ];
   if (run.confirm && run.confirm.n) {
     traces.push({ x: [Math.max(-1, ...c.trial) + 1], y: [run.confirm.mean], mode: "markers", name:
@@ -201,7 +214,7 @@ function drawTrials(run) {
     el("th", { class: i === 0 || i > names.length + 1 ? "num" : "" }, h)));
   const rows = [...run.trials_table].reverse().map((r) => el("tr", { dataset: { trial: r.trial } },
     el("td", { class: "num" }, String(r.trial)),
-    ...names.map((n) => el("td", { class: "num" }, typeof r[n] === "number" ? fmt(r[n]) : JSON.stringify(r[n]))),
+    ...names.map((n) => el("td", { class: "num" }, typeof r[n] === "number" ? fmt(r[n]) : typeof r[n] === "string" ? r[n] : JSON.stringify(r[n]))),
     el("td", {}, el("span", { class: `badge ${r.status}` }, r.status)),
     el("td", { class: "num" }, r.score === null ? r.reason : fmt(r.score)),
     el("td", { class: "num" }, String(r.attempts)), el("td", { class: "num" }, duration(r.duration_s))));
@@ -214,7 +227,7 @@ function drawRun(run) {
   document.getElementById("run-facts").replaceChildren(
     fact(el("span", { class: `badge ${run.status}` }, run.status), run.name),
     fact(`${run.trials}/${run.budget}`, `trials${run.abandoned ? `, ${run.abandoned} abandoned` : ""}`),
-    fact(run.best ? `${fmt(run.best.score)}${unitOf(run)}` : "–", run.best ? `best, trial ${run.best.trial}` : "best"),
+    fact(standing(run, false)[0] || "–", standing(run, false)[1]),
     fact(run.confirm && run.confirm.n ? `${fmt(run.confirm.mean)} ± ${fmt(run.confirm.std)}` : "–", "confirmed"),
     fact(run.status === "running" ? duration(run.eta_s) || "…" : "–", "ETA"),
     fact(`${run.optimiser}`, `on ${run.robot}`));
