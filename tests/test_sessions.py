@@ -90,6 +90,23 @@ def test_a_session_runs_its_queue_and_writes_the_morning_summary(workdir):
     assert "| runs/a/seed-1 |" in (folder / "summary.md").read_text()
 
 
+def test_the_morning_summary_shows_an_online_learners_recent_mean_not_its_best_step(workdir):
+    from test_biped_runs import RECIPE
+
+    (workdir / "walk.yaml").write_text(RECIPE % ("", 12) + 'output: "runs/walk"\n')
+    (workdir / "a.yaml").write_text(recipe_text("a", trials=3))
+    path = session_file(workdir, "night", ["{recipe: walk.yaml}", "{recipe: a.yaml}"])
+    result = run_session(load_session(path), quiet=True)
+    assert result.exit_code == 0
+    scores = [r["score"] for r in completed("runs/walk")]
+    text = (workdir / "summaries" / dt.date.today().isoformat() / "night" / "summary.md").read_text()
+    assert "best score (online: mean of last 100)" in text
+    walk = next(line for line in text.splitlines() if line.endswith("| runs/walk |"))
+    assert f"| {sum(scores) / len(scores):.4g} (of 12) |" in walk and f"{max(scores):.4g}" not in walk
+    a = next(line for line in text.splitlines() if line.endswith("| runs/a/seed-3 |"))
+    assert f"| {max(r['score'] for r in completed('runs/a/seed-3')):.4g} |" in a
+
+
 def test_unfinished_runs_are_resumed_first_and_complete_ones_skipped(workdir):
     from gaitctl.recipe import load_recipe
     from gaitctl.runner import run

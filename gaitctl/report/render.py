@@ -31,7 +31,7 @@ def columns(reports: list[RunReport]) -> tuple[str, ...]:
     return (*FIXED_COLUMNS, score.replace("\n", " "), "confirmed", params.replace("\n", " "))
 
 
-def _score(report: RunReport) -> str:
+def score_cell(report: RunReport) -> str:
     """The best score, or an online run's recent mean (with its count when short of RECENT)."""
     if not report.online:
         return f"{report.best['score']:.4g}" if report.best else ""
@@ -77,7 +77,7 @@ def subject(runs: list[str]) -> str:
 
 
 def rows(reports: list[RunReport]) -> list[tuple[str, ...]]:
-    return [(r.run, r.optimiser, r.status, f"{r.completed}/{r.budget}", _score(r), _confirmed(r), _params(r))
+    return [(r.run, r.optimiser, r.status, f"{r.completed}/{r.budget}", score_cell(r), _confirmed(r), _params(r))
             for r in reports]
 
 
@@ -206,7 +206,7 @@ def rich_table(reports: list[RunReport], width: int = 80):
     unit = f"scores in {next(iter(units))}" if len(units) == 1 and "" not in units else ""
     title = "gaitctl report" + (f": {named}" if named else "") + (f" ({unit})" if unit else "")
     cells = [[names[r.run], r.optimiser, f"{r.status}\n{r.completed}/{r.budget}",
-              _score(r).replace(" (", "\n("), _confirmed(r, lines=True), _params(r, "\n")] for r in reports]
+              score_cell(r).replace(" (", "\n("), _confirmed(r, lines=True), _params(r, "\n")] for r in reports]
     score, params = _heads(reports)
     heads = ["run", "optimiser", "status\ntrials", score, "confirmed\nmean ± std", params]
     columns = [[head, *(row[i] for row in cells)] for i, head in enumerate(heads)]

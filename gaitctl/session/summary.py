@@ -29,24 +29,35 @@ def write(folder: Path, session: dict[str, Any], outcomes: list[dict[str, Any]])
     return paths
 
 
-def _rows(data: dict[str, Any]) -> list[list[str]]:
+def _reports(data: dict[str, Any]) -> dict[str, Any]:
+    """Each run's report, for the runs that have a log."""
+    return {o["run_dir"]: extract(o["run_dir"]) for o in data["runs"] if Path(o["run_dir"], "log.jsonl").exists()}
+
+
+def _rows(data: dict[str, Any], reports: dict[str, Any]) -> list[list[str]]:
+    """A row per run; its score is the report's (an online learner's recent mean, not its best step)."""
     rows = []
     for o in data["runs"]:
-        best = o.get("best")
+        best, report = o.get("best"), reports.get(o["run_dir"])
+        score = render.score_cell(report) if report is not None else f"{best['score']:.4g}" if best else ""
         rows.append([o["job"], o["outcome"], o.get("reason", ""), f"{o.get('trials', 0)}/{o.get('budget', '?')}",
-                     f"{best['score']:.4g}" if best else "", o["run_dir"]])
+                     score, o["run_dir"]])
     return rows
 
 
-_HEAD = ["run", "outcome", "why", "trials", "best score", "run directory"]
+def _head(reports: dict[str, Any]) -> list[str]:
+    score = render.columns(list(reports.values()))[4] if reports else "best score"
+    return ["run", "outcome", "why", "trials", score, "run directory"]
 
 
 def _markdown(data: dict[str, Any]) -> str:
     verdict = "**needs attention**" if data["needs_attention"] else "nothing needs attention"
+    reports = _reports(data)
+    head = _head(reports)
     lines = [f"# Session {data['name']}: {verdict}", "",
              f"Rig {data['rig']}; started {data['started']}, ended {data['ended']}; window {data['window']}.", "",
-             "| " + " | ".join(_HEAD) + " |", "|" + "---|" * len(_HEAD)]
-    lines += ["| " + " | ".join(c.replace("|", "\\|") for c in row) + " |" for row in _rows(data)]
+             "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    lines += ["| " + " | ".join(c.replace("|", "\\|") for c in row) + " |" for row in _rows(data, reports)]
     failures = [o for o in data["runs"] if o.get("errors")]
     if failures:
         lines += ["", "## What failed"]
@@ -56,13 +67,12 @@ def _markdown(data: dict[str, Any]) -> str:
 
 def _html(data: dict[str, Any]) -> str:
     """Tables and learning curves in one file: figures are embedded as data URIs."""
-    cells = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>" for row in _rows(data))
+    reports = _reports(data)
+    cells = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>" for row in _rows(data, reports))
     figures = []
     for o in data["runs"]:
-        if not Path(o["run_dir"], "log.jsonl").exists():
-            continue
-        report = extract(o["run_dir"])
-        if report.scores:
+        report = reports.get(o["run_dir"])
+        if report is not None and report.scores:
             png = base64.b64encode(render.learning_curve_png(report)).decode()
             figures.append(f'<figure><img alt="learning curve" src="data:image/png;base64,{png}">'
                            f"<figcaption>{html.escape(o['job'])}</figcaption></figure>")
@@ -76,7 +86,7 @@ td,th{{border:1px solid #bbb;padding:4px 8px}}.attention{{color:#b00}}img{{max-w
 <body><h1>Session {html.escape(data['name'])}: <span class="{'attention' if data['needs_attention'] else ''}">{verdict}</span></h1>
 <p>Rig {html.escape(data['rig'])}; started {html.escape(data['started'])}, ended {html.escape(data['ended'])};
 window {html.escape(data['window'])}.</p>
-<table><tr>{''.join(f'<th>{h}</th>' for h in _HEAD)}</tr>{cells}</table>
+<table><tr>{''.join(f'<th>{h}</th>' for h in _head(reports))}</tr>{cells}</table>
 {'<h2>What failed</h2><ul>' + errors + '</ul>' if errors else ''}
 {''.join(figures)}
 </body></html>
