@@ -35,6 +35,12 @@ _PARTS = ("robot", "tracker", "optimiser")
 _AGGREGATE = {"mean": statistics.fmean, "median": statistics.median, "min": min, "max": max}
 
 
+def hashed_fields(recipe: dict[str, Any]) -> dict[str, Any]:
+    """The fields of a resolved recipe that decide what a run measures (its hash's part of the
+    recipe): not where it is written, its description or whether raw data is kept."""
+    return {k: v for k, v in recipe.items() if k not in _UNHASHED}
+
+
 def parse_duration(value: Any) -> Any:
     """Seconds as a number, or text such as "90s", "30m", "2h" or "1h30m"."""
     if isinstance(value, str):
@@ -146,7 +152,7 @@ class Experiment:
     def hash(self) -> str:
         """Identity of what the run measures; output path, description and raw capture do not count, the
         components' identities (a simulator's code and data, a function robot's target source) do."""
-        data = {k: v for k, v in self.resolved().items() if k not in _UNHASHED}
+        data = hashed_fields(self.resolved())
         identity = {name: getattr(self, name).cls.identity(getattr(self, name).config) for name in _PARTS}
         if any(identity.values()):  # absent otherwise, so that such recipes keep their hash
             data["identity"] = {name: found for name, found in identity.items() if found}

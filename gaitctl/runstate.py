@@ -170,10 +170,10 @@ def input_changes(state: RunState, experiment: Experiment) -> list[str]:
     if state.header is None or state.recipe_hash == current:
         return []
     from .provenance import recipe_changes
-    from .recipe import _UNHASHED
+    from .recipe import hashed_fields
 
     began = state.forced or state.header
-    then, now = ({k: v for k, v in r.items() if k not in _UNHASHED} for r in (state.recipe, experiment.resolved()))
+    then, now = hashed_fields(state.recipe), hashed_fields(experiment.resolved())
     changes = [f"recipe {c}" for c in recipe_changes(then, now)]
     changes += _changed_components(began.get("components"), experiment.components(),
                                    "the run began" if state.forced is None else "it was last forced")
