@@ -75,6 +75,24 @@ def test_learning_with_no_exploration_or_no_step_is_run_with_a_warning(tmp_path,
             assert "warning" not in result.stderr, result.stderr
 
 
+def test_resume_campaigns_and_sessions_say_a_recipes_warning_once(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    path = write(tmp_path, ", sigma: 0", trials=2)
+    said = "optimiser.sigma: is 0 while learn is true"
+    result = CliRunner().invoke(app, ["run", str(path), "-q", "--output", "runs/one"])
+    assert result.exit_code == 0 and result.stderr.count(said) == 1, result.stderr
+    result = CliRunner().invoke(app, ["resume", "runs/one", "-q"])  # the logged recipe's own warning
+    assert result.exit_code == 0 and result.stderr.count(said) == 1, result.stderr
+    (tmp_path / "camp.yaml").write_text(f"name: camp\nproblems: [{{recipe: {path}}}]\noptimisers: [{{kind: actor_critic, "
+                                        "sigma: 0}]\nseeds: {start: 1, count: 3}\nevaluations: 2\n")
+    result = CliRunner().invoke(app, ["campaign", "run", "camp.yaml", "--dry-run"])
+    assert result.exit_code == 0 and result.stderr.count("is 0 while learn is true") == 1, result.stderr
+    (tmp_path / "rig.yaml").write_text("rig: bench\nkind: sim\nsimulated: true\n")
+    (tmp_path / "night.yaml").write_text(f"name: night\nrig: rig.yaml\nqueue:\n  - {{recipe: {path}, seeds: [1, 2]}}\n")
+    result = CliRunner().invoke(app, ["session", "run", "night.yaml", "--dry-run"])
+    assert result.exit_code == 0 and result.stderr.count(said) == 1, result.stderr
+
+
 def test_a_policy_read_from_a_run_made_with_other_inputs_than_its_recipe_says_what_to_do(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     write(tmp_path, trials=3, name="flat.yaml")

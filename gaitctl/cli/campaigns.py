@@ -10,7 +10,7 @@ import typer
 
 from ..errors import InputError
 from . import campaign_app
-from .common import At, Force, Quiet, errors_to_exit_codes, evaluations_at
+from .common import At, Force, Quiet, errors_to_exit_codes, evaluations_at, say_warnings
 
 
 @campaign_app.command("run")
@@ -36,6 +36,7 @@ def campaign_run(
     if scheduler is not None and workers is not None:
         raise InputError("--workers is for the local pool; a Dask cluster has its own workers (drop one option)")
     campaign = load_campaign(file, root)
+    say_warnings(*(planned.experiment for planned in campaign.runs))
     if dry_run:
         for planned in campaign.runs:
             status = run_status(planned.run_dir, planned.experiment)

@@ -80,11 +80,14 @@ Force = Annotated[bool, typer.Option("--force", help="Resume a run begun with ot
 
 
 
-
-def say_warnings(experiment) -> None:
-    """A recipe's warnings (valid, seldom meant), on standard error, before anything runs."""
-    for problem in experiment.warnings:
-        typer.echo(f"warning: {problem}", err=True)
+def say_warnings(*experiments) -> None:
+    """Recipes' warnings (valid, seldom meant), on standard error, before anything runs: each
+    once, however many runs (a campaign's seeds, a session's queue) share it."""
+    said: set[str] = set()
+    for problem in (p for experiment in experiments for p in experiment.warnings):
+        if str(problem) not in said:
+            said.add(str(problem))
+            typer.echo(f"warning: {problem}", err=True)
 
 
 RESUMABLE = ("paused", "interrupted", "aborted", "stopped")

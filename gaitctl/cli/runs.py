@@ -71,7 +71,9 @@ def resume(
     if state.header is None:
         raise InputError(f"{run_dir}: no run log with a valid header here; start it with gaitctl run RECIPE "
                          f"--output {run_dir} --resume")
-    run_experiment(experiment_from(Document(str(log_path), state.recipe), logged=True), run_dir, resume=True, force=force, quiet=quiet)
+    experiment = experiment_from(Document(str(log_path), state.recipe), logged=True)
+    say_warnings(experiment)
+    run_experiment(experiment, run_dir, resume=True, force=force, quiet=quiet)
 
 
 @app.command()

@@ -9,7 +9,7 @@ import typer
 
 from ..errors import InputError
 from . import session_app
-from .common import Force, Quiet, errors_to_exit_codes
+from .common import Force, Quiet, errors_to_exit_codes, say_warnings
 
 
 @session_app.command("run")
@@ -30,6 +30,7 @@ def session_run(
     from ..session.plan import describe
 
     session = load_session(file)
+    say_warnings(*session.experiments)
     if dry_run:
         typer.echo("\n".join(describe(session, dt.datetime.now(), force)))
         return
