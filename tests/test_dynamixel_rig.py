@@ -35,10 +35,11 @@ def bus_emulator():
 REPLY_TIMEOUT_S = 1.0
 
 
-def rig_profile(tmp_path, port, timeout_s: float = REPLY_TIMEOUT_S):
+def rig_profile(tmp_path, port, timeout_s: float = REPLY_TIMEOUT_S, write_timeout_s: float = 0.1):
     text = (ROOT / "hardware_profiles" / "quadratot_sim.yaml").read_text()
     text = text.replace("rig: quadratot-sim", "rig: quadratot-bench").replace(
-        "simulated: true", f"simulated: false\nport: {port}\nread_timeout_s: {timeout_s}")
+        "simulated: true", f"simulated: false\nport: {port}\nread_timeout_s: {timeout_s}\n"
+                           f"write_timeout_s: {write_timeout_s}")
     path = tmp_path / "rig.yaml"
     path.write_text(text)
     return path
@@ -83,9 +84,9 @@ def test_the_bus_is_opened_exclusively(bus_emulator, tmp_path):
 
 
 def test_a_missing_servo_is_a_clear_error(tmp_path):
-    with AX12Emulator([1, 2, 3]) as emulator:
+    with AX12Emulator([1, 2, 3, 5, 6, 7, 8]) as emulator:
         bus = DynamixelBus(load_profile(rig_profile(tmp_path, emulator.port, timeout_s=0.2), ServoProfile))
-        with pytest.raises(GaitctlError, match=r"no answer .* from servo inner_br \(id 4\), "):
+        with pytest.raises(GaitctlError, match=r"no answer .* from servo inner_br \(id 4\), centre \(id 9\)$"):
             bus.open()
         bus.close()
 
@@ -240,10 +241,11 @@ def test_a_dead_bus_fails_the_trial_then_ends_the_run_when_it_stays_dead(tmp_pat
 PARAMS = {"amplitude": 200, "wavelength": 1.5, "scale": -1, "front_back": 1, "left_right": -0.5}
 
 
-def rig_robot(tmp_path, emulator):
+def rig_robot(tmp_path, emulator, timeout_s: float = REPLY_TIMEOUT_S):
     from gaitctl.robots.quadratot import Quadratot
 
-    robot = Quadratot(Quadratot.Config(profile=str(rig_profile(tmp_path, emulator.port)), duration_s=0.2), space=None)
+    profile = rig_profile(tmp_path, emulator.port, timeout_s)
+    robot = Quadratot(Quadratot.Config(profile=str(profile), duration_s=0.2), space=None)
     robot.connect()
     return robot
 
@@ -284,7 +286,7 @@ def test_a_limp_or_overloaded_servo_fails_the_health_check(bus_emulator, tmp_pat
 
 
 def test_torque_off_is_confirmed_servo_by_servo_and_retried(bus_emulator, tmp_path):
-    robot = rig_robot(tmp_path, bus_emulator)
+    robot = rig_robot(tmp_path, bus_emulator, timeout_s=0.3)  # each instruction a deaf servo misses costs it
     try:
         robot.execute(PARAMS, np.random.default_rng(0))
         bus_emulator.deaf[3] = 2  # noise eats two instructions to servo 3: the third try gets through
@@ -299,6 +301,49 @@ def test_torque_off_is_confirmed_servo_by_servo_and_retried(bus_emulator, tmp_pa
         bus_emulator.deaf.clear()
         robot.safe_state()
         robot.close()
+
+
+def test_a_status_packet_is_awaited_for_the_profiles_timeout_without_spinning(bus_emulator, tmp_path):
+    bus = DynamixelBus(load_profile(rig_profile(tmp_path, bus_emulator.port, timeout_s=0.5), ServoProfile))
+    bus.connect()
+    try:
+        bus_emulator.reply_delay_s = 0.1  # a slow adapter: past the SDK's own 34 ms, within the profile's
+        cpu = time.thread_time()
+        assert bus.read() == [512] * 9
+        assert time.thread_time() - cpu < 0.3  # nine waits of 0.1 s, blocked rather than polling
+    finally:
+        bus.close()
+
+
+def test_a_packet_that_went_out_whole_is_no_write_timeout(bus_emulator, tmp_path):
+    """However long the host took over it (pyserial's own write calls that a timeout)."""
+    bus = DynamixelBus(load_profile(rig_profile(tmp_path, bus_emulator.port, write_timeout_s=1e-6), ServoProfile))
+    bus.connect()
+    try:
+        assert bus.read() == [512] * 9
+    finally:
+        bus.close()
+
+
+def test_a_late_status_packet_is_not_taken_for_the_next_instructions(tmp_path):
+    """Protocol 1.0 status packets name the servo, not the instruction: a reply that comes after
+    its read gave up must not be read as the answer to the next instruction to that servo."""
+    from dynamixel_sdk import COMM_SUCCESS
+
+    from gaitctl.hardware.ax12_emulator import PRESENT_POSITION, TORQUE_ENABLE
+
+    with AX12Emulator([s.id for s in SIM.servos], start=700) as emulator:  # 700: low byte 188, torque 0
+        bus = DynamixelBus(load_profile(rig_profile(tmp_path, emulator.port, timeout_s=0.2), ServoProfile))
+        bus.connect()
+        try:
+            emulator.reply_delay_s = 0.3  # every reply comes after its request gave up
+            assert bus.packets.read2ByteTxRx(bus.port, 5, PRESENT_POSITION)[1] != COMM_SUCCESS
+            torque, result, _ = bus.packets.read1ByteTxRx(bus.port, 5, TORQUE_ENABLE)
+            assert result != COMM_SUCCESS or torque == 0  # not the position's late bytes
+            emulator.reply_delay_s = 0.0
+            assert bus.read() == [700] * 9  # in step again: each reply is its own request's
+        finally:
+            bus.close()
 
 
 def test_the_emulator_answers_as_an_ax12_does(bus_emulator):

@@ -11,7 +11,8 @@ out by every servo and answered by none; a packet for an id that is not on the b
 a corrupt packet (bad checksum) is answered with the checksum error only by the servo it names;
 a packet too short for its instruction is an instruction error. Each status packet carries the
 servo's alarm bits (`alarm`), and an overload or overheating alarm turns its torque off (the
-AX-12's alarm shutdown) until the alarm is cleared.
+AX-12's alarm shutdown) until the alarm is cleared. `reply_delay_s` holds every status packet that
+long, in order, as a slow adapter or a starved host does.
 """
 
 from __future__ import annotations
@@ -56,6 +57,8 @@ class AX12Emulator(Background):
         self.jammed: set[int] = set()  # servos whose horn cannot move (a stuck leg), for tests
         self.alarms: dict[int, int] = {}  # alarm bits each servo reports, for tests
         self.deaf: dict[int, int] = {}  # servo -> instructions it misses (noise on the bus), for tests
+        self.reply_delay_s = 0.0
+        self._outbox: list[tuple[float, bytes]] = []  # (when it goes out, status packet), in order
         self._last = time.monotonic()
 
     def release(self) -> None:
@@ -90,8 +93,10 @@ class AX12Emulator(Background):
     def work(self) -> None:
         buffer, received = b"", time.monotonic()
         while not self.stopping.is_set():
-            ready, _, _ = select.select([self.master], [], [], 0.02)
+            wait = min(0.02, max(0.0, self._outbox[0][0] - time.monotonic())) if self._outbox else 0.02
+            ready, _, _ = select.select([self.master], [], [], wait)
             self._advance()
+            self._send_due()
             if not ready:
                 if buffer and time.monotonic() - received > _STALE_S:
                     buffer = b""
@@ -176,4 +181,9 @@ class AX12Emulator(Background):
 
     def _reply(self, servo: int, error: int, params: bytes) -> None:
         body = bytes([servo, len(params) + 2, error | self.alarms.get(servo, 0)]) + params
-        os.write(self.master, b"\xff\xff" + body + bytes([checksum(body)]))
+        self._outbox.append((time.monotonic() + self.reply_delay_s, b"\xff\xff" + body + bytes([checksum(body)])))
+        self._send_due()
+
+    def _send_due(self) -> None:
+        while self._outbox and self._outbox[0][0] <= time.monotonic():
+            os.write(self.master, self._outbox.pop(0)[1])

@@ -7,11 +7,14 @@ torque off, confirmed servo by servo and retried; it disarms the bus, and the ro
 again, explicitly, before the next trial. Every status packet's alarm bits are kept: an
 overloaded or overheated servo (which turns its own torque off) fails the health check, as a
 limp one does. The port is opened exclusively, so no second process can drive the bus while a
-run holds it.
+run holds it. Each status packet is awaited (blocked, not polled) for the profile's read timeout
+and taken only when its length fits the instruction it is to answer.
 """
 
 from __future__ import annotations
 
+import os
+import select
 import time
 
 import numpy as np
@@ -27,22 +30,92 @@ _FIRST_READ_GUESS_S = 0.002  # one AX-12 status round trip at 1 Mbit/s through a
 ALARMS = {0x01: "input voltage out of range", 0x04: "overheating", 0x20: "overload"}  # status error bits
 
 
-def _port_handler(name: str, timeout: float):
+def _port_handler(name: str, read_timeout: float, write_timeout: float):
     from dynamixel_sdk import PortHandler
 
     class ExclusivePort(PortHandler):
+        """The SDK's port, opened exclusively and with the profile's timeouts in force."""
+
         def setupPort(self, cflag_baud):  # noqa: N802 - the SDK's name
             if self.is_open:
                 self.closePort()
             self.ser = serial.serial_for_url(self.port_name, baudrate=self.baudrate, bytesize=serial.EIGHTBITS,
-                                             timeout=0, write_timeout=timeout, exclusive=True, do_not_open=True)
+                                             timeout=0, write_timeout=write_timeout, exclusive=True,
+                                             do_not_open=True)
             self.ser.open()
+            try:
+                self.fd = self.ser.fileno()
+            except OSError:  # rfc2217://, loop://: nothing to wait on, so polled as the SDK does
+                self.fd = None
             self.is_open = True
             self.ser.reset_input_buffer()
             self.tx_time_per_byte = (1000.0 / self.baudrate) * 10.0
             return True
 
+        def setPacketTimeout(self, packet_length):  # noqa: N802 - the SDK's name
+            # The SDK sets every transaction's deadline from the packet's length and an FTDI
+            # latency timer (34 ms at 1 Mbit/s), overriding setPacketTimeoutMillis: the profile's
+            # reply timeout is what a status packet is given.
+            self.setPacketTimeoutMillis(read_timeout * 1000.0)
+
+        def readPort(self, length):  # noqa: N802 - the SDK's name
+            # The SDK's receive loop reads the non-blocking port until the deadline: waiting here
+            # for the bytes keeps it from spinning, which on a busy host takes the core (and the
+            # GIL) that whatever answers needs.
+            left = (self.packet_timeout - self.getTimeSinceStart()) / 1000.0
+            if self.fd is not None and length > 0 and left > 0:
+                select.select([self.fd], [], [], left)
+            return self.ser.read(length)
+
+        def writePort(self, packet):  # noqa: N802 - the SDK's name
+            # pyserial's POSIX write raises a write timeout after a packet went out whole when the
+            # call itself outlasted the timeout (pyserial issue 281: a busy host), and a link that
+            # works would be taken for a broken one. Here only a port that stays unwritable times out.
+            if self.fd is None:  # the URL handlers' own writes have no such flaw
+                return self.ser.write(packet)
+            data, deadline = bytes(packet), time.monotonic() + write_timeout
+            while data:
+                _, writable, _ = select.select([], [self.fd], [], max(0.0, deadline - time.monotonic()))
+                if not writable:
+                    raise serial.SerialTimeoutException("Write timeout")
+                try:
+                    data = data[os.write(self.fd, data):]
+                except BlockingIOError:
+                    pass  # the port filled up again: wait for it once more
+            return len(packet)
+
     return ExclusivePort(name)
+
+
+def _packet_handler():
+    from dynamixel_sdk import COMM_RX_TIMEOUT, COMM_SUCCESS, INST_READ, Protocol1PacketHandler
+    from dynamixel_sdk.protocol1_packet_handler import PKT_INSTRUCTION, PKT_LENGTH, PKT_PARAMETER0
+
+    class MatchedStatus(Protocol1PacketHandler):
+        """A status packet names its servo but not the instruction it answers, and the SDK takes the
+        first one from the servo asked: a late reply to an earlier instruction (a read that gave up)
+        would be read as this one's, its bytes as another register's. One whose length does not fit
+        the instruction sent (a READ of n bytes: n + 2; any other: 2) is skipped, and the wait goes on."""
+
+        expected_length = None
+
+        def txRxPacket(self, port, txpacket):  # noqa: N802 - the SDK's name
+            read = txpacket[PKT_INSTRUCTION] == INST_READ
+            self.expected_length = txpacket[PKT_PARAMETER0 + 1] + 2 if read else 2
+            try:
+                return super().txRxPacket(port, txpacket)
+            finally:
+                self.expected_length = None
+
+        def rxPacket(self, port):  # noqa: N802 - the SDK's name
+            while True:
+                rxpacket, result = super().rxPacket(port)
+                if result != COMM_SUCCESS or self.expected_length in (None, rxpacket[PKT_LENGTH]):
+                    return rxpacket, result
+                if port.isPacketTimeout():
+                    return [], COMM_RX_TIMEOUT
+
+    return MatchedStatus()
 
 
 class DynamixelBus(Link):
@@ -97,17 +170,14 @@ class DynamixelBus(Link):
 
     def connect(self) -> None:
         """Open the bus port exclusively; nothing is written to the servos."""
-        from dynamixel_sdk import PacketHandler
-
-        self.packets = PacketHandler(1.0)
-        self.port = _port_handler(self.profile.port, self.profile.write_timeout_s)
+        self.packets = _packet_handler()
+        self.port = _port_handler(self.profile.port, self.profile.read_timeout_s, self.profile.write_timeout_s)
         try:
             if not self.port.openPort() or not self.port.setBaudRate(self.profile.baud):
                 raise GaitctlError(f"cannot open the servo bus at {self.profile.port}")
         except LINK_ERRORS as exc:
             self.port = None
             raise GaitctlError(f"cannot open the servo bus at {self.profile.port}: {exc}") from None
-        self.port.setPacketTimeoutMillis(self.profile.read_timeout_s * 1000)
 
     def probe(self) -> list[tuple[str, int, int | None]]:
         """(name, id, present position or None when it does not answer) of every servo."""
