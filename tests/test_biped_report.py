@@ -85,3 +85,16 @@ def test_runs_that_do_not_learn_from_w_0_get_their_own_tables(tmp_path):
     frozen = next(o for o in report.others if o.kind == "frozen")
     cost, _, _ = frozen.window(0, 12)
     assert cost == np.mean(frozen.learning.costs) and frozen.learning.costs.shape == (12,)
+
+
+def test_the_walk_from_standing_still_ends_where_it_falls():
+    from gaitctl.biped.analysis import fine_axes
+    from gaitctl.biped.tiles import TilePolicy
+    from gaitctl.biped.walker import Noise
+    from gaitctl.optimisers.biped_feedback import BipedFeedbackConfig, law
+
+    overpumped = TilePolicy.of(law(BipedFeedbackConfig(gain=1.0, limit=0.15, target_roll_velocity=4.0)), *fine_axes())
+    trajectory, fell_at = biped.from_standstill(overpumped, Noise(), 15.0)
+    assert fell_at is not None and fell_at < 15.0 and max(t for t, _ in trajectory) <= fell_at + 1e-9
+    trajectory, fell_at = biped.from_standstill(TilePolicy.of(law(BipedFeedbackConfig()), *fine_axes()), Noise(), 5.0)
+    assert fell_at is None and max(t for t, _ in trajectory) >= 5.0

@@ -64,6 +64,7 @@ class BipedReport:
     gains: tuple[GainRow, ...] = ()  # the hand-designed law at other gains
     usage: dict[str, float] | None = None  # how much of the tilings the learning runs' steps used
     start_ups: tuple[tuple[str, list[float]], ...] = ()  # controller, share walking from each START_SPEEDS
+    fell_at: float | None = None  # s: when Fig. 3's walk from standing still fell, if it did
 
 
 FEEDBACK_GAINS = (0.01, 0.02, 0.03, 0.05, 0.1)  # k of the hand-designed law; 0.1 is its own
@@ -183,18 +184,27 @@ def extract(runs: list[SourceRun], trials: int = TRIALS, crossings: int = CROSSI
     table = controllers(policy, feedback, noise, seed=0, **size)
     per_run = {r.path: eigenvalue("learned feedback", _policy(r), FLAT, noise, 0, "flat", **size) for r in runs[1:]}
     per_run[runs[0].path] = table[2]
-    walker, state = Walker(Body(), noise=noise), State.crossing(0.05)
-    rng, trajectory, clock = np.random.default_rng(0), [], 0.0
-    while clock < standstill_s:
-        step, state = walker.step(state, policy, FLAT, rng, record=True)
-        trajectory += [(clock + t, roll) for t, roll in step.trajectory]
-        clock += step.duration
+    trajectory, fell_at = from_standstill(policy, noise, standstill_s)
     before = eigenvalue("passive walking", passive(), FLAT, noise, 0, "flat", **size).crossings
     learning = [_learning(r) for r in runs]
     start_ups = _start_ups([(f"learned, seed {r.recipe.get('seed', 0)}", _policy(r)) for r in runs], noise,
                            start_trials)
     return BipedReport(learning, policy, table, per_run, trajectory, before, tuple(others), _gains(noise, size),
-                       _usage(runs, learning), start_ups)
+                       _usage(runs, learning), start_ups, fell_at)
+
+
+def from_standstill(policy: TilePolicy, noise: Noise, seconds: float) -> tuple[list[tuple[float, float]], float | None]:
+    """Fig. 3: (time, theta_roll) of `seconds` of walking from standing still, and when it fell
+    (the trajectory ends there: a robot that fell is on the ground, not rocking on), or None."""
+    walker, state = Walker(Body(), noise=noise), State.crossing(0.05)
+    rng, trajectory, clock = np.random.default_rng(0), [], 0.0
+    while clock < seconds:
+        step, state = walker.step(state, policy, FLAT, rng, record=True)
+        trajectory += [(clock + t, roll) for t, roll in step.trajectory]
+        clock += step.duration
+        if step.outcome == "fell":
+            return trajectory, clock
+    return trajectory, None
 
 
 def _fmt(e: Eigenvalue) -> str:

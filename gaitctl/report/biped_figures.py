@@ -45,7 +45,8 @@ def trajectory(report, path: Path) -> Path:
     axes.plot(t, roll, linewidth=1)
     axes.set_xlabel("time (s)")
     axes.set_ylabel("theta_roll (rad)")
-    axes.set_title("roll from standing still, learned policy, flat ground")
+    fell = f": fell at {report.fell_at:.1f} s" if report.fell_at is not None else ""
+    axes.set_title(f"roll from standing still, learned policy, flat ground{fell}")
     figure.savefig(path)
     return path
 

@@ -4,7 +4,8 @@
 # seeds, the terrain change, the learned policy frozen, then the report (Fig. 2-5, the
 # return-map eigenvalue table and the tables of the other runs) that docs/biped.md shows.
 #   bash recipes/biped/reproduce.sh            # from the repository root
-# Runs already complete are left alone, interrupted ones resumed.
+# Runs already complete are left alone, interrupted ones resumed. The learner's sigma and eta_w
+# were chosen on other seeds by recipes/campaigns/biped_rates.yaml (python recipes/biped/rates.py).
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 gaitctl() { python -m gaitctl "$@"; }
