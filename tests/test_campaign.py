@@ -369,3 +369,16 @@ def test_dask_workers_with_more_than_one_thread_are_refused_before_anything_is_w
         with pytest.raises(InputError, match="--nthreads 1"):
             run_campaign(load_campaign(campaign_file(workdir)), scheduler=cluster.scheduler_address)
     assert not (workdir / "camp").exists()
+
+
+def test_a_campaign_line_shows_an_online_learners_recent_mean_not_its_best_step(workdir):
+    from test_biped_runs import RECIPE
+
+    (workdir / "walk.yaml").write_text(RECIPE % ("", 8))
+    path = campaign_file(workdir, "name: walks\nroot: camp\nproblems: [{recipe: walk.yaml}]\noptimisers: [{kind: actor_critic}]\n"
+                                  "seeds: {start: 1, count: 1}\nevaluations: 8\n")
+    said = []
+    assert run_campaign(load_campaign(path), workers=1, say=said.append) == 0
+    scores = [r["score"] for r in read_log(next((workdir / "camp").rglob(LOG_NAME))).records if r["type"] == "trial"]
+    line = next(line for line in said if line.startswith("[1/1]"))
+    assert line.endswith(f"completed, mean {sum(scores) / len(scores):.4g} over the last 8 trials"), line

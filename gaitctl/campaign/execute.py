@@ -20,7 +20,8 @@ from pathlib import Path
 from typing import Any, Callable
 
 from ..errors import EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK, EXIT_TERMINATED, GaitctlError, InputError
-from ..runstate import run_status
+from ..online import is_online, recent_text
+from ..runstate import read_state, run_status
 from .expand import MANIFEST, Campaign, PlannedRun, exclusive
 
 
@@ -49,6 +50,7 @@ class Outcome:
     reason: str
     exit_code: int
     best: float | None = None
+    standing: str = ""  # how the run ended up, for its line: "best 1.23", or an online learner's recent mean
 
 
 _stopping = {"worker": False, "asked": False}  # in a pool worker: Ctrl-C or SIGTERM came, so no further run starts here
@@ -83,8 +85,12 @@ def run_task(task: Task) -> Outcome:
         return Outcome(task.run_dir, "error", f"internal error: {type(exc).__name__}: {exc}", EXIT_FAILURE)
     if _stopping["worker"] and result.exit_code in STOPPED:
         _stopping["asked"] = True
-    return Outcome(task.run_dir, result.status, result.reason, result.exit_code,
-                   result.best["score"] if result.best else None)
+    best = result.best["score"] if result.best else None
+    if is_online(experiment.optimiser.kind):  # its best trial is one lucky step (online.py)
+        standing = recent_text(read_state(Path(task.run_dir)).recent)
+    else:
+        standing = f"best {best:.4g}" if best is not None else ""
+    return Outcome(task.run_dir, result.status, result.reason, result.exit_code, best, standing)
 
 
 def _worker_init() -> None:
@@ -176,9 +182,9 @@ def _reporter(total: int, outcomes: list[Outcome], say: Callable[[str], None],
               shown: dict[str, str]) -> Callable[[Outcome], None]:
     def report(outcome: Outcome) -> None:
         outcomes.append(outcome)
-        best = f", best {outcome.best:.4g}" if outcome.best is not None else ""
+        standing = f", {outcome.standing}" if outcome.standing else ""
         said = "" if outcome.status == "completed" else f" ({outcome.reason})"
-        say(f"[{len(outcomes)}/{total}] {shown.get(outcome.run_dir, outcome.run_dir)}: {outcome.status}{best}{said}")
+        say(f"[{len(outcomes)}/{total}] {shown.get(outcome.run_dir, outcome.run_dir)}: {outcome.status}{standing}{said}")
     return report
 
 
