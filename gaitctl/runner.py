@@ -74,6 +74,7 @@ class RunResult:
     reason: str
     exit_code: int
     best: dict[str, Any] | None
+    recent: tuple[float, ...] = ()  # the last completed scores (online.RECENT): an online learner's result
 
 
 def repeat_rng(seed: int, stream: int, *key: int) -> np.random.Generator:
@@ -145,7 +146,8 @@ def _run(experiment: Experiment, run_dir: Path, *, resume: bool, force: bool, ob
          deadline: float | None, operator: Operator, wait_for_dir: bool = False) -> RunResult:
     before = RunState.from_records(read_intact(run_dir).records)  # read-only: nothing written yet
     if is_complete(before, experiment):  # run again, or resumed: nothing to do, and it is said
-        return RunResult(run_dir, "completed", "the run was already complete", EXIT_OK, before.best)
+        return RunResult(run_dir, "completed", "the run was already complete", EXIT_OK, before.best,
+                         tuple(before.recent))
     if before.header is not None and not resume:
         raise RunStateError(f"{run_dir} already holds a run; continue it with --resume, "
                             "or choose another directory with --output")
@@ -166,7 +168,8 @@ def _run(experiment: Experiment, run_dir: Path, *, resume: bool, force: bool, ob
                                     "or choose another directory with --output")
             _report_recovery(log, observer)
             if is_complete(state, experiment):  # finished by another process since the check above
-                return RunResult(run_dir, "completed", "the run was already complete", EXIT_OK, state.best)
+                return RunResult(run_dir, "completed", "the run was already complete", EXIT_OK, state.best,
+                                 tuple(state.recent))
             forced = _check_unchanged(experiment, described, state, log.run_dir, force)
             log.append("event", event="resume")  # first: the resumed segment's clock starts here
             if forced:
@@ -291,7 +294,7 @@ class _Session:
         final = self.optimiser.final_params()  # an online learner's result, beside its best step
         self.append("end", status=status, reason=reason, finished=len(self.state.final), best=summary,
                     **({"final": _plain(final)} if final is not None else {}))
-        return RunResult(self.log.run_dir, status, reason, code, best)
+        return RunResult(self.log.run_dir, status, reason, code, best, tuple(self.state.recent))
 
     def _close_crashed_attempts(self) -> None:
         self._close_open_attempts("crash", "the process ended during this trial")

@@ -21,7 +21,7 @@ from typing import Any, Callable
 
 from ..errors import EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK, EXIT_TERMINATED, GaitctlError, InputError
 from ..online import is_online, recent_text
-from ..runstate import read_state, run_status
+from ..runstate import run_status
 from .expand import MANIFEST, Campaign, PlannedRun, exclusive
 
 
@@ -87,7 +87,7 @@ def run_task(task: Task) -> Outcome:
         _stopping["asked"] = True
     best = result.best["score"] if result.best else None
     if is_online(experiment.optimiser.kind):  # its best trial is one lucky step (online.py)
-        standing = recent_text(read_state(Path(task.run_dir)).recent)
+        standing = recent_text(result.recent)
     else:
         standing = f"best {best:.4g}" if best is not None else ""
     return Outcome(task.run_dir, result.status, result.reason, result.exit_code, best, standing)
