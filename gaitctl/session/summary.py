@@ -23,9 +23,10 @@ def write(folder: Path, session: dict[str, Any], outcomes: list[dict[str, Any]])
     folder.mkdir(parents=True, exist_ok=True)
     data = {**session, "needs_attention": needs_attention(outcomes, session["exit_code"]), "runs": outcomes}
     paths = [folder / "summary.json", folder / "summary.md", folder / "report.html"]
+    reports = _reports(data)  # each run's log read once, for both pages
     paths[0].write_text(json.dumps(data, indent=2) + "\n")
-    paths[1].write_text(_markdown(data))
-    paths[2].write_text(_html(data))
+    paths[1].write_text(_markdown(data, reports))
+    paths[2].write_text(_html(data, reports))
     return paths
 
 
@@ -50,9 +51,8 @@ def _head(reports: dict[str, Any]) -> list[str]:
     return ["run", "outcome", "why", "trials", score, "run directory"]
 
 
-def _markdown(data: dict[str, Any]) -> str:
+def _markdown(data: dict[str, Any], reports: dict[str, Any]) -> str:
     verdict = "**needs attention**" if data["needs_attention"] else "nothing needs attention"
-    reports = _reports(data)
     head = _head(reports)
     lines = [f"# Session {data['name']}: {verdict}", "",
              f"Rig {data['rig']}; started {data['started']}, ended {data['ended']}; window {data['window']}.", "",
@@ -65,9 +65,8 @@ def _markdown(data: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _html(data: dict[str, Any]) -> str:
+def _html(data: dict[str, Any], reports: dict[str, Any]) -> str:
     """Tables and learning curves in one file: figures are embedded as data URIs."""
-    reports = _reports(data)
     cells = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>" for row in _rows(data, reports))
     figures = []
     for o in data["runs"]:
