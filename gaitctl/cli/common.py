@@ -75,9 +75,10 @@ def evaluations_at(text: str | None) -> list[int]:
     if not values or any(v < 1 for v in values):
         raise InputError(f"--at {text!r}: give evaluation counts of at least 1, separated by commas, e.g. 20,50")
     return sorted(set(values))
+
+
 Force = Annotated[bool, typer.Option("--force", help="Resume a run begun with other inputs (a changed recipe, "
                                                     "simulator or prior run); logged.")]
-
 
 
 def say_warnings(*experiments) -> None:
