@@ -226,6 +226,8 @@ def experiment_from(doc: Document, logged: bool = False) -> Experiment:
         if robot and tracker and getattr(tracker.cls, "needs_truth", False) and not robot.cls.has_truth(robot.config):
             checks.problems.append(doc.problem(("tracker", "kind"), f"tracker {tracker.kind!r} reads a simulator's "
                                                "ground truth, but this robot has none; choose a tracker that measures the rig"))
+    if recipe is not None and parts["optimiser"] is not None and not logged:
+        checks.problems.extend(_online_problems(doc, recipe, parts["optimiser"]))
     if recipe is not None:
         checks.problems.extend(non_finite_problems(doc, recipe.model_dump(exclude=set(parts))))
     for name, part in parts.items():
@@ -238,6 +240,24 @@ def experiment_from(doc: Document, logged: bool = False) -> Experiment:
         raise InputError(doc.problem((), "is not a valid recipe"))  # every cause is reported above
     return Experiment(recipe, doc.path, space, parts["robot"], parts["tracker"], parts["optimiser"], tuple(warnings),
                       doc)
+
+
+def _online_problems(doc: Document, recipe: Recipe, optimiser: Resolved) -> list[Problem]:
+    """An online optimiser's trial is one step of a walk that goes on into the next trial, and
+    a learner's update reads that one step: repeats would walk several steps under one proposal
+    (the score their mean, the update seeing only the last), and the best trial is one lucky
+    step, not a policy to re-measure."""
+    if not optimiser.cls.online:
+        return []
+    problems = []
+    if recipe.measure.repeats > 1:
+        problems.append(doc.problem(("measure", "repeats"), f"is {recipe.measure.repeats}, but {optimiser.kind!r} "
+                                    "runs online, one step a trial: leave repeats at 1"))
+    if recipe.confirm.repeats:
+        problems.append(doc.problem(("confirm", "repeats"), f"is {recipe.confirm.repeats}, but {optimiser.kind!r} "
+                                    "runs online and its best trial is one step; to measure a learned policy, "
+                                    "run it frozen (learn: false with start_from, as recipes/biped/evaluate.yaml does)"))
+    return problems
 
 
 def _path_of(data: Any, wanted: dict[str, Any], path: tuple = ()) -> tuple | None:

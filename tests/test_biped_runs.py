@@ -57,6 +57,22 @@ def test_bad_learner_options_are_located_exit_2_errors(tmp_path, monkeypatch, op
     assert not (tmp_path / "results").exists()
 
 
+@pytest.mark.parametrize("kind", ["actor_critic", "biped_feedback"])
+@pytest.mark.parametrize("section, fragment", [
+    ("measure: {repeats: 2}", "10:20: measure.repeats: is 2, but '%s' runs online, one step a trial"),
+    ("confirm: {repeats: 3}", "10:20: confirm.repeats: is 3, but '%s' runs online and its best trial is one step"),
+])
+def test_an_online_optimiser_refuses_repeats_and_a_confirmation(tmp_path, monkeypatch, kind, section, fragment):
+    monkeypatch.chdir(tmp_path)
+    path = tmp_path / "recipe.yaml"
+    path.write_text((RECIPE % ("", 40)).replace("kind: actor_critic", f"kind: {kind}") + section + "\n")
+    for command in (["validate", str(path)], ["run", str(path)]):
+        result = CliRunner().invoke(app, command)
+        assert result.exit_code == 2, result.output + result.stderr
+        assert f"{path}:{fragment % kind}" in result.stderr and "Traceback" not in result.stderr, result.stderr
+    assert not (tmp_path / "results").exists()
+
+
 @pytest.mark.parametrize("options, warning", [
     (", sigma: 0", "8:40: optimiser.sigma: is 0 while learn is true, so the policy never changes"),
     (", eta_w: 0.0", "8:40: optimiser.eta_w: is 0 while learn is true, so the policy never changes"),
