@@ -17,6 +17,7 @@ from gaitctl.runner import run
 from gaitctl.serve.server import LiveView
 
 import helpers
+import test_biped_runs
 from conftest import BASIC
 
 CHROMIUM = Path("/usr/bin/chromium")
@@ -64,6 +65,7 @@ def test_the_page_shows_every_run_and_a_trial_appended_meanwhile_within_5_s(tmp_
         "ended": "2026-12-14T22:41:07", "window": "22:00-06:00", "exit_code": 0},
         [{"job": "bo.yaml (seed 4)", "outcome": "completed", "reason": finished.reason, "trials": 12, "budget": 12,
           "best": finished.best, "run_dir": str(bo_dir)}])
+    run(load_recipe(test_biped_runs.write(tmp_path, trials=20, name="biped.yaml")), results / "biped" / "seed-5")
     live_dir = results / "bench" / "random" / "seed-4"
     live = threading.Thread(target=run, args=(load_recipe(write(LIVE, "live.yaml")), live_dir), daemon=True)
     live.start()
@@ -101,8 +103,15 @@ def test_the_page_shows_every_run_and_a_trial_appended_meanwhile_within_5_s(tmp_
             page.wait_for_function("(document.getElementById('posterior').data || []).length === 8", timeout=60000)
             axes = page.evaluate("document.getElementById('slices').data.map(t => t.xaxis)")
             assert axes == ["x", "x2"]
+            assert page.is_visible("#slices-panel") and page.is_visible("#parallel-panel")
             page.wait_for_timeout(300)  # let plotly finish its transitions before the picture
             page.screenshot(path=str(shots / "serve_run.png"), full_page=True)
+
+            # an online learner's parameters are all structured: a moving mean, no empty panels
+            page.goto(server.url + "#run=" + "biped/seed-5")
+            page.wait_for_selector('#run-facts[data-trials="20"]')
+            assert page.evaluate("document.getElementById('curve').data[1].name") == "mean of the last 100 trials"
+            assert page.is_hidden("#slices-panel") and page.is_hidden("#parallel-panel")
             browser.close()
     finally:
         for _ in range(8):

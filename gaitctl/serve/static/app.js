@@ -133,8 +133,17 @@ function gridLayout(n, extra) {
   return layout;
 }
 
+// A run whose parameters are all structured (a policy's weights) has nothing to plot a score
+// against: its slice and parallel-coordinate panels are hidden rather than left empty.
+function showPanel(id, dims) {
+  document.getElementById(`${id}-panel`).hidden = !dims.length;
+  if (!dims.length) Plotly.purge(id);
+  return dims.length > 0;
+}
+
 function drawSlices(run) {
   const dims = varied(run), rows = run.trials_table.filter((r) => r.status === "completed");
+  if (!showPanel("slices", dims)) return;
   const traces = dims.map((d, i) => ({
     x: rows.map((r) => r[d.name]), y: rows.map((r) => r.score), mode: "markers", type: "scatter",
     xaxis: `x${i ? i + 1 : ""}`, yaxis: `y${i ? i + 1 : ""}`, name: d.name,
@@ -153,6 +162,7 @@ function drawSlices(run) {
 
 function drawParallel(run) {
   const rows = run.trials_table.filter((r) => r.status === "completed");
+  if (!showPanel("parallel", varied(run))) return;
   const dims = varied(run).map((d) => {
     if (d.kind === "categorical") {
       const values = d.choices.map(String);
