@@ -143,11 +143,12 @@ def _kind(run: SourceRun) -> str | None:
 def _windowed(run: SourceRun, kind: str) -> Windowed:
     changes = run.recipe["robot"].get("terrain_changes") or []
     source = run.recipe["optimiser"].get("start_from")
-    return Windowed(run.path, kind, _learning(run), changes[0]["from_step"] if changes else None,
+    return Windowed(run.path, kind, learning_of(run), changes[0]["from_step"] if changes else None,
                     source["run"] if source else None)
 
 
-def _learning(run: SourceRun) -> Learning:
+def learning_of(run: SourceRun) -> Learning:
+    """The learning statistics of one biped run, from its log."""
     seen = [r["repeats"][-1]["observations"] for r in run.completed]
     return Learning(run.path, run.recipe.get("seed", 0), np.array([o["cost"] for o in seen]),
                     np.array([o["roll_velocity"] for o in seen]), np.array([o["clearance_mm"] for o in seen]),
@@ -186,7 +187,7 @@ def extract(runs: list[SourceRun], trials: int = TRIALS, crossings: int = CROSSI
     per_run[runs[0].path] = table[2]
     trajectory, fell_at = from_standstill(policy, noise, standstill_s)
     before = eigenvalue("passive walking", passive(), FLAT, noise, 0, "flat", **size).crossings
-    learning = [_learning(r) for r in runs]
+    learning = [learning_of(r) for r in runs]
     start_ups = _start_ups([(f"learned, seed {r.recipe.get('seed', 0)}", _policy(r)) for r in runs], noise,
                            start_trials)
     return BipedReport(learning, policy, table, per_run, trajectory, before, tuple(others), _gains(noise, size),
