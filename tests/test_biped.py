@@ -133,12 +133,30 @@ def test_the_desired_state_is_reachable_and_held():
     assert min(s.clearance for s in steps[-10:]) > 0.002
 
 
-def test_from_a_slow_reset_no_controller_walks_before_the_next_one():
-    """The share of walks that reach the desired gait within 10 s: none from 0.1 rad/s, even for
-    the hand-designed law; all of the law's from 0.4 rad/s; none of the passive walker's."""
+def test_from_a_slow_reset_the_hand_designed_law_walks_before_the_next_one_and_w_0_never():
+    """The share of walks that reach the desired gait within 10 s."""
     law_shares = start_up(feedback_policy(), Noise(), 0, speeds=(0.1, 0.4), trials=3)
-    assert law_shares == [0.0, 1.0]
+    assert law_shares[0] > 0.0 and law_shares[1] == 1.0
     assert start_up(passive(), Noise(), 0, speeds=(0.4, 0.8), trials=2) == [0.0, 0.0]
+
+
+def test_below_its_centre_tile_a_5_x_7_policy_gives_both_ankles_one_command():
+    # rocking from 0.2 rad/s stays inside the centre tile (|roll| < 0.06, |rate| < 0.29), which
+    # the mirror maps onto itself: whatever the weights, the ankles hold one constant command
+    policy = TilePolicy(Axis(-0.3, 0.3, 5), Axis(-2.0, 2.0, 7), list(np.random.default_rng(3).normal(0, 0.05, 35)))
+    steps = walk(policy, 0.2, 3)
+    assert all(s.tiles == [17] for s in steps)
+
+
+def test_lift_rate_is_the_time_derivative_of_the_swing_foots_height():
+    plant, rng, h = Plant(Body(), FLAT), np.random.default_rng(2), 1e-7
+    for _ in range(20):
+        phi, alpha, swing = rng.uniform(-0.2, 0.2, 3)
+        dphi, dalpha, dswing = rng.uniform(-1.5, 1.5, 3)
+        ahead = plant.lift(phi + h * dphi, alpha + h * dalpha, swing + h * dswing)
+        behind = plant.lift(phi - h * dphi, alpha - h * dalpha, swing - h * dswing)
+        assert plant.lift_rate(phi, dphi, alpha, dalpha, swing, dswing) == pytest.approx(
+            (ahead - behind) / (2 * h), abs=1e-8)
 
 
 def test_the_first_step_from_both_feet_down_reports_the_clearance_of_its_swings():
@@ -150,16 +168,26 @@ def test_the_first_step_from_both_feet_down_reports_the_clearance_of_its_swings(
 
 
 def test_a_step_that_halts_ends_standing_still_whatever_the_ankles_do():
-    # a middle-tile pump too strong for the rocking stops it at a touch-down while the servos
-    # still move: the step used to report the ankle's rate (-0.61 rad/s) as its crossing
-    # velocity, and a cost of 1.3 instead of standing still's 0.5
+    # both ankles driven outwards press the old stance foot into the ground at the touch-down
+    # while the servos still move: the step reports standing still, not the ankle's rate
     weights = np.zeros(35)
-    weights[16], weights[18] = 0.06, -0.06
+    weights[17] = -0.1
     policy = TilePolicy(Axis(-0.3, 0.3, 5), Axis(-2.0, 2.0, 7), list(weights))
-    step, end = Walker(Body(), noise=QUIET).step(State.crossing(0.3), policy, FLAT, np.random.default_rng(0))
+    step, end = Walker(Body(), noise=QUIET).step(State.crossing(0.1), policy, FLAT, np.random.default_rng(0))
     assert step.outcome == "halted" and abs(end.ankles[1]) > 0.3  # the stance servo is moving
     assert step.roll_velocity == step.true_roll_velocity == 0.0 and step.roll == pytest.approx(0.0, abs=1e-12)
     assert cost(step.roll, step.roll_velocity, 1.0) == pytest.approx(0.5)
+
+
+def test_a_touchdown_with_the_old_foot_lifting_walks_on_however_the_new_foot_rolls():
+    # a middle-row pump: at its first touch-down the servos carry the new stance foot's roll
+    # rate negative while the body rolls on and lifts the old foot; that step used to be
+    # taken for standing still
+    weights = np.zeros(35)
+    weights[16], weights[18] = 0.06, -0.06
+    policy = TilePolicy(Axis(-0.3, 0.3, 5), Axis(-2.0, 2.0, 7), list(weights))
+    step, _ = Walker(Body(), noise=QUIET).step(State.crossing(0.3), policy, FLAT, np.random.default_rng(0))
+    assert step.outcome == "crossed" and step.true_roll_velocity > 0.6
 
 
 def test_each_ankle_keeps_its_own_command_through_a_touchdown():

@@ -34,7 +34,8 @@ def test_report_of_a_short_learning_run(tmp_path):
     starts = dict(report.start_ups)
     assert list(starts) == ["w = 0", "hand-designed feedback", "hand-designed feedback on 161 x 161 tiles", "learned, seed 5"]
     assert starts["w = 0"] == [0.0] * 6 and starts["hand-designed feedback"][-1] == 1.0
-    assert "| hand-designed feedback | 0.0 |" in text and "before the next reset" in text
+    row = "| hand-designed feedback | " + " | ".join(f"{share:.1f}" for share in starts["hand-designed feedback"]) + " |"
+    assert row in text and "before the next reset" in text
     assert report.usage["steps"] == 30 and 0 < report.usage["policy_tiles"] <= 35 and "of the 35 policy tiles" in text
 
 

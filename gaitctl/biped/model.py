@@ -130,6 +130,14 @@ class Plant:
         ay = gy + d * st - H * ct
         return ay + self.L * math.cos(theta + alpha_swing) - self.R
 
+    def lift_rate(self, phi: float, dphi: float, alpha: float, dalpha: float, alpha_swing: float,
+                  dalpha_swing: float) -> float:
+        """d/dt of `lift`: the swing foot's vertical speed; just after a touch-down, whether the
+        old stance foot leaves the ground (> 0) or is driven into it."""
+        theta, dtheta = phi + alpha, dphi + dalpha
+        return (2.0 * self.d * math.cos(theta) * dtheta - self.L * math.sin(theta + alpha_swing) * (dtheta + dalpha_swing)
+                + self.L * math.sin(phi) * dphi)
+
     def swing_lift(self, phi: float, alpha: float, alpha_swing: float) -> tuple[float, float]:
         """Height of the swing foot's lowest point above the stance ground, and its x."""
         theta = phi + alpha

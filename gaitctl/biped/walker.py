@@ -264,7 +264,10 @@ class _Integration:
         self.ground += self.foothold
         self.foothold = self.bumps[self.touchdowns % len(self.bumps)] - self.ground
         self.lift = 0.0
-        if dphi < REST_SPEED:
+        # the old stance foot stays down when it does not rise at least as fast as it would at
+        # REST_SPEED with the ankles still (2 d REST_SPEED): the foot's own roll rate is not the
+        # test, the servos' rates carry through the impact and dominate it at low amplitude
+        if self.plant.lift_rate(phi, dphi, *self.ankles) < 2.0 * self.plant.d * REST_SPEED:
             return "halted"
         return None
 
