@@ -31,6 +31,11 @@ def test_report_of_a_short_learning_run(tmp_path):
     # the law's own gain gives the table's hand-designed eigenvalue; a weaker gain walks slower
     assert [r.gain for r in report.gains][-1] == 0.1 and report.gains[-1].eigenvalue.value == report.eigenvalues[1].value
     assert report.gains[0].fixed_point < report.gains[-1].fixed_point and "| 0.01 | 0.78 rad/s |" in text
+    # 30 steps reach neither step 100 nor step 1,000: the run is not judged, not failed
+    assert f"| {tmp_path / 'run'} | 5 | 30 | n/a | n/a | n/a | n/a |" in text
+    assert ("Clearance within 100 steps: 0 of 0 (1 run shorter than 100 steps); within 10 % of 1.0 rad/s by step "
+            "1000: 0 of 0 (1 run shorter than 1,000 steps)") in text
+    assert biped.as_json(report)["runs"][0]["clears_by_100"] is None
     starts = dict(report.start_ups)
     assert list(starts) == ["w = 0", "hand-designed feedback", "hand-designed feedback on 161 x 161 tiles", "learned, seed 5"]
     assert starts["w = 0"] == [0.0] * 6 and starts["hand-designed feedback"][-1] == 1.0

@@ -41,11 +41,15 @@ class Learning:
         part = self.velocities[max(0, step - window):step]
         return float(np.median(part)) if len(part) else float("nan")
 
-    def clears_by(self, step: int = CLEARANCE_BY) -> bool:
-        return self.walking_share(step // 2, step) >= 0.9
+    def clears_by(self, step: int = CLEARANCE_BY) -> bool | None:
+        """Whether the swing cleared on 90 % of steps step/2+1 .. step; None for a run shorter
+        than `step`, which neither meets nor misses it."""
+        return None if len(self.costs) < step else self.walking_share(step // 2, step) >= 0.9
 
-    def on_target_by(self, step: int = VELOCITY_BY, target: float = 1.0) -> bool:
-        return len(self.velocities) >= step and abs(self.velocity_at(step) - target) <= 0.1 * target
+    def on_target_by(self, step: int = VELOCITY_BY, target: float = 1.0) -> bool | None:
+        """Whether the median crossing velocity of the 100 steps up to `step` is within 10 % of
+        `target`; None for a run shorter than `step`."""
+        return None if len(self.velocities) < step else abs(self.velocity_at(step) - target) <= 0.1 * target
 
 
 @dataclass(frozen=True)

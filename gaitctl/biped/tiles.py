@@ -56,7 +56,7 @@ class TilePolicy:
         r_low, r_high, r_tiles = self.roll.low, self.roll.high, self.roll.tiles
         v_low, v_high, v_tiles = self.velocity.low, self.velocity.high, self.velocity.tiles
         r_span, v_span = r_high - r_low, v_high - v_low
-        weights = [min(max(float(w), -limit), limit) for w in self.weights]
+        weights = self._clipped(limit)
 
         def commands(roll: float, rate: float) -> tuple[float, int, float, int]:
             if r_low <= roll <= r_high and v_low <= rate <= v_high:
@@ -73,6 +73,15 @@ class TilePolicy:
             return u_right, right, 0.0, -1
 
         return commands
+
+    def _clipped(self, limit: float) -> list[float]:
+        """The weights clipped to +-limit, kept on the policy: analyses walk one policy for
+        thousands of steps, and a 161 x 161 law has 25,921 weights to clip."""
+        kept = self.__dict__.get("_clipped_weights")
+        if kept is None or kept[0] != limit:
+            kept = (limit, [min(max(float(w), -limit), limit) for w in self.weights])
+            object.__setattr__(self, "_clipped_weights", kept)  # a cache, not state: frozen stays true
+        return kept[1]
 
     def as_params(self) -> dict[str, Any]:
         return {"roll": self.roll.as_dict(), "roll_velocity": self.velocity.as_dict(), "weights": list(self.weights)}

@@ -220,23 +220,25 @@ def markdown(report: BipedReport) -> str:
 
 def _learning_tables(report: BipedReport) -> list[str]:
     lines = ["## Acceptance per seed (from w = 0 on flat ground)", "",
+             "A trial is one step; its score is -g, minus the cost g = 1/2 |x - x_d|^2 of the crossing it reached, "
+             "so the tables' costs are the scores with the sign turned.", "",
              f"| run | seed | steps | walking share, steps {CLEARANCE_BY // 2 + 1}-{CLEARANCE_BY} | "
              f"median crossing velocity, steps {VELOCITY_BY - 99}-{VELOCITY_BY} (rad/s) | clears | on target | "
              "learned eigenvalue [95 % interval] |", "|---|---|---|---|---|---|---|---|"]
     for run in report.learning:
-        lines.append(f"| {run.run} | {run.seed} | {len(run.costs)} | {run.walking_share(CLEARANCE_BY // 2, CLEARANCE_BY):.2f}"
-                     f" | {run.velocity_at(VELOCITY_BY):.3f} | {'yes' if run.clears_by() else 'no'} | "
-                     f"{'yes' if run.on_target_by() else 'no'} | {_fmt(report.per_run[run.run])} "
+        share = run.walking_share(CLEARANCE_BY // 2, CLEARANCE_BY) if run.clears_by() is not None else None
+        speed = run.velocity_at(VELOCITY_BY) if run.on_target_by() is not None else None
+        lines.append(f"| {run.run} | {run.seed} | {len(run.costs)} | {_number(share, 2)} | {_number(speed, 3)} | "
+                     f"{_verdict(run.clears_by())} | {_verdict(run.on_target_by())} | {_fmt(report.per_run[run.run])} "
                      f"({report.per_run[run.run].trials} trials) |")
-    clear = sum(r.clears_by() for r in report.learning)
-    target = sum(r.on_target_by() for r in report.learning)
     passive_value, feedback_value = report.eigenvalues[0].value, report.eigenvalues[1].value
     below = sum(e.value < min(passive_value, feedback_value) for e in report.per_run.values())
     clearly = sum(e.high < min(report.eigenvalues[0].low, report.eigenvalues[1].low) for e in report.per_run.values())
     n = len(report.learning)
-    lines += ["", f"Clearance within {CLEARANCE_BY} steps: {clear} of {n}; within 10 % of 1.0 rad/s by step "
-              f"{VELOCITY_BY}: {target} of {n}; learned eigenvalue below passive and hand-designed: {below} of {n} "
-              f"({clearly} of {n} with the intervals apart).",
+    lines += ["", f"Clearance within {CLEARANCE_BY} steps: {_count([r.clears_by() for r in report.learning], CLEARANCE_BY)}; "
+              f"within 10 % of 1.0 rad/s by step {VELOCITY_BY}: "
+              f"{_count([r.on_target_by() for r in report.learning], VELOCITY_BY)}; learned eigenvalue below passive "
+              f"and hand-designed: {below} of {n} ({clearly} of {n} with the intervals apart).",
               "", "## Return-map eigenvalues (1-D map of the crossing roll velocity; 95 % bootstrap intervals)", "",
               "| controller | terrain | trials | largest eigenvalue | paper (9-D, largest) |", "|---|---|---|---|---|"]
     for e in report.eigenvalues:
@@ -244,14 +246,28 @@ def _learning_tables(report: BipedReport) -> list[str]:
     return lines + _gain_table(report) + _start_up_table(report) + _usage_lines(report)
 
 
-def _gain_table(report: BipedReport) -> list[str]:
-    def number(value: float | None, unit: str = "") -> str:
-        return "-" if value is None else f"{value:.2f}{unit}"
+def _number(value: float | None, digits: int = 2, unit: str = "", missing: str = "n/a") -> str:
+    return missing if value is None else f"{value:.{digits}f}{unit}"
 
+
+def _verdict(met: bool | None) -> str:
+    return "n/a" if met is None else "yes" if met else "no"
+
+
+def _count(verdicts: list[bool | None], step: int) -> str:
+    """'k of n', saying how many runs were too short to be judged (they count neither way)."""
+    judged = [v for v in verdicts if v is not None]
+    short = len(verdicts) - len(judged)
+    return f"{sum(judged)} of {len(judged)}" + (f" ({short} run{'s' if short > 1 else ''} shorter than {step:,} steps)"
+                                                if short else "")
+
+
+def _gain_table(report: BipedReport) -> list[str]:
     return _section("The hand-designed law at other gains (its offset against its speed)",
                     ["gain k (rad per rad/s)", "fixed point (noise-free)", "local slope (noise-free)",
                      "fitted eigenvalue [95 %]"],
-                    [[f"{r.gain:g}", number(r.fixed_point, " rad/s"), number(r.slope), _fmt(r.eigenvalue)]
+                    [[f"{r.gain:g}", _number(r.fixed_point, unit=" rad/s", missing="-"), _number(r.slope, missing="-"),
+                      _fmt(r.eigenvalue)]
                      for r in report.gains])
 
 
@@ -287,13 +303,14 @@ def _references(report: BipedReport) -> list[str]:
     rows = []
     for name, group in groups.items():
         if group:
-            shares = [g.walking_share(CLEARANCE_BY // 2, CLEARANCE_BY) for g in group]
-            speeds = [g.velocity_at(VELOCITY_BY) for g in group if len(g.velocities) >= VELOCITY_BY]
+            shares = [g.walking_share(CLEARANCE_BY // 2, CLEARANCE_BY) for g in group if g.clears_by() is not None]
+            speeds = [g.velocity_at(VELOCITY_BY) for g in group if g.on_target_by() is not None]
             window = slice(CLEARANCE_BY // 2, CLEARANCE_BY)
             scuffs = [g.starts[window][g.clearance_mm[window] < 1000 * WALKING_LIFT] for g in group]
-            rows.append([name, str(len(group)), f"{sum(g.clears_by() for g in group)} ({_span(shares, 2)})",
+            rows.append([name, str(len(group)), f"{_count([g.clears_by() for g in group], CLEARANCE_BY)} "
+                                                f"({_span(shares, 2)})",
                          f"{sum(len(x) for x in scuffs)} ({sum(int(np.sum(x < SLOW_START)) for x in scuffs)})",
-                         f"{sum(g.on_target_by() for g in group)} ({_span(speeds, 3)})"])
+                         f"{_count([g.on_target_by() for g in group], VELOCITY_BY)} ({_span(speeds, 3)})"])
     return _section("The acceptance statistics under the same robot and resets",
                     ["controller", "runs", f"walking share >= 0.9, steps {CLEARANCE_BY // 2 + 1}-{CLEARANCE_BY} (range)",
                      f"steps {CLEARANCE_BY // 2 + 1}-{CLEARANCE_BY} that did not clear (of them started below "

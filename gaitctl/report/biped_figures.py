@@ -55,7 +55,8 @@ def policy_map(policy: TilePolicy, path: Path) -> Path:
     """Fig. 4: the learned command u over the tiles of (theta_roll, d theta_roll/dt)."""
     figure, axes = _figure(5.6, 4.0)
     grid = np.array(policy.weights).reshape(policy.roll.tiles, policy.velocity.tiles)
-    image = axes.imshow(grid.T, origin="lower", aspect="auto", cmap="coolwarm",
+    reach = float(np.max(np.abs(grid))) or 1.0  # centred on 0, so a tile never learned reads as no command
+    image = axes.imshow(grid.T, origin="lower", aspect="auto", cmap="coolwarm", vmin=-reach, vmax=reach,
                         extent=[policy.roll.low, policy.roll.high, policy.velocity.low, policy.velocity.high])
     figure.colorbar(image, label="u, right ankle roll (rad)")
     axes.set_xlabel("theta_roll (rad)")
