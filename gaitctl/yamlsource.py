@@ -150,7 +150,7 @@ def load_text(text: str, name: str, what: str = "YAML value") -> Document:
     except _Located as exc:
         raise InputError(_problem(name, exc.message, exc.mark)) from None
     except yaml.MarkedYAMLError as exc:
-        raise InputError(_problem(name, f"not valid YAML: {exc.problem or exc.context}",
+        raise InputError(_problem(name, f"not valid YAML: {_yaml_message(exc)}",
                                   exc.problem_mark or exc.context_mark)) from None
     except yaml.reader.ReaderError as exc:
         raise InputError(_problem(name, f"not valid YAML: character {_character(exc.character)} is not allowed",
@@ -164,6 +164,17 @@ def load_text(text: str, name: str, what: str = "YAML value") -> Document:
         if loader is not None:
             loader.dispose()
     return doc
+
+
+def _yaml_message(exc: yaml.MarkedYAMLError) -> str:
+    """The parser's complaint, and where the construct it was inside began when that is on
+    another line: an unclosed { or [ is found only at the next line's token."""
+    if not exc.problem:
+        return exc.context
+    context, start, found = exc.context, exc.context_mark, exc.problem_mark
+    if context and start and found and start.line != found.line:
+        return f"{exc.problem} ({context} that starts at line {start.line + 1}, column {start.column + 1})"
+    return exc.problem
 
 
 def _problem(name: str, message: str, mark: yaml.Mark | None) -> Problem:

@@ -28,6 +28,8 @@ CORPUS = [
     ("empty", "", "file is empty", None),
     ("only-comment", "# nothing here\n", "file is empty", None),
     ("not-yaml", "name: [unclosed\nrobot: x\n", "not valid YAML", 2),
+    ("unclosed-mapping", "name: x\nbudget: {trials: 3\noutput: y\n",
+     "not valid YAML: expected ',' or '}', but got ':' (while parsing a flow mapping that starts at line 2, column 9)", 3),
     ("tab-indent", "name: x\nspace:\n\tdimensions: {}\n", "not valid YAML", 3),
     ("top-level-list", "- name: x\n", "a recipe is a mapping", 1),
     ("top-level-scalar", "just text\n", "a recipe is a mapping", 1),
