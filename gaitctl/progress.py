@@ -9,9 +9,10 @@ from pathlib import Path
 from typing import Any, Iterator, TextIO
 
 from .online import is_online, recent_text
-from .paramtext import format_params
+from .paramtext import format_param, format_params
 from .recipe import Experiment
 from .runner import Progress, RunObserver
+from .robots.base import Robot
 from .runstate import RunState
 from .space import ParameterSpace
 
@@ -30,17 +31,18 @@ def standing(progress: Progress, online: bool) -> str:
 
 
 def describe(record: dict[str, Any], progress: Progress, space: ParameterSpace | None,
-             online: bool = False) -> str | None:
+             online: bool = False, robot: type[Robot] = Robot) -> str | None:
     """One line for a record, or None for records not worth a line."""
     kind = record["type"]
     if kind == "trial":
         score = f"score {record['score']:.4g}" if record.get("score") is not None else record.get("reason", "")
         now = standing(progress, online)
+        did = "; ".join(filter(None, (robot.summary(r.get("observations", {})) for r in record.get("repeats", []))))
         return (f"trial {record['trial']} [{progress.finished}/{progress.budget}] {record['status']}: {score}"
-                f"{' | ' + now if now else ''} | {format_params(record['params'], _units(space))}")
+                f"{' | ' + now if now else ''}{' | ' + did if did else ''} | "
+                f"{format_params(record['params'], _units(space))}")
     if kind == "event":
-        details = ", ".join(f"{k}={v}" for k, v in record.items() if k not in ("seq", "t", "type", "event", "recipe"))
-        return f"event {record['event']}" + (f": {details}" if details else "")
+        return _event(record, robot.units)
     if kind == "learnt":
         notes = ", ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in record.items()
                           if k not in ("seq", "t", "type", "trial", "artifacts"))
@@ -53,6 +55,16 @@ def describe(record: dict[str, Any], progress: Progress, space: ParameterSpace |
     if kind == "end":
         return f"end {record['status']}: {record['reason']}{_result(record, progress, space, online)}"
     return None
+
+
+def _event(record: dict[str, Any], units: dict[str, str]) -> str:
+    """`event NAME [before|after|in] trial N: field=value unit, ...`: a robot's numbers with the
+    units it declares; mappings and lists (a `force` event's recipe) as they are."""
+    trial = record.get("trial")
+    where = f" {record.get('when', 'in')} trial {trial}" if trial is not None else ""
+    details = ", ".join(f"{k}={v}" if isinstance(v, (dict, list)) else format_param(k, v, units.get(k, ""))
+                        for k, v in record.items() if k not in ("seq", "t", "type", "event", "recipe", "trial", "when"))
+    return f"event {record['event']}{where}" + (f": {details}" if details else "")
 
 
 def _result(end: dict[str, Any], progress: Progress, space: ParameterSpace | None, online: bool) -> str:
@@ -91,27 +103,45 @@ class QuietObserver(RunObserver):
 
 
 class PlainObserver(QuietObserver):
-    """One line per trial, no ANSI codes: for cron, pipes and log files."""
+    """One line per trial, no ANSI codes: for cron, pipes and log files. An event that comes
+    `after` its trial's motion (a walker's reset) is logged before the trial's record, which
+    closes the attempt, but shown after its line, where it happened."""
 
     def __init__(self, stream: TextIO | None = None):
         super().__init__(stream)
         self.stream = stream or sys.stdout
         self.space: ParameterSpace | None = None
+        self.robot: type[Robot] = Robot
         self.online = False
         self.ended = False  # an end line was shown: the command need not say it again
+        self.held: list[str] = []  # lines of events shown after the trial line to come
 
     def started(self, run_dir: Path, experiment: Experiment, state: RunState) -> None:
         self.space = experiment.space
+        self.robot = experiment.robot.cls
         self.online = is_online(experiment.optimiser.kind)
         verb = "resuming" if state.final or state.attempts else "starting"
         self._write(f"{verb} {experiment.recipe.name} in {run_dir} "
                     f"({len(state.final)}/{experiment.recipe.budget.trials} trials done)")
 
     def record(self, record: dict[str, Any], progress: Progress) -> None:
-        line = describe(record, progress, self.space, self.online)
-        if line and self.shows(record):
+        line = describe(record, progress, self.space, self.online, self.robot)
+        kind, shown = record["type"], bool(line) and self.shows(record)
+        if kind == "event" and record.get("when") == "after":
+            self.held += [line] if shown else []
+            return
+        if kind == "end":
+            self._release()
+        if shown:
             self._write(line)
-        self.ended = self.ended or record["type"] == "end"
+        if kind == "trial":
+            self._release()
+        self.ended = self.ended or kind == "end"
+
+    def _release(self) -> None:
+        for line in self.held:
+            self._write(line)
+        self.held = []
 
     def shows(self, record: dict[str, Any]) -> bool:
         return True

@@ -41,7 +41,9 @@ class Execution:
     """What a robot reports after executing one parameter set once.
 
     `truth` is a simulator's noise-free score (None on real hardware); `events` are things
-    that happened during the execution, such as {"event": "reset", "reason": "halted"};
+    that happened during the execution, such as {"event": "reset", "reason": "halted"}, each
+    with, if it can say, `when` it came: "before" the trial's motion (preparing it) or "after"
+    it (what the motion led to; the console shows it after the trial's line);
     `artifacts` are recordings (time series) kept next to the log and referenced by checksum,
     which the optimiser is told; `raw` is what the rig commanded and sensed (`gaitctl.rawdata`),
     kept for re-analysis only.

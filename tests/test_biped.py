@@ -35,6 +35,13 @@ def feedback_policy():
     return TilePolicy.of(law(BipedFeedbackConfig()), Axis(-0.3, 0.3, 41), Axis(-2.0, 2.0, 41))
 
 
+def halting_policy():
+    # both ankles driven outwards at the touch-down: the old stance foot does not rise
+    weights = np.zeros(35)
+    weights[17] = -0.1
+    return TilePolicy(Axis(-0.3, 0.3, 5), Axis(-2.0, 2.0, 7), list(weights))
+
+
 def energy(plant, phi, dphi):
     gx, gy, _, _ = plant.com(phi, phi)
     return 0.5 * (plant.m * (gx * gx + gy * gy) + plant.I) * dphi ** 2 + plant.m * G_EARTH * gy
@@ -170,10 +177,7 @@ def test_the_first_step_from_both_feet_down_reports_the_clearance_of_its_swings(
 def test_a_step_that_halts_ends_standing_still_whatever_the_ankles_do():
     # both ankles driven outwards press the old stance foot into the ground at the touch-down
     # while the servos still move: the step reports standing still, not the ankle's rate
-    weights = np.zeros(35)
-    weights[17] = -0.1
-    policy = TilePolicy(Axis(-0.3, 0.3, 5), Axis(-2.0, 2.0, 7), list(weights))
-    step, end = Walker(Body(), noise=QUIET).step(State.crossing(0.1), policy, FLAT, np.random.default_rng(0))
+    step, end = Walker(Body(), noise=QUIET).step(State.crossing(0.1), halting_policy(), FLAT, np.random.default_rng(0))
     assert step.outcome == "halted" and abs(end.ankles[1]) > 0.3  # the stance servo is moving
     assert step.roll_velocity == step.true_roll_velocity == 0.0 and step.roll == pytest.approx(0.0, abs=1e-12)
     assert cost(step.roll, step.roll_velocity, 1.0) == pytest.approx(0.5)
@@ -277,17 +281,19 @@ def test_a_trial_is_one_step_and_the_robot_walks_on_between_trials():
     first = walker.execute(params(), np.random.default_rng(0))
     second = walker.execute(params(), np.random.default_rng(1))
     seen = first.observations
-    assert first.events == [{"event": "reset", "reason": "start", "roll_velocity": 0.9}]
+    assert first.events == [{"event": "reset", "when": "before", "reason": "start", "roll_velocity": 0.9}]
     assert second.observations["start_roll_velocity"] == seen["roll_velocity"]
     assert first.truth == -cost(seen["roll"], seen["roll_velocity"], 1.0) == -seen["cost"]
     assert 0.6 < seen["duration_s"] < 1.6 and seen["tiles"] and seen["outcome"] == "crossed"
 
 
-def test_resets_when_halted_and_every_ten_seconds_as_events():
-    halting = robot(start_roll_velocity=0.12)
-    events = [halting.execute(params(), np.random.default_rng(i)).events for i in range(6)]
-    assert {"event": "reset", "reason": "halted"}.items() <= events[0][-1].items() or any(
-        e and e[-1]["reason"] == "halted" for e in events)
+def test_resets_when_halted_too_slow_and_every_ten_seconds_as_events():
+    halted = robot(start_roll_velocity=0.1).execute(params(halting_policy()), np.random.default_rng(0))
+    assert halted.observations["outcome"] == "halted"
+    assert [(e["when"], e["reason"]) for e in halted.events] == [("before", "start"), ("after", "halted")]
+    slow = robot(start_roll_velocity=0.1).execute(params(), np.random.default_rng(0))  # crosses, below 0.1 rad/s
+    assert slow.observations["outcome"] == "crossed" and slow.events[-1]["reason"] == "too slow"
+    assert slow.events[-1]["crossing_velocity"] == slow.observations["true_roll_velocity"] < 0.1
     walking = robot(start_roll_velocity=0.9)
     policy = feedback_policy()
     clock, reasons = 0.0, []
@@ -304,7 +310,7 @@ def test_resets_favour_the_least_visited_states():
     walker.visits[3] = 0.0
     r = walker.config.reset
     width = (r.high - r.low) / r.bins
-    picks = [walker._reset(np.random.default_rng(i), "halted")["roll_velocity"] for i in range(300)]
+    picks = [walker._reset(np.random.default_rng(i), "halted", "after")["roll_velocity"] for i in range(300)]
     chosen = np.array([int((p - r.low) / width) for p in picks])
     assert np.mean(chosen == 3) > 0.5 and len(set(chosen)) > 3
 

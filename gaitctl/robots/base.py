@@ -41,6 +41,9 @@ class Robot(Component, ABC):
     #: own: "quadratot", "robots/quadratot.py"); a folder stands for its .py and .json files,
     #: a model package and the calibration it loads. Part of a simulated run's identity.
     simulator: ClassVar[tuple[str, ...]] = ()
+    #: Units of the numbers in this robot's event fields ({"roll_velocity": "rad/s"}): the
+    #: console writes each beside its value.
+    units: ClassVar[dict[str, str]] = {}
 
     def __init__(self, config: BaseModel, *, space: ParameterSpace, seed: int = 0):
         self.config = config
@@ -89,6 +92,14 @@ class Robot(Component, ABC):
         """A final trial of this run from its log, before a resumed run goes on: a simulator
         whose state persists between trials (an online walker) restores it from the last
         trial's observations, so the run continues as if it had never stopped."""
+
+    @classmethod
+    def summary(cls, observations: dict[str, Any]) -> str:
+        """What one execution did, in a few words from the observations it reported, for its
+        trial's console line (the biped: the crossing velocity it reached or how it stopped,
+        and the clearance); "" adds nothing, the default. Observations a tracker left out
+        (a rig's tracker need not pass the robot's on) leave it "" too."""
+        return ""
 
     @classmethod
     def score_unit(cls, config: BaseModel) -> str:

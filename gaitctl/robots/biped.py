@@ -4,7 +4,8 @@ A trial's `policy` parameter is a tile-coded ankle-roll law (`gaitctl.biped.tile
 runs it at 100 Hz for one step, from one crossing of theta_roll = 0 (rolling onto the left
 foot) to the next, and keeps walking into the next trial. The reset controller places the robot
 at a random return-map state, most likely the least visited so far, whenever it halts, falls
-or has walked for `reset_every_s`: each reset is an `event`. The score is -g(x^), the cost of
+or has walked for `reset_every_s`: each reset is an `event`, after the step that ended (or,
+the first, before the first step). The score is -g(x^), the cost of
 the crossing it reached as the robot's own state estimate sees it (the paper's x^).
 
 On resume `replay` restores the exact state the last logged step ended in, so a killed run
@@ -83,6 +84,16 @@ class Biped(Robot):
     Config = BipedConfig
     provides_truth = True
     simulator = ("biped", "robots/biped.py")  # its body is in model.py: it reads no data file
+    units = {"roll_velocity": "rad/s", "crossing_velocity": "rad/s"}
+
+    @classmethod
+    def summary(cls, observations: dict[str, Any]) -> str:
+        if not {"outcome", "true_roll_velocity", "clearance_mm"} <= observations.keys():
+            return ""
+        clearance = f"clearance {observations['clearance_mm']:.1f} mm"
+        if observations["outcome"] != "crossed":
+            return f"{observations['outcome']}, {clearance}"
+        return f"crossed at {observations['true_roll_velocity']:.2f} rad/s, {clearance}"
 
     @classmethod
     def check(cls, config: BipedConfig, space) -> list[tuple[tuple, str]]:
@@ -118,7 +129,8 @@ class Biped(Robot):
         events = []
         if self.state is None:
             first = self.config.start_roll_velocity
-            events.append(self._reset(rng, "start") if first is None else self._place(first, rng, "start"))
+            events.append(self._reset(rng, "start", "before") if first is None
+                          else self._place(first, rng, "start", "before"))
         start, start_estimate = self.state, self.estimate
         step, end = self.walker.step(start, policy, self.terrain(self.steps), rng)
         self.steps += 1
@@ -128,7 +140,8 @@ class Biped(Robot):
         g = cost(step.roll, step.roll_velocity, self.config.target_roll_velocity)
         reason = self._reset_reason(step)
         if reason:
-            events.append(self._reset(rng, reason))
+            slow = {"crossing_velocity": float(step.true_roll_velocity)} if reason == "too slow" else {}
+            events.append(self._reset(rng, reason, "after", **slow))
         observations = {
             "roll": step.roll, "roll_velocity": step.roll_velocity, "true_roll_velocity": step.true_roll_velocity,
             "start_roll": start_estimate[0], "start_roll_velocity": start_estimate[1], "cost": g,
@@ -150,27 +163,32 @@ class Biped(Robot):
 
     # -- resets ----------------------------------------------------------------------------
     def _reset_reason(self, step) -> str | None:
-        if step.outcome == "fell":
-            return "fell"
-        if step.outcome == "halted" or step.true_roll_velocity < self.config.reset.halt_speed:
-            return "halted"
+        """The step's own outcome when it halted or fell; "too slow" for a crossing below
+        `reset.halt_speed`, which would halt soon after."""
+        if step.outcome in ("fell", "halted"):
+            return step.outcome
+        if step.true_roll_velocity < self.config.reset.halt_speed:
+            return "too slow"
         if self.since_reset >= self.config.reset.every_s:
             return f"{self.config.reset.every_s:g} s of walking"
         return None
 
-    def _reset(self, rng: np.random.Generator, reason: str) -> dict[str, Any]:
+    def _reset(self, rng: np.random.Generator, reason: str, when: str, **why: float) -> dict[str, Any]:
         """Most likely the least visited bin: weights max(visits) - visits + 1, uniform inside."""
         r = self.config.reset
         weights = self.visits.max() - self.visits + 1.0
         bin_ = rng.choice(r.bins, p=weights / weights.sum())
         width = (r.high - r.low) / r.bins
-        return self._place(r.low + width * (bin_ + rng.random()), rng, reason)
+        return self._place(r.low + width * (bin_ + rng.random()), rng, reason, when, **why)
 
-    def _place(self, velocity: float, rng: np.random.Generator, reason: str) -> dict[str, Any]:
+    def _place(self, velocity: float, rng: np.random.Generator, reason: str, when: str,
+               **why: float) -> dict[str, Any]:
+        """The reset event: `when` it came ("before" the first step, "after" any other), its
+        reason and what it measured (`why`), the roll velocity it placed the robot at."""
         self.state, self.since_reset = State.crossing(velocity), 0.0
         noise = self.walker.noise
         self.estimate = (noise.roll * rng.standard_normal(), velocity + noise.roll_velocity * rng.standard_normal())
-        return {"event": "reset", "reason": reason, "roll_velocity": velocity}
+        return {"event": "reset", "when": when, "reason": reason, **why, "roll_velocity": velocity}
 
     def _visit(self, velocity: float) -> None:
         r = self.config.reset

@@ -1,0 +1,83 @@
+"""What a biped run says on the console: each step's crossing velocity or outcome and its
+clearance on the trial's line, and each reset after the step it follows (or before the first),
+with units; other robots' events keep the order they are logged in."""
+
+import io
+import re
+
+import pytest
+
+from gaitctl.progress import PlainObserver, describe
+from gaitctl.recipe import load_recipe
+from gaitctl.robots.base import Robot
+from gaitctl.robots.biped import Biped
+from gaitctl.runlog import LOG_NAME, read_log
+from gaitctl.runner import Progress, run
+
+from conftest import BASIC
+from test_biped_runs import RECIPE
+
+BIPED = RECIPE % ("", 12)  # from 0.5 rad/s; a reset after 10 s of walking, at trial 9
+
+
+def console(recipe, run_dir):
+    stream = io.StringIO()
+    run(load_recipe(recipe), run_dir, observer=PlainObserver(stream))
+    return stream.getvalue().splitlines(), read_log(run_dir / LOG_NAME).records
+
+
+def trial_line(lines, trial):
+    return next(i for i, line in enumerate(lines) if line.startswith(f"trial {trial} ["))
+
+
+def test_a_steps_line_says_how_fast_it_crossed_and_its_clearance(tmp_path, write):
+    lines, records = console(write(BIPED), tmp_path / "run")
+    for record in (r for r in records if r["type"] == "trial"):
+        seen = record["repeats"][0]["observations"]
+        assert seen["outcome"] == "crossed"
+        assert (f" | crossed at {seen['true_roll_velocity']:.2f} rad/s, clearance {seen['clearance_mm']:.1f} mm | "
+                in lines[trial_line(lines, record["trial"])])
+
+
+def test_each_reset_is_shown_after_the_step_it_follows_and_the_log_keeps_its_order(tmp_path, write):
+    lines, records = console(write(BIPED), tmp_path / "run")
+    resets = [r for r in records if r["type"] == "event" and r["event"] == "reset"]
+    assert [(r["trial"], r["when"]) for r in resets] == [(0, "before"), (9, "after")]  # 10 s of walking
+    start, after = resets
+    assert lines.index("event reset before trial 0: reason=start, roll_velocity=0.5 rad/s") == trial_line(lines, 0) - 1
+    assert lines[trial_line(lines, 9) + 1] == (f"event reset after trial 9: reason=10 s of walking, "
+                                                f"roll_velocity={after['roll_velocity']:.4g} rad/s")
+    assert trial_line(lines, 10) == trial_line(lines, 9) + 2
+    assert not re.search(r"\d\.\d{6}", "\n".join(line for line in lines if line.startswith("event")))
+    logged = {r["trial"]: r["seq"] for r in records if r["type"] == "trial"}
+    assert start["seq"] < logged[0] and after["seq"] < logged[9]  # raised during the step: logged before it
+
+
+@pytest.mark.parametrize("observations, said", [
+    ({"outcome": "halted", "true_roll_velocity": 0.0, "clearance_mm": 0.42}, "halted, clearance 0.4 mm"),
+    ({"outcome": "fell", "true_roll_velocity": 0.0, "clearance_mm": 3.0}, "fell, clearance 3.0 mm"),
+    ({"outcome": "crossed", "true_roll_velocity": 0.98765, "clearance_mm": 3.14}, "crossed at 0.99 rad/s, clearance 3.1 mm"),
+    ({"score": 1.0}, ""),  # a tracker that passes none of the robot's observations on
+])
+def test_a_step_that_did_not_cross_says_how_it_ended(observations, said):
+    assert Biped.summary(observations) == said
+    record = {"type": "trial", "trial": 3, "status": "completed", "score": -0.5, "params": {"gain": 0.5},
+              "repeats": [{"observations": observations}]}
+    line = describe(record, Progress(4, 10, None, 1.0), None, robot=Biped)
+    assert line == "trial 3 [4/10] completed: score -0.5 | " + (f"{said} | " if said else "") + "gain=0.5"
+    assert describe(record, Progress(4, 10, None, 1.0), None, robot=Robot).endswith("score -0.5 | gain=0.5")
+
+
+def test_other_robots_events_and_faults_come_before_their_trial_line_as_logged(tmp_path, write):
+    walker = write(BASIC.replace("helpers:bump", "helpers:Walker").replace(
+        "x: {low: 0, high: 1, unit: mm}\n    y: {low: 0, high: 1, step: 0.1}", "gain: {low: 0, high: 1}")
+        .replace('constraints: ["x + y >= 0.3"]', "constraints: []"), "walker.yaml")
+    lines, _ = console(walker, tmp_path / "walker")
+    reset = next(i for i, line in enumerate(lines) if line.startswith("event reset"))
+    assert re.fullmatch(r"event reset in trial (\d+): reason=(halted|every 10 steps)", lines[reset])
+    assert lines[reset + 1].startswith(f"trial {lines[reset].split()[4][:-1]} [")
+    faulty = write(BASIC.replace("helpers:bump", "helpers:faulty_on_high_x"), "faulty.yaml")
+    lines, _ = console(faulty, tmp_path / "faulty")
+    fault = next(i for i, line in enumerate(lines) if line.startswith("event fault"))
+    assert re.fullmatch(r"event fault in trial \d+: reason=robot fell over", lines[fault])
+    assert re.match(r"trial \d+ \[\d+/12\] failed: robot fell over", lines[fault + 1])
