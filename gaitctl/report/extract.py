@@ -46,7 +46,11 @@ class RunReport:
         return self.final if self.online else (self.best or {}).get("params")
 
     def as_json(self) -> dict[str, Any]:
+        """The report as plain data; an online run's parameters are its `final` ones, and its
+        best trial (one lucky step) is only its number and score."""
         data = asdict(self)
+        if self.online and data["best"]:
+            del data["best"]["params"]
         data["curve"] = {"trial": data.pop("trial_index"), "score": data.pop("scores"),
                          "best_so_far": data.pop("best_so_far"), "moving_mean": data.pop("moving_mean")}
         return data

@@ -89,32 +89,40 @@ def markdown(reports: list[RunReport]) -> str:
 
 
 def csv_text(reports: list[RunReport]) -> str:
-    names = sorted({n for r in reports for n in (r.best["params"] if r.best else {})})
+    """One row per run. Its parameters: a run's best trial's under their own names; an online
+    run's final ones under final_NAME, its best trial (one lucky step) only as best_trial and
+    best_score."""
+    names = sorted({n for r in reports if not r.online for n in (r.best["params"] if r.best else {})})
+    finals = sorted({n for r in reports if r.online for n in (r.final or {})})
     out = io.StringIO()
     writer = csv.writer(out, lineterminator="\n")
     writer.writerow(["run", "name", "optimiser", "status", "trials", "completed", "best_trial", "best_score",
-                     "confirm_mean", "confirm_std", "confirm_n", "online_recent_mean", "online_recent_trials", *names])
+                     "confirm_mean", "confirm_std", "confirm_n", "online_recent_mean", "online_recent_trials", *names,
+                     *(f"final_{n}" for n in finals)])
     for r in reports:
         best, c, recent = r.best or {}, r.confirm or {}, r.recent or {}
+        params, final = ({}, r.final or {}) if r.online else (best.get("params", {}), {})
         writer.writerow([r.run, r.name, r.optimiser, r.status, r.trials, r.completed, best.get("trial", ""),
                          best.get("score", ""), c.get("mean", ""), c.get("std", ""), c.get("n", ""),
                          recent.get("mean", ""), recent.get("trials", ""),
-                         *[_cell(best.get("params", {}).get(n)) for n in names]])
+                         *[_cell(params.get(n)) for n in names], *[_cell(final.get(n)) for n in finals]])
     return out.getvalue()
 
 
 def trials_csv(runs) -> str:
     """Every trial of every run (gaitctl.load_run's runs): run, trial, one column per
-    parameter (the union over the runs, in first-seen order), then score, status and timing."""
-    from .run import TRIAL_COLUMNS
+    parameter (the union over the runs, in first-seen order), then score, status and timing,
+    then what the robot observed (`obs_NAME`, the union over the runs)."""
+    from .run import TRIAL_COLUMNS, observed_columns
 
     names = list(dict.fromkeys(n for run in runs for n in run.recipe["space"]["dimensions"]))
+    rows = [(run, row) for run in runs for row in run.trial_rows(observations=True)]
+    columns = [*TRIAL_COLUMNS[:1], *names, *TRIAL_COLUMNS[1:], *observed_columns([row for _, row in rows])]
     out = io.StringIO()
     writer = csv.writer(out, lineterminator="\n")
-    writer.writerow(["run", *TRIAL_COLUMNS[:1], *names, *TRIAL_COLUMNS[1:]])
-    for run in runs:
-        for row in run.trial_rows():
-            writer.writerow([str(run.path), *(_cell(row.get(c)) for c in (*TRIAL_COLUMNS[:1], *names, *TRIAL_COLUMNS[1:]))])
+    writer.writerow(["run", *columns])
+    for run, row in rows:
+        writer.writerow([str(run.path), *(_cell(row.get(c)) for c in columns)])
     return out.getvalue()
 
 

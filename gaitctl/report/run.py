@@ -18,6 +18,7 @@ from ..trial import TrialStatus
 from .extract import RunReport, read_state, summarise
 
 TRIAL_COLUMNS = ("trial", "status", "score", "attempts", "repeats", "duration_s", "ask_s", "finished_at", "reason")
+OBSERVED = "obs_"  # before each observation's name, which may be a column's ("duration_s") or a parameter's
 
 
 @dataclass(frozen=True)
@@ -49,19 +50,20 @@ class Run(SourceRun):
     def best(self) -> dict[str, Any] | None:
         return self.state.best
 
-    def trial_rows(self) -> list[dict[str, Any]]:
-        return trial_rows(self.state)
+    def trial_rows(self, observations: bool = False) -> list[dict[str, Any]]:
+        return trial_rows(self.state, observations)
 
     def trials_frame(self):
         """A pandas DataFrame: one row per trial, a column per parameter, then score, status,
-        attempts, repeats, durations, the time it finished and the reason it was abandoned."""
+        attempts, repeats, durations, the time it finished, the reason it was abandoned, and
+        what the robot and tracker observed (`obs_NAME`, `observation_cells`)."""
         try:
             import pandas as pd
         except ImportError:
             raise ImportError("trials_frame() needs pandas: pip install 'gaitctl[analysis]'") from None
-        rows = self.trial_rows()
+        rows = self.trial_rows(observations=True)
         names = list(self.recipe["space"]["dimensions"])
-        frame = pd.DataFrame(rows, columns=[*TRIAL_COLUMNS[:1], *names, *TRIAL_COLUMNS[1:]])
+        frame = pd.DataFrame(rows, columns=[*TRIAL_COLUMNS[:1], *names, *TRIAL_COLUMNS[1:], *observed_columns(rows)])
         frame["finished_at"] = pd.to_datetime(frame["finished_at"], unit="s", utc=True)
         return frame.set_index("trial", drop=False).rename_axis(None)  # unnamed: "trial" means the column
 
@@ -70,8 +72,10 @@ class Run(SourceRun):
         return f"<Run {s.name} at {self.path}: {s.status}, {s.completed}/{s.budget} trials>"
 
 
-def trial_rows(state: RunState) -> list[dict[str, Any]]:
-    """One plain dict per final trial: its parameters by name, then the TRIAL_COLUMNS."""
+def trial_rows(state: RunState, observations: bool = False) -> list[dict[str, Any]]:
+    """One plain dict per final trial: its parameters by name, then the TRIAL_COLUMNS, then
+    with `observations` its `observation_cells` (the exports have them; the live view, which
+    lists every trial of a run it reloads as it grows, does not)."""
     rows = []
     for trial, record in sorted(state.final.items()):
         completed = record["status"] == TrialStatus.COMPLETED.value
@@ -79,8 +83,23 @@ def trial_rows(state: RunState) -> list[dict[str, Any]]:
                      "score": record.get("score") if completed else None,
                      "attempts": len(state.attempts.get(trial, [])) or 1, "repeats": len(record.get("repeats", [])),
                      "duration_s": record.get("run_seconds"), "ask_s": record.get("ask_seconds"),
-                     "finished_at": record["t"], "reason": record.get("reason", "")})
+                     "finished_at": record["t"], "reason": record.get("reason", ""),
+                     **(observation_cells(record) if observations else {})})
     return rows
+
+
+def observation_cells(record: dict[str, Any]) -> dict[str, Any]:
+    """What the robot and tracker observed in a trial's last repeat (a biped's roll_velocity,
+    outcome, clearance_mm), as OBSERVED + name: the single values only; a list or a mapping
+    (a biped's state vector) stays in the log."""
+    repeats = record.get("repeats") or [{}]
+    return {OBSERVED + name: value for name, value in (repeats[-1].get("observations") or {}).items()
+            if value is None or isinstance(value, (str, int, float, bool))}
+
+
+def observed_columns(rows: list[dict[str, Any]]) -> list[str]:
+    """The observation columns of `rows` (trial_rows'), in the order first seen."""
+    return list(dict.fromkeys(key for row in rows for key in row if key.startswith(OBSERVED)))
 
 
 def load_run(path: str | Path) -> Run:
