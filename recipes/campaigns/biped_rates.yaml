@@ -24,5 +24,9 @@ optimisers:
   - {kind: actor_critic, name: s0.04-e0.5, sigma: 0.04, eta_w: 0.5}   # the best so far was at sigma's edge
   - {kind: actor_critic, name: s0.04-e1, sigma: 0.04, eta_w: 1.0}
   - {kind: actor_critic, name: s0.04-e2, sigma: 0.04, eta_w: 2.0}
+  - {kind: actor_critic, name: s0.04-e4, sigma: 0.04, eta_w: 4.0}     # the best again at sigma's edge, and at eta_w's for 0.04
+  - {kind: actor_critic, name: s0.08-e0.5, sigma: 0.08, eta_w: 0.5}
+  - {kind: actor_critic, name: s0.08-e1, sigma: 0.08, eta_w: 1.0}
+  - {kind: actor_critic, name: s0.08-e2, sigma: 0.08, eta_w: 2.0}
 seeds: {start: 11, count: 10}
 evaluations: 1000
