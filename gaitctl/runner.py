@@ -106,19 +106,11 @@ def run_prerequisites(experiment: Experiment, observer: Callable[[], RunObserver
                       announce: Callable[[str], None] | None = None, rig_wait: float = 0.0,
                       seen: frozenset[str] = frozenset()) -> list[RunResult]:
     """Produce, with the recipes they name, the runs `experiment` reads that are not complete."""
-    from .recipe import load_recipe
-
     results = []
     for run_dir, recipe in experiment.prerequisites():
-        state = RunState.from_records(read_log(Path(run_dir) / LOG_NAME).records)
-        # a needed run may have been produced with its own seed (`--seed 2 --output .../seed-2`)
-        needed = load_recipe(recipe, {"seed": state.header["seed"]}) if state.header else load_recipe(recipe)
+        needed, state = prerequisite(experiment, run_dir, recipe)
         if is_complete(state, needed):
             continue
-        changed = input_changes(state, needed)
-        if changed:  # neither made by that recipe nor to be made by it without a decision
-            raise InputError(experiment.prerequisite_problem(run_dir, recipe, _made_otherwise(
-                run_dir, recipe, state.header["seed"], changed)))
         if recipe in seen:
             raise InputError(f"{recipe}: recipes that produce each other's runs form a cycle")
         if announce:
@@ -132,6 +124,21 @@ def run_prerequisites(experiment: Experiment, observer: Callable[[], RunObserver
             raise GaitctlError(f"{run_dir} ended {result.status} ({result.reason}); it is needed by {experiment.source}")
         results.append(result)
     return results
+
+
+def prerequisite(experiment: Experiment, run_dir: str, recipe: str) -> tuple[Experiment, RunState]:
+    """The experiment that makes `run_dir`, a run `experiment` reads, with `recipe`, and what
+    the run directory holds so far; InputError when it holds a run made with other inputs."""
+    from .recipe import load_recipe
+
+    state = RunState.from_records(read_log(Path(run_dir) / LOG_NAME).records)
+    # a needed run may have been produced with its own seed (`--seed 2 --output .../seed-2`)
+    needed = load_recipe(recipe, {"seed": state.header["seed"]}) if state.header else load_recipe(recipe)
+    changed = input_changes(state, needed)
+    if changed:  # neither made by that recipe nor to be made by it without a decision
+        raise InputError(experiment.prerequisite_problem(run_dir, recipe, _made_otherwise(
+            run_dir, recipe, state.header["seed"], changed)))
+    return needed, state
 
 
 def _made_otherwise(run_dir: str, recipe: str, seed: int, changed: list[str]) -> str:

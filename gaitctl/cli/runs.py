@@ -107,11 +107,12 @@ def validate(recipes: Annotated[list[Path], typer.Argument(metavar="RECIPE", hel
     for path in recipes:
         try:
             experiment = load_recipe(path)
+            summary = _summary(experiment)  # reads the recipes of the runs it needs: they may be bad too
         except InputError as exc:
             problems.extend(exc.problems)
             continue
         say_warnings(experiment)
-        typer.echo(_summary(experiment))
+        typer.echo(summary)
     if problems:
         raise InputError(problems)
 
@@ -148,7 +149,23 @@ def _summary(experiment) -> str:
     clock = f", at most {budget.wall_clock:g} s" if budget.wall_clock else ""
     lines.append(f"  budget: {_count(budget.trials, 'trial')} x {_count(recipe.measure.repeats, 'repeat')}{clock}; "
                  f"confirm {_count(recipe.confirm.repeats, 'repeat')}")
-    return "\n".join(lines)
+    return "\n".join(lines + _prerequisites(experiment))
+
+
+def _prerequisites(experiment) -> list[str]:
+    """What `run` makes first: each run the recipe reads that is not complete, and its recipe."""
+    from ..runner import prerequisite
+    from ..runstate import is_complete
+
+    lines = []
+    for run_dir, recipe in experiment.prerequisites():
+        needed, state = prerequisite(experiment, run_dir, recipe)
+        if is_complete(state, needed):
+            lines.append(f"  reads {run_dir} (complete)")
+            continue
+        done = f", {len(state.final)} done" if state.final else ""
+        lines.append(f"  needs {run_dir}, made first by {recipe} ({_count(needed.recipe.budget.trials, 'trial')}{done})")
+    return lines
 
 
 def _number(value) -> str:

@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from ..biped.tiles import Axis, TilePolicy
 from ..errors import InputError, Problem
@@ -31,7 +31,7 @@ from ..runlog import LOG_NAME
 from ..space import ParameterSpace, Structured
 from ..trial import FinishedTrial
 from .base import Optimiser
-from .bayesian import RunSource
+from .bayesian import RunSource, unreadable_source
 from .priors import SourceRun, read_run
 
 DIMENSIONS = ("policy", "noise")
@@ -83,17 +83,28 @@ class ActorCriticConfig(BaseModel):
     sigma: float = Field(0.04, ge=0, description="rad, std of the exploration z_i added to each weight per step")
     eta_w: float = Field(2.0, ge=0, description="policy learning rate eta_w")
     eta_v: float = Field(0.1, ge=0, description="value learning rate eta_v")
-    gamma: float = Field(0.1, ge=0, lt=1, description="eligibility discount (the paper: best in 0 .. 0.2)")
+    gamma: float = Field(0.1, ge=0, json_schema_extra={"exclusiveMaximum": 1},
+                         description="eligibility discount, below 1 (the paper: best in 0 .. 0.2)")
     policy_roll: RollTiling = RollTiling(low=-0.3, high=0.3, tiles=5)
     policy_roll_velocity: VelocityTiling = VelocityTiling(low=-2.0, high=2.0, tiles=7)
     value_roll_velocity: ValueTiling = ValueTiling(low=-0.2, high=2.0, tiles=11)
     learn: bool = Field(True, description="false: run the policy frozen (evaluation)")
     start_from: RunSource | None = Field(None, description="a run whose learned w and v are the starting point")
 
+    @field_validator("gamma")
+    @classmethod
+    def _below_one(cls, gamma: float) -> float:
+        if gamma >= 1:
+            raise ValueError(f"must be less than 1, but got {gamma:g}: the critic starts at v(0), J_v = g / (1 - gamma), "
+                             "a cost discounted over the steps to come, finite only below 1; the paper's "
+                             "0 <= gamma <= 1 is the range of its derivation, and it learns best with 0 .. 0.2")
+        return gamma
+
 
 class ActorCritic(Optimiser):
     Config = ActorCriticConfig
     online = True
+    handles_structured = True  # ask() builds the policy and noise itself
 
     @classmethod
     def check(cls, config: ActorCriticConfig, space: ParameterSpace) -> list[tuple[tuple, str]]:
@@ -102,7 +113,12 @@ class ActorCritic(Optimiser):
             return [((), "actor_critic searches a space of exactly two structured dimensions, "
                           "policy: {structured: true} and noise: {structured: true}")]
         source = getattr(config, "start_from", None)  # biped_feedback shares this check and reads no run
-        if source is not None and (Path(source.run) / LOG_NAME).is_file():  # one yet to be made is checked when read
+        if source is None:
+            return []
+        missing = unreadable_source(source)
+        if missing:
+            return [(("start_from", "run"), missing)]
+        if (Path(source.run) / LOG_NAME).is_file():  # one its recipe makes first is checked when read
             problem = source_problem(read_run(source.run), config)
             if problem:
                 return [(("start_from",), f"{source.run}: {problem}")]

@@ -6,7 +6,7 @@ from abc import ABC, abstractmethod
 from typing import Any, ClassVar
 
 import numpy as np
-from pydantic import BaseModel
+from pydantic import BaseModel, ValidationError
 
 from ..registry import Component
 from ..space import ParameterSpace
@@ -16,6 +16,33 @@ from ..trial import FinishedTrial, Learnt
 def ask_rng(seed: int, index: int) -> np.random.Generator:
     """The generator for ask number `index` of a run seeded with `seed`."""
     return np.random.default_rng(np.random.SeedSequence([seed, 0, index]))
+
+
+def structured_problem(space: ParameterSpace) -> str:
+    """Why an optimiser of numbers and choices refuses `space`, naming those that search it."""
+    takers = accepting(space)
+    if not takers:
+        named = "no registered optimiser searches"
+    else:
+        named = f"{takers[0]} searches" if len(takers) == 1 else f"{', '.join(takers[:-1])} and {takers[-1]} search"
+    return f"needs a space of numbers and choices; this one has structured dimensions, which {named}"
+
+
+def accepting(space: ParameterSpace) -> list[str]:
+    """The registered optimisers that build structured values and whose `check` accepts `space`
+    at their default options."""
+    from ..registry import names, resolve
+
+    found = []
+    for kind in names("optimisers"):
+        try:
+            cls = resolve("optimisers", kind)
+            config = cls.Config()
+        except (LookupError, ValidationError):
+            continue  # a plugin that fails to load, or one without defaults, is not offered
+        if cls.handles_structured and not cls.check(config, space):
+            found.append(kind)
+    return found
 
 
 class Optimiser(Component, ABC):
@@ -58,7 +85,7 @@ class Optimiser(Component, ABC):
         proposes numbers and choices only gets a recipe error, not a failure in `ask`.
         Overrides should start from `super().check(config, space)`."""
         if not space.is_vector and not cls.handles_structured:
-            return [((), "proposes numbers and choices only; this space has structured dimensions")]
+            return [((), structured_problem(space))]
         return []
 
     def __init__(self, config: BaseModel | None = None, *, space: ParameterSpace, seed: int = 0):

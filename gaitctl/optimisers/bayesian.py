@@ -45,6 +45,19 @@ def _run_path(ref: RunRef) -> str:
     return ref if isinstance(ref, str) else ref.run
 
 
+def unreadable_source(ref: RunRef) -> str | None:
+    """Why the run `ref` names cannot be read now, or None; a run whose recipe is named is
+    made before this one starts (a prerequisite), and checked when it is read."""
+    if isinstance(ref, RunSource) and ref.recipe is not None:
+        return None
+    try:
+        read_run(_run_path(ref))
+    except InputError as exc:
+        return (f"{exc.problems[0].message} at {_run_path(ref)!r}; produce that run first, "
+                "or name the recipe that does as {run: ..., recipe: ...}")
+    return None
+
+
 class FromRepeats(_Options):
     from_repeats: RunRef = Field(description="run whose largest repeat variance is the noise variance")
 
@@ -114,13 +127,9 @@ class BayesianOptimisation(Optimiser):
             if problem:
                 problems.append((("initial", i), problem))
         for loc, ref in _sources(config):
-            if isinstance(ref, RunSource) and ref.recipe is not None:
-                continue  # produced before the run starts if missing (see prerequisites)
-            try:
-                read_run(_run_path(ref))
-            except InputError as exc:
-                problems.append((loc, f"{exc.problems[0].message} at {_run_path(ref)!r}; produce that run first, "
-                                      "or name the recipe that does as {run: ..., recipe: ...}"))
+            problem = unreadable_source(ref)
+            if problem:
+                problems.append((loc, problem))
         return problems
 
     @classmethod

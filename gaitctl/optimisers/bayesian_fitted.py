@@ -20,8 +20,9 @@ from scipy.stats import qmc
 from ..acquisition import MAX_EXACT, Encoding, maximise, ranked_exactly
 from ..gp import log_expected_improvement, log_expected_improvement_with_gradient
 from ..gpfit import FittedGP, fit_hyperparameters, length_scale_prior
-from ..space import ParameterSpace, Structured
+from ..space import ParameterSpace
 from ..trial import FinishedTrial, TrialStatus
+from .base import structured_problem
 
 #: options of mode: paper, refused in fitted mode, where the hyperparameters are fitted
 PAPER_ONLY = ("length_scales", "signal_variance", "body_length", "noise_variance", "stages", "fit_hyperparameters")
@@ -51,8 +52,8 @@ class FittedModel:
         problems = [((name,), f"`{name}` belongs to mode: paper; in fitted mode the hyperparameters are fitted "
                               "(set mode: paper to use the paper's fixed rules)")
                     for name in sorted(config.model_fields_set) if name in PAPER_ONLY]
-        if any(isinstance(d, Structured) for d in space.dimensions.values()):
-            problems.append(((), "bayesian optimisation needs dimensions of numbers or choices, not structured values"))
+        if not space.is_vector:
+            problems.append(((), structured_problem(space)))
         if not isinstance(config.prior_mean, (int, float)) and not ranked_exactly(space):
             problems.append((("prior_mean",), f"a transferred prior mean needs a discrete space of at most "
                                               f"{MAX_EXACT:,} feasible points"))

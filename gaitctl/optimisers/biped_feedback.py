@@ -53,6 +53,7 @@ def law(config: BipedFeedbackConfig, body: Body = Body()):
 class BipedFeedback(Optimiser):
     Config = BipedFeedbackConfig
     check = ActorCritic.check
+    handles_structured = True  # ask() builds the policy and noise itself
     online = True  # one step a trial, as the learner it is compared with
 
     def policy(self) -> TilePolicy:

@@ -31,7 +31,7 @@ from ..space import Continuous, ParameterSpace
 from ..threads import one_blas_thread
 from ..trial import FinishedTrial, Learnt, TrialStatus
 from .base import Optimiser
-from .bayesian import RunRef, RunSource, _run_path
+from .bayesian import RunRef, RunSource, _run_path, unreadable_source
 from .priors import read_run
 
 _TRAIN_STREAM = 4
@@ -69,13 +69,8 @@ class CPGBootstrap(Optimiser):
         names = tasks.dimension_names()
         if sorted(space.names) != sorted(names) or not all(isinstance(space.dimensions[n], Continuous) for n in names):
             return [((), f"cpg_bootstrap searches the soft arm's gait: exactly the continuous dimensions u1_1 .. u6_{cpg.K}")]
-        ref = config.ensemble
-        if ref is not None and not (isinstance(ref, RunSource) and ref.recipe is not None):
-            try:
-                read_run(_run_path(ref))
-            except InputError as exc:
-                return [(("ensemble",), exc.problems[0].message)]
-        return []
+        problem = unreadable_source(config.ensemble) if config.ensemble is not None else None
+        return [(("ensemble",), problem)] if problem else []
 
     @classmethod
     def prerequisites(cls, config: CPGBootstrapConfig) -> list[tuple[str, str]]:

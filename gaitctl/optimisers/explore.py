@@ -12,7 +12,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from ..space import Continuous, Fixed, ParameterSpace, Value
-from .base import Optimiser
+from .base import Optimiser, structured_problem
 
 
 class ExploreConfig(BaseModel):
@@ -73,7 +73,7 @@ class Explore(Optimiser):
     @classmethod
     def check(cls, config: ExploreConfig, space: ParameterSpace) -> list[tuple[tuple, str]]:
         if not space.is_vector:
-            return [((), "explore-dimensions needs a space of numbers and choices")]
+            return [((), structured_problem(space))]
         problems = []
         if config.centre is not None:
             full = {**middle(space, 0), **config.centre}

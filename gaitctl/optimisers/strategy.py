@@ -11,11 +11,10 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from ..space import ParameterSpace, Value
 from ..trial import FinishedTrial
-from .base import Optimiser
+from .base import Optimiser, structured_problem
 from .explore import middle
 
 MAX_DRAWS = 1000
-VECTOR_ONLY = "needs a space of numbers and choices; this one has structured dimensions (use hyperneat)"
 
 
 class StrategyConfig(BaseModel):
@@ -35,7 +34,7 @@ class Strategy(Optimiser):
     @classmethod
     def check(cls, config: StrategyConfig, space: ParameterSpace) -> list[tuple[tuple, str]]:
         if not space.is_vector:
-            return [((), VECTOR_ONLY)]
+            return [((), structured_problem(space))]
         if config.start is None:
             return []
         problem = space.violation({**middle(space, 0), **config.start})
