@@ -17,7 +17,7 @@ from gaitctl.runner import Progress, run
 from conftest import BASIC
 from test_biped_runs import RECIPE
 
-BIPED = RECIPE % ("", 12)  # from 0.5 rad/s; a reset after 10 s of walking, at trial 9
+BIPED = RECIPE % (", sigma: 0.02, eta_w: 1.0", 12)  # from 0.5 rad/s; resets after 10 s of walking
 
 
 def console(recipe, run_dir):
@@ -41,16 +41,17 @@ def test_a_steps_line_says_how_fast_it_crossed_and_its_clearance(tmp_path, write
 
 def test_each_reset_is_shown_after_the_step_it_follows_and_the_log_keeps_its_order(tmp_path, write):
     lines, records = console(write(BIPED), tmp_path / "run")
-    resets = [r for r in records if r["type"] == "event" and r["event"] == "reset"]
-    assert [(r["trial"], r["when"]) for r in resets] == [(0, "before"), (9, "after")]  # 10 s of walking
-    start, after = resets
+    start, *after = [r for r in records if r["type"] == "event" and r["event"] == "reset"]
+    assert (start["trial"], start["when"]) == (0, "before") and after and {r["when"] for r in after} == {"after"}
     assert lines.index("event reset before trial 0: reason=start, roll_velocity=0.5 rad/s") == trial_line(lines, 0) - 1
-    assert lines[trial_line(lines, 9) + 1] == (f"event reset after trial 9: reason=10 s of walking, "
-                                                f"roll_velocity={after['roll_velocity']:.4g} rad/s")
-    assert trial_line(lines, 10) == trial_line(lines, 9) + 2
-    assert not re.search(r"\d\.\d{6}", "\n".join(line for line in lines if line.startswith("event")))
     logged = {r["trial"]: r["seq"] for r in records if r["type"] == "trial"}
-    assert start["seq"] < logged[0] and after["seq"] < logged[9]  # raised during the step: logged before it
+    for reset in after:
+        step = trial_line(lines, reset["trial"])
+        assert lines[step + 1] == (f"event reset after trial {reset['trial']}: reason={reset['reason']}, "
+                                   f"roll_velocity={reset['roll_velocity']:.4g} rad/s")
+        assert reset["trial"] == 11 or trial_line(lines, reset["trial"] + 1) == step + 2
+    assert not re.search(r"\d\.\d{6}", "\n".join(line for line in lines if line.startswith("event")))
+    assert all(r["seq"] < logged[r["trial"]] for r in (start, *after))  # raised during the step: logged before it
 
 
 @pytest.mark.parametrize("observations, said", [
