@@ -123,6 +123,15 @@ def test_validate_names_the_values_of_choices(write):
     assert "  - shape: a, b, c, d, e, f, ..., l (12 values)\n" in result.output
 
 
+def test_validate_shows_every_components_options_as_the_run_will_use_them():
+    result = invoke("validate", ROOT / "recipes" / "biped" / "terrain.yaml")
+    assert result.exit_code == 0, result.stderr
+    out = " ".join(line.strip() for line in result.output.splitlines())  # options wrap over lines
+    assert "optimiser actor_critic: sigma: 0.04, eta_w: 2.0, eta_v: 0.1, gamma: 0.1," in out  # defaults filled in
+    assert "terrain_changes: [{lateral_slope: 0.02, ramp: 0.0, rolling_damping: 0.02, bumps_mm: 2.0, from_step: 1500}]" in out
+    assert max(len(line) for line in result.output.splitlines()) <= 100
+
+
 def test_every_shipped_recipe_validates():
     recipes = sorted(p for p in (ROOT / "recipes").rglob("*.yaml") if "campaigns" not in p.parts)
     assert recipes

@@ -100,7 +100,8 @@ def repair(
 def validate(recipes: Annotated[list[Path], typer.Argument(metavar="RECIPE", help="Recipe YAML files.")]) -> None:
     """Check recipes and summarise each.
 
-    The summary: dimensions, constraints, grid size, budget."""
+    The summary: dimensions, constraints, grid size, the components' options (defaults
+    filled in), budget."""
     from ..recipe import load_recipe
 
     problems = []
@@ -145,11 +146,33 @@ def _summary(experiment) -> str:
         lines.append(f"  parameter sets: {space.grid_total():,} before constraints (too many to count after)")
     elif space.is_discrete:
         lines.append(f"  parameter sets: {space.grid_size():,}")
+    lines += _options(experiment)
     budget = recipe.budget
     clock = f", at most {budget.wall_clock:g} s" if budget.wall_clock else ""
     lines.append(f"  budget: {_count(budget.trials, 'trial')} x {_count(recipe.measure.repeats, 'repeat')}{clock}; "
                  f"confirm {_count(recipe.confirm.repeats, 'repeat')}")
     return "\n".join(lines + _prerequisites(experiment))
+
+
+def _options(experiment) -> list[str]:
+    """Each component's options as the run will use them, defaults filled in (what a recipe
+    leaves out is as much the run as what it sets), as one YAML flow mapping wrapped."""
+    import textwrap
+
+    import yaml
+
+    lines = []
+    for name in ("robot", "tracker", "optimiser"):
+        part = getattr(experiment, name)
+        options = part.config.model_dump(mode="json")
+        if not options:
+            continue
+        text = yaml.safe_dump(options, default_flow_style=True, sort_keys=False, width=float("inf")).strip()
+        glued = text[1:-1].replace(": ", ":\u00a0")  # a line breaks between options, never inside one
+        lines += [line.replace("\u00a0", " ") for line in textwrap.wrap(
+            f"{name} {part.kind}: {glued}", width=100, initial_indent="  ", subsequent_indent="      ",
+            break_on_hyphens=False)]
+    return lines
 
 
 def _prerequisites(experiment) -> list[str]:
