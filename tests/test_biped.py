@@ -330,9 +330,13 @@ def test_replay_restores_the_walk_exactly():
         assert again.observations == trials[i].observations
 
 
-def test_terrain_changes_from_a_step_on():
+def test_terrain_changes_from_a_step_on_and_says_so_before_that_step():
     walker = robot(terrain_changes=[{"from_step": 3, "lateral_slope": 0.02}])
     assert walker.terrain(2) == Terrain() and walker.terrain(3) == Terrain(lateral_slope=0.02)
+    events = [walker.execute(params(), np.random.default_rng(i)).events for i in range(5)]
+    changes = [(i, e) for i, step in enumerate(events) for e in step if e["event"] == "terrain"]
+    assert changes == [(3, {"event": "terrain", "when": "before", "lateral_slope": 0.02, "ramp": 0.0,
+                            "rolling_damping": 0.0, "bumps_mm": 0.0, "from_step": 3})]
 
 
 # -- the learner ---------------------------------------------------------------------------

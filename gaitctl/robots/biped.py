@@ -84,7 +84,8 @@ class Biped(Robot):
     Config = BipedConfig
     provides_truth = True
     simulator = ("biped", "robots/biped.py")  # its body is in model.py: it reads no data file
-    units = {"roll_velocity": "rad/s", "crossing_velocity": "rad/s"}
+    units = {"roll_velocity": "rad/s", "crossing_velocity": "rad/s", "lateral_slope": "rad", "ramp": "rad",
+             "rolling_damping": "N m s/rad"}
 
     @classmethod
     def summary(cls, observations: dict[str, Any]) -> str:
@@ -131,6 +132,8 @@ class Biped(Robot):
             first = self.config.start_roll_velocity
             events.append(self._reset(rng, "start", "before") if first is None
                           else self._place(first, rng, "start", "before"))
+        events += [{"event": "terrain", "when": "before", **change.model_dump()}
+                   for change in self.config.terrain_changes if change.from_step == self.steps]
         start, start_estimate = self.state, self.estimate
         step, end = self.walker.step(start, policy, self.terrain(self.steps), rng)
         self.steps += 1
