@@ -45,6 +45,15 @@ def git_revision(folder: Path) -> dict[str, Any] | None:
         return None
 
 
+def source_files(paths: Iterable[Path]) -> list[Path]:
+    """The files `paths` name, a folder standing for its .py and .json files (a package's code
+    and the calibration it loads)."""
+    files: list[Path] = []
+    for path in paths:
+        files += [*path.glob("*.py"), *path.glob("*.json")] if path.is_dir() else [path]
+    return files
+
+
 def source_sha256(files: Iterable[Path], root: Path) -> str:
     """The SHA-256 of source or data files: each file's path relative to `root` and its bytes,
     in path order, so the same files give the same hash wherever they are installed and a file

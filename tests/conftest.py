@@ -10,6 +10,8 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 # rig locks of the tests (and of the processes they start) stay out of the user's home
 os.environ["GAITCTL_LOCK_DIR"] = tempfile.mkdtemp(prefix="gaitctl-test-locks-")
+# and so do the cached results of the reports they make (gaitctl.cache)
+os.environ["GAITCTL_CACHE_DIR"] = tempfile.mkdtemp(prefix="gaitctl-test-cache-")
 
 
 @pytest.fixture

@@ -1,6 +1,7 @@
 """The biped report on a short learning run: acceptance table, eigenvalue table, Fig. 2-5."""
 
 import numpy as np
+import pytest
 
 from gaitctl.optimisers.actor_critic import learned
 from gaitctl.optimisers.priors import read_run
@@ -104,3 +105,27 @@ def test_the_walk_from_standing_still_ends_where_it_falls():
     assert fell_at is not None and fell_at < 15.0 and max(t for t, _ in trajectory) <= fell_at + 1e-9
     trajectory, fell_at = biped.from_standstill(TilePolicy.of(law(BipedFeedbackConfig()), *fine_axes()), Noise(), 5.0)
     assert fell_at is None and max(t for t, _ in trajectory) >= 5.0
+
+
+def test_the_reference_controllers_are_computed_once_per_noise_and_kept(tmp_path, monkeypatch):
+    # they do not depend on the runs: a second report reads them back (here: with the code that
+    # computes them broken, which a cached result never calls), another noise computes afresh
+    from gaitctl.biped.walker import Noise
+
+    monkeypatch.setenv("GAITCTL_CACHE_DIR", str(tmp_path / "cache"))
+    size = {"trials": 2, "crossings": 4}
+    first = biped.references(Noise(), size, 1)
+    assert [e.controller for e in (first.passive, first.feedback)] == ["passive walking", "hand-designed feedback"]
+
+    def broken(*args, **kwargs):
+        raise AssertionError("computed again")
+
+    monkeypatch.setattr(biped, "_gains", broken)
+    again = biped.references(Noise(), size, 1)
+    assert again.feedback.value == first.feedback.value and again.start_ups == first.start_ups
+    with pytest.raises(AssertionError, match="computed again"):
+        biped.references(Noise(torque=0.04), size, 1)
+    monkeypatch.setenv("GAITCTL_CACHE_DIR", str(tmp_path / "file"))
+    (tmp_path / "file").write_text("")  # a cache folder that cannot be made: computed, not kept
+    with pytest.raises(AssertionError, match="computed again"):
+        biped.references(Noise(), size, 1)

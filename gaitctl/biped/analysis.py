@@ -12,7 +12,7 @@ import numpy as np
 
 from .model import FLAT, Body, Terrain
 from .returnmap import Trials, bootstrap
-from .tiles import Axis, TilePolicy, passive
+from .tiles import Axis, TilePolicy
 from .walker import WALKING_LIFT, Noise, State, Walker
 
 PASSIVE_RAMP = 0.027  # rad, the paper's passive-walking measurement
@@ -75,14 +75,6 @@ def eigenvalue(name: str, policy: TilePolicy, terrain: Terrain, noise: Noise, se
     value, low, high = bootstrap(trials.crossings, seed=seed, tail=min(10, crossings // 2))
     whole = int((~np.isnan(trials.crossings).any(axis=1)).sum())
     return Eigenvalue(name, label, value, low, high, whole, trials.crossings)
-
-
-def controllers(learned: TilePolicy, feedback: TilePolicy, noise: Noise, seed: int, **size) -> list[Eigenvalue]:
-    """The paper's comparison: passive walking down its ramp, then both controllers on flat ground."""
-    return [eigenvalue("passive walking", passive(), Terrain(ramp=PASSIVE_RAMP), noise, seed,
-                       f"{PASSIVE_RAMP} rad ramp", **size),
-            eigenvalue("hand-designed feedback", feedback, FLAT, noise, seed, "flat", **size),
-            eigenvalue("learned feedback", learned, FLAT, noise, seed, "flat", **size)]
 
 
 START_SPEEDS = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6)  # rad/s, crossing velocities a reset can place the robot at

@@ -15,10 +15,10 @@ from typing import Any
 
 import numpy as np
 
-from ..biped.analysis import (CLEARANCE_BY, CROSSINGS, START_SPEEDS, TRIALS, VELOCITY_BY, Eigenvalue, Learning,
-                               controllers, start_up,
-                              eigenvalue, fine_axes)
-from ..biped.model import FLAT, Body
+from .. import cache
+from ..biped.analysis import (CLEARANCE_BY, CROSSINGS, PASSIVE_RAMP, START_SPEEDS, TRIALS, VELOCITY_BY, Eigenvalue,
+                              Learning, eigenvalue, fine_axes, start_up)
+from ..biped.model import FLAT, Body, Terrain
 from ..biped.returnmap import fixed_point, slope
 from ..biped.tiles import Axis, TilePolicy, passive
 from ..biped.walker import WALKING_LIFT, Noise, State, Walker
@@ -94,16 +94,43 @@ def _gains(noise: Noise, size: dict[str, int]) -> tuple[GainRow, ...]:
 FINE_TILES = 161  # the hand-designed law sampled finer: how much of its start-up is the tiling's
 
 
-def _start_ups(learned: list[tuple[str, TilePolicy]], noise: Noise, trials: int) -> tuple[tuple[str, list[float]], ...]:
+def _reference_start_ups(noise: Noise, trials: int) -> tuple[tuple[str, list[float]], ...]:
     """From each of `START_SPEEDS`, the share of walks that reach the desired gait before the
-    next reset: w = 0, the hand-designed law on its tiles and on `FINE_TILES` squared, and each
-    learned policy."""
+    next reset: w = 0 and the hand-designed law on its tiles and on `FINE_TILES` squared."""
     fine = tuple(Axis(a.low, a.high, FINE_TILES) for a in fine_axes())
     reference = [("w = 0", passive()),
                  ("hand-designed feedback", TilePolicy.of(law(BipedFeedbackConfig()), *fine_axes())),
                  (f"hand-designed feedback on {FINE_TILES} x {FINE_TILES} tiles",
                   TilePolicy.of(law(BipedFeedbackConfig(roll_tiles=FINE_TILES, velocity_tiles=FINE_TILES)), *fine))]
-    return tuple((name, start_up(policy, noise, 0, trials=trials)) for name, policy in reference + learned)
+    return tuple((name, start_up(policy, noise, 0, trials=trials)) for name, policy in reference)
+
+
+@dataclass(frozen=True)
+class References:
+    """What the report compares the learned policies with: the same for every run of one robot
+    noise, so it is computed once and kept (`cache`)."""
+
+    passive: Eigenvalue  # down the paper's ramp
+    feedback: Eigenvalue  # the hand-designed law on flat ground
+    before: np.ndarray  # return-map sequences of w = 0 on flat ground (Fig. 5, left)
+    gains: tuple[GainRow, ...]
+    start_ups: tuple[tuple[str, list[float]], ...]
+
+
+def _compute_references(noise: Noise, size: dict[str, int], start_trials: int, code: str) -> References:
+    """`code` only keys the cache: the hash of the code these numbers come from."""
+    feedback = TilePolicy.of(law(BipedFeedbackConfig()), *fine_axes())
+    return References(
+        eigenvalue("passive walking", passive(), Terrain(ramp=PASSIVE_RAMP), noise, 0, f"{PASSIVE_RAMP} rad ramp", **size),
+        eigenvalue("hand-designed feedback", feedback, FLAT, noise, 0, "flat", **size),
+        eigenvalue("passive walking", passive(), FLAT, noise, 0, "flat", **size).crossings,
+        _gains(noise, size), _reference_start_ups(noise, start_trials))
+
+
+def references(noise: Noise, size: dict[str, int], start_trials: int) -> References:
+    here = Path(__file__).resolve().parent.parent
+    code = cache.source_sha256(here / "biped", here / "report" / "biped.py", here / "optimisers" / "biped_feedback.py")
+    return cache.cached(_compute_references)(noise, size, start_trials, code)
 
 
 def _usage(runs: list[SourceRun], learning: list[Learning]) -> dict[str, float]:
@@ -180,17 +207,16 @@ def extract(runs: list[SourceRun], trials: int = TRIALS, crossings: int = CROSSI
     if not runs:
         return BipedReport([], None, [], {}, [], None, tuple(others)) if others else None
     noise, policy = _noise(runs[0]), _policy(runs[0])
-    feedback = TilePolicy.of(law(BipedFeedbackConfig()), *fine_axes())
     size = {"trials": trials, "crossings": crossings}
-    table = controllers(policy, feedback, noise, seed=0, **size)
-    per_run = {r.path: eigenvalue("learned feedback", _policy(r), FLAT, noise, 0, "flat", **size) for r in runs[1:]}
-    per_run[runs[0].path] = table[2]
+    refs = references(noise, size, start_trials)
+    per_run = {r.path: eigenvalue("learned feedback", _policy(r), FLAT, noise, 0, "flat", **size) for r in runs}
+    table = [refs.passive, refs.feedback, per_run[runs[0].path]]  # the paper's comparison
     trajectory, fell_at = from_standstill(policy, noise, standstill_s)
-    before = eigenvalue("passive walking", passive(), FLAT, noise, 0, "flat", **size).crossings
     learning = [learning_of(r) for r in runs]
-    start_ups = _start_ups([(f"learned, seed {r.recipe.get('seed', 0)}", _policy(r)) for r in runs], noise,
-                           start_trials)
-    return BipedReport(learning, policy, table, per_run, trajectory, before, tuple(others), _gains(noise, size),
+    start_ups = refs.start_ups + tuple((f"learned, seed {r.recipe.get('seed', 0)}", start_up(_policy(r), noise, 0,
+                                                                                          trials=start_trials))
+                                       for r in runs)
+    return BipedReport(learning, policy, table, per_run, trajectory, refs.before, tuple(others), refs.gains,
                        _usage(runs, learning), start_ups, fell_at)
 
 

@@ -129,11 +129,7 @@ def simulator_sha256(package: str, paths: tuple[str, ...]) -> str:
 
 def simulator_files(package: str, paths: tuple[str, ...]) -> list[Path]:
     """The files `Robot.simulator` names, inside the top-level package `package`."""
-    files: list[Path] = []
-    for name in paths:
-        path = _folder(package) / name
-        files += [*path.glob("*.py"), *path.glob("*.json")] if path.is_dir() else [path]
-    return files
+    return provenance.source_files(_folder(package) / name for name in paths)
 
 
 def _folder(package: str) -> Path:
