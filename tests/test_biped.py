@@ -130,7 +130,8 @@ def test_with_the_ankles_still_the_only_fixed_point_is_standing(start):
 
 def test_the_ankles_add_energy():
     passive_steps, pumped = walk(passive(), 0.3, 10), walk(feedback_policy(), 0.3, 10)
-    assert passive_steps[-1].true_roll_velocity < 0.3 < 0.6 < pumped[-1].true_roll_velocity
+    assert passive_steps[-1].true_roll_velocity < 0.3 < 0.7 < pumped[0].true_roll_velocity
+    assert pumped[1].true_roll_velocity > 0.9
 
 
 def test_the_desired_state_is_reachable_and_held():
