@@ -370,6 +370,16 @@ def test_updates_follow_equations_8_to_11():
     assert set(np.flatnonzero(learner.weights)) <= {3, 10, 17, 24}  # only tiles used in some step move
 
 
+def test_a_weight_stays_within_the_commands_the_servos_execute():
+    # a costly step with large noise would push the used weights far beyond +-0.15 rad, where
+    # they command nothing more: they stop at the limit, the unused ones stay at 0
+    learner = ActorCritic(ActorCriticConfig(eta_w=50.0), space=SPACE)
+    z = np.where(np.arange(35) % 2, 0.1, -0.1)
+    p = {"policy": learner.policy().as_params(), "noise": z.tolist()}
+    learner.tell(FinishedTrial(0, p, TrialStatus.COMPLETED, -0.9, (Measurement(-0.9, observed(0.2, 0.1, [3, 4], -0.9)),)))
+    assert list(learner.weights[[3, 4]]) == [-0.15, 0.15] and not np.delete(learner.weights, [3, 4]).any()
+
+
 def test_exploration_is_gaussian_per_weight_and_frozen_when_not_learning():
     learner = ActorCritic(ActorCriticConfig(sigma=0.02), space=SPACE)
     draws = np.array([learner.ask(np.random.default_rng(i))["noise"] for i in range(400)])

@@ -8,7 +8,7 @@ runs w + z(n), z ~ N(0, sigma^2 I), from crossing x(n) to crossing x(n+1); then 
 
     delta(n) = g(n) + gamma J_v(x(n+1)) - J_v(x(n))
     e_i(n)   = gamma e_i(n-1) + b_i(n) z_i(n)
-    w       <- w - eta_w delta(n) e(n)
+    w       <- w - eta_w delta(n) e(n), each w_i kept within the servos' +-command_limit
     v_i     <- v_i + eta_v delta(n) psi_i(x(n))
 
 with w(0) = e(0) = 0 and v(0) such that J_v(x) = g(x) / (1 - gamma). g(n) = -score is the
@@ -25,6 +25,7 @@ from typing import Any, ClassVar
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from ..biped.servo import Servo
 from ..biped.tiles import Axis, TilePolicy
 from ..errors import InputError, Problem
 from ..runlog import LOG_NAME
@@ -88,6 +89,8 @@ class ActorCriticConfig(BaseModel):
     policy_roll: RollTiling = RollTiling(low=-0.3, high=0.3, tiles=5)
     policy_roll_velocity: VelocityTiling = VelocityTiling(low=-2.0, high=2.0, tiles=7)
     value_roll_velocity: ValueTiling = ValueTiling(low=-0.2, high=2.0, tiles=11)
+    command_limit: float = Field(Servo.limit, gt=0, description="rad: the ankle command range the robot executes "
+                                 "(its servos'); each w_i is kept within it")
     learn: bool = Field(True, description="false: run the policy frozen (evaluation)")
     start_from: RunSource | None = Field(None, description="a run whose learned w and v are the starting point")
 
@@ -176,7 +179,10 @@ class ActorCritic(Optimiser):
         used = np.zeros_like(self.weights)
         used[seen["tiles"]] = 1.0
         self.trace = c.gamma * self.trace + used * np.asarray(trial.params["noise"])
-        self.weights = self.weights - c.eta_w * delta * self.trace
+        # Projected onto the commands the robot executes: beyond the servo's range a weight
+        # commands nothing more, its noise changes no outcome and its updates would only
+        # random-walk it away, from where it returns slowly when the terrain asks for less.
+        self.weights = np.clip(self.weights - c.eta_w * delta * self.trace, -c.command_limit, c.command_limit)
         k = self.value_axis.index(seen["start_roll_velocity"])
         if k >= 0:
             self.value[k] += c.eta_v * delta
