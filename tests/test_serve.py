@@ -48,11 +48,15 @@ def _snapshot(folder: Path) -> dict[str, tuple[int, int]]:
     return {str(p): (p.stat().st_size, p.stat().st_mtime_ns) for p in folder.rglob("*") if p.is_file()}
 
 
-def test_the_page_shows_every_run_and_a_trial_appended_meanwhile_within_5_s(tmp_path, write, served):
+def need_chromium() -> None:
     if not CHROMIUM.exists():
         if os.environ.get("GAITCTL_REQUIRE_HIL"):  # CI installs it: there the test must run
             pytest.fail("/usr/bin/chromium is missing (apt-get install chromium)")
         pytest.skip("needs Debian's chromium (apt-get install chromium)")
+
+
+def test_the_page_shows_every_run_and_a_trial_appended_meanwhile_within_5_s(tmp_path, write, served):
+    need_chromium()
     from playwright.sync_api import sync_playwright
 
     from gaitctl.session import summary
@@ -89,6 +93,8 @@ def test_the_page_shows_every_run_and_a_trial_appended_meanwhile_within_5_s(tmp_
             page.wait_for_selector("#runs tbody tr:has-text('running') >> text=3/8")
             page.screenshot(path=str(shots / "serve_overview.png"), full_page=True)
 
+            answers = []
+            page.on("response", lambda r: answers.append(r) if "/api/run?id=bench%2Frandom" in r.url else None)
             page.click("#runs tbody tr:has-text('random/seed-4')")
             page.wait_for_selector('#run-facts[data-trials="3"]')
             assert page.evaluate("document.getElementById('curve').data[0].x.length") == 3
@@ -97,6 +103,20 @@ def test_the_page_shows_every_run_and_a_trial_appended_meanwhile_within_5_s(tmp_
             page.wait_for_function("document.getElementById('curve').data[0].x.length === 4", timeout=5000)
             assert page.locator("#trials tbody tr").count() == 4
             assert page.evaluate("document.getElementById('parallel').data[0].dimensions.length") == 3  # x, y, score
+            for _ in range(4):  # the rest of the run: the page follows it by the changes alone
+                helpers.GATE.release()
+            live.join(timeout=60)
+            full = json.loads(_get(server.url + "api/run?id=bench/random/seed-4")[1])
+            page.wait_for_function("v => held && held.version === v", arg=full["version"], timeout=5000)
+            assert page.evaluate("held") == full and page.locator("#trials tbody tr").count() == 8
+            sent = [a.json() for a in answers]
+            assert [a for a in sent if "trials_table" in a] == sent[:1]  # the whole run once, on opening it
+            rows = len(sent[0]["trials_table"])
+            for answer in sent[1:]:
+                start, new_rows = answer.get("changes", {}).get("splice", {}).get("trials_table", (rows, []))
+                assert start == rows  # only the trials the page did not have
+                rows += len(new_rows)
+            assert rows == 8
 
             page.goto(server.url + "#run=" + "bench/bayesian/seed-4")
             page.wait_for_selector('#run-facts[data-trials="12"]')

@@ -3,7 +3,8 @@ trials, read through the report's extraction (`load_run`) and never written.
 
 Runs are re-read only when their log changed (size or modification time), so polling a
 folder of finished runs costs a stat per run; a log being appended is read up to its last
-whole record, as every reader of logs does."""
+whole record, as every reader of logs does. A run's page data is kept for its last few
+versions, so a page that holds one of them is sent only what changed since."""
 
 from __future__ import annotations
 
@@ -19,7 +20,10 @@ from ..progress import eta_seconds
 from ..report.run import Run, load_run
 from ..report.render import short_names
 from ..runlog import LOCK_NAME, LOG_NAME
+from .delta import changes
 from .posterior import PosteriorCache
+
+KEPT_VERSIONS = 4  # pages ask once a second, so these are what the few pages watching a run hold
 
 
 def _stamp(run_dir: Path) -> str | None:
@@ -54,7 +58,7 @@ class RunIndex:
     def __init__(self, root: Path):
         self.root = Path(root)
         self._cache: dict[Path, tuple[str, Run]] = {}
-        self._details: dict[Path, tuple[str, dict[str, Any]]] = {}
+        self._details: dict[Path, dict[str, dict[str, Any]]] = {}  # run -> version -> its page's data, oldest first
         self._lock = threading.Lock()
         self._posteriors = PosteriorCache()
         self._posterior_lock = threading.Lock()  # one rebuild at a time; optimisers are not thread-safe
@@ -110,26 +114,51 @@ class RunIndex:
 
     def detail(self, ident: str) -> dict[str, Any] | None:
         """Everything the run's page draws; None for an unknown id (nothing else is served)."""
+        found = self._current(ident)
+        return found[1] if found else None
+
+    def since(self, ident: str, version: str) -> dict[str, Any] | None:
+        """The answer to a page that holds `version` of the run: {"unchanged"} while that is
+        the run's version; what changed since it ({"id", "base", "version", "changes"}, see
+        delta.changes) when it is one of the last KEPT_VERSIONS built; else the whole run (a
+        first load, a version long gone or another run's). None for an unknown id."""
+        found = self._current(ident)
+        if found is None:
+            return None
+        run_dir, data = found
+        if version == data["version"]:
+            return {"unchanged": True, "version": version}
+        with self._lock:
+            held = self._details.get(run_dir, {}).get(version)
+        if held is None:
+            return data
+        return {"id": ident, "base": version, "version": data["version"], "changes": changes(held, data)}
+
+    def _current(self, ident: str) -> tuple[Path, dict[str, Any]] | None:
         run_dir = self._find(ident)
         pair = self.load(run_dir) if run_dir is not None else None
         if pair is None:
             return None
         stamp, run = pair
         with self._lock:
-            cached = self._details.get(run_dir)
-        if cached and cached[0] == stamp:
-            return cached[1]
+            kept = self._details.setdefault(run_dir, {})
+            if stamp in kept:
+                return run_dir, kept[stamp]
+        data = self._draw(run_dir, ident, stamp, run)
+        with self._lock:
+            kept[stamp] = data  # never changed after: pages hold it, and changes are taken from it
+            while len(kept) > KEPT_VERSIONS:
+                del kept[next(iter(kept))]
+        return run_dir, data
+
+    def _draw(self, run_dir: Path, ident: str, stamp: str, run: Run) -> dict[str, Any]:
         s = run.summary
         dims = run.recipe["space"]["dimensions"]
-        data = {**self._row(run_dir, run), "id": ident, "label": ident, "version": stamp,
+        return {**self._row(run_dir, run), "id": ident, "label": ident, "version": stamp,
                 "dimensions": [_dimension(name, spec) for name, spec in dims.items()],
                 "curve": {"trial": s.trial_index, "score": s.scores, "best_so_far": s.best_so_far,
                           "moving_mean": s.moving_mean},
                 "trials_table": [_shown(row, dims) for row in run.trial_rows()], "bayesian": s.optimiser == "bayesian"}
-        with self._lock:
-            self._details[run_dir] = (stamp, data)
-        return data
-
 
     def posterior(self, ident: str) -> dict[str, Any] | None:
         run_dir = self._find(ident)

@@ -99,12 +99,10 @@ class Handler(BaseHTTPRequestHandler):
             index = self.server.index
             return self._json({"root": str(index.root), "runs": index.overview(), "sessions": sessions(index.root)})
         if url.path == "/api/run":
-            detail = self.server.index.detail(query.get("id", [""])[0])
-            if detail is None:
+            answer = self.server.index.since(query.get("id", [""])[0], query.get("version", [""])[0])
+            if answer is None:
                 return self._send(HTTPStatus.NOT_FOUND, b"no such run", "text/plain; charset=utf-8")
-            if query.get("version", [""])[0] == detail["version"]:
-                return self._json({"unchanged": True, "version": detail["version"]})
-            return self._json(detail)
+            return self._json(answer)
         if url.path == "/api/posterior":
             found = self.server.index.posterior(query.get("id", [""])[0])
             if found is None:

@@ -4,7 +4,7 @@
 const POLL_MS = 1000;
 const COLOURS = { score: "#5b8def", best: "#e8590c", confirm: "#c92a2a", band: "rgba(47,111,222,0.18)" };
 const token = new URLSearchParams(location.search).get("token");
-let shownVersion = null;
+let held = null;  // the run drawn: its whole answer, patched by every change since
 
 function api(path) {
   const url = token ? `${path}${path.includes("?") ? "&" : "?"}token=${encodeURIComponent(token)}` : path;
@@ -246,6 +246,15 @@ function drawRun(run) {
 }
 
 // -- routing and polling -------------------------------------------------------------------
+// What changed since the version held (gaitctl/serve/delta.py): values set, keys dropped,
+// lists cut at a start and extended, dicts changed inside.
+function patch(target, changes) {
+  for (const key of changes.drop || []) delete target[key];
+  Object.assign(target, changes.set || {});
+  for (const [key, [start, items]] of Object.entries(changes.splice || {})) target[key] = target[key].slice(0, start).concat(items);
+  for (const [key, inner] of Object.entries(changes.within || {})) patch(target[key], inner);
+}
+
 function currentRun() {
   const m = location.hash.match(/^#run=(.+)$/);
   return m ? decodeURIComponent(m[1]) : null;
@@ -261,8 +270,13 @@ async function tick() {
     document.getElementById("overview").hidden = !!id;
     document.getElementById("run").hidden = !id;
     if (id) {
-      const run = await api(`/api/run?id=${encodeURIComponent(id)}&version=${encodeURIComponent(shownVersion || "")}`);
-      if (!run.unchanged) { drawRun(run); shownVersion = run.version; }
+      const version = held && held.id === id ? held.version : "";
+      const answer = await api(`/api/run?id=${encodeURIComponent(id)}&version=${encodeURIComponent(version)}`);
+      if (answer.changes) {
+        // changes apply to the version they were taken from; else the next tick asks for the whole run
+        if (held && held.id === answer.id && held.version === answer.base) { patch(held, answer.changes); drawRun(held); }
+        else held = null;
+      } else if (!answer.unchanged) { held = answer; drawRun(held); }
     } else {
       drawOverview(await api("/api/runs"));
     }
@@ -274,5 +288,5 @@ async function tick() {
   }
 }
 
-window.addEventListener("hashchange", () => { shownVersion = null; shownOverview = null; posteriorAsked = null; window.scrollTo(0, 0); tick(); });
+window.addEventListener("hashchange", () => { held = null; shownOverview = null; posteriorAsked = null; window.scrollTo(0, 0); tick(); });
 window.addEventListener("DOMContentLoaded", () => { tick(); setInterval(tick, POLL_MS); });
