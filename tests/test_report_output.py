@@ -307,3 +307,22 @@ def test_an_interval_of_one_run_says_there_is_none():
     assert format_interval(*mean_ci([0.52])) == "0.52 (no interval)"
     assert format_plus_minus(*mean_half_width([2650.0]), "{:.0f}") == "2650 (1 run, no interval)"
     assert format_interval(*mean_ci([1.0, 2.0, 3.0])) == "2.00 [-0.48, 4.48]"
+
+
+def test_a_papers_tables_in_the_terminal_name_runs_as_the_summary_table_does(tmp_path):
+    # deep folders would be cut to their shared first letters in a terminal table; each run's
+    # cell shows its short name instead (the title names the folder they share)
+    from test_biped_runs import RECIPE
+
+    terrain = RECIPE.replace("start_roll_velocity: 0.5}", "start_roll_velocity: 0.5, terrain_changes: "
+                             "[{from_step: 3, lateral_slope: 0.02}]}")
+    (tmp_path / "terrain.yaml").write_text(terrain % ("", 6))
+    runs = [tmp_path / LONG / name / "seed-5" for name in ("first", "second")]
+    for run in runs:
+        assert invoke("run", tmp_path / "terrain.yaml", "--output", run, "-q").exit_code == 0
+    result = CliRunner().invoke(app, ["report", *map(str, runs)], env={"COLUMNS": "120"})
+    assert result.exit_code == 0, result.output
+    assert "Terrain change" in result.output and "…" not in result.output
+    assert " first/seed-5 " in result.output and " second/seed-5 " in result.output
+    # and the tables beside the runs, which no figure made the folder for, are written
+    assert "| " + str(runs[0]) + " |" in (tmp_path / LONG / "report" / "biped.md").read_text()

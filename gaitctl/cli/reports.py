@@ -86,7 +86,7 @@ def report(
         console = Console()
         console.print(render.rich_table(reports, console.width), crop=False)  # wider than the terminal rather than cut
         for module, paper in papers.values():
-            console.print(Markdown(module.markdown(paper)))
+            console.print(Markdown(render.with_short_names(module.markdown(paper), [r.run for r in reports])))
     else:
         sys.stdout.write(texts[format.value](reports))
         if format is Format.md:
@@ -99,10 +99,12 @@ def report(
                                render.score_label(report.score_unit, "score (mean ± std)"))
                 for run, report in zip(runs, reports) if explore.has_points(run)]
     if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
         for suffix, make in texts.items():
             (out / f"report.{suffix}").write_text(make(reports))
     for name, (module, paper) in papers.items():
         folder = out if out is not None else _common_parent(run_dirs) / "report"
+        folder.mkdir(parents=True, exist_ok=True)  # a paper's tables may come without a figure
         figures += module.figures(paper, folder)
         for file, text in {**module.csv_files(paper), f"{name}.md": module.markdown(paper)}.items():
             (folder / file).write_text(text)

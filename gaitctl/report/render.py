@@ -65,6 +65,15 @@ def short_names(runs: list[str]) -> dict[str, str]:
     return {run: str(Path(*p[common:])) for run, p in zip(runs, parts)}
 
 
+def with_short_names(markdown: str, runs: list[str]) -> str:
+    """A paper's Markdown tables for the terminal: each cell that is one of `runs` shows its
+    short name, as the summary table above them does (a terminal table cuts a long path to
+    its first letters, the part every run shares)."""
+    for run, name in sorted(short_names(runs).items(), key=lambda item: -len(item[0])):
+        markdown = markdown.replace(f"| {run} |", f"| {name} |")
+    return markdown
+
+
 def subject(runs: list[str]) -> str:
     """What a report is of, for its title: the run itself when there is one, else the folder
     holding them all, which their short names are relative to ("" when none holds them all)."""
