@@ -131,6 +131,10 @@ def prerequisite(experiment: Experiment, run_dir: str, recipe: str) -> tuple[Exp
     the run directory holds so far; InputError when it holds a run made with other inputs."""
     from .recipe import load_recipe
 
+    if not Path(recipe).is_file():
+        raise InputError(experiment.prerequisite_problem(run_dir, recipe, (
+            f"{recipe}, the recipe named to make {run_dir}, is not there (a relative path is read from the "
+            f"working directory, {Path.cwd()}); run from the folder it is relative to, or give its full path")))
     state = RunState.from_records(read_log(Path(run_dir) / LOG_NAME).records)
     # a needed run may have been produced with its own seed (`--seed 2 --output .../seed-2`)
     needed = load_recipe(recipe, {"seed": state.header["seed"]}) if state.header else load_recipe(recipe)

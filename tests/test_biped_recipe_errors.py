@@ -33,6 +33,16 @@ def test_a_policy_from_a_run_that_is_not_there_is_a_located_error(tmp_path, monk
     assert not (tmp_path / "results").exists()
 
 
+def test_a_recipe_named_to_make_a_run_that_is_not_there_is_a_located_error(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    path = write(tmp_path, ", learn: false, start_from: {run: gone, recipe: elsewhere/flat.yaml}")
+    for command in ("validate", "run"):
+        refused(invoke(command, path), f"{path}:8:59: optimiser.start_from: elsewhere/flat.yaml, the recipe named "
+                                       f"to make gone, is not there (a relative path is read from the working "
+                                       f"directory, {tmp_path})")
+    assert not (tmp_path / "gone").exists() and not (tmp_path / "results").exists()
+
+
 def test_validate_names_the_run_that_run_makes_first_and_then_reads(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     write(tmp_path, trials=3, name="learn.yaml")
