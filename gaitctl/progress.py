@@ -60,10 +60,12 @@ def describe(record: dict[str, Any], progress: Progress, space: ParameterSpace |
 def _event(record: dict[str, Any], units: dict[str, str]) -> str:
     """`event NAME [before|after|in] trial N: field=value unit, ...`: a robot's numbers with the
     units it declares; mappings and lists (a `force` event's recipe) as they are."""
-    trial = record.get("trial")
+    trial, attempt = record.get("trial"), record.get("attempt", 1)
     where = f" {record.get('when', 'in')} trial {trial}" if trial is not None else ""
+    where += f" (attempt {attempt})" if attempt > 1 else ""
     details = ", ".join(f"{k}={v}" if isinstance(v, (dict, list)) else format_param(k, v, units.get(k, ""))
-                        for k, v in record.items() if k not in ("seq", "t", "type", "event", "recipe", "trial", "when"))
+                        for k, v in record.items()
+                        if k not in ("seq", "t", "type", "event", "recipe", "trial", "attempt", "when"))
     return f"event {record['event']}{where}" + (f": {details}" if details else "")
 
 

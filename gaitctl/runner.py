@@ -424,7 +424,7 @@ class _Session:
                     # retried: the same repeat again, with the same random streams
                     robot_rng, tracker_rng = (repeat_rng(self.recipe.seed, stream, *key, r) for stream in streams)
             for event in events:
-                self.append("event", durable=False, trial=trial, **event)
+                self.append("event", durable=False, trial=trial, attempt=attempt, **event)
             if not math.isfinite(measurement.score):
                 raise RobotFault(f"the tracker returned a non-finite score ({measurement.score})")
             out.append(measurement)

@@ -52,6 +52,10 @@ def test_each_reset_is_shown_after_the_step_it_follows_and_the_log_keeps_its_ord
         assert reset["trial"] == 11 or trial_line(lines, reset["trial"] + 1) == step + 2
     assert not re.search(r"\d\.\d{6}", "\n".join(line for line in lines if line.startswith("event")))
     assert all(r["seq"] < logged[r["trial"]] for r in (start, *after))  # raised during the step: logged before it
+    assert {r["attempt"] for r in (start, *after)} == {1}  # the attempt each belongs to, said on the console only
+    retried = {**after[0], "attempt": 2}                    # when it is not the first
+    assert describe(retried, Progress(1, 1, None, 0.0), None, robot=Biped).startswith(
+        f"event reset after trial {retried['trial']} (attempt 2): reason=")
 
 
 @pytest.mark.parametrize("observations, said", [
