@@ -337,7 +337,14 @@ def test_terrain_changes_from_a_step_on_and_says_so_before_that_step():
     events = [walker.execute(params(), np.random.default_rng(i)).events for i in range(5)]
     changes = [(i, e) for i, step in enumerate(events) for e in step if e["event"] == "terrain"]
     assert changes == [(3, {"event": "terrain", "when": "before", "lateral_slope": 0.02, "ramp": 0.0,
-                            "rolling_damping": 0.0, "bumps_mm": 0.0, "from_step": 3})]
+                            "rolling_damping": 0.0, "bumps_mm": 0.0})]
+
+
+def test_a_terrain_change_changes_the_fields_it_names_and_keeps_the_others():
+    walker = robot(terrain={"ramp": 0.027}, terrain_changes=[{"from_step": 2, "bumps_mm": 2.0},
+                                                              {"from_step": 4, "ramp": 0.0}])
+    assert [walker.terrain(step) for step in (1, 2, 4)] == [
+        Terrain(ramp=0.027), Terrain(ramp=0.027, bumps_mm=2.0), Terrain(bumps_mm=2.0)]
 
 
 # -- the learner ---------------------------------------------------------------------------

@@ -39,8 +39,18 @@ class TerrainConfig(BaseModel):
         return Terrain(**self.model_dump())
 
 
-class TerrainChange(TerrainConfig):
+class TerrainChange(BaseModel):
+    """From a step on, the terrain fields it names change; the others stay as they were."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
     from_step: int = Field(ge=1, description="the first step (trial index) walked on this terrain")
+    lateral_slope: float | None = Field(None, ge=-0.1, le=0.1, description="rad; unset: as before")
+    ramp: float | None = Field(None, ge=0.0, le=0.06, description="rad; unset: as before")
+    rolling_damping: float | None = Field(None, ge=0.0, le=1.0, description="N m s/rad; unset: as before")
+    bumps_mm: float | None = Field(None, ge=0.0, le=10.0, description="mm; unset: as before")
+
+    def applied_to(self, terrain: TerrainConfig) -> TerrainConfig:
+        return terrain.model_copy(update=self.model_dump(exclude={"from_step"}, exclude_none=True))
 
 
 class NoiseConfig(BaseModel):
@@ -85,7 +95,7 @@ class Biped(Robot):
     provides_truth = True
     simulator = ("biped", "robots/biped.py")  # its body is in model.py: it reads no data file
     units = {"roll_velocity": "rad/s", "crossing_velocity": "rad/s", "lateral_slope": "rad", "ramp": "rad",
-             "rolling_damping": "N m s/rad"}
+             "rolling_damping": "N m s/rad", "bumps_mm": "mm"}
 
     @classmethod
     def summary(cls, observations: dict[str, Any]) -> str:
@@ -116,11 +126,15 @@ class Biped(Robot):
         self.estimate = (0.0, 0.0)
 
     def terrain(self, step: int) -> Terrain:
+        return self._terrain_config(step).terrain()
+
+    def _terrain_config(self, step: int) -> TerrainConfig:
+        """The recipe's terrain with every change from a step at or before `step` applied in turn."""
         current = self.config.terrain
         for change in self.config.terrain_changes:
             if step >= change.from_step:
-                current = change
-        return TerrainConfig(**current.model_dump(exclude={"from_step"})).terrain()
+                current = change.applied_to(current)
+        return current
 
     def execute(self, params: dict[str, Any], rng: np.random.Generator) -> Execution:
         try:
@@ -132,8 +146,8 @@ class Biped(Robot):
             first = self.config.start_roll_velocity
             events.append(self._reset(rng, "start", "before") if first is None
                           else self._place(first, rng, "start", "before"))
-        events += [{"event": "terrain", "when": "before", **change.model_dump()}
-                   for change in self.config.terrain_changes if change.from_step == self.steps]
+        if any(change.from_step == self.steps for change in self.config.terrain_changes):
+            events.append({"event": "terrain", "when": "before", **self._terrain_config(self.steps).model_dump()})
         start, start_estimate = self.state, self.estimate
         step, end = self.walker.step(start, policy, self.terrain(self.steps), rng)
         self.steps += 1
