@@ -265,3 +265,14 @@ def test_the_posterior_of_a_paper_mode_run_is_its_grid_gp_through_the_best_point
         rows = [space.row({**best["params"], name: x}) for x in values["x"]]
         assert values["mean"] == pytest.approx(gp.mean[rows], rel=1e-9)
         assert values["std"] == pytest.approx(np.sqrt(gp.variance[rows]), rel=1e-9)
+
+
+def test_a_browser_that_hangs_up_is_no_error_but_anything_else_is_printed(tmp_path, served, capsys):
+    server = served(tmp_path)
+    for lost, printed in ((ConnectionResetError(104, "Connection reset by peer"), False),
+                          (BrokenPipeError(32, "Broken pipe"), False), (ValueError("a bug"), True)):
+        try:
+            raise lost
+        except Exception:  # noqa: BLE001 - handle_error reads the exception being handled
+            server.handle_error(None, ("127.0.0.1", 40000))
+        assert ("Traceback" in capsys.readouterr().err) is printed
