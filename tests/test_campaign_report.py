@@ -185,3 +185,11 @@ def test_a_curve_read_after_fewer_trials_is_marked_not_drawn_again_and_each_prob
     assert "Scores in bump: mm per step." in markdown(mixed)
     figures(mixed, tmp_path / "mixed")
     assert [f.axes[0].get_ylabel() for f in drawn] == ["best so far (mm per step)", "best so far"]
+
+
+def test_a_latex_cell_sets_a_numbers_minus_in_math_mode_so_a_negative_range_keeps_its_signs():
+    from gaitctl.report.comparison_render import _tex
+
+    assert _tex("-0.07865---0.0338") == "$-$0.07865--$-$0.0338"  # not an em dash before 0.0338
+    assert _tex("0.875--0.975") == "0.875--0.975" and _tex("-2.5") == "$-$2.5"
+    assert _tex("flat-level_2") == r"flat-level\_2"  # a hyphen in a name stays one

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import io
+import re
 from pathlib import Path
 
 import numpy as np
@@ -120,7 +121,10 @@ _LATEX_SPECIAL = {"\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$",
 
 
 def _tex(text: str) -> str:
-    return "".join(_LATEX_SPECIAL.get(c, c) for c in text)
+    """`text` for a LaTeX cell: special characters escaped, and a number's minus sign in math
+    mode, so that a range of negative numbers, -0.08--0.03, is not typeset with an em dash."""
+    escaped = "".join(_LATEX_SPECIAL.get(c, c) for c in text)
+    return re.sub(r"(^|(?<=--))-(?=\d)", "$-$", escaped)
 
 
 def _tabular(heads, rows, align: str) -> list[str]:
