@@ -76,6 +76,7 @@ def test_an_online_optimiser_refuses_repeats_and_a_confirmation(tmp_path, monkey
 @pytest.mark.parametrize("options, warning", [
     (", sigma: 0", "8:40: optimiser.sigma: is 0 while learn is true, so the policy never changes"),
     (", eta_w: 0.0", "8:40: optimiser.eta_w: is 0 while learn is true, so the policy never changes"),
+    (", command_limit: 0.5", "8:48: optimiser.command_limit: is 0.5 rad, beyond the biped's servos' 0.15 rad"),
     (", sigma: 0, learn: false", None),
     (", eta_w: 0.5", None),
 ])

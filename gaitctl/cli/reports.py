@@ -29,14 +29,16 @@ def report(
     out: Annotated[Optional[Path], typer.Option(help="Write tables and figures here (default: RUN_DIR/report/, "
                                                      "and report/ beside the runs for paper figures).")] = None,
     trials: Annotated[bool, typer.Option("--trials", help="With --format csv: one row per trial of every run "
-                                                          "(parameters, score, status, durations), nothing else.")] = False,
+                                                          "(parameters, score, status, durations, the robot's "
+                                                          "observations as obs_NAME), nothing else.")] = False,
     raw: Annotated[Optional[int], typer.Option("--raw", metavar="TRIAL", help="The raw data of one trial of one run "
                                                                                "(coil duties, servo positions, tracker "
                                                                                "samples): a summary, and a figure per "
                                                                                "repeat, nothing else.")] = None,
     compare: Annotated[bool, typer.Option("--compare", help="Compare optimisers over seeds: runs grouped by problem "
                                                             "(recipe name), optimiser and budget; median and IQR of "
-                                                            "best so far, ranks, Mann-Whitney U.")] = False,
+                                                            "best so far (an online learner's: the mean of its "
+                                                            "last 100 trials), ranks, Mann-Whitney U.")] = False,
     at: At = None,
 ) -> None:
     """Summarise runs and their learning curves.

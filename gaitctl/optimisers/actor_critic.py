@@ -130,11 +130,15 @@ class ActorCritic(Optimiser):
     @classmethod
     def warnings(cls, config: ActorCriticConfig, space: ParameterSpace) -> list[tuple[tuple, str]]:
         # w changes by eta_w * delta * e, and e is built from z ~ N(0, sigma^2): either at 0 keeps w
+        wide = [(("command_limit",), f"is {config.command_limit:g} rad, beyond the biped's servos' "
+                                     f"{Servo.limit:g} rad: the simulated biped clips every command to that, so a "
+                                     "weight past it commands nothing more and only drifts")] \
+            if config.command_limit > Servo.limit else []
         if not config.learn:
-            return []
-        return [((name,), f"is 0 while learn is true, so the policy never changes and nothing is learned; "
-                          f"set learn: false to run the policy frozen")
-                for name in ("sigma", "eta_w") if getattr(config, name) == 0]
+            return wide
+        return wide + [((name,), f"is 0 while learn is true, so the policy never changes and nothing is learned; "
+                                 f"set learn: false to run the policy frozen")
+                       for name in ("sigma", "eta_w") if getattr(config, name) == 0]
 
     @classmethod
     def prerequisites(cls, config: ActorCriticConfig) -> list[tuple[str, str]]:

@@ -357,7 +357,8 @@ TERRAIN_WINDOW = 100
 
 
 def _terrain(report: BipedReport) -> list[str]:
-    """Each terrain-change run in windows of 100 steps, from the last one before the change."""
+    """Each terrain-change run in windows of up to 100 steps (fewer where the change or the run
+    comes sooner), from the last one before the change."""
     rows = []
     for o in (o for o in report.others if o.kind == "terrain change"):
         n, at = len(o.learning.costs), o.change
@@ -369,7 +370,7 @@ def _terrain(report: BipedReport) -> list[str]:
             rows.append([o.run, f"{first + 1}-{last}" + (" (before the change)" if first < at else ""),
                          f"{cost:.3f}", f"{speed:.2f}", f"{share:.2f}", str(outcomes.count("halted")),
                          str(outcomes.count("fell"))])
-    return _section("Terrain change mid-run, in windows of 100 steps",
+    return _section(f"Terrain change mid-run, in windows of up to {TERRAIN_WINDOW} steps",
                     ["run", "steps", "mean cost", "median crossing velocity (rad/s)", "walking share", "halts",
                      "falls"], rows)
 
