@@ -37,6 +37,9 @@ def test_report_of_a_short_learning_run(tmp_path):
     assert ("Clearance within 100 steps: 0 of 0 (1 run shorter than 100 steps); within 10 % of 1.0 rad/s by step "
             "1000: 0 of 0 (1 run shorter than 1,000 steps)") in text
     assert biped.as_json(report)["runs"][0]["clears_by_100"] is None
+    assert biped.as_json(report)["runs"][0]["walking_share_51_100"] is None
+    assert biped.as_json(report)["runs"][0]["eigenvalue_trials"] == report.per_run[str(tmp_path / "run")].trials
+    assert biped.as_json(report)["tile_usage"]["steps"] == 30 and isinstance(biped.as_json(report)["tile_usage"]["steps"], int)
     starts = dict(report.start_ups)
     assert list(starts) == ["w = 0", "hand-designed feedback", "hand-designed feedback on 161 x 161 tiles", "learned, seed 5"]
     assert starts["w = 0"] == [0.0] * 6 and starts["hand-designed feedback"][-1] == 1.0

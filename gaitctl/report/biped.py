@@ -403,15 +403,21 @@ def csv_files(report: BipedReport) -> dict[str, str]:
 def as_json(report: BipedReport) -> dict[str, Any]:
     return {"eigenvalues": [{"controller": e.controller, "terrain": e.terrain, "trials": e.trials, "value": e.value,
                              "interval": [e.low, e.high], "paper": PAPER[e.controller]} for e in report.eigenvalues],
-            "runs": [{"run": r.run, "seed": r.seed, "steps": len(r.costs), "clears_by_100": r.clears_by(),
-                      "on_target_by_1000": r.on_target_by(), "eigenvalue": report.per_run[r.run].value,
-                      "eigenvalue_interval": [report.per_run[r.run].low, report.per_run[r.run].high]}
+            "runs": [{"run": r.run, "seed": r.seed, "steps": len(r.costs),
+                      "walking_share_51_100": r.walking_share(CLEARANCE_BY // 2, CLEARANCE_BY)
+                      if r.clears_by() is not None else None, "clears_by_100": r.clears_by(),
+                      "median_crossing_velocity_901_1000": r.velocity_at(VELOCITY_BY)
+                      if r.on_target_by() is not None else None, "on_target_by_1000": r.on_target_by(),
+                      "eigenvalue": report.per_run[r.run].value,
+                      "eigenvalue_interval": [report.per_run[r.run].low, report.per_run[r.run].high],
+                      "eigenvalue_trials": report.per_run[r.run].trials}
                      for r in report.learning],
             "policy": report.policy.as_params() if report.policy else None,
             "feedback_gains": [{"gain": r.gain, "fixed_point": r.fixed_point, "slope": r.slope,
                                 "eigenvalue": r.eigenvalue.value,
                                 "interval": [r.eigenvalue.low, r.eigenvalue.high]} for r in report.gains],
-            "tile_usage": report.usage,
+            "tile_usage": {k: v if k == "slow_starts" else int(v) for k, v in report.usage.items()}
+            if report.usage else None,
             "start_up": {"speeds": list(START_SPEEDS), "shares": {name: shares for name, shares in report.start_ups}},
             "others": [{"run": o.run, "kind": o.kind, "steps": len(o.learning.costs), "change": o.change,
                         "source": o.source, "clears_by_100": o.learning.clears_by(),
