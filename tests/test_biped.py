@@ -340,6 +340,15 @@ def test_terrain_changes_from_a_step_on_and_says_so_before_that_step():
                             "rolling_damping": 0.0, "bumps_mm": 0.0})]
 
 
+@pytest.mark.parametrize("options", [{"terrain": {"ramp": 0.5}}, {"terrain_changes": [{"from_step": 2, "ramp": 0.5}]},
+                                     {"terrain_changes": [{"from_step": 2, "bumps_mm": -1.0}]}])
+def test_a_terrain_and_a_change_of_it_have_the_same_ranges(options):
+    import pydantic
+
+    with pytest.raises(pydantic.ValidationError):
+        BipedConfig(**options)
+
+
 def test_a_terrain_change_changes_the_fields_it_names_and_keeps_the_others():
     walker = robot(terrain={"ramp": 0.027}, terrain_changes=[{"from_step": 2, "bumps_mm": 2.0},
                                                               {"from_step": 4, "ramp": 0.0}])

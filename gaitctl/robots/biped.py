@@ -14,7 +14,7 @@ walks on exactly as the uninterrupted one would have.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
@@ -28,12 +28,19 @@ from ..trial import Execution, FinishedTrial
 from .base import Robot
 
 
+# Each terrain field's range, once: the recipe's terrain and a change of it take the same.
+LateralSlope = Annotated[float, Field(ge=-0.1, le=0.1)]
+Ramp = Annotated[float, Field(ge=0.0, le=0.06)]
+RollingDamping = Annotated[float, Field(ge=0.0, le=1.0)]
+BumpsMm = Annotated[float, Field(ge=0.0, le=10.0)]
+
+
 class TerrainConfig(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
-    lateral_slope: float = Field(0.0, ge=-0.1, le=0.1, description="rad, ground tilted about the walking direction")
-    ramp: float = Field(0.0, ge=0.0, le=0.06, description="rad, downhill slope along the walking direction")
-    rolling_damping: float = Field(0.0, ge=0.0, le=1.0, description="N m s/rad of extra rolling resistance (carpet)")
-    bumps_mm: float = Field(0.0, ge=0.0, le=10.0, description="standard deviation of each foothold's height, mm")
+    lateral_slope: LateralSlope = Field(0.0, description="rad, ground tilted about the walking direction")
+    ramp: Ramp = Field(0.0, description="rad, downhill slope along the walking direction")
+    rolling_damping: RollingDamping = Field(0.0, description="N m s/rad of extra rolling resistance (carpet)")
+    bumps_mm: BumpsMm = Field(0.0, description="standard deviation of each foothold's height, mm")
 
     def terrain(self) -> Terrain:
         return Terrain(**self.model_dump())
@@ -44,10 +51,10 @@ class TerrainChange(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
     from_step: int = Field(ge=1, description="the first step (trial index) walked on this terrain")
-    lateral_slope: float | None = Field(None, ge=-0.1, le=0.1, description="rad; unset: as before")
-    ramp: float | None = Field(None, ge=0.0, le=0.06, description="rad; unset: as before")
-    rolling_damping: float | None = Field(None, ge=0.0, le=1.0, description="N m s/rad; unset: as before")
-    bumps_mm: float | None = Field(None, ge=0.0, le=10.0, description="mm; unset: as before")
+    lateral_slope: LateralSlope | None = Field(None, description="rad; unset: as before")
+    ramp: Ramp | None = Field(None, description="rad; unset: as before")
+    rolling_damping: RollingDamping | None = Field(None, description="N m s/rad; unset: as before")
+    bumps_mm: BumpsMm | None = Field(None, description="mm; unset: as before")
 
     def applied_to(self, terrain: TerrainConfig) -> TerrainConfig:
         return terrain.model_copy(update=self.model_dump(exclude={"from_step"}, exclude_none=True))
