@@ -24,7 +24,7 @@ SIZES = (20, 143, 300)
 
 
 def space():
-    from gaitctl.recipe import load_recipe
+    from gaitctl.core.recipe import load_recipe
     return load_recipe(ROOT / "recipes" / "millirobot_space.yaml").space
 
 
@@ -36,8 +36,7 @@ def observations(points: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def ours(rounds: int) -> dict:
-    from gaitctl.gp import log_expected_improvement
-    from gaitctl.optimisers.bayesian import grid_gp
+    from gaitctl.bo.gp import grid_gp, log_expected_improvement
 
     s = space()
     scales = [(lv[-1] - lv[0]) / 4 for lv in s.levels()]

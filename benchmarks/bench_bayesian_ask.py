@@ -27,8 +27,8 @@ CONTINUOUS = [f"x{i}" for i in range(1, 7)]
 
 
 def continuous_case(n: int):
-    from gaitctl.functions import hartmann6
-    from gaitctl.space import ParameterSpace, SpaceSpec
+    from gaitctl.core.space import ParameterSpace, SpaceSpec
+    from gaitctl.systems.functions.objectives import hartmann6
 
     space = ParameterSpace.from_spec(SpaceSpec.model_validate({"dimensions": {k: {"low": 0, "high": 1} for k in CONTINUOUS}}))
     x = np.random.default_rng(0).random((n, 6))
@@ -36,7 +36,7 @@ def continuous_case(n: int):
 
 
 def grid_case(n: int):
-    from gaitctl.recipe import load_recipe
+    from gaitctl.core.recipe import load_recipe
 
     space = load_recipe(ROOT / "recipes" / "millirobot_space.yaml").space
     rng = np.random.default_rng(0)
@@ -49,7 +49,7 @@ def grid_case(n: int):
 
 
 def make(kind: str, options: dict, space):
-    from gaitctl.registry import resolve
+    from gaitctl.core.registry import resolve
 
     cls = resolve("optimisers", kind)
     return cls(cls.Config.model_validate(options), space=space, seed=0)
@@ -58,7 +58,7 @@ def make(kind: str, options: dict, space):
 def step_time(kind: str, options: dict, space, trials, round_index: int) -> tuple[float, float]:
     """Wall and CPU seconds of one step: a fresh optimiser told the first N - 1 results untimed,
     then timed telling the N-th and asking with the round's generator."""
-    from gaitctl.optimisers.base import ask_rng
+    from gaitctl.core.optimiser import ask_rng
     from gaitctl.testing import completed
 
     opt = make(kind, options, space)

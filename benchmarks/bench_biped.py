@@ -54,11 +54,11 @@ class StandIn:
 
 def step_times(steps: int, seed: int = 0) -> tuple[list[float], list[float], list[float]]:
     """Wall and CPU seconds of each of `steps` steps, and the simulated seconds each covered."""
-    from gaitctl.biped.analysis import fine_axes
-    from gaitctl.biped.model import FLAT, Body
-    from gaitctl.biped.tiles import TilePolicy
-    from gaitctl.biped.walker import State, Walker
-    from gaitctl.optimisers.biped_feedback import BipedFeedbackConfig, law
+    from gaitctl.systems.biped.analysis import fine_axes
+    from gaitctl.systems.biped.feedback import BipedFeedbackConfig, law
+    from gaitctl.systems.biped.model import FLAT, Body
+    from gaitctl.systems.biped.tiles import TilePolicy
+    from gaitctl.systems.biped.walker import State, Walker
 
     walker, policy = Walker(Body()), TilePolicy.of(law(BipedFeedbackConfig()), *fine_axes())
     state, rng, times, cpu, durations = State.crossing(1.0), np.random.default_rng(seed), [], [], []
@@ -111,9 +111,9 @@ def against(steps: int, checkout: str, rounds: int = 5) -> None:
 def overhead(steps: int) -> None:
     import sys
 
-    from gaitctl.recipe import load_recipe
-    from gaitctl.runlog import LOG_NAME, read_log
-    from gaitctl.runner import run
+    from gaitctl.core.recipe import load_recipe
+    from gaitctl.runs.log import LOG_NAME, read_log
+    from gaitctl.runs.runner import run
 
     sys.path.insert(0, str(Path(__file__).parent))
     with tempfile.TemporaryDirectory() as folder:

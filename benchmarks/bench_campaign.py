@@ -22,9 +22,9 @@ from pathlib import Path
 
 import yaml
 
-from gaitctl.campaign.execute import run_campaign
-from gaitctl.campaign.expand import load_campaign
-from gaitctl.runlog import LOG_NAME, read_log
+from gaitctl.apps.campaign.execute import run_campaign
+from gaitctl.apps.campaign.expand import load_campaign
+from gaitctl.runs.log import LOG_NAME, read_log
 
 ROOT = Path(__file__).resolve().parents[1]
 CAMPAIGN = f"""

@@ -25,9 +25,11 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 from coilboard import FIRMWARE, HOST, CoilBoard, rig_profile_text  # noqa: E402
 
-from gaitctl.hardware import coil  # noqa: E402
-from gaitctl.hardware.coil import CoilController, Gait  # noqa: E402
-from gaitctl.profiles import CoilProfile, load_profile  # noqa: E402
+from gaitctl.core.profiles import load_profile  # noqa: E402
+from gaitctl.systems.millirobot import coil  # noqa: E402
+from gaitctl.systems.millirobot.coil import CoilController, Gait  # noqa: E402
+from gaitctl.systems.millirobot.profile import CoilProfile
+
 
 def profile_for(board: CoilBoard, folder: Path) -> Path:
     path = folder / "rig.yaml"

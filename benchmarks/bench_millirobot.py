@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from gaitctl.recipe import load_recipe
-from gaitctl.robots.millirobot import Millirobot, MillirobotConfig
+from gaitctl.core.recipe import load_recipe
+from gaitctl.systems.millirobot.robot import Millirobot, MillirobotConfig
 
 ROOT = Path(__file__).resolve().parents[1]
 

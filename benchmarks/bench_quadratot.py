@@ -12,9 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
-from gaitctl.quadratot.space import SINE5_DIMENSIONS, STARTING_VECTORS
-from gaitctl.robots.quadratot import Quadratot, QuadratotConfig
-from gaitctl.space import ParameterSpace, SpaceSpec
+from gaitctl.core.space import ParameterSpace, SpaceSpec
+from gaitctl.systems.quadratot.robot import Quadratot, QuadratotConfig
+from gaitctl.systems.quadratot.space import SINE5_DIMENSIONS, STARTING_VECTORS
 
 ROOT = Path(__file__).resolve().parents[1]
 

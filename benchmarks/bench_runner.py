@@ -22,13 +22,13 @@ import textwrap
 import time
 from pathlib import Path
 
-from gaitctl.recipe import load_recipe
-from gaitctl.runlog import LOG_NAME, RunLog, read_log
-from gaitctl.runner import Progress, RunObserver, run
+from gaitctl.core.recipe import load_recipe
+from gaitctl.runs.log import LOG_NAME, RunLog, read_log
+from gaitctl.runs.runner import Progress, RunObserver, run
 
 RECIPE = """
 name: overhead
-robot: {kind: function, target: "gaitctl.functions:zero"}
+robot: {kind: function, target: "gaitctl.systems.functions.objectives:zero"}
 space:
   dimensions:
     B_max: {low: 5, high: 12, step: 1, unit: mT}

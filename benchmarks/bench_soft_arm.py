@@ -16,10 +16,10 @@ import time
 
 import numpy as np
 
-from gaitctl.optimisers.cpg_bootstrap import CPGBootstrap, CPGBootstrapConfig, Member
-from gaitctl.robots.soft_arm import SoftArm, SoftArmConfig
-from gaitctl.soft_arm import arm, cpg, forward_model, tasks
-from gaitctl.space import Continuous, ParameterSpace
+from gaitctl.core.space import Continuous, ParameterSpace
+from gaitctl.systems.soft_arm import arm, cpg, forward_model, tasks
+from gaitctl.systems.soft_arm.cpg_bootstrap import CPGBootstrap, CPGBootstrapConfig, Member
+from gaitctl.systems.soft_arm.robot import SoftArm, SoftArmConfig
 
 
 def timed(work):

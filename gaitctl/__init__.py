@@ -12,6 +12,6 @@ def load_run(path):
     """The run in a run directory, for analysis: `.header`, `.recipe`, `.trials` (final trial
     records), `.confirm`, `.status` and `.trials_frame()` (a pandas DataFrame, one row per
     trial). Reads the log without locking it, so a run in progress can be loaded."""
-    from .report.run import load_run as load
+    from gaitctl.report.run import load_run as load
 
     return load(path)

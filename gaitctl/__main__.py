@@ -1,3 +1,3 @@
-from .cli import main
+from gaitctl.apps.cli import main
 
 main()

@@ -5,7 +5,7 @@
 name: quickstart
 description: random search over a 3-D gait space on a noisy simulated bump
 seed: 1
-robot: {kind: function, target: "gaitctl.functions:gaussian_bump", noise_std: 0.02}
+robot: {kind: function, target: "gaitctl.systems.functions.objectives:gaussian_bump", noise_std: 0.02}
 tracker: {kind: sim, noise_std: 0.01}
 space:
   dimensions:

@@ -22,8 +22,9 @@ RIG = ROOT / "hardware_profiles" / "millirobot_rig.yaml"
 # A host process that plays a long gait, to be killed: python -c HOST PROFILE
 HOST = """
 import sys
-from gaitctl.hardware.coil import CoilController, Gait
-from gaitctl.profiles import CoilProfile, load_profile
+from gaitctl.systems.millirobot.coil import CoilController, Gait
+from gaitctl.core.profiles import load_profile
+from gaitctl.systems.millirobot.profile import CoilProfile
 controller = CoilController(load_profile(sys.argv[1], CoilProfile))
 controller.open()
 print("playing", flush=True)

@@ -10,7 +10,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 # rig locks of the tests (and of the processes they start) stay out of the user's home
 os.environ["GAITCTL_LOCK_DIR"] = tempfile.mkdtemp(prefix="gaitctl-test-locks-")
-# and so do the cached results of the reports they make (gaitctl.cache)
+# and so do the cached results of the reports they make (gaitctl.core.cache)
 os.environ["GAITCTL_CACHE_DIR"] = tempfile.mkdtemp(prefix="gaitctl-test-cache-")
 
 

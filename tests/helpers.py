@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gaitctl.errors import RobotFault
+from gaitctl.core.errors import RobotFault
 
 
 def bump(params):
@@ -108,7 +108,7 @@ class SafeStateProbe:
 class CentreSearch:
     """A plugin optimiser: random search that always proposes the space's centre first."""
 
-    from gaitctl.optimisers.base import Optimiser as _Base
+    from gaitctl.core.optimiser import Optimiser as _Base
 
     class Impl(_Base):
         def ask(self, rng):
@@ -173,7 +173,7 @@ class LosesSight:
         self.calls = 0
 
     def __call__(self, params):
-        from gaitctl.errors import RobotLost
+        from gaitctl.core.errors import RobotLost
 
         self.calls += 1
         if self.calls == 3 and not self.marker.exists():

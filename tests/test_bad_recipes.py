@@ -3,7 +3,7 @@
 import pytest
 from typer.testing import CliRunner
 
-from gaitctl.cli import app
+from gaitctl.apps.cli import app
 
 GOOD = {
     "name": "name: bad",

@@ -1,11 +1,10 @@
 """Malformed session files: exit 2, file and line and field named, nothing touched."""
 
 import pytest
+from conftest import ROOT
 from typer.testing import CliRunner
 
-from gaitctl.cli import app
-
-from conftest import ROOT
+from gaitctl.apps.cli import app
 
 RECIPE = """name: r
 robot: {kind: function, target: "helpers:bump"}

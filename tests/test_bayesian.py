@@ -3,13 +3,13 @@ import textwrap
 import numpy as np
 import pytest
 
-from gaitctl.errors import InputError, RunStateError
-from gaitctl.optimisers.base import ask_rng
+from gaitctl.core.errors import InputError, RunStateError
+from gaitctl.core.optimiser import ask_rng
+from gaitctl.core.recipe import load_recipe
+from gaitctl.core.space import ParameterSpace, SpaceSpec
 from gaitctl.optimisers.bayesian import BayesianConfig, BayesianOptimisation
-from gaitctl.recipe import load_recipe
-from gaitctl.runlog import LOG_NAME, read_log
-from gaitctl.runner import run
-from gaitctl.space import ParameterSpace, SpaceSpec
+from gaitctl.runs.log import LOG_NAME, read_log
+from gaitctl.runs.runner import run
 from gaitctl.testing import completed
 
 SPACE = """
@@ -47,7 +47,7 @@ def test_hyperparameters_follow_the_papers_rules(write):
 
 
 def test_noise_variance_from_the_largest_repeat_variance_of_a_run(tmp_path, write):
-    from gaitctl.importers.csv_table import import_csv
+    from gaitctl.apps.csv_import import import_csv
 
     space_recipe = recipe(write, "s", "kind: bayesian\nmode: paper")
     table = tmp_path / "sweep.csv"
@@ -111,7 +111,7 @@ def test_a_late_run_ranks_by_log_ei_not_by_index_zero():
 
 
 def test_abandoned_points_are_not_proposed_again(write):
-    from gaitctl.trial import FinishedTrial, TrialStatus
+    from gaitctl.core.trial import FinishedTrial, TrialStatus
 
     bo = BayesianOptimisation(BayesianConfig(mode="paper", initial=[{"B_max": 10, "f": 11, "alpha1": 30, "alpha2": 60}]),
                               space=space_of(write))
@@ -135,7 +135,7 @@ def test_prior_mean_is_the_posterior_mean_of_the_source_run(tmp_path, write):
     # the source's own GP, rebuilt from its log with its logged hyperparameters
     header = read_log(tmp_path / "source" / LOG_NAME).records[0]
     hyper = header["optimiser"]["hyperparameters"]
-    from gaitctl.optimisers.bayesian import grid_gp
+    from gaitctl.bo.gp import grid_gp
     rebuilt = grid_gp(experiment.space, [hyper["length_scales"][n] for n in experiment.space.names],
                       hyper["signal_variance"], hyper["noise_variance"], 0.0)
     for t in trials(tmp_path / "source"):
@@ -203,7 +203,8 @@ def test_resume_from_the_header_recipe_keeps_dimension_order(tmp_path, write):
     (tmp_path / "cut").mkdir()
     (tmp_path / "cut" / LOG_NAME).write_bytes(b"".join(data[:12]))
     from typer.testing import CliRunner
-    from gaitctl.cli import app
+
+    from gaitctl.apps.cli import app
     assert CliRunner().invoke(app, ["resume", str(tmp_path / "cut"), "-q"]).exit_code == 0
     assert [t["params"] for t in trials(tmp_path / "cut")] == [t["params"] for t in trials(tmp_path / "reference")]
     assert list(trials(tmp_path / "cut")[0]["params"]) == ["B_max", "f", "alpha1", "alpha2"]

@@ -7,14 +7,14 @@ import textwrap
 import numpy as np
 import pytest
 
-from gaitctl.acquisition import Encoding
-from gaitctl.functions import branin
-from gaitctl.gp import log_expected_improvement_with_gradient
-from gaitctl.gpfit import FittedGP, Hyperparameters, _neg_log_posterior, fit_hyperparameters, length_scale_prior
-from gaitctl.optimisers.base import ask_rng
+from gaitctl.bo.acquisition import Encoding
+from gaitctl.bo.gp import log_expected_improvement_with_gradient
+from gaitctl.bo.gpfit import FittedGP, Hyperparameters, _neg_log_posterior, fit_hyperparameters, length_scale_prior
+from gaitctl.core.optimiser import ask_rng
+from gaitctl.core.recipe import load_recipe
+from gaitctl.core.space import ParameterSpace, SpaceSpec
 from gaitctl.optimisers.bayesian import BayesianConfig, BayesianOptimisation
-from gaitctl.recipe import load_recipe
-from gaitctl.space import ParameterSpace, SpaceSpec
+from gaitctl.systems.functions.objectives import branin
 from gaitctl.testing import completed
 
 
@@ -143,7 +143,7 @@ def test_mixed_spaces_learn_the_choice_and_snap_to_the_grid():
 
 
 def test_a_grid_is_ranked_exactly_and_abandoned_points_are_never_proposed_again():
-    from gaitctl.trial import FinishedTrial, TrialStatus
+    from gaitctl.core.trial import FinishedTrial, TrialStatus
 
     s = space({"a": {"low": 0, "high": 10, "step": 1}, "b": {"low": 0, "high": 10, "step": 1}})
     opt = BayesianOptimisation(space=s, seed=0)
@@ -237,7 +237,7 @@ def test_paper_only_options_are_refused_in_fitted_mode_with_their_location(write
           length_scales: 0.2
         budget: {trials: 5}
         """), "t.yaml")
-    from gaitctl.errors import InputError
+    from gaitctl.core.errors import InputError
 
     with pytest.raises(InputError) as caught:
         load_recipe(path)
@@ -264,8 +264,8 @@ def test_a_grid_too_large_to_list_is_searched_by_gradient_and_snapped():
 
 
 def test_the_search_of_log_ei_does_at_least_as_well_as_a_dense_random_search():
-    from gaitctl.acquisition import maximise
-    from gaitctl.functions import hartmann6
+    from gaitctl.bo.acquisition import maximise
+    from gaitctl.systems.functions.objectives import hartmann6
 
     names = [f"x{i}" for i in range(1, 7)]
     s = space({n: {"low": 0, "high": 1} for n in names})

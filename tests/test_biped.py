@@ -5,16 +5,16 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from gaitctl.biped.analysis import start_up
-from gaitctl.biped.model import FLAT, G_EARTH, Body, Plant, Terrain
-from gaitctl.biped.returnmap import bootstrap, fixed_point, next_crossing
-from gaitctl.biped.tiles import Axis, TilePolicy, passive
-from gaitctl.biped.walker import Noise, State, Walker
-from gaitctl.optimisers.actor_critic import ActorCritic, ActorCriticConfig, initial_value
-from gaitctl.optimisers.biped_feedback import BipedFeedback, BipedFeedbackConfig, law
-from gaitctl.robots.biped import Biped, BipedConfig, cost
-from gaitctl.space import ParameterSpace, Structured
-from gaitctl.trial import FinishedTrial, Measurement, TrialStatus
+from gaitctl.core.space import ParameterSpace, Structured
+from gaitctl.core.trial import FinishedTrial, Measurement, TrialStatus
+from gaitctl.systems.biped.actor_critic import ActorCritic, ActorCriticConfig, initial_value
+from gaitctl.systems.biped.analysis import start_up
+from gaitctl.systems.biped.feedback import BipedFeedback, BipedFeedbackConfig, law
+from gaitctl.systems.biped.model import FLAT, G_EARTH, Body, Plant, Terrain
+from gaitctl.systems.biped.returnmap import bootstrap, fixed_point, next_crossing
+from gaitctl.systems.biped.robot import Biped, BipedConfig, cost
+from gaitctl.systems.biped.tiles import Axis, TilePolicy, passive
+from gaitctl.systems.biped.walker import Noise, State, Walker
 
 QUIET = Noise(0.0, 0.0, 0.0)
 SPACE = ParameterSpace({"policy": Structured(structured=True), "noise": Structured(structured=True)})
@@ -74,8 +74,8 @@ def test_the_rk4_stepper_agrees_with_solve_ivp_under_a_moving_ankle():
     at rounding level."""
     from scipy.integrate import solve_ivp
 
-    from gaitctl.biped.servo import Servo
-    from gaitctl.biped.walker import CONTROL_PERIOD
+    from gaitctl.systems.biped.servo import Servo
+    from gaitctl.systems.biped.walker import CONTROL_PERIOD
 
     plant, servo = Plant(Body(), Terrain(lateral_slope=0.02)), Servo()
     w, z = servo.natural_frequency, servo.damping
@@ -196,8 +196,8 @@ def test_a_touchdown_with_the_old_foot_lifting_walks_on_however_the_new_foot_rol
 
 
 def test_each_ankle_keeps_its_own_command_through_a_touchdown():
-    from gaitctl.biped.servo import Servo
-    from gaitctl.biped.walker import CONTROL_PERIOD, _Integration
+    from gaitctl.systems.biped.servo import Servo
+    from gaitctl.systems.biped.walker import CONTROL_PERIOD, _Integration
 
     plant, servo = Plant(Body(), FLAT), Servo()
     s = _Integration(plant, servo, State.crossing(1.0), FLAT, np.zeros(4))

@@ -6,16 +6,15 @@ import io
 import re
 
 import pytest
-
-from gaitctl.progress import PlainObserver, describe
-from gaitctl.recipe import load_recipe
-from gaitctl.robots.base import Robot
-from gaitctl.robots.biped import Biped
-from gaitctl.runlog import LOG_NAME, read_log
-from gaitctl.runner import Progress, run
-
 from conftest import BASIC
 from test_biped_runs import RECIPE
+
+from gaitctl.core.recipe import load_recipe
+from gaitctl.core.robot import Robot
+from gaitctl.runs.log import LOG_NAME, read_log
+from gaitctl.runs.progress import PlainObserver, describe
+from gaitctl.runs.runner import Progress, run
+from gaitctl.systems.biped.robot import Biped
 
 BIPED = RECIPE % (", sigma: 0.02, eta_w: 1.0", 12)  # from 0.5 rad/s; resets after 10 s of walking
 

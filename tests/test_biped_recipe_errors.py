@@ -3,14 +3,13 @@ run that is not there, a discount that leaves the critic no starting value, an o
 cannot search the space (and the ones that can); and what `validate` says `run` makes first."""
 
 import pytest
+from test_biped_runs import RECIPE, write
 from typer.testing import CliRunner
 
-from gaitctl.cli import app
-from gaitctl.recipe import load_recipe
-from gaitctl.runner import run
-from gaitctl.space import ParameterSpace, Structured
-
-from test_biped_runs import RECIPE, write
+from gaitctl.apps.cli import app
+from gaitctl.core.recipe import load_recipe
+from gaitctl.core.space import ParameterSpace, Structured
+from gaitctl.runs.runner import run
 
 
 def invoke(*args):
@@ -76,7 +75,7 @@ def test_an_optimiser_of_numbers_names_those_that_search_the_bipeds_space(tmp_pa
 
 
 def test_the_optimisers_named_are_those_whose_check_accepts_the_space():
-    from gaitctl.optimisers.base import accepting, structured_problem
+    from gaitctl.core.optimiser import accepting, structured_problem
 
     hyperneat = ParameterSpace({"weights": Structured(structured=True), "genome": Structured(structured=True)})
     assert accepting(hyperneat) == ["hyperneat"]

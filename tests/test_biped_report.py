@@ -2,14 +2,13 @@
 
 import numpy as np
 import pytest
-
-from gaitctl.optimisers.actor_critic import learned
-from gaitctl.optimisers.priors import read_run
-from gaitctl.recipe import load_recipe
-from gaitctl.report import biped
-from gaitctl.runner import run
-
 from test_biped_runs import write
+
+from gaitctl.core.recipe import load_recipe
+from gaitctl.runs.runner import run
+from gaitctl.runs.sources import read_run
+from gaitctl.systems.biped import report as biped
+from gaitctl.systems.biped.actor_critic import learned
 
 
 def test_report_of_a_short_learning_run(tmp_path):
@@ -98,10 +97,10 @@ def test_runs_that_do_not_learn_from_w_0_get_their_own_tables(tmp_path):
 
 
 def test_the_walk_from_standing_still_ends_where_it_falls():
-    from gaitctl.biped.analysis import fine_axes
-    from gaitctl.biped.tiles import TilePolicy
-    from gaitctl.biped.walker import Noise
-    from gaitctl.optimisers.biped_feedback import BipedFeedbackConfig, law
+    from gaitctl.systems.biped.analysis import fine_axes
+    from gaitctl.systems.biped.feedback import BipedFeedbackConfig, law
+    from gaitctl.systems.biped.tiles import TilePolicy
+    from gaitctl.systems.biped.walker import Noise
 
     overpumped = TilePolicy.of(law(BipedFeedbackConfig(gain=1.0, limit=0.15, target_roll_velocity=4.0)), *fine_axes())
     trajectory, fell_at = biped.from_standstill(overpumped, Noise(), 15.0)
@@ -113,7 +112,7 @@ def test_the_walk_from_standing_still_ends_where_it_falls():
 def test_the_reference_controllers_are_computed_once_per_noise_and_kept(tmp_path, monkeypatch):
     # they do not depend on the runs: a second report reads them back (here: with the code that
     # computes them broken, which a cached result never calls), another noise computes afresh
-    from gaitctl.biped.walker import Noise
+    from gaitctl.systems.biped.walker import Noise
 
     monkeypatch.setenv("GAITCTL_CACHE_DIR", str(tmp_path / "cache"))
     size = {"trials": 2, "crossings": 4}

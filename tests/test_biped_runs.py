@@ -8,15 +8,14 @@ import time
 
 import numpy as np
 import pytest
+from test_process import completed, env, gaitctl
 from typer.testing import CliRunner
 
-from gaitctl.cli import app
-from gaitctl.optimisers.actor_critic import learned
-from gaitctl.recipe import load_recipe
-from gaitctl.runlog import LOG_NAME, read_log
-from gaitctl.runner import run
-
-from test_process import completed, env, gaitctl
+from gaitctl.apps.cli import app
+from gaitctl.core.recipe import load_recipe
+from gaitctl.runs.log import LOG_NAME, read_log
+from gaitctl.runs.runner import run
+from gaitctl.systems.biped.actor_critic import learned
 
 RECIPE = """name: biped-short
 seed: 5

@@ -5,14 +5,13 @@ import time
 
 import numpy as np
 import pytest
-
-from gaitctl.errors import RobotFault
-from gaitctl.recipe import load_recipe
-from gaitctl.robots.millirobot import Millirobot, MillirobotConfig
-from gaitctl.trackers.camera import CameraTracker, render_video
-from gaitctl.trial import Execution, TrialContext
-
 from conftest import ROOT
+
+from gaitctl.core.errors import RobotFault
+from gaitctl.core.recipe import load_recipe
+from gaitctl.core.trial import Execution, TrialContext
+from gaitctl.rigs.trackers.camera import CameraTracker, render_video
+from gaitctl.systems.millirobot.robot import Millirobot, MillirobotConfig
 
 SPACE = load_recipe(ROOT / "recipes" / "millirobot_space.yaml").space
 
@@ -67,7 +66,7 @@ def test_a_dead_camera_cannot_hang_the_run(tmp_path):
         def release(self):
             return None
 
-    from gaitctl.trackers import camera
+    from gaitctl.rigs.trackers import camera
     tracker._capture = Frozen()
     tracker._grabber = camera._Grabber(tracker._capture)
     tracker._grabber.start()

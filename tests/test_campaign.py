@@ -10,15 +10,14 @@ import time
 from pathlib import Path
 
 import pytest
+from conftest import ROOT
 from typer.testing import CliRunner
 
-from gaitctl.campaign.execute import run_campaign
-from gaitctl.campaign.expand import load_campaign
-from gaitctl.cli import app
-from gaitctl.recipe import load_recipe
-from gaitctl.runlog import LOG_NAME, read_log
-
-from conftest import ROOT
+from gaitctl.apps.campaign.execute import run_campaign
+from gaitctl.apps.campaign.expand import load_campaign
+from gaitctl.apps.cli import app
+from gaitctl.core.recipe import load_recipe
+from gaitctl.runs.log import LOG_NAME, read_log
 
 TESTS = Path(__file__).resolve().parent
 
@@ -265,7 +264,7 @@ def test_every_shipped_campaign_validates(monkeypatch):
 
 
 def test_runs_on_a_real_rig_run_here_one_at_a_time_and_the_rest_go_to_the_pool(workdir, monkeypatch):
-    from gaitctl.campaign import execute
+    from gaitctl.apps.campaign import execute
 
     (workdir / "hill.yaml").write_text(textwrap.dedent(RECIPE).lstrip().replace("helpers:bump", "helpers:notes_pid"))
     pids = workdir / "pids"
@@ -283,7 +282,7 @@ def test_runs_on_a_real_rig_run_here_one_at_a_time_and_the_rest_go_to_the_pool(w
 
 
 def test_exclusive_asks_the_rig_profile(workdir, monkeypatch):
-    from gaitctl.campaign.execute import exclusive
+    from gaitctl.apps.campaign.execute import exclusive
 
     function = load_campaign(campaign_file(workdir)).runs[0].experiment
     monkeypatch.chdir(ROOT)
@@ -340,8 +339,8 @@ def test_a_root_that_is_a_file_is_exit_2_naming_the_option_and_writes_nothing(wo
 
 
 def test_a_bad_hardware_profile_is_found_when_the_campaign_is_expanded(workdir, monkeypatch):
-    from gaitctl.campaign import expand
-    from gaitctl.errors import InputError
+    from gaitctl.apps.campaign import expand
+    from gaitctl.core.errors import InputError
 
     def bad_profile(experiment):
         raise InputError("rig.yaml:1:1: kind: unknown profile kind")
@@ -351,7 +350,7 @@ def test_a_bad_hardware_profile_is_found_when_the_campaign_is_expanded(workdir, 
 
 
 def test_a_worker_runs_a_task_in_the_clients_working_directory(workdir, monkeypatch):
-    from gaitctl.campaign.execute import Task, run_task
+    from gaitctl.apps.campaign.execute import Task, run_task
 
     planned = load_campaign(campaign_file(workdir)).runs[0]
     task = Task("hill.yaml", planned.overrides, planned.origins, str(workdir / "one"), str(workdir))
@@ -363,7 +362,7 @@ def test_a_worker_runs_a_task_in_the_clients_working_directory(workdir, monkeypa
 
 def test_dask_workers_with_more_than_one_thread_are_refused_before_anything_is_written(workdir):
     distributed = pytest.importorskip("distributed")
-    from gaitctl.errors import InputError
+    from gaitctl.core.errors import InputError
 
     with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None) as cluster:
         with pytest.raises(InputError, match="--nthreads 1"):

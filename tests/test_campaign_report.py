@@ -11,9 +11,9 @@ import pytest
 from scipy.stats import mannwhitneyu
 from typer.testing import CliRunner
 
-from gaitctl.cli import app
-from gaitctl.recipe import load_recipe
-from gaitctl.runner import run
+from gaitctl.apps.cli import app
+from gaitctl.core.recipe import load_recipe
+from gaitctl.runs.runner import run
 
 RECIPE = """
 name: scripted

@@ -5,14 +5,13 @@ import sys
 from importlib.metadata import EntryPoint
 
 import pytest
+from conftest import BASIC, ROOT
 from typer.testing import CliRunner
 
-from gaitctl import registry
-from gaitctl.cli import app
-from gaitctl.riglock import rig_lock
-from gaitctl.runlog import LOG_NAME, read_log
-
-from conftest import BASIC, ROOT
+from gaitctl.apps.cli import app
+from gaitctl.core import registry
+from gaitctl.runs.log import LOG_NAME, read_log
+from gaitctl.runs.riglock import rig_lock
 
 
 def invoke(*args):
@@ -223,7 +222,7 @@ def test_import_csv_needs_every_parameter_column(tmp_path, basic_recipe):
 
 
 def test_a_second_runner_on_a_busy_directory_exits_75_at_once(tmp_path, basic_recipe):
-    from gaitctl.runlog import RunLog
+    from gaitctl.runs.log import RunLog
 
     holder = RunLog.open(tmp_path / "run")
     try:

@@ -14,24 +14,22 @@ import time
 
 import numpy as np
 import pytest
-from typer.testing import CliRunner
-
-from gaitctl.cli import app
-from gaitctl.errors import GaitctlError, InputError, RobotFault
-from gaitctl.hardware import coil
-from gaitctl.hardware.coil import CoilController, Deframer, Gait, encode
-from gaitctl.millirobot import waveform
-from gaitctl.profiles import CoilProfile, load_profile
-from gaitctl.recipe import load_recipe
-from gaitctl.robots.millirobot import Millirobot, MillirobotConfig
-from gaitctl.rawdata import load_raw
-from gaitctl.runlog import LOG_NAME, read_log
-from gaitctl.runner import run
-from gaitctl.trackers.camera import render_video
-
 from coilboard import FIRMWARE, HOST, RIG, CoilBoard, build, rig_profile_text
 from conftest import ROOT
+from typer.testing import CliRunner
 
+from gaitctl.apps.cli import app
+from gaitctl.core.errors import GaitctlError, InputError, RobotFault
+from gaitctl.core.profiles import load_profile
+from gaitctl.core.recipe import load_recipe
+from gaitctl.rigs.trackers.camera import render_video
+from gaitctl.runs.log import LOG_NAME, read_log
+from gaitctl.runs.rawdata import load_raw
+from gaitctl.runs.runner import run
+from gaitctl.systems.millirobot import coil, waveform
+from gaitctl.systems.millirobot.coil import CoilController, Deframer, Gait, encode
+from gaitctl.systems.millirobot.profile import CoilProfile
+from gaitctl.systems.millirobot.robot import Millirobot, MillirobotConfig
 
 
 def defines(header: str) -> dict[str, str]:

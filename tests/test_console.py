@@ -7,15 +7,14 @@ import re
 import subprocess
 import sys
 
+from conftest import ROOT
 from rich.console import Console
 from typer.testing import CliRunner
 
-from gaitctl.cli import app
-from gaitctl.progress import PlainObserver, RichObserver, eta_seconds
-from gaitctl.recipe import load_recipe
-from gaitctl.runner import run
-
-from conftest import ROOT
+from gaitctl.apps.cli import app
+from gaitctl.core.recipe import load_recipe
+from gaitctl.runs.progress import PlainObserver, RichObserver, eta_seconds
+from gaitctl.runs.runner import run
 
 
 def gaitctl(*args, env=None, **kwargs):

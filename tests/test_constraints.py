@@ -3,7 +3,7 @@ import re
 import numpy as np
 import pytest
 
-from gaitctl.constraints import ConstraintSyntaxError, parse_constraint
+from gaitctl.core.constraints import ConstraintSyntaxError, parse_constraint
 
 NAMES = ["alpha1", "alpha2", "B_max"]
 

@@ -2,8 +2,9 @@
 
 import pytest
 
-from gaitctl import registry
+from gaitctl.core import registry
 from gaitctl.optimisers.peers import missing_packages
+from gaitctl.systems.biped.contract import ankle_policy_bump, blind_policy
 from gaitctl.testing import OptimiserContract, RobotContract
 
 OPTIONS: dict[str, dict] = {  # per-kind options for kinds whose defaults do not suffice
@@ -17,13 +18,23 @@ TRIALS = {"optuna_gp": 8, "skopt_gp": 6}  # per-kind asks per drive, where the d
 MODEL_BASED = {"cpg_bootstrap"}
 
 
+class PolicyContract(OptimiserContract):
+    """The contract on a tile-coded ankle policy is driven by the biped's own objective."""
+
+    def objective(self, space):
+        return ankle_policy_bump() if "policy" in space.dimensions else super().objective(space)
+
+    def guess(self, space, rng):
+        return blind_policy(rng) if "policy" in space.dimensions else super().guess(space, rng)
+
+
 @pytest.mark.parametrize("kind", [k for k in registry.names("optimisers") if k not in MODEL_BASED])
 @pytest.mark.parametrize("check", [name for name in dir(OptimiserContract) if name.startswith("test_")])
 def test_every_registered_optimiser_meets_the_contract(kind, check):
     requires = getattr(registry.resolve("optimisers", kind), "requires", None)  # the peers' optional extras
     if requires and missing_packages(*requires):
         pytest.skip(f"{kind} {missing_packages(*requires)}")
-    contract = type(f"Contract_{kind}", (OptimiserContract,),
+    contract = type(f"Contract_{kind}", (PolicyContract,),
                     {"kind": kind, "options": OPTIONS.get(kind, {}), "trials": TRIALS.get(kind, 30)})()
     getattr(contract, check)()
 

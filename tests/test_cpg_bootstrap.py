@@ -11,19 +11,18 @@ import time
 
 import numpy as np
 import pytest
-
-from gaitctl.errors import InputError
-from gaitctl.optimisers.cpg_bootstrap import CPGBootstrap
-from gaitctl.optimisers.priors import read_run
-from gaitctl.recipe import load_recipe
-from gaitctl.report import soft_arm as soft_arm_report
-from gaitctl.runlog import LOG_NAME, load_artifact, read_log
-from gaitctl.runner import run
-from gaitctl.soft_arm import forward_model, tasks
-
-from gaitctl.testing import RobotContract
-
 from conftest import ROOT
+
+from gaitctl.core.errors import InputError
+from gaitctl.core.recipe import load_recipe
+from gaitctl.runs.log import LOG_NAME, load_artifact, read_log
+from gaitctl.runs.runner import run
+from gaitctl.runs.sources import read_run
+from gaitctl.systems.soft_arm import forward_model, tasks
+from gaitctl.systems.soft_arm import report as soft_arm_report
+from gaitctl.systems.soft_arm import results as soft_arm_results
+from gaitctl.systems.soft_arm.cpg_bootstrap import CPGBootstrap
+from gaitctl.testing import RobotContract
 
 TRAJECTORY = ROOT / "recipes" / "soft_arm" / "trajectory.yaml"
 
@@ -79,11 +78,11 @@ def test_each_iteration_logs_its_model_and_the_predicted_error_beside_the_measur
     improved = int(trials[-1]["score"] > trials[0]["score"])
     assert f"| {improved} of 1 |" in soft_arm_report.markdown(paper)
     reused = dataclasses.replace(arm_run, strategy="select-competent-three")  # a task's reuse is a group of its own
-    made = soft_arm_report.figures(soft_arm_report.SoftArmReport([arm_run, reused]), tmp_path / "figures")
+    made = soft_arm_report.figures(soft_arm_results.SoftArmReport([arm_run, reused]), tmp_path / "figures")
     assert sorted(p.name for p in made) == sorted(f"soft_arm_fig{n}_double_loop_{strategy}.png" for n in (2, 3, 4, 6)
                                                   for strategy in ("select-last-three", "select-competent-three"))
     assert len(list((tmp_path / "figures").iterdir())) == 8  # none overwrites another
-    response = soft_arm_report.predicted_response(arm_run.iterations[0].model, arm_run.iterations[0].gait,
+    response = soft_arm_results.predicted_response(arm_run.iterations[0].model, arm_run.iterations[0].gait,
                                                   np.random.default_rng(0), repeats=2)
     assert response.shape == (8,) and np.all(response >= 0)
 
@@ -118,7 +117,7 @@ def test_reuse_refuses_models_trained_on_the_embedding_values(tmp_path, write, m
 def test_a_resume_that_learns_a_trials_model_again_says_it_is_resuming_first(tmp_path, write):
     from typer.testing import CliRunner
 
-    from gaitctl.cli import app
+    from gaitctl.apps.cli import app
 
     recipe = small_recipe(write, trials=2, babbling=4)
     run(load_recipe(recipe), tmp_path / "run")

@@ -6,18 +6,18 @@ import time
 
 import numpy as np
 import pytest
-
-from gaitctl.errors import GaitctlError, InputError
-from gaitctl.hardware.ax12_emulator import CW_LIMIT, AX12Emulator
-from gaitctl.hardware.dynamixel import DynamixelBus
-from gaitctl.profiles import ServoProfile, load_profile
-from gaitctl.recipe import load_recipe
-from gaitctl.rawdata import load_raw
-from gaitctl.runlog import LOG_NAME, read_log
-from gaitctl.runner import run
-from gaitctl.trackers.wiitrack import WiiTrackServer
-
 from conftest import ROOT
+
+from gaitctl.core.errors import GaitctlError, InputError
+from gaitctl.core.profiles import load_profile
+from gaitctl.core.recipe import load_recipe
+from gaitctl.rigs.ax12_emulator import CW_LIMIT, AX12Emulator
+from gaitctl.rigs.dynamixel import DynamixelBus
+from gaitctl.rigs.servo_profile import ServoProfile
+from gaitctl.rigs.trackers.wiitrack import WiiTrackServer
+from gaitctl.runs.log import LOG_NAME, read_log
+from gaitctl.runs.rawdata import load_raw
+from gaitctl.runs.runner import run
 
 SIM = load_profile(ROOT / "hardware_profiles" / "quadratot_sim.yaml", ServoProfile)
 TOKEN = "rig-token-0123456789abcdef"
@@ -148,8 +148,8 @@ def test_trials_on_the_rig_stream_safe_goals_and_end_in_the_safe_state(bus_emula
 def test_rig_check_reports_every_servo_and_moves_only_when_asked(bus_emulator, tmp_path):
     from typer.testing import CliRunner
 
-    from gaitctl.cli import app
-    from gaitctl.hardware.ax12_emulator import PRESENT_POSITION
+    from gaitctl.apps.cli import app
+    from gaitctl.rigs.ax12_emulator import PRESENT_POSITION
 
     path = rig_profile(tmp_path, bus_emulator.port)
     result = CliRunner().invoke(app, ["rig", "check", str(path)])
@@ -166,7 +166,7 @@ def test_rig_check_reports_every_servo_and_moves_only_when_asked(bus_emulator, t
 def test_rig_check_fails_a_missing_servo_and_a_bad_profile_exits_2(tmp_path):
     from typer.testing import CliRunner
 
-    from gaitctl.cli import app
+    from gaitctl.apps.cli import app
 
     with AX12Emulator([1, 2, 3, 5, 6, 7, 8, 9]) as emulator:
         result = CliRunner().invoke(app, ["rig", "check", str(rig_profile(tmp_path, emulator.port, timeout_s=0.2))])
@@ -218,8 +218,8 @@ def test_a_stuck_leg_fails_the_health_check_and_the_unattended_run_pauses(bus_em
 
 
 def test_a_dead_bus_fails_the_trial_then_ends_the_run_when_it_stays_dead(tmp_path):
-    from gaitctl.errors import RobotFault
-    from gaitctl.robots.quadratot import Quadratot
+    from gaitctl.core.errors import RobotFault
+    from gaitctl.systems.quadratot.robot import Quadratot
 
     emulator = AX12Emulator([s.id for s in SIM.servos], speed=3000).__enter__()
     robot = Quadratot(Quadratot.Config(profile=str(rig_profile(tmp_path, emulator.port)), duration_s=0.2), space=None)
@@ -242,7 +242,7 @@ PARAMS = {"amplitude": 200, "wavelength": 1.5, "scale": -1, "front_back": 1, "le
 
 
 def rig_robot(tmp_path, emulator, timeout_s: float = REPLY_TIMEOUT_S):
-    from gaitctl.robots.quadratot import Quadratot
+    from gaitctl.systems.quadratot.robot import Quadratot
 
     profile = rig_profile(tmp_path, emulator.port, timeout_s)
     robot = Quadratot(Quadratot.Config(profile=str(profile), duration_s=0.2), space=None)
@@ -266,8 +266,8 @@ def test_after_a_park_the_next_trial_arms_the_servos_again(bus_emulator, tmp_pat
 
 
 def test_a_limp_or_overloaded_servo_fails_the_health_check(bus_emulator, tmp_path):
-    from gaitctl.errors import RobotLost
-    from gaitctl.hardware.ax12_emulator import ERROR_OVERLOAD, TORQUE_ENABLE
+    from gaitctl.core.errors import RobotLost
+    from gaitctl.rigs.ax12_emulator import ERROR_OVERLOAD, TORQUE_ENABLE
 
     robot = rig_robot(tmp_path, bus_emulator)
     try:
@@ -330,7 +330,7 @@ def test_a_late_status_packet_is_not_taken_for_the_next_instructions(tmp_path):
     its read gave up must not be read as the answer to the next instruction to that servo."""
     from dynamixel_sdk import COMM_SUCCESS
 
-    from gaitctl.hardware.ax12_emulator import PRESENT_POSITION, TORQUE_ENABLE
+    from gaitctl.rigs.ax12_emulator import PRESENT_POSITION, TORQUE_ENABLE
 
     with AX12Emulator([s.id for s in SIM.servos], start=700) as emulator:  # 700: low byte 188, torque 0
         bus = DynamixelBus(load_profile(rig_profile(tmp_path, emulator.port, timeout_s=0.2), ServoProfile))
@@ -349,7 +349,7 @@ def test_a_late_status_packet_is_not_taken_for_the_next_instructions(tmp_path):
 def test_the_emulator_answers_as_an_ax12_does(bus_emulator):
     """ROBOTIS protocol 1.0: broadcast instructions are carried out and never answered, a bad
     checksum is answered only by the servo named, a short packet is an instruction error."""
-    from gaitctl.hardware.ax12_emulator import BROADCAST, ERROR_CHECKSUM, ERROR_INSTRUCTION, READ, WRITE, checksum
+    from gaitctl.rigs.ax12_emulator import BROADCAST, ERROR_CHECKSUM, ERROR_INSTRUCTION, READ, WRITE, checksum
 
     def packet(servo, instruction, *params, good=True):
         body = bytes([servo, len(params) + 2, instruction, *params])

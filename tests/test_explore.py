@@ -3,8 +3,8 @@ from pathlib import Path
 
 from typer.testing import CliRunner
 
-from gaitctl.cli import app
-from gaitctl.runlog import LOG_NAME, read_log
+from gaitctl.apps.cli import app
+from gaitctl.runs.log import LOG_NAME, read_log
 
 RECIPE = """
 name: ex
@@ -69,9 +69,9 @@ def test_a_centre_outside_the_space_is_bad_input(tmp_path, write):
 
 
 def test_every_sweep_measures_the_centre_among_its_values():
+    from gaitctl.core.space import ParameterSpace, SpaceSpec
     from gaitctl.optimisers.explore import ExploreConfig, sweep_points
-    from gaitctl.quadratot.space import SINE5_DIMENSIONS, STARTING_VECTORS
-    from gaitctl.space import ParameterSpace, SpaceSpec
+    from gaitctl.systems.quadratot.space import SINE5_DIMENSIONS, STARTING_VECTORS
 
     space = ParameterSpace.from_spec(SpaceSpec.model_validate({"dimensions": SINE5_DIMENSIONS}))
     centre = STARTING_VECTORS["a"]
@@ -87,7 +87,7 @@ def test_every_sweep_measures_the_centre_among_its_values():
 CHOICES = """
 name: gaits
 seed: 3
-robot: {kind: function, target: "gaitctl.functions:gaussian_bump"}
+robot: {kind: function, target: "gaitctl.systems.functions.objectives:gaussian_bump"}
 space:
   dimensions:
     x: {low: 0, high: 1}
@@ -125,7 +125,7 @@ def test_a_choice_held_at_the_centre_is_compared_by_equality(tmp_path, write):
 
 
 def test_a_trial_without_a_value_for_a_dimension_is_bad_input(tmp_path, write):
-    from gaitctl.runlog import encode_record
+    from gaitctl.runs.log import encode_record
 
     recipe = write(CHOICES)
     assert invoke("explore-dimensions", recipe, "--around", "gait=pace", "--output", tmp_path / "sweep",

@@ -9,14 +9,13 @@ import subprocess
 import sys
 
 import pytest
+from conftest import ROOT
 from typer.testing import CliRunner
 
-from gaitctl import registry
-from gaitctl.cli import app
-from gaitctl.optimisers.base import Optimiser
+from gaitctl.apps.cli import app
+from gaitctl.core import registry
+from gaitctl.core.optimiser import Optimiser
 from gaitctl.testing import OptimiserContract, contract_spaces
-
-from conftest import ROOT
 
 EXAMPLE = ROOT / "examples" / "gaitctl-example-plugin"
 
@@ -133,11 +132,11 @@ def test_a_profile_kind_that_shadows_a_built_in_is_refused(profile_plugins):
 
 
 def test_a_profile_kind_must_be_a_rig_profile_and_an_unknown_one_is_named(profile_plugins, tmp_path):
-    profile_plugins(("bench", "gaitctl.trial:Series"))
+    profile_plugins(("bench", "gaitctl.core.trial:Series"))
     path = tmp_path / "bench.yaml"
     path.write_text("rig: b\nkind: bench\n")
     result = CliRunner().invoke(app, ["rig", "check", str(path)])
-    assert result.exit_code == 2 and "not a gaitctl.profiles.RigProfile" in result.stderr
+    assert result.exit_code == 2 and "not a gaitctl.core.profiles.RigProfile" in result.stderr
     path.write_text("rig: b\nkind: servos\n")
     result = CliRunner().invoke(app, ["rig", "check", str(path)])
     assert result.exit_code == 2 and "unknown profile kind 'servos'; did you mean 'servo'?" in result.stderr

@@ -2,8 +2,8 @@
 
 import pytest
 
-from gaitctl.feasibility import room_problem
-from gaitctl.space import ParameterSpace, SpaceSpec
+from gaitctl.core.feasibility import room_problem
+from gaitctl.core.space import ParameterSpace, SpaceSpec
 
 MIXED = {"a": {"low": 0, "high": 1}, "k": {"low": 0, "high": 10, "step": 1},
          "f": {"segments": [{"low": 0.5, "high": 2, "step": 0.5}, {"low": 4, "high": 8, "step": 2}]},

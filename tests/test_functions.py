@@ -5,13 +5,12 @@ import sys
 
 import numpy as np
 import pytest
-
-from gaitctl.errors import GaitctlError
-from gaitctl.functions import branin, hartmann6, rosenbrock
-from gaitctl.recipe import load_recipe
-from gaitctl.runner import run
-
 from conftest import ROOT
+
+from gaitctl.core.errors import GaitctlError
+from gaitctl.core.recipe import load_recipe
+from gaitctl.runs.runner import run
+from gaitctl.systems.functions.objectives import branin, hartmann6, rosenbrock
 
 RECIPES = sorted((ROOT / "recipes" / "functions").glob("*.yaml"))
 
@@ -59,7 +58,7 @@ def test_a_function_recipe_runs_and_scores_minus_the_function(tmp_path, name):
 
 BRANIN = """name: b
 seed: 1
-robot: {kind: function, target: "gaitctl.functions:branin"}
+robot: {kind: function, target: "gaitctl.systems.functions.objectives:branin"}
 space:
   dimensions:
 %s

@@ -2,14 +2,13 @@ import math
 
 import numpy as np
 import pytest
+from conftest import ROOT
 from scipy.stats import norm
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel
 
-from gaitctl.gp import JITTER, GridGP, log_expected_improvement
-from gaitctl.recipe import load_recipe
-
-from conftest import ROOT
+from gaitctl.bo.gp import JITTER, GridGP, log_expected_improvement
+from gaitctl.core.recipe import load_recipe
 
 
 @pytest.fixture(scope="module")

@@ -10,16 +10,15 @@ import re
 
 import pytest
 import yaml
+from conftest import ROOT
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
-from gaitctl.cli import app
-from gaitctl.errors import InputError
-from gaitctl.profiles import load_profile
-from gaitctl.recipe import load_recipe
-
-from conftest import ROOT
+from gaitctl.apps.cli import app
+from gaitctl.core.errors import InputError
+from gaitctl.core.profiles import load_profile
+from gaitctl.core.recipe import load_recipe
 
 # quick to load, and between them every dimension kind and most optimisers
 RECIPES = [ROOT / "recipes" / "quickstart.yaml", ROOT / "recipes" / "millirobot" / "freq_sweep_robot1.yaml",

@@ -5,10 +5,10 @@ import io
 
 import pytest
 
-from gaitctl.operator import ConsoleOperator
-from gaitctl.recipe import load_recipe
-from gaitctl.runlog import LOG_NAME, read_log
-from gaitctl.runner import run
+from gaitctl.core.recipe import load_recipe
+from gaitctl.runs.log import LOG_NAME, read_log
+from gaitctl.runs.operator import ConsoleOperator
+from gaitctl.runs.runner import run
 
 RECIPE = """
 name: lost

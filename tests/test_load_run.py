@@ -4,15 +4,14 @@ import csv
 import re
 
 import pytest
+from conftest import BASIC, ROOT
 from typer.testing import CliRunner
 
 import gaitctl
-from gaitctl.cli import app
-from gaitctl.recipe import load_recipe
-from gaitctl.runlog import LOG_NAME, RunLog, read_log
-from gaitctl.runner import run
-
-from conftest import BASIC, ROOT
+from gaitctl.apps.cli import app
+from gaitctl.core.recipe import load_recipe
+from gaitctl.runs.log import LOG_NAME, RunLog, read_log
+from gaitctl.runs.runner import run
 
 FAULTY = BASIC.replace("helpers:bump", "helpers:faulty_on_high_x") + "confirm: {repeats: 2}\n"
 

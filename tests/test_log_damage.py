@@ -3,12 +3,11 @@
 
 import json
 
+from conftest import BASIC
 from typer.testing import CliRunner
 
-from gaitctl.cli import app
-from gaitctl.runlog import LOG_NAME, read_log
-
-from conftest import BASIC
+from gaitctl.apps.cli import app
+from gaitctl.runs.log import LOG_NAME, read_log
 
 
 def invoke(*args):

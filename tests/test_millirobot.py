@@ -5,14 +5,13 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-
-from gaitctl.millirobot import calibration, model, waveform
-from gaitctl.profiles import load_profile
-from gaitctl.recipe import load_recipe
-from gaitctl.robots.millirobot import Millirobot, MillirobotConfig
-from gaitctl.testing import RobotContract
-
 from conftest import ROOT
+
+from gaitctl.core.profiles import load_profile
+from gaitctl.core.recipe import load_recipe
+from gaitctl.systems.millirobot import calibration, model, waveform
+from gaitctl.systems.millirobot.robot import Millirobot, MillirobotConfig
+from gaitctl.testing import RobotContract
 
 HAND = {"B_max": 10, "f": 11, "alpha1": 30, "alpha2": 60}
 SPACE = load_recipe(ROOT / "recipes" / "millirobot_space.yaml").space
@@ -195,7 +194,7 @@ def test_the_robot_checks_its_parameters_and_units(write):
         optimiser: {kind: grid}
         budget: {trials: 1}
         """)
-    from gaitctl.errors import InputError
+    from gaitctl.core.errors import InputError
     with pytest.raises(InputError) as caught:
         load_recipe(path)
     text = str(caught.value)

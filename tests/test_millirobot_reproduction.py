@@ -6,11 +6,10 @@ import subprocess
 import sys
 
 import pytest
+from conftest import ROOT
 from typer.testing import CliRunner
 
-from gaitctl.cli import app
-
-from conftest import ROOT
+from gaitctl.apps.cli import app
 
 
 def test_reproduction_learning_beats_hand_tuning_on_every_calibrated_robot_and_surface(tmp_path, monkeypatch):

@@ -9,9 +9,9 @@ import time
 import numpy as np
 import pytest
 
-from gaitctl.errors import RobotFault
-from gaitctl.trackers.mocap import MAX_SAMPLE, MocapReceiver, MocapSender, MocapTracker
-from gaitctl.trial import Execution, TrialContext
+from gaitctl.core.errors import RobotFault
+from gaitctl.core.trial import Execution, TrialContext
+from gaitctl.rigs.trackers.mocap import MAX_SAMPLE, MocapReceiver, MocapSender, MocapTracker
 
 TOKEN = "mocap-token-0123456789abcdef"
 BRIDGES: dict[str, MocapSender] = {}

@@ -9,18 +9,18 @@ import re
 import numpy as np
 import pytest
 from rich.console import Console
-from gaitctl.online import RECENT, is_online, moving_mean, recent_mean
-from gaitctl.optimisers.actor_critic import learned
-from gaitctl.paramtext import format_params, summary
-from gaitctl.progress import PlainObserver, RichObserver
-from gaitctl.recipe import load_recipe
+from test_biped_runs import write
+
+from gaitctl.apps.serve.runs import RunIndex
+from gaitctl.core.paramtext import format_params, summary
+from gaitctl.core.recipe import load_recipe
 from gaitctl.report import render
 from gaitctl.report.extract import RunReport, extract
-from gaitctl.runlog import LOG_NAME, read_log
-from gaitctl.runner import run
-from gaitctl.serve.runs import RunIndex
-
-from test_biped_runs import write
+from gaitctl.runs.log import LOG_NAME, read_log
+from gaitctl.runs.online import RECENT, is_online, moving_mean, recent_mean
+from gaitctl.runs.progress import PlainObserver, RichObserver
+from gaitctl.runs.runner import run
+from gaitctl.systems.biped.actor_critic import learned
 
 TRIALS = RECENT + 20  # more than the window, so the mean is of the last RECENT only
 

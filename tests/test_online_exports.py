@@ -8,21 +8,20 @@ import json
 
 import numpy as np
 import pytest
+from conftest import BASIC
 from scipy.stats import mannwhitneyu
+from test_biped_runs import RECIPE
 from typer.testing import CliRunner
 
 import gaitctl
-from gaitctl.cli import app
-from gaitctl.online import RECENT, moving_mean
-from gaitctl.recipe import load_recipe
+from gaitctl.apps.cli import app
+from gaitctl.core.recipe import load_recipe
 from gaitctl.report.comparison import Member, compare
 from gaitctl.report.comparison_render import markdown, ranks_csv
 from gaitctl.report.extract import RunReport
-from gaitctl.runlog import LOG_NAME, read_log
-from gaitctl.runner import run
-
-from conftest import BASIC
-from test_biped_runs import RECIPE
+from gaitctl.runs.log import LOG_NAME, read_log
+from gaitctl.runs.online import RECENT, moving_mean
+from gaitctl.runs.runner import run
 
 TRIALS = RECENT + 10  # the mean is of the last RECENT, not of all
 SEEDS = (1, 2, 3)

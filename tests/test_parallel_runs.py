@@ -11,16 +11,15 @@ import sys
 import time
 
 import pytest
-
-from gaitctl import lockwait
-from gaitctl.errors import Aborted
-from gaitctl.profiles import RigProfile, load_profile
-from gaitctl.rigcheck import check_rig
-from gaitctl.riglock import rig_lock
-from gaitctl.runlog import LOG_NAME, RunLock, read_log
-from gaitctl.signals import SignalGuard
-
 from conftest import ROOT
+
+from gaitctl.core.errors import Aborted
+from gaitctl.core.profiles import RigProfile, load_profile
+from gaitctl.rigs.check import check_rig
+from gaitctl.runs import lockwait
+from gaitctl.runs.log import LOG_NAME, RunLock, read_log
+from gaitctl.runs.riglock import rig_lock
+from gaitctl.runs.signals import SignalGuard
 
 NEEDED = ("freq-sweep/robot1", "freq-sweep/robot2", "prior-generation/robot1")
 
@@ -72,7 +71,7 @@ def test_only_real_hardware_is_exclusive(tmp_path):
     real = tmp_path / "rig.yaml"
     real.write_text((ROOT / "hardware_profiles" / "millirobot_rig.yaml").read_text())
     assert not load_profile(simulated).exclusive and load_profile(real).exclusive
-    probe = "from gaitctl.riglock import rig_lock\nimport sys\nwith rig_lock(sys.argv[1]): pass\n"
+    probe = "from gaitctl.runs.riglock import rig_lock\nimport sys\nwith rig_lock(sys.argv[1]): pass\n"
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     with rig_lock(simulated), rig_lock(real, holder="the bench"):
         shared = subprocess.run([sys.executable, "-c", probe, str(simulated)], env=env, capture_output=True, text=True)

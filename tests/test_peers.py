@@ -7,17 +7,16 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import ROOT
 from typer.testing import CliRunner
 
-from gaitctl import registry
-from gaitctl.cli import app
-from gaitctl.optimisers.base import ask_rng
+from gaitctl.apps.cli import app
+from gaitctl.core import registry
+from gaitctl.core.optimiser import ask_rng
+from gaitctl.core.space import ParameterSpace, SpaceSpec
+from gaitctl.core.trial import FinishedTrial, TrialStatus
 from gaitctl.optimisers.peers import from_peer, peer_dimensions, to_peer
-from gaitctl.space import ParameterSpace, SpaceSpec
 from gaitctl.testing import completed
-from gaitctl.trial import FinishedTrial, TrialStatus
-
-from conftest import ROOT
 
 # cheap settings: these tests are about what the adapters do, not how well the peers search
 PEERS = {"optuna_tpe": {"n_startup_trials": 2}, "optuna_gp": {"n_startup_trials": 2},
@@ -98,9 +97,9 @@ def test_a_missing_extra_is_a_recipe_error_naming_what_to_install(tmp_path, monk
 
 
 def test_a_peer_drives_a_function_recipe_and_resumes_where_it_stopped(tmp_path):
-    from gaitctl.recipe import load_recipe
-    from gaitctl.runlog import LOG_NAME, read_log
-    from gaitctl.runner import run
+    from gaitctl.core.recipe import load_recipe
+    from gaitctl.runs.log import LOG_NAME, read_log
+    from gaitctl.runs.runner import run
 
     recipe = ROOT / "recipes" / "functions" / "branin.yaml"
     overrides = {"optimiser": {"kind": "optuna_tpe", "n_startup_trials": 2}, "budget.trials": 6}

@@ -8,13 +8,12 @@ import time
 from pathlib import Path
 
 import pytest
-
-from gaitctl.recipe import load_recipe
-from gaitctl.runlog import LOG_NAME, read_log
-from gaitctl.runner import run
-
 from conftest import ROOT
 from helpers import kill_repeatedly
+
+from gaitctl.core.recipe import load_recipe
+from gaitctl.runs.log import LOG_NAME, read_log
+from gaitctl.runs.runner import run
 
 TESTS = Path(__file__).resolve().parent
 

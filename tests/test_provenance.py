@@ -8,16 +8,15 @@ import sys
 import textwrap
 
 import pytest
+from conftest import BASIC
 from typer.testing import CliRunner
 
-from gaitctl import registry
-from gaitctl.cli import app
-from gaitctl.errors import InputError, RunStateError
-from gaitctl.recipe import load_recipe
-from gaitctl.runlog import LOG_NAME, read_log
-from gaitctl.runner import run
-
-from conftest import BASIC
+from gaitctl.apps.cli import app
+from gaitctl.core import registry
+from gaitctl.core.errors import InputError, RunStateError
+from gaitctl.core.recipe import load_recipe
+from gaitctl.runs.log import LOG_NAME, read_log
+from gaitctl.runs.runner import run
 
 
 class _Dist:

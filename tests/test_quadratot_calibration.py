@@ -5,11 +5,10 @@ import json
 
 import numpy as np
 import pytest
-
-from gaitctl.quadratot import calibration as cal
-from gaitctl.quadratot.simulator import CALIBRATION, Body, calibrated_body
-
 from conftest import ROOT
+
+from gaitctl.systems.quadratot import calibration as cal
+from gaitctl.systems.quadratot.simulator import CALIBRATION, Body, calibrated_body
 
 LOGS = ROOT / "tests" / "data" / "quadratot_logs"
 FITTED = json.loads(CALIBRATION.read_text())

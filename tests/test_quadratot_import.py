@@ -4,13 +4,12 @@ import json
 import shutil
 
 import pytest
+from conftest import ROOT
 from typer.testing import CliRunner
 
-from gaitctl.cli import app
-from gaitctl.quadratot.space import ROBOT_TABLE1 as TABLE_1  # the report's Table 1: the logs must give it
-from gaitctl.runlog import LOG_NAME, read_log
-
-from conftest import ROOT
+from gaitctl.apps.cli import app
+from gaitctl.runs.log import LOG_NAME, read_log
+from gaitctl.systems.quadratot.space import ROBOT_TABLE1 as TABLE_1  # the report's Table 1: the logs must give it
 
 LOGS = ROOT / "tests" / "data" / "quadratot_logs"
 
@@ -96,7 +95,7 @@ def test_an_unknown_file_name_is_refused(tmp_path):
 
 
 def test_simulated_runs_are_set_beside_the_robots_table_1_with_95_percent_intervals():
-    from gaitctl.report import quadratot as q
+    from gaitctl.systems.quadratot import report as q
 
     report = q.QuadratotReport(vectors=["a", "b", "c"], physical=True, real=False)
     report.best = {"random": {"a": [1.0, 2.0, 3.0], "b": [4.0, 5.0, 6.0], "c": [7.0, 8.0, 9.0]},

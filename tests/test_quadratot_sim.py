@@ -2,18 +2,18 @@
 
 import numpy as np
 import pytest
-
-from gaitctl.functions import RandomBump
-from gaitctl.profiles import ServoProfile, load_profile
-from gaitctl.quadratot import simulator
-from gaitctl.quadratot.motion import SERVOS, sine_model5, sine_model7
-from gaitctl.quadratot.safety import ServoSafety
-from gaitctl.quadratot.space import SINE5_DIMENSIONS
-from gaitctl.robots.quadratot import Quadratot, QuadratotConfig
-from gaitctl.space import ParameterSpace, SpaceSpec
-from gaitctl.testing import RobotContract
-
 from conftest import ROOT
+
+from gaitctl.core.profiles import load_profile
+from gaitctl.core.space import ParameterSpace, SpaceSpec
+from gaitctl.rigs.servo_profile import ServoProfile
+from gaitctl.rigs.servo_safety import ServoSafety
+from gaitctl.systems.quadratot import simulator
+from gaitctl.systems.quadratot.bump import RandomBump
+from gaitctl.systems.quadratot.motion import SERVOS, sine_model5, sine_model7
+from gaitctl.systems.quadratot.robot import Quadratot, QuadratotConfig
+from gaitctl.systems.quadratot.space import SINE5_DIMENSIONS
+from gaitctl.testing import RobotContract
 
 PROFILE = load_profile(ROOT / "hardware_profiles" / "quadratot_sim.yaml", ServoProfile)
 SPACE = ParameterSpace.from_spec(SpaceSpec.model_validate({"dimensions": SINE5_DIMENSIONS}))
@@ -73,10 +73,10 @@ def test_sine_model7_shifts_the_outer_joints_and_the_back_legs():
 
 
 def test_sine_model7_at_zero_phases_is_sine_model5_and_its_recipe_learns_the_phases(tmp_path):
-    from gaitctl.quadratot.space import SINE7_DIMENSIONS
-    from gaitctl.recipe import load_recipe
-    from gaitctl.runlog import LOG_NAME, read_log
-    from gaitctl.runner import run
+    from gaitctl.core.recipe import load_recipe
+    from gaitctl.runs.log import LOG_NAME, read_log
+    from gaitctl.runs.runner import run
+    from gaitctl.systems.quadratot.space import SINE7_DIMENSIONS
 
     t = np.linspace(0, 12, 601)
     gait = {"amplitude": 180.0, "wavelength": 1.7, "scale": -0.6, "front_back": 0.4, "left_right": -0.8}
@@ -91,8 +91,8 @@ def test_sine_model7_at_zero_phases_is_sine_model5_and_its_recipe_learns_the_pha
     assert len(trials) == 4 and trials[0]["params"]["outer_phase"] == 0
     assert any(t["params"]["outer_phase"] != 0 and t["params"]["back_phase"] != 0 for t in trials[1:])
     assert all(t["score"] >= 0 for t in trials)
-    from gaitctl.optimisers.priors import read_run
-    from gaitctl.report import quadratot
+    from gaitctl.runs.sources import read_run
+    from gaitctl.systems.quadratot import report as quadratot
 
     assert quadratot.extract([read_run(str(tmp_path / "run"))]) is None  # no SineModel5 run for Table 1
 
@@ -114,7 +114,7 @@ def test_the_safety_layer_clamps_limits_slew_and_ramps_in_and_out():
 def test_every_simulated_command_has_passed_the_safety_layer(monkeypatch):
     seen = []
     real = simulator.walk
-    monkeypatch.setattr("gaitctl.robots.quadratot.walk", lambda positions, *a, **k: seen.append(positions) or real(positions, *a, **k))
+    monkeypatch.setattr("gaitctl.systems.quadratot.robot.walk", lambda positions, *a, **k: seen.append(positions) or real(positions, *a, **k))
     robot = Quadratot(QuadratotConfig(duration_s=3.0), space=SPACE)
     robot.connect()
     robot.execute({"amplitude": 400, "wavelength": 0.5, "scale": 2, "front_back": 1, "left_right": 1}, np.random.default_rng(0))
@@ -157,8 +157,8 @@ def test_the_profile_must_name_the_nine_servos_in_order(tmp_path, write):
         optimiser: {{kind: random}}
         budget: {{trials: 1}}
         """)
-    from gaitctl.errors import InputError
-    from gaitctl.recipe import load_recipe
+    from gaitctl.core.errors import InputError
+    from gaitctl.core.recipe import load_recipe
     with pytest.raises(InputError) as caught:
         load_recipe(recipe)
     assert "the servos must be" in str(caught.value) and "needs a dimension 'left_right'" in str(caught.value)
@@ -178,9 +178,9 @@ class TestQuadratotContract(RobotContract):
 
 
 def test_hyperneat_evolves_substrate_controllers_logs_genomes_and_resumes_identically(tmp_path):
-    from gaitctl.recipe import load_recipe
-    from gaitctl.runlog import LOG_NAME, read_log
-    from gaitctl.runner import run
+    from gaitctl.core.recipe import load_recipe
+    from gaitctl.runs.log import LOG_NAME, read_log
+    from gaitctl.runs.runner import run
 
     recipe = load_recipe(ROOT / "recipes" / "quadratot" / "sim_hyperneat.yaml",
                          {"optimiser.population": 4, "budget.trials": 10, "robot.duration_s": 2.0})
@@ -205,7 +205,7 @@ def test_the_reports_hand_coded_number_labels_real_logs_only(tmp_path, write):
 
     from typer.testing import CliRunner
 
-    from gaitctl.cli import app
+    from gaitctl.apps.cli import app
 
     recipe = write(f"""
 name: sim-random
@@ -230,7 +230,7 @@ def test_a_trial_of_at_most_two_ramps_is_run_with_a_warning_naming_file_line_fie
 
     from typer.testing import CliRunner
 
-    from gaitctl.cli import app
+    from gaitctl.apps.cli import app
 
     profile = ROOT / "hardware_profiles" / "quadratot_sim.yaml"
     recipe = write(f"""

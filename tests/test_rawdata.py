@@ -5,17 +5,17 @@ import re
 
 import numpy as np
 import pytest
+from conftest import ROOT
 from typer.testing import CliRunner
 
-from gaitctl.cli import app
-from gaitctl.errors import RunStateError
-from gaitctl.profiles import ServoProfile, load_profile
-from gaitctl.rawdata import RawCapture, load_raw, thinned
-from gaitctl.recipe import load_recipe
-from gaitctl.runlog import LOG_NAME, _artifact_path, read_log
-from gaitctl.runner import run
-
-from conftest import ROOT
+from gaitctl.apps.cli import app
+from gaitctl.core.errors import RunStateError
+from gaitctl.core.profiles import load_profile
+from gaitctl.core.recipe import RawCapture, load_recipe
+from gaitctl.rigs.servo_profile import ServoProfile
+from gaitctl.runs.log import LOG_NAME, _artifact_path, read_log
+from gaitctl.runs.rawdata import load_raw, thinned
+from gaitctl.runs.runner import run
 
 MILLIROBOT = """
 name: raw-millirobot

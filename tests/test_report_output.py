@@ -7,13 +7,12 @@ import warnings
 
 import numpy as np
 import pytest
+from conftest import BASIC, ROOT
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 from typer.testing import CliRunner
 
-from gaitctl.cli import app
-
-from conftest import BASIC, ROOT
+from gaitctl.apps.cli import app
 
 LONG = "a-rather-long-project-folder/experiments-on-the-bench"
 
@@ -276,7 +275,7 @@ def test_every_seed_of_a_learning_experiment_is_pooled_and_another_experiment_li
 
 
 def _arm_run(path, errors):
-    from gaitctl.report import soft_arm
+    from gaitctl.systems.soft_arm import results as soft_arm
 
     iterations = [soft_arm.Iteration(t, None, measured, predicted, None, {}, [])
                   for t, (measured, predicted) in enumerate(errors)]
@@ -284,18 +283,20 @@ def _arm_run(path, errors):
 
 
 def test_a_soft_arm_report_of_one_run_has_no_interval_and_counts_iterations_whole(tmp_path, monkeypatch):
-    from gaitctl.report import soft_arm, soft_arm_figures
+    from gaitctl.systems.soft_arm import figures as soft_arm_figures
+    from gaitctl.systems.soft_arm import report as soft_arm
+    from gaitctl.systems.soft_arm import results
 
-    one = soft_arm.SoftArmReport([_arm_run("seed-1", [(56137.0, None), (2650.0, 13000.0)])])
+    one = results.SoftArmReport([_arm_run("seed-1", [(56137.0, None), (2650.0, 13000.0)])])
     row = soft_arm.markdown(one).splitlines()[4]
     assert "| 2650 (1 run, no interval) |" in row and "±" not in row and "| 2 |" in row
-    assert soft_arm.summary(one)["reach (select-last-three)"]["last"] == (2650.0, None)
+    assert results.summary(one)["reach (select-last-three)"]["last"] == (2650.0, None)
     figures = _figures(monkeypatch)
     soft_arm_figures.fig3("reach (select-last-three)", one.runs, tmp_path)
     (axes,) = figures[0].axes
     assert axes.get_legend_handles_labels()[1] == ["measured (1 run)", "predicted (1 run)"]
     assert all(float(t).is_integer() for t in axes.get_xticks())
-    two = soft_arm.SoftArmReport([*one.runs, _arm_run("seed-2", [(50000.0, None), (2750.0, 12000.0)])])
+    two = results.SoftArmReport([*one.runs, _arm_run("seed-2", [(50000.0, None), (2750.0, 12000.0)])])
     assert "| 2700 ± 635 |" in soft_arm.markdown(two)
     soft_arm_figures.fig3("reach (select-last-three)", two.runs, tmp_path)
     assert figures[1].axes[0].get_legend_handles_labels()[1][0] == "measured (mean of 2 runs)"

@@ -6,8 +6,8 @@ import sys
 import numpy as np
 import pytest
 
-from gaitctl.errors import BusyError, RunStateError
-from gaitctl.runlog import LOG_NAME, RunLog, decode_record, encode_record, load_artifact, read_log, store_artifact
+from gaitctl.core.errors import BusyError, RunStateError
+from gaitctl.runs.log import LOG_NAME, RunLog, decode_record, encode_record, load_artifact, read_log, store_artifact
 
 
 def write_log(run_dir, n):
@@ -89,7 +89,7 @@ def test_out_of_sequence_record_ends_the_good_prefix(tmp_path):
 def test_second_writer_on_the_same_directory_is_refused_at_once(tmp_path):
     log = RunLog.open(tmp_path)
     try:
-        code = "from gaitctl.runlog import RunLog; import sys; RunLog.open(sys.argv[1])"
+        code = "from gaitctl.runs.log import RunLog; import sys; RunLog.open(sys.argv[1])"
         result = subprocess.run([sys.executable, "-c", code, str(tmp_path)], capture_output=True, text=True,
                                 timeout=30)
         assert result.returncode != 0 and "BusyError" in result.stderr and str(os.getpid()) in result.stderr

@@ -1,14 +1,14 @@
 
 import numpy as np
 import pytest
-
-from gaitctl.errors import OptimiserError, RunStateError
-from gaitctl.recipe import load_recipe
-from gaitctl.runlog import LOG_NAME, read_log
-from gaitctl.runner import _unshown_input_changes, run
-from gaitctl.runstate import RunState, finished_trial
-
 from conftest import BASIC
+
+from gaitctl.core.errors import OptimiserError, RunStateError
+from gaitctl.core.recipe import load_recipe
+from gaitctl.runs.identity import _unshown_input_changes
+from gaitctl.runs.log import LOG_NAME, read_log
+from gaitctl.runs.runner import run
+from gaitctl.runs.state import RunState, finished_trial
 
 NOISY = BASIC.replace('target: "helpers:bump"}', 'target: "helpers:bump", noise_std: 0.05}\ntracker: {kind: sim, noise_std: 0.02}')
 
@@ -228,7 +228,7 @@ def test_wall_clock_budget_sums_the_segments_not_the_time_between_a_stop_and_the
     import time
     from types import SimpleNamespace
 
-    import gaitctl.runlog
+    import gaitctl.runs.log
 
     recipe = write(BASIC.replace("helpers:bump", "helpers:slow_bump").replace("trials: 12", "trials: 100000")
                    .replace("budget: {", "budget: {wall_clock: 1.5s, "))
@@ -237,7 +237,7 @@ def test_wall_clock_budget_sums_the_segments_not_the_time_between_a_stop_and_the
     assert first.status == "stopped"
     before = len(trials(tmp_path / "run"))
     for later in (60, 120):  # each resume comes a minute after the stop (by the log's clock): breaks, not run time
-        monkeypatch.setattr(gaitctl.runlog, "time", SimpleNamespace(time=lambda: time.time() + later,
+        monkeypatch.setattr(gaitctl.runs.log, "time", SimpleNamespace(time=lambda: time.time() + later,
                                                                     strftime=time.strftime))
         result = run(experiment, tmp_path / "run", resume=True, deadline=time.time() + 0.4 if later == 60 else None)
     assert result.status == "completed" and "wall-clock budget of 1.5 s" in result.reason
@@ -272,8 +272,8 @@ def test_safe_state_on_normal_end_and_on_an_unexpected_error(tmp_path, write, mo
 
 
 def test_one_answer_to_is_this_run_complete_for_runner_needed_runs_and_sessions(tmp_path, write, basic_recipe):
-    from gaitctl.runstate import is_complete
-    from gaitctl.session.plan import Job
+    from gaitctl.apps.session.plan import Job
+    from gaitctl.runs.identity import is_complete
 
     experiment = load_recipe(basic_recipe)
     run(experiment, tmp_path / "run")
@@ -295,7 +295,7 @@ def test_a_refused_resume_names_each_changed_optimiser_field_once_even_when_two_
 def test_a_needed_run_made_with_other_inputs_than_its_recipe_is_refused_where_it_is_named(tmp_path, write, monkeypatch):
     from typer.testing import CliRunner
 
-    from gaitctl.cli import app
+    from gaitctl.apps.cli import app
 
     monkeypatch.chdir(tmp_path)
     write(BASIC, "source.yaml")

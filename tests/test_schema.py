@@ -9,15 +9,14 @@ import re
 import jsonschema
 import pytest
 import yaml
+from conftest import ROOT
 from typer.testing import CliRunner
 
-from gaitctl.campaign.expand import load_campaign
-from gaitctl.cli import app
-from gaitctl.profiles import load_profile
-from gaitctl.recipe import load_recipe
-from gaitctl.session.model import load_session
-
-from conftest import ROOT
+from gaitctl.apps.campaign.expand import load_campaign
+from gaitctl.apps.cli import app
+from gaitctl.apps.session.model import load_session
+from gaitctl.core.profiles import load_profile
+from gaitctl.core.recipe import load_recipe
 
 # campaign files are not recipes: tests/test_campaign.py validates them
 RECIPES = sorted(p for p in (ROOT / "recipes").rglob("*.yaml") if "campaigns" not in p.parts)
@@ -85,7 +84,7 @@ def test_the_docs_have_examples():
     ("space", {"dimensions": {"k": 7, "g": ["trot", "pace"], "name": "left", "x": {"low": 0, "high": 1}}}),
 ])
 def test_the_schema_accepts_the_loaders_shorthands(validator, tmp_path, fragment, value):
-    data = {"name": "short", "robot": {"kind": "function", "target": "gaitctl.functions:zero"},
+    data = {"name": "short", "robot": {"kind": "function", "target": "gaitctl.systems.functions.objectives:zero"},
             "space": {"dimensions": {"x": {"low": 0, "high": 1}}}, "optimiser": {"kind": "random"},
             "budget": {"trials": 2}, fragment: value}
     path = tmp_path / "short.yaml"
@@ -101,7 +100,7 @@ def test_the_schema_accepts_the_loaders_shorthands(validator, tmp_path, fragment
     ("robot", {"kind": "function"}),
 ])
 def test_the_schema_still_refuses_what_the_loader_refuses(validator, fragment, value):
-    data = {"name": "short", "robot": {"kind": "function", "target": "gaitctl.functions:zero"},
+    data = {"name": "short", "robot": {"kind": "function", "target": "gaitctl.systems.functions.objectives:zero"},
             "space": {"dimensions": {"x": {"low": 0, "high": 1}}}, "optimiser": {"kind": "random"},
             "budget": {"trials": 2}, fragment: value}
     assert _schema_errors(validator, data)

@@ -8,17 +8,16 @@ import urllib.error
 import urllib.request
 from pathlib import Path
 
-import pytest
-from typer.testing import CliRunner
-
-from gaitctl.cli import app
-from gaitctl.recipe import load_recipe
-from gaitctl.runner import run
-from gaitctl.serve.server import LiveView
-
 import helpers
+import pytest
 import test_biped_runs
 from conftest import BASIC
+from typer.testing import CliRunner
+
+from gaitctl.apps.cli import app
+from gaitctl.apps.serve.server import LiveView
+from gaitctl.core.recipe import load_recipe
+from gaitctl.runs.runner import run
 
 CHROMIUM = Path("/usr/bin/chromium")
 ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
@@ -59,7 +58,7 @@ def test_the_page_shows_every_run_and_a_trial_appended_meanwhile_within_5_s(tmp_
     need_chromium()
     from playwright.sync_api import sync_playwright
 
-    from gaitctl.session import summary
+    from gaitctl.apps.session import summary
 
     results = tmp_path / "results"
     bo_dir = results / "bench" / "bayesian" / "seed-4"
@@ -198,7 +197,7 @@ def test_beyond_loopback_a_token_from_an_owner_only_file_is_required(tmp_path, b
     assert result.exit_code == 2 and "--token-file" in result.stderr
 
 
-FITTED = BASIC.replace("helpers:bump", "gaitctl.functions:gaussian_bump").replace(
+FITTED = BASIC.replace("helpers:bump", "gaitctl.systems.functions.objectives:gaussian_bump").replace(
     "    y: {low: 0, high: 1, step: 0.1}\n", "    y: {low: 0, high: 1, step: 0.1}\n    gait: [trot, pace]\n").replace(
     "optimiser: {kind: random}", "optimiser: {kind: bayesian}").replace("trials: 12", "trials: 7")
 
@@ -212,7 +211,7 @@ def _served_posterior(served, results: Path, ident: str) -> dict:
 def _replayed(recipe: Path, run_dir: Path):
     """The run's optimiser built from its recipe and told its logged trials, as a resume does."""
     import gaitctl
-    from gaitctl.runstate import finished_trial
+    from gaitctl.runs.state import finished_trial
 
     experiment = load_recipe(recipe)
     optimiser = experiment.build("optimiser", space=experiment.space, seed=experiment.recipe.seed)

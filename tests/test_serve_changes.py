@@ -7,14 +7,13 @@ from importlib.resources import files
 from itertools import accumulate
 
 import pytest
-
-from gaitctl.recipe import load_recipe
-from gaitctl.runner import run
-from gaitctl.serve.delta import changes, same
-
 import test_biped_runs
 from conftest import BASIC
 from test_serve import ARGS, CHROMIUM, _get, need_chromium, served  # noqa: F401 (a fixture)
+
+from gaitctl.apps.serve.delta import changes, same
+from gaitctl.core.recipe import load_recipe
+from gaitctl.runs.runner import run
 
 
 def _patched(held: dict, change: dict) -> dict:
@@ -54,7 +53,7 @@ def test_the_page_applies_changes_as_the_server_takes_them():
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=str(CHROMIUM), args=ARGS)
         page = browser.new_page()
-        page.add_script_tag(content=(files("gaitctl.serve") / "static" / "app.js").read_text())
+        page.add_script_tag(content=(files("gaitctl.apps.serve") / "static" / "app.js").read_text())
         for old, new in CASES:
             change = json.loads(json.dumps(changes(old, new)))
             assert page.evaluate("([held, change]) => { patch(held, change); return held; }", [old, change]) == new

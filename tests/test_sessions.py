@@ -9,17 +9,16 @@ import time
 from pathlib import Path
 
 import pytest
-from typer.testing import CliRunner
-
-from gaitctl.cli import app
-from gaitctl.runlog import LOG_NAME, read_log
-from gaitctl.session.cron import installed
-from gaitctl.session.execute import run_session
-from gaitctl.session.model import Window, load_session
-from gaitctl.session.plan import window_bounds
-
 from conftest import ROOT
 from helpers import kill_repeatedly
+from typer.testing import CliRunner
+
+from gaitctl.apps.cli import app
+from gaitctl.apps.session.cron import installed
+from gaitctl.apps.session.execute import run_session
+from gaitctl.apps.session.model import Window, load_session
+from gaitctl.apps.session.plan import window_bounds
+from gaitctl.runs.log import LOG_NAME, read_log
 
 TESTS = Path(__file__).resolve().parent
 
@@ -108,8 +107,8 @@ def test_the_morning_summary_shows_an_online_learners_recent_mean_not_its_best_s
 
 
 def test_unfinished_runs_are_resumed_first_and_complete_ones_skipped(workdir):
-    from gaitctl.recipe import load_recipe
-    from gaitctl.runner import run
+    from gaitctl.core.recipe import load_recipe
+    from gaitctl.runs.runner import run
 
     (workdir / "a.yaml").write_text(recipe_text("a"))
     (workdir / "b.yaml").write_text(recipe_text("b"))
@@ -257,8 +256,8 @@ def test_sigkill_at_random_moments_loses_nothing_across_the_queue(workdir):
     for name, trials in (("a", 60), ("b", 60), ("c", 60)):
         (workdir / f"{name}.yaml").write_text(recipe_text(name, trials=trials))
     path = session_file(workdir, "night", ["{recipe: a.yaml, seeds: [1, 2]}", "{recipe: b.yaml}", "{recipe: c.yaml}"])
-    from gaitctl.recipe import load_recipe
-    from gaitctl.runner import run
+    from gaitctl.core.recipe import load_recipe
+    from gaitctl.runs.runner import run
     reference = {}
     for name, seed in (("a", 1), ("a", 2), ("b", 3), ("c", 3)):
         out = workdir / "reference" / f"{name}-{seed}"
@@ -310,8 +309,8 @@ def _lock_is_free(profile_path):
     """Whether another process could take the rig now (flock conflicts across open files)."""
     import fcntl
 
-    from gaitctl.profiles import load_profile
-    from gaitctl.riglock import lock_path
+    from gaitctl.core.profiles import load_profile
+    from gaitctl.runs.riglock import lock_path
 
     path = lock_path(load_profile(profile_path))
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -348,8 +347,8 @@ def test_a_session_waits_for_its_window_without_the_rig_and_a_signal_still_write
 def test_a_night_the_rig_was_busy_is_summarised_and_listed(workdir, monkeypatch):
     import fcntl
 
-    from gaitctl.profiles import load_profile
-    from gaitctl.riglock import lock_path
+    from gaitctl.core.profiles import load_profile
+    from gaitctl.runs.riglock import lock_path
 
     monkeypatch.setenv("GAITCTL_CRONTAB", str(workdir / "crontab"))
     (workdir / "a.yaml").write_text(recipe_text("a", trials=2))
@@ -373,9 +372,9 @@ def test_a_night_the_rig_was_busy_is_summarised_and_listed(workdir, monkeypatch)
 def test_the_first_ctrl_c_ends_a_sessions_wait_for_a_busy_rig(workdir, monkeypatch):
     import fcntl
 
-    from gaitctl import lockwait
-    from gaitctl.profiles import load_profile
-    from gaitctl.riglock import lock_path
+    from gaitctl.core.profiles import load_profile
+    from gaitctl.runs import lockwait
+    from gaitctl.runs.riglock import lock_path
 
     (workdir / "a.yaml").write_text(recipe_text("a", trials=2))
     write_real_rig(workdir)

@@ -7,12 +7,12 @@ import signal
 import threading
 import time
 
-from gaitctl.recipe import load_recipe
-from gaitctl.runlog import LOG_NAME, read_log
-from gaitctl.runner import run
-from gaitctl.runstate import RunState
-
 from conftest import BASIC
+
+from gaitctl.core.recipe import load_recipe
+from gaitctl.runs.log import LOG_NAME, read_log
+from gaitctl.runs.runner import run
+from gaitctl.runs.state import RunState
 
 
 def sigterm_after(path, size, delay):

@@ -8,20 +8,20 @@ import textwrap
 from pathlib import Path
 
 import pytest
+from conftest import BASIC, ROOT
 from typer.testing import CliRunner
 
-from gaitctl import provenance, registry
-from gaitctl.cli import app
-from gaitctl.recipe import load_recipe
-from gaitctl.robots import base
-from gaitctl.runlog import LOG_NAME, read_log
-from gaitctl.runner import run
-from gaitctl.runstate import run_status
-from gaitctl.session.execute import run_session
-from gaitctl.session.model import load_session
-from gaitctl.session.plan import describe
-
-from conftest import BASIC, ROOT
+from gaitctl.apps.cli import app
+from gaitctl.apps.session.execute import run_session
+from gaitctl.apps.session.model import load_session
+from gaitctl.apps.session.plan import describe
+from gaitctl.core import registry
+from gaitctl.core import robot as base
+from gaitctl.core.recipe import load_recipe
+from gaitctl.core import sourcehash
+from gaitctl.runs.log import LOG_NAME, read_log
+from gaitctl.runs.runner import run
+from gaitctl.runs.identity import run_status
 
 MILLIROBOT = f"""
 name: milli
@@ -68,20 +68,22 @@ def test_the_source_hash_names_each_file_by_its_place_and_not_by_where_it_is_ins
         (tmp_path / folder / "pkg" / "calibration.json").write_text("{}\n")
 
     def sha(folder, names=("model.py", "calibration.json")):
-        return provenance.source_sha256([tmp_path / folder / "pkg" / n for n in names], tmp_path / folder)
+        return sourcehash.source_sha256([tmp_path / folder / "pkg" / n for n in names], tmp_path / folder)
 
     assert sha("a") == sha("b") == sha("a", ("calibration.json", "model.py"))
     (tmp_path / "a" / "pkg" / "model.py").rename(tmp_path / "a" / "pkg" / "walker.py")
     assert sha("a", ("walker.py", "calibration.json")) != sha("b")  # the same bytes under another name
     (tmp_path / "b" / "pkg" / "calibration.json").write_text("{\"friction\": 0.8}\n")
-    assert sha("b") != provenance.source_sha256([tmp_path / "b" / "pkg" / "model.py"], tmp_path / "b")
+    assert sha("b") != sourcehash.source_sha256([tmp_path / "b" / "pkg" / "model.py"], tmp_path / "b")
     assert sha("b") != sha("a", ("walker.py", "calibration.json"))
 
 
-@pytest.mark.parametrize("kind, reads", [("quadratot", ["quadratot/simulator.py", "quadratot/calibration.json"]),
-                                         ("millirobot", ["millirobot/model.py", "millirobot/calibration.json"]),
-                                         ("biped", ["biped/walker.py"]),
-                                         ("soft_arm", ["soft_arm/arm.py", "trackers/targets.py"])])
+@pytest.mark.parametrize("kind, reads", [("quadratot", ["systems/quadratot/simulator.py",
+                                                       "systems/quadratot/calibration.json"]),
+                                         ("millirobot", ["systems/millirobot/model.py",
+                                                         "systems/millirobot/calibration.json"]),
+                                         ("biped", ["systems/biped/walker.py"]),
+                                         ("soft_arm", ["systems/soft_arm/arm.py", "rigs/trackers/targets.py"])])
 def test_every_simulated_robot_is_identified_by_its_simulators_code_and_data(kind, reads, monkeypatch):
     monkeypatch.chdir(ROOT)  # where the default hardware profiles are
     cls = registry.resolve("robots", kind)

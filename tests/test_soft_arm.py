@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 from sklearn.neural_network import MLPRegressor
 
-from gaitctl.errors import RobotLost
-from gaitctl.soft_arm import arm, calibrate, cpg, forward_model, pso, tasks
-from gaitctl.trackers.mocap import MocapSender, MocapTracker
-from gaitctl.trial import Execution, TrialContext
+from gaitctl.core.errors import RobotLost
+from gaitctl.core.trial import Execution, TrialContext
+from gaitctl.rigs.trackers.mocap import MocapSender, MocapTracker
+from gaitctl.systems.soft_arm import arm, calibrate, cpg, forward_model, pso, tasks
 
 ARM = arm.Arm()
 DT = 0.01

@@ -1,11 +1,10 @@
 import numpy as np
 import pytest
+from conftest import ROOT
 from pydantic import ValidationError
 
-from gaitctl.recipe import load_recipe
-from gaitctl.space import ParameterSpace, SpaceSpec
-
-from conftest import ROOT
+from gaitctl.core.recipe import load_recipe
+from gaitctl.core.space import ParameterSpace, SpaceSpec
 
 
 def space(dimensions, constraints=()):

@@ -2,19 +2,18 @@
 
 import numpy as np
 import pytest
+from conftest import ROOT
 from scipy.optimize import minimize
 
-from gaitctl.importers.quadratot_logs import parse
-from gaitctl.optimisers.base import ask_rng
+from gaitctl.core.optimiser import ask_rng
+from gaitctl.core.space import ParameterSpace, SpaceSpec
 from gaitctl.optimisers.hill_climb import GaussianHillClimb, UniformHillClimb
 from gaitctl.optimisers.nelder_mead import NelderMead, simplex_steps
 from gaitctl.optimisers.policy_gradient import PolicyGradient
 from gaitctl.optimisers.regression import LinearRegressionSearch, SVRSearch
-from gaitctl.quadratot.space import SINE5_DIMENSIONS, STARTING_VECTORS
-from gaitctl.space import ParameterSpace, SpaceSpec
+from gaitctl.systems.quadratot.logs import parse
+from gaitctl.systems.quadratot.space import SINE5_DIMENSIONS, STARTING_VECTORS
 from gaitctl.testing import completed, drive
-
-from conftest import ROOT
 
 SPACE = ParameterSpace.from_spec(SpaceSpec.model_validate({"dimensions": SINE5_DIMENSIONS}))
 START = {"amplitude": 216.7, "wavelength": 7.08, "scale": 1.96, "front_back": 0.028, "left_right": -0.428}

@@ -3,11 +3,11 @@ import io
 import numpy as np
 import pytest
 
-from gaitctl.errors import InterventionRequired, RobotFault
-from gaitctl.space import ParameterSpace, SpaceSpec
-from gaitctl.trackers.manual import ManualTracker, ManualTrackerConfig
-from gaitctl.trackers.sim import SimTracker, SimTrackerConfig
-from gaitctl.trial import Execution, TrialContext
+from gaitctl.core.errors import InterventionRequired, RobotFault
+from gaitctl.core.space import ParameterSpace, SpaceSpec
+from gaitctl.core.trial import Execution, TrialContext
+from gaitctl.rigs.trackers.manual import ManualTracker, ManualTrackerConfig
+from gaitctl.rigs.trackers.sim import SimTracker, SimTrackerConfig
 
 SPACE = ParameterSpace.from_spec(SpaceSpec.model_validate({"dimensions": {"B_max": {"value": 10, "unit": "mT"},
                                                                           "f": {"value": 11, "unit": "Hz"}}}))
@@ -64,9 +64,9 @@ def test_sim_tracker_adds_seeded_noise_to_the_truth():
 
 
 def test_sim_tracker_needs_a_robot_with_truth(write, monkeypatch):
-    from gaitctl.errors import InputError
-    from gaitctl.recipe import load_recipe
-    from gaitctl.robots.function import FunctionRobot
+    from gaitctl.core.errors import InputError
+    from gaitctl.core.recipe import load_recipe
+    from gaitctl.systems.functions.robot import FunctionRobot
 
     path = write("""
         name: x

@@ -10,10 +10,10 @@ import time
 import numpy as np
 import pytest
 
-from gaitctl.errors import GaitctlError, InputError, RobotFault
-from gaitctl.trackers.wiitrack import HELLO, MAX_LINE, WiiTrackClient, WiiTrackServer, WiiTrackTracker
-from gaitctl.trackers.wire import load_token
-from gaitctl.trial import Execution, TrialContext
+from gaitctl.core.errors import GaitctlError, InputError, RobotFault
+from gaitctl.core.trial import Execution, TrialContext
+from gaitctl.rigs.trackers.wiitrack import HELLO, MAX_LINE, WiiTrackClient, WiiTrackServer, WiiTrackTracker
+from gaitctl.rigs.trackers.wire import load_token
 
 TOKEN = "s3cret-token-0123456789"
 

@@ -9,17 +9,17 @@ import time
 import numpy as np
 import pytest
 import yaml
-from hypothesis import HealthCheck, example, given, settings, strategies as st
-
-from gaitctl.errors import RobotFault
-from gaitctl.hardware.ax12_emulator import AX12Emulator
-from gaitctl.profiles import ServoProfile
-from gaitctl.quadratot import motion
-from gaitctl.quadratot.safety import ServoSafety
-from gaitctl.robots.millirobot import Millirobot, MillirobotConfig
-from gaitctl.robots.quadratot import Quadratot, QuadratotConfig
-
 from coilboard import REPLY_TIMEOUT_S, CoilBoard, build
+from hypothesis import HealthCheck, example, given, settings
+from hypothesis import strategies as st
+
+from gaitctl.core.errors import RobotFault
+from gaitctl.rigs.ax12_emulator import AX12Emulator
+from gaitctl.rigs.servo_profile import ServoProfile
+from gaitctl.rigs.servo_safety import ServoSafety
+from gaitctl.systems.millirobot.robot import Millirobot, MillirobotConfig
+from gaitctl.systems.quadratot import motion
+from gaitctl.systems.quadratot.robot import Quadratot, QuadratotConfig
 
 ANY_FLOAT = st.floats(allow_nan=True, allow_infinity=True)
 PROPERTY = settings(deadline=None, derandomize=True, database=None,
@@ -163,8 +163,9 @@ def board(firmware, tmp_path_factory):
 @pytest.fixture(scope="module")
 def wire(board, tmp_path_factory):
     """An open controller for all examples: each calibrates, arms and plays."""
-    from gaitctl.hardware.coil import CoilController
-    from gaitctl.profiles import CoilProfile, load_profile
+    from gaitctl.core.profiles import load_profile
+    from gaitctl.systems.millirobot.coil import CoilController
+    from gaitctl.systems.millirobot.profile import CoilProfile
 
     folder = tmp_path_factory.mktemp("wire")
     path = folder / "coils.yaml"
@@ -186,7 +187,7 @@ FIELD_LIMIT_MT, CURRENT_LIMIT_A, FULL_SCALE_A = 15.0, 6.0, 12.0  # config.h
 def test_the_firmware_clamps_field_and_current_whatever_the_host_sends(wire, gains, b_max, f, alpha1, sweep):
     """Gains in A per mT along y and z for each coil, sent as the calibration; a gait asking up to
     65 mT, sent as raw bytes: the firmware alone must keep every duty inside its limits."""
-    from gaitctl.hardware import coil
+    from gaitctl.systems.millirobot import coil
 
     board, controller = wire
     payload = b"".join(int(round(g * 10_000)).to_bytes(2, "big", signed=True) for pair in gains for g in pair)

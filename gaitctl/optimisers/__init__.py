@@ -1,5 +1,5 @@
 """Optimisers: ask/tell strategies behind one base class (see `base.Optimiser`)."""
 
-from .base import Optimiser, ask_rng
+from gaitctl.core.optimiser import Optimiser, ask_rng
 
 __all__ = ["Optimiser", "ask_rng"]

@@ -19,43 +19,19 @@ from typing import Any, Literal, Union
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from ..errors import InputError
-from ..gp import GridGP, log_expected_improvement
-from ..space import ParameterSpace, Value
-from ..threads import single_threaded
-from ..trial import FinishedTrial, TrialStatus
-from .base import Optimiser
+from gaitctl.bo.gp import GridGP, grid_gp, log_expected_improvement
+from gaitctl.bo.priors import TransferredPrior, best_parameters, constant_prior, max_repeat_variance, transferred_prior
+from gaitctl.core.optimiser import Optimiser
+from gaitctl.core.space import ParameterSpace, Value
+from gaitctl.core.threads import single_threaded
+from gaitctl.core.trial import FinishedTrial, TrialStatus
+from gaitctl.runs.sources import RunRef, RunSource, run_path, unreadable_source
+
 from .bayesian_fitted import FITTED_ONLY, FittedModel
-from .priors import TransferredPrior, best_parameters, constant_prior, max_repeat_variance, read_run, transferred_prior
 
 
 class _Options(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
-
-
-class RunSource(_Options):
-    run: str = Field(description="run directory")
-    recipe: str | None = Field(None, description="recipe that produces the run when it is missing")
-
-
-RunRef = Union[str, RunSource]
-
-
-def _run_path(ref: RunRef) -> str:
-    return ref if isinstance(ref, str) else ref.run
-
-
-def unreadable_source(ref: RunRef) -> str | None:
-    """Why the run `ref` names cannot be read now, or None; a run whose recipe is named is
-    made before this one starts (a prerequisite), and checked when it is read."""
-    if isinstance(ref, RunSource) and ref.recipe is not None:
-        return None
-    try:
-        read_run(_run_path(ref))
-    except InputError as exc:
-        return (f"{exc.problems[0].message} at {_run_path(ref)!r}; produce that run first, "
-                "or name the recipe that does as {run: ..., recipe: ...}")
-    return None
 
 
 class FromRepeats(_Options):
@@ -110,11 +86,6 @@ class BayesianConfig(_Options):
         return self.xi if self.xi is not None else (0.1 if self.mode == "paper" else 0.0)
 
 
-def grid_gp(space: ParameterSpace, length_scales: list[float], signal_variance: float, noise_variance: float,
-            prior: np.ndarray | float) -> GridGP:
-    return GridGP(space.levels(), space.flat_indices(), np.asarray(length_scales), signal_variance, noise_variance, prior)
-
-
 class BayesianOptimisation(Optimiser):
     Config = BayesianConfig
 
@@ -162,10 +133,10 @@ class BayesianOptimisation(Optimiser):
     def __init__(self, config: BayesianConfig | None = None, *, space: ParameterSpace, seed: int = 0):
         super().__init__(config, space=space, seed=seed)
         c = self.config
-        starts = [*c.initial, *([best_parameters([_run_path(r) for r in c.initial_best_of])] if c.initial_best_of else [])]
+        starts = [*c.initial, *([best_parameters([run_path(r) for r in c.initial_best_of])] if c.initial_best_of else [])]
         self._initial = [p for p in starts for _ in range(c.initial_repeats)]
         if c.mode == "fitted":
-            prior = (transferred_prior([_run_path(r) for r in c.prior_mean.from_runs], space)
+            prior = (transferred_prior([run_path(r) for r in c.prior_mean.from_runs], space)
                      if isinstance(c.prior_mean, FromRuns) else None)
             self.fitted = FittedModel(space, c, seed, self._initial, prior)
             return
@@ -179,9 +150,9 @@ class BayesianOptimisation(Optimiser):
             scales = [(lv[-1] - lv[0]) / 4 if lv[-1] > lv[0] else 1.0 for lv in levels]
         self.length_scales = dict(zip(space.names, map(float, scales)))
         self.signal_variance = c.signal_variance if c.signal_variance is not None else c.body_length / 2
-        self.noise_variance = (max_repeat_variance(_run_path(c.noise_variance.from_repeats))
+        self.noise_variance = (max_repeat_variance(run_path(c.noise_variance.from_repeats))
                                if isinstance(c.noise_variance, FromRepeats) else float(c.noise_variance))
-        self.prior = (transferred_prior([_run_path(r) for r in c.prior_mean.from_runs], space)
+        self.prior = (transferred_prior([run_path(r) for r in c.prior_mean.from_runs], space)
                       if isinstance(c.prior_mean, FromRuns) else constant_prior(c.prior_mean, space))
         self.gp = self._new_gp(self.length_scales, self.signal_variance, self.noise_variance)
         self._excluded = np.zeros(space.grid_size(), dtype=bool)

@@ -17,12 +17,12 @@ from typing import Any
 import numpy as np
 from scipy.stats import qmc
 
-from ..acquisition import MAX_EXACT, Encoding, maximise, ranked_exactly
-from ..gp import log_expected_improvement, log_expected_improvement_with_gradient
-from ..gpfit import FittedGP, fit_hyperparameters, length_scale_prior
-from ..space import ParameterSpace
-from ..trial import FinishedTrial, TrialStatus
-from .base import structured_problem
+from gaitctl.bo.acquisition import MAX_EXACT, Encoding, maximise, ranked_exactly
+from gaitctl.bo.gp import log_expected_improvement, log_expected_improvement_with_gradient
+from gaitctl.bo.gpfit import FittedGP, fit_hyperparameters, length_scale_prior
+from gaitctl.core.optimiser import structured_problem
+from gaitctl.core.space import ParameterSpace
+from gaitctl.core.trial import FinishedTrial, TrialStatus
 
 #: options of mode: paper, refused in fitted mode, where the hyperparameters are fitted
 PAPER_ONLY = ("length_scales", "signal_variance", "body_length", "noise_variance", "stages", "fit_hyperparameters")

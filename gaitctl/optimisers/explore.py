@@ -11,8 +11,8 @@ from typing import Any
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from ..space import Continuous, Fixed, ParameterSpace, Value
-from .base import Optimiser, structured_problem
+from gaitctl.core.optimiser import Optimiser, structured_problem
+from gaitctl.core.space import Continuous, Fixed, ParameterSpace, Value
 
 
 class ExploreConfig(BaseModel):

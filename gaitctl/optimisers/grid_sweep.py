@@ -7,8 +7,8 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from ..space import ParameterSpace
-from .base import Optimiser
+from gaitctl.core.optimiser import Optimiser
+from gaitctl.core.space import ParameterSpace
 
 
 class GridConfig(BaseModel):

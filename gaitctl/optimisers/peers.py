@@ -31,11 +31,11 @@ from typing import Any, ClassVar
 import numpy as np
 from pydantic import BaseModel
 
-from ..acquisition import Encoding
-from ..space import Choices, Continuous, ParameterSpace
-from ..errors import OptimiserError
-from ..threads import one_blas_thread
-from .base import Optimiser
+from gaitctl.bo.acquisition import Encoding
+from gaitctl.core.errors import OptimiserError
+from gaitctl.core.optimiser import Optimiser
+from gaitctl.core.space import Choices, Continuous, ParameterSpace
+from gaitctl.core.threads import one_blas_thread
 
 _REDRAWS = 1000
 
@@ -123,7 +123,7 @@ class PeerOptimiser(Optimiser):
 
     def ask(self, rng: np.random.Generator) -> dict[str, Any]:
         sampler_seed = int(rng.integers(2**32))  # drawn first, so the peer's draws do not depend on repairs
-        with one_blas_thread():  # the peers' models are small too (gaitctl.threads)
+        with one_blas_thread():  # the peers' models are small too (gaitctl.core.threads)
             raw = self._propose(sampler_seed) if self.dims else {}
         params = from_peer(self.space, self.dims, raw)
         if self.space.violation(params) is not None:

@@ -17,7 +17,8 @@ from typing import Any
 import numpy as np
 from pydantic import Field
 
-from ..trial import FinishedTrial
+from gaitctl.core.trial import FinishedTrial
+
 from .strategy import Strategy, StrategyConfig
 
 

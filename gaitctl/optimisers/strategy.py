@@ -9,9 +9,10 @@ from typing import Any
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from ..space import ParameterSpace, Value
-from ..trial import FinishedTrial
-from .base import Optimiser, structured_problem
+from gaitctl.core.optimiser import Optimiser, structured_problem
+from gaitctl.core.space import ParameterSpace, Value
+from gaitctl.core.trial import FinishedTrial
+
 from .explore import middle
 
 MAX_DRAWS = 1000

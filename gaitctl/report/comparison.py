@@ -2,7 +2,7 @@
 and inter-quartile range of the best-so-far curves, simple regret, P_LR and ranks, and a
 two-sided Mann-Whitney U test between each pair of optimisers.
 
-An online learner (gaitctl/online.py) is judged by the mean score of its last `RECENT` trials
+An online learner (gaitctl/runs/online.py) is judged by the mean score of its last `RECENT` trials
 at each budget, and its curve is that moving mean: its best trial is one lucky step. Online
 and other optimisers of one problem are never ranked or tested together (one judged by a mean,
 the other by a maximum, the maximum would win): each is ranked among its own, with a note.
@@ -19,7 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..online import RECENT, recent_mean
+from gaitctl.runs.online import RECENT, recent_mean
+
 from .extract import RunReport, p_lr
 
 BEST, RECENT_MEAN = "best", "recent_mean"  # what a run is judged by: its best score, or an online run's recent mean

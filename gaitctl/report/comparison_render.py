@@ -14,7 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..online import RECENT
+from gaitctl.runs.online import RECENT
+
 from .comparison import BEST, RECENT_MEAN, Comparison, Curve, Pair, Rank
 from .render import integer_ticks, legend_below, score_label
 

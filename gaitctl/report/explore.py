@@ -13,10 +13,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ..errors import InputError, Problem
-from ..optimisers.priors import SourceRun
-from ..runlog import LOG_NAME
-from ..space import Value
+from gaitctl.core.errors import InputError, Problem
+from gaitctl.core.space import Value
+from gaitctl.runs.log import LOG_NAME
+from gaitctl.runs.sources import SourceRun
 
 
 @dataclass(frozen=True)

@@ -7,11 +7,11 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..errors import InputError, Problem
-from ..online import is_online, moving_mean, recent_mean
-from ..runlog import LOG_NAME, LogContents, read_log
-from ..runstate import RunState
-from ..trial import TrialStatus
+from gaitctl.core.errors import InputError, Problem
+from gaitctl.core.trial import TrialStatus
+from gaitctl.runs.log import LOG_NAME, LogContents, read_log
+from gaitctl.runs.online import is_online, moving_mean, recent_mean
+from gaitctl.runs.state import RunState
 
 
 @dataclass(frozen=True)
@@ -34,7 +34,7 @@ class RunReport:
     scores: list[float] = field(default_factory=list)
     best_so_far: list[float] = field(default_factory=list)
     damaged: str | None = None
-    # an online learner's run (gaitctl/online.py): what it shows in place of its best trial
+    # an online learner's run (gaitctl/runs/online.py): what it shows in place of its best trial
     online: bool = False
     recent: dict[str, Any] | None = None  # {"mean": of the last online.RECENT scores, "trials": how many}
     final: dict[str, Any] | None = None  # the parameters it ended with (its end record's), while not unfinished
@@ -77,7 +77,7 @@ def find_runs(path: str | Path) -> list[Path]:
 def score_unit(recipe: dict[str, Any]) -> str:
     """The unit of a run's scores: its tracker's, or for a tracker that reads a simulator's
     truth, its robot's; "" when neither says (or a plugin named in the log is gone)."""
-    from .. import registry
+    from gaitctl.core import registry
 
     def unit(group: str, section: dict[str, Any]) -> str | None:
         options = {k: v for k, v in section.items() if k != "kind"}

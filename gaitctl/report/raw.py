@@ -14,8 +14,9 @@ from typing import Any
 
 import numpy as np
 
-from ..rawdata import load_raw, trial_repeats
-from ..trial import Series
+from gaitctl.core.trial import Series
+from gaitctl.runs.rawdata import load_raw, trial_repeats
+
 from .run import Run
 
 _MAX_LINES = 12  # columns drawn per panel; a legend beyond that is unreadable

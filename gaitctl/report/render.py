@@ -7,8 +7,9 @@ import io
 import json
 from pathlib import Path
 
-from ..online import RECENT
-from ..paramtext import format_params
+from gaitctl.core.paramtext import format_params
+from gaitctl.runs.online import RECENT
+
 from .extract import RunReport
 
 FIXED_COLUMNS = ("run", "optimiser", "status", "trials")
@@ -16,7 +17,7 @@ FIXED_COLUMNS = ("run", "optimiser", "status", "trials")
 
 def _heads(reports: list[RunReport]) -> tuple[str, str]:
     """The score's and the parameters' column heads: a run's best trial, or an online run's
-    mean of its last trials and its final parameters (gaitctl/online.py); a line break where a
+    mean of its last trials and its final parameters (gaitctl/runs/online.py); a line break where a
     narrow table may break the head."""
     online = {r.online for r in reports}
     if online == {True}:

@@ -11,10 +11,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ..optimisers.priors import SourceRun
-from ..runlog import LOG_NAME
-from ..runstate import RunState
-from ..trial import TrialStatus
+from gaitctl.core.trial import TrialStatus
+from gaitctl.runs.log import LOG_NAME
+from gaitctl.runs.sources import SourceRun
+from gaitctl.runs.state import RunState
+
 from .extract import RunReport, read_state, summarise
 
 TRIAL_COLUMNS = ("trial", "status", "score", "attempts", "repeats", "duration_s", "ask_s", "finished_at", "reason")

@@ -13,10 +13,10 @@ from pathlib import Path
 
 import numpy as np
 
-from gaitctl.biped.analysis import CLEARANCE_BY, VELOCITY_BY, Learning
-from gaitctl.optimisers.priors import read_run
-from gaitctl.report.biped import learning_of
 from gaitctl.report.intervals import format_interval, mean_ci
+from gaitctl.runs.sources import read_run
+from gaitctl.systems.biped.analysis import CLEARANCE_BY, VELOCITY_BY, Learning
+from gaitctl.systems.biped.report import learning_of
 
 
 def learnings(root: Path) -> dict[str, list[Learning]]:

@@ -5,7 +5,7 @@
 name: branin
 description: Branin (2-D) with fitted Bayesian optimisation
 seed: 1
-robot: {kind: function, target: "gaitctl.functions:branin"}
+robot: {kind: function, target: "gaitctl.systems.functions.objectives:branin"}
 space:
   dimensions:
     x1: {low: -5, high: 10}

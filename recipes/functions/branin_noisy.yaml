@@ -3,7 +3,7 @@
 name: branin-noisy
 description: noisy Branin (2-D, noise std 1) with fitted Bayesian optimisation
 seed: 1
-robot: {kind: function, target: "gaitctl.functions:branin", noise_std: 1.0}
+robot: {kind: function, target: "gaitctl.systems.functions.objectives:branin", noise_std: 1.0}
 space:
   dimensions:
     x1: {low: -5, high: 10}

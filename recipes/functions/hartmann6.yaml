@@ -3,7 +3,7 @@
 name: hartmann6
 description: Hartmann-6 with fitted Bayesian optimisation
 seed: 1
-robot: {kind: function, target: "gaitctl.functions:hartmann6"}
+robot: {kind: function, target: "gaitctl.systems.functions.objectives:hartmann6"}
 space:
   dimensions:
     x1: {low: 0, high: 1}

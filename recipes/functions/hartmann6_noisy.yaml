@@ -4,7 +4,7 @@
 name: hartmann6-noisy
 description: noisy Hartmann-6 (noise std 0.1) with fitted Bayesian optimisation
 seed: 1
-robot: {kind: function, target: "gaitctl.functions:hartmann6", noise_std: 0.1}
+robot: {kind: function, target: "gaitctl.systems.functions.objectives:hartmann6", noise_std: 0.1}
 space:
   dimensions:
     x1: {low: 0, high: 1}

@@ -3,7 +3,7 @@
 name: rosenbrock
 description: Rosenbrock (4-D) with Nelder-Mead
 seed: 1
-robot: {kind: function, target: "gaitctl.functions:rosenbrock"}
+robot: {kind: function, target: "gaitctl.systems.functions.objectives:rosenbrock"}
 space:
   dimensions:
     x1: {low: -2, high: 2}

@@ -4,7 +4,7 @@
 name: rosenbrock-noisy
 description: noisy Rosenbrock (4-D, noise std 1) with Nelder-Mead
 seed: 1
-robot: {kind: function, target: "gaitctl.functions:rosenbrock", noise_std: 1.0}
+robot: {kind: function, target: "gaitctl.systems.functions.objectives:rosenbrock", noise_std: 1.0}
 space:
   dimensions:
     x1: {low: -2, high: 2}

@@ -1,5 +1,5 @@
 """Fits the millirobot model's free parameters to the paper's measurements (scipy least
-squares) and writes them, with the residuals, to gaitctl/millirobot/calibration.json.
+squares) and writes them, with the residuals, to gaitctl/systems/millirobot/calibration.json.
 
     python recipes/millirobot/fit_model.py        # from the repository root; a few minutes
 
@@ -22,8 +22,8 @@ from scipy.optimize import least_squares
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
-from gaitctl.millirobot import calibration as cal  # noqa: E402
-from gaitctl.millirobot import model  # noqa: E402
+from gaitctl.systems.millirobot import calibration as cal  # noqa: E402
+from gaitctl.systems.millirobot import model  # noqa: E402
 
 #: free parameters of a replica and their bounds
 BODY_BOUNDS = {

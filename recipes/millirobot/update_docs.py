@@ -1,5 +1,5 @@
 """Regenerates the generated sections of docs/millirobot.md: the paper vs simulator table of
-every calibration point (from gaitctl/millirobot/calibration.json) and, when
+every calibration point (from gaitctl/systems/millirobot/calibration.json) and, when
 recipes/millirobot/reproduce.sh has run, the P_LR gains of both signal-variance readings and
 the evidence (GP log marginal likelihood) each reading has on the prior-generation data;
 copies the report's Fig. 2b and Fig. 7 next to it.
@@ -19,9 +19,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
-from gaitctl.millirobot import calibration  # noqa: E402
-from gaitctl.millirobot.model import CALIBRATION  # noqa: E402
 from gaitctl.report.docsections import replace_section  # noqa: E402
+from gaitctl.systems.millirobot import calibration  # noqa: E402
+from gaitctl.systems.millirobot.model import CALIBRATION  # noqa: E402
 
 DOC = ROOT / "docs" / "millirobot.md"
 SCRIPT = "recipes/millirobot/update_docs.py"
@@ -33,9 +33,9 @@ def evidence(signal_variance: float) -> float | None:
     """Log marginal likelihood of the prior generation's data under the paper's GP (fixed
     hyperparameters) with this signal variance: which reading the data support better."""
     from sklearn.gaussian_process import GaussianProcessRegressor
-    from sklearn.gaussian_process.kernels import ConstantKernel, RBF, WhiteKernel
+    from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
 
-    from gaitctl.optimisers.priors import read_run
+    from gaitctl.runs.sources import read_run
 
     run_dir = ROOT / "results/millirobot/prior-generation/robot1"
     if not run_dir.exists():
@@ -59,7 +59,7 @@ def _span(spec: dict) -> float:
 
 def _noise_variance() -> float:
     """The paper's rule: the largest repeat variance of robot 1's Fig. 2b sweep."""
-    from gaitctl.optimisers.priors import read_run
+    from gaitctl.runs.sources import read_run
 
     run = read_run(str(ROOT / "results/millirobot/freq-sweep/robot1"))
     return max(float(np.var([x["score"] for x in r["repeats"]], ddof=1)) for r in run.state.completed)

@@ -2,7 +2,7 @@
 # sessions/quadratot_comparison.yaml runs it from (a), (b) and (c) with 10 seeds each.
 name: quadratot-bump-policy-gradient
 seed: 1
-robot: {kind: function, target: "gaitctl.functions:RandomBump", arguments: {peak: 100, width: 0.2}}
+robot: {kind: function, target: "gaitctl.systems.quadratot.bump:RandomBump", arguments: {peak: 100, width: 0.2}}
 space:
   dimensions:
     amplitude: {low: 0, high: 400, unit: "servo units"}

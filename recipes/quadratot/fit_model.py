@@ -1,10 +1,10 @@
 """Fits the MuJoCo QuadraTot's free parameters to the real robot's logs and writes them, with
-the agreement reached, to gaitctl/quadratot/calibration.json.
+the agreement reached, to gaitctl/systems/quadratot/calibration.json.
 
     python recipes/quadratot/fit_model.py        # from the repository root; about 20 min on 2 cores
 
 The points are the robot's 200 random-search gaits and its explore sweeps around vectors
-(a) and (b) (gaitctl/quadratot/calibration.py). The residuals are the random-search speed
+(a) and (b) (gaitctl/systems/quadratot/calibration.py). The residuals are the random-search speed
 quantiles on a log scale, one minus the gait-by-gait rank correlation, and one minus each
 sweep's correlation weighted by one half (ten sweeps against one distribution). The two servo mountings (which way a rising position turns the inner and
 the outer joint) are discrete: each of the four is tried first at the unfitted geometry; the
@@ -29,8 +29,8 @@ from scipy.stats import qmc
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
-from gaitctl.quadratot import calibration as cal  # noqa: E402
-from gaitctl.quadratot.simulator import CALIBRATION, Body  # noqa: E402
+from gaitctl.systems.quadratot import calibration as cal  # noqa: E402
+from gaitctl.systems.quadratot.simulator import CALIBRATION, Body  # noqa: E402
 
 LOGS = ROOT / "tests" / "data" / "quadratot_logs"
 #: the continuous free parameters and their physical bounds

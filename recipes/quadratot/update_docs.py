@@ -1,5 +1,5 @@
 """Regenerates the generated sections of docs/quadratot.md: the robot vs simulator table of
-every calibration point (from gaitctl/quadratot/calibration.json) and, when
+every calibration point (from gaitctl/systems/quadratot/calibration.json) and, when
 recipes/quadratot/reproduce.sh has run, the strategy comparison on the calibrated simulator
 beside the report's Table 1; copies the comparison's Fig. 5 next to it.
 
@@ -16,13 +16,13 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
-from gaitctl.optimisers.priors import read_run  # noqa: E402
-from gaitctl.quadratot.calibration import QUANTILES  # noqa: E402
-from gaitctl.quadratot.simulator import CALIBRATION  # noqa: E402
-from gaitctl.report import quadratot  # noqa: E402
 from gaitctl.report.docsections import replace_section  # noqa: E402
 from gaitctl.report.extract import find_runs  # noqa: E402
 from gaitctl.report.intervals import format_interval, mean_ci  # noqa: E402
+from gaitctl.runs.sources import read_run  # noqa: E402
+from gaitctl.systems.quadratot import report as quadratot  # noqa: E402
+from gaitctl.systems.quadratot.calibration import QUANTILES  # noqa: E402
+from gaitctl.systems.quadratot.simulator import CALIBRATION  # noqa: E402
 
 DOC = ROOT / "docs" / "quadratot.md"
 SCRIPT = "recipes/quadratot/update_docs.py"

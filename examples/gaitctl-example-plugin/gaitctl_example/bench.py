@@ -1,6 +1,6 @@
 """The hopper's test bench as a hardware-profile kind: `kind: hopper_bench` in a profile file.
 
-A profile kind is a `gaitctl.profiles.RigProfile` subclass (here a `SerialRig`, which brings
+A profile kind is a `gaitctl.core.profiles.RigProfile` subclass (here a `SerialRig`, which brings
 `port` and its timeouts) whose `kind` is the entry point's name. gaitctl validates a profile
 file with it (a bad one names its file, line and field, exit 2) and runs its `rig_check`
 section in `gaitctl rig check` before checking the profile's tracker.
@@ -13,8 +13,8 @@ from typing import Literal
 import serial
 from pydantic import Field, model_validator
 
-from gaitctl.profiles import SerialRig
-from gaitctl.rigcheck import Check
+from gaitctl.core.profiles import SerialRig
+from gaitctl.rigs.check import Check
 
 
 class HopperBenchProfile(SerialRig):

@@ -8,8 +8,8 @@ from typing import Any
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from gaitctl.optimisers.base import Optimiser
-from gaitctl.trial import FinishedTrial
+from gaitctl.core.optimiser import Optimiser
+from gaitctl.core.trial import FinishedTrial
 
 
 class CoordinateConfig(BaseModel):

@@ -12,10 +12,10 @@ from typing import Any, ClassVar
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from gaitctl.errors import InputError
-from gaitctl.profiles import load_profile
-from gaitctl.robots.base import Robot
-from gaitctl.trial import Execution
+from gaitctl.core.errors import InputError
+from gaitctl.core.profiles import load_profile
+from gaitctl.core.robot import Robot
+from gaitctl.core.trial import Execution
 
 from .bench import HopperBenchProfile
 

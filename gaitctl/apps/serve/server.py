@@ -1,0 +1,157 @@
+"""The live view's HTTP server: the standard library's threading server, GET only.
+
+It serves one page (static/), plotly.js from the installed plotly package, and JSON from
+RunIndex. Nothing it answers is read from a path a request names: runs are looked up by id
+among those found below the folder. Off the loopback interface every request must carry
+the token (query `token=`, then a cookie the page keeps, or `Authorization: Bearer`)."""
+
+from __future__ import annotations
+
+import hmac
+import ipaddress
+import json
+import math
+import sys
+from http import HTTPStatus
+from http.cookies import SimpleCookie
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from importlib.resources import files
+from pathlib import Path
+from typing import Any
+from urllib.parse import parse_qs, urlsplit
+
+from gaitctl.core.errors import GaitctlError, InputError
+
+from .runs import RunIndex
+from .sessions import sessions
+
+STATIC = {"/": ("index.html", "text/html; charset=utf-8"), "/static/app.js": ("app.js", "text/javascript"),
+          "/static/style.css": ("style.css", "text/css")}
+_COOKIE = "gaitctl_token"
+_HEADERS = {"X-Content-Type-Options": "nosniff", "Referrer-Policy": "no-referrer", "X-Frame-Options": "DENY",
+            "Content-Security-Policy": "default-src 'self'; script-src 'self' 'unsafe-eval'; "  # plotly's WebGL
+                                       "style-src 'self' 'unsafe-inline'; img-src 'self' data:"}  # traces compile
+
+
+def plotly_js() -> bytes:
+    try:
+        import plotly
+    except ImportError:
+        raise GaitctlError("gaitctl serve draws its charts with plotly: pip install 'gaitctl[serve]'") from None
+    return (Path(plotly.__file__).parent / "package_data" / "plotly.min.js").read_bytes()
+
+
+def is_loopback(host: str) -> bool:
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def _finite(value: Any) -> Any:
+    """Strict JSON for the browser: a non-finite number (a lost reading) becomes null."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite(v) for v in value]
+    return value
+
+
+class LiveView(ThreadingHTTPServer):
+    daemon_threads = True
+
+    def __init__(self, root: Path, host: str = "127.0.0.1", port: int = 8050, token: str | None = None):
+        if not is_loopback(host) and not token:
+            raise InputError(f"--host {host}: serving beyond this machine needs --token-file FILE "
+                             "(a secret of 16 or more characters, readable only by you)")
+        self.index = RunIndex(root)
+        self.token = token
+        self.assets = {path: ((files(__package__) / "static" / name).read_bytes(), kind)
+                       for path, (name, kind) in STATIC.items()}
+        self.assets["/static/plotly.min.js"] = (plotly_js(), "text/javascript")
+        super().__init__((host, port), Handler)
+
+    @property
+    def url(self) -> str:
+        host, port = self.server_address[:2]
+        return f"http://{host}:{port}/"
+
+    def handle_error(self, request: Any, client_address: Any) -> None:
+        """A browser that closes its connection mid-answer (a tab closed, a reload) is no error
+        of the server's: it is not printed. Anything else is, as socketserver does."""
+        if isinstance(sys.exc_info()[1], (ConnectionResetError, BrokenPipeError, ConnectionAbortedError)):
+            return
+        super().handle_error(request, client_address)
+
+
+class Handler(BaseHTTPRequestHandler):
+    server: LiveView
+    protocol_version = "HTTP/1.1"
+
+    def log_message(self, format: str, *args: Any) -> None:  # the console stays for the URL and errors
+        pass
+
+    def do_GET(self) -> None:
+        url = urlsplit(self.path)
+        query = parse_qs(url.query)
+        if not self._authorised(query):
+            return self._send(HTTPStatus.UNAUTHORIZED, b"a token is needed: open the URL with ?token=...",
+                              "text/plain; charset=utf-8")
+        if url.path in self.server.assets:
+            body, kind = self.server.assets[url.path]
+            return self._send(HTTPStatus.OK, body, kind, cache=url.path.startswith("/static/"))
+        if url.path == "/api/runs":
+            index = self.server.index
+            return self._json({"root": str(index.root), "runs": index.overview(), "sessions": sessions(index.root)})
+        if url.path == "/api/run":
+            answer = self.server.index.since(query.get("id", [""])[0], query.get("version", [""])[0])
+            if answer is None:
+                return self._send(HTTPStatus.NOT_FOUND, b"no such run", "text/plain; charset=utf-8")
+            return self._json(answer)
+        if url.path == "/api/posterior":
+            found = self.server.index.posterior(query.get("id", [""])[0])
+            if found is None:
+                return self._send(HTTPStatus.NOT_FOUND, b"no such run", "text/plain; charset=utf-8")
+            return self._json(found)
+        self._send(HTTPStatus.NOT_FOUND, b"not found", "text/plain; charset=utf-8")
+
+    def do_HEAD(self) -> None:
+        self.do_GET()
+
+    def _refuse(self) -> None:
+        self._send(HTTPStatus.METHOD_NOT_ALLOWED, b"read-only", "text/plain; charset=utf-8", extra={"Allow": "GET, HEAD"})
+
+    do_POST = do_PUT = do_DELETE = do_PATCH = _refuse
+
+    def _authorised(self, query: dict[str, list[str]]) -> bool:
+        token = self.server.token
+        if token is None:
+            return True
+        offered = [*query.get("token", [])]
+        cookie = SimpleCookie(self.headers.get("Cookie", ""))
+        if _COOKIE in cookie:
+            offered.append(cookie[_COOKIE].value)
+        bearer = self.headers.get("Authorization", "")
+        if bearer.startswith("Bearer "):
+            offered.append(bearer[7:])
+        return any(hmac.compare_digest(o.encode(), token.encode()) for o in offered)
+
+    def _json(self, data: dict[str, Any]) -> None:
+        self._send(HTTPStatus.OK, json.dumps(_finite(data), allow_nan=False).encode(), "application/json")
+
+    def _send(self, status: HTTPStatus, body: bytes, kind: str, *, cache: bool = False,
+              extra: dict[str, str] | None = None) -> None:
+        self.send_response(status)
+        headers = {**_HEADERS, "Content-Type": kind, "Content-Length": str(len(body)),
+                   "Cache-Control": "max-age=3600" if cache else "no-store", **(extra or {})}
+        if self.server.token and "token" in parse_qs(urlsplit(self.path).query) and status == HTTPStatus.OK:
+            headers["Set-Cookie"] = f"{_COOKIE}={self.server.token}; HttpOnly; SameSite=Strict; Path=/"
+        for name, value in headers.items():
+            self.send_header(name, value)
+        self.end_headers()
+        if self.command != "HEAD":
+            self.wfile.write(body)

@@ -1,0 +1,292 @@
+// gaitctl serve: polls the JSON API once a second and redraws what changed.
+"use strict";
+
+const POLL_MS = 1000;
+const COLOURS = { score: "#5b8def", best: "#e8590c", confirm: "#c92a2a", band: "rgba(47,111,222,0.18)" };
+const token = new URLSearchParams(location.search).get("token");
+let held = null;  // the run drawn: its whole answer, patched by every change since
+
+function api(path) {
+  const url = token ? `${path}${path.includes("?") ? "&" : "?"}token=${encodeURIComponent(token)}` : path;
+  return fetch(url, { cache: "no-store" }).then((r) => {
+    if (!r.ok) throw new Error(`${r.status} ${r.statusText}`);
+    return r.json();
+  });
+}
+
+function el(tag, props = {}, ...children) {
+  const node = document.createElement(tag);
+  for (const [k, v] of Object.entries(props)) {
+    if (k === "class") node.className = v;
+    else if (k === "dataset") Object.assign(node.dataset, v);
+    else node.setAttribute(k, v);
+  }
+  for (const c of children) node.append(c instanceof Node ? c : document.createTextNode(c ?? ""));
+  return node;
+}
+
+const fmt = (x) => (x === null || x === undefined ? "" : Number(x).toPrecision(4).replace(/\.?0+$/, ""));
+const unitOf = (run) => (run.score_unit ? ` ${run.score_unit}` : "");
+
+function duration(seconds) {
+  if (seconds === null || seconds === undefined) return "";
+  if (seconds < 1) return `${Math.round(seconds * 1000)} ms`;
+  const s = Math.round(seconds), h = Math.floor(s / 3600), m = Math.floor((s % 3600) / 60);
+  return h ? `${h} h ${m} min` : m ? `${m} min ${s % 60} s` : `${s} s`;
+}
+
+function ago(t) {
+  const s = Date.now() / 1000 - t;
+  return s < 60 ? `${Math.max(0, Math.round(s))} s ago` : s < 3600 ? `${Math.round(s / 60)} min ago`
+    : s < 86400 ? `${Math.round(s / 3600)} h ago` : new Date(t * 1000).toLocaleString();
+}
+
+// An online learner's run (gaitctl/runs/online.py) stands by its recent mean, not its best step.
+// [value, what it is] for the overview's "best so far" column and the run's facts.
+function standing(run, overview) {
+  if (run.online) {
+    const what = `${overview ? "online: " : ""}mean of the last ${run.recent ? run.recent.trials : run.recent_window} trials`;
+    return [run.recent ? `${fmt(run.recent.mean)}${unitOf(run)}` : "", what];
+  }
+  if (!run.best) return ["", overview ? "" : "best"];
+  return [`${fmt(run.best.score)}${unitOf(run)}`, `${overview ? "" : "best, "}trial ${run.best.trial}`];
+}
+
+function params(p) {
+  return Object.entries(p || {}).map(([k, v]) => `${k}=${typeof v === "number" ? fmt(v) : JSON.stringify(v)}`).join(", ");
+}
+
+// -- overview ------------------------------------------------------------------------------
+let shownOverview = null;
+function drawOverview(data) {
+  document.querySelectorAll("[data-t]").forEach((n) => { n.textContent = ago(Number(n.dataset.t)); });
+  const seen = JSON.stringify(data);
+  if (seen === shownOverview) return;  // rebuilt only when something changed, so clicks land
+  shownOverview = seen;
+  document.getElementById("root").textContent = data.root;
+  const body = document.querySelector("#runs tbody");
+  body.replaceChildren(...data.runs.map((run) => {
+    const done = run.budget ? Math.min(100, (100 * run.trials) / run.budget) : 0;
+    const bar = el("span", { class: "bar" }, el("span", { style: `width:${done}%` }));
+    const row = el("tr", { dataset: { id: run.id } },
+      el("td", {}, el("div", { class: "runname" }, run.label), el("div", { class: "sub" }, run.name)),
+      el("td", {}, run.optimiser, el("div", { class: "sub" }, run.robot)),
+      el("td", {}, el("span", { class: `badge ${run.status}` }, run.status)),
+      el("td", { class: "num" }, bar, `${run.trials}/${run.budget}`),
+      el("td", { class: "num", title: run.params_text }, standing(run, true)[0], el("div", { class: "sub" }, standing(run, true)[1])),
+      el("td", { class: "num" }, run.confirm && run.confirm.n ? `${fmt(run.confirm.mean)} ± ${fmt(run.confirm.std)}` : ""),
+      el("td", { class: "num" }, run.status === "running" ? duration(run.eta_s) || "…" : ""),
+      el("td", { class: "num sub", dataset: { t: run.updated } }, ago(run.updated)));
+    row.addEventListener("click", () => { location.hash = `run=${encodeURIComponent(run.id)}`; });
+    return row;
+  }));
+  document.getElementById("no-runs").hidden = data.runs.length > 0;
+  const known = new Map(data.runs.map((r) => [r.path, r.id]));
+  document.getElementById("sessions").replaceChildren(...data.sessions.map((s) => el("div", { class: "session" },
+    el("h3", {}, `${s.name} `, el("span", { class: `badge ${s.needs_attention ? "attention" : "completed"}` },
+      s.needs_attention ? "needs attention" : "nothing needs attention")),
+    el("div", { class: "sub" }, `rig ${s.rig} · ${s.started} → ${s.ended} · window ${s.window}`),
+    el("table", { class: "grid" },
+      el("tr", {}, ...["run", "outcome", "why", "trials", "best score"].map((h) => el("th", {}, h))),
+      ...s.runs.map((o) => el("tr", {},
+        el("td", {}, known.has(o.run_dir) ? el("a", { href: `#run=${encodeURIComponent(known.get(o.run_dir))}` }, o.job) : o.job),
+        el("td", {}, el("span", { class: `badge ${o.outcome}` }, o.outcome)), el("td", {}, o.reason || ""),
+        el("td", { class: "num" }, `${o.trials ?? 0}/${o.budget ?? "?"}`),
+        el("td", { class: "num" }, o.best ? fmt(o.best.score) : "")))))));
+  document.getElementById("no-sessions").hidden = data.sessions.length > 0;
+}
+
+// -- one run -------------------------------------------------------------------------------
+const layoutBase = (extra = {}) => ({
+  margin: { l: 60, r: 20, t: 10, b: 50 }, font: { family: "system-ui, sans-serif", size: 12 },
+  legend: { orientation: "h", x: 0, y: -0.22, yanchor: "top" }, paper_bgcolor: "#fff", plot_bgcolor: "#fff",
+  xaxis: { gridcolor: "#eef0f3", zeroline: false }, yaxis: { gridcolor: "#eef0f3", zeroline: false }, ...extra,
+});
+const config = { displaylogo: false, responsive: true };
+
+function drawCurve(run) {
+  const c = run.curve, score = `score${run.score_unit ? ` (${run.score_unit})` : ""}`;
+  const traces = [
+    { x: c.trial, y: c.score, mode: "markers", name: "score per trial", marker: { color: COLOURS.score, size: 7, opacity: 0.75 } },
+    run.online
+      ? { x: c.trial, y: c.moving_mean, mode: "lines", line: { width: 2.5, color: COLOURS.best },
+          name: `mean of the last ${run.recent_window} trials` }
+      : { x: c.trial, y: c.best_so_far, mode: "lines", line: { shape: "hv", width: 2.5, color: COLOURS.best }, name: "best so far" },
+  ];
+  if (run.confirm && run.confirm.n) {
+    traces.push({ x: [Math.max(-1, ...c.trial) + 1], y: [run.confirm.mean], mode: "markers", name:
+      `confirmation of trial ${run.confirm.source_trial}: mean ± std, n=${run.confirm.n}`,
+      marker: { symbol: "square", size: 10, color: COLOURS.confirm },
+      error_y: { type: "data", array: [run.confirm.std], color: COLOURS.confirm, thickness: 2, width: 6 } });
+  }
+  Plotly.react("curve", traces, layoutBase({
+    xaxis: { title: { text: "trial" }, dtick: c.trial.length > 30 ? undefined : 1, tickformat: "d", gridcolor: "#eef0f3", zeroline: false },
+    yaxis: { title: { text: score }, gridcolor: "#eef0f3", zeroline: false }, height: 360 }), config);
+}
+
+function varied(run) {
+  return run.dimensions.filter((d) => d.kind === "numeric" || d.kind === "categorical");
+}
+
+function gridLayout(n, extra) {
+  const layout = layoutBase({ grid: { rows: 1, columns: n, pattern: "independent" }, showlegend: false, ...extra });
+  return layout;
+}
+
+// A run whose parameters are all structured (a policy's weights) has nothing to plot a score
+// against: its slice and parallel-coordinate panels are hidden rather than left empty.
+function showPanel(id, dims) {
+  document.getElementById(`${id}-panel`).hidden = !dims.length;
+  if (!dims.length) Plotly.purge(id);
+  return dims.length > 0;
+}
+
+function drawSlices(run) {
+  const dims = varied(run), rows = run.trials_table.filter((r) => r.status === "completed");
+  if (!showPanel("slices", dims)) return;
+  const traces = dims.map((d, i) => ({
+    x: rows.map((r) => r[d.name]), y: rows.map((r) => r.score), mode: "markers", type: "scatter",
+    xaxis: `x${i ? i + 1 : ""}`, yaxis: `y${i ? i + 1 : ""}`, name: d.name,
+    text: rows.map((r) => `trial ${r.trial}`), hovertemplate: `%{text}<br>${d.name}=%{x}<br>score %{y}<extra></extra>`,
+    marker: { color: rows.map((r) => r.trial), colorscale: "Viridis", size: 7, opacity: 0.85,
+      showscale: i === dims.length - 1, colorbar: { title: { text: "trial" }, thickness: 10 } },
+  }));
+  const axes = {};
+  dims.forEach((d, i) => {
+    axes[`xaxis${i ? i + 1 : ""}`] = { title: { text: d.unit ? `${d.name} (${d.unit})` : d.name }, gridcolor: "#eef0f3", zeroline: false,
+      type: d.kind === "categorical" ? "category" : "linear" };
+    axes[`yaxis${i ? i + 1 : ""}`] = { title: { text: i ? "" : `score${unitOf(run) ? ` (${run.score_unit})` : ""}` }, gridcolor: "#eef0f3", zeroline: false };
+  });
+  Plotly.react("slices", traces, gridLayout(dims.length, { height: 320, ...axes }), config);
+}
+
+function drawParallel(run) {
+  const rows = run.trials_table.filter((r) => r.status === "completed");
+  if (!showPanel("parallel", varied(run))) return;
+  const dims = varied(run).map((d) => {
+    if (d.kind === "categorical") {
+      const values = d.choices.map(String);
+      return { label: d.name, values: rows.map((r) => values.indexOf(String(r[d.name]))),
+        tickvals: values.map((_, i) => i), ticktext: values };
+    }
+    return { label: d.unit ? `${d.name} (${d.unit})` : d.name, values: rows.map((r) => r[d.name]) };
+  });
+  dims.push({ label: `score${unitOf(run) ? ` (${run.score_unit})` : ""}`, values: rows.map((r) => r.score) });
+  Plotly.react("parallel", [{ type: "parcoords", dimensions: dims,
+    line: { color: rows.map((r) => r.score), colorscale: "Viridis", showscale: true, colorbar: { title: { text: "score" }, thickness: 10 } } }],
+  layoutBase({ height: 360, margin: { l: 60, r: 60, t: 40, b: 20 } }), config);
+}
+
+// The posterior comes on its own (rebuilding a model can take a while): asked for once per
+// new version of the run, never twice at a time, while the rest of the page keeps updating.
+let posteriorAsked = null, posteriorBusy = false;
+async function askPosterior(run) {
+  const panel = document.getElementById("posterior-panel");
+  panel.hidden = !run.bayesian;
+  if (!run.bayesian || posteriorBusy || posteriorAsked === run.version) return;
+  posteriorBusy = true; posteriorAsked = run.version;
+  document.getElementById("posterior-note").textContent = "computing the posterior…";
+  try {
+    const answer = await api(`/api/posterior?id=${encodeURIComponent(run.id)}`);
+    if (currentRun() === run.id) drawPosterior(run, answer.posterior);
+  } finally {
+    posteriorBusy = false;
+  }
+}
+
+function drawPosterior(run, post) {
+  const panel = document.getElementById("posterior-panel"), note = document.getElementById("posterior-note");
+  panel.hidden = !post;
+  if (!post) return;
+  if (post.unavailable) { note.textContent = post.unavailable; Plotly.purge("posterior"); return; }
+  note.textContent = `through ${params(post.through)}`;
+  const names = Object.keys(post.dimensions), traces = [], axes = {};
+  names.forEach((name, i) => {
+    const s = post.dimensions[name], ax = i ? i + 1 : "";
+    const upper = s.mean.map((m, k) => m + 2 * s.std[k]), lower = s.mean.map((m, k) => m - 2 * s.std[k]);
+    traces.push({ x: s.x, y: upper, mode: "lines", line: { width: 0 }, hoverinfo: "skip", xaxis: `x${ax}`, yaxis: `y${ax}` });
+    traces.push({ x: s.x, y: lower, mode: "lines", line: { width: 0 }, fill: "tonexty", fillcolor: COLOURS.band,
+      hoverinfo: "skip", xaxis: `x${ax}`, yaxis: `y${ax}` });
+    traces.push({ x: s.x, y: s.mean, mode: "lines", line: { color: COLOURS.score, width: 2 }, name: `${name} mean`,
+      xaxis: `x${ax}`, yaxis: `y${ax}` });
+    traces.push({ x: [post.through[name]], y: [s.mean[s.x.indexOf(post.through[name])]], mode: "markers",
+      marker: { color: COLOURS.best, size: 9 }, name: "best point", xaxis: `x${ax}`, yaxis: `y${ax}` });
+    const d = run.dimensions.find((x) => x.name === name);
+    axes[`xaxis${ax}`] = { title: { text: d && d.unit ? `${name} (${d.unit})` : name }, gridcolor: "#eef0f3", zeroline: false };
+    axes[`yaxis${ax}`] = { title: { text: i ? "" : `posterior${unitOf(run) ? ` (${run.score_unit})` : ""}` }, gridcolor: "#eef0f3", zeroline: false };
+  });
+  Plotly.react("posterior", traces, gridLayout(names.length, { height: 300, ...axes }), config);
+}
+
+function drawTrials(run) {
+  const names = run.dimensions.map((d) => d.name);
+  const head = el("tr", {}, ...["trial", ...names, "status", "score", "attempts", "run time"].map((h, i) =>
+    el("th", { class: i === 0 || i > names.length + 1 ? "num" : "" }, h)));
+  const rows = [...run.trials_table].reverse().map((r) => el("tr", { dataset: { trial: r.trial } },
+    el("td", { class: "num" }, String(r.trial)),
+    ...names.map((n) => el("td", { class: "num" }, typeof r[n] === "number" ? fmt(r[n]) : typeof r[n] === "string" ? r[n] : JSON.stringify(r[n]))),
+    el("td", {}, el("span", { class: `badge ${r.status}` }, r.status)),
+    el("td", { class: "num" }, r.score === null ? r.reason : fmt(r.score)),
+    el("td", { class: "num" }, String(r.attempts)), el("td", { class: "num" }, duration(r.duration_s))));
+  document.getElementById("trials").replaceChildren(el("thead", {}, head), el("tbody", {}, ...rows));
+}
+
+function drawRun(run) {
+  document.getElementById("run-title").textContent = run.id;
+  const fact = (value, label) => el("div", { class: "fact" }, el("b", {}, value), el("span", {}, label));
+  document.getElementById("run-facts").replaceChildren(
+    fact(el("span", { class: `badge ${run.status}` }, run.status), run.name),
+    fact(`${run.trials}/${run.budget}`, `trials${run.abandoned ? `, ${run.abandoned} abandoned` : ""}`),
+    fact(standing(run, false)[0] || "–", standing(run, false)[1]),
+    fact(run.confirm && run.confirm.n ? `${fmt(run.confirm.mean)} ± ${fmt(run.confirm.std)}` : "–", "confirmed"),
+    fact(run.status === "running" ? duration(run.eta_s) || "…" : "–", "ETA"),
+    fact(`${run.optimiser}`, `on ${run.robot}`));
+  document.getElementById("run-facts").dataset.trials = String(run.trials);
+  drawCurve(run); drawSlices(run); drawParallel(run); drawTrials(run); askPosterior(run);
+}
+
+// -- routing and polling -------------------------------------------------------------------
+// What changed since the version held (gaitctl/apps/serve/delta.py): values set, keys dropped,
+// lists cut at a start and extended, dicts changed inside.
+function patch(target, changes) {
+  for (const key of changes.drop || []) delete target[key];
+  Object.assign(target, changes.set || {});
+  for (const [key, [start, items]] of Object.entries(changes.splice || {})) target[key] = target[key].slice(0, start).concat(items);
+  for (const [key, inner] of Object.entries(changes.within || {})) patch(target[key], inner);
+}
+
+function currentRun() {
+  const m = location.hash.match(/^#run=(.+)$/);
+  return m ? decodeURIComponent(m[1]) : null;
+}
+
+let busy = false;
+async function tick() {
+  if (busy) return;  // a slow answer is not asked for again before it arrives
+  busy = true;
+  const live = document.getElementById("live");
+  try {
+    const id = currentRun();
+    document.getElementById("overview").hidden = !!id;
+    document.getElementById("run").hidden = !id;
+    if (id) {
+      const version = held && held.id === id ? held.version : "";
+      const answer = await api(`/api/run?id=${encodeURIComponent(id)}&version=${encodeURIComponent(version)}`);
+      if (answer.changes) {
+        // changes apply to the version they were taken from; else the next tick asks for the whole run
+        if (held && held.id === answer.id && held.version === answer.base) { patch(held, answer.changes); drawRun(held); }
+        else held = null;
+      } else if (!answer.unchanged) { held = answer; drawRun(held); }
+    } else {
+      drawOverview(await api("/api/runs"));
+    }
+    live.classList.remove("stale"); live.textContent = "● live";
+  } catch (error) {
+    live.classList.add("stale"); live.textContent = `● ${error.message}`;
+  } finally {
+    busy = false;
+  }
+}
+
+window.addEventListener("hashchange", () => { held = null; shownOverview = null; posteriorAsked = null; window.scrollTo(0, 0); tick(); });
+window.addEventListener("DOMContentLoaded", () => { tick(); setInterval(tick, POLL_MS); });

@@ -1,0 +1,105 @@
+"""Session files: rig, queue, time window and failure policy, validated like recipes."""
+
+from __future__ import annotations
+
+import datetime as dt
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field
+
+from gaitctl.core.errors import InputError, Problem
+from gaitctl.core.profiles import load_profile
+from gaitctl.core.recipe import Experiment, Seconds, load_recipe
+from gaitctl.core.validation import load_model
+
+
+def _clock_time(value: Any) -> Any:
+    if isinstance(value, int) and not isinstance(value, bool):
+        # YAML 1.1 reads an unquoted 22:00 as the base-60 number 1320
+        raise ValueError(f"write times of day in quotes, e.g. '22:00' (YAML read {value} as a number)")
+    if isinstance(value, str):
+        try:
+            return dt.time.fromisoformat(value.strip())
+        except ValueError:
+            raise ValueError(f"expected a local time such as '22:00' or '06:30', but got {value!r}") from None
+    return value
+
+
+ClockTime = Annotated[dt.time, BeforeValidator(_clock_time)]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class QueueItem(_Strict):
+    recipe: str = Field(description="recipe file, relative to the working directory")
+    seeds: list[Annotated[int, Field(ge=0, lt=2**63)]] | None = Field(
+        None, min_length=1, description="one run per seed (default: the recipe's seed)")
+    repeats: int = Field(1, ge=1, le=100, description="whole runs per seed, in run_dir/repeat-N")
+    set: dict[str, Any] = Field(default_factory=dict, description="recipe overrides by dotted path, as --set")
+
+
+class Window(_Strict):
+    start: ClockTime | None = Field(None, description="do not start before this local time")
+    stop: ClockTime | None = Field(None, description="start no trial that would end after this local time")
+
+
+class Failure(_Strict):
+    on_failure: Literal["continue", "stop"] = Field("continue", description="after a run fails its retries")
+    max_retries: int = Field(1, ge=0, le=10, description="resumes of a failed run within one session")
+
+
+class SessionSpec(_Strict):
+    name: str = Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]*$", max_length=100)
+    rig: str = Field(description="hardware profile of the rig the session holds for its whole life")
+    rig_wait: Seconds | None = Field(None, description="how long to wait for the rig (default: do not wait)")
+    queue: list[QueueItem] = Field(min_length=1)
+    window: Window = Window()
+    failure: Failure = Failure()
+    results: str = Field("results/sessions", description="where the morning summaries go")
+
+
+@dataclass(frozen=True)
+class Session:
+    spec: SessionSpec
+    source: str
+    experiments: list[Experiment]  # one per queue item, in order
+
+
+def load_session(path: str | Path) -> Session:
+    """Validate the session file and every recipe in its queue; InputError lists all problems."""
+    doc, spec = load_model(path, SessionSpec, "session file", "name, rig and queue")
+    problems: list[Problem] = []
+    try:
+        rig = load_profile(spec.rig)
+    except InputError as exc:
+        problems.append(doc.problem(("rig",), f"{exc.problems[0]}"))
+        rig = None
+    experiments = []
+    for index, item in enumerate(spec.queue):
+        try:
+            experiment = load_recipe(item.recipe, item.set, _origins(doc, index, item.set))
+        except InputError as exc:
+            problems.append(doc.problem(("queue", index, "recipe"), f"{item.recipe} is not a valid recipe:"))
+            problems.extend(exc.problems)
+            continue
+        needs = experiment.rig()
+        if needs and rig is not None and needs.rig != rig.rig:
+            problems.append(doc.problem(("queue", index, "recipe"), f"{item.recipe} runs on rig "
+                                        f"{needs.rig!r}, but this session holds rig {rig.rig!r}"))
+        experiments.append(experiment)
+    if problems:
+        raise InputError(problems)
+    return Session(spec, doc.path, experiments)
+
+
+def _origins(doc, index: int, overrides: dict[str, Any]) -> dict[str, str]:
+    """Where each of a queue item's `set:` overrides is written, for problems they cause."""
+    origins = {}
+    for key in overrides:
+        _, line, column = doc.locate(("queue", index, "set", key), key=True)
+        origins[key] = f"{doc.path}:{line}:{column}"
+    return origins

@@ -1,0 +1,92 @@
+"""The morning summary: summary.json, summary.md and one self-contained report.html."""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+from pathlib import Path
+from typing import Any
+
+from gaitctl.core.errors import EXIT_OK
+from gaitctl.report import extract, render
+
+ATTENTION = ("failed", "paused")
+
+
+def needs_attention(outcomes: list[dict[str, Any]], exit_code: int = EXIT_OK) -> bool:
+    """A run failed or paused, or the night itself ended early: the rig was busy or a signal ended it."""
+    return exit_code != EXIT_OK or any(o["outcome"] in ATTENTION for o in outcomes)
+
+
+def write(folder: Path, session: dict[str, Any], outcomes: list[dict[str, Any]]) -> list[Path]:
+    folder.mkdir(parents=True, exist_ok=True)
+    data = {**session, "needs_attention": needs_attention(outcomes, session["exit_code"]), "runs": outcomes}
+    paths = [folder / "summary.json", folder / "summary.md", folder / "report.html"]
+    reports = _reports(data)  # each run's log read once, for both pages
+    paths[0].write_text(json.dumps(data, indent=2) + "\n")
+    paths[1].write_text(_markdown(data, reports))
+    paths[2].write_text(_html(data, reports))
+    return paths
+
+
+def _reports(data: dict[str, Any]) -> dict[str, Any]:
+    """Each run's report, for the runs that have a log."""
+    return {o["run_dir"]: extract(o["run_dir"]) for o in data["runs"] if Path(o["run_dir"], "log.jsonl").exists()}
+
+
+def _rows(data: dict[str, Any], reports: dict[str, Any]) -> list[list[str]]:
+    """A row per run; its score is the report's (an online learner's recent mean, not its best step)."""
+    rows = []
+    for o in data["runs"]:
+        best, report = o.get("best"), reports.get(o["run_dir"])
+        score = render.score_cell(report) if report is not None else f"{best['score']:.4g}" if best else ""
+        rows.append([o["job"], o["outcome"], o.get("reason", ""), f"{o.get('trials', 0)}/{o.get('budget', '?')}",
+                     score, o["run_dir"]])
+    return rows
+
+
+def _head(reports: dict[str, Any]) -> list[str]:
+    score = render.columns(list(reports.values()))[4] if reports else "best score"
+    return ["run", "outcome", "why", "trials", score, "run directory"]
+
+
+def _markdown(data: dict[str, Any], reports: dict[str, Any]) -> str:
+    verdict = "**needs attention**" if data["needs_attention"] else "nothing needs attention"
+    head = _head(reports)
+    lines = [f"# Session {data['name']}: {verdict}", "",
+             f"Rig {data['rig']}; started {data['started']}, ended {data['ended']}; window {data['window']}.", "",
+             "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    lines += ["| " + " | ".join(c.replace("|", "\\|") for c in row) + " |" for row in _rows(data, reports)]
+    failures = [o for o in data["runs"] if o.get("errors")]
+    if failures:
+        lines += ["", "## What failed"]
+        lines += [f"- {o['job']}: " + "; ".join(o["errors"]) for o in failures]
+    return "\n".join(lines) + "\n"
+
+
+def _html(data: dict[str, Any], reports: dict[str, Any]) -> str:
+    """Tables and learning curves in one file: figures are embedded as data URIs."""
+    cells = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>" for row in _rows(data, reports))
+    figures = []
+    for o in data["runs"]:
+        report = reports.get(o["run_dir"])
+        if report is not None and report.scores:
+            png = base64.b64encode(render.learning_curve_png(report)).decode()
+            figures.append(f'<figure><img alt="learning curve" src="data:image/png;base64,{png}">'
+                           f"<figcaption>{html.escape(o['job'])}</figcaption></figure>")
+    errors = "".join(f"<li>{html.escape(o['job'])}: {html.escape('; '.join(o['errors']))}</li>"
+                     for o in data["runs"] if o.get("errors"))
+    verdict = "needs attention" if data["needs_attention"] else "nothing needs attention"
+    return f"""<!doctype html>
+<html lang="en"><head><meta charset="utf-8"><title>gaitctl session {html.escape(data['name'])}</title>
+<style>body{{font-family:sans-serif;margin:2em}}table{{border-collapse:collapse}}
+td,th{{border:1px solid #bbb;padding:4px 8px}}.attention{{color:#b00}}img{{max-width:640px}}</style></head>
+<body><h1>Session {html.escape(data['name'])}: <span class="{'attention' if data['needs_attention'] else ''}">{verdict}</span></h1>
+<p>Rig {html.escape(data['rig'])}; started {html.escape(data['started'])}, ended {html.escape(data['ended'])};
+window {html.escape(data['window'])}.</p>
+<table><tr>{''.join(f'<th>{h}</th>' for h in _head(reports))}</tr>{cells}</table>
+{'<h2>What failed</h2><ul>' + errors + '</ul>' if errors else ''}
+{''.join(figures)}
+</body></html>
+"""

@@ -1,0 +1,151 @@
+"""Components chosen by `kind:` strings: built-ins plus entry-point plugins.
+
+A third-party package adds an optimiser, robot, tracker or hardware-profile kind by
+declaring an entry point:
+
+    [project.entry-points."gaitctl.optimisers"]
+    cma = "my_package.cma:CMAOptimiser"
+
+    [project.entry-points."gaitctl.profiles"]
+    hopper_bench = "my_package.bench:HopperBenchProfile"   # a profiles.RigProfile with its rig check
+
+Entries are "module:attribute" strings imported only when used, so a broken plugin cannot
+stop gaitctl from starting and `gaitctl --help` stays fast.
+"""
+
+from __future__ import annotations
+
+import difflib
+import importlib
+from functools import cache
+from importlib.metadata import EntryPoint, PackageNotFoundError, distribution, entry_points
+from typing import Any, ClassVar
+
+from pydantic import BaseModel, ConfigDict
+
+GROUPS = ("optimisers", "robots", "trackers", "profiles", "reports")
+
+@cache
+def _builtins(group: str) -> dict[str, str]:
+    """gaitctl's own kinds: entry points of its own distribution (pyproject.toml), registered as a
+    plugin's are, so that no layer below the systems names one."""
+    try:
+        entries = distribution("gaitctl").entry_points
+    except PackageNotFoundError:  # a source tree that was never installed registers nothing
+        return {}
+    return {entry.name: entry.value for entry in entries if entry.group == f"gaitctl.{group}"}
+
+
+class NoOptions(BaseModel):
+    """Options of a component that takes none."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class Component:
+    """What every optimiser, robot and tracker shares: its recipe options and their checks."""
+
+    Config: ClassVar[type[BaseModel]] = NoOptions
+
+    @classmethod
+    def check(cls, config: BaseModel, space: Any) -> list[tuple[tuple, str]]:
+        """Problems with `config` that need more than its own fields: (field path, message)."""
+        return []
+
+    @classmethod
+    def warnings(cls, config: BaseModel, space: Any) -> list[tuple[tuple, str]]:
+        """What is valid but seldom meant (field path, message): said when a recipe is run or
+        validated, never refused, since a test or a probe may mean it."""
+        return []
+
+    @classmethod
+    def identity(cls, config: BaseModel) -> dict[str, Any]:
+        """What, beyond its options, decides what this component measures or proposes (such as
+        a simulated robot's simulator, `Robot.identity`, or the source of a function robot's
+        target): part of the recipe's hash, so a change is refused on resume like a changed recipe."""
+        return {}
+
+    @classmethod
+    def prerequisites(cls, config: BaseModel) -> list[tuple[str, str]]:
+        """(run directory, recipe) pairs this component reads: the recipe produces the run
+        before this one starts when the directory holds no complete run."""
+        return []
+
+
+class UnknownComponent(LookupError):
+    def __init__(self, group: str, kind: str, known: list[str]):
+        close = difflib.get_close_matches(kind, known, n=1)
+        hint = f"did you mean {close[0]!r}? " if close else ""
+        singular = group.rstrip("s")
+        super().__init__(f"unknown {singular} kind {kind!r}; {hint}known: {', '.join(known)}")
+
+
+class ComponentLoadError(LookupError):
+    """A registered component (usually a plugin) failed to import."""
+
+
+@cache
+def _plugins(group: str) -> dict[str, list[EntryPoint]]:
+    """Entry points of `group` by kind; more than one for a kind, or one for a built-in kind,
+    is a conflict that resolve() reports rather than choosing silently."""
+    found: dict[str, list[EntryPoint]] = {}
+    for entry in entry_points(group=f"gaitctl.{group}"):
+        if entry.dist is None or entry.dist.name != "gaitctl":
+            found.setdefault(entry.name, []).append(entry)
+    return found
+
+
+def _table(group: str) -> dict[str, str]:
+    return {**{kind: entries[0].value for kind, entries in _plugins(group).items()}, **_builtins(group)}
+
+
+def origin(group: str, kind: str) -> dict[str, str]:
+    """Where the class of `kind` comes from: the distribution and version of a plugin; {} for
+    a built-in (gaitctl's own version is in every header)."""
+    if kind in _builtins(group) or kind not in _plugins(group):
+        return {}
+    entry = _plugins(group)[kind][0]
+    return {"entry_point": entry.value, **_distribution(entry)}
+
+
+def _distribution(entry: EntryPoint) -> dict[str, str]:
+    dist = entry.dist
+    return {"distribution": dist.name, "version": dist.version} if dist is not None else {}
+
+
+def _describe(entry: EntryPoint) -> str:
+    dist = _distribution(entry)
+    return f"{entry.value} ({dist['distribution']} {dist['version']})" if dist else entry.value
+
+
+def names(group: str) -> list[str]:
+    """Every kind registered in `group`, sorted."""
+    return sorted(_table(group))
+
+
+def resolve(group: str, kind: str) -> type:
+    """The class registered as `kind` in `group`; UnknownComponent suggests close names."""
+    table = _table(group)
+    if kind not in table:
+        raise UnknownComponent(group, kind, sorted(table))
+    singular = group.rstrip("s")
+    plugins = _plugins(group).get(kind, [])
+    if kind in _builtins(group) and plugins:
+        raise ComponentLoadError(f"{singular} kind {kind!r} is built in, but the plugin "
+                                 f"{', '.join(map(_describe, plugins))} registers it too; rename the plugin's entry point")
+    if len(plugins) > 1:
+        raise ComponentLoadError(f"{singular} kind {kind!r} is registered by more than one plugin: "
+                                 f"{', '.join(map(_describe, plugins))}; uninstall or rename all but one")
+    try:
+        return load(table[kind])
+    except (ImportError, AttributeError) as exc:
+        raise ComponentLoadError(f"{group.rstrip('s')} kind {kind!r} ({table[kind]}) cannot be loaded: {exc}") from exc
+
+
+def load(reference: str) -> Any:
+    """The object named by "package.module:attribute.path" (a module itself without ":attribute")."""
+    module_name, _, attribute = reference.partition(":")
+    found: Any = importlib.import_module(module_name)
+    for part in attribute.split(".") if attribute else []:
+        found = getattr(found, part)
+    return found

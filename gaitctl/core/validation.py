@@ -1,0 +1,139 @@
+"""Pydantic validation errors turned into located problems (file, line, column, field)."""
+
+from __future__ import annotations
+
+import difflib
+import math
+import typing
+from contextlib import contextmanager
+from typing import Annotated, Any
+
+from pydantic import BaseModel, Tag, ValidationError
+
+from .errors import InputError, Problem
+from .yamlsource import Document
+
+
+class Checks:
+    """Every problem found while checking one document. Anything raised while checking a part
+    is a problem of that part: an input must never be an "internal error"."""
+
+    def __init__(self, doc: Document):
+        self.doc = doc
+        self.problems: list[Problem] = []
+        self._cause: BaseException | None = None
+
+    @contextmanager
+    def part(self, *loc: Any):
+        try:
+            yield
+        except InputError as exc:
+            self.problems.extend(exc.problems)
+        except Exception as exc:  # noqa: BLE001 - see the class docstring; --debug shows the cause
+            self._cause = self._cause or exc
+            self.problems.append(self.doc.problem(loc, f"cannot be checked ({type(exc).__name__}: {exc})"))
+
+    def raise_any(self) -> None:
+        """InputError with every problem, each once, in file order."""
+        if self.problems:
+            unique = {str(p): p for p in self.problems}
+            raise InputError(sorted(unique.values(), key=lambda p: (p.line or 0, p.column or 0))) from self._cause
+
+
+def validation_problems(doc: Document, exc: ValidationError, model: type[BaseModel], prefix: tuple = ()) -> list[Problem]:
+    problems = []
+    for error in exc.errors():
+        loc = prefix + tuple(error["loc"])
+        kind = error["type"]
+        if kind == "extra_forbidden":
+            field = loc[-1]
+            allowed = _fields_at(model, tuple(error["loc"])[:-1])
+            close = difflib.get_close_matches(str(field), [a for a in allowed if a != field], n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else (f"; allowed: {', '.join(allowed)}" if allowed else "")
+            problems.append(doc.problem(loc, f"unknown field {field!r}{hint}", key=True))
+        elif kind == "union_tag_invalid" and error.get("ctx", {}).get("discriminator", "").startswith("'"):
+            ctx = error["ctx"]
+            field = ctx["discriminator"].strip("'")
+            problems.append(doc.problem(loc + (field,), f"unknown {field} {ctx['tag']!r}; expected one of "
+                                                        f"{ctx['expected_tags']}"))
+        elif kind == "missing":
+            problems.append(doc.problem(loc, f"missing required field {loc[-1]!r}"))
+        else:
+            message = error["msg"].removeprefix("Value error, ")
+            if "input" in error and "got" not in message and kind != "union_tag_invalid":
+                message += f"; found {_short(error['input'])}"
+            problems.append(doc.problem(loc, message))
+    return problems
+
+
+def _fields_at(model: Any, loc: tuple) -> list[str]:
+    """Field names of the model reached by walking `loc` (dict keys and list indices skipped)."""
+    current: Any = model
+    for part in loc:
+        tagged = _tagged(current, part)
+        if tagged is not None:  # the member of a tagged union that the location names
+            current = tagged
+            continue
+        current = _unwrap(current)
+        if isinstance(current, type) and issubclass(current, BaseModel):
+            if part in current.model_fields:
+                current = current.model_fields[part].annotation
+            continue
+        args = typing.get_args(current)
+        current = args[-1] if args else None
+    current = _unwrap(current)
+    if isinstance(current, type) and issubclass(current, BaseModel):
+        return list(current.model_fields)
+    return []
+
+
+def _tagged(annotation: Any, tag: Any) -> Any:
+    while typing.get_origin(annotation) is Annotated:
+        annotation = typing.get_args(annotation)[0]
+    if typing.get_origin(annotation) is not typing.Union:
+        return None
+    for member in typing.get_args(annotation):
+        if typing.get_origin(member) is Annotated and any(isinstance(m, Tag) and m.tag == tag
+                                                          for m in member.__metadata__):
+            return typing.get_args(member)[0]
+    return None
+
+
+def non_finite_problems(doc: Document, data: Any, prefix: tuple = ()) -> list[Problem]:
+    """A problem for every infinite or NaN number in validated data, wherever it is: text such
+    as "inf" or "1e400" reaches a float field as a number that no run can use or record."""
+    if isinstance(data, BaseModel):
+        data = data.model_dump()
+    if isinstance(data, dict):
+        return [p for key, value in data.items() for p in non_finite_problems(doc, value, prefix + (key,))]
+    if isinstance(data, (list, tuple)):
+        return [p for i, value in enumerate(data) for p in non_finite_problems(doc, value, prefix + (i,))]
+    if isinstance(data, float) and not math.isfinite(data):
+        return [doc.problem(prefix, f"must be a finite number, but got {data}")]
+    return []
+
+
+def _unwrap(annotation: Any) -> Any:
+    while typing.get_origin(annotation) in (Annotated, typing.Union):
+        args = [a for a in typing.get_args(annotation) if a is not type(None)]
+        annotation = args[0]
+    return annotation
+
+
+def _short(value: Any, limit: int = 60) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def load_model(path, model: type[BaseModel], what: str, shape: str) -> tuple[Document, BaseModel]:
+    """A YAML file of a mapping (`what`, e.g. "session file") validated as `model`; InputError
+    naming file, line and field otherwise. `shape` says what the mapping holds."""
+    from .yamlsource import load_yaml
+
+    doc = load_yaml(path, f"{what} (YAML)")
+    if not isinstance(doc.data, dict):
+        raise InputError(doc.problem((), f"a {what} is a mapping with {shape}"))
+    try:
+        return doc, model.model_validate(doc.data)
+    except ValidationError as exc:
+        raise InputError(validation_problems(doc, exc, model)) from None

@@ -1,1 +1,0 @@
-"""Importers: measurements made elsewhere turned into ordinary run directories."""

@@ -1,0 +1,28 @@
+"""Drivers for real rigs, and the emulated hardware their tests run against."""
+
+import termios
+
+import serial
+
+from gaitctl.core.errors import GaitctlError
+
+# What a serial port raises when its adapter is unplugged mid-run: pyserial's own errors, the
+# OS's, and termios' (from flushing a port whose device has gone).
+LINK_ERRORS = (OSError, serial.SerialException, termios.error)
+
+
+class Link:
+    """A driver's link to its rig. A link fault sets `broken`: the device is in a state we do not
+    know, so the robot calls `reconnect` before the next trial."""
+
+    device = "rig"
+    broken = False
+
+    def reconnect(self) -> None:
+        """Close and open again (which resets what opening resets), or GaitctlError: gone."""
+        self.close()
+        self.broken = False
+        try:
+            self.open()
+        except GaitctlError as exc:
+            raise GaitctlError(f"the {self.device} at {self.profile.port} is gone: {exc}") from None

@@ -1,0 +1,318 @@
+"""The run log: an append-only JSONL file that is the single source of truth of a run.
+
+Each line is one strict-JSON record with a sequence number `seq`, a wall-clock time `t` and
+a CRC32 of the rest of the record. A record is acknowledged once written, flushed and
+fsynced. Reading stops at the first line that is torn, unparsable, fails its CRC or breaks
+the sequence: everything before it is the exact prefix of acknowledged records. Opening a
+log for writing cuts a torn tail (no valid record after the bad bytes: a write the process
+did not finish) off, after copying it to quarantine/, under the run lock. Damage with valid
+records after it is refused: only `gaitctl repair` (logrepair.py) changes such a log.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import gzip
+import hashlib
+import io
+import json
+import math
+import os
+import time
+import zlib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from gaitctl.core.errors import BusyError, DamagedLog, RunStateError
+
+from .lockwait import acquire, holder_of
+
+LOG_NAME = "log.jsonl"
+LOCK_NAME = ".lock"
+ARTIFACTS = "artifacts"
+QUARANTINE = "quarantine"
+COMPRESS_FROM = 64 * 1024  # bytes of .npy from which an artifact is stored compressed
+_CRC_KEY = b',"crc":'
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, Path):
+        return str(value)
+    raise TypeError(f"{type(value).__name__} is not JSON serialisable")
+
+
+def _reject_constant(name: str) -> Any:
+    raise ValueError(f"{name} is not strict JSON")
+
+
+def encode_record(record: dict[str, Any]) -> bytes:
+    """One log line: compact strict JSON of `record` (key order kept, so dimensions stay in
+    recipe order) with the CRC32 of those bytes appended as "crc"."""
+    body = json.dumps(record, separators=(",", ":"), allow_nan=False, default=_jsonable)
+    return f'{body[:-1]},"crc":{zlib.crc32(body.encode())}}}\n'.encode()
+
+
+def decode_record(line: bytes) -> dict[str, Any]:
+    """The record on one line (without its trailing newline); ValueError if it is damaged.
+
+    The CRC covers the exact bytes written, so it is checked before any JSON is parsed.
+    """
+    cut = line.rfind(_CRC_KEY)
+    if cut < 0 or not line.endswith(b"}"):
+        raise ValueError("not a record")
+    body = line[:cut] + b"}"
+    try:
+        crc = int(line[cut + len(_CRC_KEY):-1])
+    except ValueError:
+        raise ValueError("not a record") from None
+    if zlib.crc32(body) != crc:
+        raise ValueError("CRC mismatch")
+    record = json.loads(body, parse_constant=_reject_constant)
+    if not isinstance(record, dict):
+        raise ValueError("not a record")
+    return record
+
+
+@dataclass(frozen=True)
+class Damage:
+    """Where a log stops being readable, and whether valid records follow (then it is not a
+    torn tail, and cutting it would throw acknowledged records away)."""
+
+    offset: int  # byte at which the good prefix ends
+    record: int  # the seq the damaged record should have had
+    reason: str
+    valid_after: int  # CRC-valid complete lines from the offset on (a record out of sequence is one)
+    next_seq: int | None  # the seq of the first of them
+
+    @property
+    def torn(self) -> bool:
+        return self.valid_after == 0
+
+    def __str__(self) -> str:
+        where = f"record {self.record} (byte {self.offset}"
+        where += f", after seq {self.record - 1})" if self.record else ", the header)"
+        if self.torn:
+            return f"torn at {where}: {self.reason}; no valid record follows"
+        valid = "1 valid record" if self.valid_after == 1 else f"{self.valid_after} valid records"
+        return f"damaged at {where}: {self.reason}; {valid} from there on, the first with seq {self.next_seq}"
+
+
+@dataclass(frozen=True)
+class LogContents:
+    records: list[dict[str, Any]]
+    good_bytes: int
+    tail: bytes
+    damage: Damage | None
+
+    @property
+    def problem(self) -> str | None:
+        return str(self.damage) if self.damage else None
+
+
+def split_lines(data: bytes) -> list[tuple[int, bytes, bool]]:
+    """(byte offset, line without its newline, whether the newline was written) for each line."""
+    lines, position = [], 0
+    while position < len(data):
+        end = data.find(b"\n", position)
+        if end < 0:
+            lines.append((position, data[position:], False))
+            break
+        lines.append((position, data[position:end], True))
+        position = end + 1
+    return lines
+
+
+def try_decode(line: bytes, complete: bool) -> tuple[dict[str, Any] | None, str]:
+    """The record on a line, or None and why not (a line without its newline is torn)."""
+    if not complete:
+        return None, "the line was never finished"
+    try:
+        return decode_record(line), ""
+    except (ValueError, UnicodeDecodeError) as exc:
+        return None, str(exc)
+
+
+def read_log(path: Path) -> LogContents:
+    """Parse a log without modifying it; safe on a log that another process is writing."""
+    data = path.read_bytes() if path.exists() else b""
+    records: list[dict[str, Any]] = []
+    lines = split_lines(data)
+    for index, (position, line, complete) in enumerate(lines):
+        record, reason = try_decode(line, complete)
+        if record is not None and record.get("seq") != len(records):
+            record, reason = None, f"seq {record.get('seq')} where {len(records)} was expected"
+        if record is None:
+            after = [r for r, _ in (try_decode(l, c) for _, l, c in lines[index:]) if r is not None]
+            damage = Damage(position, len(records), reason, len(after), after[0].get("seq") if after else None)
+            return LogContents(records, position, data[position:], damage)
+        records.append(record)
+    return LogContents(records, len(data), b"", None)
+
+
+def read_intact(run_dir: Path) -> LogContents:
+    """A run's log before it is continued: DamagedLog when the damage is more than a torn tail."""
+    contents = read_log(Path(run_dir) / LOG_NAME)
+    if contents.damage and not contents.damage.torn:
+        raise DamagedLog(run_dir, contents.damage)
+    return contents
+
+
+def fsync_dir(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+class RunLock:
+    """An exclusive advisory lock on a run directory; the kernel drops it if the process dies.
+    With `wait` it waits until the holder lets go (a run another process is producing), telling
+    `on_wait` once whom it waits for; a signal ends the wait."""
+
+    def __init__(self, run_dir: Path, *, wait: bool = False, on_wait: Callable[[str], None] | None = None):
+        run_dir.mkdir(parents=True, exist_ok=True)
+        self._fh = open(run_dir / LOCK_NAME, "a+")
+        told = (lambda pid: on_wait(f"waiting for pid {pid or 'unknown'}, which is producing {run_dir}")) if on_wait else None
+        try:
+            taken = acquire(self._fh, math.inf if wait else 0.0, told)
+        except BaseException:
+            self._fh.close()
+            raise
+        if not taken:
+            holder = holder_of(self._fh) or "unknown"
+            self._fh.close()
+            raise BusyError(f"{run_dir} is in use by another gaitctl process (pid {holder}); "
+                            "wait for it to finish or stop it first")
+        self._fh.seek(0)
+        self._fh.truncate()
+        self._fh.write(str(os.getpid()))
+        self._fh.flush()
+
+    def release(self) -> None:
+        if not self._fh.closed:
+            fcntl.flock(self._fh, fcntl.LOCK_UN)
+            self._fh.close()
+
+
+class RunLog:
+    """Appends records to RUN_DIR/log.jsonl while holding the run lock."""
+
+    def __init__(self, run_dir: Path, lock: RunLock, records: list[dict[str, Any]]):
+        self.run_dir = run_dir
+        self._lock = lock
+        self._fh = open(run_dir / LOG_NAME, "ab")
+        self.records = records
+        self.recovered: dict[str, Any] | None = None
+
+    @classmethod
+    def open(cls, run_dir: Path, *, wait: bool = False, on_wait: Callable[[str], None] | None = None) -> RunLog:
+        """Lock `run_dir` (waiting for another holder with `wait`, as RunLock says) and open its
+        log, cutting a torn tail into quarantine first.
+
+        A fresh directory gets an empty log. The records read are in `.records`; when a tail
+        was cut, `.recovered` holds the fields of the `recovered` event the caller should log.
+        Raises DamagedLog, changing nothing, when valid records follow the damage.
+        """
+        run_dir = Path(run_dir)
+        lock = RunLock(run_dir, wait=wait, on_wait=on_wait)
+        try:
+            path = run_dir / LOG_NAME
+            contents = read_intact(run_dir)
+            if contents.tail:
+                saved = quarantine(run_dir, f"log-tail-at-{contents.good_bytes}", contents.tail)
+                with open(path, "r+b") as fh:
+                    fh.truncate(contents.good_bytes)
+                    os.fsync(fh.fileno())
+            log = cls(run_dir, lock, list(contents.records))
+        except BaseException:
+            lock.release()
+            raise
+        if contents.tail:
+            log.recovered = {"reason": str(contents.damage), "offset": contents.good_bytes,
+                             "bytes": len(contents.tail), "quarantine": str(saved.relative_to(run_dir))}
+        return log
+
+    def append(self, type: str, *, durable: bool = True, **fields: Any) -> dict[str, Any]:
+        """Write one record; with `durable` it is fsynced (acknowledged) before returning."""
+        record = {"seq": len(self.records), "t": round(time.time(), 6), "type": type, **fields}
+        line = encode_record(record)
+        self._fh.write(line)
+        self._fh.flush()
+        if durable:
+            os.fsync(self._fh.fileno())
+            if record["seq"] == 0:
+                fsync_dir(self.run_dir)
+        self.records.append(record)
+        return record
+
+    def close(self) -> None:
+        if not self._fh.closed:
+            self._fh.flush()
+            os.fsync(self._fh.fileno())
+            self._fh.close()
+        self._lock.release()
+
+
+def quarantine(run_dir: Path, stem: str, data: bytes) -> Path:
+    """Keep `data` (bytes taken out of a log) durably under RUN_DIR/quarantine/."""
+    folder = run_dir / QUARANTINE
+    folder.mkdir(exist_ok=True)
+    saved = folder / f"{stem}-{time.strftime('%Y%m%dT%H%M%S')}.bin"
+    with open(saved, "wb") as fh:
+        fh.write(data)
+        os.fsync(fh.fileno())
+    fsync_dir(folder)
+    return saved
+
+
+def _artifact_path(run_dir: Path, ref: dict[str, Any]) -> Path:
+    return Path(run_dir) / ARTIFACTS / (f"{ref['sha256']}.npy" + (".gz" if ref.get("encoding") == "gzip" else ""))
+
+
+def store_artifact(run_dir: Path, name: str, array: np.ndarray) -> dict[str, Any]:
+    """Save `array` content-addressed under artifacts/ (durably) and return its reference.
+
+    Arrays of COMPRESS_FROM bytes or more (recordings) are stored gzip-compressed (`.npy.gz`,
+    no timestamp in the header, so equal arrays still give equal files and checksums)."""
+    buffer = io.BytesIO()
+    np.save(buffer, np.asarray(array), allow_pickle=False)
+    data = buffer.getvalue()
+    compressed = len(data) >= COMPRESS_FROM
+    if compressed:
+        data = gzip.compress(data, compresslevel=6, mtime=0)
+    digest = hashlib.sha256(data).hexdigest()
+    ref = {"name": name, "sha256": digest, "shape": list(np.shape(array)), "dtype": str(np.asarray(array).dtype),
+           **({"encoding": "gzip"} if compressed else {})}
+    folder = run_dir / ARTIFACTS
+    folder.mkdir(exist_ok=True)
+    path = _artifact_path(run_dir, ref)
+    if not path.exists():
+        temporary = path.with_suffix(".tmp")
+        with open(temporary, "wb") as fh:
+            fh.write(data)
+            os.fsync(fh.fileno())
+        os.replace(temporary, path)
+        fsync_dir(folder)
+    return ref
+
+
+def load_artifact(run_dir: Path, ref: dict[str, Any]) -> np.ndarray:
+    """The array behind a reference, checked against its checksum."""
+    path = _artifact_path(run_dir, ref)
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        raise RunStateError(f"artifact {ref['name']!r} ({path}) is missing") from None
+    if hashlib.sha256(data).hexdigest() != ref["sha256"]:
+        raise RunStateError(f"artifact {ref['name']!r} ({path}) does not match its checksum")
+    if ref.get("encoding") == "gzip":
+        data = gzip.decompress(data)
+    return np.load(io.BytesIO(data), allow_pickle=False)

@@ -1,0 +1,75 @@
+"""Earlier runs a recipe reads (a prior, a starting policy, an ensemble to reuse): how a recipe
+names one (`RunRef`: a run directory, or {run, recipe} to produce it first when it is missing)
+and how it is read."""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Union
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from gaitctl.core.errors import InputError, Problem
+
+from .log import LOG_NAME, read_log
+from .state import RunState
+
+
+class RunSource(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    run: str = Field(description="run directory")
+    recipe: str | None = Field(None, description="recipe that produces the run when it is missing")
+
+
+RunRef = Union[str, RunSource]
+
+
+@dataclass(frozen=True)
+class SourceRun:
+    path: str
+    log_sha256: str
+    state: RunState
+
+    @property
+    def header(self) -> dict[str, Any]:
+        return self.state.header
+
+    @property
+    def recipe(self) -> dict[str, Any]:
+        return self.state.recipe
+
+    @property
+    def completed(self) -> list[dict[str, Any]]:
+        return self.state.completed
+
+
+def read_run(path: str | Path) -> SourceRun:
+    """A finished or unfinished run read without locking it; InputError if it is not a run."""
+    log = Path(path) / LOG_NAME
+    if not log.is_file():
+        raise InputError(Problem(str(path), f"not a run directory (no {LOG_NAME})"))
+    data = log.read_bytes()
+    state = RunState.from_records(read_log(log).records)
+    if state.header is None:
+        raise InputError(Problem(str(log), "the log has no valid header"))
+    return SourceRun(str(path), hashlib.sha256(data).hexdigest(), state)
+
+
+def run_path(ref: RunRef) -> str:
+    return ref if isinstance(ref, str) else ref.run
+
+
+def unreadable_source(ref: RunRef) -> str | None:
+    """Why the run `ref` names cannot be read now, or None; a run whose recipe is named is
+    made before this one starts (a prerequisite), and checked when it is read."""
+    if isinstance(ref, RunSource) and ref.recipe is not None:
+        return None
+    try:
+        read_run(run_path(ref))
+    except InputError as exc:
+        return (f"{exc.problems[0].message} at {run_path(ref)!r}; produce that run first, "
+                "or name the recipe that does as {run: ..., recipe: ...}")
+    return None

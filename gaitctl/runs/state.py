@@ -1,0 +1,156 @@
+"""What a run's log says about where the run stands: read by resume, session plans and report."""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from gaitctl.core.trial import FinishedTrial, Measurement, TrialStatus
+
+from .log import LOG_NAME, load_artifact, read_log
+from .online import RECENT
+
+if TYPE_CHECKING:
+    pass
+
+OFF_CLOCK_EVENTS = ("recovered", "repaired", "damaged")  # written between segments, or for records lost
+
+
+@dataclass
+class Pending:
+    """A trial to run (again) before anything new is asked."""
+
+    trial: int
+    params: dict[str, Any]
+    attempt: int
+    faults: int
+    ask_seconds: float
+
+
+@dataclass
+class RunState:
+    """Built record by record (`add`), so a runner can keep it current at O(1) per record."""
+
+    header: dict[str, Any] | None = None
+    final: dict[int, dict[str, Any]] = field(default_factory=dict)  # trial -> completed/abandoned record
+    attempts: dict[int, list[dict[str, Any]]] = field(default_factory=dict)  # trial -> its trial records
+    started: dict[tuple[int, int], dict[str, Any]] = field(default_factory=dict)  # unfinished attempts
+    confirm: dict[str, Any] | None = None
+    last_end: dict[str, Any] | None = None
+    best: dict[str, Any] | None = None
+    next_index: int = 0
+    unresolved: set[int] = field(default_factory=set)  # trials whose last attempt failed
+    elapsed: float = 0.0  # seconds spent in the segments (header or resume event to the last record before
+    # the next end or resume): time while no process ran the run is not counted
+    trial_seconds: float = 0.0  # ask + run time of the completed trials
+    completed_count: int = 0
+    learnt: dict[int, dict[str, Any]] = field(default_factory=dict)  # trial -> its learnt record
+    recent: deque[float] = field(default_factory=lambda: deque(maxlen=RECENT))  # the last completed scores
+
+    forced: dict[str, Any] | None = None  # the last `force` event: the recipe now in effect
+    _last_time: float | None = None  # of the segment's latest record; None between segments
+
+    @classmethod
+    def from_records(cls, records: list[dict[str, Any]]) -> RunState:
+        state = cls()
+        for record in records:
+            state.add(record)
+        return state
+
+    def add(self, record: dict[str, Any]) -> None:
+        kind, event = record["type"], record.get("event")
+        if event not in OFF_CLOCK_EVENTS:
+            self._clock(record["t"], kind == "header" or event == "resume", kind == "end")
+        if kind == "header":
+            self.header = record
+        elif kind == "trial_start":
+            self.started[(record["trial"], record["attempt"])] = record
+            self.next_index = max(self.next_index, record["trial"] + 1)
+        elif kind == "trial":
+            self._add_trial(record)
+        elif kind == "learnt":
+            self.learnt[record["trial"]] = record
+        elif kind == "confirm":
+            self.confirm = record
+        elif kind == "end":
+            self.last_end = record
+        elif event == "force":
+            self.forced = record
+        elif event == "repaired" and record["lost_seqs"]:
+            self.last_end = None  # records were lost after it was written: the run is open again
+
+    def _clock(self, now: float, starts: bool, ends: bool) -> None:
+        if not starts and self._last_time is not None:
+            self.elapsed += now - self._last_time
+        self._last_time = None if ends else now
+
+    def _add_trial(self, record: dict[str, Any]) -> None:
+        self.started.pop((record["trial"], record["attempt"]), None)
+        self.attempts.setdefault(record["trial"], []).append(record)
+        self.next_index = max(self.next_index, record["trial"] + 1)
+        if not TrialStatus(record["status"]).is_final():
+            self.unresolved.add(record["trial"])
+            return
+        self.unresolved.discard(record["trial"])
+        self.final[record["trial"]] = record
+        if record["status"] == TrialStatus.COMPLETED.value:
+            self.trial_seconds += record.get("ask_seconds", 0.0) + record.get("run_seconds", 0.0)
+            self.completed_count += 1
+            self.recent.append(record["score"])
+        if record["status"] == TrialStatus.COMPLETED.value and (self.best is None or record["score"] > self.best["score"]):
+            self.best = record
+
+    @property
+    def mean_trial_seconds(self) -> float:
+        """Expected duration of the next trial: the mean of those completed (0 before any)."""
+        return self.trial_seconds / self.completed_count if self.completed_count else 0.0
+
+    @property
+    def recipe(self) -> dict[str, Any]:
+        return (self.forced or self.header)["recipe"]
+
+    @property
+    def recipe_hash(self) -> str:
+        return (self.forced or self.header)["recipe_hash"]
+
+    @property
+    def open_starts(self) -> list[dict[str, Any]]:
+        """Attempts that started but never finished: the process died during them."""
+        return sorted(self.started.values(), key=lambda r: r["seq"])
+
+    @property
+    def completed(self) -> list[dict[str, Any]]:
+        return [r for _, r in sorted(self.final.items()) if r["status"] == TrialStatus.COMPLETED.value]
+
+    def pending(self) -> list[Pending]:
+        """Trials whose last attempt failed, in trial order: they are retried first."""
+        out = []
+        for trial in self.unresolved:
+            records = self.attempts[trial]
+            last = records[-1]
+            faults = sum(1 for r in records if r.get("cause") == "fault")
+            out.append(Pending(trial, last["params"], last["attempt"] + 1, faults, last.get("ask_seconds", 0.0)))
+        return sorted(out, key=lambda p: p.trial)
+
+
+def finished_trial(record: dict[str, Any], run_dir: Path, learnt: dict[str, Any] | None = None) -> FinishedTrial:
+    """A final trial record as the optimiser was told it, artifacts loaded and checked; with
+    the trial's `learnt` record, what the optimiser learnt from it too."""
+    repeats = tuple(
+        Measurement(r["score"], r.get("observations", {}),
+                    {a["name"]: load_artifact(run_dir, a) for a in r.get("artifacts", [])},
+                    r.get("seconds", 0.0))
+        for r in record.get("repeats", []) if r.get("score") is not None
+    )
+    arrays = {a["name"]: load_artifact(run_dir, a) for a in (learnt or {}).get("artifacts", [])}
+    return FinishedTrial(record["trial"], record["params"], TrialStatus(record["status"]),
+                         record.get("score"), repeats, record.get("reason", ""), arrays)
+
+
+def read_state(run_dir: Path) -> RunState:
+    """The state of the run in `run_dir`, read without locking it (empty if there is none)."""
+    return RunState.from_records(read_log(Path(run_dir) / LOG_NAME).records)
+
+

@@ -1,0 +1,117 @@
+"""A robot that is a Python callable: for trying strategies in simulation and plugging in
+simulators of one's own.
+
+The callable receives {parameter name: value} (and the repeat's `rng` if it has a parameter
+of that name) and returns a score, higher being better, or a mapping with `score` and any of
+`observations` (dict), `artifacts` ({name: array}) and `events` (list of dicts such as
+{"event": "reset", "reason": "halted"}). Raising gaitctl.core.errors.RobotFault fails the attempt.
+If the target is a class it is instantiated once per run (with the run's `seed` if its
+constructor takes one), so it can keep state between trials, as an online learner's robot does; its `safe_state()` and `close()` methods, if it
+has them, are called when the runner applies the safe state and closes the robot.
+"""
+
+from __future__ import annotations
+
+import functools
+import importlib
+import inspect
+import math
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from gaitctl.core import registry, sourcehash
+from gaitctl.core.errors import GaitctlError, RobotFault
+from gaitctl.core.robot import Robot
+from gaitctl.core.trial import Execution
+
+_RESULT_KEYS = {"score", "observations", "artifacts", "events"}
+
+
+class FunctionRobotConfig(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    target: str = Field(pattern=r"^[A-Za-z_][\w.]*:[A-Za-z_][\w.]*$",
+                        description='"package.module:callable"')
+    noise_std: float = Field(0.0, ge=0.0, description="trial-to-trial variation added to the score")
+    arguments: dict[str, Any] = Field(default_factory=dict, description="keyword arguments for the target "
+                                                                        "(for a class: its constructor)")
+
+
+class FunctionRobot(Robot):
+    Config = FunctionRobotConfig
+    provides_truth = True
+
+    @classmethod
+    def check(cls, config: FunctionRobotConfig, space) -> list[tuple[tuple, str]]:
+        try:
+            target = registry.load(config.target)
+        except (ImportError, AttributeError) as exc:
+            return [(("target",), f"cannot load {config.target!r}: {exc}")]
+        except Exception as exc:  # noqa: BLE001 - the module is the user's and may fail any way on import
+            return [(("target",), f"cannot load {config.target!r}: its module raised {type(exc).__name__}: {exc}")]
+        if not callable(target):
+            return [(("target",), f"{config.target!r} is not callable")]
+        check_space = getattr(target, "check_space", None)  # a standard problem: gaitctl.systems.functions.objectives.Problem
+        return [(("target",), message) for message in check_space(space)] if callable(check_space) else []
+
+    @classmethod
+    def identity(cls, config: FunctionRobotConfig) -> dict[str, Any]:
+        """The hash of the file that defines the target: an edited objective is a new experiment."""
+        try:
+            source = inspect.getsourcefile(importlib.import_module(config.target.partition(":")[0]))
+            if not source:
+                return {}
+            return {"target_source_sha256": sourcehash.source_sha256([Path(source)], Path(source).parent)}
+        except Exception:  # noqa: BLE001 - a target that cannot be loaded is reported by check()
+            return {}
+
+    def connect(self) -> None:
+        target = registry.load(self.config.target)
+        arguments = self.config.arguments
+        if inspect.isclass(target):
+            if "seed" in inspect.signature(target).parameters and "seed" not in arguments:
+                arguments = {**arguments, "seed": self.seed}  # a simulator of one's own, seeded by the run
+            self._call: Callable[..., Any] = target(**arguments)
+        else:
+            self._call = functools.partial(target, **arguments) if arguments else target
+        try:
+            self._wants_rng = "rng" in inspect.signature(self._call).parameters
+        except (TypeError, ValueError):
+            self._wants_rng = False
+
+    def execute(self, params: dict[str, Any], rng: np.random.Generator) -> Execution:
+        result = self._call(dict(params), rng=rng) if self._wants_rng else self._call(dict(params))
+        if isinstance(result, Mapping):
+            unknown = set(result) - _RESULT_KEYS
+            if "score" not in result or unknown:
+                raise GaitctlError(f"{self.config.target} returned a mapping with keys {sorted(result)}; "
+                                   f"it needs 'score' and may have {sorted(_RESULT_KEYS - {'score'})}")
+            score = result["score"]
+        else:
+            result, score = {}, result
+        if isinstance(score, bool) or not isinstance(score, (int, float, np.floating, np.integer)):
+            raise GaitctlError(f"{self.config.target} returned score {score!r}; expected a number")
+        if not math.isfinite(score):
+            raise RobotFault(f"{self.config.target} returned a non-finite score ({score})")
+        noise = rng.normal(0.0, self.config.noise_std) if self.config.noise_std else 0.0
+        return Execution(
+            truth=float(score) + noise,
+            observations=dict(result.get("observations", {})),
+            artifacts={k: np.asarray(v) for k, v in result.get("artifacts", {}).items()},
+            events=[dict(e) for e in result.get("events", [])],
+        )
+
+    def safe_state(self) -> None:
+        self._delegate("safe_state")
+
+    def close(self) -> None:
+        self._delegate("close")
+
+    def _delegate(self, method: str) -> None:
+        """A class target may define safe_state() and close() of its own."""
+        found = getattr(getattr(self, "_call", None), method, None)
+        if callable(found):
+            found()

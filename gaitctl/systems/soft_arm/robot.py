@@ -1,0 +1,94 @@
+"""The pneumatic soft arm (two modules, six chambers) playing one bootstrapping iteration.
+
+One execution plays the base gait beta (the trial's 48 parameters, kPa) for `settle_cycles`
+cycles from rest, then `measure_cycles` more on which the performance error is measured, then
+`babbling_cycles` of motor babbling (beta plus Gaussian noise per cycle, chamber and phase).
+The CPG phase runs open loop (omega = 4.5 rad/s) and the commands follow eq. 7-8; every
+command is clipped to the chambers' 0-90 kPa here, the one place commands are made.
+
+Artifacts (the recording R of Section IV-B): `gaits` (cycles, 6, K) the embeddings played,
+`commands` (t, phase, u1..u6) and `tips` (t, x1, y1, x2, y2) at `rate_hz`, the tips as the
+tracker saw them. Observations carry the sensory target and, for a tracker that scores
+recorded positions (`mocap` with `record`), the target positions at the measured crossings.
+`truth` is minus the performance error of the noise-free tips (mm^2).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from gaitctl.core.errors import RobotFault
+from gaitctl.core.robot import Robot
+from gaitctl.core.trial import Execution
+
+from . import arm, cpg, tasks
+
+
+class SoftArmConfig(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    task: Literal["double_loop", "reach"] = Field("double_loop", description="the sensory target")
+    reach_point_mm: tuple[float, float] | None = Field(
+        None, description="reach: the distal tip's target XY; default the static reach point moved beyond_mm outward")
+    beyond_mm: float = Field(25.0, ge=0, description="reach: how far beyond the static reach point the default target lies")
+    reach_phase: int = Field(2, ge=1, le=cpg.K, description="reach: the sampling phase at which the point is to be reached")
+    settle_cycles: int = Field(cpg.J, ge=1, le=50, description="cycles of the base gait before measuring")
+    measure_cycles: int = Field(2, ge=1, le=50, description="cycles of the base gait on which the error is measured")
+    babbling_cycles: int = Field(80, ge=0, le=2000, description="cycles of motor babbling recorded for training")
+    babbling_kpa: float = Field(15.0, ge=0, le=90, description="standard deviation of the babbling noise")
+    rate_hz: float = Field(100.0, ge=100, le=1000, description="command and tracking rate")
+    omega: float = Field(cpg.OMEGA, gt=0, description="CPG angular velocity (rad/s)")
+
+
+class SoftArm(Robot):
+    Config = SoftArmConfig
+    provides_truth = True
+    simulator = (*(f"systems/soft_arm/{name}" for name in ("arm.py", "cpg.py", "tasks.py", "robot.py")),
+                 "rigs/trackers/targets.py")  # the last scores its truth
+
+    @classmethod
+    def check(cls, config: SoftArmConfig, space) -> list[tuple[tuple, str]]:
+        wanted = tasks.dimension_names()
+        if sorted(space.names) != sorted(wanted):
+            return [((), f"the soft arm needs exactly the {len(wanted)} dimensions u1_1 .. u6_{cpg.K} "
+                          f"(chamber, phase; kPa, 0-{arm.P_MAX_KPA:g})")]
+        return [((), f"dimension {n!r} must be in kPa, not {space.unit(n)!r}") for n in wanted
+                if space.unit(n) not in ("", "kPa")]
+
+    def connect(self) -> None:
+        self.arm = arm.Arm()
+        self.target = self._target()
+
+    def _target(self) -> np.ndarray:
+        c = self.config
+        if c.task == "double_loop":
+            return tasks.double_loop()
+        point = c.reach_point_mm if c.reach_point_mm is not None else tasks.beyond_static(self.arm, c.beyond_mm)
+        return tasks.reach(point, c.reach_phase)
+
+    def execute(self, params: dict[str, Any], rng: np.random.Generator) -> Execution:
+        c = self.config
+        beta = tasks.gait_from_params(params)
+        if not np.all(np.isfinite(beta)):
+            raise RobotFault("the gait holds a non-number")
+        beta = np.clip(beta, 0.0, arm.P_MAX_KPA)
+        clean = c.settle_cycles + c.measure_cycles
+        noise = rng.normal(0.0, c.babbling_kpa, (c.babbling_cycles, *beta.shape))
+        gaits = np.clip(np.concatenate([np.repeat(beta[None], clean, axis=0), beta + noise]), 0.0, arm.P_MAX_KPA)
+        dt = 1.0 / c.rate_hz
+        t = np.arange(int(np.ceil(len(gaits) * cpg.period(c.omega) / dt)) + 1) * dt
+        psi = cpg.phase(t, c.omega)
+        u = np.clip(cpg.commands(gaits, psi), 0.0, arm.P_MAX_KPA)
+        truth = arm.tips(self.arm, u, dt)
+        seen = arm.sense(self.arm, truth, rng)
+        times = cpg.crossing_times(t, psi, clean * cpg.K)[c.settle_cycles * cpg.K:]
+        at = np.stack([np.interp(times, t, truth[:, n]) for n in range(tasks.N)], axis=1)
+        errors = tasks.performance_error(at.reshape(c.measure_cycles, cpg.K, tasks.N), self.target)
+        observations = {
+            "target": self.target.tolist(), "measured_error_per_cycle": errors.tolist(),
+            "targets": {"t": times.tolist(), "xy": np.tile(self.target, (c.measure_cycles, 1)).tolist()},
+            "cycles": len(gaits), "duration_s": float(t[-1]), "peak_kpa": float(u.max())}
+        artifacts = {"gaits": gaits, "commands": np.column_stack([t, psi, u]), "tips": np.column_stack([t, seen])}
+        return Execution(truth=-float(errors.mean()), observations=observations, artifacts=artifacts)

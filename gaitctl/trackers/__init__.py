@@ -1,5 +1,0 @@
-"""Trackers: how a trial's outcome is measured (simulator truth, camera, IR, mocap, a person)."""
-
-from .base import Tracker
-
-__all__ = ["Tracker"]
