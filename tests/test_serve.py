@@ -1,11 +1,14 @@
 """gaitctl serve end to end in headless chromium (Debian's, driven by Playwright), and its
-access rules: loopback by default, a token anywhere else, GET only, nothing written."""
+access rules: loopback by default, a token anywhere else, a Host header naming the server, GET
+only, nothing written."""
 
+import http.client
 import json
 import os
 import threading
 import urllib.error
 import urllib.request
+from importlib.resources import files
 from pathlib import Path
 
 import helpers
@@ -15,7 +18,8 @@ from conftest import BASIC
 from typer.testing import CliRunner
 
 from gaitctl.apps.cli import app
-from gaitctl.apps.serve.server import LiveView
+from gaitctl.apps.serve.server import LiveView, allowed_hosts
+from gaitctl.core.paramtext import format_value
 from gaitctl.core.recipe import load_recipe
 from gaitctl.runs.runner import run
 
@@ -148,6 +152,34 @@ def _get(url: str, **headers) -> tuple[int, bytes]:
         return error.code, error.read()
 
 
+def _raw_get(server: LiveView, host: str) -> tuple[int, bytes]:
+    """GET / with `host` as its Host header, as a page of another site pointed at 127.0.0.1 sends it."""
+    connection = http.client.HTTPConnection(*server.server_address[:2], timeout=30)
+    try:
+        connection.putrequest("GET", "/", skip_host=True)
+        connection.putheader("Host", host)
+        connection.endheaders()
+        answer = connection.getresponse()
+        return answer.status, answer.read()
+    finally:
+        connection.close()
+
+
+def test_a_request_naming_another_host_is_refused(tmp_path, basic_recipe, served):
+    run(load_recipe(basic_recipe), tmp_path / "r" / "a")
+    server = served(tmp_path / "r")
+    port = server.server_address[1]
+    for host in ("evil.example", f"evil.example:{port}", "127.0.0.1", f"localhost:{port + 1}", ""):
+        status, body = _raw_get(server, host)
+        assert status == 403 and b"Host" in body, host
+    for host in (f"127.0.0.1:{port}", f"localhost:{port}", f"LocalHost:{port}", f"[::1]:{port}"):
+        status, body = _raw_get(server, host)
+        assert status == 200 and b"<html" in body.lower(), host
+    assert _get(server.url + "api/runs")[0] == 200
+    assert "mybox.lan:8050" in allowed_hosts("mybox.lan", 8050) and "localhost" in allowed_hosts("127.0.0.1", 80)
+    assert allowed_hosts("0.0.0.0", 8050) is None  # the names it is reached by are unknown: the token guards it
+
+
 def test_the_api_is_read_only_and_never_writes(tmp_path, basic_recipe, served):
     run(load_recipe(basic_recipe), tmp_path / "r" / "a")
     before = _snapshot(tmp_path / "r")
@@ -195,6 +227,27 @@ def test_beyond_loopback_a_token_from_an_owner_only_file_is_required(tmp_path, b
     assert result.exit_code == 2 and "readable only by its owner" in result.stderr
     result = CliRunner().invoke(app, ["serve", str(tmp_path / "r"), "--host", "0.0.0.0"])
     assert result.exit_code == 2 and "--token-file" in result.stderr
+
+
+# What Python's `g` makes of them differs from toPrecision's: trailing zeros of a whole number,
+# exponent forms, ties (12345, 1.0625: Python rounds them to even), a carry into a new digit.
+TRICKY = [1000, 1500, -2650, 0.0001, 12000, 1e-9, 3.14159, 0, -0.5, 123456, 2.5e-5, 12345, 1.0625, 9999.5,
+          0.00009999, -0.0, 0.125, 1e21, 0.1 + 0.2]
+
+
+def test_the_page_writes_numbers_as_the_cli_does():
+    need_chromium()
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=str(CHROMIUM), args=ARGS)
+        page = browser.new_page()
+        page.add_script_tag(content=(files("gaitctl.apps.serve") / "static" / "app.js").read_text())
+        shown = page.evaluate("xs => xs.map((x) => [fmt(x), fmt(x, 2), paramText(x)])", TRICKY)
+        browser.close()
+    # a score (`:.4g`), a confirmation's std (`:.2g`), a parameter as the log holds it (an int whole)
+    expected = [[format_value(float(x)), format(float(x), ".2g"), format_value(x)] for x in TRICKY]
+    assert dict(zip(map(repr, TRICKY), shown)) == dict(zip(map(repr, TRICKY), expected))
 
 
 FITTED = BASIC.replace("helpers:bump", "gaitctl.systems.functions.objectives:gaussian_bump").replace(

@@ -3,7 +3,8 @@
 It serves one page (static/), plotly.js from the installed plotly package, and JSON from
 RunIndex. Nothing it answers is read from a path a request names: runs are looked up by id
 among those found below the folder. Off the loopback interface every request must carry
-the token (query `token=`, then a cookie the page keeps, or `Authorization: Bearer`)."""
+the token (query `token=`, then a cookie the page keeps, or `Authorization: Bearer`). Every
+request must name the server in its Host header (see allowed_hosts)."""
 
 from __future__ import annotations
 
@@ -50,6 +51,18 @@ def is_loopback(host: str) -> bool:
         return False
 
 
+def allowed_hosts(host: str, port: int) -> frozenset[str] | None:
+    """The Host headers answered: a loopback name or the address bound, with the port. A page
+    of another site could otherwise read the runs through a name of its own pointed at
+    127.0.0.1 (DNS rebinding). Bound to every address, the names the server is reached by are
+    unknown: None, any Host, and the token (required there) guards it."""
+    if host in ("", "0.0.0.0", "::"):
+        return None
+    names = {"localhost", "127.0.0.1", "[::1]", f"[{host}]" if ":" in host else host}
+    ports = (f":{port}", "") if port == 80 else (f":{port}",)  # port 80 may go unnamed
+    return frozenset(name.lower() + suffix for name in names for suffix in ports)
+
+
 def _finite(value: Any) -> Any:
     """Strict JSON for the browser: a non-finite number (a lost reading) becomes null."""
     if isinstance(value, float) and not math.isfinite(value):
@@ -74,6 +87,7 @@ class LiveView(ThreadingHTTPServer):
                        for path, (name, kind) in STATIC.items()}
         self.assets["/static/plotly.min.js"] = (plotly_js(), "text/javascript")
         super().__init__((host, port), Handler)
+        self.hosts = allowed_hosts(host, self.server_address[1])  # port 0 is known once bound
 
     @property
     def url(self) -> str:
@@ -98,6 +112,9 @@ class Handler(BaseHTTPRequestHandler):
     def do_GET(self) -> None:
         url = urlsplit(self.path)
         query = parse_qs(url.query)
+        if not self._host_known():
+            return self._send(HTTPStatus.FORBIDDEN, b"unknown Host header: open the address gaitctl serve printed",
+                              "text/plain; charset=utf-8")
         if not self._authorised(query):
             return self._send(HTTPStatus.UNAUTHORIZED, b"a token is needed: open the URL with ?token=...",
                               "text/plain; charset=utf-8")
@@ -126,6 +143,10 @@ class Handler(BaseHTTPRequestHandler):
         self._send(HTTPStatus.METHOD_NOT_ALLOWED, b"read-only", "text/plain; charset=utf-8", extra={"Allow": "GET, HEAD"})
 
     do_POST = do_PUT = do_DELETE = do_PATCH = _refuse
+
+    def _host_known(self) -> bool:
+        hosts = self.server.hosts
+        return hosts is None or self.headers.get("Host", "").strip().lower() in hosts
 
     def _authorised(self, query: dict[str, list[str]]) -> bool:
         token = self.server.token

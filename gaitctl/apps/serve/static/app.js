@@ -25,7 +25,29 @@ function el(tag, props = {}, ...children) {
   return node;
 }
 
-const fmt = (x) => (x === null || x === undefined ? "" : Number(x).toPrecision(4).replace(/\.?0+$/, ""));
+// Numbers as the CLI writes them: Python's `{x:.4g}` (gaitctl/core/paramtext.py, report/render.py).
+// toPrecision rounds a tie away from zero where Python rounds it to even (12345 -> 1.234e+04),
+// so the digits are rounded here from 101 of them, enough to tell a tie from a number near one.
+function fmt(x, digits = 4) {
+  if (x === null || x === undefined) return "";
+  const [mantissa, power] = Math.abs(x).toExponential(100).split("e");
+  const all = mantissa.replace(".", ""), rest = all.slice(digits), tie = /^50*$/.test(rest);
+  let head = all.slice(0, digits), exp = Number(power);
+  if ((rest > "5" && !tie) || (tie && Number(head.at(-1)) % 2)) {
+    head = String(Number(head) + 1);
+    if (head.length > digits) { head = head.slice(0, digits); exp += 1; }
+  }
+  const sign = x < 0 || Object.is(x, -0) ? "-" : "";
+  const trim = (whole, frac) => { const kept = frac.replace(/0+$/, ""); return kept ? `${whole}.${kept}` : whole; };
+  if (exp < -4 || exp >= digits) {  // Python's `g`: exponent form, at least two exponent digits
+    return `${sign}${trim(head[0], head.slice(1))}e${exp < 0 ? "-" : "+"}${String(Math.abs(exp)).padStart(2, "0")}`;
+  }
+  const fixed = exp < 0 ? `${"0".repeat(-exp)}${head}` : head;
+  return sign + trim(fixed.slice(0, Math.max(exp, 0) + 1), fixed.slice(Math.max(exp, 0) + 1));
+}
+// A parameter as format_value writes it: an integer whole. JSON does not tell 12000 from
+// 12000.0, so a whole number is taken for an integer, as an integer grid's values are.
+const paramText = (v) => (Number.isSafeInteger(v) && !Object.is(v, -0) ? String(v) : fmt(v));
 const unitOf = (run) => (run.score_unit ? ` ${run.score_unit}` : "");
 
 function duration(seconds) {
@@ -53,7 +75,7 @@ function standing(run, overview) {
 }
 
 function params(p) {
-  return Object.entries(p || {}).map(([k, v]) => `${k}=${typeof v === "number" ? fmt(v) : JSON.stringify(v)}`).join(", ");
+  return Object.entries(p || {}).map(([k, v]) => `${k}=${typeof v === "number" ? paramText(v) : JSON.stringify(v)}`).join(", ");
 }
 
 // -- overview ------------------------------------------------------------------------------
@@ -74,7 +96,7 @@ function drawOverview(data) {
       el("td", {}, el("span", { class: `badge ${run.status}` }, run.status)),
       el("td", { class: "num" }, bar, `${run.trials}/${run.budget}`),
       el("td", { class: "num", title: run.params_text }, standing(run, true)[0], el("div", { class: "sub" }, standing(run, true)[1])),
-      el("td", { class: "num" }, run.confirm && run.confirm.n ? `${fmt(run.confirm.mean)} ± ${fmt(run.confirm.std)}` : ""),
+      el("td", { class: "num" }, run.confirm && run.confirm.n ? `${fmt(run.confirm.mean)} ± ${fmt(run.confirm.std, 2)}` : ""),
       el("td", { class: "num" }, run.status === "running" ? duration(run.eta_s) || "…" : ""),
       el("td", { class: "num sub", dataset: { t: run.updated } }, ago(run.updated)));
     row.addEventListener("click", () => { location.hash = `run=${encodeURIComponent(run.id)}`; });
@@ -224,7 +246,7 @@ function drawTrials(run) {
     el("th", { class: i === 0 || i > names.length + 1 ? "num" : "" }, h)));
   const rows = [...run.trials_table].reverse().map((r) => el("tr", { dataset: { trial: r.trial } },
     el("td", { class: "num" }, String(r.trial)),
-    ...names.map((n) => el("td", { class: "num" }, typeof r[n] === "number" ? fmt(r[n]) : typeof r[n] === "string" ? r[n] : JSON.stringify(r[n]))),
+    ...names.map((n) => el("td", { class: "num" }, typeof r[n] === "number" ? paramText(r[n]) : typeof r[n] === "string" ? r[n] : JSON.stringify(r[n]))),
     el("td", {}, el("span", { class: `badge ${r.status}` }, r.status)),
     el("td", { class: "num" }, r.score === null ? r.reason : fmt(r.score)),
     el("td", { class: "num" }, String(r.attempts)), el("td", { class: "num" }, duration(r.duration_s))));
@@ -238,7 +260,7 @@ function drawRun(run) {
     fact(el("span", { class: `badge ${run.status}` }, run.status), run.name),
     fact(`${run.trials}/${run.budget}`, `trials${run.abandoned ? `, ${run.abandoned} abandoned` : ""}`),
     fact(standing(run, false)[0] || "–", standing(run, false)[1]),
-    fact(run.confirm && run.confirm.n ? `${fmt(run.confirm.mean)} ± ${fmt(run.confirm.std)}` : "–", "confirmed"),
+    fact(run.confirm && run.confirm.n ? `${fmt(run.confirm.mean)} ± ${fmt(run.confirm.std, 2)}` : "–", "confirmed"),
     fact(run.status === "running" ? duration(run.eta_s) || "…" : "–", "ETA"),
     fact(`${run.optimiser}`, `on ${run.robot}`));
   document.getElementById("run-facts").dataset.trials = String(run.trials);
