@@ -13,7 +13,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-import pytest
+import helpers
 
 ROOT = Path(__file__).resolve().parents[1]
 FIRMWARE = ROOT / "firmware" / "coil_controller"
@@ -56,9 +56,7 @@ def build(out: Path) -> tuple[Path, Path]:
     """Build firmware and harness into `out`; skip (or fail where CI demands them) without the toolchain."""
     missing = toolchain_missing()
     if missing:
-        if os.environ.get("GAITCTL_REQUIRE_HIL"):
-            pytest.fail(f"hardware-in-the-loop tests required but {missing}")
-        pytest.skip(missing)
+        helpers.unavailable(missing)
     # no bootloader in simavr: the firmware reads the reset cause itself
     subprocess.run(["make", "-s", "-C", str(FIRMWARE), f"BUILD={out}", "BOOTLOADER=none", "all", "harness"],
                    check=True, capture_output=True)

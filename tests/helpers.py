@@ -12,6 +12,28 @@ import numpy as np
 
 from gaitctl.core.errors import RobotFault
 
+# .ci/run sets it: there every test must run, so a missing toolchain, browser or extra fails
+REQUIRE_ALL = bool(os.environ.get("GAITCTL_REQUIRE_HIL"))
+
+
+def unavailable(reason: str):
+    """Skip a test that cannot run here for `reason`; fail it where every test must run (CI)."""
+    import pytest
+
+    if REQUIRE_ALL:
+        pytest.fail(f"every test must run here (GAITCTL_REQUIRE_HIL), but {reason}")
+    pytest.skip(reason)
+
+
+def needs(module: str, extra: str):
+    """`module` imported, or the test skipped (failed in CI) naming the extra that installs it."""
+    import importlib
+
+    try:
+        return importlib.import_module(module)
+    except ImportError:
+        unavailable(f"{module} is not installed (pip install -e '.[{extra}]')")
+
 
 def bump(params):
     return math.exp(-sum((float(v) - 0.6) ** 2 for v in params.values()) / 0.08)

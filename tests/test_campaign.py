@@ -9,6 +9,7 @@ import textwrap
 import time
 from pathlib import Path
 
+import helpers
 import pytest
 from conftest import ROOT
 from typer.testing import CliRunner
@@ -163,7 +164,7 @@ def test_a_run_campaign_is_complete_and_run_again_everything_is_skipped(workdir)
 
 
 def test_a_local_pool_and_a_dask_cluster_measure_byte_for_byte_what_serial_runs_measure(workdir):
-    distributed = pytest.importorskip("distributed")
+    distributed = helpers.needs("distributed", "dask")
     # a fitted GP too: its proposals change with the last digit of a sum, such as another BLAS thread count sums
     text = CAMPAIGN.replace("seeds:", "  - {kind: bayesian, initial_design: 5, restarts: 1}\nseeds:")
     path = campaign_file(workdir, text)
@@ -361,7 +362,7 @@ def test_a_worker_runs_a_task_in_the_clients_working_directory(workdir, monkeypa
 
 
 def test_dask_workers_with_more_than_one_thread_are_refused_before_anything_is_written(workdir):
-    distributed = pytest.importorskip("distributed")
+    distributed = helpers.needs("distributed", "dask")
     from gaitctl.core.errors import InputError
 
     with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None) as cluster:

@@ -1,5 +1,6 @@
 """Every registered optimiser passes the optimiser contract; built-in robots the robot one."""
 
+import helpers
 import pytest
 
 from gaitctl.core import registry
@@ -33,7 +34,7 @@ class PolicyContract(OptimiserContract):
 def test_every_registered_optimiser_meets_the_contract(kind, check):
     requires = getattr(registry.resolve("optimisers", kind), "requires", None)  # the peers' optional extras
     if requires and missing_packages(*requires):
-        pytest.skip(f"{kind} {missing_packages(*requires)}")
+        helpers.unavailable(f"{kind} {missing_packages(*requires)}")
     contract = type(f"Contract_{kind}", (PolicyContract,),
                     {"kind": kind, "options": OPTIONS.get(kind, {}), "trials": TRIALS.get(kind, 30)})()
     getattr(contract, check)()

@@ -53,9 +53,7 @@ def _snapshot(folder: Path) -> dict[str, tuple[int, int]]:
 
 def need_chromium() -> None:
     if not CHROMIUM.exists():
-        if os.environ.get("GAITCTL_REQUIRE_HIL"):  # CI installs it: there the test must run
-            pytest.fail("/usr/bin/chromium is missing (apt-get install chromium)")
-        pytest.skip("needs Debian's chromium (apt-get install chromium)")
+        helpers.unavailable("/usr/bin/chromium is missing (apt-get install chromium)")
 
 
 def test_the_page_shows_every_run_and_a_trial_appended_meanwhile_within_5_s(tmp_path, write, served):

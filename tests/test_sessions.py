@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 from conftest import ROOT
-from helpers import kill_repeatedly
+from helpers import kill_repeatedly, needs
 from typer.testing import CliRunner
 
 from gaitctl.apps.cli import app
@@ -418,3 +418,61 @@ def test_install_replaces_the_session_of_that_name_from_anywhere_and_escapes_per
     assert [e.name for e in installed()] == ["night"]
     run_session(load_session(path), quiet=True)
     assert "last: ok" in runner.invoke(app, ["session", "list"]).stdout  # its summaries found under the % folder
+
+
+class _Receiver:
+    """A local webhook that apprise's json:// posts to: each notification's title and body."""
+
+    def __init__(self):
+        import http.server
+        import threading
+
+        received = self.received = []
+
+        class Handler(http.server.BaseHTTPRequestHandler):
+            def do_POST(self):
+                received.append(json.loads(self.rfile.read(int(self.headers["Content-Length"]))))
+                self.send_response(200)
+                self.end_headers()
+
+            def log_message(self, *args):
+                pass
+
+        self.server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+        self.url = f"json://127.0.0.1:{self.server.server_address[1]}/hook"
+        self.thread = threading.Thread(target=self.server.serve_forever, daemon=True)
+
+    def __enter__(self):
+        self.thread.start()
+        return self
+
+    def __exit__(self, *exc):
+        self.server.shutdown()
+        self.server.server_close()
+
+
+def test_a_sessions_rig_fault_and_its_summary_reach_the_operator(workdir):
+    needs("apprise", "notify")
+    (workdir / "falls.yaml").write_text(recipe_text("falls", target="helpers:FlakyOnce", trials=4))
+    with _Receiver() as receiver:
+        path = session_file(workdir, "night", ["{recipe: falls.yaml}"],
+                            extra=f"notify: {{urls: ['{receiver.url}'], events: [fault, summary]}}\n")
+        result = run_session(load_session(path), quiet=True)
+    titles = [n["title"] for n in receiver.received]
+    faults = [n for n in receiver.received if "rig fault" in n["title"]]
+    assert faults and all("link dropped" in n["message"] for n in faults), titles
+    assert "session night: falls" in faults[0]["title"]
+    summaries = [n for n in receiver.received if n["title"].startswith("gaitctl: session night:")]
+    assert len(summaries) == 1 and "falls" in summaries[0]["message"]
+    fault_events = [r for r in read_log(Path(result.outcomes[0]["run_dir"]) / LOG_NAME).records
+                    if r["type"] == "event" and r["event"] == "fault"]
+    assert len(faults) == len(fault_events)  # one notification per fault the log holds
+
+
+def test_a_notify_url_apprise_does_not_understand_is_refused_at_its_line(workdir):
+    needs("apprise", "notify")
+    (workdir / "a.yaml").write_text(recipe_text("a"))
+    path = session_file(workdir, "night", ["{recipe: a.yaml}"], extra="notify:\n  urls: ['json://localhost/', 'nosuch://x']\n")
+    result = CliRunner().invoke(app, ["session", "run", str(path), "--dry-run"])
+    assert result.exit_code == 2
+    assert "night.yaml:7" in result.stderr and "notify.urls[1]" in result.stderr and "nosuch://x" in result.stderr

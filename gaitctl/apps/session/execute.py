@@ -25,6 +25,7 @@ from gaitctl.runs.riglock import rig_lock
 from gaitctl.runs.runner import RunResult, run, run_prerequisites
 from gaitctl.runs.signals import SignalGuard
 
+from ..notify import Notifier, NotifyingObserver
 from . import summary
 from .model import Session
 from .plan import Job, jobs, window_bounds
@@ -72,6 +73,8 @@ def run_session(session: Session, *, quiet: bool = False, force: bool = False,
             out.write(f"{now():%Y-%m-%d %H:%M:%S} {line}\n")
             out.flush()
 
+        notifier = Notifier(spec.notify, say) if spec.notify is not None else None
+
         try:
             with SignalGuard() as guard:
                 opening, closing = window_bounds(spec.window, now())
@@ -85,7 +88,7 @@ def run_session(session: Session, *, quiet: bool = False, force: bool = False,
                     say(f"session {spec.name} holds rig {spec.rig}")
                     # counted from now on this process's clock, whatever clock `now` reads
                     deadline = time.time() + (closing - now()).total_seconds() if closing else None
-                    outcomes, code = _run_queue(session, out, say, deadline, guard, force)
+                    outcomes, code = _run_queue(session, out, say, deadline, guard, force, notifier)
         except Aborted as exc:
             say(f"the session was {_ending(exc)} before its queue started")
             outcomes, code = _not_started(session, f"the session was {_ending(exc)}"), exc.exit_code
@@ -96,8 +99,11 @@ def run_session(session: Session, *, quiet: bool = False, force: bool = False,
                   "ended": now().isoformat(timespec="seconds"), "window": _window_text(spec.window),
                   "exit_code": code}
         attention = summary.needs_attention(outcomes, code)
-        summary.write(folder, record, outcomes)
-        say(f"summary in {folder}; " + ("needs attention" if attention else "nothing needs attention"))
+        written = summary.write(folder, record, outcomes)
+        verdict = "needs attention" if attention else "nothing needs attention"
+        say(f"summary in {folder}; {verdict}")
+        if notifier is not None:
+            notifier.send("summary", f"gaitctl: session {spec.name}: {verdict}", written[1].read_text())
     if busy is not None:
         raise busy  # exit 75 with the holder's name, after the summary says the night was lost
     return SessionResult(folder, outcomes, code)
@@ -113,7 +119,7 @@ def _not_started(session: Session, reason: str) -> list[dict[str, Any]]:
 
 
 def _run_queue(session: Session, out: _Tee, say: Callable[[str], None], deadline: float | None,
-               guard: SignalGuard, force: bool):
+               guard: SignalGuard, force: bool, notifier: Notifier | None):
     outcomes: list[dict[str, Any]] = []
     stop_reason, code = None, EXIT_OK
     queue = jobs(session)
@@ -131,7 +137,7 @@ def _run_queue(session: Session, out: _Tee, say: Callable[[str], None], deadline
                 outcomes.append(_outcome(job, "not started", stop_reason))
                 continue
             say(f"run {number}/{len(queue)}: {job.label()} -> {job.run_dir} ({_starting(status, force)})")
-            outcome = _attempts(session, job, out, say, deadline, force)
+            outcome = _attempts(session, job, out, say, deadline, force, notifier)
             outcomes.append(outcome)
             if outcome["outcome"] in _SIGNAL_ENDINGS:
                 stop_reason, code = f"the session was {outcome['outcome']}", outcome["exit_code"]
@@ -155,12 +161,17 @@ def _starting(status: str, force: bool) -> str:
 
 
 def _attempts(session: Session, job: Job, out: _Tee, say: Callable[[str], None], deadline: float | None,
-              force: bool) -> dict[str, Any]:
+              force: bool, notifier: Notifier | None) -> dict[str, Any]:
+    def observer():
+        plain = PlainObserver(out)
+        return plain if notifier is None else NotifyingObserver(plain, notifier, f"session {session.spec.name}: "
+                                                                                f"{job.label()}")
+
     errors: list[str] = []
     for attempt in range(session.spec.failure.max_retries + 1):
         try:
-            run_prerequisites(job.experiment, lambda: PlainObserver(out), announce=say)
-            result = run(job.experiment, job.run_dir, resume=True, force=force, observer=PlainObserver(out),
+            run_prerequisites(job.experiment, observer, announce=say)
+            result = run(job.experiment, job.run_dir, resume=True, force=force, observer=observer(),
                          deadline=deadline, holder=f"session {session.spec.name}")
             return _outcome(job, result.status, result.reason, result, errors)
         except Aborted:

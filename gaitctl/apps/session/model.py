@@ -14,6 +14,8 @@ from gaitctl.core.profiles import load_profile
 from gaitctl.core.recipe import Experiment, Seconds, load_recipe
 from gaitctl.core.validation import load_model
 
+from ..notify import NotifySpec, notify_problems
+
 
 def _clock_time(value: Any) -> Any:
     if isinstance(value, int) and not isinstance(value, bool):
@@ -60,6 +62,8 @@ class SessionSpec(_Strict):
     window: Window = Window()
     failure: Failure = Failure()
     results: str = Field("results/sessions", description="where the morning summaries go")
+    notify: NotifySpec | None = Field(None, description="tell the operator of rig faults, runs that wait for "
+                                                        "them and the morning summary (apprise URLs)")
 
 
 @dataclass(frozen=True)
@@ -78,6 +82,8 @@ def load_session(path: str | Path) -> Session:
     except InputError as exc:
         problems.append(doc.problem(("rig",), f"{exc.problems[0]}"))
         rig = None
+    if spec.notify is not None:
+        problems += [doc.problem(("notify", *path), message) for path, message in notify_problems(spec.notify)]
     experiments = []
     for index, item in enumerate(spec.queue):
         try:
