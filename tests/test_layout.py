@@ -72,7 +72,7 @@ def test_the_top_level_is_a_handful_of_packages_that_name_their_layer():
     assert entries == sorted(["__init__.py", "__main__.py", *LAYERS])
     for name in LAYERS:
         doc = importlib.import_module(f"gaitctl.{name}").__doc__
-        assert doc and doc.strip(), f"gaitctl.{name} has no docstring"
+        assert doc and "layer" in doc.lower(), f"gaitctl.{name}'s docstring does not say its layer"
 
 
 def test_each_system_is_found_under_one_folder():

@@ -1,4 +1,5 @@
-"""Contract suites that every optimiser and robot must pass, shipped for plugin authors too.
+"""Top layer, beside the applications: contract suites that every optimiser and robot must pass,
+shipped for plugin authors too.
 
 Subclass in a test module and set the class attributes; pytest collects the `test_` methods:
 
