@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import errno
 from dataclasses import dataclass
+from pathlib import Path
 
 EXIT_OK = 0
 EXIT_FAILURE = 1
@@ -77,6 +79,54 @@ class DamagedLog(RunStateError):
             "  This is not a torn tail, so nothing was cut, written or run.\n"
             f"  See what a repair would keep:  gaitctl repair {run_dir} --dry-run\n"
             f"  Keep every valid record (the damaged lines go to quarantine/), then resume:  gaitctl repair {run_dir}")
+
+
+def os_error_words(error: OSError) -> str:
+    """What the OS said, in words: a full disk is named as such."""
+    said = error.strerror or str(error)
+    if error.errno in (errno.ENOSPC, errno.EDQUOT):
+        return f"the disk is full ({said})"
+    return f"the OS refused it ({said})"
+
+
+def first_step(error: OSError) -> str:
+    """What to do before going on, after the OS refused a write."""
+    return "Free some space" if error.errno in (errno.ENOSPC, errno.EDQUOT) else "Fix the cause"
+
+
+class StorageError(GaitctlError):
+    """The OS refused a write a run needs (a full disk, an I/O error); what the run had
+    acknowledged is kept, and the message says how to go on once the cause is fixed."""
+
+    def __init__(self, message: str, error: OSError | None = None):
+        super().__init__(message)
+        self.os_error = error
+
+
+class LogWriteFailed(StorageError):
+    """Appending a record to a run's log failed. The log was cut back to where it was before
+    the record (so no torn or half-written line stays behind, nor anything buffered to be
+    written later) and the process that saw the failure appends nothing more to it."""
+
+    def __init__(self, path: Path, error: OSError, *, record: dict, cut_back: bool = True,
+                 recipe_path: str | None = None):
+        self.path, self.record, self.cut_back = path, record, cut_back
+        run_dir = path.parent
+        lines = [f"could not write to {path}: {os_error_words(error)}."]
+        if record.get("seq") == 0:  # the header: the run had not begun
+            lines.append("  The run had not begun: nothing was run, so nothing was lost.")
+            again = f"gaitctl run {recipe_path or 'RECIPE'} --output {run_dir}"
+            lines.append(f"  {first_step(error)}, then start it again with:  {again}")
+        else:
+            if cut_back:
+                lines.append("  The unfinished record was taken back out of the log: every acknowledged trial is kept "
+                             "and nothing was lost;")
+            else:
+                lines.append("  The unfinished record could not be taken back out; it is a torn tail, which the resume "
+                             "cuts off into quarantine/. Every acknowledged trial is kept and nothing was lost;")
+            lines.append("  the trial that was under way is run again when the run is resumed.")
+            lines.append(f"  {first_step(error)}, then resume with:  gaitctl resume {run_dir}")
+        super().__init__("\n".join(lines), error)
 
 
 class OptimiserError(GaitctlError):

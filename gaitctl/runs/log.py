@@ -7,10 +7,16 @@ the sequence: everything before it is the exact prefix of acknowledged records. 
 log for writing cuts a torn tail (no valid record after the bad bytes: a write the process
 did not finish) off, after copying it to quarantine/, under the run lock. Damage with valid
 records after it is refused: only `gaitctl repair` (logrepair.py) changes such a log.
+
+Records are written unbuffered. When the OS refuses part of a record (a full disk: the kernel
+takes some bytes, then ENOSPC), the log is cut back to its size before that record (when an
+fsync is refused, to its last fsynced record) and the RunLog refuses every later append (LogWriteFailed): no half line stays behind, nothing waits in
+a buffer to be written later, and no record can follow with the same seq.
 """
 
 from __future__ import annotations
 
+import errno
 import fcntl
 import gzip
 import hashlib
@@ -26,7 +32,15 @@ from typing import Any, Callable
 
 import numpy as np
 
-from gaitctl.core.errors import BusyError, DamagedLog, RunStateError
+from gaitctl.core.errors import (
+    BusyError,
+    DamagedLog,
+    LogWriteFailed,
+    RunStateError,
+    StorageError,
+    first_step,
+    os_error_words,
+)
 
 from .lockwait import acquire, holder_of
 
@@ -193,8 +207,10 @@ class RunLock:
                             "wait for it to finish or stop it first")
         self._fh.seek(0)
         self._fh.truncate()
-        self._fh.write(str(os.getpid()))
-        self._fh.flush()
+        try:  # the pid only tells others whom they wait for: a full disk must not stop the run here
+            os.write(self._fh.fileno(), str(os.getpid()).encode())
+        except OSError:
+            pass
 
     def release(self) -> None:
         if not self._fh.closed:
@@ -207,10 +223,14 @@ class RunLog:
 
     def __init__(self, run_dir: Path, lock: RunLock, records: list[dict[str, Any]]):
         self.run_dir = run_dir
+        self.path = run_dir / LOG_NAME
         self._lock = lock
-        self._fh = open(run_dir / LOG_NAME, "ab")
+        # unbuffered: a write the OS refused leaves nothing behind to be written by a later flush
+        self._fh = open(self.path, "ab", buffering=0)
+        self._size = self._synced = os.fstat(self._fh.fileno()).st_size  # bytes written; of them fsynced
         self.records = records
         self.recovered: dict[str, Any] | None = None
+        self.failure: LogWriteFailed | None = None  # set once a write failed: no append after it
 
     @classmethod
     def open(cls, run_dir: Path, *, wait: bool = False, on_wait: Callable[[str], None] | None = None) -> RunLog:
@@ -227,7 +247,14 @@ class RunLog:
             path = run_dir / LOG_NAME
             contents = read_intact(run_dir)
             if contents.tail:
-                saved = quarantine(run_dir, f"log-tail-at-{contents.good_bytes}", contents.tail)
+                try:  # the copy first: if it cannot be kept, nothing is cut
+                    saved = quarantine(run_dir, f"log-tail-at-{contents.good_bytes}", contents.tail)
+                except OSError as error:
+                    raise StorageError(
+                        f"{path} ends in a torn tail ({contents.damage}), which is copied into {run_dir}/{QUARANTINE}/ "
+                        f"before it is cut off, and the copy could not be written: {os_error_words(error)}.\n"
+                        "  Nothing was cut, written or run: every acknowledged record is still in the log.\n"
+                        f"  {first_step(error)}, then resume with:  gaitctl resume {run_dir}", error) from error
                 with open(path, "r+b") as fh:
                     fh.truncate(contents.good_bytes)
                     os.fsync(fh.fileno())
@@ -241,35 +268,100 @@ class RunLog:
         return log
 
     def append(self, type: str, *, durable: bool = True, **fields: Any) -> dict[str, Any]:
-        """Write one record; with `durable` it is fsynced (acknowledged) before returning."""
+        """Write one record; with `durable` it is fsynced (acknowledged) before returning.
+
+        When the OS refuses the write or the fsync (OSError), the log is cut back (see _fail)
+        and LogWriteFailed is raised, now and on every later append of this RunLog."""
+        if self.failure is not None:
+            raise self.failure
         record = {"seq": len(self.records), "t": round(time.time(), 6), "type": type, **fields}
         line = encode_record(record)
-        self._fh.write(line)
-        self._fh.flush()
+        try:
+            _write_all(self._fh, line)
+        except OSError as error:
+            raise self._fail(error, self._size, record) from error
+        self._size += len(line)
         if durable:
-            os.fsync(self._fh.fileno())
-            if record["seq"] == 0:
-                fsync_dir(self.run_dir)
+            try:
+                os.fsync(self._fh.fileno())
+                if record["seq"] == 0:
+                    fsync_dir(self.run_dir)
+            except OSError as error:
+                # what was written since the last good fsync may never reach the disk: none of it was acknowledged
+                raise self._fail(error, self._synced, record) from error
+            self._synced = self._size
         self.records.append(record)
         return record
 
-    def close(self) -> None:
-        if not self._fh.closed:
-            self._fh.flush()
+    def _fail(self, error: OSError, size: int, record: dict[str, Any]) -> LogWriteFailed:
+        """Cut the log back to `size` bytes (a whole number of acknowledged or written records)
+        and refuse every later append."""
+        cut_back = True
+        try:
+            os.ftruncate(self._fh.fileno(), size)
+        except OSError:
+            cut_back = False  # a torn tail then: the next open cuts it into quarantine
+        try:
             os.fsync(self._fh.fileno())
-            self._fh.close()
-        self._lock.release()
+        except OSError:
+            pass
+        self._size = self._synced = size
+        header = self.records[0] if self.records else record
+        self.failure = LogWriteFailed(self.path, error, record=record, cut_back=cut_back,
+                                      recipe_path=header.get("recipe_path") if header.get("type") == "header" else None)
+        return self.failure
+
+    def close(self) -> None:
+        try:
+            if not self._fh.closed:
+                try:
+                    if self.failure is None and self._size > self._synced:  # records written without fsync
+                        try:
+                            os.fsync(self._fh.fileno())
+                        except OSError as error:
+                            raise self._fail(error, self._synced, self.records[-1]) from error
+                        self._synced = self._size
+                finally:
+                    self._fh.close()
+        finally:
+            self._lock.release()
+
+
+def _write_all(fh: Any, data: bytes) -> None:
+    """Write all of `data` to the unbuffered file `fh`, however many writes the OS takes."""
+    view = memoryview(data)
+    while view:
+        written = fh.write(view)
+        if not written:  # None or 0: the OS took nothing and said nothing
+            raise OSError(errno.EIO, "the write made no progress")
+        view = view[written:]
 
 
 def quarantine(run_dir: Path, stem: str, data: bytes) -> Path:
-    """Keep `data` (bytes taken out of a log) durably under RUN_DIR/quarantine/."""
+    """Keep `data` (bytes taken out of a log) durably under RUN_DIR/quarantine/.
+
+    The copy is written whole and fsynced under a temporary name before it takes its own, so
+    a quarantine file is never empty or short; when it cannot be written (OSError, a full
+    disk) nothing of it is left behind and the caller must not cut what it was to keep."""
     folder = run_dir / QUARANTINE
+    created = not folder.exists()
     folder.mkdir(exist_ok=True)
     saved = folder / f"{stem}-{time.strftime('%Y%m%dT%H%M%S')}.bin"
-    with open(saved, "wb") as fh:
-        fh.write(data)
-        os.fsync(fh.fileno())
-    fsync_dir(folder)
+    temporary = saved.with_suffix(".tmp")
+    try:
+        with open(temporary, "wb", buffering=0) as fh:
+            _write_all(fh, data)
+            os.fsync(fh.fileno())
+        os.replace(temporary, saved)
+        fsync_dir(folder)
+    except BaseException:
+        temporary.unlink(missing_ok=True)
+        if created:
+            try:
+                folder.rmdir()  # only when empty: the copy, if it got its name, stays
+            except OSError:
+                pass
+        raise
     return saved
 
 

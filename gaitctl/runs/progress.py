@@ -8,6 +8,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Iterator, TextIO
 
+from gaitctl.core.errors import GaitctlError
 from gaitctl.core.paramtext import format_param, format_params
 from gaitctl.core.recipe import Experiment
 from gaitctl.core.robot import Robot
@@ -197,6 +198,9 @@ class RichObserver(PlainObserver):
         if record["type"] == "end":
             self.bar.stop()
         super().record(record, progress)
+
+    def log_failed(self, error: GaitctlError) -> None:
+        self.bar.stop()
 
     @contextmanager
     def interrupted_display(self) -> Iterator[None]:

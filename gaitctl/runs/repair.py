@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from gaitctl.core.errors import RunStateError
+from gaitctl.core.errors import RunStateError, StorageError, first_step, os_error_words
 
 from .log import LOG_NAME, QUARANTINE, RunLock, encode_record, fsync_dir, quarantine, split_lines, try_decode
 
@@ -94,18 +94,25 @@ def repair(run_dir: Path, *, dry_run: bool = False) -> Repair:
         result = plan(data)
         if dry_run or not result.needed:
             return result
-        stamp = time.strftime("%Y%m%dT%H%M%S")
-        before = quarantine(run_dir, "log-before-repair", data)
-        for item in result.removed:
-            quarantine(run_dir, f"log-damaged-at-{item['offset']}", data[item["offset"]:item["offset"] + item["bytes"]])
-        note = {"repaired": stamp, "kept": result.kept, "removed": result.removed, "lost_seqs": result.lost,
-                "original": str(before.relative_to(run_dir))}
-        (run_dir / QUARANTINE / f"repair-{stamp}.json").write_text(json.dumps(note, indent=2) + "\n")
-        result.lines.append(encode_record({"seq": len(result.lines), "t": round(time.time(), 6), "type": "event",
-                                           "event": "repaired", "kept": result.kept,
-                                           "removed": len(result.removed), "lost_seqs": result.lost,
-                                           "quarantine": str(before.relative_to(run_dir))}))
-        _replace(path, b"".join(result.lines))
+        try:  # the log is replaced last, in one rename: until then it is as it was
+            stamp = time.strftime("%Y%m%dT%H%M%S")
+            before = quarantine(run_dir, "log-before-repair", data)
+            for item in result.removed:
+                quarantine(run_dir, f"log-damaged-at-{item['offset']}",
+                           data[item["offset"]:item["offset"] + item["bytes"]])
+            note = {"repaired": stamp, "kept": result.kept, "removed": result.removed, "lost_seqs": result.lost,
+                    "original": str(before.relative_to(run_dir))}
+            (run_dir / QUARANTINE / f"repair-{stamp}.json").write_text(json.dumps(note, indent=2) + "\n")
+            result.lines.append(encode_record({"seq": len(result.lines), "t": round(time.time(), 6), "type": "event",
+                                               "event": "repaired", "kept": result.kept,
+                                               "removed": len(result.removed), "lost_seqs": result.lost,
+                                               "quarantine": str(before.relative_to(run_dir))}))
+            _replace(path, b"".join(result.lines))
+        except OSError as error:
+            done = "The log was not changed" if path.read_bytes() == data else "The log was repaired but not synced"
+            raise StorageError(f"could not repair {path}: {os_error_words(error)}.\n  {done}. "
+                               f"{first_step(error)}, then repair again:  gaitctl repair {run_dir}",
+                               error) from error
         return result
     finally:
         lock.release()
@@ -113,10 +120,14 @@ def repair(run_dir: Path, *, dry_run: bool = False) -> Repair:
 
 def _replace(path: Path, data: bytes) -> None:
     temporary = path.with_suffix(".repair")
-    with open(temporary, "wb") as fh:
-        fh.write(data)
-        os.fsync(fh.fileno())
-    os.replace(temporary, path)
+    try:
+        with open(temporary, "wb") as fh:
+            fh.write(data)
+            os.fsync(fh.fileno())
+        os.replace(temporary, path)
+    except BaseException:
+        temporary.unlink(missing_ok=True)
+        raise
     fsync_dir(path.parent)
 
 

@@ -71,6 +71,10 @@ class RunObserver:
         """Held while the operator is asked something: a live display steps aside."""
         return nullcontext()
 
+    def log_failed(self, error: GaitctlError) -> None:
+        """The log refused a write, so the run ends without an end record: a live display ends
+        here (the error itself is said by whoever catches it)."""
+
 
 @dataclass
 class Progress:
@@ -268,13 +272,20 @@ class _Session:
                             status, reason = "stopped", late
                         else:
                             self._confirm(rig)
-            except Aborted as exc:
-                self._close_open_attempts("aborted", str(exc))  # wherever the signal landed
-                return self._end("aborted", str(exc), exc.exit_code)
-            except InterventionRequired as exc:
-                self.append("event", event="pause", reason=str(exc))
-                return self._end("paused", str(exc), EXIT_FAILURE)
             except BaseException as exc:
+                if self.log.failure is not None:
+                    # The log refused a write and appends nothing more (the rig is in its safe
+                    # state, left by the `with` above): no end record, which would take the seq
+                    # of the record the OS refused. Said even when a held signal came with it.
+                    self.guard.wind_down()
+                    self.observer.log_failed(self.log.failure)
+                    raise self.log.failure  # itself, or in place of what it caused (a held signal)
+                if isinstance(exc, Aborted):
+                    self._close_open_attempts("aborted", str(exc))  # wherever the signal landed
+                    return self._end("aborted", str(exc), exc.exit_code)
+                if isinstance(exc, InterventionRequired):
+                    self.append("event", event="pause", reason=str(exc))
+                    return self._end("paused", str(exc), EXIT_FAILURE)
                 self._end("failed", f"{type(exc).__name__}: {exc}", EXIT_FAILURE)
                 raise
             return self._end(status, reason, EXIT_INTERRUPTED if status == "interrupted" else EXIT_OK)
@@ -365,6 +376,8 @@ class _Session:
             rig.safe_state()
             if (pending.trial, pending.attempt) not in self.state.started:
                 raise  # the signal came before the start was written: there is no attempt to close
+            if self.log.failure is not None:
+                raise  # the log takes no more records: the resume closes the attempt and runs it again
             cause = {Aborted: "aborted", InterventionRequired: "paused"}.get(type(exc), "error")
             self.append("trial", **common, status=TrialStatus.FAILED.value, cause=cause,
                         reason=f"{type(exc).__name__}: {exc}" if cause == "error" else str(exc),
