@@ -332,3 +332,33 @@ def test_a_repair_on_a_full_disk_changes_nothing_and_says_so(tmp_path, write, di
     assert not (run_dir / "quarantine").exists() and not path.with_suffix(".repair").exists()
     disk.free()
     assert invoke("repair", run_dir).exit_code == 0 and read_log(path).damage is None
+
+
+def test_an_artifact_that_cannot_be_stored_records_no_trial_leaves_no_partial_file_and_resumes(tmp_path, write,
+                                                                                              monkeypatch):
+    recipe = write(BASIC.replace("helpers:bump", "helpers:recorder"))
+    run_dir = tmp_path / "run"
+    stored = []
+    real_fsync = os.fsync
+
+    def full_after_three(fd):  # the disk fills while the fourth recording is being stored
+        if os.readlink(f"/proc/self/fd/{fd}").endswith(".tmp"):
+            stored.append(fd)
+            if len(stored) > 3:
+                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        real_fsync(fd)
+
+    monkeypatch.setattr(os, "fsync", full_after_three)
+    result = invoke("run", recipe, "--output", run_dir)
+    assert result.exit_code == 1, result.output
+    assert f"could not store 'pressure' in {run_dir}/artifacts: the disk is full" in result.stderr
+    assert "nothing acknowledged was lost" in result.stderr and f"gaitctl resume {run_dir}" in result.stderr
+    assert "Traceback" not in result.output and "internal error" not in result.output
+    assert not list((run_dir / "artifacts").glob("*.tmp"))
+    assert sorted(t for t, _, _ in outcome(read_log(run_dir / LOG_NAME).records)) == [0, 1, 2]
+    monkeypatch.setattr(os, "fsync", real_fsync)
+    resumed = invoke("resume", run_dir, "-q")
+    assert resumed.exit_code == 0, resumed.output
+    contents = read_log(run_dir / LOG_NAME)
+    assert contents.damage is None
+    assert sorted(t for t, _, _ in outcome(contents.records)) == list(range(12))

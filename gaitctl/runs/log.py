@@ -388,11 +388,18 @@ def store_artifact(run_dir: Path, name: str, array: np.ndarray) -> dict[str, Any
     path = _artifact_path(run_dir, ref)
     if not path.exists():
         temporary = path.with_suffix(".tmp")
-        with open(temporary, "wb") as fh:
-            fh.write(data)
-            os.fsync(fh.fileno())
-        os.replace(temporary, path)
-        fsync_dir(folder)
+        try:
+            with open(temporary, "wb") as fh:
+                fh.write(data)
+                os.fsync(fh.fileno())
+            os.replace(temporary, path)
+            fsync_dir(folder)
+        except OSError as exc:
+            temporary.unlink(missing_ok=True)  # a partial artifact is never referenced: nothing to keep
+            raise StorageError(f"could not store {name!r} in {folder}: {os_error_words(exc)}.\n"
+                               "  The trial it belongs to was not recorded, so nothing acknowledged was lost; it is "
+                               "run again when the run is resumed.\n"
+                               f"  {first_step(exc)}, then resume with:  gaitctl resume {run_dir}", exc) from None
     return ref
 
 
