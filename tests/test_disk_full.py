@@ -1,4 +1,4 @@
-"""A disk that fills up while a run writes its log (issue #31): the kernel takes part of a
+"""A disk that fills up while a run writes its log: the kernel takes part of a
 record and returns ENOSPC. The log is cut back to its last whole record, nothing is left in a
 buffer to be written later, no record follows with the same seq, the CLI says what happened
 and how to go on, and once there is space again the resume continues a clean log."""
@@ -362,3 +362,52 @@ def test_an_artifact_that_cannot_be_stored_records_no_trial_leaves_no_partial_fi
     contents = read_log(run_dir / LOG_NAME)
     assert contents.damage is None
     assert sorted(t for t, _, _ in outcome(contents.records)) == list(range(12))
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """A 256 KiB tmpfs of its own: a real file system that fills up."""
+    import subprocess
+
+    import helpers
+
+    mount = tmp_path / "disk"
+    mount.mkdir()
+    made = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=256k", "tmpfs", str(mount)], capture_output=True, text=True)
+    if made.returncode != 0:
+        helpers.unavailable(f"cannot mount a tmpfs here ({made.stderr.strip()})")
+    yield mount
+    subprocess.run(["umount", "-l", str(mount)], check=True)
+
+
+def test_a_real_disk_filling_at_random_points_of_50_appends_loses_nothing_and_resumes_without_repair(
+        small_disk, write):
+    recipe = write(BASIC.replace("trials: 12", "trials: 50"))
+    rng = random.Random(31)
+    full_size, filled = None, 0
+    for attempt in range(6):
+        run_dir = small_disk / f"run-{attempt}"
+        ballast = small_disk / "ballast"
+        if full_size is not None:  # leave room for a random share of a whole run's log
+            free = os.statvfs(small_disk).f_bavail * os.statvfs(small_disk).f_frsize
+            ballast.write_bytes(b"\0" * max(0, free - rng.randint(4096, full_size)))
+        first = invoke("run", recipe, "--output", run_dir, "-q")
+        ballast.unlink(missing_ok=True)  # space comes back
+        if full_size is None:  # the first run measures how much a whole run writes
+            assert first.exit_code == 0, first.output
+            full_size = sum(p.stat().st_size for p in run_dir.rglob("*") if p.is_file())
+            continue
+        assert first.exit_code in (0, 1), first.output
+        assert "Traceback" not in first.output and "internal error" not in first.output
+        if first.exit_code == 1:
+            assert "the disk is full" in first.stderr
+            filled += 1
+        resumed = invoke("resume", run_dir, "-q") if (run_dir / LOG_NAME).exists() and read_log(
+            run_dir / LOG_NAME).records else invoke("run", recipe, "--output", run_dir, "-q")
+        assert resumed.exit_code == 0, resumed.output
+        contents = read_log(run_dir / LOG_NAME)
+        assert contents.damage is None and not (run_dir / "quarantine").exists()
+        seqs = [r["seq"] for r in contents.records]
+        assert seqs == list(range(len(seqs)))
+        assert sorted(t for t, _, _ in outcome(contents.records)) == list(range(50))
+    assert filled >= 3  # most runs met a full disk part of the way
