@@ -16,7 +16,6 @@ from __future__ import annotations
 import os
 import select
 import time
-from typing import TYPE_CHECKING
 
 import numpy as np
 import serial
@@ -24,9 +23,7 @@ import serial
 from gaitctl.core.errors import GaitctlError, RobotFault
 
 from .link import LINK_ERRORS, Link
-
-if TYPE_CHECKING:  # the profile's rig check imports this module
-    from .servo_profile import ServoProfile
+from .servo_profile import ServoProfile
 
 CW_LIMIT, CCW_LIMIT, TORQUE_ENABLE, GOAL_POSITION, PRESENT_POSITION = 6, 8, 24, 30, 36
 ATTEMPTS = 3  # a status packet lost to noise on a half-duplex bus is asked for again

@@ -3,16 +3,12 @@ against the profile; with `actuate`, the rest pose reached at the slew limit."""
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 
 from gaitctl.core.errors import GaitctlError
 
 from .check import Check
-
-if TYPE_CHECKING:
-    from .servo_profile import ServoProfile
+from .servo_profile import ServoProfile
 
 _ARRIVED_UNITS = 10  # an AX-12 settles within a few units of its goal under no load
 
@@ -58,3 +54,10 @@ def _home_servos(profile: ServoProfile, bus) -> Check:
     return Check("actuate", bool(np.all(arrived <= _ARRIVED_UNITS)),
                  f"moved to the rest pose at {profile.limits.slew_units_per_s:g} units/s; largest miss "
                  f"{int(arrived.max())} units")
+
+
+class ServoRig(ServoProfile):
+    """The servo bus's profile kind as registered (`servo`): the profile, checked by `servo_section`."""
+
+    def rig_check(self, actuate: bool) -> list[Check]:
+        return servo_section(self, actuate)

@@ -55,8 +55,3 @@ class ServoProfile(SerialRig):
                 raise ValueError(f"servo {servo.name}: min <= home <= max must hold, but got "
                                  f"{servo.min}, {servo.home}, {servo.max}")
         return servos
-
-    def rig_check(self, actuate: bool) -> list:
-        from gaitctl.rigs.servo_check import servo_section
-
-        return servo_section(self, actuate)

@@ -4,12 +4,9 @@ ramp smoothly from the rest pose into the gait and back at the end of each run."
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 
-if TYPE_CHECKING:  # the profile's rig check imports this module
-    from .servo_profile import ServoProfile
+from .servo_profile import ServoProfile
 
 
 class ServoSafety:

@@ -35,7 +35,7 @@ from gaitctl.core.errors import (
 )
 from gaitctl.core.optimiser import Optimiser, ask_rng
 from gaitctl.core.recipe import Experiment
-from gaitctl.core.trial import Measurement, TrialContext, TrialStatus
+from gaitctl.core.trial import FinishedTrial, Measurement, TrialContext, TrialStatus
 
 from . import provenance
 from .identity import input_changes, is_complete, unchanged_or_forced

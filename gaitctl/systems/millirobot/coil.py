@@ -16,7 +16,7 @@ import binascii
 import struct
 import time
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Callable
+from typing import Callable
 
 import numpy as np
 import serial
@@ -24,10 +24,8 @@ import serial
 from gaitctl.core.errors import GaitctlError, RobotFault
 from gaitctl.rigs.link import LINK_ERRORS, Link
 
+from .profile import CoilProfile
 from .waveform import CONTROL_RATE_HZ
-
-if TYPE_CHECKING:  # the profile's rig check imports this module
-    from .profile import CoilProfile
 
 # protocol.h, value for value (tests/test_coil_rig.py compares them)
 PROTOCOL_VERSION = 2

@@ -49,8 +49,3 @@ class CoilProfile(SerialRig):
     @property
     def actuation(self) -> np.ndarray:
         return np.asarray(self.calibration.actuation_matrix, dtype=float)
-
-    def rig_check(self, actuate: bool) -> list:
-        from gaitctl.systems.millirobot.rigcheck import coil_section
-
-        return coil_section(self, actuate)

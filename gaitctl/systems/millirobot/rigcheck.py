@@ -3,13 +3,10 @@ against the profile; with `actuate`, two gentle periods played."""
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 from gaitctl.core.errors import GaitctlError
 from gaitctl.rigs.check import Check
 
-if TYPE_CHECKING:
-    from .profile import CoilProfile
+from .profile import CoilProfile
 
 _GENTLE_FIELD_MT, _GENTLE_F_HZ = 5.0, 2.0
 
@@ -63,3 +60,10 @@ def coil_section(profile: CoilProfile, actuate: bool) -> list[Check]:
     finally:
         controller.close()
     return checks
+
+
+class CoilRig(CoilProfile):
+    """The coil rig's profile kind as registered (`coil`): the profile, checked by `coil_section`."""
+
+    def rig_check(self, actuate: bool) -> list[Check]:
+        return coil_section(self, actuate)
