@@ -70,7 +70,7 @@ class Robot(Component, ABC):
         after either changed is refused like one whose recipe changed. A run on a real rig (a
         profile that is not simulated) has none: the physical robot, seen by its tracker, is
         what it measures, and has no source. An emulated board (the coil board of the tests,
-        hardware/ax12_emulator.py) counts as such a rig: it stands in for the serial link, and a
+        rigs/ax12_emulator.py) counts as such a rig: it stands in for the serial link, and a
         tracker measures, not a simulator."""
         if not cls.simulator or not cls.has_truth(config):
             return {}

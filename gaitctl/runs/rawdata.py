@@ -7,7 +7,7 @@ series as a checksummed artifact of its repeat (`raw` in the repeat's record, be
 `artifacts`), unless the recipe's `raw:` section turns capture off; a series longer than
 `max_rows` is thinned evenly (its first and last rows kept) and its record says by how much.
 Raw series are never told to the optimiser, so resuming does not read them; a report that
-does checks each against its checksum first (`runlog.load_artifact`).
+does checks each against its checksum first (`runs.log.load_artifact`).
 """
 
 from __future__ import annotations
