@@ -3,12 +3,16 @@
 import json
 import os
 import random
+import select
 import socket
 import time
 
 import numpy as np
 import pytest
+from slowloris import SlowLoris, connect_from
+from typer.testing import CliRunner
 
+from gaitctl.apps.cli import app
 from gaitctl.core.errors import RobotFault
 from gaitctl.core.trial import Execution, TrialContext
 from gaitctl.rigs.trackers.mocap import MAX_SAMPLE, MocapReceiver, MocapSender, MocapTracker
@@ -107,7 +111,8 @@ def test_the_tracker_scores_the_marker_displacement(tmp_path, sender):
 
 @pytest.fixture
 def tcp_receiver():
-    with MocapReceiver(TOKEN, transport="tcp", per_address=25) as running:  # the tests' clients all share 127.0.0.1
+    # the tests' clients all share 127.0.0.1: its limits are not what most of them test
+    with MocapReceiver(TOKEN, transport="tcp", per_address=25, connects_per_s=1000, connect_burst=1000) as running:
         yield running
 
 
@@ -167,7 +172,7 @@ def test_replays_and_samples_outside_the_time_window_are_refused(receiver, sende
 
 
 def test_a_trickling_tcp_sender_is_hung_up_on_and_one_address_cannot_take_every_slot():
-    with MocapReceiver(TOKEN, transport="tcp", per_address=2, max_senders=4, line_s=0.5) as receiver:
+    with MocapReceiver(TOKEN, transport="tcp", per_address=2, max_clients=4, line_s=0.5) as receiver:
         tricklers = [socket.create_connection(receiver.address, timeout=10) for _ in range(2)]
         third = socket.create_connection(receiver.address, timeout=10)
         assert third.recv(16) == b""  # closed at once: this address has its share
@@ -191,3 +196,107 @@ def test_a_trickling_tcp_sender_is_hung_up_on_and_one_address_cannot_take_every_
         assert np.allclose(receiver.latest["tip"][1], [1, 2, 3])
         for sock in tricklers + [third]:
             sock.close()
+
+
+# -- who may hold a TCP connection --------------------------------------------------------------------------
+
+GENUINE = MocapSender(TOKEN)
+
+
+def delivered(receiver, source: str, x: float) -> bool:
+    """Whether a sample sent from `source` is taken: waits for it in the receiver's latest
+    positions, or for the receiver to hang up on it (30 s only guard against a hang)."""
+    guard = time.monotonic() + 30
+    with connect_from(source, receiver.address) as sock:
+        try:
+            GENUINE.send(sock, receiver.address, "tip", [x, 0.0, 0.0])
+            while not select.select([sock], [], [], 0.01)[0]:  # nothing to read while the connection holds
+                sample = receiver.latest.get("tip")
+                if sample is not None and sample[1][0] == x:
+                    return True
+                assert time.monotonic() < guard, "neither taken nor hung up on"
+            assert not sock.recv(16), "the receiver never writes"
+            return False
+        except ConnectionResetError:
+            return False
+
+
+def test_a_reconnecting_two_address_slow_loris_cannot_keep_a_genuine_tcp_sender_out():
+    with MocapReceiver(TOKEN, transport="tcp") as receiver, SlowLoris(receiver.address) as loris:
+        for attempt in range(20):
+            # each from an address of its own: the genuine sender's connect rate is not at stake
+            assert delivered(receiver, f"127.0.1.{attempt + 1}", float(attempt)), f"attempt {attempt}"
+            assert loris.wait_opened(8 + attempt + 1)  # the receiver has dropped a silent one, which came back
+
+
+def test_the_allow_list_closes_tcp_connections_and_drops_datagrams_from_elsewhere(sender):
+    with MocapReceiver(TOKEN, transport="tcp", allow=["127.0.0.2/32", "127.0.2.0/24"]) as receiver:
+        assert not delivered(receiver, "127.0.0.3", 1.0)
+        assert delivered(receiver, "127.0.0.2", 2.0) and delivered(receiver, "127.0.2.9", 3.0)
+        assert receiver.rejected == 0  # the refused one was never read
+    with MocapReceiver(TOKEN, allow=["127.0.0.2"]) as receiver:
+        sender.bind(("127.0.0.3", 0))
+        send_sample(sender, receiver.address, TOKEN, "tip", [4.0, 0.0, 0.0])
+        allowed = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        allowed.bind(("127.0.0.2", 0))
+        send_sample(allowed, receiver.address, TOKEN, "tip", [5.0, 0.0, 0.0])
+        settle(receiver, "tip", [5, 0, 0])
+        allowed.close()
+        assert receiver.rejected == 1
+
+
+def test_bad_admission_options_are_refused_at_their_field(write):
+    recipe = write("""
+        name: mocap
+        robot: {kind: function, target: "helpers:bump"}
+        tracker:
+          kind: mocap
+          marker: tip
+          transport: tcp
+          port: 5000
+          token_file: token
+          allow: [10.0.0.0/8, 10.0.0.1/8]
+          connects_per_s: 0
+          max_handshakes: 0
+        space: {dimensions: {x: {low: 0, high: 1}}}
+        optimiser: {kind: random}
+        budget: {trials: 1}
+        """)
+    result = CliRunner().invoke(app, ["validate", str(recipe)])
+    assert result.exit_code == 2
+    for line, fragment in ((9, "tracker.allow[1]: not an address or CIDR network (10.0.0.1/8 has host bits set)"),
+                           (10, "tracker.connects_per_s"), (11, "tracker.max_handshakes")):
+        assert f"{recipe}:{line}:" in result.stderr and fragment in result.stderr, result.stderr
+
+
+def test_admission_options_other_than_allow_on_udp_are_a_warning(write):
+    recipe = write("""
+        name: mocap
+        robot: {kind: function, target: "helpers:bump"}
+        tracker: {kind: mocap, marker: tip, port: 5000, token_file: token, allow: [10.0.0.0/8], handshake_s: 1}
+        space: {dimensions: {x: {low: 0, high: 1}}}
+        optimiser: {kind: random}
+        budget: {trials: 1}
+        """)
+    result = CliRunner().invoke(app, ["validate", str(recipe)])
+    assert result.exit_code == 0
+    assert result.stderr.count("warning:") == 1
+    assert f"{recipe}:3:" in result.stderr and "tracker.handshake_s: handshake_s applies to transport tcp only" \
+        in result.stderr
+
+
+def test_the_tracker_hands_its_admission_options_to_its_tcp_receiver(tmp_path):
+    token = tmp_path / "token"
+    token.write_text(TOKEN)
+    os.chmod(token, 0o600)
+    with socket.create_server(("127.0.0.1", 0)) as probe:
+        port = probe.getsockname()[1]
+    config = MocapTracker.Config(marker="tip", transport="tcp", port=port, token_file=str(token),
+                                 allow=["127.0.0.2"], connect_burst=1, connects_per_s=0.001)
+    tracker = MocapTracker(config, space=None)
+    tracker.connect()
+    try:
+        assert not delivered(tracker.receiver, "127.0.0.3", 1.0)
+        assert [delivered(tracker.receiver, "127.0.0.2", x) for x in (2.0, 3.0)] == [True, False]
+    finally:
+        tracker.close()

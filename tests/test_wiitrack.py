@@ -9,11 +9,12 @@ import time
 
 import numpy as np
 import pytest
+from slowloris import SlowLoris, connect_from
 
 from gaitctl.core.errors import GaitctlError, InputError, RobotFault
 from gaitctl.core.trial import Execution, TrialContext
 from gaitctl.rigs.trackers.wiitrack import HELLO, MAX_LINE, WiiTrackClient, WiiTrackServer, WiiTrackTracker
-from gaitctl.rigs.trackers.wire import load_token
+from gaitctl.rigs.trackers.wire import ConnectRate, LineReader, load_token
 
 TOKEN = "s3cret-token-0123456789"
 
@@ -31,7 +32,8 @@ class Led:
 @pytest.fixture
 def server():
     led = Led()
-    with WiiTrackServer(led, TOKEN, timeout=1.0) as running:
+    # the tests' clients all share 127.0.0.1: its connect rate is not what most of them test
+    with WiiTrackServer(led, TOKEN, timeout=1.0, connects_per_s=1000, connect_burst=1000) as running:
         running.led = led
         yield running
 
@@ -186,7 +188,7 @@ def test_a_non_ascii_token_or_deep_json_is_refused_cleanly_and_only_that_client_
 
 
 def test_a_trickled_hello_is_cut_off_at_its_deadline_and_one_address_cannot_take_every_slot():
-    with WiiTrackServer(Led(), TOKEN, timeout=5.0, hello_s=0.5, per_address=2) as server:
+    with WiiTrackServer(Led(), TOKEN, timeout=5.0, handshake_s=0.5, per_address=2) as server:
         trickler = socket.create_connection(server.address, timeout=10)
         began = time.monotonic()
         hello = json.dumps({"hello": HELLO, "token": TOKEN}).encode() + b"\n"
@@ -211,3 +213,74 @@ def test_a_trickled_hello_is_cut_off_at_its_deadline_and_one_address_cannot_take
         for sock in held + [third]:
             sock.close()
         assert serves(server)
+
+
+# -- who may hold a connection ------------------------------------------------------------------------------
+
+POSITION = {"x": 100.0, "y": 200.0, "visible": True}
+
+
+def genuine(server, source: str) -> dict | str:
+    """A client with the token, from `source`: its hello and one request, and the position the
+    server answers with, else what it said or 'closed' when it hung up without a word."""
+    with connect_from(source, server.address) as sock:
+        lines = LineReader(sock, MAX_LINE)
+        try:
+            for request in ({"hello": HELLO, "token": TOKEN}, {"get": "position"}):
+                sock.sendall(json.dumps(request).encode() + b"\n")
+                line = lines.read()
+                if line is None:
+                    return "closed"
+                reply = json.loads(line)
+                if "error" in reply:
+                    return reply["error"]
+        except ConnectionResetError:
+            return "closed"
+    return {key: reply[key] for key in POSITION}
+
+
+def test_a_reconnecting_two_address_slow_loris_cannot_keep_a_genuine_client_out():
+    with WiiTrackServer(Led(), TOKEN) as server, SlowLoris(server.address) as loris:
+        for attempt in range(20):
+            # each from an address of its own: the genuine client's connect rate is not at stake
+            assert genuine(server, f"127.0.1.{attempt + 1}") == POSITION, f"attempt {attempt}"
+            assert loris.wait_opened(8 + attempt + 1)  # the server has dropped a silent one, which came back
+    assert server.errors >= 20  # a silent connection is told its handshake timed out
+
+
+def test_the_allow_list_closes_connections_from_elsewhere_at_accept():
+    with WiiTrackServer(Led(), TOKEN, allow=["127.0.0.2", "127.0.2.0/24"]) as server:
+        assert genuine(server, "127.0.0.3") == "closed"
+        assert genuine(server, "127.0.3.1") == "closed"
+        assert genuine(server, "127.0.0.2") == POSITION
+        assert genuine(server, "127.0.2.200") == POSITION
+        assert server.errors == 0  # those from elsewhere were never read
+
+
+def test_connects_beyond_an_address_rate_are_closed_unread():
+    with WiiTrackServer(Led(), TOKEN, connects_per_s=0.001, connect_burst=3) as server:
+        assert [genuine(server, "127.0.0.5") for _ in range(4)] == [POSITION] * 3 + ["closed"]
+        assert genuine(server, "127.0.0.6") == POSITION  # another address has connects of its own
+        assert server.errors == 0
+
+
+def test_the_connect_rate_refills_at_its_rate_up_to_its_burst():
+    now = [0.0]
+    rate = ConnectRate(per_s=2.0, burst=3, clock=lambda: now[0])
+    assert [rate.take("a") for _ in range(4)] == [True, True, True, False]
+    assert rate.take("b")
+    now[0] = 0.5  # one connect's worth
+    assert [rate.take("a") for _ in range(2)] == [True, False]
+    now[0] = 100.0
+    assert [rate.take("a") for _ in range(4)] == [True, True, True, False]  # no more than the burst
+
+
+def test_a_full_handshake_pool_closes_its_oldest_connection_for_a_new_one():
+    with WiiTrackServer(Led(), TOKEN, max_handshakes=2) as server:
+        oldest, newer = (connect_from("127.0.0.7", server.address) for _ in range(2))
+        assert genuine(server, "127.0.0.8") == POSITION
+        assert b"too many connections in handshake" in b"".join(iter(lambda: oldest.recv(1024), b""))
+        newer.sendall(json.dumps({"hello": HELLO, "token": TOKEN}).encode() + b"\n")
+        assert LineReader(newer, MAX_LINE).read() == b'{"ok": true}'  # still in its handshake, and let in
+        oldest.close()
+        newer.close()

@@ -11,8 +11,10 @@ not above the last one seen from that sender is dropped; so is one whose time `t
 than `window_s` from the receiver's clock, in the past or the future. That needs the two
 clocks in step (chrony or PTP on both machines, within a few ms; docs/rigs.md). A TCP sender
 must send a complete line within `line_s` (a trickle of bytes does not hold the connection),
-one address holds at most `per_address` connections, and one that overruns the line cap is
-hung up on. A sample older than `max_age_s` is a lost marker, not a silent stale reading.
+and one that overruns the line cap is hung up on; TCP connections pass `wire.Gate` (only
+from `allow`, at most `connects_per_s` per address, and a sender slot only once the first
+line, within `handshake_s`, is an accepted sample), and datagrams from outside `allow` are
+dropped. A sample older than `max_age_s` is a lost marker, not a silent stale reading.
 Nothing a sender does stops the receiver or another sender.
 
 With `record`, the tracker keeps every sample of those markers from `begin` to `measure` and
@@ -45,7 +47,7 @@ from gaitctl.core.tracker import Tracker
 from gaitctl.core.trial import Execution, Measurement, Series, TrialContext
 
 from .targets import tracking_error
-from .wire import AddressCap, LineReader, decode_strict, load_token
+from .wire import Admission, Gate, LineReader, allowed, decode_strict, load_token
 
 MAX_SAMPLE = 1024
 _LINE_S = 5.0
@@ -80,55 +82,57 @@ class MocapSender:
 
 
 class MocapReceiver(Background):
+    """Takes the samples of `MocapSender`s. Over TCP, a connection is one sender's: it holds a
+    sender slot once its first line is an accepted sample (the handshake, `wire.Gate`), and
+    `admission` holds the options of `wire.Admission`; `allow` also filters UDP datagrams."""
+
     def __init__(self, token: str, host: str = "127.0.0.1", port: int = 0, transport: str = "udp",
-                 max_senders: int = 4, window_s: float = 1.0, per_address: int = 2, line_s: float = _LINE_S):
+                 window_s: float = 1.0, line_s: float = _LINE_S, **admission: Any):
         super().__init__()
         self.token = token
         self.transport = transport
         self.window_s, self.line_s = window_s, line_s
+        self.admission = Admission(**admission)
+        self._networks = self.admission.networks()
         self.last_seq: dict[str, int] = {}
         self._take_lock = threading.Lock()
-        self._addresses = AddressCap(per_address)
         if transport == "udp":
             self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
             self.sock.bind((host, port))
+            self.sock.settimeout(0.1)
         else:
             self.sock = socket.create_server((host, port))
-        self.sock.settimeout(0.1)
+            self._gate = Gate(self.sock, self.admission, MAX_SAMPLE, min(self.admission.handshake_s, line_s),
+                              self._keep, self._serve, self._refuse)
         self.address = self.sock.getsockname()[:2]
         self.latest: dict[str, tuple[float, np.ndarray]] = {}
         self.recording: dict[str, list[tuple[float, np.ndarray]]] | None = None  # marker -> samples
         self.rejected = 0
-        self._senders = threading.BoundedSemaphore(max_senders)
 
     def release(self) -> None:
         self.sock.close()
 
     def work(self) -> None:
+        if self.transport == "tcp":
+            self._gate.run(self.stopping)
+            return
         while not self.stopping.is_set():
             try:
-                if self.transport == "udp":
-                    self._take(self.sock.recv(MAX_SAMPLE + 1))
-                else:
-                    self._accept(*self.sock.accept())
+                sample, (address, *_) = self.sock.recvfrom(MAX_SAMPLE + 1)
             except TimeoutError:
                 continue
             except OSError:
                 return
+            if allowed(self._networks, address):
+                self._take(sample)
+            else:
+                self.rejected += 1
 
-    def _accept(self, conn: socket.socket, peer: tuple) -> None:
-        if not self._addresses.take(peer[0]):
-            conn.close()
-            return
-        if not self._senders.acquire(blocking=False):
-            self._addresses.give_back(peer[0])
-            conn.close()
-            return
-        threading.Thread(target=self._serve, args=(conn, peer[0]), daemon=True).start()
+    def _refuse(self, conn: socket.socket, reason: str) -> None:
+        self.rejected += 1
 
-    def _serve(self, conn: socket.socket, address: str) -> None:
+    def _serve(self, conn: socket.socket, lines: LineReader) -> None:
         try:
-            lines = LineReader(conn, MAX_SAMPLE)
             while not self.stopping.is_set():
                 line = lines.read(within=self.line_s)
                 if line is None:
@@ -136,21 +140,22 @@ class MocapReceiver(Background):
                 self._take(line)
         except (ValueError, OSError):
             self.rejected += 1
-        finally:
-            conn.close()
-            self._senders.release()
-            self._addresses.give_back(address)
 
     def _take(self, sample: bytes) -> None:
         try:
-            marker, t, xyz, sender, seq = self._parse(sample)
-        except (ValueError, TypeError, KeyError, UnicodeDecodeError):
+            self._keep(sample)
+        except ValueError:
             self.rejected += 1
-            return
+
+    def _keep(self, sample: bytes) -> None:
+        """Keep `sample`, or raise ValueError saying why not."""
+        try:
+            marker, t, xyz, sender, seq = self._parse(sample)
+        except (TypeError, KeyError, OverflowError) as exc:  # a wrong shape, an integer beyond float
+            raise ValueError(f"bad sample: {exc!r}") from None
         with self._take_lock:  # TCP senders are served in threads of their own
             if seq <= self.last_seq.get(sender, 0) or abs(time.time() - t) > self.window_s:
-                self.rejected += 1  # a replay, or a time outside the window
-                return
+                raise ValueError("a replay, or a time outside the window")
             self.last_seq[sender] = seq
             self.latest[marker] = (t, xyz)
             recording = self.recording
@@ -193,7 +198,7 @@ class MocapReceiver(Background):
         return sample[1]
 
 
-class MocapConfig(BaseModel):
+class _MocapOptions(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
     marker: str = Field(description="the marker whose displacement is the score")
     transport: Literal["udp", "tcp"] = Field("udp", description="datagrams, or lines on TCP connections")
@@ -208,6 +213,10 @@ class MocapConfig(BaseModel):
     record_hz: float = Field(100.0, ge=100, le=2000, description="rate the recording is resampled to")
 
 
+class MocapConfig(Admission, _MocapOptions):  # its own options first, then its TCP server's admission
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
 class MocapTracker(Tracker):
     """Score: how far (mm) the marker moved between the start and the end of the execution;
     with `record`, minus the tracking error (mm^2) of the recorded markers."""
@@ -218,10 +227,17 @@ class MocapTracker(Tracker):
     def score_unit(cls, config: MocapConfig) -> str:
         return "mm"
 
+    @classmethod
+    def warnings(cls, config: MocapConfig, space: Any) -> list[tuple[tuple, str]]:
+        if config.transport == "tcp":
+            return []
+        return [((name,), f"{name} applies to transport tcp only; over udp only allow filters")
+                for name in sorted(config.model_fields_set & set(Admission.model_fields) - {"allow"})]
+
     def connect(self) -> None:
         c = self.config
-        self.receiver = MocapReceiver(load_token(c.token_file), c.host, c.port, c.transport,
-                                      window_s=c.window_s).__enter__()
+        self.receiver = MocapReceiver(load_token(c.token_file), c.host, c.port, c.transport, window_s=c.window_s,
+                                      **c.model_dump(include=set(Admission.model_fields))).__enter__()
 
     def begin(self, context: TrialContext) -> None:
         self._start = self.receiver.position(self.config.marker, self.config.max_age_s).copy()

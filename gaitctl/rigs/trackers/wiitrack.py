@@ -8,10 +8,12 @@ Wire protocol: JSON objects, one per line, over TCP. The client opens with
 
 Hardening: the server binds to loopback unless told otherwise; the token comes from a file
 only its owner may read; lines are capped at MAX_LINE bytes and JSON at MAX_DEPTH levels;
-the whole hello must arrive within `hello_s`, and each request within `timeout`; one address
-holds at most `per_address` connections; strict JSON (NaN and Infinity refused); a malformed
-or hostile client (a non-ASCII token, deep JSON) is answered with an error and dropped, and
-never takes the server or another client down.
+strict JSON (NaN and Infinity refused). Connections pass `wire.Gate`: only from `allow`, at
+most `connects_per_s` per address, and a client slot only once the whole hello has come,
+within `handshake_s`; until then a connection holds none (silent ones cannot keep a client
+out). Each request must come within `timeout`. A malformed or hostile client (a non-ASCII
+token, deep JSON) is answered with an error and dropped, and never takes the server or
+another client down.
 """
 
 from __future__ import annotations
@@ -21,7 +23,6 @@ import hmac
 import json
 import math
 import socket
-import threading
 import time
 from collections.abc import Callable
 from typing import Any
@@ -34,7 +35,7 @@ from gaitctl.core.errors import GaitctlError, RobotFault, RobotLost
 from gaitctl.core.tracker import Tracker
 from gaitctl.core.trial import Execution, Measurement, Series, TrialContext
 
-from .wire import AddressCap, LineReader, decode_strict, load_token
+from .wire import Admission, Gate, LineReader, decode_strict, load_token
 
 HELLO = "gaitctl-wiitrack/1"
 MAX_LINE = 4096
@@ -47,49 +48,40 @@ def _send(sock: socket.socket, message: dict[str, Any]) -> None:
 
 
 class WiiTrackServer(Background):
-    """Serves positions from `source` (the Wii remote, or a simulation) to authenticated clients."""
+    """Serves positions from `source` (the Wii remote, or a simulation) to authenticated clients;
+    `admission` holds the options of `wire.Admission` (who may connect, how often, how many)."""
 
     def __init__(self, source: Source, token: str, host: str = "127.0.0.1", port: int = 0,
-                 timeout: float = 5.0, max_clients: int = 8, hello_s: float = 2.0, per_address: int = 4):
+                 timeout: float = 5.0, **admission: Any):
         super().__init__()
-        self.source, self.token, self.timeout, self.hello_s = source, token.encode(), timeout, hello_s
-        self._slots = threading.BoundedSemaphore(max_clients)
-        self._addresses = AddressCap(per_address)
+        self.source, self.token, self.timeout = source, token.encode(), timeout
+        self.admission = Admission(**admission)
         self._listener = socket.create_server((host, port))
-        self._listener.settimeout(0.2)
         self.address = self._listener.getsockname()[:2]
         self.errors = 0  # clients dropped for misbehaving
+        self._gate = Gate(self._listener, self.admission, MAX_LINE, min(self.admission.handshake_s, timeout),
+                          self._hello, self._serve, self._refuse)
 
     def release(self) -> None:
         self._listener.close()
 
     def work(self) -> None:
-        while not self.stopping.is_set():
-            try:
-                client, (address, *_) = self._listener.accept()
-            except TimeoutError:
-                continue
-            except OSError:
-                return
-            if not self._addresses.take(address):
-                client.close()
-                continue
-            if not self._slots.acquire(blocking=False):
-                self._addresses.give_back(address)
-                client.close()
-                continue
-            threading.Thread(target=self._serve, args=(client, address), daemon=True).start()
+        self._gate.run(self.stopping)
 
-    def _serve(self, client: socket.socket, address: str) -> None:
+    def _hello(self, line: bytes) -> None:
+        hello = decode_strict(line)
+        token = str(hello.get("token", "")).encode("utf-8", "replace")
+        if hello.get("hello") != HELLO or not hmac.compare_digest(token, self.token):
+            raise ValueError("hello refused")
+
+    def _refuse(self, client: socket.socket, reason: str) -> None:
+        self.errors += 1
+        with contextlib.suppress(OSError):  # a client that is gone cannot be told
+            _send(client, {"error": reason[:200]})
+
+    def _serve(self, client: socket.socket, lines: LineReader) -> None:
         try:
             client.settimeout(self.timeout)
-            lines = LineReader(client, MAX_LINE)
-            hello = decode_strict(lines.read(within=min(self.hello_s, self.timeout)) or b"null")
-            token = str(hello.get("token", "")).encode("utf-8", "replace")
-            if hello.get("hello") != HELLO or not hmac.compare_digest(token, self.token):
-                _send(client, {"error": "hello refused"})
-                self.errors += 1
-                return
             _send(client, {"ok": True})
             while not self.stopping.is_set():
                 line = lines.read(within=self.timeout)
@@ -99,14 +91,8 @@ class WiiTrackServer(Background):
                     raise ValueError("unknown request")
                 x, y, visible = self.source()
                 _send(client, {"t": time.time(), "x": float(x), "y": float(y), "visible": bool(visible)})
-        except (ValueError, OSError, UnicodeDecodeError) as exc:
-            self.errors += 1
-            with contextlib.suppress(OSError):  # a client that is gone cannot be told
-                _send(client, {"error": str(exc)[:200]})
-        finally:
-            client.close()
-            self._slots.release()
-            self._addresses.give_back(address)
+        except (ValueError, OSError) as exc:
+            self._refuse(client, str(exc))
 
 
 class WiiTrackClient:
