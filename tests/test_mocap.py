@@ -267,6 +267,15 @@ def test_bad_admission_options_are_refused_at_their_field(write):
     for line, fragment in ((9, "tracker.allow[1]: not an address or CIDR network (10.0.0.1/8 has host bits set)"),
                            (10, "tracker.connects_per_s"), (11, "tracker.max_handshakes")):
         assert f"{recipe}:{line}:" in result.stderr and fragment in result.stderr, result.stderr
+    profile = write("""
+        rig: sim
+        kind: sim
+        simulated: true
+        tracker: {kind: mocap, marker: tip, transport: tcp, port: 5000, token_file: token, per_address: -1}
+        """, "profile.yaml")
+    result = CliRunner().invoke(app, ["rig", "check", str(profile)])
+    assert result.exit_code == 2 and f"{profile}:4:" in result.stderr
+    assert "tracker.per_address: Input should be greater than or equal to 1" in result.stderr, result.stderr
 
 
 def test_admission_options_other_than_allow_on_udp_are_a_warning(write):
