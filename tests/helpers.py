@@ -262,3 +262,17 @@ def sigterm_once(params):
 def dies(params):
     """The process running the trial dies at once, as one the kernel killed for memory."""
     os._exit(9)
+
+
+def unchecked_rig():
+    """A real rig's profile kind that brings no rig check of its own (a plugin's oversight)."""
+    from typing import Literal
+
+    from gaitctl.core.profiles import SerialRig
+
+    class UncheckedRig(SerialRig):
+        kind: Literal["unchecked"]
+    return UncheckedRig
+
+
+UncheckedRig = unchecked_rig()

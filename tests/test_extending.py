@@ -141,3 +141,12 @@ def test_a_profile_kind_must_be_a_rig_profile_and_an_unknown_one_is_named(profil
     result = CliRunner().invoke(app, ["rig", "check", str(path)])
     assert result.exit_code == 2 and "unknown profile kind 'servos'; did you mean 'servo'?" in result.stderr
     assert "bench.yaml:2" in result.stderr
+
+
+def test_a_real_rig_whose_kind_checks_nothing_fails_its_rig_check(profile_plugins, tmp_path):
+    profile_plugins(("unchecked", "helpers:UncheckedRig"))
+    path = tmp_path / "bench.yaml"
+    path.write_text("rig: b\nkind: unchecked\nport: loop://\n")
+    result = CliRunner().invoke(app, ["rig", "check", str(path)])
+    assert result.exit_code == 1, result.output
+    assert "profile kind 'unchecked' has no rig check: nothing of its hardware was checked" in result.output

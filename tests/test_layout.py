@@ -87,3 +87,37 @@ def test_each_system_is_found_under_one_folder():
                          "hyperneat": "quadratot"}.items():
         (value,) = [e.value for e in entries if e.group == "gaitctl.optimisers" and e.name == kind]
         assert value.startswith(f"gaitctl.systems.{system}."), value
+
+
+@pytest.mark.parametrize("old, name, new", [
+    ("gaitctl.robots.base", "Robot", "gaitctl.core.robot"),
+    ("gaitctl.optimisers.base", "Optimiser", "gaitctl.core.optimiser"),
+    ("gaitctl.trackers.base", "Tracker", "gaitctl.core.tracker"),
+    ("gaitctl.profiles", "CoilProfile", "gaitctl.systems.millirobot.profile"),
+    ("gaitctl.profiles", "load_profile", "gaitctl.core.profiles"),
+    ("gaitctl.trial", "Execution", "gaitctl.core.trial"),
+    ("gaitctl.errors", "RobotFault", "gaitctl.core.errors"),
+    ("gaitctl.rigcheck", "Check", "gaitctl.rigs.check"),
+    ("gaitctl.functions", "RandomBump", "gaitctl.systems.quadratot.bump"),
+])
+def test_the_old_import_paths_plugins_use_still_import_with_a_warning(old, name, new):
+    script = (f"import warnings; warnings.simplefilter('error')\n"
+              f"try:\n    from {old} import {name}\nexcept DeprecationWarning as w:\n    print('warned', w)\n"
+              f"warnings.simplefilter('ignore')\nfrom {old} import {name} as found\n"
+              f"import {new}\nassert found is {new}.{name}\n")
+    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert f"warned {old} moved to" in result.stdout and new in result.stdout
+
+
+def test_a_recipe_naming_a_moved_target_runs_and_is_told_its_new_path(tmp_path, monkeypatch):
+    from typer.testing import CliRunner
+
+    from gaitctl.apps.cli import app
+
+    monkeypatch.chdir(tmp_path)
+    recipe = (ROOT / "recipes" / "functions" / "branin.yaml").read_text()
+    (tmp_path / "old.yaml").write_text(recipe.replace("gaitctl.systems.functions.objectives:", "gaitctl.functions:"))
+    result = CliRunner().invoke(app, ["run", "old.yaml", "--output", "run", "--set", "budget.trials=2", "-q"])
+    assert result.exit_code == 0, result.output
+    assert "robot.target: gaitctl.functions has moved: write gaitctl.systems.functions.objectives:branin" in result.stderr

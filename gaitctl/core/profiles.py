@@ -1,8 +1,9 @@
 """Hardware profiles: what one rig is (calibration, hard limits), validated like recipes.
 
-A profile's `kind` picks its model through the registry's `profiles` group: the built-in
-`sim`, `coil` and `servo` below, or a plugin's `RigProfile` subclass (entry point group
-`gaitctl.profiles`), which brings its own `gaitctl rig check` section (`rig_check`).
+A profile's `kind` picks its model through the registry's `profiles` group: `sim` below, the
+coil rig's (systems/millirobot) and the servo bus's (rigs/servo_check.py), or a plugin's
+`RigProfile` subclass (entry point group `gaitctl.profiles`); each real rig's kind brings its
+own `gaitctl rig check` section (`rig_check`).
 """
 
 from __future__ import annotations
@@ -48,7 +49,8 @@ class RigProfile(_Strict):
         """`gaitctl rig check`'s section for a real rig of this kind (`gaitctl.rigs.check.Check`
         items): open the link, read what the hardware says about itself, compare it with the
         profile. Nothing may move unless `actuate`. Not called for simulated profiles; the
-        profile's tracker is checked after it by rigcheck."""
+        profile's tracker is checked after it (gaitctl.rigs.check). A real rig's kind that does
+        not override it fails its rig check: nothing of its hardware would be checked."""
         return []
 
 

@@ -17,7 +17,9 @@ from __future__ import annotations
 
 import difflib
 import importlib
+import tomllib
 from functools import cache
+from pathlib import Path
 from importlib.metadata import EntryPoint, PackageNotFoundError, distribution, entry_points
 from typing import Any, ClassVar
 
@@ -27,13 +29,28 @@ GROUPS = ("optimisers", "robots", "trackers", "profiles", "reports")
 
 @cache
 def _builtins(group: str) -> dict[str, str]:
-    """gaitctl's own kinds: entry points of its own distribution (pyproject.toml), registered as a
-    plugin's are, so that no layer below the systems names one."""
+    """gaitctl's own kinds, declared as entry points in its pyproject.toml as a plugin's are, so
+    that no layer below the systems names one. In a source tree (a checkout, installed editable
+    or not) they are read from that file, which an older install's metadata may not match; an
+    installed wheel has only its metadata."""
+    declared = _source_tree_entry_points()
+    if declared is not None:
+        return dict(declared.get(f"gaitctl.{group}", {}))
     try:
         entries = distribution("gaitctl").entry_points
-    except PackageNotFoundError:  # a source tree that was never installed registers nothing
+    except PackageNotFoundError:
         return {}
     return {entry.name: entry.value for entry in entries if entry.group == f"gaitctl.{group}"}
+
+
+@cache
+def _source_tree_entry_points() -> dict[str, dict[str, str]] | None:
+    pyproject = Path(__file__).resolve().parents[2] / "pyproject.toml"
+    try:
+        project = tomllib.loads(pyproject.read_text())["project"]
+    except (OSError, KeyError, tomllib.TOMLDecodeError):
+        return None
+    return project.get("entry-points", {}) if project.get("name") == "gaitctl" else None
 
 
 class NoOptions(BaseModel):

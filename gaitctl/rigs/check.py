@@ -31,6 +31,9 @@ def check_rig(path: str | Path, actuate: bool = False) -> tuple[RigProfile, list
                                      f"{', simulated' if profile.simulated else ''}")]
     if not profile.exclusive:
         checks.append(Check("link", True, "a simulator: there is nothing to open"))
+    elif type(profile).rig_check is RigProfile.rig_check:  # never pass a real rig that nothing checked
+        checks.append(Check("link", False, f"profile kind {profile.kind!r} has no rig check: nothing of its "
+                                           "hardware was checked"))
     else:
         checks += profile.rig_check(actuate)
     checks += _tracker(profile)

@@ -58,10 +58,25 @@ class FunctionRobot(Robot):
         return [(("target",), message) for message in check_space(space)] if callable(check_space) else []
 
     @classmethod
+    def warnings(cls, config: FunctionRobotConfig, space) -> list[tuple[tuple, str]]:
+        module_name, _, name = config.target.partition(":")
+        try:
+            moved = getattr(importlib.import_module(module_name), "__homes__", None)  # an old path of a moved module
+            home = registry.load(config.target).__module__ if moved else None
+        except Exception:  # noqa: BLE001 - check() reports a target that cannot be loaded
+            return []
+        if home is None:
+            return []
+        return [(("target",), f"{module_name} has moved: write {home}:{name}")]
+
+    @classmethod
     def identity(cls, config: FunctionRobotConfig) -> dict[str, Any]:
         """The hash of the file that defines the target: an edited objective is a new experiment."""
         try:
-            source = inspect.getsourcefile(importlib.import_module(config.target.partition(":")[0]))
+            module = importlib.import_module(config.target.partition(":")[0])
+            if getattr(module, "__file__", None) is None:  # a moved module's old path: hash where it lives now
+                module = importlib.import_module(registry.load(config.target).__module__)
+            source = inspect.getsourcefile(module)
             if not source:
                 return {}
             return {"target_source_sha256": sourcehash.source_sha256([Path(source)], Path(source).parent)}
