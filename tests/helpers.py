@@ -241,6 +241,15 @@ class Scripted:
         return next(self.scores)
 
 
+def notes_params(params):
+    """Appends the parameters it measures, one JSON line each, to $GAITCTL_TEST_EXECUTIONS."""
+    import json
+
+    with open(os.environ["GAITCTL_TEST_EXECUTIONS"], "a") as fh:
+        fh.write(json.dumps(params) + "\n")
+    return bump(params)
+
+
 def notes_pid(params):
     """Appends the pid of the process measuring the trial to $GAITCTL_TEST_PIDS."""
     with open(os.environ["GAITCTL_TEST_PIDS"], "a") as fh:

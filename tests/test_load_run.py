@@ -92,3 +92,19 @@ def test_docs_logs_md_names_every_record_type_and_field_a_run_writes(faulty_run,
     assert not missing, f"docs/logs.md does not describe {missing}"
     causes = {r.get("cause") for r in read_log(faulty_run / LOG_NAME).records if r["type"] == "trial"} - {None}
     assert causes <= documented and "crash" in causes
+
+
+def test_a_log_of_a_newer_format_is_refused_by_load_run_and_left_out_of_the_live_view(faulty_run, capsys):
+    from gaitctl.apps.serve.runs import RunIndex
+    from gaitctl.core.errors import NewerFormat
+    from gaitctl.runs.log import encode_record
+
+    path = faulty_run / LOG_NAME
+    lines = path.read_bytes().splitlines(keepends=True)
+    header = {k: v for k, v in read_log(path).records[0].items() if k != "crc"}
+    path.write_bytes(b"".join([encode_record({**header, "format": 2}), *lines[1:]]))
+    with pytest.raises(NewerFormat, match=rf"{path}: log format 2, made by a newer gaitctl \(this one reads format 1\)"):
+        gaitctl.load_run(faulty_run)
+    index = RunIndex(faulty_run.parent)
+    assert index.overview() == [] and index.overview() == []
+    assert capsys.readouterr().err.count(f"warning: not shown: {path}: log format 2") == 1

@@ -3,9 +3,11 @@
 
 import json
 
+import pytest
 from conftest import BASIC
 from typer.testing import CliRunner
 
+import gaitctl
 from gaitctl.apps.cli import app
 from gaitctl.runs.log import LOG_NAME, read_log
 
@@ -57,11 +59,16 @@ def test_a_damaged_header_is_refused_and_never_starts_a_new_run(tmp_path, write)
     recipe, run_dir = completed_run(tmp_path, write, trials=5)
     flip(run_dir, 0)
     before = (run_dir / LOG_NAME).read_bytes()
-    result = invoke("run", recipe, "--output", run_dir, "--resume")
-    assert result.exit_code == 2 and "damaged at record 0 (byte 0, the header)" in result.stderr
-    assert invoke("resume", run_dir).exit_code == 2
-    repaired = invoke("repair", run_dir)
-    assert repaired.exit_code == 2 and "the header (record 0, byte 0) is damaged" in repaired.stderr
+    for command in (["run", recipe, "--output", run_dir, "--resume"], ["resume", run_dir], ["report", run_dir],
+                    ["repair", run_dir]):
+        result = invoke(*command)
+        assert result.exit_code == 2 and "Traceback" not in result.output and len(result.stderr.splitlines()) <= 6
+        assert "damaged at record 0 (byte 0, the header)" in result.stderr or command[0] == "repair"
+        # advice that can be followed: never the repair that refuses a header
+        assert "gaitctl repair" not in result.stderr.replace("`gaitctl repair` cannot mend it", "")
+        assert "from a backup of the run" in result.stderr and f"{run_dir}/quarantine/" in result.stderr
+        assert "start a new run in another directory" in result.stderr
+    assert "the header (record 0, byte 0) is damaged" in result.stderr
     assert (run_dir / LOG_NAME).read_bytes() == before and not (run_dir / "quarantine").exists()
 
 
@@ -130,3 +137,113 @@ def test_a_valid_last_record_after_a_lost_one_is_not_a_torn_tail(tmp_path, write
     assert invoke("repair", run_dir).exit_code == 0
     records = read_log(path).records
     assert records[-3]["event"] == "damaged" and records[-2]["type"] == "end" and records[-1]["lost_seqs"] == [len(lines) - 2]
+
+
+def _lines_of(run_dir):
+    return (run_dir / LOG_NAME).read_bytes().splitlines(keepends=True)
+
+
+def _reencoded(record):
+    from gaitctl.runs.log import encode_record
+
+    return encode_record({k: v for k, v in record.items() if k != "crc"})
+
+
+def _trial_lines(records, trial):
+    """The line indices of a trial's trial_start and trial records."""
+    return [r["seq"] for r in records if r["type"] in ("trial_start", "trial") and r["trial"] == trial]
+
+
+def swap(lines, records):  # a trial's record moved after the next trial's start
+    _, end = _trial_lines(records, 5)
+    return lines[:end] + [lines[end + 1], lines[end]] + lines[end + 2:]
+
+
+def duplicate(lines, records):
+    _, end = _trial_lines(records, 5)
+    return lines[:end + 1] + [lines[end]] + lines[end + 1:]
+
+
+def delete_pair(lines, records):
+    start, end = _trial_lines(records, 5)
+    return lines[:start] + lines[end + 1:]
+
+
+def seq_gap(lines, records):  # every record from trial 5's start on numbered one higher
+    start, _ = _trial_lines(records, 5)
+    return lines[:start] + [_reencoded({**r, "seq": r["seq"] + 1}) for r in records[start:]]
+
+
+def renumber_trial(lines, records):
+    _, end = _trial_lines(records, 5)
+    return lines[:end] + [_reencoded({**records[end], "trial": 99})] + lines[end + 1:]
+
+
+def renumber_pair(lines, records):  # trial 5's start and record both claim trial 99
+    start, end = _trial_lines(records, 5)
+    return (lines[:start] + [_reencoded({**records[start], "trial": 99}), _reencoded({**records[end], "trial": 99})]
+            + lines[end + 1:])
+
+
+def newer_format(lines, records):
+    return [_reencoded({**records[0], "format": 2, "wire_schema": "v2"})] + lines[1:]
+
+
+# edit, what the repair says, what the report's repair line says, whether trial 5 runs again
+HAND_EDITS = {
+    "swap": (swap, "records out of order put back in their place", "1 record put back in order", False),
+    "duplicate": (duplicate, "a copy of seq", "1 line taken out", False),
+    "delete_pair": (delete_pair, "records lost", "2 records lost", True),
+    "seq_gap": (seq_gap, "records lost", "1 record lost", False),
+    "renumber_trial": (renumber_trial, "which was never started", "1 record lost", True),
+    "renumber_pair": (renumber_pair, "a trial_start record of trial 99, where the next trial is 5", "2 records lost",
+                      True),
+}
+
+
+@pytest.mark.parametrize("case", [*HAND_EDITS, "newer_format"])
+def test_every_hand_edit_is_refused_or_repaired_and_only_trials_whose_records_are_gone_run_again(
+        tmp_path, write, monkeypatch, case):
+    executions = tmp_path / "executions.jsonl"
+    monkeypatch.setenv("GAITCTL_TEST_EXECUTIONS", str(executions))
+    recipe = write(BASIC.replace("helpers:bump", "helpers:notes_params").replace("trials: 12", "trials: 10"))
+    run_dir = tmp_path / "run"
+    assert invoke("run", recipe, "--output", run_dir, "-q").exit_code == 0
+    executions.unlink()
+    lines, records = _lines_of(run_dir), read_log(run_dir / LOG_NAME).records
+    edit = newer_format if case == "newer_format" else HAND_EDITS[case][0]
+    edited = edit(lines, records)
+    (run_dir / LOG_NAME).write_bytes(b"".join(edited))
+    at = sum(len(line) for line in edited[:next(i for i, (a, b) in enumerate(zip(edited, lines)) if a != b)])
+
+    refused = invoke("resume", run_dir)
+    assert refused.exit_code == 2 and "Traceback" not in refused.output and len(refused.stderr.splitlines()) <= 6
+    assert f"{run_dir}/{LOG_NAME}" in refused.stderr
+    if case == "newer_format":
+        for command in (["repair", run_dir], ["report", run_dir], ["run", recipe, "--output", run_dir, "--resume"]):
+            result = invoke(*command)
+            assert result.exit_code == 2, (command, result.output)
+            assert "log format 2, made by a newer gaitctl (this one reads format 1): upgrade" in result.stderr
+        assert (run_dir / LOG_NAME).read_bytes() == b"".join(edited) and not executions.exists()
+        return
+    _, said, noted, reruns = HAND_EDITS[case]
+    assert f"(byte {at}," in refused.stderr, refused.stderr
+    repaired = invoke("repair", run_dir)
+    assert repaired.exit_code == 0 and said in repaired.stdout, repaired.output
+    before = invoke("report", run_dir)
+    waiting = "trials lost and not yet run again (resume runs them): 5" in before.stderr
+    assert before.exit_code == 0 and waiting == (case in ("delete_pair", "renumber_pair")), before.stderr
+    assert invoke("resume", run_dir, "-q").exit_code == 0
+    ran = [json.loads(line) for line in executions.read_text().splitlines()] if executions.exists() else []
+    final = {r["trial"]: r for r in read_log(run_dir / LOG_NAME).records if r["type"] == "trial"}
+    assert sorted(final) == list(range(10)) and all(r["status"] == "completed" for r in final.values())
+    assert ran == ([final[5]["params"]] if reruns else [])
+    if case == "renumber_trial":  # the trial whose record was edited, measured again with its own parameters
+        assert ran == [records[_trial_lines(records, 5)[0]]["params"]]
+    report = invoke("report", run_dir, "--format", "json")
+    assert report.exit_code == 0 and f"note: {run_dir}: log.jsonl was repaired (1 repair): " in report.stderr
+    assert noted in report.stderr and ("trials run again since: 5" in report.stderr) == reruns
+    assert "not yet run again" not in report.stderr
+    summary = json.loads(report.stdout)["runs"][0]
+    assert summary["status"] == "completed" and summary["trials"] == 10 and noted in summary["repaired"]
+    assert summary["repaired"] in repr(gaitctl.load_run(run_dir))

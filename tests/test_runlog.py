@@ -112,3 +112,33 @@ def test_artifacts_are_content_addressed_and_checked(tmp_path):
     path.unlink()
     with pytest.raises(RunStateError, match="missing"):
         load_artifact(tmp_path, ref)
+
+
+def test_a_busy_run_is_refused_before_its_log_is_read(tmp_path, write, monkeypatch):
+    from conftest import BASIC
+    from typer.testing import CliRunner
+
+    import gaitctl.runs.log as runlog
+    from gaitctl.apps.cli import app
+    from gaitctl.runs.log import RunLock
+
+    recipe, run_dir = write(BASIC.replace("trials: 12", "trials: 3")), tmp_path / "run"
+    assert CliRunner().invoke(app, ["run", str(recipe), "--output", str(run_dir), "-q"]).exit_code == 0
+    path = run_dir / LOG_NAME
+    lines = path.read_bytes().splitlines(keepends=True)[:-1]  # no end record: unfinished, so resumable
+    filler = (encode_record({"seq": seq, "t": 0.0, "type": "event", "event": "note"})
+              for seq in range(len(lines), 200_000))
+    path.write_bytes(b"".join([*lines, *filler]))
+
+    def parsed(*args):
+        raise AssertionError("the log was read before the lock was tried")
+
+    monkeypatch.setattr(runlog, "split_lines", parsed)
+    held = RunLock(run_dir)
+    try:
+        for command in (["resume", run_dir], ["run", recipe, "--output", run_dir, "--resume"]):
+            result = CliRunner().invoke(app, [str(c) for c in command])
+            assert result.exit_code == 75, result.output
+            assert f"{run_dir} is in use by another gaitctl process (pid {os.getpid()})" in result.stderr
+    finally:
+        held.release()

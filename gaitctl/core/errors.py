@@ -74,11 +74,29 @@ class DamagedLog(RunStateError):
 
     def __init__(self, run_dir, damage):  # noqa: ANN001 - a Path and a runlog.Damage
         self.run_dir, self.damage = run_dir, damage
-        super().__init__(
-            f"{run_dir}/log.jsonl is {damage}.\n"
-            "  This is not a torn tail, so nothing was cut, written or run.\n"
-            f"  See what a repair would keep:  gaitctl repair {run_dir} --dry-run\n"
-            f"  Keep every valid record (the damaged lines go to quarantine/), then resume:  gaitctl repair {run_dir}")
+        super().__init__(f"{run_dir}/log.jsonl is {damage}.\n"
+                         + (HEADER_ADVICE.format(run_dir=run_dir) if damage.record == 0 else
+                            _REPAIR_ADVICE.format(run_dir=run_dir)))
+
+
+_REPAIR_ADVICE = ("  This is not a torn tail, so nothing was cut, written or run.\n"
+                  "  See what a repair would keep:  gaitctl repair {run_dir} --dry-run\n"
+                  "  Keep every valid record (the damaged lines go to quarantine/), then resume:  "
+                  "gaitctl repair {run_dir}")
+# `gaitctl repair` cannot mend a header: it holds the recipe and its hash, which no other record repeats
+HEADER_ADVICE = ("  The header holds the run's recipe and its hash, which no other record repeats, so nothing was "
+                 "changed and `gaitctl repair` cannot mend it.\n"
+                 "  Restore the log's first line from a backup of the run (or from a copy in {run_dir}/quarantine/ "
+                 "whose header is intact),\n"
+                 "  or start a new run in another directory:  gaitctl run RECIPE --output NEW_DIR")
+
+
+class NewerFormat(RunStateError):
+    """A log written in a format newer than this code reads: nothing in it is read or written."""
+
+    def __init__(self, path, found, known: int):  # noqa: ANN001 - the log's path and its header's `format`
+        super().__init__(f"{path}: log format {found!r}, made by a newer gaitctl (this one reads format {known}): "
+                         "upgrade to read it; nothing was read or written")
 
 
 def os_error_words(error: OSError) -> str:

@@ -7,10 +7,11 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from gaitctl.core.errors import InputError, Problem
+from gaitctl.core.errors import DamagedLog, InputError, Problem
 from gaitctl.core.trial import TrialStatus
 from gaitctl.runs.log import LOG_NAME, LogContents, read_log
 from gaitctl.runs.online import is_online, moving_mean, recent_mean
+from gaitctl.runs.repair import ranges
 from gaitctl.runs.state import RunState
 
 
@@ -34,6 +35,7 @@ class RunReport:
     scores: list[float] = field(default_factory=list)
     best_so_far: list[float] = field(default_factory=list)
     damaged: str | None = None
+    repaired: str | None = None  # what `gaitctl repair` did to the log, and the trials it cost
     # an online learner's run (gaitctl/runs/online.py): what it shows in place of its best trial
     online: bool = False
     recent: dict[str, Any] | None = None  # {"mean": of the last online.RECENT scores, "trials": how many}
@@ -98,6 +100,8 @@ def read_state(run_dir: Path) -> tuple[LogContents, RunState]:
         raise InputError(Problem(str(run_dir), f"not a run directory (no {LOG_NAME})"))
     contents = read_log(path)
     state = RunState.from_records(contents.records)
+    if state.header is None and contents.damage and not contents.damage.torn:
+        raise DamagedLog(run_dir, contents.damage)  # with what can be done about a damaged header
     if state.header is None:
         raise InputError(Problem(str(path), "the log has no valid header record"))
     return contents, state
@@ -141,6 +145,7 @@ def summarise(run_dir: Path, contents: LogContents, state: RunState) -> RunRepor
         scores=scores,
         best_so_far=best_so_far,
         damaged=_damage_note(contents.damage, run_dir),
+        repaired=repair_note(contents.records, state),
         online=online,
         recent={"mean": recent[0], "trials": recent[1]} if recent else None,
         final=state.last_end.get("final") if online and status != "unfinished" else None,
@@ -156,6 +161,38 @@ def _damage_note(damage, run_dir: Path) -> str | None:  # noqa: ANN001 - a runlo
         return f"log.jsonl {damage}; reported up to it (resuming cuts the torn record off)"
     return (f"log.jsonl {damage}; only the records before it are reported "
             f"(`gaitctl repair {run_dir}` keeps the valid records after it)")
+
+
+def repair_note(records: list[dict[str, Any]], state: RunState) -> str | None:
+    """One line of what the log's repairs (`repaired` events) did: records lost, lines taken
+    out, records put back in order; the trials run again since and those still to run."""
+    repairs = [r for r in records if r["type"] == "event" and r.get("event") == "repaired"]
+    if not repairs:
+        return None
+    lost = sorted({seq for r in repairs for seq in r.get("lost_seqs", [])})
+    moved = sorted({seq for r in repairs for seq in r.get("moved_seqs", [])})
+    removed = sum(r.get("removed", 0) for r in repairs)
+    parts = [f"{_counted(len(lost), 'record')} lost (seq {ranges(lost)})" if lost else "",
+             f"{_counted(removed, 'line')} taken out into quarantine/" if removed else "",
+             f"{_counted(len(moved), 'record')} put back in order (seq {ranges(moved)})" if moved else ""]
+    note = f"log.jsonl was repaired ({_counted(len(repairs), 'repair')}): " + (", ".join(filter(None, parts)) or "nothing lost")
+    again, waiting = _rerun_since(records, repairs[0]["seq"]), state.lost_trials()
+    if again:
+        note += f"; trials run again since: {ranges(again)}"
+    if waiting:
+        note += f"; trials lost and not yet run again (resume runs them): {ranges(waiting)}"
+    return note
+
+
+def _rerun_since(records: list[dict[str, Any]], seq: int) -> list[int]:
+    """Trials begun before record `seq` whose final record was written after it."""
+    begun = max((r["trial"] for r in records[:seq] if r["type"] in ("trial_start", "trial")), default=-1)
+    return sorted({r["trial"] for r in records[seq:] if r["type"] == "trial" and r["trial"] <= begun
+                   and TrialStatus(r["status"]).is_final()})
+
+
+def _counted(n: int, noun: str) -> str:
+    return f"{n} {noun}{'' if n == 1 else 's'}"
 
 
 def _status(records: list[dict[str, Any]], state: RunState) -> str:

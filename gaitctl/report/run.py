@@ -70,7 +70,8 @@ class Run(SourceRun):
 
     def __repr__(self) -> str:
         s = self.summary
-        return f"<Run {s.name} at {self.path}: {s.status}, {s.completed}/{s.budget} trials>"
+        repaired = f"; {s.repaired}" if s.repaired else ""
+        return f"<Run {s.name} at {self.path}: {s.status}, {s.completed}/{s.budget} trials{repaired}>"
 
 
 def trial_rows(state: RunState, observations: bool = False) -> list[dict[str, Any]]:

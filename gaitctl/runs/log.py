@@ -2,16 +2,18 @@
 
 Each line is one strict-JSON record with a sequence number `seq`, a wall-clock time `t` and
 a CRC32 of the rest of the record. A record is acknowledged once written, flushed and
-fsynced. Reading stops at the first line that is torn, unparsable, fails its CRC or breaks
-the sequence: everything before it is the exact prefix of acknowledged records. Opening a
-log for writing cuts a torn tail (no valid record after the bad bytes: a write the process
-did not finish) off, after copying it to quarantine/, under the run lock. Damage with valid
-records after it is refused: only `gaitctl repair` (logrepair.py) changes such a log.
+fsynced. Reading stops at the first line that is torn, unparsable, fails its CRC, breaks
+the sequence or closes an attempt that was not started: everything before it is the exact
+prefix of acknowledged records. A log whose header names a newer format is not read at all.
+Opening a log for writing cuts a torn tail (no valid record after the bad bytes: a write the
+process did not finish) off, after copying it to quarantine/, under the run lock. Damage
+with valid records after it is refused: only `gaitctl repair` (repair.py) changes such a log.
 
 Records are written unbuffered. When the OS refuses part of a record (a full disk: the kernel
 takes some bytes, then ENOSPC), the log is cut back to its size before that record (when an
-fsync is refused, to its last fsynced record) and the RunLog refuses every later append (LogWriteFailed): no half line stays behind, nothing waits in
-a buffer to be written later, and no record can follow with the same seq.
+fsync is refused, to its last fsynced record) and the RunLog refuses every later append
+(LogWriteFailed): no half line stays behind, nothing waits in a buffer to be written later,
+and no record can follow with the same seq.
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ from gaitctl.core.errors import (
     BusyError,
     DamagedLog,
     LogWriteFailed,
+    NewerFormat,
     RunStateError,
     StorageError,
     first_step,
@@ -43,6 +46,7 @@ from gaitctl.core.errors import (
 )
 
 from .lockwait import acquire, holder_of
+from .provenance import FORMAT
 
 LOG_NAME = "log.jsonl"
 LOCK_NAME = ".lock"
@@ -154,20 +158,76 @@ def try_decode(line: bytes, complete: bool) -> tuple[dict[str, Any] | None, str]
 
 
 def read_log(path: Path) -> LogContents:
-    """Parse a log without modifying it; safe on a log that another process is writing."""
+    """Parse a log without modifying it; safe on a log that another process is writing.
+    NewerFormat when its header says a newer gaitctl wrote it (nothing after it is read)."""
     data = path.read_bytes() if path.exists() else b""
     records: list[dict[str, Any]] = []
+    attempts = AttemptCheck()
     lines = split_lines(data)
     for index, (position, line, complete) in enumerate(lines):
         record, reason = try_decode(line, complete)
-        if record is not None and record.get("seq") != len(records):
-            record, reason = None, f"seq {record.get('seq')} where {len(records)} was expected"
+        if record is not None:
+            reason = sequence_problem(record, len(records)) or attempts.problem(record)
+            record = None if reason else record
         if record is None:
             after = [r for r, _ in (try_decode(l, c) for _, l, c in lines[index:]) if r is not None]
             damage = Damage(position, len(records), reason, len(after), after[0].get("seq") if after else None)
             return LogContents(records, position, data[position:], damage)
+        if not records:
+            check_format(record, path)
+        attempts.add(record)
         records.append(record)
     return LogContents(records, len(data), b"", None)
+
+
+def sequence_problem(record: dict[str, Any], expected: int) -> str:
+    return "" if record.get("seq") == expected else f"seq {record.get('seq')} where {expected} was expected"
+
+
+def check_format(header: dict[str, Any], path: Path | str) -> None:
+    """Refuse a log a newer gaitctl wrote: its records may mean what this code cannot know.
+    A header without `format` predates the field: format 1."""
+    found = header.get("format", 1) if header.get("type") == "header" else 1
+    if not isinstance(found, int) or isinstance(found, bool) or found > FORMAT:
+        raise NewerFormat(path, found, FORMAT)
+
+
+class AttemptCheck:
+    """Each `trial` record closes the attempt its `trial_start` opened: while attempts are open
+    it must name one of them (trial and attempt) with the same params. Trials are numbered in
+    the order they begin, so no record names one beyond the next. Each record lost (a `damaged`
+    event) may have begun a trial or opened an attempt, so each lets one more through."""
+
+    def __init__(self) -> None:
+        self.open: dict[tuple[Any, Any], Any] = {}  # (trial, attempt) -> params
+        self.next = 0  # the next trial's index
+        self.lost = 0  # records lost before this point
+
+    def problem(self, record: dict[str, Any]) -> str:
+        """Why `record` contradicts the attempts opened before it ("" if it does not)."""
+        kind, trial, attempt = record.get("type"), record.get("trial"), record.get("attempt")
+        if kind not in ("trial_start", "trial"):
+            return ""
+        if kind == "trial" and self.open and (trial, attempt) not in self.open and not self.lost:
+            started = ", ".join(f"trial {t} attempt {a}" for t, a in self.open)
+            return f"a trial record of trial {trial} attempt {attempt}, which was never started (open: {started})"
+        if kind == "trial" and (trial, attempt) in self.open and self.open[(trial, attempt)] != record.get("params"):
+            return f"trial {trial} attempt {attempt}'s record has other params than its trial_start"
+        if not isinstance(trial, int) or isinstance(trial, bool) or not 0 <= trial <= self.next + self.lost:
+            return f"a {kind} record of trial {trial!r}, where the next trial is {self.next}"
+        return ""
+
+    def add(self, record: dict[str, Any]) -> None:
+        """Note a record that passed `problem`."""
+        kind, key = record.get("type"), (record.get("trial"), record.get("attempt"))
+        if kind in ("trial_start", "trial"):
+            self.next = max(self.next, key[0] + 1)
+        if kind == "trial_start":
+            self.open[key] = record.get("params")
+        elif kind == "trial":
+            self.open.pop(key, None)
+        elif kind == "event" and record.get("event") == "damaged":
+            self.lost += 1
 
 
 def read_intact(run_dir: Path) -> LogContents:
@@ -233,16 +293,17 @@ class RunLog:
         self.failure: LogWriteFailed | None = None  # set once a write failed: no append after it
 
     @classmethod
-    def open(cls, run_dir: Path, *, wait: bool = False, on_wait: Callable[[str], None] | None = None) -> RunLog:
-        """Lock `run_dir` (waiting for another holder with `wait`, as RunLock says) and open its
-        log, cutting a torn tail into quarantine first.
+    def open(cls, run_dir: Path, *, wait: bool = False, on_wait: Callable[[str], None] | None = None,
+             lock: RunLock | None = None) -> RunLog:
+        """Lock `run_dir` (waiting for another holder with `wait`, as RunLock says; or take over
+        `lock`, already held) and open its log, cutting a torn tail into quarantine first.
 
         A fresh directory gets an empty log. The records read are in `.records`; when a tail
         was cut, `.recovered` holds the fields of the `recovered` event the caller should log.
         Raises DamagedLog, changing nothing, when valid records follow the damage.
         """
         run_dir = Path(run_dir)
-        lock = RunLock(run_dir, wait=wait, on_wait=on_wait)
+        lock = lock or RunLock(run_dir, wait=wait, on_wait=on_wait)
         try:
             path = run_dir / LOG_NAME
             contents = read_intact(run_dir)

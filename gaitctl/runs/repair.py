@@ -18,9 +18,20 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from gaitctl.core.errors import RunStateError, StorageError, first_step, os_error_words
+from gaitctl.core.errors import HEADER_ADVICE, RunStateError, StorageError, first_step, os_error_words
 
-from .log import LOG_NAME, QUARANTINE, RunLock, encode_record, fsync_dir, quarantine, split_lines, try_decode
+from .log import (
+    LOG_NAME,
+    QUARANTINE,
+    AttemptCheck,
+    RunLock,
+    check_format,
+    encode_record,
+    fsync_dir,
+    quarantine,
+    split_lines,
+    try_decode,
+)
 
 
 @dataclass
@@ -31,10 +42,11 @@ class Repair:
     kept: int = 0
     removed: list[dict[str, Any]] = field(default_factory=list)  # {offset, bytes, reason}
     lost: list[int] = field(default_factory=list)  # seqs with no valid record: a `damaged` event each
+    moved: list[int] = field(default_factory=list)  # seqs of valid records put back in their place
 
     @property
     def needed(self) -> bool:
-        return bool(self.removed or self.lost)
+        return bool(self.removed or self.lost or self.moved)
 
     def summary(self, run_dir: Path) -> list[str]:
         if not self.needed:
@@ -42,44 +54,80 @@ class Repair:
         out = [f"{run_dir}/{LOG_NAME}: {self.kept} valid records kept"]
         for item in self.removed:
             out.append(f"  byte {item['offset']}: {item['bytes']} bytes taken out ({item['reason']})")
+        if self.moved:
+            out.append(f"  records out of order put back in their place: seq {ranges(self.moved)}")
         if self.lost:
-            out.append(f"  records lost (a `damaged` event stands in for each): seq {_ranges(self.lost)}")
+            out.append(f"  records lost (a `damaged` event stands in for each): seq {ranges(self.lost)}")
         return out
 
 
-def plan(data: bytes) -> Repair:
-    """The repair of a log's bytes; refuses when the header is not the first valid record."""
-    repair, region, last_t = Repair(), [], None
-    for offset, line, complete in split_lines(data):
-        record, reason = try_decode(line, complete)
-        seq = record.get("seq") if record is not None else None
-        if record is not None and not (isinstance(seq, int) and seq >= len(repair.lines)):
-            record, reason = None, f"seq {seq!r} again or out of order after seq {len(repair.lines) - 1}"
-        if record is None:
-            repair.removed.append({"offset": offset, "bytes": len(line) + complete, "reason": reason})
-            region.append(offset)
-            continue
-        if not repair.lines and (record.get("type") != "header" or seq != 0):
-            raise _damaged_header(repair)
-        while len(repair.lines) < seq:  # records lost in the damaged region before this one
-            lost = len(repair.lines)
-            repair.lost.append(lost)
-            repair.lines.append(encode_record({"seq": lost, "t": last_t, "type": "event", "event": "damaged",
-                                               "offset": region[0] if region else offset}))
-        region = []
-        repair.lines.append(line + b"\n")
-        repair.kept += 1
-        last_t = record["t"]
-    if repair.removed and not repair.lines:
-        raise _damaged_header(repair)
+@dataclass
+class _Line:
+    offset: int
+    line: bytes
+    record: dict[str, Any]
+
+
+def plan(data: bytes, where: str = LOG_NAME) -> Repair:
+    """The repair of a log's bytes: every CRC-valid record in its place by seq, a `damaged`
+    event for each seq with none. Refuses a damaged header, a log of a newer format and a seq
+    written twice with different contents (which of them is the run's cannot be told)."""
+    repair = Repair()
+    valid = _valid_lines(data, repair, where)
+    if not valid and not repair.removed:  # an empty log: nothing to repair
+        return repair
+    header = valid.get(0)
+    if header is None or header.record.get("type") != "header":
+        raise _damaged_header(repair, where)
+    check_format(header.record, where)
+    attempts, furthest, after, last_t = AttemptCheck(), -1, 0, None
+    for seq in range(max(valid) + 1):
+        found = valid.get(seq)
+        problem = attempts.problem(found.record) if found else ""
+        if found and problem:
+            repair.removed.append({"offset": found.offset, "bytes": len(found.line) + 1, "reason": problem})
+        if found and not problem:
+            repair.moved += [seq] if found.offset < furthest else []
+            furthest = max(furthest, found.offset)
+            repair.lines.append(found.line + b"\n")
+            repair.kept += 1
+            last_t = found.record["t"]
+            attempts.add(found.record)
+        else:  # the damaged region begins where the record before it in seq ends
+            damaged = {"seq": seq, "t": last_t, "type": "event", "event": "damaged",
+                       "offset": found.offset if found else after}
+            repair.lost.append(seq)
+            repair.lines.append(encode_record(damaged))
+            attempts.add(damaged)
+        after = found.offset + len(found.line) + 1 if found else after
     return repair
 
 
-def _damaged_header(repair: Repair) -> RunStateError:
+def _valid_lines(data: bytes, repair: Repair, where: str) -> dict[int, _Line]:
+    """The CRC-valid records by seq; every other line, and exact copies, noted as removed."""
+    valid: dict[int, _Line] = {}
+    for offset, line, complete in split_lines(data):
+        record, reason = try_decode(line, complete)
+        seq = record.get("seq") if record is not None else None
+        if record is not None and (not isinstance(seq, int) or isinstance(seq, bool) or seq < 0):
+            record, reason = None, f"seq {seq!r} is not a sequence number"
+        if record is not None and seq in valid:
+            if valid[seq].line != line:
+                raise RunStateError(f"{where}: seq {seq} is written twice with different contents (bytes "
+                                    f"{valid[seq].offset} and {offset}), so which one the run wrote cannot be told; "
+                                    "nothing was changed. Take the wrong one out by hand, then repair again")
+            record, reason = None, f"a copy of seq {seq} (byte {valid[seq].offset})"
+        if record is None:
+            repair.removed.append({"offset": offset, "bytes": len(line) + complete, "reason": reason})
+        else:
+            valid[seq] = _Line(offset, line, record)
+    return valid
+
+
+def _damaged_header(repair: Repair, where: str) -> RunStateError:
     reason = repair.removed[0]["reason"] if repair.removed else "the first record is not a header"
-    return RunStateError(f"the header (record 0, byte 0) is damaged: {reason}. It holds the recipe and its hash, "
-                         "which the other records cannot rebuild, so nothing was changed; restore the log's first "
-                         "line from a copy of the run")
+    return RunStateError(f"{where}: the header (record 0, byte 0) is damaged: {reason}.\n"
+                         + HEADER_ADVICE.format(run_dir=Path(where).parent))
 
 
 def repair(run_dir: Path, *, dry_run: bool = False) -> Repair:
@@ -91,7 +139,7 @@ def repair(run_dir: Path, *, dry_run: bool = False) -> Repair:
     lock = RunLock(run_dir)
     try:
         data = path.read_bytes()
-        result = plan(data)
+        result = plan(data, str(path))
         if dry_run or not result.needed:
             return result
         try:  # the log is replaced last, in one rename: until then it is as it was
@@ -101,11 +149,12 @@ def repair(run_dir: Path, *, dry_run: bool = False) -> Repair:
                 quarantine(run_dir, f"log-damaged-at-{item['offset']}",
                            data[item["offset"]:item["offset"] + item["bytes"]])
             note = {"repaired": stamp, "kept": result.kept, "removed": result.removed, "lost_seqs": result.lost,
-                    "original": str(before.relative_to(run_dir))}
+                    "moved_seqs": result.moved, "original": str(before.relative_to(run_dir))}
             (run_dir / QUARANTINE / f"repair-{stamp}.json").write_text(json.dumps(note, indent=2) + "\n")
             result.lines.append(encode_record({"seq": len(result.lines), "t": round(time.time(), 6), "type": "event",
                                                "event": "repaired", "kept": result.kept,
                                                "removed": len(result.removed), "lost_seqs": result.lost,
+                                               "moved_seqs": result.moved,
                                                "quarantine": str(before.relative_to(run_dir))}))
             _replace(path, b"".join(result.lines))
         except OSError as error:
@@ -131,7 +180,7 @@ def _replace(path: Path, data: bytes) -> None:
     fsync_dir(path.parent)
 
 
-def _ranges(values: list[int]) -> str:
+def ranges(values: list[int]) -> str:
     parts, start = [], None
     for i, v in enumerate(values):
         if start is None:

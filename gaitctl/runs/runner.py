@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 import statistics
 import time
+from collections import deque
 from contextlib import nullcontext
 from dataclasses import dataclass
 from pathlib import Path
@@ -39,7 +40,7 @@ from gaitctl.core.trial import FinishedTrial, Measurement, TrialContext, TrialSt
 
 from . import provenance
 from .identity import input_changes, is_complete, unchanged_or_forced
-from .log import LOG_NAME, RunLog, read_intact, read_log, store_artifact
+from .log import LOG_NAME, RunLock, RunLog, read_intact, read_log, store_artifact
 from .operator import Operator
 from .rawdata import store_raw
 from .rig import Rig
@@ -101,7 +102,8 @@ def repeat_rng(seed: int, stream: int, *key: int) -> np.random.Generator:
 
 def run(experiment: Experiment, run_dir: Path, *, resume: bool = False, force: bool = False,
         observer: RunObserver | None = None, deadline: float | None = None, rig_wait: float = 0.0,
-        holder: str = "", operator: Operator | None = None, wait_for_dir: bool = False) -> RunResult:
+        holder: str = "", operator: Operator | None = None, wait_for_dir: bool = False,
+        lock: RunLock | None = None) -> RunResult:
     """Start a run in `run_dir`, or continue the one there when `resume` is set.
 
     The robot's rig is held for the whole run when it is exclusive (waiting up to `rig_wait`
@@ -112,12 +114,13 @@ def run(experiment: Experiment, run_dir: Path, *, resume: bool = False, force: b
     run ends `paused`, resumable.
     Raises RunStateError when the directory holds a run and `resume` is not set, or when the
     recipe changed since the run began and `force` is not set; BusyError when the rig or the
-    run directory is taken.
+    run directory is taken. `lock`, the run directory's lock already held by the caller, is
+    taken over (and released).
     """
     profile = experiment.rig()
     with rig_lock(profile, wait=rig_wait, holder=holder or f"gaitctl run {run_dir}") if profile else nullcontext():
         return _run(experiment, Path(run_dir), resume=resume, force=force, observer=observer, deadline=deadline,
-                    operator=operator or Operator(), wait_for_dir=wait_for_dir)
+                    operator=operator or Operator(), wait_for_dir=wait_for_dir, lock=lock)
 
 
 def run_prerequisites(experiment: Experiment, observer: Callable[[], RunObserver], *,
@@ -172,18 +175,26 @@ def _made_otherwise(run_dir: str, recipe: str, seed: int, changed: list[str]) ->
 
 
 def _run(experiment: Experiment, run_dir: Path, *, resume: bool, force: bool, observer: RunObserver | None,
-         deadline: float | None, operator: Operator, wait_for_dir: bool = False) -> RunResult:
-    before = RunState.from_records(read_intact(run_dir).records)  # read-only: nothing written yet
-    if is_complete(before, experiment):  # run again, or resumed: nothing to do, and it is said
-        return RunResult(run_dir, "completed", "the run was already complete", EXIT_OK, before.best,
-                         tuple(before.recent))
-    if before.header is not None and not resume:
-        raise RunStateError(f"{run_dir} already holds a run; continue it with --resume, "
-                            "or choose another directory with --output")
-    optimiser = experiment.build("optimiser", space=experiment.space, seed=experiment.recipe.seed)
-    described = _plain({"kind": experiment.optimiser.kind, **optimiser.describe()})  # as the log will hold it
+         deadline: float | None, operator: Operator, wait_for_dir: bool = False,
+         lock: RunLock | None = None) -> RunResult:
     observer = observer or RunObserver()
-    log = RunLog.open(run_dir, wait=wait_for_dir, on_wait=observer.warn)
+    # locked before the log is read: a busy run is refused at once, however long its log
+    lock = lock or RunLock(run_dir, wait=wait_for_dir, on_wait=observer.warn)
+    try:
+        before = RunState.from_records(read_intact(run_dir).records)  # read-only: nothing written yet
+        if is_complete(before, experiment):  # run again, or resumed: nothing to do, and it is said
+            lock.release()
+            return RunResult(run_dir, "completed", "the run was already complete", EXIT_OK, before.best,
+                             tuple(before.recent))
+        if before.header is not None and not resume:
+            raise RunStateError(f"{run_dir} already holds a run; continue it with --resume, "
+                                "or choose another directory with --output")
+        optimiser = experiment.build("optimiser", space=experiment.space, seed=experiment.recipe.seed)
+        described = _plain({"kind": experiment.optimiser.kind, **optimiser.describe()})  # as the log will hold it
+        log = RunLog.open(run_dir, lock=lock)
+    except BaseException:
+        lock.release()
+        raise
     try:
         state = RunState.from_records(log.records)
         if state.header is None:
@@ -192,13 +203,7 @@ def _run(experiment: Experiment, run_dir: Path, *, resume: bool, force: bool, ob
             log.append("header", **provenance.header(experiment, run_dir, optimiser=described))
             _report_recovery(log, observer)
         else:
-            if not resume:
-                raise RunStateError(f"{run_dir} already holds a run; continue it with --resume, "
-                                    "or choose another directory with --output")
             _report_recovery(log, observer)
-            if is_complete(state, experiment):  # finished by another process since the check above
-                return RunResult(run_dir, "completed", "the run was already complete", EXIT_OK, state.best,
-                                 tuple(state.recent))
             forced = unchanged_or_forced(experiment, described, state, log.run_dir, force)
             log.append("event", event="resume")  # first: the resumed segment's clock starts here
             if forced:
@@ -233,6 +238,9 @@ class _Session:
         self.optimiser = optimiser
         self.deadline = deadline
         self.operator = operator
+        self.lost = deque(self.state.lost_trials())  # asked again first, under their own indices
+        for trial in self.lost:  # what was learnt from the lost trial is not the new one's
+            self.state.learnt.pop(trial, None)
 
     # -- bookkeeping -----------------------------------------------------------------------
     def append(self, type: str, *, durable: bool = True, **fields: Any) -> dict[str, Any]:
@@ -342,7 +350,7 @@ class _Session:
                 f"about {expected:.0f} s; resume to continue")
 
     def _ask(self) -> Pending:
-        index = self.state.next_index
+        index = self.lost.popleft() if self.lost else self.state.next_index
         start = time.perf_counter()
         params = self.optimiser.ask(ask_rng(self.recipe.seed, index))
         ask_seconds = time.perf_counter() - start

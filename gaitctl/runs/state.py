@@ -124,6 +124,12 @@ class RunState:
     def completed(self) -> list[dict[str, Any]]:
         return [r for _, r in sorted(self.final.items()) if r["status"] == TrialStatus.COMPLETED.value]
 
+    def lost_trials(self) -> list[int]:
+        """Trials below the next index with no record left (a repair put `damaged` events in
+        place of their records): a resume asks them again before any new trial. O(trials)."""
+        seen = set(self.attempts).union(trial for trial, _ in self.started)
+        return [trial for trial in range(self.next_index) if trial not in seen]
+
     def pending(self) -> list[Pending]:
         """Trials whose last attempt failed, in trial order: they are retried first."""
         out = []

@@ -94,14 +94,19 @@ def say_warnings(*experiments) -> None:
 RESUMABLE = ("paused", "interrupted", "aborted", "stopped")
 
 
-def run_experiment(experiment, run_dir: Path, *, resume: bool, force: bool, quiet: bool, rig_wait: float = 0.0) -> None:
+def run_experiment(experiment, run_dir: Path, *, resume: bool, force: bool, quiet: bool, rig_wait: float = 0.0,
+                   lock=None) -> None:  # noqa: ANN001 - the run directory's RunLock, when already held
     from gaitctl.runs.operator import operator_for_terminal
     from gaitctl.runs.progress import observer_for
     from gaitctl.runs.runner import run
 
     observer = observer_for(quiet)
-    result = run(experiment, run_dir, resume=resume, force=force, observer=observer, rig_wait=rig_wait,
-                 operator=operator_for_terminal())
+    try:
+        result = run(experiment, run_dir, resume=resume, force=force, observer=observer, rig_wait=rig_wait,
+                     operator=operator_for_terminal(), lock=lock)
+    finally:
+        if lock is not None:  # released by the run, unless the rig was busy before it began
+            lock.release()
     said = getattr(observer, "ended", False)  # the observer showed the end line
     if result.status in RESUMABLE:  # said even with --quiet, on stderr: the run is not finished
         typer.echo(f"{result.status}: {result.reason}\nresume with: gaitctl resume {run_dir}", err=True)

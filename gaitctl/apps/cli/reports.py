@@ -68,6 +68,8 @@ def report(
     for r in reports:
         if r.damaged:
             typer.echo(f"warning: {r.run}: {r.damaged}", err=True)
+        if r.repaired:
+            typer.echo(f"note: {r.run}: {r.repaired}", err=True)
     if trials:
         sys.stdout.write(render.trials_csv(loaded))
         return

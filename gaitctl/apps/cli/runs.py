@@ -64,17 +64,25 @@ def resume(
     The recipe is the one recorded in the run's log."""
     from gaitctl.core.recipe import experiment_from
     from gaitctl.core.yamlsource import Document
-    from gaitctl.runs.log import LOG_NAME, read_intact
+    from gaitctl.runs.log import LOG_NAME, RunLock, read_intact
     from gaitctl.runs.state import RunState
 
     log_path = run_dir / LOG_NAME
-    state = RunState.from_records(read_intact(run_dir).records)
-    if state.header is None:
-        raise InputError(f"{run_dir}: no run log with a valid header here; start it with gaitctl run RECIPE "
-                         f"--output {run_dir} --resume")
-    experiment = experiment_from(Document(str(log_path), state.recipe), logged=True)
-    say_warnings(experiment)
-    run_experiment(experiment, run_dir, resume=True, force=force, quiet=quiet)
+    no_run = InputError(f"{run_dir}: no run log with a valid header here; start it with gaitctl run RECIPE "
+                        f"--output {run_dir} --resume")
+    if not log_path.is_file():
+        raise no_run
+    lock = RunLock(run_dir)  # before the log is read: a busy run is refused at once, however long its log
+    try:
+        state = RunState.from_records(read_intact(run_dir).records)
+        if state.header is None:
+            raise no_run
+        experiment = experiment_from(Document(str(log_path), state.recipe), logged=True)
+        say_warnings(experiment)
+    except BaseException:
+        lock.release()
+        raise
+    run_experiment(experiment, run_dir, resume=True, force=force, quiet=quiet, lock=lock)
 
 
 @app.command()

@@ -9,11 +9,12 @@ versions, so a page that holds one of them is sent only what changed since."""
 from __future__ import annotations
 
 import os
+import sys
 import threading
 from pathlib import Path
 from typing import Any
 
-from gaitctl.core.errors import InputError
+from gaitctl.core.errors import InputError, RunStateError
 from gaitctl.core.paramtext import format_params, format_value
 from gaitctl.report.render import short_names
 from gaitctl.report.run import Run, load_run
@@ -63,6 +64,7 @@ class RunIndex:
         self._lock = threading.Lock()
         self._posteriors = PosteriorCache()
         self._posterior_lock = threading.Lock()  # one rebuild at a time; optimisers are not thread-safe
+        self._refused: dict[Path, str] = {}  # logs of a newer format, by the version said
 
     def run_dirs(self) -> list[Path]:
         if (self.root / LOG_NAME).is_file():
@@ -84,6 +86,11 @@ class RunIndex:
             loaded = (stamp, load_run(run_dir))
         except InputError:
             return None  # a log whose header is not written yet
+        except RunStateError as exc:  # a newer format, a damaged header: said once on the console
+            if self._refused.get(run_dir) != stamp:
+                self._refused[run_dir] = stamp
+                print(f"warning: not shown: {exc}", file=sys.stderr)
+            return None
         with self._lock:
             self._cache[run_dir] = loaded
         return loaded
