@@ -179,6 +179,11 @@ def renumber_trial(lines, records):
     return lines[:end] + [_reencoded({**records[end], "trial": 99})] + lines[end + 1:]
 
 
+def edit_params(lines, records):
+    _, end = _trial_lines(records, 5)
+    return lines[:end] + [_reencoded({**records[end], "params": {"x": 0.6, "y": 0.6}})] + lines[end + 1:]
+
+
 def renumber_pair(lines, records):  # trial 5's start and record both claim trial 99
     start, end = _trial_lines(records, 5)
     return (lines[:start] + [_reencoded({**records[start], "trial": 99}), _reencoded({**records[end], "trial": 99})]
@@ -196,6 +201,7 @@ HAND_EDITS = {
     "delete_pair": (delete_pair, "records lost", "2 records lost", True),
     "seq_gap": (seq_gap, "records lost", "1 record lost", False),
     "renumber_trial": (renumber_trial, "which was never started", "1 record lost", True),
+    "edit_params": (edit_params, "record has other params than its trial_start", "1 record lost", True),
     "renumber_pair": (renumber_pair, "a trial_start record of trial 99, where the next trial is 5", "2 records lost",
                       True),
 }
@@ -238,7 +244,7 @@ def test_every_hand_edit_is_refused_or_repaired_and_only_trials_whose_records_ar
     final = {r["trial"]: r for r in read_log(run_dir / LOG_NAME).records if r["type"] == "trial"}
     assert sorted(final) == list(range(10)) and all(r["status"] == "completed" for r in final.values())
     assert ran == ([final[5]["params"]] if reruns else [])
-    if case == "renumber_trial":  # the trial whose record was edited, measured again with its own parameters
+    if case in ("renumber_trial", "edit_params"):  # the trial whose record was edited, measured again as it began
         assert ran == [records[_trial_lines(records, 5)[0]]["params"]]
     report = invoke("report", run_dir, "--format", "json")
     assert report.exit_code == 0 and f"note: {run_dir}: log.jsonl was repaired (1 repair): " in report.stderr
@@ -247,3 +253,14 @@ def test_every_hand_edit_is_refused_or_repaired_and_only_trials_whose_records_ar
     summary = json.loads(report.stdout)["runs"][0]
     assert summary["status"] == "completed" and summary["trials"] == 10 and noted in summary["repaired"]
     assert summary["repaired"] in repr(gaitctl.load_run(run_dir))
+
+
+def test_repair_refuses_a_seq_that_would_leave_more_records_lost_than_kept(tmp_path, write):
+    _, run_dir = completed_run(tmp_path, write, trials=3)
+    lines, records = _lines_of(run_dir), read_log(run_dir / LOG_NAME).records
+    edited = [*lines[:-1], _reencoded({**records[-1], "seq": 10**6})]
+    (run_dir / LOG_NAME).write_bytes(b"".join(edited))
+    result = invoke("repair", run_dir)
+    offset = sum(map(len, lines[:-1]))
+    assert result.exit_code == 2 and f"the record at byte {offset} has seq 1000000" in result.stderr
+    assert (run_dir / LOG_NAME).read_bytes() == b"".join(edited) and not (run_dir / "quarantine").exists()

@@ -80,6 +80,7 @@ def plan(data: bytes, where: str = LOG_NAME) -> Repair:
     if header is None or header.record.get("type") != "header":
         raise _damaged_header(repair, where)
     check_format(header.record, where)
+    _refuse_implausible(valid, where)
     attempts, furthest, after, last_t = AttemptCheck(), -1, 0, None
     for seq in range(max(valid) + 1):
         found = valid.get(seq)
@@ -101,6 +102,17 @@ def plan(data: bytes, where: str = LOG_NAME) -> Repair:
             attempts.add(damaged)
         after = found.offset + len(found.line) + 1 if found else after
     return repair
+
+
+def _refuse_implausible(valid: dict[int, _Line], where: str) -> None:
+    """A seq that would leave more records lost than kept is an edit, not damage: a `damaged`
+    event for each would swamp the log, so nothing is changed."""
+    last = valid[max(valid)]
+    lost = last.record["seq"] + 1 - len(valid)
+    if lost > len(valid):
+        raise RunStateError(f"{where}: the record at byte {last.offset} has seq {last.record['seq']}, which would "
+                            f"leave {lost} records lost beside the {len(valid)} kept; nothing was changed. "
+                            "Correct or take out that line by hand, then repair again")
 
 
 def _valid_lines(data: bytes, repair: Repair, where: str) -> dict[int, _Line]:
