@@ -285,3 +285,8 @@ def unchecked_rig():
 
 
 UncheckedRig = unchecked_rig()
+
+
+def three_matter(params):
+    """Of any number of parameters, only x07, x23 and x41 move the score."""
+    return params["x07"] + params["x23"] + params["x41"]

@@ -14,7 +14,7 @@ from pathlib import Path
 import helpers
 import pytest
 import test_biped_runs
-from conftest import BASIC
+from conftest import BASIC, ROOT
 from typer.testing import CliRunner
 
 from gaitctl.apps.cli import app
@@ -56,13 +56,14 @@ def need_chromium() -> None:
         helpers.unavailable("/usr/bin/chromium is missing (apt-get install chromium)")
 
 
-def test_the_page_shows_every_run_and_a_trial_appended_meanwhile_within_5_s(tmp_path, write, served):
+def test_the_page_shows_every_run_and_a_trial_appended_meanwhile_within_5_s(tmp_path, write, served, monkeypatch):
     need_chromium()
     from playwright.sync_api import sync_playwright
 
     from gaitctl.apps.session import summary
 
-    results = tmp_path / "results"
+    monkeypatch.chdir(tmp_path)  # served as `results`, the way a user starts it (the screenshot shows it)
+    results = Path("results")
     bo_dir = results / "bench" / "bayesian" / "seed-4"
     finished = run(load_recipe(write(BAYESIAN, "bo.yaml")), bo_dir)
     summary.write(results / "sessions" / "2026-12-14" / "bench-overnight", {
@@ -77,7 +78,7 @@ def test_the_page_shows_every_run_and_a_trial_appended_meanwhile_within_5_s(tmp_
     for _ in range(3):
         helpers.GATE.release()
     server = served(results)
-    shots = Path(os.environ.get("GAITCTL_SCREENSHOTS", tmp_path))
+    shots = ROOT / os.environ.get("GAITCTL_SCREENSHOTS", tmp_path)  # a relative folder: from the repository's root
     errors = []
     try:
         with sync_playwright() as p:
@@ -87,16 +88,15 @@ def test_the_page_shows_every_run_and_a_trial_appended_meanwhile_within_5_s(tmp_
             page.on("pageerror", lambda e: errors.append(str(e)))
             page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
             page.goto(server.url)
-            page.wait_for_selector("#runs tbody tr >> nth=1")
-            rows = page.inner_text("#runs tbody")
+            page.wait_for_selector("#runs tr.run >> nth=1")
+            rows = page.inner_text("#runs")
             assert "bayesian/seed-4" in rows and "random/seed-4" in rows and "completed" in rows
             assert "bench-overnight" in page.inner_text("#sessions")
-            page.wait_for_selector("#runs tbody tr:has-text('running') >> text=3/8")
-            page.screenshot(path=str(shots / "serve_overview.png"), full_page=True)
+            page.wait_for_selector("#runs tr.run:has-text('running') >> text=3/8")
 
             answers = []
             page.on("response", lambda r: answers.append(r) if "/api/run?id=bench%2Frandom" in r.url else None)
-            page.click("#runs tbody tr:has-text('random/seed-4')")
+            page.click("#runs tr.run:has-text('random/seed-4')")
             page.wait_for_selector('#run-facts[data-trials="3"]')
             assert page.evaluate("document.getElementById('curve').data[0].x.length") == 3
             helpers.GATE.release()  # the run appends trial 3 now; the page must show it

@@ -23,6 +23,7 @@ from urllib.parse import parse_qs, urlsplit
 
 from gaitctl.core.errors import GaitctlError, InputError
 
+from .groups import groups
 from .runs import RunIndex
 from .sessions import sessions
 
@@ -123,7 +124,9 @@ class Handler(BaseHTTPRequestHandler):
             return self._send(HTTPStatus.OK, body, kind, cache=url.path.startswith("/static/"))
         if url.path == "/api/runs":
             index = self.server.index
-            return self._json({"root": str(index.root), "runs": index.overview(), "sessions": sessions(index.root)})
+            runs = index.overview()
+            return self._json({"root": str(index.root), "runs": runs, "sessions": sessions(index.root),
+                               "groups": groups(index.root, runs)})
         if url.path == "/api/run":
             answer = self.server.index.since(query.get("id", [""])[0], query.get("version", [""])[0])
             if answer is None:

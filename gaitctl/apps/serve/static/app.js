@@ -79,31 +79,107 @@ function params(p) {
 }
 
 // -- overview ------------------------------------------------------------------------------
-let shownOverview = null;
+// Runs in their campaign or session (groups, from the server), the running first; a filter
+// kept in the URL (#filter=...), so a reload or a link shows the same runs.
+const TITLED = ["running", "failed", "aborted", "paused", "interrupted", "unfinished"];  // worth a glance from another tab
+const collapsed = new Set();
+let overview = null, shownOverview = null;
+
+function filterText() {
+  const m = location.hash.match(/^#filter=(.*)$/);
+  return m ? decodeURIComponent(m[1]) : "";
+}
+
+function setFilter(text) {  // replaceState: no hashchange, no history entry per keystroke
+  history.replaceState(null, "", text ? `#filter=${encodeURIComponent(text)}` : location.pathname + location.search);
+  renderOverview();
+}
+
+// Every word must be found in the run's path, recipe name, optimiser or status.
+function matches(run, words) {
+  const hay = [run.id, run.path, run.name, run.optimiser, run.status].join(" ").toLowerCase();
+  return words.every((w) => hay.includes(w));
+}
+
+function statusTitle(runs, suffix = "gaitctl") {
+  const counts = TITLED.map((s) => [s, runs.filter((r) => r.status === s).length]).filter(([, n]) => n);
+  const head = counts.length ? counts.map(([s, n]) => `${n} ${s}`).join(" · ") : runs.length ? `${runs.length} runs` : "";
+  return head ? `${head} — ${suffix}` : suffix;
+}
+
+// Groups with a running run first, then campaigns, sessions and loose runs; in each, the running first.
+function grouped(data) {
+  const byId = new Map(data.runs.map((r) => [r.id, r]));
+  const groups = data.groups.map((g) => ({ ...g, runs: g.runs.map((id) => byId.get(id)).filter(Boolean) }));
+  const claimed = new Set(groups.flatMap((g) => g.runs.map((r) => r.id)));
+  const loose = data.runs.filter((r) => !claimed.has(r.id));
+  if (loose.length) groups.push({ id: "loose", kind: "loose", label: groups.length ? "other runs" : "runs", folder: "", runs: loose });
+  const running = (r) => (r.status === "running" ? 0 : 1);
+  for (const g of groups) g.runs = [...g.runs].sort((a, b) => running(a) - running(b));  // stable: by path after
+  const rank = (g) => [g.runs.some((r) => r.status === "running") ? 0 : 1, ["campaign", "session", "loose"].indexOf(g.kind)];
+  return groups.map((g, i) => [rank(g), i, g]).sort(([a, i], [b, j]) => a[0] - b[0] || a[1] - b[1] || i - j).map(([, , g]) => g);
+}
+
+function runRow(run) {
+  const done = run.budget ? Math.min(100, (100 * run.trials) / run.budget) : 0;
+  const bar = el("span", { class: "bar" }, el("span", { style: `width:${done}%` }));
+  const row = el("tr", { class: "run", dataset: { id: run.id } },
+    el("td", { class: "wrap" }, el("div", { class: "runname" }, run.label), el("div", { class: "sub" }, run.name)),
+    el("td", { class: "wrap" }, run.optimiser, el("div", { class: "sub" }, run.robot)),
+    el("td", {}, el("span", { class: `badge ${run.status}` }, run.status)),
+    el("td", { class: "num" }, bar, `${run.trials}/${run.budget}`),
+    el("td", { class: "num", title: run.params_text }, standing(run, true)[0], el("div", { class: "sub" }, standing(run, true)[1])),
+    el("td", { class: "num minor" }, run.confirm && run.confirm.n ? `${fmt(run.confirm.mean)} ± ${fmt(run.confirm.std, 2)}` : ""),
+    el("td", { class: "num" }, run.status === "running" ? duration(run.eta_s) || "…" : ""),
+    el("td", { class: "num sub minor", dataset: { t: run.updated } }, ago(run.updated)));
+  row.addEventListener("click", () => { location.hash = `run=${encodeURIComponent(run.id)}`; });
+  return row;
+}
+
+function groupBody(group, words) {
+  const shown = group.runs.filter((r) => matches(r, words));
+  const running = group.runs.filter((r) => r.status === "running").length;
+  const open = !collapsed.has(group.id);
+  const count = `${shown.length === group.runs.length ? "" : `${shown.length} of `}${group.runs.length} run${group.runs.length === 1 ? "" : "s"}`;
+  const toggle = el("button", { class: "toggle", "aria-expanded": String(open), title: open ? "collapse" : "expand" }, open ? "▾" : "▸");
+  const head = el("tr", { class: "group-head" }, el("td", { colspan: "8" }, toggle,
+    el("b", {}, group.label), " ", el("span", { class: "sub" }, [group.kind === "loose" ? "" : group.kind, group.folder, count,
+      running ? `${running} running` : ""].filter(Boolean).join(" · "))));
+  head.addEventListener("click", () => { collapsed[open ? "add" : "delete"](group.id); renderOverview(); });
+  const body = el("tbody", { class: "group", dataset: { group: group.id, kind: group.kind } }, head, ...(open ? shown.map(runRow) : []));
+  body.hidden = !shown.length;
+  return body;
+}
+
+function renderOverview() {
+  if (!overview) return;
+  const text = filterText(), words = text.toLowerCase().split(/\s+/).filter(Boolean);
+  const input = document.getElementById("filter");
+  if (document.activeElement !== input) input.value = text;
+  const table = document.getElementById("runs");
+  table.querySelectorAll("tbody").forEach((b) => b.remove());
+  table.append(...grouped(overview).map((g) => groupBody(g, words)));
+  const shown = overview.runs.filter((r) => matches(r, words)).length;
+  document.getElementById("shown").textContent = words.length ? `${shown} of ${overview.runs.length} runs` : "";
+  document.getElementById("no-runs").hidden = overview.runs.length > 0;
+  document.getElementById("no-match").hidden = !overview.runs.length || shown > 0;
+  document.querySelector("nav a").href = text ? `#filter=${encodeURIComponent(text)}` : "#";  // back to the same runs
+}
+
 function drawOverview(data) {
   document.querySelectorAll("[data-t]").forEach((n) => { n.textContent = ago(Number(n.dataset.t)); });
+  document.title = statusTitle(data.runs);
   const seen = JSON.stringify(data);
   if (seen === shownOverview) return;  // rebuilt only when something changed, so clicks land
-  shownOverview = seen;
+  shownOverview = seen; overview = data;
   document.getElementById("root").textContent = data.root;
-  const body = document.querySelector("#runs tbody");
-  body.replaceChildren(...data.runs.map((run) => {
-    const done = run.budget ? Math.min(100, (100 * run.trials) / run.budget) : 0;
-    const bar = el("span", { class: "bar" }, el("span", { style: `width:${done}%` }));
-    const row = el("tr", { dataset: { id: run.id } },
-      el("td", {}, el("div", { class: "runname" }, run.label), el("div", { class: "sub" }, run.name)),
-      el("td", {}, run.optimiser, el("div", { class: "sub" }, run.robot)),
-      el("td", {}, el("span", { class: `badge ${run.status}` }, run.status)),
-      el("td", { class: "num" }, bar, `${run.trials}/${run.budget}`),
-      el("td", { class: "num", title: run.params_text }, standing(run, true)[0], el("div", { class: "sub" }, standing(run, true)[1])),
-      el("td", { class: "num" }, run.confirm && run.confirm.n ? `${fmt(run.confirm.mean)} ± ${fmt(run.confirm.std, 2)}` : ""),
-      el("td", { class: "num" }, run.status === "running" ? duration(run.eta_s) || "…" : ""),
-      el("td", { class: "num sub", dataset: { t: run.updated } }, ago(run.updated)));
-    row.addEventListener("click", () => { location.hash = `run=${encodeURIComponent(run.id)}`; });
-    return row;
-  }));
-  document.getElementById("no-runs").hidden = data.runs.length > 0;
-  const known = new Map(data.runs.map((r) => [r.path, r.id]));
+  renderOverview();
+  drawSessions(data);
+}
+
+function drawSessions(data) {
+  // a session names its runs as paths from the folder it ran in, which may not be the view's
+  const runOf = (dir) => data.runs.find((r) => r.path === dir || (dir || "").endsWith(`/${r.id}`));
   document.getElementById("sessions").replaceChildren(...data.sessions.map((s) => el("div", { class: "session" },
     el("h3", {}, `${s.name} `, el("span", { class: `badge ${s.needs_attention ? "attention" : "completed"}` },
       s.needs_attention ? "needs attention" : "nothing needs attention")),
@@ -111,8 +187,8 @@ function drawOverview(data) {
     el("table", { class: "grid" },
       el("tr", {}, ...["run", "outcome", "why", "trials", "best score"].map((h) => el("th", {}, h))),
       ...s.runs.map((o) => el("tr", {},
-        el("td", {}, known.has(o.run_dir) ? el("a", { href: `#run=${encodeURIComponent(known.get(o.run_dir))}` }, o.job) : o.job),
-        el("td", {}, el("span", { class: `badge ${o.outcome}` }, o.outcome)), el("td", {}, o.reason || ""),
+        el("td", {}, runOf(o.run_dir) ? el("a", { href: `#run=${encodeURIComponent(runOf(o.run_dir).id)}` }, o.job) : o.job),
+        el("td", {}, el("span", { class: `badge ${o.outcome}` }, o.outcome)), el("td", { class: "wrap" }, o.reason || ""),
         el("td", { class: "num" }, `${o.trials ?? 0}/${o.budget ?? "?"}`),
         el("td", { class: "num" }, o.best ? fmt(o.best.score) : "")))))));
   document.getElementById("no-sessions").hidden = data.sessions.length > 0;
@@ -150,9 +226,63 @@ function varied(run) {
   return run.dimensions.filter((d) => d.kind === "numeric" || d.kind === "categorical");
 }
 
+// A run of many parameters (the soft arm's 48) shows a page of them at a time, the ones the
+// score varies most along first: the API has no parameter importance (a random search has no
+// model to ask), so each is ranked by the share of the score's variance its bins explain
+// (eta squared; a bin per choice or value, else per fifth of the trials in value order).
+const PER_PAGE = 8;
+let dimPage = 0, ranked = { version: null, dims: [] };
+
+function scored(run) {
+  return run.trials_table.filter((r) => r.status === "completed" && typeof r.score === "number");
+}
+
+function spread(rows, name) {
+  const sorted = [...rows].sort((a, b) => (a[name] < b[name] ? -1 : a[name] > b[name] ? 1 : 0));
+  const values = new Set(rows.map((r) => String(r[name])));
+  const bins = new Map();
+  sorted.forEach((r, i) => {
+    const key = values.size <= 5 || typeof r[name] !== "number" ? String(r[name]) : Math.floor((5 * i) / sorted.length);
+    bins.set(key, [...(bins.get(key) || []), r.score]);
+  });
+  const mean = (xs) => xs.reduce((a, b) => a + b, 0) / xs.length, all = mean(rows.map((r) => r.score));
+  const total = rows.reduce((a, r) => a + (r.score - all) ** 2, 0);
+  const between = [...bins.values()].reduce((a, ys) => a + ys.length * (mean(ys) - all) ** 2, 0);
+  return total > 0 ? between / total : 0;
+}
+
+function rankedDims(run) {
+  if (ranked.version !== run.version || ranked.id !== run.id) {
+    const dims = varied(run), rows = scored(run);
+    const order = dims.length <= PER_PAGE || !rows.length ? dims
+      : dims.map((d, i) => [spread(rows, d.name), i, d]).sort(([a, i], [b, j]) => b - a || i - j).map(([, , d]) => d);
+    ranked = { id: run.id, version: run.version, dims: order };
+  }
+  return ranked.dims;
+}
+
+// The page of dimensions drawn in the slice, parallel-coordinate and posterior panels.
+function pageDims(run) {
+  const dims = rankedDims(run), pages = Math.max(1, Math.ceil(dims.length / PER_PAGE));
+  dimPage = Math.min(Math.max(dimPage, 0), pages - 1);
+  const start = dimPage * PER_PAGE, shown = dims.slice(start, start + PER_PAGE);
+  const pager = document.getElementById("dim-pager");
+  pager.hidden = dims.length <= PER_PAGE;
+  document.getElementById("dim-range").textContent = `${start + 1}–${start + shown.length} of ${dims.length} parameters`;
+  document.getElementById("dim-prev").disabled = dimPage === 0;
+  document.getElementById("dim-next").disabled = dimPage === pages - 1;
+  return shown;
+}
+
+function turnPage(step) {
+  dimPage += step;
+  if (held) { drawSlices(held); drawParallel(held); if (shownPosterior) drawPosterior(held, shownPosterior); }
+}
+
 function gridLayout(n, extra) {
-  const layout = layoutBase({ grid: { rows: 1, columns: n, pattern: "independent" }, showlegend: false, ...extra });
-  return layout;
+  const columns = Math.min(n, 4), rows = Math.ceil(n / columns);
+  return layoutBase({ grid: { rows, columns, pattern: "independent", ygap: 0.45 }, showlegend: false,
+    height: Math.max(300, 280 * rows), ...extra });
 }
 
 // A run whose parameters are all structured (a policy's weights) has nothing to plot a score
@@ -163,8 +293,10 @@ function showPanel(id, dims) {
   return dims.length > 0;
 }
 
+const yTitle = (i, n, text) => (i % Math.min(n, 4) ? "" : text);
+
 function drawSlices(run) {
-  const dims = varied(run), rows = run.trials_table.filter((r) => r.status === "completed");
+  const dims = pageDims(run), rows = scored(run);
   if (!showPanel("slices", dims)) return;
   const traces = dims.map((d, i) => ({
     x: rows.map((r) => r[d.name]), y: rows.map((r) => r.score), mode: "markers", type: "scatter",
@@ -177,15 +309,16 @@ function drawSlices(run) {
   dims.forEach((d, i) => {
     axes[`xaxis${i ? i + 1 : ""}`] = { title: { text: d.unit ? `${d.name} (${d.unit})` : d.name }, gridcolor: "#eef0f3", zeroline: false,
       type: d.kind === "categorical" ? "category" : "linear" };
-    axes[`yaxis${i ? i + 1 : ""}`] = { title: { text: i ? "" : `score${unitOf(run) ? ` (${run.score_unit})` : ""}` }, gridcolor: "#eef0f3", zeroline: false };
+    axes[`yaxis${i ? i + 1 : ""}`] = { title: { text: yTitle(i, dims.length, `score${unitOf(run) ? ` (${run.score_unit})` : ""}`) },
+      gridcolor: "#eef0f3", zeroline: false };
   });
-  Plotly.react("slices", traces, gridLayout(dims.length, { height: 320, ...axes }), config);
+  Plotly.react("slices", traces, gridLayout(dims.length, axes), config);
 }
 
 function drawParallel(run) {
-  const rows = run.trials_table.filter((r) => r.status === "completed");
-  if (!showPanel("parallel", varied(run))) return;
-  const dims = varied(run).map((d) => {
+  const rows = scored(run), page = pageDims(run);
+  if (!showPanel("parallel", page)) return;
+  const dims = page.map((d) => {
     if (d.kind === "categorical") {
       const values = d.choices.map(String);
       return { label: d.name, values: rows.map((r) => values.indexOf(String(r[d.name]))),
@@ -201,7 +334,7 @@ function drawParallel(run) {
 
 // The posterior comes on its own (rebuilding a model can take a while): asked for once per
 // new version of the run, never twice at a time, while the rest of the page keeps updating.
-let posteriorAsked = null, posteriorBusy = false;
+let posteriorAsked = null, posteriorBusy = false, shownPosterior = null;
 async function askPosterior(run) {
   const panel = document.getElementById("posterior-panel");
   panel.hidden = !run.bayesian;
@@ -210,7 +343,7 @@ async function askPosterior(run) {
   document.getElementById("posterior-note").textContent = "computing the posterior…";
   try {
     const answer = await api(`/api/posterior?id=${encodeURIComponent(run.id)}`);
-    if (currentRun() === run.id) drawPosterior(run, answer.posterior);
+    if (currentRun() === run.id) { shownPosterior = answer.posterior; drawPosterior(run, answer.posterior); }
   } finally {
     posteriorBusy = false;
   }
@@ -222,7 +355,8 @@ function drawPosterior(run, post) {
   if (!post) return;
   if (post.unavailable) { note.textContent = post.unavailable; Plotly.purge("posterior"); return; }
   note.textContent = `through ${params(post.through)}`;
-  const names = Object.keys(post.dimensions), traces = [], axes = {};
+  const page = new Set(pageDims(run).map((d) => d.name)), traces = [], axes = {};
+  const names = Object.keys(post.dimensions).filter((name) => page.has(name));
   names.forEach((name, i) => {
     const s = post.dimensions[name], ax = i ? i + 1 : "";
     const upper = s.mean.map((m, k) => m + 2 * s.std[k]), lower = s.mean.map((m, k) => m - 2 * s.std[k]);
@@ -235,15 +369,17 @@ function drawPosterior(run, post) {
       marker: { color: COLOURS.best, size: 9 }, name: "best point", xaxis: `x${ax}`, yaxis: `y${ax}` });
     const d = run.dimensions.find((x) => x.name === name);
     axes[`xaxis${ax}`] = { title: { text: d && d.unit ? `${name} (${d.unit})` : name }, gridcolor: "#eef0f3", zeroline: false };
-    axes[`yaxis${ax}`] = { title: { text: i ? "" : `posterior${unitOf(run) ? ` (${run.score_unit})` : ""}` }, gridcolor: "#eef0f3", zeroline: false };
+    axes[`yaxis${ax}`] = { title: { text: yTitle(i, names.length, `posterior${unitOf(run) ? ` (${run.score_unit})` : ""}`) },
+      gridcolor: "#eef0f3", zeroline: false };
   });
-  Plotly.react("posterior", traces, gridLayout(names.length, { height: 300, ...axes }), config);
+  if (!names.length) { Plotly.purge("posterior"); return; }
+  Plotly.react("posterior", traces, gridLayout(names.length, axes), config);
 }
 
 function drawTrials(run) {
   const names = run.dimensions.map((d) => d.name);
   const head = el("tr", {}, ...["trial", ...names, "status", "score", "attempts", "run time"].map((h, i) =>
-    el("th", { class: i === 0 || i > names.length + 1 ? "num" : "" }, h)));
+    el("th", { class: i === names.length + 1 ? "" : "num" }, h)));  // all but the status, as their cells
   const rows = [...run.trials_table].reverse().map((r) => el("tr", { dataset: { trial: r.trial } },
     el("td", { class: "num" }, String(r.trial)),
     ...names.map((n) => el("td", { class: "num" }, typeof r[n] === "number" ? paramText(r[n]) : typeof r[n] === "string" ? r[n] : JSON.stringify(r[n]))),
@@ -255,6 +391,7 @@ function drawTrials(run) {
 
 function drawRun(run) {
   document.getElementById("run-title").textContent = run.id;
+  document.title = `${run.status} · ${run.id} — gaitctl`;
   const fact = (value, label) => el("div", { class: "fact" }, el("b", {}, value), el("span", {}, label));
   document.getElementById("run-facts").replaceChildren(
     fact(el("span", { class: `badge ${run.status}` }, run.status), run.name),
@@ -310,5 +447,13 @@ async function tick() {
   }
 }
 
-window.addEventListener("hashchange", () => { held = null; shownOverview = null; posteriorAsked = null; window.scrollTo(0, 0); tick(); });
-window.addEventListener("DOMContentLoaded", () => { tick(); setInterval(tick, POLL_MS); });
+window.addEventListener("hashchange", () => {
+  held = null; shownOverview = null; posteriorAsked = null; shownPosterior = null; dimPage = 0;
+  window.scrollTo(0, 0); tick();
+});
+window.addEventListener("DOMContentLoaded", () => {
+  document.getElementById("filter").addEventListener("input", (e) => setFilter(e.target.value));
+  document.getElementById("dim-prev").addEventListener("click", () => turnPage(-1));
+  document.getElementById("dim-next").addEventListener("click", () => turnPage(1));
+  tick(); setInterval(tick, POLL_MS);
+});
