@@ -193,3 +193,18 @@ def test_a_latex_cell_sets_a_numbers_minus_in_math_mode_so_a_negative_range_keep
     assert _tex("-0.07865---0.0338") == "$-$0.07865--$-$0.0338"  # not an em dash before 0.0338
     assert _tex("0.875--0.975") == "0.875--0.975" and _tex("-2.5") == "$-$2.5"
     assert _tex("flat-level_2") == r"flat-level\_2"  # a hyphen in a name stays one
+
+
+def test_the_comparison_png_draws_each_median_best_so_far_as_steps(root, tmp_path, monkeypatch):
+    from matplotlib.figure import Figure
+
+    saved = []
+    original = Figure.savefig
+    monkeypatch.setattr(Figure, "savefig", lambda self, *a, **k: (saved.append(self), original(self, *a, **k))[1])
+    result = CliRunner().invoke(app, ["campaign", "report", str(root), "--out", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    (figure,) = saved
+    lines = {line.get_label(): line for line in figure.axes[0].get_lines()}
+    for kind, label in LABELS.items():  # a best so far holds until a better trial: a step, no slope
+        assert list(lines[label].get_ydata()) == pytest.approx(MEDIAN_CURVE[kind])
+        assert lines[label].get_drawstyle() == "steps-post"

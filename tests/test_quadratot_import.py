@@ -115,3 +115,20 @@ def test_simulated_runs_are_set_beside_the_robots_table_1_with_95_percent_interv
     assert "Table 1 here beside the robot's" in q.markdown(report)
     report.real = True
     assert "beside the robot's" not in q.markdown(report)
+
+
+def test_fig_2_to_5_keep_their_legends_inside_the_figure_and_draw_best_so_far_as_steps(imported):
+    from gaitctl.runs.sources import read_run
+    from gaitctl.systems.quadratot import report as q
+
+    out, _ = imported
+    report = q.extract([read_run(p.parent) for p in sorted((out / "runs").rglob(LOG_NAME))])
+    assert report.real and report.vectors == ["a", "b", "c"]
+    figures = [q.vector_figure(report, v) for v in report.vectors] + [q.average_figure(report)]
+    for figure in figures:
+        figure.draw_without_rendering()  # lays the figure out as savefig does
+        (legend,) = figure.legends
+        box, page = legend.get_window_extent(), figure.bbox
+        assert page.x0 <= box.x0 and box.x1 <= page.x1 and page.y0 <= box.y0 and box.y1 <= page.y1, (box, page)
+    for figure in figures[:3]:
+        assert {line.get_drawstyle() for line in figure.axes[0].get_lines()} - {"default"} == {"steps-post"}

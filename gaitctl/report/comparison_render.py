@@ -200,8 +200,11 @@ def figures(comparison: Comparison, folder: Path) -> list[Path]:
             if curve.statistic == RECENT_MEAN and len({c.statistic for c in curves}) > 1:
                 label += f" (mean of last {RECENT})"
             style = ("-", "--", ":", "-.")[min(budgets.index(curve.budget), 3)]
-            axes.plot(x, curve.median, style, color=colours[curve.optimiser], linewidth=2, label=label)
-            axes.fill_between(x, curve.q25, curve.q75, color=colours[curve.optimiser], alpha=0.15, linewidth=0)
+            steps = curve.statistic == BEST  # a best so far holds until a better trial; a moving mean moves
+            axes.plot(x, curve.median, style, color=colours[curve.optimiser], linewidth=2, label=label,
+                      drawstyle="steps-post" if steps else "default")
+            axes.fill_between(x, curve.q25, curve.q75, color=colours[curve.optimiser], alpha=0.15, linewidth=0,
+                              step="post" if steps else None)
         for count in sorted(read_at):
             axes.axvline(count, color="0.4", linestyle=":", linewidth=1)
             axes.annotate(f"{count} trials", (count, 1), xycoords=("data", "axes fraction"), xytext=(3, -12),

@@ -267,10 +267,11 @@ def integer_ticks(axes, y: bool = False) -> None:
         axis.set_major_locator(MaxNLocator(integer=True))
 
 
-def legend_below(figure, axes, **options) -> None:
-    """A legend outside the axes, under them, so it never covers data."""
+def legend_below(figure, axes, ncols: int = 3, **options) -> None:
+    """A legend outside the axes, under them, so it never covers data. Constrained layout makes
+    room below for it but never narrows it: long labels need fewer columns to stay inside."""
     if axes.get_legend_handles_labels()[0]:
-        figure.legend(*axes.get_legend_handles_labels(), loc="outside lower center", ncols=3, fontsize=8,
+        figure.legend(*axes.get_legend_handles_labels(), loc="outside lower center", ncols=ncols, fontsize=8,
                       frameon=False, **options)
 
 
@@ -289,7 +290,8 @@ def learning_curve_png(report: RunReport) -> bytes:
         axes.plot(report.trial_index, report.moving_mean, "-", linewidth=2,
                   label=f"mean of the last {RECENT} trials")
     else:
-        axes.plot(report.trial_index, report.best_so_far, "-", linewidth=2, label="best so far")
+        # it holds until a better trial: a step at that trial, never a slope between two
+        axes.plot(report.trial_index, report.best_so_far, "-", linewidth=2, drawstyle="steps-post", label="best so far")
     c = report.confirm
     if c and c["n"]:
         x = (max(report.trial_index) + 1) if report.trial_index else 0

@@ -174,27 +174,42 @@ def figures(report: QuadratotReport, out: Path) -> list[Path]:
     import matplotlib
 
     matplotlib.use("Agg")
-    from matplotlib.figure import Figure
-
     out.mkdir(parents=True, exist_ok=True)
     made = []
     for number, vector in enumerate(report.vectors, start=2):
-        figure = Figure(figsize=(6.4, 4), layout="constrained")
-        axes = figure.subplots()
-        for strategy, curves in report.curves.get(vector, {}).items():
-            length = max(len(c) for c in curves)
-            mean = [statistics.fmean(c[min(i, len(c) - 1)] for c in curves) for i in range(length)]
-            axes.plot(range(1, length + 1), mean, label=_title(strategy))
-        if report.real:
-            axes.axhline(HAND_CODED_BODY_LENGTHS_PER_MIN, linestyle="--", color="grey", label=HAND_CODED_LABEL)
-        axes.set_xlabel("trial")
-        axes.set_ylabel(f"best so far ({_unit(report)})")
-        axes.set_title(f"starting vector {vector.upper()}")
-        integer_ticks(axes)
-        legend_below(figure, axes)
         path = out / f"quadratot_fig{number}_vector_{vector}.png"
-        figure.savefig(path)
+        vector_figure(report, vector).savefig(path)
         made.append(path)
+    path = out / "quadratot_fig5_average.png"
+    average_figure(report).savefig(path)
+    made.append(path)
+    return made
+
+
+def vector_figure(report: QuadratotReport, vector: str):
+    """Fig. 2-4: the mean best so far of each strategy from one starting vector."""
+    from matplotlib.figure import Figure
+
+    figure = Figure(figsize=(6.4, 4), layout="constrained")
+    axes = figure.subplots()
+    for strategy, curves in report.curves.get(vector, {}).items():
+        length = max(len(c) for c in curves)
+        mean = [statistics.fmean(c[min(i, len(c) - 1)] for c in curves) for i in range(length)]
+        axes.plot(range(1, length + 1), mean, label=_title(strategy), drawstyle="steps-post")
+    if report.real:
+        axes.axhline(HAND_CODED_BODY_LENGTHS_PER_MIN, linestyle="--", color="grey", label=HAND_CODED_LABEL)
+    axes.set_xlabel("trial")
+    axes.set_ylabel(f"best so far ({_unit(report)})")
+    axes.set_title(f"starting vector {vector.upper()}")
+    integer_ticks(axes)
+    legend_below(figure, axes, ncols=2)  # the strategies' long names: three columns overflow 6.4 in
+    return figure
+
+
+def average_figure(report: QuadratotReport):
+    """Fig. 5: each strategy's average best gait with its standard error."""
+    from matplotlib.figure import Figure
+
     figure = Figure(figsize=(7, 4), layout="constrained")
     axes = figure.subplots()
     strategies = list(report.best)
@@ -205,7 +220,4 @@ def figures(report: QuadratotReport, out: Path) -> list[Path]:
         axes.axhline(HAND_CODED_BODY_LENGTHS_PER_MIN, linestyle="--", color="grey", label=HAND_CODED_LABEL)
         legend_below(figure, axes)
     axes.set_ylabel(f"average best gait ({_unit(report)})")
-    path = out / "quadratot_fig5_average.png"
-    figure.savefig(path)
-    made.append(path)
-    return made
+    return figure
