@@ -131,3 +131,19 @@ def test_the_reference_controllers_are_computed_once_per_noise_and_kept(tmp_path
     (tmp_path / "file").write_text("")  # a cache folder that cannot be made: computed, not kept
     with pytest.raises(AssertionError, match="computed again"):
         biped.references(Noise(), size, 1)
+
+
+def test_fig_5_labels_both_axes_of_each_return_map_with_their_unit(tmp_path, monkeypatch):
+    from matplotlib.figure import Figure
+
+    from gaitctl.systems.biped.figures import return_maps
+
+    saved = []
+    original = Figure.savefig
+    monkeypatch.setattr(Figure, "savefig", lambda self, *a, **k: (saved.append(self), original(self, *a, **k))[1])
+    crossings = np.array([[0.2, 0.5, 0.8, 1.0], [0.3, 0.6, np.nan, 0.9]])
+    return_maps(crossings, crossings, tmp_path / "fig5.png")
+    (figure,) = saved
+    assert len(figure.axes) == 2
+    for axes in figure.axes:  # x(n) against x(n + 1): one quantity, one unit, on both axes
+        assert axes.get_xlabel().endswith("(rad/s)") and axes.get_ylabel().endswith("(rad/s)")

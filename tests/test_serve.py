@@ -219,10 +219,17 @@ def test_beyond_loopback_a_token_from_an_owner_only_file_is_required(tmp_path, b
     assert _get(server.url + "api/runs?token=" + secret)[0] == 200
     assert _get(server.url + "api/runs", Authorization=f"Bearer {secret}")[0] == 200
     token_file = tmp_path / "token"
-    token_file.write_text(secret)
-    token_file.chmod(0o644)
-    result = CliRunner().invoke(app, ["serve", str(tmp_path / "r"), "--host", "0.0.0.0", "--token-file", str(token_file)])
-    assert result.exit_code == 2 and "readable only by its owner" in result.stderr
+    for mode, text, said in ((0o644, secret, "must be readable only by its owner"), (0o600, "short", "is shorter than 16"),
+                             (None, "", "cannot read")):
+        if mode is None:
+            token_file.unlink()
+        else:
+            token_file.write_text(text)
+            token_file.chmod(mode)
+        result = CliRunner().invoke(app, ["serve", str(tmp_path / "r"), "--host", "0.0.0.0", "--token-file", str(token_file)])
+        # named as the file it is, not as a tracker's token
+        assert result.exit_code == 2 and said in result.stderr and "serve token file (--token-file)" in result.stderr
+        assert "tracker" not in result.stderr
     result = CliRunner().invoke(app, ["serve", str(tmp_path / "r"), "--host", "0.0.0.0"])
     assert result.exit_code == 2 and "--token-file" in result.stderr
 

@@ -33,7 +33,7 @@ def serve(
 
     if not results.is_dir():
         raise InputError(f"{results}: no such folder (RESULTS_DIR holds the run directories to show)")
-    token = load_token(token_file) if token_file is not None else None
+    token = load_token(token_file, "the serve token file (--token-file)") if token_file is not None else None
     try:
         server = LiveView(results, host, port, token)
     except OSError as exc:

@@ -23,18 +23,19 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Field
 from gaitctl.core.errors import InputError, Problem
 
 
-def load_token(path: str | Path) -> str:
-    """The shared secret, from a file no one but its owner can read."""
+def load_token(path: str | Path, what: str = "the tracker token") -> str:
+    """The shared secret, from a file no one but its owner can read; `what` names it in errors
+    (a tracker's token, the live view's)."""
     path = Path(path)
     try:
         mode = path.stat().st_mode
         text = path.read_text().strip()
     except OSError as exc:
-        raise InputError(Problem(str(path), f"cannot read the tracker token: {exc.strerror}")) from None
+        raise InputError(Problem(str(path), f"cannot read {what}: {exc.strerror}")) from None
     if mode & (stat.S_IRWXG | stat.S_IRWXO):
-        raise InputError(Problem(str(path), "the tracker token must be readable only by its owner (chmod 600)"))
+        raise InputError(Problem(str(path), f"{what} must be readable only by its owner (chmod 600)"))
     if len(text) < 16:
-        raise InputError(Problem(str(path), "the tracker token is shorter than 16 characters"))
+        raise InputError(Problem(str(path), f"{what} is shorter than 16 characters"))
     return text
 
 

@@ -79,7 +79,7 @@ def return_maps(before: np.ndarray, after: np.ndarray, path: Path) -> Path:
         axes.set_xlim(0, 1.6)
         axes.set_ylim(0, 1.6)
         axes.set_xlabel("d theta_roll/dt at crossing n (rad/s)")
-        axes.set_ylabel("at crossing n + 1")
+        axes.set_ylabel("d theta_roll/dt at crossing n + 1 (rad/s)")
         axes.set_title(title)
     figure.savefig(path)
     return path
