@@ -25,7 +25,7 @@ space:
 optimiser: {kind: random}
 budget: {trials: 60}
 """ % "\n".join(f"    x{i:02d}: {{low: 0, high: 1}}" for i in range(48))
-LONG = "hartmann6-noisy-with-a-long-problem-name"
+LONG = "hartmann6-noisy-six-dimensions-with-a-long-problem-name-as-campaigns-make-them"
 
 
 def _fake_running(run_dir: Path, trials: int) -> None:
