@@ -25,8 +25,9 @@ def groups(root: Path, runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
     root = Path(root)
     found: dict[str, dict[str, Any]] = {}
     claimed: set[str] = set()
+    campaigns: dict[Path, dict[str, Any] | None] = {}  # folder -> its campaign: each manifest read once a poll
     for run in runs:
-        campaign = _campaign_of(root, Path(run["path"]))
+        campaign = _campaign_of(root, Path(run["path"]), campaigns)
         if campaign is not None:
             _add(found, campaign, run["id"])
             claimed.add(run["id"])
@@ -43,16 +44,17 @@ def _add(found: dict[str, dict[str, Any]], group: dict[str, Any], run_id: str) -
     found.setdefault(group["id"], {**group, "runs": []})["runs"].append(run_id)
 
 
-def _campaign_of(root: Path, run_dir: Path) -> dict[str, Any] | None:
+def _campaign_of(root: Path, run_dir: Path, known: dict[Path, dict[str, Any] | None]) -> dict[str, Any] | None:
     """The nearest folder above the run, up to the root, with a campaign manifest."""
     if run_dir == root:
         return None  # the view of one run
     for folder in run_dir.parents:
-        if (folder / MANIFEST).is_file():
-            return {"id": f"campaign:{_ident(root, folder)}", "kind": "campaign",
-                    "label": _manifest_name(folder / MANIFEST) or folder.name, "folder": _ident(root, folder)}
-        if folder == root:
-            return None
+        if folder not in known:
+            manifest = folder / MANIFEST
+            known[folder] = {"id": f"campaign:{_ident(root, folder)}", "kind": "campaign", "folder": _ident(root, folder),
+                             "label": _manifest_name(manifest) or folder.name} if manifest.is_file() else None
+        if known[folder] is not None or folder == root:
+            return known[folder]
     return None
 
 
@@ -65,7 +67,7 @@ def _manifest_name(path: Path) -> str | None:
 
 def _sessions(root: Path) -> list[dict[str, Any]]:
     """Every session folder below the root with the run folders it names, newest first."""
-    folders = {p.parent for name in (SUMMARY, SESSION_LOG) for p in root.rglob(name)}
+    folders = {p.parent for p in root.rglob("*") if p.name in (SUMMARY, SESSION_LOG)}  # one walk for both
     found = []
     for folder in sorted(folders, reverse=True):  # <results>/<date>/<name>: later dates first
         summary, log = folder / SUMMARY, folder / SESSION_LOG
