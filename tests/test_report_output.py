@@ -176,7 +176,8 @@ def test_learning_curve_has_units_integer_trials_the_confirmation_and_a_legend_o
     assert invoke("report", three_runs[0]).exit_code == 0
     (figure,) = figures
     (axes,) = figure.axes
-    assert axes.get_xlabel() == "trial" and isinstance(axes.xaxis.get_major_locator(), MaxNLocator)
+    assert axes.get_xlabel() == "trial (numbered from 0, as in the log)"
+    assert isinstance(axes.xaxis.get_major_locator(), MaxNLocator)
     assert all(float(t).is_integer() for t in axes.get_xticks())
     (best,) = [line for line in axes.get_lines() if line.get_label() == "best so far"]
     assert best.get_drawstyle() == "steps-post"  # it holds until a better trial: no slope between two

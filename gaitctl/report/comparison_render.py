@@ -209,7 +209,7 @@ def figures(comparison: Comparison, folder: Path) -> list[Path]:
             axes.axvline(count, color="0.4", linestyle=":", linewidth=1)
             axes.annotate(f"{count} trials", (count, 1), xycoords=("data", "axes fraction"), xytext=(3, -12),
                           textcoords="offset points", fontsize=8, color="0.3")
-        axes.set_xlabel("trial")
+        axes.set_xlabel("trials evaluated")
         y_label, what = _curve_words(curves)
         axes.set_ylabel(score_label(comparison.unit_of(problem), y_label))
         seeds = max(max(c.runs) for c in curves)

@@ -297,7 +297,7 @@ def learning_curve_png(report: RunReport) -> bytes:
         x = (max(report.trial_index) + 1) if report.trial_index else 0
         axes.errorbar([x], [c["mean"]], yerr=[c["std"]], fmt="s", color="tab:red", capsize=5,
                       label=f"confirmation of trial {c['source_trial']}: mean ± std, n={c['n']}")
-    axes.set_xlabel("trial")
+    axes.set_xlabel("trial (numbered from 0, as in the log)")
     axes.set_ylabel(score_label(report.score_unit))
     axes.set_title(f"{report.name} ({report.optimiser})")
     integer_ticks(axes)

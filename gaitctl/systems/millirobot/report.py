@@ -328,7 +328,7 @@ def _learning_curves(report: MillirobotReport, path: Path, Figure) -> Path:
                 axes.remove()  # this robot has no run of this type
                 continue
             axes.set_title(f"robot {robot}, {kind}")
-            axes.set_xlabel("experiment")
+            axes.set_xlabel("experiment (counted from 1, as the paper does)")
             axes.set_ylabel("S (mm per step)")
             integer_ticks(axes)
     fullest = max((a for a in figure.axes), key=lambda a: len(a.lines))
