@@ -308,3 +308,22 @@ def test_a_needed_run_made_with_other_inputs_than_its_recipe_is_refused_where_it
                                     "was made with other inputs than source.yaml"), result.stderr
     assert "recipe budget.trials: 5 -> 12" in result.stderr and "is needed first" not in result.output
     assert not (tmp_path / "read").exists()
+
+
+def test_a_forced_longer_run_killed_after_its_resume_is_unfinished_to_resume_and_to_the_report(tmp_path, write):
+    from gaitctl.report.extract import extract
+    from gaitctl.runs.identity import is_complete
+
+    short, run_dir = write(BASIC.replace("trials: 12", "trials: 3"), "short.yaml"), tmp_path / "run"
+    run(load_recipe(short), run_dir)
+    longer = load_recipe(write(BASIC.replace("trials: 12", "trials: 6"), "longer.yaml"))
+    run(longer, run_dir, resume=True, force=True)
+    lines = (run_dir / LOG_NAME).read_bytes().splitlines(keepends=True)
+    resumed = next(i for i, line in enumerate(lines) if b'"event":"resume"' in line)
+    cut = next(i for i in range(resumed, len(lines)) if b'"type":"trial"' in lines[i])
+    (run_dir / LOG_NAME).write_bytes(b"".join(lines[:cut + 1]))  # killed after one trial of the longer run
+    state = RunState.from_records(read_log(run_dir / LOG_NAME).records)
+    assert not is_complete(state, longer)
+    assert extract(run_dir).status == "unfinished"
+    result = run(longer, run_dir, resume=True)
+    assert result.status == "completed" and len(trials(run_dir)) == 6

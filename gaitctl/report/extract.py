@@ -123,7 +123,7 @@ def summarise(run_dir: Path, contents: LogContents, state: RunState) -> RunRepor
     best = state.best
     confirm = state.confirm
     failed = sum(1 for records in state.attempts.values() for r in records if r["status"] == TrialStatus.FAILED.value)
-    status = _status(contents.records, state)
+    status = _status(state)
     online = is_online(recipe["optimiser"]["kind"])
     recent = recent_mean(scores) if online else None
     return RunReport(
@@ -195,11 +195,7 @@ def _counted(n: int, noun: str) -> str:
     return f"{n} {noun}{'' if n == 1 else 's'}"
 
 
-def _status(records: list[dict[str, Any]], state: RunState) -> str:
-    """The last end record's status, or "unfinished" when the latest segment (the header or
-    a resume) has none yet: running now, or killed."""
-    last_start = next((r["seq"] for r in reversed(records)
-                       if r["type"] == "header" or (r["type"] == "event" and r["event"] == "resume")), -1)
-    if state.last_end is None or state.last_end["seq"] < last_start:
-        return "unfinished"
-    return state.last_end["status"]
+def _status(state: RunState) -> str:
+    """The latest segment's end status (RunState.ended, as `is_complete` reads it), or
+    "unfinished" when it has none yet: running now, or killed."""
+    return state.ended["status"] if state.ended is not None else "unfinished"

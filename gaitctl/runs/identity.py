@@ -23,7 +23,8 @@ def is_complete(state: RunState, experiment: Experiment) -> bool:
     """The one answer to "is this run done?" (runner, needed runs, session plans): it ended
     completed under the recipe it would be run with now. A run completed under another recipe
     is not complete for this one: resuming it is refused unless forced."""
-    return (state.header is not None and state.last_end is not None and state.last_end["status"] == "completed"
+    ended = state.ended
+    return (state.header is not None and ended is not None and ended["status"] == "completed"
             and state.recipe_hash == experiment.hash())
 
 

@@ -51,6 +51,13 @@ class RunState:
 
     forced: dict[str, Any] | None = None  # the last `force` event: the recipe now in effect
     _last_time: float | None = None  # of the segment's latest record; None between segments
+    _open: bool = False  # the latest segment (the header's, or a resume's) has no end record yet
+
+    @property
+    def ended(self) -> dict[str, Any] | None:
+        """The end record of the latest segment, or None while it has none (running, or killed,
+        or reopened by a repair that lost records): what "complete" and a report's status read."""
+        return None if self._open else self.last_end
 
     @classmethod
     def from_records(cls, records: list[dict[str, Any]]) -> RunState:
@@ -63,6 +70,8 @@ class RunState:
         kind, event = record["type"], record.get("event")
         if event not in OFF_CLOCK_EVENTS:
             self._clock(record["t"], kind == "header" or event == "resume", kind == "end")
+        if kind == "header" or event == "resume":
+            self._open = True
         if kind == "header":
             self.header = record
         elif kind == "trial_start":
@@ -75,7 +84,7 @@ class RunState:
         elif kind == "confirm":
             self.confirm = record
         elif kind == "end":
-            self.last_end = record
+            self.last_end, self._open = record, False
         elif event == "force":
             self.forced = record
         elif event == "repaired" and record["lost_seqs"]:
