@@ -4,7 +4,7 @@ import helpers
 import pytest
 
 from gaitctl.core import registry
-from gaitctl.optimisers.peers import missing_packages
+from gaitctl.core.extras import missing
 from gaitctl.systems.biped.contract import ankle_policy_bump, blind_policy
 from gaitctl.testing import OptimiserContract, RobotContract
 
@@ -32,9 +32,10 @@ class PolicyContract(OptimiserContract):
 @pytest.mark.parametrize("kind", [k for k in registry.names("optimisers") if k not in MODEL_BASED])
 @pytest.mark.parametrize("check", [name for name in dir(OptimiserContract) if name.startswith("test_")])
 def test_every_registered_optimiser_meets_the_contract(kind, check):
-    requires = getattr(registry.resolve("optimisers", kind), "requires", None)  # the peers' optional extras
-    if requires and missing_packages(*requires):
-        helpers.unavailable(f"{kind} {missing_packages(*requires)}")
+    cls = registry.resolve("optimisers", kind)
+    needed = missing(*cls.needs(cls.Config(**OPTIONS.get(kind, {}))))  # an optional extra not installed
+    if needed:
+        helpers.unavailable(f"{kind} {needed}")
     contract = type(f"Contract_{kind}", (PolicyContract,),
                     {"kind": kind, "options": OPTIONS.get(kind, {}), "trials": TRIALS.get(kind, 30)})()
     getattr(contract, check)()

@@ -91,8 +91,9 @@ def test_a_missing_extra_is_a_recipe_error_naming_what_to_install(tmp_path, monk
     monkeypatch.setitem(sys.modules, {"optuna": "optuna", "skopt": "skopt"}[extra], None)  # not importable
     result = CliRunner().invoke(app, ["validate", str(recipe)])
     assert result.exit_code == 2 and "Traceback" not in result.output
-    line = recipe.read_text().splitlines().index(f"optimiser: {{kind: {kind}}}") + 1
-    assert f"recipe.yaml:{line}:12: optimiser: needs the optional" in result.stderr
+    text = f"optimiser: {{kind: {kind}}}"
+    line, column = recipe.read_text().splitlines().index(text) + 1, text.index(kind) + 1
+    assert f"recipe.yaml:{line}:{column}: optimiser.kind: {kind} needs " in result.stderr
     assert f"pip install 'gaitctl[{extra}]'" in result.stderr
 
 

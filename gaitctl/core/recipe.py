@@ -19,7 +19,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, WithJsonSchema, field_validator
 
-from . import registry
+from . import extras, registry
 from .errors import InputError, Problem
 from .feasibility import room_problem
 from .profiles import RigProfile, load_profile
@@ -353,6 +353,13 @@ def _component(doc: Document, name: str, space: ParameterSpace | None, problems:
         config = cls.Config.model_validate(options)
     except ValidationError as exc:
         problems.extend(validation_problems(doc, exc, cls.Config, prefix=(name,)))
+        return None
+    needed = extras.missing(*cls.needs(config))
+    if needed:  # nothing else about it can be checked or run without the package
+        if name in doc.data:
+            problems.append(doc.problem((name, "kind"), f"{raw['kind']} {needed}"))
+        else:  # the tracker its rig's profile names
+            problems.append(doc.problem(("robot", "profile"), f"its {name} {raw['kind']} {needed}"))
         return None
     if space is not None:
         problems.extend(doc.problem((name, *loc), message) for loc, message in cls.check(config, space))

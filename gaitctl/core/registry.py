@@ -25,6 +25,8 @@ from typing import Any, ClassVar
 
 from pydantic import BaseModel, ConfigDict
 
+from .extras import Extra
+
 GROUPS = ("optimisers", "robots", "trackers", "profiles", "reports")
 
 @cache
@@ -68,6 +70,12 @@ class Component:
     def check(cls, config: BaseModel, space: Any) -> list[tuple[tuple, str]]:
         """Problems with `config` that need more than its own fields: (field path, message)."""
         return []
+
+    @classmethod
+    def needs(cls, config: BaseModel) -> tuple[Extra, ...]:
+        """The optional packages this component needs with these options (`core.extras`): a
+        missing one is reported at the recipe's `kind`, naming the extra to install."""
+        return ()
 
     @classmethod
     def warnings(cls, config: BaseModel, space: Any) -> list[tuple[tuple, str]]:

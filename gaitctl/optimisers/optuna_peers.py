@@ -9,7 +9,12 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from gaitctl.core.extras import Extra
+
 from .peers import PeerDimension, PeerOptimiser, to_peer
+
+OPTUNA = Extra("optuna", ("optuna",), "Optuna")
+OPTUNA_GP = Extra("optuna", ("optuna", "torch"), "Optuna and PyTorch")  # GPSampler's model is torch's
 
 
 class TPEConfig(BaseModel):
@@ -38,7 +43,7 @@ def _distributions(dims: list[PeerDimension]) -> dict[str, Any]:
 
 
 class _OptunaPeer(PeerOptimiser):
-    requires = (("optuna",), "optuna")
+    requires = OPTUNA
     library = "optuna"
 
     def _sampler(self, seed: int):
@@ -72,7 +77,7 @@ class OptunaTPE(_OptunaPeer):
 
 class OptunaGP(_OptunaPeer):
     Config = GPConfig
-    requires = (("optuna", "torch"), "optuna")
+    requires = OPTUNA_GP
 
     def _sampler(self, seed: int):
         import optuna

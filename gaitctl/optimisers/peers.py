@@ -23,7 +23,6 @@ and told. A proposal equal to an abandoned point is replaced by a uniform feasib
 from __future__ import annotations
 
 import importlib.metadata
-import importlib.util
 from abc import abstractmethod
 from dataclasses import dataclass
 from typing import Any, ClassVar
@@ -33,6 +32,7 @@ from pydantic import BaseModel
 
 from gaitctl.bo.acquisition import Encoding
 from gaitctl.core.errors import OptimiserError
+from gaitctl.core.extras import Extra
 from gaitctl.core.optimiser import Optimiser
 from gaitctl.core.space import Choices, Continuous, ParameterSpace
 from gaitctl.core.threads import one_blas_thread
@@ -82,33 +82,16 @@ def from_peer(space: ParameterSpace, dims: list[PeerDimension], raw: dict[str, A
     return params
 
 
-def missing_packages(modules: tuple[str, ...], extra: str) -> str | None:
-    """Why the peer cannot run here (an optional package not installed), or None."""
-    missing = [m for m in modules if not _installed(m)]
-    if not missing:
-        return None
-    return f"needs the optional {' and '.join(missing)}, not installed here: pip install 'gaitctl[{extra}]'"
-
-
-def _installed(module: str) -> bool:
-    try:
-        return importlib.util.find_spec(module) is not None
-    except (ImportError, ValueError):  # ValueError: blocked in sys.modules (set to None)
-        return False
-
-
 class PeerOptimiser(Optimiser):
     """An optimiser of another library, rebuilt from the tells on every ask (module docstring).
-    Subclasses set `requires` (modules, extra) and `library`, and implement `_propose`."""
+    Subclasses set `requires` (their optional packages) and `library`, and implement `_propose`."""
 
-    requires: ClassVar[tuple[tuple[str, ...], str]]
+    requires: ClassVar[Extra]
     library: ClassVar[str]  # the distribution whose version the run's header records
 
     @classmethod
-    def check(cls, config: BaseModel, space: ParameterSpace) -> list[tuple[tuple, str]]:
-        problems = super().check(config, space)
-        missing = missing_packages(*cls.requires)
-        return problems + ([((), missing)] if missing else [])
+    def needs(cls, config: BaseModel) -> tuple[Extra, ...]:
+        return (cls.requires,)
 
     def __init__(self, config: BaseModel | None = None, *, space: ParameterSpace, seed: int = 0):
         super().__init__(config, space=space, seed=seed)

@@ -11,6 +11,8 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from gaitctl.core.extras import Extra
+
 from .peers import PeerDimension, PeerOptimiser, to_peer
 
 
@@ -38,7 +40,7 @@ def _dimensions(dims: list[PeerDimension]) -> list[Any]:
 
 class SkoptGP(PeerOptimiser):
     Config = SkoptGPConfig
-    requires = (("skopt",), "skopt")
+    requires = Extra("skopt", ("skopt",), "scikit-optimize")
     library = "scikit-optimize"
 
     def _propose(self, sampler_seed: int) -> dict[str, Any]:

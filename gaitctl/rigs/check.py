@@ -13,6 +13,7 @@ from pathlib import Path
 
 from gaitctl.core import registry
 from gaitctl.core.errors import GaitctlError
+from gaitctl.core.extras import require
 from gaitctl.core.profiles import RigProfile, load_profile
 
 
@@ -45,7 +46,9 @@ def _tracker(profile: RigProfile) -> list[Check]:
         return [Check("tracker", True, "the profile names none: recipes name their own")]
     kind = profile.tracker["kind"]
     cls = registry.resolve("trackers", kind)
-    tracker = cls(cls.Config(**{k: v for k, v in profile.tracker.items() if k != "kind"}), space=None)
+    config = cls.Config(**{k: v for k, v in profile.tracker.items() if k != "kind"})
+    require(f"tracker {kind}", *cls.needs(config))
+    tracker = cls(config, space=None)
     try:
         tracker.connect()
     except (GaitctlError, OSError) as exc:

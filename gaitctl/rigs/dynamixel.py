@@ -21,6 +21,7 @@ import numpy as np
 import serial
 
 from gaitctl.core.errors import GaitctlError, RobotFault
+from gaitctl.core.extras import require
 
 from .link import LINK_ERRORS, Link
 from .servo_profile import ServoProfile
@@ -123,6 +124,9 @@ class DynamixelBus(Link):
     device = "servo bus"
 
     def __init__(self, profile: ServoProfile):
+        from .servo_profile import DYNAMIXEL_SDK
+
+        require(f"the servo bus {profile.port}", DYNAMIXEL_SDK)
         self.profile = profile
         self.ids = [s.id for s in profile.servos]
         self.offsets = [s.offset for s in profile.servos]  # positions are the model's; the wire's add these

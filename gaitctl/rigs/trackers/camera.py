@@ -20,8 +20,12 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from gaitctl.core.errors import GaitctlError, RobotFault, RobotLost
+from gaitctl.core.extras import Extra
 from gaitctl.core.tracker import Tracker
 from gaitctl.core.trial import Execution, Measurement, Series, TrialContext
+
+
+OPENCV = Extra("camera", ("cv2",), "OpenCV")
 
 
 class CameraConfig(BaseModel):
@@ -77,6 +81,10 @@ class _Grabber(threading.Thread):
 
 class CameraTracker(Tracker):
     Config = CameraConfig
+
+    @classmethod
+    def needs(cls, config: CameraConfig) -> tuple[Extra, ...]:
+        return (OPENCV,)
 
     @classmethod
     def score_unit(cls, config: CameraConfig) -> str:

@@ -26,7 +26,10 @@ from typing import Callable
 import numpy as np
 
 from gaitctl.core.errors import GaitctlError, InputError, Problem
+from gaitctl.core.extras import require
 from gaitctl.core.profiles import load_profile
+
+from gaitctl.rigs.trackers.camera import OPENCV
 
 from .profile import CoilProfile
 
@@ -110,6 +113,7 @@ def _ask_field(ask: Ask, prompt: str, attempts: int = 5) -> np.ndarray:
 
 def calibrate_camera(path: str | Path, target_mm: float) -> float:
     """um per pixel from one frame of the profile's camera showing a dark square of side target_mm."""
+    require("--camera-target-mm", OPENCV)
     import cv2
 
     profile = load_profile(path)

@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from gaitctl.core.extras import Extra
 from gaitctl.core.optimiser import Optimiser
 from gaitctl.core.space import Fixed, ParameterSpace, Structured
 from gaitctl.core.trial import FinishedTrial
@@ -32,6 +33,9 @@ INPUTS = [(-1.0, -1.5), (0.0, -1.5), (1.0, -1.5)]  # sin phase, cos phase, bias
 _LEGS = [(1, 1), (1, -1), (-1, 1), (-1, -1)]  # front left, front right, back left, back right
 OUTPUTS = [(0.5 * x, 0.5 * y) for x, y in _LEGS] + [(1.0 * x, 1.0 * y) for x, y in _LEGS] + [(0.0, 0.0)]
 DIMENSIONS = ("weights", "genome")
+
+
+NEAT = Extra("quadratot", ("neat",), "neat-python")
 
 
 class HyperNEATConfig(BaseModel):
@@ -54,6 +58,10 @@ def _seeded(*key: int) -> Iterator[None]:
 class HyperNEAT(Optimiser):
     handles_structured = True
     Config = HyperNEATConfig
+
+    @classmethod
+    def needs(cls, config: HyperNEATConfig) -> tuple[Extra, ...]:
+        return (NEAT,)
 
     @classmethod
     def check(cls, config: HyperNEATConfig, space: ParameterSpace) -> list[tuple[tuple, str]]:

@@ -20,16 +20,18 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from gaitctl.core.errors import GaitctlError, InputError, RobotFault, RobotLost
+from gaitctl.core.extras import Extra
 from gaitctl.core.profiles import load_profile
 from gaitctl.core.robot import Robot
 from gaitctl.core.trial import Execution, Series
-from gaitctl.rigs.servo_profile import ServoProfile
+from gaitctl.rigs.servo_profile import DYNAMIXEL_SDK, ServoProfile
 from gaitctl.rigs.servo_safety import ServoSafety
 
 from . import motion
 from .simulator import calibrated_body, walk
 from .space import SCORE_UNIT
 
+MUJOCO = Extra("quadratot", ("mujoco",), "MuJoCo")
 _MODEL_PARAMETERS = {"sine5": ["amplitude", "wavelength", "scale", "front_back", "left_right"],
                      "cppn": ["weights"]}
 _MODEL_PARAMETERS["sine7"] = _MODEL_PARAMETERS["sine5"] + ["outer_phase", "back_phase"]
@@ -57,6 +59,15 @@ class Quadratot(Robot):
     @classmethod
     def score_unit(cls, config: QuadratotConfig) -> str:
         return SCORE_UNIT
+
+    @classmethod
+    def needs(cls, config: QuadratotConfig) -> tuple[Extra, ...]:
+        """MuJoCo in simulation, the Dynamixel SDK on the rig."""
+        try:
+            simulated = load_profile(config.profile, ServoProfile).simulated
+        except InputError:
+            return ()  # reported by check
+        return (MUJOCO,) if simulated else (DYNAMIXEL_SDK,)
 
     @classmethod
     def check(cls, config: QuadratotConfig, space) -> list[tuple[tuple, str]]:
