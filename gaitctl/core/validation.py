@@ -125,14 +125,18 @@ def _short(value: Any, limit: int = 60) -> str:
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
-def load_model(path, model: type[BaseModel], what: str, shape: str) -> tuple[Document, BaseModel]:
+def load_model(path, model: type[BaseModel], what: str, shape: str,
+               overrides: dict[str, tuple[Any, str]] | None = None) -> tuple[Document, BaseModel]:
     """A YAML file of a mapping (`what`, e.g. "session file") validated as `model`; InputError
-    naming file, line and field otherwise. `shape` says what the mapping holds."""
+    naming file, line and field otherwise. `shape` says what the mapping holds. `overrides` set
+    values by dotted path, each with its origin (a command-line option), which a problem names."""
     from .yamlsource import load_yaml
 
     doc = load_yaml(path, f"{what} (YAML)")
     if not isinstance(doc.data, dict):
         raise InputError(doc.problem((), f"a {what} is a mapping with {shape}"))
+    for key, (value, origin) in (overrides or {}).items():
+        doc.override(tuple(key.split(".")), value, origin)
     try:
         return doc, model.model_validate(doc.data)
     except ValidationError as exc:

@@ -21,12 +21,13 @@ import numpy as np
 import serial
 
 from gaitctl.core.errors import GaitctlError, RobotFault
-from gaitctl.core.extras import require
+from gaitctl.core.extras import Extra, require
 
 from .link import LINK_ERRORS, Link
 from .servo_profile import ServoProfile
 
 CW_LIMIT, CCW_LIMIT, TORQUE_ENABLE, GOAL_POSITION, PRESENT_POSITION = 6, 8, 24, 30, 36
+DYNAMIXEL_SDK = Extra("servo", ("dynamixel_sdk",), "the Dynamixel SDK")
 ATTEMPTS = 3  # a status packet lost to noise on a half-duplex bus is asked for again
 _FIRST_READ_GUESS_S = 0.002  # one AX-12 status round trip at 1 Mbit/s through a low-latency adapter
 ALARMS = {0x01: "input voltage out of range", 0x04: "overheating", 0x20: "overload"}  # status error bits
@@ -124,8 +125,6 @@ class DynamixelBus(Link):
     device = "servo bus"
 
     def __init__(self, profile: ServoProfile):
-        from .servo_profile import DYNAMIXEL_SDK
-
         require(f"the servo bus {profile.port}", DYNAMIXEL_SDK)
         self.profile = profile
         self.ids = [s.id for s in profile.servos]

@@ -6,10 +6,7 @@ from typing import Literal
 
 from pydantic import Field, field_validator, model_validator
 
-from gaitctl.core.extras import Extra
 from gaitctl.core.profiles import SerialRig, _Strict
-
-DYNAMIXEL_SDK = Extra("servo", ("dynamixel_sdk",), "the Dynamixel SDK")  # a real servo bus
 
 
 class Servo(_Strict):

@@ -24,6 +24,7 @@ from gaitctl.runs.identity import run_status
 from gaitctl.runs.online import is_online, recent_text
 
 from .expand import MANIFEST, Campaign, PlannedRun, exclusive
+from .model import ClusterSpec
 
 
 @dataclass(frozen=True)
@@ -135,12 +136,19 @@ def run_campaign(campaign: Campaign, *, workers: int | None = None, scheduler: s
     refused = f" ({changed} changed since they began: refused without --force)" if changed and not force else ""
     say(f"campaign {campaign.spec.name}: {len(campaign.runs)} runs in {campaign.root}, {skipped} complete, "
         f"{len(todo)} to run{refused}")
-    client = _dask_client(scheduler) if scheduler else None  # a missing extra is said before anything is written
-    write_manifest(campaign)
-    _prerequisites(todo, say)
     tasks = [(Task.of(r, force), exclusive(r.experiment)) for r in todo]
     alone = [task for task, on_rig in tasks if on_rig]
     fanned = [task for task, on_rig in tasks if not on_rig]
+    queue = campaign.spec.cluster if fanned else None
+    # a missing extra, an unreachable scheduler or a bad interface is said before anything is written
+    client, cluster = (_dask_client(scheduler), None) if scheduler else \
+        _queue_client(queue, len(fanned), campaign, say) if queue else (None, None)
+    try:
+        write_manifest(campaign)
+        _prerequisites(todo, say)
+    except BaseException:
+        _close(client, cluster)
+        raise
     outcomes: list[Outcome] = []
     shown = {task.run_dir: str(r.run_dir) for (task, _), r in zip(tasks, todo)}  # as the user named it
     report = _reporter(len(todo), outcomes, say, shown)
@@ -164,8 +172,7 @@ def run_campaign(campaign: Campaign, *, workers: int | None = None, scheduler: s
     finally:
         if here:
             signal.signal(signal.SIGTERM, previous)
-        if client is not None:
-            client.close()
+        _close(client, cluster)
     for code in STOPPED:
         if any(o.exit_code == code for o in outcomes):
             return code
@@ -264,6 +271,60 @@ def _dask_client(address: str):
     return client
 
 
+def job_options(queue: ClusterSpec, name: str) -> dict[str, Any]:
+    """dask-jobqueue's options for the queue's jobs: `cores` worker processes of one thread each
+    (one run at a time per process, see _check_threads); unset fields left to its configuration."""
+    options = {"cores": queue.cores, "processes": queue.cores, "memory": queue.memory, "job_name": f"gaitctl-{name}",
+               "job_extra_directives": list(queue.job_extra), "job_script_prologue": list(queue.prologue)}
+    options.update({key: value for key in ("queue", "account", "walltime", "interface")
+                    if (value := getattr(queue, key)) is not None})
+    return options
+
+
+def _cluster_class(queue: ClusterSpec):
+    import dask_jobqueue
+
+    return {"slurm": dask_jobqueue.SLURMCluster, "pbs": dask_jobqueue.PBSCluster}[queue.kind]
+
+
+def job_script(queue: ClusterSpec, name: str) -> str:
+    """The job script each job runs, as dask-jobqueue writes it (`cluster.job_script()`), with the
+    scheduler's address left out: it is known once the scheduler starts."""
+    job = _cluster_class(queue).job_cls("tcp://SCHEDULER:PORT", name="WORKER", **job_options(queue, name))
+    return job.job_script()
+
+
+def _queue_client(queue: ClusterSpec, runs: int, campaign: Campaign, say: Callable[[str], None]):
+    """A scheduler here and jobs on the queue whose workers connect to it: (client, cluster)."""
+    import distributed
+
+    needed = -(-runs // queue.cores)  # every run at once
+    jobs = min(queue.jobs or needed, needed)
+    try:
+        cluster = _cluster_class(queue)(**job_options(queue, campaign.spec.name))
+    except (ValueError, RuntimeError) as exc:  # its scheduler cannot start here
+        cause = exc.__cause__ if isinstance(exc.__cause__, ValueError) else exc
+        error = InputError if isinstance(cause, ValueError) else GaitctlError  # ValueError: an interface this host lacks
+        raise error(f"{campaign.source}: cluster: {cause}") from None
+    say(f"submitting {jobs} {queue.kind} job{'s' if jobs > 1 else ''} of {queue.cores} core"
+        f"{'s' if queue.cores > 1 else ''} to {queue.queue or 'the default queue'}; runs start as jobs do "
+        f"(scheduler {cluster.scheduler_address})")
+    try:
+        cluster.scale(jobs=jobs)
+        client = distributed.Client(cluster)
+    except Exception:
+        cluster.close()
+        raise
+    return client, cluster
+
+
+def _close(client, cluster) -> None:
+    if client is not None:
+        client.close()
+    if cluster is not None:
+        cluster.close()  # cancels every job it submitted (scancel, qdel)
+
+
 def _check_threads(client, address: str) -> None:
     """Each worker runs one task at a time: a run sets its process's BLAS thread count
     (threadpoolctl, process-wide) and working directory, which two tasks at once would share."""
@@ -279,7 +340,11 @@ def _on_dask(client, fanned: list[Task], alone: list[Task], report) -> None:
     from distributed import as_completed
 
     # Ctrl-C here releases the futures: the cluster starts no more of them (runs going on finish)
-    futures: list[Future] = [client.submit(run_task, task, pure=False) for task in fanned]
+    futures = {client.submit(run_task, task, pure=False): task for task in fanned}
     _run_here(alone, report)
     for future in as_completed(futures):
-        report(future.result())
+        try:
+            report(future.result())
+        except Exception as exc:  # noqa: BLE001 - a worker died under it (a job's walltime, a node lost)
+            report(Outcome(futures[future].run_dir, "failed", f"worker died: {type(exc).__name__}: {exc}",
+                           EXIT_FAILURE))

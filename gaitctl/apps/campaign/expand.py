@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from gaitctl.core import registry
+from gaitctl.core import extras, registry
 from gaitctl.core.errors import InputError, Problem
 from gaitctl.core.recipe import Experiment, load_recipe
 from gaitctl.core.validation import load_model
@@ -23,6 +23,7 @@ from gaitctl.core.yamlsource import Document
 from .model import CampaignSpec
 
 MANIFEST = "campaign.json"
+DASK_JOBQUEUE = extras.Extra("dask", ("dask_jobqueue", "distributed"), "dask-jobqueue")
 
 
 @dataclass(frozen=True)
@@ -55,10 +56,18 @@ class Campaign:
     runs: list[PlannedRun]
 
 
-def load_campaign(path: str | Path, root: str | Path | None = None) -> Campaign:
-    """Validate the campaign file and every run it expands to; InputError lists all problems."""
-    doc, spec = load_model(path, CampaignSpec, "campaign file", "name, problems, optimisers and seeds")
+def load_campaign(path: str | Path, root: str | Path | None = None,
+                  cluster: dict[str, tuple[Any, str]] | None = None, local: bool = False) -> Campaign:
+    """Validate the campaign file and every run it expands to; InputError lists all problems.
+    `cluster` overrides fields of its `cluster:` section (`{"walltime": (value, "--walltime ...")}`),
+    `local` sets it aside (the runs go to a local pool)."""
+    overrides = {f"cluster.{key}": given for key, given in (cluster or {}).items()}
+    doc, spec = load_model(path, CampaignSpec, "campaign file", "name, problems, optimisers and seeds", overrides)
     problems: list[Problem] = []
+    if local:
+        spec = spec.model_copy(update={"cluster": None})
+    elif spec.cluster is not None and extras.missing(DASK_JOBQUEUE):
+        problems.append(doc.problem(("cluster", "kind"), f"{spec.cluster.kind} {extras.missing(DASK_JOBQUEUE)}"))
     folder = Path(root) if root is not None else _root(doc, spec, problems)
     if folder is not None:
         _check_root(folder, problems, doc if root is None else None)

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from typing import Any, Union
+import re
+from typing import Any, Literal, Union
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
@@ -52,6 +53,53 @@ class SeedRange(_Strict):
     count: int = Field(ge=1, le=10_000)
 
 
+_WALLTIME = re.compile(r"^(\d+-)?\d{1,3}:\d{2}:\d{2}$")
+_MEMORY = re.compile(r"^\d+(\.\d+)?\s*([kMGT]i?B)$", re.IGNORECASE)
+
+
+class ClusterSpec(_Strict):
+    """A batch queue (SLURM, PBS) whose jobs run the campaign's Dask workers, through dask-jobqueue.
+    Each job runs `cores` workers of one thread each: one run at a time per worker."""
+
+    kind: Literal["slurm", "pbs"] = Field(description="the queue system")
+    queue: str | None = Field(None, min_length=1, description="SLURM partition or PBS queue (default: the queue's)")
+    account: str | None = Field(None, min_length=1, description="account (project) the jobs are charged to")
+    walltime: str | None = Field(None, description="each job's time limit, HH:MM:SS or D-HH:MM:SS (default: "
+                                                   "dask-jobqueue's configuration, 00:30:00 as shipped)")
+    cores: int = Field(1, ge=1, le=1024, description="cores of each job: as many runs at once in it")
+    memory: str = Field("2GiB", description="memory of each job, shared by its runs, e.g. 4GiB")
+    jobs: int | None = Field(None, ge=1, le=10_000, description="jobs to submit (default: enough for every run "
+                                                               "at once)")
+    job_extra: list[str] = Field(default_factory=list, description="more directives, each a line of the job "
+                                                                   "script after #SBATCH or #PBS, e.g. --qos=short")
+    prologue: list[str] = Field(default_factory=list, description="shell lines run before the worker starts, "
+                                                                  "e.g. module load python")
+    interface: str | None = Field(None, min_length=1, description="network interface the scheduler and the "
+                                                                  "workers talk over, e.g. ib0")
+
+    @field_validator("walltime")
+    @classmethod
+    def _walltime(cls, walltime):
+        if walltime is not None and not _WALLTIME.match(walltime):
+            raise ValueError(f"walltime is HH:MM:SS or D-HH:MM:SS, e.g. 02:00:00, but got {walltime!r}")
+        return walltime
+
+    @field_validator("memory")
+    @classmethod
+    def _memory(cls, memory):
+        if not _MEMORY.match(memory):
+            raise ValueError(f"memory is a number and a unit (kB, MB, GB, TB or KiB, MiB, GiB, TiB), e.g. "
+                             f"4GiB, but got {memory!r}")
+        return memory
+
+    @field_validator("job_extra", "prologue")
+    @classmethod
+    def _one_line_each(cls, lines):
+        if any("\n" in line or not line.strip() for line in lines):
+            raise ValueError("each entry is one non-empty line")
+        return lines
+
+
 class CampaignSpec(_Strict):
     name: str = Field(pattern=_NAME, max_length=100)
     description: str = ""
@@ -63,6 +111,9 @@ class CampaignSpec(_Strict):
                                                                           "under every one")
     evaluations: Union[int, list[int], None] = Field(None, description="budget.trials of every run (default: the "
                                                                        "recipe's); a list runs each budget")
+    cluster: ClusterSpec | None = Field(None, description="run on a batch queue (SLURM, PBS) through "
+                                                          "dask-jobqueue; the command line's --cluster and its "
+                                                          "options override it")
 
     @field_validator("seeds")
     @classmethod

@@ -24,22 +24,54 @@ def campaign_run(
                                                                             "(default: every core).")] = None,
     scheduler: Annotated[Optional[str], typer.Option("--scheduler", metavar="ADDRESS", help="Run on an existing Dask "
                                                      "cluster, e.g. tcp://HOST:8786 (shared file system).")] = None,
+    cluster: Annotated[Optional[ClusterKind], typer.Option("--cluster", help="Run on a batch queue through "
+                       "dask-jobqueue (shared file system), or `local` for the local pool whatever the file's "
+                       "`cluster:` says.", rich_help_panel=QUEUE)] = None,
+    queue: Annotated[Optional[str], typer.Option("--queue", "--partition", help="SLURM partition or PBS queue.",
+                                                 rich_help_panel=QUEUE)] = None,
+    account: Annotated[Optional[str], typer.Option("--account", help="Account the jobs are charged to.",
+                                                   rich_help_panel=QUEUE)] = None,
+    walltime: Annotated[Optional[str], typer.Option("--walltime", metavar="HH:MM:SS", help="Each job's time limit.",
+                                                    rich_help_panel=QUEUE)] = None,
+    cores: Annotated[Optional[int], typer.Option("--cores", help="Cores of each job: as many runs at once in it.",
+                                                 rich_help_panel=QUEUE)] = None,
+    memory: Annotated[Optional[str], typer.Option("--memory", metavar="SIZE", help="Memory of each job, e.g. 4GiB.",
+                                                  rich_help_panel=QUEUE)] = None,
+    jobs: Annotated[Optional[int], typer.Option("--jobs", help="Jobs to submit (default: enough for every run at "
+                                                "once).", rich_help_panel=QUEUE)] = None,
+    job_extra: Annotated[Optional[list[str]], typer.Option("--job-extra", metavar="DIRECTIVE", help="Another "
+                         "#SBATCH / #PBS line, e.g. --job-extra=--qos=short; repeatable.", rich_help_panel=QUEUE)] = None,
+    prologue: Annotated[Optional[list[str]], typer.Option("--prologue", metavar="LINE", help="A shell line run "
+                        "before each worker starts, e.g. 'module load python'; repeatable.", rich_help_panel=QUEUE)] = None,
+    interface: Annotated[Optional[str], typer.Option("--interface", help="Network interface the scheduler and the "
+                                                     "workers talk over, e.g. ib0.", rich_help_panel=QUEUE)] = None,
     force: Force = False,
     quiet: Quiet = False,
 ) -> None:
     """Run every run of a campaign that is not complete.
 
-    Complete runs are skipped, killed ones resumed. Exit 0: every run complete; 1: a run did not complete; 130: interrupted."""
-    from gaitctl.apps.campaign.execute import run_campaign
+    Complete runs are skipped, killed ones resumed. Exit 0: every run complete; 1: a run did not complete; 130: interrupted.
+    A queue option overrides the same field of the file's `cluster:` section."""
+    from gaitctl.apps.campaign.execute import job_script, run_campaign
     from gaitctl.apps.campaign.expand import load_campaign
     from gaitctl.runs.identity import changes_in_brief, run_status
     from gaitctl.runs.state import read_state
 
-    if scheduler is not None and workers is not None:
-        raise InputError("--workers is for the local pool; a Dask cluster has its own workers (drop one option)")
-    campaign = load_campaign(file, root)
+    given = {"queue": queue, "account": account, "walltime": walltime, "cores": cores, "memory": memory,
+             "jobs": jobs, "job_extra": job_extra or None, "prologue": prologue or None, "interface": interface}
+    options = _queue_options(cluster, given)
+    local = cluster is ClusterKind.local
+    if scheduler is not None and (workers is not None or (cluster is not None and not local)):
+        raise InputError("--scheduler names a running Dask cluster: drop --workers and --cluster")
+    campaign = load_campaign(file, root, options, local or scheduler is not None)
+    if campaign.spec.cluster is not None and workers is not None:
+        raise InputError(f"--workers is for the local pool, but the campaign runs on {campaign.spec.cluster.kind} "
+                         "(its cluster: section or --cluster); add --cluster local, or drop --workers")
     say_warnings(*(planned.experiment for planned in campaign.runs))
     if dry_run:
+        if campaign.spec.cluster is not None:
+            typer.echo(f"each {campaign.spec.cluster.kind} job runs:\n"
+                       + job_script(campaign.spec.cluster, campaign.spec.name).rstrip("\n"))
         for planned in campaign.runs:
             status = run_status(planned.run_dir, planned.experiment)
             changed = "" if status != "changed" else (
@@ -51,6 +83,29 @@ def campaign_run(
         return
     raise typer.Exit(run_campaign(campaign, workers=workers, scheduler=scheduler, force=force,
                                   say=(lambda line: None) if quiet else typer.echo))
+
+
+QUEUE = "Batch queue (SLURM, PBS)"
+
+
+class ClusterKind(str, Enum):
+    slurm = "slurm"
+    pbs = "pbs"
+    local = "local"
+
+
+def _queue_options(cluster: ClusterKind | None, given: dict) -> dict[str, tuple]:
+    """The queue options given, as overrides of the file's `cluster:` section, each with the
+    option that set it (a problem with its value names the option)."""
+    flags = {"job_extra": "--job-extra", "prologue": "--prologue"}
+    options = {key: (value, f"{flags.get(key, '--' + key)} {value}") for key, value in given.items()
+               if value is not None}
+    if cluster is ClusterKind.local and options:
+        raise InputError(f"{' '.join(o for _, o in options.values())}: a batch queue's options, but --cluster local "
+                         "runs the campaign in a local pool; drop them")
+    if cluster is not None and cluster is not ClusterKind.local:
+        options["kind"] = (cluster.value, f"--cluster {cluster.value}")
+    return options
 
 
 class Format(str, Enum):

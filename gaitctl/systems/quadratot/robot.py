@@ -24,7 +24,8 @@ from gaitctl.core.extras import Extra
 from gaitctl.core.profiles import load_profile
 from gaitctl.core.robot import Robot
 from gaitctl.core.trial import Execution, Series
-from gaitctl.rigs.servo_profile import DYNAMIXEL_SDK, ServoProfile
+from gaitctl.rigs.dynamixel import DYNAMIXEL_SDK
+from gaitctl.rigs.servo_profile import ServoProfile
 from gaitctl.rigs.servo_safety import ServoSafety
 
 from . import motion
