@@ -117,3 +117,22 @@ def test_a_real_servo_bus_without_the_sdk_names_the_servo_extra(tmp_path, monkey
     check = CliRunner().invoke(app, ["rig", "check", str(profile)])
     assert check.exit_code == 2 and "Traceback" not in check.output
     assert "the servo bus /dev/ttyUSB7 needs the Dynamixel SDK: pip install 'gaitctl[servo]'" in check.stderr
+
+
+def test_every_extra_named_is_in_pyproject_in_all_and_blocked_above():
+    import tomllib
+
+    from gaitctl.apps.campaign.expand import DASK_JOBQUEUE
+    from gaitctl.optimisers.optuna_peers import OPTUNA, OPTUNA_GP
+    from gaitctl.optimisers.skopt_gp import SkoptGP
+    from gaitctl.rigs.dynamixel import DYNAMIXEL_SDK
+    from gaitctl.rigs.trackers.camera import OPENCV
+    from gaitctl.systems.quadratot.hyperneat import NEAT
+    from gaitctl.systems.quadratot.robot import MUJOCO
+
+    declared = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["optional-dependencies"]
+    in_all = declared["all"][0].removeprefix("gaitctl[").removesuffix("]").split(",")
+    assert sorted(in_all) == sorted(set(declared) - {"all", "test"})
+    for extra in (DASK_JOBQUEUE, OPTUNA, OPTUNA_GP, SkoptGP.requires, DYNAMIXEL_SDK, OPENCV, NEAT, MUJOCO):
+        assert extra.name in in_all, extra
+        assert set(extra.modules) <= set(EXTRA_MODULES), extra
