@@ -15,7 +15,7 @@ from gaitctl.apps.cli import app
 ROOT = Path(__file__).resolve().parents[1]
 # Every import name the extras of pyproject.toml bring (not the base's dependencies).
 EXTRA_MODULES = ("mujoco", "neat", "dynamixel_sdk", "cv2", "optuna", "torch", "skopt", "dask", "distributed",
-                 "dask_jobqueue", "plotly", "pandas")
+                 "dask_jobqueue", "plotly", "pandas", "apprise")
 BASE_LAYERS = ("core", "runs", "bo", "optimisers", "report")
 
 # Put before the code a subprocess runs: importing any extra's package raises ImportError there,
@@ -123,6 +123,7 @@ def test_every_extra_named_is_in_pyproject_in_all_and_blocked_above():
     import tomllib
 
     from gaitctl.apps.campaign.expand import DASK_JOBQUEUE
+    from gaitctl.apps.notify import APPRISE
     from gaitctl.optimisers.optuna_peers import OPTUNA, OPTUNA_GP
     from gaitctl.optimisers.skopt_gp import SkoptGP
     from gaitctl.rigs.dynamixel import DYNAMIXEL_SDK
@@ -133,6 +134,6 @@ def test_every_extra_named_is_in_pyproject_in_all_and_blocked_above():
     declared = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["optional-dependencies"]
     in_all = declared["all"][0].removeprefix("gaitctl[").removesuffix("]").split(",")
     assert sorted(in_all) == sorted(set(declared) - {"all", "test"})
-    for extra in (DASK_JOBQUEUE, OPTUNA, OPTUNA_GP, SkoptGP.requires, DYNAMIXEL_SDK, OPENCV, NEAT, MUJOCO):
+    for extra in (APPRISE, DASK_JOBQUEUE, OPTUNA, OPTUNA_GP, SkoptGP.requires, DYNAMIXEL_SDK, OPENCV, NEAT, MUJOCO):
         assert extra.name in in_all, extra
         assert set(extra.modules) <= set(EXTRA_MODULES), extra

@@ -15,8 +15,10 @@ from typing import Any, Callable, Literal
 from pydantic import BaseModel, ConfigDict, Field
 
 from gaitctl.core.errors import InputError, Problem
+from gaitctl.core.extras import Extra, missing
 from gaitctl.runs.runner import Progress, RunObserver
 
+APPRISE = Extra("notify", ("apprise",), "apprise")
 Event = Literal["fault", "operator", "summary"]
 EVENTS: tuple[Event, ...] = ("fault", "operator", "summary")
 
@@ -64,10 +66,11 @@ def notify_problems(spec: NotifySpec) -> list[tuple[tuple, str]]:
 
 
 def _services(spec: NotifySpec):
-    try:
-        import apprise
-    except ImportError:
-        return None, [((), "needs apprise: pip install 'gaitctl[notify]'")]
+    needed = missing(APPRISE)
+    if needed:
+        return None, [((), needed)]
+    import apprise
+
     services, problems = apprise.Apprise(), []
     for index, url in enumerate(spec.urls):
         if not services.add(url):
