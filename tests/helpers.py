@@ -290,3 +290,34 @@ UncheckedRig = unchecked_rig()
 def three_matter(params):
     """Of any number of parameters, only x07, x23 and x41 move the score."""
     return params["x07"] + params["x23"] + params["x41"]
+
+
+class WebhookReceiver:
+    """A local webhook that apprise's json:// posts to: each notification's title and body."""
+
+    def __init__(self):
+        import http.server
+        import json
+
+        received = self.received = []
+
+        class Handler(http.server.BaseHTTPRequestHandler):
+            def do_POST(self):
+                received.append(json.loads(self.rfile.read(int(self.headers["Content-Length"]))))
+                self.send_response(200)
+                self.end_headers()
+
+            def log_message(self, *args):
+                pass
+
+        self.server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+        self.url = f"json://127.0.0.1:{self.server.server_address[1]}/hook"
+        self.thread = threading.Thread(target=self.server.serve_forever, daemon=True)
+
+    def __enter__(self):
+        self.thread.start()
+        return self
+
+    def __exit__(self, *exc):
+        self.server.shutdown()
+        self.server.server_close()

@@ -382,3 +382,20 @@ def test_a_campaign_line_shows_an_online_learners_recent_mean_not_its_best_step(
     scores = [r["score"] for r in read_log(next((workdir / "camp").rglob(LOG_NAME))).records if r["type"] == "trial"]
     line = next(line for line in said if line.startswith("[1/1]"))
     assert line.endswith(f"completed, mean {sum(scores) / len(scores):.4g} over the last 8 trials"), line
+
+
+def test_a_campaigns_rig_faults_and_its_end_reach_the_operator(workdir):
+    helpers.needs("apprise", "notify")
+    (workdir / "flaky.yaml").write_text(textwrap.dedent(RECIPE).lstrip().replace("helpers:bump", "helpers:FlakyOnce")
+                                        .replace("trials: 30", "trials: 3"))
+    with helpers.WebhookReceiver() as receiver:
+        text = CAMPAIGN.replace("hill.yaml", "flaky.yaml") + f"notify: {{urls: ['{receiver.url}']}}\n"
+        code = run_campaign(load_campaign(campaign_file(workdir, text, "3")), workers=1)
+    assert code == 0
+    faults = [n for n in receiver.received if "rig fault" in n["title"]]
+    logged = [r for run_dir in (workdir / "camp").glob("*/*/seed-*") for r in read_log(run_dir / LOG_NAME).records
+              if r["type"] == "event" and r["event"] == "fault"]
+    assert faults and len(faults) == len(logged)  # each fault the logs hold, as it happened
+    assert all("link dropped" in n["message"] for n in faults)
+    (end,) = [n for n in receiver.received if n["title"].startswith("gaitctl: campaign small")]
+    assert end["title"] == "gaitctl: campaign small: all complete" and "4 completed" in end["message"]

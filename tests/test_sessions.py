@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 from conftest import ROOT
-from helpers import kill_repeatedly, needs
+from helpers import WebhookReceiver, kill_repeatedly, needs
 from typer.testing import CliRunner
 
 from gaitctl.apps.cli import app
@@ -420,41 +420,10 @@ def test_install_replaces_the_session_of_that_name_from_anywhere_and_escapes_per
     assert "last: ok" in runner.invoke(app, ["session", "list"]).stdout  # its summaries found under the % folder
 
 
-class _Receiver:
-    """A local webhook that apprise's json:// posts to: each notification's title and body."""
-
-    def __init__(self):
-        import http.server
-        import threading
-
-        received = self.received = []
-
-        class Handler(http.server.BaseHTTPRequestHandler):
-            def do_POST(self):
-                received.append(json.loads(self.rfile.read(int(self.headers["Content-Length"]))))
-                self.send_response(200)
-                self.end_headers()
-
-            def log_message(self, *args):
-                pass
-
-        self.server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Handler)
-        self.url = f"json://127.0.0.1:{self.server.server_address[1]}/hook"
-        self.thread = threading.Thread(target=self.server.serve_forever, daemon=True)
-
-    def __enter__(self):
-        self.thread.start()
-        return self
-
-    def __exit__(self, *exc):
-        self.server.shutdown()
-        self.server.server_close()
-
-
 def test_a_sessions_rig_fault_and_its_summary_reach_the_operator(workdir):
     needs("apprise", "notify")
     (workdir / "falls.yaml").write_text(recipe_text("falls", target="helpers:FlakyOnce", trials=4))
-    with _Receiver() as receiver:
+    with WebhookReceiver() as receiver:
         path = session_file(workdir, "night", ["{recipe: falls.yaml}"],
                             extra=f"notify: {{urls: ['{receiver.url}'], events: [fault, summary]}}\n")
         result = run_session(load_session(path), quiet=True)

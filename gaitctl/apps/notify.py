@@ -99,8 +99,9 @@ def _owner_only(path: str) -> str | bool:
 class NotifyingObserver(RunObserver):
     """Passes everything to `inner` and notifies a run's rig faults and its pause for the operator."""
 
-    def __init__(self, inner: RunObserver, notifier: Notifier, label: str):
+    def __init__(self, inner: RunObserver, notifier: Notifier, label: str, paused: bool = True):
         self.inner, self.notifier, self.label = inner, notifier, label
+        self.paused = paused  # False where the caller says a paused run's end itself (a campaign)
         self.run_dir = None
 
     def started(self, run_dir, experiment, state) -> None:
@@ -112,7 +113,7 @@ class NotifyingObserver(RunObserver):
         if record["type"] == "event" and record.get("event") == "fault":
             self.notifier.send("fault", f"gaitctl: rig fault in {self.label}",
                                f"trial {record.get('trial')}: {record.get('reason', '')}")
-        elif record["type"] == "end" and record.get("status") == "paused":
+        elif record["type"] == "end" and record.get("status") == "paused" and self.paused:
             self.notifier.send("operator", f"gaitctl: {self.label} waits for the operator",
                                f"{record.get('reason', '')}\nresume it with: gaitctl resume {self.run_dir}")
 

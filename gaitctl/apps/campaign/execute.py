@@ -13,6 +13,7 @@ import os
 import signal
 import sys
 import threading
+from collections import Counter
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
@@ -23,6 +24,7 @@ from gaitctl.core.errors import EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK, EXIT_TE
 from gaitctl.runs.identity import run_status
 from gaitctl.runs.online import is_online, recent_text
 
+from ..notify import Notifier, NotifyingObserver
 from .expand import MANIFEST, Campaign, PlannedRun, exclusive
 from .model import ClusterSpec
 
@@ -67,7 +69,7 @@ class Stop(Exception):
         self.exit_code = exit_code
 
 
-def run_task(task: Task) -> Outcome:
+def run_task(task: Task, observer: Any = None) -> Outcome:
     """One run, as `gaitctl run RECIPE --set ... --output RUN_DIR --resume [--force]` runs it:
     resumed if a killed campaign left it unfinished, said to be complete if it is."""
     from gaitctl.core.recipe import load_recipe
@@ -79,7 +81,7 @@ def run_task(task: Task) -> Outcome:
         os.chdir(task.cwd)
     try:
         experiment = load_recipe(task.recipe, task.overrides, task.origins)
-        result = run(experiment, Path(task.run_dir), resume=True, force=task.force, observer=RunObserver(),
+        result = run(experiment, Path(task.run_dir), resume=True, force=task.force, observer=observer or RunObserver(),
                      holder=f"gaitctl campaign run {task.run_dir}")
     except GaitctlError as exc:  # the run's own trouble is its outcome, not the campaign's end
         return Outcome(task.run_dir, "error", str(exc), exc.exit_code)
@@ -129,7 +131,29 @@ def read_manifest(root: Path) -> dict[str, Any] | None:
 def run_campaign(campaign: Campaign, *, workers: int | None = None, scheduler: str | None = None,
                  force: bool = False, say: Callable[[str], None] = lambda line: None) -> int:
     """Run every run that is not complete; the exit code: 0 when all are complete. A run begun
-    with other inputs (`run_status` "changed") is refused, as its resume is, unless `force`."""
+    with other inputs (`run_status` "changed") is refused, as its resume is, unless `force`.
+    With `notify:`, the operator hears of the rig faults of the runs made here, of runs that
+    wait for them, and of how the campaign ended."""
+    notifier = Notifier(campaign.spec.notify, say) if campaign.spec.notify is not None else None
+    outcomes: list[Outcome] = []
+    code = _run_campaign(campaign, workers, scheduler, force, say, outcomes, notifier)
+    if notifier is not None:
+        notifier.send("summary", *_ending(campaign, outcomes, code))
+    return code
+
+
+def _ending(campaign: Campaign, outcomes: list[Outcome], code: int) -> tuple[str, str]:
+    """A campaign's end in a title and a body: how many runs ended how, and those that did not complete."""
+    counts = Counter(o.status for o in outcomes)
+    tally = ", ".join(f"{n} {status}" for status, n in sorted(counts.items())) or "nothing to run"
+    verdict = "all complete" if code == EXIT_OK else "needs attention"
+    lines = [f"campaign {campaign.spec.name} in {campaign.root}: {tally} (exit {code})"]
+    lines += [f"{o.run_dir}: {o.status} ({o.reason})" for o in outcomes if o.status != "completed"]
+    return f"gaitctl: campaign {campaign.spec.name}: {verdict}", "\n".join(lines)
+
+
+def _run_campaign(campaign: Campaign, workers: int | None, scheduler: str | None, force: bool,
+                  say: Callable[[str], None], outcomes: list[Outcome], notifier: Notifier | None) -> int:
     statuses = [run_status(r.run_dir, r.experiment) for r in campaign.runs]
     todo = [r for r, status in zip(campaign.runs, statuses) if status != "complete"]
     changed, skipped = statuses.count("changed"), statuses.count("complete")
@@ -149,18 +173,17 @@ def run_campaign(campaign: Campaign, *, workers: int | None = None, scheduler: s
     except BaseException:
         _close(client, cluster)
         raise
-    outcomes: list[Outcome] = []
     shown = {task.run_dir: str(r.run_dir) for (task, _), r in zip(tasks, todo)}  # as the user named it
-    report = _reporter(len(todo), outcomes, say, shown)
+    report = _reporter(len(todo), outcomes, say, shown, notifier)
     here = threading.current_thread() is threading.main_thread()  # only there can a handler be set
     previous = signal.signal(signal.SIGTERM, _terminate) if here else None  # a run here sets its own, then this again
     try:
         if client is not None:
-            _on_dask(client, fanned, alone, report)
+            _on_dask(client, fanned, alone, report, notifier)
         elif (workers or os.cpu_count() or 1) > 1 and len(fanned) > 1:
-            _on_pool(workers or os.cpu_count() or 1, fanned, alone, report)
+            _on_pool(workers or os.cpu_count() or 1, fanned, alone, report, notifier)
         else:
-            _run_here(fanned + alone, report)
+            _run_here(fanned + alone, report, notifier)
     except KeyboardInterrupt:
         say("interrupted: the runs in progress stopped after their trial; run the campaign again to resume")
         return EXIT_INTERRUPTED
@@ -187,12 +210,16 @@ def _terminate(signum, frame) -> None:  # noqa: ANN001 - signal API
 
 
 def _reporter(total: int, outcomes: list[Outcome], say: Callable[[str], None],
-              shown: dict[str, str]) -> Callable[[Outcome], None]:
+              shown: dict[str, str], notifier: Notifier | None = None) -> Callable[[Outcome], None]:
     def report(outcome: Outcome) -> None:
         outcomes.append(outcome)
         standing = f", {outcome.standing}" if outcome.standing else ""
         said = "" if outcome.status == "completed" else f" ({outcome.reason})"
-        say(f"[{len(outcomes)}/{total}] {shown.get(outcome.run_dir, outcome.run_dir)}: {outcome.status}{standing}{said}")
+        run_dir = shown.get(outcome.run_dir, outcome.run_dir)
+        say(f"[{len(outcomes)}/{total}] {run_dir}: {outcome.status}{standing}{said}")
+        if notifier is not None and outcome.status == "paused":  # a run in a worker: its end is all there is
+            notifier.send("operator", f"gaitctl: {run_dir} waits for the operator",
+                          f"{outcome.reason}\nresume it with: gaitctl resume {run_dir}")
     return report
 
 
@@ -206,17 +233,21 @@ def _prerequisites(todo: list[PlannedRun], say: Callable[[str], None]) -> None:
             run_prerequisites(planned.experiment, RunObserver, announce=say)
 
 
-def _run_here(tasks: list[Task], report: Callable[[Outcome], None]) -> None:
+def _run_here(tasks: list[Task], report: Callable[[Outcome], None], notifier: Notifier | None = None) -> None:
     """Runs in this process, one at a time (the serial executor, and runs on a real rig); a
-    run that stopped for Ctrl-C or SIGTERM stops the campaign with the signal's exit code."""
+    run that stopped for Ctrl-C or SIGTERM stops the campaign with the signal's exit code.
+    Their rig faults reach the operator as they happen (`notify:`)."""
+    from gaitctl.runs.runner import RunObserver
+
     for task in tasks:
-        outcome = run_task(task)
+        watch = NotifyingObserver(RunObserver(), notifier, task.run_dir, paused=False) if notifier else None
+        outcome = run_task(task, watch)
         report(outcome)
         if outcome.exit_code in STOPPED:
             raise Stop(outcome.exit_code)
 
 
-def _on_pool(workers: int, fanned: list[Task], alone: list[Task], report) -> None:
+def _on_pool(workers: int, fanned: list[Task], alone: list[Task], report, notifier: Notifier | None) -> None:
     # spawn, not fork: a worker starts from a clean interpreter whatever threads the client has
     context = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=min(workers, len(fanned)), mp_context=context,
@@ -224,7 +255,7 @@ def _on_pool(workers: int, fanned: list[Task], alone: list[Task], report) -> Non
         tasks = {pool.submit(run_task, task): task for task in fanned}
         futures = set(tasks)
         try:
-            _run_here(alone, report)  # the rig's runs, here, while the pool works through the rest
+            _run_here(alone, report, notifier)  # the rig's runs, here, while the pool works through the rest
             while futures:
                 done, futures = wait(futures, return_when=FIRST_COMPLETED)
                 for future in done:
@@ -336,12 +367,12 @@ def _check_threads(client, address: str) -> None:
                          "serial runs measure")
 
 
-def _on_dask(client, fanned: list[Task], alone: list[Task], report) -> None:
+def _on_dask(client, fanned: list[Task], alone: list[Task], report, notifier: Notifier | None) -> None:
     from distributed import as_completed
 
     # Ctrl-C here releases the futures: the cluster starts no more of them (runs going on finish)
     futures = {client.submit(run_task, task, pure=False): task for task in fanned}
-    _run_here(alone, report)
+    _run_here(alone, report, notifier)
     for future in as_completed(futures):
         try:
             report(future.result())

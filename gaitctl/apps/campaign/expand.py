@@ -20,6 +20,7 @@ from gaitctl.core.recipe import Experiment, load_recipe
 from gaitctl.core.validation import load_model
 from gaitctl.core.yamlsource import Document
 
+from ..notify import notify_problems
 from .model import CampaignSpec
 
 MANIFEST = "campaign.json"
@@ -71,6 +72,8 @@ def load_campaign(path: str | Path, root: str | Path | None = None,
     folder = Path(root) if root is not None else _root(doc, spec, problems)
     if folder is not None:
         _check_root(folder, problems, doc if root is None else None)
+    if spec.notify is not None:
+        problems += [doc.problem(("notify", *path), message) for path, message in notify_problems(spec.notify)]
     names = _problem_names(doc, spec, problems)
     runs = _expand(doc, spec, folder, names, problems) if folder is not None and None not in names else []
     if problems:  # each once, in the order found: a recipe's own problems follow the entry naming it

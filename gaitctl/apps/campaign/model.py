@@ -7,6 +7,8 @@ from typing import Any, Literal, Union
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from ..notify import NotifySpec
+
 _NAME = r"^[A-Za-z0-9][A-Za-z0-9._-]*$"  # a folder of the layout, and a label in tables
 
 
@@ -114,6 +116,8 @@ class CampaignSpec(_Strict):
     cluster: ClusterSpec | None = Field(None, description="run on a batch queue (SLURM, PBS) through "
                                                           "dask-jobqueue; the command line's --cluster and its "
                                                           "options override it")
+    notify: NotifySpec | None = Field(None, description="tell the operator of rig faults, runs that wait for "
+                                                        "them and how the campaign ended (apprise URLs)")
 
     @field_validator("seeds")
     @classmethod
