@@ -5,7 +5,8 @@ import pytest
 
 from gaitctl.core import registry
 from gaitctl.core.extras import missing
-from gaitctl.systems.biped.contract import ankle_policy_bump, blind_policy
+from gaitctl.core.space import ParameterSpace, SpaceSpec
+from gaitctl.systems.biped.contract import ANKLE_POLICY, ankle_policy_bump, blind_policy
 from gaitctl.testing import OptimiserContract, RobotContract
 
 OPTIONS: dict[str, dict] = {  # per-kind options for kinds whose defaults do not suffice
@@ -20,7 +21,10 @@ MODEL_BASED = {"cpg_bootstrap"}
 
 
 class PolicyContract(OptimiserContract):
-    """The contract on a tile-coded ankle policy is driven by the biped's own objective."""
+    """The contract with a tile-coded ankle policy's space too, driven by the biped's own objective."""
+
+    def spaces(self):
+        return {**super().spaces(), "ankle-policy": ParameterSpace.from_spec(SpaceSpec.model_validate(ANKLE_POLICY))}
 
     def objective(self, space):
         return ankle_policy_bump() if "policy" in space.dimensions else super().objective(space)

@@ -39,7 +39,7 @@
 #define DEADLINE_TICKS TICKS_PER_MS(HOST_DEADLINE_MS)
 #define DUTY_LIMIT ((int32_t)COIL_LIMIT_MA * 127 / COIL_FULL_SCALE_MA)  /* floor: never above the limit */
 
-/* Waveform breakpoints as fractions of the period in 1/65536 (gaitctl/millirobot/waveform.py). */
+/* Waveform breakpoints as fractions of the period in 1/65536 (gaitctl/systems/millirobot/waveform.py). */
 #define RELAXED 13107u   /* 0.20 */
 #define RISEN 26214u     /* 0.40 */
 #define ROTATED 45875u   /* 0.70 */

@@ -1,4 +1,4 @@
-/* The host link, shared word for word with gaitctl/hardware/coil.py (a test compares them).
+/* The host link, shared word for word with gaitctl/systems/millirobot/coil.py (a test compares them).
  *
  * A frame is FLAG, then seq, type, payload, CRC-16/XMODEM (big-endian) over seq..payload,
  * all byte-stuffed (ESC, byte ^ 0x20) so that FLAG, ESC and STOP never occur inside, then

@@ -36,7 +36,7 @@ def cached(function: F) -> F:
     return joblib.Memory(location, verbose=0).cache(function)
 
 
-def source_sha256(*paths: Path) -> str:
+def code_sha256(*paths: Path) -> str:
     """The hash of the files (or folders' .py and .json files) a cached result depends on:
     pass it to the cached function, so that a change to any of them misses the cache."""
     return sourcehash.source_sha256(sourcehash.source_files(paths), Path(__file__).resolve().parents[1])  # paths inside the gaitctl package

@@ -72,7 +72,7 @@ class DamagedLog(RunStateError):
     """A run's log is damaged where valid records follow: cutting it would lose them, so
     nothing is cut or written until `gaitctl repair` is asked to keep every valid record."""
 
-    def __init__(self, run_dir, damage):  # noqa: ANN001 - a Path and a runlog.Damage
+    def __init__(self, run_dir, damage):  # noqa: ANN001 - a Path and a runs.log.Damage
         self.run_dir, self.damage = run_dir, damage
         super().__init__(f"{run_dir}/log.jsonl is {damage}.\n"
                          + (HEADER_ADVICE.format(run_dir=run_dir) if damage.record == 0 else

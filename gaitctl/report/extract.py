@@ -153,7 +153,7 @@ def summarise(run_dir: Path, contents: LogContents, state: RunState) -> RunRepor
     )
 
 
-def _damage_note(damage, run_dir: Path) -> str | None:  # noqa: ANN001 - a runlog.Damage or None
+def _damage_note(damage, run_dir: Path) -> str | None:  # noqa: ANN001 - a runs.log.Damage or None
     """What a report must say about a log it could read only up to a damaged record."""
     if damage is None:
         return None

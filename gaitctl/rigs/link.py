@@ -1,4 +1,4 @@
-"""Drivers for real rigs, and the emulated hardware their tests run against."""
+"""The serial link the drivers share: its `broken` flag and `reconnect`, which the robots call after a link fault."""
 
 import termios
 

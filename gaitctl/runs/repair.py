@@ -1,7 +1,7 @@
 """`gaitctl repair`: make a damaged log readable again while keeping every valid record.
 
 A record in the middle of a log can be damaged (a flipped bit on the disk, a copy gone wrong)
-with acknowledged records after it. Opening such a log refuses it (runlog.read_intact);
+with acknowledged records after it. Opening such a log refuses it (runs.log.read_intact);
 repairing it keeps every CRC-valid record in sequence, byte for byte, and puts a `damaged`
 event in place of each record that was lost, so the sequence numbers still count every
 record the run wrote and the later records keep their own. Lines that are damaged, torn or

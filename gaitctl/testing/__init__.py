@@ -40,7 +40,6 @@ def contract_spaces() -> dict[str, ParameterSpace]:
         "mixed": {"dimensions": {"x": {"low": 0, "high": 1}, "n": {"low": 0, "high": 10, "step": 2},
                                  "gait": {"choices": ["trot", "pace", "bound"]}, "k": 7}},
         "controller": {"dimensions": {"weights": {"structured": True}, "genome": {"structured": True}}},
-        "ankle-policy": {"dimensions": {"policy": {"structured": True}, "noise": {"structured": True}}},
     }
     return {name: ParameterSpace.from_spec(SpaceSpec.model_validate(spec)) for name, spec in specs.items()}
 
@@ -103,11 +102,17 @@ class OptimiserContract:
         unless `handles_structured` is set)."""
         cls = registry.resolve("optimisers", self.kind)
         config = cls.Config.model_validate(self.options)
-        spaces = {name: s for name, s in contract_spaces().items() if not cls.check(config, s)}
+        offered = self.spaces()
+        spaces = {name: s for name, s in offered.items() if not cls.check(config, s)}
         if not spaces:
             raise AssertionError(f"{self.kind}: its check() refuses every contract space "
-                                 f"({', '.join(contract_spaces())}); it must accept at least one")
+                                 f"({', '.join(offered)}); it must accept at least one, or the contract "
+                                 "must offer the space it searches (override spaces(), objective() and guess())")
         return spaces
+
+    def spaces(self) -> dict[str, ParameterSpace]:
+        """The spaces offered: `contract_spaces()`, and a subclass's own (a tile-coded policy)."""
+        return contract_spaces()
 
     def objective(self, space: ParameterSpace) -> Objective:
         """What the optimiser is driven on in `space`: `bump`, unless a subclass knows better."""
@@ -121,7 +126,7 @@ class OptimiserContract:
         try:
             return drive(self.make(space, seed=seed), self.objective(space), self.trials, seed=seed)
         except Exception as exc:
-            if space.is_vector:
+            if space.is_vector or isinstance(exc, NotImplementedError):  # the contract's own gap: said as it is
                 raise
             raise AssertionError(
                 f"{self.kind} failed on the {name!r} space, which has structured dimensions ({exc}); its check() "

@@ -31,6 +31,7 @@ from gaitctl.core.space import ParameterSpace, Structured
 from gaitctl.core.trial import FinishedTrial
 from gaitctl.runs.log import LOG_NAME
 from gaitctl.runs.sources import RunSource, SourceRun, read_run, unreadable_source
+from gaitctl.runs.state import finished_trial
 
 from .servo import Servo
 from .tiles import Axis, TilePolicy
@@ -136,8 +137,8 @@ class ActorCritic(Optimiser):
             if config.command_limit > Servo.limit else []
         if not config.learn:
             return wide
-        return wide + [((name,), f"is 0 while learn is true, so the policy never changes and nothing is learned; "
-                                 f"set learn: false to run the policy frozen")
+        return wide + [((name,), "is 0 while learn is true, so the policy never changes and nothing is learned; "
+                                 "set learn: false to run the policy frozen")
                        for name in ("sigma", "eta_w") if getattr(config, name) == 0]
 
     @classmethod
@@ -236,8 +237,6 @@ def learned(path: str, space: ParameterSpace) -> tuple[np.ndarray, np.ndarray | 
     options = {k: v for k, v in run.recipe["optimiser"].items() if k != "kind"}
     learner = ActorCritic(ActorCriticConfig(**{**options, "start_from": None}), space=space,
                           seed=run.recipe.get("seed", 0))
-    from gaitctl.runs.state import finished_trial  # here: runstate imports the optimisers' package
-
     for _, record in sorted(run.state.final.items()):
         learner.tell(finished_trial(record, run.path))
     return learner.weights, learner.value, {"run": path, "log_sha256": run.log_sha256, "trials": len(run.state.final)}

@@ -1,6 +1,7 @@
 """What the optimiser contract (`gaitctl.testing.OptimiserContract`) drives the biped's
-learners on: a tile-coded ankle policy scored by how close its commands are to the
-hand-designed law's, and a policy chosen with no search as the baseline."""
+learners on: the space of a tile-coded ankle policy (`ANKLE_POLICY`), scored by how close its
+commands are to the hand-designed law's, and a policy chosen with no search as the baseline
+(tests/test_contracts.py's `PolicyContract` offers them)."""
 
 from __future__ import annotations
 
@@ -11,6 +12,9 @@ import numpy as np
 
 from .feedback import BipedFeedbackConfig, law
 from .tiles import ZERO_ROLL, ZERO_VELOCITY, TilePolicy
+
+
+ANKLE_POLICY = {"dimensions": {"policy": {"structured": True}, "noise": {"structured": True}}}  # a SpaceSpec
 
 
 def ankle_policy_bump() -> Callable[[dict[str, Any]], float]:

@@ -140,7 +140,7 @@ def _compute_references(noise: Noise, size: dict[str, int], start_trials: int, c
 
 
 def references(noise: Noise, size: dict[str, int], start_trials: int) -> References:
-    code = cache.source_sha256(Path(__file__).resolve().parent)  # the walker, its law and this report
+    code = cache.code_sha256(Path(__file__).resolve().parent)  # the walker, its law and this report
     return cache.cached(_compute_references)(noise, size, start_trials, code)
 
 

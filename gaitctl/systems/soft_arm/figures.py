@@ -1,4 +1,4 @@
-"""Drawing the soft arm report's Fig. 2, 3, 4 and 6 (data from `report.soft_arm`)."""
+"""Drawing the soft arm report's Fig. 2, 3, 4 and 6 (data from `results`)."""
 
 from __future__ import annotations
 
