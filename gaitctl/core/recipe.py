@@ -40,6 +40,15 @@ def hashed_fields(recipe: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in recipe.items() if k not in _UNHASHED}
 
 
+def recipe_hash(recipe: dict[str, Any], identity: dict[str, Any] | None = None) -> str:
+    """The one hash of a run's identity: a resolved recipe's hashed fields, with its components'
+    identities where any has one (absent otherwise, so that such recipes keep their hash)."""
+    data = hashed_fields(recipe)
+    if identity:
+        data["identity"] = identity
+    return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
+
+
 def parse_duration(value: Any) -> Any:
     """Seconds as a number, or text such as "90s", "30m", "2h" or "1h30m"."""
     if isinstance(value, str):
@@ -162,11 +171,8 @@ class Experiment:
     def hash(self) -> str:
         """Identity of what the run measures; output path, description and raw capture do not count, the
         components' identities (a simulator's code and data, a function robot's target source) do."""
-        data = hashed_fields(self.resolved())
         identity = {name: getattr(self, name).cls.identity(getattr(self, name).config) for name in _PARTS}
-        if any(identity.values()):  # absent otherwise, so that such recipes keep their hash
-            data["identity"] = {name: found for name, found in identity.items() if found}
-        return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
+        return recipe_hash(self.resolved(), {name: found for name, found in identity.items() if found})
 
     def components(self) -> dict[str, dict[str, Any]]:
         """For the header: each component's kind, its plugin's distribution and version, identity."""

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import getpass
-import hashlib
-import json
 import platform
 import socket
 import subprocess
@@ -14,6 +12,8 @@ from datetime import datetime, timezone
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
+
+from gaitctl.core.recipe import recipe_hash as hash_of
 
 if TYPE_CHECKING:
     from gaitctl.core.recipe import Experiment
@@ -67,7 +67,7 @@ def header_fields(recipe: dict[str, Any], source: str, run_dir: Path, *, recipe_
         "format": FORMAT,
         "run_id": uuid.uuid4().hex,
         "recipe": recipe,
-        "recipe_hash": recipe_hash or hashlib.sha256(json.dumps(recipe, sort_keys=True).encode()).hexdigest(),
+        "recipe_hash": recipe_hash or hash_of(recipe),
         "recipe_path": str(path),
         "seed": recipe.get("seed", 0),
         "versions": versions(),
