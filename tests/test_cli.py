@@ -253,3 +253,59 @@ def test_resume_continues_a_run_of_bayesian_in_its_default_fitted_mode(tmp_path,
     params = [[r["params"] for r in read_log(d / LOG_NAME).records if r["type"] == "trial"] for d in
               (tmp_path / "reference", tmp_path / "cut")]
     assert params[0] == params[1] and len(params[1]) == 6
+
+
+@pytest.fixture
+def exiting_plugins(monkeypatch, tmp_path):
+    """Optimiser plugins whose modules exit or raise when imported."""
+    (tmp_path / "exits_on_import.py").write_text("import sys\nsys.exit(3)\n")
+    (tmp_path / "raises_on_import.py").write_text("raise RuntimeError('no licence server')\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    entries = [EntryPoint("exits", "exits_on_import:Thing", "gaitctl.optimisers"),
+               EntryPoint("raises", "raises_on_import:Thing", "gaitctl.optimisers")]
+    monkeypatch.setattr(registry, "entry_points", lambda group: [e for e in entries if e.group == group])
+    registry._plugins.cache_clear()
+    yield
+    registry._plugins.cache_clear()
+
+
+@pytest.mark.parametrize("kind, raised", [("exits", "SystemExit: 3"), ("raises", "RuntimeError: no licence server")])
+def test_a_plugin_that_exits_or_raises_on_import_is_a_located_error(exiting_plugins, write, kind, raised):
+    recipe = write(BASIC.replace("kind: random", f"kind: {kind}"))
+    result = invoke("validate", recipe)
+    assert result.exit_code == 2, result.output + result.stderr
+    assert f"{recipe}:9:" in result.stderr and f"({kind}_on_import:Thing) cannot be loaded" in result.stderr
+    assert f"importing it raised {raised}" in result.stderr and "Traceback" not in result.stderr
+
+
+def test_the_schema_leaves_a_plugin_that_exits_on_import_out_with_a_warning(exiting_plugins):
+    result = invoke("schema")
+    assert result.exit_code == 0, result.stderr
+    kinds = {o["properties"]["kind"]["const"] for o in json.loads(result.stdout)["properties"]["optimiser"]["oneOf"]}
+    assert "random" in kinds and "bayesian" in kinds and not {"exits", "raises"} & kinds
+    assert "warning: left out of the schema: optimiser kind 'exits' (exits_on_import:Thing) cannot be loaded: " \
+           "importing it raised SystemExit: 3" in result.stderr
+    assert "optimiser kind 'raises'" in result.stderr
+
+
+def test_a_target_that_raises_is_named_and_is_no_internal_error(tmp_path, monkeypatch, write):
+    (tmp_path / "faulty_objective.py").write_text("def f(params):\n    raise ValueError('x must be positive')\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    recipe = write(BASIC.replace("helpers:bump", "faulty_objective:f"))
+    result = invoke("run", recipe, "--output", tmp_path / "run", "-q")
+    assert result.exit_code == 1, result.stderr
+    assert "the target faulty_objective:f raised ValueError: x must be positive" in result.stderr
+    assert "internal error" not in result.stderr and "Traceback" not in result.stderr
+    records = read_log(tmp_path / "run" / LOG_NAME).records
+    (failed,) = [r for r in records if r["type"] == "trial"]
+    assert failed["cause"] == "error" and "faulty_objective:f raised ValueError" in failed["reason"]
+    assert records[-1]["type"] == "end" and records[-1]["status"] == "failed"
+
+
+def test_a_target_module_that_exits_on_import_is_the_recipes_problem(tmp_path, monkeypatch, write):
+    (tmp_path / "exiting_objective.py").write_text("import sys\nsys.exit(3)\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    recipe = write(BASIC.replace("helpers:bump", "exiting_objective:f"))
+    result = invoke("validate", recipe)
+    assert result.exit_code == 2, result.output + result.stderr
+    assert f"{recipe}:3:" in result.stderr and "its module raised SystemExit: 3" in result.stderr

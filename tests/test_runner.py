@@ -9,6 +9,7 @@ from gaitctl.runs.identity import _unshown_input_changes
 from gaitctl.runs.log import LOG_NAME, read_log
 from gaitctl.runs.runner import run
 from gaitctl.runs.state import RunState, finished_trial
+from gaitctl.systems.functions.robot import TargetError
 
 NOISY = BASIC.replace('target: "helpers:bump"}', 'target: "helpers:bump", noise_std: 0.05}\ntracker: {kind: sim, noise_std: 0.02}')
 
@@ -263,7 +264,7 @@ def test_safe_state_on_normal_end_and_on_an_unexpected_error(tmp_path, write, mo
     assert probe.read_text().split()[-2:] == ["safe_state", "close"]
     probe.unlink()
     monkeypatch.setenv("GAITCTL_TEST_MODE", "crash")
-    with pytest.raises(ZeroDivisionError):
+    with pytest.raises(TargetError, match="the target helpers:SafeStateProbe raised ZeroDivisionError: simulator blew up"):
         run(load_recipe(recipe), tmp_path / "crash")
     assert probe.read_text().split() == ["execute"] * 3 + ["safe_state", "safe_state", "close"]
     failed = [r for r in records(tmp_path / "crash", "trial") if r["status"] == "failed"]

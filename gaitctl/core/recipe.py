@@ -31,6 +31,9 @@ _OUTPUT_FIELDS = {"name", "seed", "date", "time"}
 _DURATION = re.compile(r"^\s*(?:(\d+(?:\.\d+)?)h)?\s*(?:(\d+(?:\.\d+)?)m)?\s*(?:(\d+(?:\.\d+)?)s)?\s*$")
 _UNHASHED = ("output", "description", "raw")
 _PARTS = ("robot", "tracker", "optimiser")
+# Far beyond any experiment, so a slip of the keyboard is refused rather than run for ever.
+MAX_TRIALS = 10_000_000
+MAX_REPEATS = 1000
 _AGGREGATE = {"mean": statistics.fmean, "median": statistics.median, "min": min, "max": max}
 
 
@@ -92,12 +95,12 @@ class ComponentSpec(BaseModel):
 
 
 class Budget(_Section):
-    trials: int = Field(ge=1, description="trials to finish (completed or abandoned)")
+    trials: int = Field(ge=1, le=MAX_TRIALS, description="trials to finish (completed or abandoned)")
     wall_clock: Seconds | None = Field(None, description="stop starting trials after this long, summed over resumes")
 
 
 class Measure(_Section):
-    repeats: int = Field(1, ge=1, description="executions per trial")
+    repeats: int = Field(1, ge=1, le=MAX_REPEATS, description="executions per trial")
     aggregate: Literal["mean", "median", "min", "max"] = "mean"
     max_retry: int = Field(2, ge=0, description="retries of a failed trial before it is abandoned")
 
@@ -107,7 +110,7 @@ class Measure(_Section):
 
 
 class Confirm(_Section):
-    repeats: int = Field(0, ge=0, description="re-measurements of the best parameters at the end")
+    repeats: int = Field(0, ge=0, le=MAX_REPEATS, description="re-measurements of the best parameters at the end")
 
 
 class Recipe(_Section):
@@ -396,9 +399,10 @@ def run_dir_for(recipe: Recipe, now: datetime | None = None) -> Path:
 SCHEMA_DRAFT = "https://json-schema.org/draft/2020-12/schema"
 
 
-def json_schema() -> dict[str, Any]:
+def json_schema(left_out: list[str] | None = None) -> dict[str, Any]:
     """JSON Schema of a recipe, with the options of every registered component kind; it
-    accepts every form the loader accepts (shorthands included), if not every check it makes."""
+    accepts every form the loader accepts (shorthands included), if not every check it makes.
+    A kind that cannot be loaded (a broken plugin) is left out, its error appended to `left_out`."""
     schema = {"$schema": SCHEMA_DRAFT, **Recipe.model_json_schema()}
     definitions = schema.setdefault("$defs", {})
     for pattern, dimension in definitions["SpaceSpec"]["properties"]["dimensions"]["patternProperties"].items():
@@ -410,7 +414,9 @@ def json_schema() -> dict[str, Any]:
         for kind in registry.names(name + "s"):
             try:
                 config = registry.resolve(name + "s", kind).Config
-            except Exception:  # noqa: BLE001 - a broken plugin must not break the schema of the rest
+            except (LookupError, AttributeError) as exc:  # a broken plugin must not break the schema of the rest
+                if left_out is not None:
+                    left_out.append(f"{name} kind {kind!r}: {exc}" if isinstance(exc, AttributeError) else str(exc))
                 continue
             sub = config.model_json_schema(ref_template="#/$defs/{model}")
             definitions.update(sub.pop("$defs", {}))

@@ -164,7 +164,10 @@ def resolve(group: str, kind: str) -> type:
     try:
         return load(table[kind])
     except (ImportError, AttributeError) as exc:
-        raise ComponentLoadError(f"{group.rstrip('s')} kind {kind!r} ({table[kind]}) cannot be loaded: {exc}") from exc
+        raise ComponentLoadError(f"{singular} kind {kind!r} ({table[kind]}) cannot be loaded: {exc}") from exc
+    except (Exception, SystemExit) as exc:  # noqa: BLE001 - a plugin's module may fail any way, even exit, on import
+        raise ComponentLoadError(f"{singular} kind {kind!r} ({table[kind]}) cannot be loaded: importing it raised "
+                                 f"{type(exc).__name__}: {exc}") from exc
 
 
 def load(reference: str) -> Any:

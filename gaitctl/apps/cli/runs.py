@@ -290,6 +290,10 @@ def schema() -> None:
     For editors that validate YAML."""
     from gaitctl.core.recipe import json_schema
 
-    typer.echo(json.dumps(json_schema(), indent=2))
+    left_out: list[str] = []
+    text = json.dumps(json_schema(left_out), indent=2)
+    for problem in left_out:
+        typer.echo(f"warning: left out of the schema: {problem}", err=True)
+    typer.echo(text)
 
 

@@ -4,7 +4,8 @@ simulators of one's own.
 The callable receives {parameter name: value} (and the repeat's `rng` if it has a parameter
 of that name) and returns a score, higher being better, or a mapping with `score` and any of
 `observations` (dict), `artifacts` ({name: array}) and `events` (list of dicts such as
-{"event": "reset", "reason": "halted"}). Raising gaitctl.core.errors.RobotFault fails the attempt.
+{"event": "reset", "reason": "halted"}). Raising gaitctl.core.errors.RobotFault fails the attempt
+(retried, as a rig's fault is); any other exception ends the run with an error naming the target.
 If the target is a class it is instantiated once per run (with the run's `seed` if its
 constructor takes one), so it can keep state between trials, as an online learner's robot does; its `safe_state()` and `close()` methods, if it
 has them, are called when the runner applies the safe state and closes the robot.
@@ -31,6 +32,11 @@ from gaitctl.core.trial import Execution
 _RESULT_KEYS = {"score", "observations", "artifacts", "events"}
 
 
+class TargetError(GaitctlError):
+    """The user's target raised an exception of its own: a fault in their code, not a
+    trial's (which the target says by raising RobotFault) nor gaitctl's."""
+
+
 class FunctionRobotConfig(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
     target: str = Field(pattern=r"^[A-Za-z_][\w.]*:[A-Za-z_][\w.]*$",
@@ -50,7 +56,7 @@ class FunctionRobot(Robot):
             target = registry.load(config.target)
         except (ImportError, AttributeError) as exc:
             return [(("target",), f"cannot load {config.target!r}: {exc}")]
-        except Exception as exc:  # noqa: BLE001 - the module is the user's and may fail any way on import
+        except (Exception, SystemExit) as exc:  # noqa: BLE001 - the module is the user's and may fail any way on import
             return [(("target",), f"cannot load {config.target!r}: its module raised {type(exc).__name__}: {exc}")]
         if not callable(target):
             return [(("target",), f"{config.target!r} is not callable")]
@@ -84,12 +90,12 @@ class FunctionRobot(Robot):
             return {}
 
     def connect(self) -> None:
-        target = registry.load(self.config.target)
+        target = self._guarded(registry.load, self.config.target)
         arguments = self.config.arguments
         if inspect.isclass(target):
             if "seed" in inspect.signature(target).parameters and "seed" not in arguments:
                 arguments = {**arguments, "seed": self.seed}  # a simulator of one's own, seeded by the run
-            self._call: Callable[..., Any] = target(**arguments)
+            self._call: Callable[..., Any] = self._guarded(target, **arguments)
         else:
             self._call = functools.partial(target, **arguments) if arguments else target
         try:
@@ -98,7 +104,7 @@ class FunctionRobot(Robot):
             self._wants_rng = False
 
     def execute(self, params: dict[str, Any], rng: np.random.Generator) -> Execution:
-        result = self._call(dict(params), rng=rng) if self._wants_rng else self._call(dict(params))
+        result = self._guarded(self._call, dict(params), **({"rng": rng} if self._wants_rng else {}))
         if isinstance(result, Mapping):
             unknown = set(result) - _RESULT_KEYS
             if "score" not in result or unknown:
@@ -119,6 +125,16 @@ class FunctionRobot(Robot):
             events=[dict(e) for e in result.get("events", [])],
         )
 
+    def _guarded(self, call: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
+        """call(...), with the user's own exceptions told as the target's, not gaitctl's; gaitctl's
+        errors (a RobotFault, a signal's Aborted) pass as they are."""
+        try:
+            return call(*args, **kwargs)
+        except GaitctlError:
+            raise
+        except (Exception, SystemExit) as exc:  # noqa: BLE001 - the target is the user's code and may fail any way
+            raise TargetError(f"the target {self.config.target} raised {type(exc).__name__}: {exc}") from exc
+
     def safe_state(self) -> None:
         self._delegate("safe_state")
 
@@ -129,4 +145,4 @@ class FunctionRobot(Robot):
         """A class target may define safe_state() and close() of its own."""
         found = getattr(getattr(self, "_call", None), method, None)
         if callable(found):
-            found()
+            self._guarded(found)
