@@ -93,7 +93,14 @@ CORPUS = [
     ("noncharacter", recipe(budget="budget: {trials: 3}  # \ufffe"), "character '\\ufffe' (U+FFFE) is not allowed", 7),
     ("deep-lists", recipe() + "description: " + "[" * 3000 + "]" * 3000 + "\n", "nested more than 40 levels", 8),
     ("deep-mappings", recipe() + "measure: " + "{a: " * 3000 + "1" + "}" * 3000 + "\n", "nested more than 40", 8),
-    ("enormous-integer", recipe() + "seed: " + "9" * 5000 + "\n", "as a number", 8),
+    ("enormous-integer", recipe() + "seed: " + "9" * 5000 + "\n", "integer '99999", 8),
+    ("enormous-integer-in-a-list", recipe() + "description: [1, -" + "7" * 5000 + "]\n", "is too large", 8),
+    ("repeats-a-billion", recipe() + "measure: {repeats: 1000000000}\n",
+     "measure.repeats: Input should be less than or equal to 1000", 8),
+    ("confirm-repeats-a-billion", recipe() + "confirm: {repeats: 1000000000}\n",
+     "confirm.repeats: Input should be less than or equal to 1000", 8),
+    ("trials-past-ten-million", recipe(budget="budget: {trials: 10000001}"),
+     "budget.trials: Input should be less than or equal to 10000000", 7),
     ("integer-past-64-bits", recipe(robot='robot: {kind: function, target: "helpers:bump", arguments: {n: '
                                           + "9" * 30 + '}}'), "is too large", 2),
     ("enormous-hex-integer", recipe(budget="budget: {trials: 0x" + "f" * 5000 + "}"), "is too large", 7),
@@ -125,7 +132,7 @@ def test_malformed_recipe(tmp_path, monkeypatch, case_id, content, fragment, lin
         assert result.exit_code == 2, result.output + result.stderr
         where = f"{path}:{line}:" if line else f"{path}:"
         assert where in result.stderr and fragment in result.stderr, result.stderr
-        assert "Traceback" not in result.stderr + result.output
+        assert "Traceback" not in result.stderr + result.output and "set_int_max_str_digits" not in result.stderr
         assert len(result.stderr.splitlines()) <= 24
     assert not (tmp_path / "results").exists()
 

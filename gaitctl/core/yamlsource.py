@@ -234,14 +234,20 @@ def _scalar(loader: yaml.SafeLoader, node: yaml.ScalarNode) -> Any:
         raise _Located(f"YAML tag {node.tag!r} is not allowed", node.start_mark)
     try:
         value = loader.construct_object(node)
-    except (ValueError, OverflowError) as exc:  # an integer past Python's conversion limit, say
+    except (ValueError, OverflowError) as exc:
+        if node.tag == _TAG + "int":  # past Python's digit limit: far past ours, and its advice is not the user's
+            raise _too_large(node) from None
         raise _Located(f"cannot read {_short(node.value)} as a number: {exc}", node.start_mark) from None
     if isinstance(value, int) and abs(value) >= MAX_INTEGER:  # hexadecimal escapes Python's digit limit
-        raise _Located(f"integer {_short(node.value)} is too large (at most {MAX_INTEGER:,} in magnitude)",
-                       node.start_mark)
+        raise _too_large(node)
     if isinstance(value, float) and not math.isfinite(value):
         raise _Located(f"numbers must be finite, but got {node.value}", node.start_mark)
     return value
+
+
+def _too_large(node: yaml.ScalarNode) -> _Located:
+    return _Located(f"integer {_short(node.value)} is too large (at most {MAX_INTEGER:,} in magnitude)",
+                    node.start_mark)
 
 
 def _short(text: str, limit: int = 40) -> str:
