@@ -445,3 +445,30 @@ def test_a_notify_url_apprise_does_not_understand_is_refused_at_its_line(workdir
     result = CliRunner().invoke(app, ["session", "run", str(path), "--dry-run"])
     assert result.exit_code == 2
     assert "night.yaml:7" in result.stderr and "notify.urls[1]" in result.stderr and "nosuch://x" in result.stderr
+
+
+def test_a_session_killed_mid_night_is_listed_by_its_start_as_not_finished(workdir, monkeypatch):
+    monkeypatch.setenv("GAITCTL_CRONTAB", str(workdir / "crontab"))
+    (workdir / "a.yaml").write_text(recipe_text("a", target="helpers:gate_file_bump", trials=2))
+    path = session_file(workdir, "night", ["{recipe: a.yaml}"])
+    runner = CliRunner()
+    assert runner.invoke(app, ["session", "install", str(path), "--cron", "0 22 * * *"]).exit_code == 0
+    night = subprocess.Popen([sys.executable, "-m", "gaitctl", "session", "run", str(path), "-q"],
+                             env=env(GAITCTL_TEST_GATE=str(workdir / "never")), stdout=subprocess.DEVNULL)
+    try:
+        log = Path("runs/a/seed-3/log.jsonl")  # the session's run has begun: it waits at its gate
+        while night.poll() is None and not (log.exists() and b'"trial_start"' in log.read_bytes()):
+            time.sleep(0.01)
+        assert night.poll() is None, "the session ended before its first trial"
+        (begun,) = [json.loads(p.read_text()) for p in Path("summaries").glob("*/night/started.json")]
+        listing = runner.invoke(app, ["session", "list"]).stdout
+        assert f"last: running since {begun['started']} (pid {night.pid})" in listing, listing
+    finally:
+        night.kill()
+        night.wait()
+    listing = runner.invoke(app, ["session", "list"]).stdout
+    assert f"last: started {begun['started']}, did not finish" in listing and "never run" not in listing, listing
+    (workdir / "open").touch()
+    monkeypatch.setenv("GAITCTL_TEST_GATE", str(workdir / "open"))
+    run_session(load_session(path), quiet=True)  # the next night, whose trials do not wait, finishes
+    assert "last: ok (" in runner.invoke(app, ["session", "list"]).stdout

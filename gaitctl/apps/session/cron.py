@@ -11,6 +11,7 @@ import json
 import os
 import shlex
 import shutil
+import socket
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,6 +19,7 @@ from pathlib import Path
 from gaitctl.core.errors import EXIT_BUSY, EXIT_INTERRUPTED, EXIT_TERMINATED, GaitctlError, InputError
 
 from .model import Session
+from .summary import START
 
 _TAG = "gaitctl-session:"
 _ENVIRONMENT = ("PATH", "HOME", "LANG", "GAITCTL_LOCK_DIR", "VIRTUAL_ENV")
@@ -111,12 +113,39 @@ _ENDINGS = {EXIT_BUSY: "rig busy", EXIT_INTERRUPTED: "interrupted", EXIT_TERMINA
 
 
 def _last_outcome(name: str, results: str) -> str:
-    summaries = sorted(Path(results).glob(f"*/{name}/summary.json"), key=lambda p: p.stat().st_mtime)
-    if not summaries:
+    start = _latest(results, name, START)
+    if start is not None:
+        begun = json.loads(start.read_text())
+        ended = start.with_name("summary.json")
+        # its summary, if it has one, names the same start; else the session is running or was killed
+        if not ended.exists() or json.loads(ended.read_text()).get("started") != begun["started"]:
+            if _alive(begun):
+                return f"running since {begun['started']} (pid {begun['pid']})"
+            return f"started {begun['started']}, did not finish (no summary: the process was killed or crashed)"
+    summary = _latest(results, name, "summary.json")
+    if summary is None:
         return "never run"
-    data = json.loads(summaries[-1].read_text())
+    data = json.loads(summary.read_text())
     verdict = _ENDINGS.get(data["exit_code"], "needs attention" if data["needs_attention"] else "ok")
     return f"{verdict} ({data['ended']}, exit {data['exit_code']})"
+
+
+def _latest(results: str, name: str, file: str) -> Path | None:
+    found = sorted(Path(results).glob(f"*/{name}/{file}"), key=lambda p: p.stat().st_mtime)
+    return found[-1] if found else None
+
+
+def _alive(begun: dict) -> bool:
+    """Whether the session's process still runs: only known on the host that started it."""
+    if begun.get("host") != socket.gethostname() or not isinstance(begun.get("pid"), int):
+        return False
+    try:
+        os.kill(begun["pid"], 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # alive, another user's
+        return True
+    return True
 
 
 def _comment(session: Session) -> str:

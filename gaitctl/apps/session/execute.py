@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import datetime as dt
+import os
+import socket
 import sys
 import time
 from dataclasses import dataclass
@@ -64,7 +66,8 @@ def run_session(session: Session, *, quiet: bool = False, force: bool = False,
     spec = session.spec
     started = now()
     folder = Path(spec.results) / started.date().isoformat() / spec.name
-    folder.mkdir(parents=True, exist_ok=True)
+    summary.write_start(folder, {"name": spec.name, "rig": spec.rig, "started": started.isoformat(timespec="seconds"),
+                                 "pid": os.getpid(), "host": socket.gethostname()})
     busy: BusyError | None = None
     with open(folder / "session.log", "a") as log_file:
         out = _Tee(log_file, None if quiet else sys.stdout)

@@ -12,6 +12,16 @@ from gaitctl.core.errors import EXIT_OK
 from gaitctl.report import extract, render
 
 ATTENTION = ("failed", "paused")
+START = "started.json"
+
+
+def write_start(folder: Path, session: dict[str, Any]) -> None:
+    """What a session says as it begins, so that one killed outright (SIGKILL, a power cut),
+    which writes no summary, is still listed with its start."""
+    folder.mkdir(parents=True, exist_ok=True)
+    partial = folder / (START + ".part")
+    partial.write_text(json.dumps(session, indent=2) + "\n")
+    partial.replace(folder / START)  # whole or absent, whenever the process dies
 
 
 def needs_attention(outcomes: list[dict[str, Any]], exit_code: int = EXIT_OK) -> bool:
