@@ -54,13 +54,26 @@ def toolchain_missing() -> str | None:
 
 def build(out: Path) -> tuple[Path, Path]:
     """Build firmware and harness into `out`; skip (or fail where CI demands them) without the toolchain."""
-    missing = toolchain_missing()
-    if missing:
-        helpers.unavailable(missing)
+    _require_toolchain()
     # no bootloader in simavr: the firmware reads the reset cause itself
     subprocess.run(["make", "-s", "-C", str(FIRMWARE), f"BUILD={out}", "BOOTLOADER=none", "all", "harness"],
                    check=True, capture_output=True)
     return out / "coil_controller.elf", out / "coil_harness"
+
+
+def build_with_test_hooks(out: Path, bootloader: str) -> Path:
+    """The firmware with its simulation-only hooks (a frame that hangs it), built for `bootloader`:
+    `stk500v2` ignores MCUSR as on a stock Mega, `none` reads it."""
+    _require_toolchain()
+    subprocess.run(["make", "-s", "-C", str(FIRMWARE), f"BUILD={out}", f"BOOTLOADER={bootloader}", "TEST_HOOKS=1",
+                    "all"], check=True, capture_output=True)
+    return out / "coil_controller.elf"
+
+
+def _require_toolchain() -> None:
+    missing = toolchain_missing()
+    if missing:
+        helpers.unavailable(missing)
 
 
 @dataclass(frozen=True)
@@ -129,9 +142,23 @@ class CoilBoard:
         return outputs[-1]
 
     def command(self, line: str) -> None:
-        """`estop 1`, `estop 0` or `reset` (see the harness)."""
+        """`estop 1`, `estop 0`, `reset` or `clock` (see the harness)."""
         self.process.stdin.write(line + "\n")
         self.process.stdin.flush()
+
+    def clock(self) -> float:
+        """The board's time now (s), read through the harness's own output: when it returns,
+        every line the harness printed before (each output and event so far) has been read.
+        Waits for the harness however slow a loaded machine makes it, not for a time."""
+        asked = sum(1 for e in self.events if e.word == "clock")
+        self.command("clock")
+        while True:
+            clocks = [e for e in self.events if e.word == "clock"]
+            if len(clocks) > asked:
+                return clocks[asked].sim
+            if self.process.poll() is not None:
+                raise RuntimeError(f"the coil harness ended: {self.process.stderr.read()}")
+            time.sleep(0.005)
 
     def loads(self) -> list[tuple[int, int, int]]:
         """(samples, longest and mean sample in CPU cycles) of each 0.25 s of board time that played."""

@@ -14,7 +14,7 @@ import time
 
 import numpy as np
 import pytest
-from coilboard import FIRMWARE, HOST, RIG, CoilBoard, build, rig_profile_text
+from coilboard import FIRMWARE, HOST, RIG, CoilBoard, build, build_with_test_hooks, rig_profile_text
 from conftest import ROOT
 from typer.testing import CliRunner
 
@@ -30,6 +30,9 @@ from gaitctl.systems.millirobot import coil, waveform
 from gaitctl.systems.millirobot.coil import CoilController, Deframer, Gait, encode
 from gaitctl.systems.millirobot.profile import CoilProfile
 from gaitctl.systems.millirobot.robot import Millirobot, MillirobotConfig
+
+
+MSG_TEST_HANG = ord("X")  # coil_controller.c, in TEST_HOOKS builds only
 
 
 def defines(header: str) -> dict[str, str]:
@@ -289,7 +292,7 @@ def test_rig_check_reads_the_firmware_and_moves_nothing_unless_asked(board, tmp_
     rig_profile(tmp_path, board.port, video=f"{tmp_path}/clip.avi")
     result = CliRunner().invoke(app, ["rig", "check", str(tmp_path / "rig.yaml")])
     assert result.exit_code == 0, result.output
-    assert "coil controller firmware 2.0" in result.output and "6 A per coil, 15 mT" in result.output
+    assert "coil controller firmware 2.1" in result.output and "6 A per coil, 15 mT" in result.output
     assert "the profile states the firmware's limits" in result.output and "nothing was driven" in result.output
     assert board.last_nonzero() is None
     result = CliRunner().invoke(app, ["rig", "check", str(tmp_path / "rig.yaml"), "--actuate"])
@@ -502,13 +505,49 @@ def test_a_board_that_resets_itself_mid_trial_fails_the_trial_with_the_reason(bo
 
 
 def test_the_banner_says_when_the_bootloader_hid_the_reset_cause():
-    fields = dict(protocol=2, major=2, minor=0, coils=6, first_address=128, sample_rate_hz=1200, coil_limit_ma=6000,
+    fields = dict(protocol=2, major=2, minor=1, coils=6, first_address=128, sample_rate_hz=1200, coil_limit_ma=6000,
                   full_scale_ma=12000, field_limit_ut=15000, max_frequency_mhz=40000, deadline_ms=200,
                   continuous_ma=3000, heat_a2s=300)
     assert coil.Banner(**fields, reset_cause=coil.WATCHDOG_RESET).watchdog_reset
+    assert coil.Banner(**fields, reset_cause=0x02).as_dict()["reset_cause"] == "reset pin"
     unknown = coil.Banner(**fields, reset_cause=coil.RESET_CAUSE_UNKNOWN | coil.WATCHDOG_RESET)
     assert not unknown.reset_cause_known and not unknown.watchdog_reset
     assert unknown.as_dict()["last_reset_by_watchdog"] is None
+    marked = coil.Banner(**fields, reset_cause=coil.RESET_CAUSE_UNKNOWN | coil.RESET_CAUSE_WATCHDOG)
+    assert marked.watchdog_reset and marked.as_dict()["reset_cause"] == "watchdog"  # the mark, whatever MCUSR said
+
+
+@pytest.mark.parametrize("bootloader", ["stk500v2", "none"])
+def test_a_hung_firmware_is_reset_by_its_watchdog_and_its_next_banner_says_so(firmware, tmp_path, bootloader):
+    """stk500v2: the firmware ignores MCUSR, as the stock Mega's bootloader clears it; only the
+    mark the watchdog's interrupt leaves in RAM can say what happened. none: MCUSR says so too."""
+    elf = build_with_test_hooks(tmp_path / "hooks", bootloader)
+    board = CoilBoard(elf, firmware[1], tmp_path / "ttyACM0")
+    controller = CoilController(rig_profile(tmp_path, board.port))
+    try:
+        assert not controller.open().watchdog_reset  # opening the port reset the board by its reset pin
+        controller.request(coil.MSG_GAIT, Gait(12.0, 2.0, 30.0, 60.0, 20).payload(), coil.MSG_ACK)
+        assert board.wait_for(lambda: any(board.values_at(time.monotonic())))
+        controller._send(MSG_TEST_HANG)  # the main loop never resets the watchdog again
+        hung = board.clock()
+        with pytest.raises(RobotFault, match=r"restarted \(its watchdog\)"):
+            # heartbeats, as during a trial, until the board's own banner comes; the watchdog needs
+            # 0.26 s of the board's time, however long the machine takes to simulate it
+            while board.clock() - hung < 5.0:
+                try:
+                    controller.heartbeat()
+                except RobotFault as fault:
+                    if "no reply" not in str(fault):
+                        raise
+        assert controller.reset.watchdog_reset and controller.reset.as_dict()["reset_cause"] == "watchdog"
+        assert bool(controller.reset.reset_cause & coil.WATCHDOG_RESET) == (bootloader == "none")  # MCUSR's word
+        assert board.all_zero()
+        controller.close()
+        controller = CoilController(rig_profile(tmp_path, board.port))
+        assert not controller.open().watchdog_reset  # the mark was read once and cleared
+    finally:
+        controller.close()
+        board.stop()
 
 
 def test_rig_calibrate_fits_the_actuation_matrix_and_the_camera_scale_into_the_profile(board, tmp_path):

@@ -3,12 +3,13 @@
 #   make flash PORT=/dev/ttyACM0 flash the board through its bootloader (avrdude)
 #   make harness                 build build/coil_harness (needs libsimavr-dev, libelf-dev)
 #   BOOTLOADER=stk500v2|optiboot|none   how the reset cause reaches the firmware (docs/rigs.md)
+#   TEST_HOOKS=1                 simulation only: a frame that hangs the main loop (never flashed)
 MCU = atmega2560
 F_CPU = 16000000UL
 BUILD ?= build
 CC_AVR = avr-gcc
 BOOTLOADER ?= stk500v2
-CFLAGS_AVR = -mmcu=$(MCU) -DF_CPU=$(F_CPU) -DBOOTLOADER_$(shell echo $(BOOTLOADER) | tr a-z A-Z) -Os -std=gnu99 -Wall -Wextra -Werror
+CFLAGS_AVR = -mmcu=$(MCU) -DF_CPU=$(F_CPU) -DBOOTLOADER_$(shell echo $(BOOTLOADER) | tr a-z A-Z) -Os -std=gnu99 -Wall -Wextra -Werror $(if $(filter 1,$(TEST_HOOKS)),-DTEST_HOOKS)
 SIMAVR = $(shell pkg-config --cflags --libs simavr simavrparts 2>/dev/null || echo -I/usr/include/simavr -lsimavr)
 
 all: $(BUILD)/coil_controller.hex
@@ -25,6 +26,7 @@ $(BUILD)/coil_harness: sim/harness.c protocol.h config.h | $(BUILD)
 	$(CC) -O2 -std=gnu99 -Wall -Wextra -I. -o $@ sim/harness.c $(SIMAVR) -lelf -lpthread -lutil
 
 flash: $(BUILD)/coil_controller.hex
+	@test "$(TEST_HOOKS)" != 1 || { echo "refusing to flash a TEST_HOOKS build" >&2; exit 1; }
 	avrdude -p m2560 -c wiring -P $(PORT) -b 115200 -D -U flash:w:$<:i
 
 $(BUILD):

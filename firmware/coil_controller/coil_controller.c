@@ -13,7 +13,10 @@
  *     drivers (whose supply the e-stop cut) are bauded again before anything can drive;
  *   - each coil's I^2 t above its continuous rating is summed every sample, and every output
  *     zeroes and latches when one coil has used its heat budget;
- *   - the hardware watchdog resets a hung board, which streams zeros again straight after.
+ *   - the hardware watchdog resets a hung board, which streams zeros again straight after. It
+ *     runs in interrupt-and-reset mode: its interrupt zeroes the duties and leaves a mark in
+ *     RAM that survives the reset, so the next banner says "watchdog" whatever the bootloader
+ *     did to MCUSR.
  * SyRen25s have no serial timeout of their own in packetized mode: they hold the last
  * command while their line is silent, so the buses never stop; every packet carries the
  * latest duty, zero when idle.
@@ -35,6 +38,11 @@
 #include "config.h"
 #include "protocol.h"
 
+#ifdef TEST_HOOKS
+/* Simulation builds only (make TEST_HOOKS=1, which `make flash` refuses): the main loop hangs. */
+#define MSG_TEST_HANG 'X'
+#endif
+
 #define TICKS_PER_MS(ms) ((uint32_t)(ms) * SAMPLE_RATE_HZ / 1000)
 #define DEADLINE_TICKS TICKS_PER_MS(HOST_DEADLINE_MS)
 #define DUTY_LIMIT ((int32_t)COIL_LIMIT_MA * 127 / COIL_FULL_SCALE_MA)  /* floor: never above the limit */
@@ -54,11 +62,18 @@
 #define SAMPLE_PIN_OFF() (PORTB &= ~_BV(PB7))
 
 /* ---- watchdog: cleared before anything else, or a watchdog reset would loop ---------------- */
+#define WATCHDOG_TIMEOUT WDTO_120MS  /* ~128 ms to the interrupt, as long again to the reset */
+#define WATCHDOG_MARK 0x57D06A1Bul   /* 32 bits: random RAM after power-up is not mistaken for it */
 uint8_t reset_cause __attribute__((section(".noinit")));
+/* Written by the watchdog's interrupt just before the reset it announces; .noinit, so neither
+ * the reset, the bootloader nor the C start-up clears it. Read and cleared at boot. */
+volatile uint32_t watchdog_mark __attribute__((section(".noinit")));
 
 /* Which reset brought us here. Optiboot copies MCUSR into r2 and clears it before starting the
- * application; the Mega's stock stk500v2 bootloader clears it and passes nothing, so the cause
- * is unknown there (docs/rigs.md: flash optiboot, or the firmware over ISP without a bootloader). */
+ * application; the Mega's stock stk500v2 bootloader clears it and passes nothing, so power-up,
+ * brown-out and the reset pin cannot be told apart there. A watchdog reset is known anyway,
+ * by the mark its interrupt left (unless the firmware hung with interrupts off: then only MCUSR
+ * can tell, where the bootloader leaves it). */
 void early_boot(void) __attribute__((naked, used, section(".init3")));
 void early_boot(void) {
 #if defined(BOOTLOADER_OPTIBOOT)
@@ -70,6 +85,8 @@ void early_boot(void) {
 #else
     reset_cause = RESET_CAUSE_UNKNOWN;
 #endif
+    if (watchdog_mark == WATCHDOG_MARK) reset_cause |= RESET_CAUSE_WATCHDOG;
+    watchdog_mark = 0;
     MCUSR = 0;
     wdt_disable();
 }
@@ -495,6 +512,10 @@ static void handle_frame(const uint8_t *frame, uint8_t n, bool overlong) {
         zero_outputs(STATE_IDLE);
         send_ack(seq, MSG_ZERO);
         break;
+#ifdef TEST_HOOKS
+    case MSG_TEST_HANG:
+        for (;;) {}  /* a bug's endless loop, interrupts on: what the watchdog is for */
+#endif
     default: send_error(seq, type, ERR_TYPE);
     }
 }
@@ -649,6 +670,20 @@ ISR(TIMER1_COMPA_vect) {
     add_heat();
 }
 
+/* The firmware hung: the main loop stopped resetting the watchdog. The reset follows one timeout
+ * later (the hardware cleared WDIE on entry, and nothing sets it again); meanwhile the buses
+ * stream zeros, so the drivers hold zero, not the last duty, through the reset and the boot. */
+ISR(WDT_vect) {
+    for (uint8_t k = 0; k < COILS; k++) duty[k] = 0;
+    watchdog_mark = WATCHDOG_MARK;
+}
+
+/* Interrupt-and-reset mode (WDE and WDIE): a timeout runs WDT_vect first, then resets. */
+static void start_watchdog(void) {
+    wdt_enable(WATCHDOG_TIMEOUT);
+    WDTCSR |= _BV(WDIE);  /* needs no timed sequence; interrupts are still off here */
+}
+
 static void start_sample_clock(void) {
     TCCR1A = 0;
     TCCR1B = _BV(WGM12) | _BV(CS10);  /* CTC, no prescaler */
@@ -663,11 +698,12 @@ static void start_host_link(void) {
 }
 
 int main(void) {
-    wdt_enable(WDTO_250MS);
+    start_watchdog();
     DDRB |= _BV(PB7);   /* the sample pin */
     PORTE |= _BV(PE4);  /* the e-stop input's pull-up */
-    /* after power-up, a brown-out or an unknown reset the drivers may be starting too */
-    if (reset_cause & (_BV(PORF) | _BV(BORF) | RESET_CAUSE_UNKNOWN))
+    /* after power-up, a brown-out or an unknown reset the drivers may be starting too; after the
+     * watchdog's they kept their supply, and wait for nothing (their last duty was zero) */
+    if (!(reset_cause & RESET_CAUSE_WATCHDOG) && (reset_cause & (_BV(PORF) | _BV(BORF) | RESET_CAUSE_UNKNOWN)))
         for (uint16_t ms = 0; ms < SYREN_POWER_UP_MS; ms++) {
             _delay_ms(1);
             wdt_reset();

@@ -5,7 +5,7 @@
 #define COIL_CONFIG_H
 
 #define FIRMWARE_MAJOR 2
-#define FIRMWARE_MINOR 0
+#define FIRMWARE_MINOR 1
 
 #define COILS 6
 #define SYREN_FIRST_ADDRESS 128     /* coil k answers to address 128 + k (DIP switches) */

@@ -61,7 +61,9 @@
 #define ERR_ESTOP 7           /* the e-stop is pressed, or the drivers are still powering up after it */
 #define ERR_HOT 8             /* a coil is still above half its heat budget */
 
-/* reset cause in the banner: MCUSR's bits, or this when the bootloader cleared them */
+/* reset cause in the banner: MCUSR's bits, or UNKNOWN when the bootloader cleared them; WATCHDOG
+ * whenever the watchdog's interrupt ran before the reset, whatever the bootloader did */
 #define RESET_CAUSE_UNKNOWN 0x80
+#define RESET_CAUSE_WATCHDOG 0x40
 
 #endif

@@ -7,7 +7,8 @@
  * Lines on stdin act on the board: `estop 1` presses the e-stop (which also cuts the drivers'
  * supply: they lose their output and their bauding), `estop 0` releases it (the drivers then
  * start, deaf for SYREN_BOOT_MS, and wait for a bauding byte), `reset` resets the board (a
- * watchdog or brown-out reset: through the bootloader, the port left open).
+ * watchdog or brown-out reset: through the bootloader, the port left open), `clock` prints a
+ * clock line: read back, it says the board's time and that every line before it has been read.
  *
  * The host opens the pty (or the symlink PATH) exactly like /dev/ttyACM0. As on the board,
  * opening the port resets the AVR, which then sits in its bootloader for --boot-ms before the
@@ -15,7 +16,7 @@
  * firmware's deadlines are real deadlines. Each line on stdout is one event stamped with T, the
  * wall time in microseconds of CLOCK_MONOTONIC (Python's time.monotonic), and S, the board's
  * simulated time in microseconds:
- *   pty PATH | connect T S | disconnect T S | reset T S | baud T S BUS
+ *   pty PATH | connect T S | disconnect T S | reset T S | baud T S BUS | clock T S
  *   out T S COIL VALUE      a driver's output changed (-127..127, as the SyRen would drive it)
  *   bad T S BUS             a SyRen packet with a wrong checksum
  *   lag T S MS              simulation fell behind wall time by MS (a loaded host), absorbed
@@ -208,7 +209,7 @@ static void bootloader(int boot_ms) {
     origin_us = now_us() - sim_us();
 }
 
-/* Commands on stdin: `estop 0|1`, `reset`. */
+/* Commands on stdin: `estop 0|1`, `reset`, `clock`. */
 static void poll_commands(int boot_ms) {
     static char line[64];
     static size_t used;
@@ -222,6 +223,7 @@ static void poll_commands(int boot_ms) {
         used = 0;
         if (!strcmp(line, "estop 1")) press_estop(1);
         else if (!strcmp(line, "estop 0")) press_estop(0);
+        else if (!strcmp(line, "clock")) printf("clock %lld %lld\n", now_us(), sim_us());
         else if (!strcmp(line, "reset")) {
             reset_board();
             bootloader(boot_ms);

@@ -37,6 +37,7 @@ STATE_IDLE, STATE_PLAYING, STATE_DONE, STATE_TRIPPED, STATE_STOPPED, STATE_ESTOP
 FLAG_FIELD_CLAMPED, FLAG_FREQUENCY_CLAMPED, FLAG_CURRENT_CLAMPED, FLAG_RX_OVERFLOW = 0x01, 0x02, 0x04, 0x08
 ERR_CRC, ERR_LENGTH, ERR_TYPE, ERR_NOT_CALIBRATED, ERR_VALUE, ERR_STOPPED, ERR_ESTOP, ERR_HOT = range(1, 9)
 RESET_CAUSE_UNKNOWN = 0x80
+RESET_CAUSE_WATCHDOG = 0x40
 
 STATES = {STATE_IDLE: "idle", STATE_PLAYING: "playing", STATE_DONE: "done",
           STATE_TRIPPED: "tripped: the host fell silent", STATE_STOPPED: "stopped (latched until armed)",
@@ -48,6 +49,8 @@ ERRORS = {ERR_CRC: "bad CRC", ERR_LENGTH: "bad length", ERR_TYPE: "unknown messa
           ERR_ESTOP: "the e-stop is pressed, or the drivers are still powering up after it",
           ERR_HOT: "a coil is still above half its heat budget: let it cool"}
 WATCHDOG_RESET = 0x08  # WDRF in MCUSR
+_MCUSR_CAUSES = ((WATCHDOG_RESET, "watchdog"), (0x04, "brown-out"), (0x01, "power-on"), (0x02, "reset pin"),
+                 (0x10, "JTAG"))
 MAX_SWEEP_DEG = 327.67  # |alpha2 - alpha1| the firmware's 16-bit sweep can hold
 _BANNER = struct.Struct(">5B8HB")
 _TELEMETRY = struct.Struct(">BBIHHH6bB")
@@ -136,11 +139,23 @@ class Banner:
 
     @property
     def watchdog_reset(self) -> bool:
-        return not self.reset_cause & RESET_CAUSE_UNKNOWN and bool(self.reset_cause & WATCHDOG_RESET)
+        """The watchdog reset the board: its interrupt's mark, which no bootloader clears, or
+        MCUSR's flag where the bootloader passed MCUSR on."""
+        return bool(self.reset_cause & RESET_CAUSE_WATCHDOG) or (
+            self.reset_cause_known and bool(self.reset_cause & WATCHDOG_RESET))
 
     @property
     def reset_cause_known(self) -> bool:
+        """MCUSR reached the firmware (the stock bootloader clears it)."""
         return not self.reset_cause & RESET_CAUSE_UNKNOWN
+
+    @property
+    def reset_cause_text(self) -> str:
+        if self.watchdog_reset:
+            return "watchdog"
+        if not self.reset_cause_known:
+            return "unknown (the bootloader clears MCUSR)"
+        return next((name for bit, name in _MCUSR_CAUSES if self.reset_cause & bit), "unknown")
 
     def as_dict(self) -> dict[str, object]:
         return {"firmware": self.version, "protocol": self.protocol, "sample_rate_hz": self.sample_rate_hz,
@@ -148,7 +163,8 @@ class Banner:
                 "field_limit_mt": self.field_limit_ut / 1000, "max_frequency_hz": self.max_frequency_mhz / 1000,
                 "host_deadline_ms": self.deadline_ms, "continuous_current_a": self.continuous_ma / 1000,
                 "heat_budget_a2s": self.heat_a2s,
-                "last_reset_by_watchdog": self.watchdog_reset if self.reset_cause_known else None}
+                "reset_cause": self.reset_cause_text,
+                "last_reset_by_watchdog": True if self.watchdog_reset else False if self.reset_cause_known else None}
 
 
 @dataclass(frozen=True)

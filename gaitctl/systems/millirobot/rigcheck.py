@@ -41,8 +41,8 @@ def coil_section(profile: CoilProfile, actuate: bool) -> list[Check]:
         if banner.watchdog_reset:
             checks.append(Check("last reset", False, "the board last reset by its watchdog: the firmware hung"))
         elif not banner.reset_cause_known:
-            checks.append(Check("last reset", True, "unknown: the board's bootloader clears the reset cause, so a "
-                                                    "watchdog reset cannot be reported (docs/rigs.md: optiboot)"))
+            checks.append(Check("last reset", True, "not by the watchdog; power-up, brown-out and the reset pin cannot "
+                                                    "be told apart (the bootloader clears MCUSR)"))
         if actuate and all(c.ok for c in checks):
             controller.calibrate()
             controller.arm()
