@@ -182,6 +182,19 @@ class CoilBoard:
             time.sleep(0.01)
         return False
 
+    def until(self, predicate, board_s: float) -> bool:
+        """Whether predicate() comes true within `board_s` of the board's own time. A loaded
+        machine slows the simulation (down to a few percent of real time) and so the firmware's
+        own delays, and this wait with them; each check follows a clock read, so it sees every
+        line the harness printed before."""
+        start = self.clock()
+        while True:
+            now = self.clock()
+            if predicate():
+                return True
+            if now - start > board_s:
+                return False
+
     def stop(self) -> None:
         self.process.terminate()
         try:

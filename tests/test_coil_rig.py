@@ -445,28 +445,36 @@ def test_a_weak_field_limit_holds_in_the_relaxed_phase_too(board, tmp_path):
 
 
 def test_the_estop_input_zeroes_latches_and_rebauds_the_drivers_after_release(board, tmp_path):
+    """Every wait is on the board's clock: the re-bauding comes SYREN_POWER_UP_MS of board time
+    after the release, which a loaded machine can stretch to a minute of wall time."""
     controller = CoilController(rig_profile(tmp_path, board.port))
     controller.open()
+
+    def powered_and_bauded():
+        """The drivers' last return of supply, and the bauding bytes they got after it."""
+        events = list(board.events)
+        power = max(i for i, e in enumerate(events) if e.word == "power" and e.rest == ["1"])
+        return events[power], [e for e in events[power:] if e.word == "baud"]
+
     try:
         controller.request(coil.MSG_GAIT, Gait(12.0, 2.0, 30.0, 60.0, 100).payload(), coil.MSG_ACK)
-        assert board.wait_for(lambda: any(board.values_at(time.monotonic())))
+        assert board.until(lambda: any(board.values_at(float("inf"))), board_s=1.0)
         board.command("estop 1")
-        assert board.wait_for(lambda: controller.heartbeat().state == coil.STATE_ESTOP)
+        assert board.until(lambda: controller.heartbeat().state == coil.STATE_ESTOP, board_s=1.0)
         assert controller.heartbeat().duty == (0,) * 6
         with pytest.raises(RobotFault, match="e-stop is pressed"):
             controller.arm()
-        released = time.monotonic()
         board.command("estop 0")  # the drivers' supply returns: they start deaf, then need bauding
-        assert board.wait_for(lambda: len([e for e in board.events if e.word == "baud" and e.t > released]) == 3,
-                              timeout=30)
-        bauded = [e for e in board.events if e.word == "baud" and e.t > released]
-        power = [e for e in board.events if e.word == "power" and e.rest == ["1"]][-1]
+        assert board.until(lambda: len(powered_and_bauded()[1]) == 3, board_s=5.0)
+        power, bauded = powered_and_bauded()
         assert all(e.sim - power.sim >= 2.0 for e in bauded)  # after SYREN_POWER_UP_MS, on the board's clock
-        assert board.wait_for(lambda: controller.heartbeat().state == coil.STATE_STOPPED)  # still latched
-        assert board.all_zero()
+        assert board.until(lambda: controller.heartbeat().state == coil.STATE_STOPPED, board_s=1.0)  # still latched
+        board.clock()  # every output line so far has been read
+        assert not any(board.values_at(float("inf")))
         controller.arm()
         before = len(board.outputs)
         controller.play(Gait(12.0, 8.0, 30.0, 60.0, 1))
+        board.clock()  # and every line the harness printed while the gait played
         assert any(o.value for o in board.outputs[before:])  # the re-bauded drivers drive again
     finally:
         controller.close()
@@ -523,11 +531,15 @@ def test_a_hung_firmware_is_reset_by_its_watchdog_and_its_next_banner_says_so(fi
     mark the watchdog's interrupt leaves in RAM can say what happened. none: MCUSR says so too."""
     elf = build_with_test_hooks(tmp_path / "hooks", bootloader)
     board = CoilBoard(elf, firmware[1], tmp_path / "ttyACM0")
-    controller = CoilController(rig_profile(tmp_path, board.port))
+    # Not knowing why it reset, the stk500v2 build waits SYREN_POWER_UP_MS of board time for the
+    # drivers after each open: a loaded machine stretches that past any profile's boot timeout
+    # (at most 30 s), so here the host waits as long as a live board takes.
+    profile = rig_profile(tmp_path, board.port).model_copy(update={"boot_timeout_s": 600.0})
+    controller = CoilController(profile)
     try:
         assert not controller.open().watchdog_reset  # opening the port reset the board by its reset pin
         controller.request(coil.MSG_GAIT, Gait(12.0, 2.0, 30.0, 60.0, 20).payload(), coil.MSG_ACK)
-        assert board.wait_for(lambda: any(board.values_at(time.monotonic())))
+        assert board.until(lambda: any(board.values_at(float("inf"))), board_s=1.0)
         controller._send(MSG_TEST_HANG)  # the main loop never resets the watchdog again
         hung = board.clock()
         with pytest.raises(RobotFault, match=r"restarted \(its watchdog\)"):
@@ -541,9 +553,13 @@ def test_a_hung_firmware_is_reset_by_its_watchdog_and_its_next_banner_says_so(fi
                         raise
         assert controller.reset.watchdog_reset and controller.reset.as_dict()["reset_cause"] == "watchdog"
         assert bool(controller.reset.reset_cause & coil.WATCHDOG_RESET) == (bootloader == "none")  # MCUSR's word
-        assert board.all_zero()
+        board.clock()  # every output line so far has been read
+        assert not any(board.values_at(float("inf")))
         controller.close()
-        controller = CoilController(rig_profile(tmp_path, board.port))
+        # the board resets when the port opens again only if the harness saw it closed first
+        assert board.until(lambda: [e.word for e in board.events if e.word in ("connect", "disconnect")][-1]
+                           == "disconnect", board_s=1.0)
+        controller = CoilController(profile)
         assert not controller.open().watchdog_reset  # the mark was read once and cleared
     finally:
         controller.close()
