@@ -86,7 +86,7 @@ class FunctionRobot(Robot):
             if not source:
                 return {}
             return {"target_source_sha256": sourcehash.source_sha256([Path(source)], Path(source).parent)}
-        except Exception:  # noqa: BLE001 - a target that cannot be loaded is reported by check()
+        except (Exception, SystemExit):  # noqa: BLE001 - a target that cannot be loaded is reported by check()
             return {}
 
     def connect(self) -> None:
