@@ -181,6 +181,7 @@ FIELD_LIMIT_MT, CURRENT_LIMIT_A, FULL_SCALE_A = 15.0, 6.0, 12.0  # config.h
 
 @given(st.lists(st.tuples(st.floats(-0.9, 0.9), st.floats(-0.9, 0.9)), min_size=6, max_size=6),
        st.floats(0.5, 65), st.floats(8, 40), st.floats(-170, 170), st.floats(-150, 150))
+@example([(0.3, -0.4)] * 6, 20.0, 8.0, -31.0, -150.0)  # a sweep that would take alpha2 past -180 deg
 @example([(0.0, 0.2)] * 6, 40.0, 8.0, 90.0, 90.0)   # the field limit binds before the current limit
 @example([(0.0, 0.85)] * 6, 15.0, 8.0, 90.0, 90.0)  # the current limit binds
 @settings(PROPERTY, max_examples=8)
@@ -194,7 +195,7 @@ def test_the_firmware_clamps_field_and_current_whatever_the_host_sends(wire, gai
     controller.request(coil.MSG_CALIBRATE, payload + bytes([11, 184, 1, 44]), coil.MSG_ACK)
     controller.arm()
     start = len(board.outputs)
-    gait = coil.Gait(1.0, f, alpha1, alpha1 + sweep, periods=1)
+    gait = coil.Gait(1.0, f, alpha1, float(np.clip(alpha1 + sweep, -180, 180)), periods=1)  # angles it takes
     raw = int(round(b_max * 1000)).to_bytes(2, "big") + gait.payload()[2:]
     controller.armed = True
     flags = controller._driven(coil.MSG_GAIT, raw, 1 / f).flags
@@ -206,3 +207,12 @@ def test_the_firmware_clamps_field_and_current_whatever_the_host_sends(wire, gai
     assert all(abs(o.value) <= allowed[o.coil] for o in driven), (allowed, driven[:12])
     assert driven or np.all(allowed <= 1)  # it did drive, unless the gains are too small to
     assert board.wait_for(lambda: not any(board.values_at(time.monotonic())))
+
+
+@pytest.mark.parametrize("alpha1, alpha2", [(-31.0, -181.0), (181.0, 90.0)])
+def test_a_gait_pointing_the_field_past_180_deg_is_refused_before_it_is_sent(alpha1, alpha2):
+    from gaitctl.core.errors import RobotFault
+    from gaitctl.systems.millirobot import coil
+
+    with pytest.raises(RobotFault, match=r"beyond \+-180 deg, which the coil controller refuses"):
+        coil.Gait(10.0, 5.0, alpha1, alpha2, periods=1).payload()

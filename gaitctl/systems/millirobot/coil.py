@@ -52,6 +52,7 @@ WATCHDOG_RESET = 0x08  # WDRF in MCUSR
 _MCUSR_CAUSES = ((WATCHDOG_RESET, "watchdog"), (0x04, "brown-out"), (0x01, "power-on"), (0x02, "reset pin"),
                  (0x10, "JTAG"))
 MAX_SWEEP_DEG = 327.67  # |alpha2 - alpha1| the firmware's 16-bit sweep can hold
+MAX_ANGLE_DEG = 180.0  # |alpha1|, |alpha2| the firmware takes
 _BANNER = struct.Struct(">5B8HB")
 _TELEMETRY = struct.Struct(">BBIHHH6bB")
 _QUERY_EVERY_S = 0.25
@@ -195,6 +196,9 @@ class Gait:
     periods: int
 
     def payload(self) -> bytes:
+        if max(abs(self.alpha1_deg), abs(self.alpha2_deg)) > MAX_ANGLE_DEG:
+            raise RobotFault(f"gait {self} points the field beyond +-{MAX_ANGLE_DEG:g} deg, which the coil "
+                             "controller refuses")
         if abs(self.alpha2_deg - self.alpha1_deg) > MAX_SWEEP_DEG:
             raise RobotFault(f"gait {self} sweeps the field through more than {MAX_SWEEP_DEG} deg, beyond the "
                              "coil controller's range")
