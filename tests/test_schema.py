@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import re
+import sys
 
 import jsonschema
 import pytest
@@ -22,6 +23,7 @@ from gaitctl.core.recipe import load_recipe
 RECIPES = sorted(p for p in (ROOT / "recipes").rglob("*.yaml") if "campaigns" not in p.parts)
 DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 _FENCE = re.compile(r"^```ya?ml\n(.*?)^```", re.M | re.S)
+_PYTHON = re.compile(r"^```python\n(.*?)^```", re.M | re.S)
 
 
 def examples() -> list[tuple[str, str]]:
@@ -31,6 +33,18 @@ def examples() -> list[tuple[str, str]]:
             line = doc.read_text()[:match.start()].count("\n") + 2
             found.append((f"{doc.name}:{line}", match.group(1)))
     return found
+
+
+def own_module(where: str, data: dict) -> tuple[str, str] | None:
+    """(module, source) of a function robot's target that the example's own doc defines in a
+    Python example (docs/extending.md's finbot.py), to be put beside the recipe as the doc says."""
+    robot = data.get("robot") or {}
+    module, _, function = str(robot.get("target", "")).partition(":")
+    if robot.get("kind") != "function" or "." in module:
+        return None
+    doc = next(d for d in DOCS if d.name == where.partition(":")[0])
+    sources = [m.group(1) for m in _PYTHON.finditer(doc.read_text()) if f"\ndef {function}(" in m.group(1)]
+    return (module, sources[0]) if sources else None
 
 
 @pytest.fixture(scope="module")
@@ -65,7 +79,16 @@ def test_every_yaml_example_in_the_docs_loads(validator, tmp_path, monkeypatch, 
     elif "problems" in data and "optimisers" in data:
         load_campaign(path)
     elif "robot" in data:
-        load_recipe(path)
+        module = own_module(where, data)
+        if module:  # run from the folder holding the robot's module, as the doc says
+            (tmp_path / f"{module[0]}.py").write_text(module[1])
+            monkeypatch.chdir(tmp_path)
+            monkeypatch.delitem(sys.modules, module[0], raising=False)
+        try:
+            load_recipe(path)
+        finally:
+            if module:
+                sys.modules.pop(module[0], None)  # the next example's module of that name is its own
         assert _schema_errors(validator, data) == []
     elif "rig" in data and "kind" in data:
         load_profile(path)

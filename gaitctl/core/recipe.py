@@ -39,8 +39,21 @@ _AGGREGATE = {"mean": statistics.fmean, "median": statistics.median, "min": min,
 
 def hashed_fields(recipe: dict[str, Any]) -> dict[str, Any]:
     """The fields of a resolved recipe that decide what a run measures (its hash's part of the
-    recipe): not where it is written, its description or whether raw data is kept."""
-    return {k: v for k, v in recipe.items() if k not in _UNHASHED}
+    recipe): not where it is written, its description, whether raw data is kept or the
+    components' `labels` (a score's unit)."""
+    data = {k: v for k, v in recipe.items() if k not in _UNHASHED}
+    for name in _PARTS:
+        labels = _labels(name, data.get(name))
+        if labels:
+            data[name] = {k: v for k, v in data[name].items() if k not in labels}
+    return data
+
+
+def _labels(name: str, part: Any) -> frozenset[str]:
+    try:
+        return registry.resolve(name + "s", part["kind"]).labels
+    except (LookupError, KeyError, TypeError):  # a kind gone since the run was logged: nothing to leave out
+        return frozenset()
 
 
 def recipe_hash(recipe: dict[str, Any], identity: dict[str, Any] | None = None) -> str:

@@ -65,6 +65,9 @@ class Component:
     """What every optimiser, robot and tracker shares: its recipe options and their checks."""
 
     Config: ClassVar[type[BaseModel]] = NoOptions
+    #: Options that only label what is shown (a score's unit): not part of a run's hash, so
+    #: adding or changing one neither refuses a resume nor makes an old run another one.
+    labels: ClassVar[frozenset[str]] = frozenset()
 
     @classmethod
     def check(cls, config: BaseModel, space: Any) -> list[tuple[tuple, str]]:

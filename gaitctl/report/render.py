@@ -27,9 +27,20 @@ def _heads(reports: list[RunReport]) -> tuple[str, str]:
     return "best\nscore", "best parameters"
 
 
+def shared_unit(reports: list[RunReport]) -> str | None:
+    """The score unit every run shares ("" when none names one), or None when they differ."""
+    units = {r.score_unit for r in reports}
+    return next(iter(units)) if len(units) == 1 else None
+
+
 def columns(reports: list[RunReport]) -> tuple[str, ...]:
+    """The Markdown table's heads: the score's unit in the score columns when the runs share one,
+    else a column of each run's unit."""
     score, params = _heads(reports)
-    return (*FIXED_COLUMNS, score.replace("\n", " "), "confirmed", params.replace("\n", " "))
+    unit = shared_unit(reports)
+    suffix = f" ({unit})" if unit else ""
+    return (*FIXED_COLUMNS, score.replace("\n", " ") + suffix, "confirmed" + suffix, params.replace("\n", " "),
+            *(("score unit",) if unit is None else ()))
 
 
 def score_cell(report: RunReport) -> str:
@@ -87,8 +98,9 @@ def subject(runs: list[str]) -> str:
 
 
 def rows(reports: list[RunReport]) -> list[tuple[str, ...]]:
-    return [(r.run, r.optimiser, r.status, f"{r.completed}/{r.budget}", score_cell(r), _confirmed(r), _params(r))
-            for r in reports]
+    units = shared_unit(reports) is None
+    return [(r.run, r.optimiser, r.status, f"{r.completed}/{r.budget}", score_cell(r), _confirmed(r), _params(r),
+             *((r.score_unit,) if units else ())) for r in reports]
 
 
 def markdown(reports: list[RunReport]) -> str:
@@ -107,14 +119,14 @@ def csv_text(reports: list[RunReport]) -> str:
     out = io.StringIO()
     writer = csv.writer(out, lineterminator="\n")
     writer.writerow(["run", "name", "optimiser", "status", "trials", "completed", "best_trial", "best_score",
-                     "confirm_mean", "confirm_std", "confirm_n", "online_recent_mean", "online_recent_trials", *names,
-                     *(f"final_{n}" for n in finals)])
+                     "confirm_mean", "confirm_std", "confirm_n", "online_recent_mean", "online_recent_trials",
+                     "score_unit", *names, *(f"final_{n}" for n in finals)])
     for r in reports:
         best, c, recent = r.best or {}, r.confirm or {}, r.recent or {}
         params, final = ({}, r.final or {}) if r.online else (best.get("params", {}), {})
         writer.writerow([r.run, r.name, r.optimiser, r.status, r.trials, r.completed, best.get("trial", ""),
                          best.get("score", ""), c.get("mean", ""), c.get("std", ""), c.get("n", ""),
-                         recent.get("mean", ""), recent.get("trials", ""),
+                         recent.get("mean", ""), recent.get("trials", ""), r.score_unit,
                          *[_cell(params.get(n)) for n in names], *[_cell(final.get(n)) for n in finals]])
     return out.getvalue()
 
@@ -220,11 +232,12 @@ def rich_table(reports: list[RunReport], width: int = 80):
 
     names = short_names([r.run for r in reports])
     named = subject([r.run for r in reports])
-    units = {r.score_unit for r in reports}
-    unit = f"scores in {next(iter(units))}" if len(units) == 1 and "" not in units else ""
+    shared = shared_unit(reports)
+    unit = f"scores in {shared}" if shared else ""
     title = "gaitctl report" + (f": {named}" if named else "") + (f" ({unit})" if unit else "")
     cells = [[names[r.run], r.optimiser, f"{r.status}\n{r.completed}/{r.budget}",
-              score_cell(r).replace(" (", "\n("), _confirmed(r, lines=True), _params(r, "\n")] for r in reports]
+              _with_unit(score_cell(r), r, shared).replace(" (", "\n("), _confirmed(r, lines=True), _params(r, "\n")]
+             for r in reports]
     score, params = _heads(reports)
     heads = ["run", "optimiser", "status\ntrials", score, "confirmed\nmean ± std", params]
     columns = [[head, *(row[i] for row in cells)] for i, head in enumerate(heads)]
@@ -253,6 +266,14 @@ def rich_table(reports: list[RunReport], width: int = 80):
         table.add_row(_wrap(row[0], widths[0]), _wrap(row[1], widths[1], "_", ""), *row[2:4], confirmed,
                       _wrap_lines(row[5], widths[5]))
     return table
+
+
+def _with_unit(cell: str, report: RunReport, shared: str | None) -> str:
+    """A score cell of runs whose units differ (no title names one) with its own unit."""
+    if not cell or shared is not None or not report.score_unit:
+        return cell
+    number, bracket, rest = cell.partition(" (")
+    return f"{number} {report.score_unit}{bracket}{rest}"
 
 
 def score_label(unit: str, what: str = "score") -> str:

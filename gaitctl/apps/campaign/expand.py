@@ -14,11 +14,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from gaitctl.core import extras, registry
+from gaitctl.core import extras
 from gaitctl.core.errors import InputError, Problem
 from gaitctl.core.recipe import Experiment, load_recipe
 from gaitctl.core.validation import load_model
 from gaitctl.core.yamlsource import Document
+from gaitctl.systems.functions.robot import load_target
 
 from ..notify import notify_problems
 from .model import CampaignSpec
@@ -210,5 +211,5 @@ def declared_optimum(experiment: Experiment) -> float | None:
     target = getattr(experiment.robot.config, "target", None)
     if experiment.robot.kind != "function" or not target:
         return None
-    found = getattr(registry.load(target), "best_score", None)
+    found = getattr(load_target(target), "best_score", None)
     return float(found) if isinstance(found, (int, float)) and not isinstance(found, bool) else None

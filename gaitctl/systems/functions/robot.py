@@ -9,6 +9,10 @@ of that name) and returns a score, higher being better, or a mapping with `score
 If the target is a class it is instantiated once per run (with the run's `seed` if its
 constructor takes one), so it can keep state between trials, as an online learner's robot does; its `safe_state()` and `close()` methods, if it
 has them, are called when the runner applies the safe state and closes the robot.
+
+The target's module is looked for in the working directory first, then on the import path
+(PYTHONPATH, installed packages), under `gaitctl` as under `python -m gaitctl`. `score_unit`
+names the unit of what it returns, for reports and the live view.
 """
 
 from __future__ import annotations
@@ -17,7 +21,10 @@ import functools
 import importlib
 import inspect
 import math
-from collections.abc import Mapping
+import os
+import sys
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Callable
 
@@ -44,16 +51,57 @@ class FunctionRobotConfig(BaseModel):
     noise_std: float = Field(0.0, ge=0.0, description="trial-to-trial variation added to the score")
     arguments: dict[str, Any] = Field(default_factory=dict, description="keyword arguments for the target "
                                                                         "(for a class: its constructor)")
+    score_unit: str = Field("", max_length=40, description='the unit of the score the target returns ("mm/s"), '
+                                                           "shown by reports and the live view")
+
+
+@contextmanager
+def _working_directory_importable() -> Iterator[None]:
+    """The working directory on the import path while a target is imported, as `python -m
+    gaitctl` has it and the `gaitctl` console script (whose path starts at its bin/) has not."""
+    cwd = os.getcwd()
+    if any(os.path.abspath(entry or os.curdir) == cwd for entry in sys.path):
+        yield
+        return
+    sys.path.insert(0, cwd)
+    try:
+        yield
+    finally:
+        sys.path.remove(cwd)
+
+
+def load_target(reference: str) -> Any:
+    """The object "module:attribute" names; a module found neither in the working directory nor
+    on the import path is an ImportError saying where it was looked for."""
+    module = reference.partition(":")[0]
+    try:
+        with _working_directory_importable():
+            return registry.load(reference)
+    except ModuleNotFoundError as exc:
+        if exc.name is None or not (module == exc.name or module.startswith(exc.name + ".")):
+            raise  # a module the target's module imports is missing: its own message says which
+        pythonpath = os.environ.get("PYTHONPATH")
+        raise ModuleNotFoundError(
+            f"no module {exc.name!r} in the working directory ({os.getcwd()}), on PYTHONPATH "
+            f"({pythonpath if pythonpath else 'not set'}) or among the installed packages; run gaitctl from the "
+            f"folder that holds {exc.name.replace('.', '/')}.py, or add that folder to PYTHONPATH",
+            name=exc.name) from None
+
+
+def _target_module(reference: str):
+    with _working_directory_importable():
+        return importlib.import_module(reference.partition(":")[0])
 
 
 class FunctionRobot(Robot):
     Config = FunctionRobotConfig
     provides_truth = True
+    labels = frozenset({"score_unit"})
 
     @classmethod
     def check(cls, config: FunctionRobotConfig, space) -> list[tuple[tuple, str]]:
         try:
-            target = registry.load(config.target)
+            target = load_target(config.target)
         except (ImportError, AttributeError) as exc:
             return [(("target",), f"cannot load {config.target!r}: {exc}")]
         except (Exception, SystemExit) as exc:  # noqa: BLE001 - the module is the user's and may fail any way on import
@@ -79,9 +127,9 @@ class FunctionRobot(Robot):
     def identity(cls, config: FunctionRobotConfig) -> dict[str, Any]:
         """The hash of the file that defines the target: an edited objective is a new experiment."""
         try:
-            module = importlib.import_module(config.target.partition(":")[0])
+            module = _target_module(config.target)
             if getattr(module, "__file__", None) is None:  # a moved module's old path: hash where it lives now
-                module = importlib.import_module(registry.load(config.target).__module__)
+                module = importlib.import_module(load_target(config.target).__module__)
             source = inspect.getsourcefile(module)
             if not source:
                 return {}
@@ -89,8 +137,12 @@ class FunctionRobot(Robot):
         except (Exception, SystemExit):  # noqa: BLE001 - a target that cannot be loaded is reported by check()
             return {}
 
+    @classmethod
+    def score_unit(cls, config: FunctionRobotConfig) -> str:
+        return config.score_unit
+
     def connect(self) -> None:
-        target = self._guarded(registry.load, self.config.target)
+        target = self._guarded(load_target, self.config.target)
         arguments = self.config.arguments
         if inspect.isclass(target):
             if "seed" in inspect.signature(target).parameters and "seed" not in arguments:
