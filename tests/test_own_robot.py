@@ -1,12 +1,13 @@
 """Your own robot as a Python function (docs/extending.md's example): found in the working
-directory under `gaitctl` as under `python -m gaitctl`, and its score unit in every report and
-in the live view."""
+directory under `gaitctl` as under `python -m gaitctl`, its score unit in every report and in
+the live view, and its GP posterior served once its module is gone."""
 
 import csv
 import io
 import json
 import os
 import re
+import shutil
 import subprocess
 import sys
 import threading
@@ -101,6 +102,26 @@ def test_the_live_view_carries_the_score_unit(finbot_runs):
         server.shutdown()
         server.server_close()
     assert summary["score_unit"] == "mm/s" and detail["score_unit"] == "mm/s"
+
+
+def test_the_posterior_is_served_when_the_robots_module_is_gone(finbot_runs, tmp_path, monkeypatch):
+    """The posterior needs the optimiser and the log only: the robot's target is never imported."""
+    folder = shutil.copytree(finbot_runs["gaitctl"][0], tmp_path / "finbot")
+    (folder / "finbot.py").unlink()
+    monkeypatch.chdir(folder)  # where the module was looked for
+    monkeypatch.delitem(sys.modules, "finbot", raising=False)  # nor imported before
+    server = LiveView(folder / "results", port=0)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    try:
+        with urllib.request.urlopen(server.url + "api/posterior?id=finbot/seed-1", timeout=120) as answer:
+            posterior = json.loads(answer.read())["posterior"]
+    finally:
+        server.shutdown()
+        server.server_close()
+    assert "unavailable" not in posterior, posterior
+    assert set(posterior["dimensions"]) == {"amplitude", "frequency", "phase_lag"}
+    assert all(len(d["mean"]) == len(d["x"]) == len(d["std"]) > 1 for d in posterior["dimensions"].values())
+    assert "finbot" not in sys.modules
 
 
 def test_a_module_found_nowhere_is_an_error_saying_where_it_was_looked_for(tmp_path, monkeypatch):

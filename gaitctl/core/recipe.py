@@ -274,6 +274,19 @@ def experiment_from(doc: Document, logged: bool = False) -> Experiment:
                       doc)
 
 
+def optimiser_from(doc: Document, logged: bool = True) -> tuple[ParameterSpace, Resolved]:
+    """Only the space and the optimiser of a recipe (by default a run log's): what rebuilding a
+    run's model needs, without resolving its robot (a function robot's module may be gone)."""
+    problems: list[Problem] = []
+    space = _space(doc, problems) if isinstance(doc.data, dict) else None
+    optimiser = _component(doc, "optimiser", space, problems, None, logged) if space is not None else None
+    if problems:
+        raise InputError(problems)
+    if optimiser is None:
+        raise InputError(doc.problem((), "holds no valid space and optimiser"))
+    return space, optimiser
+
+
 def _online_problems(doc: Document, recipe: Recipe, optimiser: Resolved) -> list[Problem]:
     """An online optimiser's trial is one step of a walk that goes on into the next trial, and
     a learner's update reads that one step: repeats would walk several steps under one proposal

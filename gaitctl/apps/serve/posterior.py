@@ -1,5 +1,6 @@
 """A `bayesian` run's GP posterior along each dimension through its best point: the
-optimiser rebuilt from the logged recipe and told the logged trials, as a resume does."""
+optimiser rebuilt from the logged recipe's space and optimiser (never its robot) and told the
+logged trials, as a resume does."""
 
 from __future__ import annotations
 
@@ -44,7 +45,9 @@ class PosteriorCache:
 
 
 def _optimiser(run: Run):
-    from gaitctl.core.recipe import experiment_from
+    """The space and the optimiser from the log's header alone: the robot is never resolved, so
+    a function robot's module need not be importable here."""
+    from gaitctl.core.recipe import optimiser_from
     from gaitctl.core.yamlsource import Document
 
     recipe = dict(run.recipe)
@@ -52,8 +55,8 @@ def _optimiser(run: Run):
     noise = (logged.get("hyperparameters") or {}).get("noise_variance")
     if noise is not None:  # the number the run used, without reading the run it came from again
         recipe["optimiser"] = {**recipe["optimiser"], "noise_variance": noise}
-    experiment = experiment_from(Document(str(run.path), recipe), logged=True)
-    return experiment.space, experiment.build("optimiser", space=experiment.space, seed=experiment.recipe.seed)
+    space, optimiser = optimiser_from(Document(str(run.path), recipe))
+    return space, optimiser.cls(optimiser.config, space=space, seed=recipe.get("seed", 0))
 
 
 def _slices(space, gp, best: dict[str, Any]) -> dict[str, Any]:
