@@ -36,6 +36,12 @@ def cached(function: F) -> F:
     return joblib.Memory(location, verbose=0).cache(function)
 
 
+def holds(function: Callable, *args, **kwargs) -> bool:
+    """Whether `cached(f)`'s result for these arguments is kept already (nothing to compute)."""
+    check = getattr(function, "check_call_in_cache", None)
+    return bool(check and check(*args, **kwargs))
+
+
 def code_sha256(*paths: Path) -> str:
     """The hash of the files (or folders' .py and .json files) a cached result depends on:
     pass it to the cached function, so that a change to any of them misses the cache."""

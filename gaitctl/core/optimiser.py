@@ -79,6 +79,13 @@ class Optimiser(Component, ABC):
     online: ClassVar[bool] = False
 
     @classmethod
+    def preparation(cls, config: BaseModel, space: ParameterSpace) -> str:
+        """What building this optimiser computes when that takes a while ("computing the
+        transferred prior mean: ..."), "" when it is quick: the runner's observer says it
+        while the run waits, so that the optimiser itself stays silent."""
+        return ""
+
+    @classmethod
     def check(cls, config: BaseModel, space: ParameterSpace) -> list[tuple[tuple, str]]:
         """Problems with this configuration on `space`. The default refuses spaces with
         structured dimensions unless `handles_structured` is set, so an optimiser that

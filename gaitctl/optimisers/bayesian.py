@@ -127,6 +127,16 @@ class BayesianOptimisation(Optimiser):
         return problems
 
     @classmethod
+    def preparation(cls, config: BayesianConfig, space: ParameterSpace) -> str:
+        """A transferred prior is the source runs' GP posterior at every grid point: seconds
+        for the millirobot's 203,520."""
+        if not isinstance(config.prior_mean, FromRuns):
+            return ""
+        runs = ", ".join(run_path(ref) for ref in config.prior_mean.from_runs)
+        where = f" over {space.grid_size():,} grid points" if space.is_discrete else ""
+        return f"computing the transferred prior mean: the GP posterior of {runs}{where}"
+
+    @classmethod
     def prerequisites(cls, config: BayesianConfig) -> list[tuple[str, str]]:
         return [(ref.run, ref.recipe) for _, ref in _sources(config) if isinstance(ref, RunSource) and ref.recipe]
 

@@ -4,9 +4,11 @@ otherwise (cron, log files), nothing with --quiet."""
 from __future__ import annotations
 
 import sys
+import threading
+from collections.abc import Iterable, Sized
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, Iterator, TextIO
+from typing import Any, Iterator, TextIO, TypeVar
 
 from gaitctl.core.errors import GaitctlError
 from gaitctl.core.paramtext import format_param, format_params
@@ -17,6 +19,68 @@ from gaitctl.core.space import ParameterSpace
 from .online import is_online, recent_text
 from .runner import Progress, RunObserver
 from .state import RunState
+
+T = TypeVar("T")
+#: A wait is said in a plain line only once it has lasted this long (s): a cron log gets no line
+#: for a step that happened to be quick. On a terminal a spinner shows at once and then goes.
+PLAIN_AFTER_S = 2.0
+
+
+@contextmanager
+def status(what: str, stream: TextIO | None = None) -> Iterator[None]:
+    """A wait, said while it lasts on `stream` (standard error): a rich spinner on a terminal,
+    else the plain line "WHAT ..." once it has lasted PLAIN_AFTER_S."""
+    stream = stream or sys.stderr
+    if _terminal(stream):
+        from rich.console import Console
+
+        with Console(file=stream).status(what):
+            yield
+        return
+    with _plain_line(f"{what} ...", stream):
+        yield
+
+
+def counted(items: Iterable[T], what: str, stream: TextIO | None = None) -> Iterator[T]:
+    """`items`, with a bar of how many are done on a terminal (else `status`'s plain line)."""
+    stream = stream or sys.stderr
+    total = len(items) if isinstance(items, Sized) else None
+    if total == 0:
+        return
+    if _terminal(stream):
+        from rich.console import Console
+        from rich.progress import track
+
+        yield from track(items, description=what, total=total, console=Console(file=stream), transient=True)
+        return
+    with _plain_line(f"{what} ({total}) ..." if total is not None else f"{what} ...", stream):
+        yield from items
+
+
+@contextmanager
+def _plain_line(line: str, stream: TextIO) -> Iterator[None]:
+    def say() -> None:
+        try:
+            stream.write(line + "\n")
+            stream.flush()
+        except (OSError, ValueError):  # the stream is gone (an abandoned iteration outlived it): nothing to say
+            pass
+
+    if PLAIN_AFTER_S <= 0:
+        say()
+        yield
+        return
+    timer = threading.Timer(PLAIN_AFTER_S, say)
+    timer.daemon = True
+    timer.start()
+    try:
+        yield
+    finally:
+        timer.cancel()
+
+
+def _terminal(stream: TextIO) -> bool:
+    return bool(getattr(stream, "isatty", None)) and stream.isatty()
 
 
 def _units(space: ParameterSpace | None) -> dict[str, str]:
@@ -152,6 +216,9 @@ class PlainObserver(QuietObserver):
 
     def stop_requested(self) -> None:
         self._write("stopping after the current trial; Ctrl-C again aborts it")
+
+    def working(self, what: str):
+        return status(what, self.warnings)
 
     def _write(self, line: str) -> None:
         self.stream.write(line + "\n")

@@ -76,6 +76,11 @@ class RunObserver:
         """The log refused a write, so the run ends without an end record: a live display ends
         here (the error itself is said by whoever catches it)."""
 
+    def working(self, what: str) -> ContextManager[None]:
+        """Held while the run waits on a long computation before its trials (`what`, such as
+        `Optimiser.preparation`): said, since the optimiser may not say it."""
+        return nullcontext()
+
 
 @dataclass
 class Progress:
@@ -189,7 +194,7 @@ def _run(experiment: Experiment, run_dir: Path, *, resume: bool, force: bool, ob
         if before.header is not None and not resume:
             raise RunStateError(f"{run_dir} already holds a run; continue it with --resume, "
                                 "or choose another directory with --output")
-        optimiser = experiment.build("optimiser", space=experiment.space, seed=experiment.recipe.seed)
+        optimiser = _build_optimiser(experiment, observer)
         described = _plain({"kind": experiment.optimiser.kind, **optimiser.describe()})  # as the log will hold it
         log = RunLog.open(run_dir, lock=lock)
     except BaseException:
@@ -211,6 +216,13 @@ def _run(experiment: Experiment, run_dir: Path, *, resume: bool, force: bool, ob
         return _Session(experiment, optimiser, log, observer, deadline, operator).execute()
     finally:
         log.close()
+
+
+def _build_optimiser(experiment: Experiment, observer: RunObserver) -> Optimiser:
+    part = experiment.optimiser
+    what = part.cls.preparation(part.config, experiment.space)
+    with observer.working(what) if what else nullcontext():
+        return experiment.build("optimiser", space=experiment.space, seed=experiment.recipe.seed)
 
 
 def _report_recovery(log: RunLog, observer: RunObserver) -> None:

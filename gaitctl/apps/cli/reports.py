@@ -45,9 +45,19 @@ def report(
 
     Best parameters, confirmation and learning curves; the papers' tables and figures when the
     runs are a paper's."""
+    from gaitctl.report.progress import shown_by
+    from gaitctl.runs.progress import counted, status
+
+    with shown_by(status, counted):  # long computations say so on standard error
+        _report(paths, format, out, trials, raw, compare, at)
+
+
+def _report(paths: list[Path], format: Format, out: Path | None, trials: bool, raw: int | None, compare: bool,
+            at: str | None) -> None:
     from gaitctl.core import registry
     from gaitctl.core.errors import InputError
     from gaitctl.report import explore, find_runs, render
+    from gaitctl.report.progress import each, working
     from gaitctl.report.run import load_run
 
     if trials and format is not Format.csv:
@@ -63,7 +73,7 @@ def report(
     if raw is not None:
         _raw_report(run_dirs, raw, out)
         return
-    loaded = [load_run(d) for d in run_dirs]
+    loaded = [load_run(d) for d in each(run_dirs, "reading the runs' logs")]
     reports = [run.summary for run in loaded]
     for r in reports:
         if r.damaged:
@@ -98,11 +108,13 @@ def report(
             for module, paper in papers.values():
                 sys.stdout.write("\n" + module.markdown(paper))
     stems = render.figure_stems([r.name for r in reports], [r.run for r in reports])
+    curves = [(r, d) for r, d, run in zip(reports, run_dirs, runs) if not explore.is_explore(run)]
     figures = [render.learning_curve(r, (out or d / "report") / f"{stems[r.run]}-learning-curve.png")
-               for r, d, run in zip(reports, run_dirs, runs) if not explore.is_explore(run)]
+               for r, d in each(curves, "drawing the learning curves")]
     figures += [explore.figure(run, (out or Path(run.path) / "report") / f"{stems[run.path]}-explore.png",
                                render.score_label(report.score_unit, "score (mean ± std)"))
-                for run, report in zip(runs, reports) if explore.has_points(run)]
+                for run, report in each([(run, r) for run, r in zip(runs, reports) if explore.has_points(run)],
+                                        "drawing the explore plots")]
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
         for suffix, make in texts.items():
@@ -110,7 +122,8 @@ def report(
     for name, (module, paper) in papers.items():
         folder = out if out is not None else _common_parent(run_dirs) / "report"
         folder.mkdir(parents=True, exist_ok=True)  # a paper's tables may come without a figure
-        figures += module.figures(paper, folder)
+        with working(f"drawing the {name} paper's figures"):
+            figures += module.figures(paper, folder)
         for file, text in {**module.csv_files(paper), f"{name}.md": module.markdown(paper)}.items():
             (folder / file).write_text(text)
     typer.echo("figures: " + ", ".join(str(f) for f in figures), err=True)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import io
+from contextlib import nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -17,6 +18,7 @@ import numpy as np
 
 from gaitctl.core import cache
 from gaitctl.core.space import ParameterSpace, Structured
+from gaitctl.report.progress import working
 from gaitctl.runs.sources import SourceRun
 
 from .actor_critic import ActorCritic, ActorCriticConfig, learned
@@ -141,7 +143,13 @@ def _compute_references(noise: Noise, size: dict[str, int], start_trials: int, c
 
 def references(noise: Noise, size: dict[str, int], start_trials: int) -> References:
     code = cache.code_sha256(Path(__file__).resolve().parent)  # the walker, its law and this report
-    return cache.cached(_compute_references)(noise, size, start_trials, code)
+    compute, arguments = cache.cached(_compute_references), (noise, size, start_trials, code)
+    kept = cache.holds(compute, *arguments)  # then nothing to wait for, nothing to say
+    with nullcontext() if kept else working(
+            f"computing the reference controllers on the simulator (passive walking, the hand-designed law at "
+            f"{len(FEEDBACK_GAINS)} gains, {size['trials']} walks of {size['crossings']} steps each; kept for later "
+            f"reports in {cache.folder()})"):
+        return compute(*arguments)
 
 
 def _usage(runs: list[SourceRun], learning: list[Learning]) -> dict[str, float]:
@@ -220,13 +228,14 @@ def extract(runs: list[SourceRun], trials: int = TRIALS, crossings: int = CROSSI
     noise, policy = _noise(runs[0]), _policy(runs[0])
     size = {"trials": trials, "crossings": crossings}
     refs = references(noise, size, start_trials)
-    per_run = {r.path: eigenvalue("learned feedback", _policy(r), FLAT, noise, 0, "flat", **size) for r in runs}
+    with working(f"computing the learned policies' eigenvalues and start-ups ({len(runs)} "
+                 f"run{'' if len(runs) == 1 else 's'})"):
+        per_run = {r.path: eigenvalue("learned feedback", _policy(r), FLAT, noise, 0, "flat", **size) for r in runs}
+        start_ups = refs.start_ups + tuple((f"learned, seed {r.recipe.get('seed', 0)}",
+                                            start_up(_policy(r), noise, 0, trials=start_trials)) for r in runs)
     table = [refs.passive, refs.feedback, per_run[runs[0].path]]  # the paper's comparison
     trajectory, fell_at = from_standstill(policy, noise, standstill_s)
     learning = [learning_of(r) for r in runs]
-    start_ups = refs.start_ups + tuple((f"learned, seed {r.recipe.get('seed', 0)}", start_up(_policy(r), noise, 0,
-                                                                                          trials=start_trials))
-                                       for r in runs)
     return BipedReport(learning, policy, table, per_run, trajectory, refs.before, tuple(others), refs.gains,
                        _usage(runs, learning), start_ups, fell_at)
 
