@@ -397,8 +397,23 @@ def _component(doc: Document, name: str, space: ParameterSpace | None, problems:
             problems.append(doc.problem(("robot", "profile"), f"its {name} {raw['kind']} {needed}"))
         return None
     if space is not None:
-        problems.extend(doc.problem((name, *loc), message) for loc, message in cls.check(config, space))
+        problems.extend(doc.problem((name, *loc), _at_default(name, config, loc, message))
+                        for loc, message in cls.check(config, space))
     return Resolved(raw["kind"], cls, config)
+
+
+def _at_default(part: str, config: BaseModel, loc: tuple, message: str) -> str:
+    """A problem with an option the recipe leaves out is one with its default, which the user
+    never wrote: said so, and for a relative path not found, where it was looked for."""
+    option = loc[0] if loc else None
+    if not isinstance(option, str) or option not in type(config).model_fields or option in config.model_fields_set:
+        return message
+    value = getattr(config, option)
+    said = f"{message}; {part}.{option} is not in the recipe, so this is its default"
+    if isinstance(value, str) and value and not Path(value).is_absolute() and not Path(value).exists():
+        said += (f", read from the working directory ({Path.cwd()}): run gaitctl from the folder it is relative "
+                 f"to, or set {part}.{option}")
+    return said
 
 
 def _without_defaults(config: type[BaseModel], options: dict[str, Any]) -> dict[str, Any]:

@@ -81,6 +81,12 @@ class Component:
         return ()
 
     @classmethod
+    def options_in_use(cls, config: BaseModel) -> dict[str, Any]:
+        """The options as `validate` shows them, defaults filled in: those that apply (a
+        component with modes leaves out the other modes' own)."""
+        return config.model_dump(mode="json")
+
+    @classmethod
     def warnings(cls, config: BaseModel, space: Any) -> list[tuple[tuple, str]]:
         """What is valid but seldom meant (field path, message): said when a recipe is run or
         validated, never refused, since a test or a probe may mean it."""

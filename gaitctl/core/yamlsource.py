@@ -8,8 +8,10 @@ duplicate keys, aliases (the "billion laughs" bomb) and tags such as !!binary or
 
 from __future__ import annotations
 
+import difflib
 import math
 from dataclasses import dataclass, field
+from itertools import islice
 from pathlib import Path
 from typing import Any
 
@@ -116,7 +118,7 @@ def load_yaml(path: str | Path, what: str = "YAML file") -> Document:
     name = str(path)
     p = Path(path)
     if not _exists(p):
-        raise InputError(Problem(name, f"no such file (expected a {what})"))
+        raise InputError(Problem(name, f"no such file (expected a {what}){_close_names(p)}"))
     if p.is_dir():
         raise InputError(Problem(name, f"is a directory, expected a {what}"))
     try:
@@ -150,7 +152,7 @@ def load_text(text: str, name: str, what: str = "YAML value") -> Document:
     except _Located as exc:
         raise InputError(_problem(name, exc.message, exc.mark)) from None
     except yaml.MarkedYAMLError as exc:
-        raise InputError(_problem(name, f"not valid YAML: {_yaml_message(exc)}",
+        raise InputError(_problem(name, f"not valid YAML: {_yaml_message(exc)}{_tab_hint(exc, text)}",
                                   exc.problem_mark or exc.context_mark)) from None
     except yaml.reader.ReaderError as exc:
         raise InputError(_problem(name, f"not valid YAML: character {_character(exc.character)} is not allowed",
@@ -177,6 +179,19 @@ def _yaml_message(exc: yaml.MarkedYAMLError) -> str:
     return exc.problem
 
 
+def _tab_hint(exc: yaml.MarkedYAMLError, text: str) -> str:
+    """What to do when a tab is the cause: the parser names it as a character, or stumbles on
+    a line indented with one."""
+    mark = exc.problem_mark or exc.context_mark
+    lines = text.splitlines()
+    line = lines[mark.line] if mark and mark.line < len(lines) else ""
+    indent = line[:len(line) - len(line.lstrip())]
+    problem = exc.problem or ""
+    if "'\\t'" in problem or "tab character" in problem or "\t" in indent:
+        return "; YAML allows no tabs in indentation or between tokens: indent with spaces"
+    return ""
+
+
 def _problem(name: str, message: str, mark: yaml.Mark | None) -> Problem:
     line, column = (mark.line + 1, mark.column + 1) if mark else (None, None)
     return Problem(name, message, line=line, column=column)
@@ -191,6 +206,18 @@ def _mark_at(text: str, position: int) -> yaml.Mark:
     before = text[:position]
     line = before.count("\n")
     return yaml.Mark("", position, line, position - (before.rfind("\n") + 1), None, None)
+
+
+def _close_names(path: Path, most: int = 3) -> str:
+    """"; did you mean ...?" with the files of the same folder whose names are close to a
+    misspelt one's, written as the path was."""
+    try:
+        names = sorted(entry.name for entry in islice(path.parent.iterdir(), 10_000)
+                       if entry.is_file())
+    except (OSError, ValueError):
+        return ""
+    close = difflib.get_close_matches(path.name, names, n=most, cutoff=0.6)
+    return f"; did you mean {' or '.join(str(path.with_name(c)) for c in close)}?" if close else ""
 
 
 def _exists(path: Path) -> bool:

@@ -27,7 +27,7 @@ from gaitctl.core.threads import single_threaded
 from gaitctl.core.trial import FinishedTrial, TrialStatus
 from gaitctl.runs.sources import RunRef, RunSource, run_path, unreadable_source
 
-from .bayesian_fitted import FITTED_ONLY, FittedModel
+from .bayesian_fitted import FITTED_ONLY, PAPER_ONLY, FittedModel
 
 
 class _Options(BaseModel):
@@ -125,6 +125,11 @@ class BayesianOptimisation(Optimiser):
                          for name, value in stage.fix.items()
                          if name not in space.dimensions or not space.dimensions[name].contains(value)]
         return problems
+
+    @classmethod
+    def options_in_use(cls, config: BayesianConfig) -> dict[str, Any]:
+        other = PAPER_ONLY if config.mode == "fitted" else FITTED_ONLY
+        return {k: v for k, v in config.model_dump(mode="json").items() if k not in other}
 
     @classmethod
     def preparation(cls, config: BayesianConfig, space: ParameterSpace) -> str:

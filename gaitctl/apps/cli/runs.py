@@ -14,6 +14,10 @@ from gaitctl.core.errors import InputError
 from .app import app
 from .common import Force, Quiet, errors_to_exit_codes, run_experiment, say_warnings
 
+Sets = Annotated[Optional[list[str]], typer.Option("--set", metavar="PATH=VALUE",
+                                                   help="Override a recipe value: dotted.path=YAML (repeatable), "
+                                                        "e.g. optimiser.xi=0.05")]
+
 
 @app.command()
 @errors_to_exit_codes
@@ -25,18 +29,14 @@ def run(
     force: Force = False,
     quiet: Quiet = False,
     rig_wait: Annotated[float, typer.Option("--rig-wait", help="Seconds to wait for a rig in use.")] = 0.0,
-    sets: Annotated[Optional[list[str]], typer.Option("--set", metavar="PATH=VALUE", help="Override a recipe value: dotted.path=YAML "
-                                                                     "(repeatable), e.g. optimiser.xi=0.05")] = None,
+    sets: Sets = None,
 ) -> None:
     """Run a recipe until its budget is spent.
 
     Ask the optimiser, run the robot, measure, tell, log; trial after trial."""
     from gaitctl.core.recipe import load_recipe, run_dir_for
 
-    overrides, origins = {}, {}
-    for text in sets or []:
-        key, overrides[key] = _assignment(text)
-        origins[key] = f"--set {text}"
+    overrides, origins = _overrides(sets)
     if seed is not None:
         overrides["seed"], origins["seed"] = seed, f"--seed {seed}"
     experiment = load_recipe(recipe, overrides, origins)
@@ -106,17 +106,19 @@ def repair(
 
 @app.command()
 @errors_to_exit_codes
-def validate(recipes: Annotated[list[Path], typer.Argument(metavar="RECIPE", help="Recipe YAML files.")]) -> None:
+def validate(recipes: Annotated[list[Path], typer.Argument(metavar="RECIPE", help="Recipe YAML files.")],
+             sets: Sets = None) -> None:
     """Check recipes and summarise each.
 
-    The summary: dimensions, constraints, grid size, the components' options (defaults
-    filled in), budget."""
+    The summary: dimensions, constraints, grid size, the components' options in use (defaults
+    filled in), budget; with --set, of each recipe as `run --set` would run it."""
     from gaitctl.core.recipe import load_recipe
 
+    overrides, origins = _overrides(sets)
     problems = []
     for path in recipes:
         try:
-            experiment = load_recipe(path)
+            experiment = load_recipe(path, overrides, origins)
             summary = _summary(experiment)  # reads the recipes of the runs it needs: they may be bad too
         except InputError as exc:
             problems.extend(exc.problems)
@@ -173,7 +175,7 @@ def _options(experiment) -> list[str]:
     lines = []
     for name in ("robot", "tracker", "optimiser"):
         part = getattr(experiment, name)
-        options = part.config.model_dump(mode="json")
+        options = part.cls.options_in_use(part.config)
         if not options:
             continue
         text = yaml.safe_dump(options, default_flow_style=True, sort_keys=False, width=float("inf")).strip()
@@ -253,6 +255,15 @@ def explore_dimensions(
     experiment = experiment_from(doc)
     say_warnings(experiment)
     run_experiment(experiment, Path(experiment.recipe.output), resume=resume, force=False, quiet=quiet)
+
+
+def _overrides(sets: list[str] | None) -> tuple[dict[str, object], dict[str, str]]:
+    """The --set options as load_recipe's overrides, each with the option that set it."""
+    overrides, origins = {}, {}
+    for text in sets or []:
+        key, overrides[key] = _assignment(text)
+        origins[key] = f"--set {text}"
+    return overrides, origins
 
 
 def _assignment(text: str) -> tuple[str, object]:
