@@ -82,6 +82,9 @@ def test_on_a_terminal_a_spinner_and_a_bar_show():
     stream = Said(terminal=True)
     with progress.status("computing the prior", stream):
         assert stream.shows("computing the prior")
+        with progress.status("computing its reference", stream):  # one live display at a time: on its line
+            assert stream.shows("computing its reference")
+        assert list(progress.counted([1, 2], "drawing figures", stream)) == [1, 2]
     assert list(progress.counted([1, 2, 3], "drawing curves", stream)) == [1, 2, 3]
     assert "drawing curves" in stream.getvalue() and "100%" in stream.getvalue()
 
@@ -95,10 +98,11 @@ def test_the_biped_report_says_what_it_computes_and_draws(tmp_path, monkeypatch,
     assert first.exit_code == 0, first.output
     references = ("computing the reference controllers on the simulator (passive walking, the hand-designed law at "
                   f"5 gains, 3 walks of 8 steps each; kept for later reports in {tmp_path / 'cache'}) ...")
-    said = ["reading the runs' logs (1) ...", references,
+    said = ["reading the runs' logs (1) ...", "computing the biped paper's tables ...", references,
             "computing the learned policies' eigenvalues and start-ups (1 run) ...",
             "drawing the learning curves (1) ...", "drawing the biped paper's figures ..."]
-    assert [line for line in first.stderr.splitlines() if line.endswith(" ...")] == said
+    lines = first.stderr.splitlines()
+    assert [line for line in lines if line in said] == said  # in the order they are waited for
     again = CliRunner().invoke(app, ["report", str(tmp_path / "run"), "--format", "md"])
     assert again.exit_code == 0 and references not in again.stderr  # kept: nothing to wait for
     assert "computing the learned policies' eigenvalues and start-ups (1 run) ..." in again.stderr

@@ -26,19 +26,34 @@ T = TypeVar("T")
 PLAIN_AFTER_S = 2.0
 
 
+_spinning: list = []  # the rich status on show: a wait within another says itself on its line
+
+
 @contextmanager
 def status(what: str, stream: TextIO | None = None) -> Iterator[None]:
     """A wait, said while it lasts on `stream` (standard error): a rich spinner on a terminal,
     else the plain line "WHAT ..." once it has lasted PLAIN_AFTER_S."""
     stream = stream or sys.stderr
-    if _terminal(stream):
+    if not _terminal(stream):
+        with _plain_line(f"{what} ...", stream):
+            yield
+    elif _spinning:  # rich shows one live display at a time
+        outer = _spinning[-1]
+        before = outer.status
+        outer.update(what)
+        try:
+            yield
+        finally:
+            outer.update(before)
+    else:
         from rich.console import Console
 
-        with Console(file=stream).status(what):
-            yield
-        return
-    with _plain_line(f"{what} ...", stream):
-        yield
+        with Console(file=stream).status(what) as spinner:
+            _spinning.append(spinner)
+            try:
+                yield
+            finally:
+                _spinning.pop()
 
 
 def counted(items: Iterable[T], what: str, stream: TextIO | None = None) -> Iterator[T]:
@@ -47,14 +62,17 @@ def counted(items: Iterable[T], what: str, stream: TextIO | None = None) -> Iter
     total = len(items) if isinstance(items, Sized) else None
     if total == 0:
         return
-    if _terminal(stream):
+    if _terminal(stream) and _spinning:
+        with status(f"{what} ({total})" if total is not None else what, stream):
+            yield from items
+    elif _terminal(stream):
         from rich.console import Console
         from rich.progress import track
 
         yield from track(items, description=what, total=total, console=Console(file=stream), transient=True)
-        return
-    with _plain_line(f"{what} ({total}) ..." if total is not None else f"{what} ...", stream):
-        yield from items
+    else:
+        with _plain_line(f"{what} ({total}) ..." if total is not None else f"{what} ...", stream):
+            yield from items
 
 
 @contextmanager

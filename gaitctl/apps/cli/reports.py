@@ -84,8 +84,11 @@ def _report(paths: list[Path], format: Format, out: Path | None, trials: bool, r
         sys.stdout.write(render.trials_csv(loaded))
         return
     runs = loaded  # read once, for the table, every paper and the explore plots
-    papers = {name: (module, module.extract(runs))  # each system's paper report, registered as a plugin's would be
-              for name in registry.names("reports") for module in [registry.resolve("reports", name)]}
+    papers = {}
+    for name in registry.names("reports"):  # each system's paper report, registered as a plugin's would be
+        module = registry.resolve("reports", name)
+        with working(f"computing the {name} paper's tables"):
+            papers[name] = (module, module.extract(runs))
     papers = {name: pair for name, pair in papers.items() if pair[1] is not None}
     explored = [run for run in runs if explore.has_points(run)]
     texts = {"md": render.markdown, "csv": render.csv_text, "json": render.json_text}
