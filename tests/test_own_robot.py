@@ -89,6 +89,17 @@ def test_every_report_names_the_score_unit(finbot_runs, entry_point, monkeypatch
     assert row["score_unit"] == "mm/s"
 
 
+def test_the_learning_curves_score_axis_names_the_unit(finbot_runs, monkeypatch):
+    from matplotlib.figure import Figure
+
+    from gaitctl.report import extract, render
+
+    drawn = []
+    monkeypatch.setattr(Figure, "savefig", lambda figure, *args, **kwargs: drawn.append(figure))
+    render.learning_curve_png(extract(finbot_runs["gaitctl"][0] / "results" / "finbot" / "seed-1"))
+    assert drawn[0].axes[0].get_ylabel() == "score (mm/s)"
+
+
 def test_the_live_view_carries_the_score_unit(finbot_runs):
     folder, _, _ = finbot_runs["gaitctl"]
     server = LiveView(folder / "results", port=0)
