@@ -472,3 +472,11 @@ def test_a_session_killed_mid_night_is_listed_by_its_start_as_not_finished(workd
     monkeypatch.setenv("GAITCTL_TEST_GATE", str(workdir / "open"))
     run_session(load_session(path), quiet=True)  # the next night, whose trials do not wait, finishes
     assert "last: ok (" in runner.invoke(app, ["session", "list"]).stdout
+
+
+def test_the_notifying_observer_passes_on_everything_a_run_tells_its_observer():
+    from gaitctl.apps.notify import NotifyingObserver
+    from gaitctl.runs.runner import RunObserver
+
+    told = [name for name in vars(RunObserver) if not name.startswith("_") and callable(getattr(RunObserver, name))]
+    assert told and all(name in vars(NotifyingObserver) for name in told), told

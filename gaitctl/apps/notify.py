@@ -125,3 +125,9 @@ class NotifyingObserver(RunObserver):
 
     def interrupted_display(self):
         return self.inner.interrupted_display()
+
+    def working(self, what: str):
+        return self.inner.working(what)
+
+    def log_failed(self, error) -> None:
+        self.inner.log_failed(error)
