@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import statistics
+from itertools import accumulate
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 from gaitctl.core.errors import DamagedLog, InputError, Problem
-from gaitctl.core.trial import TrialStatus
-from gaitctl.runs.log import LOG_NAME, LogContents, read_log
+from gaitctl.runs.log import LOG_NAME, Damage, LogContents, read_log
 from gaitctl.runs.online import is_online, moving_mean, recent_mean
 from gaitctl.runs.repair import ranges
 from gaitctl.runs.state import RunState
@@ -110,19 +110,18 @@ def read_state(run_dir: Path) -> tuple[LogContents, RunState]:
 def extract(run_dir: str | Path) -> RunReport:
     """Read RUN_DIR/log.jsonl (without locking or changing it) into a RunReport."""
     run_dir = Path(run_dir)
-    return summarise(run_dir, *read_state(run_dir))
+    contents, state = read_state(run_dir)
+    return summarise(run_dir, state, contents.damage)
 
 
-def summarise(run_dir: Path, contents: LogContents, state: RunState) -> RunReport:
+def summarise(run_dir: Path, state: RunState, damage: Damage | None = None) -> RunReport:
+    """The report of the run in RUN_DIR from its state, with the damage that stopped its
+    log's reading (None: read to its end)."""
     recipe = state.recipe
-    trial_index, scores, best_so_far = [], [], []
-    for record in state.completed:
-        trial_index.append(record["trial"])
-        scores.append(record["score"])
-        best_so_far.append(max(record["score"], best_so_far[-1]) if best_so_far else record["score"])
+    trial_index, scores = list(state.scored_trials), list(state.scores)
+    best_so_far = list(accumulate(scores, max))
     best = state.best
     confirm = state.confirm
-    failed = sum(1 for records in state.attempts.values() for r in records if r["status"] == TrialStatus.FAILED.value)
     status = _status(state)
     online = is_online(recipe["optimiser"]["kind"])
     recent = recent_mean(scores) if online else None
@@ -134,9 +133,9 @@ def summarise(run_dir: Path, contents: LogContents, state: RunState) -> RunRepor
         status=status,
         budget=recipe["budget"]["trials"],
         trials=len(state.final),
-        completed=len(state.completed),
-        abandoned=len(state.final) - len(state.completed),
-        failed_attempts=failed,
+        completed=len(scores),
+        abandoned=len(state.final) - len(scores),
+        failed_attempts=state.failed_attempts,
         best={"trial": best["trial"], "params": best["params"], "score": best["score"]} if best else None,
         confirm={k: confirm[k] for k in ("mean", "std", "n", "source_trial")} if confirm else None,
         units={name: dim.get("unit", "") for name, dim in recipe["space"]["dimensions"].items()},
@@ -144,8 +143,8 @@ def summarise(run_dir: Path, contents: LogContents, state: RunState) -> RunRepor
         trial_index=trial_index,
         scores=scores,
         best_so_far=best_so_far,
-        damaged=_damage_note(contents.damage, run_dir),
-        repaired=repair_note(contents.records, state),
+        damaged=_damage_note(damage, run_dir),
+        repaired=repair_note(state),
         online=online,
         recent={"mean": recent[0], "trials": recent[1]} if recent else None,
         final=state.last_end.get("final") if online and status != "unfinished" else None,
@@ -153,7 +152,7 @@ def summarise(run_dir: Path, contents: LogContents, state: RunState) -> RunRepor
     )
 
 
-def _damage_note(damage, run_dir: Path) -> str | None:  # noqa: ANN001 - a runs.log.Damage or None
+def _damage_note(damage: Damage | None, run_dir: Path) -> str | None:
     """What a report must say about a log it could read only up to a damaged record."""
     if damage is None:
         return None
@@ -163,10 +162,10 @@ def _damage_note(damage, run_dir: Path) -> str | None:  # noqa: ANN001 - a runs.
             f"(`gaitctl repair {run_dir}` keeps the valid records after it)")
 
 
-def repair_note(records: list[dict[str, Any]], state: RunState) -> str | None:
+def repair_note(state: RunState) -> str | None:
     """One line of what the log's repairs (`repaired` events) did: records lost, lines taken
     out, records put back in order; the trials run again since and those still to run."""
-    repairs = [r for r in records if r["type"] == "event" and r.get("event") == "repaired"]
+    repairs = state.repairs
     if not repairs:
         return None
     lost = sorted({seq for r in repairs for seq in r.get("lost_seqs", [])})
@@ -176,19 +175,12 @@ def repair_note(records: list[dict[str, Any]], state: RunState) -> str | None:
              f"{_counted(removed, 'line')} taken out into quarantine/" if removed else "",
              f"{_counted(len(moved), 'record')} put back in order (seq {ranges(moved)})" if moved else ""]
     note = f"log.jsonl was repaired ({_counted(len(repairs), 'repair')}): " + (", ".join(filter(None, parts)) or "nothing lost")
-    again, waiting = _rerun_since(records, repairs[0]["seq"]), state.lost_trials()
+    again, waiting = sorted(state.rerun), state.lost_trials()
     if again:
         note += f"; trials run again since: {ranges(again)}"
     if waiting:
         note += f"; trials lost and not yet run again (resume runs them): {ranges(waiting)}"
     return note
-
-
-def _rerun_since(records: list[dict[str, Any]], seq: int) -> list[int]:
-    """Trials begun before record `seq` whose final record was written after it."""
-    begun = max((r["trial"] for r in records[:seq] if r["type"] in ("trial_start", "trial")), default=-1)
-    return sorted({r["trial"] for r in records[seq:] if r["type"] == "trial" and r["trial"] <= begun
-                   and TrialStatus(r["status"]).is_final()})
 
 
 def _counted(n: int, noun: str) -> str:

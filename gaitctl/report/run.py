@@ -7,17 +7,22 @@
 from __future__ import annotations
 
 import hashlib
+import sys
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from gaitctl.core.errors import InputError, Problem
 from gaitctl.core.trial import TrialStatus
-from gaitctl.runs.log import LOG_NAME
+from gaitctl.runs.log import LOG_NAME, LogFollower, decode_record
 from gaitctl.runs.sources import SourceRun
 from gaitctl.runs.state import RunState
 
 from .extract import RunReport, read_state, summarise
 
+HELD = ("trial", "status", "score")  # what the state and the summary read of every trial at each change
+_ABSENT = object()
 TRIAL_COLUMNS = ("trial", "status", "score", "attempts", "repeats", "duration_s", "ask_s", "finished_at", "reason")
 OBSERVED = "obs_"  # before each observation's name, which may be a column's ("duration_s") or a parameter's
 
@@ -51,8 +56,8 @@ class Run(SourceRun):
     def best(self) -> dict[str, Any] | None:
         return self.state.best
 
-    def trial_rows(self, observations: bool = False) -> list[dict[str, Any]]:
-        return trial_rows(self.state, observations)
+    def trial_rows(self, observations: bool = False, first: int = 0) -> list[dict[str, Any]]:
+        return trial_rows(self.state, observations, first)
 
     def trials_frame(self):
         """A pandas DataFrame: one row per trial, a column per parameter, then score, status,
@@ -74,12 +79,14 @@ class Run(SourceRun):
         return f"<Run {s.name} at {self.path}: {s.status}, {s.completed}/{s.budget} trials{repaired}>"
 
 
-def trial_rows(state: RunState, observations: bool = False) -> list[dict[str, Any]]:
-    """One plain dict per final trial: its parameters by name, then the TRIAL_COLUMNS, then
-    with `observations` its `observation_cells` (the exports have them; the live view, which
-    lists every trial of a run it reloads as it grows, does not)."""
+def trial_rows(state: RunState, observations: bool = False, first: int = 0) -> list[dict[str, Any]]:
+    """One plain dict per final trial, in trial order from the `first`-th on: its parameters
+    by name, then the TRIAL_COLUMNS, then with `observations` its `observation_cells` (the
+    exports have them; the live view, which lists trials of a run it reloads as it grows,
+    does not)."""
     rows = []
-    for trial, record in sorted(state.final.items()):
+    for trial in sorted(state.final)[first:]:
+        record = state.final[trial]
         completed = record["status"] == TrialStatus.COMPLETED.value
         rows.append({"trial": trial, **record["params"], "status": record["status"],
                      "score": record.get("score") if completed else None,
@@ -109,4 +116,63 @@ def load_run(path: str | Path) -> Run:
     path = Path(path)
     contents, state = read_state(path)
     digest = hashlib.sha256((path / LOG_NAME).read_bytes()).hexdigest()
-    return Run(str(path), digest, state, summarise(path, contents, state))
+    return Run(str(path), digest, state, summarise(path, state, contents.damage))
+
+
+class LineRecord(Mapping):
+    """A trial record kept as its log line, with the fields read of every trial at each change
+    held apart and the rest parsed when asked for: a long run followed live in about a third
+    of the memory of its parsed records (a trial's nested dicts take some 1.5 kB)."""
+
+    __slots__ = ("_line", *HELD)
+
+    def __init__(self, record: dict[str, Any], line: bytes):
+        self._line = line
+        for key in HELD:
+            setattr(self, key, record.get(key, _ABSENT))
+        self.status = sys.intern(self.status)
+
+    def __getitem__(self, key: str) -> Any:
+        if key in HELD:
+            value = getattr(self, key)
+            if value is _ABSENT:
+                raise KeyError(key)
+            return value
+        return decode_record(self._line)[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(decode_record(self._line))
+
+    def __len__(self) -> int:
+        return len(decode_record(self._line))
+
+
+class FollowedRun:
+    """A run whose log is read as it grows (the live view's): each `update` parses only the
+    records appended since the last and adds them to the state built so far; a log cut back
+    or rewritten is read whole again (runs.log.LogFollower). Not thread-safe: the caller
+    holds one lock per run, and the state handed out keeps growing with later updates."""
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        self._log = LogFollower(self.path / LOG_NAME)
+        self._start()
+
+    def update(self) -> Run:
+        """The run as its log now stands; InputError while the log has no header, OSError
+        when it cannot be read."""
+        damage = self._log.read(self._start, self._add)
+        if self._state.header is None:
+            raise InputError(Problem(str(self.path / LOG_NAME), "the log has no valid header record"))
+        # the digest is of the records read: the file's own unless a torn record ends it
+        return Run(str(self.path), self._log.sha256.hexdigest(), self._state,
+                   summarise(self.path, self._state, damage))
+
+    def _start(self) -> None:
+        self._state = RunState()
+        self.updated: float | None = None  # the time of the latest trial record, of the header before one
+
+    def _add(self, record: dict[str, Any], line: bytes) -> None:
+        if record["type"] in ("header", "trial"):
+            self.updated = max(self.updated or 0.0, record["t"])
+        self._state.add(record, LineRecord(record, line) if record["type"] == "trial" else None)

@@ -18,6 +18,7 @@ and no record can follow with the same seq.
 
 from __future__ import annotations
 
+import copy
 import errno
 import fcntl
 import gzip
@@ -161,23 +162,98 @@ def read_log(path: Path) -> LogContents:
     """Parse a log without modifying it; safe on a log that another process is writing.
     NewerFormat when its header says a newer gaitctl wrote it (nothing after it is read)."""
     data = path.read_bytes() if path.exists() else b""
+    records, _, good, damage = parse_records(data, 0, 0, AttemptCheck(), path)
+    return LogContents(records, good, data[good:], damage)
+
+
+def parse_records(data: bytes, offset: int, seq: int, attempts: AttemptCheck,
+                  path: Path | str) -> tuple[list[dict[str, Any]], list[bytes], int, Damage | None]:
+    """The records in `data`, bytes of the log at `path` from byte `offset` on whose first record
+    should have `seq`, each checked against the attempts opened before it (`attempts`, carried
+    on from the records before `data`): (records, their lines without the newline, bytes they
+    take, the damage that stops them or None)."""
     records: list[dict[str, Any]] = []
-    attempts = AttemptCheck()
+    kept: list[bytes] = []
     lines = split_lines(data)
     for index, (position, line, complete) in enumerate(lines):
         record, reason = try_decode(line, complete)
         if record is not None:
-            reason = sequence_problem(record, len(records)) or attempts.problem(record)
+            reason = sequence_problem(record, seq + len(records)) or attempts.problem(record)
             record = None if reason else record
         if record is None:
             after = [r for r, _ in (try_decode(l, c) for _, l, c in lines[index:]) if r is not None]
-            damage = Damage(position, len(records), reason, len(after), after[0].get("seq") if after else None)
-            return LogContents(records, position, data[position:], damage)
-        if not records:
+            damage = Damage(offset + position, seq + len(records), reason, len(after),
+                            after[0].get("seq") if after else None)
+            return records, kept, position, damage
+        if seq + len(records) == 0:
             check_format(record, path)
         attempts.add(record)
         records.append(record)
-    return LogContents(records, len(data), b"", None)
+        kept.append(line)
+    return records, kept, len(data), None
+
+
+FOLLOW_CHUNK = 1 << 20  # bytes parsed at a time: a long log is never all in memory at once
+
+
+class LogFollower:
+    """A log read as it grows: each `read` parses only the bytes appended since the last one,
+    from the end of the last whole record read. A log rewritten (another file in its place,
+    as a repair leaves it) or cut back (shorter than that, or that record's bytes changed) is
+    read whole again."""
+
+    def __init__(self, path: Path):
+        self.path = Path(path)
+        self._reset()
+
+    def _reset(self) -> None:
+        self.offset = 0  # byte after the last whole record read
+        self.count = 0  # records read: the seq the next must have
+        self.sha256 = hashlib.sha256()  # of the bytes read up to offset
+        self._last = b""  # the last record's line and newline, which end at offset
+        self._attempts = AttemptCheck()  # the attempts the records read so far opened
+        self._file: tuple[int, int] | None = None  # (device, inode) of the log read
+
+    def read(self, start: Callable[[], None], add: Callable[[dict[str, Any], bytes], None]) -> Damage | None:
+        """Hand each record new since the last read to `add` with its line, in order, after
+        calling `start` when the log is read from its beginning again; the damage that stops
+        the reading, or None. OSError if the log cannot be read."""
+        with open(self.path, "rb") as fh:
+            info = os.fstat(fh.fileno())
+            if not self._continues(fh, info):
+                self._reset()
+                self._file = (info.st_dev, info.st_ino)
+                start()
+            fh.seek(self.offset)
+            carry = b""
+            while True:
+                chunk = fh.read(FOLLOW_CHUNK)
+                data = carry + chunk
+                cut = data.rfind(b"\n") + 1 if chunk else len(data)  # whole lines, till the end
+                records, lines, good, damage = parse_records(data[:cut], self.offset, self.count, self._attempts,
+                                                             self.path)
+                for record, line in zip(records, lines):
+                    add(record, line)
+                self._advance(data[:good], lines)
+                if damage is not None and chunk:  # what follows it decides what it is: read it all
+                    damage = parse_records(data[good:] + fh.read(), self.offset, self.count,
+                                           copy.deepcopy(self._attempts), self.path)[3]
+                if damage is not None or not chunk:
+                    return damage
+                carry = data[cut:]
+
+    def _advance(self, data: bytes, lines: list[bytes]) -> None:
+        self.sha256.update(data)
+        self.offset += len(data)
+        self.count += len(lines)
+        if lines:
+            self._last = lines[-1] + b"\n"
+
+    def _continues(self, fh: Any, info: os.stat_result) -> bool:
+        if self._file != (info.st_dev, info.st_ino) or info.st_size < self.offset:
+            return False
+        fh.seek(self.offset - len(self._last))
+        return fh.read(len(self._last)) == self._last
 
 
 def sequence_problem(record: dict[str, Any], expected: int) -> str:

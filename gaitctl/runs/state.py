@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
+import bisect
 from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Mapping
 
 from gaitctl.core.trial import FinishedTrial, Measurement, TrialStatus
 
@@ -46,12 +47,18 @@ class RunState:
     # the next end or resume): time while no process ran the run is not counted
     trial_seconds: float = 0.0  # ask + run time of the completed trials
     completed_count: int = 0
+    scored_trials: list[int] = field(default_factory=list)  # the completed final trials, in trial order
+    scores: list[float] = field(default_factory=list)  # and their scores
+    failed_attempts: int = 0
     learnt: dict[int, dict[str, Any]] = field(default_factory=dict)  # trial -> its learnt record
     recent: deque[float] = field(default_factory=lambda: deque(maxlen=RECENT))  # the last completed scores
 
     forced: dict[str, Any] | None = None  # the last `force` event: the recipe now in effect
     _last_time: float | None = None  # of the segment's latest record; None between segments
     _open: bool = False  # the latest segment (the header's, or a resume's) has no end record yet
+    repairs: list[dict[str, Any]] = field(default_factory=list)  # the log's `repaired` events
+    rerun: set[int] = field(default_factory=set)  # trials begun before the first repair and finished after it
+    _begun_at_repair: int | None = None  # the last trial begun before the first repair
 
     @property
     def ended(self) -> dict[str, Any] | None:
@@ -66,7 +73,8 @@ class RunState:
             state.add(record)
         return state
 
-    def add(self, record: dict[str, Any]) -> None:
+    def add(self, record: dict[str, Any], kept: Mapping[str, Any] | None = None) -> None:
+        """Read `record`; a trial record is kept as `kept` when given (a compact form of it)."""
         kind, event = record["type"], record.get("event")
         if event not in OFF_CLOCK_EVENTS:
             self._clock(record["t"], kind == "header" or event == "resume", kind == "end")
@@ -78,7 +86,7 @@ class RunState:
             self.started[(record["trial"], record["attempt"])] = record
             self.next_index = max(self.next_index, record["trial"] + 1)
         elif kind == "trial":
-            self._add_trial(record)
+            self._add_trial(record, record if kept is None else kept)
         elif kind == "learnt":
             self.learnt[record["trial"]] = record
         elif kind == "confirm":
@@ -87,29 +95,49 @@ class RunState:
             self.last_end, self._open = record, False
         elif event == "force":
             self.forced = record
-        elif event == "repaired" and record["lost_seqs"]:
-            self.last_end = None  # records were lost after it was written: the run is open again
+        elif event == "repaired":
+            self.repairs.append(record)
+            if self._begun_at_repair is None:
+                self._begun_at_repair = self.next_index - 1
+            if record["lost_seqs"]:
+                self.last_end = None  # records were lost after it was written: the run is open again
 
     def _clock(self, now: float, starts: bool, ends: bool) -> None:
         if not starts and self._last_time is not None:
             self.elapsed += now - self._last_time
         self._last_time = None if ends else now
 
-    def _add_trial(self, record: dict[str, Any]) -> None:
+    def _add_trial(self, record: dict[str, Any], kept: Mapping[str, Any]) -> None:
         self.started.pop((record["trial"], record["attempt"]), None)
-        self.attempts.setdefault(record["trial"], []).append(record)
+        self.attempts.setdefault(record["trial"], []).append(kept)
         self.next_index = max(self.next_index, record["trial"] + 1)
         if not TrialStatus(record["status"]).is_final():
             self.unresolved.add(record["trial"])
+            self.failed_attempts += record["status"] == TrialStatus.FAILED.value
             return
         self.unresolved.discard(record["trial"])
-        self.final[record["trial"]] = record
+        if self._begun_at_repair is not None and record["trial"] <= self._begun_at_repair:
+            self.rerun.add(record["trial"])
+        self._score(record)
+        self.final[record["trial"]] = kept
         if record["status"] == TrialStatus.COMPLETED.value:
             self.trial_seconds += record.get("ask_seconds", 0.0) + record.get("run_seconds", 0.0)
             self.completed_count += 1
             self.recent.append(record["score"])
         if record["status"] == TrialStatus.COMPLETED.value and (self.best is None or record["score"] > self.best["score"]):
-            self.best = record
+            self.best = kept
+
+    def _score(self, record: dict[str, Any]) -> None:
+        """Keep the completed trials' scores in trial order as trials finish in any order
+        (mostly after the last)."""
+        trial, previous = record["trial"], self.final.get(record["trial"])
+        if previous is not None and previous["status"] == TrialStatus.COMPLETED.value:
+            at = bisect.bisect_left(self.scored_trials, trial)
+            del self.scored_trials[at], self.scores[at]
+        if record["status"] == TrialStatus.COMPLETED.value:
+            at = bisect.bisect_left(self.scored_trials, trial)
+            self.scored_trials.insert(at, trial)
+            self.scores.insert(at, record["score"])
 
     @property
     def mean_trial_seconds(self) -> float:

@@ -20,22 +20,22 @@ class PosteriorCache:
     def __init__(self) -> None:
         self._built: dict[str, tuple[str, Any, Any, int]] = {}  # run -> (recipe hash, space, optimiser, told)
 
-    def slices(self, run: Run) -> dict[str, Any] | None:
+    def slices(self, run: Run, finals: list[dict[str, Any]]) -> dict[str, Any] | None:
         """{"dimensions": {name: {x, mean, std}}, "through": best params} for a bayesian run
-        with a completed trial; {"unavailable": why} when the model cannot be rebuilt here
+        whose final trial records, in the order the runner told them, are `finals`, with a
+        completed trial; {"unavailable": why} when the model cannot be rebuilt here
         (such as a prior run it read that is not reachable from this folder); None otherwise."""
         if run.recipe["optimiser"]["kind"] != "bayesian" or run.best is None:
             return None
         key = str(run.path)
         built = self._built.get(key)
-        if built is None or built[0] != run.state.recipe_hash:
+        if built is None or built[0] != run.state.recipe_hash or built[3] > len(finals):  # a log cut back: anew
             try:
                 space, optimiser = _optimiser(run)
             except (GaitctlError, OSError, ValueError) as exc:
                 return {"unavailable": f"the model cannot be rebuilt here: {exc}"}
             built = (run.state.recipe_hash, space, optimiser, 0)
         recipe_hash, space, optimiser, told = built
-        finals = list(run.state.final.values())  # in the order the runner told them
         for record in finals[told:]:
             optimiser.tell(finished_trial(record, run.path))
         self._built[key] = (recipe_hash, space, optimiser, len(finals))

@@ -1,4 +1,5 @@
-"""The live view's HTTP server: the standard library's threading server, GET only.
+"""The live view's HTTP server: the standard library's, GET only, its connections held by a
+Gate until each has sent a whole request, then answered by a bounded pool of threads.
 
 It serves one page (static/), plotly.js from the installed plotly package, and JSON from
 RunIndex. Nothing it answers is read from a path a request names: runs are looked up by id
@@ -9,13 +10,14 @@ request must name the server in its Host header (see allowed_hosts)."""
 from __future__ import annotations
 
 import hmac
+import io
 import ipaddress
 import json
 import math
 import sys
 from http import HTTPStatus
 from http.cookies import SimpleCookie
-from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from http.server import BaseHTTPRequestHandler, HTTPServer
 from importlib.resources import files
 from pathlib import Path
 from typing import Any
@@ -23,6 +25,7 @@ from urllib.parse import parse_qs, urlsplit
 
 from gaitctl.core.errors import GaitctlError, InputError
 
+from .gate import Gate
 from .groups import groups
 from .runs import RunIndex
 from .sessions import sessions
@@ -75,10 +78,17 @@ def _finite(value: Any) -> Any:
     return value
 
 
-class LiveView(ThreadingHTTPServer):
-    daemon_threads = True
+REQUEST_TIMEOUT = 10.0  # seconds a connection may take to send a request (or stay idle between two)
+CONNECTIONS = 1000  # open at once; beyond, a new one is closed at once (under the usual 1,024 descriptors)
+WORKERS = 64  # requests answered at once; a whole request beyond waits for one in turn
+_BUSY = b"HTTP/1.1 503 Service Unavailable\r\nContent-Length: 0\r\nConnection: close\r\n\r\n"
 
-    def __init__(self, root: Path, host: str = "127.0.0.1", port: int = 8050, token: str | None = None):
+
+class LiveView(HTTPServer):
+    request_queue_size = 128  # connections the kernel holds before they are accepted
+
+    def __init__(self, root: Path, host: str = "127.0.0.1", port: int = 8050, token: str | None = None, *,
+                 timeout: float = REQUEST_TIMEOUT, connections: int = CONNECTIONS, workers: int = WORKERS):
         if not is_loopback(host) and not token:
             raise InputError(f"--host {host}: serving beyond this machine needs --token-file FILE "
                              "(a secret of 16 or more characters, readable only by you)")
@@ -89,6 +99,35 @@ class LiveView(ThreadingHTTPServer):
         self.assets["/static/plotly.min.js"] = (plotly_js(), "text/javascript")
         super().__init__((host, port), Handler)
         self.hosts = allowed_hosts(host, self.server_address[1])  # port 0 is known once bound
+        self.request_timeout = timeout
+        self.gate = Gate(self._answer, timeout=timeout, limit=connections, workers=workers)
+
+    def process_request(self, request: Any, client_address: Any) -> None:
+        """A new connection, to the gate; refused at once when as many as it holds are open."""
+        if not self.gate.admit(request, client_address):
+            try:
+                request.setblocking(False)
+                request.send(_BUSY)
+            except OSError:
+                pass
+            self.shutdown_request(request)
+
+    def _answer(self, connection: Any, client_address: Any, head: bytes, rest: bytes) -> None:
+        """One request, whose head the gate has read whole; the connection back to the gate
+        when it is kept alive."""
+        try:
+            kept = not Handler(connection, client_address, self, head).close_connection
+        except Exception:  # noqa: BLE001 - as socketserver does: printed, the connection closed
+            self.handle_error(connection, client_address)
+            kept = False
+        if kept:
+            self.gate.wait(connection, client_address, rest)
+        else:
+            self.gate.close(connection)
+
+    def server_close(self) -> None:
+        super().server_close()
+        self.gate.stop()
 
     @property
     def url(self) -> str:
@@ -104,8 +143,24 @@ class LiveView(ThreadingHTTPServer):
 
 
 class Handler(BaseHTTPRequestHandler):
+    """Answers the one request the gate read, then leaves the connection to the server."""
+
     server: LiveView
     protocol_version = "HTTP/1.1"
+
+    def __init__(self, request: Any, client_address: Any, server: LiveView, head: bytes):
+        self._head = head
+        super().__init__(request, client_address, server)
+
+    def setup(self) -> None:
+        self.timeout = self.server.request_timeout  # a client that stops reading its answer
+        super().setup()
+        self.rfile.close()
+        self.rfile = io.BytesIO(self._head)
+
+    def handle(self) -> None:
+        self.close_connection = True  # unless the request keeps it alive
+        self.handle_one_request()
 
     def log_message(self, format: str, *args: Any) -> None:  # the console stays for the URL and errors
         pass
@@ -143,6 +198,7 @@ class Handler(BaseHTTPRequestHandler):
         self.do_GET()
 
     def _refuse(self) -> None:
+        self.close_connection = True  # a body may follow, which is not read
         self._send(HTTPStatus.METHOD_NOT_ALLOWED, b"read-only", "text/plain; charset=utf-8", extra={"Allow": "GET, HEAD"})
 
     do_POST = do_PUT = do_DELETE = do_PATCH = _refuse

@@ -209,7 +209,7 @@ function drawCurve(run) {
     run.online
       ? { x: c.trial, y: c.moving_mean, mode: "lines", line: { width: 2.5, color: COLOURS.best },
           name: `mean of the last ${run.recent_window} trials` }
-      : { x: c.trial, y: c.best_so_far, mode: "lines", line: { shape: "hv", width: 2.5, color: COLOURS.best }, name: "best so far" },
+      : { x: c.best_trial, y: c.best_so_far, mode: "lines", line: { shape: "hv", width: 2.5, color: COLOURS.best }, name: "best so far" },
   ];
   if (run.confirm && run.confirm.n) {
     traces.push({ x: [Math.max(-1, ...c.trial) + 1], y: [run.confirm.mean], mode: "markers", name:
@@ -387,6 +387,9 @@ function drawTrials(run) {
     el("td", { class: "num" }, r.score === null ? r.reason : fmt(r.score)),
     el("td", { class: "num" }, String(r.attempts)), el("td", { class: "num" }, duration(r.duration_s))));
   document.getElementById("trials").replaceChildren(el("thead", {}, head), el("tbody", {}, ...rows));
+  // a long run's page holds its last trials only (gaitctl/apps/serve/runs.py): say so
+  document.getElementById("trials-note").textContent = run.trials_from
+    ? `the last ${run.trials_table.length} of ${run.trials} trials, here and in the slice plots and parallel coordinates` : "";
 }
 
 function drawRun(run) {
