@@ -1,9 +1,11 @@
 """gaitctl serve under load: a log followed as it grows equals the log read afresh, a long
-run's answer is bounded, pages polling together cost one read, and connections that never
-finish a request are closed and hold nothing a genuine client needs."""
+run's answer is bounded, pages polling together cost one read, connections that never
+finish a request are closed and hold nothing a genuine client needs, and only logs below
+the folder are served."""
 
 import json
 import math
+import os
 import socket
 import threading
 from itertools import accumulate
@@ -154,3 +156,19 @@ def test_more_connections_than_the_cap_do_not_stop_a_client_once_they_close(tmp_
         sock.close()
     status, body = _get(server.url + "api/runs")
     assert status == 200 and json.loads(body)["runs"][0]["trials"] == 12
+
+
+def test_a_linked_log_is_not_served_and_the_console_names_it(tmp_path, basic_recipe, served, capsys):
+    run(load_recipe(basic_recipe), tmp_path / "r" / "a")
+    run(load_recipe(basic_recipe), tmp_path / "elsewhere")
+    for name, target in (("outside", tmp_path / "elsewhere" / "log.jsonl"), ("inside", tmp_path / "r" / "a" / "log.jsonl")):
+        (tmp_path / "r" / name).mkdir()
+        os.symlink(target, tmp_path / "r" / name / "log.jsonl")
+    os.symlink(tmp_path / "elsewhere", tmp_path / "r" / "folder")  # a linked folder is not walked into either
+    server = served(tmp_path / "r")
+    for _ in range(2):
+        assert [r["id"] for r in json.loads(_get(server.url + "api/runs")[1])["runs"]] == ["a"]
+    assert _get(server.url + "api/run?id=outside")[0] == 404 and _get(server.url + "api/run?id=inside")[0] == 404
+    told = capsys.readouterr().err.splitlines()
+    assert sorted(told) == sorted(f"gaitctl serve: not serving {tmp_path / 'r' / name / 'log.jsonl'}: it is a link, "
+                                  f"and only logs below {tmp_path / 'r'} are served" for name in ("inside", "outside"))

@@ -78,15 +78,29 @@ class RunIndex:
     def __init__(self, root: Path):
         self.root = Path(root)
         self._runs: dict[Path, _Followed] = {}
-        self._lock = threading.Lock()  # of _runs
+        self._lock = threading.Lock()  # of _runs and _refused
+        self._refused: set[Path] = set()  # linked logs, told once
         self._posteriors = PosteriorCache()
         self._posterior_lock = threading.Lock()  # one rebuild at a time; optimisers are not thread-safe
         self._refused: dict[Path, str] = {}  # logs of a newer format, by the version said
 
     def run_dirs(self) -> list[Path]:
-        if (self.root / LOG_NAME).is_file():
-            return [self.root]
-        return sorted(p.parent for p in self.root.rglob(LOG_NAME))
+        """The run directories below the folder. A log that is a link, or resolves outside
+        the folder, is not served (as a linked folder is not walked into), and the console
+        says so once."""
+        found = [self.root / LOG_NAME] if (self.root / LOG_NAME).is_file() else sorted(self.root.rglob(LOG_NAME))
+        return [log.parent for log in found if self._inside(log)]
+
+    def _inside(self, log: Path) -> bool:
+        if not log.is_symlink() and log.resolve().is_relative_to(self.root.resolve()):
+            return True
+        with self._lock:
+            told, _ = log in self._refused, self._refused.add(log)
+        if not told:
+            why = "it is a link" if log.is_symlink() else "it resolves outside the folder"
+            print(f"gaitctl serve: not serving {log}: {why}, and only logs below {self.root} are served",
+                  file=sys.stderr)
+        return False
 
     def ident(self, run_dir: Path) -> str:
         return run_dir.relative_to(self.root).as_posix() if run_dir != self.root else "."
