@@ -327,7 +327,8 @@ def test_the_posterior_of_a_paper_mode_run_is_its_grid_gp_through_the_best_point
 def test_a_browser_that_hangs_up_is_no_error_but_anything_else_is_printed(tmp_path, served, capsys):
     server = served(tmp_path)
     for lost, printed in ((ConnectionResetError(104, "Connection reset by peer"), False),
-                          (BrokenPipeError(32, "Broken pipe"), False), (ValueError("a bug"), True)):
+                          (BrokenPipeError(32, "Broken pipe"), False), (TimeoutError("timed out"), False),
+                          (ValueError("a bug"), True)):
         try:
             raise lost
         except Exception:  # noqa: BLE001 - handle_error reads the exception being handled

@@ -10,6 +10,7 @@ import hashlib
 import sys
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -119,6 +120,13 @@ def load_run(path: str | Path) -> Run:
     return Run(str(path), digest, state, summarise(path, state, contents.damage))
 
 
+@lru_cache(maxsize=64)
+def _parsed(line: bytes) -> dict[str, Any]:
+    """A kept line's record; a trial's row reads several of its fields in turn, so the last few
+    are parsed once (callers only read them)."""
+    return decode_record(line)
+
+
 class LineRecord(Mapping):
     """A trial record kept as its log line, with the fields read of every trial at each change
     held apart and the rest parsed when asked for: a long run followed live in about a third
@@ -138,13 +146,13 @@ class LineRecord(Mapping):
             if value is _ABSENT:
                 raise KeyError(key)
             return value
-        return decode_record(self._line)[key]
+        return _parsed(self._line)[key]
 
     def __iter__(self) -> Iterator[str]:
-        return iter(decode_record(self._line))
+        return iter(_parsed(self._line))
 
     def __len__(self) -> int:
-        return len(decode_record(self._line))
+        return len(_parsed(self._line))
 
 
 class FollowedRun:

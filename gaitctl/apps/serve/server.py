@@ -135,9 +135,10 @@ class LiveView(HTTPServer):
         return f"http://{host}:{port}/"
 
     def handle_error(self, request: Any, client_address: Any) -> None:
-        """A browser that closes its connection mid-answer (a tab closed, a reload) is no error
-        of the server's: it is not printed. Anything else is, as socketserver does."""
-        if isinstance(sys.exc_info()[1], (ConnectionResetError, BrokenPipeError, ConnectionAbortedError)):
+        """A browser that closes its connection mid-answer (a tab closed, a reload) or stops
+        reading it for the request timeout is no error of the server's: it is not printed.
+        Anything else is, as socketserver does."""
+        if isinstance(sys.exc_info()[1], (ConnectionResetError, BrokenPipeError, ConnectionAbortedError, TimeoutError)):
             return
         super().handle_error(request, client_address)
 
