@@ -146,13 +146,14 @@ def test_a_half_open_connection_is_closed_after_the_timeout_and_holds_no_answeri
 
 def test_more_connections_than_the_cap_do_not_stop_a_client_once_they_close(tmp_path, basic_recipe, served):
     run(load_recipe(basic_recipe), tmp_path / "r" / "a")
-    server = served(tmp_path / "r", timeout=0.5, connections=3)
+    server = served(tmp_path / "r", timeout=60, connections=3)  # none times out while the test runs
     held = [_half_open(server) for _ in range(3)]
     refused = socket.create_connection(server.server_address[:2], timeout=60)
     assert refused.recv(1024).startswith(b"HTTP/1.1 503")  # at once, not after the others' timeout
     refused.close()
     for sock in held:
-        assert _closed_by_server(sock)
+        sock.shutdown(socket.SHUT_WR)  # the client gives up on it
+        assert _closed_by_server(sock)  # and the server has closed it, its place free
         sock.close()
     status, body = _get(server.url + "api/runs")
     assert status == 200 and json.loads(body)["runs"][0]["trials"] == 12
