@@ -82,7 +82,7 @@ class RunIndex:
         self._refused: set[Path] = set()  # linked logs, told once
         self._posteriors = PosteriorCache()
         self._posterior_lock = threading.Lock()  # one rebuild at a time; optimisers are not thread-safe
-        self._refused: dict[Path, str] = {}  # logs of a newer format, by the version said
+        self._unreadable: dict[Path, str] = {}  # logs refused (a newer format), by the version told
 
     def run_dirs(self) -> list[Path]:
         """The run directories below the folder. A log that is a link, or resolves outside
@@ -111,8 +111,7 @@ class RunIndex:
                 self._runs[run_dir] = _Followed(FollowedRun(run_dir))
             return self._runs[run_dir]
 
-    @staticmethod
-    def _current(entry: _Followed) -> _Followed | None:
+    def _current(self, entry: _Followed) -> _Followed | None:
         """The run's entry brought up to its log (called under its lock): None while the log
         cannot be read or has no header yet."""
         run_dir = entry.log.path
@@ -125,8 +124,8 @@ class RunIndex:
             except (InputError, OSError):
                 return None  # a log whose header is not written yet, or one gone meanwhile
             except RunStateError as exc:  # a newer format, a damaged header: said once on the console
-                if self._refused.get(run_dir) != stamp:
-                    self._refused[run_dir] = stamp
+                if self._unreadable.get(run_dir) != stamp:
+                    self._unreadable[run_dir] = stamp
                     print(f"warning: not shown: {exc}", file=sys.stderr)
                 return None
             entry.stamp, entry.facts = stamp, _facts(run_dir, entry.run, entry.log.updated)
