@@ -132,7 +132,9 @@ def test_a_trial_without_a_value_for_a_dimension_is_bad_input(tmp_path, write):
                   "-q").exit_code == 0
     records = read_log(tmp_path / "sweep" / LOG_NAME).records
     trial = next(r for r in records if r["type"] == "trial")
-    del trial["params"]["gait"]
+    for record in records:  # its start too: a trial record must have its trial_start's params
+        if record["type"] in ("trial_start", "trial") and record["trial"] == trial["trial"]:
+            record["params"].pop("gait", None)
     (tmp_path / "sweep" / LOG_NAME).write_bytes(b"".join(encode_record(r) for r in records))
     result = invoke("report", tmp_path / "sweep")
     assert result.exit_code == 2, result.output

@@ -40,8 +40,8 @@ def test_a_followed_log_equals_the_log_read_afresh_after_each_append_and_a_repai
     lines = (source / "log.jsonl").read_bytes().splitlines(keepends=True)
     parsed_from = []
     parse = runlog.parse_records
-    monkeypatch.setattr(runlog, "parse_records", lambda data, offset, seq: parsed_from.append(offset) or
-                        parse(data, offset, seq))
+    monkeypatch.setattr(runlog, "parse_records", lambda data, offset, seq, *rest: parsed_from.append(offset) or
+                        parse(data, offset, seq, *rest))
     index = served(tmp_path / "r").index
     run_dir = tmp_path / "r" / "live"
     run_dir.mkdir(parents=True)

@@ -14,6 +14,7 @@ from test_serve import ARGS, BAYESIAN, CHROMIUM, _get, need_chromium, served  # 
 from gaitctl.core.recipe import load_recipe
 from gaitctl.runs.log import LOCK_NAME, LOG_NAME
 from gaitctl.runs.runner import run
+from gaitctl.systems.functions.robot import TargetError
 
 WIDE = """
 name: arm48
@@ -65,7 +66,7 @@ def night(tmp_path, write, monkeypatch):
     for name in ("a", "b"):
         run(load_recipe(write(BASIC, "basic.yaml")), results / "millirobot" / name / "seed-1")
     _fake_running(results / "millirobot" / "b" / "seed-1", trials=5)
-    with pytest.raises(ZeroDivisionError):
+    with pytest.raises(TargetError):  # the user's target raised: the run ends failed
         run(load_recipe(write(BASIC.replace("helpers:bump", "helpers:explodes"), "bad.yaml")),
             results / "millirobot" / "c" / "seed-1")
     return results

@@ -40,7 +40,7 @@ from gaitctl.core.trial import FinishedTrial, Measurement, TrialContext, TrialSt
 
 from . import provenance
 from .identity import input_changes, is_complete, unchanged_or_forced
-from .log import LOG_NAME, RunLock, RunLog, read_intact, read_log, store_artifact
+from .log import LOCK_NAME, LOG_NAME, RunLock, RunLog, read_intact, read_log, store_artifact
 from .operator import Operator
 from .rawdata import store_raw
 from .rig import Rig
@@ -183,6 +183,7 @@ def _run(experiment: Experiment, run_dir: Path, *, resume: bool, force: bool, ob
          deadline: float | None, operator: Operator, wait_for_dir: bool = False,
          lock: RunLock | None = None) -> RunResult:
     observer = observer or RunObserver()
+    made = [folder for folder in (run_dir, *run_dir.parents) if not folder.exists()]  # by the lock, below
     # locked before the log is read: a busy run is refused at once, however long its log
     lock = lock or RunLock(run_dir, wait=wait_for_dir, on_wait=observer.warn)
     try:
@@ -199,6 +200,7 @@ def _run(experiment: Experiment, run_dir: Path, *, resume: bool, force: bool, ob
         log = RunLog.open(run_dir, lock=lock)
     except BaseException:
         lock.release()
+        _remove_unused(made)  # refused before anything was written: nothing is left behind
         raise
     try:
         state = RunState.from_records(log.records)
@@ -492,6 +494,18 @@ class _Session:
                     mean=statistics.fmean(scores) if scores else None,
                     std=statistics.stdev(scores) if len(scores) > 1 else (0.0 if scores else None),
                     n=len(scores), failures=reasons)
+
+
+def _remove_unused(folders: list[Path]) -> None:
+    """Remove the folders a run made for its lock, innermost first, where nothing else was put."""
+    for folder in folders:
+        lock_file = folder / LOCK_NAME
+        if lock_file.is_file() and not any(p.name != LOCK_NAME for p in folder.iterdir()):
+            lock_file.unlink()
+        try:
+            folder.rmdir()
+        except OSError:
+            return  # not empty: another process's, or it holds what this one did not make
 
 
 def _since(start: float) -> float:

@@ -115,9 +115,9 @@ class FunctionRobot(Robot):
     def warnings(cls, config: FunctionRobotConfig, space) -> list[tuple[tuple, str]]:
         module_name, _, name = config.target.partition(":")
         try:
-            moved = getattr(importlib.import_module(module_name), "__homes__", None)  # an old path of a moved module
-            home = registry.load(config.target).__module__ if moved else None
-        except Exception:  # noqa: BLE001 - check() reports a target that cannot be loaded
+            moved = getattr(_target_module(config.target), "__homes__", None)  # an old path of a moved module
+            home = load_target(config.target).__module__ if moved else None
+        except (Exception, SystemExit):  # noqa: BLE001 - check() reports a target that cannot be loaded
             return []
         if home is None:
             return []
