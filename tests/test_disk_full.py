@@ -329,7 +329,7 @@ def test_a_repair_on_a_full_disk_changes_nothing_and_says_so(tmp_path, write, di
     assert result.exit_code == 1 and f"could not repair {path}: the disk is full" in result.stderr
     assert "The log was not changed" in result.stderr and f"gaitctl repair {run_dir}" in result.stderr
     assert "Traceback" not in result.output and path.read_bytes() == damaged
-    assert not (run_dir / "quarantine").exists() and not path.with_suffix(".repair").exists()
+    assert not (run_dir / "quarantine").exists() and not path.with_name(path.name + ".tmp").exists()
     disk.free()
     assert invoke("repair", run_dir).exit_code == 0 and read_log(path).damage is None
 

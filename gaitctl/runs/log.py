@@ -474,6 +474,21 @@ def _write_all(fh: Any, data: bytes) -> None:
         view = view[written:]
 
 
+def write_whole(path: Path, data: bytes) -> None:
+    """Write `path` durably and whole: under a temporary name, fsynced, then renamed, so it is
+    never seen empty or short; when the OS refuses any of it, no temporary file is left."""
+    temporary = path.with_name(path.name + ".tmp")
+    try:
+        with open(temporary, "wb", buffering=0) as fh:
+            _write_all(fh, data)
+            os.fsync(fh.fileno())
+        os.replace(temporary, path)
+    except BaseException:
+        temporary.unlink(missing_ok=True)
+        raise
+    fsync_dir(path.parent)
+
+
 def quarantine(run_dir: Path, stem: str, data: bytes) -> Path:
     """Keep `data` (bytes taken out of a log) durably under RUN_DIR/quarantine/.
 
@@ -484,15 +499,9 @@ def quarantine(run_dir: Path, stem: str, data: bytes) -> Path:
     created = not folder.exists()
     folder.mkdir(exist_ok=True)
     saved = folder / f"{stem}-{time.strftime('%Y%m%dT%H%M%S')}.bin"
-    temporary = saved.with_suffix(".tmp")
     try:
-        with open(temporary, "wb", buffering=0) as fh:
-            _write_all(fh, data)
-            os.fsync(fh.fileno())
-        os.replace(temporary, saved)
-        fsync_dir(folder)
+        write_whole(saved, data)
     except BaseException:
-        temporary.unlink(missing_ok=True)
         if created:
             try:
                 folder.rmdir()  # only when empty: the copy, if it got its name, stays
@@ -524,15 +533,9 @@ def store_artifact(run_dir: Path, name: str, array: np.ndarray) -> dict[str, Any
     folder.mkdir(exist_ok=True)
     path = _artifact_path(run_dir, ref)
     if not path.exists():
-        temporary = path.with_suffix(".tmp")
         try:
-            with open(temporary, "wb") as fh:
-                fh.write(data)
-                os.fsync(fh.fileno())
-            os.replace(temporary, path)
-            fsync_dir(folder)
+            write_whole(path, data)  # a partial artifact never takes its name: nothing to keep
         except OSError as exc:
-            temporary.unlink(missing_ok=True)  # a partial artifact is never referenced: nothing to keep
             raise StorageError(f"could not store {name!r} in {folder}: {os_error_words(exc)}.\n"
                                "  The trial it belongs to was not recorded, so nothing acknowledged was lost; it is "
                                "run again when the run is resumed.\n"

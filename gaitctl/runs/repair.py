@@ -12,7 +12,6 @@ The header holds the recipe and its hash, so a damaged header cannot be repaired
 from __future__ import annotations
 
 import json
-import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,10 +26,10 @@ from .log import (
     RunLock,
     check_format,
     encode_record,
-    fsync_dir,
     quarantine,
     split_lines,
     try_decode,
+    write_whole,
 )
 
 
@@ -168,7 +167,7 @@ def repair(run_dir: Path, *, dry_run: bool = False) -> Repair:
                                                "removed": len(result.removed), "lost_seqs": result.lost,
                                                "moved_seqs": result.moved,
                                                "quarantine": str(before.relative_to(run_dir))}))
-            _replace(path, b"".join(result.lines))
+            write_whole(path, b"".join(result.lines))
         except OSError as error:
             done = "The log was not changed" if path.read_bytes() == data else "The log was repaired but not synced"
             raise StorageError(f"could not repair {path}: {os_error_words(error)}.\n  {done}. "
@@ -177,19 +176,6 @@ def repair(run_dir: Path, *, dry_run: bool = False) -> Repair:
         return result
     finally:
         lock.release()
-
-
-def _replace(path: Path, data: bytes) -> None:
-    temporary = path.with_suffix(".repair")
-    try:
-        with open(temporary, "wb") as fh:
-            fh.write(data)
-            os.fsync(fh.fileno())
-        os.replace(temporary, path)
-    except BaseException:
-        temporary.unlink(missing_ok=True)
-        raise
-    fsync_dir(path.parent)
 
 
 def ranges(values: list[int]) -> str:
