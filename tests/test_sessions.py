@@ -480,3 +480,12 @@ def test_the_notifying_observer_passes_on_everything_a_run_tells_its_observer():
 
     told = [name for name in vars(RunObserver) if not name.startswith("_") and callable(getattr(RunObserver, name))]
     assert told and all(name in vars(NotifyingObserver) for name in told), told
+
+
+def test_a_notify_section_naming_no_service_is_refused(workdir):
+    needs("apprise", "notify")
+    (workdir / "a.yaml").write_text(recipe_text("a"))
+    path = session_file(workdir, "night", ["{recipe: a.yaml}"], extra="notify: {events: [summary]}\n")
+    result = CliRunner().invoke(app, ["session", "run", str(path), "--dry-run"])
+    assert result.exit_code == 2 and "night.yaml:6" in result.stderr
+    assert "name the services to notify: urls (apprise URLs) or config (an apprise file)" in result.stderr

@@ -32,19 +32,18 @@ class NotifySpec(BaseModel):
     config: str | None = Field(None, description="an apprise configuration file (owner-only: its URLs hold "
                                                  "secrets), read when the session or campaign starts")
     events: list[Event] = Field(default_factory=lambda: list(EVENTS),
-                            description="fault (a trial's rig fault), operator (a run paused for the "
-                                        "operator), summary (the morning summary, a campaign's end)")
+                                description="fault (a trial's rig fault), operator (a run paused for the "
+                                            "operator), summary (the morning summary, a campaign's end)")
 
 
 class Notifier:
     """Sends the events `spec.events` names to every service of `spec`; `say` reports delivery failures."""
 
     def __init__(self, spec: NotifySpec, say: Callable[[str], None]):
-        problems = notify_problems(spec)
+        self.apprise, problems = _services(spec)
         if problems:
             raise InputError([Problem(None, message, "notify." + ".".join(map(str, path))) for path, message in problems])
         self.spec, self.say = spec, say
-        self.apprise = _services(spec)[0]
 
     def send(self, event: Event, title: str, body: str) -> None:
         if event not in self.spec.events:
@@ -72,6 +71,8 @@ def _services(spec: NotifySpec):
     import apprise
 
     services, problems = apprise.Apprise(), []
+    if not spec.urls and spec.config is None:
+        problems.append(((), "name the services to notify: urls (apprise URLs) or config (an apprise file)"))
     for index, url in enumerate(spec.urls):
         if not services.add(url):
             problems.append((("urls", index), f"apprise does not understand the URL {url!r}"))
