@@ -232,8 +232,9 @@ def test_a_campaign_killed_with_sigkill_and_run_again_loses_and_duplicates_no_ru
     process = start_and_wait_for_trials(command, workdir)
     process.send_signal(signal.SIGKILL)  # the campaign alone: its workers die with it
     process.wait()
-    unfinished = [p.parent for p in (workdir / "camp").rglob(LOG_NAME) if read_log(p).records[-1]["type"] != "end"]
-    assert unfinished  # killed in the middle of runs
+    logs = [read_log(p).records for p in (workdir / "camp").rglob(LOG_NAME)]
+    # killed in the middle of runs (a log opened a moment before the kill may hold no record yet)
+    assert any(not records or records[-1]["type"] != "end" for records in logs)
     final = subprocess.run(command, env=env(), capture_output=True, text=True, timeout=120)
     assert final.returncode == 0, final.stderr
     assert_whole_and_as_serial(workdir, path)
