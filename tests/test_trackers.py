@@ -78,3 +78,32 @@ def test_sim_tracker_needs_a_robot_with_truth(write, monkeypatch):
     monkeypatch.setattr(FunctionRobot, "has_truth", classmethod(lambda cls, config: False))
     with pytest.raises(InputError, match="reads a simulator's ground truth"):
         load_recipe(path)
+
+
+def test_a_handshake_closed_earlier_in_a_round_is_not_read_again():
+    """Under load one select reports both a new connection and bytes of the oldest handshake;
+    when the new one closes the oldest (the pool is full), its bytes must not be read after."""
+    import selectors
+    import socket
+
+    from gaitctl.rigs.trackers.wire import Admission, Gate
+
+    listener = socket.create_server(("127.0.0.1", 0))
+    refused = []
+    gate = Gate(listener, Admission(max_handshakes=1, connects_per_s=1000, connect_burst=1000), 100, 5.0,
+                hello=lambda line: None, serve=lambda sock, lines: None,
+                refuse=lambda sock, reason: refused.append(reason))
+    listener.setblocking(False)
+    gate.selector.register(listener, selectors.EVENT_READ)
+    with socket.create_connection(listener.getsockname()) as oldest:
+        while not gate.pending:  # the first connection taken into the handshake pool
+            gate.round(gate.selector.select(1.0))
+        oldest.sendall(b"half a hello")
+        with socket.create_connection(listener.getsockname()):
+            events = []
+            while len(events) < 2:  # the round that reports both
+                events = gate.selector.select(1.0)
+            gate.round(events)  # the new connection refuses the oldest; its bytes are then left alone
+    assert refused == ["too many connections in handshake"] and len(gate.pending) == 1
+    gate.selector.close()
+    listener.close()

@@ -216,18 +216,22 @@ class Gate:
         self.selector.register(self.listener, selectors.EVENT_READ)
         try:
             while not stopping.is_set():
-                for key, _ in self.selector.select(self._wait()):
-                    if key.fileobj is self.listener:
-                        self._accept()
-                    else:
-                        self._read(key.data)
-                self._expire()
+                self.round(self.selector.select(self._wait()))
         except OSError:
             return  # the listener was closed
         finally:
             for handshake in list(self.pending.values()):
                 self._close(handshake)
             self.selector.close()
+
+    def round(self, events: list) -> None:
+        """One pass over what the selector reported: new connections, handshake bytes, deadlines."""
+        for key, _ in events:
+            if key.fileobj is self.listener:
+                self._accept()
+            elif key.data.sock in self.pending:  # not closed by an earlier event of this round
+                self._read(key.data)
+        self._expire()
 
     def _wait(self) -> float:
         soonest = min((h.deadline for h in self.pending.values()), default=math.inf)
@@ -307,6 +311,8 @@ class Gate:
         self._close(handshake)
 
     def _forget(self, handshake: _Handshake) -> None:
+        if self.pending.get(handshake.sock) is not handshake:
+            return  # forgotten already (refused, then met again in the same round)
         self.selector.unregister(handshake.sock)
         del self.pending[handshake.sock]
         self.per_address[handshake.address] -= 1
