@@ -2,6 +2,12 @@
 MLPRegressor (M K J = 144 inputs -> 100 tanh units -> N = 4 outputs, Adam), trained on the
 triplets (U, y, Phi_k) of a motor-babbling recording (Section IV-B).
 
+Beside the paper's MLP (kind "mlp") two baselines share its interface (`ForwardModel`): a
+per-phase ridge regression ("ridge", `RidgeModels`) and a recurrent network ("rnn",
+`gaitctl.systems.soft_arm.rnn_model`, imported only when used: it needs PyTorch). `train`
+makes one of a kind, `from_arrays` rebuilds any kind from its logged arrays (their `kind`
+array names it; arrays without one are an MLP's, as logged before there were other kinds).
+
 Training uses scikit-learn; prediction multiplies the fitted weights directly so that a swarm
 of candidate gaits is evaluated for all K phases and several models in one batched product
 (`MLPRegressor.predict` would be called K times per model per swarm step). The weights are the
@@ -10,19 +16,44 @@ model's artifact: `to_arrays` / `from_arrays` round-trip it exactly.
 
 from __future__ import annotations
 
+import importlib
 import warnings
 from dataclasses import dataclass
+from typing import Any, ClassVar, Protocol
 
 import numpy as np
 from sklearn.exceptions import ConvergenceWarning
+from sklearn.linear_model import Ridge
 from sklearn.neural_network import MLPRegressor
 
+from gaitctl.core.extras import Extra, require
 from gaitctl.core.threads import one_blas_thread
 
 from . import cpg
 from .arm import P_MAX_KPA
 
 _FIELDS = ("w1", "b1", "w2", "b2", "y_mean", "y_scale")
+KINDS = ("mlp", "ridge", "rnn")
+# PyTorch comes with the optuna extra (GPSampler's model is torch's); the rnn kind needs no more.
+TORCH = Extra("optuna", ("torch",), "PyTorch")
+# On held-out babbling of the simulator (docs/soft_arm.md, "Baselines"), chosen on prediction
+# error, not on the bootstrapping result.
+RIDGE_ALPHA = 0.05
+
+
+class ForwardModel(Protocol):
+    """What the optimiser and the report need of a forward model, whatever its kind."""
+
+    kind: ClassVar[str]
+
+    def predict(self, windows: np.ndarray) -> np.ndarray:
+        """Tip positions (P, K, N) for the windows each phase model sees, (P, K, D)."""
+
+    def predict_gaits(self, gaits: np.ndarray) -> np.ndarray:
+        """F_k((beta)^J) for base gaits (P, M, K): the sensory expectation (P, K, N)."""
+
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        """The model's artifact, its `kind` array included; `from_arrays` rebuilds it exactly."""
 
 
 def scaled(windows: np.ndarray) -> np.ndarray:
@@ -35,6 +66,7 @@ class PhaseModels:
     """One forward model: K stacked MLPs (w1 (K, D, H), b1 (K, H), w2 (K, H, N), b2 (K, N)) and
     each phase's output standardisation."""
 
+    kind: ClassVar[str] = "mlp"
     w1: np.ndarray
     b1: np.ndarray
     w2: np.ndarray
@@ -52,11 +84,57 @@ class PhaseModels:
         return self.predict(cpg.repeated_windows(gaits))
 
     def to_arrays(self) -> dict[str, np.ndarray]:
-        return {name: getattr(self, name) for name in _FIELDS}
+        return {"kind": np.array(self.kind), **{name: getattr(self, name) for name in _FIELDS}}
 
     @classmethod
     def from_arrays(cls, arrays: dict[str, np.ndarray]) -> PhaseModels:
         return cls(**{name: np.asarray(arrays[name], float) for name in _FIELDS})
+
+
+@dataclass(frozen=True)
+class RidgeModels:
+    """K per-phase ridge regressions (coef (K, N, D), intercept (K, N)) on the same scaled
+    windows as the MLP: the linear baseline."""
+
+    kind: ClassVar[str] = "ridge"
+    coef: np.ndarray
+    intercept: np.ndarray
+
+    def predict(self, windows: np.ndarray) -> np.ndarray:
+        return np.einsum("pkd,knd->pkn", scaled(windows), self.coef) + self.intercept
+
+    def predict_gaits(self, gaits: np.ndarray) -> np.ndarray:
+        return self.predict(cpg.repeated_windows(gaits))
+
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        return {"kind": np.array(self.kind), "coef": self.coef, "intercept": self.intercept}
+
+    @classmethod
+    def from_arrays(cls, arrays: dict[str, np.ndarray]) -> RidgeModels:
+        # C order whatever was stored: einsum sums in memory order, and the predictions must be equal to the bit
+        return cls(np.ascontiguousarray(arrays["coef"], float), np.ascontiguousarray(arrays["intercept"], float))
+
+
+def _rnn_module() -> Any:
+    require("the rnn forward model", TORCH)
+    return importlib.import_module("gaitctl.systems.soft_arm.rnn_model")  # torch is heavy: only when asked for
+
+
+def kind_of(arrays: dict[str, np.ndarray]) -> str:
+    """The kind of model logged arrays hold; without a marker, the MLP (runs from before kinds)."""
+    return str(arrays["kind"]) if "kind" in arrays else "mlp"
+
+
+def from_arrays(arrays: dict[str, np.ndarray]) -> ForwardModel:
+    """Any kind of forward model from its logged arrays."""
+    kind = kind_of(arrays)
+    if kind == "mlp":
+        return PhaseModels.from_arrays(arrays)
+    if kind == "ridge":
+        return RidgeModels.from_arrays(arrays)
+    if kind == "rnn":
+        return _rnn_module().RecurrentModel.from_arrays(arrays)
+    raise ValueError(f"unknown forward model kind {kind!r} (known: {', '.join(KINDS)})")
 
 
 @dataclass(frozen=True)
@@ -86,8 +164,47 @@ def dataset(gaits: np.ndarray, commands: np.ndarray, tips: np.ndarray) -> Datase
     return Dataset(windows[inside], y[inside], phases[inside])
 
 
-def train(data: Dataset, *, hidden: int = 100, epochs: int = 1000, l2: float = 1.0,
-          seed: int = 0) -> tuple[PhaseModels, float]:
+def concatenated(datasets: list[Dataset]) -> Dataset:
+    """The triplets of several recordings as one dataset, in the order given."""
+    return Dataset(*(np.concatenate([getattr(d, f) for d in datasets]) for f in ("windows", "tips", "phases")))
+
+
+def train(data: Dataset, *, kind: str = "mlp", **options: Any) -> tuple[ForwardModel, float]:
+    """A forward model of `kind` fitted to `data` and its training loss. Options by kind:
+    mlp `hidden`, `epochs`, `l2`, `seed` (`train_mlp`); ridge `alpha` (`train_ridge`); rnn
+    `hidden`, `epochs`, `seed` (`rnn_model.train`)."""
+    if kind == "mlp":
+        return train_mlp(data, **options)
+    if kind == "ridge":
+        return train_ridge(data, **options)
+    if kind == "rnn":
+        return _rnn_module().train(data, **options)
+    raise ValueError(f"unknown forward model kind {kind!r} (known: {', '.join(KINDS)})")
+
+
+def _phase_samples(data: Dataset, k: int) -> tuple[np.ndarray, np.ndarray]:
+    x, y = data.of_phase(k)
+    if len(x) < 2:
+        raise ValueError(f"the recording holds {len(x)} samples of phase {k + 1}; record more cycles")
+    return x, y
+
+
+def train_ridge(data: Dataset, *, alpha: float = RIDGE_ALPHA) -> tuple[RidgeModels, float]:
+    """Fit K scikit-learn Ridge models (closed form, so no seed); returns the model and its mean
+    squared training error (mm^2 summed over the outputs)."""
+    coef, intercept, losses = [], [], []
+    for k in range(cpg.K):
+        x, y = _phase_samples(data, k)
+        with one_blas_thread():
+            fitted = Ridge(alpha=alpha).fit(scaled(x), y)
+            losses.append(float(np.mean(np.sum((fitted.predict(scaled(x)) - y) ** 2, axis=1))))
+        coef.append(fitted.coef_)
+        intercept.append(fitted.intercept_)
+    return RidgeModels(np.ascontiguousarray(np.stack(coef)), np.stack(intercept)), float(np.mean(losses))
+
+
+def train_mlp(data: Dataset, *, hidden: int = 100, epochs: int = 1000, l2: float = 1.0,
+              seed: int = 0) -> tuple[PhaseModels, float]:
     """Fit the K phase models; returns the model and the mean final training loss (scaled units).
 
     The paper gives no penalty. About 77 triplets per phase model against 144 inputs overfit
@@ -95,9 +212,7 @@ def train(data: Dataset, *, hidden: int = 100, epochs: int = 1000, l2: float = 1
     error was 0.90 of the data's spread; alpha = 1 gave 0.52, alpha = 3 the same."""
     parts, losses = [], []
     for k in range(cpg.K):
-        x, y = data.of_phase(k)
-        if len(x) < 2:
-            raise ValueError(f"the recording holds {len(x)} samples of phase {k + 1}; record more cycles")
+        x, y = _phase_samples(data, k)
         mean, scale = y.mean(axis=0), np.maximum(y.std(axis=0), 1e-6)
         # Every epoch is run (the paper trains for a fixed 1,000): no early stop on a plateau.
         net = MLPRegressor(hidden_layer_sizes=(hidden,), activation="tanh", solver="adam", alpha=l2, max_iter=epochs,
@@ -112,7 +227,7 @@ def train(data: Dataset, *, hidden: int = 100, epochs: int = 1000, l2: float = 1
     return PhaseModels(*stacked), float(np.mean(losses))
 
 
-def estimation_error(model: PhaseModels, data: Dataset) -> float:
+def estimation_error(model: ForwardModel, data: Dataset) -> float:
     """Mean squared estimation error (mm^2, summed over the N outputs) of a model on a dataset."""
     by_phase = np.zeros((len(data.phases), cpg.K, data.windows.shape[1]))
     by_phase[np.arange(len(data.phases)), data.phases] = data.windows

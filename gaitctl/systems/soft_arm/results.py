@@ -60,7 +60,7 @@ def _load(run: SourceRun) -> ArmRun | None:
             continue
         repeat = record["repeats"][-1]
         out.target = np.array(repeat["observations"]["target"], dtype=float)
-        model = forward_model.PhaseModels.from_arrays({a["name"]: load_artifact(run.path, a) for a in learnt["artifacts"]})
+        model = forward_model.from_arrays({a["name"]: load_artifact(run.path, a) for a in learnt["artifacts"]})
         out.iterations.append(Iteration(trial, tasks.gait_from_params(record["params"]), -record["score"],
                                         learnt.get("predicted_error"), model,
                                         {a["name"]: load_artifact(run.path, a) for a in repeat["artifacts"]},
