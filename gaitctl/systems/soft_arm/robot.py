@@ -35,9 +35,12 @@ from .rigprofile import SoftArmProfile
 
 class SoftArmConfig(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
-    task: Literal["double_loop", "reach"] = Field("double_loop", description="the sensory target")
+    task: Literal["double_loop", "reach", "off_centre_loop", "figure_eight"] = Field(
+        "double_loop", description="the sensory target (systems/soft_arm/tasks.py)")
+    reach_point: int = Field(1, ge=1, le=tasks.REACH_POINTS,
+                             description="reach: which static reach point (1-3, turned by 120 deg each) the target lies beyond")
     reach_point_mm: tuple[float, float] | None = Field(
-        None, description="reach: the distal tip's target XY; default the static reach point moved beyond_mm outward")
+        None, description="reach: the distal tip's target XY; default static reach point reach_point moved beyond_mm outward")
     beyond_mm: float = Field(25.0, ge=0, description="reach: how far beyond the static reach point the default target lies")
     reach_phase: int = Field(2, ge=1, le=cpg.K, description="reach: the sampling phase at which the point is to be reached")
     settle_cycles: int = Field(cpg.J, ge=1, le=50, description="cycles of the base gait before measuring")
@@ -98,7 +101,12 @@ class SoftArm(Robot):
         c = self.config
         if c.task == "double_loop":
             return tasks.double_loop()
-        point = c.reach_point_mm if c.reach_point_mm is not None else tasks.beyond_static(self.arm, c.beyond_mm)
+        if c.task == "off_centre_loop":
+            return tasks.off_centre_loop(self.arm)
+        if c.task == "figure_eight":
+            return tasks.figure_eight(self.arm)
+        point = (c.reach_point_mm if c.reach_point_mm is not None
+                 else tasks.beyond_static(self.arm, c.beyond_mm, c.reach_point))
         return tasks.reach(point, c.reach_phase)
 
     def plan(self, params: dict[str, Any], rng: np.random.Generator):
