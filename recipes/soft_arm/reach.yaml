@@ -1,9 +1,13 @@
 # Section V-D, dynamic reaching: the distal tip is to reach, at sampling phase 2, a point 25 mm
-# beyond the static reach point (two proximal chambers and one distal chamber at 90 kPa, settled),
+# beyond static reach point 1 (two proximal chambers and one distal chamber at 90 kPa, settled),
 # so that only a dynamic gait can reach it. 22 bootstrapping iterations, as in the paper.
+# reach_point: 2 or 3 turns the static pattern by 120 or 240 deg (the paper's three points;
+# recipes/campaigns/soft_arm_reach.yaml runs all three). This run's ensemble is the one the
+# reuse set-ups read (reuse.yaml, reuse_2.yaml, reuse_3.yaml); it lands outside results/soft_arm
+# so that the report's reach-1 runs are the campaign's six seeds.
 name: soft-arm-reach
 seed: 1
-robot: {kind: soft_arm, task: reach, beyond_mm: 25, reach_phase: 2, babbling_cycles: 80, babbling_kpa: 15}
+robot: {kind: soft_arm, task: reach, reach_point: 1, beyond_mm: 25, reach_phase: 2, babbling_cycles: 80, babbling_kpa: 15}
 space:
   dimensions:   # beta[m, k]: chamber m = 1..6 (1-3 proximal, 4-6 distal) at sampling phase k = 1..8
     u1_1: {low: 0, high: 90, unit: kPa}
@@ -56,4 +60,4 @@ space:
     u6_8: {low: 0, high: 90, unit: kPa}
 optimiser: {kind: cpg_bootstrap, strategy: select-last-three, hidden: 100, epochs: 1000, l2: 1.0, particles: 50, iterations: 500}
 budget: {trials: 22}
-output: "results/soft_arm/reach/seed-{seed}"
+output: "results/soft_arm_reach/seed-{seed}"

@@ -1,7 +1,8 @@
-# Section V-E, reuse: the ensemble bootstrapped by the dynamic-reaching run (reach.yaml, seed 1)
-# synthesises gaits for a new point with select-competent-three (the three models whose own
-# sensory expectation lies closest to the target). Iteration 1 plays beta = 0 (the robot reports
-# the new target with it); iteration 2 is the first gait synthesised from the reused ensemble.
+# Section V-E, reuse, set-up 1 of 3 (Fig. 7; reuse_2.yaml and reuse_3.yaml are the others): the
+# ensemble bootstrapped by the dynamic-reaching run (reach.yaml, seed 1) synthesises gaits for a
+# manually set point with select-competent-three (the three models whose own sensory expectation
+# lies closest to the target). Iteration 1 plays beta = 0 (the robot reports the new target with
+# it); iterations 2 and 3 are gaits synthesised from the reused ensemble and the models added.
 # For other points, change reach_point_mm (mm, the distal tip at sampling phase 2).
 name: soft-arm-reuse
 seed: 1
@@ -64,6 +65,6 @@ optimiser:
   l2: 1.0
   particles: 50
   iterations: 500
-  ensemble: {run: results/soft_arm/reach/seed-1, recipe: recipes/soft_arm/reach.yaml}
+  ensemble: {run: results/soft_arm_reach/seed-1, recipe: recipes/soft_arm/reach.yaml}
 budget: {trials: 3}
 output: "results/soft_arm/reuse/seed-{seed}"

@@ -1,0 +1,17 @@
+# The soft arm's dynamic reaching (Section V-D, recipes/soft_arm/reach.yaml) at the paper's three
+# points (reach_point 1-3: the static pattern turned by 120 deg each), 22 bootstrapping
+# iterations, six seeds each: with the data-support term (ensemble disagreement, not in the
+# paper; it gives a one-point target a well-posed optimum) and with the paper's plain eq. 9.
+# 36 runs, 792 iterations: about 55 minutes two at a time.
+#   python -m gaitctl campaign run recipes/campaigns/soft_arm_reach.yaml --workers 2
+name: soft-arm-reach
+description: dynamic reaching at three points, with and without the data-support term
+root: results/soft_arm
+problems:
+  - {recipe: recipes/soft_arm/reach.yaml, name: reach-1, set: {robot.reach_point: 1}}
+  - {recipe: recipes/soft_arm/reach.yaml, name: reach-2, set: {robot.reach_point: 2}}
+  - {recipe: recipes/soft_arm/reach.yaml, name: reach-3, set: {robot.reach_point: 3}}
+optimisers:
+  - {kind: cpg_bootstrap, name: support, support: disagreement, support_weight: 1.0}
+  - {kind: cpg_bootstrap, name: eq9}   # the paper's loss alone
+seeds: {start: 1, count: 6}
