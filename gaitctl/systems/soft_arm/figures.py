@@ -1,16 +1,17 @@
-"""Drawing the soft arm report's Fig. 2, 3, 4 and 6 (data from `results`)."""
+"""Drawing the soft arm report's Fig. 2-7 and the variants side by side (data from `results`)."""
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
 
-from gaitctl.report.intervals import mean_half_width, runs_label
+from gaitctl.report.intervals import runs_label
 from gaitctl.report.render import integer_ticks
 
 from . import cpg
-from .results import ArmRun, SoftArmReport, measured_lag, predicted_response
+from .results import BASELINE, ArmRun, Group, SoftArmReport, measured_lag, predicted_response, quartiles
 
 
 def _figure(size=(6.4, 4)):
@@ -22,41 +23,72 @@ def _figure(size=(6.4, 4)):
     return Figure(figsize=size, layout="constrained")
 
 
-def _slug(name: str) -> str:
-    """A file name part for a group "task (strategy)": both, since reuse shares its task with the
-    run whose ensemble it reads."""
-    task, strategy = name.rstrip(")").split(" (")
-    return f"{task}_{strategy}"
+def _slug(group: Group) -> str:
+    """A file name part: task and strategy (reuse shares its task with the run it reads), and
+    the variant when it is not the paper's, so no figure overwrites another's."""
+    parts = [group.task, group.strategy] + ([] if group.variant == BASELINE else [group.variant])
+    return "_".join(map(_part, parts))
 
 
-def fig3(name: str, runs: list[ArmRun], out: Path) -> Path:
+def _part(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9._-]+", "-", text).strip("-")
+
+
+def _quartile_bands(runs: list[ArmRun], value) -> tuple[list[int], np.ndarray]:
+    """Iterations (from 1) and their median, 25th and 75th percentile over the runs that have one."""
+    x, rows = [], []
+    for n in range(max(len(r.iterations) for r in runs)):
+        values = [value(r.iterations[n]) for r in runs if len(r.iterations) > n and value(r.iterations[n]) is not None]
+        if values:
+            x.append(n + 1), rows.append(quartiles(values))
+    return x, np.array(rows).reshape(-1, 3)
+
+
+def fig3(group: Group, runs: list[ArmRun], out: Path) -> Path:
     figure = _figure()
     axes = figure.subplots()
-    longest = max(len(r.iterations) for r in runs)
     for label, value in (("measured", lambda i: i.measured), ("predicted", lambda i: i.predicted)):
-        x, mean, half = [], [], []
-        for n in range(longest):
-            values = [value(r.iterations[n]) for r in runs if len(r.iterations) > n and value(r.iterations[n]) is not None]
-            if values:
-                m, h = mean_half_width(values)
-                x.append(n + 1), mean.append(m), half.append(np.nan if h is None else h)
-        mean, half = np.array(mean), np.array(half)
-        axes.plot(x, mean, marker="o", label=f"{label} ({'' if len(runs) == 1 else 'mean of '}{runs_label(len(runs))})")
-        axes.fill_between(x, mean - half, mean + half, alpha=0.2)  # no band where one run leaves no interval
+        x, q = _quartile_bands(runs, value)
+        if not x:
+            continue
+        axes.plot(x, q[:, 0], marker="o", label=f"{label} ({'' if len(runs) == 1 else 'median of '}{runs_label(len(runs))})")
+        if len(runs) > 1:
+            axes.fill_between(x, q[:, 1], q[:, 2], alpha=0.2)
+    references = [r.reference_error for r in runs if r.reference_error is not None]
+    if references:
+        axes.axhline(np.median(references), color="black", ls="--", lw=0.8,
+                     label=f"static reach point ({np.median(references):.0f} mm²)")
     axes.set(xlabel="bootstrapping iteration", ylabel="performance error (mm²)", yscale="log",
-             title=f"Fig. 3: {name}" + (" (1 run, no interval)" if len(runs) == 1 else ", 95 % t-intervals"))
+             title=f"Fig. 3: {group.name}" + ("" if len(runs) == 1 else ", median and IQR"))
     integer_ticks(axes)
-    axes.legend()
-    path = out / f"soft_arm_fig3_{_slug(name)}.png"
+    axes.legend(fontsize=8)
+    path = out / f"soft_arm_fig3_{_slug(group)}.png"
     figure.savefig(path, dpi=120)
     return path
 
 
-def fig4(name: str, runs: list[ArmRun], out: Path) -> Path:
+def variants_figure(task: str, strategy: str, variants: dict[str, list[ArmRun]], out: Path) -> Path:
+    """Each variant's measured error per iteration, median and IQR over its runs, on one axis."""
+    figure = _figure()
+    axes = figure.subplots()
+    for name, runs in variants.items():
+        x, q = _quartile_bands(runs, lambda i: i.measured)
+        line, = axes.plot(x, q[:, 0], marker="o", ms=3, label=f"{name} ({runs_label(len(runs))})")
+        axes.fill_between(x, q[:, 1], q[:, 2], alpha=0.15, color=line.get_color())
+    axes.set(xlabel="bootstrapping iteration", ylabel="measured performance error (mm²)", yscale="log",
+             title=f"{task} ({strategy}): forward-model variants, median and IQR")
+    integer_ticks(axes)
+    axes.legend(fontsize=7)
+    path = out / f"soft_arm_variants_{_slug(Group(task, strategy, BASELINE))}.png"
+    figure.savefig(path, dpi=120)
+    return path
+
+
+def fig4(group: Group, runs: list[ArmRun], out: Path) -> Path:
     figure = _figure((10, 4))
     left, right = figure.subplots(1, 2)
     error, _ = runs[0].matrix()
-    n = len(error)  # model and dataset of iteration c, numbered from 1 as in Fig. 3
+    n = len(error)  # model and dataset of iteration c, numbered from 1 as in Fig. 3 (a reuse's reused ones first)
     shown = left.imshow(np.log10(error), cmap="viridis", extent=(0.5, n + 0.5, n + 0.5, 0.5))
     figure.colorbar(shown, ax=left, label="log10 estimation error (mm²)")
     left.set(xlabel="dataset c'", ylabel="model c", title=f"{runs[0].path}")
@@ -65,15 +97,22 @@ def fig4(name: str, runs: list[ArmRun], out: Path) -> Path:
         e, d = run.matrix()
         right.scatter(d.ravel(), e.ravel(), s=8, alpha=0.6, label=f"r = {run.correlation():.2f}")
     right.set(xlabel="context difference |β^c − β^c'|² (kPa²)", ylabel="estimation error (mm²)", yscale="log",
-              title=f"Fig. 4: {name}")
+              title=f"Fig. 4: {group.name}")
     right.ticklabel_format(axis="x", style="sci", scilimits=(-3, 4))  # kPa² run to 10^5: no overlapping labels
     right.legend(fontsize=7)
-    path = out / f"soft_arm_fig4_{_slug(name)}.png"
+    path = out / f"soft_arm_fig4_{_slug(group)}.png"
     figure.savefig(path, dpi=120)
     return path
 
 
-def fig2(name: str, run: ArmRun, out: Path) -> Path:
+def _numbered(axes, points: np.ndarray, colour: str, offset: float = 3.0) -> None:
+    """Phase numerals 1..K beside the K points (rows with a NaN are free outputs: none)."""
+    for k, (x, y) in enumerate(points, start=1):
+        if np.isfinite(x) and np.isfinite(y):
+            axes.annotate(str(k), (x, y), xytext=(offset, offset), textcoords="offset points", fontsize=6, color=colour)
+
+
+def fig2(group: Group, run: ArmRun, out: Path) -> Path:
     synthesised = run.iterations[1:] or run.iterations
     chosen = {"early": synthesised[0], "best": min(run.iterations, key=lambda i: i.measured), "last": run.iterations[-1]}
     figure = _figure((12, 7))
@@ -87,19 +126,72 @@ def fig2(name: str, run: ArmRun, out: Path) -> Path:
         grid[0, column].set(title=f"{label}: iteration {it.trial + 1}, error {it.measured:.0f} mm²", xlabel="t (s)",
                             ylabel="command (kPa)")
         last = (tips[:, 0] > 3 * cpg.period()) & shown
+        estimates = [m.predict_gaits(it.gait[None])[0] for m in run.synthesising_models(it)]
         for n, colour in ((0, "tab:blue"), (2, "tab:orange")):
-            grid[1, column].plot(tips[last, 1 + n], tips[last, 2 + n], color=colour, lw=0.8)
-            grid[1, column].scatter(run.target[:, n], run.target[:, n + 1], color="green", marker="x")
-            predicted = it.model.predict_gaits(it.gait[None])[0]
-            grid[1, column].scatter(predicted[:, n], predicted[:, n + 1], color=colour, marker="^", s=14)
-        grid[1, column].set(xlabel="x (mm)", ylabel="y (mm)", aspect="equal")
-    figure.suptitle(f"Fig. 2: {name}, {run.path} (targets x, its model's estimation ▲)")
-    path = out / f"soft_arm_fig2_{_slug(name)}.png"
+            axes = grid[1, column]
+            axes.plot(tips[last, 1 + n], tips[last, 2 + n], color=colour, lw=0.8)
+            axes.scatter(run.target[:, n], run.target[:, n + 1], color="green", marker="x")
+            _numbered(axes, run.target[:, n:n + 2], "green")
+            at = np.stack([run.phase_points(it, k)[0, n:n + 2] for k in range(1, cpg.K + 1)])  # first measured cycle
+            axes.scatter(at[:, 0], at[:, 1], color=colour, s=10)
+            _numbered(axes, at, colour, -8.0)
+            for estimate in estimates:
+                axes.scatter(estimate[:, n], estimate[:, n + 1], color=colour, marker="^", s=14, alpha=0.7)
+        grid[1, column].set(xlabel="x (mm)", ylabel="y (mm)", aspect="equal",
+                            title=f"estimates of the {len(estimates)} models that chose it" if estimates else "beta = 0")
+    figure.suptitle(f"Fig. 2: {group.name}, {run.path} (targets x, tips at the phases ●, the synthesising models' ▲)")
+    path = out / f"soft_arm_fig2_{_slug(group)}.png"
     figure.savefig(path, dpi=120)
     return path
 
 
-def fig6(name: str, run: ArmRun, out: Path) -> Path:
+def fig5_right(groups: dict[Group, list[ArmRun]], out: Path, suffix: str = "") -> Path:
+    """Per reach point (one run each): the distal tip at the reach phase per iteration, moving
+    beyond the static reach point; the final trajectory in blue."""
+    figure = _figure((4.2 * len(groups), 4.2))
+    for axes, (group, runs) in zip(np.atleast_1d(figure.subplots(1, len(groups))), groups.items()):
+        run = runs[0]
+        points = np.array([run.phase_points(it).mean(axis=0)[2:] for it in run.iterations])
+        shown = axes.scatter(points[:, 0], points[:, 1], c=np.arange(1, len(points) + 1), cmap="viridis", s=16, zorder=3)
+        axes.plot(points[:, 0], points[:, 1], color="grey", lw=0.5)
+        tips = run.iterations[-1].recording["tips"]
+        final = (tips[:, 0] > run.settle_cycles * cpg.period()) & (tips[:, 0] <= (run.settle_cycles + 1) * cpg.period())
+        axes.plot(tips[final, 3], tips[final, 4], color="tab:blue", lw=1.0, label="final trajectory")
+        target = run.target[run.reach_phase - 1, 2:]
+        axes.scatter(*target, marker="x", color="green", s=60, label="target", zorder=4)
+        if run.reference_point is not None:
+            axes.scatter(*run.reference_point, marker="s", facecolor="none", color="black", s=50,
+                         label="static reference", zorder=4)
+        figure.colorbar(shown, ax=axes, label="iteration")
+        axes.set(xlabel="x (mm)", ylabel="y (mm)", aspect="equal", title=f"{group.task}: {run.path}")
+        axes.legend(fontsize=7)
+    figure.suptitle(f"Fig. 5 (right): the distal tip at Φ_{run.reach_phase} per iteration")
+    path = out / f"soft_arm_fig5_reach{suffix}.png"
+    figure.savefig(path, dpi=120)
+    return path
+
+
+def fig7(groups: dict[Group, list[ArmRun]], out: Path, suffix: str = "") -> Path:
+    """Per reuse set-up (one run each): the target and the trajectories its synthesised gaits played."""
+    figure = _figure((4.2 * len(groups), 4.2))
+    for axes, (group, runs) in zip(np.atleast_1d(figure.subplots(1, len(groups))), groups.items()):
+        run = runs[0]
+        synthesised = run.iterations[1:] or run.iterations
+        for n, it in enumerate(synthesised, start=2 if len(run.iterations) > 1 else 1):
+            tips = it.recording["tips"]
+            cycle = (tips[:, 0] > run.settle_cycles * cpg.period()) & (tips[:, 0] <= (run.settle_cycles + 1) * cpg.period())
+            axes.plot(tips[cycle, 3], tips[cycle, 4], lw=1.0, label=f"iteration {n}: {it.measured:.0f} mm²")
+            axes.scatter(*run.phase_points(it).mean(axis=0)[2:], s=14)
+        axes.scatter(*run.target[run.reach_phase - 1, 2:], marker="x", color="green", s=60, label="target")
+        axes.set(xlabel="x (mm)", ylabel="y (mm)", aspect="equal", title=f"{group.task}: {run.path}")
+        axes.legend(fontsize=7)
+    figure.suptitle("Fig. 7: reusing a reach run's ensemble (select-competent-three) for new targets")
+    path = out / f"soft_arm_fig7_reuse{suffix}.png"
+    figure.savefig(path, dpi=120)
+    return path
+
+
+def fig6(group: Group, run: ArmRun, out: Path) -> Path:
     first = run.iterations[0]
     response = predicted_response(first.model, first.gait, np.random.default_rng(0))
     lags, correlation = measured_lag(first.recording)
@@ -109,9 +201,9 @@ def fig6(name: str, run: ArmRun, out: Path) -> Path:
     axes.bar(np.arange(cpg.K) * step, response / response.max(), width=step * 0.8, alpha=0.5,
              label="F¹ predicted response (normalised)")
     axes.plot(lags, correlation / correlation.max(), color="black", label="measured corr(|u(t)|, |y(t + lag)|)")
-    axes.set(xlabel="delay (s)", ylabel="relative magnitude", title=f"Fig. 6: {name}")
+    axes.set(xlabel="delay (s)", ylabel="relative magnitude", title=f"Fig. 6: {group.name}")
     axes.legend()
-    path = out / f"soft_arm_fig6_{_slug(name)}.png"
+    path = out / f"soft_arm_fig6_{_slug(group)}.png"
     figure.savefig(path, dpi=120)
     return path
 
@@ -119,9 +211,23 @@ def fig6(name: str, run: ArmRun, out: Path) -> Path:
 def draw(report: SoftArmReport, out: Path) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     made = []
-    for name, runs in report.by_task().items():
-        made.append(fig3(name, runs, out))
-        if len(runs[0].iterations) > 2:
-            made.append(fig4(name, runs, out))
-        made += [fig2(name, runs[0], out), fig6(name, runs[0], out)]
+    groups = report.groups()
+    for group, runs in groups.items():
+        made.append(fig3(group, runs, out))
+        if len(runs[0].ensemble()) > 2:
+            made.append(fig4(group, runs, out))
+        made += [fig2(group, runs[0], out), fig6(group, runs[0], out)]
+    for (task, strategy), variants in report.by_task().items():
+        if len(variants) > 1:
+            made.append(variants_figure(task, strategy, variants, out))
+    for variant in dict.fromkeys(g.variant for g in groups):  # Fig. 5 and 7 per variant, the reach points side by side
+        suffix = "" if variant == BASELINE else f"_{_part(variant)}"
+        reach = {g: r for g, r in sorted(groups.items(), key=lambda item: item[0].task)
+                 if g.variant == variant and g.strategy == "select-last-three" and g.task.startswith("reach-")}
+        if reach:
+            made.append(fig5_right(reach, out, suffix))
+        reuse = {g: r for g, r in groups.items()
+                 if g.variant == variant and g.strategy == "select-competent-three" and g.task.startswith("reach")}
+        if reuse:
+            made.append(fig7(reuse, out, suffix))
     return made

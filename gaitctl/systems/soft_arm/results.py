@@ -9,11 +9,35 @@ from typing import Any
 
 import numpy as np
 
+from scipy.stats import mannwhitneyu
+
+from gaitctl.core.errors import InputError
 from gaitctl.report.intervals import mean_half_width
 from gaitctl.runs.log import load_artifact
-from gaitctl.runs.sources import SourceRun
+from gaitctl.runs.sources import SourceRun, read_run
 
 from . import calibrate, cpg, forward_model, tasks
+
+
+# The forward-model options of cpg_bootstrap and their defaults: a log written before they
+# existed reads as the paper's method, "ensemble (mlp)".
+VARIANT_DEFAULTS = {"model": "mlp", "pooling": "ensemble", "bootstrap": True}
+BASELINE = "ensemble (mlp)"
+
+
+def variant(optimiser_options: dict) -> str:
+    """The forward-model variant a run's optimiser options name: "ensemble (mlp)", "pooled
+    (ridge)", "one-shot (mlp)", ...; a data-support term is added as "+ <kind> support"."""
+    o = {**VARIANT_DEFAULTS, **{k: v for k, v in optimiser_options.items() if k in VARIANT_DEFAULTS}}
+    kind = "one-shot" if not o["bootstrap"] else "pooled" if o["pooling"] == "pooled" else "ensemble"
+    support = optimiser_options.get("support")
+    return f"{kind} ({o['model']})" + (f" + {support} support" if support not in (None, "none", False) else "")
+
+
+def quartiles(values) -> tuple[float, float, float]:
+    """Median and interquartile range (numpy's linear percentiles)."""
+    q1, median, q3 = np.percentile(np.asarray(values, dtype=float), [25, 50, 75])
+    return float(median), float(q1), float(q3)
 
 
 @dataclass
@@ -22,9 +46,9 @@ class Iteration:
     gait: np.ndarray
     measured: float
     predicted: float | None
-    model: forward_model.PhaseModels
+    model: forward_model.PhaseModels  # F^c, trained on this iteration's recording
     recording: dict[str, np.ndarray]
-    selected: list[str]
+    selected: list[str]  # the origins of the models that synthesised this iteration's gait
 
 
 @dataclass
@@ -33,50 +57,143 @@ class ArmRun:
     task: str
     strategy: str
     target: np.ndarray
+    variant: str = BASELINE
+    seed: int = 0
     iterations: list[Iteration] = field(default_factory=list)
+    reused: list[Iteration] = field(default_factory=list)  # the iterations of the run whose ensemble it reads
+    reused_path: str | None = None
+    reference_point: np.ndarray | None = None  # reach: the static reach point's distal XY
+    reference_error: float | None = None  # reach: the error of holding the static reach point
+    settle_cycles: int = cpg.J
+    measure_cycles: int = 2
+    reach_phase: int = 2
+
+    def ensemble(self) -> list[Iteration]:
+        """Every iteration whose model the run's ensemble holds: the reused run's, then its own."""
+        return [*self.reused, *self.iterations]
 
     def matrix(self) -> tuple[np.ndarray, np.ndarray]:
-        """Estimation error of model c on dataset c' (mm^2) and the base-gait differences (kPa^2)."""
-        data = [forward_model.dataset(i.recording["gaits"], i.recording["commands"], i.recording["tips"])
-                for i in self.iterations]
-        error = np.array([[forward_model.estimation_error(i.model, d) for d in data] for i in self.iterations])
-        gaits = np.array([i.gait.ravel() for i in self.iterations])
+        """Estimation error of model c on dataset c' (mm^2) and the base-gait differences (kPa^2),
+        over the whole ensemble (a reuse run's includes the reused run's models and datasets)."""
+        members = self.ensemble()
+        data = [forward_model.dataset(i.recording["gaits"], i.recording["commands"], i.recording["tips"]) for i in members]
+        error = np.array([[forward_model.estimation_error(i.model, d) for d in data] for i in members])
+        gaits = np.array([i.gait.ravel() for i in members])
         return error, ((gaits[:, None] - gaits[None]) ** 2).sum(axis=2)
 
     def correlation(self) -> float:
         error, difference = self.matrix()
         return float(np.corrcoef(error.ravel(), difference.ravel())[0, 1])
 
+    def synthesising_models(self, iteration: Iteration) -> list[forward_model.PhaseModels]:
+        """The models eq. 9 summed to synthesise `iteration`'s gait, as its learnt record names
+        them ("trial N" of this run, "RUN trial N" of the reused one): the models before it."""
+        own = {f"trial {i.trial}": i.model for i in self.iterations}
+        reused = {f"{self.reused_path} trial {i.trial}": i.model for i in self.reused}
+        return [{**reused, **own}[name] for name in iteration.selected if name in own or name in reused]
 
-def _load(run: SourceRun) -> ArmRun | None:
-    recipe = run.recipe
-    if recipe["robot"]["kind"] != "soft_arm" or recipe["optimiser"]["kind"] != "cpg_bootstrap":
-        return None
-    out = ArmRun(run.path, recipe["robot"].get("task", "double_loop"),
-                 recipe["optimiser"].get("strategy", "select-last-three"), np.empty(0))
+    def phase_points(self, iteration: Iteration, phase: int | None = None) -> np.ndarray:
+        """The tips (measure cycles, 4) the tracker saw at sampling phase `phase` (default the
+        reach phase) of the base gait's measured cycles."""
+        commands, tips = iteration.recording["commands"], iteration.recording["tips"]
+        k = (phase or self.reach_phase) - 1
+        clean = self.settle_cycles + self.measure_cycles
+        measured = cpg.crossing_times(commands[:, 0], commands[:, 1], clean * cpg.K)[self.settle_cycles * cpg.K:]
+        measured = measured.reshape(self.measure_cycles, cpg.K)[:, k]
+        return np.stack([np.interp(measured, tips[:, 0], tips[:, 1 + n]) for n in range(tasks.N)], axis=1)
+
+
+def task_label(robot: dict) -> str:
+    """A task as the report names it: reach by its point (reach-1..3, or its XY when given)."""
+    task = robot.get("task", "double_loop")
+    if task != "reach":
+        return task
+    if robot.get("reach_point_mm") is not None:
+        x, y = robot["reach_point_mm"]
+        return f"reach ({x:g}, {y:g})"
+    return f"reach-{robot.get('reach_point', 1)}"
+
+
+def _static_reference(robot: dict, target: np.ndarray) -> tuple[np.ndarray | None, float | None]:
+    """The static reach point of the plant the run configured, and the error of holding it."""
+    if robot.get("task") != "reach" or robot.get("profile") is not None or robot.get("reach_point_mm") is not None:
+        return None, None
+    from .robot import SoftArm  # the plant as the run built it, whatever its options
+
+    soft_arm = SoftArm(SoftArm.Config(**{k: v for k, v in robot.items() if k != "kind"}), space=None)
+    soft_arm.connect()
+    point = robot.get("reach_point", 1)
+    return tasks.static_reach(soft_arm.arm, point), tasks.static_reference_error(soft_arm.arm, target, point)
+
+
+def _iterations(run: SourceRun) -> list[Iteration]:
+    out = []
     for trial, record in sorted(run.state.final.items()):
         learnt = run.state.learnt.get(trial)
         if record["status"] != "completed" or learnt is None:
             continue
         repeat = record["repeats"][-1]
-        out.target = np.array(repeat["observations"]["target"], dtype=float)
         model = forward_model.PhaseModels.from_arrays({a["name"]: load_artifact(run.path, a) for a in learnt["artifacts"]})
-        out.iterations.append(Iteration(trial, tasks.gait_from_params(record["params"]), -record["score"],
-                                        learnt.get("predicted_error"), model,
-                                        {a["name"]: load_artifact(run.path, a) for a in repeat["artifacts"]},
-                                        learnt.get("selected", [])))
-    return out if out.iterations else None
+        out.append(Iteration(trial, tasks.gait_from_params(record["params"]), -record["score"],
+                             learnt.get("predicted_error"), model,
+                             {a["name"]: load_artifact(run.path, a) for a in repeat["artifacts"]},
+                             learnt.get("selected", [])))
+    return out
+
+
+def _load(run: SourceRun) -> ArmRun | None:
+    recipe = run.recipe
+    if recipe["robot"]["kind"] != "soft_arm" or recipe["optimiser"]["kind"] != "cpg_bootstrap":
+        return None
+    robot, options = recipe["robot"], recipe["optimiser"]
+    iterations = _iterations(run)
+    if not iterations:
+        return None
+    final = run.state.final[iterations[-1].trial]
+    target = np.array(final["repeats"][-1]["observations"]["target"], dtype=float)
+    out = ArmRun(run.path, task_label(robot), options.get("strategy", "select-last-three"), target,
+                 variant(options), int(recipe.get("seed", 0)), iterations,
+                 settle_cycles=robot.get("settle_cycles", cpg.J), measure_cycles=robot.get("measure_cycles", 2),
+                 reach_phase=robot.get("reach_phase", 2))
+    out.reference_point, out.reference_error = _static_reference(robot, target)
+    source = (run.header.get("optimiser") or {}).get("ensemble")
+    if source:
+        out.reused_path = source["run"]
+        try:
+            out.reused = _iterations(read_run(source["run"]))
+        except InputError:
+            out.reused = []  # the reused run is not where it was read from: its own iterations only
+    return out
+
+
+@dataclass(frozen=True)
+class Group:
+    task: str
+    strategy: str
+    variant: str
+
+    @property
+    def name(self) -> str:
+        return f"{self.task} ({self.strategy}, {self.variant})"
 
 
 @dataclass
 class SoftArmReport:
     runs: list[ArmRun]
 
-    def by_task(self) -> dict[str, list[ArmRun]]:
-        groups: dict[str, list[ArmRun]] = {}
+    def groups(self) -> dict[Group, list[ArmRun]]:
+        """Runs by task, strategy and forward-model variant, each group's runs by seed."""
+        out: dict[Group, list[ArmRun]] = {}
         for run in self.runs:
-            groups.setdefault(f"{run.task} ({run.strategy})", []).append(run)
-        return groups
+            out.setdefault(Group(run.task, run.strategy, run.variant), []).append(run)
+        return {g: sorted(runs, key=lambda r: (r.seed, r.path)) for g, runs in out.items()}
+
+    def by_task(self) -> dict[tuple[str, str], dict[str, list[ArmRun]]]:
+        """(task, strategy) -> variant -> runs: the variants side by side."""
+        out: dict[tuple[str, str], dict[str, list[ArmRun]]] = {}
+        for group, runs in self.groups().items():
+            out.setdefault((group.task, group.strategy), {})[group.variant] = runs
+        return out
 
 
 def extract(runs: list[SourceRun]) -> SoftArmReport | None:
@@ -84,18 +201,47 @@ def extract(runs: list[SourceRun]) -> SoftArmReport | None:
     return SoftArmReport(loaded) if loaded else None
 
 
-def summary(report: SoftArmReport) -> dict[str, dict[str, Any]]:
+def _at(run: ArmRun, n: int) -> float:
+    """The measured error at iteration n (from 1), or the run's last if it is shorter."""
+    return run.iterations[min(n, len(run.iterations)) - 1].measured
+
+
+def group_summary(runs: list[ArmRun], baseline: list[ArmRun] | None = None) -> dict[str, Any]:
+    """One variant's row: median and IQR at iteration 2, the last common iteration and best;
+    how many runs improved from iteration 2 and from iteration 1 (beta = 0) to their last;
+    the two-sided Mann-Whitney U of the last errors against `baseline` runs; r."""
+    last_n = min(len(r.iterations) for r in runs)
+    second = [_at(r, 2) for r in runs]
+    first = [r.iterations[0].measured for r in runs]
+    last = [_at(r, last_n) for r in runs]
+    best = [min(i.measured for i in r.iterations) for r in runs]
+    correlations = [r.correlation() for r in runs if len(r.ensemble()) > 2]
+    out = {"runs": len(runs), "seeds": [r.seed for r in runs], "iterations": [len(r.iterations) for r in runs],
+           "last_iteration": last_n, "second": quartiles(second), "last": quartiles(last), "best": quartiles(best),
+           "improved_from_2": sum(b < a for a, b in zip(second, last)),
+           "improved_from_1": sum(b < a for a, b in zip(first, last)),
+           "correlation": mean_half_width(correlations) if correlations else None,
+           "correlations": correlations, "mann_whitney": None, "below_static": None}
+    references = [r.reference_error for r in runs]
+    if all(e is not None for e in references):
+        out["reference_error"] = quartiles(references)[0]
+        out["below_static"] = {"last": sum(v < e for v, e in zip(last, references)),
+                               "best": sum(v < e for v, e in zip(best, references))}
+    if baseline:
+        ensemble_last = [_at(r, last_n) for r in baseline]
+        test = mannwhitneyu(last, ensemble_last, alternative="two-sided")
+        out["mann_whitney"] = {"U": float(test.statistic), "p": float(test.pvalue),
+                               "baseline_median": quartiles(ensemble_last)[0]}
+    return out
+
+
+def summary(report: SoftArmReport) -> dict[str, dict[str, dict[str, Any]]]:
+    """(task, strategy) name -> variant -> its row; baselines tested against "ensemble (mlp)"."""
     out = {}
-    for name, runs in report.by_task().items():
-        first = [r.iterations[0].measured for r in runs]
-        last = [r.iterations[-1].measured for r in runs]
-        best = [min(i.measured for i in r.iterations) for r in runs]
-        correlations = [r.correlation() for r in runs if len(r.iterations) > 2]
-        out[name] = {"runs": len(runs), "iterations": [len(r.iterations) for r in runs],
-                     "first": mean_half_width(first), "last": mean_half_width(last), "best": mean_half_width(best),
-                     "improved": sum(b < a for a, b in zip(first, last)),
-                     "correlation": mean_half_width(correlations) if correlations else None,
-                     "positive_correlations": sum(c > 0 for c in correlations)}
+    for (task, strategy), variants in report.by_task().items():
+        baseline = variants.get(BASELINE)
+        out[f"{task} ({strategy})"] = {name: group_summary(runs, baseline if name != BASELINE else None)
+                                       for name, runs in variants.items()}
     return out
 
 

@@ -1,0 +1,221 @@
+"""The soft arm report from small real runs: medians and IQR as numpy computes them from the logs,
+the forward-model variants side by side, Fig. 2 from the models that synthesised each gait, a
+reuse run's r over the whole reused ensemble; and the tasks' targets, the shipped campaigns."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+import yaml
+from conftest import ROOT
+from scipy.stats import mannwhitneyu
+
+from gaitctl.apps.campaign.expand import load_campaign
+from gaitctl.core.recipe import load_recipe
+from gaitctl.runs.log import LOG_NAME, read_log
+from gaitctl.runs.runner import run
+from gaitctl.runs.sources import read_run
+from gaitctl.systems.soft_arm import arm, forward_model, tasks
+from gaitctl.systems.soft_arm import figures as soft_arm_figures
+from gaitctl.systems.soft_arm import report as soft_arm_report
+from gaitctl.systems.soft_arm import results
+from gaitctl.systems.soft_arm.cpg_bootstrap import CPGBootstrapConfig
+from gaitctl.systems.soft_arm.robot import SoftArm
+
+TRAJECTORY = ROOT / "recipes" / "soft_arm" / "trajectory.yaml"
+ARM = arm.Arm()
+
+
+def small(folder, robot="task: double_loop", optimiser="", trials=3, name="recipe.yaml"):
+    """The trajectory recipe at test size (the test-size edits of tests/test_cpg_bootstrap.py)."""
+    text = TRAJECTORY.read_text().replace("task: double_loop", robot).replace("babbling_cycles: 80", "babbling_cycles: 6")
+    text = text.replace("epochs: 1000", "epochs: 15").replace("particles: 50", "particles: 6")
+    text = text.replace("iterations: 500", "iterations: 4" + optimiser).replace("trials: 10", f"trials: {trials}")
+    if "strategy:" in optimiser:
+        text = text.replace("strategy: select-last-three, ", "")
+    path = folder / name
+    path.write_text(text)
+    return path
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """Two double-loop seeds, a reach run at point 2 and a reuse of it (2 iterations)."""
+    folder = tmp_path_factory.mktemp("soft_arm_runs")
+    loop = small(folder)
+    for seed in (1, 2):
+        assert run(load_recipe(loop, {"seed": seed}), folder / f"loop-{seed}").status == "completed"
+    reach = small(folder, "task: reach, reach_point: 2", name="reach.yaml")
+    assert run(load_recipe(reach), folder / "reach").status == "completed"
+    reuse = small(folder, "task: reach, reach_point_mm: [-140, 60]", trials=2, name="reuse.yaml",
+                  optimiser=f", strategy: select-competent-three, ensemble: {{run: {folder / 'reach'}}}")
+    assert run(load_recipe(reuse), folder / "reuse").status == "completed"
+    report = soft_arm_report.extract([read_run(folder / name) for name in ("loop-1", "loop-2", "reach", "reuse")])
+    return folder, report
+
+
+def measured(run_dir):
+    return [-r["score"] for r in read_log(run_dir / LOG_NAME).records if r["type"] == "trial"]
+
+
+# -- tasks ----------------------------------------------------------------------------------------
+def test_the_three_reach_targets_lie_beyond_their_static_points_by_beyond_mm():
+    rest = arm.hold(ARM, np.zeros(6))[2:]
+    statics = [tasks.static_reach(ARM, p) for p in (1, 2, 3)]
+    for point, static in zip((1, 2, 3), statics):
+        target = np.array(tasks.beyond_static(ARM, 25.0, point))
+        assert np.linalg.norm(target - static) == pytest.approx(25.0)
+        assert np.linalg.norm(target - rest) == pytest.approx(np.linalg.norm(static - rest) + 25.0)  # outward
+        soft_arm = SoftArm(SoftArm.Config(task="reach", reach_point=point, beyond_mm=25.0), space=None)
+        soft_arm.connect()
+        assert np.allclose(soft_arm.target[1, 2:], target) and np.isnan(soft_arm.target[[0, *range(2, 8)]]).all()
+        assert tasks.static_reference_error(ARM, soft_arm.target, point) == pytest.approx(25.0 ** 2)
+    turn = np.exp(2j * np.pi / 3)  # each point is the one before turned by 120 deg about the rest position
+    for before, after in zip(statics, statics[1:]):
+        assert complex(*(after - rest)) == pytest.approx(complex(*(before - rest)) * turn, abs=0.5)
+
+
+def test_the_figure_eight_has_two_lobes_and_the_off_centre_loops_are_off_centre():
+    eight = tasks.figure_eight(ARM)
+    assert np.isnan(eight[:, :2]).all()  # the proximal tip is free
+    centred = eight[:, 2:] - arm.hold(ARM, np.zeros(6))[2:]
+
+    def sign_changes(values):
+        return int(np.sum(np.sign(values) != np.sign(np.roll(values, 1))))
+
+    assert sign_changes(centred[:, 0]) == 2 and sign_changes(centred[:, 1]) == 4  # y at twice the cycle frequency
+    assert np.all(np.abs(centred) > 1.0)  # no sample on the crossing
+    loop, rest, static = tasks.off_centre_loop(ARM), arm.hold(ARM, np.zeros(6)), arm.hold(ARM, tasks.static_pressures(1))
+    centres = loop.mean(axis=0)
+    assert np.allclose(centres, rest + 0.5 * (static - rest))
+    assert np.allclose(np.hypot(*(loop[:, :2] - centres[:2]).T), 20.0)  # the proximal loop
+    assert np.allclose(np.hypot(*(loop[:, 2:] - centres[2:]).T), 35.0)  # the distal loop
+    assert np.linalg.norm(centres[2:] - rest[2:]) > 50
+    for task, expected in (("figure_eight", eight), ("off_centre_loop", loop)):
+        soft_arm = SoftArm(SoftArm.Config(task=task), space=None)
+        soft_arm.connect()
+        assert np.allclose(soft_arm.target, expected, equal_nan=True)
+
+
+# -- variants -------------------------------------------------------------------------------------
+def test_variant_names_and_an_old_log_reads_as_the_paper_s_ensemble():
+    assert results.variant({"kind": "cpg_bootstrap", "strategy": "select-last-three"}) == "ensemble (mlp)"
+    assert results.variant({"pooling": "pooled", "model": "ridge"}) == "pooled (ridge)"
+    assert results.variant({"model": "ridge"}) == "ensemble (ridge)"
+    assert results.variant({"bootstrap": False}) == "one-shot (mlp)"
+    assert results.variant({"model": "rnn"}) == "ensemble (rnn)"
+    assert results.variant({"support": "disagreement", "support_weight": 1.0}) == "ensemble (mlp) + disagreement support"
+
+
+def test_the_table_is_what_numpy_computes_from_the_logs_and_the_variants_stand_side_by_side(runs, tmp_path):
+    folder, report = runs
+    loops = [r for r in report.runs if r.task == "double_loop"]
+    assert [r.seed for r in loops] == [1, 2] and {r.variant for r in loops} == {"ensemble (mlp)"}
+    errors = [measured(folder / f"loop-{seed}") for seed in (1, 2)]
+    pooled = [dataclasses.replace(r, variant="pooled (ridge)", iterations=r.iterations[::-1]) for r in loops]
+    side_by_side = results.SoftArmReport(loops + pooled)
+    rows = results.summary(side_by_side)["double_loop (select-last-three)"]
+    assert list(rows) == ["ensemble (mlp)", "pooled (ridge)"]
+    ensemble = rows["ensemble (mlp)"]
+    for key, column in (("second", 1), ("last", 2)):
+        q1, median, q3 = np.percentile([e[column] for e in errors], [25, 50, 75])
+        assert ensemble[key] == pytest.approx((median, q1, q3))
+    assert ensemble["best"] == pytest.approx(tuple(np.percentile([min(e) for e in errors], [50, 25, 75])))
+    assert ensemble["improved_from_2"] == sum(e[2] < e[1] for e in errors)
+    assert ensemble["improved_from_1"] == sum(e[2] < e[0] for e in errors)
+    test = mannwhitneyu([e[0] for e in errors], [e[2] for e in errors], alternative="two-sided")
+    assert rows["pooled (ridge)"]["mann_whitney"]["p"] == pytest.approx(test.pvalue)  # its last is iteration 1
+    assert rows["pooled (ridge)"]["mann_whitney"]["U"] == test.statistic and ensemble["mann_whitney"] is None
+    text = soft_arm_report.markdown(side_by_side)
+    median, q1, q3 = ensemble["last"]
+    assert f"| ensemble (mlp) | 2 | " in text and f"{median:.0f} [{q1:.0f}-{q3:.0f}]" in text
+    assert f"U = {test.statistic:g}, p = {test.pvalue:.3g}" in text
+    made = {p.name for p in soft_arm_figures.draw(side_by_side, tmp_path)}
+    assert {"soft_arm_variants_double_loop_select-last-three.png",
+            "soft_arm_fig3_double_loop_select-last-three.png",
+            "soft_arm_fig3_double_loop_select-last-three_pooled-ridge.png"} <= made
+
+
+def test_the_acceptance_wording_compares_r_with_the_paper_s(runs):
+    _, report = runs
+    loops = [r for r in report.runs if r.task == "double_loop"]
+    correlations = [r.correlation() for r in loops]
+    text = soft_arm_report.markdown(results.SoftArmReport(loops))
+    mean = np.mean(correlations)
+    verdict = "within" if 0.7 <= mean <= 0.9 else "not within"
+    assert f"error-context r {mean:.2f} (95 % interval " in text
+    assert f"{verdict} 0.80 ± 0.10 (the paper's 0.80 ± 0.04)" in text
+
+
+# -- Fig. 2, reach, reuse ---------------------------------------------------------------------------
+def test_fig2_draws_the_estimates_of_the_models_that_synthesised_each_gait(runs, tmp_path, monkeypatch):
+    _, report = runs
+    loop = next(r for r in report.runs if r.task == "double_loop")
+    last = loop.iterations[-1]
+    assert last.selected == ["trial 0", "trial 1"]
+    assert [id(m) for m in loop.synthesising_models(last)] == [id(loop.iterations[0].model), id(loop.iterations[1].model)]
+    called = []
+    original = forward_model.PhaseModels.predict_gaits
+    monkeypatch.setattr(forward_model.PhaseModels, "predict_gaits",
+                        lambda self, gaits: called.append(self) or original(self, gaits))
+    soft_arm_figures.fig2(results.Group("double_loop", "select-last-three", "ensemble (mlp)"), loop, tmp_path)
+    chosen = [loop.iterations[1], min(loop.iterations, key=lambda i: i.measured), last]
+    expected = [m for it in chosen for m in loop.synthesising_models(it)]
+    assert [id(m) for m in called] == [id(m) for m in expected]  # each once, its estimate drawn for both tips
+    assert id(last.model) not in {id(m) for m in called}  # the model trained after the last execution chose nothing
+
+
+def test_a_reach_run_has_its_static_reference_and_fig5_and_fig7_are_drawn(runs, tmp_path):
+    folder, report = runs
+    reach = next(r for r in report.runs if r.task == "reach-2")
+    assert reach.reference_error == pytest.approx(25.0 ** 2)
+    assert np.allclose(reach.reference_point, tasks.static_reach(ARM, 2))
+    row = results.summary(results.SoftArmReport([reach]))["reach-2 (select-last-three)"]["ensemble (mlp)"]
+    errors = measured(folder / "reach")
+    assert row["below_static"] == {"last": int(errors[-1] < 625), "best": int(min(errors) < 625)}
+    phase2 = reach.phase_points(reach.iterations[0])
+    tips = reach.iterations[0].recording["tips"]
+    assert phase2.shape == (2, 4) and np.linalg.norm(phase2[:, 2:] - tips[0, 3:], axis=1).max() < 5.0  # beta = 0: at rest
+    made = {p.name for p in soft_arm_figures.draw(report, tmp_path)}
+    assert {"soft_arm_fig5_reach.png", "soft_arm_fig7_reuse.png", "soft_arm_fig3_reach-2_select-last-three.png"} <= made
+
+
+def test_a_reuse_run_s_r_is_over_the_whole_reused_ensemble(runs):
+    _, report = runs
+    reach = next(r for r in report.runs if r.task == "reach-2")
+    reuse = next(r for r in report.runs if r.strategy == "select-competent-three")
+    assert reuse.task == "reach (-140, 60)" and len(reuse.reused) == 3 and len(reuse.iterations) == 2
+    error, difference = reuse.matrix()
+    assert error.shape == (5, 5)
+    members = reach.iterations + reuse.iterations
+    data = [forward_model.dataset(i.recording["gaits"], i.recording["commands"], i.recording["tips"]) for i in members]
+    assert error[0, 4] == pytest.approx(forward_model.estimation_error(members[0].model, data[4]))
+    assert reuse.correlation() == pytest.approx(np.corrcoef(error.ravel(), difference.ravel())[0, 1])
+    assert reuse.correlation() != pytest.approx(dataclasses.replace(reuse, reused=[]).correlation())
+    assert all(name.startswith(str(reach.path)) or name == "trial 0" for name in reuse.iterations[1].selected)
+    assert len(reuse.synthesising_models(reuse.iterations[1])) == 3
+
+
+# -- the shipped campaigns --------------------------------------------------------------------------
+PENDING = {"model", "pooling", "bootstrap", "support", "support_weight"}  # cpg_bootstrap options being added
+
+
+def test_the_soft_arm_campaigns_expand_to_six_seeds_of_every_task(monkeypatch, tmp_path):
+    monkeypatch.chdir(ROOT)
+    counts = {}
+    for path in sorted((ROOT / "recipes" / "campaigns").glob("soft_arm_*.yaml")):
+        doc = yaml.safe_load(path.read_text())
+        for entry in doc["optimisers"]:
+            assert set(entry) - {"kind", "name"} <= set(CPGBootstrapConfig.model_fields) | PENDING, entry
+            for key in PENDING - set(CPGBootstrapConfig.model_fields):  # until they exist, the rest is checked
+                entry.pop(key, None)
+        copy = tmp_path / path.name
+        copy.write_text(yaml.safe_dump(doc))
+        campaign = load_campaign(copy)
+        assert {r.seed for r in campaign.runs} == set(range(1, 7)), path
+        counts[path.stem] = {(r.problem, r.optimiser) for r in campaign.runs}
+    assert {p for p, _ in counts["soft_arm_reach"]} == {"reach-1", "reach-2", "reach-3"}
+    assert {o for _, o in counts["soft_arm_reach"]} == {"support", "eq9"}
+    assert len({o for _, o in counts["soft_arm_trajectory"]}) == 6
+    assert {p for p, _ in counts["soft_arm_reuse"]} == {"reuse-1", "reuse-2", "reuse-3"}
+    assert {p for p, _ in counts["soft_arm_tasks"]} == {"off_centre_loop", "figure_eight"}
