@@ -40,17 +40,17 @@ def small(folder, robot="task: double_loop", optimiser="", trials=3, name="recip
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
-    """Two double-loop seeds, a reach run at point 2 and a reuse of it (2 iterations)."""
+    """Three double-loop seeds, a reach run at point 2 and a reuse of it (2 iterations)."""
     folder = tmp_path_factory.mktemp("soft_arm_runs")
     loop = small(folder)
-    for seed in (1, 2):
+    for seed in (1, 2, 3):
         assert run(load_recipe(loop, {"seed": seed}), folder / f"loop-{seed}").status == "completed"
     reach = small(folder, "task: reach, reach_point: 2", name="reach.yaml")
     assert run(load_recipe(reach), folder / "reach").status == "completed"
     reuse = small(folder, "task: reach, reach_point_mm: [-140, 60]", trials=2, name="reuse.yaml",
                   optimiser=f", strategy: select-competent-three, ensemble: {{run: {folder / 'reach'}}}")
     assert run(load_recipe(reuse), folder / "reuse").status == "completed"
-    report = soft_arm_report.extract([read_run(folder / name) for name in ("loop-1", "loop-2", "reach", "reuse")])
+    report = soft_arm_report.extract([read_run(folder / name) for name in ("loop-1", "loop-2", "loop-3", "reach", "reuse")])
     return folder, report
 
 
@@ -110,8 +110,8 @@ def test_variant_names_and_an_old_log_reads_as_the_paper_s_ensemble():
 def test_the_table_is_what_numpy_computes_from_the_logs_and_the_variants_stand_side_by_side(runs, tmp_path):
     folder, report = runs
     loops = [r for r in report.runs if r.task == "double_loop"]
-    assert [r.seed for r in loops] == [1, 2] and {r.variant for r in loops} == {"ensemble (mlp)"}
-    errors = [measured(folder / f"loop-{seed}") for seed in (1, 2)]
+    assert [r.seed for r in loops] == [1, 2, 3] and {r.variant for r in loops} == {"ensemble (mlp)"}
+    errors = [measured(folder / f"loop-{seed}") for seed in (1, 2, 3)]
     pooled = [dataclasses.replace(r, variant="pooled (ridge)", iterations=r.iterations[::-1]) for r in loops]
     side_by_side = results.SoftArmReport(loops + pooled)
     rows = results.summary(side_by_side)["double_loop (select-last-three)"]
@@ -128,7 +128,7 @@ def test_the_table_is_what_numpy_computes_from_the_logs_and_the_variants_stand_s
     assert rows["pooled (ridge)"]["mann_whitney"]["U"] == test.statistic and ensemble["mann_whitney"] is None
     text = soft_arm_report.markdown(side_by_side)
     median, q1, q3 = ensemble["last"]
-    assert f"| ensemble (mlp) | 2 | " in text and f"{median:.0f} [{q1:.0f}-{q3:.0f}]" in text
+    assert f"| ensemble (mlp) | 3 | " in text and f"{median:.0f} [{q1:.0f}-{q3:.0f}]" in text
     assert f"U = {test.statistic:g}, p = {test.pvalue:.3g}" in text
     made = {p.name for p in soft_arm_figures.draw(side_by_side, tmp_path)}
     assert {"soft_arm_variants_double_loop_select-last-three.png",
@@ -163,6 +163,10 @@ def test_fig2_draws_the_estimates_of_the_models_that_synthesised_each_gait(runs,
     expected = [m for it in chosen for m in loop.synthesising_models(it)]
     assert [id(m) for m in called] == [id(m) for m in expected]  # each once, its estimate drawn for both tips
     assert id(last.model) not in {id(m) for m in called}  # the model trained after the last execution chose nothing
+    # the tips at the phases (numbered in the figure) are those the measured error was scored on
+    for it in loop.iterations:  # the tracker's tips (cycles, K, 4): its 0.3 mm noise moves the error < 1 %
+        at = np.stack([loop.phase_points(it, k) for k in range(1, 9)], axis=1)
+        assert np.mean(np.sum((at - loop.target) ** 2, axis=2)) == pytest.approx(it.measured, rel=0.01)
 
 
 def test_a_reach_run_has_its_static_reference_and_fig5_and_fig7_are_drawn(runs, tmp_path):
