@@ -285,24 +285,26 @@ def _arm_run(path, errors):
     return soft_arm.ArmRun(path, "reach", "select-last-three", np.empty(0), iterations)
 
 
-def test_a_soft_arm_report_of_one_run_has_no_interval_and_counts_iterations_whole(tmp_path, monkeypatch):
+def test_a_soft_arm_report_of_one_run_has_no_band_and_counts_iterations_whole(tmp_path, monkeypatch):
     from gaitctl.systems.soft_arm import figures as soft_arm_figures
     from gaitctl.systems.soft_arm import report as soft_arm
     from gaitctl.systems.soft_arm import results
 
     one = results.SoftArmReport([_arm_run("seed-1", [(56137.0, None), (2650.0, 13000.0)])])
-    row = soft_arm.markdown(one).splitlines()[4]
-    assert "| 2650 (1 run, no interval) |" in row and "±" not in row and "| 2 |" in row
-    assert results.summary(one)["reach (select-last-three)"]["last"] == (2650.0, None)
+    text = soft_arm.markdown(one)
+    row = next(line for line in text.splitlines() if line.startswith("| ensemble (mlp) |"))
+    assert "| 2650 [2650-2650] |" in row and "| 1 |" in row and "| at iteration 2 |" in text
+    assert results.summary(one)["reach (select-last-three)"]["ensemble (mlp)"]["last"] == (2650.0, 2650.0, 2650.0)
     figures = _figures(monkeypatch)
-    soft_arm_figures.fig3("reach (select-last-three)", one.runs, tmp_path)
+    group = results.Group("reach", "select-last-three", "ensemble (mlp)")
+    soft_arm_figures.fig3(group, one.runs, tmp_path)
     (axes,) = figures[0].axes
     assert axes.get_legend_handles_labels()[1] == ["measured (1 run)", "predicted (1 run)"]
     assert all(float(t).is_integer() for t in axes.get_xticks())
     two = results.SoftArmReport([*one.runs, _arm_run("seed-2", [(50000.0, None), (2750.0, 12000.0)])])
-    assert "| 2700 ± 635 |" in soft_arm.markdown(two)
-    soft_arm_figures.fig3("reach (select-last-three)", two.runs, tmp_path)
-    assert figures[1].axes[0].get_legend_handles_labels()[1][0] == "measured (mean of 2 runs)"
+    assert "| 2700 [2675-2725] |" in soft_arm.markdown(two)
+    soft_arm_figures.fig3(group, two.runs, tmp_path)
+    assert figures[1].axes[0].get_legend_handles_labels()[1][0] == "measured (median of 2 runs)"
 
 
 def test_an_interval_of_one_run_says_there_is_none():

@@ -143,7 +143,7 @@ def test_the_acceptance_wording_compares_r_with_the_paper_s(runs):
     text = soft_arm_report.markdown(results.SoftArmReport(loops))
     mean = np.mean(correlations)
     verdict = "within" if 0.7 <= mean <= 0.9 else "not within"
-    assert f"error-context r {mean:.2f} (95 % interval " in text
+    assert f"double_loop (select-last-three): error-context r {mean:.2f} (95 % interval " in text
     assert f"{verdict} 0.80 ± 0.10 (the paper's 0.80 ± 0.04)" in text
 
 
@@ -177,6 +177,8 @@ def test_a_reach_run_has_its_static_reference_and_fig5_and_fig7_are_drawn(runs, 
     row = results.summary(results.SoftArmReport([reach]))["reach-2 (select-last-three)"]["ensemble (mlp)"]
     errors = measured(folder / "reach")
     assert row["below_static"] == {"last": int(errors[-1] < 625), "best": int(min(errors) < 625)}
+    assert (f"below the static reach error (625 mm²) at iteration 3 in {int(errors[-1] < 625)} of 1 runs"
+            in soft_arm_report.markdown(results.SoftArmReport([reach])))
     phase2 = reach.phase_points(reach.iterations[0])
     tips = reach.iterations[0].recording["tips"]
     assert phase2.shape == (2, 4) and np.linalg.norm(phase2[:, 2:] - tips[0, 3:], axis=1).max() < 5.0  # beta = 0: at rest

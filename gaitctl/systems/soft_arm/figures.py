@@ -138,8 +138,8 @@ def fig2(group: Group, run: ArmRun, out: Path) -> Path:
             for estimate in estimates:
                 axes.scatter(estimate[:, n], estimate[:, n + 1], color=colour, marker="^", s=14, alpha=0.7)
         grid[1, column].set(xlabel="x (mm)", ylabel="y (mm)", aspect="equal",
-                            title=f"estimates of the {len(estimates)} models that chose it" if estimates else "beta = 0")
-    figure.suptitle(f"Fig. 2: {group.name}, {run.path} (targets x, tips at the phases ●, the synthesising models' ▲)")
+                            title=f"▲ the {len(estimates)} model(s) that chose it" if estimates else "beta = 0: no model")
+    figure.suptitle(f"Fig. 2: {group.name}, seed {run.seed} (targets ×, tips at the phases ●, numbered)", fontsize=10)
     path = out / f"soft_arm_fig2_{_slug(group)}.png"
     figure.savefig(path, dpi=120)
     return path
@@ -152,7 +152,8 @@ def fig5_right(groups: dict[Group, list[ArmRun]], out: Path, suffix: str = "") -
     for axes, (group, runs) in zip(np.atleast_1d(figure.subplots(1, len(groups))), groups.items()):
         run = runs[0]
         points = np.array([run.phase_points(it).mean(axis=0)[2:] for it in run.iterations])
-        shown = axes.scatter(points[:, 0], points[:, 1], c=np.arange(1, len(points) + 1), cmap="viridis", s=16, zorder=3)
+        shown = axes.scatter(points[:, 0], points[:, 1], c=np.arange(1, len(points) + 1), cmap="viridis", s=16, zorder=3,
+                             label=f"Φ_{run.reach_phase} per iteration")
         axes.plot(points[:, 0], points[:, 1], color="grey", lw=0.5)
         tips = run.iterations[-1].recording["tips"]
         final = (tips[:, 0] > run.settle_cycles * cpg.period()) & (tips[:, 0] <= (run.settle_cycles + 1) * cpg.period())
@@ -162,10 +163,10 @@ def fig5_right(groups: dict[Group, list[ArmRun]], out: Path, suffix: str = "") -
         if run.reference_point is not None:
             axes.scatter(*run.reference_point, marker="s", facecolor="none", color="black", s=50,
                          label="static reference", zorder=4)
-        figure.colorbar(shown, ax=axes, label="iteration")
-        axes.set(xlabel="x (mm)", ylabel="y (mm)", aspect="equal", title=f"{group.task}: {run.path}")
+        integer_ticks(figure.colorbar(shown, ax=axes, label="iteration").ax, y=True)
+        axes.set(xlabel="x (mm)", ylabel="y (mm)", aspect="equal", title=f"{group.task}, seed {run.seed}")
         axes.legend(fontsize=7)
-    figure.suptitle(f"Fig. 5 (right): the distal tip at Φ_{run.reach_phase} per iteration")
+    figure.suptitle(f"Fig. 5 (right): the distal tip at Φ_{run.reach_phase} per iteration", fontsize=10)
     path = out / f"soft_arm_fig5_reach{suffix}.png"
     figure.savefig(path, dpi=120)
     return path
@@ -183,9 +184,9 @@ def fig7(groups: dict[Group, list[ArmRun]], out: Path, suffix: str = "") -> Path
             axes.plot(tips[cycle, 3], tips[cycle, 4], lw=1.0, label=f"iteration {n}: {it.measured:.0f} mm²")
             axes.scatter(*run.phase_points(it).mean(axis=0)[2:], s=14)
         axes.scatter(*run.target[run.reach_phase - 1, 2:], marker="x", color="green", s=60, label="target")
-        axes.set(xlabel="x (mm)", ylabel="y (mm)", aspect="equal", title=f"{group.task}: {run.path}")
+        axes.set(xlabel="x (mm)", ylabel="y (mm)", aspect="equal", title=f"{group.task}, seed {run.seed}")
         axes.legend(fontsize=7)
-    figure.suptitle("Fig. 7: reusing a reach run's ensemble (select-competent-three) for new targets")
+    figure.suptitle("Fig. 7: a reach run's ensemble reused for new targets", fontsize=10)
     path = out / f"soft_arm_fig7_reuse{suffix}.png"
     figure.savefig(path, dpi=120)
     return path

@@ -52,29 +52,36 @@ def _row(variant: str, s: dict[str, Any]) -> str:
 
 
 def _against_paper(name: str, variants: dict[str, dict[str, Any]]) -> list[str]:
-    """The acceptance sentences: each compares with the paper's number or the issue's criterion."""
-    s = variants.get(BASELINE)
-    if s is None:
-        return []
-    n, last = s["runs"], s["last_iteration"]
-    lines = [f"- {name}, {BASELINE}: improves from iteration 2 to {last} in {s['improved_from_2']} of {n} runs, "
-             f"from iteration 1 (beta = 0) in {s['improved_from_1']} of {n} (the paper: every run improved)."]
-    if s["correlation"] is not None:
-        mean, half = s["correlation"]
-        low, high = PAPER_CORRELATION[0] - CORRELATION_BAND, PAPER_CORRELATION[0] + CORRELATION_BAND
-        interval = "one run, no interval" if half is None else f"95 % interval {mean - half:.2f}-{mean + half:.2f}"
-        lines.append(f"- {name}: error-context r {mean:.2f} ({interval}), "
-                     f"{'within' if low <= mean <= high else 'not within'} {PAPER_CORRELATION[0]:.2f} ± "
-                     f"{CORRELATION_BAND:.2f} (the paper's {PAPER_CORRELATION[0]:.2f} ± {PAPER_CORRELATION[1]:.2f}).")
-    for variant, other in variants.items():
-        test = other["mann_whitney"]
-        if test is None:
-            continue
-        worse = other["last"][0] > test["baseline_median"]
-        lines.append(f"- {name}, {variant}: median {other['last'][0]:.0f} mm² at iteration {other['last_iteration']} "
-                     f"against the ensemble's {test['baseline_median']:.0f}, {'worse' if worse else 'not worse'} "
-                     f"(two-sided Mann-Whitney U = {test['U']:g}, p = {test['p']:.3g}, {other['runs']} and "
-                     f"{n} runs).")
+    """The acceptance sentences of issue 28, each beside the paper's number or the criterion."""
+    lines = []
+    for variant, s in variants.items():
+        n, last = s["runs"], s["last_iteration"]
+        if s["below_static"] is not None:  # reach: Section V-D, "reached the vicinity of the target point"
+            below = s["below_static"]
+            lines.append(f"- {name}, {variant}: below the static reach error ({s['reference_error']:.0f} mm²) at "
+                         f"iteration {last} in {below['last']} of {n} runs, at its best in {below['best']} of {n} "
+                         "(criterion: 4 of 6 by iteration 22).")
+        elif name.endswith("(select-competent-three)"):  # reuse: Section V-E, "approached the target point"
+            lines.append(f"- {name}, {variant}: better than beta = 0 at iteration {last} in "
+                         f"{s['improved_from_1']} of {n} runs (criterion: 5 of 6).")
+        else:
+            lines.append(f"- {name}, {variant}: improves from iteration 2 to {last} in {s['improved_from_2']} of {n} "
+                         f"runs, from iteration 1 (beta = 0) in {s['improved_from_1']} of {n} (the paper: every run "
+                         "improved; criterion: 5 of 6 from iteration 2).")
+        if s["correlation"] is not None and name.startswith("double_loop") and variant == BASELINE:
+            mean, half = s["correlation"]
+            low, high = PAPER_CORRELATION[0] - CORRELATION_BAND, PAPER_CORRELATION[0] + CORRELATION_BAND
+            interval = "one run, no interval" if half is None else f"95 % interval {mean - half:.2f}-{mean + half:.2f}"
+            lines.append(f"- {name}: error-context r {mean:.2f} ({interval}), "
+                         f"{'within' if low <= mean <= high else 'not within'} {PAPER_CORRELATION[0]:.2f} ± "
+                         f"{CORRELATION_BAND:.2f} (the paper's {PAPER_CORRELATION[0]:.2f} ± {PAPER_CORRELATION[1]:.2f}).")
+        test = s["mann_whitney"]
+        if test is not None:
+            worse = s["last"][0] > test["baseline_median"]
+            lines.append(f"- {name}, {variant}: median {s['last'][0]:.0f} mm² at iteration {last} against the "
+                         f"ensemble's {test['baseline_median']:.0f}, {'worse' if worse else 'not worse'} (two-sided "
+                         f"Mann-Whitney U = {test['U']:g}, p = {test['p']:.3g}; {n} and "
+                         f"{variants[BASELINE]['runs']} runs).")
     return lines
 
 

@@ -57,9 +57,9 @@ class ArmRun:
     task: str
     strategy: str
     target: np.ndarray
+    iterations: list[Iteration] = field(default_factory=list)
     variant: str = BASELINE
     seed: int = 0
-    iterations: list[Iteration] = field(default_factory=list)
     reused: list[Iteration] = field(default_factory=list)  # the iterations of the run whose ensemble it reads
     reused_path: str | None = None
     reference_point: np.ndarray | None = None  # reach: the static reach point's distal XY
@@ -151,8 +151,8 @@ def _load(run: SourceRun) -> ArmRun | None:
         return None
     final = run.state.final[iterations[-1].trial]
     target = np.array(final["repeats"][-1]["observations"]["target"], dtype=float)
-    out = ArmRun(run.path, task_label(robot), options.get("strategy", "select-last-three"), target,
-                 variant(options), int(recipe.get("seed", 0)), iterations,
+    out = ArmRun(run.path, task_label(robot), options.get("strategy", "select-last-three"), target, iterations,
+                 variant(options), int(recipe.get("seed", 0)),
                  settle_cycles=robot.get("settle_cycles", cpg.J), measure_cycles=robot.get("measure_cycles", 2),
                  reach_phase=robot.get("reach_phase", 2))
     out.reference_point, out.reference_error = _static_reference(robot, target)
