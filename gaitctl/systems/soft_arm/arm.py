@@ -125,9 +125,16 @@ def tips(arm: Arm, commands: np.ndarray, dt: float) -> np.ndarray:
     bend, elongation = bending(arm, commands, dt)
     t = np.arange(len(commands)) * dt
     creep = 1 - arm.sag * (1 - np.exp(-t / arm.sag_s))
-    positions, rotation, base = [], np.eye(3), np.zeros((len(commands), 3))
+    return pose(arm.lengths_mm, bend, elongation, creep)
+
+
+def pose(lengths_mm, bend: np.ndarray, elongation: np.ndarray, creep) -> np.ndarray:
+    """The chained piecewise-constant-curvature tips XY (T, 4) of bending vectors (T, 2, 2) in
+    rad/mm, elongations (T, 2) and a length factor `creep` (scalar or (T,))."""
+    creep = np.broadcast_to(np.asarray(creep, float), (len(bend),))
+    positions, rotation, base = [], np.eye(3), np.zeros((len(bend), 3))
     for m in range(2):
-        length = arm.lengths_mm[m] * (1 + elongation[:, m]) * creep
+        length = lengths_mm[m] * (1 + elongation[:, m]) * creep
         angle = np.hypot(bend[:, m, 0], bend[:, m, 1]) * length
         norm = np.maximum(np.hypot(bend[:, m, 0], bend[:, m, 1]), 1e-15)[:, None]
         direction = np.where(norm > 1e-14, bend[:, m] / norm, np.array([1.0, 0.0]))
@@ -143,7 +150,10 @@ def sense(arm: Arm, truth: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     return truth + rng.normal(0.0, arm.noise_mm, truth.shape)
 
 
-def hold(arm: Arm, pressures: np.ndarray, seconds: float = 20.0, dt: float = 0.01) -> np.ndarray:
-    """Tip XY after holding constant chamber pressures (6,) until the arm settles."""
+def hold(arm, pressures: np.ndarray, seconds: float = 20.0, dt: float = 0.01) -> np.ndarray:
+    """Tip XY after holding constant chamber pressures (6,) until the arm settles, from rest;
+    another plant (systems/soft_arm/plant.py) answers with its own `hold`."""
+    if not isinstance(arm, Arm):
+        return arm.hold(pressures, seconds, dt)
     commands = np.tile(np.asarray(pressures, float), (int(seconds / dt), 1))
     return tips(Arm(**{**arm.__dict__, "sag": 0.0}), commands, dt)[-1]

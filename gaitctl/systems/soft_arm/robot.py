@@ -1,7 +1,7 @@
 """The pneumatic soft arm (two modules, six chambers) playing one bootstrapping iteration.
 
 One execution plays the base gait beta (the trial's 48 parameters, kPa) for `settle_cycles`
-cycles from rest, then `measure_cycles` more on which the performance error is measured, then
+cycles, then `measure_cycles` more on which the performance error is measured, then
 `babbling_cycles` of motor babbling (beta plus Gaussian noise per cycle, chamber and phase).
 The CPG phase runs open loop (omega = 4.5 rad/s) and the commands follow eq. 7-8; every
 command is clipped to the chambers' 0-90 kPa here, the one place commands are made.
@@ -10,7 +10,12 @@ Artifacts (the recording R of Section IV-B): `gaits` (cycles, 6, K) the embeddin
 `commands` (t, phase, u1..u6) and `tips` (t, x1, y1, x2, y2) at `rate_hz`, the tips as the
 tracker saw them. Observations carry the sensory target and, for a tracker that scores
 recorded positions (`mocap` with `record`), the target positions at the measured crossings.
-`truth` is minus the performance error of the noise-free tips (mm^2).
+`truth` is minus the performance error of the tips before the tracker's noise (mm^2).
+
+The simulator (`plant`) is the nonlinear plant by default (systems/soft_arm/plant.py): one
+session per connection, so each execution starts where the last one left the arm, and a new
+connection (a resumed run) starts from rest. `plant: linear` is the linear arm (arm.py), from
+rest in every execution.
 
 With a `profile` naming a real rig (`kind: soft_arm`, systems/soft_arm/rigprofile.py) the same
 commands are played in real time through the rig's pressure safety layer to its driver
@@ -22,7 +27,7 @@ from __future__ import annotations
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from gaitctl.core.errors import InputError, RobotFault
 from gaitctl.core.profiles import load_profile
@@ -30,6 +35,7 @@ from gaitctl.core.robot import Robot
 from gaitctl.core.trial import Execution
 
 from . import arm, cpg, tasks
+from .plant import Effects, Plant, Session
 from .rigprofile import SoftArmProfile
 
 
@@ -47,12 +53,23 @@ class SoftArmConfig(BaseModel):
     rate_hz: float = Field(100.0, ge=100, le=1000, description="command and tracking rate")
     omega: float = Field(cpg.OMEGA, gt=0, description="CPG angular velocity (rad/s)")
     profile: str | None = Field(None, description="a soft_arm rig's hardware profile; none: the simulator")
+    plant: Literal["nonlinear", "linear"] = Field(
+        "nonlinear", description="the simulator: the nonlinear session plant (plant.py) or the linear arm (arm.py)")
+    plant_effects: Effects = Field(default_factory=Effects,
+                                         description="the nonlinear plant's effects, each on or off")
+
+    @model_validator(mode="after")
+    def _effects_need_the_nonlinear_plant(self):
+        if self.plant == "linear" and "plant_effects" in self.model_fields_set:
+            raise ValueError("plant_effects are the nonlinear plant's; the linear plant has none")
+        return self
 
 
 class SoftArm(Robot):
     Config = SoftArmConfig
     provides_truth = True
-    simulator = (*(f"systems/soft_arm/{name}" for name in ("arm.py", "cpg.py", "tasks.py", "robot.py")),
+    simulator = (*(f"systems/soft_arm/{name}" for name in ("arm.py", "pneumatics.py", "plant.py", "cpg.py", "tasks.py",
+                                                          "robot.py")),
                  "rigs/trackers/targets.py")  # the last scores its truth
 
     @classmethod
@@ -85,7 +102,11 @@ class SoftArm(Robot):
             return ()  # reported by check
 
     def connect(self) -> None:
-        self.arm = arm.Arm()
+        # a new connection is a new session: the nonlinear plant starts from rest (a resumed run's
+        # arm was vented), and runs on from one execution to the next until it closes
+        linear = self.config.plant == "linear"
+        self.arm = arm.Arm() if linear else Plant(effects=self.config.plant_effects)
+        self.session = None if linear else Session(self.arm)
         self.target = self._target()
         self.rig = None
         if self.config.profile is not None:
@@ -125,7 +146,7 @@ class SoftArm(Robot):
         if self.rig is not None:
             return self.rig.execute(gaits, psi, u, self.target, c.settle_cycles, c.measure_cycles)
         dt = 1.0 / c.rate_hz
-        truth = arm.tips(self.arm, u, dt)
+        truth = arm.tips(self.arm, u, dt) if self.session is None else self.session.run(u, dt, rng)
         seen = arm.sense(self.arm, truth, rng)
         times = cpg.crossing_times(t, psi, clean * cpg.K)[c.settle_cycles * cpg.K:]
         at = np.stack([np.interp(times, t, truth[:, n]) for n in range(tasks.N)], axis=1)
@@ -140,6 +161,8 @@ class SoftArm(Robot):
     def safe_state(self) -> None:
         if getattr(self, "rig", None) is not None:
             self.rig.vent()
+        elif getattr(self, "session", None) is not None:
+            self.session.vent()
 
     def close(self) -> None:
         if getattr(self, "rig", None) is not None:
