@@ -1,47 +1,84 @@
-"""Fit the simulator's timing to the paper's measurements, and print the residuals.
+"""Fit the nonlinear plant's timing to the paper's two dynamic numbers, and measure the plant.
 
-    python -m gaitctl.systems.soft_arm.calibrate
+    python -m gaitctl.systems.soft_arm.calibrate                 # fit; print the fitted values
+    python -m gaitctl.systems.soft_arm.calibrate --markdown      # the calibration table (docs)
+    python -m gaitctl.systems.soft_arm.calibrate --measurements  # the plant's measurements (docs)
 
-The paper reports two dynamic quantities of the I-Support, and the simulator has two timing
-parameters that set them, fitted here by least squares (the other parameters are stated in
-docs/soft_arm.md with their sources):
+The paper reports two dynamic quantities of the I-Support:
 
-  response delay   0.35 s: the lag at which the correlation between |u(t) - mean u| and
+  response delay   0.35 s: the lag at which the correlation of |u(t) - mean u| and
                    |y(t) - mean y| peaks during motor babbling (Section V-D, Fig. 6)
-                   -> the pneumatic lag tau_p (the transport delay, a few metres of
-                   tubing and the valves' switching, is set to 0.03 s: it moves in steps of
-                   one 10 ms sample, which a gradient cannot follow)
   resonance        "resonant behavior" at the gait cycle T = 2 pi / 4.5 rad/s = 1.40 s (Section
-                   V-B): the period at which a sinusoidal gait moves the distal tip most
-                   -> the bending mode's natural frequency w0
-Two equations in two unknowns: the residuals say how exactly the fit is met, not how good
-the model is; where the model is unsure, docs/soft_arm.md says so.
+                   V-B): the period at which a rotating sinusoidal gait moves the distal tip most
+
+A bending mode driven near its resonance lags its drive by about a quarter period, 0.35 s at
+T = 1.40 s: the paper's delay is mostly the resonance's phase, not a transport or pneumatic
+delay. So the two are split here. The modal lag is the Fig. 6 measure on the tips of the plant
+with ideal pneumatics and no dead time; the pneumatic delay is the same measure on the chamber
+pressures (which only the lines and valves decide), and its target is the paper's 0.35 s less
+the modal lag. The valves' conductance C is fitted to the first, the first mode's frequency w1
+to the resonance. The modal lag depends on the first mode's damping, which neither number
+decides (assumed, docs/soft_arm.md): it sets how the 0.35 s splits. The Fig. 6 measure on the
+tips of the full plant is reported as a check, not fitted.
 """
 
 from __future__ import annotations
 
+import argparse
 from dataclasses import replace
 
 import numpy as np
-from scipy.optimize import least_squares
+from scipy.optimize import brentq
 
 from . import cpg
 from .arm import Arm, tips
+from .plant import Effects, Plant, Session
 
 DELAY_S = 0.35
 RESONANT_PERIOD_S = 2 * np.pi / cpg.OMEGA
 _DT = 0.01
 
 
-def response_delay(arm: Arm, cycles: int = 60, seed: int = 0) -> float:
-    """The Fig. 6 measure: lag (s) of the peak correlation of the command and tip deviation norms
-    while babbling (15 kPa) around a mid-pressure gait."""
+def quiet(plant: Plant, **changes) -> Plant:
+    """The plant without noise and drift (and with `changes` to its effects): what a fit measures."""
+    return replace(plant, effects=plant.effects.model_copy(update={"noise": False, "drift": False, **changes}))
+
+
+def simulate(model: Arm | Plant, u: np.ndarray) -> np.ndarray:
+    """Noise-free tips (T, 4) of either plant for commands (T, 6) at 100 Hz, from rest."""
+    return tips(model, u, _DT) if isinstance(model, Arm) else Session(quiet(model)).run(u, _DT)
+
+
+def babbling(cycles: int = 60, seed: int = 0) -> np.ndarray:
+    """Commands (T, 6): babbling (15 kPa) around a mid-pressure gait, as in Fig. 6."""
     rng = np.random.default_rng(seed)
     gaits = np.clip(45.0 + rng.normal(0, 15.0, (cycles, 6, cpg.K)), 0, 90)
     t = np.arange(int(cycles * cpg.period() / _DT)) * _DT
-    u = cpg.commands(gaits, cpg.phase(t))
-    y = tips(arm, u, _DT)[len(t) // 10:]
-    lags, corr = lagged_correlation(u[len(t) // 10:], y, _DT)
+    return cpg.commands(gaits, cpg.phase(t))
+
+
+def response_delay(model: Arm | Plant, cycles: int = 60, seed: int = 0) -> float:
+    """The Fig. 6 measure on the tips: lag (s) of the peak correlation of the command and tip
+    deviation norms while babbling."""
+    u = babbling(cycles, seed)
+    y = simulate(model, u)
+    lags, corr = lagged_correlation(u[len(u) // 10:], y[len(u) // 10:], _DT)
+    return float(_peak(lags, corr))
+
+
+def modal_delay(plant: Plant, cycles: int = 60) -> float:
+    """The Fig. 6 measure on the tips with ideal pneumatics and no dead time: the modes' share."""
+    ideal = replace(quiet(plant, pneumatics=False), geometry=replace(plant.geometry, transport_delay_s=0.0))
+    return response_delay(ideal, cycles)
+
+
+def pneumatic_delay(plant: Plant, cycles: int = 20) -> float:
+    """The Fig. 6 measure on the chamber pressures: what the lines and valves alone decide."""
+    u = babbling(cycles)
+    session = Session(quiet(plant))
+    session.run(u, _DT)
+    start = len(u) // 10
+    lags, corr = lagged_correlation(u[start:], session.chamber_kpa[start:], _DT, longest_s=0.5)
     return float(_peak(lags, corr))
 
 
@@ -53,18 +90,17 @@ def lagged_correlation(u: np.ndarray, y: np.ndarray, dt: float, longest_s: float
     return lags * dt, np.array([np.corrcoef(a[:len(a) - lag], b[lag:])[0, 1] for lag in lags])
 
 
-def amplitude(arm: Arm, period_s: float, cycles: int = 12) -> float:
+def amplitude(model: Arm | Plant, period_s: float, cycles: int = 12, swing_kpa: float = 20.0) -> float:
     """Peak-to-peak distal-tip travel (mm) in steady state under a rotating sinusoidal gait."""
     t = np.arange(int(cycles * period_s / _DT)) * _DT
     angle = 2 * np.pi * t[:, None] / period_s - 2 * np.pi * np.arange(3) / 3
-    u = np.concatenate([45 + 20 * np.cos(angle), 45 + 20 * np.cos(angle)], axis=1)
-    y = tips(arm, u, _DT)[len(t) // 2:, 2:]
+    u = np.concatenate([45 + swing_kpa * np.cos(angle), 45 + swing_kpa * np.cos(angle)], axis=1)
+    y = simulate(model, u)[len(t) // 2:, 2:]
     return float(np.ptp(y[:, 0]) + np.ptp(y[:, 1])) / 2
 
 
-def resonant_period(arm: Arm) -> float:
-    periods = np.linspace(0.8, 2.4, 33)
-    gains = np.array([amplitude(arm, p) for p in periods])
+def resonant_period(model: Arm | Plant, periods: np.ndarray = np.linspace(0.9, 2.1, 25)) -> float:
+    gains = np.array([amplitude(model, p, cycles=8) for p in periods])
     return float(_peak(periods, gains))
 
 
@@ -76,26 +112,70 @@ def _peak(x: np.ndarray, y: np.ndarray) -> float:
     return float(x[i] + shift * (x[1] - x[0]))
 
 
-def residuals(arm: Arm) -> np.ndarray:
-    return np.array([response_delay(arm) - DELAY_S, resonant_period(arm) - RESONANT_PERIOD_S])
+def residuals(model: Arm | Plant) -> np.ndarray:
+    """Linear arm: delay and resonant period less the paper's. Plant: the pneumatic delay less its
+    target (0.35 s less the modal lag) and the resonant period less the paper's."""
+    if isinstance(model, Arm):
+        return np.array([response_delay(model) - DELAY_S, resonant_period(model) - RESONANT_PERIOD_S])
+    return np.array([pneumatic_delay(model) - (DELAY_S - modal_delay(model)),
+                     resonant_period(model) - RESONANT_PERIOD_S])
 
 
-def fit(start: Arm = Arm()) -> tuple[Arm, np.ndarray]:
-    def cost(x):
-        return residuals(replace(start, lag_s=x[0], natural_rad_s=x[1]))
-
-    found = least_squares(cost, [start.lag_s, start.natural_rad_s], bounds=([0.005, 2.0], [0.5, 12.0]), diff_step=0.1)
-    fitted = replace(start, lag_s=float(found.x[0]), natural_rad_s=float(found.x[1]))
-    return fitted, residuals(fitted)
+def _with(plant: Plant, conductance: float | None = None, w1: float | None = None) -> Plant:
+    if conductance is not None:
+        plant = replace(plant, valves=replace(plant.valves, conductance_l_s_bar=conductance))
+    return plant if w1 is None else replace(plant, natural_rad_s=w1)
 
 
-def main() -> None:
-    before = residuals(Arm())
+def fit(start: Plant = Plant(), rounds: int = 2) -> tuple[Plant, np.ndarray]:
+    """w1 to the resonance, then C to the pneumatic delay's target, twice over (each barely moves
+    the other's measure); one-dimensional root finds, as the two are separate constraints."""
+    plant = start
+    for _ in range(rounds):
+        w1 = brentq(lambda w: resonant_period(_with(plant, w1=w)) - RESONANT_PERIOD_S, 3.0, 8.0, xtol=1e-3)
+        plant = _with(plant, w1=w1)
+        target = DELAY_S - modal_delay(plant)
+        c = brentq(lambda c: pneumatic_delay(_with(plant, conductance=c)) - target, 0.005, 1.0, xtol=1e-4)
+        plant = _with(plant, conductance=c)
+    return plant, residuals(plant)
+
+
+def calibration_table(plant: Plant = Plant()) -> str:
+    modal, pneumatic = modal_delay(plant), pneumatic_delay(plant)
+    period, total = resonant_period(plant), response_delay(plant)
+    rows = [
+        ("resonant period (distal travel peak, rotating gait)", f"{RESONANT_PERIOD_S:.3f} s", f"{period:.3f} s",
+         f"{period - RESONANT_PERIOD_S:+.3f} s", f"w1 = {plant.natural_rad_s:.3f} rad/s"),
+        ("modal lag (Fig. 6 on the tips, ideal pneumatics)", "-", f"{modal:.3f} s", "-",
+         "assumed: the modes' damping and shares, the viscous relaxation"),
+        ("pneumatic delay (Fig. 6 on the chamber pressures)", f"{DELAY_S - modal:.3f} s (0.35 s - modal lag)",
+         f"{pneumatic:.3f} s", f"{pneumatic - (DELAY_S - modal):+.3f} s",
+         f"C = {plant.valves.conductance_l_s_bar:.4f} l/(s bar)"),
+        ("response delay (Fig. 6 on the tips, the paper's measure)", f"{DELAY_S:.3f} s", f"{total:.3f} s",
+         f"{total - DELAY_S:+.3f} s", "not fitted: a check"),
+    ]
+    lines = ["| quantity | target | plant | residual | decided by |", "|---|---|---|---|---|"]
+    return "\n".join([*lines, *(f"| {' | '.join(r)} |" for r in rows)])
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(prog="python -m gaitctl.systems.soft_arm.calibrate", description=__doc__.split("\n")[0])
+    parser.add_argument("--markdown", action="store_true", help="print the calibration table of the committed plant")
+    parser.add_argument("--measurements", action="store_true", help="print the committed plants' measurements")
+    args = parser.parse_args(argv)
+    if args.markdown:
+        print(calibration_table())
+        return
+    if args.measurements:
+        from .measure import measurements_table
+
+        print(measurements_table())
+        return
     fitted, after = fit()
-    print(f"defaults:  delay {before[0] + DELAY_S:.3f} s, resonant period {before[1] + RESONANT_PERIOD_S:.3f} s")
-    print(f"fitted:    lag_s = {fitted.lag_s:.4f}, natural_rad_s = {fitted.natural_rad_s:.4f}")
-    print(f"residuals: delay {after[0]:+.4f} s (target {DELAY_S} s), "
-          f"resonant period {after[1]:+.4f} s (target {RESONANT_PERIOD_S:.3f} s)")
+    print(f"fitted:    natural_rad_s = {fitted.natural_rad_s:.4f}, "
+          f"valves.conductance_l_s_bar = {fitted.valves.conductance_l_s_bar:.5f}")
+    print(f"residuals: pneumatic delay {after[0]:+.4f} s, resonant period {after[1]:+.4f} s "
+          f"(target {RESONANT_PERIOD_S:.3f} s)")
 
 
 if __name__ == "__main__":

@@ -1,0 +1,124 @@
+"""Measurements of the soft arm's two plants, side by side, as docs/soft_arm.md shows them.
+
+    python -m gaitctl.systems.soft_arm.calibrate --measurements
+
+All from rest, noise-free (the drift row excepted), at 100 Hz. Travel is the distal tip's
+distance from where it rested.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import cpg, tasks
+from .arm import Arm, hold
+from .calibrate import _DT, amplitude, quiet, simulate
+from .plant import Effects, Plant, Session
+
+
+def _travel(model, pressures) -> float:
+    return float(np.linalg.norm(hold(model, pressures)[2:] - hold(model, np.zeros(6))[2:]))
+
+
+def bending_curve(model, levels=(15, 30, 45, 60, 75, 90)) -> list[float]:
+    """Distal travel (mm) with chamber 1 held at each level."""
+    return [_travel(model, (p, 0, 0, 0, 0, 0)) for p in levels]
+
+
+def superposition_error(model, kpa: float = 45.0) -> float:
+    """|d(1 and 2) - d(1) - d(2)| / |d(1) + d(2)| of the distal tip's displacements (chambers 1, 2)."""
+    rest = hold(model, np.zeros(6))[2:]
+    one, two = (hold(model, p)[2:] - rest for p in ((kpa, 0, 0, 0, 0, 0), (0, kpa, 0, 0, 0, 0)))
+    both = hold(model, (kpa, kpa, 0, 0, 0, 0))[2:] - rest
+    return float(np.linalg.norm(both - one - two) / np.linalg.norm(one + two))
+
+
+def step_t50(model, kpa: float = 60.0) -> tuple[float, float]:
+    """Time (s) from the command step to half the distal travel: filling 0 -> kpa, venting back."""
+    n = 500
+    u = np.zeros((2 * n, 6))
+    u[:n, 0] = kpa
+    travel = np.linalg.norm(simulate(model, u)[:, 2:] - hold(model, np.zeros(6))[2:], axis=1)
+    full = travel[n - 1]
+    return float(np.argmax(travel >= 0.5 * full) * _DT), float(np.argmax(travel[n:] <= 0.5 * full) * _DT)
+
+
+def mode_peaks(model, periods=np.linspace(0.3, 2.4, 43)) -> list[float]:
+    """The periods (s) of the local maxima of distal travel under rotating gaits."""
+    gains = np.array([amplitude(model, p, cycles=8) for p in periods])
+    inner = (gains[1:-1] > gains[:-2]) & (gains[1:-1] > gains[2:])
+    return [float(p) for p in periods[1:-1][inner]]
+
+
+def amplitude_gain(model, swings=(5.0, 10.0, 20.0, 40.0)) -> list[float]:
+    """Distal travel per kPa of swing (mm/kPa) at the 1.40 s gait cycle."""
+    return [amplitude(model, cpg.period(), cycles=8, swing_kpa=s) / s for s in swings]
+
+
+def loop_area(model, period_s: float, cycles: int = 3) -> float:
+    """Area (mm kPa) of the last cycle's loop of distal travel against chamber 1's command, a
+    0-60 kPa sinusoid of `period_s`."""
+    t = np.arange(int(cycles * period_s / _DT)) * _DT
+    u = np.zeros((len(t), 6))
+    u[:, 0] = 30 - 30 * np.cos(2 * np.pi * t / period_s)
+    travel = np.linalg.norm(simulate(model, u)[:, 2:] - hold(model, np.zeros(6))[2:], axis=1)
+    last = slice(len(t) - int(period_s / _DT), len(t))
+    x, y = u[last, 0], travel[last]
+    return float(abs(np.dot(x, np.roll(y, 1)) - np.dot(y, np.roll(x, 1))) / 2)  # shoelace
+
+
+def session_drift(plant: Plant = Plant(), executions: int = 10, seed: int = 0) -> list[tuple[float, float]]:
+    """One session of `executions` full-size recordings of the same babbling (3 + 2 clean and 80
+    babbling cycles of a mid-range gait): per execution, the clean cycles' distal centroid's
+    distance (mm) from the first execution's, and their tips' mean squared distance (mm^2) from
+    the first execution's."""
+    rng = np.random.default_rng(seed)
+    beta = np.clip(45 + rng.normal(0, 15, (6, cpg.K)), 0, 90)
+    gaits = np.clip(np.concatenate([np.repeat(beta[None], 5, axis=0), beta + rng.normal(0, 15, (80, 6, cpg.K))]), 0, 90)
+    t = np.arange(int(np.ceil(len(gaits) * cpg.period() / _DT)) + 1) * _DT
+    u = cpg.commands(gaits, cpg.phase(t))
+    clean = slice(int(3 * cpg.period() / _DT), int(5 * cpg.period() / _DT))
+    session, first, rows = Session(plant), None, []
+    for _ in range(executions):
+        tips = session.run(u, _DT, rng)[clean]
+        first = tips if first is None else first
+        rows.append((float(np.linalg.norm(tips[:, 2:].mean(0) - first[:, 2:].mean(0))),
+                     float(np.mean(np.sum((tips - first) ** 2, axis=1)))))
+    return rows
+
+
+def measurements_table() -> str:
+    nonlinear, linear = quiet(Plant()), Arm()
+    levels = (15, 30, 45, 60, 75, 90)
+
+    def both(f, fmt):
+        return f"{fmt(f(linear))} | {fmt(f(nonlinear))}"
+
+    def numbers(values, digits=1):
+        return " ".join(f"{v:.{digits}f}" for v in values)
+
+    visco_off = quiet(Plant(), viscoelastic=False)
+    rows = [
+        (f"distal travel (mm), chamber 1 at {', '.join(map(str, levels))} kPa",
+         both(bending_curve, numbers)),
+        ("the same per kPa at 15 and at 90 kPa (mm/kPa)",
+         both(lambda m: (lambda c: (c[0] / 15, c[-1] / 90))(bending_curve(m)), lambda v: numbers(v, 2))),
+        ("superposition error, chambers 1 and 2 at 45 kPa", both(superposition_error, lambda v: f"{100 * v:.1f} %")),
+        ("fill t50 / vent t50 of the distal travel, 0 <-> 60 kPa (s)", both(step_t50, lambda v: numbers(v, 2))),
+        ("periods of the distal travel's peaks, rotating gaits 0.3-2.4 s (s)", both(mode_peaks, lambda v: numbers(v, 2))),
+        ("travel per kPa of swing at 5, 10, 20, 40 kPa, 1.40 s cycle (mm/kPa)",
+         both(amplitude_gain, lambda v: numbers(v, 2))),
+        ("hysteresis loop area at 2.8 s / 28 s cycles, chamber 1 0-60 kPa (mm kPa)",
+         both(lambda m: (loop_area(m, 2.8), loop_area(m, 28.0)), lambda v: numbers(v, 0))),
+        ("the same without the viscoelastic term (mm kPa)",
+         f"- | {numbers((loop_area(visco_off, 2.8), loop_area(visco_off, 28.0)), 0)}"),
+    ]
+    drift, still = session_drift(), session_drift(Plant(effects=Effects(drift=False)))
+    lines = ["| measurement | linear | nonlinear |", "|---|---|---|", *(f"| {r[0]} | {r[1]} |" for r in rows)]
+    lines.append("| drift over a 10-execution session: clean cycles' distal centroid from the first (mm), "
+                 "executions 2-10 | 0 (every execution from rest) | " + numbers([d[0] for d in drift[1:]]) + " |")
+    lines.append("| the same, tips' mean squared distance from the first execution's (mm²) | 0 | "
+                 + numbers([d[1] for d in drift[1:]], 0) + " |")
+    lines.append("| the same without drift: the process noise alone (mm²) | 0 | "
+                 + numbers([d[1] for d in still[1:]], 0) + " |")
+    return "\n".join(lines)
