@@ -31,22 +31,12 @@ import numpy as np
 from scipy.optimize import brentq
 
 from . import cpg
-from .arm import Arm, tips
-from .plant import Effects, Plant, Session
+from .arm import Arm
+from .measure import _DT, amplitude, measurements_table, quiet, simulate
+from .plant import Plant, Session
 
 DELAY_S = 0.35
 RESONANT_PERIOD_S = 2 * np.pi / cpg.OMEGA
-_DT = 0.01
-
-
-def quiet(plant: Plant, **changes) -> Plant:
-    """The plant without noise and drift (and with `changes` to its effects): what a fit measures."""
-    return replace(plant, effects=plant.effects.model_copy(update={"noise": False, "drift": False, **changes}))
-
-
-def simulate(model: Arm | Plant, u: np.ndarray) -> np.ndarray:
-    """Noise-free tips (T, 4) of either plant for commands (T, 6) at 100 Hz, from rest."""
-    return tips(model, u, _DT) if isinstance(model, Arm) else Session(quiet(model)).run(u, _DT)
 
 
 def babbling(cycles: int = 60, seed: int = 0) -> np.ndarray:
@@ -88,15 +78,6 @@ def lagged_correlation(u: np.ndarray, y: np.ndarray, dt: float, longest_s: float
     b = np.linalg.norm(y - y.mean(axis=0), axis=1)
     lags = np.arange(0, int(longest_s / dt))
     return lags * dt, np.array([np.corrcoef(a[:len(a) - lag], b[lag:])[0, 1] for lag in lags])
-
-
-def amplitude(model: Arm | Plant, period_s: float, cycles: int = 12, swing_kpa: float = 20.0) -> float:
-    """Peak-to-peak distal-tip travel (mm) in steady state under a rotating sinusoidal gait."""
-    t = np.arange(int(cycles * period_s / _DT)) * _DT
-    angle = 2 * np.pi * t[:, None] / period_s - 2 * np.pi * np.arange(3) / 3
-    u = np.concatenate([45 + swing_kpa * np.cos(angle), 45 + swing_kpa * np.cos(angle)], axis=1)
-    y = simulate(model, u)[len(t) // 2:, 2:]
-    return float(np.ptp(y[:, 0]) + np.ptp(y[:, 1])) / 2
 
 
 def resonant_period(model: Arm | Plant, periods: np.ndarray = np.linspace(0.9, 2.1, 25)) -> float:
@@ -167,8 +148,6 @@ def main(argv: list[str] | None = None) -> None:
         print(calibration_table())
         return
     if args.measurements:
-        from .measure import measurements_table
-
         print(measurements_table())
         return
     fitted, after = fit()

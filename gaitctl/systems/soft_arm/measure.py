@@ -8,12 +8,34 @@ distance from where it rested.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
-from . import cpg, tasks
-from .arm import Arm, hold
-from .calibrate import _DT, amplitude, quiet, simulate
+from . import cpg
+from .arm import Arm, hold, tips
 from .plant import Effects, Plant, Session
+
+_DT = 0.01
+
+
+def quiet(plant: Plant, **changes) -> Plant:
+    """The plant without noise and drift (and with `changes` to its effects): what a fit measures."""
+    return replace(plant, effects=plant.effects.model_copy(update={"noise": False, "drift": False, **changes}))
+
+
+def simulate(model: Arm | Plant, u: np.ndarray) -> np.ndarray:
+    """Noise-free tips (T, 4) of either plant for commands (T, 6) at 100 Hz, from rest."""
+    return tips(model, u, _DT) if isinstance(model, Arm) else Session(quiet(model)).run(u, _DT)
+
+
+def amplitude(model: Arm | Plant, period_s: float, cycles: int = 12, swing_kpa: float = 20.0) -> float:
+    """Peak-to-peak distal-tip travel (mm) in steady state under a rotating sinusoidal gait."""
+    t = np.arange(int(cycles * period_s / _DT)) * _DT
+    angle = 2 * np.pi * t[:, None] / period_s - 2 * np.pi * np.arange(3) / 3
+    u = np.concatenate([45 + swing_kpa * np.cos(angle), 45 + swing_kpa * np.cos(angle)], axis=1)
+    y = simulate(model, u)[len(t) // 2:, 2:]
+    return float(np.ptp(y[:, 0]) + np.ptp(y[:, 1])) / 2
 
 
 def _travel(model, pressures) -> float:
