@@ -1,4 +1,5 @@
-"""The soft arm: one simulated 1.4 s gait cycle, and one full-size bootstrapping iteration by
+"""The soft arm: one simulated 1.4 s gait cycle of each plant (the linear arm from rest, the
+nonlinear session plant running on), and one full-size bootstrapping iteration by
 its parts (gait synthesis: PSO, 50 particles x 500 iterations over three models; recording:
 3 + 2 clean and 80 babbling cycles; training: 8 MLPs 144-100-4, 1,000 Adam epochs).
 
@@ -17,7 +18,7 @@ import time
 import numpy as np
 
 from gaitctl.core.space import Continuous, ParameterSpace
-from gaitctl.systems.soft_arm import arm, cpg, forward_model, tasks
+from gaitctl.systems.soft_arm import arm, cpg, forward_model, plant, tasks
 from gaitctl.systems.soft_arm.cpg_bootstrap import CPGBootstrap, CPGBootstrapConfig, Member
 from gaitctl.systems.soft_arm.robot import SoftArm, SoftArmConfig
 
@@ -33,10 +34,16 @@ def main(rounds: int) -> None:
     rng = np.random.default_rng(0)
     one = np.clip(45 + rng.normal(0, 15, (1, 6, cpg.K)), 0, 90)
     t = np.arange(int(cpg.period() / 0.01)) * 0.01
-    simulator = arm.Arm()
-    cycle = [timed(lambda: arm.tips(simulator, cpg.commands(one, cpg.phase(t)), 0.01))[:2] for _ in range(50 * rounds)]
-    print(f"one 1.4 s gait cycle (commands + arm, 140 samples): median {statistics.median(c[0] for c in cycle) * 1e3:.2f} ms "
-          f"wall, {statistics.median(c[1] for c in cycle) * 1e3:.2f} ms CPU (target <= 20 ms)")
+    session = plant.Session(plant.Plant())
+    plays = {"linear": lambda: arm.tips(arm.Arm(), cpg.commands(one, cpg.phase(t)), 0.01),
+             "nonlinear": lambda: session.run(cpg.commands(one, cpg.phase(t)), 0.01, rng)}
+    cycle = {name: [] for name in plays}
+    for _ in range(50 * rounds):  # interleaved, so both see the same load
+        for name, play in plays.items():
+            cycle[name].append(timed(play)[:2])
+    for name, values in cycle.items():
+        print(f"one 1.4 s gait cycle, {name:>9} plant (commands + plant, 140 samples): median {statistics.median(c[0] for c in values) * 1e3:.2f} ms "
+              f"wall, {statistics.median(c[1] for c in values) * 1e3:.2f} ms CPU (target <= 20 ms)")
 
     space = ParameterSpace({n: Continuous(low=0, high=90, unit="kPa") for n in tasks.dimension_names()})
     robot = SoftArm(SoftArmConfig(), space=space)
