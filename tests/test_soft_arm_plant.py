@@ -95,6 +95,19 @@ def test_gravity_sags_the_tips_and_bends_by_orientation():
         towards, away = (measure._travel(arm, p) for p in ((0, 0, 60, 0, 0, 0), (0, 60, 0, 0, 0, 0)))
         assert (abs(towards - away) > 1.0) if on else (abs(towards - away) < 1e-6), (on, towards, away)
     assert np.allclose(plant(gravity=False).hold(np.zeros(6)), 0.0, atol=1e-9)
+    pulled, free = (measure._travel(plant(gravity=on), (0, 0, 60, 0, 0, 0)) for on in (True, False))
+    assert pulled < 0.95 * free  # the weight's moment grows with the bend
+
+
+def test_a_session_split_anywhere_plays_as_one():
+    rng = np.random.default_rng(4)
+    u = np.clip(45 + np.cumsum(rng.normal(0, 4, (700, 6)), axis=0), 0, 90)
+    whole = Session(plant()).run(u, 0.01)
+    for cut in (1, 2, 333):  # inside the dead time, and far past it
+        session = Session(plant())
+        assert np.allclose(np.concatenate([session.run(u[:cut], 0.01), session.run(u[cut:], 0.01)]), whole, atol=1e-9)
+    fresh = Session(plant()).run(u[333:], 0.01)
+    assert np.abs(fresh - whole[333:]).max() > 5  # not the same as starting there from rest
 
 
 def robot(**options) -> SoftArm:
