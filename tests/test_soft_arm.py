@@ -15,7 +15,7 @@ from gaitctl.core.trial import Execution, TrialContext
 from gaitctl.rigs.trackers.mocap import MocapSender, MocapTracker
 from gaitctl.systems.soft_arm import arm, calibrate, cpg, forward_model, pso, tasks
 
-ARM = arm.Arm()
+ARM = arm.Arm()  # the linear plant (`plant: linear`); the nonlinear one: tests/test_soft_arm_plant.py
 DT = 0.01
 
 

@@ -1,4 +1,5 @@
-"""A reduced-order simulator of a two-module, six-chamber pneumatic soft arm (I-Support-like).
+"""A reduced-order simulator of a two-module, six-chamber pneumatic soft arm (I-Support-like):
+the linear plant (`plant: linear`), and the kinematics the nonlinear plant (plant.py) shares.
 
 Written by hand: no rigid-body engine models a pressurised elastomer, and a Cosserat-rod or
 finite-element model would cost seconds per gait cycle. Per chamber pressure command u (kPa),
