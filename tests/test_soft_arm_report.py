@@ -20,10 +20,11 @@ from gaitctl.systems.soft_arm import figures as soft_arm_figures
 from gaitctl.systems.soft_arm import report as soft_arm_report
 from gaitctl.systems.soft_arm import results
 from gaitctl.systems.soft_arm.cpg_bootstrap import CPGBootstrapConfig
+from gaitctl.systems.soft_arm.plant import Plant
 from gaitctl.systems.soft_arm.robot import SoftArm
 
 TRAJECTORY = ROOT / "recipes" / "soft_arm" / "trajectory.yaml"
-ARM = arm.Arm()
+ARM = Plant()  # the robot's default plant, from which its targets are computed
 
 
 def small(folder, robot="task: double_loop", optimiser="", trials=3, name="recipe.yaml"):
@@ -70,7 +71,12 @@ def test_the_three_reach_targets_lie_beyond_their_static_points_by_beyond_mm():
         soft_arm.connect()
         assert np.allclose(soft_arm.target[1, 2:], target) and np.isnan(soft_arm.target[[0, *range(2, 8)]]).all()
         assert tasks.static_reference_error(ARM, soft_arm.target, point) == pytest.approx(25.0 ** 2)
-    turn = np.exp(2j * np.pi / 3)  # each point is the one before turned by 120 deg about the rest position
+    # each point is the one before turned by 120 deg about the rest position: exactly on the
+    # linear arm; the nonlinear plant's gravity pulls every bend down a little
+    linear = arm.Arm()
+    rest = arm.hold(linear, np.zeros(6))[2:]
+    statics = [tasks.static_reach(linear, p) for p in (1, 2, 3)]
+    turn = np.exp(2j * np.pi / 3)
     for before, after in zip(statics, statics[1:]):
         assert complex(*(after - rest)) == pytest.approx(complex(*(before - rest)) * turn, abs=0.5)
 
