@@ -52,7 +52,7 @@ def _row(variant: str, s: dict[str, Any]) -> str:
 
 
 def _against_paper(name: str, variants: dict[str, dict[str, Any]]) -> list[str]:
-    """The acceptance sentences of issue 28, each beside the paper's number or the criterion."""
+    """The acceptance sentences, each beside the paper's number or the criterion."""
     lines = []
     for variant, s in variants.items():
         n, last = s["runs"], s["last_iteration"]

@@ -1,0 +1,79 @@
+"""Regenerates the generated sections of docs/soft_arm.md: the plant's calibration table and
+measurements (from the committed plant), and, when recipes/soft_arm/reproduce.sh has run, the
+reproduction's tables (the report of results/soft_arm) with the figures the page shows.
+
+    python recipes/soft_arm/update_docs.py                  # from the repository root
+    python recipes/soft_arm/update_docs.py --plant-only     # the calibration and measurements
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import shutil
+import sys
+from datetime import date
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT))
+
+from gaitctl.report.docsections import replace_section  # noqa: E402
+from gaitctl.systems.soft_arm import calibrate, measure  # noqa: E402
+
+DOC = ROOT / "docs" / "soft_arm.md"
+SCRIPT = "recipes/soft_arm/update_docs.py"
+RESULTS = ROOT / "results" / "soft_arm"
+# The report's figures the page shows, by the name the page gives them.
+FIGURES = {
+    "soft_arm_fig3_double_loop.png": "soft_arm_fig3_double_loop_select-last-three.png",
+    "soft_arm_fig2_double_loop.png": "soft_arm_fig2_double_loop_select-last-three.png",
+    "soft_arm_fig4_double_loop.png": "soft_arm_fig4_double_loop_select-last-three.png",
+    "soft_arm_fig6_double_loop.png": "soft_arm_fig6_double_loop_select-last-three.png",
+    "soft_arm_variants_double_loop.png": "soft_arm_variants_double_loop_select-last-three.png",
+    "soft_arm_fig3_reach.png": "soft_arm_fig3_reach-1_select-last-three.png",
+    "soft_arm_fig5_reach.png": "soft_arm_fig5_reach.png",
+    "soft_arm_fig7_reuse.png": "soft_arm_fig7_reuse.png",
+}
+
+
+def reproduction() -> str | None:
+    """The report of every run under results/soft_arm, with where and when it was computed."""
+    from gaitctl.report import find_runs
+    from gaitctl.report.run import load_run
+    from gaitctl.systems.soft_arm import report
+
+    found = report.extract([load_run(d) for d in find_runs(str(RESULTS))]) if RESULTS.exists() else None
+    if found is None:
+        return None
+    out = RESULTS / "report"
+    out.mkdir(parents=True, exist_ok=True)
+    drawn = {path.name for path in report.figures(found, out)}
+    for shown, made in FIGURES.items():
+        if made in drawn:
+            shutil.copy(out / made, ROOT / "docs" / shown)
+    load = os.getloadavg()[0]
+    head = (f"Computed {date.today().isoformat()} by `bash recipes/soft_arm/reproduce.sh` on "
+            f"{os.cpu_count()} cores ({platform.machine()}, Python {platform.python_version()}), load average "
+            f"{load:.1f} when the tables were written; {len(found.runs)} runs.")
+    body = report.markdown(found).split("\n", 1)[1]  # the page has its own heading
+    return f"{head}\n{body.replace('### ', '#### ')}"
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--plant-only", action="store_true", help="only the calibration and the measurements")
+    args = parser.parse_args(argv)
+    replace_section(DOC, "calibration table", calibrate.calibration_table(), SCRIPT)
+    replace_section(DOC, "measurements", measure.measurements_table(), SCRIPT)
+    if args.plant_only:
+        return
+    body = reproduction()
+    if body is None:
+        raise SystemExit(f"{RESULTS}: no soft arm runs; run bash recipes/soft_arm/reproduce.sh first")
+    replace_section(DOC, "reproduction", body, SCRIPT)
+
+
+if __name__ == "__main__":
+    main()
