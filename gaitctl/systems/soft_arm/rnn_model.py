@@ -1,0 +1,177 @@
+"""A recurrent forward model of the soft arm, the foil of the paper's related work (Sections I-II:
+"a dynamics model can be trained using the Recurrent Neural Networks, thus representing the
+dynamic state internally").
+
+One GRU (1 layer, `hidden` units) reads a phase model's input window as a sequence: the window's
+J*K*6 values, oldest first (cpg.windows), are J*K = 24 steps of the 6 commands, and a linear
+read-out of the last hidden state gives the N = 4 tip coordinates. It is ONE network for all K
+phases with no phase input: the dynamic state must be carried by the network from the command
+history itself, which is what a recurrent forward model does, where the paper's method gives the
+state to K phase models as the CPG's phase. The history is sampled at the CPG's crossings, the
+same information the MLP phase models get (forward_model), so the two differ in the model alone.
+
+Library: PyTorch (torch.nn.GRU, Adam). scikit-learn has no recurrent network; torch is already
+gaitctl's dependency for optuna_gp (the `optuna` extra), is installed alone as the `rnn` extra,
+and runs a deterministic float64 CPU training. Prediction runs the GRU's forward pass in NumPy
+from the stored weights (`_gru_last`), equal to torch's to rounding.
+
+The model's artifact is `to_arrays`: the GRU's weights in torch's layout (gates r, z, n), the
+read-out, the output standardisation, `kind` = "rnn" and `hidden`; `from_arrays` restores it
+exactly and refuses arrays of another kind.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import numpy as np
+
+from gaitctl.core.extras import Extra, require
+
+from . import cpg
+from .forward_model import Dataset, scaled
+
+KIND = "rnn"
+TORCH = Extra("rnn", ("torch",), "PyTorch")  # training only: prediction is NumPy's
+COMMANDS = 6  # chambers: the values of one crossing, one step of the sequence
+_FIELDS = ("w_ih", "w_hh", "b_ih", "b_hh", "w_out", "b_out", "y_mean", "y_scale")
+
+
+def _gru_last(x: np.ndarray, w_ih: np.ndarray, w_hh: np.ndarray, b_ih: np.ndarray, b_hh: np.ndarray) -> np.ndarray:
+    """The last hidden state (B, H) of torch.nn.GRU (h0 = 0) over sequences x (B, T, inputs).
+
+    By hand because torch's per-call overhead and its float64 sigmoid made a swarm's predict
+    (400 sequences of 24 steps) slower than this loop; the sigmoid is (1 + tanh(a / 2)) / 2 with
+    the 1/2 folded into the r and z rows of the weights (a power of two: exact)."""
+    h3 = w_hh.shape[0]
+    hidden = h3 // 3
+    half = np.ones(h3)
+    half[:2 * hidden] = 0.5
+    w_in_t = (w_ih * half[:, None]).T
+    w_h_t = np.ascontiguousarray((w_hh * half[:, None]).T)
+    bias = b_ih * half
+    bias[:2 * hidden] += 0.5 * b_hh[:2 * hidden]  # r and z add both biases; n's b_hh sits inside r * (...)
+    b_hn = b_hh[2 * hidden:]
+    batch, steps, _ = x.shape
+    gates_in = (np.swapaxes(x, 0, 1).reshape(steps * batch, -1) @ w_in_t + bias).reshape(steps, batch, h3)
+    h = np.zeros((batch, hidden))
+    gates_h = np.empty((batch, h3))
+    rz = np.empty((batch, 2 * hidden))
+    n = np.empty((batch, hidden))
+    for step in range(steps):
+        np.matmul(h, w_h_t, out=gates_h)
+        now = gates_in[step]
+        np.tanh(np.add(now[:, :2 * hidden], gates_h[:, :2 * hidden], out=rz), out=rz)  # 2 sigmoid - 1
+        hn = gates_h[:, 2 * hidden:]
+        hn += b_hn
+        np.multiply(rz[:, :hidden] + 1.0, hn, out=n)  # 2 r (W_hn h + b_hn)
+        n *= 0.5
+        n += now[:, 2 * hidden:]
+        np.tanh(n, out=n)
+        h -= n  # h' = n + z (h - n)
+        h *= rz[:, hidden:] + 1.0
+        h *= 0.5
+        h += n
+    return h
+
+
+@dataclass(frozen=True)
+class RecurrentModel:
+    """One GRU forward model: w_ih (3H, 6), w_hh (3H, H), b_ih (3H), b_hh (3H) as torch.nn.GRU
+    holds them, the read-out w_out (N, H), b_out (N), and the outputs' standardisation."""
+
+    w_ih: np.ndarray
+    w_hh: np.ndarray
+    b_ih: np.ndarray
+    b_hh: np.ndarray
+    w_out: np.ndarray
+    b_out: np.ndarray
+    y_mean: np.ndarray
+    y_scale: np.ndarray
+
+    @property
+    def hidden(self) -> int:
+        return self.w_hh.shape[1]
+
+    def predict_windows(self, windows: np.ndarray) -> np.ndarray:
+        """Tip positions (n, N) for motor histories (n, D), D = J*K*6, oldest first."""
+        sequences = scaled(np.asarray(windows, float)).reshape(len(windows), -1, COMMANDS)
+        last = _gru_last(sequences, self.w_ih, self.w_hh, self.b_ih, self.b_hh)
+        return (last @ self.w_out.T + self.b_out) * self.y_scale + self.y_mean
+
+    def predict(self, windows: np.ndarray) -> np.ndarray:
+        """Tip positions (P, K, N) for the windows of each phase, (P, K, D): one network for all."""
+        p, k, d = windows.shape
+        return self.predict_windows(windows.reshape(p * k, d)).reshape(p, k, -1)
+
+    def predict_gaits(self, gaits: np.ndarray) -> np.ndarray:
+        """The sensory expectation (P, K, N) of base gaits (P, M, K) repeated J times."""
+        return self.predict(cpg.repeated_windows(gaits))
+
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        arrays = {name: getattr(self, name) for name in _FIELDS}
+        return {**arrays, "kind": np.array(KIND), "hidden": np.array(self.hidden)}
+
+    @classmethod
+    def from_arrays(cls, arrays: dict[str, np.ndarray]) -> RecurrentModel:
+        kind = str(np.asarray(arrays.get("kind", "")))
+        if kind != KIND:
+            raise ValueError(f"the arrays are a forward model of kind {kind!r}, not {KIND!r}")
+        model = cls(**{name: np.asarray(arrays[name], float) for name in _FIELDS})
+        if model.hidden != int(arrays["hidden"]):
+            raise ValueError(f"the arrays say hidden = {int(arrays['hidden'])} but hold a GRU of {model.hidden} units")
+        return model
+
+
+@contextlib.contextmanager
+def _torch_threads(count: int) -> Iterator[None]:
+    """torch on `count` threads, the previous count restored after (torch keeps it process-wide)."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(count)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
+def train(data: Dataset, *, hidden: int = 32, epochs: int = 60, seed: int = 0, lr: float = 1e-2,
+          weight_decay: float = 0.0, batch: int = 128) -> tuple[RecurrentModel, float]:
+    """Fit the GRU on all triplets of a recording (phases pooled); returns the model and its final
+    mean squared training error in standardised units (1.0: no better than the mean).
+
+    Adam on mini-batches of `batch` triplets in an order drawn from `seed`, float64, one torch
+    thread: two trainings with one seed give identical weights."""
+    require("the recurrent forward model's training", TORCH)
+    import torch
+
+    if len(data.windows) < 2:
+        raise ValueError(f"the recording holds {len(data.windows)} triplets; record more cycles")
+    mean, scale = data.tips.mean(axis=0), np.maximum(data.tips.std(axis=0), 1e-6)
+    x = torch.from_numpy(scaled(data.windows).reshape(len(data.windows), -1, COMMANDS).astype(float))
+    y = torch.from_numpy((data.tips - mean) / scale)
+    with _torch_threads(1):
+        torch.manual_seed(seed)
+        gru = torch.nn.GRU(COMMANDS, hidden, batch_first=True, dtype=torch.float64)
+        out = torch.nn.Linear(hidden, y.shape[1], dtype=torch.float64)
+        parameters = [*gru.parameters(), *out.parameters()]
+        optimiser = torch.optim.Adam(parameters, lr=lr, weight_decay=weight_decay)
+        order = torch.Generator().manual_seed(seed)
+
+        def forward(inputs: torch.Tensor) -> torch.Tensor:
+            return out(gru(inputs)[1][0])
+
+        for _ in range(epochs):
+            for chosen in torch.randperm(len(x), generator=order).split(batch):
+                optimiser.zero_grad()
+                loss = torch.mean((forward(x[chosen]) - y[chosen]) ** 2)
+                loss.backward()
+                optimiser.step()
+        with torch.no_grad():
+            final = float(torch.mean((forward(x) - y) ** 2))
+    weights = [p.detach().numpy().copy() for p in (gru.weight_ih_l0, gru.weight_hh_l0, gru.bias_ih_l0,
+                                                   gru.bias_hh_l0, out.weight, out.bias)]
+    return RecurrentModel(*weights, mean, scale), final
