@@ -43,35 +43,42 @@ def _gru_last(x: np.ndarray, w_ih: np.ndarray, w_hh: np.ndarray, b_ih: np.ndarra
     """The last hidden state (B, H) of torch.nn.GRU (h0 = 0) over sequences x (B, T, inputs).
 
     By hand because torch's per-call overhead and its float64 sigmoid made a swarm's predict
-    (400 sequences of 24 steps) slower than this loop; the sigmoid is (1 + tanh(a / 2)) / 2 with
-    the 1/2 folded into the r and z rows of the weights (a power of two: exact)."""
+    (400 sequences of 24 steps) slower than this loop. sigmoid(a) = (1 + tanh(a / 2)) / 2, with
+    the halves folded into the weights (powers of two: exact); each step is two products and
+    thirteen in-place array operations."""
     h3 = w_hh.shape[0]
     hidden = h3 // 3
-    half = np.ones(h3)
-    half[:2 * hidden] = 0.5
-    w_in_t = (w_ih * half[:, None]).T
-    w_h_t = np.ascontiguousarray((w_hh * half[:, None]).T)
-    bias = b_ih * half
-    bias[:2 * hidden] += 0.5 * b_hh[:2 * hidden]  # r and z add both biases; n's b_hh sits inside r * (...)
-    b_hn = b_hh[2 * hidden:]
+    rz_, n_ = slice(0, 2 * hidden), slice(2 * hidden, h3)
+    w_h_t = np.ascontiguousarray(0.5 * w_hh.T)  # r and z want a / 2; n wants r (W h + b) = (1 + t) (W h + b) / 2
+    b_hn = 0.5 * b_hh[n_]
+    w_in = w_ih.copy()
+    bias = b_ih.copy()
+    w_in[rz_] *= 0.5
+    bias[rz_] = 0.5 * (b_ih[rz_] + b_hh[rz_])  # r and z add both biases; n's b_hh sits inside r (...)
+    w_in_t = np.ascontiguousarray(w_in.T)
     batch, steps, _ = x.shape
-    gates_in = (np.swapaxes(x, 0, 1).reshape(steps * batch, -1) @ w_in_t + bias).reshape(steps, batch, h3)
+    by_step = np.ascontiguousarray(np.swapaxes(x, 0, 1))
+    # each step's input product made in the loop: all steps' at once (24 x 400 x 3H) left the cache, 1.5-2 times slower
     h = np.zeros((batch, hidden))
+    now = np.empty((batch, h3))
     gates_h = np.empty((batch, h3))
     rz = np.empty((batch, 2 * hidden))
     n = np.empty((batch, hidden))
+    spare = np.empty((batch, hidden))
     for step in range(steps):
+        np.matmul(by_step[step], w_in_t, out=now)
+        now += bias
         np.matmul(h, w_h_t, out=gates_h)
-        now = gates_in[step]
-        np.tanh(np.add(now[:, :2 * hidden], gates_h[:, :2 * hidden], out=rz), out=rz)  # 2 sigmoid - 1
-        hn = gates_h[:, 2 * hidden:]
+        np.tanh(np.add(now[:, rz_], gates_h[:, rz_], out=rz), out=rz)  # 2 r - 1 and 2 z - 1
+        hn = gates_h[:, n_]
         hn += b_hn
-        np.multiply(rz[:, :hidden] + 1.0, hn, out=n)  # 2 r (W_hn h + b_hn)
-        n *= 0.5
-        n += now[:, 2 * hidden:]
+        np.multiply(rz[:, :hidden], hn, out=n)
+        n += hn
+        n += now[:, n_]
         np.tanh(n, out=n)
         h -= n  # h' = n + z (h - n)
-        h *= rz[:, hidden:] + 1.0
+        np.multiply(rz[:, hidden:], h, out=spare)
+        h += spare
         h *= 0.5
         h += n
     return h
@@ -138,13 +145,23 @@ def _torch_threads(count: int) -> Iterator[None]:
         torch.set_num_threads(before)
 
 
-def train(data: Dataset, *, hidden: int = 32, epochs: int = 60, seed: int = 0, lr: float = 1e-2,
+def train(data: Dataset, *, hidden: int = 16, epochs: int = 150, seed: int = 0, lr: float = 1e-2,
           weight_decay: float = 0.0, batch: int = 128) -> tuple[RecurrentModel, float]:
     """Fit the GRU on all triplets of a recording (phases pooled); returns the model and its final
     mean squared training error in standardised units (1.0: no better than the mean).
 
     Adam on mini-batches of `batch` triplets in an order drawn from `seed`, float64, one torch
-    thread: two trainings with one seed give identical weights."""
+    thread: two trainings with one seed give identical weights.
+
+    The defaults were chosen on held-out babbling of the simulator: one iteration's recording
+    (80 babbling cycles, 657 triplets) of each of three base gaits (zero, 45 +- 15 kPa, uniform
+    0-90), tested on a second recording of the same gait. Held-out error (mm^2, the three gaits):
+    16 units, 150 epochs 34 / 72 / 66; 16 units, 60 epochs 39 / 78 / 131; 24 units, 60 epochs
+    37 / 73 / 61; 32 units, 60 epochs 28 / 58 / 59 (150 epochs 30 / 47 / 53; weight decay 1e-4
+    31 / 56 / 56; full batches 34 / 55 / 54); 64 units, 60 epochs 26 / 48 / 39. The MLP phase
+    models (forward_model.train) gave 84 / 241 / 177. Training error stays below held-out error
+    and weight decay did not help. 16 units are the largest whose predict of a 50-particle swarm
+    (400 sequences) stays near 3 ms; 32 take about twice as long, 64 five times."""
     require("the recurrent forward model's training", TORCH)
     import torch
 
