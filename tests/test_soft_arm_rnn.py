@@ -103,7 +103,7 @@ def test_trained_on_one_iteration_s_babbling_it_predicts_held_out_babbling_far_b
     by_phase = np.mean(np.sum((held_out.tips - phase_means[held_out.phases]) ** 2, axis=1))
     print(f"rnn: {seconds:.1f} s CPU to train on {len(seen.phases)} triplets, held-out {error:.1f} mm^2 "
           f"(the mean {spread:.0f}, each phase's mean {by_phase:.0f}), training loss {loss:.4f}")
-    # measured: about 0.03 of the mean's error, and far below each phase's mean: the history carries the phase
+    # measured 71 mm^2: 0.016 of the mean's error, 0.04 of each phase's mean's: the history carries the phase
     assert error < 0.1 * spread and error < 0.2 * by_phase
     assert seconds < 30  # one iteration's training (target 20 s on a quiet machine)
 
