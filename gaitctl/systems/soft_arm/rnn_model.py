@@ -43,38 +43,40 @@ def _gru_last(x: np.ndarray, w_ih: np.ndarray, w_hh: np.ndarray, b_ih: np.ndarra
     """The last hidden state (B, H) of torch.nn.GRU (h0 = 0) over sequences x (B, T, inputs).
 
     By hand because torch's per-call overhead and its float64 sigmoid made a swarm's predict
-    (400 sequences of 24 steps) slower than this loop. sigmoid(a) = (1 + tanh(a / 2)) / 2, with
-    the halves folded into the weights (powers of two: exact); each step is two products and
-    thirteen in-place array operations."""
+    (400 sequences of 24 steps) slower than this loop. sigmoid(a) = (1 + tanh(a / 2)) / 2, the
+    halves folded into the weights (powers of two: exact). Each step is one product of
+    [x_t, h, 1] with the stacked weights (built per step: all steps' input products at once,
+    24 x 400 x 3H, left the cache and were 1.5-2 times slower) and ten in-place operations."""
     h3 = w_hh.shape[0]
     hidden = h3 // 3
+    m = x.shape[2]
     rz_, n_ = slice(0, 2 * hidden), slice(2 * hidden, h3)
-    w_h_t = np.ascontiguousarray(0.5 * w_hh.T)  # r and z want a / 2; n wants r (W h + b) = (1 + t) (W h + b) / 2
-    b_hn = 0.5 * b_hh[n_]
-    w_in = w_ih.copy()
-    bias = b_ih.copy()
-    w_in[rz_] *= 0.5
-    bias[rz_] = 0.5 * (b_ih[rz_] + b_hh[rz_])  # r and z add both biases; n's b_hh sits inside r (...)
-    w_in_t = np.ascontiguousarray(w_in.T)
+    # columns: (r, z pre-activations) / 2, W_in x + b_in, (W_hn h + b_hn) / 2 (r multiplies it alone)
+    w = np.zeros((m + hidden + 1, 4 * hidden))
+    w[:m, rz_] = 0.5 * w_ih[rz_].T
+    w[m:m + hidden, rz_] = 0.5 * w_hh[rz_].T
+    w[-1, rz_] = 0.5 * (b_ih[rz_] + b_hh[rz_])
+    w[:m, n_] = w_ih[n_].T
+    w[-1, n_] = b_ih[n_]
+    w[m:m + hidden, h3:] = 0.5 * w_hh[n_].T
+    w[-1, h3:] = 0.5 * b_hh[n_]
     batch, steps, _ = x.shape
-    by_step = np.ascontiguousarray(np.swapaxes(x, 0, 1))
-    # each step's input product made in the loop: all steps' at once (24 x 400 x 3H) left the cache, 1.5-2 times slower
+    rows = np.ones((steps, batch, m + hidden + 1))
+    rows[:, :, :m] = np.swapaxes(x, 0, 1)
     h = np.zeros((batch, hidden))
-    now = np.empty((batch, h3))
-    gates_h = np.empty((batch, h3))
-    rz = np.empty((batch, 2 * hidden))
+    gates = np.empty((batch, 4 * hidden))
     n = np.empty((batch, hidden))
     spare = np.empty((batch, hidden))
     for step in range(steps):
-        np.matmul(by_step[step], w_in_t, out=now)
-        now += bias
-        np.matmul(h, w_h_t, out=gates_h)
-        np.tanh(np.add(now[:, rz_], gates_h[:, rz_], out=rz), out=rz)  # 2 r - 1 and 2 z - 1
-        hn = gates_h[:, n_]
-        hn += b_hn
-        np.multiply(rz[:, :hidden], hn, out=n)
+        row = rows[step]
+        row[:, m:m + hidden] = h
+        np.matmul(row, w, out=gates)
+        rz = gates[:, rz_]
+        np.tanh(rz, out=rz)  # 2 r - 1 and 2 z - 1
+        hn = gates[:, h3:]
+        np.multiply(rz[:, :hidden], hn, out=n)  # r (W_hn h + b_hn) = (1 + tanh) hn
         n += hn
-        n += now[:, n_]
+        n += gates[:, n_]
         np.tanh(n, out=n)
         h -= n  # h' = n + z (h - n)
         np.multiply(rz[:, hidden:], h, out=spare)
@@ -160,8 +162,8 @@ def train(data: Dataset, *, hidden: int = 16, epochs: int = 150, seed: int = 0, 
     37 / 73 / 61; 32 units, 60 epochs 28 / 58 / 59 (150 epochs 30 / 47 / 53; weight decay 1e-4
     31 / 56 / 56; full batches 34 / 55 / 54); 64 units, 60 epochs 26 / 48 / 39. The MLP phase
     models (forward_model.train) gave 84 / 241 / 177. Training error stays below held-out error
-    and weight decay did not help. 16 units are the largest whose predict of a 50-particle swarm
-    (400 sequences) stays near 3 ms; 32 take about twice as long, 64 five times."""
+    and weight decay did not help. 16 units are the most that keep a 50-particle swarm's predict
+    (400 sequences) inside 3 ms: 2.3 ms, against 4.7 ms for 32 and 12.5 ms for 64."""
     require("the recurrent forward model's training", TORCH)
     import torch
 
