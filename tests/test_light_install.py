@@ -130,10 +130,12 @@ def test_every_extra_named_is_in_pyproject_in_all_and_blocked_above():
     from gaitctl.rigs.trackers.camera import OPENCV
     from gaitctl.systems.quadratot.hyperneat import NEAT
     from gaitctl.systems.quadratot.robot import MUJOCO
+    from gaitctl.systems.soft_arm.forward_model import TORCH
 
     declared = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["optional-dependencies"]
     in_all = declared["all"][0].removeprefix("gaitctl[").removesuffix("]").split(",")
     assert sorted(in_all) == sorted(set(declared) - {"all", "test"})
-    for extra in (APPRISE, DASK_JOBQUEUE, OPTUNA, OPTUNA_GP, SkoptGP.requires, DYNAMIXEL_SDK, OPENCV, NEAT, MUJOCO):
+    for extra in (APPRISE, DASK_JOBQUEUE, OPTUNA, OPTUNA_GP, SkoptGP.requires, DYNAMIXEL_SDK, OPENCV, NEAT, MUJOCO,
+                  TORCH):
         assert extra.name in in_all, extra
         assert set(extra.modules) <= set(EXTRA_MODULES), extra

@@ -5,7 +5,6 @@ resume, and the recipe checks."""
 import json
 import shutil
 import sys
-import types
 
 import numpy as np
 import pytest
@@ -57,26 +56,14 @@ def babbling(base, cycles, seed):
     return gaits, recorded(gaits, seed)
 
 
-class FakeRecurrent(forward_model.RidgeModels):
-    """Stands in for rnn_model.RecurrentModel (its interface, its kind marker)."""
-
-    kind = "rnn"
-
-
 @pytest.fixture
-def fake_rnn(monkeypatch):
-    """gaitctl.systems.soft_arm.rnn_model with the interface cpg_bootstrap calls; the calls kept."""
-    module = types.ModuleType("gaitctl.systems.soft_arm.rnn_model")
-    module.calls = []
+def rnn_calls(monkeypatch):
+    """The keyword arguments of every training of the recurrent model (rnn_model.train, run)."""
+    from gaitctl.systems.soft_arm import rnn_model
 
-    def train(data, *, hidden, epochs, seed):
-        module.calls.append({"hidden": hidden, "epochs": epochs, "seed": seed})
-        ridge, loss = forward_model.train_ridge(data, alpha=0.05 * (1 + seed % 7))  # seeded, as a network is
-        return FakeRecurrent(ridge.coef, ridge.intercept), loss
-
-    module.train, module.RecurrentModel = train, FakeRecurrent
-    monkeypatch.setitem(sys.modules, module.__name__, module)
-    return module
+    calls, real = [], rnn_model.train
+    monkeypatch.setattr(rnn_model, "train", lambda data, **kw: calls.append(kw) or real(data, **kw))
+    return calls
 
 
 def random_data(n=160):
@@ -87,7 +74,7 @@ def random_data(n=160):
 # -- the model kinds ------------------------------------------------------------------------------
 @pytest.mark.parametrize("kind, options", [("mlp", {"hidden": 8, "epochs": 5, "seed": 1}), ("ridge", {"alpha": 0.1}),
                                            ("rnn", {"hidden": 8, "epochs": 5, "seed": 1})])
-def test_each_kind_predicts_its_shapes_and_round_trips_its_arrays_exactly(kind, options, fake_rnn):
+def test_each_kind_predicts_its_shapes_and_round_trips_its_arrays_exactly(kind, options, rnn_calls):
     model, loss = forward_model.train(random_data(), kind=kind, **options)
     assert model.kind == kind and np.isfinite(loss)
     windows = np.random.default_rng(2).uniform(0, 90, (5, 8, 144))
@@ -102,12 +89,16 @@ def test_each_kind_predicts_its_shapes_and_round_trips_its_arrays_exactly(kind, 
 
 
 def test_arrays_without_a_kind_are_the_mlp_of_older_logs_and_an_rnn_without_torch_says_what_to_install(monkeypatch):
-    model, _ = forward_model.train(random_data(), hidden=8, epochs=5, seed=1)
+    data = random_data()
+    model, _ = forward_model.train(data, hidden=8, epochs=5, seed=1)
     unmarked = {n: a for n, a in model.to_arrays().items() if n != "kind"}
     assert isinstance(forward_model.from_arrays(unmarked), forward_model.PhaseModels)
+    rnn, _ = forward_model.train(data, kind="rnn", hidden=3, epochs=2, seed=1)
     monkeypatch.setitem(sys.modules, "torch", None)  # as on an install without torch
-    with pytest.raises(MissingExtra, match="needs PyTorch"):
-        forward_model.from_arrays({"kind": np.array("rnn")})
+    loaded = forward_model.from_arrays(rnn.to_arrays())  # a logged rnn model predicts with NumPy alone
+    assert np.array_equal(loaded.predict(data.windows[:2, None].repeat(8, 1)), rnn.predict(data.windows[:2, None].repeat(8, 1)))
+    with pytest.raises(MissingExtra, match="PyTorch"):
+        forward_model.train(data, kind="rnn", hidden=3, epochs=2, seed=1)
 
 
 def test_ridge_beats_the_mean_on_held_out_babbling_of_the_simulator():
@@ -175,7 +166,7 @@ def _cut(run_dir, keep):
 
 @pytest.mark.parametrize("kind", list(RESUMED))
 def test_resume_restores_the_models_and_the_next_gait_and_trains_a_killed_training_again_identically(
-        tmp_path, write, monkeypatch, fake_rnn, kind):
+        tmp_path, write, monkeypatch, rnn_calls, kind):
     # The linear plant: the session plant starts a resumed run from rest (as a vented arm does),
     # so only on the memoryless plant must the resumed scores equal the uninterrupted run's.
     recipe = small_recipe(write, options=RESUMED[kind], robot="task: double_loop, plant: linear")
@@ -208,7 +199,7 @@ def test_resume_restores_the_models_and_the_next_gait_and_trains_a_killed_traini
     else:
         assert not any("support" in n for n in notes)
     if kind == "rnn":
-        assert fake_rnn.calls[0]["hidden"] == 5 and fake_rnn.calls[0]["epochs"] == 7
+        assert rnn_calls[0]["hidden"] == 5 and rnn_calls[0]["epochs"] == 7
         assert records(tmp_path / "reference", "header")[0]["optimiser"]["rnn_hidden"] == 5
 
 

@@ -73,7 +73,7 @@ def test_the_arrays_round_trip_exactly_through_an_npz_and_name_their_kind(small_
     gaits = np.random.default_rng(6).uniform(0, 90, (4, 6, cpg.K))
     assert np.array_equal(again.predict_gaits(gaits), small_model.predict_gaits(gaits))
     phase_models = forward_model.train(_random_data(), hidden=4, epochs=2)[0]
-    with pytest.raises(ValueError, match="of kind ''"):
+    with pytest.raises(ValueError, match="of kind 'mlp'"):
         rnn_model.RecurrentModel.from_arrays(phase_models.to_arrays())
     with pytest.raises(ValueError, match="hidden = 9 but hold a GRU of 8 units"):
         rnn_model.RecurrentModel.from_arrays({**arrays, "hidden": np.array(9)})

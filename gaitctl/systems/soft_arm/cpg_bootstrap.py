@@ -73,8 +73,8 @@ class CPGBootstrapConfig(BaseModel):
     model: Literal["mlp", "ridge", "rnn"] = Field("mlp", description="kind of forward model: the paper's MLP, "
                                                  "per-phase ridge regression, or a recurrent network")
     ridge_alpha: float = Field(forward_model.RIDGE_ALPHA, gt=0, description="L2 penalty of the ridge models")
-    rnn_hidden: int = Field(64, ge=1, le=2000, description="hidden units of the recurrent model")
-    rnn_epochs: int = Field(300, ge=1, le=100_000, description="training epochs of the recurrent model")
+    rnn_hidden: int = Field(16, ge=1, le=2000, description="hidden units of the recurrent model")
+    rnn_epochs: int = Field(150, ge=1, le=100_000, description="training epochs of the recurrent model")
     pooling: Literal["ensemble", "pooled"] = Field("ensemble", description="an ensemble of one model per iteration, "
                                                    "or one model retrained on all recordings so far")
     bootstrap: bool = Field(True, description="false: only iteration 1's recording is learnt (one-shot)")

@@ -26,7 +26,7 @@ from sklearn.exceptions import ConvergenceWarning
 from sklearn.linear_model import Ridge
 from sklearn.neural_network import MLPRegressor
 
-from gaitctl.core.extras import Extra, require
+from gaitctl.core.extras import Extra
 from gaitctl.core.threads import one_blas_thread
 
 from . import cpg
@@ -34,8 +34,7 @@ from .arm import P_MAX_KPA
 
 _FIELDS = ("w1", "b1", "w2", "b2", "y_mean", "y_scale")
 KINDS = ("mlp", "ridge", "rnn")
-# PyTorch comes with the optuna extra (GPSampler's model is torch's); the rnn kind needs no more.
-TORCH = Extra("optuna", ("torch",), "PyTorch")
+TORCH = Extra("rnn", ("torch",), "PyTorch")  # the rnn kind's training; its prediction is NumPy's
 # On held-out babbling of the simulator (docs/soft_arm.md, "Baselines"), chosen on prediction
 # error, not on the bootstrapping result.
 RIDGE_ALPHA = 0.05
@@ -116,8 +115,7 @@ class RidgeModels:
 
 
 def _rnn_module() -> Any:
-    require("the rnn forward model", TORCH)
-    return importlib.import_module("gaitctl.systems.soft_arm.rnn_model")  # torch is heavy: only when asked for
+    return importlib.import_module("gaitctl.systems.soft_arm.rnn_model")  # it imports torch only to train
 
 
 def kind_of(arrays: dict[str, np.ndarray]) -> str:

@@ -25,16 +25,16 @@ from __future__ import annotations
 import contextlib
 from collections.abc import Iterator
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
-from gaitctl.core.extras import Extra, require
+from gaitctl.core.extras import require
 
 from . import cpg
-from .forward_model import Dataset, scaled
+from .forward_model import TORCH, Dataset, scaled
 
 KIND = "rnn"
-TORCH = Extra("rnn", ("torch",), "PyTorch")  # training only: prediction is NumPy's
 COMMANDS = 6  # chambers: the values of one crossing, one step of the sequence
 _FIELDS = ("w_ih", "w_hh", "b_ih", "b_hh", "w_out", "b_out", "y_mean", "y_scale")
 
@@ -91,6 +91,7 @@ class RecurrentModel:
     """One GRU forward model: w_ih (3H, 6), w_hh (3H, H), b_ih (3H), b_hh (3H) as torch.nn.GRU
     holds them, the read-out w_out (N, H), b_out (N), and the outputs' standardisation."""
 
+    kind: ClassVar[str] = KIND
     w_ih: np.ndarray
     w_hh: np.ndarray
     b_ih: np.ndarray
