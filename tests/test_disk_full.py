@@ -46,7 +46,6 @@ class Disk:
         self.refusals = None
         self.failed = 0  # writes and fsyncs refused
         self.written = 0  # writes that got through
-        real_fsync = os.fsync
 
         def fake_open(file, mode="r", buffering=-1, **kwargs):
             if "b" not in mode or not set(mode) & set("wa"):
@@ -57,7 +56,7 @@ class Disk:
         def fake_fsync(fd):
             if self.full and self.fsync:
                 self.refuse()
-            return real_fsync(fd)
+            os.fstat(fd)  # the kernel's EBADF for a closed fd, without a flush this simulated disk has no use for
 
         monkeypatch.setattr(runlog, "open", fake_open, raising=False)
         monkeypatch.setattr(os, "fsync", fake_fsync)
@@ -118,7 +117,11 @@ class _Raw(io.RawIOBase):
 
 @pytest.fixture
 def disk(monkeypatch):
-    return Disk(monkeypatch)
+    # The tests' gc.collect() need scan only what the test makes: the objects from before it hold
+    # none of its files, and in a full suite's heap one collection of everything takes a second.
+    gc.freeze()
+    yield Disk(monkeypatch)
+    gc.unfreeze()
 
 
 @pytest.fixture
@@ -175,6 +178,9 @@ def test_a_disk_filling_at_any_byte_of_any_record_loses_nothing_and_the_resume_r
         if not fsync:  # a refused write takes out only the record it was writing
             assert new == returned, f"round {k}"
         kept = records
+    gc.unfreeze()  # and one collection of everything, the test's objects among the suite's
+    gc.collect()
+    assert disk.written == written, "bytes were written after the refusals"
     assert RunState.from_records(kept).last_end is None  # the budget was not reached in the 50 rounds
     resumed = invoke("resume", run_dir, "-q")
     assert resumed.exit_code == 0, resumed.output
