@@ -7,7 +7,7 @@ import tty
 
 import pytest
 import serial
-from hypothesis import HealthCheck, given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from gaitctl.core.background import Background
@@ -202,14 +202,16 @@ def test_a_silent_maestro_is_a_link_fault_without_a_hang():
         bus = opened(maestro)
         try:
             maestro.silent = True
+            bus.read_timeout_s = 0.1  # nothing comes however long it waits: each attempt waits its timeout
             began = time.monotonic()
             with pytest.raises(RobotFault, match="no reply to Get Position"):
                 bus.read()
-            assert time.monotonic() - began < 3 * TIMEOUT_S * 2 + 2.0  # its attempts, each bounded
+            assert time.monotonic() - began < 3 * 0.1 * 2 + 2.0  # its attempts, each bounded
             assert bus.broken
             with pytest.raises(RobotFault, match="did not confirm no pulses"):
                 bus.limp()
             maestro.silent = False
+            bus.read_timeout_s = TIMEOUT_S
             bus.reconnect()
             assert not bus.broken and bus.read() == [0, 0, 0]
         finally:
@@ -270,9 +272,7 @@ def _damaged_device_answers(device: Listener, reply: bytes, call) -> None:
     assert time.monotonic() - began < 3 * 0.05 * 4 + 2.0
 
 
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(reply=st.one_of(st.binary(max_size=12), st.binary(min_size=1, max_size=3).map(lambda b: b * 5)))
-def test_fuzz_any_reply_is_a_value_or_a_link_fault_never_a_crash_or_hang(reply):
+def _any_reply_is_a_value_or_a_link_fault(reply: bytes) -> None:
     with Listener() as device:
         bus = MaestroBus(device.port, [0, 1], read_timeout_s=0.05)
         _damaged_device_answers(device, reply, bus.open)
@@ -286,21 +286,57 @@ def test_fuzz_any_reply_is_a_value_or_a_link_fault_never_a_crash_or_hang(reply):
             bus.close()
 
 
-@settings(max_examples=25, deadline=None)
-@given(noise=st.binary(max_size=64))
-def test_fuzz_the_emulator_survives_any_bytes_and_answers_after_them(noise):
+REPLIES = st.one_of(st.binary(max_size=12), st.binary(min_size=1, max_size=3).map(lambda b: b * 5))
+
+
+# Each example waits out read timeouts (up to 1.6 s): the suite runs the replies that take each
+# path, and a few drawn; -m slow draws 40.
+@example(b"")  # a silent device: every call times out
+@example(b"\x00")  # short: the rest may come late
+@example(b"\x00\x00")  # what a Maestro with no errors and no pulses sends: every call succeeds
+@example(b"\xff\x7f")  # past the 14-bit data and the Maestro's error bits
+@example(b"\x00\x00\x00")  # one byte too many for Get Errors, one too few for two positions
+@example(b"\x10\x00" * 5)  # a longer answer than any request's
+@settings(max_examples=4, deadline=None)
+@given(reply=REPLIES)
+def test_fuzz_any_reply_is_a_value_or_a_link_fault_never_a_crash_or_hang(reply):
+    _any_reply_is_a_value_or_a_link_fault(reply)
+
+
+@pytest.mark.slow
+@settings(max_examples=40, deadline=None)
+@given(reply=REPLIES)
+def test_fuzz_many_replies_are_each_a_value_or_a_link_fault_never_a_crash_or_hang(reply):
+    _any_reply_is_a_value_or_a_link_fault(reply)
+
+
+@pytest.fixture(scope="module")
+def noisy_maestro():
+    """One emulator and one open bus for every example (opening waits out its read timeout)."""
     with MaestroEmulator(6, home=6000) as maestro:
         bus = opened(maestro, (0,))
         try:
-            bus.link.write(noise)
-            assert eventually(lambda: maestro.bytes_read >= len(noise) + 1)  # with opening's Get Errors
-            bus.errors()  # whatever the noise set, and whatever it asked answered before this
-            assert maestro._thread.is_alive()
-            bus.set_speed_acceleration(0, 0)
-            bus.write([6000])
-            assert eventually(lambda: bus.read() == [6000])
+            yield maestro, bus
         finally:
             bus.close()
+
+
+@example(b"\x90\x07")  # Get Position of a channel the device does not have
+@example(b"\x84\x00\x70")  # Set Target cut short by the next command
+@example(b"\xaa\x0d\x04\x00\x70\x2e")  # a Pololu packet for another device number
+@example(b"\x2e\xc3\xaa\x8c")  # a stray data byte, an unknown command, a command byte as device number
+@settings(max_examples=25, deadline=None)
+@given(noise=st.binary(max_size=64))
+def test_fuzz_the_emulator_survives_any_bytes_and_answers_after_them(noisy_maestro, noise):
+    maestro, bus = noisy_maestro  # each example after all the noise of the ones before it
+    before = maestro.bytes_read
+    bus.link.write(noise)
+    assert eventually(lambda: maestro.bytes_read >= before + len(noise))
+    bus.errors()  # whatever the noise set, and whatever it asked answered before this
+    assert maestro._thread.is_alive()
+    bus.set_speed_acceleration(0, 0)
+    bus.write([6000])
+    assert eventually(lambda: bus.read() == [6000])
 
 
 @pytest.mark.parametrize("reply, call", [
