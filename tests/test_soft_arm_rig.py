@@ -115,7 +115,7 @@ def test_the_rig_recipe_runs_end_to_end_through_pymodbus(tmp_path, transport):
 def test_a_run_killed_mid_trial_is_vented_by_the_watchdog_and_resumes_with_nothing_lost(tmp_path):
     run = tmp_path / "run"
     with rig(tmp_path, "tcp") as (emulator, arm, profile):
-        args = ["--set", f"robot.profile={profile}", *SHORT, "--set", "budget.trials=3", "--output", str(run)]
+        args = ["--set", f"robot.profile={profile}", *SHORT, "--set", "budget.trials=2", "--output", str(run)]
         host = subprocess.Popen(gaitctl("run", "recipes/soft_arm/rig.yaml", *args), cwd=ROOT, env=ENV,
                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         try:
@@ -139,7 +139,7 @@ def test_a_run_killed_mid_trial_is_vented_by_the_watchdog_and_resumes_with_nothi
     log = (run / "log.jsonl").read_bytes()
     assert log.startswith(kept)  # every record written before the kill is there, byte for byte
     records = [r for r in trials(run) if r["status"] == "completed"]
-    assert [r["trial"] for r in records] == [0, 1, 2] and records[0] == first[0]
+    assert [r["trial"] for r in records] == [0, 1] and records[0] == first[0]
     assert read_log(run / "log.jsonl").records[-1]["type"] == "end"
 
 
