@@ -10,9 +10,35 @@ from conftest import ROOT
 from typer.testing import CliRunner
 
 from gaitctl.apps.cli import app
+from gaitctl.bo import priors
+from gaitctl.optimisers import bayesian
+from gaitctl.runs.sources import read_run
 
 
-def test_reproduction_learning_beats_hand_tuning_on_every_calibrated_robot_and_surface(tmp_path, monkeypatch):
+@pytest.fixture
+def each_prior_once(monkeypatch):
+    """The transferred prior memoised on its source logs' checksums and the space's candidates:
+    the nine prior runs and the rough one transfer the same GP of the prior generation, whose
+    computation took half the test's time. Its arrays are read-only, so a run that changed
+    the shared prior would fail."""
+    computed = {}
+    compute = priors.transferred_prior
+
+    def once(paths, space, depth=0, trials=None):
+        key = (tuple(read_run(p).log_sha256 for p in paths), tuple(space.names),
+               tuple(tuple(level) for level in space.levels()), space.flat_indices().tobytes(), depth, trials)
+        if key not in computed:
+            prior = computed[key] = compute(paths, space, depth, trials)
+            for array in (prior.at_grid, prior.gp.mean, prior.gp.variance):
+                array.flags.writeable = False
+        return computed[key]
+
+    monkeypatch.setattr(priors, "transferred_prior", once)
+    monkeypatch.setattr(bayesian, "transferred_prior", once)
+
+
+def test_reproduction_learning_beats_hand_tuning_on_every_calibrated_robot_and_surface(tmp_path, monkeypatch,
+                                                                                       each_prior_once):
     for folder in ("recipes", "hardware_profiles"):
         shutil.copytree(ROOT / folder, tmp_path / folder, symlinks=True)
     monkeypatch.chdir(tmp_path)
