@@ -23,6 +23,9 @@ MAX_KPA, OVERSHOOT_KPA = 90.0, 4.0  # config.h; docs/rigs.md: band + the fastest
 ANY_FLOAT = st.floats(allow_nan=True, allow_infinity=True)
 PROPERTY = settings(deadline=None, derandomize=True, database=None, max_examples=10,
                     suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+# Each example vents the arm and streams up to 0.4 s of setpoints to the simulated board: the
+# suite runs the extreme examples and three drawn; -m slow draws ten.
+FAST = settings(PROPERTY, max_examples=3)
 SUPPLY = st.sampled_from([150, 400])  # the regulated supply, and a regulator failed open
 
 
@@ -62,12 +65,11 @@ def start(rig: ValveRig, board: ValveBoard, supply: int) -> None:
     board.arm()
 
 
-@given(st.lists(st.lists(ANY_FLOAT, min_size=6, max_size=6), min_size=1, max_size=40),
-       st.floats(50, 5000), SUPPLY)
-@example([[1e9] * 6] * 40, 5000.0, 400)
-@example([[90.0, 89.9, float("nan"), -1.0, float("inf"), 1e300]] * 40, 2000.0, 150)
-@PROPERTY
-def test_through_the_safety_layer_no_setpoint_past_the_limit_reaches_the_wire(wire, wanted, slew, supply):
+SAFETY_EXAMPLES = (st.lists(st.lists(ANY_FLOAT, min_size=6, max_size=6), min_size=1, max_size=40),
+                   st.floats(50, 5000), SUPPLY)
+
+
+def through_the_safety_layer(wire, wanted, slew, supply) -> None:
     rig, board, sent = wire
     start(rig, board, supply)
     safety = PressureSafety(MAX_KPA, slew, rate_hz=100.0)
@@ -78,11 +80,26 @@ def test_through_the_safety_layer_no_setpoint_past_the_limit_reaches_the_wire(wi
     assert max(rig.peak()) <= MAX_KPA + OVERSHOOT_KPA
 
 
-@given(st.lists(st.lists(st.integers(0, 65535), min_size=6, max_size=6), min_size=1, max_size=40), SUPPLY)
-@example([[65535] * 6] * 40, 400)
-@example([[901, 900, 899, 1000, 32768, 0]] * 40, 150)
+@given(*SAFETY_EXAMPLES)
+@example([[1e9] * 6] * 40, 5000.0, 400)
+@example([[90.0, 89.9, float("nan"), -1.0, float("inf"), 1e300]] * 40, 2000.0, 150)
+@FAST
+def test_through_the_safety_layer_no_setpoint_past_the_limit_reaches_the_wire(wire, wanted, slew, supply):
+    through_the_safety_layer(wire, wanted, slew, supply)
+
+
+@pytest.mark.slow
+@given(*SAFETY_EXAMPLES)
 @PROPERTY
-def test_the_firmware_alone_keeps_every_chamber_within_its_limit(wire, raw, supply):
+def test_through_the_safety_layer_no_drawn_setpoint_past_the_limit_reaches_the_wire(wire, wanted, slew, supply):
+    through_the_safety_layer(wire, wanted, slew, supply)
+
+
+FIRMWARE_EXAMPLES = (st.lists(st.lists(st.integers(0, 65535), min_size=6, max_size=6), min_size=1, max_size=40),
+                     SUPPLY)
+
+
+def the_firmware_alone(wire, raw, supply) -> None:
     rig, board, _ = wire
     start(rig, board, supply)
     clamped = board.refresh().clamped
@@ -98,3 +115,18 @@ def test_the_firmware_alone_keeps_every_chamber_within_its_limit(wire, raw, supp
     assert max(peaks) <= MAX_KPA + OVERSHOOT_KPA, peaks
     if len(raw) == 40 and min(raw[0]) == 65535:
         assert min(peaks) >= MAX_KPA - 1.0  # it did fill to the limit
+
+
+@given(*FIRMWARE_EXAMPLES)
+@example([[65535] * 6] * 40, 400)
+@example([[901, 900, 899, 1000, 32768, 0]] * 40, 150)
+@FAST
+def test_the_firmware_alone_keeps_every_chamber_within_its_limit(wire, raw, supply):
+    the_firmware_alone(wire, raw, supply)
+
+
+@pytest.mark.slow
+@given(*FIRMWARE_EXAMPLES)
+@PROPERTY
+def test_the_firmware_alone_keeps_every_drawn_chamber_within_its_limit(wire, raw, supply):
+    the_firmware_alone(wire, raw, supply)
