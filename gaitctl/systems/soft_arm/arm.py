@@ -69,10 +69,11 @@ def _lagged_pressures(arm: Arm, commands: np.ndarray, dt: float) -> np.ndarray:
     return signal.lfilter([0.0, 1.0 - a], [1.0, -a], delayed, axis=0)
 
 
-def _play(drive: np.ndarray, radius: float) -> np.ndarray:
-    """Vector play (backlash) operator over time (axis 0) on 2-D points. Sequential by nature."""
+def play_from(drive: np.ndarray, radius: float, centre=(0.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
+    """Vector play (backlash) operator over time (axis 0) on 2-D points, started from `centre`;
+    returns the output and the centre it ends at. Sequential by nature, so a Python loop."""
     out = np.empty_like(drive)
-    hx = hy = 0.0
+    hx, hy = float(centre[0]), float(centre[1])
     for n, (x, y) in enumerate(drive.tolist()):
         dx, dy = x - hx, y - hy
         d = (dx * dx + dy * dy) ** 0.5
@@ -80,7 +81,7 @@ def _play(drive: np.ndarray, radius: float) -> np.ndarray:
             k = (d - radius) / d
             hx, hy = hx + k * dx, hy + k * dy
         out[n, 0], out[n, 1] = hx, hy
-    return out
+    return out, np.array([hx, hy])
 
 
 @lru_cache(maxsize=64)
@@ -95,7 +96,7 @@ def bending(arm: Arm, commands: np.ndarray, dt: float) -> tuple[np.ndarray, np.n
     gains = np.array(arm.bend_rad_per_kpa)[None, :, None]
     drive = gains * np.einsum("tmc,mcx->tmx", pressures, chamber_directions(arm)) / np.array(arm.lengths_mm)[None, :, None]
     radius = arm.play_kpa * gains[0, :, 0] / np.array(arm.lengths_mm)
-    held = np.stack([_play(drive[:, m], radius[m]) for m in range(2)], axis=1)
+    held = np.stack([play_from(drive[:, m], radius[m])[0] for m in range(2)], axis=1)
     b, a = _mode_filter(arm.natural_rad_s, arm.damping, dt)
     proximal = signal.lfilter(b, a, held[:, 0], axis=0)
     distal = signal.lfilter(b, a, held[:, 1] - arm.whip * (proximal - held[:, 0]), axis=0)

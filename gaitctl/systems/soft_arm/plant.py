@@ -180,7 +180,7 @@ class Session:
         radius = geo.play_kpa * np.array(p.bend_rad_per_kpa) / np.array(geo.lengths_mm)
         held = np.empty_like(bend)
         for m in range(2):
-            held[:, m], self.play[m] = _play_from(bend[:, m], radius[m], self.play[m])
+            held[:, m], self.play[m] = linear.play_from(bend[:, m], radius[m], self.play[m])
         if fx.viscoelastic:
             b, a = self.filters[2]
             slow, self.states["relax"] = signal.lfilter(b, a, held, axis=0, zi=self.states["relax"])
@@ -207,17 +207,3 @@ class Session:
             self.offsets = self.offsets + rng.normal(0.0, p.drift_kpa_per_sqrt_min * np.sqrt(n * dt / 60), 6) \
                 if rng is not None else self.offsets
         return linear.pose(geo.lengths_mm, out, elongation, creep)
-
-
-def _play_from(drive: np.ndarray, radius: float, centre: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The vector play operator (arm.py's) started from `centre`; returns the output and the new centre."""
-    out = np.empty_like(drive)
-    hx, hy = float(centre[0]), float(centre[1])
-    for n, (x, y) in enumerate(drive.tolist()):  # sequential by nature
-        dx, dy = x - hx, y - hy
-        d = (dx * dx + dy * dy) ** 0.5
-        if d > radius:
-            k = (d - radius) / d
-            hx, hy = hx + k * dx, hy + k * dy
-        out[n, 0], out[n, 1] = hx, hy
-    return out, np.array([hx, hy])
