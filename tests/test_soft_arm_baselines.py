@@ -28,7 +28,9 @@ def small_recipe(write, *, trials=3, options="", robot="", name="recipe.yaml"):
     """The trajectory recipe at test size (4 babbling cycles, 10 epochs, a small swarm) with
     more optimiser options."""
     text = TRAJECTORY.read_text().replace("babbling_cycles: 80", "babbling_cycles: 4")
-    text = text.replace("epochs: 1000", "epochs: 10").replace("particles: 50", "particles: 6")
+    if "model: ridge" not in options and "model: rnn" not in options:  # the MLP's options at their defaults
+        text = text.replace("epochs: 1000", "epochs: 10")
+    text = text.replace("particles: 50", "particles: 6")
     text = text.replace("iterations: 500", "iterations: 4" + options).replace("trials: 10", f"trials: {trials}")
     if robot:
         text = text.replace("task: double_loop", robot)
@@ -255,7 +257,7 @@ def test_disagreement_is_the_selected_models_variance_at_every_output(babbled):
     loss, term = optimiser.losses(gaits, members)
     predictions = np.stack([m.model.predict_gaits(gaits) for m in members])
     assert np.allclose(term, 2.0 * predictions.var(axis=0).sum(axis=-1).mean(axis=-1)) and np.all(term > 0)
-    assert np.array_equal(loss, optimiser.predicted_errors(gaits, members))  # eq. 9's loss, without the term
+    assert np.array_equal(loss, optimiser.predicted_errors(gaits, members))  # eq. 9's loss per model, without the term
     same = [members[0]] * 3
     assert np.allclose(optimiser.losses(gaits, same)[1], 0, atol=1e-20)
 
@@ -271,16 +273,21 @@ BAD = [
     ("alpha-of-mlp", ", ridge_alpha: 0.3", "ridge_alpha", "applies to model: ridge"),
     ("rnn-option-of-ridge", ", model: ridge, rnn_epochs: 3", "rnn_epochs", "applies to model: rnn"),
     ("unknown-model", ", model: gp", "model", "'mlp', 'ridge' or 'rnn'"),
+    ("hidden-of-ridge", ", model: ridge", "hidden", "applies to model: mlp, not ridge", "optimiser.hidden=20"),
+    ("epochs-of-rnn", ", model: rnn", "epochs", "applies to model: mlp, not rnn", "optimiser.epochs=10"),
+    ("l2-of-ridge", ", model: ridge", "l2", "its options: ridge_alpha", "optimiser.l2=0.5"),
+    ("selected-of-pooled", ", pooling: pooled, selected: 2", "selected", "pooling: pooled keeps one model"),
+    ("selected-of-one-shot", ", bootstrap: false, selected: 5", "selected", "bootstrap: false keeps one model"),
 ]
 
 
-def _validate(path):
-    return CliRunner().invoke(app, ["validate", str(path)])
+def _validate(path, *sets):
+    return CliRunner().invoke(app, ["validate", str(path), *(a for s in sets for a in ("--set", s))])
 
 
-@pytest.mark.parametrize("options, field, fragment", [b[1:] for b in BAD], ids=[b[0] for b in BAD])
-def test_a_bad_combination_is_an_input_error_at_its_field(write, options, field, fragment):
-    result = _validate(small_recipe(write, options=options))
+@pytest.mark.parametrize("options, field, fragment, sets", [(*b[1:4], b[4:]) for b in BAD], ids=[b[0] for b in BAD])
+def test_a_bad_combination_is_an_input_error_at_its_field(write, options, field, fragment, sets):
+    result = _validate(small_recipe(write, options=options), *sets)
     assert result.exit_code == 2, result.output + result.stderr
     assert f"optimiser.{field}" in result.stderr and fragment in result.stderr, result.stderr
     assert "Traceback" not in result.stderr
@@ -306,3 +313,14 @@ def test_an_rnn_without_torch_is_refused_at_the_optimiser_naming_the_extra(write
     result = _validate(small_recipe(write, options=", model: rnn"))
     assert result.exit_code == 2 and "optimiser.kind" in result.stderr and "needs PyTorch" in result.stderr, \
         result.stderr
+
+
+@pytest.mark.parametrize("sets", [("optimiser.model=ridge",), ("optimiser.model=rnn",),
+                                  ("optimiser.model=ridge", "optimiser.selected=3", "optimiser.pooling=pooled",
+                                   "optimiser.strategy=select-last-three", "optimiser.ensemble=null")],
+                         ids=["ridge", "rnn", "pooled"])
+def test_the_shipped_recipes_state_the_mlp_defaults_so_another_model_set_on_them_is_valid(sets):
+    recipes = sorted((ROOT / "recipes" / "soft_arm").glob("*.yaml"))
+    result = CliRunner().invoke(app, ["validate", *map(str, recipes), *(a for s in sets for a in ("--set", s))])
+    assert result.exit_code == 0, result.output + result.stderr
+    assert result.output.count(": ok") == len(recipes)

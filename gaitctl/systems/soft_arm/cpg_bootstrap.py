@@ -116,7 +116,24 @@ def _combination_problems(config: CPGBootstrapConfig) -> list[tuple[tuple, str]]
     for name in ("rnn_hidden", "rnn_epochs"):
         if name in given and config.model != "rnn":
             problems.append(((name,), f"applies to model: rnn, not {config.model}"))
+    # At its default such an option is accepted: every shipped recipe states the MLP's defaults,
+    # and `--set optimiser.model=ridge` on one of them must stay valid.
+    fields = type(config).model_fields
+    if config.model != "mlp":
+        instead = {"ridge": "ridge_alpha", "rnn": "rnn_hidden and rnn_epochs"}[config.model]
+        problems += [((name,), f"applies to model: mlp, not {config.model} (its options: {instead}); leave it out "
+                               f"or at its default, {fields[name].default}")
+                     for name in ("hidden", "epochs", "l2") if _changed(config, name)]
+    if _changed(config, "selected") and _models_in_use(config) == 1:
+        one = "pooling: pooled keeps one model" if config.pooling == "pooled" else "bootstrap: false keeps one model"
+        problems.append((("selected",), f"{one}, so eq. 9 sums that one; leave selected out or at its default, "
+                                        f"{fields['selected'].default}"))
     return problems
+
+
+def _changed(config: CPGBootstrapConfig, name: str) -> bool:
+    """Whether the recipe gives `name` a value other than its default."""
+    return name in config.model_fields_set and getattr(config, name) != type(config).model_fields[name].default
 
 
 def _ensemble_problem(header: dict[str, Any], config: CPGBootstrapConfig) -> str | None:
