@@ -21,15 +21,24 @@ keeps one model, retrained each iteration on every recording so far, in place of
 synthesises every later gait from that one model.
 
 Data support (not in the paper): eq. 9 with one targeted point has a manifold of exact zeros,
-so `support` adds a term that is small only where the models learnt from data.
+so `support` adds a term to the swarm's cost that grows where the models have no data.
 `disagreement`: support_weight times the variance of the selected models' predictions (mm^2,
 summed over the N outputs and averaged over the K phases as eq. 9 averages its errors), at
 every output: at the targeted ones alone it is zero wherever eq. 9 is (each model predicts the
-target there), so it would leave the same manifold of optima.
-`trust_region`: support_weight times the squared distance (kPa^2) of the gait from the nearest
-base gait beta^c the selected models were trained around, beyond that recording's babbling
-radius (the RMS distance of its babbled cycles from beta^c), times TRUST_MM2_PER_KPA2. The
-logged `predicted_error` stays eq. 9's loss; `support` beside it is the term that was added.
+target there), so it would leave the same manifold of optima. While the ensemble holds one
+model (iteration 2) the variance is zero, so that iteration minimises eq. 9 alone; the recipe
+check sees only the configuration (`selected`, pooling, one-shot), not how many models exist.
+`trust_region`: support_weight times TRUST_MM2_PER_KPA2 times the squared distance (kPa^2) from
+the gait to the nearest of the balls of the recordings the selected models learnt from, a
+hinge: each ball is centred on its recording's base gait beta^c with the RMS distance of its
+babbled cycles from beta^c as radius (with 15 kPa babbling over the 48 values, about 73 kPa
+around beta = 0 and 104 kPa around a 45 kPa gait), and inside a ball the term is exactly zero.
+It removes eq. 9's zeros far from the data, not those inside a ball, so a one-point target
+keeps a set of optima there. The reuse recipes (reuse*.yaml), whose targets are one point too,
+use no support term.
+The logged `predicted_error` is eq. 9's loss divided by the number of models it sums (the
+mean of their performance errors, the term not included); `support` beside it is the term
+that was added.
 """
 
 from __future__ import annotations
@@ -52,8 +61,10 @@ from gaitctl.runs.sources import RunRef, RunSource, read_run, run_path, unreadab
 from . import cpg, forward_model, pso, tasks
 
 _TRAIN_STREAM = 4
-# kPa^2 of gait distance to mm^2 of tip error: 1.75 mm of distal tip travel per kPa (the
-# simulator's static bending gain above the play band), squared.
+# kPa^2 of gait distance to mm^2 of tip error: 1.75 mm of distal tip travel per kPa, the linear
+# arm's (plant: linear) static bending gain above the play band, squared, and used on either
+# plant; the nonlinear plant's gain changes with pressure and falls at high pressures
+# (docs/soft_arm.md, the measurements table).
 TRUST_MM2_PER_KPA2 = 3.0
 # What the phase models take in, said in the log's header so that a reuse can refuse models
 # trained on other inputs (runs from before the inputs became the commands have no marker).
@@ -261,8 +272,8 @@ class CPGBootstrap(Optimiser):
         return self.losses(gaits, members)[0]
 
     def losses(self, gaits: np.ndarray, members: list[Member]) -> tuple[np.ndarray, np.ndarray]:
-        """Eq. 9's loss (divided by the number of models) and the support term, each (P,), of
-        base gaits (P, M, K)."""
+        """Eq. 9's loss divided by the number of models it sums, and the support term, each (P,),
+        of base gaits (P, M, K)."""
         windows = cpg.repeated_windows(gaits)
         predictions = np.stack([m.model.predict(windows) for m in members])  # (C, P, K, N)
         loss = np.mean([tasks.performance_error(p, self.target) for p in predictions], axis=0)

@@ -35,8 +35,8 @@ from .arm import P_MAX_KPA
 _FIELDS = ("w1", "b1", "w2", "b2", "y_mean", "y_scale")
 KINDS = ("mlp", "ridge", "rnn")
 TORCH = Extra("rnn", ("torch",), "PyTorch")  # the rnn kind's training; its prediction is NumPy's
-# On held-out babbling of the simulator (docs/soft_arm.md, "Baselines"), chosen on prediction
-# error, not on the bootstrapping result.
+# On held-out babbling of the linear arm, plant: linear (docs/soft_arm.md, "Baselines"), chosen
+# on prediction error, not on the bootstrapping result.
 RIDGE_ALPHA = 0.05
 
 
@@ -206,8 +206,8 @@ def train_mlp(data: Dataset, *, hidden: int = 100, epochs: int = 1000, l2: float
     """Fit the K phase models; returns the model and the mean final training loss (scaled units).
 
     The paper gives no penalty. About 77 triplets per phase model against 144 inputs overfit
-    with scikit-learn's default (alpha = 1e-4): on held-out babbling of this simulator the
-    error was 0.90 of the data's spread; alpha = 1 gave 0.52, alpha = 3 the same."""
+    with scikit-learn's default (alpha = 1e-4): on held-out babbling of the linear arm (plant:
+    linear; docs/soft_arm.md, "The method") the error was 469 mm² against 208 with alpha = 1."""
     parts, losses = [], []
     for k in range(cpg.K):
         x, y = _phase_samples(data, k)

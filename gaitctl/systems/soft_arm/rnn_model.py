@@ -156,9 +156,10 @@ def train(data: Dataset, *, hidden: int = 16, epochs: int = 150, seed: int = 0, 
     Adam on mini-batches of `batch` triplets in an order drawn from `seed`, float64, one torch
     thread: two trainings with one seed give identical weights.
 
-    The defaults were chosen on held-out babbling of the simulator: one iteration's recording
-    (80 babbling cycles, 657 triplets) of each of three base gaits (zero, 45 +- 15 kPa, uniform
-    0-90), tested on a second recording of the same gait. Held-out error (mm^2, the three gaits):
+    The defaults were chosen on held-out babbling of the linear arm (plant: linear; these
+    figures are not the nonlinear plant's): one iteration's recording (80 babbling cycles, 657
+    triplets) of each of three base gaits (zero, 45 +- 15 kPa, uniform 0-90), tested on a second
+    recording of the same gait. Held-out error (mm^2, the three gaits):
     16 units, 150 epochs 34 / 72 / 66; 16 units, 60 epochs 39 / 78 / 131; 24 units, 60 epochs
     37 / 73 / 61; 32 units, 60 epochs 28 / 58 / 59 (150 epochs 30 / 47 / 53; weight decay 1e-4
     31 / 56 / 56; full batches 34 / 55 / 54); 64 units, 60 epochs 26 / 48 / 39. The MLP phase
