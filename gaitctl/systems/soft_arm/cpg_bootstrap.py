@@ -26,8 +26,9 @@ so `support` adds a term to the swarm's cost that grows where the models have no
 summed over the N outputs and averaged over the K phases as eq. 9 averages its errors), at
 every output: at the targeted ones alone it is zero wherever eq. 9 is (each model predicts the
 target there), so it would leave the same manifold of optima. While the ensemble holds one
-model (iteration 2) the variance is zero, so that iteration minimises eq. 9 alone; the recipe
-check sees only the configuration (`selected`, pooling, one-shot), not how many models exist.
+model (iteration 2, unless an ensemble is reused) the variance is zero, so that iteration
+minimises eq. 9 alone; the recipe check sees only the configuration (`selected`, pooling,
+one-shot), not how many models exist.
 `trust_region`: support_weight times TRUST_MM2_PER_KPA2 times the squared distance (kPa^2) from
 the gait to the nearest of the balls of the recordings the selected models learnt from, a
 hinge: each ball is centred on its recording's base gait beta^c with the RMS distance of its
