@@ -158,9 +158,7 @@ def _kill_when(recipe, run_dir, ready):
 
 
 def test_sigkill_while_training_and_while_recording_resumes_with_the_same_ensemble_and_gaits(tmp_path, write):
-    # the linear plant: the nonlinear plant's resumed session starts from rest, so its later
-    # recordings differ by design (tests/test_soft_arm_plant.py)
-    recipe = small_recipe(write, trials=2, epochs=60, babbling=40, extra_robot="task: double_loop, plant: linear")
+    recipe = small_recipe(write, trials=2, epochs=60, babbling=40)
     run(load_recipe(recipe), tmp_path / "reference")
     killed = tmp_path / "killed"
 

@@ -167,9 +167,7 @@ def _cut(run_dir, keep):
 @pytest.mark.parametrize("kind", list(RESUMED))
 def test_resume_restores_the_models_and_the_next_gait_and_trains_a_killed_training_again_identically(
         tmp_path, write, monkeypatch, rnn_calls, kind):
-    # The linear plant: the session plant starts a resumed run from rest (as a vented arm does),
-    # so only on the memoryless plant must the resumed scores equal the uninterrupted run's.
-    recipe = small_recipe(write, options=RESUMED[kind], robot="task: double_loop, plant: linear")
+    recipe = small_recipe(write, options=RESUMED[kind])
     run(load_recipe(recipe), tmp_path / "reference")
 
     def outcome(run_dir):

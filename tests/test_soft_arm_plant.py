@@ -1,7 +1,9 @@
 """The soft arm's nonlinear plant: each effect on against off shows its signature; the session runs
-on across executions, is the same for the same seeds, and starts from rest when connected again;
-its options are validated; the docs' calibration table is the script's."""
+on across executions, is the same for the same seeds, and a resumed run continues it exactly
+from the logged state (from rest, and saying so, when the log holds none); its options are
+validated; the docs' calibration table is the script's."""
 
+import json
 from dataclasses import replace
 
 import numpy as np
@@ -11,6 +13,7 @@ from typer.testing import CliRunner
 
 from gaitctl.apps.cli import app
 from gaitctl.core.space import Continuous, ParameterSpace
+from gaitctl.core.trial import FinishedTrial, Measurement, TrialStatus
 from gaitctl.systems.soft_arm import calibrate, measure, tasks
 from gaitctl.systems.soft_arm.plant import Effects, Plant, Session
 from gaitctl.systems.soft_arm.pneumatics import Valves
@@ -41,7 +44,7 @@ def test_bending_saturates_and_stiffens_with_pressure():
     assert curve[2] - curve[1] < 0.8 * (curve[1] - curve[0])
 
 
-def test_a_pressurised_chamber_drags_its_neighbour():
+def test_a_chamber_pushes_less_with_its_neighbours_pressurised():
     alone = dict(stiffness=False, gravity=False)
     for coupled in (True, False):
         one, two, both = bend(plant(**alone, coupling=coupled), (45, 0, 0), (0, 45, 0), (45, 45, 0))
@@ -110,6 +113,39 @@ def test_a_session_split_anywhere_plays_as_one():
     assert np.abs(fresh - whole[333:]).max() > 5  # not the same as starting there from rest
 
 
+def test_a_session_restored_from_its_snapshot_through_json_plays_on_bit_for_bit():
+    rng = np.random.default_rng(4)
+    u = np.clip(45 + np.cumsum(rng.normal(0, 4, (700, 6)), axis=0), 0, 90)
+    for arm in (Plant(), plant()):  # noise and drift on (every piece of state moves), and off
+        whole = Session(arm)
+        whole.run(u[:333], 0.01, np.random.default_rng(1))
+        state = json.loads(json.dumps(whole.snapshot()))  # as the run log keeps it
+        later = whole.run(u[333:], 0.01, np.random.default_rng(2))
+        restored = Session(arm)
+        restored.restore(state)
+        assert np.array_equal(restored.run(u[333:], 0.01, np.random.default_rng(2)), later)
+        assert json.dumps(restored.snapshot()) == json.dumps(whole.snapshot())
+    unstarted = Session(Plant())
+    unstarted.restore(json.loads(json.dumps(Session(Plant()).snapshot())))
+    assert np.array_equal(unstarted.run(u, 0.01, np.random.default_rng(1)), Session(Plant()).run(u, 0.01, np.random.default_rng(1)))
+
+
+@pytest.mark.parametrize("effects", [{}, {"noise": False}, {"drift": False}])
+def test_noise_or_drift_without_a_generator_is_refused(effects):
+    with pytest.raises(ValueError, match="draw from a generator"):
+        Session(Plant(effects=Effects(**effects))).run(np.full((10, 6), 30.0), 0.01)
+
+
+def test_the_process_noise_moves_the_tips_alike_at_any_rate():
+    def spread(rate_hz, seconds=60.0):
+        dt = 1.0 / rate_hz
+        held = Session(plant(noise=True)).run(np.full((int(seconds / dt), 6), 30.0), dt, np.random.default_rng(3))
+        return held[int(5 / dt):].std(axis=0)  # settled
+
+    slow, fast = spread(100), spread(1000)
+    assert np.all(fast > 0.75 * slow) and np.all(fast < 1.33 * slow), (slow, fast)
+
+
 def robot(**options) -> SoftArm:
     arm = SoftArm(SoftArmConfig(**{**SHORT, **options}), space=SPACE)
     arm.connect()
@@ -136,7 +172,7 @@ def test_the_session_runs_on_and_drifts_across_executions():
     assert runs[0] == runs[1]  # the linear arm starts from rest each time
 
 
-def test_process_noise_the_same_seeds_give_the_same_session_and_a_new_connection_starts_from_rest():
+def test_process_noise_the_same_seeds_give_the_same_session():
     def executions(arm, seeds):
         return [arm.execute(GAIT, np.random.default_rng(s)) for s in seeds]
 
@@ -147,13 +183,40 @@ def test_process_noise_the_same_seeds_give_the_same_session_and_a_new_connection
     for noise in (True, False):
         a, b = (Session(plant(noise=noise)).run(u, 0.01, np.random.default_rng(s)) for s in (1, 5))
         assert (np.abs(a - b).max() > 0.1) if noise else np.array_equal(a, b), noise
-    resumed = robot()
-    resumed.execute(GAIT, np.random.default_rng(1))
-    resumed.close()
-    resumed.connect()  # what a resumed run does: a new session, from rest
-    again = resumed.execute(GAIT, np.random.default_rng(2))
-    fresh = robot().execute(GAIT, np.random.default_rng(2))
-    assert again.truth == fresh.truth != first[1].truth
+
+
+def logged(index, execution, status=TrialStatus.COMPLETED, **dropped):
+    """The trial as a resumed run replays it: its observations through the log's JSON."""
+    observations = {k: v for k, v in json.loads(json.dumps(execution.observations)).items() if k not in dropped}
+    return FinishedTrial(index, GAIT, status, execution.truth, (Measurement(execution.truth, observations),))
+
+
+def resumed(*trials) -> SoftArm:
+    arm = SoftArm(SoftArmConfig(**SHORT), space=SPACE)
+    for trial in trials:
+        arm.replay(trial)
+    arm.connect()
+    return arm
+
+
+def test_a_resumed_run_continues_the_session_exactly_and_one_without_a_logged_state_from_rest():
+    whole = robot()
+    first, second = (whole.execute(GAIT, np.random.default_rng(s)) for s in (1, 2))
+    again = resumed(logged(0, first)).execute(GAIT, np.random.default_rng(2))
+    assert again.truth == second.truth and np.array_equal(tips(again), tips(second)) and not again.events
+    assert again.observations["plant_state"] == second.observations["plant_state"]
+    vented = robot()
+    vented.execute(GAIT, np.random.default_rng(1))
+    vented.safe_state()  # what a trial abandoned on a fault leaves
+    expected = vented.execute(GAIT, np.random.default_rng(2))
+    after_fault = resumed(logged(0, first), FinishedTrial(1, GAIT, TrialStatus.ABANDONED, reason="fault"))
+    assert after_fault.execute(GAIT, np.random.default_rng(2)).truth == expected.truth != second.truth
+    older = resumed(logged(0, first, plant_state=None))  # a log from before the plant logged its state
+    from_rest = older.execute(GAIT, np.random.default_rng(2))
+    assert from_rest.truth == robot().execute(GAIT, np.random.default_rng(2)).truth != second.truth
+    assert [(e["event"], e["when"]) for e in from_rest.events] == [("from_rest", "before")]
+    assert "after trial 0" in from_rest.events[0]["reason"]
+    assert not older.execute(GAIT, np.random.default_rng(3)).events  # said once
 
 
 def test_the_safe_state_vents_the_simulated_chambers():

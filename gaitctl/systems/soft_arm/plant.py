@@ -4,9 +4,10 @@ Per module i (chambers j at angles theta_ij, unit vectors d_ij), sampled at dt; 
 but the kinematics can be switched off one by one (`Effects`):
 
   lines        s(t)   = clip(u(t - tau_d) + o, 0, 90)        (dead time; o: the regulators' drift)
-  pneumatics   p(t)   = valves and tubing (pneumatics.py): choked fill from a finite supply,
-                        venting to atmosphere, a flow limit          [off: p = s]
-  coupling     q_ij   = p_ij / (1 + c sum_{j' != j} p_ij' / 90)  [off: q = p]
+  pneumatics   p(t)   = valves and tubing (pneumatics.py): filling at the valve's rated flow,
+                        venting through the orifice to atmosphere    [off: p = s]
+  coupling     q_ij   = p_ij / (1 + c sum_{j' != j} p_ij' / 90)  (the neighbours' pressure weakens
+                        each chamber's own push)                     [off: q = p]
   drive        m_i    = g_i f sum_j q_ij d_ij                    (rad; f >= 1 the fatigue softening)
   stiffness    k_i    = 1 + kappa mean_j p_ij;  a_i = a_max tanh(|m_i| / (k_i a_max)) m_i / |m_i|
                                                                  [off: k = 1, a = m]
@@ -15,18 +16,23 @@ but the kinematics can be switched off one by one (`Effects`):
                         one fixed-point step from the ungravitated bend)           [off: none]
   play         h_i    = play(a_i / L_i, r_i)                     (rate-independent hysteresis)
   viscoelastic h_i    = (1 - alpha) h_i + alpha h_i through 1 / (tau_v s + 1)   [off: alpha = 0]
-  forcing      h_i   += N(0, sigma^2) / L_i per sample           (process noise)  [off: none]
+  forcing      h_i   += N(0, sigma^2 0.01 / dt) / L_i per sample (process noise; the variance scales
+                        with the rate, so the tips' motion does not)  [off: none]
   modes        b_i    = (1 - beta) H(w1, z1) h_i + beta H(w2, z2) h_i, H(w, z) = w^2 / (s^2 + 2 z w s + w^2);
                         the distal drive also gets -c_w (b_1 - h_1) (whip)   [off: beta = 0]
   elongation   e_i    = g_e mean_j p_ij through H(w1, z1)
-  drift        L_i(t) = L_i (1 + e_i) (1 - s (1 - exp(-t / tau_s))), t the session's time; f grows
-                        with the pressure-time the chambers have held; o walks at random
+  drift        L_i(t) = L_i (1 + e_i) (1 - s (1 - exp(-t / tau_s))), t the session's time;
+                        f = 1 + f_max W / (W + W_0), W the pressure-time the chambers have held
+                        (f_max the limit, half of it at W = W_0); o walks at random
                                                                  [off: none of the three]
   kinematics   arm.pose: piecewise constant curvature, chained (arm.py)
 
 A `Session` holds the state across executions: the line buffers, the chamber pressures, the
 play operator's centre, every filter's state, the session time, the fatigue and the drift. A new
-session starts from rest: vented, every mode settled under gravity alone.
+session starts from rest: vented, every mode settled under gravity alone. `snapshot` gives the
+whole state as plain JSON numbers and `restore` takes it back, so a resumed run continues the
+session exactly (robot.py logs it with each execution). The process noise and the drift draw
+from the generator `run` is given; without one, either raises.
 Parameters and their sources: `Plant`'s field comments and docs/soft_arm.md.
 """
 
@@ -47,8 +53,8 @@ class Effects(BaseModel):
     """Which of the plant's effects act; each on by default."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
-    pneumatics: bool = Field(True, description="valves and tubing: choked fill, venting, flow limit (off: ideal)")
-    coupling: bool = Field(True, description="a pressurised chamber drags its neighbours")
+    pneumatics: bool = Field(True, description="valves and tubing: flow-limited fill, orifice venting (off: ideal)")
+    coupling: bool = Field(True, description="each chamber's push weakens with its neighbours' pressure")
     stiffness: bool = Field(True, description="bending stiffens with pressure and saturates")
     gravity: bool = Field(True, description="the weight pulls each module towards the plumb line")
     viscoelastic: bool = Field(True, description="rate-dependent hysteresis beside the play operator")
@@ -78,10 +84,10 @@ class Plant:
     second_rad_s: float = 14.0  # assumed: about 3x the first, as a cantilever's second mode is 6x
     second_damping: float = 0.1  # assumed
     second_share: float = 0.35  # assumed
-    forcing_rad: float = 0.02  # assumed: per-sample white forcing of the bend (~0.5 mm at the tips)
+    forcing_rad: float = 0.02  # assumed: white forcing of the bend per 10 ms sample (the tips' std: docs/soft_arm.md)
     sag: float = 0.03  # assumed: the paper's session-long drop
     sag_s: float = 600.0  # assumed: over tens of minutes
-    fatigue: float = 0.1  # assumed: 10 % softer after...
+    fatigue: float = 0.1  # assumed: at most 10 % softer; half of it (5 %) after...
     fatigue_kpa_s: float = 45.0 * 1800  # ...half an hour at 45 kPa in every chamber
     drift_kpa_per_sqrt_min: float = 0.3  # assumed: a regulator's zero walks a few tenths of a kPa
 
@@ -148,6 +154,28 @@ class Session:
             angle = angle - p.gravity / k * _sinv(absolute)
         return angle / np.array(p.geometry.lengths_mm)[None, :, None]
 
+    def snapshot(self) -> dict:
+        """The whole state as plain JSON numbers (floats survive JSON exactly: it writes their
+        repr); the filters' coefficients are the plant's and the rate's, rebuilt by `restore`."""
+        state = {"dt": self.dt, "time_s": self.time_s, "held_kpa_s": self.held_kpa_s,
+                 "offsets": self.offsets.tolist(), "pressures": self.pressures.tolist()}
+        if self.dt is not None:
+            state |= {"lines": self.lines.tolist(), "play": self.play.tolist(),
+                      "filters": {name: zi.tolist() for name, zi in self.states.items()}}
+        return state
+
+    def restore(self, state: dict) -> None:
+        """Continue from a `snapshot` of a session of the same plant."""
+        self.dt = None
+        if state["dt"] is not None:
+            self._start(float(state["dt"]))
+            self.lines = np.array(state["lines"], float).reshape(self.lines.shape)
+            self.play = np.array(state["play"], float)
+            self.states = {name: np.array(zi, float).reshape(self.states[name].shape)
+                           for name, zi in state["filters"].items()}
+        self.time_s, self.held_kpa_s = float(state["time_s"]), float(state["held_kpa_s"])
+        self.offsets, self.pressures = np.array(state["offsets"], float), np.array(state["pressures"], float)
+
     def vent(self) -> None:
         """The safe state: the chambers and lines at 0 kPa; the arm swings on from there."""
         self.pressures = np.zeros(2 * CHAMBERS)
@@ -158,6 +186,9 @@ class Session:
         """The tips' XY (T, 4) in mm, before the tracker's noise, for commands (T, 6) in kPa; the
         process noise and the drift (if on) draw from `rng`."""
         p, fx, geo = self.plant, self.plant.effects, self.plant.geometry
+        if rng is None and (fx.noise or fx.drift):
+            raise ValueError("the process noise and the drift draw from a generator: pass rng, or switch "
+                             "plant_effects noise and drift off")
         if self.dt is None:
             self._start(dt)
         elif abs(dt - self.dt) > 1e-12:
@@ -186,7 +217,8 @@ class Session:
             slow, self.states["relax"] = signal.lfilter(b, a, held, axis=0, zi=self.states["relax"])
             held = (1 - p.viscous_share) * held + p.viscous_share * slow
         if fx.noise:
-            held = held + rng.normal(0.0, p.forcing_rad, held.shape) / np.array(geo.lengths_mm)[None, :, None]
+            sigma = p.forcing_rad * np.sqrt(0.01 / dt)  # white forcing: the variance per sample goes as 1 / rate
+            held = held + rng.normal(0.0, sigma, held.shape) / np.array(geo.lengths_mm)[None, :, None]
         share = p.second_share if fx.second_mode else 0.0
         out = np.empty_like(held)
         for m in range(2):
@@ -204,6 +236,5 @@ class Session:
         self.time_s += n * dt
         if fx.drift:
             self.held_kpa_s += float(pressures.mean() * n * dt)
-            self.offsets = self.offsets + rng.normal(0.0, p.drift_kpa_per_sqrt_min * np.sqrt(n * dt / 60), 6) \
-                if rng is not None else self.offsets
+            self.offsets = self.offsets + rng.normal(0.0, p.drift_kpa_per_sqrt_min * np.sqrt(n * dt / 60), 6)
         return linear.pose(geo.lengths_mm, out, elongation, creep)

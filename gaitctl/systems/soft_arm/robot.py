@@ -13,9 +13,10 @@ recorded positions (`mocap` with `record`), the target positions at the measured
 `truth` is minus the performance error of the tips before the tracker's noise (mm^2).
 
 The simulator (`plant`) is the nonlinear plant by default (systems/soft_arm/plant.py): one
-session per connection, so each execution starts where the last one left the arm, and a new
-connection (a resumed run) starts from rest. `plant: linear` is the linear arm (arm.py), from
-rest in every execution.
+session per connection, so each execution starts where the last one left the arm. Each
+execution's observations carry the session's state after it (`plant_state`), which `replay`
+restores, so a resumed run continues the session as if it had never stopped. `plant: linear`
+is the linear arm (arm.py), from rest in every execution.
 
 With a `profile` naming a real rig (`kind: soft_arm`, systems/soft_arm/rigprofile.py) the same
 commands are played in real time through the rig's pressure safety layer to its driver
@@ -32,7 +33,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 from gaitctl.core.errors import InputError, RobotFault
 from gaitctl.core.profiles import load_profile
 from gaitctl.core.robot import Robot
-from gaitctl.core.trial import Execution
+from gaitctl.core.trial import Execution, FinishedTrial, TrialStatus
 
 from . import arm, cpg, tasks
 from .plant import Effects, Plant, Session
@@ -104,12 +105,32 @@ class SoftArm(Robot):
         except InputError:
             return ()  # reported by check
 
+    def replay(self, trial: FinishedTrial) -> None:
+        """Keep the plant's state at the end of the last logged execution (its `plant_state`);
+        `connect` restores it, so a resumed run continues the session exactly. A trial abandoned
+        on a fault left the arm vented (the safe state), and so does the restored session. A
+        logged trial without a plant state (a run logged before the plant logged its state)
+        leaves the resumed session at rest, and its first execution reports a `from_rest` event."""
+        state = trial.observations.get("plant_state")
+        if state is not None or trial.status is TrialStatus.COMPLETED:
+            self.replayed = {"state": state, "trial": trial.index, "vented": False}
+        if trial.status is TrialStatus.ABANDONED and getattr(self, "replayed", None) is not None:
+            self.replayed["vented"] = True
+
     def connect(self) -> None:
-        # a new connection is a new session: the nonlinear plant starts from rest (a resumed run's
-        # arm was vented), and runs on from one execution to the next until it closes
+        # one session per connection, running on from one execution to the next; on resume it
+        # continues from the state `replay` kept
         linear = self.config.plant == "linear"
         self.arm = arm.Arm() if linear else Plant(effects=self.config.plant_effects)
         self.session = None if linear else Session(self.arm)
+        replayed, self.from_rest = getattr(self, "replayed", None), None
+        if self.session is not None and replayed is not None and self.config.profile is None:
+            if replayed["state"] is None:
+                self.from_rest = replayed["trial"]
+            else:
+                self.session.restore(replayed["state"])
+                if replayed["vented"]:
+                    self.session.vent()
         self.target = self._target()
         self.rig = None
         if self.config.profile is not None:
@@ -155,6 +176,12 @@ class SoftArm(Robot):
             return self.rig.execute(gaits, psi, u, self.target, c.settle_cycles, c.measure_cycles)
         dt = 1.0 / c.rate_hz
         truth = arm.tips(self.arm, u, dt) if self.session is None else self.session.run(u, dt, rng)
+        events = []
+        if self.from_rest is not None:
+            events.append({"event": "from_rest", "when": "before",
+                           "reason": f"the log holds no plant state after trial {self.from_rest}: "
+                                     "the resumed session starts from rest"})
+            self.from_rest = None
         seen = arm.sense(self.arm, truth, rng)
         times = cpg.crossing_times(t, psi, clean * cpg.K)[c.settle_cycles * cpg.K:]
         at = np.stack([np.interp(times, t, truth[:, n]) for n in range(tasks.N)], axis=1)
@@ -163,8 +190,10 @@ class SoftArm(Robot):
             "target": self.target.tolist(), "measured_error_per_cycle": errors.tolist(),
             "targets": {"t": times.tolist(), "xy": np.tile(self.target, (c.measure_cycles, 1)).tolist()},
             "cycles": len(gaits), "duration_s": float(t[-1]), "peak_kpa": float(u.max())}
+        if self.session is not None:
+            observations["plant_state"] = self.session.snapshot()  # what a resumed run's replay restores
         artifacts = {"gaits": gaits, "commands": np.column_stack([t, psi, u]), "tips": np.column_stack([t, seen])}
-        return Execution(truth=-float(errors.mean()), observations=observations, artifacts=artifacts)
+        return Execution(truth=-float(errors.mean()), observations=observations, artifacts=artifacts, events=events)
 
     def safe_state(self) -> None:
         if getattr(self, "rig", None) is not None:
