@@ -121,9 +121,12 @@ def fit(start: Plant = Plant(), rounds: int = 2) -> tuple[Plant, np.ndarray]:
     return plant, residuals(plant)
 
 
-def calibration_table(plant: Plant = Plant()) -> str:
+def calibration_table(plant: Plant = Plant(), other_share: float = 0.25) -> str:
+    """The fit's targets and residuals, and how the delay's split moves with the second mode's
+    share (`other_share` in place of the plant's)."""
     modal, pneumatic = modal_delay(plant), pneumatic_delay(plant)
     period, total = resonant_period(plant), response_delay(plant)
+    shifted = modal_delay(replace(plant, second_share=other_share))
     rows = [
         ("resonant period (distal travel peak, rotating gait)", f"{RESONANT_PERIOD_S:.3f} s", f"{period:.3f} s",
          f"{period - RESONANT_PERIOD_S:+.3f} s", f"w1 = {plant.natural_rad_s:.3f} rad/s"),
@@ -134,6 +137,9 @@ def calibration_table(plant: Plant = Plant()) -> str:
          f"C = {plant.valves.conductance_l_s_bar:.4f} l/(s bar)"),
         ("response delay (Fig. 6 on the tips, the paper's measure)", f"{DELAY_S:.3f} s", f"{total:.3f} s",
          f"{total - DELAY_S:+.3f} s", "not fitted: a check"),
+        (f"modal lag with the second mode's share at {other_share:g} (not {plant.second_share:g})", "-",
+         f"{shifted:.3f} s", "-", f"the pneumatic delay's target would be {DELAY_S - shifted:.3f} s, the dead time "
+                                  f"alone {plant.geometry.transport_delay_s:.3f} s"),
     ]
     lines = ["| quantity | target | plant | residual | decided by |", "|---|---|---|---|---|"]
     return "\n".join([*lines, *(f"| {' | '.join(r)} |" for r in rows)])

@@ -2,8 +2,8 @@
 
     python -m gaitctl.systems.soft_arm.calibrate --measurements
 
-All from rest, noise-free (the drift row excepted), at 100 Hz. Travel is the distal tip's
-distance from where it rested.
+All from rest, noise-free (the noise and drift rows excepted), at 100 Hz unless a row names
+another rate. Travel is the distal tip's distance from where it rested.
 """
 
 from __future__ import annotations
@@ -89,6 +89,43 @@ def loop_area(model, period_s: float, cycles: int = 3) -> float:
     return float(abs(np.dot(x, np.roll(y, 1)) - np.dot(y, np.roll(x, 1))) / 2)  # shoelace
 
 
+def play_radius_kpa(model: Arm | Plant, kpa: float = 45.0, step: float = 0.5) -> tuple[float, float]:
+    """The play operator's radius in chamber pressure, per module: its radius (rad/mm) over the
+    static bend's incremental gain (rad/mm per kPa) in chamber 1 of the module, every chamber at
+    `kpa`. A swing of a smaller amplitude leaves the held bend where it is."""
+    if isinstance(model, Arm):
+        return model.play_kpa, model.play_kpa  # the linear arm's play acts on the linear bend
+    session, geo = Session(quiet(model)), model.geometry
+    radius = geo.play_kpa * np.array(model.bend_rad_per_kpa) / np.array(geo.lengths_mm)
+    found = []
+    for m in range(2):
+        low, high = np.full(6, kpa), np.full(6, kpa)
+        low[3 * m] -= step
+        high[3 * m] += step
+        bend = session.drive(np.stack([low, high]))[:, m]
+        found.append(float(radius[m] / (np.linalg.norm(bend[1] - bend[0]) / (2 * step))))
+    return found[0], found[1]
+
+
+def noise_spread(plant: Plant, rate_hz: float, kpa: float = 30.0, seconds: float = 120.0,
+                 seed: int = 0) -> np.ndarray:
+    """The tips' standard deviation (mm; proximal x, y, distal x, y) with every chamber held at
+    `kpa`, the process noise on and the drift off, at `rate_hz`; the first 5 s (settling) left out."""
+    dt = 1.0 / rate_hz
+    noisy = replace(plant, effects=plant.effects.model_copy(update={"noise": True, "drift": False}))
+    held = Session(noisy).run(np.full((int(seconds / dt), 6), kpa), dt, np.random.default_rng(seed))
+    return held[int(5.0 / dt):].std(axis=0)
+
+
+def valve_rates(plant: Plant, levels=(0.0, 45.0, 90.0)) -> tuple[list[float], list[float]]:
+    """dp/dt (kPa/s) of a chamber with its valve fully open: filling at each level, and venting
+    at each level (0 kPa replaced by 10: nothing vents at atmosphere)."""
+    valves, p = plant.valves, np.array(levels, float)
+    fill = valves.full_rate(p, np.ones(len(p), bool))
+    vent = valves.full_rate(np.where(p > 0, p, 10.0), np.zeros(len(p), bool))
+    return fill.tolist(), vent.tolist()
+
+
 def session_drift(plant: Plant = Plant(), executions: int = 10, seed: int = 0) -> list[tuple[float, float]]:
     """One session of `executions` full-size recordings of the same babbling (3 + 2 clean and 80
     babbling cycles of a mid-range gait): per execution, the clean cycles' distal centroid's
@@ -134,6 +171,14 @@ def measurements_table() -> str:
          both(lambda m: (loop_area(m, 2.8), loop_area(m, 28.0)), lambda v: numbers(v, 0))),
         ("the same without the viscoelastic term (mm kPa)",
          f"- | {numbers((loop_area(visco_off, 2.8), loop_area(visco_off, 28.0)), 0)}"),
+        ("play radius in chamber pressure, every chamber at 45 kPa: proximal, distal (kPa)",
+         both(play_radius_kpa, numbers)),
+        ("chamber fill rate, valve fully open, at 0, 45, 90 kPa (kPa/s)",
+         f"- (a first-order lag) | {numbers(valve_rates(Plant())[0], 0)}"),
+        ("chamber vent rate, valve fully open, at 10, 45, 90 kPa (kPa/s)",
+         f"- (a first-order lag) | {numbers(valve_rates(Plant())[1], 0)}"),
+        *((f"process noise: tips' std at 30 kPa held, drift off, {rate} Hz: proximal x y, distal x y (mm)",
+           f"0 (none) | {numbers(noise_spread(Plant(), rate), 2)}") for rate in (100, 1000)),
     ]
     drift, still = session_drift(), session_drift(Plant(effects=Effects(drift=False)))
     lines = ["| measurement | linear | nonlinear |", "|---|---|---|", *(f"| {r[0]} | {r[1]} |" for r in rows)]

@@ -16,15 +16,20 @@ chamber and line volume V (n = 1: isothermal, the slow limit; n = 1.4: adiabatic
 
     dp/dt = n P_atm q / V
 
-Filling draws from the supply (high upstream pressure, choked over most of the range), venting
-discharges the chamber itself to atmosphere (the upstream pressure falls as it empties and the
-flow chokes only near the top), so venting is the slower direction and slows down towards 0 kPa.
+Filling draws from the supply: with the committed C and supply, the orifice would pass more
+than the rated flow at every chamber pressure, so filling is flow-limited, a constant rate
+n P_atm q_max / V from 0 to 90 kPa, and neither the orifice nor the supply acts on it (they do
+with a lower supply or C). Venting discharges the chamber itself to atmosphere through the
+orifice (the upstream pressure falls as it empties and the flow chokes only near the top), so C
+shapes venting: it is the slower direction and slows down towards 0 kPa. docs/soft_arm.md's
+measurements give both rates.
 The transport delay of the lines (the pressure wave's travel and the valve's switching) is a
 dead time in front of all this (plant.py holds its buffer).
 
 Sources: the orifice model is ISO 6358-1 (b = 0.3 is a typical small valve's value); V, C, the
 supply and the flow limit are assumptions of a few-metre 4 mm line and a small proportional
-valve, with C fitted by `systems/soft_arm/calibrate.py` (docs/soft_arm.md lists the values).
+valve, with C fitted by `systems/soft_arm/calibrate.py` (docs/soft_arm.md lists the values); at the
+fitted C filling is flow-limited, so C acts on the venting only.
 """
 
 from __future__ import annotations
