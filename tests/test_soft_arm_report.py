@@ -103,6 +103,33 @@ def test_the_figure_eight_has_two_lobes_and_the_off_centre_loops_are_off_centre(
         assert np.allclose(soft_arm.target, expected, equal_nan=True)
 
 
+@pytest.mark.parametrize("robot, field, message", [
+    ("task: double_loop, reach_point: 3", "reach_point", "reach_point is the reach task's; task double_loop has none"),
+    ("task: figure_eight, beyond_mm: 10", "beyond_mm", "beyond_mm is the reach task's; task figure_eight has none"),
+    ("task: figure_eight, reach_phase: 3", "reach_phase", "reach_phase is the reach task's; task figure_eight has none"),
+    ("task: off_centre_loop, reach_point_mm: [1, 2]", "reach_point_mm", "reach_point_mm is the reach task's"),
+    ("task: reach, reach_point: 2, reach_point_mm: [120, 150]", "reach_point", "reach_point_mm gives the target itself"),
+    ("task: reach, beyond_mm: 30, reach_point_mm: [120, 150]", "beyond_mm", "reach_point_mm gives the target itself"),
+    ("task: double_loop, profile: hardware_profiles/soft_arm_rig.yaml, plant_effects: {noise: false}", "plant_effects",
+     "plant_effects are the simulator's; with a profile the real rig plays the commands; found {'noise': False}"),
+    ("task: double_loop, profile: hardware_profiles/soft_arm_rig.yaml, plant: linear", "plant", "plant is the simulator's"),
+    ("task: double_loop, plant: linear, plant_effects: {noise: false}", "plant_effects",
+     "plant_effects are the nonlinear plant's; the linear plant has none"),
+])
+def test_an_option_given_where_it_has_no_effect_exits_2_at_the_option(tmp_path, monkeypatch, robot, field, message):
+    from typer.testing import CliRunner
+
+    from gaitctl.apps.cli import app
+
+    monkeypatch.chdir(ROOT)  # the profile's path is relative to the repository
+    recipe = tmp_path / "recipe.yaml"
+    recipe.write_text(TRAJECTORY.read_text().replace("task: double_loop", robot))
+    result = CliRunner().invoke(app, ["validate", str(recipe)])
+    assert result.exit_code == 2, result.output
+    (line,) = [line for line in result.output.splitlines() if f"robot.{field}:" in line]  # at the option's line
+    assert line.startswith(f"error: {recipe}:6:") and message in line, result.output
+
+
 # -- variants -------------------------------------------------------------------------------------
 def test_variant_names_and_an_old_log_reads_as_the_paper_s_ensemble():
     assert results.variant({"kind": "cpg_bootstrap", "strategy": "select-last-three"}) == "ensemble (mlp)"

@@ -27,7 +27,8 @@ from __future__ import annotations
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic_core import InitErrorDetails, PydanticCustomError
 
 from gaitctl.core.errors import InputError, RobotFault
 from gaitctl.core.profiles import load_profile
@@ -62,9 +63,27 @@ class SoftArmConfig(BaseModel):
                                          description="the nonlinear plant's effects, each on or off")
 
     @model_validator(mode="after")
-    def _effects_need_the_nonlinear_plant(self):
-        if self.plant == "linear" and "plant_effects" in self.model_fields_set:
-            raise ValueError("plant_effects are the nonlinear plant's; the linear plant has none")
+    def _options_where_they_act(self):
+        """An option given where it has no effect is refused at the option (exit 2), not ignored."""
+        given, problems = self.model_fields_set, []
+        if self.task != "reach":
+            problems += [(name, f"{name} is the reach task's; task {self.task} has none")
+                         for name in ("reach_point", "reach_point_mm", "beyond_mm", "reach_phase") if name in given]
+        elif self.reach_point_mm is not None:
+            problems += [(name, f"reach_point_mm gives the target itself; {name} places the default target "
+                                "beyond a static reach point: set one of them")
+                         for name in ("reach_point", "beyond_mm") if name in given]
+        if self.profile is not None:
+            problems += [(name, f"{what} the simulator's; with a profile the real rig plays the commands")
+                         for name, what in (("plant", "plant is"), ("plant_effects", "plant_effects are")) if name in given]
+        elif self.plant == "linear" and "plant_effects" in given:
+            problems.append(("plant_effects", "plant_effects are the nonlinear plant's; the linear plant has none"))
+        if problems:  # a ValidationError raised here keeps each location (pydantic-core propagates it)
+            raise ValidationError.from_exception_data(type(self).__name__, [
+                InitErrorDetails(type=PydanticCustomError("value_error", message), loc=(name,),
+                                 input=self.plant_effects.model_dump(exclude_unset=True) if name == "plant_effects"
+                                 else getattr(self, name))
+                for name, message in problems])
         return self
 
 
