@@ -219,6 +219,16 @@ def test_a_reach_run_has_its_static_reference_and_fig5_and_fig7_are_drawn(runs, 
     assert {"soft_arm_fig5_reach.png", "soft_arm_fig7_reuse.png", "soft_arm_fig3_reach-2_select-last-three.png"} <= made
 
 
+def test_the_static_reference_is_read_from_a_logged_robot_of_every_option_whatever_its_plant():
+    # the log holds every option, defaults included (plant_effects beside plant: linear too)
+    for plant in ("linear", "nonlinear"):
+        logged = {"kind": "soft_arm", **SoftArm.Config(task="reach", reach_point=3, plant=plant).model_dump(mode="json")}
+        soft_arm = SoftArm(SoftArm.Config(task="reach", reach_point=3, plant=plant), space=None)
+        soft_arm.connect()
+        point, error = results._static_reference(logged, soft_arm.target)
+        assert np.allclose(point, tasks.static_reach(soft_arm.arm, 3)) and error == pytest.approx(25.0 ** 2)
+
+
 def test_a_reuse_run_s_r_is_over_the_whole_reused_ensemble(runs):
     _, report = runs
     reach = next(r for r in report.runs if r.task == "reach-2")

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-
+from pydantic_core import to_jsonable_python
 from scipy.stats import mannwhitneyu
 
 from gaitctl.core.errors import InputError
@@ -120,7 +120,12 @@ def _static_reference(robot: dict, target: np.ndarray) -> tuple[np.ndarray | Non
         return None, None
     from .robot import SoftArm  # the plant as the run built it, whatever its options
 
-    soft_arm = SoftArm(SoftArm.Config(**{k: v for k, v in robot.items() if k != "kind"}), space=None)
+    # the log holds every option; those at their defaults are left out, as in the recipe, so
+    # that the checks of options given where they do not belong see what the run was given
+    fields = SoftArm.Config.model_fields
+    given = {k: v for k, v in robot.items()
+             if k in fields and to_jsonable_python(fields[k].get_default(call_default_factory=True)) != v}
+    soft_arm = SoftArm(SoftArm.Config(**given), space=None)
     soft_arm.connect()
     point = robot.get("reach_point", 1)
     return tasks.static_reach(soft_arm.arm, point), tasks.static_reference_error(soft_arm.arm, target, point)
