@@ -293,7 +293,7 @@ def test_a_soft_arm_report_of_one_run_has_no_band_and_counts_iterations_whole(tm
     one = results.SoftArmReport([_arm_run("seed-1", [(56137.0, None), (2650.0, 13000.0)])])
     text = soft_arm.markdown(one)
     row = next(line for line in text.splitlines() if line.startswith("| ensemble (mlp) |"))
-    assert "| 2650 [2650-2650] |" in row and "| 1 |" in row and "| at iteration 2 |" in text
+    assert "| 2 | 2650 [2650-2650] |" in row and "| 1 |" in row  # the row's own last iteration, then its error
     assert results.summary(one)["reach (select-last-three)"]["ensemble (mlp)"]["last"] == (2650.0, 2650.0, 2650.0)
     figures = _figures(monkeypatch)
     group = results.Group("reach", "select-last-three", "ensemble (mlp)")

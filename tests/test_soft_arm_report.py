@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import yaml
 from conftest import ROOT
-from scipy.stats import mannwhitneyu
+from scipy.stats import mannwhitneyu, wilcoxon
 
 from gaitctl.apps.campaign.expand import load_campaign
 from gaitctl.core.recipe import load_recipe
@@ -157,8 +157,11 @@ def test_the_table_is_what_numpy_computes_from_the_logs_and_the_variants_stand_s
     assert ensemble["improved_from_2"] == sum(e[2] < e[1] for e in errors)
     assert ensemble["improved_from_1"] == sum(e[2] < e[0] for e in errors)
     test = mannwhitneyu([e[0] for e in errors], [e[2] for e in errors], alternative="two-sided")
-    assert rows["pooled (ridge)"]["mann_whitney"]["p"] == pytest.approx(test.pvalue)  # its last is iteration 1
-    assert rows["pooled (ridge)"]["mann_whitney"]["U"] == test.statistic and ensemble["mann_whitney"] is None
+    against = rows["pooled (ridge)"]["against_ensemble"]
+    assert against["iteration"] == 3 and against["mann_whitney"]["p"] == pytest.approx(test.pvalue)  # its 3rd is 1st
+    assert against["mann_whitney"]["U"] == test.statistic and ensemble["against_ensemble"] is None
+    paired = wilcoxon([e[0] - e[2] for e in errors])  # seed by seed, the variant minus the ensemble
+    assert against["wilcoxon"]["seeds"] == [1, 2, 3] and against["wilcoxon"]["p"] == pytest.approx(paired.pvalue)
     text = soft_arm_report.markdown(side_by_side)
     median, q1, q3 = ensemble["last"]
     assert f"| ensemble (mlp) | 3 | " in text and f"{median:.0f} [{q1:.0f}-{q3:.0f}]" in text
@@ -167,6 +170,74 @@ def test_the_table_is_what_numpy_computes_from_the_logs_and_the_variants_stand_s
     assert {"soft_arm_variants_double_loop_select-last-three.png",
             "soft_arm_fig3_double_loop_select-last-three.png",
             "soft_arm_fig3_double_loop_select-last-three_pooled-ridge.png"} <= made
+
+
+def _as(run, seed, variant, errors, task=None):
+    """`run` as seed `seed` of `variant` measuring `errors` at its first len(errors) iterations."""
+    iterations = [dataclasses.replace(it, measured=float(e)) for it, e in zip(run.iterations, errors)]
+    return dataclasses.replace(run, seed=seed, variant=variant, iterations=iterations, path=f"{variant}/seed-{seed}",
+                               task=task or run.task)
+
+
+def test_each_variant_is_tested_against_the_ensemble_at_the_last_iteration_both_reached_paired_by_seed(runs):
+    _, report = runs
+    loop = next(r for r in report.runs if r.task == "double_loop")
+    seeds = range(1, 7)
+    ensemble = [_as(loop, s, "ensemble (mlp)", [3000, 1000, 100 * s]) for s in seeds]
+    worse = [_as(loop, s, "pooled (ridge)", [3000, 1000, 100 * s + 1000]) for s in seeds]
+    lower = [_as(loop, s, "one-shot (mlp)", [3000, 1000, 100 * s - 50]) for s in seeds]  # lower by 50 on every seed
+    shorter = [_as(loop, s, "ensemble (ridge)", [3000, 1000 + s]) for s in (1, 2, 3, 4, 7)]  # seed 7: no pair
+    rows = results.summary(results.SoftArmReport(ensemble + worse + lower + shorter))["double_loop (select-last-three)"]
+    last = [100.0 * s for s in seeds]
+
+    against = rows["pooled (ridge)"]["against_ensemble"]
+    u = mannwhitneyu([v + 1000 for v in last], last, alternative="two-sided")
+    assert against["iteration"] == 3 and against["mann_whitney"]["U"] == u.statistic == 36  # the variant's U
+    assert against["mann_whitney"]["p"] == pytest.approx(u.pvalue) and against["mann_whitney"]["verdict"] == "worse"
+    assert against["wilcoxon"]["p"] == pytest.approx(wilcoxon([1000.0] * 6).pvalue) and against["wilcoxon"]["p"] < 0.05
+    assert against["wilcoxon"]["verdict"] == "worse" and against["wilcoxon"]["median_difference"] == 1000
+
+    against = rows["one-shot (mlp)"]["against_ensemble"]  # lower median, but unpaired p = 0.70
+    assert against["median"] < against["baseline_median"] and against["mann_whitney"]["p"] > 0.05
+    assert against["mann_whitney"]["verdict"] == "not distinguishable at p = 0.05"
+    assert against["wilcoxon"]["verdict"] == "better" and against["wilcoxon"]["W_plus"] == 0
+
+    against = rows["ensemble (ridge)"]["against_ensemble"]  # two iterations: both compared at iteration 2
+    assert rows["ensemble (ridge)"]["last_iteration"] == against["iteration"] == 2
+    assert rows["ensemble (mlp)"]["last_iteration"] == 3
+    assert against["mann_whitney"]["p"] == pytest.approx(
+        mannwhitneyu([1001, 1002, 1003, 1004, 1007], [1000] * 6, alternative="two-sided").pvalue)
+    assert against["wilcoxon"]["seeds"] == [1, 2, 3, 4]  # only the seeds both ran
+    assert against["wilcoxon"]["p"] == pytest.approx(wilcoxon([1, 2, 3, 4]).pvalue)
+    assert against["wilcoxon"]["verdict"] == "not distinguishable at p = 0.05"  # p = 0.125 with four seeds
+
+    text = soft_arm_report.markdown(results.SoftArmReport(ensemble + worse + lower + shorter))
+    row = next(line for line in text.splitlines() if line.startswith("| ensemble (ridge) |"))
+    assert "| 5 | 1003 [1002-1004] | 2 | 1003 [1002-1004] |" in row and "| 2: U = " in row and "| 4 seeds: +2 mm²" in row
+    assert next(line for line in text.splitlines() if line.startswith("| ensemble (mlp) |")).count("| 3 |") == 1
+    assert ("double_loop (select-last-three), pooled (ridge): at iteration 3, median 1350 mm² against the "
+            "ensemble's 350; unpaired: worse (two-sided Mann-Whitney, the variant's U = 36, p = ") in text
+    assert "; paired by seed: worse (two-sided Wilcoxon signed-rank of the variant's error minus the ensemble's" in text
+    assert ("one-shot (mlp): at iteration 3, median 300 mm² against the ensemble's 350; unpaired: not "
+            "distinguishable at p = 0.05") in text
+    assert "; paired by seed: better (" in text
+
+
+def test_targets_not_in_the_paper_are_reported_as_measured_not_against_a_paper_number(runs):
+    _, report = runs
+    loops = [r for r in report.runs if r.task == "double_loop"]
+    others = [dataclasses.replace(r, task=task) for r in loops for task in ("off_centre_loop", "figure_eight")]
+    text = soft_arm_report.markdown(results.SoftArmReport(loops + others))
+    paper, measured = text.split("Against the paper:")[1].split("Measured where the paper gives no number:")
+    for task in ("off_centre_loop", "figure_eight"):
+        (line,) = [line for line in measured.splitlines() if line.startswith(f"- {task} (select-last-three)")]
+        assert "paper" not in line and "criterion" not in line and "improves from iteration 2 to 3 in" in line
+        assert task not in paper
+    assert "(the paper: every run improved; criterion: 5 of 6 from iteration 2)" in paper  # the double loop's
+    assert ("measured on the tips' true positions (the plant's process noise included, the tracker's noise not)"
+            in text) and "rig" not in text
+    rig = soft_arm_report.markdown(results.SoftArmReport([dataclasses.replace(loops[0], tracked=True)]))
+    assert "crossings of Φ_k; a rig's runs on the tips its tracker recorded." in rig
 
 
 def test_the_acceptance_wording_compares_r_with_the_paper_s(runs):
@@ -246,25 +317,20 @@ def test_a_reuse_run_s_r_is_over_the_whole_reused_ensemble(runs):
 
 
 # -- the shipped campaigns --------------------------------------------------------------------------
-PENDING = {"model", "pooling", "bootstrap", "support", "support_weight"}  # cpg_bootstrap options being added
-
-
-def test_the_soft_arm_campaigns_expand_to_six_seeds_of_every_task(monkeypatch, tmp_path):
+def test_the_soft_arm_campaigns_expand_to_six_seeds_of_every_task(monkeypatch):
     monkeypatch.chdir(ROOT)
     counts = {}
     for path in sorted((ROOT / "recipes" / "campaigns").glob("soft_arm_*.yaml")):
         doc = yaml.safe_load(path.read_text())
         for entry in doc["optimisers"]:
-            assert set(entry) - {"kind", "name"} <= set(CPGBootstrapConfig.model_fields) | PENDING, entry
-            for key in PENDING - set(CPGBootstrapConfig.model_fields):  # until they exist, the rest is checked
-                entry.pop(key, None)
-        copy = tmp_path / path.name
-        copy.write_text(yaml.safe_dump(doc))
-        campaign = load_campaign(copy)
+            assert set(entry) - {"kind", "name"} <= set(CPGBootstrapConfig.model_fields), entry
+        campaign = load_campaign(path)
         assert {r.seed for r in campaign.runs} == set(range(1, 7)), path
         counts[path.stem] = {(r.problem, r.optimiser) for r in campaign.runs}
     assert {p for p, _ in counts["soft_arm_reach"]} == {"reach-1", "reach-2", "reach-3"}
-    assert {o for _, o in counts["soft_arm_reach"]} == {"support", "eq9"}
+    assert {o for _, o in counts["soft_arm_reach"]} == {"support"}
+    assert {p for p, _ in counts["soft_arm_reach_eq9"]} == {"reach-1", "reach-2", "reach-3"}
+    assert {o for _, o in counts["soft_arm_reach_eq9"]} == {"eq9"}
     assert len({o for _, o in counts["soft_arm_trajectory"]}) == 6
     assert {p for p, _ in counts["soft_arm_reuse"]} == {"reuse-1", "reuse-2", "reuse-3"}
     assert {p for p, _ in counts["soft_arm_tasks"]} == {"off_centre_loop", "figure_eight"}

@@ -41,68 +41,95 @@ def _quartiles(q: tuple[float, float, float]) -> str:
 
 def _row(variant: str, s: dict[str, Any]) -> str:
     corr = s["correlation"]
-    test = s["mann_whitney"]
+    test = s["against_ensemble"]
     below = s["below_static"]
+    paired = test and test["wilcoxon"]
     return " | ".join([
-        f"| {variant}", str(s["runs"]), _quartiles(s["second"]), _quartiles(s["last"]), _quartiles(s["best"]),
-        f"{s['improved_from_2']} of {s['runs']}", f"{s['improved_from_1']} of {s['runs']}",
+        f"| {variant}", str(s["runs"]), _quartiles(s["second"]), str(s["last_iteration"]), _quartiles(s["last"]),
+        _quartiles(s["best"]), f"{s['improved_from_2']} of {s['runs']}", f"{s['improved_from_1']} of {s['runs']}",
         f"{below['last']} / {below['best']} of {s['runs']} (static {s['reference_error']:.0f})" if below else "",
-        f"U = {test['U']:g}, p = {test['p']:.3g}" if test else "",
+        f"{test['iteration']}: U = {test['mann_whitney']['U']:g}, p = {test['mann_whitney']['p']:.3g}" if test else "",
+        f"{len(paired['seeds'])} seeds: {paired['median_difference']:+.0f} mm², p = {paired['p']:.3g}" if paired else "",
         format_plus_minus(*corr) if corr else ""]) + " |"
 
 
-def _against_paper(name: str, variants: dict[str, dict[str, Any]]) -> list[str]:
-    """The acceptance sentences, each beside the paper's number or the criterion."""
-    lines = []
+def _improvement(name: str, variant: str, s: dict[str, Any]) -> str:
+    n, last = s["runs"], s["last_iteration"]
+    return (f"- {name}, {variant}: improves from iteration 2 to {last} in {s['improved_from_2']} of {n} runs, "
+            f"from iteration 1 (beta = 0) in {s['improved_from_1']} of {n}")
+
+
+def _against_paper(name: str, variants: dict[str, dict[str, Any]]) -> tuple[list[str], list[str]]:
+    """The acceptance sentences, each beside the paper's number and the criterion, and the
+    sentences of what was measured where the paper has no number (other tasks, the variants)."""
+    paper, measured = [], []
     for variant, s in variants.items():
         n, last = s["runs"], s["last_iteration"]
         if s["below_static"] is not None:  # reach: Section V-D, "reached the vicinity of the target point"
             below = s["below_static"]
-            lines.append(f"- {name}, {variant}: below the static reach error ({s['reference_error']:.0f} mm²) at "
+            paper.append(f"- {name}, {variant}: below the static reach error ({s['reference_error']:.0f} mm²) at "
                          f"iteration {last} in {below['last']} of {n} runs, at its best in {below['best']} of {n} "
                          "(criterion: 4 of 6 by iteration 22).")
         elif name.endswith("(select-competent-three)"):  # reuse: Section V-E, "approached the target point"
-            lines.append(f"- {name}, {variant}: better than beta = 0 at iteration {last} in "
+            paper.append(f"- {name}, {variant}: better than beta = 0 at iteration {last} in "
                          f"{s['improved_from_1']} of {n} runs (criterion: 5 of 6).")
-        else:
-            lines.append(f"- {name}, {variant}: improves from iteration 2 to {last} in {s['improved_from_2']} of {n} "
-                         f"runs, from iteration 1 (beta = 0) in {s['improved_from_1']} of {n} (the paper: every run "
-                         "improved; criterion: 5 of 6 from iteration 2).")
+        elif name.startswith("double_loop "):  # Section V-C
+            paper.append(f"{_improvement(name, variant, s)} (the paper: every run improved; criterion: 5 of 6 "
+                         "from iteration 2).")
+        else:  # a target of this project's making: no number to meet
+            measured.append(f"{_improvement(name, variant, s)}.")
         if s["correlation"] is not None and name.startswith("double_loop") and variant == BASELINE:
             mean, half = s["correlation"]
             low, high = PAPER_CORRELATION[0] - CORRELATION_BAND, PAPER_CORRELATION[0] + CORRELATION_BAND
             interval = "one run, no interval" if half is None else f"95 % interval {mean - half:.2f}-{mean + half:.2f}"
-            lines.append(f"- {name}: error-context r {mean:.2f} ({interval}), "
+            paper.append(f"- {name}: error-context r {mean:.2f} ({interval}), "
                          f"{'within' if low <= mean <= high else 'not within'} {PAPER_CORRELATION[0]:.2f} ± "
                          f"{CORRELATION_BAND:.2f} (the paper's {PAPER_CORRELATION[0]:.2f} ± {PAPER_CORRELATION[1]:.2f}).")
-        test = s["mann_whitney"]
+        test = s["against_ensemble"]
         if test is not None:
-            worse = s["last"][0] > test["baseline_median"]
-            lines.append(f"- {name}, {variant}: median {s['last'][0]:.0f} mm² at iteration {last} against the "
-                         f"ensemble's {test['baseline_median']:.0f}, {'worse' if worse else 'not worse'} (two-sided "
-                         f"Mann-Whitney U = {test['U']:g}, p = {test['p']:.3g}; {n} and "
-                         f"{variants[BASELINE]['runs']} runs).")
-    return lines
+            u, paired = test["mann_whitney"], test["wilcoxon"]
+            runs, baseline_runs = test["runs"]
+            line = (f"- {name}, {variant}: at iteration {test['iteration']}, median {test['median']:.0f} mm² against "
+                    f"the ensemble's {test['baseline_median']:.0f}; unpaired: {u['verdict']} (two-sided Mann-Whitney, "
+                    f"the variant's U = {u['U']:g}, p = {u['p']:.3g}; {runs} and {baseline_runs} runs)")
+            if paired:
+                line += (f"; paired by seed: {paired['verdict']} (two-sided Wilcoxon signed-rank of the variant's "
+                         f"error minus the ensemble's on {len(paired['seeds'])} seeds, median difference "
+                         f"{paired['median_difference']:+.0f} mm², W+ = {paired['W_plus']:g} over the seeds where "
+                         f"the variant's error is higher, p = {paired['p']:.3g})")
+            else:
+                line += "; no seed ran both, so no paired test"
+            measured.append(line + ".")
+    return paper, measured
 
 
 def markdown(report: SoftArmReport) -> str:
     lines = ["## Soft arm: bootstrapping the CPG-phase forward-model ensemble", ""]
-    paper = []
+    paper, measured = [], []
     for name, variants in summary(report).items():
-        last = min(s["last_iteration"] for s in variants.values())
         lines += [f"### {name}", "",
-                  f"| variant | runs | error at iteration 2 (mm²) | at iteration {last} | best | improved 2 -> last | "
-                  "improved 1 -> last | below the static reach (last / best) | Mann-Whitney U against "
-                  f"{BASELINE} (last) | error-context r |", "|---|---|---|---|---|---|---|---|---|---|"]
+                  "| variant | runs | error at iteration 2 (mm²) | last iteration | error there | best | "
+                  "improved 2 -> last | improved 1 -> last | below the static reach (last / best) | "
+                  f"against {BASELINE} at iteration: Mann-Whitney U of the variant | paired by seed: Wilcoxon, "
+                  "median of variant − ensemble | error-context r |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|---|"]
         lines += [_row(variant, s) for variant, s in variants.items()] + [""]
-        paper += _against_paper(name, variants)
+        found = _against_paper(name, variants)
+        paper += found[0]
+        measured += found[1]
+    tracked = "; a rig's runs on the tips its tracker recorded" if any(r.tracked for r in report.runs) else ""
     lines += ["Medians with the interquartile range [25th-75th percentile] over the runs (seeds); errors "
-              "are K⁻¹ Σ_k ‖y(Φ_k) − y*(Φ_k)‖², measured on the noise-free tips of the base gait's measured "
-              "cycles. Iteration 1 plays beta = 0, iteration 2 the first synthesised gait. r is the mean "
-              "over runs with its 95 % t-interval; a reuse run's r is over its whole ensemble (the reused "
-              "run's models and datasets and its own).", ""]
+              "are K⁻¹ Σ_k ‖y(Φ_k) − y*(Φ_k)‖², measured on the tips' true positions (the plant's process noise "
+              "included, the tracker's noise not) at the base gait's measured cycles' crossings of Φ_k"
+              f"{tracked}. Iteration 1 "
+              "plays beta = 0, iteration 2 the first synthesised gait; a row's last iteration is the last all its "
+              f"runs reached, and each variant is compared with {BASELINE} at the last iteration both reached. r "
+              "is the mean over runs with its 95 % t-interval; a reuse run's r is over its whole ensemble (the "
+              "reused run's models and datasets and its own).", ""]
     if paper:
         lines += ["Against the paper:", "", *paper, ""]
+    if measured:
+        lines += ["Measured where the paper gives no number:", "", *measured, ""]
     return "\n".join(lines)
 
 

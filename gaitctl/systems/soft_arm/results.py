@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 from pydantic_core import to_jsonable_python
-from scipy.stats import mannwhitneyu
+from scipy.stats import mannwhitneyu, wilcoxon
 
 from gaitctl.core.errors import InputError
 from gaitctl.report.intervals import mean_half_width
@@ -23,6 +23,7 @@ from . import calibrate, cpg, forward_model, tasks
 # existed reads as the paper's method, "ensemble (mlp)".
 VARIANT_DEFAULTS = {"model": "mlp", "pooling": "ensemble", "bootstrap": True}
 BASELINE = "ensemble (mlp)"
+ALPHA = 0.05  # the level below which a variant is called worse or better than the ensemble
 
 
 def variant(optimiser_options: dict) -> str:
@@ -67,6 +68,7 @@ class ArmRun:
     settle_cycles: int = cpg.J
     measure_cycles: int = 2
     reach_phase: int = 2
+    tracked: bool = False  # a rig's run: scored on the tips its tracker recorded, not on a plant's truth
 
     def ensemble(self) -> list[Iteration]:
         """Every iteration whose model the run's ensemble holds: the reused run's, then its own."""
@@ -159,7 +161,7 @@ def _load(run: SourceRun) -> ArmRun | None:
     out = ArmRun(run.path, task_label(robot), options.get("strategy", "select-last-three"), target, iterations,
                  variant(options), int(recipe.get("seed", 0)),
                  settle_cycles=robot.get("settle_cycles", cpg.J), measure_cycles=robot.get("measure_cycles", 2),
-                 reach_phase=robot.get("reach_phase", 2))
+                 reach_phase=robot.get("reach_phase", 2), tracked=robot.get("profile") is not None)
     out.reference_point, out.reference_error = _static_reference(robot, target)
     source = (run.header.get("optimiser") or {}).get("ensemble")
     if source:
@@ -211,10 +213,52 @@ def _at(run: ArmRun, n: int) -> float:
     return run.iterations[min(n, len(run.iterations)) - 1].measured
 
 
+def _verdict(p: float, higher: bool) -> str:
+    """A variant against the ensemble: worse or better only below ALPHA (a higher error is worse)."""
+    if p < ALPHA:
+        return "worse" if higher else "better"
+    return f"not distinguishable at p = {ALPHA:g}"
+
+
+def _one_per_seed(runs: list[ArmRun]) -> dict[int, ArmRun]:
+    """The run of each seed that has exactly one (a pair is one run of each side on a seed)."""
+    seeds = [r.seed for r in runs]
+    return {r.seed: r for r in runs if seeds.count(r.seed) == 1}
+
+
+def compare(runs: list[ArmRun], baseline: list[ArmRun]) -> dict[str, Any]:
+    """A variant's runs against the ensemble's at the last iteration every run of both reached:
+    the two-sided Mann-Whitney U of the variant over all runs (unpaired), and the two-sided
+    Wilcoxon signed-rank test of the per-seed differences, variant minus ensemble, over the
+    seeds both ran (a seed's runs share the iteration-1 recording and the swarm's and the
+    training's seeds, so they pair up)."""
+    n = min(len(r.iterations) for r in [*runs, *baseline])
+    mine, theirs = [r.iterations[n - 1].measured for r in runs], [r.iterations[n - 1].measured for r in baseline]
+    u = mannwhitneyu(mine, theirs, alternative="two-sided")
+    out = {"iteration": n, "runs": [len(mine), len(theirs)], "median": quartiles(mine)[0],
+           "baseline_median": quartiles(theirs)[0],
+           "mann_whitney": {"U": float(u.statistic), "p": float(u.pvalue),
+                            "verdict": _verdict(u.pvalue, u.statistic > len(mine) * len(theirs) / 2)},
+           "wilcoxon": None}
+    a, b = _one_per_seed(runs), _one_per_seed(baseline)
+    seeds = sorted(a.keys() & b.keys())
+    if seeds:
+        d = np.array([a[s].iterations[n - 1].measured - b[s].iterations[n - 1].measured for s in seeds])
+        ranked = np.count_nonzero(d)  # the zero differences are dropped (scipy's default, Wilcoxon's own)
+        if ranked:
+            p = float(wilcoxon(d).pvalue)
+            w_plus = float(wilcoxon(d, alternative="greater").statistic)  # the ranks of the seeds the variant lost
+        else:
+            p, w_plus = 1.0, 0.0  # every pair equal: nothing to tell apart (scipy returns NaN)
+        out["wilcoxon"] = {"seeds": seeds, "median_difference": float(np.median(d)), "W_plus": w_plus, "p": p,
+                           "verdict": _verdict(p, w_plus > ranked * (ranked + 1) / 4)}
+    return out
+
+
 def group_summary(runs: list[ArmRun], baseline: list[ArmRun] | None = None) -> dict[str, Any]:
-    """One variant's row: median and IQR at iteration 2, the last common iteration and best;
-    how many runs improved from iteration 2 and from iteration 1 (beta = 0) to their last;
-    the two-sided Mann-Whitney U of the last errors against `baseline` runs; r."""
+    """One variant's row: median and IQR at iteration 2, at the last iteration all its runs
+    reached and at their best; how many runs improved from iteration 2 and from iteration 1
+    (beta = 0) to that last; `compare` against the `baseline` runs; r."""
     last_n = min(len(r.iterations) for r in runs)
     second = [_at(r, 2) for r in runs]
     first = [r.iterations[0].measured for r in runs]
@@ -226,17 +270,13 @@ def group_summary(runs: list[ArmRun], baseline: list[ArmRun] | None = None) -> d
            "improved_from_2": sum(b < a for a, b in zip(second, last)),
            "improved_from_1": sum(b < a for a, b in zip(first, last)),
            "correlation": mean_half_width(correlations) if correlations else None,
-           "correlations": correlations, "mann_whitney": None, "below_static": None}
+           "correlations": correlations, "against_ensemble": compare(runs, baseline) if baseline else None,
+           "below_static": None}
     references = [r.reference_error for r in runs]
     if all(e is not None for e in references):
         out["reference_error"] = quartiles(references)[0]
         out["below_static"] = {"last": sum(v < e for v, e in zip(last, references)),
                                "best": sum(v < e for v, e in zip(best, references))}
-    if baseline:
-        ensemble_last = [_at(r, last_n) for r in baseline]
-        test = mannwhitneyu(last, ensemble_last, alternative="two-sided")
-        out["mann_whitney"] = {"U": float(test.statistic), "p": float(test.pvalue),
-                               "baseline_median": quartiles(ensemble_last)[0]}
     return out
 
 
