@@ -316,6 +316,32 @@ def test_a_reuse_run_s_r_is_over_the_whole_reused_ensemble(runs):
     assert len(reuse.synthesising_models(reuse.iterations[1])) == 3
 
 
+def test_the_docs_show_the_reach_figures_of_reach_yaml_s_variant_as_draw_names_them(runs, tmp_path):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("update_docs", ROOT / "recipes" / "soft_arm" / "update_docs.py")
+    update_docs = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(update_docs)
+    _, report = runs
+    support = "ensemble (mlp) + trust_region support"
+    reach = next(r for r in report.runs if r.task == "reach-2")
+    reuse = next(r for r in report.runs if r.strategy == "select-competent-three")
+    both = [dataclasses.replace(r, task="reach-1", variant=v) for r in (reach,) for v in (results.BASELINE, support)]
+    both += [dataclasses.replace(reuse, variant=v) for v in (results.BASELINE, support)]
+    made = {p.name for p in soft_arm_figures.draw(results.SoftArmReport(both), tmp_path)}
+    shown = update_docs.shown_figures()
+    support_part = "ensemble-mlp-trust_region-support"
+    for page in ("soft_arm_fig3_reach.png", "soft_arm_fig5_reach.png"):
+        (name,) = shown[page]
+        assert name in made and name.endswith(f"_{support_part}.png"), (page, name)
+    first, *rest = shown["soft_arm_fig7_reuse.png"]
+    assert first == f"soft_arm_fig7_reuse_{support_part}.png" and first in made and rest == ["soft_arm_fig7_reuse.png"]
+    loop = next(r for r in report.runs if r.task == "double_loop")
+    made = {p.name for p in soft_arm_figures.draw(results.SoftArmReport([loop, dataclasses.replace(loop, variant="x")]),
+                                                  tmp_path)}
+    assert {name for page, names in shown.items() if "double_loop" in page for name in names} <= made
+
+
 # -- the shipped campaigns --------------------------------------------------------------------------
 def test_the_soft_arm_campaigns_expand_to_six_seeds_of_every_task(monkeypatch):
     monkeypatch.chdir(ROOT)

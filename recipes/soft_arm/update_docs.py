@@ -25,17 +25,30 @@ from gaitctl.systems.soft_arm import calibrate, measure  # noqa: E402
 DOC = ROOT / "docs" / "soft_arm.md"
 SCRIPT = "recipes/soft_arm/update_docs.py"
 RESULTS = ROOT / "results" / "soft_arm"
-# The report's figures the page shows, by the name the page gives them.
-FIGURES = {
-    "soft_arm_fig3_double_loop.png": "soft_arm_fig3_double_loop_select-last-three.png",
-    "soft_arm_fig2_double_loop.png": "soft_arm_fig2_double_loop_select-last-three.png",
-    "soft_arm_fig4_double_loop.png": "soft_arm_fig4_double_loop_select-last-three.png",
-    "soft_arm_fig6_double_loop.png": "soft_arm_fig6_double_loop_select-last-three.png",
-    "soft_arm_variants_double_loop.png": "soft_arm_variants_double_loop_select-last-three.png",
-    "soft_arm_fig3_reach.png": "soft_arm_fig3_reach-1_select-last-three.png",
-    "soft_arm_fig5_reach.png": "soft_arm_fig5_reach.png",
-    "soft_arm_fig7_reuse.png": "soft_arm_fig7_reuse.png",
-}
+
+
+def shown_figures() -> dict[str, tuple[str, ...]]:
+    """The report's figures the page shows, by the name the page gives them: each the first of
+    its candidates the report drew. The reach figures are the variant reach.yaml runs (the
+    trust-region support term); Fig. 7 is the reuse runs of that variant when there are any,
+    else those of reuse.yaml's own options."""
+    import yaml
+
+    from gaitctl.systems.soft_arm.figures import file_name
+    from gaitctl.systems.soft_arm.results import BASELINE, Group, variant
+
+    def recipe_variant(name: str) -> str:
+        return variant(yaml.safe_load((ROOT / "recipes" / "soft_arm" / name).read_text())["optimiser"])
+
+    loop = Group("double_loop", "select-last-three", BASELINE)
+    reach = Group("reach-1", "select-last-three", recipe_variant("reach.yaml"))
+    reuse = Group("reach", "select-competent-three", recipe_variant("reuse.yaml"))
+    shown = {f"soft_arm_{figure}_double_loop.png": (file_name(figure, loop),)
+             for figure in ("fig3", "fig2", "fig4", "fig6", "variants")}
+    return {**shown, "soft_arm_fig3_reach.png": (file_name("fig3", reach),),
+            "soft_arm_fig5_reach.png": (file_name("fig5_reach", reach),),
+            "soft_arm_fig7_reuse.png": tuple(dict.fromkeys((file_name("fig7_reuse", reach),
+                                                           file_name("fig7_reuse", reuse))))}
 
 
 def reproduction() -> str | None:
@@ -50,8 +63,11 @@ def reproduction() -> str | None:
     out = RESULTS / "report"
     out.mkdir(parents=True, exist_ok=True)
     drawn = {path.name for path in report.figures(found, out)}
-    for shown, made in FIGURES.items():
-        if made in drawn:
+    for shown, candidates in shown_figures().items():
+        made = next((name for name in candidates if name in drawn), None)
+        if made is None:
+            print(f"docs/{shown} left as it was: the report drew none of {', '.join(candidates)}", file=sys.stderr)
+        else:
             shutil.copy(out / made, ROOT / "docs" / shown)
     load = os.getloadavg()[0]
     head = (f"Computed {date.today().isoformat()} by `bash recipes/soft_arm/reproduce.sh` on "

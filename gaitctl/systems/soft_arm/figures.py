@@ -34,6 +34,16 @@ def _part(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9._-]+", "-", text).strip("-")
 
 
+def file_name(figure: str, group: Group) -> str:
+    """The file `draw` writes a group's figure to: "fig2", "fig3", "fig4", "fig6" per group,
+    "variants" per task and strategy, "fig5_reach" and "fig7_reuse" per variant."""
+    if figure in ("fig5_reach", "fig7_reuse"):
+        return f"soft_arm_{figure}{'' if group.variant == BASELINE else '_' + _part(group.variant)}.png"
+    if figure == "variants":
+        group = Group(group.task, group.strategy, BASELINE)
+    return f"soft_arm_{figure}_{_slug(group)}.png"
+
+
 def _quartile_bands(runs: list[ArmRun], value) -> tuple[list[int], np.ndarray]:
     """Iterations (from 1) and their median, 25th and 75th percentile over the runs that have one."""
     x, rows = [], []
@@ -62,7 +72,7 @@ def fig3(group: Group, runs: list[ArmRun], out: Path) -> Path:
              title=f"Fig. 3: {group.name}" + ("" if len(runs) == 1 else ", median and IQR"))
     integer_ticks(axes)
     axes.legend(fontsize=8)
-    path = out / f"soft_arm_fig3_{_slug(group)}.png"
+    path = out / file_name("fig3", group)
     figure.savefig(path, dpi=120)
     return path
 
@@ -79,7 +89,7 @@ def variants_figure(task: str, strategy: str, variants: dict[str, list[ArmRun]],
              title=f"{task} ({strategy}): forward-model variants, median and IQR")
     integer_ticks(axes)
     axes.legend(fontsize=7)
-    path = out / f"soft_arm_variants_{_slug(Group(task, strategy, BASELINE))}.png"
+    path = out / file_name("variants", Group(task, strategy, BASELINE))
     figure.savefig(path, dpi=120)
     return path
 
@@ -100,7 +110,7 @@ def fig4(group: Group, runs: list[ArmRun], out: Path) -> Path:
               title=f"Fig. 4: {group.name}")
     right.ticklabel_format(axis="x", style="sci", scilimits=(-3, 4))  # kPa² run to 10^5: no overlapping labels
     right.legend(fontsize=7)
-    path = out / f"soft_arm_fig4_{_slug(group)}.png"
+    path = out / file_name("fig4", group)
     figure.savefig(path, dpi=120)
     return path
 
@@ -140,14 +150,14 @@ def fig2(group: Group, run: ArmRun, out: Path) -> Path:
         grid[1, column].set(xlabel="x (mm)", ylabel="y (mm)", aspect="equal",
                             title=f"▲ the {len(estimates)} model(s) that chose it" if estimates else "beta = 0: no model")
     figure.suptitle(f"Fig. 2: {group.name}, seed {run.seed} (targets ×, tips at the phases ●, numbered)", fontsize=10)
-    path = out / f"soft_arm_fig2_{_slug(group)}.png"
+    path = out / file_name("fig2", group)
     figure.savefig(path, dpi=120)
     return path
 
 
-def fig5_right(groups: dict[Group, list[ArmRun]], out: Path, suffix: str = "") -> Path:
-    """Per reach point (one run each): the distal tip at the reach phase per iteration, moving
-    beyond the static reach point; the final trajectory in blue."""
+def fig5_right(groups: dict[Group, list[ArmRun]], out: Path) -> Path:
+    """Per reach point (one run each, the groups of one variant): the distal tip at the reach
+    phase per iteration, moving beyond the static reach point; the final trajectory in blue."""
     figure = _figure((4.2 * len(groups), 4.2))
     for axes, (group, runs) in zip(np.atleast_1d(figure.subplots(1, len(groups))), groups.items()):
         run = runs[0]
@@ -166,14 +176,16 @@ def fig5_right(groups: dict[Group, list[ArmRun]], out: Path, suffix: str = "") -
         integer_ticks(figure.colorbar(shown, ax=axes, label="iteration").ax, y=True)
         axes.set(xlabel="x (mm)", ylabel="y (mm)", aspect="equal", title=f"{group.task}, seed {run.seed}")
         axes.legend(fontsize=7)
-    figure.suptitle(f"Fig. 5 (right): the distal tip at Φ_{run.reach_phase} per iteration", fontsize=10)
-    path = out / f"soft_arm_fig5_reach{suffix}.png"
+    figure.suptitle(f"Fig. 5 (right): the distal tip at Φ_{run.reach_phase} per iteration ({group.variant})",
+                    fontsize=10)
+    path = out / file_name("fig5_reach", group)
     figure.savefig(path, dpi=120)
     return path
 
 
-def fig7(groups: dict[Group, list[ArmRun]], out: Path, suffix: str = "") -> Path:
-    """Per reuse set-up (one run each): the target and the trajectories its synthesised gaits played."""
+def fig7(groups: dict[Group, list[ArmRun]], out: Path) -> Path:
+    """Per reuse set-up (one run each, the groups of one variant): the target and the
+    trajectories its synthesised gaits played."""
     figure = _figure((4.2 * len(groups), 4.2))
     for axes, (group, runs) in zip(np.atleast_1d(figure.subplots(1, len(groups))), groups.items()):
         run = runs[0]
@@ -184,10 +196,11 @@ def fig7(groups: dict[Group, list[ArmRun]], out: Path, suffix: str = "") -> Path
             axes.plot(tips[cycle, 3], tips[cycle, 4], lw=1.0, label=f"iteration {n}: {it.measured:.0f} mm²")
             axes.scatter(*run.phase_points(it).mean(axis=0)[2:], s=14)
         axes.scatter(*run.target[run.reach_phase - 1, 2:], marker="x", color="green", s=60, label="target")
-        axes.set(xlabel="x (mm)", ylabel="y (mm)", aspect="equal", title=f"{group.task}, seed {run.seed}")
+        title = f"{group.task}, seed {run.seed}" + (f"\nreusing {run.reused_path}" if run.reused_path else "")
+        axes.set(xlabel="x (mm)", ylabel="y (mm)", aspect="equal", title=title)
         axes.legend(fontsize=7)
-    figure.suptitle("Fig. 7: a reach run's ensemble reused for new targets", fontsize=10)
-    path = out / f"soft_arm_fig7_reuse{suffix}.png"
+    figure.suptitle(f"Fig. 7: a reach run's ensemble reused for new targets ({group.variant})", fontsize=10)
+    path = out / file_name("fig7_reuse", group)
     figure.savefig(path, dpi=120)
     return path
 
@@ -204,7 +217,7 @@ def fig6(group: Group, run: ArmRun, out: Path) -> Path:
     axes.plot(lags, correlation / correlation.max(), color="black", label="measured corr(|u(t)|, |y(t + lag)|)")
     axes.set(xlabel="delay (s)", ylabel="relative magnitude", title=f"Fig. 6: {group.name}")
     axes.legend()
-    path = out / f"soft_arm_fig6_{_slug(group)}.png"
+    path = out / file_name("fig6", group)
     figure.savefig(path, dpi=120)
     return path
 
@@ -222,13 +235,12 @@ def draw(report: SoftArmReport, out: Path) -> list[Path]:
         if len(variants) > 1:
             made.append(variants_figure(task, strategy, variants, out))
     for variant in dict.fromkeys(g.variant for g in groups):  # Fig. 5 and 7 per variant, the reach points side by side
-        suffix = "" if variant == BASELINE else f"_{_part(variant)}"
         reach = {g: r for g, r in sorted(groups.items(), key=lambda item: item[0].task)
                  if g.variant == variant and g.strategy == "select-last-three" and g.task.startswith("reach-")}
         if reach:
-            made.append(fig5_right(reach, out, suffix))
+            made.append(fig5_right(reach, out))
         reuse = {g: r for g, r in groups.items()
                  if g.variant == variant and g.strategy == "select-competent-three" and g.task.startswith("reach")}
         if reuse:
-            made.append(fig7(reuse, out, suffix))
+            made.append(fig7(reuse, out))
     return made
