@@ -316,6 +316,49 @@ def test_a_reuse_run_s_r_is_over_the_whole_reused_ensemble(runs):
     assert len(reuse.synthesising_models(reuse.iterations[1])) == 3
 
 
+def test_a_reuse_whose_reused_run_cannot_be_read_says_so_in_the_table_and_the_figures(runs, tmp_path, monkeypatch):
+    import shutil
+
+    folder, report = runs
+    shutil.copytree(folder / "reach", tmp_path / "reach")
+    reuse = small(tmp_path, "task: reach, reach_point_mm: [-140, 60]", trials=2, name="reuse.yaml",
+                  optimiser=f", strategy: select-competent-three, ensemble: {{run: {tmp_path / 'reach'}}}")
+    assert run(load_recipe(reuse), tmp_path / "reuse").status == "completed"
+    (tmp_path / "reach" / LOG_NAME).unlink()
+    (lost,) = soft_arm_report.extract([read_run(tmp_path / "reuse")]).runs
+    assert lost.reused == [] and lost.reused_problem == f"{tmp_path / 'reach'}: not a run directory (no {LOG_NAME})"
+    text = soft_arm_report.markdown(results.SoftArmReport([lost]))
+    table, rest = text.split("### reach (-140, 60) (select-competent-three)")[1].split("Medians with", 1)
+    assert (f"Note: {tmp_path / 'reuse'}: the run whose ensemble it reuses, {tmp_path / 'reach'}, cannot be read "
+            f"({tmp_path / 'reach'}: not a run directory (no {LOG_NAME})); its ensemble, r and figures hold its own "
+            "models only.") in table
+    figures = []
+    original = soft_arm_figures._figure
+    monkeypatch.setattr(soft_arm_figures, "_figure", lambda *a: figures.append(original(*a)) or figures[-1])
+    soft_arm_figures.draw(results.SoftArmReport([lost]), tmp_path / "figures")
+    titles = {f._suptitle.get_text() if f._suptitle else "": [a.get_title() for a in f.axes] for f in figures}
+    caveat = f"(reused run {tmp_path / 'reach'} unreadable: own models only)"
+    fig7 = next(axes for title, axes in titles.items() if title.startswith("Fig. 7"))
+    assert fig7[0].endswith(caveat) and f"reusing {tmp_path / 'reach'}" in fig7[0]
+    assert next(title for title in titles if title.startswith("Fig. 2")).endswith(caveat)
+    # a reused run read, but without some of the models a gait's record names: only its first
+    full = next(r for r in report.runs if r.strategy == "select-competent-three")
+    short = dataclasses.replace(full, reused=full.reused[:1])
+    kept = f"{full.reused_path} trial {full.reused[0].trial}"
+    lacking = [(n, it, [name for name in it.selected if name.startswith(full.reused_path) and name != kept])
+               for n, it in enumerate(full.iterations, start=1)]
+    assert any(names for _, _, names in lacking)  # the synthesised gaits used more than the reused run's first model
+    for _, it, names in lacking:
+        assert short.unresolved(it) == names and len(short.synthesising_models(it)) == len(it.selected) - len(names)
+    assert short.notes() == [f"{full.path}, iteration {n}: {len(names)} of the {len(it.selected)} models that "
+                             f"synthesised its gait are not in the ensemble read ({', '.join(names)}); Fig. 2 draws "
+                             "the others' estimates only" for n, it, names in lacking if names]
+    text = soft_arm_report.markdown(results.SoftArmReport([short]))
+    assert all(f"Note: {note}." in text for note in short.notes())
+    assert short.caveat() == f"{sum(len(names) for _, _, names in lacking)} synthesising model(s) not found"
+    assert full.caveat() == "" and full.notes() == []
+
+
 def test_the_docs_show_the_reach_figures_of_reach_yaml_s_variant_as_draw_names_them(runs, tmp_path):
     import importlib.util
 

@@ -44,6 +44,11 @@ def file_name(figure: str, group: Group) -> str:
     return f"soft_arm_{figure}_{_slug(group)}.png"
 
 
+def _noted(title: str, run: ArmRun) -> str:
+    """A title with what of the run could not be read on a line of its own."""
+    return f"{title}\n({run.caveat()})" if run.caveat() else title
+
+
 def _quartile_bands(runs: list[ArmRun], value) -> tuple[list[int], np.ndarray]:
     """Iterations (from 1) and their median, 25th and 75th percentile over the runs that have one."""
     x, rows = [], []
@@ -101,11 +106,12 @@ def fig4(group: Group, runs: list[ArmRun], out: Path) -> Path:
     n = len(error)  # model and dataset of iteration c, numbered from 1 as in Fig. 3 (a reuse's reused ones first)
     shown = left.imshow(np.log10(error), cmap="viridis", extent=(0.5, n + 0.5, n + 0.5, 0.5))
     figure.colorbar(shown, ax=left, label="log10 estimation error (mm²)")
-    left.set(xlabel="dataset c'", ylabel="model c", title=f"{runs[0].path}")
+    left.set(xlabel="dataset c'", ylabel="model c", title=_noted(f"{runs[0].path}", runs[0]))
     integer_ticks(left, y=True)
     for run in runs:
         e, d = run.matrix()
-        right.scatter(d.ravel(), e.ravel(), s=8, alpha=0.6, label=f"r = {run.correlation():.2f}")
+        right.scatter(d.ravel(), e.ravel(), s=8, alpha=0.6,
+                      label=f"r = {run.correlation():.2f}" + (" (own models only)" if run.reused_problem else ""))
     right.set(xlabel="context difference |β^c − β^c'|² (kPa²)", ylabel="estimation error (mm²)", yscale="log",
               title=f"Fig. 4: {group.name}")
     right.ticklabel_format(axis="x", style="sci", scilimits=(-3, 4))  # kPa² run to 10^5: no overlapping labels
@@ -149,7 +155,8 @@ def fig2(group: Group, run: ArmRun, out: Path) -> Path:
                 axes.scatter(estimate[:, n], estimate[:, n + 1], color=colour, marker="^", s=14, alpha=0.7)
         grid[1, column].set(xlabel="x (mm)", ylabel="y (mm)", aspect="equal",
                             title=f"▲ the {len(estimates)} model(s) that chose it" if estimates else "beta = 0: no model")
-    figure.suptitle(f"Fig. 2: {group.name}, seed {run.seed} (targets ×, tips at the phases ●, numbered)", fontsize=10)
+    figure.suptitle(_noted(f"Fig. 2: {group.name}, seed {run.seed} (targets ×, tips at the phases ●, numbered)", run),
+                    fontsize=10)
     path = out / file_name("fig2", group)
     figure.savefig(path, dpi=120)
     return path
@@ -197,7 +204,7 @@ def fig7(groups: dict[Group, list[ArmRun]], out: Path) -> Path:
             axes.scatter(*run.phase_points(it).mean(axis=0)[2:], s=14)
         axes.scatter(*run.target[run.reach_phase - 1, 2:], marker="x", color="green", s=60, label="target")
         title = f"{group.task}, seed {run.seed}" + (f"\nreusing {run.reused_path}" if run.reused_path else "")
-        axes.set(xlabel="x (mm)", ylabel="y (mm)", aspect="equal", title=title)
+        axes.set(xlabel="x (mm)", ylabel="y (mm)", aspect="equal", title=_noted(title, run))
         axes.legend(fontsize=7)
     figure.suptitle(f"Fig. 7: a reach run's ensemble reused for new targets ({group.variant})", fontsize=10)
     path = out / file_name("fig7_reuse", group)

@@ -114,6 +114,8 @@ def markdown(report: SoftArmReport) -> str:
                   "median of variant − ensemble | error-context r |",
                   "|---|---|---|---|---|---|---|---|---|---|---|---|"]
         lines += [_row(variant, s) for variant, s in variants.items()] + [""]
+        notes = [note for s in variants.values() for note in s["notes"]]
+        lines += [f"Note: {note}." for note in notes] + ([""] if notes else [])
         found = _against_paper(name, variants)
         paper += found[0]
         measured += found[1]
@@ -136,7 +138,7 @@ def markdown(report: SoftArmReport) -> str:
 def as_json(report: SoftArmReport) -> dict[str, Any]:
     return {"tasks": summary(report),
             "runs": [{"run": r.path, "task": r.task, "strategy": r.strategy, "variant": r.variant, "seed": r.seed,
-                      "measured": [i.measured for i in r.iterations],
+                      "notes": r.notes(), "measured": [i.measured for i in r.iterations],
                       "predicted": [i.predicted for i in r.iterations]} for r in report.runs]}
 
 

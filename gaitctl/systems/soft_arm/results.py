@@ -11,7 +11,7 @@ import numpy as np
 from pydantic_core import to_jsonable_python
 from scipy.stats import mannwhitneyu, wilcoxon
 
-from gaitctl.core.errors import InputError
+from gaitctl.core.errors import GaitctlError
 from gaitctl.report.intervals import mean_half_width
 from gaitctl.runs.log import load_artifact
 from gaitctl.runs.sources import SourceRun, read_run
@@ -63,6 +63,7 @@ class ArmRun:
     seed: int = 0
     reused: list[Iteration] = field(default_factory=list)  # the iterations of the run whose ensemble it reads
     reused_path: str | None = None
+    reused_problem: str | None = None  # why the reused run could not be read (its iterations are then missing)
     reference_point: np.ndarray | None = None  # reach: the static reach point's distal XY
     reference_error: float | None = None  # reach: the error of holding the static reach point
     settle_cycles: int = cpg.J
@@ -93,6 +94,33 @@ class ArmRun:
         own = {f"trial {i.trial}": i.model for i in self.iterations}
         reused = {f"{self.reused_path} trial {i.trial}": i.model for i in self.reused}
         return [{**reused, **own}[name] for name in iteration.selected if name in own or name in reused]
+
+    def unresolved(self, iteration: Iteration) -> list[str]:
+        """The names in `iteration`'s learnt record that name no model of the ensemble read."""
+        known = {f"trial {i.trial}" for i in self.iterations}
+        known |= {f"{self.reused_path} trial {i.trial}" for i in self.reused}
+        return [name for name in iteration.selected if name not in known]
+
+    def notes(self) -> list[str]:
+        """What of this run the report could not read, one sentence each (empty when all of it)."""
+        out = []
+        if self.reused_problem is not None:
+            out.append(f"{self.path}: the run whose ensemble it reuses, {self.reused_path}, cannot be read "
+                       f"({self.reused_problem}); its ensemble, r and figures hold its own models only")
+        for it in self.iterations:
+            missing = self.unresolved(it)
+            if missing and self.reused_problem is None:  # else the sentence above says why
+                out.append(f"{self.path}, iteration {it.trial + 1}: {len(missing)} of the {len(it.selected)} models "
+                           f"that synthesised its gait are not in the ensemble read ({', '.join(missing)}); "
+                           "Fig. 2 draws the others' estimates only")
+        return out
+
+    def caveat(self) -> str:
+        """The notes in a few words, for a figure's title ("" when there is none)."""
+        if self.reused_problem is not None:
+            return f"reused run {self.reused_path} unreadable: own models only"
+        missing = sum(len(self.unresolved(it)) for it in self.iterations)
+        return f"{missing} synthesising model(s) not found" if missing else ""
 
     def phase_points(self, iteration: Iteration, phase: int | None = None) -> np.ndarray:
         """The tips (measure cycles, 4) the tracker saw at sampling phase `phase` (default the
@@ -168,8 +196,8 @@ def _load(run: SourceRun) -> ArmRun | None:
         out.reused_path = source["run"]
         try:
             out.reused = _iterations(read_run(source["run"]))
-        except InputError:
-            out.reused = []  # the reused run is not where it was read from: its own iterations only
+        except GaitctlError as exc:  # not where it was read from, or damaged: noted in the report and figures
+            out.reused_problem = str(exc).replace("\n", "; ")
     return out
 
 
@@ -271,7 +299,7 @@ def group_summary(runs: list[ArmRun], baseline: list[ArmRun] | None = None) -> d
            "improved_from_1": sum(b < a for a, b in zip(first, last)),
            "correlation": mean_half_width(correlations) if correlations else None,
            "correlations": correlations, "against_ensemble": compare(runs, baseline) if baseline else None,
-           "below_static": None}
+           "below_static": None, "notes": [note for r in runs for note in r.notes()]}
     references = [r.reference_error for r in runs]
     if all(e is not None for e in references):
         out["reference_error"] = quartiles(references)[0]
