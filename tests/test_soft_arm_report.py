@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import yaml
 from conftest import ROOT
-from scipy.stats import mannwhitneyu
+from scipy.stats import mannwhitneyu, wilcoxon
 
 from gaitctl.apps.campaign.expand import load_campaign
 from gaitctl.core.recipe import load_recipe
@@ -103,6 +103,33 @@ def test_the_figure_eight_has_two_lobes_and_the_off_centre_loops_are_off_centre(
         assert np.allclose(soft_arm.target, expected, equal_nan=True)
 
 
+@pytest.mark.parametrize("robot, field, message", [
+    ("task: double_loop, reach_point: 3", "reach_point", "reach_point is the reach task's; task double_loop has none"),
+    ("task: figure_eight, beyond_mm: 10", "beyond_mm", "beyond_mm is the reach task's; task figure_eight has none"),
+    ("task: figure_eight, reach_phase: 3", "reach_phase", "reach_phase is the reach task's; task figure_eight has none"),
+    ("task: off_centre_loop, reach_point_mm: [1, 2]", "reach_point_mm", "reach_point_mm is the reach task's"),
+    ("task: reach, reach_point: 2, reach_point_mm: [120, 150]", "reach_point", "reach_point_mm gives the target itself"),
+    ("task: reach, beyond_mm: 30, reach_point_mm: [120, 150]", "beyond_mm", "reach_point_mm gives the target itself"),
+    ("task: double_loop, profile: hardware_profiles/soft_arm_rig.yaml, plant_effects: {noise: false}", "plant_effects",
+     "plant_effects are the simulator's; with a profile the real rig plays the commands; found {'noise': False}"),
+    ("task: double_loop, profile: hardware_profiles/soft_arm_rig.yaml, plant: linear", "plant", "plant is the simulator's"),
+    ("task: double_loop, plant: linear, plant_effects: {noise: false}", "plant_effects",
+     "plant_effects are the nonlinear plant's; the linear plant has none"),
+])
+def test_an_option_given_where_it_has_no_effect_exits_2_at_the_option(tmp_path, monkeypatch, robot, field, message):
+    from typer.testing import CliRunner
+
+    from gaitctl.apps.cli import app
+
+    monkeypatch.chdir(ROOT)  # the profile's path is relative to the repository
+    recipe = tmp_path / "recipe.yaml"
+    recipe.write_text(TRAJECTORY.read_text().replace("task: double_loop", robot))
+    result = CliRunner().invoke(app, ["validate", str(recipe)])
+    assert result.exit_code == 2, result.output
+    (line,) = [line for line in result.output.splitlines() if f"robot.{field}:" in line]  # at the option's line
+    assert line.startswith(f"error: {recipe}:6:") and message in line, result.output
+
+
 # -- variants -------------------------------------------------------------------------------------
 def test_variant_names_and_an_old_log_reads_as_the_paper_s_ensemble():
     assert results.variant({"kind": "cpg_bootstrap", "strategy": "select-last-three"}) == "ensemble (mlp)"
@@ -130,8 +157,11 @@ def test_the_table_is_what_numpy_computes_from_the_logs_and_the_variants_stand_s
     assert ensemble["improved_from_2"] == sum(e[2] < e[1] for e in errors)
     assert ensemble["improved_from_1"] == sum(e[2] < e[0] for e in errors)
     test = mannwhitneyu([e[0] for e in errors], [e[2] for e in errors], alternative="two-sided")
-    assert rows["pooled (ridge)"]["mann_whitney"]["p"] == pytest.approx(test.pvalue)  # its last is iteration 1
-    assert rows["pooled (ridge)"]["mann_whitney"]["U"] == test.statistic and ensemble["mann_whitney"] is None
+    against = rows["pooled (ridge)"]["against_ensemble"]
+    assert against["iteration"] == 3 and against["mann_whitney"]["p"] == pytest.approx(test.pvalue)  # its 3rd is 1st
+    assert against["mann_whitney"]["U"] == test.statistic and ensemble["against_ensemble"] is None
+    paired = wilcoxon([e[0] - e[2] for e in errors])  # seed by seed, the variant minus the ensemble
+    assert against["wilcoxon"]["seeds"] == [1, 2, 3] and against["wilcoxon"]["p"] == pytest.approx(paired.pvalue)
     text = soft_arm_report.markdown(side_by_side)
     median, q1, q3 = ensemble["last"]
     assert f"| ensemble (mlp) | 3 | " in text and f"{median:.0f} [{q1:.0f}-{q3:.0f}]" in text
@@ -140,6 +170,74 @@ def test_the_table_is_what_numpy_computes_from_the_logs_and_the_variants_stand_s
     assert {"soft_arm_variants_double_loop_select-last-three.png",
             "soft_arm_fig3_double_loop_select-last-three.png",
             "soft_arm_fig3_double_loop_select-last-three_pooled-ridge.png"} <= made
+
+
+def _as(run, seed, variant, errors, task=None):
+    """`run` as seed `seed` of `variant` measuring `errors` at its first len(errors) iterations."""
+    iterations = [dataclasses.replace(it, measured=float(e)) for it, e in zip(run.iterations, errors)]
+    return dataclasses.replace(run, seed=seed, variant=variant, iterations=iterations, path=f"{variant}/seed-{seed}",
+                               task=task or run.task)
+
+
+def test_each_variant_is_tested_against_the_ensemble_at_the_last_iteration_both_reached_paired_by_seed(runs):
+    _, report = runs
+    loop = next(r for r in report.runs if r.task == "double_loop")
+    seeds = range(1, 7)
+    ensemble = [_as(loop, s, "ensemble (mlp)", [3000, 1000, 100 * s]) for s in seeds]
+    worse = [_as(loop, s, "pooled (ridge)", [3000, 1000, 100 * s + 1000]) for s in seeds]
+    lower = [_as(loop, s, "one-shot (mlp)", [3000, 1000, 100 * s - 50]) for s in seeds]  # lower by 50 on every seed
+    shorter = [_as(loop, s, "ensemble (ridge)", [3000, 1000 + s]) for s in (1, 2, 3, 4, 7)]  # seed 7: no pair
+    rows = results.summary(results.SoftArmReport(ensemble + worse + lower + shorter))["double_loop (select-last-three)"]
+    last = [100.0 * s for s in seeds]
+
+    against = rows["pooled (ridge)"]["against_ensemble"]
+    u = mannwhitneyu([v + 1000 for v in last], last, alternative="two-sided")
+    assert against["iteration"] == 3 and against["mann_whitney"]["U"] == u.statistic == 36  # the variant's U
+    assert against["mann_whitney"]["p"] == pytest.approx(u.pvalue) and against["mann_whitney"]["verdict"] == "worse"
+    assert against["wilcoxon"]["p"] == pytest.approx(wilcoxon([1000.0] * 6).pvalue) and against["wilcoxon"]["p"] < 0.05
+    assert against["wilcoxon"]["verdict"] == "worse" and against["wilcoxon"]["median_difference"] == 1000
+
+    against = rows["one-shot (mlp)"]["against_ensemble"]  # lower median, but unpaired p = 0.70
+    assert against["median"] < against["baseline_median"] and against["mann_whitney"]["p"] > 0.05
+    assert against["mann_whitney"]["verdict"] == "not distinguishable at p = 0.05"
+    assert against["wilcoxon"]["verdict"] == "better" and against["wilcoxon"]["W_plus"] == 0
+
+    against = rows["ensemble (ridge)"]["against_ensemble"]  # two iterations: both compared at iteration 2
+    assert rows["ensemble (ridge)"]["last_iteration"] == against["iteration"] == 2
+    assert rows["ensemble (mlp)"]["last_iteration"] == 3
+    assert against["mann_whitney"]["p"] == pytest.approx(
+        mannwhitneyu([1001, 1002, 1003, 1004, 1007], [1000] * 6, alternative="two-sided").pvalue)
+    assert against["wilcoxon"]["seeds"] == [1, 2, 3, 4]  # only the seeds both ran
+    assert against["wilcoxon"]["p"] == pytest.approx(wilcoxon([1, 2, 3, 4]).pvalue)
+    assert against["wilcoxon"]["verdict"] == "not distinguishable at p = 0.05"  # p = 0.125 with four seeds
+
+    text = soft_arm_report.markdown(results.SoftArmReport(ensemble + worse + lower + shorter))
+    row = next(line for line in text.splitlines() if line.startswith("| ensemble (ridge) |"))
+    assert "| 5 | 1003 [1002-1004] | 2 | 1003 [1002-1004] |" in row and "| 2: U = " in row and "| 4 seeds: +2 mm²" in row
+    assert next(line for line in text.splitlines() if line.startswith("| ensemble (mlp) |")).count("| 3 |") == 1
+    assert ("double_loop (select-last-three), pooled (ridge): at iteration 3, median 1350 mm² against the "
+            "ensemble's 350; unpaired: worse (two-sided Mann-Whitney, the variant's U = 36, p = ") in text
+    assert "; paired by seed: worse (two-sided Wilcoxon signed-rank of the variant's error minus the ensemble's" in text
+    assert ("one-shot (mlp): at iteration 3, median 300 mm² against the ensemble's 350; unpaired: not "
+            "distinguishable at p = 0.05") in text
+    assert "; paired by seed: better (" in text
+
+
+def test_targets_not_in_the_paper_are_reported_as_measured_not_against_a_paper_number(runs):
+    _, report = runs
+    loops = [r for r in report.runs if r.task == "double_loop"]
+    others = [dataclasses.replace(r, task=task) for r in loops for task in ("off_centre_loop", "figure_eight")]
+    text = soft_arm_report.markdown(results.SoftArmReport(loops + others))
+    paper, measured = text.split("Against the paper:")[1].split("Measured where the paper gives no number:")
+    for task in ("off_centre_loop", "figure_eight"):
+        (line,) = [line for line in measured.splitlines() if line.startswith(f"- {task} (select-last-three)")]
+        assert "paper" not in line and "criterion" not in line and "improves from iteration 2 to 3 in" in line
+        assert task not in paper
+    assert "(the paper: every run improved; criterion: 5 of 6 from iteration 2)" in paper  # the double loop's
+    assert ("measured on the tips' true positions (the plant's process noise included, the tracker's noise not)"
+            in text) and "rig" not in text
+    rig = soft_arm_report.markdown(results.SoftArmReport([dataclasses.replace(loops[0], tracked=True)]))
+    assert "crossings of Φ_k; a rig's runs on the tips its tracker recorded." in rig
 
 
 def test_the_acceptance_wording_compares_r_with_the_paper_s(runs):
@@ -192,6 +290,16 @@ def test_a_reach_run_has_its_static_reference_and_fig5_and_fig7_are_drawn(runs, 
     assert {"soft_arm_fig5_reach.png", "soft_arm_fig7_reuse.png", "soft_arm_fig3_reach-2_select-last-three.png"} <= made
 
 
+def test_the_static_reference_is_read_from_a_logged_robot_of_every_option_whatever_its_plant():
+    # the log holds every option, defaults included (plant_effects beside plant: linear too)
+    for plant in ("linear", "nonlinear"):
+        logged = {"kind": "soft_arm", **SoftArm.Config(task="reach", reach_point=3, plant=plant).model_dump(mode="json")}
+        soft_arm = SoftArm(SoftArm.Config(task="reach", reach_point=3, plant=plant), space=None)
+        soft_arm.connect()
+        point, error = results._static_reference(logged, soft_arm.target)
+        assert np.allclose(point, tasks.static_reach(soft_arm.arm, 3)) and error == pytest.approx(25.0 ** 2)
+
+
 def test_a_reuse_run_s_r_is_over_the_whole_reused_ensemble(runs):
     _, report = runs
     reach = next(r for r in report.runs if r.task == "reach-2")
@@ -208,26 +316,90 @@ def test_a_reuse_run_s_r_is_over_the_whole_reused_ensemble(runs):
     assert len(reuse.synthesising_models(reuse.iterations[1])) == 3
 
 
+def test_a_reuse_whose_reused_run_cannot_be_read_says_so_in_the_table_and_the_figures(runs, tmp_path, monkeypatch):
+    import shutil
+
+    folder, report = runs
+    shutil.copytree(folder / "reach", tmp_path / "reach")
+    reuse = small(tmp_path, "task: reach, reach_point_mm: [-140, 60]", trials=2, name="reuse.yaml",
+                  optimiser=f", strategy: select-competent-three, ensemble: {{run: {tmp_path / 'reach'}}}")
+    assert run(load_recipe(reuse), tmp_path / "reuse").status == "completed"
+    (tmp_path / "reach" / LOG_NAME).unlink()
+    (lost,) = soft_arm_report.extract([read_run(tmp_path / "reuse")]).runs
+    assert lost.reused == [] and lost.reused_problem == f"{tmp_path / 'reach'}: not a run directory (no {LOG_NAME})"
+    text = soft_arm_report.markdown(results.SoftArmReport([lost]))
+    table, rest = text.split("### reach (-140, 60) (select-competent-three)")[1].split("Medians with", 1)
+    assert (f"Note: {tmp_path / 'reuse'}: the run whose ensemble it reuses, {tmp_path / 'reach'}, cannot be read "
+            f"({tmp_path / 'reach'}: not a run directory (no {LOG_NAME})); its ensemble, r and figures hold its own "
+            "models only.") in table
+    figures = []
+    original = soft_arm_figures._figure
+    monkeypatch.setattr(soft_arm_figures, "_figure", lambda *a: figures.append(original(*a)) or figures[-1])
+    soft_arm_figures.draw(results.SoftArmReport([lost]), tmp_path / "figures")
+    titles = {f._suptitle.get_text() if f._suptitle else "": [a.get_title() for a in f.axes] for f in figures}
+    caveat = f"(reused run {tmp_path / 'reach'} unreadable: own models only)"
+    fig7 = next(axes for title, axes in titles.items() if title.startswith("Fig. 7"))
+    assert fig7[0].endswith(caveat) and f"reusing {tmp_path / 'reach'}" in fig7[0]
+    assert next(title for title in titles if title.startswith("Fig. 2")).endswith(caveat)
+    # a reused run read, but without some of the models a gait's record names: only its first
+    full = next(r for r in report.runs if r.strategy == "select-competent-three")
+    short = dataclasses.replace(full, reused=full.reused[:1])
+    kept = f"{full.reused_path} trial {full.reused[0].trial}"
+    lacking = [(n, it, [name for name in it.selected if name.startswith(full.reused_path) and name != kept])
+               for n, it in enumerate(full.iterations, start=1)]
+    assert any(names for _, _, names in lacking)  # the synthesised gaits used more than the reused run's first model
+    for _, it, names in lacking:
+        assert short.unresolved(it) == names and len(short.synthesising_models(it)) == len(it.selected) - len(names)
+    assert short.notes() == [f"{full.path}, iteration {n}: {len(names)} of the {len(it.selected)} models that "
+                             f"synthesised its gait are not in the ensemble read ({', '.join(names)}); Fig. 2 draws "
+                             "the others' estimates only" for n, it, names in lacking if names]
+    text = soft_arm_report.markdown(results.SoftArmReport([short]))
+    assert all(f"Note: {note}." in text for note in short.notes())
+    assert short.caveat() == f"{sum(len(names) for _, _, names in lacking)} synthesising model(s) not found"
+    assert full.caveat() == "" and full.notes() == []
+
+
+def test_the_docs_show_the_reach_figures_of_reach_yaml_s_variant_as_draw_names_them(runs, tmp_path):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("update_docs", ROOT / "recipes" / "soft_arm" / "update_docs.py")
+    update_docs = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(update_docs)
+    _, report = runs
+    support = "ensemble (mlp) + trust_region support"
+    reach = next(r for r in report.runs if r.task == "reach-2")
+    reuse = next(r for r in report.runs if r.strategy == "select-competent-three")
+    both = [dataclasses.replace(r, task="reach-1", variant=v) for r in (reach,) for v in (results.BASELINE, support)]
+    both += [dataclasses.replace(reuse, variant=v) for v in (results.BASELINE, support)]
+    made = {p.name for p in soft_arm_figures.draw(results.SoftArmReport(both), tmp_path)}
+    shown = update_docs.shown_figures()
+    support_part = "ensemble-mlp-trust_region-support"
+    for page in ("soft_arm_fig3_reach.png", "soft_arm_fig5_reach.png"):
+        (name,) = shown[page]
+        assert name in made and name.endswith(f"_{support_part}.png"), (page, name)
+    first, *rest = shown["soft_arm_fig7_reuse.png"]
+    assert first == f"soft_arm_fig7_reuse_{support_part}.png" and first in made and rest == ["soft_arm_fig7_reuse.png"]
+    loop = next(r for r in report.runs if r.task == "double_loop")
+    made = {p.name for p in soft_arm_figures.draw(results.SoftArmReport([loop, dataclasses.replace(loop, variant="x")]),
+                                                  tmp_path)}
+    assert {name for page, names in shown.items() if "double_loop" in page for name in names} <= made
+
+
 # -- the shipped campaigns --------------------------------------------------------------------------
-PENDING = {"model", "pooling", "bootstrap", "support", "support_weight"}  # cpg_bootstrap options being added
-
-
-def test_the_soft_arm_campaigns_expand_to_six_seeds_of_every_task(monkeypatch, tmp_path):
+def test_the_soft_arm_campaigns_expand_to_six_seeds_of_every_task(monkeypatch):
     monkeypatch.chdir(ROOT)
     counts = {}
     for path in sorted((ROOT / "recipes" / "campaigns").glob("soft_arm_*.yaml")):
         doc = yaml.safe_load(path.read_text())
         for entry in doc["optimisers"]:
-            assert set(entry) - {"kind", "name"} <= set(CPGBootstrapConfig.model_fields) | PENDING, entry
-            for key in PENDING - set(CPGBootstrapConfig.model_fields):  # until they exist, the rest is checked
-                entry.pop(key, None)
-        copy = tmp_path / path.name
-        copy.write_text(yaml.safe_dump(doc))
-        campaign = load_campaign(copy)
+            assert set(entry) - {"kind", "name"} <= set(CPGBootstrapConfig.model_fields), entry
+        campaign = load_campaign(path)
         assert {r.seed for r in campaign.runs} == set(range(1, 7)), path
         counts[path.stem] = {(r.problem, r.optimiser) for r in campaign.runs}
     assert {p for p, _ in counts["soft_arm_reach"]} == {"reach-1", "reach-2", "reach-3"}
-    assert {o for _, o in counts["soft_arm_reach"]} == {"support", "eq9"}
+    assert {o for _, o in counts["soft_arm_reach"]} == {"support"}
+    assert {p for p, _ in counts["soft_arm_reach_eq9"]} == {"reach-1", "reach-2", "reach-3"}
+    assert {o for _, o in counts["soft_arm_reach_eq9"]} == {"eq9"}
     assert len({o for _, o in counts["soft_arm_trajectory"]}) == 6
     assert {p for p, _ in counts["soft_arm_reuse"]} == {"reuse-1", "reuse-2", "reuse-3"}
     assert {p for p, _ in counts["soft_arm_tasks"]} == {"off_centre_loop", "figure_eight"}

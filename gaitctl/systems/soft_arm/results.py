@@ -8,10 +8,10 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from pydantic_core import to_jsonable_python
+from scipy.stats import mannwhitneyu, wilcoxon
 
-from scipy.stats import mannwhitneyu
-
-from gaitctl.core.errors import InputError
+from gaitctl.core.errors import GaitctlError
 from gaitctl.report.intervals import mean_half_width
 from gaitctl.runs.log import load_artifact
 from gaitctl.runs.sources import SourceRun, read_run
@@ -23,6 +23,7 @@ from . import calibrate, cpg, forward_model, tasks
 # existed reads as the paper's method, "ensemble (mlp)".
 VARIANT_DEFAULTS = {"model": "mlp", "pooling": "ensemble", "bootstrap": True}
 BASELINE = "ensemble (mlp)"
+ALPHA = 0.05  # the level below which a variant is called worse or better than the ensemble
 
 
 def variant(optimiser_options: dict) -> str:
@@ -62,11 +63,13 @@ class ArmRun:
     seed: int = 0
     reused: list[Iteration] = field(default_factory=list)  # the iterations of the run whose ensemble it reads
     reused_path: str | None = None
+    reused_problem: str | None = None  # why the reused run could not be read (its iterations are then missing)
     reference_point: np.ndarray | None = None  # reach: the static reach point's distal XY
     reference_error: float | None = None  # reach: the error of holding the static reach point
     settle_cycles: int = cpg.J
     measure_cycles: int = 2
     reach_phase: int = 2
+    tracked: bool = False  # a rig's run: scored on the tips its tracker recorded, not on a plant's truth
 
     def ensemble(self) -> list[Iteration]:
         """Every iteration whose model the run's ensemble holds: the reused run's, then its own."""
@@ -91,6 +94,33 @@ class ArmRun:
         own = {f"trial {i.trial}": i.model for i in self.iterations}
         reused = {f"{self.reused_path} trial {i.trial}": i.model for i in self.reused}
         return [{**reused, **own}[name] for name in iteration.selected if name in own or name in reused]
+
+    def unresolved(self, iteration: Iteration) -> list[str]:
+        """The names in `iteration`'s learnt record that name no model of the ensemble read."""
+        known = {f"trial {i.trial}" for i in self.iterations}
+        known |= {f"{self.reused_path} trial {i.trial}" for i in self.reused}
+        return [name for name in iteration.selected if name not in known]
+
+    def notes(self) -> list[str]:
+        """What of this run the report could not read, one sentence each (empty when all of it)."""
+        out = []
+        if self.reused_problem is not None:
+            out.append(f"{self.path}: the run whose ensemble it reuses, {self.reused_path}, cannot be read "
+                       f"({self.reused_problem}); its ensemble, r and figures hold its own models only")
+        for it in self.iterations:
+            missing = self.unresolved(it)
+            if missing and self.reused_problem is None:  # else the sentence above says why
+                out.append(f"{self.path}, iteration {it.trial + 1}: {len(missing)} of the {len(it.selected)} models "
+                           f"that synthesised its gait are not in the ensemble read ({', '.join(missing)}); "
+                           "Fig. 2 draws the others' estimates only")
+        return out
+
+    def caveat(self) -> str:
+        """The notes in a few words, for a figure's title ("" when there is none)."""
+        if self.reused_problem is not None:
+            return f"reused run {self.reused_path} unreadable: own models only"
+        missing = sum(len(self.unresolved(it)) for it in self.iterations)
+        return f"{missing} synthesising model(s) not found" if missing else ""
 
     def phase_points(self, iteration: Iteration, phase: int | None = None) -> np.ndarray:
         """The tips (measure cycles, 4) the tracker saw at sampling phase `phase` (default the
@@ -120,7 +150,12 @@ def _static_reference(robot: dict, target: np.ndarray) -> tuple[np.ndarray | Non
         return None, None
     from .robot import SoftArm  # the plant as the run built it, whatever its options
 
-    soft_arm = SoftArm(SoftArm.Config(**{k: v for k, v in robot.items() if k != "kind"}), space=None)
+    # the log holds every option; those at their defaults are left out, as in the recipe, so
+    # that the checks of options given where they do not belong see what the run was given
+    fields = SoftArm.Config.model_fields
+    given = {k: v for k, v in robot.items()
+             if k in fields and to_jsonable_python(fields[k].get_default(call_default_factory=True)) != v}
+    soft_arm = SoftArm(SoftArm.Config(**given), space=None)
     soft_arm.connect()
     point = robot.get("reach_point", 1)
     return tasks.static_reach(soft_arm.arm, point), tasks.static_reference_error(soft_arm.arm, target, point)
@@ -154,15 +189,15 @@ def _load(run: SourceRun) -> ArmRun | None:
     out = ArmRun(run.path, task_label(robot), options.get("strategy", "select-last-three"), target, iterations,
                  variant(options), int(recipe.get("seed", 0)),
                  settle_cycles=robot.get("settle_cycles", cpg.J), measure_cycles=robot.get("measure_cycles", 2),
-                 reach_phase=robot.get("reach_phase", 2))
+                 reach_phase=robot.get("reach_phase", 2), tracked=robot.get("profile") is not None)
     out.reference_point, out.reference_error = _static_reference(robot, target)
     source = (run.header.get("optimiser") or {}).get("ensemble")
     if source:
         out.reused_path = source["run"]
         try:
             out.reused = _iterations(read_run(source["run"]))
-        except InputError:
-            out.reused = []  # the reused run is not where it was read from: its own iterations only
+        except GaitctlError as exc:  # not where it was read from, or damaged: noted in the report and figures
+            out.reused_problem = str(exc).replace("\n", "; ")
     return out
 
 
@@ -206,10 +241,52 @@ def _at(run: ArmRun, n: int) -> float:
     return run.iterations[min(n, len(run.iterations)) - 1].measured
 
 
+def _verdict(p: float, higher: bool) -> str:
+    """A variant against the ensemble: worse or better only below ALPHA (a higher error is worse)."""
+    if p < ALPHA:
+        return "worse" if higher else "better"
+    return f"not distinguishable at p = {ALPHA:g}"
+
+
+def _one_per_seed(runs: list[ArmRun]) -> dict[int, ArmRun]:
+    """The run of each seed that has exactly one (a pair is one run of each side on a seed)."""
+    seeds = [r.seed for r in runs]
+    return {r.seed: r for r in runs if seeds.count(r.seed) == 1}
+
+
+def compare(runs: list[ArmRun], baseline: list[ArmRun]) -> dict[str, Any]:
+    """A variant's runs against the ensemble's at the last iteration every run of both reached:
+    the two-sided Mann-Whitney U of the variant over all runs (unpaired), and the two-sided
+    Wilcoxon signed-rank test of the per-seed differences, variant minus ensemble, over the
+    seeds both ran (a seed's runs share the iteration-1 recording and the swarm's and the
+    training's seeds, so they pair up)."""
+    n = min(len(r.iterations) for r in [*runs, *baseline])
+    mine, theirs = [r.iterations[n - 1].measured for r in runs], [r.iterations[n - 1].measured for r in baseline]
+    u = mannwhitneyu(mine, theirs, alternative="two-sided")
+    out = {"iteration": n, "runs": [len(mine), len(theirs)], "median": quartiles(mine)[0],
+           "baseline_median": quartiles(theirs)[0],
+           "mann_whitney": {"U": float(u.statistic), "p": float(u.pvalue),
+                            "verdict": _verdict(u.pvalue, u.statistic > len(mine) * len(theirs) / 2)},
+           "wilcoxon": None}
+    a, b = _one_per_seed(runs), _one_per_seed(baseline)
+    seeds = sorted(a.keys() & b.keys())
+    if seeds:
+        d = np.array([a[s].iterations[n - 1].measured - b[s].iterations[n - 1].measured for s in seeds])
+        ranked = np.count_nonzero(d)  # the zero differences are dropped (scipy's default, Wilcoxon's own)
+        if ranked:
+            p = float(wilcoxon(d).pvalue)
+            w_plus = float(wilcoxon(d, alternative="greater").statistic)  # the ranks of the seeds the variant lost
+        else:
+            p, w_plus = 1.0, 0.0  # every pair equal: nothing to tell apart (scipy returns NaN)
+        out["wilcoxon"] = {"seeds": seeds, "median_difference": float(np.median(d)), "W_plus": w_plus, "p": p,
+                           "verdict": _verdict(p, w_plus > ranked * (ranked + 1) / 4)}
+    return out
+
+
 def group_summary(runs: list[ArmRun], baseline: list[ArmRun] | None = None) -> dict[str, Any]:
-    """One variant's row: median and IQR at iteration 2, the last common iteration and best;
-    how many runs improved from iteration 2 and from iteration 1 (beta = 0) to their last;
-    the two-sided Mann-Whitney U of the last errors against `baseline` runs; r."""
+    """One variant's row: median and IQR at iteration 2, at the last iteration all its runs
+    reached and at their best; how many runs improved from iteration 2 and from iteration 1
+    (beta = 0) to that last; `compare` against the `baseline` runs; r."""
     last_n = min(len(r.iterations) for r in runs)
     second = [_at(r, 2) for r in runs]
     first = [r.iterations[0].measured for r in runs]
@@ -221,17 +298,13 @@ def group_summary(runs: list[ArmRun], baseline: list[ArmRun] | None = None) -> d
            "improved_from_2": sum(b < a for a, b in zip(second, last)),
            "improved_from_1": sum(b < a for a, b in zip(first, last)),
            "correlation": mean_half_width(correlations) if correlations else None,
-           "correlations": correlations, "mann_whitney": None, "below_static": None}
+           "correlations": correlations, "against_ensemble": compare(runs, baseline) if baseline else None,
+           "below_static": None, "notes": [note for r in runs for note in r.notes()]}
     references = [r.reference_error for r in runs]
     if all(e is not None for e in references):
         out["reference_error"] = quartiles(references)[0]
         out["below_static"] = {"last": sum(v < e for v, e in zip(last, references)),
                                "best": sum(v < e for v, e in zip(best, references))}
-    if baseline:
-        ensemble_last = [_at(r, last_n) for r in baseline]
-        test = mannwhitneyu(last, ensemble_last, alternative="two-sided")
-        out["mann_whitney"] = {"U": float(test.statistic), "p": float(test.pvalue),
-                               "baseline_median": quartiles(ensemble_last)[0]}
     return out
 
 
