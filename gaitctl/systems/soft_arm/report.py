@@ -73,10 +73,10 @@ def _against_paper(name: str, variants: dict[str, dict[str, Any]]) -> tuple[list
         elif name.endswith("(select-competent-three)"):  # reuse: Section V-E, "approached the target point"
             paper.append(f"- {name}, {variant}: better than beta = 0 at iteration {last} in "
                          f"{s['improved_from_1']} of {n} runs (criterion: 5 of 6).")
-        elif name.startswith("double_loop "):  # Section V-C
+        elif name.startswith("double_loop ") and variant == BASELINE:  # Section V-C, the paper's method
             paper.append(f"{_improvement(name, variant, s)} (the paper: every run improved; criterion: 5 of 6 "
                          "from iteration 2).")
-        else:  # a target of this project's making: no number to meet
+        else:  # a baseline, or a target not in the paper: no number to meet
             measured.append(f"{_improvement(name, variant, s)}.")
         if s["correlation"] is not None and name.startswith("double_loop") and variant == BASELINE:
             mean, half = s["correlation"]
