@@ -84,11 +84,11 @@ def test_the_rig_recipe_runs_end_to_end_through_pymodbus(tmp_path, transport):
                                       *SHORT, "--set", "budget.trials=2", "--output", str(run)),
                               capture_output=True, text=True, timeout=600, cwd=ROOT, env=ENV)
         assert done.returncode == 0, done.stdout + done.stderr
-        ended = time.monotonic()
         wait_for(lambda: emulator.bank.snapshot()["trips"], what="the watchdog once the run let go")
-        # the keep-alive held the watchdog off between trials: its one trip is after the run ended
+        # the keep-alive held the watchdog off between trials: its one trip is after the last trial
+        # was logged (the log's wall clock; the emulator's is monotonic), whenever the process exited
         (tripped,) = emulator.bank.snapshot()["trips"]
-        assert tripped > ended - 1.0
+        assert tripped + (time.time() - time.monotonic()) > trials(run)[-1]["t"]
         written = setpoints_written(emulator)
     assert len(written) > 1000 and written.max() <= MAX_KPA / 0.1  # what went out on the wire
     records = trials(run)
