@@ -66,5 +66,7 @@ optimiser:
   particles: 50
   iterations: 500
   ensemble: {run: results/soft_arm_reach/seed-1, recipe: recipes/soft_arm/reach.yaml}
+  support: trust_region   # as reach.yaml: a one-point target (not in the paper; soft_arm_reuse.yaml also runs eq. 9 alone)
+  support_weight: 1.0
 budget: {trials: 3}
 output: "results/soft_arm/reuse_3/seed-{seed}"
