@@ -88,6 +88,13 @@ def test_each_kind_predicts_its_shapes_and_round_trips_its_arrays_exactly(kind, 
     assert type(again) is type(model)
     assert np.array_equal(again.predict(windows), model.predict(windows))
     assert all(np.array_equal(a, again.to_arrays()[n]) for n, a in arrays.items())
+    # one window per row, each seen by its own phase's model: what predict gives at that phase
+    phases = np.random.default_rng(4).integers(0, 8, 5)
+    at = model.predict_at(windows[np.arange(5), phases], phases)
+    assert np.allclose(at, model.predict(windows)[np.arange(5), phases], rtol=1e-12, atol=1e-9)
+    data = random_data(40)
+    error = np.mean(np.sum((model.predict_at(data.windows, data.phases) - data.tips) ** 2, axis=1))
+    assert forward_model.estimation_error(model, data) == pytest.approx(error)
 
 
 def test_arrays_without_a_kind_are_the_mlp_of_older_logs_and_an_rnn_without_torch_says_what_to_install(monkeypatch):

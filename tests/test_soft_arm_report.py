@@ -377,8 +377,8 @@ def test_the_docs_show_the_reach_figures_of_reach_yaml_s_variant_as_draw_names_t
     for page in ("soft_arm_fig3_reach.png", "soft_arm_fig5_reach.png"):
         (name,) = shown[page]
         assert name in made and name.endswith(f"_{support_part}.png"), (page, name)
-    first, *rest = shown["soft_arm_fig7_reuse.png"]
-    assert first == f"soft_arm_fig7_reuse_{support_part}.png" and first in made and rest == ["soft_arm_fig7_reuse.png"]
+    (reused,) = shown["soft_arm_fig7_reuse.png"]  # reuse.yaml's variant: the support term, as reach.yaml's
+    assert reused == f"soft_arm_fig7_reuse_{support_part}.png" and reused in made
     loop = next(r for r in report.runs if r.task == "double_loop")
     made = {p.name for p in soft_arm_figures.draw(results.SoftArmReport([loop, dataclasses.replace(loop, variant="x")]),
                                                   tmp_path)}

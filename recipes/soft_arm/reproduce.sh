@@ -4,13 +4,13 @@
 #     ridge ensemble, pooled ridge, one-shot MLP, RNN ensemble): 36 runs of 10 iterations
 #   dynamic reaching at the three reach points with the trust-region support term: 18 runs of 22
 #   the reaching run whose ensemble the reuse set-ups read (reach.yaml, seed 1): 22 iterations
-#   the three reuse set-ups: 18 runs of 3 iterations
+#   the three reuse set-ups, with the trust-region term and with eq. 9 alone: 36 runs of 3 iterations
 #   the off-centre loop and the figure-eight: 12 runs of 10 iterations
 #   the three reach points with the paper's eq. 9 alone: 18 runs of 22 iterations
 # then docs/soft_arm.md's generated sections and figures (update_docs.py draws the report into
 # results/soft_arm/report; `gaitctl report results/soft_arm` prints it).
 #   bash recipes/soft_arm/reproduce.sh            # from the repository root
-# About 9 s of CPU per iteration (benchmarks/README.md), two runs at a time: some 1,350
+# About 9 s of CPU per iteration (benchmarks/README.md), two runs at a time: some 1,400
 # iterations, about 1 h 45 min on two idle cores. Runs already complete are left alone,
 # interrupted ones resumed: run it again after a stop.
 set -euo pipefail

@@ -30,8 +30,7 @@ RESULTS = ROOT / "results" / "soft_arm"
 def shown_figures() -> dict[str, tuple[str, ...]]:
     """The report's figures the page shows, by the name the page gives them: each the first of
     its candidates the report drew. The reach figures are the variant reach.yaml runs (the
-    trust-region support term); Fig. 7 is the reuse runs of that variant when there are any,
-    else those of reuse.yaml's own options."""
+    trust-region support term), Fig. 7 the reuse runs of reuse.yaml's."""
     import yaml
 
     from gaitctl.systems.soft_arm.figures import file_name
@@ -47,8 +46,7 @@ def shown_figures() -> dict[str, tuple[str, ...]]:
              for figure in ("fig3", "fig2", "fig4", "fig6", "variants")}
     return {**shown, "soft_arm_fig3_reach.png": (file_name("fig3", reach),),
             "soft_arm_fig5_reach.png": (file_name("fig5_reach", reach),),
-            "soft_arm_fig7_reuse.png": tuple(dict.fromkeys((file_name("fig7_reuse", reach),
-                                                           file_name("fig7_reuse", reuse))))}
+            "soft_arm_fig7_reuse.png": (file_name("fig7_reuse", reuse),)}
 
 
 def reproduction() -> str | None:

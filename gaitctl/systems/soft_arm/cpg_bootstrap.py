@@ -36,7 +36,7 @@ babbled cycles from beta^c as radius (with 15 kPa babbling over the 48 values, a
 around beta = 0 and 104 kPa around a 45 kPa gait), and inside a ball the term is exactly zero.
 It removes eq. 9's zeros far from the data, not those inside a ball, so a one-point target
 keeps a set of optima there. The reuse recipes (reuse*.yaml), whose targets are one point too,
-use no support term.
+use it as reach.yaml does; soft_arm_reuse.yaml runs them with eq. 9 alone as well.
 The logged `predicted_error` is eq. 9's loss divided by the number of models it sums (the
 mean of their performance errors, the term not included); `support` beside it is the term
 that was added.

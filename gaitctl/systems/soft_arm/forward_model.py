@@ -48,6 +48,9 @@ class ForwardModel(Protocol):
     def predict(self, windows: np.ndarray) -> np.ndarray:
         """Tip positions (P, K, N) for the windows each phase model sees, (P, K, D)."""
 
+    def predict_at(self, windows: np.ndarray, phases: np.ndarray) -> np.ndarray:
+        """Tip positions (n, N) for windows (n, D), each seen by the model of its phase (n,)."""
+
     def predict_gaits(self, gaits: np.ndarray) -> np.ndarray:
         """F_k((beta)^J) for base gaits (P, M, K): the sensory expectation (P, K, N)."""
 
@@ -78,6 +81,14 @@ class PhaseModels:
         hidden = np.tanh(np.einsum("pkd,kdh->pkh", scaled(windows), self.w1) + self.b1)
         return (np.einsum("pkh,khn->pkn", hidden, self.w2) + self.b2) * self.y_scale + self.y_mean
 
+    def predict_at(self, windows: np.ndarray, phases: np.ndarray) -> np.ndarray:
+        x, out = scaled(windows), np.empty((len(windows), self.w2.shape[2]))
+        for k in np.unique(phases):  # one product per phase model: gathering w1 per row would copy (n, D, H)
+            rows = phases == k
+            hidden = np.tanh(x[rows] @ self.w1[k] + self.b1[k])
+            out[rows] = (hidden @ self.w2[k] + self.b2[k]) * self.y_scale[k] + self.y_mean[k]
+        return out
+
     def predict_gaits(self, gaits: np.ndarray) -> np.ndarray:
         """F_k((beta)^J) for base gaits (P, M, K): the sensory expectation (P, K, N)."""
         return self.predict(cpg.repeated_windows(gaits))
@@ -101,6 +112,13 @@ class RidgeModels:
 
     def predict(self, windows: np.ndarray) -> np.ndarray:
         return np.einsum("pkd,knd->pkn", scaled(windows), self.coef) + self.intercept
+
+    def predict_at(self, windows: np.ndarray, phases: np.ndarray) -> np.ndarray:
+        x, out = scaled(windows), np.empty((len(windows), self.coef.shape[1]))
+        for k in np.unique(phases):
+            rows = phases == k
+            out[rows] = x[rows] @ self.coef[k].T + self.intercept[k]
+        return out
 
     def predict_gaits(self, gaits: np.ndarray) -> np.ndarray:
         return self.predict(cpg.repeated_windows(gaits))
@@ -227,7 +245,5 @@ def train_mlp(data: Dataset, *, hidden: int = 100, epochs: int = 1000, l2: float
 
 def estimation_error(model: ForwardModel, data: Dataset) -> float:
     """Mean squared estimation error (mm^2, summed over the N outputs) of a model on a dataset."""
-    by_phase = np.zeros((len(data.phases), cpg.K, data.windows.shape[1]))
-    by_phase[np.arange(len(data.phases)), data.phases] = data.windows
-    predicted = model.predict(by_phase)[np.arange(len(data.phases)), data.phases]
+    predicted = model.predict_at(data.windows, data.phases)
     return float(np.mean(np.sum((predicted - data.tips) ** 2, axis=1)))

@@ -116,6 +116,10 @@ class RecurrentModel:
         p, k, d = windows.shape
         return self.predict_windows(windows.reshape(p * k, d)).reshape(p, k, -1)
 
+    def predict_at(self, windows: np.ndarray, phases: np.ndarray) -> np.ndarray:
+        """Tip positions (n, N) for windows (n, D); the phase is in the history, not an input."""
+        return self.predict_windows(windows)
+
     def predict_gaits(self, gaits: np.ndarray) -> np.ndarray:
         """The sensory expectation (P, K, N) of base gaits (P, M, K) repeated J times."""
         return self.predict(cpg.repeated_windows(gaits))
