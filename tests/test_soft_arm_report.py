@@ -396,10 +396,14 @@ def test_the_soft_arm_campaigns_expand_to_six_seeds_of_every_task(monkeypatch):
         campaign = load_campaign(path)
         assert {r.seed for r in campaign.runs} == set(range(1, 7)), path
         counts[path.stem] = {(r.problem, r.optimiser) for r in campaign.runs}
+        for r in campaign.runs:  # a run named for its support term has it, and eq9 has none
+            support = r.experiment.recipe.optimiser.options.get("support", "none")
+            assert (support == "trust_region") if r.optimiser == "support" else (support == "none"), (path, r.optimiser)
     assert {p for p, _ in counts["soft_arm_reach"]} == {"reach-1", "reach-2", "reach-3"}
     assert {o for _, o in counts["soft_arm_reach"]} == {"support"}
     assert {p for p, _ in counts["soft_arm_reach_eq9"]} == {"reach-1", "reach-2", "reach-3"}
     assert {o for _, o in counts["soft_arm_reach_eq9"]} == {"eq9"}
     assert len({o for _, o in counts["soft_arm_trajectory"]}) == 6
     assert {p for p, _ in counts["soft_arm_reuse"]} == {"reuse-1", "reuse-2", "reuse-3"}
+    assert {o for _, o in counts["soft_arm_reuse"]} == {"support", "eq9"}
     assert {p for p, _ in counts["soft_arm_tasks"]} == {"off_centre_loop", "figure_eight"}
