@@ -26,7 +26,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.optimize import minimize
 from scipy.stats import spearmanr
 from threadpoolctl import threadpool_limits
 
@@ -87,18 +86,13 @@ def logs_sha256(folder: Path = LOGS) -> str:
 
 
 def repeat_noise(logs: list[Log]) -> dict:
-    """The robot's repeat noise from the explore logs' duplicates: its std overall and by speed,
-    whether it grows with speed (Spearman of |difference| on the pair's mean), and the model
-    sd = at_zero + per_speed x speed fitted by maximum likelihood to the pairs' differences
-    (a difference of two repeats has variance 2 sd^2)."""
+    """The robot's repeat noise from the explore logs' duplicates: its std overall and in each
+    speed band of the pair's mean (what the surrogate adds), whether it grows with speed
+    (Spearman of the pair's absolute difference on its mean), and how well the robot's own
+    repeats rank the gaits (Spearman of the first measurement on the second). A pair's
+    difference has variance 2 sd^2."""
     pairs = np.vstack([log.duplicates for log in logs])
     mean, diff = pairs.mean(axis=1), pairs[:, 0] - pairs[:, 1]
-
-    def nll(theta):
-        var = 2 * (theta[0] + theta[1] * mean) ** 2
-        return float(np.sum(0.5 * np.log(var) + diff**2 / (2 * var)))
-
-    fitted = minimize(nll, [0.1, 0.1], method="L-BFGS-B", bounds=[(1e-3, None), (0.0, None)])
     rho, p = spearmanr(mean, np.abs(diff))
     bands = []
     for low, high in zip(SPEED_BANDS, SPEED_BANDS[1:]):
@@ -107,9 +101,9 @@ def repeat_noise(logs: list[Log]) -> dict:
                       "sd": _r(np.sqrt(np.mean(diff[inside] ** 2) / 2))})
     consistency = {log.name: _r(spearmanr(log.duplicates[:, 0], log.duplicates[:, 1])[0])
                    for log in logs if len(log.duplicates)}
-    return {"at_zero": _r(fitted.x[0], 10), "per_speed": _r(fitted.x[1], 10), "pairs": len(pairs),
-            "sd": _r(np.sqrt(np.mean(diff**2) / 2)), "grows_with_speed": {"spearman": _r(rho), "p": float(f"{p:.3g}")},
-            "bands": bands, "repeat_spearman": {**consistency, "pooled": _r(spearmanr(pairs[:, 0], pairs[:, 1])[0])}}
+    return {"pairs": len(pairs), "sd": _r(np.sqrt(np.mean(diff**2) / 2)), "bands": bands,
+            "grows_with_speed": {"spearman": _r(rho), "p": float(f"{p:.3g}")},
+            "repeat_spearman": {**consistency, "pooled": _r(spearmanr(pairs[:, 0], pairs[:, 1])[0])}}
 
 
 def _r(value, digits: int = 6) -> float:
@@ -217,8 +211,7 @@ def docs_section(fitted: dict) -> str:
         f"{noise['pairs']} pairs, growing with speed (Spearman of the absolute difference on the pair's mean "
         f"{noise['grows_with_speed']['spearman']:.2f}, p = {noise['grows_with_speed']['p']:.2g}):", "",
         "| pair's mean speed | pairs | std |", "|---|---|---|", *bands, "",
-        f"The surrogate adds sd = {noise['at_zero']:.3f} + {noise['per_speed']:.3f} x speed (fitted by maximum "
-        f"likelihood to the pairs' differences). Kernel: {fitted['kernel']['amplitude']:.3g} x Matern(5/2) with "
+        f"The surrogate adds normal noise with the std of the band its GP mean is in. Kernel: {fitted['kernel']['amplitude']:.3g} x Matern(5/2) with "
         f"length scales (unit ranges) {length}, white noise {fitted['kernel']['white_noise']:.3g} "
         f"(normalised targets); {forward['train_measurements']} training measurements.",
     ]) + "\n"

@@ -79,9 +79,12 @@ def regressor(hyper: dict[str, Any] | None = None):
                                            hyper["white_noise"], fixed=True), normalize_y=True, optimizer=None)
 
 
-def noise_sd(mean: np.ndarray | float, noise: dict[str, float]) -> np.ndarray:
-    """The robot's repeat noise at a speed: `at_zero` + `per_speed` x speed (body lengths/min)."""
-    return noise["at_zero"] + noise["per_speed"] * np.maximum(mean, 0.0)
+def noise_sd(mean: np.ndarray | float, noise: dict[str, Any]) -> np.ndarray:
+    """The robot's repeat noise at a speed (body lengths/min): the std of the explore logs'
+    duplicate pairs whose mean speed is in the same band (surrogate.json's noise.bands)."""
+    lows = [band["low"] for band in noise["bands"]]
+    index = np.searchsorted(lows, np.maximum(mean, 0.0), side="right") - 1
+    return np.array([band["sd"] for band in noise["bands"]])[index]
 
 
 @cache
