@@ -18,9 +18,15 @@ from gaitctl.core.space import ParameterSpace, SpaceSpec
 from gaitctl.runs.log import LOG_NAME, read_log
 from gaitctl.systems.quadratot import surrogate
 from gaitctl.systems.quadratot.space import SINE5, SINE5_DIMENSIONS, STARTING_VECTORS
+from gaitctl.testing import RobotContract
 
 STORED = json.loads(surrogate.SURROGATE.read_text())
 SPACE = ParameterSpace.from_spec(SpaceSpec.model_validate({"dimensions": SINE5_DIMENSIONS}))
+
+
+class TestSurrogateContract(RobotContract):
+    kind = "quadratot_surrogate"
+    space_spec = {"dimensions": SINE5_DIMENSIONS}
 
 
 def _script():
