@@ -2,7 +2,9 @@
 per minute) on the five SineModel5 parameters, to the robot's 2010 logs; writes
 gaitctl/systems/quadratot/surrogate.json and the generated section of docs/quadratot.md.
 
-    python recipes/quadratot/fit_surrogate.py     # from the repository root; about a minute on one core
+    python recipes/quadratot/fit_surrogate.py          # from the repository root; about a minute on one core
+    python recipes/quadratot/fit_surrogate.py --rank   # the strategy ranking on the stored surrogate
+    python recipes/quadratot/fit_surrogate.py --docs   # the docs' section again, from the json and the runs
 
 The split: the GP the robot kind uses is trained on every measurement of the three
 random-search logs and the two explore logs (the explore logs' duplicates as separate
@@ -11,6 +13,12 @@ c), which it never saw; the reverse split (trained on the learning logs, tested 
 and explore gaits) is reported beside it. Each held-out gait is one trial as the importer
 groups it (an explore point's duplicates averaged). The logs are read through
 gaitctl.systems.quadratot.logs.parse, whose warnings about the files' quirks are printed.
+
+The ranking: the six strategies of the report's Table 1 on the stored surrogate from vectors
+(a), (b) and (c), 10 seeds per cell (1-10, 11-20, 21-30, as the simulator's comparison),
+each run with the trial budget of the robot's own run of that cell (its log's length) and
+the report's stopping rule (no improvement for one third of the trials), into
+results/quadratot/surrogate/; the section then gives them beside Table 1.
 
 Re-running the script writes the same json: the optimiser's restarts are seeded, the
 hyperparameters are rounded to 10 significant digits before the held-out metrics are
@@ -32,16 +40,26 @@ from threadpoolctl import threadpool_limits
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
+from gaitctl.core.recipe import load_recipe  # noqa: E402
 from gaitctl.report.docsections import replace_section  # noqa: E402
+from gaitctl.report.extract import find_runs  # noqa: E402
+from gaitctl.runs.log import LOG_NAME, read_log  # noqa: E402
+from gaitctl.runs.runner import run  # noqa: E402
+from gaitctl.runs.sources import read_run  # noqa: E402
+from gaitctl.systems.quadratot import report as quadratot  # noqa: E402
 from gaitctl.systems.quadratot import surrogate  # noqa: E402
 from gaitctl.systems.quadratot.logs import parse  # noqa: E402
-from gaitctl.systems.quadratot.space import PIXELS_PER_10S_TO_BODY_LENGTHS_PER_MIN, SINE5, STRATEGY_TITLES  # noqa: E402
+from gaitctl.systems.quadratot.space import (  # noqa: E402
+    PIXELS_PER_10S_TO_BODY_LENGTHS_PER_MIN, ROBOT_TABLE1, SINE5, STARTING_VECTORS, STRATEGIES, STRATEGY_TITLES)
 
 LOGS = ROOT / "tests" / "data" / "quadratot_logs"
 DOC = ROOT / "docs" / "quadratot.md"
 SCRIPT = "recipes/quadratot/fit_surrogate.py"
 SECTION = "surrogate"
 SPEED_BANDS = (0.0, 0.5, 2.0, float("inf"))  # body lengths/min: standing, shuffling, walking
+RANKING = ROOT / "results" / "quadratot" / "surrogate"
+SEEDS = {"a": range(1, 11), "b": range(11, 21), "c": range(21, 31)}
+NOT_RANKED = f"Not run yet: `python {SCRIPT} --rank`."
 
 
 @dataclass
@@ -217,10 +235,67 @@ def docs_section(fitted: dict) -> str:
     ]) + "\n"
 
 
+def budgets(folder: Path = LOGS) -> dict[tuple[str, str], int]:
+    """(optimiser kind, vector) -> the trials of the robot's run of that cell."""
+    return {(STRATEGIES[log.name.rpartition("_")[0]], log.name.rpartition("_")[2]): len(log.gaits)
+            for log in read_logs(folder) if not log.name.startswith("explore")}
+
+
+def rank(out: Path = RANKING) -> None:
+    """Every cell's 10 seeds on the stored surrogate; a complete run is left alone."""
+    for (kind, vector), trials in sorted(budgets().items()):
+        for seed in SEEDS[vector]:
+            run_dir = out / kind / vector / f"seed-{seed}"
+            if (run_dir / LOG_NAME).exists() and read_log(run_dir / LOG_NAME).records[-1]["type"] == "end":
+                continue
+            recipe = load_recipe(ROOT / "recipes" / "quadratot" / f"surrogate_{kind}.yaml", {
+                "seed": seed, "budget.trials": trials, "optimiser.start": STARTING_VECTORS[vector],
+                "optimiser.start_vector": vector, "optimiser.patience": 1 / 3, "output": str(run_dir)})
+            result = run(recipe, run_dir, resume=(run_dir / LOG_NAME).exists())
+            print(f"{kind} ({vector}) seed {seed}: {result.status}", flush=True)
+
+
+def ranking(out: Path = RANKING) -> str:
+    """The runs of `rank` beside the report's Table 1, and how the two rankings agree."""
+    report = quadratot.extract([read_run(str(d)) for d in find_runs(out)] if out.exists() else [])
+    if report is None:
+        return NOT_RANKED
+    ran = [s for s in ROBOT_TABLE1 if s in report.best]
+    ours = {s: report.average(s)[0] for s in ran}
+    robot = {s: ROBOT_TABLE1[s][3] for s in ran}
+    place = {name: {s: i + 1 for i, s in enumerate(sorted(ran, key=lambda s: -values[s]))}
+             for name, values in (("ours", ours), ("robot", robot))}
+    moves = [f"{STRATEGY_TITLES[s]} {place['robot'][s]} -> {place['ours'][s]}" for s in ran
+             if abs(place["ours"][s] - place["robot"][s]) >= 2]
+    per_vector = []
+    for i, vector in enumerate(report.vectors):
+        cells = [(report.cell(s, vector), ROBOT_TABLE1[s][i]) for s in ran]
+        per_vector.append(f"({vector}) {spearmanr(*zip(*cells))[0]:.2f}")
+    count = sum(len(v) for cells in report.best.values() for v in cells.values())
+    return "\n".join(quadratot.beside_the_robot(report)[2:]) + (
+        f"\n\n{count} runs, each with the trial budget of the robot's run of its cell and the report's "
+        f"stopping rule (one third). The two rankings of the averages correlate at "
+        f"{spearmanr([ours[s] for s in ran], [robot[s] for s in ran])[0]:.2f} (Spearman over the {len(ran)} "
+        f"strategies); per starting vector (a column's {len(ran)} cells): {', '.join(per_vector)}. "
+        f"{sum(ours[s] < robot[s] for s in ran)} of the {len(ran)} averages are below the robot's. "
+        + (f"Moved by two places or more (robot -> surrogate): {'; '.join(moves)}." if moves
+           else "No strategy moved by more than one place.") + "\n")
+
+
+def write_docs(fitted: dict) -> None:
+    replace_section(DOC, SECTION, docs_section(fitted) + "\n" + ranking(), SCRIPT)
+
+
 def main() -> None:
+    if "--rank" in sys.argv[1:]:
+        rank()
+    if "--rank" in sys.argv[1:] or "--docs" in sys.argv[1:]:
+        write_docs(json.loads(surrogate.SURROGATE.read_text()))
+        print(f"wrote the {SECTION!r} section of {DOC.relative_to(ROOT)}")
+        return
     fitted = fit()
     surrogate.SURROGATE.write_text(json.dumps(fitted, indent=1) + "\n")
-    replace_section(DOC, SECTION, docs_section(fitted), SCRIPT)
+    write_docs(fitted)
     print(f"wrote {surrogate.SURROGATE.relative_to(ROOT)} and the {SECTION!r} section of {DOC.relative_to(ROOT)}")
 
 

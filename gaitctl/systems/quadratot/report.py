@@ -76,7 +76,7 @@ def extract(runs: list[SourceRun]) -> QuadratotReport | None:
     if not runs:
         return None
     report = QuadratotReport(vectors=sorted({_vector(r) for r in runs}),
-                             physical=all(r.recipe["robot"]["kind"] == "quadratot" for r in runs),
+                             physical=all(r.recipe["robot"]["kind"] in ("quadratot", "quadratot_surrogate") for r in runs),
                              real=all(r.header.get("imported") for r in runs))
     order = list(STRATEGY_TITLES)
     for run in sorted(runs, key=lambda r: order.index(r.recipe["optimiser"]["kind"])
