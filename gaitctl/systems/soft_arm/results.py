@@ -5,6 +5,8 @@ predicted, the models and gaits), and what the figures compute from them."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -41,7 +43,7 @@ def quartiles(values) -> tuple[float, float, float]:
     return float(median), float(q1), float(q3)
 
 
-@dataclass
+@dataclass(eq=False)  # by identity: a reused run's iterations, and their errors, are shared by the runs reusing it
 class Iteration:
     trial: int
     gait: np.ndarray
@@ -50,6 +52,18 @@ class Iteration:
     model: forward_model.PhaseModels  # F^c, trained on this iteration's recording
     recording: dict[str, np.ndarray]
     selected: list[str]  # the origins of the models that synthesised this iteration's gait
+    _errors: dict[Iteration, float] = field(default_factory=dict, init=False, repr=False)
+
+    @cached_property
+    def data(self) -> forward_model.Dataset:
+        """D^c: the triplets of this iteration's recording."""
+        return forward_model.dataset(self.recording["gaits"], self.recording["commands"], self.recording["tips"])
+
+    def error_on(self, other: Iteration) -> float:
+        """The estimation error of this iteration's model on `other`'s dataset (mm^2), computed once."""
+        if other not in self._errors:
+            self._errors[other] = forward_model.estimation_error(self.model, other.data)
+        return self._errors[other]
 
 
 @dataclass
@@ -79,8 +93,7 @@ class ArmRun:
         """Estimation error of model c on dataset c' (mm^2) and the base-gait differences (kPa^2),
         over the whole ensemble (a reuse run's includes the reused run's models and datasets)."""
         members = self.ensemble()
-        data = [forward_model.dataset(i.recording["gaits"], i.recording["commands"], i.recording["tips"]) for i in members]
-        error = np.array([[forward_model.estimation_error(i.model, d) for d in data] for i in members])
+        error = np.array([[i.error_on(j) for j in members] for i in members])
         gaits = np.array([i.gait.ravel() for i in members])
         return error, ((gaits[:, None] - gaits[None]) ** 2).sum(axis=2)
 
@@ -176,7 +189,9 @@ def _iterations(run: SourceRun) -> list[Iteration]:
     return out
 
 
-def _load(run: SourceRun) -> ArmRun | None:
+def _load(run: SourceRun, reused: dict[Path, list[Iteration] | GaitctlError]) -> ArmRun | None:
+    """One run; `reused` holds the runs whose ensembles were read already, so that the runs
+    reusing one share its iterations (and the errors computed on them)."""
     recipe = run.recipe
     if recipe["robot"]["kind"] != "soft_arm" or recipe["optimiser"]["kind"] != "cpg_bootstrap":
         return None
@@ -194,10 +209,16 @@ def _load(run: SourceRun) -> ArmRun | None:
     source = (run.header.get("optimiser") or {}).get("ensemble")
     if source:
         out.reused_path = source["run"]
-        try:
-            out.reused = _iterations(read_run(source["run"]))
-        except GaitctlError as exc:  # not where it was read from, or damaged: noted in the report and figures
-            out.reused_problem = str(exc).replace("\n", "; ")
+        where = Path(source["run"]).resolve()
+        if where not in reused:
+            try:
+                reused[where] = _iterations(read_run(source["run"]))
+            except GaitctlError as exc:  # not where it was read from, or damaged: noted in the report and figures
+                reused[where] = exc
+        if isinstance(reused[where], GaitctlError):
+            out.reused_problem = str(reused[where]).replace("\n", "; ")
+        else:
+            out.reused = reused[where]
     return out
 
 
@@ -232,7 +253,8 @@ class SoftArmReport:
 
 
 def extract(runs: list[SourceRun]) -> SoftArmReport | None:
-    loaded = [r for r in (_load(run) for run in runs) if r is not None]
+    reused: dict[Path, list[Iteration] | GaitctlError] = {}
+    loaded = [r for r in (_load(run, reused) for run in runs) if r is not None]
     return SoftArmReport(loaded) if loaded else None
 
 
