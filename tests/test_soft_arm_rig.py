@@ -31,8 +31,10 @@ ROOT = Path(__file__).resolve().parents[1]
 TEMPLATE = ROOT / "hardware_profiles" / "soft_arm_rig.yaml"
 MAX_KPA = 80.0
 # generous for a loaded machine: a reply may wait 80 ms, a command may be 25 ms late
+# the emulated markers stream from this process: beside two hogs a stream went silent for 1.1 s
+# (tests/test_soft_arm_valve_rig.py), so a marker counts as lost after 2 s here, not 0.5 s
 LOADED = dict(limits={"max_kpa": MAX_KPA, "slew_kpa_per_s": 400, "rate_hz": 100, "late_ms": 25, "max_late": 400},
-              tracker={"kind": "mocap", "marker": "tip2", "record": ["tip1", "tip2"], "max_age_s": 0.5})
+              tracker={"kind": "mocap", "marker": "tip2", "record": ["tip1", "tip2"], "max_age_s": 2.0})
 SHORT = ["--set", "robot.babbling_cycles=2", "--set", "robot.settle_cycles=3", "--set", "robot.measure_cycles=1",
          "--set", "optimiser.particles=4", "--set", "optimiser.iterations=3", "--set", "optimiser.hidden=6",
          "--set", "optimiser.epochs=10"]
