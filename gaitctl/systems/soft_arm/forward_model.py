@@ -63,6 +63,16 @@ def scaled(windows: np.ndarray) -> np.ndarray:
     return windows / (P_MAX_KPA / 2) - 1.0
 
 
+def _by_phase(windows: np.ndarray, phases: np.ndarray, outputs: int, phase_model) -> np.ndarray:
+    """Each row of windows (n, D) through `phase_model(k, scaled rows)` of its phase: one product
+    per phase model (gathering each row's weights would copy them n times)."""
+    x, out = scaled(windows), np.empty((len(windows), outputs))
+    for k in np.unique(phases):
+        rows = phases == k
+        out[rows] = phase_model(k, x[rows])
+    return out
+
+
 @dataclass(frozen=True)
 class PhaseModels:
     """One forward model: K stacked MLPs (w1 (K, D, H), b1 (K, H), w2 (K, H, N), b2 (K, N)) and
@@ -82,12 +92,10 @@ class PhaseModels:
         return (np.einsum("pkh,khn->pkn", hidden, self.w2) + self.b2) * self.y_scale + self.y_mean
 
     def predict_at(self, windows: np.ndarray, phases: np.ndarray) -> np.ndarray:
-        x, out = scaled(windows), np.empty((len(windows), self.w2.shape[2]))
-        for k in np.unique(phases):  # one product per phase model: gathering w1 per row would copy (n, D, H)
-            rows = phases == k
-            hidden = np.tanh(x[rows] @ self.w1[k] + self.b1[k])
-            out[rows] = (hidden @ self.w2[k] + self.b2[k]) * self.y_scale[k] + self.y_mean[k]
-        return out
+        def phase_model(k: int, x: np.ndarray) -> np.ndarray:
+            hidden = np.tanh(x @ self.w1[k] + self.b1[k])
+            return (hidden @ self.w2[k] + self.b2[k]) * self.y_scale[k] + self.y_mean[k]
+        return _by_phase(windows, phases, self.w2.shape[2], phase_model)
 
     def predict_gaits(self, gaits: np.ndarray) -> np.ndarray:
         """F_k((beta)^J) for base gaits (P, M, K): the sensory expectation (P, K, N)."""
@@ -114,11 +122,7 @@ class RidgeModels:
         return np.einsum("pkd,knd->pkn", scaled(windows), self.coef) + self.intercept
 
     def predict_at(self, windows: np.ndarray, phases: np.ndarray) -> np.ndarray:
-        x, out = scaled(windows), np.empty((len(windows), self.coef.shape[1]))
-        for k in np.unique(phases):
-            rows = phases == k
-            out[rows] = x[rows] @ self.coef[k].T + self.intercept[k]
-        return out
+        return _by_phase(windows, phases, self.coef.shape[1], lambda k, x: x @ self.coef[k].T + self.intercept[k])
 
     def predict_gaits(self, gaits: np.ndarray) -> np.ndarray:
         return self.predict(cpg.repeated_windows(gaits))
