@@ -1,6 +1,7 @@
 """Regenerates the generated sections of docs/soft_arm.md: the plant's calibration table and
 measurements (from the committed plant), and, when recipes/soft_arm/reproduce.sh has run, the
-reproduction's tables (the report of results/soft_arm) with the figures the page shows.
+reproduction's tables (the report of results/soft_arm) with the figures the page shows, and
+the reproduction's witness (recipes/soft_arm/witness.json, gaitctl/apps/witness.py).
 
     python recipes/soft_arm/update_docs.py                  # from the repository root
     python recipes/soft_arm/update_docs.py --plant-only     # the calibration and measurements
@@ -19,12 +20,18 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
+from gaitctl.apps import witness  # noqa: E402
 from gaitctl.report.docsections import replace_section  # noqa: E402
 from gaitctl.systems.soft_arm import calibrate, measure  # noqa: E402
 
 DOC = ROOT / "docs" / "soft_arm.md"
 SCRIPT = "recipes/soft_arm/update_docs.py"
 RESULTS = ROOT / "results" / "soft_arm"
+#: the runs whose first trials tests/test_reproduction_witness.py re-runs, with how reproduce.sh
+#: makes them: the double loop's babbling and first bootstrapped iteration with the per-phase
+#: ridge ensemble (2 s: the plant, CPG, babbling, bootstrapping and PSO of every variant; the
+#: paper's MLP ensemble would take 10 s of the suite's time for its training alone)
+WITNESSED = {RESULTS / "trajectory" / "ridge-ensemble" / "seed-1": {"campaign": "recipes/campaigns/soft_arm_trajectory.yaml"}}
 
 
 def shown_figures() -> dict[str, tuple[str, ...]]:
@@ -87,6 +94,7 @@ def main(argv: list[str] | None = None) -> None:
     if body is None:
         raise SystemExit(f"{RESULTS}: no soft arm runs; run bash recipes/soft_arm/reproduce.sh first")
     replace_section(DOC, "reproduction", body, SCRIPT)
+    witness.write(ROOT / "recipes" / "soft_arm" / "witness.json", DOC, ["reproduction"], SCRIPT, WITNESSED, ROOT)
 
 
 if __name__ == "__main__":
