@@ -49,19 +49,29 @@ def _completed(run_dir: Path) -> tuple[dict[str, Any], list[dict[str, Any]]]:
 
 def made_now(made_by: dict[str, Any], run_dir: str, root: Path, trials: int | None = None) -> Experiment:
     """The witnessed run as the reproduction would make it now (cut to its first `trials`):
-    `made_by` is {"campaign": file} (the run is the campaign's run in `run_dir`) or
-    {"recipe": file, "seed": n, "set": {dotted path: value}}; paths are relative to `root`."""
+    `made_by` is {"campaign": file} or {"session": file} (the run is the one it makes in
+    `run_dir`), or {"recipe": file, "seed": n, "set": {dotted path: value}}; paths are relative
+    to `root`."""
     from gaitctl.apps.campaign.expand import load_campaign
+    from gaitctl.apps.session.model import load_session
+    from gaitctl.apps.session.plan import jobs
 
     short = {"budget.trials": trials, "budget.wall_clock": None, "confirm.repeats": 0} if trials else {}
     with contextlib.chdir(root):  # recipes name their runs and profiles relative to the repository
+        wanted = (root / run_dir).resolve()
         if "campaign" in made_by:
-            planned = [p for p in load_campaign(made_by["campaign"]).runs
-                       if Path(p.run_dir).resolve() == (root / run_dir).resolve()]
-            if not planned:
-                raise SystemExit(f"{made_by['campaign']} makes no run in {run_dir}")
-            return load_recipe(planned[0].recipe, {**planned[0].overrides, **short})
-        return load_recipe(made_by["recipe"], {"seed": made_by["seed"], **made_by.get("set", {}), **short})
+            made = [(p.recipe, p.overrides) for p in load_campaign(made_by["campaign"]).runs
+                    if Path(p.run_dir).resolve() == wanted]
+        elif "session" in made_by:
+            session = load_session(made_by["session"])
+            made = [(job.recipe, {**session.spec.queue[job.position].set, "seed": job.seed}) for job in jobs(session)
+                    if job.repeat is None and Path(job.run_dir).resolve() == wanted]
+        else:
+            made = [(made_by["recipe"], {"seed": made_by["seed"], **made_by.get("set", {})})]
+        if not made:
+            raise SystemExit(f"{next(iter(made_by.values()))} makes no run in {run_dir}")
+        recipe, overrides = made[0]
+        return load_recipe(recipe, {**overrides, **short})
 
 
 def take(run_dir: Path, made_by: dict[str, Any], root: Path, trials: int = TRIALS) -> dict[str, Any]:
