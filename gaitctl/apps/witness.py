@@ -7,7 +7,7 @@ campaign, or a recipe with its seed and `--set` values), the recipe its log's he
 (every default written out), the parameters and scores of its first trials, and the sha256 of
 each generated section written with them. `stale` makes each run as the reproduction would
 now, says which recipe values now resolve otherwise (a changed default), re-runs its first
-trials and compares. A section edited by hand, or regenerated from other runs without a new
+trials (with the runs it reads, made afresh in a scratch copy of the repository) and compares. A section edited by hand, or regenerated from other runs without a new
 witness, no longer matches its hash.
 """
 
@@ -24,7 +24,7 @@ from typing import Any
 from gaitctl.core.recipe import Experiment, load_recipe
 from gaitctl.report.docsections import section_body
 from gaitctl.runs.log import LOG_NAME, read_log
-from gaitctl.runs.runner import run
+from gaitctl.runs.runner import RunObserver, run, run_prerequisites
 
 #: trials re-run per witnessed run: every piece a run's later trials use (robot, tracker,
 #: optimiser, a learner's first model) has run by the second
@@ -58,7 +58,7 @@ def made_now(made_by: dict[str, Any], run_dir: str, root: Path, trials: int | No
 
     short = {"budget.trials": trials, "budget.wall_clock": None, "confirm.repeats": 0} if trials else {}
     with contextlib.chdir(root):  # recipes name their runs and profiles relative to the repository
-        wanted = (root / run_dir).resolve()
+        wanted = (Path(root).resolve() / run_dir)
         if "campaign" in made_by:
             made = [(p.recipe, p.overrides) for p in load_campaign(made_by["campaign"]).runs
                     if Path(p.run_dir).resolve() == wanted]
@@ -111,14 +111,28 @@ def _differences(then: Any, now: Any, path: str = "") -> list[str]:
     return [] if _close(then, now) else [f"{path} {json.dumps(then)} -> {json.dumps(now)}"]
 
 
+@contextlib.contextmanager
+def _workspace(root: Path, scratch: Path):
+    """A copy of the repository in which runs are made afresh: its files linked, no results."""
+    here = scratch / "repository"
+    here.mkdir()
+    for entry in root.iterdir():
+        if entry.name not in ("results", ".git"):
+            (here / entry.name).symlink_to(entry.resolve())
+    with contextlib.chdir(here):
+        yield here
+
+
 def _run_problems(entry: dict[str, Any], root: Path, again: str) -> list[str]:
     changed = _differences(entry["recipe"], made_now(entry["made_by"], entry["run"], root).resolved())
     if changed:
         return [f"{entry['run']}: its recipe now resolves otherwise ({'; '.join(changed[:4])}"
                 f"{' ...' if len(changed) > 4 else ''}); {again}"]
-    with tempfile.TemporaryDirectory() as scratch:
-        run(made_now(entry["made_by"], entry["run"], root, entry["trials"]), Path(scratch) / "run")
-        now = _completed(Path(scratch) / "run")[1]
+    with tempfile.TemporaryDirectory() as scratch, _workspace(root, Path(scratch)) as here:
+        experiment = made_now(entry["made_by"], entry["run"], here, entry["trials"])
+        run_prerequisites(experiment, RunObserver)  # made afresh in the workspace, as the reproduction made them
+        run(experiment, here / "witnessed")
+        now = _completed(here / "witnessed")[1]
     for i, (params, score) in enumerate(zip(entry["params"], entry["scores"])):
         if i >= len(now):
             return [f"{entry['run']}: trial {i} no longer completes; {again}"]
