@@ -9,6 +9,7 @@ duplicate keys, aliases (the "billion laughs" bomb) and tags such as !!binary or
 from __future__ import annotations
 
 import difflib
+import functools
 import math
 from dataclasses import dataclass, field
 from itertools import islice
@@ -60,6 +61,11 @@ class Document:
     keys: dict[tuple, tuple[int, int]] = field(default_factory=dict)
     #: data paths set from elsewhere (a command-line option), with what set them
     origins: dict[tuple, str] = field(default_factory=dict)
+
+    def copy(self) -> Document:
+        """A copy whose data can be changed (`override`) without changing this one's; the
+        positions are immutable tuples, so their dictionaries are copied shallowly."""
+        return Document(self.path, _plain_copy(self.data), dict(self.values), dict(self.keys), dict(self.origins))
 
     def override(self, path: tuple, value: Any, origin: str) -> None:
         """Set data[a][b][c] = value for the path (a, b, c), making mappings on the way; problems
@@ -141,6 +147,13 @@ def load_text(text: str, name: str, what: str = "YAML value") -> Document:
     Every failure is the input's, so every exception becomes a located InputError: the
     reader's, the parser's and anything else (a resource limit the checks here did not foresee).
     """
+    # a campaign or session loads the same recipe and profile for each of its hundreds of runs,
+    # and PyYAML's pure-Python parser took most of its start-up: the same text is parsed once
+    return _parsed(text, name, what).copy()
+
+
+@functools.lru_cache(maxsize=64)
+def _parsed(text: str, name: str, what: str) -> Document:
     doc = Document(name, None)
     loader = None
     try:
@@ -166,6 +179,15 @@ def load_text(text: str, name: str, what: str = "YAML value") -> Document:
         if loader is not None:
             loader.dispose()
     return doc
+
+
+def _plain_copy(data: Any) -> Any:
+    """Loaded YAML's data copied: only its mappings and lists can change, the rest is immutable."""
+    if isinstance(data, dict):
+        return {key: _plain_copy(value) for key, value in data.items()}
+    if isinstance(data, list):
+        return [_plain_copy(value) for value in data]
+    return data
 
 
 def _yaml_message(exc: yaml.MarkedYAMLError) -> str:
