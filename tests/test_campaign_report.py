@@ -78,6 +78,7 @@ def test_campaign_report_writes_md_csv_latex_and_png_with_the_medians_of_the_run
     assert (folder / "ranks.csv").read_text() == result.stdout
     markdown = (folder / "comparison.md").read_text()
     assert "| scripted | 4 | rs | 3 | 0.6 | 0.55 .. 0.75 | 0.4 | 0.3 | 4.67 |" in markdown
+    assert "| problem | trials | rs | nm |\n|---|---|---|---|\n| scripted | 4 | 0.6 | **0.95** |\n" in markdown
     latex = (folder / "comparison.tex").read_text()
     assert r"scripted & 4 & nm & 3 & 0.95 & 0.875--0.975 & 0.05 & 0.4625 & 2.33 \\" in latex
     assert latex.count(r"\begin{tabular}") == 2

@@ -85,12 +85,14 @@ def take(run_dir: Path, made_by: dict[str, Any], root: Path, trials: int = TRIAL
 
 
 def write(path: Path, doc: Path, sections: list[str], script: str, runs: dict[Path, dict[str, Any]],
-          root: Path, trials: int = TRIALS) -> None:
+          root: Path, trials: dict[Path, int] | None = None) -> None:
     """Store the witness of `doc`'s generated `sections` (as `script` wrote them) and of `runs`
-    ({run directory: how the reproduction makes it})."""
+    ({run directory: how the reproduction makes it}), each by its first TRIALS trials or by
+    as many as `trials` gives it (an optimiser whose first trials are its initial design)."""
     witness = {"doc": doc.resolve().relative_to(root.resolve()).as_posix(), "script": script,
                "sections": {name: _sha256(section_body(doc, name, script)) for name in sections},
-               "runs": [take(run_dir, made_by, root, trials) for run_dir, made_by in runs.items()]}
+               "runs": [take(run_dir, made_by, root, (trials or {}).get(run_dir, TRIALS))
+                        for run_dir, made_by in runs.items()]}
     path.write_text(json.dumps(witness, indent=1, sort_keys=True) + "\n")
 
 

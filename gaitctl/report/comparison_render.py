@@ -70,6 +70,9 @@ def markdown(comparison: Comparison) -> str:
     blocks = [[f"## Optimisers compared{unit}"],
               *([[f"Scores in {units}."]] if units and not comparison.score_unit else [])]
     judged = list(_judged(comparison))
+    if any(statistic == BEST for statistic, _, _ in judged):
+        blocks += [["Median best score, the optimisers side by side (the best of each row in bold):"],
+                   [medians_side_by_side(comparison).strip()]]
     for statistic, ranks, _ in judged:
         blocks += [[_INTRO[statistic]],
                    _md_table(RANK_HEADS if statistic == BEST else RECENT_HEADS, [_rank_cells(r) for r in ranks])]
@@ -80,6 +83,20 @@ def markdown(comparison: Comparison) -> str:
     blocks += [[f"Not ranked together: {note}."] for note in comparison.notes]
     blocks += [[f"not compared: {run} ({why})"] for run, why in comparison.skipped]
     return "\n\n".join("\n".join(block) for block in blocks) + "\n"
+
+
+def medians_side_by_side(comparison: Comparison) -> str:
+    """The median best of every optimiser side by side, a row per problem and budget, the
+    best of each row in bold (scores are higher-better): the paper-style summary table."""
+    ranks = [r for r in comparison.ranks if r.statistic == BEST]
+    optimisers = list(dict.fromkeys(c.optimiser for c in comparison.curves if c.statistic == BEST))  # the runs' order
+    rows = []
+    for problem, budget in dict.fromkeys((r.problem, r.budget) for r in ranks):
+        found = {r.optimiser: r.median for r in ranks if (r.problem, r.budget) == (problem, budget)}
+        best = max(found.values())
+        rows.append([problem, str(budget), *(("**{}**" if found[o] == best else "{}").format(_number(found[o]))
+                                             if o in found else "" for o in optimisers)])
+    return "\n".join(_md_table(("problem", "trials", *optimisers), rows)) + "\n"
 
 
 def _csv(heads, rows) -> str:

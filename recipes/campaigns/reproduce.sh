@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Bayesian optimisation beside its peers, and the fitted mode one choice at a time: the
 # campaigns of docs/campaign.md and docs/bayesian.md (and the design-size studies on seeds
-# 11-30), their reports, and the figures in docs/.
+# 11-30), their reports, the figures in docs/ and docs/campaign.md's generated table.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 python -m pip install -q -e '.[optuna,skopt]'
@@ -9,8 +9,7 @@ for campaign in bo_peers bo_ablations bo_design_size bo_hartmann6_at_20; do
     python -m gaitctl campaign run "recipes/campaigns/$campaign.yaml"
     python -m gaitctl campaign report "results/campaigns/$campaign" --at 20,50 --out "results/campaigns/$campaign/report"
 done
-# the figures: best so far over all 50 evaluations
+# the figures (best so far over all 50 evaluations), then docs/campaign.md's table, the figures
+# copied beside it and the reproduction's witness
 python -m gaitctl campaign report results/campaigns/bo_peers --out results/campaigns/bo_peers/figures >/dev/null
-for figure in results/campaigns/bo_peers/figures/*.png; do
-    cp "$figure" "docs/campaign_$(basename "$figure")"
-done
+python recipes/campaigns/update_docs.py
