@@ -1,11 +1,12 @@
-"""What the millirobot paper measured, and how far the model is from it.
+"""What the millirobot paper measured of robots 1-3, and the model's statistics compared with it.
 
 The calibration points are the paper's own numbers: Table I (each robot's two learnt optima,
-mean +- std of 5 repeats), the hand-tuned set of [14] (1.57 +- 0.38 mm), the shape of Fig. 2b
-(stride against f at the hand-tuned field rises to an interior peak and falls: the curve is
-non-monotonic) and Table II (robot 1 on sandpaper). `residuals` puts model and paper side by
-side; `recipes/millirobot/fit_model.py` fits the model's free parameters to them with scipy
-and writes `calibration.json`, which `model` loads.
+mean +- std of 5 repeats), Table II (robot 1 on sandpaper), the shape of Fig. 2b (stride
+against f at the hand-tuned field rises to an interior peak and falls: the curve is
+non-monotonic) and P_LR without the prior (the mean stride of a learning run's 20 experiments
+from the hand-tuned start). The hand-tuned set's 1.57 +- 0.38 mm is the robot of the paper's
+reference [14], not robots 1-3, and is no calibration point. `recipes/millirobot/fit_model.py`
+fits the model's free parameters to them and writes `calibration.json`, which `model` loads.
 """
 
 from __future__ import annotations
@@ -21,6 +22,8 @@ HAND_TUNED = (10.0, 11.0, 30.0, 60.0)
 HAND_TUNED_PAPER = (1.57, 0.38)  # mm, mean and std: the robot of [14] at the hand-tuned set (Table I)
 #: P_LR without and with the transferred prior (mm, means over 60 experiments) and the gain (%)
 PAPER_P_LR = {1: (1.07, 1.45, 35.5), 2: (1.21, 1.56, 29.3), 3: (0.75, 1.43, 91.0)}
+#: the std of the 60 experiments' strides without the prior (mm): how widely the learner's strides spread
+PAPER_P_LR_STD = {1: 0.80, 2: 0.88, 3: 0.64}
 
 
 @dataclass(frozen=True)
@@ -41,28 +44,34 @@ TABLE_I = [
     Point("Table I, robot 3, no prior", 3, "smooth", (10, 10, 19, 80), 2.52, 0.27),
     Point("Table I, robot 3, prior", 3, "smooth", (12, 18, 10, 80), 3.35, 0.08),
 ]
-#: the robot of [14] at its hand-tuned set; the replicas are held to it within its std
-HAND = [Point(f"hand-tuned set, robot {r}", r, "smooth", HAND_TUNED, *HAND_TUNED_PAPER) for r in (1, 2, 3)]
 TABLE_II = [
     Point("Table II, smooth optimum on sandpaper", 1, "rough", (12, 8, 20, 65), 0.93, 0.26),
     Point("Table II, rough optimum", 1, "rough", (11, 2, 10, 76), 1.15, 0.15),
 ]
-POINTS = TABLE_I + HAND + TABLE_II
-TOLERANCE = 0.15  # a Table I point is matched when the model is within 15 % of the paper's S
+POINTS = TABLE_I + TABLE_II
+TOLERANCE = 0.15  # the bound on how far the best of a grid may exceed a robot's best measured stride
+MODEL_FLOOR = 0.10  # relative error a point's std is widened by: the model is not exact even where the paper's std is small
 FIG_2B_HZ = (2, 4, 6, 8, 10, 11, 12, 14, 16, 18, 20)
 #: a coarse sweep of the paper's space: no robot's optimum there may beat its Table I best by much
 COARSE = {"B_max": (9, 12), "f": (1, 2, 4, 8, 10, 12, 14, 16, 18, 20), "alpha1": (10, 20, 30, 40),
           "alpha2": (50, 60, 70, 80)}
+#: the dense subset of the paper's grid the fit's landscape statistics use: every B_max and f of
+#: the grid, the angles every 5 degrees (the full grid has them every degree)
+STATISTIC_GRID = {"B_max": tuple(range(5, 13)), "f": (0.5, 0.75, 1, 1.25, 1.5, 1.75, 2, 4, 6, 8, 10, 12, 14, 16, 18, 20),
+                  "alpha1": tuple(range(10, 51, 5)), "alpha2": tuple(range(40, 81, 5))}
+LEARNT_FRACTION = 0.1  # P_LR's statistic: the mean stride of the best tenth of the grid
+STATISTIC_SAMPLES = 240  # samples per period for grid statistics (the robot plays 1.2 kHz: up to 2,400)
 
 
-def mean_stride(body: model.Body, surface: model.Surface, thetas) -> np.ndarray:
+def mean_stride(body: model.Body, surface: model.Surface, thetas, samples: int | None = None) -> np.ndarray:
     """Noise-free expected stride (mm/step) at each theta: the steady stride, less the steps
-    the surface traps. Thetas of one frequency share one batched FFT."""
+    the surface traps. Thetas of one frequency share one batched FFT. `samples` caps the samples
+    per period (None: the controller's 1.2 kHz, as the robot plays it)."""
     thetas = np.asarray(thetas, dtype=float).reshape(-1, 4)
     out = np.empty(len(thetas))
     for f in np.unique(thetas[:, 1]):
         rows = np.flatnonzero(thetas[:, 1] == f)
-        n = waveform.period_samples(f)
+        n = waveform.period_samples(f) if samples is None else min(samples, waveform.period_samples(f))
         b, a1, a2 = (thetas[rows, i][:, None] for i in (0, 2, 3))
         magnitude, angle = waveform.field(b, a1, a2, np.arange(n) / n)
         cycle = model.steady_cycle(body, surface, f, magnitude, angle)
@@ -70,9 +79,36 @@ def mean_stride(body: model.Body, surface: model.Surface, thetas) -> np.ndarray:
     return out
 
 
-def coarse_grid() -> np.ndarray:
-    grid = np.array(np.meshgrid(*COARSE.values(), indexing="ij")).reshape(4, -1).T
+def _grid(levels: dict) -> np.ndarray:
+    grid = np.array(np.meshgrid(*levels.values(), indexing="ij")).reshape(4, -1).T
     return grid[grid[:, 3] - grid[:, 2] >= 3]
+
+
+def coarse_grid() -> np.ndarray:
+    return _grid(COARSE)
+
+
+def statistic_grid() -> np.ndarray:
+    return _grid(STATISTIC_GRID)
+
+
+@dataclass(frozen=True)
+class Landscape:
+    """Statistics of one robot's noise-free stride over the statistic grid."""
+
+    best: float  # the grid's largest stride
+    learnt: float  # mean of its best LEARNT_FRACTION: the statistic P_LR is fitted by
+    backward: float  # mean backward stride (mm, over the whole grid, forward points counting 0)
+
+    @classmethod
+    def of(cls, strides: np.ndarray) -> Landscape:
+        top = np.sort(strides)[-max(1, int(round(LEARNT_FRACTION * strides.size))):]
+        return cls(float(strides.max()), float(top.mean()), float(np.clip(-strides, 0, None).mean()))
+
+
+def landscape(body: model.Body, surface: model.Surface, grid: np.ndarray | None = None) -> Landscape:
+    grid = statistic_grid() if grid is None else grid
+    return Landscape.of(mean_stride(body, surface, grid, samples=STATISTIC_SAMPLES))
 
 
 def fig_2b(body: model.Body) -> np.ndarray:
@@ -85,35 +121,23 @@ def point_residuals(bodies: dict[int, model.Body], surfaces: dict[str, model.Sur
     return [(p, float(mean_stride(bodies[p.replica], surfaces[p.surface], [p.theta])[0])) for p in points]
 
 
-def shape_residuals(body: model.Body, surface: model.Surface, best_mm: float) -> np.ndarray:
-    """Zero when Fig. 2b's curve peaks inside 2-20 Hz and falls at least 30 % by 20 Hz, and
-    when nothing on the coarse sweep beats the best measured optimum by more than 15 % or comes
-    near the body length (the paper's bound on any stride)."""
+def shape_residuals(body: model.Body) -> np.ndarray:
+    """Zero when Fig. 2b's curve peaks inside 2-20 Hz and falls at least 30 % by 20 Hz (the
+    paper reports only that it is non-monotonic with an interior peak)."""
     curve = fig_2b(body)
     peak = curve[1:-1].max()
-    rises = max(0.0, curve[0] - 0.85 * peak)
-    falls = max(0.0, curve[-1] - 0.7 * peak)
-    cap = min((1 + TOLERANCE) * best_mm, 0.95 * body.length_mm)
-    beyond = max(0.0, mean_stride(body, surface, coarse_grid()).max() - cap)
-    return np.array([rises, falls, beyond]) / 0.1
+    return np.array([max(0.0, curve[0] - 0.85 * peak), max(0.0, curve[-1] - 0.7 * peak)]) / 0.1
 
 
-def simulated_repeats(bodies, surfaces, spread: float, repeats: int = 40) -> list[tuple[Point, float, float]]:
+def simulated_repeats(bodies, surfaces, spread: float, repeats: int = 40,
+                      points=POINTS) -> list[tuple[Point, float, float]]:
     """(point, mean, std) of `repeats` trials of the simulated robot (perturbations, steps,
     camera) at each calibration point, with that trial-to-trial spread."""
     from dataclasses import replace
 
-    from gaitctl.core.recipe import load_recipe
-
-    from .robot import Millirobot, MillirobotConfig
-
-    root = Path(__file__).resolve().parents[3]
-    space = load_recipe(root / "recipes" / "millirobot_space.yaml").space
     out = []
-    for i, p in enumerate(POINTS):
-        robot = Millirobot(MillirobotConfig(replica=p.replica, surface=p.surface,
-                                            profile=str(root / "hardware_profiles" / "millirobot_sim.yaml")), space=space)
-        robot.connect()
+    for i, p in enumerate(points):
+        robot = simulated_robot(p.replica, p.surface)
         robot.body, robot.surface = replace(bodies[p.replica], trial_spread=spread), surfaces[p.surface]
         rng = np.random.default_rng(np.random.SeedSequence([7, i]))
         strides = [robot.execute(dict(zip(("B_max", "f", "alpha1", "alpha2"), p.theta)), rng).truth
@@ -122,18 +146,15 @@ def simulated_repeats(bodies, surfaces, spread: float, repeats: int = 40) -> lis
     return out
 
 
-def table_markdown(fitted: dict) -> str:
-    """The paper vs simulator table of every calibration point, from calibration.json."""
-    rows = ["| calibration point | theta (B_max, f, alpha1, alpha2) | paper S (mm) | simulator, noise-free (mm) "
-            "| residual (fitted) | simulated robot, 40 trials (mm) | its residual |\n", "|---|---|---|---|---|---|---|\n"]
-    for p, r in zip(POINTS, fitted["residuals"]):
-        theta = ", ".join(f"{v:g}" for v in p.theta)
-        rows.append(f"| {p.label} | {theta} | {p.mean_mm:.2f} ± {p.std_mm:.2f} | {r['model_mm']:.2f} | "
-                    f"{100 * r['relative']:+.1f} % | {r['measured_mm']:.2f} ± {r['measured_std_mm']:.2f} | "
-                    f"{100 * (r['measured_mm'] / p.mean_mm - 1):+.1f} % |\n")
-    rows.append("\nFig. 2b at the hand-tuned field (10 mT, 30°, 60°), noise-free simulator S (mm) against f (Hz):\n\n")
-    rows.append("| robot | " + " | ".join(f"{f:g}" for f in FIG_2B_HZ) + " |\n")
-    rows.append("|---|" + "---|" * len(FIG_2B_HZ) + "\n")
-    for robot, curve in fitted["fig_2b"].items():
-        rows.append(f"| {robot} | " + " | ".join(f"{v:.2f}" for v in curve) + " |\n")
-    return "".join(rows)
+def simulated_robot(replica: int, surface: str = "smooth"):
+    """The robot kind `millirobot` on the simulated rig, connected."""
+    from gaitctl.core.recipe import load_recipe
+
+    from .robot import Millirobot, MillirobotConfig
+
+    root = Path(__file__).resolve().parents[3]
+    space = load_recipe(root / "recipes" / "millirobot_space.yaml").space
+    robot = Millirobot(MillirobotConfig(replica=replica, surface=surface,
+                                        profile=str(root / "hardware_profiles" / "millirobot_sim.yaml")), space=space)
+    robot.connect()
+    return robot

@@ -19,7 +19,9 @@ elastic sheet. Per sample of the field waveform (|B| in mT, angle alpha):
   stick-slip  share_f  = (g_b mu_b n_b)^q / ((g_f mu_f n_f)^q + (g_b mu_b n_b)^q)  (the foot with less
                          friction slides; q -> infinity is ideal Coulomb stick-slip; q falls as
                          a strong field lifts the feet: q = q0 / (1 + (m B / B_lift)^4))
-  motion      dx_f = share_f dl,  dx_b = -(1 - share_f) dl,  COM = (x_f + x_b) / 2
+  static      d        = 2 share_f - 1 becomes sign(d) max(0, |d| - d0) / (1 - d0): below the
+                         friction asymmetry d0 both feet stick and the sheet only flexes
+  motion      dx_f = share_f dl,  dx_b = -(1 - share_f) dl,  COM = (x_f + x_b) / 2 = d dl / 2
 
 The response is periodic, so k and p are the steady-state response computed exactly in the
 frequency domain (one FFT per period), and the stride per step is the COM advance over one
@@ -27,9 +29,11 @@ period. A rough surface traps feet in its cavities: each step is lost with proba
 1 - exp(-hazard), hazard = h (f / 2 Hz)^1.5 exp(-lift / lift0), where lift is the mean tilt
 reached in the two stances (tilting frees the feet; slow steps give time to climb out).
 
-The replicas' and the sandpaper's free parameters are fitted to the paper's measurements by
-recipes/millirobot/fit_model.py (see gaitctl/systems/millirobot/calibration.py) and loaded from
-calibration.json; the hand-set values below are the fit's starting point.
+The three replicas are one design fabricated three times: most parameters are the design's,
+shared by all three; each replica has its own bending mode (w0, zeta), magnetisation (m),
+magnetisation angle (alpha_m) and foot friction ratio (mu_f / mu_b). They and the sandpaper's parameters are fitted to the paper's
+measurements by recipes/millirobot/fit_model.py (see gaitctl/systems/millirobot/calibration.py)
+and loaded from calibration.json; the hand-set values below are the fit's starting point.
 """
 
 from __future__ import annotations
@@ -61,6 +65,7 @@ class Body:
     roll_tilt: float = 0.9
     lift_mt: float = 17.0
     sharpness: float = 3.0
+    static_share: float = 0.0  # friction asymmetry below which both feet stick (the sheet only flexes)
     trial_spread: float = 0.0  # relative trial-to-trial spread of the stride (surface dust, posture, set-down)
 
 
@@ -89,12 +94,13 @@ CALIBRATION = Path(__file__).with_name("calibration.json")
 
 
 def _calibrated() -> tuple[dict[int, Body], dict[str, Surface]]:
-    """The replicas and surfaces with the parameters recipes/millirobot/fit_model.py fitted to the paper."""
-    fitted = json.loads(CALIBRATION.read_text()) if CALIBRATION.exists() else {"replicas": {}, "surfaces": {}}
-    spread = fitted.get("trial_spread", 0.0)
-    replicas = {r: replace(body, trial_spread=spread, **fitted["replicas"].get(str(r), {}))
+    """The replicas and surfaces with the parameters recipes/millirobot/fit_model.py fitted to the
+    paper: the design's shared parameters, then each replica's own."""
+    fitted = json.loads(CALIBRATION.read_text()) if CALIBRATION.exists() else {}
+    shared = {**fitted.get("shared", {}), "trial_spread": fitted.get("trial_spread", 0.0)}
+    replicas = {r: replace(body, **shared, **fitted.get("replicas", {}).get(str(r), {}))
                 for r, body in UNFITTED.items()}
-    rough = replace(UNFITTED_ROUGH, **fitted["surfaces"].get("rough", {}))
+    rough = replace(UNFITTED_ROUGH, **fitted.get("surfaces", {}).get("rough", {}))
     return replicas, {"smooth": Surface("smooth plexiglass"), "rough": rough}
 
 
@@ -151,8 +157,11 @@ def steady_cycle(body: Body, surface: Surface, f: float, magnitude: np.ndarray, 
     # too much tilt loosens the anchor the stance needs (the angles' interior optimum)
     front = (body.foot_ratio * _grip(tilt, body.roll_tilt) * (1 + tilt) / 2) ** sharpness
     back = (_grip(-tilt, body.roll_tilt) * (1 - tilt) / 2) ** sharpness
-    share_front = back / (front + back)
-    advance = surface.sink * (2 * share_front - 1) * d_span / 2
+    asymmetry = (back - front) / (front + back)  # 2 share_front - 1
+    # static friction: an asymmetry below the threshold slides neither foot; above it the
+    # slip grows from zero (a dead zone, so only well-matched gaits walk)
+    slip = np.sign(asymmetry) * np.clip(np.abs(asymmetry) - body.static_share, 0.0, None) / (1 - body.static_share)
+    advance = surface.sink * slip * d_span / 2
     return Cycle(advance, tilt.max(axis=-1), -tilt.min(axis=-1))
 
 
