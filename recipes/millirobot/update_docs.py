@@ -4,7 +4,7 @@ gaitctl/systems/millirobot/calibration.json the calibration points, the fitted p
 validation and the coarse sweep; and, when recipes/millirobot/reproduce.sh has run, the P_LR
 gains of both signal-variance readings with the evidence (GP log marginal likelihood) each
 has on the prior-generation data, and the acceptance targets met or not. Copies the
-report's Fig. 2b and Fig. 7 next to it.
+report's Fig. 2b, Fig. 4 and Fig. 7 next to it.
 
     python recipes/millirobot/update_docs.py      # from the repository root
 """
@@ -246,7 +246,7 @@ def acceptance(fitted: dict) -> str:
 
 def main() -> None:
     figures = ROOT / "results/millirobot/report"
-    for name in ("fig2b_stride_vs_f.png", "fig7_p_lr.png"):
+    for name in ("fig2b_stride_vs_f.png", "fig7_p_lr.png", "fig4_gp_projections.png"):
         if (figures / name).exists():
             shutil.copyfile(figures / name, DOC.parent / f"millirobot_{name}")
     fitted = json.loads(CALIBRATION.read_text())
