@@ -100,7 +100,8 @@ def fit():
 def test_the_committed_calibration_is_what_the_fit_computes_from_its_parameters(fit):
     """The cheap part of fit_model.py: everything calibration.json states that follows from its
     parameters (residuals, Fig. 2b, the landscape statistics, each leave-one-out prediction
-    from its refitted parameters); the least-squares fits and the full-grid percentiles are not rerun."""
+    from its refitted parameters, the first one's percentile in the full grid); the
+    least-squares fits, the learner check and the other percentiles are not rerun."""
     pairs = calibration.point_residuals(model.REPLICAS, model.SURFACES)
     assert [p.label for p, _ in pairs] == [r["point"] for r in FITTED["residuals"]]
     assert [got for _, got in pairs] == pytest.approx([r["model_mm"] for r in FITTED["residuals"]], abs=1e-3)
@@ -116,6 +117,10 @@ def test_the_committed_calibration_is_what_the_fit_computes_from_its_parameters(
         else:
             body, surface = model.REPLICAS[1], fit._surface_with(row["x"])
         assert calibration.mean_stride(body, surface, [held.theta])[0] == pytest.approx(row["held_out_mm"], abs=2e-3)
+    first = FITTED["loo"][0]  # one percentile over the full grid (each costs a full-grid sweep)
+    strides = calibration.mean_stride(fit.bodies_of(np.array(first["x"]))[calibration.TABLE_I[0].replica], SMOOTH,
+                                      fit.full_grid(), samples=fit.FULL_GRID_SAMPLES)
+    assert fit.percentile(strides, first["held_out_mm"]) == pytest.approx(first["percentile"], abs=0.1)
 
 
 def test_the_docs_generated_sections_are_what_the_script_writes():
