@@ -18,7 +18,7 @@ SCRIPT = "make_docs.py"
 
 #: the generated sections computed from a reproduction's runs (the others are computed from
 #: committed calibrations, which their own tests recompute)
-REPRODUCED = {"docs/soft_arm.md": {"reproduction"}}
+REPRODUCED = {"docs/soft_arm.md": {"reproduction"}, "docs/millirobot.md": {"reproduction", "acceptance"}}
 
 
 def test_every_section_computed_from_a_reproduction_has_a_witness():

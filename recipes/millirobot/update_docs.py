@@ -4,7 +4,8 @@ gaitctl/systems/millirobot/calibration.json the calibration points, the fitted p
 validation and the coarse sweep; and, when recipes/millirobot/reproduce.sh has run, the P_LR
 gains of both signal-variance readings with the evidence (GP log marginal likelihood) each
 has on the prior-generation data, and the acceptance targets met or not. Copies the
-report's Fig. 2b, Fig. 4 and Fig. 7 next to it.
+report's Fig. 2b, Fig. 4 and Fig. 7 next to it, and writes the reproduction's witness
+(recipes/millirobot/witness.json, gaitctl/apps/witness.py).
 
     python recipes/millirobot/update_docs.py      # from the repository root
 """
@@ -21,12 +22,17 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
+from gaitctl.apps import witness  # noqa: E402
 from gaitctl.report.docsections import replace_section  # noqa: E402
 from gaitctl.systems.millirobot import calibration  # noqa: E402
 from gaitctl.systems.millirobot.model import CALIBRATION  # noqa: E402
 
 DOC = ROOT / "docs" / "millirobot.md"
 SCRIPT = "recipes/millirobot/update_docs.py"
+#: the runs tests/test_reproduction_witness.py makes again (the hand-tuned start and the GP's
+#: first proposal, with the frequency sweep each reads): the first and the third replica
+WITNESSED = {ROOT / f"results/millirobot/no-prior/robot{robot}/seed-1":
+             {"recipe": f"recipes/millirobot/no_prior_robot{robot}.yaml", "seed": 1} for robot in (1, 3)}
 READINGS = {"variance 1.85 mm² (the text)": ("results/millirobot", 1.85),
             "sigma_f = 1.85 mm, variance 3.42 mm² (the reason given)": ("results/millirobot-sigma-f", 1.85**2)}
 #: the acceptance targets the docs state, and the run folder the P_LR targets are read from
@@ -257,6 +263,8 @@ def main() -> None:
     replace_section(DOC, "coarse sweep", coarse_sweep(), SCRIPT)
     replace_section(DOC, "reproduction", reproduction(), SCRIPT)
     replace_section(DOC, "acceptance", acceptance(fitted), SCRIPT)
+    witness.write(ROOT / "recipes" / "millirobot" / "witness.json", DOC, ["reproduction", "acceptance"], SCRIPT,
+                  WITNESSED, ROOT)
     print("updated", DOC)
 
 
