@@ -50,7 +50,7 @@ from gaitctl.systems.quadratot import report as quadratot  # noqa: E402
 from gaitctl.systems.quadratot import surrogate  # noqa: E402
 from gaitctl.systems.quadratot.logs import parse  # noqa: E402
 from gaitctl.systems.quadratot.space import (  # noqa: E402
-    PIXELS_PER_10S_TO_BODY_LENGTHS_PER_MIN, ROBOT_TABLE1, SINE5, STARTING_VECTORS, STRATEGIES, STRATEGY_TITLES)
+    PIXELS_PER_10S_TO_BODY_LENGTHS_PER_MIN, SINE5, STARTING_VECTORS, STRATEGIES, STRATEGY_TITLES)
 
 LOGS = ROOT / "tests" / "data" / "quadratot_logs"
 DOC = ROOT / "docs" / "quadratot.md"
@@ -147,21 +147,35 @@ def held_out(hyper: dict, train: list[Log], test: list[Log]) -> dict:
     gp = surrogate.regressor(hyper).fit(surrogate.to_unit(x), y)
     # rounded: a gait a log measured twice then ties exactly, whatever the last bits of BLAS's sums
     predicted = {log.name: np.round(gp.predict(surrogate.to_unit(log.gaits)), 9) for log in test}
+    return held_out_metrics(predicted, train, test)
+
+
+def held_out_metrics(predicted: dict[str, np.ndarray], train: list[Log], test: list[Log]) -> dict:
+    """How a model's predictions of the `test` logs' gaits (log name -> one speed per gait)
+    meet what the robot walked, beside predicting the mean of `train`'s measurements: the one
+    code path that judges the surrogate and the simulator alike. Of `train` only the mean of its
+    measurements is read (the baseline); every other number is of `test`'s gaits."""
+    y = np.concatenate([log.speeds for log in train])
     robot = np.concatenate([log.gait_speeds for log in test])
     pooled = np.concatenate([predicted[log.name] for log in test])
     within = {log.name: _r(spearmanr(predicted[log.name], log.gait_speeds)[0]) for log in test}
-    best = [(float(log.gait_speeds.max()), float(predicted[log.name][np.argmax(log.gait_speeds)])) for log in test]
+    # the best learnt gaits: one per held-out learning log, or per held-out log when none learnt
+    ranked = [log for log in test if log.learning] or test
+    best = [(float(log.gait_speeds.max()), float(predicted[log.name][np.argmax(log.gait_speeds)])) for log in ranked]
     ratio = np.array([p / r for r, p in best])
     base_ratio = np.array([y.mean() / r for r, _ in best])
     return {
         "train": [log.name for log in train], "test": [log.name for log in test],
         "train_measurements": len(y), "test_gaits": len(robot),
         "rmse": _r(np.sqrt(np.mean((pooled - robot) ** 2))),
+        "speed_median": {"predicted": _r(np.median(pooled)), "robot": _r(np.median(robot)),
+                         "ratio": _r(np.median(pooled) / np.median(robot))},
         "spearman_within_log": within, "spearman_within_median": _r(np.median(list(within.values()))),
         "spearman_pooled": _r(spearmanr(pooled, robot)[0]),
-        "best_gaits": {log.name: {"robot": _r(r), "predicted": _r(p)} for log, (r, p) in zip(test, best)},
+        "best_gaits": {log.name: {"robot": _r(r), "predicted": _r(p)} for log, (r, p) in zip(ranked, best)},
         "best_ratio_median": _r(np.median(ratio)), "best_within_factor_2": int(np.sum((ratio >= 0.5) & (ratio <= 2))),
         "mean_baseline": {"prediction": _r(y.mean()), "rmse": _r(np.sqrt(np.mean((y.mean() - robot) ** 2))),
+                          "speed_ratio_median": _r(y.mean() / np.median(robot)),
                           "best_ratio_median": _r(np.median(base_ratio)),
                           "best_within_factor_2": int(np.sum((base_ratio >= 0.5) & (base_ratio <= 2)))},
     }
@@ -260,26 +274,8 @@ def ranking(out: Path = RANKING) -> str:
     report = quadratot.extract([read_run(str(d)) for d in find_runs(out)] if out.exists() else [])
     if report is None:
         return NOT_RANKED
-    ran = [s for s in ROBOT_TABLE1 if s in report.best]
-    ours = {s: report.average(s)[0] for s in ran}
-    robot = {s: ROBOT_TABLE1[s][3] for s in ran}
-    place = {name: {s: i + 1 for i, s in enumerate(sorted(ran, key=lambda s: -values[s]))}
-             for name, values in (("ours", ours), ("robot", robot))}
-    moves = [f"{STRATEGY_TITLES[s]} {place['robot'][s]} -> {place['ours'][s]}" for s in ran
-             if abs(place["ours"][s] - place["robot"][s]) >= 2]
-    per_vector = []
-    for i, vector in enumerate(report.vectors):
-        cells = [(report.cell(s, vector), ROBOT_TABLE1[s][i]) for s in ran]
-        per_vector.append(f"({vector}) {spearmanr(*zip(*cells))[0]:.2f}")
-    count = sum(len(v) for cells in report.best.values() for v in cells.values())
-    return "\n".join(quadratot.beside_the_robot(report)[2:]) + (
-        f"\n\n{count} runs, each with the trial budget of the robot's run of its cell and the report's "
-        f"stopping rule (one third). The two rankings of the averages correlate at "
-        f"{spearmanr([ours[s] for s in ran], [robot[s] for s in ran])[0]:.2f} (Spearman over the {len(ran)} "
-        f"strategies); per starting vector (a column's {len(ran)} cells): {', '.join(per_vector)}. "
-        f"{sum(ours[s] < robot[s] for s in ran)} of the {len(ran)} averages are below the robot's. "
-        + (f"Moved by two places or more (robot -> surrogate): {'; '.join(moves)}." if moves
-           else "No strategy moved by more than one place.") + "\n")
+    return quadratot.ranking_beside_table1(report, "surrogate", "each with the trial budget of the robot's run of "
+                                                                "its cell and the report's stopping rule (one third)")
 
 
 def write_docs(fitted: dict) -> None:

@@ -150,6 +150,34 @@ def beside_the_robot(report: QuadratotReport) -> list[str]:
     return lines
 
 
+def ranking_beside_table1(report: QuadratotReport, model: str, runs: str) -> str:
+    """`beside_the_robot`'s table and how the two rankings agree: Spearman of the averages over
+    the strategies the robot ran and of each starting vector's cells, how many averages fall
+    below the robot's, and which strategies moved by two places or more. `model` names the
+    model in "robot -> model"; `runs` says how the runs were budgeted and stopped."""
+    from scipy.stats import spearmanr
+
+    ran = [s for s in ROBOT_TABLE1 if s in report.best]
+    ours = {s: report.average(s)[0] for s in ran}
+    robot = {s: ROBOT_TABLE1[s][3] for s in ran}
+    place = {name: {s: i + 1 for i, s in enumerate(sorted(ran, key=lambda s: -values[s]))}
+             for name, values in (("ours", ours), ("robot", robot))}
+    moves = [f"{_title(s)} {place['robot'][s]} -> {place['ours'][s]}" for s in ran
+             if abs(place["ours"][s] - place["robot"][s]) >= 2]
+    per_vector = []
+    for i, vector in enumerate(report.vectors):
+        cells = [(report.cell(s, vector), ROBOT_TABLE1[s][i]) for s in ran]
+        per_vector.append(f"({vector}) {spearmanr(*zip(*cells))[0]:.2f}")
+    count = sum(len(v) for cells in report.best.values() for v in cells.values())
+    return "\n".join(beside_the_robot(report)[2:]) + (
+        f"\n\n{count} runs, {runs}. The two rankings of the averages correlate at "
+        f"{spearmanr([ours[s] for s in ran], [robot[s] for s in ran])[0]:.2f} (Spearman over the {len(ran)} "
+        f"strategies); per starting vector (a column's {len(ran)} cells): {', '.join(per_vector)}. "
+        f"{sum(ours[s] < robot[s] for s in ran)} of the {len(ran)} averages are below the robot's. "
+        + (f"Moved by two places or more (robot -> {model}): {'; '.join(moves)}." if moves
+           else "No strategy moved by more than one place.") + "\n")
+
+
 def csv_files(report: QuadratotReport) -> dict[str, str]:
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
