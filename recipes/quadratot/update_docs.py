@@ -1,7 +1,8 @@
-"""Regenerates the generated sections of docs/quadratot.md: the robot vs simulator table of
-every calibration point (from gaitctl/systems/quadratot/calibration.json) and, when
+"""Regenerates the generated sections of docs/quadratot.md: the calibration's held-out tables
+(gaitctl/systems/quadratot/calibration.json beside the surrogate's surrogate.json) and, when
 recipes/quadratot/reproduce.sh has run, the strategy comparison on the calibrated simulator
-beside the report's Table 1; copies the comparison's Fig. 5 next to it.
+beside the report's Table 1 (the surrogate's ranking's own function and wording) and the
+bump's; copies the comparison's Fig. 5 next to it.
 
     python recipes/quadratot/update_docs.py      # from the repository root
 """
@@ -13,6 +14,8 @@ import shutil
 import sys
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
@@ -21,33 +24,106 @@ from gaitctl.report.extract import find_runs  # noqa: E402
 from gaitctl.report.intervals import format_interval, mean_ci  # noqa: E402
 from gaitctl.runs.sources import read_run  # noqa: E402
 from gaitctl.systems.quadratot import report as quadratot  # noqa: E402
-from gaitctl.systems.quadratot.calibration import QUANTILES  # noqa: E402
 from gaitctl.systems.quadratot.simulator import CALIBRATION  # noqa: E402
 
 DOC = ROOT / "docs" / "quadratot.md"
 SCRIPT = "recipes/quadratot/update_docs.py"
 SIM_RESULTS = ROOT / "results" / "quadratot" / "sim"
 BUMP_RESULTS = ROOT / "results" / "quadratot" / "bump"
+SIM_RUNS = "each with a budget of 40 trials and the no-improvement rule at one half (the sim_ recipes)"
 NOT_RUN = "Not run yet: `bash recipes/quadratot/reproduce.sh`."
 
 
-def calibration_table(fitted: dict) -> str:
-    a, residuals = fitted["agreement"], fitted["residuals"]
-    rows = [f"| random search, {q:.3g} quantile of the speed (body lengths/min) | {real:.2f} | {sim:.2f} | {res:+.2f} |"
-            for q, real, sim, res in zip(QUANTILES, a["real_quantiles"], a["sim_quantiles"], residuals)]
-    k = len(QUANTILES)
-    rows += [f"| random search, fraction above 5 body lengths/min | {a['real_above_5']:.3f} | {a['sim_above_5']:.3f} | — |",
-             f"| random search, fastest of the 200 gaits | {a['real_max']:.2f} | {a['sim_max']:.2f} | — |",
-             f"| random search, rank correlation gait by gait | 1 | {a['random_spearman']:.2f} | {residuals[k]:+.2f} |"]
-    for (key, r), res in zip(a["sweep_r"].items(), residuals[k + 1:]):
-        vector, name = key.split(":")
-        rows.append(f"| explore sweep of {name} around ({vector}), correlation with the robot's | 1 | {r:.2f} | {res:+.2f} |")
-    body = "\n".join(f"`{name}` = {value:.4g}" for name, value in fitted["body"].items())
-    return ("| calibration point | robot | simulator | residual |\n|---|---|---|---|\n" + "\n".join(rows) +
-            f"\n\nResiduals: quantiles as log((sim + 0.05) / (robot + 0.05)), correlations as 1 - r (the "
-            f"sweeps' weighted by one half). Sum of squares {fitted['cost']:.3f} after "
-            f"{fitted['evaluations']} evaluations, {fitted['unfitted_cost']:.3f} before the fit. Fitted: "
-            + ", ".join(body.split("\n")) + ".\n")
+def _metrics_row(model: str, m: dict) -> str:
+    s = m["speed_median"]
+    return (f"| {model} | {s['predicted']:.2f} / {s['robot']:.2f} = {s['ratio']:.2f} | {m['best_ratio_median']:.2f}, "
+            f"{m['best_within_factor_2']} of {len(m['best_gaits'])} | {m['spearman_within_median']:.2f} "
+            f"| {m['spearman_pooled']:.2f} | {m['rmse']:.2f} |")
+
+
+def _mean_row(m: dict) -> str:
+    b, s = m["mean_baseline"], m["speed_median"]
+    return (f"| the training mean ({b['prediction']:.2f}) | {b['prediction']:.2f} / {s['robot']:.2f} = "
+            f"{b['speed_ratio_median']:.2f} | {b['best_ratio_median']:.2f}, {b['best_within_factor_2']} of "
+            f"{len(m['best_gaits'])} | — | — | {b['rmse']:.2f} |")
+
+
+def _logs(names: list[str]) -> str:
+    kinds = sorted({name.rpartition("_")[0] for name in names})
+    return " + ".join(f"{kind.replace('_', ' ')} ({', '.join(n.rpartition('_')[2] for n in names if n.rpartition('_')[0] == kind)})"
+                      for kind in kinds)
+
+
+def calibration_tables(fitted: dict, surrogate: dict, learning: dict[str, dict]) -> str:
+    """The held-out metrics of both splits beside their baselines, the fitted parameters with
+    their sources, and the best learnt gaits; `learning` holds the held-out split's metrics
+    on its 15 learning logs alone, to stand beside the
+    surrogate's, whose held-out logs those are."""
+    head = ("| model | median speed: model / robot (ratio) | best gait of each held-out learning log (or log): "
+            "median model / robot, within a factor 2 | Spearman within a log (median) | Spearman pooled | RMSE |\n"
+            "|---|---|---|---|---|---|")
+    lines = []
+    for name, title in (("held_out", "Fitted on the random-search logs"), ("reverse", "Fitted on the learning logs")):
+        split = fitted["splits"][name]
+        m = split["metrics"]
+        lines += [f"{title} ({split['training_gaits'] and sum(split['training_gaits'].values())} training gaits"
+                  + (f", every {split['training_every']}th of each log" if split["training_every"] > 1 else "")
+                  + f"), tested on {_logs(m['test'])}: {m['test_gaits']} gaits.", "", head,
+                  _metrics_row("MuJoCo QuadraTot, fitted", m), _metrics_row("the unfitted body", split["unfitted"]),
+                  _mean_row(m)]
+        if name == "held_out":
+            lines += [_metrics_row("fitted, on the 15 learning logs alone", learning["fitted"]),
+                      _metrics_row("surrogate GP (surrogate.json; trained on random search + explore, tested on "
+                                   "the 15 learning logs)", surrogate["held_out"])]
+        else:
+            lines.append(_metrics_row("surrogate GP (surrogate.json; trained on the learning logs, tested on random "
+                                      "search + explore)", surrogate["reverse"]))
+        lines.append("")
+    lines += ["RMSE in body lengths/min over the held-out gaits; a constant prediction ranks nothing, so the training "
+              "mean has no Spearman. The robot's own repeats (the explore points' two measurements) rank gaits at "
+              f"Spearman {surrogate['noise']['repeat_spearman']['pooled']:.2f} pooled "
+              f"({surrogate['noise']['repeat_spearman']['explore_a']:.2f} around (a), "
+              f"{surrogate['noise']['repeat_spearman']['explore_b']:.2f} around (b)).", ""]
+    forward, reverse = fitted["splits"]["held_out"], fitted["splits"]["reverse"]
+    lines += ["| parameter | range | fitted on random search | fitted on the learning logs | unfitted | source |",
+              "|---|---|---|---|---|---|"]
+    for name, spec in fitted["fitted"].items():
+        low, high = spec["range"]
+        lines.append(f"| `{name}` | {low:g}-{high:g} | {forward['body'][name]:.4g} | {reverse['body'][name]:.4g} "
+                     f"| {fitted['unfitted_body'][name]:.4g} | {spec['source']} |")
+    for name in ("inner_sign", "outer_sign"):
+        lines.append(f"| `{name}` | -1, +1 | {forward['body'][name]:+g} | {reverse['body'][name]:+g} "
+                     f"| {fitted['unfitted_body'][name]:+g} | the servo's mounting: tried both ways |")
+    lines += ["", "Fixed: " + "; ".join(f"{k}: {v}" for k, v in fitted["fixed"].items()) + ".", "",
+              f"Cost (mean squared log speed ratio plus one minus Spearman, over the training gaits): "
+              f"{forward['cost']:.3f} fitted against {forward['unfitted_cost']:.3f} unfitted on random search "
+              f"({forward['evaluations']} evaluations), {reverse['cost']:.3f} against {reverse['unfitted_cost']:.3f} "
+              f"on the learning logs ({reverse['evaluations']} evaluations). The robot kind uses the first fit.", "",
+              "The fitted body (fitted on random search) on the best gait of each learning log:", "",
+              "| learning log | robot's best | simulated there | unfitted body there | Spearman within the log |",
+              "|---|---|---|---|---|"]
+    m, u = forward["metrics"], forward["unfitted"]
+    for name, gait in m["best_gaits"].items():
+        lines.append(f"| {name.replace('_', ' ')} | {gait['robot']:.2f} | {gait['predicted']:.2f} "
+                     f"| {u['best_gaits'][name]['predicted']:.2f} | {m['spearman_within_log'][name]:.2f} |")
+    return "\n".join(lines) + "\n"
+
+
+def write_calibration(fitted: dict) -> None:
+    """The calibration section from calibration.json, surrogate.json and the logs."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import fit_surrogate
+
+    from gaitctl.systems.quadratot.surrogate import SURROGATE
+
+    logs = fit_surrogate.read_logs()
+    forward = fitted["splits"]["held_out"]
+    train = [log for log in logs if log.name in forward["metrics"]["train"]]
+    learning = [log for log in logs if log.learning]
+    on_learning = {"fitted": fit_surrogate.held_out_metrics({k: np.array(v) for k, v in forward["predicted"].items()},
+                                                            train, learning)}
+    replace_section(DOC, "calibration table", calibration_tables(fitted, json.loads(SURROGATE.read_text()),
+                                                                 on_learning), SCRIPT)
 
 
 def _runs(folder: Path):
@@ -62,8 +138,7 @@ def comparison() -> str:
     fig5 = SIM_RESULTS / "report" / "quadratot_fig5_average.png"
     if fig5.exists():
         shutil.copyfile(fig5, DOC.parent / "quadratot_sim_fig5.png")
-    count = sum(len(v) for cells in report.best.values() for v in cells.values())
-    text = "\n".join(quadratot.beside_the_robot(report)[2:]) + f"\n\n{count} runs."
+    text = quadratot.ranking_beside_table1(report, "simulator", SIM_RUNS).rstrip("\n")
     hyperneat = [max(t["score"] for t in r.completed) for r in runs
                  if r.recipe["optimiser"]["kind"] == "hyperneat" and r.completed]
     if hyperneat:
@@ -84,7 +159,7 @@ def bump() -> str:
 
 
 def main() -> None:
-    replace_section(DOC, "calibration table", calibration_table(json.loads(CALIBRATION.read_text())), SCRIPT)
+    write_calibration(json.loads(CALIBRATION.read_text()))
     replace_section(DOC, "comparison", comparison(), SCRIPT)
     replace_section(DOC, "bump comparison", bump(), SCRIPT)
     print("updated", DOC)

@@ -1,56 +1,48 @@
-"""What the real QuadraTot measured, and how far the simulator is from it.
+"""What the MuJoCo QuadraTot is fitted to, which of its parameters the fit sets and which
+come from the AX-12 datasheet or the original code, and how a body's walks are scored
+against the robot's.
 
-The calibration points come from the robot's own logs (the 2010 runs in
-tests/data/quadratot_logs/, copied from the QuadraTot repository's code/plot/):
-
-- the random-search runs: 200 random SineModel5 gaits, each walked once. The simulator walks
-  the same 200 gaits; their speed distributions are compared at fixed quantiles, and the two
-  are compared gait by gait (Spearman's rank correlation);
-- the explore-dimensions sweeps around vectors (a) and (b): each dimension stepped across its
-  range with the others held, 20 runs a dimension. The simulator walks the same points; the
-  agreement is the correlation of the two speed curves, dimension by dimension.
-
-Every simulated walk has its own fixed seed (its index), so a statistic is a deterministic
-function of the model's parameters and a fit can compare candidates on the same noise.
+The robot's 2010 logs (tests/data/quadratot_logs/, read by recipes/quadratot/fit_surrogate.py's
+`read_logs`) are split by log: a fit walks the gaits of its training logs only and is judged
+on the gaits of the others (recipes/quadratot/fit_model.py). Every simulated walk has its own
+fixed seed (its log's place among the sorted logs and its place in the log), so a statistic
+is a deterministic function of the body, and a fit compares candidates on the same noise.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from pathlib import Path
-
 import numpy as np
 from scipy.stats import spearmanr
 
-from .logs import parse
-from .space import PIXELS_PER_10S_TO_BODY_LENGTHS_PER_MIN, SINE5, SINE5_DIMENSIONS
+from .space import SINE5_DIMENSIONS
 
-QUANTILES = (0.25, 0.5, 0.75, 0.9, 0.975)
-SWEEP_VECTORS = ("a", "b")
-
-
-@dataclass
-class RealData:
-    random_params: list[dict[str, float]]
-    random_speeds: np.ndarray  # body lengths/min
-    sweeps: dict[str, tuple[list[dict[str, float]], np.ndarray]] = field(default_factory=dict)  # "a:wavelength"
-
-
-def read_real(logs: str | Path) -> RealData:
-    logs = Path(logs)
-    params, speeds = [], []
-    for path in sorted(logs.glob("log_random_*.txt")):
-        for row in parse(path).rows:
-            params.append(dict(zip(SINE5, row.params)))
-            speeds.append(row.fitness * PIXELS_PER_10S_TO_BODY_LENGTHS_PER_MIN)
-    data = RealData(params, np.array(speeds))
-    for vector in SWEEP_VECTORS:
-        rows = parse(logs / f"log_explore_{vector}.txt").rows
-        for index, name in enumerate(SINE5):
-            swept = [r for r in rows if r.point[0] == index]
-            data.sweeps[f"{vector}:{name}"] = ([dict(zip(SINE5, r.params)) for r in swept],
-                                               np.array([r.fitness * PIXELS_PER_10S_TO_BODY_LENGTHS_PER_MIN for r in swept]))
-    return data
+#: the continuous parameters a fit sets, each within its physical range, and why that range
+FITTED = {
+    "tilt": ((0.1, 0.9), "the inner joint's axis lean: the printed hip's, not published"),
+    "kp": ((3.0, 40.0), "servo stiffness, N m/rad: the AX-12's compliance slope (32 units at full torque, "
+                        "about 9 N m/rad) under the load and backlash of the printed legs"),
+    "shank_m": ((0.07, 0.15), "knee to foot, m: not published"),
+    "friction": ((0.4, 1.2), "floor friction the feet meet: the lab's floor and the feet's material, not published"),
+    "torque_scale": ((0.6, 1.2), "stall torque and no-load speed over the datasheet's: the supply under load"),
+    "plate_kg": ((0.3, 1.2), "each body plate with the computer and battery it carries, kg: not published"),
+    "moving_speed_rpm": ((10.0, 114.0), "the servos' own goal speed: 10 rpm is register 32 = 90 as Robot.py "
+                                        "wrote it, 114 rpm the no-load speed"),
+}
+#: the discrete servo mountings: which way a rising position turns the inner and outer joints
+MOUNTINGS = ("inner_sign", "outer_sign")
+#: fixed, with their sources
+FIXED = {
+    "stall torque": "1.5 N m x torque_scale (AX-12 datasheet, 12 V)",
+    "no-load speed": "114 rpm x torque_scale (AX-12 datasheet, 12 V); the saturated torque falls on the line "
+                     "between them (joint damping stall / no-load speed)",
+    "servo range": "300 deg over 1023 units (AX-12 datasheet)",
+    "leg masses": "0.08 kg thigh, 0.06 kg shank with its servo share (AX-12: 55 g)",
+    "command rate, ramps, limits": "the hardware profile (hardware_profiles/quadratot_sim.yaml)",
+    "run": "1 s ramp in, 10 s of gait, 1 s ramp out, the distance counted over 10 s "
+           "(RunManager.run_robot of November 2010 and the logs' factor 0.0838)",
+}
+#: a speed within this of zero is the tracker's resolution over a run (a pixel is 0.08 body lengths/min)
+SPEED_FLOOR = 0.25
 
 
 def simulate(params: list[dict[str, float]], body=None, first_seed: int = 0) -> np.ndarray:
@@ -67,48 +59,11 @@ def simulate(params: list[dict[str, float]], body=None, first_seed: int = 0) -> 
     return np.array([robot.execute(p, np.random.default_rng(first_seed + i)).truth for i, p in enumerate(params)])
 
 
-#: seeds of the sweeps' walks start here, apart from the random gaits' 0..199
-SWEEP_SEED = 1000
-
-
-def walk_groups(real: RealData) -> list[tuple[str, list[dict[str, float]], int]]:
-    """(name, gaits, seed of the first) of every group of calibration walks: "random", then
-    each sweep ("a:wavelength"), seeded one after another from SWEEP_SEED."""
-    groups, seed = [("random", real.random_params, 0)], SWEEP_SEED
-    for key, (params, _) in real.sweeps.items():
-        groups.append((key, params, seed))
-        seed += len(params)
-    return groups
-
-
-@dataclass
-class Agreement:
-    """The simulator's statistics beside the robot's, and the residuals a fit minimises."""
-
-    real_quantiles: list[float]
-    sim_quantiles: list[float]
-    real_above_5: float
-    sim_above_5: float
-    real_max: float
-    sim_max: float
-    random_spearman: float
-    sweep_r: dict[str, float]
-
-    def residuals(self) -> np.ndarray:
-        # speeds span three decades: quantiles compared on a log scale (0.05 body lengths/min
-        # is the tracker's resolution over a run), correlations by how far from 1 they are
-        quantile = np.log((np.array(self.sim_quantiles) + 0.05) / (np.array(self.real_quantiles) + 0.05))
-        return np.concatenate([quantile, [1 - self.random_spearman], 0.5 * (1 - np.array(list(self.sweep_r.values())))])
-
-
-def agreement(real: RealData, random_sim: np.ndarray, sweep_sim: dict[str, np.ndarray]) -> Agreement:
-    def r(a, b):
-        return 0.0 if np.std(a) == 0 or np.std(b) == 0 else float(np.corrcoef(a, b)[0, 1])
-
-    return Agreement(
-        real_quantiles=[float(q) for q in np.quantile(real.random_speeds, QUANTILES)],
-        sim_quantiles=[float(q) for q in np.quantile(random_sim, QUANTILES)],
-        real_above_5=float(np.mean(real.random_speeds > 5)), sim_above_5=float(np.mean(random_sim > 5)),
-        real_max=float(real.random_speeds.max()), sim_max=float(random_sim.max()),
-        random_spearman=float(spearmanr(real.random_speeds, random_sim).statistic),
-        sweep_r={key: r(real.sweeps[key][1], sweep_sim[key]) for key in real.sweeps})
+def cost(simulated: np.ndarray, robot: np.ndarray) -> float:
+    """What a fit minimises over its training gaits: the mean squared log ratio of the speeds
+    (so a model too slow or too fast by a factor costs the same either way, at every speed
+    above the tracker's resolution) plus one minus their rank correlation (so the gaits are
+    in the robot's order)."""
+    log_ratio = np.log((np.asarray(simulated) + SPEED_FLOOR) / (np.asarray(robot) + SPEED_FLOOR))
+    rho = spearmanr(simulated, robot)[0]
+    return float(np.mean(log_ratio**2) + 1 - (0.0 if np.isnan(rho) else rho))

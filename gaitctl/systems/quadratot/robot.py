@@ -14,6 +14,7 @@ positions stream to the servos at the control rate and a real tracker (wiitrack)
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 from typing import Any, Literal
 
 import numpy as np
@@ -29,7 +30,7 @@ from gaitctl.rigs.servo_profile import ServoProfile
 from gaitctl.rigs.servo_safety import ServoSafety
 
 from . import motion
-from .simulator import calibrated_body, walk
+from .simulator import NO_LOAD_RPM, calibrated_body, walk
 from .space import SCORE_UNIT
 
 MUJOCO = Extra("quadratot", ("mujoco",), "MuJoCo")
@@ -38,17 +39,41 @@ _MODEL_PARAMETERS = {"sine5": ["amplitude", "wavelength", "scale", "front_back",
 _MODEL_PARAMETERS["sine7"] = _MODEL_PARAMETERS["sine5"] + ["outer_phase", "back_phase"]
 
 
+def scored_seconds(duration_s: float, ramp_s: float) -> float:
+    """The time a run's distance is divided by: the gait between the ramps in and out, as the
+    logs' factor 0.0838 does (the original played 1 s in, 10 s of gait, 1 s out and counted 10 s);
+    a run of at most two ramps (a test's) has no such part and counts its whole length."""
+    return duration_s - 2 * ramp_s if duration_s > 2 * ramp_s else duration_s
+
+
+class BodyOptions(BaseModel):
+    """Any of the simulator's `Body` parameters, each within its physical range."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    tilt: float | None = Field(None, ge=0, le=1)
+    kp: float | None = Field(None, gt=0, description="servo stiffness, N m / rad")
+    inner_sign: Literal[-1.0, 1.0] | None = None
+    outer_sign: Literal[-1.0, 1.0] | None = None
+    shank_m: float | None = Field(None, gt=0, le=0.3)
+    friction: float | None = Field(None, gt=0)
+    torque_scale: float | None = Field(None, gt=0, le=2, description="stall torque and no-load speed / the datasheet's")
+    plate_kg: float | None = Field(None, gt=0, le=5)
+    moving_speed_rpm: float | None = Field(None, gt=0, le=NO_LOAD_RPM)
+
+
 class QuadratotConfig(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
     model: Literal["sine5", "sine7", "cppn"] = Field("sine5", description="cppn: a HyperNEAT substrate network")
     cppn_period_s: float = Field(1.5, gt=0, description="gait period of the cppn model's phase inputs")
     profile: str = Field("hardware_profiles/quadratot_sim.yaml", description="servo bus hardware profile")
     duration_s: float = Field(12.0, gt=0, le=120, description="length of one run")
-    friction: float = Field(0.9, gt=0, description="mean floor friction")
+    friction: float | None = Field(None, gt=0, description="mean floor friction; unset, the calibrated body's")
     friction_spread: float = Field(0.1, ge=0, lt=1, description="trial-to-trial friction variation (fraction)")
     servo_noise: float = Field(2.0, ge=0, description="noise on every servo command (AX-12 units)")
     tracker_pixel_m: float = Field(0.003, gt=0, description="overhead tracker resolution at the floor")
     tracker_noise_px: float = Field(0.5, ge=0)
+    body: BodyOptions = Field(default_factory=lambda: BodyOptions(), description="the simulated body's parameters "
+                              "in place of the calibrated ones (calibration.json); unset fields keep theirs")
 
 
 class Quadratot(Robot):
@@ -97,7 +122,8 @@ class Quadratot(Robot):
     def connect(self) -> None:
         self.profile: ServoProfile = load_profile(self.config.profile, ServoProfile)
         self.safety = ServoSafety(self.profile)
-        self.body = calibrated_body()  # the simulated robot's fitted model
+        fitted = calibrated_body()  # the simulated robot's fitted model, with the recipe's own settings
+        self.body = replace(fitted, **{k: float(v) for k, v in self.config.body.model_dump(exclude_none=True).items()})
         self.bus = None
         if not self.profile.simulated:
             from gaitctl.rigs.dynamixel import DynamixelBus
@@ -131,12 +157,13 @@ class Quadratot(Robot):
                 self.commanded = self.bus.rest(self.safety)
             return self._play(self.safety.run(commands, c.duration_s, start=self.commanded))
         positions = self.safety.run(commands, c.duration_s)  # each simulated run starts at rest
-        friction = c.friction * (1 + rng.uniform(-c.friction_spread, c.friction_spread))
+        mean = self.body.friction if c.friction is None else c.friction
+        friction = mean * (1 + rng.uniform(-c.friction_spread, c.friction_spread))
         result = walk(positions, self.profile, friction, c.servo_noise, rng, self.body)
         seen = [np.round(xy / c.tracker_pixel_m + rng.normal(0, c.tracker_noise_px, 2)) * c.tracker_pixel_m
                 for xy in (result.start_xy, result.end_xy)]
         distance = float(np.linalg.norm(seen[1] - seen[0]))
-        speed = distance / self.profile.body_length_m / (c.duration_s / 60.0)
+        speed = distance / self.profile.body_length_m / (scored_seconds(c.duration_s, self.profile.limits.ramp_s) / 60.0)
         observations = {"distance_m": distance, "heading_deg": float(np.degrees(np.arctan2(*(seen[1] - seen[0])[::-1]))),
                         "fell": result.fell, "floor_friction": friction}
         raw = {**self._servo_series(positions, result.reads), "led": Series(("t_s", "x_m", "y_m"), result.track)}

@@ -4,9 +4,12 @@ The body is two plates joined by the centre hip (a vertical hinge). Four legs si
 plates' corners pointing diagonally outward; each has an inner joint at the body (its axis
 leaning from across the leg toward vertical, so it lifts and swings the leg) and an outer
 joint at the knee (across the leg). Servos are MuJoCo position actuators with the AX-12's
-stall torque; joint angle = (position - rest position) x 300 deg / 1023, turned the way the
-servo's mounting turns it. The free parameters (`Body`) are fitted to the real robot's logs.
-The positions `walk` receives have passed `ServoSafety` already.
+stall torque and torque-speed line; joint angle = (position - rest position) x 300 deg / 1023,
+turned the way the servo's mounting turns it. Each servo's own controller moves its goal at
+the moving speed the original code wrote into it (register 32 = 90, about 10 rpm, in every
+version of Robot.py from October 2010 on), so a gait faster than that plays as the servo can
+follow it. The free parameters (`Body`) are fitted to the real robot's logs; the fixed ones
+are the AX-12 datasheet's. The positions `walk` receives have passed `ServoSafety` already.
 """
 
 from __future__ import annotations
@@ -23,7 +26,10 @@ from gaitctl.rigs.servo_profile import ServoProfile
 
 TIMESTEP = 0.002
 UNITS_TO_RAD = math.radians(300.0 / 1023.0)
-STALL_TORQUE = 1.5  # N m, AX-12
+STALL_TORQUE = 1.5  # N m, AX-12 datasheet at 12 V
+NO_LOAD_RPM = 114.0  # AX-12 datasheet at 12 V
+RPM_PER_SPEED_UNIT = 0.111  # AX-12 moving-speed register (32): 1023 is 114 rpm
+ORIGINAL_MOVING_SPEED = 90  # what Robot.py wrote into register 32 while the 2010 logs were recorded
 _CORNERS = {"fl": (1, 1), "fr": (1, -1), "bl": (-1, 1), "br": (-1, -1)}
 CALIBRATION = Path(__file__).with_name("calibration.json")
 
@@ -34,14 +40,28 @@ class Body:
     recipes/quadratot/fit_model.py (gaitctl/systems/quadratot/calibration.json)."""
 
     tilt: float = 0.6  # the inner joint's axis leans from horizontal toward vertical: it lifts and swings the leg
-    kp: float = 12.0  # position-servo stiffness, N m / rad (the AX-12's compliance under load)
+    kp: float = 12.0  # position-servo stiffness, N m / rad (the AX-12's compliance slope under load)
     inner_sign: float = 1.0  # which way a rising inner position turns the joint (the servos' mounting)
     outer_sign: float = 1.0
     shank_m: float = 0.11  # knee to foot
+    friction: float = 0.9  # mean floor friction the feet meet (a recipe's robot.friction overrides it)
+    torque_scale: float = 1.0  # the servos' stall torque and no-load speed over the datasheet's (supply voltage / 12 V)
+    plate_kg: float = 0.55  # each body plate with what it carries (battery, computer); the legs are fixed
+    moving_speed_rpm: float = ORIGINAL_MOVING_SPEED * RPM_PER_SPEED_UNIT  # the servos' own goal speed
 
     @property
     def signs(self) -> np.ndarray:
         return np.array([self.inner_sign] * 4 + [self.outer_sign] * 4 + [1.0])
+
+    @property
+    def stall_torque(self) -> float:
+        return STALL_TORQUE * self.torque_scale
+
+    @property
+    def back_emf(self) -> float:
+        """N m s / rad: the joint damping that makes the saturated servo's torque fall on the
+        datasheet's line from stall to zero at the no-load speed (both scale with the voltage)."""
+        return self.stall_torque / (NO_LOAD_RPM * self.torque_scale * 2 * math.pi / 60)
 
 
 def calibrated_body() -> Body:
@@ -62,10 +82,10 @@ def _leg(body: Body, name: str, sx: int, sy: int) -> str:
     thigh = direction * 0.10
     return f"""
       <body name="thigh_{name}" pos="{0.09 * sx} {0.11 * sy} 0">
-        <joint name="inner_{name}" type="hinge" axis="{inner_axis}" range="-3 3" damping="0.15" armature="0.005"/>
+        <joint name="inner_{name}" type="hinge" axis="{inner_axis}" range="-3 3" damping="{body.back_emf:.4f}" armature="0.005"/>
         <geom type="capsule" fromto="0 0 0 {thigh[0]:.4f} {thigh[1]:.4f} -0.03" size="0.015" mass="0.08"/>
         <body name="shank_{name}" pos="{thigh[0]:.4f} {thigh[1]:.4f} -0.03">
-          <joint name="outer_{name}" type="hinge" axis="{axis}" range="-3 3" damping="0.15" armature="0.005"/>
+          <joint name="outer_{name}" type="hinge" axis="{axis}" range="-3 3" damping="{body.back_emf:.4f}" armature="0.005"/>
           <geom name="foot_{name}" type="capsule" fromto="0 0 0 {0.03 * direction[0]:.4f} {0.03 * direction[1]:.4f} {-body.shank_m:.4f}"
                 size="0.014" mass="0.06" friction="1 0.005 0.0001"/>
         </body>
@@ -76,7 +96,8 @@ def _leg(body: Body, name: str, sx: int, sy: int) -> str:
 def model_xml(body: Body = Body()) -> str:
     front = "".join(_leg(body, n, sx, sy) for n, (sx, sy) in _CORNERS.items() if sx > 0)
     back = "".join(_leg(body, n, sx, sy) for n, (sx, sy) in _CORNERS.items() if sx < 0)
-    actuators = "".join(f'<position name="{kind}_{leg}" joint="{kind}_{leg}" kp="{body.kp:.4f}" forcerange="-{STALL_TORQUE} {STALL_TORQUE}"/>'
+    torque = f"{body.stall_torque:.4f}"
+    actuators = "".join(f'<position name="{kind}_{leg}" joint="{kind}_{leg}" kp="{body.kp:.4f}" forcerange="-{torque} {torque}"/>'
                         for kind in ("inner", "outer") for leg in _CORNERS)
     return f"""<mujoco model="quadratot">
   <compiler angle="radian"/>
@@ -86,17 +107,17 @@ def model_xml(body: Body = Body()) -> str:
     <geom name="floor" type="plane" size="20 20 0.1" friction="0.9 0.005 0.0001" priority="1"/>
     <body name="front" pos="0 0 {0.05 + body.shank_m:.4f}">
       <freejoint/>
-      <geom type="box" size="0.06 0.12 0.025" pos="0.05 0 0" mass="0.55"/>
+      <geom type="box" size="0.06 0.12 0.025" pos="0.05 0 0" mass="{body.plate_kg:.4f}"/>
       <site name="led" pos="0 0 0.03"/>
       {front}
       <body name="back" pos="0 0 0">
-        <joint name="centre" type="hinge" axis="0 0 1" range="-1 1" damping="0.2" armature="0.005"/>
-        <geom type="box" size="0.06 0.12 0.025" pos="-0.05 0 0" mass="0.55"/>
+        <joint name="centre" type="hinge" axis="0 0 1" range="-1 1" damping="{body.back_emf:.4f}" armature="0.005"/>
+        <geom type="box" size="0.06 0.12 0.025" pos="-0.05 0 0" mass="{body.plate_kg:.4f}"/>
         {back}
       </body>
     </body>
   </worldbody>
-  <actuator>{actuators}<position name="centre" joint="centre" kp="12" forcerange="-{STALL_TORQUE} {STALL_TORQUE}"/></actuator>
+  <actuator>{actuators}<position name="centre" joint="centre" kp="{body.kp:.4f}" forcerange="-{torque} {torque}"/></actuator>
 </mujoco>"""
 
 
@@ -129,6 +150,9 @@ def walk(positions: np.ndarray, profile: ServoProfile, friction: float, servo_no
     order = [model.actuator(s.name).id for s in profile.servos]
     home = np.array([s.home for s in profile.servos], dtype=float)
     signs = body.signs
+    # the servo's own controller: its goal moves toward the command at the moving speed
+    max_step = body.moving_speed_rpm * 2 * math.pi / 60 / profile.limits.control_hz
+    goal = np.zeros(len(order))
     steps_per_tick = max(1, int(round(1.0 / (profile.limits.control_hz * TIMESTEP))))
     mujoco.mj_forward(model, data)
     for _ in range(250):  # settle on the floor at rest
@@ -140,7 +164,8 @@ def walk(positions: np.ndarray, profile: ServoProfile, friction: float, servo_no
     track, reads = [(0.0, *start)], []
     for tick, row in enumerate(positions):
         noisy = row + rng.normal(0.0, servo_noise, len(row)) if servo_noise else row
-        data.ctrl[order] = (noisy - home) * UNITS_TO_RAD * signs
+        goal += np.clip((noisy - home) * UNITS_TO_RAD * signs - goal, -max_step, max_step)
+        data.ctrl[order] = goal
         for _ in range(steps_per_tick):
             mujoco.mj_step(model, data)
         if tick % max(1, int(profile.limits.control_hz / 10)) == 0:
