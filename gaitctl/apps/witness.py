@@ -21,7 +21,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from gaitctl.core.recipe import Experiment, load_recipe
+from gaitctl.core.recipe import Experiment, load_recipe, run_dir_for
 from gaitctl.report.docsections import section_body
 from gaitctl.runs.log import LOG_NAME, read_log
 from gaitctl.runs.runner import RunObserver, run, run_prerequisites
@@ -54,7 +54,6 @@ def made_now(made_by: dict[str, Any], run_dir: str, root: Path, trials: int | No
     to `root`."""
     from gaitctl.apps.campaign.expand import load_campaign
     from gaitctl.apps.session.model import load_session
-    from gaitctl.apps.session.plan import jobs
 
     short = {"budget.trials": trials, "budget.wall_clock": None, "confirm.repeats": 0} if trials else {}
     with contextlib.chdir(root):  # recipes name their runs and profiles relative to the repository
@@ -64,8 +63,12 @@ def made_now(made_by: dict[str, Any], run_dir: str, root: Path, trials: int | No
                     if Path(p.run_dir).resolve() == wanted]
         elif "session" in made_by:
             session = load_session(made_by["session"])
-            made = [(job.recipe, {**session.spec.queue[job.position].set, "seed": job.seed}) for job in jobs(session)
-                    if job.repeat is None and Path(job.run_dir).resolve() == wanted]
+            # each queue item's run directories from its recipe as loaded, a seed's set in: the
+            # session's own plan loads the recipe once per seed, hundreds of times
+            made = [(item.recipe, {**item.set, "seed": seed})
+                    for item, experiment in zip(session.spec.queue, session.experiments) if item.repeats == 1
+                    for seed in item.seeds or [experiment.recipe.seed]
+                    if run_dir_for(experiment.recipe.model_copy(update={"seed": seed})).resolve() == wanted]
         else:
             made = [(made_by["recipe"], {"seed": made_by["seed"], **made_by.get("set", {})})]
         if not made:

@@ -40,6 +40,7 @@ from threadpoolctl import threadpool_limits
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
+from gaitctl.apps import witness  # noqa: E402
 from gaitctl.core.recipe import load_recipe  # noqa: E402
 from gaitctl.report.docsections import replace_section  # noqa: E402
 from gaitctl.report.extract import find_runs  # noqa: E402
@@ -255,6 +256,13 @@ def budgets(folder: Path = LOGS) -> dict[tuple[str, str], int]:
             for log in read_logs(folder) if not log.name.startswith("explore")}
 
 
+def made_by(kind: str, vector: str, seed: int, trials: int, run_dir: Path) -> dict:
+    """How `rank` makes a cell's run: its recipe (relative to the repository), seed and `--set` values."""
+    return {"recipe": f"recipes/quadratot/surrogate_{kind}.yaml", "seed": seed,
+            "set": {"budget.trials": trials, "optimiser.start": STARTING_VECTORS[vector],
+                    "optimiser.start_vector": vector, "optimiser.patience": 1 / 3, "output": str(run_dir)}}
+
+
 def rank(out: Path = RANKING) -> None:
     """Every cell's 10 seeds on the stored surrogate; a complete run is left alone."""
     for (kind, vector), trials in sorted(budgets().items()):
@@ -262,9 +270,8 @@ def rank(out: Path = RANKING) -> None:
             run_dir = out / kind / vector / f"seed-{seed}"
             if (run_dir / LOG_NAME).exists() and read_log(run_dir / LOG_NAME).records[-1]["type"] == "end":
                 continue
-            recipe = load_recipe(ROOT / "recipes" / "quadratot" / f"surrogate_{kind}.yaml", {
-                "seed": seed, "budget.trials": trials, "optimiser.start": STARTING_VECTORS[vector],
-                "optimiser.start_vector": vector, "optimiser.patience": 1 / 3, "output": str(run_dir)})
+            how = made_by(kind, vector, seed, trials, run_dir)
+            recipe = load_recipe(ROOT / how["recipe"], {"seed": seed, **how["set"]})
             result = run(recipe, run_dir, resume=(run_dir / LOG_NAME).exists())
             print(f"{kind} ({vector}) seed {seed}: {result.status}", flush=True)
 
@@ -279,7 +286,15 @@ def ranking(out: Path = RANKING) -> str:
 
 
 def write_docs(fitted: dict) -> None:
+    """The section, and the witness of its ranking (recipes/quadratot/witness_surrogate.json,
+    gaitctl/apps/witness.py): the first two trials of uniform hill climbing's seed 1 from (a)."""
     replace_section(DOC, SECTION, docs_section(fitted) + "\n" + ranking(), SCRIPT)
+    witnessed = RANKING / "uniform_hill_climb" / "a" / "seed-1"
+    if witnessed.exists():
+        how = made_by("uniform_hill_climb", "a", 1, budgets()[("uniform_hill_climb", "a")],
+                      witnessed.relative_to(ROOT))
+        witness.write(ROOT / "recipes" / "quadratot" / "witness_surrogate.json", DOC, [SECTION], SCRIPT,
+                      {witnessed: how}, ROOT)
 
 
 def main() -> None:

@@ -19,6 +19,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
+from gaitctl.apps import witness  # noqa: E402
 from gaitctl.report.docsections import replace_section  # noqa: E402
 from gaitctl.report.extract import find_runs  # noqa: E402
 from gaitctl.report.intervals import format_interval, mean_ci  # noqa: E402
@@ -31,6 +32,10 @@ SCRIPT = "recipes/quadratot/update_docs.py"
 SIM_RESULTS = ROOT / "results" / "quadratot" / "sim"
 BUMP_RESULTS = ROOT / "results" / "quadratot" / "bump"
 SIM_RUNS = "each with a budget of 40 trials and the no-improvement rule at one half (the sim_ recipes)"
+SESSION = "sessions/quadratot_comparison.yaml"
+#: the runs tests/test_reproduction_witness.py makes again as the session makes them, by their
+#: first two trials: uniform hill climbing from (a) on the MuJoCo simulator and on the bump
+WITNESSED = [SIM_RESULTS / "uniform_hill_climb" / "a" / "seed-1", BUMP_RESULTS / "uniform_hill_climb" / "a" / "seed-1"]
 NOT_RUN = "Not run yet: `bash recipes/quadratot/reproduce.sh`."
 
 
@@ -162,6 +167,9 @@ def main() -> None:
     write_calibration(json.loads(CALIBRATION.read_text()))
     replace_section(DOC, "comparison", comparison(), SCRIPT)
     replace_section(DOC, "bump comparison", bump(), SCRIPT)
+    if SIM_RESULTS.exists() and BUMP_RESULTS.exists():
+        witness.write(ROOT / "recipes" / "quadratot" / "witness.json", DOC, ["comparison", "bump comparison"], SCRIPT,
+                      {run: {"session": SESSION} for run in WITNESSED}, ROOT)
     print("updated", DOC)
 
 
