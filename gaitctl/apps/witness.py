@@ -47,33 +47,45 @@ def _completed(run_dir: Path) -> tuple[dict[str, Any], list[dict[str, Any]]]:
     return header, [r for r in records if r["type"] == "trial" and r.get("status") == "completed"]
 
 
-def made_now(made_by: dict[str, Any], run_dir: str, root: Path, trials: int | None = None) -> Experiment:
-    """The witnessed run as the reproduction would make it now (cut to its first `trials`):
-    `made_by` is {"campaign": file} or {"session": file} (the run is the one it makes in
-    `run_dir`), or {"recipe": file, "seed": n, "set": {dotted path: value}}; paths are relative
-    to `root`."""
+def _runs_made(made_by: dict[str, Any], root: Path) -> dict[str, tuple[str, dict[str, Any]]]:
+    """{run directory relative to `root`: (recipe, its overrides)} for the runs a campaign or a
+    session makes (a recipe's `made_by` names its run by itself)."""
     from gaitctl.apps.campaign.expand import load_campaign
     from gaitctl.apps.session.model import load_session
 
-    short = {"budget.trials": trials, "budget.wall_clock": None, "confirm.repeats": 0} if trials else {}
+    def relative(run_dir: Path) -> str:
+        return run_dir.resolve().relative_to(root.resolve()).as_posix()
+
     with contextlib.chdir(root):  # recipes name their runs and profiles relative to the repository
-        wanted = (Path(root).resolve() / run_dir)
         if "campaign" in made_by:
-            made = [(p.recipe, p.overrides) for p in load_campaign(made_by["campaign"]).runs
-                    if Path(p.run_dir).resolve() == wanted]
-        elif "session" in made_by:
-            session = load_session(made_by["session"])
-            # each queue item's run directories from its recipe as loaded, a seed's set in: the
-            # session's own plan loads the recipe once per seed, hundreds of times
-            made = [(item.recipe, {**item.set, "seed": seed})
-                    for item, experiment in zip(session.spec.queue, session.experiments) if item.repeats == 1
-                    for seed in item.seeds or [experiment.recipe.seed]
-                    if run_dir_for(experiment.recipe.model_copy(update={"seed": seed})).resolve() == wanted]
-        else:
-            made = [(made_by["recipe"], {"seed": made_by["seed"], **made_by.get("set", {})})]
-        if not made:
+            return {relative(p.run_dir): (p.recipe, p.overrides) for p in load_campaign(made_by["campaign"]).runs}
+        session = load_session(made_by["session"])
+        # each queue item's run directories from its recipe as loaded, a seed's set in: the
+        # session's own plan loads the recipe once per seed, hundreds of times
+        return {relative(run_dir_for(experiment.recipe.model_copy(update={"seed": seed}))): (item.recipe,
+                                                                                            {**item.set, "seed": seed})
+                for item, experiment in zip(session.spec.queue, session.experiments) if item.repeats == 1
+                for seed in item.seeds or [experiment.recipe.seed]}
+
+
+def made_now(made_by: dict[str, Any], run_dir: str, root: Path, trials: int | None = None,
+             expanded: dict[str, dict] | None = None) -> Experiment:
+    """The witnessed run as the reproduction would make it now (cut to its first `trials`):
+    `made_by` is {"campaign": file} or {"session": file} (the run is the one it makes in
+    `run_dir`), or {"recipe": file, "seed": n, "set": {dotted path: value}}; paths are relative
+    to `root`. `expanded` keeps each campaign's and session's runs for the next call."""
+    if "recipe" in made_by:
+        recipe, overrides = made_by["recipe"], {"seed": made_by["seed"], **made_by.get("set", {})}
+    else:
+        key = json.dumps(made_by, sort_keys=True)
+        runs = (expanded if expanded is not None else {}).setdefault(key, None) or _runs_made(made_by, root)
+        if expanded is not None:
+            expanded[key] = runs
+        if run_dir not in runs:
             raise SystemExit(f"{next(iter(made_by.values()))} makes no run in {run_dir}")
-        recipe, overrides = made[0]
+        recipe, overrides = runs[run_dir]
+    short = {"budget.trials": trials, "budget.wall_clock": None, "confirm.repeats": 0} if trials else {}
+    with contextlib.chdir(root):
         return load_recipe(recipe, {**overrides, **short})
 
 
@@ -128,13 +140,13 @@ def _workspace(root: Path, scratch: Path):
         yield here
 
 
-def _run_problems(entry: dict[str, Any], root: Path, again: str) -> list[str]:
-    changed = _differences(entry["recipe"], made_now(entry["made_by"], entry["run"], root).resolved())
+def _run_problems(entry: dict[str, Any], root: Path, again: str, expanded: dict[str, dict]) -> list[str]:
+    changed = _differences(entry["recipe"], made_now(entry["made_by"], entry["run"], root, None, expanded).resolved())
     if changed:
         return [f"{entry['run']}: its recipe now resolves otherwise ({'; '.join(changed[:4])}"
                 f"{' ...' if len(changed) > 4 else ''}); {again}"]
     with tempfile.TemporaryDirectory() as scratch, _workspace(root, Path(scratch)) as here:
-        experiment = made_now(entry["made_by"], entry["run"], here, entry["trials"])
+        experiment = made_now(entry["made_by"], entry["run"], here, entry["trials"], expanded)
         run_prerequisites(experiment, RunObserver)  # made afresh in the workspace, as the reproduction made them
         run(experiment, here / "witnessed")
         now = _completed(here / "witnessed")[1]
@@ -156,6 +168,7 @@ def stale(path: Path, root: Path) -> list[str]:
     again = f"re-run its reproduction (its sections are written by {script})"
     problems = [f"{witness['doc']}: section {name!r} is not what {script} wrote with {path.name}; {again}"
                 for name, sha in witness["sections"].items() if _sha256(section_body(doc, name, script)) != sha]
+    expanded: dict[str, dict] = {}  # a campaign's or session's runs, expanded once
     for entry in witness["runs"]:
-        problems += _run_problems(entry, root, again)
+        problems += _run_problems(entry, root, again, expanded)
     return problems
