@@ -3,12 +3,13 @@ sections they fed, so a fast test can tell whether the code still computes those
 
 A reproduction takes hours, so its tables cannot be recomputed in a test. Its runs can be
 begun again, though: the witness holds, for each chosen run, how the reproduction makes it (a
-campaign, or a recipe with its seed and `--set` values), the recipe its log's header recorded
-(every default written out), the parameters and scores of its first trials, and the sha256 of
-each generated section written with them. `stale` makes each run as the reproduction would
-now, says which recipe values now resolve otherwise (a changed default), re-runs its first
-trials (with the runs it reads, made afresh in a scratch copy of the repository) and compares. A section edited by hand, or regenerated from other runs without a new
-witness, no longer matches its hash.
+campaign, a session, or a recipe with its seed and `--set` values), the recipe its log's
+header recorded (every default written out), the parameters and scores of its first trials,
+and the sha256 of each generated section written with them. `stale` makes each run as the
+reproduction would now, says which recipe values now resolve otherwise (a changed default or
+budget), re-runs its first trials (with the runs it reads, made afresh in a scratch copy of
+the repository) and compares. A section edited by hand, or regenerated from other runs
+without a new witness, no longer matches its hash.
 """
 
 from __future__ import annotations
