@@ -81,9 +81,10 @@ def setpoints_written(emulator) -> np.ndarray:
 @pytest.mark.parametrize("transport", ["tcp", "rtu"])
 def test_the_rig_recipe_runs_end_to_end_through_pymodbus(tmp_path, transport):
     run = tmp_path / "run"
+    budget = 2 if transport == "tcp" else 1  # the keep-alive between trials once; RTU's framing on the babbling
     with rig(tmp_path, transport) as (emulator, arm, profile):
         done = subprocess.run(gaitctl("run", "recipes/soft_arm/rig.yaml", "--set", f"robot.profile={profile}",
-                                      *SHORT, "--set", "budget.trials=2", "--output", str(run)),
+                                      *SHORT, "--set", f"budget.trials={budget}", "--output", str(run)),
                               capture_output=True, text=True, timeout=600, cwd=ROOT, env=ENV)
         assert done.returncode == 0, done.stdout + done.stderr
         wait_for(lambda: emulator.bank.snapshot()["trips"], what="the watchdog once the run let go")
@@ -92,9 +93,9 @@ def test_the_rig_recipe_runs_end_to_end_through_pymodbus(tmp_path, transport):
         (tripped,) = emulator.bank.snapshot()["trips"]
         assert tripped + (time.time() - time.monotonic()) > trials(run)[-1]["t"]
         written = setpoints_written(emulator)
-    assert len(written) > 1000 and written.max() <= MAX_KPA / 0.1  # what went out on the wire
+    assert len(written) > 500 * budget and written.max() <= MAX_KPA / 0.1  # what went out on the wire
     records = trials(run)
-    assert [r["status"] for r in records] == ["completed", "completed"], [r.get("reason") for r in records]
+    assert [r["status"] for r in records] == ["completed"] * budget, [r.get("reason") for r in records]
     for record in records:
         found = artifacts(run, record)
         commands, pressures, tips = found["commands"], found["pressures"], found["tips"]
