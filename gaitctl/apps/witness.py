@@ -78,10 +78,11 @@ def made_now(made_by: dict[str, Any], run_dir: str, root: Path, trials: int | No
     if "recipe" in made_by:
         recipe, overrides = made_by["recipe"], {"seed": made_by["seed"], **made_by.get("set", {})}
     else:
+        expanded = {} if expanded is None else expanded
         key = json.dumps(made_by, sort_keys=True)
-        runs = (expanded if expanded is not None else {}).setdefault(key, None) or _runs_made(made_by, root)
-        if expanded is not None:
-            expanded[key] = runs
+        if key not in expanded:
+            expanded[key] = _runs_made(made_by, root)
+        runs = expanded[key]
         if run_dir not in runs:
             raise SystemExit(f"{next(iter(made_by.values()))} makes no run in {run_dir}")
         recipe, overrides = runs[run_dir]
