@@ -18,7 +18,8 @@ SCRIPT = "make_docs.py"
 
 #: the generated sections computed from a reproduction's runs (the others are computed from
 #: committed calibrations, which their own tests recompute)
-REPRODUCED = {"docs/soft_arm.md": {"reproduction"}, "docs/campaign.md": {"peers"}, "docs/millirobot.md": {"reproduction", "acceptance"},
+REPRODUCED = {"docs/soft_arm.md": {"reproduction"}, "docs/campaign.md": {"peers"}, "docs/bayesian.md": {"targets"},
+              "docs/millirobot.md": {"reproduction", "acceptance"},
               "docs/quadratot.md": {"comparison", "bump comparison", "surrogate"}}
 
 
