@@ -205,12 +205,26 @@ def test_a_silent_chip_is_a_late_reading_not_a_hang():
 GOOD = bytes([0xBB, 12]) + bytes(range(12))
 
 
-@settings(max_examples=80, deadline=None)
-@given(reply=st.one_of(st.binary(max_size=20),
-                       st.integers(0, len(GOOD) - 1).map(lambda n: GOOD[:n]),
-                       st.tuples(st.integers(0, len(GOOD) - 1), st.integers(1, 255)).map(
-                           lambda c: GOOD[:c[0]] + bytes([GOOD[c[0]] ^ c[1]]) + GOOD[c[0] + 1:])))
+REPLIES = st.one_of(st.binary(max_size=20),
+                    st.integers(0, len(GOOD) - 1).map(lambda n: GOOD[:n]),
+                    st.tuples(st.integers(0, len(GOOD) - 1), st.integers(1, 255)).map(
+                        lambda c: GOOD[:c[0]] + bytes([GOOD[c[0]] ^ c[1]]) + GOOD[c[0] + 1:]))
+
+
+@settings(max_examples=30, deadline=None)
+@given(reply=REPLIES)
 def test_fuzz_any_reply_is_a_reading_or_a_located_fault_never_a_crash_or_hang(reply):
+    _any_reply_is_a_reading_or_a_located_fault(reply)
+
+
+@pytest.mark.slow
+@settings(max_examples=80, deadline=None)
+@given(reply=REPLIES)
+def test_fuzz_many_replies_are_each_a_reading_or_a_located_fault_never_a_crash_or_hang(reply):
+    _any_reply_is_a_reading_or_a_located_fault(reply)
+
+
+def _any_reply_is_a_reading_or_a_located_fault(reply):
     with Listener(reply) as device:
         imu = BNO055(device.port, read_timeout_s=0.05)
         imu.link = serial.Serial(device.port, exclusive=True)

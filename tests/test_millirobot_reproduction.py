@@ -37,6 +37,9 @@ def each_prior_once(monkeypatch):
     monkeypatch.setattr(bayesian, "transferred_prior", once)
 
 
+# 35 s: its fast subset in the suite is the reproduction's witness (tests/test_reproduction_witness.py,
+# the no-prior runs of robots 1 and 3 made again), the model's own points are tests/test_millirobot.py's
+@pytest.mark.slow
 def test_reproduction_learning_beats_hand_tuning_on_every_calibrated_robot_and_surface(tmp_path, monkeypatch,
                                                                                        each_prior_once):
     for folder in ("recipes", "hardware_profiles"):
