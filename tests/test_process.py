@@ -54,14 +54,15 @@ def wait_for_trials(run_dir, n, timeout=20):
     raise AssertionError(f"fewer than {n} trials after {timeout} s")
 
 
-def test_sigkill_at_random_moments_loses_and_duplicates_nothing(tmp_path, write):
+@pytest.mark.parametrize("kills", [8, pytest.param(20, marks=pytest.mark.slow)])
+def test_sigkill_at_random_moments_loses_and_duplicates_nothing(tmp_path, write, kills):
     recipe = write(RECIPE.replace("trials: 250", "trials: 1000"))
     run(load_recipe(recipe), tmp_path / "reference")
     want = [(r["trial"], r["params"], r["score"]) for r in completed(tmp_path / "reference")]
     run_dir = tmp_path / "killed"
     command = gaitctl("run", str(recipe), "--output", str(run_dir), "--resume", "--quiet")
-    kills = kill_repeatedly(command, env(), 20, run_dir, seed=2026)
-    assert kills == 20, "the run finished before 20 kills; make it longer"
+    assert kill_repeatedly(command, env(), kills, run_dir, seed=2026) == kills, \
+        f"the run finished before {kills} kills; make it longer"
     final = subprocess.run(gaitctl("run", str(recipe), "--output", str(run_dir), "--resume", "--quiet"),
                            env=env(), capture_output=True, text=True, timeout=60)
     assert final.returncode == 0, final.stderr

@@ -252,7 +252,8 @@ def test_one_rig_one_user_and_different_rigs_side_by_side(workdir):
     assert len(completed("runs/short/seed-3")) == 3 and len(completed("runs/long/seed-3")) == 3
 
 
-def test_sigkill_at_random_moments_loses_nothing_across_the_queue(workdir):
+@pytest.mark.parametrize("kills", [6, pytest.param(14, marks=pytest.mark.slow)])
+def test_sigkill_at_random_moments_loses_nothing_across_the_queue(workdir, kills):
     for name, trials in (("a", 60), ("b", 60), ("c", 60)):
         (workdir / f"{name}.yaml").write_text(recipe_text(name, trials=trials))
     path = session_file(workdir, "night", ["{recipe: a.yaml, seeds: [1, 2]}", "{recipe: b.yaml}", "{recipe: c.yaml}"])
@@ -264,8 +265,7 @@ def test_sigkill_at_random_moments_loses_nothing_across_the_queue(workdir):
         run(load_recipe(f"{name}.yaml", {"seed": seed}), out)
         reference[f"runs/{name}/seed-{seed}"] = [(r["trial"], r["params"], r["score"]) for r in completed(out)]
     command = [sys.executable, "-m", "gaitctl", "session", "run", str(path), "-q"]
-    kills = kill_repeatedly(command, env(), 14, workdir / "runs", seed=7)
-    assert kills == 14
+    assert kill_repeatedly(command, env(), kills, workdir / "runs", seed=7) == kills
     final = subprocess.run([sys.executable, "-m", "gaitctl", "session", "run", str(path), "-q"], env=env(),
                            capture_output=True, text=True, timeout=120)
     assert final.returncode == 0, final.stderr
