@@ -175,6 +175,38 @@ def test_the_first_step_from_both_feet_down_reports_the_clearance_of_its_swings(
     assert [s.touchdowns for s in first].count(1) >= 2
 
 
+def test_a_step_reports_its_swings_airtime_and_sagittal_advance():
+    # the hand-designed gait swings each foot for about the passive gait's swing (0.6 s) and
+    # takes full 6.5 cm steps; w = 0 rocking slowly on flat ground swings briefly and scuffs
+    fast, slow = walk(feedback_policy(), 1.0, 3)[-1], walk(passive(), 0.3, 1)[0]
+    assert 0.55 < fast.airtime < 0.7 and fast.advance == pytest.approx(Body().step_length)
+    assert slow.airtime < 0.4 and 0.0 < slow.advance < 0.5 * Body().step_length
+    assert fast.friction_demand is fast.min_normal is fast.max_ankle_torque is fast.slips is None  # not modelled
+    # a swing that spans the crossing keeps its airtime into the next step (State.air)
+    walker, rng = Walker(Body(), noise=QUIET), np.random.default_rng(0)
+    step, state = walker.step(State.crossing(1.0), feedback_policy(), FLAT, rng)
+    assert State.from_list(state.as_list()) == state and State.from_list(state.as_list()[:10]).air == 0.0
+
+
+def test_standing_still_on_both_feet_is_held_until_the_ankles_unload_a_foot():
+    standing = State.standing()
+    assert (standing.phi, standing.dphi, standing.ankles) == (0.0, 0.0, [0.0] * 4)
+    plant = Plant(Body(), FLAT)
+    assert plant.lift(standing.phi, standing.ankles[0], standing.ankles[2]) == pytest.approx(0.0, abs=1e-12)
+    # w = 0 stands: both feet carry the body for the step's 4 s, no touch-down, no roll
+    step, end = Walker(Body(), noise=Noise()).step(standing, passive(), FLAT, np.random.default_rng(0), record=True)
+    assert step.outcome == "halted" and step.touchdowns == 0 and max(abs(r) for _, r in step.trajectory) < 1e-3
+    # the right ankle alone tilting the body towards its foot unloads the left one: the body
+    # rolls onto the right foot (theta_roll < 0) and the left lifts off the ground
+    class RightAnkle(TilePolicy):
+        def mirrored(self, limit):
+            return lambda roll, rate: (0.1, 17, 0.0, 17)
+
+    step, end = Walker(Body(), noise=QUIET).step(standing, RightAnkle(Axis(-0.3, 0.3, 5), Axis(-2.0, 2.0, 7), [0.0] * 35),
+                                                 FLAT, np.random.default_rng(0), record=True)
+    assert end.side == -1 and min(r for _, r in step.trajectory) < -0.05 and end.lift > 0.001
+
+
 def test_a_step_that_halts_ends_standing_still_whatever_the_ankles_do():
     # both ankles driven outwards press the old stance foot into the ground at the touch-down
     # while the servos still move: the step reports standing still, not the ankle's rate
@@ -286,13 +318,21 @@ def test_a_trial_is_one_step_and_the_robot_walks_on_between_trials():
     assert second.observations["start_roll_velocity"] == seen["roll_velocity"]
     assert first.truth == -cost(seen["roll"], seen["roll_velocity"], 1.0) == -seen["cost"]
     assert 0.6 < seen["duration_s"] < 1.6 and seen["tiles"] and seen["outcome"] == "crossed"
+    assert seen["airtime_s"] > 0.3 and seen["advance_mm"] == pytest.approx(65.0) and seen["slips"] is None
+    assert seen["friction_demand"] is seen["min_normal_n"] is seen["max_ankle_torque_nm"] is None
 
 
-def test_resets_when_halted_too_slow_and_every_ten_seconds_as_events():
+def test_resets_when_halted_every_ten_seconds_and_too_slow_if_asked_as_events():
     halted = robot(start_roll_velocity=0.1).execute(params(halting_policy()), np.random.default_rng(0))
     assert halted.observations["outcome"] == "halted"
     assert [(e["when"], e["reason"]) for e in halted.events] == [("before", "start"), ("after", "halted")]
-    slow = robot(start_roll_velocity=0.1).execute(params(), np.random.default_rng(0))  # crosses, below 0.1 rad/s
+    # a crossing below 0.1 rad/s resets only with reset.too_slow; the paper's resets (halting
+    # standing still, 10 s of walking) leave the slow rocking to the controller
+    assert robot().config.reset.too_slow is False
+    kept = robot(start_roll_velocity=0.1).execute(params(), np.random.default_rng(0))
+    assert kept.observations["outcome"] == "crossed" and kept.observations["true_roll_velocity"] < 0.1
+    assert [e["reason"] for e in kept.events] == ["start"]
+    slow = robot(start_roll_velocity=0.1, reset={"too_slow": True}).execute(params(), np.random.default_rng(0))
     assert slow.observations["outcome"] == "crossed" and slow.events[-1]["reason"] == "too slow"
     assert slow.events[-1]["crossing_velocity"] == slow.observations["true_roll_velocity"] < 0.1
     walking = robot(start_roll_velocity=0.9)

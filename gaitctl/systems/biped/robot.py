@@ -75,7 +75,11 @@ class NoiseConfig(BaseModel):
 class ResetConfig(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
     every_s: float = Field(10.0, gt=0, description="reset after this long of walking since the last reset")
-    halt_speed: float = Field(0.1, ge=0, description="rad/s: a crossing slower than this is standing still")
+    halt_speed: float = Field(0.1, ge=0, description="rad/s: a crossing slower than this is too slow (`too_slow`)")
+    too_slow: bool = Field(False, description="also reset after a crossing slower than `halt_speed`, which would "
+                                              "halt soon after; off as in the paper, which resets on halting "
+                                              "standing still or every 10 s: the slow rocking before a halt is "
+                                              "the learner's to get out of")
     low: float = Field(0.1, ge=0, description="rad/s, lowest roll velocity a reset places the robot at")
     high: float = Field(1.4, gt=0, description="rad/s, highest")
     bins: int = Field(15, ge=1, le=200, description="return-map bins whose visits bias the resets")
@@ -243,7 +247,9 @@ class Biped(Robot):
             "roll": step.roll, "roll_velocity": step.roll_velocity, "true_roll_velocity": step.true_roll_velocity,
             "start_roll": start_estimate[0], "start_roll_velocity": start_estimate[1], "cost": g,
             "tiles": step.tiles, "outcome": step.outcome, "clearance_mm": 1000.0 * step.clearance,
-            "duration_s": step.duration, "touchdowns": step.touchdowns,
+            "duration_s": step.duration, "touchdowns": step.touchdowns, "airtime_s": step.airtime,
+            "advance_mm": 1000.0 * step.advance, "friction_demand": step.friction_demand,
+            "min_normal_n": step.min_normal, "max_ankle_torque_nm": step.max_ankle_torque, "slips": step.slips,
             "target_roll_velocity": self.config.target_roll_velocity,
             "state": self.state.as_list(), "next_start": list(self.estimate), "since_reset_s": self.since_reset}
         return Execution(truth=-g, observations=observations, events=events)
@@ -263,11 +269,11 @@ class Biped(Robot):
 
     # -- resets ----------------------------------------------------------------------------
     def _reset_reason(self, step) -> str | None:
-        """The step's own outcome when it halted or fell; "too slow" for a crossing below
-        `reset.halt_speed`, which would halt soon after."""
+        """The step's own outcome when it halted or fell; with `reset.too_slow`, "too slow" for a
+        crossing below `reset.halt_speed`, which would halt soon after."""
         if step.outcome in ("fell", "halted"):
             return step.outcome
-        if step.true_roll_velocity < self.config.reset.halt_speed:
+        if self.config.reset.too_slow and step.true_roll_velocity < self.config.reset.halt_speed:
             return "too slow"
         if self.since_reset >= self.config.reset.every_s:
             return f"{self.config.reset.every_s:g} s of walking"

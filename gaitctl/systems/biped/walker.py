@@ -26,6 +26,7 @@ FALL_ROLL = 0.35  # rad, the centre of mass passes the outer edge of the foot
 REST_SPEED = 0.03  # rad/s: a touch-down slower than this leaves both feet on the ground
 _SEARCHES = 8
 _UNARMED_DEPTH = 0.0002
+_DOUBLE_GAP = 1e-4  # m: a still walker whose swing foot is this close to its foothold stands on both feet
 _EVENTS = ("touchdown", "crossing", "fall")
 
 
@@ -50,19 +51,28 @@ class State:
     foothold: float = 0.0  # height of the next foothold above the stance ground (m)
     lift: float = 0.0  # the swing foot's highest lift since it left the ground (m)
     ground: float = 0.0  # height of the stance foothold above the level floor (m)
+    air: float = 0.0  # s: how long the swing foot has been off the ground since it left it
 
     def as_list(self) -> list[float]:
-        return [float(self.side), self.phi, self.dphi, *self.ankles, self.foothold, self.lift, self.ground]
+        return [float(self.side), self.phi, self.dphi, *self.ankles, self.foothold, self.lift, self.ground, self.air]
 
     @classmethod
     def from_list(cls, values) -> State:
         ground = values[9] if len(values) > 9 else 0.0  # logs written before the floor was tracked
-        return cls(int(values[0]), values[1], values[2], list(values[3:7]), values[7], values[8], ground)
+        air = values[10] if len(values) > 10 else 0.0  # logs written before the airtime was tracked
+        return cls(int(values[0]), values[1], values[2], list(values[3:7]), values[7], values[8], ground, air)
 
     @classmethod
     def crossing(cls, roll_velocity: float) -> State:
-        """Standing with both feet down at theta_roll = 0, rolling onto the left foot."""
+        """Both feet down at theta_roll = 0, rolling onto the left foot."""
         return cls(1, 0.0, roll_velocity)
+
+    @classmethod
+    def standing(cls) -> State:
+        """Standing still on both feet: at rest, the ankles at 0, both contact points on the
+        ground at theta_roll = 0 (the walker holds it in double support until the ankles
+        unload a foot)."""
+        return cls(1, 0.0, 0.0)
 
 
 @dataclass
@@ -75,6 +85,12 @@ class Step:
     clearance: float  # m: the lower of the two swing feet's highest lift
     tiles: list[int]
     touchdowns: int
+    airtime: float = 0.0  # s: the lower of the last two swings' times off the ground (as clearance)
+    advance: float = 0.0  # m: how far ahead of the stance foot the last swing foot landed (sagittal)
+    friction_demand: float | None = None  # max |F_t|/N at the stance foot over the step's ticks
+    min_normal: float | None = None  # N: the lowest total normal force on the ground over the step
+    max_ankle_torque: float | None = None  # N m: the largest ankle torque the servos exerted
+    slips: int | None = None  # ticks on which the stance foot slid (tangential speed above a stated 5 mm/s)
     trajectory: list[tuple[float, float]] | None = None
 
 
@@ -115,13 +131,14 @@ class Walker:
         if outcome == "halted":
             s.rest()
         # A step that halted ends standing still (both feet down: the ankles move the feet, not
-        # the body) and one that fell ends on the ground: neither returns to the map with a
-        # roll velocity, so it is 0, not the ankle servo's rate at that instant.
-        roll, rate = s.roll()[0], s.roll()[1] if outcome == "crossed" else 0.0
-        end = State(s.side, s.phi, s.dphi, list(s.ankles), s.foothold, s.lift, s.ground)
+        # the body, so its roll is 0) and one that fell ends on the ground: neither returns to
+        # the map with a roll velocity, so it is 0, not the ankle servo's rate at that instant.
+        roll = s.roll()[0] if outcome != "halted" else 0.0
+        rate = s.roll()[1] if outcome == "crossed" else 0.0
+        end = State(s.side, s.phi, s.dphi, list(s.ankles), s.foothold, s.lift, s.ground, s.air)
         estimate = (roll + self.noise.roll * draws[3, 0], rate + self.noise.roll_velocity * draws[3, 1])
         return Step(outcome, estimate[0], estimate[1], rate, s.time, s.clearance(outcome), sorted(tiles),
-                    s.touchdowns, trajectory), end
+                    s.touchdowns, s.airtime(outcome), s.advanced, trajectory=trajectory), end
 
 
 class _Integration:
@@ -137,7 +154,16 @@ class _Integration:
         self.touchdowns = 0
         self.lifts: list[float] = []
         self.lift = state.lift
+        self.airtimes: list[float] = []  # each landed swing's time off the ground, as `lifts`
+        self.air = state.air
+        self.advanced = 0.0  # m, the sagittal step of the last touch-down
         self.stepper = {1: plant.stepper(1), -1: plant.stepper(-1)}
+        self.free = {1: plant.acceleration(1), -1: plant.acceleration(-1)}
+        # still, with the swing foot on its foothold: both feet carry the body until the ankles
+        # unload one (`_hold`); no crossing counts until the first touch-down after that
+        self.double = state.dphi == 0.0 and \
+            abs(plant.lift(state.phi, state.ankles[0], state.ankles[2]) - state.foothold) < _DOUBLE_GAP
+        self.released = False
         w = servo.natural_frequency
         self._stiffness, self._viscosity = -w * w, 2.0 * servo.damping * w
         # the servo's propagators over half and all of a plain control period
@@ -148,25 +174,44 @@ class _Integration:
         return self.side * (self.phi + self.ankles[0]), self.side * (self.dphi + self.ankles[1])
 
     def rest(self) -> None:
-        self.phi, self.dphi, self.foothold = -self.ankles[0], 0.0, 0.0
+        """Standing still on both feet, level ground under the swing foot: the next step
+        starts in double support (`_hold`)."""
+        self.foothold, self.dphi = 0.0, 0.0
+        self.phi = self._on_both_feet(-self.ankles[0], self.ankles[0], self.ankles[2])
+
+    def _on_both_feet(self, phi: float, alpha: float, alpha_swing: float) -> float:
+        """The stance foot's roll at which the swing foot touches its foothold, by Newton from
+        `phi` (the swing foot's height rises ~2 d per rad of phi near upright)."""
+        for _ in range(4):
+            phi -= (self.plant.lift(phi, alpha, alpha_swing) - self.foothold) / \
+                self.plant.lift_rate(phi, 1.0, alpha, 0.0, alpha_swing, 0.0)
+        return phi
 
     def clearance(self, outcome: str) -> float:
         """The lower of the last two swings' highest lifts. A step that crossed after a single
         touch-down (from both feet down, or with the crossing just before the other foot
         landed) counts the swing still in the air as its second; a step that halted or fell
         with fewer than two touch-downs did not walk."""
-        if outcome == "crossed":
-            return min(self.lifts[-2:] if len(self.lifts) >= 2 else self.lifts + [self.lift])
-        return min(self.lifts) if len(self.lifts) >= 2 else 0.0
+        return _last_two(self.lifts, self.lift, outcome)
+
+    def airtime(self, outcome: str) -> float:
+        """The lower of the last two swings' times off the ground, counted as `clearance`."""
+        return _last_two(self.airtimes, self.air, outcome)
 
     def advance(self, dt: float, u_left: float, u_right: float, torque: float) -> str | None:
         """Integrate one control period with the left and right ankles commanded to `u_left`,
         `u_right` (each servo keeps its own command through a touch-down within the period);
         the name of the step's end if it ended."""
         self.commands, self.torque = (u_left, u_right), torque
+        if self.double:
+            self._hold(dt)
+            return None
         left = dt
         while left > 1e-12:
             start = (self.side, self.phi, self.dphi, self.ankles, self.lift)
+            # the swing foot off its foothold at the sub-step's start or end: the airtime's
+            # resolution is the sub-step (a control period at most)
+            up = self.plant.lift(self.phi, self.ankles[0], self.ankles[2]) > self.foothold
             self._rk4(left)
             after = self._margins()
             before, self.margins = self.margins, after
@@ -176,10 +221,14 @@ class _Integration:
             if event is None:
                 self.time += left
                 self.lift = max(self.lift, self._lift_here)
+                if up or self._lift_here > self.foothold:
+                    self.air += left
                 return None
             self._restore(start)
             self._rk4(left * fraction)
             self.time += left * fraction
+            if up:
+                self.air += left * fraction
             left -= left * fraction
             ended = self._handle(event)
             self.margins = self._margins()
@@ -208,7 +257,7 @@ class _Integration:
         """The earliest event whose margin crossed zero during the sub-step of `dt` from
         `start` (None if the only crossing was the roll's on the way back)."""
         rate = self.roll()[1]
-        happened = [i for i in range(3) if before[i] < 0.0 <= after[i] and (i != 1 or rate > 0.0)]
+        happened = [i for i in range(3) if before[i] < 0.0 <= after[i] and (i != 1 or (rate > 0.0 and not self.released))]
         if not happened:
             return None, 1.0
         end = (self.side, self.phi, self.dphi, self.ankles, self.lift)
@@ -246,8 +295,11 @@ class _Integration:
             return "crossed"
         self._note_lift()
         self.lifts.append(self.lift)
+        self.airtimes.append(self.air)
+        self.released = False
         # the sagittal step is as long as the swing foot's clearance lets it be (scuffing below)
         stride = min(1.0, self.lift / WALKING_LIFT)
+        self.advanced = stride * self.plant.body.step_length
         phi, dphi = self.plant.impact(self.phi, self.dphi, *self.ankles, self.foothold)
         self.touchdowns += 1
         if self.terrain.ramp > 0 and stride > 0:
@@ -263,13 +315,45 @@ class _Integration:
         # random-walk, the two feet's floors drifting apart by centimetres in a few seconds)
         self.ground += self.foothold
         self.foothold = self.bumps[self.touchdowns % len(self.bumps)] - self.ground
-        self.lift = 0.0
+        self.lift, self.air = 0.0, 0.0
         # the old stance foot stays down when it does not rise at least as fast as it would at
         # REST_SPEED with the ankles still (2 d REST_SPEED): the foot's own roll rate is not the
         # test, the servos' rates carry through the impact and dominate it at low amplitude
         if self.plant.lift_rate(phi, dphi, *self.ankles) < 2.0 * self.plant.d * REST_SPEED:
             return "halted"
         return None
+
+    def _hold(self, dt: float) -> None:
+        """One control period on both feet: the servos move the ankles, the body follows where
+        the two feet on the ground put it (phi solved so that the swing foot stays on its
+        foothold), until a foot unloads: the body, free on the other foot alone, would roll
+        away from it faster than the held body does (the ground can push, not pull). The
+        double support is kinematic because it lasts only while the walker stands still."""
+        plant, (a0, r0, b0, q0) = self.plant, self.ankles
+        u_st, u_sw = self.commands if self.side > 0 else self.commands[::-1]
+        p00, p01, p10, p11 = self.servo.propagator(dt)
+        e, f = a0 - u_st, b0 - u_sw
+        a1, r1, b1, q1 = u_st + p00 * e + p01 * r0, p10 * e + p11 * r0, u_sw + p00 * f + p01 * q0, p10 * f + p11 * q0
+        k, c = self._stiffness, self._viscosity
+        accel_st, accel_sw = k * (a1 - u_st) - c * r1, k * (b1 - u_sw) - c * q1
+        phi = self._on_both_feet(self.phi, a1, b1)
+        rate = -plant.lift_rate(phi, 0.0, a1, r1, b1, q1) / plant.lift_rate(phi, 1.0, a1, 0.0, b1, 0.0)
+        held = (rate - self.dphi) / dt  # the held body's roll acceleration over the period
+        self.phi, self.dphi, self.ankles = phi, rate, (a1, r1, b1, q1)
+        self.time += dt
+        theta, dtheta = phi + a1, rate + r1
+        other_phi, other_rate = -(theta + b1), -(dtheta + q1)  # the same body on the other foot's frame
+        if self.free[self.side](phi, rate, a1, r1, accel_st, self.torque) > held:
+            self.double = False
+        elif self.free[-self.side](other_phi, other_rate, b1, q1, accel_sw, self.torque) > -(held + accel_st + accel_sw):
+            self.double = False
+            self.side, self.phi, self.dphi, self.ankles = -self.side, other_phi, other_rate, (b1, q1, a1, r1)
+            self.ground += self.foothold
+            self.foothold = -self.foothold
+        if not self.double:
+            self.released = True
+            self.lift = plant.lift(self.phi, self.ankles[0], self.ankles[2])
+            self.margins = self._margins()
 
     def _note_lift(self) -> None:
         self.lift = max(self.lift, self.plant.lift(self.phi, self.ankles[0], self.ankles[2]))
@@ -296,6 +380,15 @@ class _Integration:
             a1, r1, k * (a1 - u_st) - c * r1, self.torque)
         e = b0 - u_sw
         self.ankles = (a1, r1, u_sw + p00 * e + p01 * q0, p10 * e + p11 * q0)
+
+
+def _last_two(landed: list[float], current: float, outcome: str) -> float:
+    """The lower of the last two swings' values: of a step that crossed after a single
+    touch-down the swing still in the air counts as the second; a step that halted or fell with
+    fewer than two touch-downs has 0."""
+    if outcome == "crossed":
+        return min(landed[-2:] if len(landed) >= 2 else landed + [current])
+    return min(landed) if len(landed) >= 2 else 0.0
 
 
 WALKING_LIFT = 0.002  # m: the swing foot clears the ground by 2 mm, enough to swing it forward
