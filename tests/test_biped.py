@@ -143,9 +143,9 @@ def test_the_desired_state_is_reachable_and_held():
 
 def test_from_a_slow_reset_the_hand_designed_law_walks_before_the_next_one_and_w_0_never():
     """The share of walks that reach the desired gait within 10 s."""
-    law_shares = start_up(feedback_policy(), Noise(), 0, speeds=(0.1, 0.4), trials=3)
+    law_shares = start_up(feedback_policy(), Walker(Body()), 0, speeds=(0.1, 0.4), trials=3)
     assert law_shares[0] > 0.0 and law_shares[1] == 1.0
-    assert start_up(passive(), Noise(), 0, speeds=(0.4, 0.8), trials=2) == [0.0, 0.0]
+    assert start_up(passive(), Walker(Body()), 0, speeds=(0.4, 0.8), trials=2) == [0.0, 0.0]
 
 
 def test_below_its_centre_tile_a_5_x_7_policy_gives_both_ankles_one_command():
@@ -447,3 +447,68 @@ def test_exploration_is_gaussian_per_weight_and_frozen_when_not_learning():
 def test_the_hand_designed_controller_never_changes():
     controller = BipedFeedback(space=SPACE)
     assert controller.ask(np.random.default_rng(0)) == controller.ask(np.random.default_rng(1))
+
+
+# -- the walking step and the eigenvalues, as the report measures them -----------------------
+def test_a_walking_step_is_off_the_ground_long_enough_lands_ahead_and_clears():
+    from gaitctl.systems.biped.analysis import walking_step
+
+    walking = {"outcome": "crossed", "airtime_s": 0.6, "advance_mm": 65.0, "clearance_mm": 4.0}
+    assert walking_step(walking, 0.75, 2.0, swing_s=0.62) is True
+    rocking = {"outcome": "crossed", "airtime_s": 0.3, "advance_mm": 20.0, "clearance_mm": 0.6}  # w = 0 at 0.3 rad/s
+    assert walking_step(rocking, 0.75, 2.0, swing_s=0.62) is False
+    for change in ({"airtime_s": 0.4}, {"advance_mm": 0.0}, {"clearance_mm": 1.9}, {"outcome": "halted"}):
+        assert walking_step({**walking, **change}, 0.75, 2.0, swing_s=0.62) is False, change
+    assert walking_step({**walking, "airtime_s": 0.4}, 0.5, 2.0, swing_s=0.62) is True  # a lower share
+    assert walking_step({"outcome": "crossed", "clearance_mm": 4.0}) is None  # a log from before the airtime
+
+
+def test_on_the_frontal_model_the_hand_designed_law_walks_and_w_0_rocks_to_a_halt():
+    from gaitctl.systems.biped.analysis import passive_swing_s, walking_step
+
+    swing = passive_swing_s(Walker(Body(), noise=Noise()))  # noise-free whatever the walker's noise
+    assert 0.55 < swing < 0.7 and swing == passive_swing_s(Walker(Body(), noise=QUIET))
+
+    def walks(policy, start, steps):
+        return [walking_step({"outcome": s.outcome, "airtime_s": s.airtime, "advance_mm": 1000 * s.advance,
+                              "clearance_mm": 1000 * s.clearance}) for s in walk(policy, start, steps, noise=Noise())]
+
+    assert all(walks(feedback_policy(), 0.4, 40)[3:])
+    rocking = walks(passive(), 1.0, 40)
+    assert rocking[0] and not any(rocking[20:])  # the passive walker on flat walks a few steps on its energy
+    assert not any(walks(passive(), 0.4, 20))
+
+
+class _KnownMap:
+    """A walker whose return map is x -> 0.4 + 0.6 x - 0.2 (x - 1)^2 (fixed point 1.0, slope 0.6
+    there), its noise added to the crossing when it has any."""
+
+    noise = Noise()
+
+    def step(self, state, policy, terrain, rng, record=False):
+        from gaitctl.systems.biped.walker import Step
+
+        x = state.dphi
+        later = 0.4 + 0.6 * x - 0.2 * (x - 1.0) ** 2 + self.noise.roll_velocity * rng.standard_normal()
+        return Step("crossed", 0.0, later, later, 1.0, 0.004, [], 2), State.crossing(later)
+
+
+def test_the_noise_free_slope_is_the_maps_derivative_at_its_fixed_point():
+    from gaitctl.systems.biped.analysis import noise_free_slope
+
+    walker = _KnownMap()
+    point, local = noise_free_slope(walker, passive(), FLAT)
+    assert point == pytest.approx(1.0, abs=1e-4) and local == pytest.approx(0.6, abs=1e-3)
+    assert noise_free_slope(walker, passive(), FLAT, h=0.1, at=0.5)[1] == pytest.approx(0.6 + 0.2, abs=1e-9)
+    assert walker.noise == Noise()  # the quiet copy is the one walked
+
+
+def test_the_eigenvalue_over_evaluation_seeds_is_a_spread_beside_the_noise_free_slope():
+    from gaitctl.systems.biped.analysis import eigenvalue_spread
+
+    spread = eigenvalue_spread("hand-designed feedback", feedback_policy(), FLAT, Walker(Body()), "flat",
+                               seeds=(0, 1, 2), trials=3, crossings=8)
+    assert [f.trials for f in spread.fits] == [3, 3, 3] and len(set(spread.values)) == 3
+    assert min(spread.values) <= spread.median <= max(spread.values)
+    assert spread.fixed_point == pytest.approx(0.98, abs=0.01) and spread.slope == pytest.approx(0.23, abs=0.02)
+    assert spread.wide_slope is not None and spread.wide_slope != spread.slope

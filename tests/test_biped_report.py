@@ -14,30 +14,44 @@ from gaitctl.systems.biped.actor_critic import learned
 def test_report_of_a_short_learning_run(tmp_path):
     recipe = write(tmp_path, trials=30)
     run(load_recipe(recipe), tmp_path / "run")
-    report = biped.extract([read_run(tmp_path / "run")], trials=3, crossings=8, standstill_s=3.0, start_trials=2)
+    report = biped.extract([read_run(tmp_path / "run")], trials=3, crossings=8, start_trials=2, seeds=(0, 1))
     assert len(report.learning) == 1 and len(report.learning[0].costs) == 30
     weights, _, _ = learned(str(tmp_path / "run"), load_recipe(recipe).space)
     assert list(report.policy.weights) == list(weights)
     assert [e.controller for e in report.eigenvalues] == list(biped.PAPER)
-    assert all(e.low <= e.value <= e.high for e in report.eigenvalues)
-    assert report.eigenvalues[0].crossings.shape == (3, 9)
+    assert all(f.low <= f.value <= f.high for e in report.eigenvalues for f in e.fits)
+    assert report.eigenvalues[0].fits[0].crossings.shape == (3, 9)
+    # each controller's fit at both evaluation seeds, their own starts and noise: a spread
+    assert all(len(e.values) == 2 and e.values[0] != e.values[1] for e in report.eigenvalues)
+    passive_walk = report.eigenvalues[0]
+    assert passive_walk.fixed_point == pytest.approx(0.96, abs=0.02) and passive_walk.slope == pytest.approx(0.88, abs=0.02)
     text = biped.markdown(report)
     assert "| passive walking | 0.027 rad ramp | 3 |" in text and "0.88 |" in text and "seed" in text
+    assert "biases it towards 0" in text and "learned < hand-designed < passive" in text
+    assert f"{passive_walk.median:.2f} ({min(passive_walk.values):.2f} - {max(passive_walk.values):.2f})" in text
     paths = biped.figures(report, tmp_path / "figures")
     assert [p.name for p in paths] == ["biped_fig2_learning_curve.png", "biped_fig3_roll_from_standstill.png",
                                        "biped_fig4_policy.png", "biped_fig5_return_maps.png"]
     assert all(p.stat().st_size > 5000 for p in paths)
-    assert max(t for t, _ in report.trajectory) >= 2.0 and np.isfinite(report.before).any()
+    assert np.isfinite(report.before).any()
+    # Fig. 3 from standing still on both feet: w = 0 stands, the hand-designed law walks
+    standing = {s.controller: s for s in report.standing}
+    assert list(standing) == ["learned, seed 5", "w = 0", "hand-designed feedback"]
+    assert standing["w = 0"].first_walking is None and standing["hand-designed feedback"].first_walking is not None
+    assert "| w = 0 | no | - | 0 | no |" in text
     # the law's own gain gives the table's hand-designed eigenvalue; a weaker gain walks slower
-    assert [r.gain for r in report.gains][-1] == 0.1 and report.gains[-1].eigenvalue.value == report.eigenvalues[1].value
+    assert [r.gain for r in report.gains][-1] == 0.1 and report.gains[-1].eigenvalue.value == report.eigenvalues[1].fits[0].value
     assert report.gains[0].fixed_point < report.gains[-1].fixed_point and "| 0.01 | 0.78 rad/s |" in text
     # 30 steps reach neither step 100 nor step 1,000: the run is not judged, not failed
     assert f"| {tmp_path / 'run'} | 5 | 30 | n/a | n/a | n/a | n/a |" in text
-    assert ("Clearance within 100 steps: 0 of 0 (1 run shorter than 100 steps); within 10 % of 1.0 rad/s by step "
-            "1000: 0 of 0 (1 run shorter than 1,000 steps)") in text
+    assert ("| walking steps on >= 90 % of steps 51-100, in >= 8 of 10 seeds (from w = 0) | 0 of 0 (1 run shorter "
+            "than 100 steps) | not judged |") in text
+    assert "by step 1,000, in >= 8 of 10 seeds | 0 of 0 (1 run shorter than 1,000 steps) | not judged |" in text
     assert biped.as_json(report)["runs"][0]["clears_by_100"] is None
     assert biped.as_json(report)["runs"][0]["walking_share_51_100"] is None
-    assert biped.as_json(report)["runs"][0]["eigenvalue_trials"] == report.per_run[str(tmp_path / "run")].trials
+    assert biped.as_json(report)["runs"][0]["eigenvalue"]["trials"] == report.per_run[str(tmp_path / "run")].fits[0].trials
+    assert biped.as_json(report)["walking_step"] == {"airtime_share": 0.75, "lift_mm": 2.0,
+                                                     "passive_swing_s": report.swing_s}
     assert biped.as_json(report)["tile_usage"]["steps"] == 30 and isinstance(biped.as_json(report)["tile_usage"]["steps"], int)
     starts = dict(report.start_ups)
     assert list(starts) == ["w = 0", "hand-designed feedback", "hand-designed feedback on 161 x 161 tiles", "learned, seed 5"]
@@ -83,54 +97,57 @@ def test_runs_that_do_not_learn_from_w_0_get_their_own_tables(tmp_path):
         (tmp_path / f"{name}.yaml").write_text(text)
         run(load_recipe(tmp_path / f"{name}.yaml"), tmp_path / name)
     runs = [read_run(tmp_path / name) for name in ["learning", *other]]
-    report = biped.extract(runs, trials=2, crossings=6, standstill_s=1.0)
+    report = biped.extract(runs, trials=2, crossings=6, seeds=(0,))
     assert len(report.learning) == 1  # only the learner from w = 0 on flat ground is the acceptance's
     assert {o.kind for o in report.others} == {"hand-designed feedback", "w = 0", "frozen", "terrain change"}
     text = biped.markdown(report)
     for row in ("| learned (actor_critic from w = 0) | 1 |", "| hand-designed feedback | 1 |", "| w = 0 | 1 |",
                 f"| {tmp_path / 'terrain'} | 1-6 (before the change) |", f"| {tmp_path / 'terrain'} | 7-12 |", f"| {tmp_path / 'frozen'} | {tmp_path / 'learning'} | 12 |"):
         assert row in text, text
-    assert "that did not clear (of them started below 0.3 rad/s) |" in text
+    assert "that did not walk (of them started below 0.3 rad/s) |" in text
+    assert "| w = 0 | 1 | 0.75 | 2 (the walking step) |" in text and "steps the last 100 |" in text
+    assert "| stance normal force above 20 % of the weight (28.4 N) | not measured by this model | not judged |" in text
     frozen = next(o for o in report.others if o.kind == "frozen")
     cost, _, _ = frozen.window(0, 12)
     assert cost == np.mean(frozen.learning.costs) and frozen.learning.costs.shape == (12,)
 
 
 def test_the_walk_from_standing_still_ends_where_it_falls():
-    from gaitctl.systems.biped.analysis import fine_axes
+    from gaitctl.systems.biped.analysis import fine_axes, from_standing
     from gaitctl.systems.biped.feedback import BipedFeedbackConfig, law
+    from gaitctl.systems.biped.model import Body
     from gaitctl.systems.biped.tiles import TilePolicy
-    from gaitctl.systems.biped.walker import Noise
+    from gaitctl.systems.biped.walker import Walker
 
     overpumped = TilePolicy.of(law(BipedFeedbackConfig(gain=1.0, limit=0.15, target_roll_velocity=4.0)), *fine_axes())
-    trajectory, fell_at = biped.from_standstill(overpumped, Noise(), 15.0)
-    assert fell_at is not None and fell_at < 15.0 and max(t for t, _ in trajectory) <= fell_at + 1e-9
-    trajectory, fell_at = biped.from_standstill(TilePolicy.of(law(BipedFeedbackConfig()), *fine_axes()), Noise(), 5.0)
-    assert fell_at is None and max(t for t, _ in trajectory) >= 5.0
+    walk = from_standing("over", overpumped, Walker(Body()), steps=30)
+    assert walk.fell_at is not None and max(t for t, _ in walk.trajectory) <= walk.fell_at + 1e-9
+    walk = from_standing("law", TilePolicy.of(law(BipedFeedbackConfig()), *fine_axes()), Walker(Body()), steps=8)
+    assert walk.fell_at is None and len(walk.walks) == 8 and walk.first_walking is not None
 
 
 def test_the_reference_controllers_are_computed_once_per_noise_and_kept(tmp_path, monkeypatch):
     # they do not depend on the runs: a second report reads them back (here: with the code that
     # computes them broken, which a cached result never calls), another noise computes afresh
-    from gaitctl.systems.biped.walker import Noise
+    from gaitctl.systems.biped.robot import BipedConfig
 
     monkeypatch.setenv("GAITCTL_CACHE_DIR", str(tmp_path / "cache"))
     size = {"trials": 2, "crossings": 4}
-    first = biped.references(Noise(), size, 1)
+    first = biped.references(BipedConfig(), size, 1, seeds=(0,))
     assert [e.controller for e in (first.passive, first.feedback)] == ["passive walking", "hand-designed feedback"]
 
     def broken(*args, **kwargs):
         raise AssertionError("computed again")
 
     monkeypatch.setattr(biped, "_gains", broken)
-    again = biped.references(Noise(), size, 1)
-    assert again.feedback.value == first.feedback.value and again.start_ups == first.start_ups
+    again = biped.references(BipedConfig(), size, 1, seeds=(0,))
+    assert again.feedback.median == first.feedback.median and again.start_ups == first.start_ups
     with pytest.raises(AssertionError, match="computed again"):
-        biped.references(Noise(torque=0.04), size, 1)
+        biped.references(BipedConfig(noise={"torque_nm": 0.04}), size, 1, seeds=(0,))
     monkeypatch.setenv("GAITCTL_CACHE_DIR", str(tmp_path / "file"))
     (tmp_path / "file").write_text("")  # a cache folder that cannot be made: computed, not kept
     with pytest.raises(AssertionError, match="computed again"):
-        biped.references(Noise(), size, 1)
+        biped.references(BipedConfig(), size, 1, seeds=(0,))
 
 
 def test_fig_5_labels_both_axes_of_each_return_map_with_their_unit(tmp_path, monkeypatch):

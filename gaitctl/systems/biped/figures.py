@@ -39,14 +39,20 @@ def learning_curve(report, path: Path) -> Path:
 
 
 def trajectory(report, path: Path) -> Path:
-    """Fig. 3: theta_roll from standing still under the learned policy."""
-    figure, axes = _figure(6.4, 3.0)
-    t, roll = zip(*report.trajectory)
-    axes.plot(t, roll, linewidth=1)
+    """Fig. 3: theta_roll from standing still on both feet, under the learned policy, w = 0
+    and the hand-designed law (each marked where it fell, if it did)."""
+    figure = _figure(6.4, 2.2 * len(report.standing))[0]
+    figure.clear()
+    for axes, walk in zip(figure.subplots(len(report.standing), 1, sharex=True, squeeze=False)[:, 0],
+                          report.standing):
+        t, roll = zip(*walk.trajectory)
+        axes.plot(t, roll, linewidth=1)
+        axes.set_ylabel("theta_roll (rad)")
+        first = f"walks from step {walk.first_walking}" if walk.first_walking else "does not walk"
+        fell = f", fell at {walk.fell_at:.1f} s" if walk.fell_at is not None else ""
+        axes.set_title(f"{walk.controller}: {first}{fell}", fontsize=9)
     axes.set_xlabel("time (s)")
-    axes.set_ylabel("theta_roll (rad)")
-    fell = f": fell at {report.fell_at:.1f} s" if report.fell_at is not None else ""
-    axes.set_title(f"roll from standing still, learned policy, flat ground{fell}")
+    figure.suptitle("roll from standing still on both feet, flat ground", fontsize=10)
     figure.savefig(path)
     return path
 
@@ -90,4 +96,4 @@ def draw(report, out: Path) -> list[Path]:
     return [learning_curve(report, out / "biped_fig2_learning_curve.png"),
             trajectory(report, out / "biped_fig3_roll_from_standstill.png"),
             policy_map(report.policy, out / "biped_fig4_policy.png"),
-            return_maps(report.before, report.eigenvalues[2].crossings, out / "biped_fig5_return_maps.png")]
+            return_maps(report.before, report.eigenvalues[2].fits[0].crossings, out / "biped_fig5_return_maps.png")]
