@@ -164,3 +164,36 @@ def test_fig_5_labels_both_axes_of_each_return_map_with_their_unit(tmp_path, mon
     assert len(figure.axes) == 2
     for axes in figure.axes:  # x(n) against x(n + 1): one quantity, one unit, on both axes
         assert axes.get_xlabel().endswith("(rad/s)") and axes.get_ylabel().endswith("(rad/s)")
+
+
+def test_a_log_written_before_the_airtime_was_observed_is_read_and_says_neither(tmp_path):
+    from test_biped_runs import RECIPE
+
+    from gaitctl.runs.log import LOG_NAME, decode_record, encode_record
+    from test_biped import SPACE
+
+    from gaitctl.core.trial import FinishedTrial, Measurement, TrialStatus
+    from gaitctl.systems.biped.robot import Biped, BipedConfig
+
+    (tmp_path / "passive.yaml").write_text(RECIPE % (", learn: false", 6))
+    run(load_recipe(tmp_path / "passive.yaml"), tmp_path / "passive")
+    log = tmp_path / "passive" / LOG_NAME
+    records = [decode_record(line) for line in log.read_bytes().splitlines()]
+    new = ("airtime_s", "advance_mm", "friction_demand", "min_normal_n", "max_ankle_torque_nm", "slips")
+    for record in records:
+        for repeat in record.get("repeats", []):
+            observations = repeat["observations"]
+            assert set(new) <= observations.keys()
+            for key in new:
+                del observations[key]
+            observations["state"] = observations["state"][:10]  # before State.air
+    log.write_bytes(b"".join(encode_record(r) for r in records))
+    old = read_run(tmp_path / "passive")
+    learning = biped.learning_of(old)
+    assert learning.walks() == [None] * 6 and np.isnan(learning.walking_share(0, 6))
+    assert biped._contact([learning]) == biped.Contact(None, None, None, None)
+    last = old.completed[-1]
+    robot = Biped(BipedConfig(start_roll_velocity=0.5), space=SPACE)
+    seen = last["repeats"][-1]["observations"]
+    robot.replay(FinishedTrial(5, last["params"], TrialStatus.COMPLETED, last["score"], (Measurement(last["score"], seen),)))
+    assert robot.state.air == 0.0 and robot.steps == 6

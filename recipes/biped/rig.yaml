@@ -1,6 +1,6 @@
 # The biped learns its ankle-roll policy from w = 0 on the real robot, one step on the return
 # map per trial, as recipes/biped/flat.yaml does in the simulator. The score is the cost of the
-# crossing the robot's own IMU saw. A fall, a halt or a reset (too slow, 10 s of walking) parks
+# crossing the robot's own IMU saw. A fall, a halt or a reset (10 s of walking) parks
 # the ankles and asks the operator to stand the robot up. `gaitctl rig check
 # hardware_profiles/biped_rig.yaml` first.
 name: biped-rig

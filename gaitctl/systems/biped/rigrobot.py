@@ -3,7 +3,8 @@
 The physical robot cannot be placed at a return-map state: every reset is the operator's.
 A step that fell or halted parks the rig (ankles to zero, then limp) and raises RobotLost, so
 the runner asks the operator to stand the robot up; a reset the simulator would make after a
-step that crossed (too slow, `reset.every_s` of walking) is asked for before the next step.
+step that crossed (`reset.every_s` of walking, or too slow with `reset.too_slow`) is asked for
+before the next step.
 """
 
 from __future__ import annotations
@@ -104,7 +105,7 @@ class RigWalk:
         g = self.biped.crossing_cost(step.roll, step.roll_velocity)
         self.biped.steps += 1
         self.biped.since_reset += step.duration
-        if step.roll_velocity < reset.halt_speed:
+        if reset.too_slow and step.roll_velocity < reset.halt_speed:
             self.pending = "too slow"
         elif self.biped.since_reset >= reset.every_s:
             self.pending = f"{reset.every_s:g} s of walking"
