@@ -91,18 +91,18 @@ def test_on_a_terminal_a_spinner_and_a_bar_show():
 
 def test_the_biped_report_says_what_it_computes_and_draws(tmp_path, monkeypatch, at_once):
     monkeypatch.setenv("GAITCTL_CACHE_DIR", str(tmp_path / "cache"))  # nothing computed yet
-    monkeypatch.setattr(biped, "extract", functools.partial(biped.extract, trials=3, crossings=8, standstill_s=3.0,
-                                                            start_trials=2))
+    monkeypatch.setattr(biped, "extract", functools.partial(biped.extract, trials=3, crossings=8, start_trials=2,
+                                                            seeds=(0,)))
     run(load_recipe(biped_recipe(tmp_path, trials=30)), tmp_path / "run")
     first = CliRunner().invoke(app, ["report", str(tmp_path / "run"), "--format", "md"])
     assert first.exit_code == 0, first.output
     references = ("computing the reference controllers on the simulator (passive walking, the hand-designed law at "
-                  f"5 gains, 3 walks of 8 steps each; kept for later reports in {tmp_path / 'cache'}) ...")
+                  f"5 gains, 3 walks of 8 steps each at 1 evaluation seed; kept for later reports in {tmp_path / 'cache'}) ...")
     said = ["reading the runs' logs (1) ...", "computing the biped paper's tables ...", references,
-            "computing the learned policies' eigenvalues and start-ups (1 run) ...",
+            "computing the learned policies' eigenvalues at 1 evaluation seed and start-ups (1 run) ...",
             "drawing the learning curves (1) ...", "drawing the biped paper's figures ..."]
     lines = first.stderr.splitlines()
     assert [line for line in lines if line in said] == said  # in the order they are waited for
     again = CliRunner().invoke(app, ["report", str(tmp_path / "run"), "--format", "md"])
     assert again.exit_code == 0 and references not in again.stderr  # kept: nothing to wait for
-    assert "computing the learned policies' eigenvalues and start-ups (1 run) ..." in again.stderr
+    assert "computing the learned policies' eigenvalues at 1 evaluation seed and start-ups (1 run) ..." in again.stderr

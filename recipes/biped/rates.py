@@ -29,13 +29,13 @@ def learnings(root: Path) -> dict[str, list[Learning]]:
 
 def table(runs: dict[str, list[Learning]]) -> str:
     costs = {label: [float(np.mean(run.costs)) for run in group] for label, group in runs.items()}
-    lines = ["| sigma, eta_w | seeds | average cost per step [95 %] | clearance within "
+    lines = ["| sigma, eta_w | seeds | average cost per step [95 %] | walking within "
              f"{CLEARANCE_BY} steps | within 10 % of 1.0 rad/s by step {VELOCITY_BY:,} |", "|---|---|---|---|---|"]
     for label in sorted(costs, key=lambda label: np.mean(costs[label])):
         sigma, eta = label.removeprefix("s").split("-e")
         group = runs[label]
         lines.append(f"| {sigma}, {eta} | {len(group)} | {format_interval(*mean_ci(costs[label]), form='{:.4f}')} | "
-                     f"{sum(run.clears_by() for run in group)} | {sum(run.on_target_by() for run in group)} |")
+                     f"{sum(bool(run.clears_by()) for run in group)} | {sum(bool(run.on_target_by()) for run in group)} |")
     return "\n".join(lines)
 
 

@@ -2,7 +2,8 @@
 # Reproduces the biped paper on the simulator: learning from w = 0 on flat ground with 10 seeds
 # (Fig. 2, the acceptance table), the hand-designed law and w = 0 under the same resets and
 # seeds, the terrain change, the learned policy frozen, then the report (Fig. 2-5, the
-# return-map eigenvalue table and the tables of the other runs) that docs/biped.md shows.
+# return-map eigenvalue table and the tables of the other runs) that docs/biped.md shows, written
+# into its generated section by recipes/biped/update_docs.py.
 #   bash recipes/biped/reproduce.sh            # from the repository root
 # Runs already complete are left alone, interrupted ones resumed. The learner's sigma and eta_w
 # were chosen on other seeds by recipes/campaigns/biped_rates.yaml (python recipes/biped/rates.py).
@@ -23,3 +24,4 @@ gaitctl report results/biped/flat results/biped/feedback results/biped/passive r
 for figure in results/biped/report/biped_fig*.png; do   # the figures docs/biped.md shows
   cp "$figure" docs/
 done
+python recipes/biped/update_docs.py   # the report's tables into docs/biped.md, with their witness

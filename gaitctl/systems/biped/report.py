@@ -185,8 +185,12 @@ def references(config: BipedConfig, size: dict[str, int], start_trials: int,
     with nullcontext() if kept else working(
             f"computing the reference controllers on the simulator (passive walking, the hand-designed law at "
             f"{len(FEEDBACK_GAINS)} gains, {size['trials']} walks of {size['crossings']} steps each at "
-            f"{len(seeds)} evaluation seeds; kept for later reports in {cache.folder()})"):
+            f"{_seeds(seeds)}; kept for later reports in {cache.folder()})"):
         return compute(*arguments)
+
+
+def _seeds(seeds: tuple[int, ...]) -> str:
+    return f"{len(seeds)} evaluation seed{'' if len(seeds) == 1 else 's'}"
 
 
 def _usage(runs: list[SourceRun], learning: list[Learning]) -> dict[str, float]:
@@ -289,7 +293,7 @@ def extract(runs: list[SourceRun], trials: int = TRIALS, crossings: int = CROSSI
     walker = _walker(config)
     size = {"trials": trials, "crossings": crossings}
     refs = references(config, size, start_trials, seeds)
-    with working(f"computing the learned policies' eigenvalues at {len(seeds)} evaluation seeds and start-ups "
+    with working(f"computing the learned policies' eigenvalues at {_seeds(seeds)} and start-ups "
                  f"({len(runs)} run{'' if len(runs) == 1 else 's'})"):
         per_run = {r.path: eigenvalue_spread("learned feedback", _policy(r), FLAT, _walker(_config(r)), "flat", seeds,
                                              **size) for r in runs}

@@ -1,0 +1,54 @@
+"""Regenerates the generated section of docs/biped.md: the report of the reproduction's runs
+(results/biped/report/biped.md, written by recipes/biped/reproduce.sh's `gaitctl report`)
+with when and where it was computed, and the reproduction's witness
+(recipes/biped/witness.json, gaitctl/apps/witness.py). reproduce.sh runs it last.
+
+    python recipes/biped/update_docs.py      # from the repository root
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import re
+import sys
+from datetime import date
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT))
+
+from gaitctl.apps import witness  # noqa: E402
+from gaitctl.report.docsections import replace_section  # noqa: E402
+
+SCRIPT = "recipes/biped/update_docs.py"
+SECTION = "reproduction"
+#: the runs tests/test_reproduction_witness.py begins again (their first trials): seed 1 of the
+#: learner from w = 0, of the hand-designed law and of w = 0, as reproduce.sh makes them
+WITNESSED = {f"results/biped/{name}/seed-1": {"recipe": f"recipes/biped/{name}.yaml", "seed": 1}
+             for name in ("flat", "feedback", "passive")}
+
+
+def reproduction(root: Path) -> str:
+    """The report's tables (its headings one level down, under the page's own), headed by the
+    day, the machine and its load when they were written."""
+    report = root / "results" / "biped" / "report" / "biped.md"
+    if not report.exists():
+        raise SystemExit(f"{report}: no biped report; run bash recipes/biped/reproduce.sh first")
+    runs = sum(1 for _ in (root / "results" / "biped").glob("*/seed-*/log.jsonl"))
+    head = (f"Computed {date.today().isoformat()} by `bash recipes/biped/reproduce.sh` on {os.cpu_count()} cores "
+            f"({platform.machine()}, Python {platform.python_version()}), load average {os.getloadavg()[0]:.1f} when "
+            f"the tables were written; {runs} runs.")
+    return f"{head}\n\n" + re.sub(r"(?m)^## ", "#### ", report.read_text().strip())
+
+
+def main(root: Path = ROOT) -> None:
+    doc = root / "docs" / "biped.md"
+    replace_section(doc, SECTION, reproduction(root), SCRIPT)
+    witness.write(root / "recipes" / "biped" / "witness.json", doc, [SECTION], SCRIPT,
+                  {root / run: made_by for run, made_by in WITNESSED.items()}, root)
+    print("updated", doc)
+
+
+if __name__ == "__main__":
+    main()
