@@ -209,9 +209,9 @@ class _Integration:
         left = dt
         while left > 1e-12:
             start = (self.side, self.phi, self.dphi, self.ankles, self.lift)
-            # the swing foot off its foothold at the sub-step's start or end: the airtime's
-            # resolution is the sub-step (a control period at most)
-            up = self.plant.lift(self.phi, self.ankles[0], self.ankles[2]) > self.foothold
+            # the swing foot off its foothold at the sub-step's start (its height kept by the last
+            # margins, taken here) or end: the airtime's resolution is the sub-step
+            up = self._lift_here > self.foothold
             self._rk4(left)
             after = self._margins()
             before, self.margins = self.margins, after
