@@ -196,6 +196,21 @@ def test_standing_still_on_both_feet_is_held_until_the_ankles_unload_a_foot():
     # w = 0 stands: both feet carry the body for the step's 4 s, no touch-down, no roll
     step, end = Walker(Body(), noise=Noise()).step(standing, passive(), FLAT, np.random.default_rng(0), record=True)
     assert step.outcome == "halted" and step.touchdowns == 0 and max(abs(r) for _, r in step.trajectory) < 1e-3
+    # on both feet at rest each carries half the weight
+    from gaitctl.systems.biped.servo import Servo
+    from gaitctl.systems.biped.walker import _Integration
+
+    held = _Integration(plant, Servo(), standing, FLAT, np.zeros(4))
+    half = 0.5 * plant.m * G_EARTH
+    assert held.double and held._normal_forces(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0) == pytest.approx((half, half, True))
+    # one command to both ankles rolls both feet alike and the body stays level on them; rolled
+    # inwards until the contacts meet, it tips onto one foot
+    for command, stands in ((-0.1, True), (-0.03, True), (0.03, True), (0.1, False)):
+        weights = np.zeros(35)
+        weights[17] = command
+        both = TilePolicy(Axis(-0.3, 0.3, 5), Axis(-2.0, 2.0, 7), list(weights))
+        step, _ = Walker(Body(), noise=QUIET).step(standing, both, FLAT, np.random.default_rng(0), record=True)
+        assert (step.touchdowns == 0 and max(abs(r) for _, r in step.trajectory) < 1e-6) == stands, command
     # the right ankle alone tilting the body towards its foot unloads the left one: the body
     # rolls onto the right foot (theta_roll < 0) and the left lifts off the ground
     class RightAnkle(TilePolicy):

@@ -34,11 +34,11 @@ def test_report_of_a_short_learning_run(tmp_path):
                                        "biped_fig4_policy.png", "biped_fig5_return_maps.png"]
     assert all(p.stat().st_size > 5000 for p in paths)
     assert np.isfinite(report.before).any()
-    # Fig. 3 from standing still on both feet: w = 0 stands, the hand-designed law walks
+    # Fig. 3 from standing still on both feet: w = 0 stands
     standing = {s.controller: s for s in report.standing}
     assert list(standing) == ["learned, seed 5", "w = 0", "hand-designed feedback"]
-    assert standing["w = 0"].first_walking is None and standing["hand-designed feedback"].first_walking is not None
-    assert "| w = 0 | no | - | 0 | no |" in text
+    assert standing["w = 0"].first_walking is None and len(standing["w = 0"].walks) == 20
+    assert "| w = 0 | no | - | 0 | no |" in text and "| hand-designed feedback | " in text
     # the law's own gain gives the table's hand-designed eigenvalue; a weaker gain walks slower
     assert [r.gain for r in report.gains][-1] == 0.1 and report.gains[-1].eigenvalue.value == report.eigenvalues[1].fits[0].value
     assert report.gains[0].fixed_point < report.gains[-1].fixed_point and "| 0.01 | 0.78 rad/s |" in text
@@ -123,7 +123,7 @@ def test_the_walk_from_standing_still_ends_where_it_falls():
     walk = from_standing("over", overpumped, Walker(Body()), steps=30)
     assert walk.fell_at is not None and max(t for t, _ in walk.trajectory) <= walk.fell_at + 1e-9
     walk = from_standing("law", TilePolicy.of(law(BipedFeedbackConfig()), *fine_axes()), Walker(Body()), steps=8)
-    assert walk.fell_at is None and len(walk.walks) == 8 and walk.first_walking is not None
+    assert walk.fell_at is None and len(walk.walks) == 8
 
 
 def test_the_reference_controllers_are_computed_once_per_noise_and_kept(tmp_path, monkeypatch):

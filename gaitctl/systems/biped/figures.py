@@ -39,12 +39,12 @@ def learning_curve(report, path: Path) -> Path:
 
 
 def trajectory(report, path: Path) -> Path:
-    """Fig. 3: theta_roll from standing still on both feet, under the learned policy, w = 0
-    and the hand-designed law (each marked where it fell, if it did)."""
-    figure = _figure(6.4, 2.2 * len(report.standing))[0]
+    """Fig. 3: theta_roll from standing still on both feet, under the first run's learned
+    policy, w = 0 and the hand-designed law (each marked where it fell, if it did)."""
+    shown = [report.standing[0]] + [w for w in report.standing if not w.controller.startswith("learned")]
+    figure = _figure(6.4, 2.2 * len(shown))[0]
     figure.clear()
-    for axes, walk in zip(figure.subplots(len(report.standing), 1, sharex=True, squeeze=False)[:, 0],
-                          report.standing):
+    for axes, walk in zip(figure.subplots(len(shown), 1, sharex=True, squeeze=False)[:, 0], shown):
         t, roll = zip(*walk.trajectory)
         axes.plot(t, roll, linewidth=1)
         axes.set_ylabel("theta_roll (rad)")

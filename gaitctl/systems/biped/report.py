@@ -1,9 +1,11 @@
 """The biped paper's results from actor_critic runs on the biped: the learning curve (Fig. 2),
-the roll trajectory from standing still (Fig. 3), the learned policy (Fig. 4), the return maps
-before and after learning (Fig. 5), the acceptance per seed and the return-map eigenvalue table
-with bootstrap intervals; and the tables of the runs that do not learn from w = 0 (references,
-a terrain change, a frozen policy), which need no learning run beside them. Data first
-(`extract`), renderers second."""
+the roll trajectory from standing still on both feet (Fig. 3, and whether each controller walks
+from there), the learned policy (Fig. 4), the return maps before and after learning (Fig. 5),
+the acceptance per seed and the paper's acceptance as one table, the return-map eigenvalues over
+evaluation seeds beside the noise-free local slope; and the tables of the runs that do not learn
+from w = 0 (references, a terrain change, a frozen policy), which need no learning run beside
+them, with the walking steps per window at several thresholds. Data first (`extract`),
+renderers second."""
 
 from __future__ import annotations
 
@@ -96,7 +98,7 @@ class BipedReport:
     policy: TilePolicy | None  # the first run's learned policy
     eigenvalues: list[Spread]  # passive down the ramp, the hand-designed law, the first run's learned policy
     per_run: dict[str, Spread]  # each run's learned eigenvalue over the evaluation seeds
-    standing: tuple[Standing, ...]  # Fig. 3: the first run's learned policy, w = 0, the hand-designed law
+    standing: tuple[Standing, ...]  # each learning run's policy, w = 0, the hand-designed law (Fig. 3: the first and those two)
     before: np.ndarray | None  # return-map sequences of the passive walker on flat ground (Fig. 5, left)
     others: tuple[Windowed, ...] = ()  # the same robot's other runs: references, terrain, frozen
     gains: tuple[GainRow, ...] = ()  # the hand-designed law at other gains
@@ -301,8 +303,8 @@ def extract(runs: list[SourceRun], trials: int = TRIALS, crossings: int = CROSSI
                                             start_up(_policy(r), _walker(_config(r)), 0, trials=start_trials))
                                            for r in runs)
     table = [refs.passive, refs.feedback, per_run[runs[0].path]]  # the paper's comparison
-    standing = (from_standing(f"learned, seed {runs[0].recipe.get('seed', 0)}", policy, walker, swing_s=refs.swing_s),
-                *refs.standing)
+    standing = tuple(from_standing(f"learned, seed {r.recipe.get('seed', 0)}", _policy(r), _walker(_config(r)),
+                                   swing_s=refs.swing_s) for r in runs) + refs.standing
     learning = [learning_of(r) for r in runs]
     groups = {"learned": learning, **{k: [o.learning for o in others if o.kind == k]
                                       for k in ("hand-designed feedback", "w = 0")}}

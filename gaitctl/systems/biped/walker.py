@@ -27,6 +27,7 @@ REST_SPEED = 0.03  # rad/s: a touch-down slower than this leaves both feet on th
 _SEARCHES = 8
 _UNARMED_DEPTH = 0.0002
 _DOUBLE_GAP = 1e-4  # m: a still walker whose swing foot is this close to its foothold stands on both feet
+_CONTACTS_MEET = 1e-4  # m: two feet whose contacts are this close stand on one line
 _EVENTS = ("touchdown", "crossing", "fall")
 
 
@@ -158,12 +159,12 @@ class _Integration:
         self.air = state.air
         self.advanced = 0.0  # m, the sagittal step of the last touch-down
         self.stepper = {1: plant.stepper(1), -1: plant.stepper(-1)}
-        self.free = {1: plant.acceleration(1), -1: plant.acceleration(-1)}
         # still, with the swing foot on its foothold: both feet carry the body until the ankles
         # unload one (`_hold`); no crossing counts until the first touch-down after that
         self.double = state.dphi == 0.0 and \
             abs(plant.lift(state.phi, state.ankles[0], state.ankles[2]) - state.foothold) < _DOUBLE_GAP
         self.released = False
+        self.torque = 0.0  # the disturbance of the control period under way (`advance` sets it)
         w = servo.natural_frequency
         self._stiffness, self._viscosity = -w * w, 2.0 * servo.damping * w
         # the servo's propagators over half and all of a plain control period
@@ -326,9 +327,9 @@ class _Integration:
     def _hold(self, dt: float) -> None:
         """One control period on both feet: the servos move the ankles, the body follows where
         the two feet on the ground put it (phi solved so that the swing foot stays on its
-        foothold), until a foot unloads: the body, free on the other foot alone, would roll
-        away from it faster than the held body does (the ground can push, not pull). The
-        double support is kinematic because it lasts only while the walker stands still."""
+        foothold), until the ground would have to pull on a foot to hold it (`_normal_forces`):
+        that foot lifts, and the walker goes on on the other. The double support is kinematic
+        because it lasts only while the walker stands still."""
         plant, (a0, r0, b0, q0) = self.plant, self.ankles
         u_st, u_sw = self.commands if self.side > 0 else self.commands[::-1]
         p00, p01, p10, p11 = self.servo.propagator(dt)
@@ -337,23 +338,54 @@ class _Integration:
         k, c = self._stiffness, self._viscosity
         accel_st, accel_sw = k * (a1 - u_st) - c * r1, k * (b1 - u_sw) - c * q1
         phi = self._on_both_feet(self.phi, a1, b1)
-        rate = -plant.lift_rate(phi, 0.0, a1, r1, b1, q1) / plant.lift_rate(phi, 1.0, a1, 0.0, b1, 0.0)
-        held = (rate - self.dphi) / dt  # the held body's roll acceleration over the period
+        slope = plant.lift_rate(phi, 1.0, a1, 0.0, b1, 0.0)
+        rate = -plant.lift_rate(phi, 0.0, a1, r1, b1, q1) / slope
+        # the swing foot's height stays put to second order too: its curvature along the motion
+        # (a central difference of `lift`) and the ankles' accelerations give phi''
+        h, lift = 1e-4, plant.lift
+        curvature = (lift(phi + h * rate, a1 + h * r1, b1 + h * q1) - 2.0 * lift(phi, a1, b1)
+                     + lift(phi - h * rate, a1 - h * r1, b1 - h * q1)) / (h * h)
+        held = -(plant.lift_rate(phi, 0.0, a1, accel_st, b1, accel_sw) + curvature) / slope
         self.phi, self.dphi, self.ankles = phi, rate, (a1, r1, b1, q1)
         self.time += dt
-        theta, dtheta = phi + a1, rate + r1
-        other_phi, other_rate = -(theta + b1), -(dtheta + q1)  # the same body on the other foot's frame
-        if self.free[self.side](phi, rate, a1, r1, accel_st, self.torque) > held:
+        stance, swing, apart = self._normal_forces(phi, rate, held, a1, r1, accel_st, b1)
+        # feet rolled inwards until their contacts meet stand on one line: the body tips onto
+        # the foot that carries more
+        if swing < 0.0 or (not apart and swing <= stance):
             self.double = False
-        elif self.free[-self.side](other_phi, other_rate, b1, q1, accel_sw, self.torque) > -(held + accel_st + accel_sw):
+        elif stance < 0.0 or not apart:
+            theta, dtheta = phi + a1, rate + r1
             self.double = False
-            self.side, self.phi, self.dphi, self.ankles = -self.side, other_phi, other_rate, (b1, q1, a1, r1)
+            self.side, self.phi, self.dphi, self.ankles = -self.side, -(theta + b1), -(dtheta + q1), (b1, q1, a1, r1)
             self.ground += self.foothold
             self.foothold = -self.foothold
         if not self.double:
             self.released = True
             self.lift = plant.lift(self.phi, self.ankles[0], self.ankles[2])
             self.margins = self._margins()
+
+    def _normal_forces(self, phi: float, dphi: float, ddphi: float, alpha: float, dalpha: float, ddalpha: float,
+                       alpha_swing: float) -> tuple[float, float, bool]:
+        """The ground's normal forces on the stance and the swing foot (N) that move the body as
+        the two feet hold it (phi'' = `ddphi`): Newton-Euler of the body, both contacts on the
+        ground line, so the tangential forces enter only as their sum. The body's sideways
+        acceleration is taken as 0: the held motion's (the stance foot rolling, the other
+        sliding) is not the body's, which with both feet down is shared by how each foot slips
+        (by symmetry, none under one command to both ankles). Whether the contacts are apart:
+        where they meet (the feet rolled inwards) the forces only say which foot carries more."""
+        pl = self.plant
+        theta, dtheta = phi + alpha, dphi + dalpha
+        ct, st = math.cos(theta), math.sin(theta)
+        qx, qy = pl.d * ct - pl.H * st, pl.d * st + pl.H * ct
+        gx, gy = pl.L * math.sin(phi) + qx, pl.R - pl.L * math.cos(phi) + qy
+        vx = -gy * dphi - qy * dalpha
+        ay = gx * ddphi + (vx + pl.R * dphi) * dphi + qx * ddalpha - qy * dtheta * dalpha
+        tangential = -pl.m * self.side * pl.gx_left
+        total = pl.m * (ay - pl.gy)
+        contact = pl.swing_lift(phi, alpha, alpha_swing)[1]  # the stance contact is the frame's origin
+        moment = pl.I * (ddphi + ddalpha) - gy * tangential - (self.torque - pl.c * dphi)
+        swing = (moment + gx * total) / contact if contact > _CONTACTS_MEET else 0.5 * total + moment
+        return total - swing, swing, contact > _CONTACTS_MEET
 
     def _note_lift(self) -> None:
         self.lift = max(self.lift, self.plant.lift(self.phi, self.ankles[0], self.ankles[2]))
