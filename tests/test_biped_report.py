@@ -52,6 +52,12 @@ def test_report_of_a_short_learning_run(tmp_path):
     assert biped.as_json(report)["runs"][0]["eigenvalue"]["trials"] == report.per_run[str(tmp_path / "run")].fits[0].trials
     assert biped.as_json(report)["walking_step"] == {"airtime_share": 0.75, "lift_mm": 2.0,
                                                      "passive_swing_s": report.swing_s}
+    import json
+
+    assert json.loads(json.dumps(biped.as_json(report)))["standing"][1] == {
+        "controller": "w = 0", "first_walking_step": None, "walking_steps": 0, "steps": 20, "fell_at_s": None}
+    assert biped.as_json(report)["contact"]["learned"] == {"friction_demand": None, "slips": None, "min_normal_n": None,
+                                                           "max_ankle_torque_nm": None}
     assert biped.as_json(report)["tile_usage"]["steps"] == 30 and isinstance(biped.as_json(report)["tile_usage"]["steps"], int)
     starts = dict(report.start_ups)
     assert list(starts) == ["w = 0", "hand-designed feedback", "hand-designed feedback on 161 x 161 tiles", "learned, seed 5"]

@@ -622,6 +622,8 @@ def as_json(report: BipedReport) -> dict[str, Any]:
                       if r.on_target_by() is not None else None, "on_target_by_1000": r.on_target_by(),
                       "eigenvalue": _spread_json(report.per_run[r.run])}
                      for r in report.learning],
+            "contact": {name: {"friction_demand": c.friction_demand, "slips": c.slips, "min_normal_n": c.min_normal_n,
+                               "max_ankle_torque_nm": c.max_ankle_torque_nm} for name, c in report.contact.items()},
             "standing": [{"controller": s.controller, "first_walking_step": s.first_walking,
                           "walking_steps": sum(s.walks), "steps": len(s.walks), "fell_at_s": s.fell_at}
                          for s in report.standing],
