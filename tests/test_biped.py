@@ -143,9 +143,9 @@ def test_the_desired_state_is_reachable_and_held():
 
 def test_from_a_slow_reset_the_hand_designed_law_walks_before_the_next_one_and_w_0_never():
     """The share of walks that reach the desired gait within 10 s."""
-    law_shares = start_up(feedback_policy(), Noise(), 0, speeds=(0.1, 0.4), trials=3)
+    law_shares = start_up(feedback_policy(), Walker(Body()), 0, speeds=(0.1, 0.4), trials=3)
     assert law_shares[0] > 0.0 and law_shares[1] == 1.0
-    assert start_up(passive(), Noise(), 0, speeds=(0.4, 0.8), trials=2) == [0.0, 0.0]
+    assert start_up(passive(), Walker(Body()), 0, speeds=(0.4, 0.8), trials=2) == [0.0, 0.0]
 
 
 def test_below_its_centre_tile_a_5_x_7_policy_gives_both_ankles_one_command():
@@ -173,6 +173,53 @@ def test_the_first_step_from_both_feet_down_reports_the_clearance_of_its_swings(
     first = [walk(feedback_policy(), v, 1)[0] for v in (0.9, 1.0, 1.05)]
     assert all(s.outcome == "crossed" and s.clearance > 0.002 for s in first)
     assert [s.touchdowns for s in first].count(1) >= 2
+
+
+def test_a_step_reports_its_swings_airtime_and_sagittal_advance():
+    # the hand-designed gait swings each foot for about the passive gait's swing (0.6 s) and
+    # takes full 6.5 cm steps; w = 0 rocking slowly on flat ground swings briefly and scuffs
+    fast, slow = walk(feedback_policy(), 1.0, 3)[-1], walk(passive(), 0.3, 1)[0]
+    assert 0.55 < fast.airtime < 0.7 and fast.advance == pytest.approx(Body().step_length)
+    assert slow.airtime < 0.4 and 0.0 < slow.advance < 0.5 * Body().step_length
+    assert fast.friction_demand is fast.min_normal is fast.max_ankle_torque is fast.slips is None  # not modelled
+    # a swing that spans the crossing keeps its airtime into the next step (State.air)
+    walker, rng = Walker(Body(), noise=QUIET), np.random.default_rng(0)
+    step, state = walker.step(State.crossing(1.0), feedback_policy(), FLAT, rng)
+    assert State.from_list(state.as_list()) == state and State.from_list(state.as_list()[:10]).air == 0.0
+
+
+def test_standing_still_on_both_feet_is_held_until_the_ankles_unload_a_foot():
+    standing = State.standing()
+    assert (standing.phi, standing.dphi, standing.ankles) == (0.0, 0.0, [0.0] * 4)
+    plant = Plant(Body(), FLAT)
+    assert plant.lift(standing.phi, standing.ankles[0], standing.ankles[2]) == pytest.approx(0.0, abs=1e-12)
+    # w = 0 stands: both feet carry the body for the step's 4 s, no touch-down, no roll
+    step, end = Walker(Body(), noise=Noise()).step(standing, passive(), FLAT, np.random.default_rng(0), record=True)
+    assert step.outcome == "halted" and step.touchdowns == 0 and max(abs(r) for _, r in step.trajectory) < 1e-3
+    # on both feet at rest each carries half the weight
+    from gaitctl.systems.biped.servo import Servo
+    from gaitctl.systems.biped.walker import _Integration
+
+    held = _Integration(plant, Servo(), standing, FLAT, np.zeros(4))
+    half = 0.5 * plant.m * G_EARTH
+    assert held.double and held._normal_forces(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0) == pytest.approx((half, half, True))
+    # one command to both ankles rolls both feet alike and the body stays level on them; rolled
+    # inwards until the contacts meet, it tips onto one foot
+    for command, stands in ((-0.1, True), (-0.03, True), (0.03, True), (0.1, False)):
+        weights = np.zeros(35)
+        weights[17] = command
+        both = TilePolicy(Axis(-0.3, 0.3, 5), Axis(-2.0, 2.0, 7), list(weights))
+        step, _ = Walker(Body(), noise=QUIET).step(standing, both, FLAT, np.random.default_rng(0), record=True)
+        assert (step.touchdowns == 0 and max(abs(r) for _, r in step.trajectory) < 1e-6) == stands, command
+    # the right ankle alone tilting the body towards its foot unloads the left one: the body
+    # rolls onto the right foot (theta_roll < 0) and the left lifts off the ground
+    class RightAnkle(TilePolicy):
+        def mirrored(self, limit):
+            return lambda roll, rate: (0.1, 17, 0.0, 17)
+
+    step, end = Walker(Body(), noise=QUIET).step(standing, RightAnkle(Axis(-0.3, 0.3, 5), Axis(-2.0, 2.0, 7), [0.0] * 35),
+                                                 FLAT, np.random.default_rng(0), record=True)
+    assert end.side == -1 and min(r for _, r in step.trajectory) < -0.05 and end.lift > 0.001
 
 
 def test_a_step_that_halts_ends_standing_still_whatever_the_ankles_do():
@@ -286,13 +333,21 @@ def test_a_trial_is_one_step_and_the_robot_walks_on_between_trials():
     assert second.observations["start_roll_velocity"] == seen["roll_velocity"]
     assert first.truth == -cost(seen["roll"], seen["roll_velocity"], 1.0) == -seen["cost"]
     assert 0.6 < seen["duration_s"] < 1.6 and seen["tiles"] and seen["outcome"] == "crossed"
+    assert seen["airtime_s"] > 0.3 and seen["advance_mm"] == pytest.approx(65.0) and seen["slips"] is None
+    assert seen["friction_demand"] is seen["min_normal_n"] is seen["max_ankle_torque_nm"] is None
 
 
-def test_resets_when_halted_too_slow_and_every_ten_seconds_as_events():
+def test_resets_when_halted_every_ten_seconds_and_too_slow_if_asked_as_events():
     halted = robot(start_roll_velocity=0.1).execute(params(halting_policy()), np.random.default_rng(0))
     assert halted.observations["outcome"] == "halted"
     assert [(e["when"], e["reason"]) for e in halted.events] == [("before", "start"), ("after", "halted")]
-    slow = robot(start_roll_velocity=0.1).execute(params(), np.random.default_rng(0))  # crosses, below 0.1 rad/s
+    # a crossing below 0.1 rad/s resets only with reset.too_slow; the paper's resets (halting
+    # standing still, 10 s of walking) leave the slow rocking to the controller
+    assert robot().config.reset.too_slow is False
+    kept = robot(start_roll_velocity=0.1).execute(params(), np.random.default_rng(0))
+    assert kept.observations["outcome"] == "crossed" and kept.observations["true_roll_velocity"] < 0.1
+    assert [e["reason"] for e in kept.events] == ["start"]
+    slow = robot(start_roll_velocity=0.1, reset={"too_slow": True}).execute(params(), np.random.default_rng(0))
     assert slow.observations["outcome"] == "crossed" and slow.events[-1]["reason"] == "too slow"
     assert slow.events[-1]["crossing_velocity"] == slow.observations["true_roll_velocity"] < 0.1
     walking = robot(start_roll_velocity=0.9)
@@ -407,3 +462,68 @@ def test_exploration_is_gaussian_per_weight_and_frozen_when_not_learning():
 def test_the_hand_designed_controller_never_changes():
     controller = BipedFeedback(space=SPACE)
     assert controller.ask(np.random.default_rng(0)) == controller.ask(np.random.default_rng(1))
+
+
+# -- the walking step and the eigenvalues, as the report measures them -----------------------
+def test_a_walking_step_is_off_the_ground_long_enough_lands_ahead_and_clears():
+    from gaitctl.systems.biped.analysis import walking_step
+
+    walking = {"outcome": "crossed", "airtime_s": 0.6, "advance_mm": 65.0, "clearance_mm": 4.0}
+    assert walking_step(walking, 0.75, 2.0, swing_s=0.62) is True
+    rocking = {"outcome": "crossed", "airtime_s": 0.3, "advance_mm": 20.0, "clearance_mm": 0.6}  # w = 0 at 0.3 rad/s
+    assert walking_step(rocking, 0.75, 2.0, swing_s=0.62) is False
+    for change in ({"airtime_s": 0.4}, {"advance_mm": 0.0}, {"clearance_mm": 1.9}, {"outcome": "halted"}):
+        assert walking_step({**walking, **change}, 0.75, 2.0, swing_s=0.62) is False, change
+    assert walking_step({**walking, "airtime_s": 0.4}, 0.5, 2.0, swing_s=0.62) is True  # a lower share
+    assert walking_step({"outcome": "crossed", "clearance_mm": 4.0}) is None  # a log from before the airtime
+
+
+def test_on_the_frontal_model_the_hand_designed_law_walks_and_w_0_rocks_to_a_halt():
+    from gaitctl.systems.biped.analysis import passive_swing_s, walking_step
+
+    swing = passive_swing_s(Walker(Body(), noise=Noise()))  # noise-free whatever the walker's noise
+    assert 0.55 < swing < 0.7 and swing == passive_swing_s(Walker(Body(), noise=QUIET))
+
+    def walks(policy, start, steps):
+        return [walking_step({"outcome": s.outcome, "airtime_s": s.airtime, "advance_mm": 1000 * s.advance,
+                              "clearance_mm": 1000 * s.clearance}) for s in walk(policy, start, steps, noise=Noise())]
+
+    assert all(walks(feedback_policy(), 0.4, 40)[3:])
+    rocking = walks(passive(), 1.0, 40)
+    assert rocking[0] and not any(rocking[20:])  # the passive walker on flat walks a few steps on its energy
+    assert not any(walks(passive(), 0.4, 20))
+
+
+class _KnownMap:
+    """A walker whose return map is x -> 0.4 + 0.6 x - 0.2 (x - 1)^2 (fixed point 1.0, slope 0.6
+    there), its noise added to the crossing when it has any."""
+
+    noise = Noise()
+
+    def step(self, state, policy, terrain, rng, record=False):
+        from gaitctl.systems.biped.walker import Step
+
+        x = state.dphi
+        later = 0.4 + 0.6 * x - 0.2 * (x - 1.0) ** 2 + self.noise.roll_velocity * rng.standard_normal()
+        return Step("crossed", 0.0, later, later, 1.0, 0.004, [], 2), State.crossing(later)
+
+
+def test_the_noise_free_slope_is_the_maps_derivative_at_its_fixed_point():
+    from gaitctl.systems.biped.analysis import noise_free_slope
+
+    walker = _KnownMap()
+    point, local = noise_free_slope(walker, passive(), FLAT)
+    assert point == pytest.approx(1.0, abs=1e-4) and local == pytest.approx(0.6, abs=1e-3)
+    assert noise_free_slope(walker, passive(), FLAT, h=0.1, at=0.5)[1] == pytest.approx(0.6 + 0.2, abs=1e-9)
+    assert walker.noise == Noise()  # the quiet copy is the one walked
+
+
+def test_the_eigenvalue_over_evaluation_seeds_is_a_spread_beside_the_noise_free_slope():
+    from gaitctl.systems.biped.analysis import eigenvalue_spread
+
+    spread = eigenvalue_spread("hand-designed feedback", feedback_policy(), FLAT, Walker(Body()), "flat",
+                               seeds=(0, 1, 2), trials=3, crossings=8)
+    assert [f.trials for f in spread.fits] == [3, 3, 3] and len(set(spread.values)) == 3
+    assert min(spread.values) <= spread.median <= max(spread.values)
+    assert spread.fixed_point == pytest.approx(0.98, abs=0.01) and spread.slope == pytest.approx(0.23, abs=0.02)
+    assert spread.wide_slope is not None and spread.wide_slope != spread.slope
