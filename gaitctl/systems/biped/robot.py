@@ -18,7 +18,8 @@ score is the same cost of the crossing its own IMU saw.
 
 from __future__ import annotations
 
-from typing import Annotated, Any
+import math
+from typing import Annotated, Any, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
@@ -29,9 +30,11 @@ from gaitctl.core.robot import Robot
 from gaitctl.core.space import Structured
 from gaitctl.core.trial import Execution, FinishedTrial
 
+from .body3d import Body3D, calibrated
 from .model import Body, Terrain
 from .tiles import TilePolicy
 from .walker import Noise, State, Walker
+from .walker3d import Walker3D
 
 # Each terrain field's range, once: the recipe's terrain and a change of it take the same.
 LateralSlope = Annotated[float, Field(ge=-0.1, le=0.1)]
@@ -87,8 +90,37 @@ class ResetConfig(BaseModel):
         return self
 
 
+class BodyConfig(BaseModel):
+    """The 3-D model's physical options (`model: mujoco`; body3d.py has the rest and their sources)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    mu: float = Field(Body3D.mu, gt=0, description="sliding friction between sole and floor")
+    servo_torque_nm: float = Field(Body3D.servo_torque, gt=0, description="the ankle servos' stall torque, N m")
+    servo_speed_rpm: float = Field(round(Body3D.servo_speed * 60 / (2 * math.pi), 6), gt=0,
+                                   description="the ankle servos' no-load speed, rpm")
+    foot_spacing_m: float = Field(Body3D.foot_spacing, gt=0, description="between the two ankle-roll axes, m")
+    foot_width_m: float = Field(Body3D.foot_width, gt=0, description="each sole across, m; below foot_spacing_m")
+
+    @model_validator(mode="after")
+    def _feet_apart(self) -> BodyConfig:
+        if self.foot_width_m >= self.foot_spacing_m:
+            raise ValueError(f"the feet overlap: foot_width_m ({self.foot_width_m:g}) must be less than "
+                             f"foot_spacing_m ({self.foot_spacing_m:g}), the soles being centred on the ankles")
+        return self
+
+    def body(self) -> Body3D:
+        """The calibrated 3-D body with these options."""
+        return calibrated(mu=self.mu, servo_torque=self.servo_torque_nm,
+                          servo_speed=self.servo_speed_rpm * 2 * math.pi / 60, foot_spacing=self.foot_spacing_m,
+                          foot_width=self.foot_width_m)
+
+
 class BipedConfig(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
+    model: Literal["frontal", "mujoco"] = Field("frontal", description="the simulator: the frontal-plane ODE "
+                                                                       "(walker.py) or the 3-D MuJoCo model "
+                                                                       "(walker3d.py)")
+    body: BodyConfig = BodyConfig()
     terrain: TerrainConfig = TerrainConfig()
     terrain_changes: list[TerrainChange] = Field([], description="later terrains, each from a step on")
     noise: NoiseConfig = NoiseConfig()
@@ -117,6 +149,14 @@ def _rig_profile(config: BipedConfig):
     return None if profile.simulated else profile
 
 
+def walker_for(config: BipedConfig) -> Walker | Walker3D:
+    """The simulator a config names, with its noise."""
+    noise = Noise(config.noise.torque_nm, config.noise.roll_rad, config.noise.roll_velocity_rad_s)
+    if config.model == "mujoco":
+        return Walker3D(config.body.body(), noise=noise)
+    return Walker(Body(), noise=noise)
+
+
 def cost(roll: float, roll_velocity: float, target: float) -> float:
     """g(x) = 1/2 |x - x_d|^2 with x_d = (0 rad, target rad/s) at the crossing."""
     return 0.5 * (roll * roll + (roll_velocity - target) ** 2)
@@ -125,7 +165,8 @@ def cost(roll: float, roll_velocity: float, target: float) -> float:
 class Biped(Robot):
     Config = BipedConfig
     provides_truth = True
-    simulator = tuple(f"systems/biped/{name}" for name in ("model.py", "servo.py", "tiles.py", "walker.py", "robot.py"))
+    simulator = tuple(f"systems/biped/{name}" for name in ("model.py", "servo.py", "tiles.py", "walker.py", "robot.py",
+                                                           "body3d.py", "walker3d.py", "calibration3d.json"))
     units = {"roll_velocity": "rad/s", "crossing_velocity": "rad/s", "lateral_slope": "rad", "ramp": "rad",
              "rolling_damping": "N m s/rad", "bumps_mm": "mm"}
 
@@ -174,8 +215,7 @@ class Biped(Robot):
 
     def __init__(self, config: BipedConfig, *, space, seed: int = 0):
         super().__init__(config, space=space, seed=seed)
-        noise = config.noise
-        self.walker = Walker(Body(), noise=Noise(noise.torque_nm, noise.roll_rad, noise.roll_velocity_rad_s))
+        self.walker = walker_for(config)
         self.visits = np.zeros(config.reset.bins)
         self.steps = 0
         self.since_reset = 0.0

@@ -50,14 +50,18 @@ class State:
     foothold: float = 0.0  # height of the next foothold above the stance ground (m)
     lift: float = 0.0  # the swing foot's highest lift since it left the ground (m)
     ground: float = 0.0  # height of the stance foothold above the level floor (m)
+    # the 3-D model's exact state (walker3d.py: MuJoCo's, then its own); None: placed from the above
+    physics: list[float] | None = None
 
     def as_list(self) -> list[float]:
-        return [float(self.side), self.phi, self.dphi, *self.ankles, self.foothold, self.lift, self.ground]
+        return [float(self.side), self.phi, self.dphi, *self.ankles, self.foothold, self.lift, self.ground,
+                *(self.physics or ())]
 
     @classmethod
     def from_list(cls, values) -> State:
         ground = values[9] if len(values) > 9 else 0.0  # logs written before the floor was tracked
-        return cls(int(values[0]), values[1], values[2], list(values[3:7]), values[7], values[8], ground)
+        physics = list(values[10:]) if len(values) > 10 else None
+        return cls(int(values[0]), values[1], values[2], list(values[3:7]), values[7], values[8], ground, physics)
 
     @classmethod
     def crossing(cls, roll_velocity: float) -> State:
@@ -75,6 +79,12 @@ class Step:
     clearance: float  # m: the lower of the two swing feet's highest lift
     tiles: list[int]
     touchdowns: int
+    airtime: float = 0.0  # s: the lower of the last two swings' times off the ground (as clearance)
+    advance: float = 0.0  # m: how far ahead of the stance foot the last swing foot landed (sagittal)
+    friction_demand: float | None = None  # max |F_t|/N at the stance foot over the step's ticks
+    min_normal: float | None = None  # N: the lowest total normal force on the ground over the step
+    max_ankle_torque: float | None = None  # N m: the largest ankle torque the servos exerted
+    slips: int | None = None  # ticks on which the stance foot slid (tangential speed above a stated 5 mm/s)
     trajectory: list[tuple[float, float]] | None = None
 
 
@@ -121,7 +131,7 @@ class Walker:
         end = State(s.side, s.phi, s.dphi, list(s.ankles), s.foothold, s.lift, s.ground)
         estimate = (roll + self.noise.roll * draws[3, 0], rate + self.noise.roll_velocity * draws[3, 1])
         return Step(outcome, estimate[0], estimate[1], rate, s.time, s.clearance(outcome), sorted(tiles),
-                    s.touchdowns, trajectory), end
+                    s.touchdowns, trajectory=trajectory), end
 
 
 class _Integration:
