@@ -158,10 +158,13 @@ def test_a_resumed_run_walks_on_exactly_as_the_whole_run():
 
 
 def test_a_smaller_physics_timestep_gives_the_same_steps():
-    """2 ms (the model's) against 1 ms: the gait to a few milliseconds and hundredths of a rad/s;
-    the lowest normal force, read once a control period through the touch-downs, to 3 N of 28."""
+    """1 ms (the model's) against 0.5 ms: the gait to a few milliseconds, hundredths of a rad/s and
+    millimetres of step; the lowest normal force, read once a control period through the
+    touch-downs, to 3 N of 28."""
     coarse, _ = walk(Walker3D(calibrated(), noise=QUIET), 3)
-    fine, _ = walk(Walker3D(calibrated(), noise=QUIET, timestep=0.001), 3)
+    walker = Walker3D(calibrated(), noise=QUIET, timestep=0.0005)
+    fine, _ = walk(walker, 3)
+    assert walker.sim(RAMP).model.opt.timestep == 0.0005 and walker.sim(RAMP).substeps == 20
     assert [s.outcome for s in fine] == [s.outcome for s in coarse] == ["crossed"] * 3
     for a, b in zip(coarse, fine):
         assert a.duration == pytest.approx(b.duration, abs=0.005)

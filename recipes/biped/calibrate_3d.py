@@ -1,14 +1,14 @@
 """Fit the 3-D biped's uncertain parameters to the paper's passive gait and write them to
 gaitctl/systems/biped/calibration3d.json, which `body3d.calibrated()` reads.
 
-    python recipes/biped/calibrate_3d.py [--maxiter 12] [--popsize 8]
+    python recipes/biped/calibrate_3d.py [--maxiter 30] [--popsize 10]
 
 The paper's passive robot (w = 0, the ankles holding zero) walks down a 0.027 rad ramp at about
 0.8 Hz (one return-map step of two footsteps in 1.25 s), its desired gait crosses theta_roll = 0 at
 about 1.0 rad/s, and it takes steps of about 6.5 cm (on 0.03 rad). The model walks 12 steps
 without noise from a crossing at 1.0 rad/s; the last 6 are compared with those three numbers.
 The fitted parameters are the ones the paper gives no figure for: the sole's radius across and
-along the foot, the legs' centre-of-mass height and the hip's damping. scipy's differential
+along the foot, the legs' centre-of-mass height and inertia, and the hip's damping. scipy's differential
 evolution searches their box (the objective is a walk with discrete events, so it is not smooth
 enough for a gradient method), Nelder-Mead polishes the best point.
 """
@@ -38,7 +38,7 @@ TARGETS = (("duration", 1.25, "s", "one return-map step (two footsteps) at 0.8 H
            ("advance", 0.065, "m", "step length (the paper's, on 0.03 rad)"))
 # (name, low, high): the box searched, within the paper's 0.44 m, 2.9 kg robot
 FITTED = (("foot_radius", 0.22, 0.50), ("sagittal_radius", 0.08, 0.80), ("com_height", 0.15, 0.30),
-          ("hip_damping", 0.0, 0.05))
+          ("hip_damping", 0.0, 0.05), ("gyration_scale", 0.6, 1.3))
 
 
 def walk(body: Body3D) -> dict[str, float] | None:
@@ -77,8 +77,8 @@ def cost(x) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser()
-    parser.add_argument("--maxiter", type=int, default=12)
-    parser.add_argument("--popsize", type=int, default=8)
+    parser.add_argument("--maxiter", type=int, default=30)
+    parser.add_argument("--popsize", type=int, default=10)
     parser.add_argument("--out", type=Path, default=CALIBRATION)
     args = parser.parse_args()
     start = time.perf_counter()

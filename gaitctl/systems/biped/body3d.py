@@ -34,7 +34,7 @@ import numpy as np
 from .model import G_EARTH, Terrain
 
 CALIBRATION = Path(__file__).with_name("calibration3d.json")
-TIMESTEP = 0.002  # s: tests/test_biped3d.py checks a step against 1 ms
+TIMESTEP = 0.001  # s: at 2 ms the sagittal step moves by centimetres (tests/test_biped3d.py: 1 ms against 0.5 ms)
 _GRID = (13, 9)  # sole vertices across x along; ~0.03 rad between rows across the foot
 SOLES = ("sole_left", "sole_right")
 
@@ -62,13 +62,14 @@ class Body3D:
     ankle_height: float = 0.04  # m, ankle-roll axis above the sole's lowest point (as the frontal model)
     hip_height: float = 0.36  # m, the hip pitch axis above the floor standing
     sole_mass: float = 0.05  # kg, each sole plate
-    leg_gyration: tuple[float, float, float] = (0.117, 0.119, 0.034)  # m, each leg about its centre of
-    # mass (roll, pitch, yaw): a uniform 0.40 x 0.10 x 0.06 m frame
+    gyration: tuple[float, float, float] = (0.117, 0.119, 0.034)  # m, each leg about its centre of mass in
+    # roll, pitch and yaw: a uniform 0.40 x 0.10 x 0.06 m frame, before gyration_scale
     # -- calibrated (recipes/biped/calibrate_3d.py -> calibration3d.json) --
     foot_radius: float = 0.30  # m, the sole across the foot (frontal plane)
     sagittal_radius: float = 0.30  # m, the sole along the foot
     com_height: float = 0.22  # m, each leg's centre of mass above the floor standing
     hip_damping: float = 0.01  # N m s/rad, the passive hip
+    gyration_scale: float = 1.0  # the legs' roll and pitch gyration over the uniform frame's (mass spread)
     rolling_damping: float = 0.0  # N m s/rad, the floor's resistance to the stance foot's roll
 
     @property
@@ -92,9 +93,6 @@ class Body3D:
 
     def with_changes(self, **changes) -> Body3D:
         return replace(self, **changes)
-
-
-CALIBRATED = ("foot_radius", "sagittal_radius", "com_height", "hip_damping", "rolling_damping")
 
 
 def calibrated(**changes) -> Body3D:
@@ -129,7 +127,7 @@ def model_xml(body: Body3D, terrain: Terrain = Terrain(), lanes: bool = False, t
     gx = G_EARTH * math.sin(terrain.ramp)
     gy = -G_EARTH * math.cos(terrain.ramp) * math.sin(terrain.lateral_slope)
     gz = -G_EARTH * math.cos(terrain.ramp) * math.cos(terrain.lateral_slope)
-    kx, ky, kz = body.leg_gyration
+    kx, ky, kz = body.gyration_scale * body.gyration[0], body.gyration_scale * body.gyration[1], body.gyration[2]
     leg_inertia = _floats(body.leg_mass * np.square([kx, ky, kz]))
     # a sole plate's inertia about the ankle: a slab of the sole's size
     w, ln = body.foot_width, body.foot_length

@@ -25,6 +25,7 @@ SLIP_SPEED = 0.005  # m/s: a stance sole whose contact point moves faster than t
 _DOWN = 1e-3  # N: a sole carrying less than this is off the ground
 _SUPPORT = 0.05  # share of the weight a sole must carry for its friction demand to count
 _REST_TICKS = 10  # control periods with both feet down and the roll slower than REST_SPEED: at rest
+BOUNCE_S = 0.05  # a foot that leaves the ground this soon after landing bounced: its swing goes on
 
 
 class Walker3D:
@@ -221,14 +222,13 @@ class _Sim:
         if state.physics is not None:
             physics = np.asarray(state.physics, dtype=float)
             mujoco.mj_setState(m, d, physics[:self.state_size], self.spec)
-            extra = physics[self.state_size:]  # the walker's own: airborne time, lift, lane, last contact x, L and R
-            self.air = [float(extra[0]), float(extra[1])]
-            self.lift = [float(extra[2]), float(extra[3])]
-            self.lane_heights = [float(extra[4]), float(extra[5])]
-            self.last_x = [float(extra[6]), float(extra[7])]
+            # the walker's own, left and right: the last swing's airborne time and lift, the lane's
+            # height, the last contact's x, down (1) or not, time since landing
+            extra = [float(x) for x in physics[self.state_size:]]
+            self.air, self.lift, self.lane_heights, self.last_x = extra[0:2], extra[2:4], extra[4:6], extra[6:8]
+            self.down, self.grounded = [x == 1.0 for x in extra[8:10]], extra[10:12]
             self._set_lanes()
             mujoco.mj_forward(m, d)
-            self.down = [a == 0.0 for a in self.air]
             return
         self._place(state)
 
@@ -265,6 +265,7 @@ class _Sim:
         self.lift = [0.0, 0.0]
         self.last_x = [points[0][0], points[1][0]]
         self.down = [True, True]
+        self.grounded = [math.inf, math.inf]
 
     def _set_lanes(self) -> None:
         if self.lanes is not None:
@@ -286,7 +287,8 @@ class _Sim:
         ankles = [float(q[self.ankles[stance]]), float(v[self.ankle_rates[stance]]),
                   float(q[self.ankles[swing]]), float(v[self.ankle_rates[swing]])]
         phi, dphi = side * roll - ankles[0], side * rate - ankles[1]
-        extra = [*self.air, *self.lift, *self.lane_heights, *self.last_x]
+        grounded = [min(g, 1e3) for g in self.grounded]  # finite: a log is JSON
+        extra = [*self.air, *self.lift, *self.lane_heights, *self.last_x, *(float(x) for x in self.down), *grounded]
         return State(side, phi, dphi, ankles, 0.0, max(self.lift), 0.0,
                      physics=[float(x) for x in physics] + [float(x) for x in extra])
 
@@ -317,6 +319,7 @@ class _Watch:
         self.fell = False
         self._still = 0
         self._pending = [None, None]  # a lane height waiting for its foot to rise above it
+        self._bounced = [False, False]
 
     def watch(self, dt: float) -> None:
         sim = self.sim
@@ -335,19 +338,26 @@ class _Watch:
             if down and sim.foot_roll(i) > sim.edge:
                 self.fell = True
             if sim.down[i] and not down:
-                sim.air[i], sim.lift[i] = 0.0, 0.0
-                self._next_lane(i)
+                if sim.grounded[i] < BOUNCE_S:
+                    self._bounced[i] = True
+                else:
+                    sim.air[i], sim.lift[i] = 0.0, 0.0
+                    self._next_lane(i)
             if not down:
                 sim.air[i] += dt
                 height = sim.lowest(i)[2]
                 sim.lift[i] = max(sim.lift[i], height - sim.lane_heights[i])
                 self._raise_lane(i, height)
             elif not sim.down[i]:
-                self.touchdowns += 1
+                if not self._bounced[i]:
+                    self.touchdowns += 1
+                    x = point[i][0] if point[i] is not None else sim.lowest(i)[0]
+                    self.advance = x - sim.last_x[1 - i]
+                self._bounced[i] = False
                 self.airtimes[i], self.lifts[i] = sim.air[i], sim.lift[i]
-                x = point[i][0] if point[i] is not None else sim.lowest(i)[0]
-                self.advance = x - sim.last_x[1 - i]
-                sim.air[i] = 0.0
+                sim.grounded[i] = 0.0
+            else:
+                sim.grounded[i] += dt
             if down:
                 sim.last_x[i] = point[i][0] if point[i] is not None else sim.last_x[i]
             sim.down[i] = down
