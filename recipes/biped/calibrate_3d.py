@@ -30,6 +30,7 @@ from gaitctl.systems.biped.tiles import passive
 from gaitctl.systems.biped.walker import Noise, State
 from gaitctl.systems.biped.walker3d import Walker3D
 
+ROOT = Path(__file__).resolve().parents[2]
 RAMP = Terrain(ramp=0.027)
 STEPS, JUDGED = 12, 6
 # (name, the paper's number, unit, what it is)
@@ -96,7 +97,8 @@ def main() -> None:
                      "residual": (value - target) / target})
     args.out.write_text(json.dumps({"body": fitted, "ramp": RAMP.ramp, "targets": rows,
                                     "evaluations": int(found.nfev + polished.nfev)}, indent=2) + "\n")
-    print(f"fitted in {elapsed:.0f} s ({found.nfev + polished.nfev} walks of {STEPS} steps), written to {args.out}")
+    shown = args.out.resolve().relative_to(ROOT) if args.out.resolve().is_relative_to(ROOT) else args.out
+    print(f"fitted in {elapsed:.0f} s ({found.nfev + polished.nfev} walks of {STEPS} steps), written to {shown}")
     for (name, low, high), v in zip(FITTED, best):
         print(f"  {name} = {v:.4f} (searched {low:g} - {high:g})")
     print("| the paper | target | the model | residual |")
