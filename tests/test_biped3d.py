@@ -173,3 +173,25 @@ def test_a_smaller_physics_timestep_gives_the_same_steps():
         assert a.advance == pytest.approx(b.advance, abs=0.002)
     for a, b in zip(coarse[:2], fine[:2]):
         assert a.min_normal == pytest.approx(b.min_normal, abs=3.0)
+
+
+def test_the_terrain_tilts_gravity_damps_the_roll_and_draws_each_foothold():
+    walker = Walker3D(calibrated(), noise=QUIET)
+    gravity = walker.sim(Terrain(ramp=0.027, lateral_slope=0.02)).model.opt.gravity
+    assert gravity[0] == pytest.approx(9.81 * np.sin(0.027)) and gravity[1] < 0 and gravity[2] < -9.7
+    plain, _ = walk(Walker3D(calibrated(), noise=QUIET), 3)
+    carpet, _ = walk(Walker3D(calibrated(), noise=QUIET), 3, terrain=RAMP.with_changes(rolling_damping=0.05))
+    assert carpet[-1].true_roll_velocity < plain[-1].true_roll_velocity - 0.1
+    bumpy = RAMP.with_changes(bumps_mm=2.0)
+    steps, end = walk(Walker3D(calibrated(), noise=QUIET), 2, terrain=bumpy)
+    lanes = end.physics[-9:-7]  # the lanes' heights, left and right
+    assert steps[0].outcome == "crossed" and 0 < abs(lanes[0]) < 0.008 and 0 < abs(lanes[1]) < 0.008
+    assert lanes[0] != lanes[1]
+
+
+def test_rolling_too_fast_tips_the_robot_over_its_soles_outer_edge():
+    body = calibrated()
+    step, _ = Walker3D(body, noise=QUIET).step(State.crossing(2.0), passive(), FLAT, np.random.default_rng(0))
+    assert step.outcome == "fell" and step.true_roll_velocity == 0.0 and step.roll > body.edge_roll
+    slow, _ = Walker3D(body, noise=QUIET).step(State.crossing(1.0), passive(), FLAT, np.random.default_rng(0))
+    assert slow.outcome == "crossed"

@@ -1,7 +1,7 @@
 """Fit the 3-D biped's uncertain parameters to the paper's passive gait and write them to
 gaitctl/systems/biped/calibration3d.json, which `body3d.calibrated()` reads.
 
-    python recipes/biped/calibrate_3d.py [--maxiter 30] [--popsize 10]
+    python recipes/biped/calibrate_3d.py [--maxiter 60] [--popsize 12]
 
 The paper's passive robot (w = 0, the ankles holding zero) walks down a 0.027 rad ramp at about
 0.8 Hz (one return-map step of two footsteps in 1.25 s), its desired gait crosses theta_roll = 0 at
@@ -78,8 +78,8 @@ def cost(x) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser()
-    parser.add_argument("--maxiter", type=int, default=30)
-    parser.add_argument("--popsize", type=int, default=10)
+    parser.add_argument("--maxiter", type=int, default=60)
+    parser.add_argument("--popsize", type=int, default=12)
     parser.add_argument("--out", type=Path, default=CALIBRATION)
     args = parser.parse_args()
     start = time.perf_counter()

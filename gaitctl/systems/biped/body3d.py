@@ -35,7 +35,7 @@ from .model import G_EARTH, Terrain
 
 CALIBRATION = Path(__file__).with_name("calibration3d.json")
 TIMESTEP = 0.001  # s: at 2 ms the sagittal step moves by centimetres (tests/test_biped3d.py: 1 ms against 0.5 ms)
-_GRID = (13, 9)  # sole vertices across x along; ~0.03 rad between rows across the foot
+_GRID = (13, 9)  # sole vertices across x along: 5 mm apart across the foot, 15 mm along
 SOLES = ("sole_left", "sole_right")
 
 

@@ -148,6 +148,7 @@ class _Sim:
         self.edge = body.edge_roll
         self.down = [True, True]
         self.lane_heights = [0.0, 0.0]
+        self.boundary = 0.0  # y of the line between the two lanes
         self._force = np.zeros(6)
 
     # -- reading the body -------------------------------------------------------------------
@@ -164,6 +165,18 @@ class _Sim:
         """Foot i's roll outward (toward its own side) in the world."""
         r = self.data.xmat[self.feet[i]]
         return (1 if i == 0 else -1) * math.asin(max(-1.0, min(1.0, -r[7])))
+
+    def beyond(self, i: int, point) -> bool:
+        """Whether the robot's centre of mass has passed outward of sole i's contact `point`
+        (on its outer edge: the robot tips over it)."""
+        if point is None:
+            return False
+        r = self.data.xmat[self.root]
+        ax, ay = r[1], r[4]  # the hip axis, pointing left
+        norm = math.hypot(ax, ay)
+        com = self.data.subtree_com[self.root]
+        outward = (1 if i == 0 else -1) * ((com[0] - point[0]) * ax + (com[1] - point[1]) * ay) / norm
+        return outward > 0.0
 
     def lowest(self, i: int) -> tuple[float, float, float]:
         """Sole i's lowest point (x, y, z) in the world."""
@@ -223,10 +236,10 @@ class _Sim:
             physics = np.asarray(state.physics, dtype=float)
             mujoco.mj_setState(m, d, physics[:self.state_size], self.spec)
             # the walker's own, left and right: the last swing's airborne time and lift, the lane's
-            # height, the last contact's x, down (1) or not, time since landing
+            # height, the last contact's x, down (1) or not, time since landing; the lanes' boundary
             extra = [float(x) for x in physics[self.state_size:]]
             self.air, self.lift, self.lane_heights, self.last_x = extra[0:2], extra[2:4], extra[4:6], extra[6:8]
-            self.down, self.grounded = [x == 1.0 for x in extra[8:10]], extra[10:12]
+            self.down, self.grounded, self.boundary = [x == 1.0 for x in extra[8:10]], extra[10:12], extra[12]
             self._set_lanes()
             mujoco.mj_forward(m, d)
             return
@@ -240,7 +253,7 @@ class _Sim:
 
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
-        self.lane_heights = [0.0, 0.0]
+        self.lane_heights, self.boundary = [0.0, 0.0], 0.0
         self._set_lanes()
         side = state.side
         stance, swing = (0, 1) if side > 0 else (1, 0)
@@ -269,7 +282,8 @@ class _Sim:
 
     def _set_lanes(self) -> None:
         if self.lanes is not None:
-            for lane, height in zip(self.lanes, self.lane_heights):
+            for lane, height, side in zip(self.lanes, self.lane_heights, (1, -1)):
+                self.model.geom_pos[lane, 1] = self.boundary + side * self.model.geom_size[lane, 1]
                 self.model.geom_pos[lane, 2] = height - self.model.geom_size[lane, 2]
 
     def state(self, watch: _Watch) -> State:
@@ -288,7 +302,8 @@ class _Sim:
                   float(q[self.ankles[swing]]), float(v[self.ankle_rates[swing]])]
         phi, dphi = side * roll - ankles[0], side * rate - ankles[1]
         grounded = [min(g, 1e3) for g in self.grounded]  # finite: a log is JSON
-        extra = [*self.air, *self.lift, *self.lane_heights, *self.last_x, *(float(x) for x in self.down), *grounded]
+        extra = [*self.air, *self.lift, *self.lane_heights, *self.last_x, *(float(x) for x in self.down), *grounded,
+                 self.boundary]
         return State(side, phi, dphi, ankles, 0.0, max(self.lift), 0.0,
                      physics=[float(x) for x in physics] + [float(x) for x in extra])
 
@@ -320,6 +335,7 @@ class _Watch:
         self._still = 0
         self._pending = [None, None]  # a lane height waiting for its foot to rise above it
         self._bounced = [False, False]
+        self._footholds = 0
 
     def watch(self, dt: float) -> None:
         sim = self.sim
@@ -335,7 +351,7 @@ class _Watch:
             down = normal[i] > _DOWN
             if down and normal[i] > weight:
                 self.friction_demand = max(self.friction_demand, tangent[i] / normal[i])
-            if down and sim.foot_roll(i) > sim.edge:
+            if down and sim.foot_roll(i) > sim.edge and sim.beyond(i, point[i]):
                 self.fell = True
             if sim.down[i] and not down:
                 if sim.grounded[i] < BOUNCE_S:
@@ -366,9 +382,16 @@ class _Watch:
             self.slips += 1
 
     def _next_lane(self, i: int) -> None:
-        """Each foothold's height above the level floor is its own draw, as in the frontal model."""
-        if self.sim.lanes is not None:
-            self._pending[i] = self.bumps[(self.touchdowns + i) % len(self.bumps)]
+        """Each foothold's height above the level floor is its own draw, as in the frontal model;
+        the line between the lanes follows the robot, midway between its soles, so each sole
+        stays on its own lane as the robot drifts sideways."""
+        sim = self.sim
+        if sim.lanes is not None:
+            self._pending[i] = self.bumps[self._footholds % len(self.bumps)]
+            self._footholds += 1
+            xpos = sim.data.geom_xpos
+            sim.boundary = 0.5 * float(xpos[sim.soles[0], 1] + xpos[sim.soles[1], 1])
+            sim._set_lanes()
 
     def _raise_lane(self, i: int, height: float) -> None:
         """Move the lane under airborne foot i to its next height once the foot is above it."""
