@@ -192,6 +192,7 @@ def test_the_terrain_tilts_gravity_damps_the_roll_and_draws_each_foothold():
 def test_rolling_too_fast_tips_the_robot_over_its_soles_outer_edge():
     body = calibrated()
     step, _ = Walker3D(body, noise=QUIET).step(State.crossing(2.0), passive(), FLAT, np.random.default_rng(0))
-    assert step.outcome == "fell" and step.true_roll_velocity == 0.0 and step.roll > body.edge_roll
+    # caught as the centre of mass passes the edge (~0.3 rad), not when a leg reaches the floor
+    assert step.outcome == "fell" and step.true_roll_velocity == 0.0 and body.edge_roll < step.roll < 0.4
     slow, _ = Walker3D(body, noise=QUIET).step(State.crossing(1.0), passive(), FLAT, np.random.default_rng(0))
     assert slow.outcome == "crossed"
