@@ -53,7 +53,7 @@ class Body3D:
     # -- the floor --
     mu: float = 0.8  # sliding friction of a rubber sole on a hard floor (assumed, a common handbook value)
     torsion: float = 0.01  # m: the sole resists turning about the normal with up to torsion x N (a ~1.5 cm
-    # contact patch, assumed); without it a point contact lets the rocking robot spin in yaw at 1.4 rad/s
+    # contact patch, assumed); without it a point contact lets the rocking robot spin in yaw at up to 1.8 rad/s
     # -- assumed geometry (the paper gives none; docs/biped.md) --
     foot_spacing: float = 0.086  # m, between the two ankle-roll axes
     foot_width: float = 0.06  # m, each sole across, centred on its ankle: the inner edges 2.6 cm apart (the
