@@ -36,12 +36,6 @@ WALKING_LIFT_MM = 1000.0 * WALKING_LIFT
 PASSIVE_SETTLE, PASSIVE_MEAN = 30, 10  # passive steps walked to the limit cycle, and averaged over there
 
 
-def _walker(config) -> Walker:
-    """The walker of a biped robot config (`BipedConfig`): the frontal model with its noise."""
-    noise = config.noise
-    return Walker(Body(), noise=Noise(noise.torque_nm, noise.roll_rad, noise.roll_velocity_rad_s))
-
-
 def quiet(walker):
     """The same walker with no disturbance and exact state estimates."""
     still = copy.copy(walker)

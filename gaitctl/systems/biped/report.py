@@ -40,7 +40,6 @@ from .analysis import (
     Learning,
     Spread,
     Standing,
-    _walker,
     eigenvalue,
     eigenvalue_spread,
     fine_axes,
@@ -51,7 +50,7 @@ from .analysis import (
 )
 from .feedback import BipedFeedbackConfig, law
 from .model import FLAT, G_EARTH, Body, Terrain
-from .robot import BipedConfig
+from .robot import BipedConfig, walker_for
 from .tiles import Axis, TilePolicy, passive
 
 PAPER = {"passive walking": 0.88, "hand-designed feedback": 0.78, "learned feedback": 0.74}
@@ -167,7 +166,7 @@ class References:
 def _compute_references(config: BipedConfig, size: dict[str, int], start_trials: int, seeds: tuple[int, ...],
                         code: str) -> References:
     """`code` only keys the cache: the hash of the code these numbers come from."""
-    walker = _walker(config)
+    walker = walker_for(config)
     swing = passive_swing_s(walker)
     return References(
         eigenvalue_spread("passive walking", passive(), Terrain(ramp=PASSIVE_RAMP), walker, f"{PASSIVE_RAMP} rad ramp",
@@ -265,7 +264,7 @@ def _model_key(config: BipedConfig) -> str:
 
 @lru_cache(maxsize=8)
 def _swing_s(key: str) -> float:
-    return passive_swing_s(_walker(BipedConfig.model_validate_json(key)))
+    return passive_swing_s(walker_for(BipedConfig.model_validate_json(key)))
 
 
 def _policy(run: SourceRun) -> TilePolicy:
@@ -292,18 +291,18 @@ def extract(runs: list[SourceRun], trials: int = TRIALS, crossings: int = CROSSI
     if not runs:
         return BipedReport([], None, [], {}, (), None, tuple(others)) if others else None
     config, policy = _config(runs[0]), _policy(runs[0])
-    walker = _walker(config)
+    walker = walker_for(config)
     size = {"trials": trials, "crossings": crossings}
     refs = references(config, size, start_trials, seeds)
     with working(f"computing the learned policies' eigenvalues at {_seeds(seeds)} and start-ups "
                  f"({len(runs)} run{'' if len(runs) == 1 else 's'})"):
-        per_run = {r.path: eigenvalue_spread("learned feedback", _policy(r), FLAT, _walker(_config(r)), "flat", seeds,
+        per_run = {r.path: eigenvalue_spread("learned feedback", _policy(r), FLAT, walker_for(_config(r)), "flat", seeds,
                                              **size) for r in runs}
         start_ups = refs.start_ups + tuple((f"learned, seed {r.recipe.get('seed', 0)}",
-                                            start_up(_policy(r), _walker(_config(r)), 0, trials=start_trials))
+                                            start_up(_policy(r), walker_for(_config(r)), 0, trials=start_trials))
                                            for r in runs)
     table = [refs.passive, refs.feedback, per_run[runs[0].path]]  # the paper's comparison
-    standing = tuple(from_standing(f"learned, seed {r.recipe.get('seed', 0)}", _policy(r), _walker(_config(r)),
+    standing = tuple(from_standing(f"learned, seed {r.recipe.get('seed', 0)}", _policy(r), walker_for(_config(r)),
                                    swing_s=refs.swing_s) for r in runs) + refs.standing
     learning = [learning_of(r) for r in runs]
     groups = {"learned": learning, **{k: [o.learning for o in others if o.kind == k]

@@ -53,15 +53,19 @@ class State:
     lift: float = 0.0  # the swing foot's highest lift since it left the ground (m)
     ground: float = 0.0  # height of the stance foothold above the level floor (m)
     air: float = 0.0  # s: how long the swing foot has been off the ground since it left it
+    # the 3-D model's exact state (walker3d.py: MuJoCo's, then its own); None: placed from the above
+    physics: list[float] | None = None
 
     def as_list(self) -> list[float]:
-        return [float(self.side), self.phi, self.dphi, *self.ankles, self.foothold, self.lift, self.ground, self.air]
+        return [float(self.side), self.phi, self.dphi, *self.ankles, self.foothold, self.lift, self.ground, self.air,
+                *(self.physics or ())]
 
     @classmethod
     def from_list(cls, values) -> State:
         ground = values[9] if len(values) > 9 else 0.0  # logs written before the floor was tracked
         air = values[10] if len(values) > 10 else 0.0  # logs written before the airtime was tracked
-        return cls(int(values[0]), values[1], values[2], list(values[3:7]), values[7], values[8], ground, air)
+        physics = list(values[11:]) if len(values) > 11 else None
+        return cls(int(values[0]), values[1], values[2], list(values[3:7]), values[7], values[8], ground, air, physics)
 
     @classmethod
     def crossing(cls, roll_velocity: float) -> State:
