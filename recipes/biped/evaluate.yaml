@@ -1,7 +1,7 @@
 # The policy learned by recipes/biped/flat.yaml (seed 1), frozen: no exploration, no updates.
 name: biped-evaluate
 seed: 101
-robot: {kind: biped}
+robot: {kind: biped, model: mujoco}   # the 3-D model (docs/biped.md); model: frontal is the fast one
 space:
   dimensions:
     policy: {structured: true, description: "the ankle-roll law run this step: 5 roll x 7 roll-velocity tiles, rad"}

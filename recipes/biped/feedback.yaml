@@ -3,7 +3,7 @@
 # resets alone allow a controller that needs no learning. reproduce.sh runs seeds 1-10.
 name: biped-feedback
 seed: 1
-robot: {kind: biped}
+robot: {kind: biped, model: mujoco}   # the 3-D model (docs/biped.md); model: frontal is the fast one
 space:
   dimensions:
     policy: {structured: true, description: "the ankle-roll law run this step, sampled on 41 x 41 tiles, rad"}

@@ -3,7 +3,7 @@
 # statistics. reproduce.sh runs seeds 1-10.
 name: biped-passive
 seed: 1
-robot: {kind: biped}
+robot: {kind: biped, model: mujoco}   # the 3-D model (docs/biped.md); model: frontal is the fast one
 space:
   dimensions:
     policy: {structured: true, description: "the ankle-roll law run this step: 5 roll x 7 roll-velocity tiles, rad"}

@@ -4,6 +4,7 @@ name: biped-terrain
 seed: 1
 robot:
   kind: biped
+  model: mujoco   # the 3-D model (docs/biped.md); model: frontal is the fast one
   terrain_changes:
     - {from_step: 1500, lateral_slope: 0.02, rolling_damping: 0.02, bumps_mm: 2}
 space:
