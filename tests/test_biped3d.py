@@ -115,6 +115,21 @@ def test_bad_body_options_are_located_exit_2_errors(tmp_path, monkeypatch, body,
     assert not (tmp_path / "results").exists()
 
 
+def test_the_3d_model_without_mujoco_is_a_recipe_error_naming_what_to_install(tmp_path, monkeypatch):
+    import sys
+
+    monkeypatch.chdir(tmp_path)
+    path = tmp_path / "recipe.yaml"
+    path.write_text(RECIPE % "")
+    monkeypatch.setitem(sys.modules, "mujoco", None)  # not importable
+    result = CliRunner().invoke(app, ["validate", str(path)])
+    assert result.exit_code == 2 and "Traceback" not in result.stderr
+    assert f"{path}:3:" in result.stderr and "needs MuJoCo" in result.stderr, result.stderr
+    assert "pip install 'gaitctl[biped]'" in result.stderr
+    path.write_text(RECIPE.replace("model: mujoco", "model: frontal") % "")
+    assert CliRunner().invoke(app, ["validate", str(path)]).exit_code == 0  # the frontal model needs nothing
+
+
 def test_the_config_picks_the_simulator_and_passes_the_body_options():
     assert isinstance(walker_for(BipedConfig()), Walker)
     walker = walker_for(BipedConfig(model="mujoco", body={"mu": 0.5, "servo_torque_nm": 1.2, "servo_speed_rpm": 30,

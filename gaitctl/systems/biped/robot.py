@@ -25,6 +25,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from gaitctl.core.errors import InputError, RobotFault
+from gaitctl.core.extras import Extra
 from gaitctl.core.profiles import load_profile
 from gaitctl.core.robot import Robot
 from gaitctl.core.space import Structured
@@ -35,6 +36,8 @@ from .model import Body, Terrain
 from .tiles import TilePolicy
 from .walker import Noise, State, Walker
 from .walker3d import Walker3D
+
+MUJOCO = Extra("biped", ("mujoco",), "MuJoCo")  # the 3-D model
 
 # Each terrain field's range, once: the recipe's terrain and a change of it take the same.
 LateralSlope = Annotated[float, Field(ge=-0.1, le=0.1)]
@@ -185,7 +188,9 @@ class Biped(Robot):
     @classmethod
     def needs(cls, config: BipedConfig):
         profile = _rig_profile(config)
-        if profile is None or profile.servos.driver != "dynamixel":
+        if profile is None:
+            return (MUJOCO,) if config.model == "mujoco" else ()
+        if profile.servos.driver != "dynamixel":
             return ()
         from gaitctl.rigs.dynamixel import DYNAMIXEL_SDK
 
