@@ -321,3 +321,10 @@ class WebhookReceiver:
     def __exit__(self, *exc):
         self.server.shutdown()
         self.server.server_close()
+
+
+# The soft arm rig tests' emulated markers stream from the test process beside the simulation:
+# on a loaded machine a stream went silent for 1.1 s beside two CPU hogs and for 2.06 s beside a
+# suite's worth of other work, so they count a marker as lost after 5 s (0.5 s by default;
+# tests/test_mocap_system.py holds the loss itself).
+LOADED_MARKER_AGE_S = 5.0

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 import yaml
 
-from helpers import needs
+from helpers import LOADED_MARKER_AGE_S, needs
 
 needs("pymodbus", "modbus")
 
@@ -31,10 +31,9 @@ ROOT = Path(__file__).resolve().parents[1]
 TEMPLATE = ROOT / "hardware_profiles" / "soft_arm_rig.yaml"
 MAX_KPA = 80.0
 # generous for a loaded machine: a reply may wait 80 ms, a command may be 25 ms late
-# the emulated markers stream from this process: beside two hogs a stream went silent for 1.1 s
-# (tests/test_soft_arm_valve_rig.py), so a marker counts as lost after 2 s here, not 0.5 s
+# a marker's loss: helpers.LOADED_MARKER_AGE_S
 LOADED = dict(limits={"max_kpa": MAX_KPA, "slew_kpa_per_s": 400, "rate_hz": 100, "late_ms": 25, "max_late": 400},
-              tracker={"kind": "mocap", "marker": "tip2", "record": ["tip1", "tip2"], "max_age_s": 2.0})
+              tracker={"kind": "mocap", "marker": "tip2", "record": ["tip1", "tip2"], "max_age_s": LOADED_MARKER_AGE_S})
 SHORT = ["--set", "robot.babbling_cycles=2", "--set", "robot.settle_cycles=3", "--set", "robot.measure_cycles=1",
          "--set", "optimiser.particles=4", "--set", "optimiser.iterations=3", "--set", "optimiser.hidden=6",
          "--set", "optimiser.epochs=10"]

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from helpers import LOADED_MARKER_AGE_S
 from valveboard import ValveRig, build
 
 from gaitctl.core.profiles import load_profile
@@ -35,13 +36,10 @@ REPLY_TIMEOUT_S = 2.0  # a simulation on a shared machine may stall; 0.1 s on th
 # board's clock (absorbed lag), so the replies and the ticks after them come late in wall time.
 # The Modbus tests hold the fault (tests/test_soft_arm_rig.py).
 # The niced simulation runs at about a tenth of real time beside two CPU hogs: rig check's
-# 10 kPa steps get wall time enough for the board's 0.4 s of venting. The emulated markers
-# stream from this process beside the simulation, and beside two hogs a stream went silent for
-# 1.1 s: a marker counts as lost after 2 s here (0.5 s by default; tests/test_mocap_system.py
-# holds the loss itself).
+# 10 kPa steps get wall time enough for the board's 0.4 s of venting; a marker's loss: helpers.LOADED_MARKER_AGE_S.
 LOADED = dict(settle_s=60.0,
               limits={"max_kpa": MAX_KPA, "slew_kpa_per_s": 400, "rate_hz": 100, "late_ms": 25, "max_late": 100_000},
-              tracker={"kind": "mocap", "marker": "tip2", "record": ["tip1", "tip2"], "max_age_s": 2.0})
+              tracker={"kind": "mocap", "marker": "tip2", "record": ["tip1", "tip2"], "max_age_s": LOADED_MARKER_AGE_S})
 SHORT = ["--set", "robot.babbling_cycles=2", "--set", "robot.settle_cycles=3", "--set", "robot.measure_cycles=1",
          "--set", "optimiser.particles=4", "--set", "optimiser.iterations=3", "--set", "optimiser.hidden=6",
          "--set", "optimiser.epochs=10"]
