@@ -211,3 +211,15 @@ def test_rolling_too_fast_tips_the_robot_over_its_soles_outer_edge():
     assert step.outcome == "fell" and step.true_roll_velocity == 0.0 and body.edge_roll < step.roll < 0.4
     slow, _ = Walker3D(body, noise=QUIET).step(State.crossing(1.0), passive(), FLAT, np.random.default_rng(0))
     assert slow.outcome == "crossed"
+
+
+def test_the_contact_time_constant_sets_how_far_the_standing_robot_sinks_into_the_floor():
+    depths = []
+    for contact_time in (0.002, 0.01):
+        walker = Walker3D(calibrated(contact_time=contact_time), noise=QUIET)
+        walker.step(State(), passive(), FLAT, np.random.default_rng(0))
+        data = walker.sim(FLAT).data
+        assert walker.sim(FLAT).model.geom_solref[walker.sim(FLAT).soles[0], 0] == pytest.approx(contact_time)
+        depths.append(-min(data.contact.dist[:data.ncon]))
+    # MuJoCo's contact is a spring of stiffness ~1 / time constant^2: 5x the time, ~25x the depth
+    assert 0.0 < depths[0] and depths[1] > 10 * depths[0]

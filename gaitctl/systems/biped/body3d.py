@@ -14,7 +14,7 @@ feet's spheres would overlap), so the sole is the convex hull of that surface sa
 built here from the parameters (MuJoCo takes the hull of the vertices it is given).
 
 Contacts: elliptic friction cones with impratio 10 (MuJoCo's soft friction otherwise lets a loaded
-sole creep at a few mm/s, the speed slips are counted from) and a 5 ms contact time constant.
+sole creep at a few mm/s, the speed slips are counted from) and a 5 ms contact time constant (`contact_time`).
 
 The ankle servos are position actuators with the AX-12A's stall torque as their force range and
 its torque-speed line as joint damping; their target moves at most at the no-load speed
@@ -54,6 +54,7 @@ class Body3D:
     mu: float = 0.8  # sliding friction of a rubber sole on a hard floor (assumed, a common handbook value)
     torsion: float = 0.01  # m: the sole resists turning about the normal with up to torsion x N (a ~1.5 cm
     # contact patch, assumed); without it a point contact lets the rocking robot spin in yaw at up to 1.8 rad/s
+    contact_time: float = 0.005  # s, the contact's time constant (MuJoCo's solref, critically damped)
     # -- assumed geometry (the paper gives none; docs/biped.md) --
     foot_spacing: float = 0.086  # m, between the two ankle-roll axes
     foot_width: float = 0.06  # m, each sole across, centred on its ankle: the inner edges 2.6 cm apart (the
@@ -172,7 +173,8 @@ def model_xml(body: Body3D, terrain: Terrain = Terrain(), lanes: bool = False, t
   <compiler angle="radian"/>
   <option timestep="{timestep}" integrator="implicitfast" cone="elliptic" impratio="10"
           gravity="{gx:.6f} {gy:.6f} {gz:.6f}"/>
-  <default><geom condim="4" friction="{body.mu:.6f} {body.torsion:.6f} 0.0001" solref="0.005 1"/></default>
+  <default><geom condim="4" friction="{body.mu:.6f} {body.torsion:.6f} 0.0001"
+                 solref="{body.contact_time:.6f} 1"/></default>
   <asset>{left_mesh}{right_mesh}</asset>
   <worldbody>
     {floor}
