@@ -234,3 +234,15 @@ def test_update_docs_writes_the_reports_tables_into_the_page_with_their_witness(
     assert witness.stale(stored, tmp_path) == []
     page.write_text(text.replace("| 1 |", "| 2 |"))  # a table edited by hand no longer matches its witness
     assert len(witness.stale(stored, tmp_path)) == 1
+
+
+def test_an_eigenvalue_no_walk_could_fit_is_said_so_not_printed_as_nan():
+    from gaitctl.systems.biped.analysis import Eigenvalue, Spread
+    from gaitctl.systems.biped.report import _fmt, _spread
+
+    fitted = Eigenvalue("learned feedback", "flat", 0.31, 0.2, 0.4, 40, np.zeros(0))
+    unfitted = Eigenvalue("learned feedback", "flat", float("nan"), float("nan"), float("nan"), 0, np.zeros(0))
+    assert _fmt(fitted) == "0.31 [0.20, 0.40]" and _fmt(unfitted) == "- (no fit: 0 walks crossed)"
+    spread = Spread("learned feedback", "flat", (unfitted, fitted, fitted), None, None, None)
+    assert _spread(spread) == "0.31 (0.31 - 0.31, fitted at 2 of 3 seeds)"
+    assert "nan" not in _spread(Spread("learned feedback", "flat", (unfitted,), None, None, None))

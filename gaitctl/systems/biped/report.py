@@ -314,12 +314,17 @@ def extract(runs: list[SourceRun], trials: int = TRIALS, crossings: int = CROSSI
 
 
 def _fmt(e: Eigenvalue) -> str:
+    if np.isnan(e.value):  # no walk from the random starts crossed often enough to fit a map
+        return f"- (no fit: {e.trials} walks crossed)"
     return f"{e.value:.2f} [{e.low:.2f}, {e.high:.2f}]"
 
 
 def _spread(e: Spread) -> str:
-    values = e.values
-    return f"{e.median:.2f} ({np.nanmin(values):.2f} - {np.nanmax(values):.2f})"
+    values = [v for v in e.values if not np.isnan(v)]
+    if not values:
+        return "- (no fit at any evaluation seed)"
+    fitted = "" if len(values) == len(e.values) else f", fitted at {len(values)} of {len(e.values)} seeds"
+    return f"{np.median(values):.2f} ({min(values):.2f} - {max(values):.2f}{fitted})"
 
 
 def markdown(report: BipedReport) -> str:
