@@ -40,6 +40,37 @@ class Noise:
     roll_velocity: float = 0.05  # rad/s, estimate of its rate (gyro)
 
 
+@dataclass(frozen=True)
+class StepDraws:
+    """One step's random draws, in the order both models take them from the run's stream: per
+    control tick the roll and rate estimate errors and the disturbance torque, the estimate's
+    errors at the step's end, then the four footholds' heights."""
+
+    roll: list[float]
+    rate: list[float]
+    torques: list[float]
+    end: tuple[float, float]
+    bumps: np.ndarray  # m
+
+    @classmethod
+    def take(cls, noise: Noise, terrain, ticks: int, rng: np.random.Generator) -> StepDraws:
+        draws = rng.standard_normal((4, ticks))
+        return cls((noise.roll * draws[0]).tolist(), (noise.roll_velocity * draws[1]).tolist(),
+                   (noise.torque * draws[2]).tolist(), (noise.roll * draws[3, 0], noise.roll_velocity * draws[3, 1]),
+                   rng.standard_normal(4) * terrain.bumps_mm / 1000.0)
+
+
+def ankle_commands(commands, roll: float, rate: float, tiles: set[int]) -> tuple[float, float]:
+    """The left and right ankles' commands of a mirrored policy (`TilePolicy.mirrored`) at the
+    estimate (roll, rate), noting the policy tiles it used in `tiles`."""
+    u_right, k_right, u_left, k_left = commands(roll, rate)
+    if k_right >= 0:
+        tiles.add(k_right)
+    if k_left >= 0:
+        tiles.add(k_left)
+    return u_left, u_right
+
+
 @dataclass
 class State:
     """The walker at the start of a step: which foot is down, the stance foot's roll and
@@ -109,26 +140,18 @@ class Walker:
         """Walk one step from `state`; returns the step and the state it ends in."""
         plant = self._plants.get(terrain) or self._plants.setdefault(terrain, Plant(self.body, terrain))
         ticks = int(MAX_STEP_S / CONTROL_PERIOD)
-        draws = rng.standard_normal((4, ticks))
-        roll_noise = (self.noise.roll * draws[0]).tolist()
-        rate_noise = (self.noise.roll_velocity * draws[1]).tolist()
-        torques = (self.noise.torque * draws[2]).tolist()
-        bumps = rng.standard_normal(4) * terrain.bumps_mm / 1000.0
-        s = _Integration(plant, self.servo, state, terrain, bumps)
+        draws = StepDraws.take(self.noise, terrain, ticks, rng)
+        s = _Integration(plant, self.servo, state, terrain, draws.bumps)
         commands = policy.mirrored(self.servo.limit)
         tiles: set[int] = set()
         trajectory = [] if record else None
         for tick in range(ticks):
             side, ankles = s.side, s.ankles
             roll, rate = side * (s.phi + ankles[0]), side * (s.dphi + ankles[1])
-            u_right, k_right, u_left, k_left = commands(roll + roll_noise[tick], rate + rate_noise[tick])
-            if k_right >= 0:
-                tiles.add(k_right)
-            if k_left >= 0:
-                tiles.add(k_left)
+            u_left, u_right = ankle_commands(commands, roll + draws.roll[tick], rate + draws.rate[tick], tiles)
             if trajectory is not None:
                 trajectory.append((s.time, roll))
-            outcome = s.advance(CONTROL_PERIOD, u_left, u_right, torques[tick])
+            outcome = s.advance(CONTROL_PERIOD, u_left, u_right, draws.torques[tick])
             if outcome:
                 break
         else:
@@ -141,7 +164,7 @@ class Walker:
         roll = s.roll()[0] if outcome != "halted" else 0.0
         rate = s.roll()[1] if outcome == "crossed" else 0.0
         end = State(s.side, s.phi, s.dphi, list(s.ankles), s.foothold, s.lift, s.ground, s.air)
-        estimate = (roll + self.noise.roll * draws[3, 0], rate + self.noise.roll_velocity * draws[3, 1])
+        estimate = (roll + draws.end[0], rate + draws.end[1])
         return Step(outcome, estimate[0], estimate[1], rate, s.time, s.clearance(outcome), sorted(tiles),
                     s.touchdowns, s.airtime(outcome), s.advanced, trajectory=trajectory), end
 

@@ -19,7 +19,7 @@ from .body3d import SOLES, TIMESTEP, Body3D, calibrated, compiled
 from .model import Terrain
 from .servo import Servo
 from .tiles import TilePolicy
-from .walker import CONTROL_PERIOD, MAX_STEP_S, REST_SPEED, Noise, State, Step
+from .walker import CONTROL_PERIOD, MAX_STEP_S, REST_SPEED, Noise, State, Step, StepDraws, ankle_commands
 
 SLIP_SPEED = 0.005  # m/s: a stance sole whose contact point moves faster than this is sliding
 _DOWN = 1e-3  # N: a sole carrying less than this is off the ground
@@ -57,11 +57,8 @@ class Walker3D:
 
         sim = self.sim(terrain)
         ticks = int(MAX_STEP_S / CONTROL_PERIOD)
-        draws = rng.standard_normal((4, ticks))
-        roll_noise = (self.noise.roll * draws[0]).tolist()
-        rate_noise = (self.noise.roll_velocity * draws[1]).tolist()
-        torques = (self.noise.torque * draws[2]).tolist()
-        bumps = (rng.standard_normal(4) * terrain.bumps_mm / 1000.0).tolist()
+        draws = StepDraws.take(self.noise, terrain, ticks, rng)
+        bumps = draws.bumps.tolist()
         sim.start(state)
         m, d = sim.model, sim.data
         commands = policy.mirrored(self.servo.limit)
@@ -74,17 +71,13 @@ class Walker3D:
         saved = np.empty(sim.state_size)
         for tick in range(ticks):
             side = 1 if roll >= 0.0 else -1
-            u_right, k_right, u_left, k_left = commands(roll + roll_noise[tick], rate + rate_noise[tick])
-            if k_right >= 0:
-                tiles.add(k_right)
-            if k_left >= 0:
-                tiles.add(k_left)
+            u_left, u_right = ankle_commands(commands, roll + draws.roll[tick], rate + draws.rate[tick], tiles)
             if trajectory is not None:
                 trajectory.append((w.time, roll))
             act = d.act
             d.ctrl[0] = min(max((u_left - act[0]) / CONTROL_PERIOD, -speed), speed)
             d.ctrl[1] = min(max((u_right - act[1]) / CONTROL_PERIOD, -speed), speed)
-            self.forces(sim, side, torques[tick])
+            self.forces(sim, side, draws.torques[tick])
             mujoco.mj_getState(m, d, saved, sim.spec)
             mujoco.mj_step(m, d, substeps)
             before = roll
@@ -109,7 +102,7 @@ class Walker3D:
         # a step that did not cross returns to the map with no roll velocity (as the frontal model)
         true_rate = rate if outcome == "crossed" else 0.0
         end = sim.state(w)
-        estimate = (roll + self.noise.roll * draws[3, 0], true_rate + self.noise.roll_velocity * draws[3, 1])
+        estimate = (roll + draws.end[0], true_rate + draws.end[1])
         return Step(outcome, estimate[0], estimate[1], true_rate, w.time, w.lowest(w.lifts, sim.lift, outcome),
                     sorted(tiles), w.touchdowns, airtime=w.lowest(w.airtimes, sim.air, outcome), advance=w.advance,
                     friction_demand=w.friction_demand, min_normal=w.min_normal, max_ankle_torque=w.max_torque,
