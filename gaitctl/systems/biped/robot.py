@@ -1,4 +1,6 @@
-"""The passive-dynamic biped (Toddler's frontal plane) walking on, one return-map step a trial.
+"""The passive-dynamic biped (Toddler) walking on, one return-map step a trial, in either model
+`model:` names (`walker_for`): the frontal-plane ODE (walker.py) or the 3-D MuJoCo model
+(walker3d.py), which checks contact and limits the ankle servos.
 
 A trial's `policy` parameter is a tile-coded ankle-roll law (`gaitctl.systems.biped.tiles`); the robot
 runs it at 100 Hz for one step, from one crossing of theta_roll = 0 (rolling onto the left
