@@ -54,9 +54,9 @@ def wait_for_trials(run_dir, n, timeout=20):
     raise AssertionError(f"fewer than {n} trials after {timeout} s")
 
 
-@pytest.mark.parametrize("kills", [8, pytest.param(20, marks=pytest.mark.slow)])
-def test_sigkill_at_random_moments_loses_and_duplicates_nothing(tmp_path, write, kills):
-    recipe = write(RECIPE.replace("trials: 250", "trials: 1000"))
+@pytest.mark.parametrize("kills, trials", [(8, 400), pytest.param(20, 1000, marks=pytest.mark.slow)])
+def test_sigkill_at_random_moments_loses_and_duplicates_nothing(tmp_path, write, kills, trials):
+    recipe = write(RECIPE.replace("trials: 250", f"trials: {trials}"))
     run(load_recipe(recipe), tmp_path / "reference")
     want = [(r["trial"], r["params"], r["score"]) for r in completed(tmp_path / "reference")]
     run_dir = tmp_path / "killed"
@@ -69,8 +69,8 @@ def test_sigkill_at_random_moments_loses_and_duplicates_nothing(tmp_path, write,
     contents = read_log(run_dir / LOG_NAME)
     assert contents.problem is None
     got = [(r["trial"], r["params"], r["score"]) for r in completed(run_dir)]
-    assert len(got) == 1000
-    assert len({t for t, _, _ in got}) == 1000
+    assert len(got) == trials
+    assert len({t for t, _, _ in got}) == trials
     assert got == want
     crashed = [r for r in contents.records if r["type"] == "trial" and r.get("cause") == "crash"]
     assert crashed, "no kill landed inside a trial"

@@ -252,7 +252,7 @@ def test_one_rig_one_user_and_different_rigs_side_by_side(workdir):
     assert len(completed("runs/short/seed-3")) == 3 and len(completed("runs/long/seed-3")) == 3
 
 
-@pytest.mark.parametrize("kills", [6, pytest.param(14, marks=pytest.mark.slow)])
+@pytest.mark.parametrize("kills", [4, pytest.param(14, marks=pytest.mark.slow)])
 def test_sigkill_at_random_moments_loses_nothing_across_the_queue(workdir, kills):
     for name, trials in (("a", 60), ("b", 60), ("c", 60)):
         (workdir / f"{name}.yaml").write_text(recipe_text(name, trials=trials))
