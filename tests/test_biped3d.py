@@ -223,3 +223,22 @@ def test_the_contact_time_constant_sets_how_far_the_standing_robot_sinks_into_th
         depths.append(-min(data.contact.dist[:data.ncon]))
     # MuJoCo's contact is a spring of stiffness ~1 / time constant^2: 5x the time, ~25x the depth
     assert 0.0 < depths[0] and depths[1] > 10 * depths[0]
+
+
+def test_the_docs_calibration_residuals_are_what_the_calibrated_body_walks():
+    """docs/biped.md's table of calibrate_3d.py's residuals against the passive gait the
+    calibrated body walks now: the script's own `walk` at calibration3d.json's parameters."""
+    import importlib.util
+    import re
+
+    from conftest import ROOT
+
+    spec = importlib.util.spec_from_file_location("calibrate_3d", ROOT / "recipes" / "biped" / "calibrate_3d.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    walked = script.walk(calibrated())
+    docs = (ROOT / "docs" / "biped.md").read_text()
+    for name, target, unit, what in script.TARGETS:
+        row = re.search(rf"\| {re.escape(what)} \| {target:g} {unit} \| ([0-9.]+) {unit} \|", docs)
+        assert row, what
+        assert float(row.group(1)) == pytest.approx(walked[name], abs=5e-5), what
