@@ -13,6 +13,7 @@ from matplotlib.ticker import MaxNLocator
 from typer.testing import CliRunner
 
 from gaitctl.apps.cli import app
+from gaitctl.report.render import legend_below
 
 LONG = "a-rather-long-project-folder/experiments-on-the-bench"
 
@@ -169,6 +170,19 @@ def _legend_covers_data(figure: Figure) -> list[str]:
     return covered
 
 
+def _legends_cut(figure: Figure) -> list[str]:
+    """Legends that reach past the figure's edges, as saved (their labels cut off)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    renderer = FigureCanvasAgg(figure).get_renderer()
+    figure.draw(renderer)
+    legends = [*figure.legends, *(a.get_legend() for a in figure.axes if a.get_legend())]
+    width, height = figure.bbox.width, figure.bbox.height
+    return [" / ".join(t.get_text() for t in legend.get_texts()) for legend in legends
+            if not (box := legend.get_window_extent(renderer)).x0 >= -0.5 or box.x1 > width + 0.5
+            or box.y0 < -0.5 or box.y1 > height + 0.5]
+
+
 @pytest.mark.filterwarnings("error")
 def test_learning_curve_has_units_integer_trials_the_confirmation_and_a_legend_off_the_data(
         tmp_path, three_runs, monkeypatch):
@@ -189,6 +203,24 @@ def test_learning_curve_has_units_integer_trials_the_confirmation_and_a_legend_o
     low, high = bars[0].lines[2][0].get_segments()[0][:, 1]
     assert (high - low) / 2 == pytest.approx(confirm["std"])
     assert not _legend_covers_data(figure)
+
+
+def test_a_legend_of_long_labels_takes_fewer_columns_and_stays_inside_the_figure():
+    figure = Figure(figsize=(6, 4.4), layout="constrained")
+    axes = figure.subplots()
+    for k, label in enumerate(("no prior", "prior", "hand-tuned set (10 mT, 11 Hz, 30°, 60°) on the best replica here",
+                               "paper's S_best: the robot of [14], 1.57 mm")):
+        axes.plot([0, 1], [k, k + 1], label=label)
+    legend_below(figure, axes)
+    assert not _legends_cut(figure)
+    (legend,) = figure.legends
+    assert 1 <= legend._ncols < 3 and len(legend.get_texts()) == 4  # every label, in fewer columns than asked
+    short = Figure(figsize=(6, 4.4), layout="constrained")
+    short_axes = short.subplots()
+    for k in range(4):
+        short_axes.plot([0, 1], [k, k], label=f"robot {k}")
+    legend_below(short, short_axes)
+    assert short.legends[0]._ncols == 3  # short labels keep the columns asked for
 
 
 def _millirobot_runs(tmp_path, seeds):
@@ -215,6 +247,7 @@ def test_millirobot_figures_have_no_empty_panels_warnings_or_legends_over_data(t
     assert bars and all(any(np.isfinite(p.get_height()) for p in c.patches) for c in bars)  # no bar of nothing
     for figure in figures:
         assert not _legend_covers_data(figure), [a.get_title() for a in figure.axes]
+        assert not _legends_cut(figure), _legends_cut(figure)
         for axes in figure.axes:
             assert axes.get_ylabel(), axes.get_title()
 

@@ -290,10 +290,27 @@ def integer_ticks(axes, y: bool = False) -> None:
 
 def legend_below(figure, axes, ncols: int = 3, **options) -> None:
     """A legend outside the axes, under them, so it never covers data. Constrained layout makes
-    room below for it but never narrows it: long labels need fewer columns to stay inside."""
-    if axes.get_legend_handles_labels()[0]:
-        figure.legend(*axes.get_legend_handles_labels(), loc="outside lower center", ncols=ncols, fontsize=8,
-                      frameon=False, **options)
+    room below for it but never narrows it, so it takes the most columns, up to `ncols`, whose
+    width fits inside the figure (long labels stack one a row)."""
+    handles, labels = axes.get_legend_handles_labels()
+    if not handles:
+        return
+    renderer = _renderer(figure)
+    for columns in range(min(ncols, len(handles)), 0, -1):
+        legend = figure.legend(handles, labels, loc="outside lower center", ncols=columns, fontsize=8,
+                               frameon=False, **options)
+        if columns == 1 or legend.get_window_extent(renderer).width <= figure.bbox.width:
+            return
+        legend.remove()
+
+
+def _renderer(figure):
+    """The figure's renderer, giving it the headless Agg canvas when it has none that draws."""
+    if not hasattr(figure.canvas, "get_renderer"):
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+        FigureCanvasAgg(figure)
+    return figure.canvas.get_renderer()
 
 
 def learning_curve_png(report: RunReport) -> bytes:
