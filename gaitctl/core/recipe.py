@@ -187,8 +187,12 @@ class Experiment:
     def hash(self) -> str:
         """Identity of what the run measures; output path, description and raw capture do not count, the
         components' identities (a simulator's code and data, a function robot's target source) do."""
+        return recipe_hash(self.resolved(), self.identity())
+
+    def identity(self) -> dict[str, dict[str, Any]]:
+        """The components' identities that the hash holds: those that have one."""
         identity = {name: getattr(self, name).cls.identity(getattr(self, name).config) for name in _PARTS}
-        return recipe_hash(self.resolved(), {name: found for name, found in identity.items() if found})
+        return {name: found for name, found in identity.items() if found}
 
     def components(self) -> dict[str, dict[str, Any]]:
         """For the header: each component's kind, its plugin's distribution and version, identity."""
@@ -236,7 +240,8 @@ def load_recipe(path: str | Path, overrides: dict[str, Any] | None = None,
 
 def experiment_from(doc: Document, logged: bool = False) -> Experiment:
     """Validate data already loaded: from a file, or (`logged`) a run log's header, whose
-    recipe has every default written out."""
+    recipe has every default written out and whose options that did not apply to the run are
+    dropped (`logged_dropped`), not refused."""
     checks = Checks(doc)
     recipe = space = None
     parts: dict[str, Resolved | None] = dict.fromkeys(("robot", "tracker", "optimiser"))
@@ -383,7 +388,7 @@ def _component(doc: Document, name: str, space: ParameterSpace | None, problems:
         return None
     options = {k: v for k, v in raw.items() if k != "kind"}
     if logged:
-        options = _without_defaults(cls.Config, options)
+        options, _ = _logged_options(name, cls, options)  # what dropped is said where the run resumes
     try:
         config = cls.Config.model_validate(options)
     except ValidationError as exc:
@@ -396,6 +401,7 @@ def _component(doc: Document, name: str, space: ParameterSpace | None, problems:
         else:  # the tracker its rig's profile names
             problems.append(doc.problem(("robot", "profile"), f"its {name} {raw['kind']} {needed}"))
         return None
+    problems.extend(doc.problem((name, idle.option), idle.message) for idle in cls.inapplicable(config))
     if space is not None:
         problems.extend(doc.problem((name, *loc), _at_default(name, config, loc, message))
                         for loc, message in cls.check(config, space))
@@ -428,6 +434,48 @@ def _without_defaults(config: type[BaseModel], options: dict[str, Any]) -> dict[
         if field is None or field.is_required() or to_jsonable_python(field.get_default(call_default_factory=True)) != value:
             kept[key] = value
     return kept
+
+
+@dataclass(frozen=True)
+class Dropped:
+    """An option of a run log's recipe that did not apply to the run (`Component.inapplicable`):
+    it changed nothing about the run, so reading the log leaves it out, where a recipe file
+    giving it is refused."""
+
+    part: str
+    option: str
+    value: Any
+    setting: str  # the option that left it idle: "model: mlp"
+
+    def note(self, run: str) -> str:
+        return f"{run}: {self.part}.{self.option} ({json.dumps(self.value)}) did not apply to {self.setting}; dropped"
+
+
+def logged_dropped(recipe: dict[str, Any]) -> list[Dropped]:
+    """The options of a run log's resolved recipe that reading it drops (see `Dropped`)."""
+    found = []
+    for name in _PARTS:
+        raw = recipe.get(name)
+        if not isinstance(raw, dict) or not isinstance(raw.get("kind"), str):
+            continue
+        try:
+            cls = registry.resolve(name + "s", raw["kind"])
+        except LookupError:  # a kind gone since the run was logged: refused where the recipe is read
+            continue
+        found += _logged_options(name, cls, {k: v for k, v in raw.items() if k != "kind"})[1]
+    return found
+
+
+def _logged_options(name: str, cls: type, options: dict[str, Any]) -> tuple[dict[str, Any], list[Dropped]]:
+    """The one reading of a logged component's options: less those at their defaults, as its
+    recipe had them, and less those that did not apply to the run, which are returned."""
+    options = _without_defaults(cls.Config, options)
+    try:
+        idle = cls.inapplicable(cls.Config.model_validate(options))
+    except ValidationError:  # reported where the options are validated
+        return options, []
+    dropped = [Dropped(name, i.option, options.get(i.option), i.setting) for i in idle]
+    return {k: v for k, v in options.items() if k not in {i.option for i in idle}}, dropped
 
 
 def run_dir_for(recipe: Recipe, now: datetime | None = None) -> Path:

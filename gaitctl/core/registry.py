@@ -21,7 +21,7 @@ import tomllib
 from functools import cache
 from pathlib import Path
 from importlib.metadata import EntryPoint, PackageNotFoundError, distribution, entry_points
-from typing import Any, ClassVar
+from typing import Any, ClassVar, NamedTuple
 
 from pydantic import BaseModel, ConfigDict
 
@@ -61,6 +61,14 @@ class NoOptions(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
 
+class Inapplicable(NamedTuple):
+    """An option a recipe gives that the component's other options leave idle."""
+
+    option: str
+    setting: str  # the other option that leaves it idle, as a recipe writes it: "model: mlp"
+    message: str  # why a recipe file that gives it is refused
+
+
 class Component:
     """What every optimiser, robot and tracker shares: its recipe options and their checks."""
 
@@ -72,6 +80,13 @@ class Component:
     @classmethod
     def check(cls, config: BaseModel, space: Any) -> list[tuple[tuple, str]]:
         """Problems with `config` that need more than its own fields: (field path, message)."""
+        return []
+
+    @classmethod
+    def inapplicable(cls, config: BaseModel) -> list[Inapplicable]:
+        """The options `config` gives (`model_fields_set`) that do nothing with its other options.
+        A recipe file that gives one is refused at it, as a mistake; a run log's recipe drops
+        it, since it changed nothing about that run (core.recipe: `experiment_from(logged=True)`)."""
         return []
 
     @classmethod

@@ -1,8 +1,9 @@
 """A run's identity: the one module that says whether a run is complete and what changed since
 it began. The identity compared is `Experiment.hash()` (core/recipe.py: the resolved recipe
 less `output`, `description` and `raw`, with each component's `identity`: a simulator's code
-and data, a simulated rig's profile, a function robot's target source); runner, needed runs,
-campaign and session plans all ask here."""
+and data, a simulated rig's profile, a function robot's target source), less the logged options
+that did not apply to the run (core.recipe.Dropped); runner, needed runs, campaign and session
+plans all ask here."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from gaitctl.core.errors import RunStateError
-from gaitctl.core.recipe import hashed_fields
+from gaitctl.core.recipe import hashed_fields, logged_dropped, recipe_hash
 
 from .state import RunState, read_state
 
@@ -25,7 +26,35 @@ def is_complete(state: RunState, experiment: Experiment) -> bool:
     is not complete for this one: resuming it is refused unless forced."""
     ended = state.ended
     return (state.header is not None and ended is not None and ended["status"] == "completed"
-            and state.recipe_hash == experiment.hash())
+            and _same_inputs(state, experiment))
+
+
+def _same_inputs(state: RunState, experiment: Experiment) -> bool:
+    """Whether the run (with a header) began, or was last forced, with `experiment`'s inputs:
+    the same hash, or a logged recipe that differs from the experiment's only in options that
+    did not apply to the run (dropped when it is read: core.recipe.Dropped) under the same
+    components' identities."""
+    if state.recipe_hash == experiment.hash():
+        return True
+    dropped = _dropped(state)
+    if not dropped:
+        return False
+    identity = experiment.identity()
+    if recipe_hash(state.recipe, identity) != state.recipe_hash:  # an identity changed too
+        return False
+    return _without(hashed_fields(state.recipe), dropped) == _without(hashed_fields(experiment.resolved()), dropped)
+
+
+def _dropped(state: RunState) -> set[tuple[str, str]]:
+    return {(d.part, d.option) for d in logged_dropped(state.recipe)}
+
+
+def _without(fields: dict[str, Any], dropped: set[tuple[str, str]]) -> dict[str, Any]:
+    out = dict(fields)
+    for part, option in dropped:
+        if isinstance(out.get(part), dict):
+            out[part] = {k: v for k, v in out[part].items() if k != option}
+    return out
 
 
 #: What a component's identity key stands for, in a refused resume's words.
@@ -37,12 +66,15 @@ def input_changes(state: RunState, experiment: Experiment) -> list[str]:
     """How the recipe a run began (or was last forced) with differs from `experiment`'s, one
     readable line each: the recipe's fields ("recipe budget.trials: 250 -> 300"), then the
     components' identities ("the simulator's code changed since the run began (quadratot ...)").
-    Empty when the hashes agree. The optimiser's inputs are compared on resume only (runner)."""
+    Empty when the hashes agree, or differ only in options that did not apply to the run (see
+    `_same_inputs`), which are never listed. The optimiser's inputs are compared on resume only
+    (runner)."""
     current = experiment.hash()
-    if state.header is None or state.recipe_hash == current:
+    if state.header is None or _same_inputs(state, experiment):
         return []
     began = state.forced or state.header
-    then, now = hashed_fields(state.recipe), hashed_fields(experiment.resolved())
+    dropped = _dropped(state)  # not a change: they changed nothing about the run
+    then, now = (_without(hashed_fields(r), dropped) for r in (state.recipe, experiment.resolved()))
     changes = [f"recipe {c}" for c in recipe_changes(then, now)]
     changes += _changed_components(began.get("components"), experiment.components(),
                                    "the run began" if state.forced is None else "it was last forced")
@@ -82,7 +114,7 @@ def run_status(run_dir: Path, experiment: Experiment) -> str:
         return "new"
     if is_complete(state, experiment):
         return "complete"
-    return "changed" if state.recipe_hash != experiment.hash() else "unfinished"
+    return "unfinished" if _same_inputs(state, experiment) else "changed"
 
 
 def recipe_changes(then: Any, now: Any, path: str = "") -> list[str]:

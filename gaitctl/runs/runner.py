@@ -35,7 +35,7 @@ from gaitctl.core.errors import (
     RunStateError,
 )
 from gaitctl.core.optimiser import Optimiser, ask_rng
-from gaitctl.core.recipe import Experiment
+from gaitctl.core.recipe import Experiment, logged_dropped
 from gaitctl.core.trial import FinishedTrial, Measurement, TrialContext, TrialStatus
 
 from . import provenance
@@ -211,6 +211,8 @@ def _run(experiment: Experiment, run_dir: Path, *, resume: bool, force: bool, ob
             _report_recovery(log, observer)
         else:
             _report_recovery(log, observer)
+            for dropped in logged_dropped(state.recipe):
+                observer.warn(dropped.note(str(log.run_dir)))
             forced = unchanged_or_forced(experiment, described, state, log.run_dir, force)
             log.append("event", event="resume")  # first: the resumed segment's clock starts here
             if forced:

@@ -53,6 +53,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from gaitctl.core.errors import InputError
 from gaitctl.core.optimiser import Optimiser
+from gaitctl.core.registry import Inapplicable
 from gaitctl.core.space import Continuous, ParameterSpace
 from gaitctl.core.threads import one_blas_thread
 from gaitctl.core.trial import FinishedTrial, Learnt, TrialStatus
@@ -101,7 +102,7 @@ def _models_in_use(config: CPGBootstrapConfig) -> int:
 
 
 def _combination_problems(config: CPGBootstrapConfig) -> list[tuple[tuple, str]]:
-    given, problems = config.model_fields_set, []
+    problems = []
     if config.pooling == "pooled":
         if config.strategy == "select-competent-three":
             problems.append((("pooling",), "a pooled model is one model: select-competent-three has nothing to choose "
@@ -121,26 +122,32 @@ def _combination_problems(config: CPGBootstrapConfig) -> list[tuple[tuple, str]]
     if config.support == "disagreement" and _models_in_use(config) < 2:
         problems.append((("support",), "disagreement is the variance between the selected models, and eq. 9 sums "
                                        "one model here; use trust_region"))
+    return problems
+
+
+def _inapplicable(config: CPGBootstrapConfig) -> list[Inapplicable]:
+    given, idle = config.model_fields_set, []
     if "support_weight" in given and config.support == "none":
-        problems.append((("support_weight",), "there is no support term to weigh: set support"))
+        idle.append(Inapplicable("support_weight", "support: none", "there is no support term to weigh: set support"))
     if "ridge_alpha" in given and config.model != "ridge":
-        problems.append((("ridge_alpha",), f"applies to model: ridge, not {config.model}"))
-    for name in ("rnn_hidden", "rnn_epochs"):
-        if name in given and config.model != "rnn":
-            problems.append(((name,), f"applies to model: rnn, not {config.model}"))
+        idle.append(Inapplicable("ridge_alpha", f"model: {config.model}",
+                                 f"applies to model: ridge, not {config.model}"))
+    idle += [Inapplicable(name, f"model: {config.model}", f"applies to model: rnn, not {config.model}")
+             for name in ("rnn_hidden", "rnn_epochs") if name in given and config.model != "rnn"]
     # At its default such an option is accepted: every shipped recipe states the MLP's defaults,
     # and `--set optimiser.model=ridge` on one of them must stay valid.
     fields = type(config).model_fields
     if config.model != "mlp":
         instead = {"ridge": "ridge_alpha", "rnn": "rnn_hidden and rnn_epochs"}[config.model]
-        problems += [((name,), f"applies to model: mlp, not {config.model} (its options: {instead}); leave it out "
-                               f"or at its default, {fields[name].default}")
-                     for name in ("hidden", "epochs", "l2") if _changed(config, name)]
+        idle += [Inapplicable(name, f"model: {config.model}", f"applies to model: mlp, not {config.model} (its "
+                              f"options: {instead}); leave it out or at its default, {fields[name].default}")
+                 for name in ("hidden", "epochs", "l2") if _changed(config, name)]
     if _changed(config, "selected") and _models_in_use(config) == 1:
-        one = "pooling: pooled keeps one model" if config.pooling == "pooled" else "bootstrap: false keeps one model"
-        problems.append((("selected",), f"{one}, so eq. 9 sums that one; leave selected out or at its default, "
-                                        f"{fields['selected'].default}"))
-    return problems
+        one, setting = (("pooling: pooled keeps one model", "pooling: pooled") if config.pooling == "pooled" else
+                        ("bootstrap: false keeps one model", "bootstrap: false"))
+        idle.append(Inapplicable("selected", setting, f"{one}, so eq. 9 sums that one; leave selected out or at its "
+                                                      f"default, {fields['selected'].default}"))
+    return idle
 
 
 def _changed(config: CPGBootstrapConfig, name: str) -> bool:
@@ -192,6 +199,10 @@ class CPGBootstrap(Optimiser):
     @classmethod
     def needs(cls, config: CPGBootstrapConfig) -> tuple:
         return (forward_model.TORCH,) if config.model == "rnn" else ()
+
+    @classmethod
+    def inapplicable(cls, config: CPGBootstrapConfig) -> list[Inapplicable]:
+        return _inapplicable(config)
 
     @classmethod
     def check(cls, config: CPGBootstrapConfig, space: ParameterSpace) -> list[tuple[tuple, str]]:

@@ -1,0 +1,99 @@
+"""A run log's recipe is the record of what ran: an option in it that did not apply to the run
+(a soft arm reach run's `optimiser.rnn_hidden` beside `model: mlp`, at a value that is no longer
+its default) is dropped when the log is read, and said once, so the run resumes, is complete
+to a session or campaign, and its resume still refuses a changed option that does apply; a
+recipe file giving the same option is refused at it."""
+
+import shutil
+
+import pytest
+from conftest import ROOT
+from typer.testing import CliRunner
+
+from gaitctl.apps.cli import app
+from gaitctl.core.recipe import load_recipe, recipe_hash
+from gaitctl.runs.identity import is_complete, run_status
+from gaitctl.runs.log import LOG_NAME, encode_record, read_log
+from gaitctl.runs.state import read_state
+
+REACH = ROOT / "recipes" / "soft_arm" / "reach.yaml"
+SMALL = {"budget.trials": 3, "optimiser.epochs": 10, "optimiser.iterations": 4, "optimiser.particles": 6,
+         "robot.babbling_cycles": 4}
+SETS = [a for key, value in SMALL.items() for a in ("--set", f"{key}={value}")]
+
+
+def _invoke(*args):
+    return CliRunner().invoke(app, [*map(str, args)])
+
+
+@pytest.fixture(scope="module")
+def stopped(tmp_path_factory):
+    """A reach run stopped after its first trial whose header, as an older version wrote it,
+    holds rnn_hidden: 64 (a value other than today's default) beside model: mlp."""
+    run_dir = tmp_path_factory.mktemp("logged") / "run"
+    result = _invoke("run", REACH, "--output", run_dir, "--quiet", *SETS)
+    assert result.exit_code == 0, result.output + result.stderr
+    records = read_log(run_dir / LOG_NAME).records
+    header = records[0]
+    header["recipe"]["optimiser"]["rnn_hidden"] = 64
+    header["recipe_hash"] = recipe_hash(header["recipe"], load_recipe(REACH, SMALL).identity())
+    first = next(i for i, r in enumerate(records) if r["type"] == "learnt")
+    kept = [{k: v for k, v in r.items() if k != "crc"} for r in records[:first + 1]]
+    (run_dir / LOG_NAME).write_bytes(b"".join(map(encode_record, kept)))
+    return run_dir
+
+
+@pytest.fixture
+def logged(stopped, tmp_path):
+    shutil.copytree(stopped, tmp_path / "run")
+    return tmp_path / "run"
+
+
+NOTE = "optimiser.rnn_hidden (64) did not apply to model: mlp; dropped"
+
+
+def test_resume_drops_the_option_that_did_not_apply_says_so_once_and_completes(logged):
+    result = _invoke("resume", logged, "--quiet")
+    assert result.exit_code == 0, result.output + result.stderr
+    assert result.stderr.count(f"{logged}: {NOTE}") == 1, result.stderr
+    records = read_log(logged / LOG_NAME).records
+    assert records[-1]["type"] == "end" and records[-1]["status"] == "completed"
+    assert len([r for r in records if r["type"] == "learnt"]) == 3
+    assert not [r for r in records if r.get("event") == "force"]  # the run is the one it began as
+
+
+def test_run_resume_with_the_recipe_file_needs_no_force_and_the_run_is_then_complete(logged):
+    result = _invoke("run", REACH, "--output", logged, "--resume", "--quiet", *SETS)
+    assert result.exit_code == 0, result.output + result.stderr
+    assert NOTE in result.stderr, result.stderr
+    experiment = load_recipe(REACH, SMALL)
+    assert is_complete(read_state(logged), experiment) and run_status(logged, experiment) == "complete"
+
+
+def test_an_unfinished_run_is_unfinished_to_a_session_or_campaign_not_changed(logged):
+    assert run_status(logged, load_recipe(REACH, SMALL)) == "unfinished"
+    assert run_status(logged, load_recipe(REACH, {**SMALL, "optimiser.l2": 0.5})) == "changed"
+
+
+def test_a_changed_option_that_applies_still_needs_force_and_the_dropped_one_is_not_listed(logged):
+    result = _invoke("run", REACH, "--output", logged, "--resume", "--quiet", *SETS, "--set", "optimiser.l2=0.5")
+    assert result.exit_code == 2, result.output + result.stderr
+    assert "recipe optimiser.l2: 1.0 -> 0.5" in result.stderr and "rnn_hidden: 64" not in result.stderr, result.stderr
+    result = _invoke("run", REACH, "--output", logged, "--resume", "--force", "--quiet", *SETS,
+                     "--set", "optimiser.l2=0.5")
+    assert result.exit_code == 0, result.output + result.stderr
+    forced = [r for r in read_log(logged / LOG_NAME).records if r.get("event") == "force"]
+    assert len(forced) == 1 and "optimiser.l2" in forced[0]["reason"] and "rnn_hidden" not in forced[0]["reason"]
+
+
+def test_a_recipe_file_giving_the_option_is_refused_at_its_file_line_and_field(tmp_path):
+    text = REACH.read_text().replace("support_weight: 1.0}", "support_weight: 1.0, rnn_hidden: 64}")
+    path = tmp_path / "reach.yaml"
+    path.write_text(text)
+    line = next(i for i, row in enumerate(text.splitlines(), 1) if "rnn_hidden: 64" in row)
+    result = _invoke("run", path, "--output", tmp_path / "run", "--quiet", *SETS)
+    assert result.exit_code == 2, result.output + result.stderr
+    assert f"{path}:{line}" in result.stderr and "optimiser.rnn_hidden: applies to model: rnn, not mlp" in \
+        result.stderr, result.stderr
+    assert not (tmp_path / "run").exists()
+
