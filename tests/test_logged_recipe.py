@@ -26,20 +26,27 @@ def _invoke(*args):
     return CliRunner().invoke(app, [*map(str, args)])
 
 
+def _rewrite_header(run_dir, keep=None, **optimiser):
+    """The run's header with these optimiser options and their hash, as an older version wrote
+    it; with `keep`, its records up to the `keep`-th learnt one."""
+    records = read_log(run_dir / LOG_NAME).records
+    header = records[0]
+    header["recipe"]["optimiser"].update(optimiser)
+    header["recipe_hash"] = recipe_hash(header["recipe"], load_recipe(REACH, SMALL).identity())
+    if keep is not None:
+        records = records[:[i for i, r in enumerate(records) if r["type"] == "learnt"][keep - 1] + 1]
+    (run_dir / LOG_NAME).write_bytes(b"".join(encode_record({k: v for k, v in r.items() if k != "crc"})
+                                              for r in records))
+
+
 @pytest.fixture(scope="module")
 def stopped(tmp_path_factory):
-    """A reach run stopped after its first trial whose header, as an older version wrote it,
-    holds rnn_hidden: 64 (a value other than today's default) beside model: mlp."""
+    """A reach run stopped after its first trial whose header holds rnn_hidden: 64 (a value
+    other than today's default) beside model: mlp."""
     run_dir = tmp_path_factory.mktemp("logged") / "run"
     result = _invoke("run", REACH, "--output", run_dir, "--quiet", *SETS)
     assert result.exit_code == 0, result.output + result.stderr
-    records = read_log(run_dir / LOG_NAME).records
-    header = records[0]
-    header["recipe"]["optimiser"]["rnn_hidden"] = 64
-    header["recipe_hash"] = recipe_hash(header["recipe"], load_recipe(REACH, SMALL).identity())
-    first = next(i for i, r in enumerate(records) if r["type"] == "learnt")
-    kept = [{k: v for k, v in r.items() if k != "crc"} for r in records[:first + 1]]
-    (run_dir / LOG_NAME).write_bytes(b"".join(map(encode_record, kept)))
+    _rewrite_header(run_dir, keep=1, rnn_hidden=64)
     return run_dir
 
 
@@ -97,3 +104,15 @@ def test_a_recipe_file_giving_the_option_is_refused_at_its_file_line_and_field(t
         result.stderr, result.stderr
     assert not (tmp_path / "run").exists()
 
+
+
+def test_report_compare_labels_a_run_by_the_options_that_applied_to_it(stopped, tmp_path):
+    from gaitctl.report.comparison import members_of_runs
+
+    runs = {name: shutil.copytree(stopped, tmp_path / name) for name in ("idle_64", "idle_16", "l2")}
+    _rewrite_header(runs["idle_16"], rnn_hidden=16)
+    _rewrite_header(runs["l2"], l2=0.5)
+    labels = [m.optimiser for m in members_of_runs([runs["idle_64"], runs["idle_16"]])]
+    assert labels == ["cpg_bootstrap", "cpg_bootstrap"], labels
+    labels = [m.optimiser for m in members_of_runs([runs["idle_64"], runs["l2"]])]
+    assert labels == ["cpg_bootstrap(l2=1.0)", "cpg_bootstrap(l2=0.5)"], labels

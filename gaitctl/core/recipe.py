@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, WithJsonSchema, field_validator
+from pydantic_core import to_jsonable_python
 
 from . import extras, registry
 from .errors import InputError, Problem
@@ -426,8 +427,6 @@ def _without_defaults(config: type[BaseModel], options: dict[str, Any]) -> dict[
     """A logged component's options less those at their defaults, as its recipe had them: a
     check that refuses an option set where it does not belong (a paper-mode option of
     `bayesian` in fitted mode) sees the recipe the run started with, and the values are the same."""
-    from pydantic_core import to_jsonable_python
-
     kept = {}
     for key, value in options.items():
         field = config.model_fields.get(key)
@@ -446,15 +445,17 @@ class Dropped:
     option: str
     value: Any
     setting: str  # the option that left it idle: "model: mlp"
+    default: Any  # the option as the run is read: at its default (JSON)
 
     def note(self, run: str) -> str:
         return f"{run}: {self.part}.{self.option} ({json.dumps(self.value)}) did not apply to {self.setting}; dropped"
 
 
-def logged_dropped(recipe: dict[str, Any]) -> list[Dropped]:
-    """The options of a run log's resolved recipe that reading it drops (see `Dropped`)."""
+def logged_dropped(recipe: dict[str, Any], parts: tuple[str, ...] = _PARTS) -> list[Dropped]:
+    """The options of a run log's resolved recipe (of its `parts`) that reading it drops (see
+    `Dropped`)."""
     found = []
-    for name in _PARTS:
+    for name in parts:
         raw = recipe.get(name)
         if not isinstance(raw, dict) or not isinstance(raw.get("kind"), str):
             continue
@@ -466,6 +467,16 @@ def logged_dropped(recipe: dict[str, Any]) -> list[Dropped]:
     return found
 
 
+def logged_as_read(recipe: dict[str, Any], parts: tuple[str, ...] = _PARTS) -> dict[str, Any]:
+    """A run log's resolved recipe as reading it resolves it again: each dropped option (see
+    `Dropped`) of its `parts` at its default, as in the Experiment `experiment_from(logged=True)`
+    makes."""
+    out = {**recipe}
+    for dropped in logged_dropped(recipe, parts):
+        out[dropped.part] = {**out[dropped.part], dropped.option: dropped.default}
+    return out
+
+
 def _logged_options(name: str, cls: type, options: dict[str, Any]) -> tuple[dict[str, Any], list[Dropped]]:
     """The one reading of a logged component's options: less those at their defaults, as its
     recipe had them, and less those that did not apply to the run, which are returned."""
@@ -474,7 +485,9 @@ def _logged_options(name: str, cls: type, options: dict[str, Any]) -> tuple[dict
         idle = cls.inapplicable(cls.Config.model_validate(options))
     except ValidationError:  # reported where the options are validated
         return options, []
-    dropped = [Dropped(name, i.option, options.get(i.option), i.setting) for i in idle]
+    fields = cls.Config.model_fields
+    dropped = [Dropped(name, i.option, options.get(i.option), i.setting,
+                       to_jsonable_python(fields[i.option].get_default(call_default_factory=True))) for i in idle]
     return {k: v for k, v in options.items() if k not in {i.option for i in idle}}, dropped
 
 

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from gaitctl.core.recipe import logged_as_read
 from gaitctl.runs.online import RECENT, recent_mean
 
 from .extract import RunReport, p_lr
@@ -101,7 +102,8 @@ def members_of_runs(run_dirs: list[Path]) -> list[Member]:
     from .run import load_run
 
     runs = list(map(load_run, run_dirs))
-    sections = [run.recipe.get("optimiser") or {} for run in runs]
+    # as a resume reads each: two runs that differ only in an option idle in one ran alike
+    sections = [logged_as_read(run.recipe, ("optimiser",)).get("optimiser") or {} for run in runs]
     return [Member(run.summary.name, _optimiser_label(section, sections), run.summary.budget, run.recipe["seed"],
                    None, run.summary) for run, section in zip(runs, sections)]
 

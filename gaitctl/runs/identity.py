@@ -1,9 +1,9 @@
 """A run's identity: the one module that says whether a run is complete and what changed since
 it began. The identity compared is `Experiment.hash()` (core/recipe.py: the resolved recipe
 less `output`, `description` and `raw`, with each component's `identity`: a simulator's code
-and data, a simulated rig's profile, a function robot's target source), less the logged options
-that did not apply to the run (core.recipe.Dropped); runner, needed runs, campaign and session
-plans all ask here."""
+and data, a simulated rig's profile, a function robot's target source), a logged option that did
+not apply to the run read at its default (core.recipe.Dropped); runner, needed runs, campaign and
+session plans all ask here."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from gaitctl.core.errors import RunStateError
-from gaitctl.core.recipe import hashed_fields, logged_dropped, recipe_hash
+from gaitctl.core.recipe import hashed_fields, logged_as_read, recipe_hash
 
 from .state import RunState, read_state
 
@@ -31,30 +31,16 @@ def is_complete(state: RunState, experiment: Experiment) -> bool:
 
 def _same_inputs(state: RunState, experiment: Experiment) -> bool:
     """Whether the run (with a header) began, or was last forced, with `experiment`'s inputs:
-    the same hash, or a logged recipe that differs from the experiment's only in options that
-    did not apply to the run (dropped when it is read: core.recipe.Dropped) under the same
-    components' identities."""
+    the same hash, or, under the same components' identities, the same recipe once the logged
+    options that did not apply to the run are read at their defaults (core.recipe.Dropped)."""
     if state.recipe_hash == experiment.hash():
         return True
-    dropped = _dropped(state)
-    if not dropped:
+    read = logged_as_read(state.recipe)
+    if read == state.recipe:  # nothing dropped
         return False
-    identity = experiment.identity()
-    if recipe_hash(state.recipe, identity) != state.recipe_hash:  # an identity changed too
+    if recipe_hash(state.recipe, experiment.identity()) != state.recipe_hash:  # an identity changed too
         return False
-    return _without(hashed_fields(state.recipe), dropped) == _without(hashed_fields(experiment.resolved()), dropped)
-
-
-def _dropped(state: RunState) -> set[tuple[str, str]]:
-    return {(d.part, d.option) for d in logged_dropped(state.recipe)}
-
-
-def _without(fields: dict[str, Any], dropped: set[tuple[str, str]]) -> dict[str, Any]:
-    out = dict(fields)
-    for part, option in dropped:
-        if isinstance(out.get(part), dict):
-            out[part] = {k: v for k, v in out[part].items() if k != option}
-    return out
+    return hashed_fields(read) == hashed_fields(experiment.resolved())
 
 
 #: What a component's identity key stands for, in a refused resume's words.
@@ -73,8 +59,7 @@ def input_changes(state: RunState, experiment: Experiment) -> list[str]:
     if state.header is None or _same_inputs(state, experiment):
         return []
     began = state.forced or state.header
-    dropped = _dropped(state)  # not a change: they changed nothing about the run
-    then, now = (_without(hashed_fields(r), dropped) for r in (state.recipe, experiment.resolved()))
+    then, now = hashed_fields(logged_as_read(state.recipe)), hashed_fields(experiment.resolved())
     changes = [f"recipe {c}" for c in recipe_changes(then, now)]
     changes += _changed_components(began.get("components"), experiment.components(),
                                    "the run began" if state.forced is None else "it was last forced")
