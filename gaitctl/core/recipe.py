@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, WithJsonSchema, field_validator
+from pydantic_core import to_jsonable_python
 
 from . import extras, registry
 from .errors import InputError, Problem
@@ -187,8 +188,12 @@ class Experiment:
     def hash(self) -> str:
         """Identity of what the run measures; output path, description and raw capture do not count, the
         components' identities (a simulator's code and data, a function robot's target source) do."""
+        return recipe_hash(self.resolved(), self.identity())
+
+    def identity(self) -> dict[str, dict[str, Any]]:
+        """The components' identities that the hash holds: those that have one."""
         identity = {name: getattr(self, name).cls.identity(getattr(self, name).config) for name in _PARTS}
-        return recipe_hash(self.resolved(), {name: found for name, found in identity.items() if found})
+        return {name: found for name, found in identity.items() if found}
 
     def components(self) -> dict[str, dict[str, Any]]:
         """For the header: each component's kind, its plugin's distribution and version, identity."""
@@ -236,7 +241,8 @@ def load_recipe(path: str | Path, overrides: dict[str, Any] | None = None,
 
 def experiment_from(doc: Document, logged: bool = False) -> Experiment:
     """Validate data already loaded: from a file, or (`logged`) a run log's header, whose
-    recipe has every default written out."""
+    recipe has every default written out and whose options that did not apply to the run are
+    dropped (`logged_dropped`), not refused."""
     checks = Checks(doc)
     recipe = space = None
     parts: dict[str, Resolved | None] = dict.fromkeys(("robot", "tracker", "optimiser"))
@@ -383,7 +389,7 @@ def _component(doc: Document, name: str, space: ParameterSpace | None, problems:
         return None
     options = {k: v for k, v in raw.items() if k != "kind"}
     if logged:
-        options = _without_defaults(cls.Config, options)
+        options, _ = _logged_options(name, cls, options)  # what dropped is said where the run resumes
     try:
         config = cls.Config.model_validate(options)
     except ValidationError as exc:
@@ -396,6 +402,7 @@ def _component(doc: Document, name: str, space: ParameterSpace | None, problems:
         else:  # the tracker its rig's profile names
             problems.append(doc.problem(("robot", "profile"), f"its {name} {raw['kind']} {needed}"))
         return None
+    problems.extend(doc.problem((name, idle.option), idle.message) for idle in cls.inapplicable(config))
     if space is not None:
         problems.extend(doc.problem((name, *loc), _at_default(name, config, loc, message))
                         for loc, message in cls.check(config, space))
@@ -420,14 +427,68 @@ def _without_defaults(config: type[BaseModel], options: dict[str, Any]) -> dict[
     """A logged component's options less those at their defaults, as its recipe had them: a
     check that refuses an option set where it does not belong (a paper-mode option of
     `bayesian` in fitted mode) sees the recipe the run started with, and the values are the same."""
-    from pydantic_core import to_jsonable_python
-
     kept = {}
     for key, value in options.items():
         field = config.model_fields.get(key)
         if field is None or field.is_required() or to_jsonable_python(field.get_default(call_default_factory=True)) != value:
             kept[key] = value
     return kept
+
+
+@dataclass(frozen=True)
+class Dropped:
+    """An option of a run log's recipe that did not apply to the run (`Component.inapplicable`):
+    it changed nothing about the run, so reading the log leaves it out, where a recipe file
+    giving it is refused."""
+
+    part: str
+    option: str
+    value: Any
+    setting: str  # the option that left it idle: "model: mlp"
+    default: Any  # the option as the run is read: at its default (JSON)
+
+    def note(self, run: str) -> str:
+        return f"{run}: {self.part}.{self.option} ({json.dumps(self.value)}) did not apply to {self.setting}; dropped"
+
+
+def logged_dropped(recipe: dict[str, Any], parts: tuple[str, ...] = _PARTS) -> list[Dropped]:
+    """The options of a run log's resolved recipe (of its `parts`) that reading it drops (see
+    `Dropped`)."""
+    found = []
+    for name in parts:
+        raw = recipe.get(name)
+        if not isinstance(raw, dict) or not isinstance(raw.get("kind"), str):
+            continue
+        try:
+            cls = registry.resolve(name + "s", raw["kind"])
+        except LookupError:  # a kind gone since the run was logged: refused where the recipe is read
+            continue
+        found += _logged_options(name, cls, {k: v for k, v in raw.items() if k != "kind"})[1]
+    return found
+
+
+def logged_as_read(recipe: dict[str, Any], parts: tuple[str, ...] = _PARTS) -> dict[str, Any]:
+    """A run log's resolved recipe as reading it resolves it again: each dropped option (see
+    `Dropped`) of its `parts` at its default, as in the Experiment `experiment_from(logged=True)`
+    makes."""
+    out = {**recipe}
+    for dropped in logged_dropped(recipe, parts):
+        out[dropped.part] = {**out[dropped.part], dropped.option: dropped.default}
+    return out
+
+
+def _logged_options(name: str, cls: type, options: dict[str, Any]) -> tuple[dict[str, Any], list[Dropped]]:
+    """The one reading of a logged component's options: less those at their defaults, as its
+    recipe had them, and less those that did not apply to the run, which are returned."""
+    options = _without_defaults(cls.Config, options)
+    try:
+        idle = cls.inapplicable(cls.Config.model_validate(options))
+    except ValidationError:  # reported where the options are validated
+        return options, []
+    fields = cls.Config.model_fields
+    dropped = [Dropped(name, i.option, options.get(i.option), i.setting,
+                       to_jsonable_python(fields[i.option].get_default(call_default_factory=True))) for i in idle]
+    return {k: v for k, v in options.items() if k not in {i.option for i in idle}}, dropped
 
 
 def run_dir_for(recipe: Recipe, now: datetime | None = None) -> Path:

@@ -1,8 +1,9 @@
 """A run's identity: the one module that says whether a run is complete and what changed since
 it began. The identity compared is `Experiment.hash()` (core/recipe.py: the resolved recipe
 less `output`, `description` and `raw`, with each component's `identity`: a simulator's code
-and data, a simulated rig's profile, a function robot's target source); runner, needed runs,
-campaign and session plans all ask here."""
+and data, a simulated rig's profile, a function robot's target source), a logged option that did
+not apply to the run read at its default (core.recipe.Dropped); runner, needed runs, campaign and
+session plans all ask here."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from gaitctl.core.errors import RunStateError
-from gaitctl.core.recipe import hashed_fields
+from gaitctl.core.recipe import hashed_fields, logged_as_read, recipe_hash
 
 from .state import RunState, read_state
 
@@ -25,7 +26,21 @@ def is_complete(state: RunState, experiment: Experiment) -> bool:
     is not complete for this one: resuming it is refused unless forced."""
     ended = state.ended
     return (state.header is not None and ended is not None and ended["status"] == "completed"
-            and state.recipe_hash == experiment.hash())
+            and _same_inputs(state, experiment))
+
+
+def _same_inputs(state: RunState, experiment: Experiment) -> bool:
+    """Whether the run (with a header) began, or was last forced, with `experiment`'s inputs:
+    the same hash, or, under the same components' identities, the same recipe once the logged
+    options that did not apply to the run are read at their defaults (core.recipe.Dropped)."""
+    if state.recipe_hash == experiment.hash():
+        return True
+    read = logged_as_read(state.recipe)
+    if read == state.recipe:  # nothing dropped
+        return False
+    if recipe_hash(state.recipe, experiment.identity()) != state.recipe_hash:  # an identity changed too
+        return False
+    return hashed_fields(read) == hashed_fields(experiment.resolved())
 
 
 #: What a component's identity key stands for, in a refused resume's words.
@@ -37,12 +52,14 @@ def input_changes(state: RunState, experiment: Experiment) -> list[str]:
     """How the recipe a run began (or was last forced) with differs from `experiment`'s, one
     readable line each: the recipe's fields ("recipe budget.trials: 250 -> 300"), then the
     components' identities ("the simulator's code changed since the run began (quadratot ...)").
-    Empty when the hashes agree. The optimiser's inputs are compared on resume only (runner)."""
+    Empty when the hashes agree, or differ only in options that did not apply to the run (see
+    `_same_inputs`), which are never listed. The optimiser's inputs are compared on resume only
+    (runner)."""
     current = experiment.hash()
-    if state.header is None or state.recipe_hash == current:
+    if state.header is None or _same_inputs(state, experiment):
         return []
     began = state.forced or state.header
-    then, now = hashed_fields(state.recipe), hashed_fields(experiment.resolved())
+    then, now = hashed_fields(logged_as_read(state.recipe)), hashed_fields(experiment.resolved())
     changes = [f"recipe {c}" for c in recipe_changes(then, now)]
     changes += _changed_components(began.get("components"), experiment.components(),
                                    "the run began" if state.forced is None else "it was last forced")
@@ -82,7 +99,7 @@ def run_status(run_dir: Path, experiment: Experiment) -> str:
         return "new"
     if is_complete(state, experiment):
         return "complete"
-    return "changed" if state.recipe_hash != experiment.hash() else "unfinished"
+    return "unfinished" if _same_inputs(state, experiment) else "changed"
 
 
 def recipe_changes(then: Any, now: Any, path: str = "") -> list[str]:
