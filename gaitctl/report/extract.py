@@ -8,11 +8,11 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from gaitctl.core.errors import DamagedLog, InputError, Problem
-from gaitctl.runs.log import LOG_NAME, Damage, LogContents, read_log
+from gaitctl.core.errors import InputError, Problem
+from gaitctl.runs.log import LOG_NAME, Damage
 from gaitctl.runs.online import is_online, moving_mean, recent_mean
 from gaitctl.runs.repair import ranges
-from gaitctl.runs.state import RunState
+from gaitctl.runs.state import RunState, read_state
 
 
 @dataclass(frozen=True)
@@ -93,25 +93,11 @@ def score_unit(recipe: dict[str, Any]) -> str:
     return unit("robots", recipe["robot"]) if tracker is None else tracker
 
 
-def read_state(run_dir: Path) -> tuple[LogContents, RunState]:
-    """The log of RUN_DIR read without locking or changing it (a run may be appending to it)."""
-    path = run_dir / LOG_NAME
-    if not path.is_file():
-        raise InputError(Problem(str(run_dir), f"not a run directory (no {LOG_NAME})"))
-    contents = read_log(path)
-    state = RunState.from_records(contents.records)
-    if state.header is None and contents.damage and not contents.damage.torn:
-        raise DamagedLog(run_dir, contents.damage)  # with what can be done about a damaged header
-    if state.header is None:
-        raise InputError(Problem(str(path), "the log has no valid header record"))
-    return contents, state
-
-
 def extract(run_dir: str | Path) -> RunReport:
     """Read RUN_DIR/log.jsonl (without locking or changing it) into a RunReport."""
     run_dir = Path(run_dir)
-    contents, state = read_state(run_dir)
-    return summarise(run_dir, state, contents.damage)
+    read = read_state(run_dir, required=True)
+    return summarise(run_dir, read.state, read.contents.damage)
 
 
 def summarise(run_dir: Path, state: RunState, damage: Damage | None = None) -> RunReport:

@@ -6,7 +6,6 @@
 
 from __future__ import annotations
 
-import hashlib
 import sys
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
@@ -14,13 +13,12 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
-from gaitctl.core.errors import InputError, Problem
 from gaitctl.core.trial import TrialStatus
 from gaitctl.runs.log import LOG_NAME, LogFollower, decode_record
 from gaitctl.runs.sources import SourceRun
-from gaitctl.runs.state import RunState
+from gaitctl.runs.state import RunState, read_state, require_header
 
-from .extract import RunReport, read_state, summarise
+from .extract import RunReport, summarise
 
 HELD = ("trial", "status", "score")  # what the state and the summary read of every trial at each change
 _ABSENT = object()
@@ -113,11 +111,11 @@ def observed_columns(rows: list[dict[str, Any]]) -> list[str]:
 
 
 def load_run(path: str | Path) -> Run:
-    """The run in `path` (a run directory); InputError if it is not one."""
+    """The run in `path` (a run directory); InputError if it is not one, DamagedLog if its
+    header is damaged."""
     path = Path(path)
-    contents, state = read_state(path)
-    digest = hashlib.sha256((path / LOG_NAME).read_bytes()).hexdigest()
-    return Run(str(path), digest, state, summarise(path, state, contents.damage))
+    read = read_state(path, required=True)
+    return Run(str(path), read.contents.sha256, read.state, summarise(path, read.state, read.contents.damage))
 
 
 @lru_cache(maxsize=64)
@@ -167,11 +165,10 @@ class FollowedRun:
         self._start()
 
     def update(self) -> Run:
-        """The run as its log now stands; InputError while the log has no header, OSError
-        when it cannot be read."""
+        """The run as its log now stands; InputError while the log has no header, DamagedLog
+        when its header is damaged, OSError when it cannot be read."""
         damage = self._log.read(self._start, self._add)
-        if self._state.header is None:
-            raise InputError(Problem(str(self.path / LOG_NAME), "the log has no valid header record"))
+        require_header(self._state, damage, self.path)
         # the digest is of the records read: the file's own unless a torn record ends it
         return Run(str(self.path), self._log.sha256.hexdigest(), self._state,
                    summarise(self.path, self._state, damage))

@@ -77,7 +77,7 @@ def changes_in_brief(state: RunState, experiment: Experiment, most: int = 2) -> 
 def run_status(run_dir: Path, experiment: Experiment) -> str:
     """What a plan lists: "new" (no run yet), "complete" (is_complete), "changed" (begun with
     other inputs: its resume is refused without --force, see input_changes) or "unfinished"."""
-    state = read_state(run_dir)
+    state = read_state(run_dir).state
     if state.header is None:
         return "new"
     if is_complete(state, experiment):

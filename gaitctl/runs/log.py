@@ -129,6 +129,7 @@ class LogContents:
     good_bytes: int
     tail: bytes
     damage: Damage | None
+    sha256: str  # of the bytes read: the records' and the tail's
 
     @property
     def problem(self) -> str | None:
@@ -163,7 +164,7 @@ def read_log(path: Path) -> LogContents:
     NewerFormat when its header says a newer gaitctl wrote it (nothing after it is read)."""
     data = path.read_bytes() if path.exists() else b""
     records, _, good, damage = parse_records(data, 0, 0, AttemptCheck(), path)
-    return LogContents(records, good, data[good:], damage)
+    return LogContents(records, good, data[good:], damage, hashlib.sha256(data).hexdigest())
 
 
 def parse_records(data: bytes, offset: int, seq: int, attempts: AttemptCheck,

@@ -40,13 +40,13 @@ from gaitctl.core.trial import FinishedTrial, Measurement, TrialContext, TrialSt
 
 from . import provenance
 from .identity import input_changes, is_complete, unchanged_or_forced
-from .log import LOCK_NAME, LOG_NAME, RunLock, RunLog, read_intact, read_log, store_artifact
+from .log import LOCK_NAME, LOG_NAME, RunLock, RunLog, store_artifact
 from .operator import Operator
 from .rawdata import store_raw
 from .rig import Rig
 from .riglock import rig_lock
 from .signals import SignalGuard
-from .state import Pending, RunState, finished_trial
+from .state import Pending, RunState, finished_trial, read_state
 
 # (robot, tracker) noise streams: a confirmation's repeats draw from streams of their own,
 # not from the trials' (their keys, a repeat number and faults, would otherwise be trials').
@@ -161,7 +161,7 @@ def prerequisite(experiment: Experiment, run_dir: str, recipe: str) -> tuple[Exp
         raise InputError(experiment.prerequisite_problem(run_dir, recipe, (
             f"{recipe}, the recipe named to make {run_dir}, is not there (a relative path is read from the "
             f"working directory, {Path.cwd()}); run from the folder it is relative to, or give its full path")))
-    state = RunState.from_records(read_log(Path(run_dir) / LOG_NAME).records)
+    state = read_state(run_dir).state
     # a needed run may have been produced with its own seed (`--seed 2 --output .../seed-2`)
     needed = load_recipe(recipe, {"seed": state.header["seed"]}) if state.header else load_recipe(recipe)
     changed = input_changes(state, needed)
@@ -187,7 +187,7 @@ def _run(experiment: Experiment, run_dir: Path, *, resume: bool, force: bool, ob
     # locked before the log is read: a busy run is refused at once, however long its log
     lock = lock or RunLock(run_dir, wait=wait_for_dir, on_wait=observer.warn)
     try:
-        before = RunState.from_records(read_intact(run_dir).records)  # read-only: nothing written yet
+        before = read_state(run_dir, intact=True).state  # read-only: nothing written yet
         if is_complete(before, experiment):  # run again, or resumed: nothing to do, and it is said
             lock.release()
             return RunResult(run_dir, "completed", "the run was already complete", EXIT_OK, before.best,

@@ -4,17 +4,15 @@ and how it is read."""
 
 from __future__ import annotations
 
-import hashlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Union
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from gaitctl.core.errors import InputError, Problem
+from gaitctl.core.errors import InputError
 
-from .log import LOG_NAME, read_log
-from .state import RunState
+from .state import RunState, read_state
 
 
 class RunSource(BaseModel):
@@ -47,15 +45,10 @@ class SourceRun:
 
 
 def read_run(path: str | Path) -> SourceRun:
-    """A finished or unfinished run read without locking it; InputError if it is not a run."""
-    log = Path(path) / LOG_NAME
-    if not log.is_file():
-        raise InputError(Problem(str(path), f"not a run directory (no {LOG_NAME})"))
-    data = log.read_bytes()
-    state = RunState.from_records(read_log(log).records)
-    if state.header is None:
-        raise InputError(Problem(str(log), "the log has no valid header"))
-    return SourceRun(str(path), hashlib.sha256(data).hexdigest(), state)
+    """A finished or unfinished run read without locking it; InputError if it is not a run,
+    DamagedLog if its header is damaged."""
+    read = read_state(path, required=True)
+    return SourceRun(str(path), read.contents.sha256, read.state)
 
 
 def run_path(ref: RunRef) -> str:

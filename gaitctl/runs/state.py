@@ -6,15 +6,13 @@ import bisect
 from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Mapping
+from typing import Any, Mapping
 
+from gaitctl.core.errors import DamagedLog, InputError, Problem
 from gaitctl.core.trial import FinishedTrial, Measurement, TrialStatus
 
-from .log import LOG_NAME, load_artifact, read_log
+from .log import LOG_NAME, Damage, LogContents, load_artifact, read_intact, read_log
 from .online import RECENT
-
-if TYPE_CHECKING:
-    pass
 
 OFF_CLOCK_EVENTS = ("recovered", "repaired", "damaged")  # written between segments, or for records lost
 
@@ -192,8 +190,40 @@ def finished_trial(record: dict[str, Any], run_dir: Path, learnt: dict[str, Any]
                          record.get("score"), repeats, record.get("reason", ""), arrays)
 
 
-def read_state(run_dir: Path) -> RunState:
-    """The state of the run in `run_dir`, read without locking it (empty if there is none)."""
-    return RunState.from_records(read_log(Path(run_dir) / LOG_NAME).records)
+@dataclass(frozen=True)
+class LoggedState:
+    """A run's log as read (its records, the damage that stopped the reading, its digest) and
+    where the run stands by it."""
+
+    state: RunState
+    contents: LogContents
 
 
+def read_state(run_dir: Path, *, required: bool = False, intact: bool = False) -> LoggedState:
+    """The log of the run in `run_dir` and where the run stands by it, read without locking
+    or changing the log (a run may be appending to it). A torn last record is left out.
+
+    intact: a run about to be continued (resume, run): any other damage is DamagedLog;
+        else the records before the damage are read (a plan, a report, a run a recipe reads).
+    required: a run must be there (a report, a run a recipe reads): no log, or a log without
+        a valid header, is InputError, a damaged header DamagedLog; else each of these is the
+        empty state, no run yet (a plan, a run about to start; a damaged header is still
+        DamagedLog with `intact`)."""
+    run_dir = Path(run_dir)
+    path = run_dir / LOG_NAME
+    if required and not path.is_file():
+        raise InputError(Problem(str(run_dir), f"not a run directory (no {LOG_NAME})"))
+    contents = read_intact(run_dir) if intact else read_log(path)
+    state = RunState.from_records(contents.records)
+    if required:
+        require_header(state, contents.damage, run_dir)
+    return LoggedState(state, contents)
+
+
+def require_header(state: RunState, damage: Damage | None, run_dir: Path) -> None:
+    """Refuse a log read into `state` up to `damage` that holds no run: DamagedLog when its
+    header is damaged (with what can be done about it), else InputError when it has none."""
+    if state.header is None and damage is not None and not damage.torn:
+        raise DamagedLog(run_dir, damage)
+    if state.header is None:
+        raise InputError(Problem(str(Path(run_dir) / LOG_NAME), "the log has no valid header record"))

@@ -75,7 +75,7 @@ def campaign_run(
         for planned in campaign.runs:
             status = run_status(planned.run_dir, planned.experiment)
             changed = "" if status != "changed" else (
-                f": {changes_in_brief(read_state(planned.run_dir), planned.experiment)}; "
+                f": {changes_in_brief(read_state(planned.run_dir).state, planned.experiment)}; "
                 + ("--force continues it (logged)" if force else "refused without --force"))
             typer.echo(f"{status:10} {planned.run_dir}  ({planned.experiment.recipe.optimiser.kind}, "
                        f"{planned.budget} trials){changed}")

@@ -64,8 +64,8 @@ def resume(
     The recipe is the one recorded in the run's log."""
     from gaitctl.core.recipe import experiment_from
     from gaitctl.core.yamlsource import Document
-    from gaitctl.runs.log import LOG_NAME, RunLock, read_intact
-    from gaitctl.runs.state import RunState
+    from gaitctl.runs.log import LOG_NAME, RunLock
+    from gaitctl.runs.state import read_state
 
     log_path = run_dir / LOG_NAME
     no_run = InputError(f"{run_dir}: no run log with a valid header here; start it with gaitctl run RECIPE "
@@ -74,7 +74,7 @@ def resume(
         raise no_run
     lock = RunLock(run_dir)  # before the log is read: a busy run is refused at once, however long its log
     try:
-        state = RunState.from_records(read_intact(run_dir).records)
+        state = read_state(run_dir, intact=True).state
         if state.header is None:
             raise no_run
         experiment = experiment_from(Document(str(log_path), state.recipe), logged=True)

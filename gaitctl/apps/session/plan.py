@@ -25,7 +25,7 @@ class Job:
     experiment: Experiment
 
     def state(self) -> RunState:
-        return read_state(self.run_dir)
+        return read_state(self.run_dir).state
 
     def status(self) -> str:
         return run_status(self.run_dir, self.experiment)
