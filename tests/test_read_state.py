@@ -16,7 +16,7 @@ from gaitctl.core.recipe import load_recipe
 from gaitctl.report.run import FollowedRun, load_run
 from gaitctl.runs.identity import run_status
 from gaitctl.runs.log import LOG_NAME, decode_record, read_log
-from gaitctl.runs.sources import read_run
+from gaitctl.runs.sources import read_run, unreadable_source
 from gaitctl.runs.state import RunState, read_state
 
 MODES = {"plan": {}, "resume": {"intact": True}, "report": {"required": True}}
@@ -72,6 +72,7 @@ def test_a_torn_last_line_reads_as_the_log_without_it_for_every_caller(run):
     assert run_status(run_dir, experiment) == "unfinished"
     source = read_run(run_dir)
     assert source.state == expected and source.log_sha256 == hashlib.sha256(torn).hexdigest()
+    assert unreadable_source(str(run_dir)) is None
     loaded = load_run(run_dir)
     assert loaded.state == expected and loaded.log_sha256 == source.log_sha256
     assert loaded.summary.status == "unfinished" and loaded.summary.damaged.startswith("log.jsonl torn at record")
@@ -122,6 +123,7 @@ def test_a_damaged_header_is_no_run_to_a_plan_and_refused_to_every_other_caller(
                  lambda: read_run(run_dir), lambda: load_run(run_dir), lambda: FollowedRun(run_dir).update()):
         with pytest.raises(DamagedLog, match=r"damaged at record 0 \(byte 0, the header\)"):
             read()
+    assert unreadable_source(str(run_dir)).startswith(f"{run_dir}/log.jsonl is damaged at record 0 (byte 0, the header)")
 
 
 def test_a_directory_without_a_run_is_the_empty_state_or_refused(tmp_path):

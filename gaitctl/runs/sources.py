@@ -10,7 +10,7 @@ from typing import Any, Union
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from gaitctl.core.errors import InputError
+from gaitctl.core.errors import DamagedLog, InputError
 
 from .state import RunState, read_state
 
@@ -65,4 +65,6 @@ def unreadable_source(ref: RunRef) -> str | None:
     except InputError as exc:
         return (f"{exc.problems[0].message} at {run_path(ref)!r}; produce that run first, "
                 "or name the recipe that does as {run: ..., recipe: ...}")
+    except DamagedLog as exc:
+        return str(exc)  # the run is there: its own advice, not "produce it"
     return None
