@@ -74,7 +74,7 @@ def test_run_resume_with_the_recipe_file_needs_no_force_and_the_run_is_then_comp
     assert result.exit_code == 0, result.output + result.stderr
     assert NOTE in result.stderr, result.stderr
     experiment = load_recipe(REACH, SMALL)
-    assert is_complete(read_state(logged), experiment) and run_status(logged, experiment) == "complete"
+    assert is_complete(read_state(logged).state, experiment) and run_status(logged, experiment) == "complete"
 
 
 def test_an_unfinished_run_is_unfinished_to_a_session_or_campaign_not_changed(logged):
