@@ -1,5 +1,7 @@
-"""Regenerates the generated sections of docs/quadratot.md: the calibration's held-out tables
-(gaitctl/systems/quadratot/calibration.json beside the surrogate's surrogate.json) and, when
+"""Regenerates the generated sections of docs/quadratot.md: the robot's Table 1, Fig. 5 errors
+and trial counts from its logs (tests/data/quadratot_logs), the calibration's held-out tables
+and its held-out walks by the robot's speed (gaitctl/systems/quadratot/calibration.json beside
+the surrogate's surrogate.json and the logs) and, when
 recipes/quadratot/reproduce.sh has run, the strategy comparison on the calibrated simulator
 beside the report's Table 1 (the surrogate's ranking's own function and wording) and the
 bump's; copies the comparison's Fig. 5 next to it.
@@ -12,6 +14,7 @@ from __future__ import annotations
 import json
 import shutil
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -37,6 +40,55 @@ SESSION = "sessions/quadratot_comparison.yaml"
 #: first two trials: uniform hill climbing from (a) on the MuJoCo simulator and on the bump
 WITNESSED = [SIM_RESULTS / "uniform_hill_climb" / "a" / "seed-1", BUMP_RESULTS / "uniform_hill_climb" / "a" / "seed-1"]
 NOT_RUN = "Not run yet: `bash recipes/quadratot/reproduce.sh`."
+LOGS = ROOT / "tests" / "data" / "quadratot_logs"
+#: the robot's speed bands the held-out walks are read in (body lengths/min), and the speed
+#: above which a gait counts as fast
+BANDS, FAST = (0, 0.5, 2, 5, 10, np.inf), 5
+
+
+def robot_logs() -> str:
+    """Table 1, Fig. 5's standard errors and each learning log's trials, from the robot's
+    logs imported as `gaitctl import quadratot` imports them."""
+    from gaitctl.systems.quadratot.logs import import_logs
+
+    with tempfile.TemporaryDirectory() as scratch:
+        import_logs(sorted(LOGS.glob("log_*.txt")), scratch)
+        report = quadratot.extract(_runs(Path(scratch)))
+    head = ["", *(v.upper() for v in report.vectors), "Average"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    lines += ["| " + " | ".join(row) + " |" for row in quadratot.table(report)]
+    errors = ", ".join(f"{quadratot.STRATEGY_TITLES[s]} {report.average(s)[1]:.2f}" for s in report.best)
+    lines += ["", f"Fig. 5 standard errors (over the three vectors): {errors}.", "",
+              "Trials of each learning log (A, B, C):", "",
+              "| strategy | trials | " + " | ".join(v.upper() for v in report.vectors) + " |",
+              "|---|---|" + "---|" * len(report.vectors)]
+    for strategy in report.best:
+        counts = [len(report.curves[v][strategy][0]) for v in report.vectors]  # one log per cell
+        lines.append(f"| {quadratot.STRATEGY_TITLES[strategy]} | {min(counts)}-{max(counts)} | "
+                     + " | ".join(str(c) for c in counts) + " |")
+    every = [len(c) for by_vector in report.curves.values() for runs in by_vector.values() for c in runs]
+    lines += ["", f"{len(every)} learning logs, {min(every)}-{max(every)} trials each."]
+    return "\n".join(lines) + "\n"
+
+
+def speed_bands(fitted: dict, logs: list) -> str:
+    """The fitted body's held-out walks (calibration.json's `predicted`) by the robot's speed
+    of each gait, and how many of the training and the learning logs' gaits are fast."""
+    forward = fitted["splits"]["held_out"]
+    by_name = {log.name: log for log in logs}
+    robot = np.concatenate([by_name[name].gait_speeds for name in forward["predicted"]])
+    model = np.concatenate([np.asarray(walked) for walked in forward["predicted"].values()])
+    lines = ["| robot's speed (body lengths/min) | held-out gaits | robot, median | model, median |", "|---|---|---|---|"]
+    for low, high in zip(BANDS, BANDS[1:]):
+        inside = (robot >= low) & (robot < high)
+        band = f"{low:g}-{high:g}" if np.isfinite(high) else f"{low:g} and above"
+        lines.append(f"| {band} | {int(inside.sum())} | {np.median(robot[inside]):.2f} | {np.median(model[inside]):.2f} |")
+    train = np.concatenate([by_name[name].gait_speeds for name in forward["metrics"]["train"]])
+    learning = np.concatenate([log.gait_speeds for log in logs if log.learning])
+    lines += ["", f"Gaits above {FAST} body lengths/min: {100 * np.mean(train > FAST):.1f} % of the training logs' "
+              f"({_logs(forward['metrics']['train'])}, {len(train)} gaits), {100 * np.mean(learning > FAST):.0f} % "
+              f"of the learning logs' ({len(learning)} gaits)."]
+    return "\n".join(lines) + "\n"
 
 
 def _metrics_row(model: str, m: dict) -> str:
@@ -129,6 +181,7 @@ def write_calibration(fitted: dict) -> None:
                                                             train, learning)}
     replace_section(DOC, "calibration table", calibration_tables(fitted, json.loads(SURROGATE.read_text()),
                                                                  on_learning), SCRIPT)
+    replace_section(DOC, "speed bands", speed_bands(fitted, logs), SCRIPT)
 
 
 def _runs(folder: Path):
@@ -164,6 +217,7 @@ def bump() -> str:
 
 
 def main() -> None:
+    replace_section(DOC, "robot's table 1", robot_logs(), SCRIPT)
     write_calibration(json.loads(CALIBRATION.read_text()))
     replace_section(DOC, "comparison", comparison(), SCRIPT)
     replace_section(DOC, "bump comparison", bump(), SCRIPT)
