@@ -1,10 +1,10 @@
-"""Regenerates the generated sections of docs/soft_arm.md: the plant's calibration table and
-measurements (from the committed plant), and, when recipes/soft_arm/reproduce.sh has run, the
+"""Regenerates the generated sections of docs/soft_arm.md: the plant's parameters with their
+sources, its calibration table and measurements (from the committed plant), and, when recipes/soft_arm/reproduce.sh has run, the
 reproduction's tables (the report of results/soft_arm) with the figures the page shows, and
 the reproduction's witness (recipes/soft_arm/witness.json, gaitctl/apps/witness.py).
 
     python recipes/soft_arm/update_docs.py                  # from the repository root
-    python recipes/soft_arm/update_docs.py --plant-only     # the calibration and measurements
+    python recipes/soft_arm/update_docs.py --plant-only     # the parameters, calibration and measurements
 """
 
 from __future__ import annotations
@@ -17,12 +17,15 @@ import sys
 from datetime import date
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
 from gaitctl.apps import witness  # noqa: E402
 from gaitctl.report.docsections import replace_section  # noqa: E402
 from gaitctl.systems.soft_arm import calibrate, measure  # noqa: E402
+from gaitctl.systems.soft_arm.plant import Plant  # noqa: E402
 
 DOC = ROOT / "docs" / "soft_arm.md"
 SCRIPT = "recipes/soft_arm/update_docs.py"
@@ -32,6 +35,56 @@ RESULTS = ROOT / "results" / "soft_arm"
 #: ridge ensemble (2 s: the plant, CPG, babbling, bootstrapping and PSO of every variant; the
 #: paper's MLP ensemble would take 10 s of the suite's time for its training alone)
 WITNESSED = {RESULTS / "trajectory" / "ridge-ensemble" / "seed-1": {"campaign": "recipes/campaigns/soft_arm_trajectory.yaml"}}
+
+
+def parameters_table(plant: Plant = Plant()) -> str:
+    """The nonlinear plant's parameters, each value read from `plant` beside its source."""
+    arm, valves = plant.geometry, plant.valves
+    offsets, tilt = arm.chamber_offsets_deg, plant.tilt_deg
+    rows = [
+        ("module lengths L, chamber directions",
+         f"{', '.join(f'{v:g}' for v in arm.lengths_mm)} mm; {offsets[0]:g} + 120 j deg, distal turned by "
+         f"{offsets[1] - offsets[0]:g} deg", "assumed (the paper gives no dimensions)"),
+        ("dead time tau_d", f"{arm.transport_delay_s:g} s",
+         "assumed: a few metres of line (about 10 ms at the speed of sound) and the valves' switching"),
+        ("supply P_s", f"{valves.supply_kpa:g} kPa", "assumed: a shop-air supply above the chambers' 90 kPa"),
+        ("sonic conductance C", f"{valves.conductance_l_s_bar:g} l/(s bar)", "**fitted** to the pneumatic delay (table below)"),
+        ("critical ratio b", f"{valves.critical_ratio:g}", "ISO 6358-1, a typical small valve"),
+        ("volume V, rated flow q_max, polytropic n",
+         f"{valves.volume_l:g} l, {valves.flow_limit_l_s:g} l/s, {valves.polytropic:g}"
+         + (" (isothermal)" if valves.polytropic == 1 else ""),
+         "assumed: a chamber and its line; a small proportional valve"),
+        ("bending gain g", f"{', '.join(f'{v:g}' for v in plant.bend_rad_per_kpa)} rad/kPa",
+         "assumed: about the linear arm's bend at 20-40 kPa"),
+        ("coupling c", f"{plant.coupling:g}",
+         f"assumed: a neighbour at 90 kPa takes {100 * (1 - 1 / (1 + plant.coupling)):.0f} % off a chamber's push "
+         "(the paper: \"three coupled pneumatic chambers\")"),
+        ("stiffening kappa, saturation a_max", f"{plant.stiffening_per_kpa:g} /kPa, {plant.saturation_rad:g} rad",
+         f"assumed: k = {1 + plant.stiffening_per_kpa * 90 / 3:g} with one chamber at 90 kPa; no module bends past "
+         f"about {np.degrees(plant.saturation_rad):.0f} deg (fabric reinforcement)"),
+        ("gravity w, mount tilt t_g", f"{plant.gravity:g}, " + (f"{tilt[0]:g} deg towards +x" if tilt[1] == 0
+                                                               else f"{tilt[0]:g} deg in x, {tilt[1]:g} deg in y"),
+         "assumed: the arm hangs from its mount, a little off plumb"),
+        ("play r", f"{arm.play_kpa:g} kPa times the nonlinear gain g_i, a radius of bend; in chamber pressure wider, as "
+         "coupling and stiffening lower the bend's incremental gain (the measurements' play radius row)", "assumed"),
+        ("viscous share alpha, relaxation tau_v", f"{plant.viscous_share:g}, {plant.relax_s:g} s",
+         "assumed: silicone relaxes over tenths of a second"),
+        ("first mode w1, z1", f"{plant.natural_rad_s:g} rad/s, {plant.damping:g}", "w1 **fitted** to the resonance; z1 assumed"),
+        ("second mode w2, z2, share beta", f"{plant.second_rad_s:g} rad/s, {plant.second_damping:g}, {plant.second_share:g}",
+         f"assumed: a second mode {plant.second_rad_s / plant.natural_rad_s:.1f}x the first (a uniform cantilever's is 6x)"),
+        ("whip c_w, elongation g_e", f"{arm.whip:g}, {arm.elongation_per_kpa:g} /kPa", "assumed (the linear arm's)"),
+        ("forcing sigma", f"{plant.forcing_rad:g} rad per 10 ms sample (scaled by sqrt(0.01 s / dt))",
+         "assumed; the tips' motion it causes is the measurements' process noise rows"),
+        ("sag s, tau_s", f"{100 * plant.sag:g} %, {plant.sag_s:g} s",
+         "assumed: the paper's session-long drop over tens of minutes (it drops Z; here it also shrinks XY)"),
+        ("fatigue f_max, W_0", f"{100 * plant.fatigue:g} %, {plant.fatigue_kpa_s:g} kPa s",
+         f"assumed: softening of the elastomer with use (Mullins-like), at most f_max, half of it after W_0 "
+         f"({plant.fatigue_kpa_s / 45 / 60:g} min at 45 kPa in every chamber)"),
+        ("regulator drift o", f"{plant.drift_kpa_per_sqrt_min:g} kPa per sqrt(min)",
+         "assumed: a regulator's zero walking a few tenths of a kPa"),
+        ("tracker noise", f"{plant.noise_mm:g} mm", "Vicon-class motion capture"),
+    ]
+    return "| parameter | value | source |\n|---|---|---|\n" + "".join(f"| {n} | {v} | {s} |\n" for n, v, s in rows)
 
 
 def shown_figures() -> dict[str, tuple[str, ...]]:
@@ -86,6 +139,7 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--plant-only", action="store_true", help="only the calibration and the measurements")
     args = parser.parse_args(argv)
+    replace_section(DOC, "parameters", parameters_table(), SCRIPT)
     replace_section(DOC, "calibration table", calibrate.calibration_table(), SCRIPT)
     replace_section(DOC, "measurements", measure.measurements_table(), SCRIPT)
     if args.plant_only:
