@@ -132,8 +132,18 @@ def loo_summary(fitted: dict) -> dict:
             "others": 100 * float(np.mean([abs(r["others_mean_mm"] / r["paper_mm"] - 1) for r in rows]))}
 
 
+def full_grid_size() -> int:
+    """The points of the grid the leave-one-out's percentiles are taken over: the recipes'
+    space (fit_model.full_grid)."""
+    from gaitctl.core.recipe import load_recipe
+
+    return len(load_recipe(ROOT / "recipes" / "millirobot" / "no_prior_robot1.yaml").space.grid())
+
+
 def loo_table(fitted: dict) -> str:
-    out = [_head("held-out point", "paper S (mm)", "held out: predicted (mm)", "error", "percentile in its grid",
+    out = [f"The percentile is that of the held-out optimum's predicted stride among all {full_grid_size():,} points "
+           f"of the refitted robot's grid (strides at {calibration.STATISTIC_SAMPLES} samples per period).\n\n",
+           _head("held-out point", "paper S (mm)", "held out: predicted (mm)", "error", "percentile in its grid",
                  "unfitted model (mm)", "error", "mean of the others (mm)", "error")]
     for r in fitted["loo"]:
         p = r["paper_mm"]
