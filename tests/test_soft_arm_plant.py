@@ -258,10 +258,22 @@ def test_the_docs_measurements_table_is_the_script_s():
     assert docs[start:docs.index("\n<!-- end of measurements -->", start)] == measure.measurements_table()
 
 
-def test_the_docs_parameter_table_is_the_committed_plant_s():
+def _update_docs():
     spec = importlib.util.spec_from_file_location("soft_arm_update_docs", ROOT / "recipes" / "soft_arm" / "update_docs.py")
     update_docs = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(update_docs)
+    return update_docs
+
+
+def test_the_docs_embedding_weights_are_what_the_cpg_computes():
+    update_docs = _update_docs()
+    body = update_docs.embedding_weights()
+    assert section_body(ROOT / "docs" / "soft_arm.md", "embedding weights", update_docs.SCRIPT) == body.strip()
+    assert "u = 0.443 mu[k] + 0.239 (mu[k-1] + mu[k+1])" in body
+
+
+def test_the_docs_parameter_table_is_the_committed_plant_s():
+    update_docs = _update_docs()
     assert section_body(ROOT / "docs" / "soft_arm.md", "parameters", update_docs.SCRIPT) == update_docs.parameters_table().strip()
     assert "| 5.466 rad/s, 0.3 |" in update_docs.parameters_table()  # read from the plant, not typed
     assert "| 6 rad/s, 0.3 |" in update_docs.parameters_table(replace(Plant(), natural_rad_s=6.0))

@@ -1,10 +1,11 @@
 """Regenerates the generated sections of docs/soft_arm.md: the plant's parameters with their
-sources, its calibration table and measurements (from the committed plant), and, when recipes/soft_arm/reproduce.sh has run, the
+sources, its calibration table and measurements (from the committed plant), the CPG's
+embedding weights, and, when recipes/soft_arm/reproduce.sh has run, the
 reproduction's tables (the report of results/soft_arm) with the figures the page shows, and
 the reproduction's witness (recipes/soft_arm/witness.json, gaitctl/apps/witness.py).
 
     python recipes/soft_arm/update_docs.py                  # from the repository root
-    python recipes/soft_arm/update_docs.py --plant-only     # the parameters, calibration and measurements
+    python recipes/soft_arm/update_docs.py --plant-only     # all but the reproduction
 """
 
 from __future__ import annotations
@@ -87,6 +88,23 @@ def parameters_table(plant: Plant = Plant()) -> str:
     return "| parameter | value | source |\n|---|---|---|\n" + "".join(f"| {n} | {v} | {s} |\n" for n, v, s in rows)
 
 
+def embedding_weights() -> str:
+    """Eq. 7-8's weights at a crossing and what they leave of a pattern alternating phase by
+    phase, from the commands `cpg.crossing_commands` makes of a unit impulse and of that pattern."""
+    from gaitctl.systems.soft_arm import cpg
+
+    def at_crossings(pattern: np.ndarray) -> np.ndarray:
+        """One command's values (K,) played for three cycles: the middle cycle's crossings."""
+        return cpg.crossing_commands(np.tile(pattern, (3, 1, 1)))[cpg.K:2 * cpg.K, 0]
+
+    weights = at_crossings(np.eye(cpg.K)[0])
+    alternating = at_crossings((-1.0) ** np.arange(cpg.K))
+    terms = [f"{weights[0]:.3f} mu[k]"] + [f"{weights[n]:.3f} (mu[k-{n}] + mu[k+{n}])" for n in range(1, cpg.K // 2)]
+    return (f"The embedding at a crossing (eq. 7-8, `cpg.crossing_commands`, K = {cpg.K}): u = {' + '.join(terms)} "
+            f"+ {weights[cpg.K // 2]:.3f} mu[k+{cpg.K // 2}]; a pattern alternating phase by phase reaches the "
+            f"crossings at {100 * np.abs(alternating).max():.1f} % of its amplitude.\n")
+
+
 def shown_figures() -> dict[str, tuple[str, ...]]:
     """The report's figures the page shows, by the name the page gives them: each the first of
     its candidates the report drew. The reach figures are the variant reach.yaml runs (the
@@ -140,6 +158,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--plant-only", action="store_true", help="only the calibration and the measurements")
     args = parser.parse_args(argv)
     replace_section(DOC, "parameters", parameters_table(), SCRIPT)
+    replace_section(DOC, "embedding weights", embedding_weights(), SCRIPT)
     replace_section(DOC, "calibration table", calibrate.calibration_table(), SCRIPT)
     replace_section(DOC, "measurements", measure.measurements_table(), SCRIPT)
     if args.plant_only:
