@@ -219,10 +219,9 @@ def test_a_proposal_at_a_bound_is_the_bound_itself():
 
 
 def test_fitted_only_options_are_refused_in_paper_mode():
-    s = space({"a": {"low": 0, "high": 10, "step": 1}})
-    problems = BayesianOptimisation.check(BayesianConfig(mode="paper", kernel="rbf"), s)
-    assert [loc for loc, _ in problems] == [("kernel",)] and "fitted mode" in problems[0][1]
-    assert BayesianOptimisation.check(BayesianConfig(mode="paper"), s) == []
+    idle = BayesianOptimisation.inapplicable(BayesianConfig(mode="paper", kernel="rbf"))
+    assert [(i.option, i.setting) for i in idle] == [("kernel", "mode: paper")] and "fitted mode" in idle[0].message
+    assert BayesianOptimisation.inapplicable(BayesianConfig(mode="paper", xi=0.2)) == []
 
 
 def test_paper_only_options_are_refused_in_fitted_mode_with_their_location(write):

@@ -2,8 +2,10 @@
 (a soft arm reach run's `optimiser.rnn_hidden` beside `model: mlp`, at a value that is no longer
 its default) is dropped when the log is read, and said once, so the run resumes, is complete
 to a session or campaign, and its resume still refuses a changed option that does apply; a
-recipe file giving the same option is refused at it."""
+recipe file giving the same option is refused at it. So with every such rule
+(`Component.inapplicable`): `bayesian`'s options of the other mode."""
 
+import json
 import shutil
 
 import pytest
@@ -105,7 +107,6 @@ def test_a_recipe_file_giving_the_option_is_refused_at_its_file_line_and_field(t
     assert not (tmp_path / "run").exists()
 
 
-
 def test_report_compare_labels_a_run_by_the_options_that_applied_to_it(stopped, tmp_path):
     from gaitctl.report.comparison import members_of_runs
 
@@ -116,3 +117,61 @@ def test_report_compare_labels_a_run_by_the_options_that_applied_to_it(stopped, 
     assert labels == ["cpg_bootstrap", "cpg_bootstrap"], labels
     labels = [m.optimiser for m in members_of_runs([runs["idle_64"], runs["l2"]])]
     assert labels == ["cpg_bootstrap(l2=1.0)", "cpg_bootstrap(l2=0.5)"], labels
+
+
+# -- the other components' rules ----------------------------------------------------------------
+BAYESIAN = """\
+name: bo
+seed: 2
+robot: {{kind: function, target: "helpers:bump"}}
+space: {{dimensions: {{x: {{low: 0, high: 1, step: 0.25}}, y: {{low: 0, high: 1, step: 0.25}}}}}}
+optimiser:
+  kind: bayesian
+  mode: {mode}
+  initial_repeats: 1{idle}
+budget: {{trials: 3}}
+"""
+#: mode, an option of the other mode at a value other than its default, and its refusal
+OTHER_MODE = [("paper", "kernel", "rbf", "`kernel` belongs to the fitted mode; mode: paper keeps the paper's model"),
+              ("fitted", "body_length", 5.0, "`body_length` belongs to mode: paper; in fitted mode the "
+                                             "hyperparameters are fitted")]
+
+
+def _stopped_after_one_trial(run_dir, recipe, part, option, value, overrides=None, through="trial"):
+    """The run's log cut after its first trial (its first `through` record), its header holding
+    `part.option: value`, as an older version wrote it."""
+    records = read_log(run_dir / LOG_NAME).records
+    header = records[0]
+    header["recipe"][part][option] = value
+    header["recipe_hash"] = recipe_hash(header["recipe"], load_recipe(recipe, overrides).identity())
+    records = records[:[i for i, r in enumerate(records) if r["type"] == through][0] + 1]
+    (run_dir / LOG_NAME).write_bytes(b"".join(encode_record({k: v for k, v in r.items() if k != "crc"})
+                                              for r in records))
+
+
+@pytest.mark.parametrize("mode, option, value, refusal", OTHER_MODE)
+def test_bayesian_resumes_a_run_logged_with_an_option_of_the_other_mode(tmp_path, mode, option, value, refusal):
+    recipe = tmp_path / "bo.yaml"
+    recipe.write_text(BAYESIAN.format(mode=mode, idle=""))
+    run_dir = tmp_path / "run"
+    result = _invoke("run", recipe, "--output", run_dir, "--quiet")
+    assert result.exit_code == 0, result.output + result.stderr
+    _stopped_after_one_trial(run_dir, recipe, "optimiser", option, value)
+    result = _invoke("resume", run_dir, "--quiet")
+    assert result.exit_code == 0, result.output + result.stderr
+    note = f"{run_dir}: optimiser.{option} ({json.dumps(value)}) did not apply to mode: {mode}; dropped"
+    assert result.stderr.count(note) == 1, result.stderr
+    records = read_log(run_dir / LOG_NAME).records
+    assert records[-1]["type"] == "end" and records[-1]["status"] == "completed"
+    assert len([r for r in records if r["type"] == "trial"]) == 3
+    assert run_status(run_dir, load_recipe(recipe)) == "complete"
+
+
+@pytest.mark.parametrize("mode, option, value, refusal", OTHER_MODE)
+def test_bayesian_refuses_a_recipe_file_giving_an_option_of_the_other_mode(tmp_path, mode, option, value, refusal):
+    recipe = tmp_path / "bo.yaml"
+    recipe.write_text(BAYESIAN.format(mode=mode, idle=f"\n  {option}: {value}"))
+    result = _invoke("run", recipe, "--output", tmp_path / "run", "--quiet")
+    assert result.exit_code == 2, result.output + result.stderr
+    assert f"{recipe}:9:" in result.stderr and f"optimiser.{option}: {refusal}" in result.stderr, result.stderr
+    assert not (tmp_path / "run").exists()

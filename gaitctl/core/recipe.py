@@ -424,9 +424,9 @@ def _at_default(part: str, config: BaseModel, loc: tuple, message: str) -> str:
 
 
 def _without_defaults(config: type[BaseModel], options: dict[str, Any]) -> dict[str, Any]:
-    """A logged component's options less those at their defaults, as its recipe had them: a
-    check that refuses an option set where it does not belong (a paper-mode option of
-    `bayesian` in fitted mode) sees the recipe the run started with, and the values are the same."""
+    """A logged component's options less those at their defaults, as its recipe had them:
+    `Component.inapplicable` (a paper-mode option of `bayesian` in fitted mode) sees the options
+    the recipe gave, and the values are the same."""
     kept = {}
     for key, value in options.items():
         field = config.model_fields.get(key)

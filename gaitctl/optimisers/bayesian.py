@@ -22,6 +22,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from gaitctl.bo.gp import GridGP, grid_gp, log_expected_improvement
 from gaitctl.bo.priors import TransferredPrior, best_parameters, constant_prior, max_repeat_variance, transferred_prior
 from gaitctl.core.optimiser import Optimiser
+from gaitctl.core.registry import Inapplicable
 from gaitctl.core.space import ParameterSpace, Value
 from gaitctl.core.threads import single_threaded
 from gaitctl.core.trial import FinishedTrial, TrialStatus
@@ -111,9 +112,7 @@ class BayesianOptimisation(Optimiser):
         too_many = space.enumeration_problem()
         if too_many:
             return [(("mode",), f"mode: paper models every grid point, but {too_many}")]
-        problems = [((name,), (f"`{name}` belongs to the fitted mode; mode: paper keeps the paper's model "
-                               "(leave out mode: paper to use the fitted mode)"))
-                    for name in sorted(config.model_fields_set) if name in FITTED_ONLY]
+        problems = []
         if isinstance(config.length_scales, dict):
             unknown = set(config.length_scales) - set(space.names)
             missing = set(space.names) - set(config.length_scales)
@@ -125,6 +124,17 @@ class BayesianOptimisation(Optimiser):
                          for name, value in stage.fix.items()
                          if name not in space.dimensions or not space.dimensions[name].contains(value)]
         return problems
+
+    @classmethod
+    def inapplicable(cls, config: BayesianConfig) -> list[Inapplicable]:
+        """Each mode's own options, given in the other mode."""
+        if config.mode == "fitted":
+            return [Inapplicable(name, "mode: fitted", f"`{name}` belongs to mode: paper; in fitted mode the "
+                                 "hyperparameters are fitted (set mode: paper to use the paper's fixed rules)")
+                    for name in sorted(config.model_fields_set) if name in PAPER_ONLY]
+        return [Inapplicable(name, "mode: paper", f"`{name}` belongs to the fitted mode; mode: paper keeps the "
+                             "paper's model (leave out mode: paper to use the fitted mode)")
+                for name in sorted(config.model_fields_set) if name in FITTED_ONLY]
 
     @classmethod
     def options_in_use(cls, config: BayesianConfig) -> dict[str, Any]:

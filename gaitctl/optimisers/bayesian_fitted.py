@@ -24,9 +24,9 @@ from gaitctl.core.optimiser import structured_problem
 from gaitctl.core.space import ParameterSpace
 from gaitctl.core.trial import FinishedTrial, TrialStatus
 
-#: options of mode: paper, refused in fitted mode, where the hyperparameters are fitted
+#: options of mode: paper, idle in fitted mode, where the hyperparameters are fitted (`inapplicable`)
 PAPER_ONLY = ("length_scales", "signal_variance", "body_length", "noise_variance", "stages", "fit_hyperparameters")
-#: options of the fitted mode, refused in mode: paper, whose model is fixed by the paper
+#: options of the fitted mode, idle in mode: paper, whose model is fixed by the paper
 FITTED_ONLY = ("kernel", "initial_design", "design", "restarts", "length_scale_prior", "incumbent")
 MIN_POINTS = 2  # a model needs this many completed trials; until then the design goes on
 DESIGN_SIZE = 10  # Optuna's GPSampler's and gp_minimize's; measured against D + 1 in docs/bayesian.md
@@ -49,9 +49,7 @@ class FittedModel:
 
     @staticmethod
     def check(config, space: ParameterSpace) -> list[tuple[tuple, str]]:
-        problems = [((name,), f"`{name}` belongs to mode: paper; in fitted mode the hyperparameters are fitted "
-                              "(set mode: paper to use the paper's fixed rules)")
-                    for name in sorted(config.model_fields_set) if name in PAPER_ONLY]
+        problems = []
         if not space.is_vector:
             problems.append(((), structured_problem(space)))
         if not isinstance(config.prior_mean, (int, float)) and not ranked_exactly(space):
