@@ -3,7 +3,8 @@
 its default) is dropped when the log is read, and said once, so the run resumes, is complete
 to a session or campaign, and its resume still refuses a changed option that does apply; a
 recipe file giving the same option is refused at it. So with every such rule
-(`Component.inapplicable`): `bayesian`'s options of the other mode."""
+(`Component.inapplicable`): `bayesian`'s options of the other mode, and the soft arm robot's
+options of another task, target or plant."""
 
 import json
 import shutil
@@ -175,3 +176,32 @@ def test_bayesian_refuses_a_recipe_file_giving_an_option_of_the_other_mode(tmp_p
     assert result.exit_code == 2, result.output + result.stderr
     assert f"{recipe}:9:" in result.stderr and f"optimiser.{option}: {refusal}" in result.stderr, result.stderr
     assert not (tmp_path / "run").exists()
+
+
+TRAJECTORY = ROOT / "recipes" / "soft_arm" / "trajectory.yaml"
+
+
+def test_the_soft_arm_resumes_a_run_logged_with_an_option_of_another_task(tmp_path):
+    run_dir = tmp_path / "run"
+    result = _invoke("run", TRAJECTORY, "--output", run_dir, "--quiet", *SETS)
+    assert result.exit_code == 0, result.output + result.stderr
+    _stopped_after_one_trial(run_dir, TRAJECTORY, "robot", "beyond_mm", 30.0, SMALL, through="learnt")
+    result = _invoke("resume", run_dir, "--quiet")
+    assert result.exit_code == 0, result.output + result.stderr
+    note = f"{run_dir}: robot.beyond_mm (30.0) did not apply to task: double_loop; dropped"
+    assert result.stderr.count(note) == 1, result.stderr
+    records = read_log(run_dir / LOG_NAME).records
+    assert records[-1]["type"] == "end" and records[-1]["status"] == "completed"
+    assert run_status(run_dir, load_recipe(TRAJECTORY, SMALL)) == "complete"
+
+
+def test_the_soft_arm_still_refuses_a_recipe_file_giving_an_option_of_another_task(tmp_path):
+    text = TRAJECTORY.read_text().replace("task: double_loop", "task: double_loop, beyond_mm: 30")
+    path = tmp_path / "trajectory.yaml"
+    path.write_text(text)
+    line = next(i for i, row in enumerate(text.splitlines(), 1) if "beyond_mm: 30" in row)
+    result = _invoke("validate", path)
+    assert result.exit_code == 2, result.output + result.stderr
+    assert f"{path}:{line}:" in result.stderr and \
+        "robot.beyond_mm: beyond_mm is the reach task's; task double_loop has none; found 30.0" in result.stderr, \
+        result.stderr

@@ -28,11 +28,11 @@ from __future__ import annotations
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
-from pydantic_core import InitErrorDetails, PydanticCustomError
+from pydantic import BaseModel, ConfigDict, Field
 
 from gaitctl.core.errors import InputError, RobotFault
 from gaitctl.core.profiles import load_profile
+from gaitctl.core.registry import Inapplicable
 from gaitctl.core.robot import Robot
 from gaitctl.core.trial import Execution, FinishedTrial, TrialStatus
 
@@ -63,29 +63,10 @@ class SoftArmConfig(BaseModel):
     plant_effects: Effects = Field(default_factory=Effects,
                                          description="the nonlinear plant's effects, each on or off")
 
-    @model_validator(mode="after")
-    def _options_where_they_act(self):
-        """An option given where it has no effect is refused at the option (exit 2), not ignored."""
-        given, problems = self.model_fields_set, []
-        if self.task != "reach":
-            problems += [(name, f"{name} is the reach task's; task {self.task} has none")
-                         for name in ("reach_point", "reach_point_mm", "beyond_mm", "reach_phase") if name in given]
-        elif self.reach_point_mm is not None:
-            problems += [(name, f"reach_point_mm gives the target itself; {name} places the default target "
-                                "beyond a static reach point: set one of them")
-                         for name in ("reach_point", "beyond_mm") if name in given]
-        if self.profile is not None:
-            problems += [(name, f"{what} the simulator's; with a profile the real rig plays the commands")
-                         for name, what in (("plant", "plant is"), ("plant_effects", "plant_effects are")) if name in given]
-        elif self.plant == "linear" and "plant_effects" in given:
-            problems.append(("plant_effects", "plant_effects are the nonlinear plant's; the linear plant has none"))
-        if problems:  # a ValidationError raised here keeps each location (pydantic-core propagates it)
-            raise ValidationError.from_exception_data(type(self).__name__, [
-                InitErrorDetails(type=PydanticCustomError("value_error", message), loc=(name,),
-                                 input=self.plant_effects.model_dump(exclude_unset=True) if name == "plant_effects"
-                                 else getattr(self, name))
-                for name, message in problems])
-        return self
+
+def _given(config: SoftArmConfig, name: str) -> Any:
+    value = getattr(config, name)
+    return value.model_dump(exclude_unset=True) if isinstance(value, BaseModel) else value
 
 
 class SoftArm(Robot):
@@ -94,6 +75,28 @@ class SoftArm(Robot):
     simulator = (*(f"systems/soft_arm/{name}" for name in ("arm.py", "pneumatics.py", "plant.py", "cpg.py", "tasks.py",
                                                           "robot.py")),
                  "rigs/trackers/targets.py")  # the last scores its truth
+
+    @classmethod
+    def inapplicable(cls, config: SoftArmConfig) -> list[Inapplicable]:
+        """An option given where it has no effect: refused at the option (exit 2), not ignored."""
+        given, idle = config.model_fields_set, []
+        if config.task != "reach":
+            idle += [(name, f"task: {config.task}", f"{name} is the reach task's; task {config.task} has none")
+                     for name in ("reach_point", "reach_point_mm", "beyond_mm", "reach_phase") if name in given]
+        elif config.reach_point_mm is not None:
+            idle += [(name, "reach_point_mm: [{:g}, {:g}]".format(*config.reach_point_mm),
+                      f"reach_point_mm gives the target itself; {name} places the default target beyond a static "
+                      "reach point: set one of them") for name in ("reach_point", "beyond_mm") if name in given]
+        if config.profile is not None:
+            idle += [(name, f"profile: {config.profile}", f"{what} the simulator's; with a profile the real rig "
+                      "plays the commands") for name, what in (("plant", "plant is"), ("plant_effects", "plant_effects are"))
+                     if name in given]
+        elif config.plant == "linear" and "plant_effects" in given:
+            idle.append(("plant_effects", "plant: linear", "plant_effects are the nonlinear plant's; the linear plant "
+                                                           "has none"))
+        # "found" as a refused value says it (core.validation), so the messages read as they did
+        return [Inapplicable(name, setting, f"{message}; found {_given(config, name)!r}")
+                for name, setting, message in idle]
 
     @classmethod
     def check(cls, config: SoftArmConfig, space) -> list[tuple[tuple, str]]:
