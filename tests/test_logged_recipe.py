@@ -3,8 +3,9 @@
 its default) is dropped when the log is read, and said once, so the run resumes, is complete
 to a session or campaign, and its resume still refuses a changed option that does apply; a
 recipe file giving the same option is refused at it. So with every such rule
-(`Component.inapplicable`): `bayesian`'s options of the other mode, and the soft arm robot's
-options of another task, target or plant."""
+(`Component.inapplicable`): `bayesian`'s options of the other mode, the soft arm robot's
+options of another task, target or plant, and the `mocap` tracker's TCP admission options over
+udp (which a recipe file is warned of, not refused)."""
 
 import json
 import shutil
@@ -14,7 +15,8 @@ from conftest import ROOT
 from typer.testing import CliRunner
 
 from gaitctl.apps.cli import app
-from gaitctl.core.recipe import load_recipe, recipe_hash
+from gaitctl.core.recipe import experiment_from, load_recipe, logged_dropped, recipe_hash
+from gaitctl.core.yamlsource import Document
 from gaitctl.runs.identity import is_complete, run_status
 from gaitctl.runs.log import LOG_NAME, encode_record, read_log
 from gaitctl.runs.state import read_state
@@ -205,3 +207,39 @@ def test_the_soft_arm_still_refuses_a_recipe_file_giving_an_option_of_another_ta
     assert f"{path}:{line}:" in result.stderr and \
         "robot.beyond_mm: beyond_mm is the reach task's; task double_loop has none; found 30.0" in result.stderr, \
         result.stderr
+
+
+MOCAP = """\
+name: mocap
+robot: {kind: function, target: "helpers:bump"}
+tracker: {kind: mocap, marker: tip, port: 5000, token_file: token, handshake_s: 3}
+space: {dimensions: {x: {low: 0, high: 1}}}
+optimiser: {kind: random}
+budget: {trials: 1}
+"""
+MOCAP_WARNING = "tracker.handshake_s: handshake_s applies to transport tcp only; over udp only allow filters"
+
+
+def test_the_mocap_tracker_reads_a_log_with_a_tcp_option_over_udp_dropping_it_and_saying_so(tmp_path):
+    """A run on a rig with motion capture is not resumed here; the log is read as resume reads it."""
+    recipe = tmp_path / "mocap.yaml"
+    recipe.write_text(MOCAP)
+    recipe_of_log = load_recipe(recipe).resolved()  # what the header of a run of it holds
+    assert recipe_of_log["tracker"]["handshake_s"] == 3
+    log = str(tmp_path / "run" / LOG_NAME)
+    assert [d.note("results/x") for d in logged_dropped(recipe_of_log)] == [
+        "results/x: tracker.handshake_s (3.0) did not apply to transport: udp; dropped"]
+    experiment = experiment_from(Document(log, recipe_of_log), logged=True)
+    assert experiment.warnings == () and "handshake_s" not in experiment.tracker.config.model_fields_set
+    without = tmp_path / "without.yaml"
+    without.write_text(MOCAP.replace(", handshake_s: 3", ""))
+    assert experiment.resolved() == load_recipe(without).resolved()  # the run as a recipe without it
+
+
+def test_the_mocap_tracker_still_warns_of_a_recipe_file_giving_a_tcp_option_over_udp(tmp_path):
+    recipe = tmp_path / "mocap.yaml"
+    recipe.write_text(MOCAP)
+    result = _invoke("validate", recipe)
+    assert result.exit_code == 0, result.output + result.stderr
+    assert result.stderr.count("warning:") == 1 and f"{recipe}:3:" in result.stderr and MOCAP_WARNING in \
+        result.stderr, result.stderr

@@ -259,6 +259,8 @@ def experiment_from(doc: Document, logged: bool = False) -> Experiment:
             parts[name] = part = _component(doc, name, space, checks.problems, _rig_tracker(parts["robot"]), logged)
             if part is not None and space is not None:
                 warnings += [doc.problem((name, *loc), message) for loc, message in part.cls.warnings(part.config, space)]
+                warnings += [doc.problem((name, idle.option), idle.message)
+                             for idle in part.cls.inapplicable(part.config) if not idle.refused]
     robot, tracker = parts["robot"], parts["tracker"]
     with checks.part("tracker"):
         if robot and tracker and getattr(tracker.cls, "needs_truth", False) and not robot.cls.has_truth(robot.config):
@@ -402,7 +404,7 @@ def _component(doc: Document, name: str, space: ParameterSpace | None, problems:
         else:  # the tracker its rig's profile names
             problems.append(doc.problem(("robot", "profile"), f"its {name} {raw['kind']} {needed}"))
         return None
-    problems.extend(doc.problem((name, idle.option), idle.message) for idle in cls.inapplicable(config))
+    problems.extend(doc.problem((name, idle.option), idle.message) for idle in cls.inapplicable(config) if idle.refused)
     if space is not None:
         problems.extend(doc.problem((name, *loc), _at_default(name, config, loc, message))
                         for loc, message in cls.check(config, space))

@@ -67,6 +67,7 @@ class Inapplicable(NamedTuple):
     option: str
     setting: str  # the other option that leaves it idle, as a recipe writes it: "model: mlp"
     message: str  # why a recipe file that gives it is refused
+    refused: bool = True  # False: a recipe file giving it is warned (as `Component.warnings`), not refused
 
 
 class Component:
@@ -85,8 +86,10 @@ class Component:
     @classmethod
     def inapplicable(cls, config: BaseModel) -> list[Inapplicable]:
         """The options `config` gives (`model_fields_set`) that do nothing with its other options.
-        A recipe file that gives one is refused at it, as a mistake; a run log's recipe drops
-        it, since it changed nothing about that run (core.recipe: `experiment_from(logged=True)`)."""
+        A recipe file that gives one is refused at it, as a mistake (or, `refused=False`, warned);
+        a run log's recipe drops it, since it changed nothing about that run (core.recipe:
+        `experiment_from(logged=True)`). Every rule "X applies only when Y is Z" is said here, not
+        in `check`, `warnings` or a validator, so that a logged recipe is read, not refused."""
         return []
 
     @classmethod

@@ -43,6 +43,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from gaitctl.core.background import Background
 from gaitctl.core.errors import RobotLost
+from gaitctl.core.registry import Inapplicable
 from gaitctl.core.tracker import Tracker
 from gaitctl.core.trial import Execution, Measurement, Series, TrialContext
 
@@ -228,10 +229,13 @@ class MocapTracker(Tracker):
         return "mm"
 
     @classmethod
-    def warnings(cls, config: MocapConfig, space: Any) -> list[tuple[tuple, str]]:
+    def inapplicable(cls, config: MocapConfig) -> list[Inapplicable]:
+        """The TCP server's admission options over udp: warned, not refused, since a test or a
+        probe may mean them."""
         if config.transport == "tcp":
             return []
-        return [((name,), f"{name} applies to transport tcp only; over udp only allow filters")
+        return [Inapplicable(name, "transport: udp", f"{name} applies to transport tcp only; over udp only allow "
+                             "filters", refused=False)
                 for name in sorted(config.model_fields_set & set(Admission.model_fields) - {"allow"})]
 
     def connect(self) -> None:
