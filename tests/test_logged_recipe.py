@@ -2,8 +2,12 @@
 (a soft arm reach run's `optimiser.rnn_hidden` beside `model: mlp`, at a value that is no longer
 its default) is dropped when the log is read, and said once, so the run resumes, is complete
 to a session or campaign, and its resume still refuses a changed option that does apply; a
-recipe file giving the same option is refused at it."""
+recipe file giving the same option is refused at it. So with every such rule
+(`Component.inapplicable`): `bayesian`'s options of the other mode, the soft arm robot's
+options of another task, target or plant, and the `mocap` tracker's TCP admission options over
+udp (which a recipe file is warned of, not refused)."""
 
+import json
 import shutil
 
 import pytest
@@ -11,7 +15,8 @@ from conftest import ROOT
 from typer.testing import CliRunner
 
 from gaitctl.apps.cli import app
-from gaitctl.core.recipe import load_recipe, recipe_hash
+from gaitctl.core.recipe import experiment_from, load_recipe, logged_dropped, recipe_hash
+from gaitctl.core.yamlsource import Document
 from gaitctl.runs.identity import is_complete, run_status
 from gaitctl.runs.log import LOG_NAME, encode_record, read_log
 from gaitctl.runs.state import read_state
@@ -105,7 +110,6 @@ def test_a_recipe_file_giving_the_option_is_refused_at_its_file_line_and_field(t
     assert not (tmp_path / "run").exists()
 
 
-
 def test_report_compare_labels_a_run_by_the_options_that_applied_to_it(stopped, tmp_path):
     from gaitctl.report.comparison import members_of_runs
 
@@ -116,3 +120,126 @@ def test_report_compare_labels_a_run_by_the_options_that_applied_to_it(stopped, 
     assert labels == ["cpg_bootstrap", "cpg_bootstrap"], labels
     labels = [m.optimiser for m in members_of_runs([runs["idle_64"], runs["l2"]])]
     assert labels == ["cpg_bootstrap(l2=1.0)", "cpg_bootstrap(l2=0.5)"], labels
+
+
+# -- the other components' rules ----------------------------------------------------------------
+BAYESIAN = """\
+name: bo
+seed: 2
+robot: {{kind: function, target: "helpers:bump"}}
+space: {{dimensions: {{x: {{low: 0, high: 1, step: 0.25}}, y: {{low: 0, high: 1, step: 0.25}}}}}}
+optimiser:
+  kind: bayesian
+  mode: {mode}
+  initial_repeats: 1{idle}
+budget: {{trials: 3}}
+"""
+#: mode, an option of the other mode at a value other than its default, and its refusal
+OTHER_MODE = [("paper", "kernel", "rbf", "`kernel` belongs to the fitted mode; mode: paper keeps the paper's model"),
+              ("fitted", "body_length", 5.0, "`body_length` belongs to mode: paper; in fitted mode the "
+                                             "hyperparameters are fitted")]
+
+
+def _stopped_after_one_trial(run_dir, recipe, part, option, value, overrides=None, through="trial"):
+    """The run's log cut after its first trial (its first `through` record), its header holding
+    `part.option: value`, as an older version wrote it."""
+    records = read_log(run_dir / LOG_NAME).records
+    header = records[0]
+    header["recipe"][part][option] = value
+    header["recipe_hash"] = recipe_hash(header["recipe"], load_recipe(recipe, overrides).identity())
+    records = records[:[i for i, r in enumerate(records) if r["type"] == through][0] + 1]
+    (run_dir / LOG_NAME).write_bytes(b"".join(encode_record({k: v for k, v in r.items() if k != "crc"})
+                                              for r in records))
+
+
+@pytest.mark.parametrize("mode, option, value, refusal", OTHER_MODE)
+def test_bayesian_resumes_a_run_logged_with_an_option_of_the_other_mode(tmp_path, mode, option, value, refusal):
+    recipe = tmp_path / "bo.yaml"
+    recipe.write_text(BAYESIAN.format(mode=mode, idle=""))
+    run_dir = tmp_path / "run"
+    result = _invoke("run", recipe, "--output", run_dir, "--quiet")
+    assert result.exit_code == 0, result.output + result.stderr
+    _stopped_after_one_trial(run_dir, recipe, "optimiser", option, value)
+    result = _invoke("resume", run_dir, "--quiet")
+    assert result.exit_code == 0, result.output + result.stderr
+    note = f"{run_dir}: optimiser.{option} ({json.dumps(value)}) did not apply to mode: {mode}; dropped"
+    assert result.stderr.count(note) == 1, result.stderr
+    records = read_log(run_dir / LOG_NAME).records
+    assert records[-1]["type"] == "end" and records[-1]["status"] == "completed"
+    assert len([r for r in records if r["type"] == "trial"]) == 3
+    assert run_status(run_dir, load_recipe(recipe)) == "complete"
+
+
+@pytest.mark.parametrize("mode, option, value, refusal", OTHER_MODE)
+def test_bayesian_refuses_a_recipe_file_giving_an_option_of_the_other_mode(tmp_path, mode, option, value, refusal):
+    recipe = tmp_path / "bo.yaml"
+    recipe.write_text(BAYESIAN.format(mode=mode, idle=f"\n  {option}: {value}"))
+    result = _invoke("run", recipe, "--output", tmp_path / "run", "--quiet")
+    assert result.exit_code == 2, result.output + result.stderr
+    assert f"{recipe}:9:" in result.stderr and f"optimiser.{option}: {refusal}" in result.stderr, result.stderr
+    assert not (tmp_path / "run").exists()
+
+
+TRAJECTORY = ROOT / "recipes" / "soft_arm" / "trajectory.yaml"
+
+
+def test_the_soft_arm_resumes_a_run_logged_with_an_option_of_another_task(tmp_path):
+    run_dir = tmp_path / "run"
+    result = _invoke("run", TRAJECTORY, "--output", run_dir, "--quiet", *SETS)
+    assert result.exit_code == 0, result.output + result.stderr
+    _stopped_after_one_trial(run_dir, TRAJECTORY, "robot", "beyond_mm", 30.0, SMALL, through="learnt")
+    result = _invoke("resume", run_dir, "--quiet")
+    assert result.exit_code == 0, result.output + result.stderr
+    note = f"{run_dir}: robot.beyond_mm (30.0) did not apply to task: double_loop; dropped"
+    assert result.stderr.count(note) == 1, result.stderr
+    records = read_log(run_dir / LOG_NAME).records
+    assert records[-1]["type"] == "end" and records[-1]["status"] == "completed"
+    assert run_status(run_dir, load_recipe(TRAJECTORY, SMALL)) == "complete"
+
+
+def test_the_soft_arm_still_refuses_a_recipe_file_giving_an_option_of_another_task(tmp_path):
+    text = TRAJECTORY.read_text().replace("task: double_loop", "task: double_loop, beyond_mm: 30")
+    path = tmp_path / "trajectory.yaml"
+    path.write_text(text)
+    line = next(i for i, row in enumerate(text.splitlines(), 1) if "beyond_mm: 30" in row)
+    result = _invoke("validate", path)
+    assert result.exit_code == 2, result.output + result.stderr
+    assert f"{path}:{line}:" in result.stderr and \
+        "robot.beyond_mm: beyond_mm is the reach task's; task double_loop has none; found 30.0" in result.stderr, \
+        result.stderr
+
+
+MOCAP = """\
+name: mocap
+robot: {kind: function, target: "helpers:bump"}
+tracker: {kind: mocap, marker: tip, port: 5000, token_file: token, handshake_s: 3}
+space: {dimensions: {x: {low: 0, high: 1}}}
+optimiser: {kind: random}
+budget: {trials: 1}
+"""
+MOCAP_WARNING = "tracker.handshake_s: handshake_s applies to transport tcp only; over udp only allow filters"
+
+
+def test_the_mocap_tracker_reads_a_log_with_a_tcp_option_over_udp_dropping_it_and_saying_so(tmp_path):
+    """A run on a rig with motion capture is not resumed here; the log is read as resume reads it."""
+    recipe = tmp_path / "mocap.yaml"
+    recipe.write_text(MOCAP)
+    recipe_of_log = load_recipe(recipe).resolved()  # what the header of a run of it holds
+    assert recipe_of_log["tracker"]["handshake_s"] == 3
+    log = str(tmp_path / "run" / LOG_NAME)
+    assert [d.note("results/x") for d in logged_dropped(recipe_of_log)] == [
+        "results/x: tracker.handshake_s (3.0) did not apply to transport: udp; dropped"]
+    experiment = experiment_from(Document(log, recipe_of_log), logged=True)
+    assert experiment.warnings == () and "handshake_s" not in experiment.tracker.config.model_fields_set
+    without = tmp_path / "without.yaml"
+    without.write_text(MOCAP.replace(", handshake_s: 3", ""))
+    assert experiment.resolved() == load_recipe(without).resolved()  # the run as a recipe without it
+
+
+def test_the_mocap_tracker_still_warns_of_a_recipe_file_giving_a_tcp_option_over_udp(tmp_path):
+    recipe = tmp_path / "mocap.yaml"
+    recipe.write_text(MOCAP)
+    result = _invoke("validate", recipe)
+    assert result.exit_code == 0, result.output + result.stderr
+    assert result.stderr.count("warning:") == 1 and f"{recipe}:3:" in result.stderr and MOCAP_WARNING in \
+        result.stderr, result.stderr
