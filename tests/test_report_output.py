@@ -13,7 +13,7 @@ from matplotlib.ticker import MaxNLocator
 from typer.testing import CliRunner
 
 from gaitctl.apps.cli import app
-from gaitctl.report.render import legend_below
+from gaitctl.report.render import fit_titles, legend_below
 
 LONG = "a-rather-long-project-folder/experiments-on-the-bench"
 
@@ -223,6 +223,34 @@ def test_a_legend_of_long_labels_takes_fewer_columns_and_stays_inside_the_figure
     assert short.legends[0]._ncols == 3  # short labels keep the columns asked for
 
 
+def _titles_cut(figure: Figure) -> list[str]:
+    """Titles that reach past the figure's left or right edge, as saved."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    renderer = FigureCanvasAgg(figure).get_renderer()
+    figure.draw(renderer)
+    titles = [a.title for a in figure.axes] + ([figure._suptitle] if figure._suptitle else [])
+    return [t.get_text() for t in titles
+            if t.get_text() and ((box := t.get_window_extent(renderer)).x0 < -0.5 or box.x1 > figure.bbox.width + 0.5)]
+
+
+def test_a_title_wider_than_its_figure_is_broken_at_spaces_and_kept_whole():
+    figure = Figure(figsize=(6.4, 4), layout="constrained")
+    axes = figure.subplots()
+    axes.plot([0, 1], [0, 1])
+    long = "Fig. 3: reach-1 (select-last-three, ensemble (mlp) + trust_region support), median and IQR"
+    axes.set_title(long)
+    figure.suptitle("Fig. 7: a reach run's ensemble reused for new targets (select-last-three, ensemble (mlp) "
+                    "+ trust_region support)")
+    fit_titles(figure)
+    assert not _titles_cut(figure)
+    assert "\n" in axes.get_title() and axes.get_title().replace("\n", " ") == long  # every word, in order
+    short = Figure(figsize=(6.4, 4), layout="constrained")
+    short.subplots().set_title("learned policy")
+    fit_titles(short)
+    assert short.axes[0].get_title() == "learned policy"
+
+
 def _millirobot_runs(tmp_path, seeds):
     for folder in ("recipes", "hardware_profiles"):
         shutil.copytree(ROOT / folder, tmp_path / folder, symlinks=True)
@@ -338,6 +366,9 @@ def test_a_soft_arm_report_of_one_run_has_no_band_and_counts_iterations_whole(tm
     assert "| 2700 [2675-2725] |" in soft_arm.markdown(two)
     soft_arm_figures.fig3(group, two.runs, tmp_path)
     assert figures[1].axes[0].get_legend_handles_labels()[1][0] == "measured (median of 2 runs)"
+    long = results.Group("reach", "select-last-three", "ensemble (mlp) + trust_region support")
+    soft_arm_figures.fig3(long, two.runs, tmp_path)
+    assert not _titles_cut(figures[2])  # a long group name stays inside the figure
 
 
 def test_an_interval_of_one_run_says_there_is_none():

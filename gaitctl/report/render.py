@@ -304,6 +304,23 @@ def legend_below(figure, axes, ncols: int = 3, **options) -> None:
         legend.remove()
 
 
+def fit_titles(figure) -> None:
+    """Break each axes title and the figure's title that is wider than the figure at spaces, so
+    that none is cut off at the edges (matplotlib's `wrap=True` ignores constrained layout)."""
+    import textwrap
+
+    renderer = _renderer(figure)
+    titles = [axes.title for axes in figure.axes]
+    if getattr(figure, "_suptitle", None) is not None:  # the Text itself; get_suptitle gives only its string
+        titles.append(figure._suptitle)
+    for title in titles:
+        text = title.get_text()
+        width = title.get_window_extent(renderer).width
+        if text and width > figure.bbox.width:
+            columns = max(20, int(max(map(len, text.splitlines())) * 0.95 * figure.bbox.width / width))
+            title.set_text("\n".join(textwrap.fill(line, columns) for line in text.splitlines()))
+
+
 def _renderer(figure):
     """The figure's renderer, giving it the headless Agg canvas when it has none that draws."""
     if not hasattr(figure.canvas, "get_renderer"):

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from gaitctl.report.intervals import runs_label
-from gaitctl.report.render import integer_ticks
+from gaitctl.report.render import fit_titles, integer_ticks
 
 from . import cpg
 from .results import BASELINE, ArmRun, Group, SoftArmReport, measured_lag, predicted_response, quartiles
@@ -49,6 +49,11 @@ def _noted(title: str, run: ArmRun) -> str:
     return f"{title}\n({run.caveat()})" if run.caveat() else title
 
 
+def _save(figure, path: Path) -> None:
+    fit_titles(figure)  # titles carry a group's name and strategy, which can be long
+    figure.savefig(path, dpi=120)
+
+
 def _quartile_bands(runs: list[ArmRun], value) -> tuple[list[int], np.ndarray]:
     """Iterations (from 1) and their median, 25th and 75th percentile over the runs that have one."""
     x, rows = [], []
@@ -78,7 +83,7 @@ def fig3(group: Group, runs: list[ArmRun], out: Path) -> Path:
     integer_ticks(axes)
     axes.legend(fontsize=8)
     path = out / file_name("fig3", group)
-    figure.savefig(path, dpi=120)
+    _save(figure, path)
     return path
 
 
@@ -95,7 +100,7 @@ def variants_figure(task: str, strategy: str, variants: dict[str, list[ArmRun]],
     integer_ticks(axes)
     axes.legend(fontsize=7)
     path = out / file_name("variants", Group(task, strategy, BASELINE))
-    figure.savefig(path, dpi=120)
+    _save(figure, path)
     return path
 
 
@@ -117,7 +122,7 @@ def fig4(group: Group, runs: list[ArmRun], out: Path) -> Path:
     right.ticklabel_format(axis="x", style="sci", scilimits=(-3, 4))  # kPa² run to 10^5: no overlapping labels
     right.legend(fontsize=7)
     path = out / file_name("fig4", group)
-    figure.savefig(path, dpi=120)
+    _save(figure, path)
     return path
 
 
@@ -158,7 +163,7 @@ def fig2(group: Group, run: ArmRun, out: Path) -> Path:
     figure.suptitle(_noted(f"Fig. 2: {group.name}, seed {run.seed} (targets ×, tips at the phases ●, numbered)", run),
                     fontsize=10)
     path = out / file_name("fig2", group)
-    figure.savefig(path, dpi=120)
+    _save(figure, path)
     return path
 
 
@@ -186,7 +191,7 @@ def fig5_right(groups: dict[Group, list[ArmRun]], out: Path) -> Path:
     figure.suptitle(f"Fig. 5 (right): the distal tip at Φ_{run.reach_phase} per iteration ({group.variant})",
                     fontsize=10)
     path = out / file_name("fig5_reach", group)
-    figure.savefig(path, dpi=120)
+    _save(figure, path)
     return path
 
 
@@ -208,7 +213,7 @@ def fig7(groups: dict[Group, list[ArmRun]], out: Path) -> Path:
         axes.legend(fontsize=7)
     figure.suptitle(f"Fig. 7: a reach run's ensemble reused for new targets ({group.variant})", fontsize=10)
     path = out / file_name("fig7_reuse", group)
-    figure.savefig(path, dpi=120)
+    _save(figure, path)
     return path
 
 
@@ -225,7 +230,7 @@ def fig6(group: Group, run: ArmRun, out: Path) -> Path:
     axes.set(xlabel="delay (s)", ylabel="relative magnitude", title=f"Fig. 6: {group.name}")
     axes.legend()
     path = out / file_name("fig6", group)
-    figure.savefig(path, dpi=120)
+    _save(figure, path)
     return path
 
 
