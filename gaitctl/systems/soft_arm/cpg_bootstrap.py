@@ -63,10 +63,10 @@ from gaitctl.runs.sources import RunRef, RunSource, read_run, run_path, unreadab
 from . import cpg, forward_model, pso, tasks
 
 _TRAIN_STREAM = 4
-# kPa^2 of gait distance to mm^2 of tip error: 1.75 mm of distal tip travel per kPa, the linear
-# arm's (plant: linear) static bending gain above the play band, squared, and used on either
-# plant; the nonlinear plant's gain changes with pressure and falls at high pressures
-# (docs/soft_arm.md, the measurements table).
+# kPa^2 of gait distance to mm^2 of tip error: about the square of the linear arm's (plant:
+# linear) static gain in distal tip travel per kPa (docs/soft_arm.md, the measurements table's
+# per-kPa row, linear column), used on either plant; the nonlinear plant's gain changes with
+# pressure and falls at high pressures (the same row's nonlinear column).
 TRUST_MM2_PER_KPA2 = 3.0
 # What the phase models take in, said in the log's header so that a reuse can refuse models
 # trained on other inputs (runs from before the inputs became the commands have no marker).

@@ -229,7 +229,8 @@ def train_mlp(data: Dataset, *, hidden: int = 100, epochs: int = 1000, l2: float
 
     The paper gives no penalty. About 77 triplets per phase model against 144 inputs overfit
     with scikit-learn's default (alpha = 1e-4): on held-out babbling of the linear arm (plant:
-    linear; docs/soft_arm.md, "The method") the error was 469 mm² against 208 with alpha = 1."""
+    linear) its error was larger than alpha = 1's (docs/soft_arm.md, "The method": a comparison
+    made once, which no committed script repeats)."""
     parts, losses = [], []
     for k in range(cpg.K):
         x, y = _phase_samples(data, k)

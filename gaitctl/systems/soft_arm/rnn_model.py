@@ -46,7 +46,7 @@ def _gru_last(x: np.ndarray, w_ih: np.ndarray, w_hh: np.ndarray, b_ih: np.ndarra
     (400 sequences of 24 steps) slower than this loop. sigmoid(a) = (1 + tanh(a / 2)) / 2, the
     halves folded into the weights (powers of two: exact). Each step is one product of
     [x_t, h, 1] with the stacked weights (built per step: all steps' input products at once,
-    24 x 400 x 3H, left the cache and were 1.5-2 times slower) and ten in-place operations."""
+    24 x 400 x 3H, left the cache and were slower) and ten in-place operations."""
     h3 = w_hh.shape[0]
     hidden = h3 // 3
     m = x.shape[2]
@@ -160,16 +160,14 @@ def train(data: Dataset, *, hidden: int = 16, epochs: int = 150, seed: int = 0, 
     Adam on mini-batches of `batch` triplets in an order drawn from `seed`, float64, one torch
     thread: two trainings with one seed give identical weights.
 
-    The defaults were chosen on held-out babbling of the linear arm (plant: linear; these
-    figures are not the nonlinear plant's): one iteration's recording (80 babbling cycles, 657
-    triplets) of each of three base gaits (zero, 45 +- 15 kPa, uniform 0-90), tested on a second
-    recording of the same gait. Held-out error (mm^2, the three gaits):
-    16 units, 150 epochs 34 / 72 / 66; 16 units, 60 epochs 39 / 78 / 131; 24 units, 60 epochs
-    37 / 73 / 61; 32 units, 60 epochs 28 / 58 / 59 (150 epochs 30 / 47 / 53; weight decay 1e-4
-    31 / 56 / 56; full batches 34 / 55 / 54); 64 units, 60 epochs 26 / 48 / 39. The MLP phase
-    models (forward_model.train) gave 84 / 241 / 177. Training error stays below held-out error
-    and weight decay did not help. 16 units are the most that keep a 50-particle swarm's predict
-    (400 sequences) inside 3 ms: 2.3 ms, against 4.7 ms for 32 and 12.5 ms for 64."""
+    The defaults were chosen on held-out babbling of the linear arm (plant: linear): one
+    iteration's recording (80 babbling cycles) of each of three base gaits (zero, 45 +- 15 kPa,
+    uniform 0-90), tested on a second recording of the same gait, over 16 to 64 units, 60 and
+    150 epochs, weight decay and full batches (docs/soft_arm.md, "Baselines"; a comparison made
+    once, which no committed script repeats). Every set-up's held-out error was below the MLP
+    phase models' (forward_model.train_mlp), training error stayed below held-out error, more
+    units lowered it and weight decay did not. 16 units were the most that kept a 50-particle
+    swarm's predict (400 sequences) inside 3 ms (timed once with the comparison)."""
     require("the recurrent forward model's training", TORCH)
     import torch
 
