@@ -163,8 +163,9 @@ def _static_reference(robot: dict, target: np.ndarray) -> tuple[np.ndarray | Non
         return None, None
     from .robot import SoftArm  # the plant as the run built it, whatever its options
 
-    # the log holds every option; those at their defaults are left out, as in the recipe, so
-    # that the checks of options given where they do not belong see what the run was given
+    # the log holds every option, defaults included; those at their defaults are left out, as
+    # in the recipe, so that the Config built here holds as given (model_fields_set) what the
+    # run's recipe gave
     fields = SoftArm.Config.model_fields
     given = {k: v for k, v in robot.items()
              if k in fields and to_jsonable_python(fields[k].get_default(call_default_factory=True)) != v}
