@@ -3,7 +3,7 @@
 # iterations, six seeds each, with the data-support term of reach.yaml (a trust region around
 # the models' data, not in the paper; it gives a one-point target a well-posed optimum).
 # soft_arm_reach_eq9.yaml runs the same points with the paper's plain eq. 9.
-# 18 runs, 396 iterations: about 30 minutes two at a time.
+# 18 runs, 396 iterations, two at a time (an iteration's time: benchmarks/README.md, "Soft arm").
 #   python -m gaitctl campaign run recipes/campaigns/soft_arm_reach.yaml --workers 2
 name: soft-arm-reach
 description: dynamic reaching at three points with the trust-region support term

@@ -3,7 +3,8 @@
 # (reach.yaml, seed 1, made first if it is not there) with select-competent-three; three
 # iterations (beta = 0, then two synthesised gaits), six seeds each, with the trust-region
 # support term (as the recipes and soft_arm_reach.yaml) and with the paper's eq. 9 alone:
-# 36 runs, 108 iterations, about 10 minutes two at a time after the 22-iteration reaching run.
+# 36 runs, 108 iterations, two at a time after the 22-iteration reaching run
+# (an iteration's time: benchmarks/README.md, "Soft arm").
 #   python -m gaitctl campaign run recipes/campaigns/soft_arm_reuse.yaml --workers 2
 name: soft-arm-reuse
 description: three reuse set-ups of one reaching run's ensemble, with and without the support term

@@ -1,6 +1,7 @@
 # The soft arm's targets beyond two centred circles (not in the paper): an off-centre loop and a
 # figure-eight (recipes/soft_arm/off_centre_loop.yaml, figure_eight.yaml), the paper's method,
-# ten bootstrapping iterations, six seeds each: 12 runs, 120 iterations, about 8 minutes two at a time.
+# ten bootstrapping iterations, six seeds each: 12 runs, 120 iterations, two at a time
+# (an iteration's time: benchmarks/README.md, "Soft arm").
 #   python -m gaitctl campaign run recipes/campaigns/soft_arm_tasks.yaml --workers 2
 name: soft-arm-tasks
 description: an off-centre loop and a figure-eight on the simulated soft arm

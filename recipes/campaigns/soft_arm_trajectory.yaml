@@ -1,6 +1,7 @@
 # The soft arm's double-loop experiment (recipes/soft_arm/trajectory.yaml): the paper's
 # bootstrapped MLP ensemble and its baselines, six seeded runs of ten bootstrapping iterations
-# each, on the same seeds: 36 runs, 360 iterations, about 25 minutes two at a time.
+# each, on the same seeds: 36 runs, 360 iterations, two at a time
+# (an iteration's time: benchmarks/README.md, "Soft arm").
 #   python -m gaitctl campaign run recipes/campaigns/soft_arm_trajectory.yaml --workers 2
 # The runs land beside the reaching runs, so `gaitctl report results/soft_arm` reads them all
 # and puts the variants side by side (Mann-Whitney U of each against the ensemble).

@@ -10,9 +10,9 @@
 # then docs/soft_arm.md's generated sections and figures (update_docs.py draws the report into
 # results/soft_arm/report; `gaitctl report results/soft_arm` prints it).
 #   bash recipes/soft_arm/reproduce.sh            # from the repository root
-# About 9 s of CPU per iteration (benchmarks/README.md), two runs at a time: some 1,400
-# iterations, about 1 h 45 min on two idle cores. Runs already complete are left alone,
-# interrupted ones resumed: run it again after a stop.
+# Two runs at a time, some 1,400 iterations (an iteration's time: benchmarks/README.md,
+# "Soft arm"). Runs already complete are left alone, interrupted ones resumed: run it again
+# after a stop.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 gaitctl() { python -m gaitctl "$@"; }

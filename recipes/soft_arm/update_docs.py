@@ -33,8 +33,8 @@ SCRIPT = "recipes/soft_arm/update_docs.py"
 RESULTS = ROOT / "results" / "soft_arm"
 #: the runs whose first trials tests/test_reproduction_witness.py re-runs, with how reproduce.sh
 #: makes them: the double loop's babbling and first bootstrapped iteration with the per-phase
-#: ridge ensemble (2 s: the plant, CPG, babbling, bootstrapping and PSO of every variant; the
-#: paper's MLP ensemble would take 10 s of the suite's time for its training alone)
+#: ridge ensemble (the plant, CPG, babbling, bootstrapping and PSO of every variant, at a
+#: fraction of the suite's time that the paper's MLP ensemble's training alone would take)
 WITNESSED = {RESULTS / "trajectory" / "ridge-ensemble" / "seed-1": {"campaign": "recipes/campaigns/soft_arm_trajectory.yaml"}}
 
 
