@@ -2,7 +2,7 @@
 least squares), validates the fit by leave-one-out, and writes both to
 gaitctl/systems/millirobot/calibration.json.
 
-    python recipes/millirobot/fit_model.py        # from the repository root; about 25 minutes
+    python recipes/millirobot/fit_model.py        # from the repository root
 
 The three replicas are fitted together: the design's shared parameters and each replica's
 own (bending mode, magnetisation, magnetisation angle, foot friction ratio), to Table I with its stds, Fig. 2b's

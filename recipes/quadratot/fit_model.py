@@ -2,7 +2,7 @@
 logs it never walked, and writes both to gaitctl/systems/quadratot/calibration.json and the
 calibration section of docs/quadratot.md.
 
-    python recipes/quadratot/fit_model.py          # from the repository root; about 30 min on 2 cores
+    python recipes/quadratot/fit_model.py          # from the repository root; thousands of walks
     python recipes/quadratot/fit_model.py --docs   # the docs' section again, from the json
 
 Two splits, by log. The robot kind's body is fitted on the three random-search logs (200

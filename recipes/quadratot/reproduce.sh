@@ -4,7 +4,7 @@
 # Gaussian bump (10 seeds per cell, sessions/quadratot_comparison.yaml), the reports, and the
 # generated tables of docs/quadratot.md (the calibration points, the comparison beside Table 1).
 #   bash recipes/quadratot/reproduce.sh           # from the repository root
-#   FIT=1 bash recipes/quadratot/reproduce.sh     # refit the simulator to the logs first (~30 min on 2 cores)
+#   FIT=1 bash recipes/quadratot/reproduce.sh     # refit the simulator to the logs first (the longest step)
 # Runs already complete are left alone, interrupted ones resumed.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
