@@ -147,8 +147,8 @@ class FittedGP:
 
     def predict(self, points: np.ndarray, chunk: int = 2_048) -> tuple[np.ndarray, np.ndarray]:
         """Posterior mean and variance at `points` (m, D), in chunks small enough to stay in cache
-        (over the 203,520-point millirobot grid at N = 143: 2.2 s of CPU in chunks of 65,536, 0.8 s
-        in chunks of 2,048, to the same bits)."""
+        (over the 203,520-point millirobot grid at N = 143, chunks of 2,048 cost less CPU than
+        chunks of 65,536, to the same bits)."""
         means, variances = [], []
         lower = self._factor[0]
         for start in range(0, len(points), chunk):

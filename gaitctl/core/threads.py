@@ -3,9 +3,9 @@
 The models gaitctl fits while it runs are small (a GP over tens to hundreds of points, the
 soft arm's 100-unit networks, a grid ranked by an N x grid product), so extra threads add their
 start-up and, on a busy machine or beside the campaign pool's other worker, oversubscription:
-measured, a 143-point GP step on the 203,520-point grid took 32 ms on one thread against 75 ms
-on two, and the soft arm's training was ten times slower with threads contending
-(benchmarks/README.md).
+a GP step on the 203,520-point grid was faster on one thread than on two, and the soft arm's
+training far faster than with threads contending (benchmarks/README.md, "Bayesian optimisation
+on the full millirobot grid" and "Soft arm").
 """
 
 from __future__ import annotations

@@ -127,8 +127,8 @@ def _parsed(line: bytes) -> dict[str, Any]:
 
 class LineRecord(Mapping):
     """A trial record kept as its log line, with the fields read of every trial at each change
-    held apart and the rest parsed when asked for: a long run followed live in about a third
-    of the memory of its parsed records (a trial's nested dicts take some 1.5 kB)."""
+    held apart and the rest parsed when asked for: a long run followed live takes less memory
+    than its parsed records would (benchmarks/README.md, "`gaitctl serve` on a long run")."""
 
     __slots__ = ("_line", *HELD)
 
