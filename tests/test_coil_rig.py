@@ -36,7 +36,10 @@ MSG_TEST_HANG = ord("X")  # coil_controller.c, in TEST_HOOKS builds only
 
 
 def defines(header: str) -> dict[str, str]:
+    """The #defines of one of the firmware's headers, and of the shared ones it includes (firmware/common/)."""
     text = (FIRMWARE / header).read_text()
+    for included in re.findall(r'^#include "(\w+\.h)"', text, re.MULTILINE):
+        text += (FIRMWARE.parent / "common" / included).read_text()
     return {m[1]: m[2] for m in re.finditer(r"^#define (\w+) ([^\s/]+)", text, re.MULTILINE)}
 
 

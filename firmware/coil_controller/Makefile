@@ -4,17 +4,20 @@
 #   make harness                 build build/coil_harness (needs libsimavr-dev, libelf-dev)
 #   BOOTLOADER=stk500v2|optiboot|none   how the reset cause reaches the firmware (docs/rigs.md)
 #   TEST_HOOKS=1                 simulation only: a frame that hangs the main loop (never flashed)
+# The host link (framing, reset cause, watchdog, USART0) is ../common/hostlink.h and framing.h,
+# shared with the valve controller and compiled into this firmware's one source.
 MCU = atmega2560
 F_CPU = 16000000UL
 BUILD ?= build
 CC_AVR = avr-gcc
 BOOTLOADER ?= stk500v2
-CFLAGS_AVR = -mmcu=$(MCU) -DF_CPU=$(F_CPU) -DBOOTLOADER_$(shell echo $(BOOTLOADER) | tr a-z A-Z) -Os -std=gnu99 -Wall -Wextra -Werror $(if $(filter 1,$(TEST_HOOKS)),-DTEST_HOOKS)
+COMMON = ../common
+CFLAGS_AVR = -mmcu=$(MCU) -I$(COMMON) -DF_CPU=$(F_CPU) -DBOOTLOADER_$(shell echo $(BOOTLOADER) | tr a-z A-Z) -Os -std=gnu99 -Wall -Wextra -Werror $(if $(filter 1,$(TEST_HOOKS)),-DTEST_HOOKS)
 SIMAVR = $(shell pkg-config --cflags --libs simavr simavrparts 2>/dev/null || echo -I/usr/include/simavr -lsimavr)
 
 all: $(BUILD)/coil_controller.hex
 
-$(BUILD)/coil_controller.elf: coil_controller.c config.h protocol.h $(BUILD)/cflags | $(BUILD)
+$(BUILD)/coil_controller.elf: coil_controller.c config.h protocol.h $(COMMON)/hostlink.h $(COMMON)/framing.h $(BUILD)/cflags | $(BUILD)
 	$(CC_AVR) $(CFLAGS_AVR) -o $@ coil_controller.c -lm
 
 $(BUILD)/coil_controller.hex: $(BUILD)/coil_controller.elf

@@ -37,6 +37,7 @@
 
 #include "config.h"
 #include "protocol.h"
+#include "hostlink.h"
 
 #ifdef TEST_HOOKS
 /* Simulation builds only (make TEST_HOOKS=1, which `make flash` refuses): the main loop hangs. */
@@ -61,62 +62,22 @@
 #define SAMPLE_PIN_ON() (PORTB |= _BV(PB7))
 #define SAMPLE_PIN_OFF() (PORTB &= ~_BV(PB7))
 
-/* ---- watchdog: cleared before anything else, or a watchdog reset would loop ---------------- */
-#define WATCHDOG_TIMEOUT WDTO_120MS  /* ~128 ms to the interrupt, as long again to the reset */
-#define WATCHDOG_MARK 0x57D06A1Bul   /* 32 bits: random RAM after power-up is not mistaken for it */
-uint8_t reset_cause __attribute__((section(".noinit")));
-/* Written by the watchdog's interrupt just before the reset it announces; .noinit, so neither
- * the reset, the bootloader nor the C start-up clears it. Read and cleared at boot. */
-volatile uint32_t watchdog_mark __attribute__((section(".noinit")));
-
-/* Which reset brought us here. Optiboot copies MCUSR into r2 and clears it before starting the
- * application; the Mega's stock stk500v2 bootloader clears it and passes nothing, so power-up,
- * brown-out and the reset pin cannot be told apart there. A watchdog reset is known anyway,
- * by the mark its interrupt left (unless the firmware hung with interrupts off: then only MCUSR
- * can tell, where the bootloader leaves it). */
-void early_boot(void) __attribute__((naked, used, section(".init3")));
-void early_boot(void) {
-#if defined(BOOTLOADER_OPTIBOOT)
-    uint8_t passed;
-    __asm__ volatile("mov %0, r2" : "=r"(passed));
-    reset_cause = passed & 0x1F;
-#elif defined(BOOTLOADER_NONE)
-    reset_cause = MCUSR & 0x1F;
-#else
-    reset_cause = RESET_CAUSE_UNKNOWN;
-#endif
-    if (watchdog_mark == WATCHDOG_MARK) reset_cause |= RESET_CAUSE_WATCHDOG;
-    watchdog_mark = 0;
-    MCUSR = 0;
-    wdt_disable();
-}
-
 /* ---- shared with interrupts --------------------------------------------------------------- */
 static volatile uint8_t state = STATE_IDLE;
 static volatile bool fault_pending;
 static volatile uint32_t ticks;
 static volatile uint32_t last_host_tick;
 static volatile int8_t duty[COILS];     /* signed SyRen value, -127..127, read by the bus ISRs */
-static volatile uint8_t stops_received; /* STOP bytes seen by the receive interrupt */
 static volatile uint8_t rebaud_buses;   /* bit b: bus b sends the bauding byte next */
 static volatile bool estop_active;      /* pressed, or released but the drivers not yet bauded */
 static volatile uint16_t estop_released_ticks;
 static volatile int32_t heat[COILS];    /* excess duty^2 x samples above the continuous rating */
 static int32_t heat_budget, continuous_duty_sq;  /* written by the main loop with interrupts off */
-
-#define RX_SIZE 128                      /* power of two */
-static volatile uint8_t rx_ring[RX_SIZE];
-static volatile uint8_t rx_head, rx_tail;
-static volatile bool rx_overflow;
-
-#define TX_SIZE 128
-static volatile uint8_t tx_ring[TX_SIZE];
-static volatile uint8_t tx_head, tx_tail;
+static volatile bool rx_overflow;       /* the receive ring dropped a byte: FLAG_RX_OVERFLOW */
 
 /* ---- owned by the main loop ---------------------------------------------------------------- */
 static bool calibrated;
 static int32_t duty_y[COILS], duty_z[COILS];  /* duty per uT of field along y and z, Q20 */
-static uint8_t stops_parsed;                  /* STOP markers taken from the receive ring */
 /* the gait, precomputed: magnitude and angle are straight lines between breakpoints */
 static int16_t b_max_ut, relaxed_ut;
 static int32_t relax_slope, rise_slope, fall_slope, turn_slope;  /* per phase unit, Q14 */
@@ -209,67 +170,9 @@ static void syren_start(void) {
 }
 
 /* ---- host link (USART0) ------------------------------------------------------------------ */
-ISR(USART0_RX_vect) {
-    uint8_t byte = UDR0;
-    if (byte == STOP) {
-        trip(STATE_STOPPED);
-        stops_received++;  /* and a marker in the ring, so that what came before it is dropped */
-    }
-    uint8_t next = (rx_head + 1) & (RX_SIZE - 1);
-    if (next == rx_tail) {
-        rx_overflow = true;
-        return;
-    }
-    rx_ring[rx_head] = byte;
-    rx_head = next;
-}
+static void on_stop_byte(void) { trip(STATE_STOPPED); }
 
-ISR(USART0_UDRE_vect) {
-    if (tx_head == tx_tail) {
-        UCSR0B &= ~_BV(UDRIE0);
-        return;
-    }
-    UDR0 = tx_ring[tx_tail];
-    tx_tail = (tx_tail + 1) & (TX_SIZE - 1);
-}
-
-static void tx_byte(uint8_t byte) {
-    uint8_t next = (tx_head + 1) & (TX_SIZE - 1);
-    while (next == tx_tail) wdt_reset();  /* drains at the line rate: bounded */
-    tx_ring[tx_head] = byte;
-    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
-        tx_head = next;
-        UCSR0B |= _BV(UDRIE0);
-    }
-}
-
-static void tx_stuffed(uint8_t byte, uint16_t *crc) {
-    if (crc) *crc = _crc_xmodem_update(*crc, byte);
-    if (byte == FLAG || byte == ESC || byte == STOP) {
-        tx_byte(ESC);
-        byte ^= 0x20;
-    }
-    tx_byte(byte);
-}
-
-static void send_frame(uint8_t seq, uint8_t type, const uint8_t *payload, uint8_t n) {
-    uint16_t crc = 0;
-    tx_byte(FLAG);
-    tx_stuffed(seq, &crc);
-    tx_stuffed(type, &crc);
-    for (uint8_t i = 0; i < n; i++) tx_stuffed(payload[i], &crc);
-    tx_stuffed(crc >> 8, 0);
-    tx_stuffed(crc & 0xFF, 0);
-    tx_byte(FLAG);
-}
-
-static uint8_t *put16(uint8_t *p, uint16_t v) {
-    *p++ = v >> 8;
-    *p++ = v & 0xFF;
-    return p;
-}
-
-static uint16_t get16(const uint8_t *p) { return ((uint16_t)p[0] << 8) | p[1]; }
+static void on_rx_overflow(void) { rx_overflow = true; }
 
 static uint16_t continuous_ma = COIL_CONTINUOUS_MA, heat_a2s = COIL_HEAT_A2S;  /* as the host asked */
 
@@ -520,48 +423,6 @@ static void handle_frame(const uint8_t *frame, uint8_t n, bool overlong) {
     }
 }
 
-/* Un-stuffs received bytes into frames; a FLAG ends one frame and starts the next. A STOP
- * marker drops the frame in progress: nothing sent before a STOP is acted on after it. */
-static void parse_received(void) {
-    static uint8_t frame[MAX_PAYLOAD + 4];
-    static uint8_t n;
-    static bool escaped, overlong;
-    while (rx_tail != rx_head) {
-        uint8_t byte = rx_ring[rx_tail];
-        rx_tail = (rx_tail + 1) & (RX_SIZE - 1);
-        if (byte == STOP) {
-            stops_parsed++;
-            n = 0;
-            escaped = overlong = false;
-            continue;
-        }
-        if (byte == FLAG) {
-            if ((n || overlong) && stops_parsed == stops_received) handle_frame(frame, n, overlong);
-            n = 0;
-            escaped = overlong = false;
-            continue;
-        }
-        if (byte == ESC) {
-            escaped = true;
-            continue;
-        }
-        if (escaped) {
-            byte ^= 0x20;
-            escaped = false;
-        }
-        if (n < sizeof frame)
-            frame[n++] = byte;
-        else
-            overlong = true;
-    }
-    if (stops_parsed != stops_received) {  /* a marker the full ring could not take */
-        ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
-            if (rx_tail == rx_head) stops_parsed = stops_received;
-        }
-        n = 0;
-    }
-}
-
 /* ---- waveform (fixed point, no division) ------------------------------------------------- */
 /* sin of a phase in 1/65536 turn, Q15, from the quarter-wave table with linear interpolation. */
 static int16_t sine(uint16_t turn) {
@@ -678,23 +539,11 @@ ISR(WDT_vect) {
     watchdog_mark = WATCHDOG_MARK;
 }
 
-/* Interrupt-and-reset mode (WDE and WDIE): a timeout runs WDT_vect first, then resets. */
-static void start_watchdog(void) {
-    wdt_enable(WATCHDOG_TIMEOUT);
-    WDTCSR |= _BV(WDIE);  /* needs no timed sequence; interrupts are still off here */
-}
-
 static void start_sample_clock(void) {
     TCCR1A = 0;
     TCCR1B = _BV(WGM12) | _BV(CS10);  /* CTC, no prescaler */
     OCR1A = (uint16_t)((F_CPU + SAMPLE_RATE_HZ / 2) / SAMPLE_RATE_HZ - 1);  /* 16 MHz / 13333 = 1200.03 Hz */
     TIMSK1 = _BV(OCIE1A);
-}
-
-static void start_host_link(void) {
-    UCSR0A = _BV(U2X0);
-    UBRR0 = (F_CPU + 4 * HOST_BAUD) / (8 * HOST_BAUD) - 1;
-    UCSR0B = _BV(RXEN0) | _BV(TXEN0) | _BV(RXCIE0);
 }
 
 int main(void) {

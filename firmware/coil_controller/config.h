@@ -14,6 +14,7 @@
 
 #define HOST_BAUD 115200UL          /* USART0, the Arduino's USB serial port */
 #define HOST_DEADLINE_MS 200        /* outputs go to zero when the host is silent this long */
+#define WATCHDOG_TIMEOUT WDTO_120MS  /* ~128 ms to the watchdog's interrupt (zero duties), as long again to the reset */
 
 #define SAMPLE_RATE_HZ 1200         /* waveform samples per second (Timer1) */
 #define COIL_FULL_SCALE_MA 12000    /* coil current at full duty: supply voltage / coil resistance */

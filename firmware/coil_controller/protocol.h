@@ -1,8 +1,8 @@
 /* The host link, shared word for word with gaitctl/systems/millirobot/coil.py (a test compares them).
  *
- * A frame is FLAG, then seq, type, payload, CRC-16/XMODEM (big-endian) over seq..payload,
- * all byte-stuffed (ESC, byte ^ 0x20) so that FLAG, ESC and STOP never occur inside, then
- * FLAG. Multi-byte fields are big-endian. A reply carries the seq of its request; frames the
+ * Framed as firmware/common/framing.h says, and as the valve controller's: FLAG, then seq, type,
+ * payload, CRC-16/XMODEM (big-endian) over seq..payload, all byte-stuffed (ESC, byte ^ 0x20) so
+ * that FLAG, ESC and STOP never occur inside, then FLAG. Multi-byte fields are big-endian. A reply carries the seq of its request; frames the
  * firmware sends on its own (boot banner, faults) carry seq 0. STOP, anywhere in the
  * stream and outside any frame, zeroes every output at once and latches: nothing drives
  * again until ARM, and frames that arrived before the STOP are never acted on. */
@@ -11,10 +11,7 @@
 
 #define PROTOCOL_VERSION 2
 
-#define FLAG 0x7E
-#define ESC 0x7D
-#define STOP 0x18
-#define MAX_PAYLOAD 32
+#include "framing.h"  /* FLAG, ESC, STOP, MAX_PAYLOAD, RESET_CAUSE_* (firmware/common/) */
 
 /* host -> firmware */
 #define MSG_QUERY 'Q'         /* -> BANNER */
@@ -60,10 +57,5 @@
 #define ERR_STOPPED 6         /* latched: ARM first (or a STOP came after this frame) */
 #define ERR_ESTOP 7           /* the e-stop is pressed, or the drivers are still powering up after it */
 #define ERR_HOT 8             /* a coil is still above half its heat budget */
-
-/* reset cause in the banner: MCUSR's bits, or UNKNOWN when the bootloader cleared them; WATCHDOG
- * whenever the watchdog's interrupt ran before the reset, whatever the bootloader did */
-#define RESET_CAUSE_UNKNOWN 0x80
-#define RESET_CAUSE_WATCHDOG 0x40
 
 #endif

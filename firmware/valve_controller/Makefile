@@ -4,17 +4,20 @@
 #   make harness                 build build/valve_harness (needs libsimavr-dev, libelf-dev)
 #   BOOTLOADER=optiboot|none     how the reset cause reaches the firmware (docs/rigs.md)
 #   TEST_HOOKS=1                 simulation only: a frame that hangs the main loop (never flashed)
+# The host link (framing, reset cause, watchdog, USART0) is ../common/hostlink.h and framing.h,
+# shared with the coil controller and compiled into this firmware's one source.
 MCU = atmega328p
 F_CPU = 16000000UL
 BUILD ?= build
 CC_AVR = avr-gcc
 BOOTLOADER ?= optiboot
-CFLAGS_AVR = -mmcu=$(MCU) -DF_CPU=$(F_CPU) -DBOOTLOADER_$(shell echo $(BOOTLOADER) | tr a-z A-Z) -Os -std=gnu99 -Wall -Wextra -Werror $(if $(filter 1,$(TEST_HOOKS)),-DTEST_HOOKS)
+COMMON = ../common
+CFLAGS_AVR = -mmcu=$(MCU) -I$(COMMON) -DF_CPU=$(F_CPU) -DBOOTLOADER_$(shell echo $(BOOTLOADER) | tr a-z A-Z) -Os -std=gnu99 -Wall -Wextra -Werror $(if $(filter 1,$(TEST_HOOKS)),-DTEST_HOOKS)
 SIMAVR = $(shell pkg-config --cflags --libs simavr simavrparts 2>/dev/null || echo -I/usr/include/simavr -lsimavr)
 
 all: $(BUILD)/valve_controller.hex
 
-$(BUILD)/valve_controller.elf: valve_controller.c config.h protocol.h $(BUILD)/cflags | $(BUILD)
+$(BUILD)/valve_controller.elf: valve_controller.c config.h protocol.h $(COMMON)/hostlink.h $(COMMON)/framing.h $(BUILD)/cflags | $(BUILD)
 	$(CC_AVR) $(CFLAGS_AVR) -o $@ valve_controller.c
 
 $(BUILD)/valve_controller.hex: $(BUILD)/valve_controller.elf

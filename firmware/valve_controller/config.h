@@ -10,6 +10,7 @@
 #define CHAMBERS 6
 #define HOST_BAUD 115200UL          /* USART0, the board's USB serial port */
 #define HOST_DEADLINE_MS 100        /* every chamber vents when the host is silent this long (it sends every 10 ms) */
+#define WATCHDOG_TIMEOUT WDTO_60MS   /* ~64 ms to the watchdog's interrupt (vent), as long again to the reset */
 #define SAMPLE_RATE_HZ 500          /* sensor scan and valve decision per second (Timer1) */
 
 #define MAX_KPA 90                  /* the highest setpoint: every setpoint is clamped to it */

@@ -1,21 +1,19 @@
 /* The host link, shared word for word with gaitctl/rigs/valve_board.py (a test compares them).
  *
- * Framed as the coil controller's: FLAG, then seq, type, payload, CRC-16/XMODEM (big-endian)
- * over seq..payload, all byte-stuffed (ESC, byte ^ 0x20) so that FLAG, ESC and STOP never
- * occur inside, then FLAG. Multi-byte fields are big-endian; pressures are in 0.1 kPa. A reply
- * carries the seq of its request; frames the firmware sends on its own (boot banner, faults)
- * carry seq 0. STOP, anywhere in the stream, vents every chamber from the receive interrupt and
- * latches: nothing fills again until ARM, and frames that arrived before the STOP are never
- * acted on. A frame with a bad CRC is answered with ERROR and never acted on. */
+ * Framed as firmware/common/framing.h says, and as the coil controller's: FLAG, then seq, type,
+ * payload, CRC-16/XMODEM (big-endian) over seq..payload, all byte-stuffed (ESC, byte ^ 0x20) so
+ * that FLAG, ESC and STOP never occur inside, then FLAG. Multi-byte fields are big-endian;
+ * pressures are in 0.1 kPa. A reply carries the seq of its request; frames the firmware sends on
+ * its own (boot banner, faults) carry seq 0. STOP, anywhere in the stream, vents every chamber
+ * from the receive interrupt and latches: nothing fills again until ARM, and frames that arrived
+ * before the STOP are never acted on. A frame with a bad CRC is answered with ERROR and never
+ * acted on. */
 #ifndef VALVE_PROTOCOL_H
 #define VALVE_PROTOCOL_H
 
 #define PROTOCOL_VERSION 1
 
-#define FLAG 0x7E
-#define ESC 0x7D
-#define STOP 0x18
-#define MAX_PAYLOAD 32
+#include "framing.h"  /* FLAG, ESC, STOP, MAX_PAYLOAD, RESET_CAUSE_* (firmware/common/) */
 
 /* host -> firmware */
 #define MSG_QUERY 'Q'         /* -> BANNER */
@@ -56,10 +54,5 @@
 #define ERR_STOPPED 4         /* a STOP came after this ARM */
 #define ERR_SENSOR 5          /* ARM refused: a sensor reads outside its valid range */
 #define ERR_OVER_PRESSURE 6   /* ARM refused: a chamber is still above OVER_PRESSURE_KPA */
-
-/* reset cause in the banner: MCUSR's bits, or UNKNOWN when the bootloader cleared them; WATCHDOG
- * whenever the watchdog's interrupt ran before the reset, whatever the bootloader did */
-#define RESET_CAUSE_UNKNOWN 0x80
-#define RESET_CAUSE_WATCHDOG 0x40
 
 #endif

@@ -31,6 +31,7 @@
 
 #include "config.h"
 #include "protocol.h"
+#include "hostlink.h"
 
 #ifdef TEST_HOOKS
 /* Simulation builds only (make TEST_HOOKS=1, which `make flash` refuses): the main loop hangs. */
@@ -49,31 +50,6 @@
 #define FILL_PINS (ALL_CHAMBERS << FILL_SHIFT)
 #define VENT_PINS ALL_CHAMBERS
 
-/* ---- watchdog: cleared before anything else, or a watchdog reset would loop ---------------- */
-#define WATCHDOG_TIMEOUT WDTO_60MS   /* ~64 ms to the interrupt, as long again to the reset */
-#define WATCHDOG_MARK 0x57D06A1Bul   /* 32 bits: random RAM after power-up is not mistaken for it */
-uint8_t reset_cause __attribute__((section(".noinit")));
-volatile uint32_t watchdog_mark __attribute__((section(".noinit")));
-
-/* Optiboot (the Uno's bootloader) passes MCUSR in r2 and clears it; without a bootloader MCUSR
- * is read directly. A watchdog reset is known anyway, by the mark its interrupt left. */
-void early_boot(void) __attribute__((naked, used, section(".init3")));
-void early_boot(void) {
-#if defined(BOOTLOADER_OPTIBOOT)
-    uint8_t passed;
-    __asm__ volatile("mov %0, r2" : "=r"(passed));
-    reset_cause = passed & 0x0F;
-#elif defined(BOOTLOADER_NONE)
-    reset_cause = MCUSR & 0x0F;
-#else
-    reset_cause = RESET_CAUSE_UNKNOWN;
-#endif
-    if (watchdog_mark == WATCHDOG_MARK) reset_cause |= RESET_CAUSE_WATCHDOG;
-    watchdog_mark = 0;
-    MCUSR = 0;
-    wdt_disable();
-}
-
 /* ---- shared with interrupts --------------------------------------------------------------- */
 static volatile uint8_t state = STATE_VENTED;
 static volatile uint8_t latch_reason, latch_chamber = NO_CHAMBER;
@@ -86,20 +62,11 @@ static volatile uint8_t sensor_faults;        /* bit k: chamber k's last reading
 static volatile uint8_t over_pressure;        /* bit k: chamber k's last reading was above OVER_PRESSURE_KPA */
 static volatile uint8_t fill_open, vent_open = ALL_CHAMBERS;
 static volatile uint16_t clamped;             /* setpoints above MAX_KPA, on arrival or in a sample */
-static volatile uint8_t stops_received;
 static uint8_t off_left[2][CHAMBERS];         /* ADC interrupt only: samples a closed valve stays closed */
 static uint16_t counts[CHAMBERS];
 static uint8_t scanning;                      /* the chamber whose sensor is being converted */
 
-#define RX_SIZE 128                           /* power of two */
-static volatile uint8_t rx_ring[RX_SIZE];
-static volatile uint8_t rx_head, rx_tail;
-#define TX_SIZE 128
-static volatile uint8_t tx_ring[TX_SIZE];
-static volatile uint8_t tx_head, tx_tail;
-
 /* ---- owned by the main loop ---------------------------------------------------------------- */
-static uint8_t stops_parsed;
 static uint16_t bad_frames;
 
 /* ---- valves ------------------------------------------------------------------------------- */
@@ -204,64 +171,9 @@ ISR(WDT_vect) {
 }
 
 /* ---- host link (USART0) ------------------------------------------------------------------ */
-ISR(USART_RX_vect) {
-    uint8_t byte = UDR0;
-    if (byte == STOP) {
-        vent_all(REASON_STOP, NO_CHAMBER);
-        stops_received++;
-    }
-    uint8_t next = (rx_head + 1) & (RX_SIZE - 1);
-    if (next == rx_tail) return;  /* full: the frame it breaks fails its CRC */
-    rx_ring[rx_head] = byte;
-    rx_head = next;
-}
+static void on_stop_byte(void) { vent_all(REASON_STOP, NO_CHAMBER); }
 
-ISR(USART_UDRE_vect) {
-    if (tx_head == tx_tail) {
-        UCSR0B &= ~_BV(UDRIE0);
-        return;
-    }
-    UDR0 = tx_ring[tx_tail];
-    tx_tail = (tx_tail + 1) & (TX_SIZE - 1);
-}
-
-static void tx_byte(uint8_t byte) {
-    uint8_t next = (tx_head + 1) & (TX_SIZE - 1);
-    while (next == tx_tail) wdt_reset();  /* drains at the line rate: bounded */
-    tx_ring[tx_head] = byte;
-    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
-        tx_head = next;
-        UCSR0B |= _BV(UDRIE0);
-    }
-}
-
-static void tx_stuffed(uint8_t byte, uint16_t *crc) {
-    if (crc) *crc = _crc_xmodem_update(*crc, byte);
-    if (byte == FLAG || byte == ESC || byte == STOP) {
-        tx_byte(ESC);
-        byte ^= 0x20;
-    }
-    tx_byte(byte);
-}
-
-static void send_frame(uint8_t seq, uint8_t type, const uint8_t *payload, uint8_t n) {
-    uint16_t crc = 0;
-    tx_byte(FLAG);
-    tx_stuffed(seq, &crc);
-    tx_stuffed(type, &crc);
-    for (uint8_t i = 0; i < n; i++) tx_stuffed(payload[i], &crc);
-    tx_stuffed(crc >> 8, 0);
-    tx_stuffed(crc & 0xFF, 0);
-    tx_byte(FLAG);
-}
-
-static uint8_t *put16(uint8_t *p, uint16_t v) {
-    *p++ = v >> 8;
-    *p++ = v & 0xFF;
-    return p;
-}
-
-static uint16_t get16(const uint8_t *p) { return ((uint16_t)p[0] << 8) | p[1]; }
+static void on_rx_overflow(void) {}  /* the frame the dropped byte breaks fails its CRC */
 
 static void send_banner(uint8_t seq) {
     uint8_t payload[15], *p = payload;
@@ -380,54 +292,6 @@ static void handle_frame(const uint8_t *frame, uint8_t n, bool overlong) {
     }
 }
 
-/* Un-stuffs received bytes into frames; a FLAG ends one frame and starts the next. A STOP
- * drops the frame in progress: nothing sent before a STOP is acted on after it. */
-static void parse_received(void) {
-    static uint8_t frame[MAX_PAYLOAD + 4];
-    static uint8_t n;
-    static bool escaped, overlong;
-    while (rx_tail != rx_head) {
-        uint8_t byte = rx_ring[rx_tail];
-        rx_tail = (rx_tail + 1) & (RX_SIZE - 1);
-        if (byte == STOP) {
-            stops_parsed++;
-            n = 0;
-            escaped = overlong = false;
-            continue;
-        }
-        if (byte == FLAG) {
-            if ((n || overlong) && stops_parsed == stops_received) handle_frame(frame, n, overlong);
-            n = 0;
-            escaped = overlong = false;
-            continue;
-        }
-        if (byte == ESC) {
-            escaped = true;
-            continue;
-        }
-        if (escaped) {
-            byte ^= 0x20;
-            escaped = false;
-        }
-        if (n < sizeof frame)
-            frame[n++] = byte;
-        else
-            overlong = true;
-    }
-    if (stops_parsed != stops_received) {  /* a STOP the full ring could not take */
-        ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
-            if (rx_tail == rx_head) stops_parsed = stops_received;
-        }
-        n = 0;
-    }
-}
-
-/* Interrupt-and-reset mode (WDE and WDIE): a timeout runs WDT_vect first, then resets. */
-static void start_watchdog(void) {
-    wdt_enable(WATCHDOG_TIMEOUT);
-    WDTCSR |= _BV(WDIE);
-}
-
 static void start_sample_clock(void) {
     TCCR1A = 0;
     TCCR1B = _BV(WGM12) | _BV(CS11);  /* CTC, clock / 8 */
@@ -438,12 +302,6 @@ static void start_sample_clock(void) {
 static void start_sensors(void) {
     DIDR0 = ALL_CHAMBERS;  /* the sensor pins are analogue only */
     ADCSRA = _BV(ADEN) | _BV(ADIE) | _BV(ADPS2) | _BV(ADPS1) | _BV(ADPS0);  /* 125 kHz: 104 us a conversion */
-}
-
-static void start_host_link(void) {
-    UCSR0A = _BV(U2X0);
-    UBRR0 = (F_CPU + 4 * HOST_BAUD) / (8 * HOST_BAUD) - 1;
-    UCSR0B = _BV(RXEN0) | _BV(TXEN0) | _BV(RXCIE0);
 }
 
 int main(void) {

@@ -1,5 +1,5 @@
-"""The framing both firmwares speak on their serial link (firmware/coil_controller/ and
-firmware/valve_controller/): sequence number, type, payload and a CRC-16/XMODEM
+"""The framing both firmwares speak on their serial link (firmware/common/framing.h, shared by
+firmware/coil_controller/ and firmware/valve_controller/): sequence number, type, payload and a CRC-16/XMODEM
 (`binascii.crc_hqx`, the same CRC as avr-libc's `_crc_xmodem_update`), byte-stuffed between
 FLAG bytes. STOP is never inside a frame, so a board can act on it before any parsing.
 
