@@ -13,6 +13,10 @@ from dataclasses import dataclass
 
 FLAG, ESC, STOP = 0x7E, 0x7D, 0x18
 MAX_PAYLOAD = 32
+# the banners' reset cause: MCUSR's bits, or UNKNOWN when a bootloader cleared them; WATCHDOG
+# whenever the watchdog's interrupt ran before the reset, whatever the bootloader did
+RESET_CAUSE_UNKNOWN = 0x80
+RESET_CAUSE_WATCHDOG = 0x40
 
 
 def encode(seq: int, kind: int, payload: bytes = b"") -> bytes:

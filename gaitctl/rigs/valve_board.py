@@ -25,7 +25,8 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from gaitctl.core.errors import GaitctlError, RobotFault
 
-from .framing import ESC, FLAG, MAX_PAYLOAD, STOP, Deframer, Frame, encode  # noqa: F401 (the board's protocol names)
+from .framing import (  # noqa: F401 (the board's protocol names)
+    ESC, FLAG, MAX_PAYLOAD, RESET_CAUSE_UNKNOWN, RESET_CAUSE_WATCHDOG, STOP, Deframer, Frame, encode)
 from .link import LINK_ERRORS
 from .pressure import PressureDriver
 
@@ -38,8 +39,6 @@ STATE_VENTED, STATE_ACTIVE = 0, 1
  REASON_WATCHDOG) = range(7)
 NO_CHAMBER = 0xFF
 ERR_CRC, ERR_LENGTH, ERR_TYPE, ERR_STOPPED, ERR_SENSOR, ERR_OVER_PRESSURE = range(1, 7)
-RESET_CAUSE_UNKNOWN = 0x80
-RESET_CAUSE_WATCHDOG = 0x40
 
 CHAMBERS = 6
 REASONS = {REASON_NONE: "none", REASON_BOOT: "just booted", REASON_STOP: "the STOP byte",

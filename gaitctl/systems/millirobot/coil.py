@@ -20,7 +20,8 @@ import numpy as np
 import serial
 
 from gaitctl.core.errors import GaitctlError, RobotFault
-from gaitctl.rigs.framing import ESC, FLAG, MAX_PAYLOAD, STOP, Deframer, Frame, encode  # noqa: F401 (the board's protocol names)
+from gaitctl.rigs.framing import (  # noqa: F401 (the board's protocol names)
+    ESC, FLAG, MAX_PAYLOAD, RESET_CAUSE_UNKNOWN, RESET_CAUSE_WATCHDOG, STOP, Deframer, Frame, encode)
 from gaitctl.rigs.link import LINK_ERRORS, Link
 
 from .profile import CoilProfile
@@ -33,8 +34,6 @@ MSG_BANNER, MSG_ACK, MSG_TELEMETRY, MSG_FAULT, MSG_ERROR = b"BATFE"
 STATE_IDLE, STATE_PLAYING, STATE_DONE, STATE_TRIPPED, STATE_STOPPED, STATE_ESTOP, STATE_HOT = range(7)
 FLAG_FIELD_CLAMPED, FLAG_FREQUENCY_CLAMPED, FLAG_CURRENT_CLAMPED, FLAG_RX_OVERFLOW = 0x01, 0x02, 0x04, 0x08
 ERR_CRC, ERR_LENGTH, ERR_TYPE, ERR_NOT_CALIBRATED, ERR_VALUE, ERR_STOPPED, ERR_ESTOP, ERR_HOT = range(1, 9)
-RESET_CAUSE_UNKNOWN = 0x80
-RESET_CAUSE_WATCHDOG = 0x40
 
 STATES = {STATE_IDLE: "idle", STATE_PLAYING: "playing", STATE_DONE: "done",
           STATE_TRIPPED: "tripped: the host fell silent", STATE_STOPPED: "stopped (latched until armed)",
