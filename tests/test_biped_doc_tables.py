@@ -1,5 +1,5 @@
-"""docs/biped.md's tables of the two models' parameters, the frontal calibration and the
-learner's options are what recipes/biped/update_docs.py computes now from the code and its
+"""docs/biped.md's tables of the two models' parameters, their calibrations and the learner's
+options are what recipes/biped/update_docs.py computes now from the code and its
 calibration files, and they leave out no parameter."""
 
 import importlib.util
@@ -23,14 +23,17 @@ def script():
     return module
 
 
-@pytest.mark.parametrize("section", ["frontal-parameters", "frontal-calibration", "body3d-parameters",
-                                     "learner-options"])
+SECTIONS = ["frontal-parameters", "frontal-calibration", "body3d-parameters", "calibration-3d", "learner-options"]
+
+
+@pytest.mark.parametrize("section", SECTIONS)
 def test_the_page_shows_what_the_code_and_its_calibrations_give(script, section):
     page = section_body(ROOT / "docs" / "biped.md", section, script.SCRIPT)
     assert page == script.PARAMETERS[section](ROOT), f"run python {script.SCRIPT} --parameters"
 
 
 def test_every_parameter_and_option_has_a_row(script):
+    assert sorted(script.PARAMETERS) == sorted(SECTIONS)
     assert sorted(name for name, *_ in script.FRONTAL) == sorted(f.name for f in fields(Body))
     shown = [name for names, *_ in script.BODY3D for name in names]
     assert sorted(shown + list(script.BODY3D_NOT_SHOWN)) == sorted(f.name for f in fields(Body3D))

@@ -13,6 +13,7 @@ gaitctl/apps/witness.py). reproduce.sh runs it last.
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import math
 import os
@@ -164,6 +165,22 @@ def body3d_parameters(root: Path = ROOT) -> str:
     return _table("| parameter | value | source |", rows)
 
 
+def calibration_3d(root: Path = ROOT) -> str:
+    """calibration3d.json's fitted parameters within the box calibrate_3d.py searches, and its
+    residuals against the paper's passive gait."""
+    spec = importlib.util.spec_from_file_location("calibrate_3d", root / "recipes" / "biped" / "calibrate_3d.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    fit = json.loads(body3d.CALIBRATION.read_text())
+    box = _table("| parameter | fitted | searched |",
+                 [(f"`{name}`", f"{fit['body'][name]:.4f}", f"{low:g} - {high:g}") for name, low, high in script.FITTED])
+    residuals = _table("| the paper | target | the model | residual |",
+                       [(row["what"], f"{row['paper']:g} {row['unit']}", f"{row['model']:.4f} {row['unit']}",
+                         f"{100 * row['residual']:+.1f} %") for row in fit["targets"]])
+    return (f"`{body3d.CALIBRATION.relative_to(root).as_posix()}`, from {fit['evaluations']} walks of "
+            f"{script.STEPS} steps down {fit['ramp']:g} rad:\n\n{box}\n\n{residuals}")
+
+
 def _default(value) -> str:
     if hasattr(value, "model_dump"):
         return "`{" + ", ".join(f"{k}: {v:g}" for k, v in value.model_dump().items()) + "}`"
@@ -183,7 +200,8 @@ def learner_options() -> str:
 
 #: the sections computed from the code and its calibration files alone
 PARAMETERS = {"frontal-parameters": frontal_parameters, "frontal-calibration": frontal_calibration,
-              "body3d-parameters": body3d_parameters, "learner-options": lambda root: learner_options()}
+              "body3d-parameters": body3d_parameters, "calibration-3d": calibration_3d,
+              "learner-options": lambda root: learner_options()}
 
 
 def reproduction(root: Path, folder: str = "results/biped") -> str:
