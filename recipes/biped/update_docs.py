@@ -217,14 +217,18 @@ def reproduction(root: Path, folder: str = "results/biped") -> str:
     return f"{head}\n\n" + re.sub(r"(?m)^## ", "#### ", report.read_text().strip())
 
 
-def main(root: Path = ROOT) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--parameters", action="store_true", help="the parameter tables alone")
-    args = parser.parse_args()
+def parameters(root: Path = ROOT) -> None:
+    """Write the sections computed from the code and its calibration files alone."""
     doc = root / "docs" / "biped.md"
     for section, render in PARAMETERS.items():
         replace_section(doc, section, render(root), SCRIPT)
-    for section, (folder, name, runs) in ({} if args.parameters else SECTIONS).items():
+    print("updated", doc, "(the parameter tables)")
+
+
+def main(root: Path = ROOT) -> None:
+    """Write the reproduction's sections and their witnesses."""
+    doc = root / "docs" / "biped.md"
+    for section, (folder, name, runs) in SECTIONS.items():
         replace_section(doc, section, reproduction(root, folder), SCRIPT)
         witness.write(root / "recipes" / "biped" / name, doc, [section], SCRIPT,
                       {root / run: made_by for run, made_by in runs.items()}, root)
@@ -232,4 +236,9 @@ def main(root: Path = ROOT) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--parameters", action="store_true", help="the parameter tables alone")
+    args = parser.parse_args()
+    parameters()
+    if not args.parameters:
+        main()
