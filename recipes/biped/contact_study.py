@@ -1,14 +1,18 @@
 """Where in a step the 3-D biped's soles slip, leave the floor and saturate the servos, read at
 every physics step instead of once a control period, and how that moves with the physics
-timestep, the contact's softness and the friction coefficient.
+timestep, the contact's softness and the friction coefficient. Writes its tables into
+docs/biped.md's generated section "contact", with the witness of the runs it reads
+(recipes/biped/witness_contact.json) and the first steps of one walk (contact_study.json), which
+tests/test_biped_contact_study.py walks again.
 
-    python recipes/biped/contact_study.py [--steps 40] [--learned results/biped/flat/seed-1/log.jsonl]
+    python recipes/biped/contact_study.py [--steps 40]      # from the repository root
 
-Controllers: the hand-designed law (feedback.yaml's), a learned policy (the `final` policy of the
-log's `end` record) and w = 0, each walking `--steps` return-map steps on flat ground with the
-default noise from a crossing at 0.2 and at 0.8 rad/s (again from there after a halt or a fall;
-the resets place the robot at 0.1 - 1.4 rad/s), on the model as built and with one thing changed
-at a time. Each physics step is classed by what the soles do: `flight` (neither sole touches),
+Controllers: the hand-designed law (feedback.yaml's), the learned policy of
+results/biped/flat/seed-1 (the `final` policy of its log's `end` record) and w = 0, each walking
+`--steps` return-map steps on flat ground with the default noise from a crossing at 0.2 and at
+0.8 rad/s (again from there after a halt or a fall; the resets place the robot at 0.1 - 1.4
+rad/s), on the model as built and with one thing changed at a time; beside them, the final
+policies of seeds 2, 5 and 9 from 0.8 rad/s on the model as built. Each physics step is classed by what the soles do: `flight` (neither sole touches),
 `landing` (within 30 ms of a sole touching down), `double` (both down), `single` (one down). Per
 class: the share of the steps' time, and of the milliseconds on which a sole carrying 5 % of the
 weight slid (the material point at its centre of pressure faster than the walker's 5 mm/s), was
@@ -20,23 +24,34 @@ Then the logged runs' slips, zero-normal steps and falls by the velocity each st
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import math
+import os
+import platform
+import sys
 import time
 from collections import Counter
+from datetime import date
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
-from gaitctl.systems.biped.body3d import calibrated
-from gaitctl.systems.biped.feedback import BipedFeedback, BipedFeedbackConfig
-from gaitctl.systems.biped.model import FLAT
-from gaitctl.systems.biped.tiles import TilePolicy, passive
-from gaitctl.systems.biped.walker import Noise, State
-from gaitctl.systems.biped.walker3d import SLIP_SPEED, Walker3D
-
 ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT))
+
+from gaitctl.apps import witness  # noqa: E402
+from gaitctl.report.docsections import replace_section, section_body  # noqa: E402
+from gaitctl.systems.biped.body3d import calibrated  # noqa: E402
+from gaitctl.systems.biped.feedback import BipedFeedback, BipedFeedbackConfig  # noqa: E402
+from gaitctl.systems.biped.model import FLAT  # noqa: E402
+from gaitctl.systems.biped.tiles import TilePolicy, passive  # noqa: E402
+from gaitctl.systems.biped.walker import CONTROL_PERIOD, Noise, State  # noqa: E402
+from gaitctl.systems.biped.walker3d import SLIP_SPEED, Walker3D  # noqa: E402
+
+SCRIPT = "recipes/biped/contact_study.py"
+CHECK = ROOT / "recipes" / "biped" / "contact_study.json"
 LANDING_S = 0.03
 CLASSES = ("flight", "landing", "double", "single")
 PER_STEP = ("longest flight ms", "hop mm", "slide mm", "path mm")  # a step's own figures, not summed
@@ -165,20 +180,21 @@ def study(policy: TilePolicy, timestep: float, changes: dict, steps: int, seed: 
     body = calibrated(**changes)
     walker = Walker3D(body, noise=noise, timestep=timestep)
     rng, state = np.random.default_rng(seed), State.crossing(start)
-    totals, per_step, outcomes, walker_slips = Counter(), [], Counter(), 0
+    totals, per_step, outcomes, walker_slips, walked = Counter(), [], Counter(), 0, []
     with Recorder(walker) as recorder:
         for _ in range(steps):
             recorder.rows = []
             step, state = walker.step(state, policy, FLAT, rng)
             outcomes[step.outcome] += 1
             walker_slips += step.slips
+            walked.append([step.outcome, step.slips])
             counts = classify(recorder.rows, body.mass * 9.81, body)
             per_step.append(counts)
             totals.update({k: v for k, v in counts.items() if k not in PER_STEP})
             if step.outcome != "crossed":
                 state = State.crossing(start)
     return {"totals": totals, "steps": per_step, "outcomes": outcomes, "walker_slips": walker_slips,
-            "timestep": timestep}
+            "timestep": timestep, "walked": walked}
 
 
 def learned_policy(path: Path) -> TilePolicy:
@@ -214,63 +230,163 @@ def shares(result: dict) -> list[str]:
 
 
 BANDS = ((-math.inf, 0.6), (0.6, 1.2), (1.2, math.inf))  # rad/s, the step's estimated start velocity
+RECIPES = ("feedback", "flat", "passive")
+LEARNED = "results/biped/flat/seed-1"  # the learned policy walked on every variant
+OTHER_LEARNED = ("results/biped/flat/seed-2", "results/biped/flat/seed-5", "results/biped/flat/seed-9")
+OTHER_START = 0.8  # rad/s: where the learned policies act (from 0.2 rad/s they hardly do)
+#: the walk whose first steps contact_study.json keeps: the hand-designed law from 0.2 rad/s on the
+#: model as built, whose steps hop, slip and saturate the servos (every figure a row counts)
+CHECKED = {"controller": "hand-designed", "start": 0.2, "variant": VARIANTS[0][0], "steps": 3}
+COLUMNS = ("controller", "start, rad/s", "model", "crossed/halted/fell", "time", "slipping (a step; where)",
+           "at the friction cone", "servo at its torque limit", "net slide a step, median and max, mm (path)",
+           "steps with flight, longest, highest", "servo target at full speed a step; flights within 30 ms of it",
+           "walker's slip ticks a step")
 
 
-def from_logs(root: Path) -> None:
+def from_logs(root: Path) -> dict[str, dict]:
     """The runs' own records: their slips, zero-normal steps and falls by the velocity each step
-    started at (a reset's, or the last crossing's)."""
-    print("\nThe logged runs (results/biped/<recipe>/seed-*/log.jsonl), by each step's start velocity "
-          "(below 0.6, 0.6 - 1.2, 1.2 rad/s and above):")
-    print("| recipe | runs | steps | slip ticks | steps with zero normal force | falls |")
-    print("|---|---|---|---|---|---|")
-    for recipe in ("feedback", "flat", "passive"):
+    started at (a reset's, or the last crossing's), in each of BANDS."""
+    out = {}
+    for recipe in RECIPES:
         logs = sorted((root / "results/biped" / recipe).glob("seed-*/log.jsonl"))
-        steps = []
-        for log in logs:
-            for line in log.read_text().splitlines():
-                record = json.loads(line)
-                if record.get("type") == "trial":
-                    steps.append(record["repeats"][0]["observations"])
+        steps = [record["repeats"][0]["observations"] for log in logs for line in log.read_text().splitlines()
+                 if (record := json.loads(line)).get("type") == "trial"]
         if not steps:
-            continue
+            raise SystemExit(f"{root / 'results/biped' / recipe}: no logged runs; run bash recipes/biped/reproduce.sh")
 
-        def band(what) -> str:
-            return " / ".join(str(sum(what(o) for o in steps if lo <= o["start_roll_velocity"] < hi))
-                              for lo, hi in BANDS)
+        def band(what) -> list[int]:
+            return [int(sum(what(o) for o in steps if lo <= o["start_roll_velocity"] < hi)) for lo, hi in BANDS]
 
-        print(f"| {recipe} | {len(logs)} | {band(lambda o: 1)} | {band(lambda o: o['slips'])} | "
-              f"{band(lambda o: o['min_normal_n'] == 0.0)} | {band(lambda o: o['outcome'] == 'fell')} |")
+        out[recipe] = {"runs": len(logs), "steps": band(lambda o: 1), "slips": band(lambda o: o["slips"]),
+                       "zero normal": band(lambda o: o["min_normal_n"] == 0.0),
+                       "falls": band(lambda o: o["outcome"] == "fell")}
+    return out
 
 
-def main() -> None:
+def _table(header, rows) -> str:
+    return "\n".join(["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+                      + ["| " + " | ".join(str(c) for c in row) + " |" for row in rows])
+
+
+def _share(part: int, whole: int) -> str:
+    return f"{100 * part / whole:.0f} % ({part:,} of {whole:,})" if whole else "none (0 of 0)"
+
+
+def largest_jump(policy: TilePolicy) -> float:
+    """rad: the largest change of command between two neighbouring tiles."""
+    w = np.reshape(policy.weights, (policy.roll.tiles, policy.velocity.tiles))
+    return float(max(np.abs(np.diff(w, axis=0)).max(), np.abs(np.diff(w, axis=1)).max()))
+
+
+def findings(walks: dict[tuple, dict], logs: dict[str, dict], steps: int, learned: dict[str, TilePolicy]) -> list[str]:
+    """The figures the page's prose rests on, from the walks ({(controller, start, variant):
+    result}), the logs and the learned policies ({name: policy})."""
+    built, half = VARIANTS[0][0], VARIANTS[6][0]
+
+    def hops(result) -> int:
+        return sum(s["longest flight ms"] > 0 for s in result["steps"])
+
+    full_speed = [r for (_, _, variant), r in walks.items() if variant != half and hops(r) >= steps // 2]
+    longest = [max(s["longest flight ms"] for s in r["steps"]) for r in full_speed]
+    after = [100 * r["totals"]["flights after a slew"] / r["totals"]["flights"] for r in full_speed]
+    lines = []
+    if full_speed:
+        lines.append(f"Walks in which half the steps or more have a flight, the servo at full speed: {len(full_speed)}; "
+                     f"their longest flights {min(longest):.0f} - {max(longest):.0f} ms, at most "
+                     f"{max(s['hop mm'] for r in full_speed for s in r['steps']):.1f} mm high; "
+                     f"{min(after):.0f} - {max(after):.0f} % of their flights within 30 ms of a servo target moving "
+                     f"at full speed.")
+    halved = [f"{name} from {start:g} rad/s {hops(walks[name, start, built])} as built, "
+              f"{hops(walks[name, start, half])} at half speed"
+              for (name, start, variant) in walks if variant == built and (name, start, half) in walks
+              and hops(walks[name, start, built])]
+    if halved:
+        lines.append(f"Steps of {steps} with a flight: " + "; ".join(halved) + ".")
+    lines.append("The largest change of command between neighbouring tiles: " + "; ".join(
+        f"{name} {largest_jump(policy):.2f} rad" for name, policy in learned.items())
+        + f"; the servo's target moves {calibrated().servo_speed * CONTROL_PERIOD:.3f} rad in a control period.")
+    for recipe, figures in logs.items():
+        lines.append(f"Logged runs of `{recipe}.yaml`: steps started below 0.6 rad/s are "
+                     f"{_share(figures['steps'][0], sum(figures['steps']))} of the steps, "
+                     f"{_share(figures['slips'][0], sum(figures['slips']))} of the slip ticks and "
+                     f"{_share(figures['zero normal'][0], sum(figures['zero normal']))} of the steps with zero "
+                     f"normal force; steps started at 1.2 rad/s or more "
+                     f"{_share(figures['falls'][2], sum(figures['falls']))} of the falls.")
+    return lines
+
+
+def section(walks: dict[tuple, dict], logs: dict[str, dict], steps: int, seed: int, elapsed: float,
+            learned: dict[str, TilePolicy]) -> str:
+    head = (f"Computed {date.today().isoformat()} by `python {SCRIPT}` on {os.cpu_count()} cores "
+            f"({platform.machine()}, Python {platform.python_version()}) in {elapsed:.0f} s, load average "
+            f"{os.getloadavg()[0]:.1f} when the tables were written; {steps} steps a walk on flat ground, the "
+            f"default noise, seed {seed}. Time shares and where each event falls are flight / landing / double "
+            f"/ single, %.")
+    rows = [[name, f"{start:g}", variant, *shares(result)] for (name, start, variant), result in walks.items()]
+    by_start = ["| recipe | runs | steps | slip ticks | steps with zero normal force | falls |", "|---|---|---|---|---|---|"]
+    by_start += [f"| {recipe} | {f['runs']} | " + " | ".join(" / ".join(str(n) for n in f[key])
+                                                              for key in ("steps", "slips", "zero normal", "falls")) + " |"
+                 for recipe, f in logs.items()]
+    return "\n\n".join([head, "#### Every physics step of the walks", _table(COLUMNS, rows),
+                         "#### The logged runs (results/biped/<recipe>/seed-*/log.jsonl), by each step's start "
+                         "velocity: below 0.6, 0.6 - 1.2, 1.2 rad/s and above", "\n".join(by_start),
+                         "#### What the prose rests on", "\n".join(f"- {line}" for line in findings(walks, logs, steps, learned))])
+
+
+def _label(run: str) -> str:
+    return f"learned ({Path(run).parent.name}/{Path(run).name})"
+
+
+def learned_policies(root: Path = ROOT) -> dict[str, TilePolicy]:
+    return {_label(run): learned_policy(root / run / "log.jsonl") for run in (LEARNED, *OTHER_LEARNED)}
+
+
+def walk_all(steps: int, seed: int, learned: dict[str, TilePolicy]) -> dict[tuple, dict]:
+    hand = BipedFeedback(BipedFeedbackConfig(), space=None).policy()
+    controllers = [("hand-designed", hand), (_label(LEARNED), learned[_label(LEARNED)]), ("w = 0", passive())]
+    walks = {}
+    for name, policy in controllers:
+        for start in (0.2, 0.8):
+            for variant, timestep, changes in VARIANTS:
+                walks[name, start, variant] = study(policy, timestep, changes, steps, seed, start)
+                print(f"{name} from {start:g} rad/s, {variant}: {walks[name, start, variant]['outcomes']}", flush=True)
+    for run in OTHER_LEARNED:
+        variant, timestep, changes = VARIANTS[0]
+        walks[_label(run), OTHER_START, variant] = study(learned[_label(run)], timestep, changes, steps, seed,
+                                                         OTHER_START)
+    return walks
+
+
+def checked_walk(seed: int) -> dict:
+    """CHECKED's walk cut to its first steps: each step's outcome and walker's slips, and its counts."""
+    variant = next(v for v in VARIANTS if v[0] == CHECKED["variant"])
+    result = study(BipedFeedback(BipedFeedbackConfig(), space=None).policy(), variant[1], variant[2],
+                   CHECKED["steps"], seed, CHECKED["start"])
+    return {"walked": result["walked"], "counts": [dict(sorted(s.items())) for s in result["steps"]]}
+
+
+def main(root: Path = ROOT) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=40)
     parser.add_argument("--seed", type=int, default=1)
-    parser.add_argument("--learned", type=Path, default=ROOT / "results/biped/flat/seed-1/log.jsonl")
-    parser.add_argument("--variants", default="all", help="'all', 'base' (the as-built model only) "
-                        "or 'none' (the logs only)")
-    parser.add_argument("--start", type=float, nargs="+", default=[0.2, 0.8],
-                        help="rad/s: the crossings the walks start from")
     args = parser.parse_args()
-    controllers = [("hand-designed", BipedFeedback(BipedFeedbackConfig(), space=None).policy()),
-                   (f"learned ({args.learned.parent.parent.name}/{args.learned.parent.name})",
-                    learned_policy(args.learned)), ("w = 0", passive())]
-    variants = VARIANTS if args.variants == "all" else VARIANTS[:1] if args.variants == "base" else ()
     began = time.perf_counter()
-    print(f"{args.steps} steps each on flat ground, default noise, seed {args.seed}; time shares and where the "
-          f"events fall are flight/landing/double/single, %")
-    print("| controller | start, rad/s | model | crossed/halted/fell | time | slipping (a step; where) "
-          "| at the friction cone | servo at its torque limit | net slide a step, median and max, mm (path) "
-          "| steps with flight, longest, highest | servo target at full speed a step; flights within 30 ms of it "
-          "| walker's slip ticks a step |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
-    for name, policy in controllers:
-        for start in args.start:
-            for variant, timestep, changes in variants:
-                row = shares(study(policy, timestep, changes, args.steps, args.seed, start))
-                print(f"| {name} | {start:g} | {variant} | " + " | ".join(row) + " |", flush=True)
-    print(f"({time.perf_counter() - began:.0f} s)")
-    from_logs(ROOT)
+    learned = learned_policies(root)
+    walks = walk_all(args.steps, args.seed, learned)
+    elapsed = time.perf_counter() - began
+    doc = root / "docs" / "biped.md"
+    replace_section(doc, "contact", section(walks, from_logs(root), args.steps, args.seed, elapsed, learned),
+                    SCRIPT)
+    # the checked walk's first steps as the full walk took them: a walk begun again must take the same
+    first, cut = walks[CHECKED["controller"], CHECKED["start"], CHECKED["variant"]], CHECKED["steps"]
+    check = {**CHECKED, "seed": args.seed, "walked": first["walked"][:cut],
+             "counts": [dict(sorted(s.items())) for s in first["steps"][:cut]],
+             "section_sha256": hashlib.sha256(section_body(doc, "contact", SCRIPT).encode()).hexdigest()}
+    CHECK.write_text(json.dumps(check, indent=1) + "\n")
+    witness.write(root / "recipes" / "biped" / "witness_contact.json", doc, ["contact"], SCRIPT,
+                  {root / f"results/biped/{name}/seed-1": {"recipe": f"recipes/biped/{name}.yaml", "seed": 1}
+                   for name in RECIPES}, root)
+    print(f"updated {doc} in {elapsed:.0f} s")
 
 
 if __name__ == "__main__":
