@@ -19,7 +19,7 @@ SCRIPT = "make_docs.py"
 #: the generated sections computed from a reproduction's runs (the others are computed from
 #: committed calibrations, which their own tests recompute)
 REPRODUCED = {"docs/soft_arm.md": {"reproduction"}, "docs/campaign.md": {"peers"}, "docs/bayesian.md": {"targets", "ablations", "design-size", "hartmann6-at-20"},
-              "docs/millirobot.md": {"reproduction", "acceptance"}, "docs/biped.md": {"reproduction", "frontal", "contact"},
+              "docs/millirobot.md": {"reproduction", "acceptance"}, "docs/biped.md": {"reproduction", "frontal", "contact", "rates"},
               "docs/quadratot.md": {"comparison", "bump comparison", "surrogate"}}
 
 
