@@ -21,7 +21,8 @@ SCRIPT = "make_docs.py"
 REPRODUCED = {"docs/soft_arm.md": {"reproduction"}, "docs/campaign.md": {"peers", "peers-findings"},
               "docs/bayesian.md": {"targets", "ablations", "design-size", "hartmann6-at-20", "startup"},
               "docs/peers.md": {"ask-cost"},
-              "docs/millirobot.md": {"reproduction", "acceptance"}, "docs/biped.md": {"reproduction", "frontal"},
+              "docs/millirobot.md": {"reproduction", "acceptance"},
+              "docs/biped.md": {"reproduction", "frontal", "contact", "rates"},
               "docs/quadratot.md": {"comparison", "bump comparison", "surrogate"}}
 
 
