@@ -30,10 +30,10 @@ def test_the_page_shows_the_table_of_the_stored_figures(rates):
 
 @pytest.fixture(scope="module")
 def campaign(tmp_path_factory):
-    """A campaign's folder of three short runs on the frontal model: two rates, one of them twice."""
+    """A campaign's folder of three short runs on the frontal model: two rates (one the recipes'), one of them twice."""
     folder = tmp_path_factory.mktemp("biped_rates")
-    for label, sigma, eta_w, seed in (("s0.04-e2", 0.04, 2.0, 11), ("s0.02-e1", 0.02, 1.0, 11),
-                                      ("s0.02-e1", 0.02, 1.0, 12)):
+    for label, sigma, eta_w, seed in (("s0.02-e2", 0.02, 2.0, 11), ("s0.04-e1", 0.04, 1.0, 11),
+                                      ("s0.04-e1", 0.04, 1.0, 12)):
         recipe = load_recipe(ROOT / "recipes" / "biped" / "flat.yaml",
                              {"seed": seed, "robot.model": "frontal", "budget.trials": 6,
                               "optimiser.sigma": sigma, "optimiser.eta_w": eta_w})
@@ -43,13 +43,13 @@ def campaign(tmp_path_factory):
 
 def test_each_runs_figures_are_its_logs_average_cost_and_the_table_ranks_them(rates, campaign):
     figures = {**rates.per_run(campaign, campaign), "computed": "2026-12-25"}
-    assert sorted(figures["runs"]) == ["0.02, 1", "0.04, 2"]
+    assert sorted(figures["runs"]) == ["0.02, 2", "0.04, 1"]
     for runs in figures["runs"].values():
         for entry in runs:
             scores = read_run(campaign / entry["run"]).state.scores
             assert entry["cost"] == pytest.approx(-np.mean(scores), rel=1e-12)  # a step's score is its cost negated
             assert entry["clears"] is None  # 6 steps neither meet nor miss a criterion judged at step 100
-    assert [r["seed"] for r in figures["runs"]["0.02, 1"]] == [11, 12]
+    assert [r["seed"] for r in figures["runs"]["0.04, 1"]] == [11, 12]
     means = {label: np.mean([r["cost"] for r in runs]) for label, runs in figures["runs"].items()}
     best = min(means, key=means.get)
     rows = rates.table(figures).splitlines()

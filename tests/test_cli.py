@@ -126,7 +126,7 @@ def test_validate_shows_every_components_options_as_the_run_will_use_them():
     result = invoke("validate", ROOT / "recipes" / "biped" / "terrain.yaml")
     assert result.exit_code == 0, result.stderr
     out = " ".join(line.strip() for line in result.output.splitlines())  # options wrap over lines
-    assert "optimiser actor_critic: sigma: 0.04, eta_w: 2.0, eta_v: 0.1, gamma: 0.1," in out  # defaults filled in
+    assert "optimiser actor_critic: sigma: 0.02, eta_w: 2.0, eta_v: 0.1, gamma: 0.1," in out  # defaults filled in
     assert "terrain_changes: [{from_step: 1500, lateral_slope: 0.02, ramp: null, rolling_damping: 0.02, bumps_mm: 2.0}]" in out
     assert max(len(line) for line in result.output.splitlines()) <= 100
 

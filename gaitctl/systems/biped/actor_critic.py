@@ -82,7 +82,7 @@ class ValueTiling(Tiling):
 
 class ActorCriticConfig(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
-    sigma: float = Field(0.04, ge=0, description="rad, std of the exploration z_i added to each weight per step")
+    sigma: float = Field(0.02, ge=0, description="rad, std of the exploration z_i added to each weight per step")
     eta_w: float = Field(2.0, ge=0, description="policy learning rate eta_w")
     eta_v: float = Field(0.1, ge=0, description="value learning rate eta_v")
     gamma: float = Field(0.1, ge=0, json_schema_extra={"exclusiveMaximum": 1},
