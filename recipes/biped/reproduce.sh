@@ -3,7 +3,8 @@
 # (Fig. 2, the acceptance table), the hand-designed law and w = 0 under the same resets and
 # seeds, the terrain change, the learned policy frozen, then the report (Fig. 2-5, the
 # return-map eigenvalue table and the tables of the other runs) that docs/biped.md shows, written
-# into its generated section by recipes/biped/update_docs.py.
+# into its generated section by recipes/biped/update_docs.py, and the contact under the controllers
+# of these runs (recipes/biped/contact_study.py).
 #   bash recipes/biped/reproduce.sh            # from the repository root
 # Runs already complete are left alone, interrupted ones resumed. The learner's sigma and eta_w
 # were chosen on other seeds by recipes/campaigns/biped_rates.yaml (python recipes/biped/rates.py).
@@ -37,3 +38,4 @@ mkdir -p results/biped/frontal/report
 gaitctl report results/biped/frontal/flat results/biped/frontal/feedback results/biped/frontal/passive --format md \
   --out results/biped/frontal/report > results/biped/frontal/report/summary.md
 python recipes/biped/update_docs.py   # the report's tables into docs/biped.md, with their witness
+python recipes/biped/contact_study.py   # the contact under the controllers of these runs, with its witness
