@@ -336,7 +336,11 @@ def test_a_reuse_whose_reused_run_cannot_be_read_says_so_in_the_table_and_the_fi
     original = soft_arm_figures._figure
     monkeypatch.setattr(soft_arm_figures, "_figure", lambda *a: figures.append(original(*a)) or figures[-1])
     soft_arm_figures.draw(results.SoftArmReport([lost]), tmp_path / "figures")
-    titles = {f._suptitle.get_text() if f._suptitle else "": [a.get_title() for a in f.axes] for f in figures}
+    def words(text: str) -> str:  # a title as read: a title wider than its figure is broken at spaces
+        return " ".join(text.split())
+
+    titles = {words(f._suptitle.get_text() if f._suptitle else ""): [words(a.get_title()) for a in f.axes]
+              for f in figures}
     caveat = f"(reused run {tmp_path / 'reach'} unreadable: own models only)"
     fig7 = next(axes for title, axes in titles.items() if title.startswith("Fig. 7"))
     assert fig7[0].endswith(caveat) and f"reusing {tmp_path / 'reach'}" in fig7[0]

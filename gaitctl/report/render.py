@@ -318,7 +318,8 @@ def fit_titles(figure) -> None:
         width = title.get_window_extent(renderer).width
         if text and width > figure.bbox.width:
             columns = max(20, int(max(map(len, text.splitlines())) * 0.95 * figure.bbox.width / width))
-            title.set_text("\n".join(textwrap.fill(line, columns) for line in text.splitlines()))
+            title.set_text("\n".join(textwrap.fill(line, columns, break_long_words=False, break_on_hyphens=False)
+                                     for line in text.splitlines()))  # a path or a name stays whole
 
 
 def _renderer(figure):
