@@ -8,7 +8,7 @@ import pytest
 from gaitctl.core.space import ParameterSpace, Structured
 from gaitctl.core.trial import FinishedTrial, Measurement, TrialStatus
 from gaitctl.systems.biped.actor_critic import ActorCritic, ActorCriticConfig, initial_value
-from gaitctl.systems.biped.analysis import start_up
+from gaitctl.systems.biped.analysis import Eigenvalue, Spread, start_up
 from gaitctl.systems.biped.feedback import BipedFeedback, BipedFeedbackConfig, law
 from gaitctl.systems.biped.model import FLAT, G_EARTH, Body, Plant, Terrain
 from gaitctl.systems.biped.returnmap import bootstrap, fixed_point, next_crossing
@@ -307,6 +307,14 @@ def test_eigenvalue_fit_recovers_a_known_linear_map():
         rows.append(row)
     value, low, high = bootstrap(np.array(rows), draws=200)
     assert low < 0.6 < high and value == pytest.approx(0.6, abs=0.03) and high - low < 0.1
+
+
+@pytest.mark.filterwarnings("error")
+def test_an_eigenvalue_no_walk_can_fit_is_nan_without_a_numpy_warning():
+    fell = np.full((40, 30), np.nan)  # every walk fell: the robot made no crossings to fit
+    assert all(np.isnan(bootstrap(fell, draws=50)))
+    fits = tuple(Eigenvalue("learned", "flat", *bootstrap(fell, draws=50), 0, fell) for _ in range(5))
+    assert np.isnan(Spread("learned", "flat", fits, None, None).median)  # the report's "no fit at any seed"
 
 
 # -- the robot -----------------------------------------------------------------------------

@@ -159,7 +159,8 @@ class Spread:
 
     @property
     def median(self) -> float:
-        return float(np.nanmedian(self.values))
+        values = self.values
+        return float("nan") if np.isnan(values).all() else float(np.nanmedian(values))
 
 
 def eigenvalue_spread(name: str, policy: TilePolicy, terrain: Terrain, walker, label: str,

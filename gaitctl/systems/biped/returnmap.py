@@ -81,6 +81,8 @@ def bootstrap(crossings: np.ndarray, draws: int = 1000, seed: int = 0, level: fl
     """The fitted eigenvalue and its percentile bootstrap interval, resampling trials."""
     rng = np.random.default_rng(seed)
     n = len(crossings)
-    values = [fit_eigenvalue(crossings[rng.integers(0, n, n)], tail) for _ in range(draws)]
+    values = np.array([fit_eigenvalue(crossings[rng.integers(0, n, n)], tail) for _ in range(draws)])
+    if np.isnan(values).all():  # no resample has a walk to fit: no interval (and no numpy warning)
+        return fit_eigenvalue(crossings, tail), float("nan"), float("nan")
     low, high = np.nanpercentile(values, [50 * (1 - level), 50 * (1 + level)])
     return fit_eigenvalue(crossings, tail), float(low), float(high)
