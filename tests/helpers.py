@@ -1,9 +1,12 @@
-"""Function robots for the tests: one per learning shape, plus faulty and slow ones."""
+"""Function robots for the tests: one per learning shape, plus faulty and slow ones; and the
+recipes' scripts as modules."""
 
 from __future__ import annotations
 
+import importlib.util
 import math
 import os
+import sys
 import threading
 import time
 from pathlib import Path
@@ -23,6 +26,17 @@ def unavailable(reason: str):
     if REQUIRE_ALL:
         pytest.fail(f"every test must run here (GAITCTL_REQUIRE_HIL), but {reason}")
     pytest.skip(reason)
+
+
+def recipe_script(system: str, name: str):
+    """recipes/SYSTEM/NAME.py imported as the module NAME (registered, as dataclasses look their
+    module up), without running its main."""
+    path = Path(__file__).resolve().parent.parent / "recipes" / system / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
 
 
 def needs(module: str, extra: str):

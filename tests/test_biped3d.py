@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 import pytest
+from helpers import recipe_script
 from typer.testing import CliRunner
 
 from gaitctl.apps.cli import app
@@ -228,14 +229,11 @@ def test_the_contact_time_constant_sets_how_far_the_standing_robot_sinks_into_th
 def test_the_docs_calibration_residuals_are_what_the_calibrated_body_walks():
     """docs/biped.md's table of calibrate_3d.py's residuals against the passive gait the
     calibrated body walks now: the script's own `walk` at calibration3d.json's parameters."""
-    import importlib.util
     import re
 
     from conftest import ROOT
 
-    spec = importlib.util.spec_from_file_location("calibrate_3d", ROOT / "recipes" / "biped" / "calibrate_3d.py")
-    script = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(script)
+    script = recipe_script("biped", "calibrate_3d")
     walked = script.walk(calibrated())
     docs = (ROOT / "docs" / "biped.md").read_text()
     for name, target, unit, what in script.TARGETS:

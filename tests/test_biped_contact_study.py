@@ -3,21 +3,18 @@ first steps of one of its walks, walked again, are the ones the full walk took w
 was written (contact_study.json, written with it)."""
 
 import hashlib
-import importlib.util
 import json
 
 import pytest
 from conftest import ROOT
+from helpers import recipe_script
 
 from gaitctl.report.docsections import section_body
 
 
 @pytest.fixture(scope="module")
 def script():
-    spec = importlib.util.spec_from_file_location("contact_study", ROOT / "recipes" / "biped" / "contact_study.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return recipe_script("biped", "contact_study")
 
 
 def test_the_check_was_written_with_the_section_on_the_page(script):

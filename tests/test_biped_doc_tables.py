@@ -2,12 +2,12 @@
 options are what recipes/biped/update_docs.py computes now from the code and its
 calibration files, and they leave out no parameter."""
 
-import importlib.util
 import json
 from dataclasses import fields
 
 import pytest
 from conftest import ROOT
+from helpers import recipe_script
 
 from gaitctl.report.docsections import section_body
 from gaitctl.systems.biped.actor_critic import ActorCriticConfig
@@ -17,10 +17,7 @@ from gaitctl.systems.biped.model import Body
 
 @pytest.fixture(scope="module")
 def script():
-    spec = importlib.util.spec_from_file_location("update_docs", ROOT / "recipes" / "biped" / "update_docs.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return recipe_script("biped", "update_docs")
 
 
 SECTIONS = ["frontal-parameters", "frontal-calibration", "body3d-parameters", "calibration-3d", "learner-options"]

@@ -2,12 +2,12 @@
 stored beside it (recipes/biped/rates.json), and rates.py reads those figures from a campaign's
 runs as their logs have them."""
 
-import importlib.util
 import json
 
 import numpy as np
 import pytest
 from conftest import ROOT
+from helpers import recipe_script
 
 from gaitctl.core.recipe import load_recipe
 from gaitctl.report.docsections import section_body
@@ -17,10 +17,7 @@ from gaitctl.runs.sources import read_run
 
 @pytest.fixture(scope="module")
 def rates():
-    spec = importlib.util.spec_from_file_location("rates", ROOT / "recipes" / "biped" / "rates.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return recipe_script("biped", "rates")
 
 
 def test_the_page_shows_the_table_of_the_stored_figures(rates):

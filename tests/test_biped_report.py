@@ -4,6 +4,7 @@ import json
 
 import numpy as np
 import pytest
+from helpers import recipe_script
 from test_biped_runs import write
 
 from gaitctl.core.recipe import load_recipe
@@ -208,15 +209,11 @@ def test_a_log_written_before_the_airtime_was_observed_is_read_and_says_neither(
 
 
 def test_update_docs_writes_the_reports_tables_into_the_page_with_their_witness(tmp_path):
-    import importlib.util
-
     from conftest import ROOT
 
     from gaitctl.apps import witness
 
-    spec = importlib.util.spec_from_file_location("biped_update_docs", ROOT / "recipes" / "biped" / "update_docs.py")
-    update_docs = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(update_docs)
+    update_docs = recipe_script("biped", "update_docs")
     (tmp_path / "recipes" / "biped").mkdir(parents=True)
     for name in ("flat", "feedback", "passive"):  # the reproduction's recipes, three steps long, on either model
         recipe = tmp_path / "recipes" / "biped" / f"{name}.yaml"

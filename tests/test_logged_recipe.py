@@ -31,6 +31,16 @@ def _invoke(*args):
     return CliRunner().invoke(app, [*map(str, args)])
 
 
+def _resumed_saying_once(run_dir, note: str) -> list[dict]:
+    """`gaitctl resume` of `run_dir`, which completes and says `note` once; the log's records."""
+    result = _invoke("resume", run_dir, "--quiet")
+    assert result.exit_code == 0, result.output + result.stderr
+    assert result.stderr.count(note) == 1, result.stderr
+    records = read_log(run_dir / LOG_NAME).records
+    assert records[-1]["type"] == "end" and records[-1]["status"] == "completed"
+    return records
+
+
 def _rewrite_header(run_dir, keep=None, **optimiser):
     """The run's header with these optimiser options and their hash, as an older version wrote
     it; with `keep`, its records up to the `keep`-th learnt one."""
@@ -65,11 +75,7 @@ NOTE = "optimiser.rnn_hidden (64) did not apply to model: mlp; dropped"
 
 
 def test_resume_drops_the_option_that_did_not_apply_says_so_once_and_completes(logged):
-    result = _invoke("resume", logged, "--quiet")
-    assert result.exit_code == 0, result.output + result.stderr
-    assert result.stderr.count(f"{logged}: {NOTE}") == 1, result.stderr
-    records = read_log(logged / LOG_NAME).records
-    assert records[-1]["type"] == "end" and records[-1]["status"] == "completed"
+    records = _resumed_saying_once(logged, f"{logged}: {NOTE}")
     assert len([r for r in records if r["type"] == "learnt"]) == 3
     assert not [r for r in records if r.get("event") == "force"]  # the run is the one it began as
 
@@ -160,12 +166,8 @@ def test_bayesian_resumes_a_run_logged_with_an_option_of_the_other_mode(tmp_path
     result = _invoke("run", recipe, "--output", run_dir, "--quiet")
     assert result.exit_code == 0, result.output + result.stderr
     _stopped_after_one_trial(run_dir, recipe, "optimiser", option, value)
-    result = _invoke("resume", run_dir, "--quiet")
-    assert result.exit_code == 0, result.output + result.stderr
-    note = f"{run_dir}: optimiser.{option} ({json.dumps(value)}) did not apply to mode: {mode}; dropped"
-    assert result.stderr.count(note) == 1, result.stderr
-    records = read_log(run_dir / LOG_NAME).records
-    assert records[-1]["type"] == "end" and records[-1]["status"] == "completed"
+    records = _resumed_saying_once(
+        run_dir, f"{run_dir}: optimiser.{option} ({json.dumps(value)}) did not apply to mode: {mode}; dropped")
     assert len([r for r in records if r["type"] == "trial"]) == 3
     assert run_status(run_dir, load_recipe(recipe)) == "complete"
 
@@ -188,12 +190,7 @@ def test_the_soft_arm_resumes_a_run_logged_with_an_option_of_another_task(tmp_pa
     result = _invoke("run", TRAJECTORY, "--output", run_dir, "--quiet", *SETS)
     assert result.exit_code == 0, result.output + result.stderr
     _stopped_after_one_trial(run_dir, TRAJECTORY, "robot", "beyond_mm", 30.0, SMALL, through="learnt")
-    result = _invoke("resume", run_dir, "--quiet")
-    assert result.exit_code == 0, result.output + result.stderr
-    note = f"{run_dir}: robot.beyond_mm (30.0) did not apply to task: double_loop; dropped"
-    assert result.stderr.count(note) == 1, result.stderr
-    records = read_log(run_dir / LOG_NAME).records
-    assert records[-1]["type"] == "end" and records[-1]["status"] == "completed"
+    _resumed_saying_once(run_dir, f"{run_dir}: robot.beyond_mm (30.0) did not apply to task: double_loop; dropped")
     assert run_status(run_dir, load_recipe(TRAJECTORY, SMALL)) == "complete"
 
 

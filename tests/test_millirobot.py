@@ -1,6 +1,5 @@
 """The millirobot waveform, coil currents and simulator, calibrated against the paper."""
 
-import importlib.util
 import json
 import re
 from dataclasses import replace
@@ -9,6 +8,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 from conftest import ROOT
+from helpers import recipe_script
 
 from gaitctl.core.profiles import load_profile
 from gaitctl.core.recipe import load_recipe
@@ -86,10 +86,7 @@ def as_params(theta):
 
 
 def script(name):
-    spec = importlib.util.spec_from_file_location(name, ROOT / "recipes" / "millirobot" / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return recipe_script("millirobot", name)
 
 
 @pytest.fixture(scope="module")

@@ -3,7 +3,6 @@ recipes/quadratot/fit_model.py computes (checked on a stated cheap part: a few w
 held-out and training gaits, and every held-out metric from the stored walks), the metrics
 read held-out gaits only, and the docs' generated sections are the scripts'."""
 
-import importlib.util
 import json
 import re
 import sys
@@ -12,6 +11,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 from conftest import ROOT
+from helpers import recipe_script
 from typer.testing import CliRunner
 
 from gaitctl.apps.cli import app
@@ -28,11 +28,7 @@ PROFILE = load_profile(ROOT / "hardware_profiles" / "quadratot_sim.yaml", ServoP
 
 def _script(name):
     sys.path.insert(0, str(ROOT / "recipes" / "quadratot"))  # fit_model imports fit_surrogate beside it
-    spec = importlib.util.spec_from_file_location(name, ROOT / "recipes" / "quadratot" / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module  # dataclasses look their module up
-    spec.loader.exec_module(module)
-    return module
+    return recipe_script("quadratot", name)
 
 
 @pytest.fixture(scope="module")

@@ -2,15 +2,14 @@
 from the robot's logs, the docs' section is what it writes, and the robot kind scores gaits
 with that GP and the robot's measured repeat noise from the run's seed."""
 
-import importlib.util
 import json
 import re
-import sys
 
 import numpy as np
 import pytest
 import yaml
 from conftest import ROOT
+from helpers import recipe_script
 from typer.testing import CliRunner
 
 from gaitctl.apps.cli import app
@@ -30,11 +29,7 @@ class TestSurrogateContract(RobotContract):
 
 
 def _script():
-    spec = importlib.util.spec_from_file_location("fit_surrogate", ROOT / "recipes" / "quadratot" / "fit_surrogate.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["fit_surrogate"] = module  # dataclasses look their module up
-    spec.loader.exec_module(module)
-    return module
+    return recipe_script("quadratot", "fit_surrogate")
 
 
 @pytest.fixture(scope="module")

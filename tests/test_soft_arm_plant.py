@@ -3,13 +3,13 @@ on across executions, is the same for the same seeds, and a resumed run continue
 from the logged state (from rest, and saying so, when the log holds none); its options are
 validated; the docs' calibration table is the script's."""
 
-import importlib.util
 import json
 from dataclasses import replace
 
 import numpy as np
 import pytest
 from conftest import ROOT
+from helpers import recipe_script
 from typer.testing import CliRunner
 
 from gaitctl.apps.cli import app
@@ -259,10 +259,7 @@ def test_the_docs_measurements_table_is_the_script_s():
 
 
 def _update_docs():
-    spec = importlib.util.spec_from_file_location("soft_arm_update_docs", ROOT / "recipes" / "soft_arm" / "update_docs.py")
-    update_docs = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(update_docs)
-    return update_docs
+    return recipe_script("soft_arm", "update_docs")
 
 
 def test_the_docs_embedding_weights_are_what_the_cpg_computes():

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import yaml
 from conftest import ROOT
+from helpers import recipe_script
 from scipy.stats import mannwhitneyu, wilcoxon
 
 from gaitctl.apps.campaign.expand import load_campaign
@@ -364,11 +365,7 @@ def test_a_reuse_whose_reused_run_cannot_be_read_says_so_in_the_table_and_the_fi
 
 
 def test_the_docs_show_the_reach_figures_of_reach_yaml_s_variant_as_draw_names_them(runs, tmp_path):
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("update_docs", ROOT / "recipes" / "soft_arm" / "update_docs.py")
-    update_docs = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(update_docs)
+    update_docs = recipe_script("soft_arm", "update_docs")
     _, report = runs
     support = "ensemble (mlp) + trust_region support"
     reach = next(r for r in report.runs if r.task == "reach-2")
