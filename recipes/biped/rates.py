@@ -42,6 +42,11 @@ def _label(sigma: float, eta_w: float) -> str:
     return f"{sigma:g}, {eta_w:g}"
 
 
+def _recipes_rates() -> str:
+    """The rates every recipe runs: actor_critic's defaults (no recipe sets them)."""
+    return _label(ActorCriticConfig().sigma, ActorCriticConfig().eta_w)
+
+
 def _flag(met) -> bool | None:
     return None if met is None else bool(met)  # numpy's bool is no JSON
 
@@ -86,7 +91,7 @@ def _inside(best: float, values: set[float]) -> str:
 
 def table(figures: dict) -> str:
     """The rates' table, the lowest mean cost in bold, the recipes' rates named, and what it shows."""
-    order, default = ranked(figures), _label(ActorCriticConfig().sigma, ActorCriticConfig().eta_w)
+    order, default = ranked(figures), _recipes_rates()
     lines = [f"| sigma (rad), eta_w | seeds | average cost per step, mean [95 %] | walking within {CLEARANCE_BY} "
              f"steps (seeds) | within 10 % of 1.0 rad/s by step {VELOCITY_BY:,} (seeds) |", "|---|---|---|---|---|"]
     for i, (label, ci) in enumerate(order):
@@ -137,7 +142,7 @@ def main(folder: Path, root: Path = ROOT) -> None:
     replace_section(doc, "rates", section(figures), SCRIPT)
     FIGURES.write_text(json.dumps(figures, indent=1, sort_keys=True) + "\n")
     order = ranked(figures)
-    default = _label(ActorCriticConfig().sigma, ActorCriticConfig().eta_w)
+    default = _recipes_rates()
     # the lowest mean's first seed and the recipes' rates' (the same run when they agree)
     witnessed = {figures["runs"][label][0]["run"] for label in (order[0][0], default) if label in figures["runs"]}
     witness.write(root / "recipes" / "biped" / "witness_rates.json", doc, ["rates"], SCRIPT,
