@@ -3,8 +3,20 @@ script rewrites, so the tables a page shows are the ones its script last compute
 
 from __future__ import annotations
 
+import os
+import platform
 import re
 from pathlib import Path
+
+
+def machine() -> str:
+    """What a generated section was computed on: "2 cores (x86_64, Python 3.11.7)"."""
+    return f"{os.cpu_count()} cores ({platform.machine()}, Python {platform.python_version()})"
+
+
+def load_average() -> str:
+    """How busy that machine was as the section was written: "load average 0.5"."""
+    return f"load average {os.getloadavg()[0]:.1f}"
 
 
 def _section(name: str, script: str) -> tuple[str, str, re.Pattern]:

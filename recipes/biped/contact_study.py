@@ -27,8 +27,6 @@ import argparse
 import hashlib
 import json
 import math
-import os
-import platform
 import sys
 import time
 from collections import Counter
@@ -42,7 +40,7 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
 from gaitctl.apps import witness  # noqa: E402
-from gaitctl.report.docsections import replace_section, section_body  # noqa: E402
+from gaitctl.report.docsections import load_average, machine, replace_section, section_body  # noqa: E402
 from gaitctl.systems.biped.body3d import calibrated  # noqa: E402
 from gaitctl.systems.biped.feedback import BipedFeedback, BipedFeedbackConfig  # noqa: E402
 from gaitctl.systems.biped.model import FLAT  # noqa: E402
@@ -317,9 +315,8 @@ def findings(walks: dict[tuple, dict], logs: dict[str, dict], steps: int, learne
 
 def section(walks: dict[tuple, dict], logs: dict[str, dict], steps: int, seed: int, elapsed: float,
             learned: dict[str, TilePolicy]) -> str:
-    head = (f"Computed {date.today().isoformat()} by `python {SCRIPT}` on {os.cpu_count()} cores "
-            f"({platform.machine()}, Python {platform.python_version()}) in {elapsed:.0f} s, load average "
-            f"{os.getloadavg()[0]:.1f} when the tables were written; {steps} steps a walk on flat ground, the "
+    head = (f"Computed {date.today().isoformat()} by `python {SCRIPT}` on {machine()} in {elapsed:.0f} s, "
+            f"{load_average()} when the tables were written; {steps} steps a walk on flat ground, the "
             f"default noise, seed {seed}. Time shares and where each event falls are flight / landing / double "
             f"/ single, %.")
     rows = [[name, f"{start:g}", variant, *shares(result)] for (name, start, variant), result in walks.items()]

@@ -14,8 +14,6 @@ of its runs (recipes/biped/witness_rates.json, gaitctl/apps/witness.py).
 from __future__ import annotations
 
 import json
-import os
-import platform
 import sys
 from datetime import date, datetime, timezone
 from pathlib import Path
@@ -26,7 +24,7 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
 from gaitctl.apps import witness  # noqa: E402
-from gaitctl.report.docsections import replace_section  # noqa: E402
+from gaitctl.report.docsections import load_average, machine, replace_section  # noqa: E402
 from gaitctl.report.intervals import format_interval, mean_ci  # noqa: E402
 from gaitctl.runs.sources import read_run  # noqa: E402
 from gaitctl.systems.biped.actor_critic import ActorCriticConfig  # noqa: E402
@@ -147,7 +145,7 @@ def main(folder: Path, root: Path = ROOT) -> None:
     witnessed = {figures["runs"][label][0]["run"] for label in (order[0][0], default) if label in figures["runs"]}
     witness.write(root / "recipes" / "biped" / "witness_rates.json", doc, ["rates"], SCRIPT,
                   {root / run: {"campaign": CAMPAIGN} for run in sorted(witnessed)}, root)
-    print(f"updated {doc}; {os.cpu_count()} cores ({platform.machine()}), load average {os.getloadavg()[0]:.1f}")
+    print(f"updated {doc}; {machine()}, {load_average()}")
 
 
 if __name__ == "__main__":

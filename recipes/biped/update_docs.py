@@ -16,8 +16,6 @@ import argparse
 import importlib.util
 import json
 import math
-import os
-import platform
 import re
 import sys
 from datetime import date
@@ -27,7 +25,7 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
 from gaitctl.apps import witness  # noqa: E402
-from gaitctl.report.docsections import replace_section  # noqa: E402
+from gaitctl.report.docsections import load_average, machine, replace_section  # noqa: E402
 from gaitctl.systems.biped import body3d  # noqa: E402
 from gaitctl.systems.biped.actor_critic import ActorCriticConfig  # noqa: E402
 from gaitctl.systems.biped.analysis import AIRTIME_SHARE, WALKING_LIFT_MM, passive_swing_s  # noqa: E402
@@ -211,9 +209,8 @@ def reproduction(root: Path, folder: str = "results/biped") -> str:
     if not report.exists():
         raise SystemExit(f"{report}: no biped report; run bash recipes/biped/reproduce.sh first")
     runs = sum(1 for _ in (root / folder).glob("*/seed-*/log.jsonl"))
-    head = (f"Computed {date.today().isoformat()} by `bash recipes/biped/reproduce.sh` on {os.cpu_count()} cores "
-            f"({platform.machine()}, Python {platform.python_version()}), load average {os.getloadavg()[0]:.1f} when "
-            f"the tables were written; {runs} runs.")
+    head = (f"Computed {date.today().isoformat()} by `bash recipes/biped/reproduce.sh` on {machine()}, "
+            f"{load_average()} when the tables were written; {runs} runs.")
     return f"{head}\n\n" + re.sub(r"(?m)^## ", "#### ", report.read_text().strip())
 
 

@@ -13,8 +13,6 @@ where they are present.
 from __future__ import annotations
 
 import itertools
-import os
-import platform
 import shutil
 import statistics
 import sys
@@ -29,7 +27,7 @@ from gaitctl.apps.campaign.expand import load_campaign  # noqa: E402
 from gaitctl.apps.campaign.report import members_of_campaign  # noqa: E402
 from gaitctl.report import comparison_render  # noqa: E402
 from gaitctl.report.comparison import comparable, compare  # noqa: E402
-from gaitctl.report.docsections import replace_section  # noqa: E402
+from gaitctl.report.docsections import load_average, machine, replace_section  # noqa: E402
 from gaitctl.runs.log import LOG_NAME, read_log  # noqa: E402
 
 DOC = ROOT / "docs" / "campaign.md"
@@ -83,9 +81,8 @@ def _comparison(results: Path = RESULTS):
 
 def _computed(members, campaign: str) -> str:
     runs = len({m.report.run for m in members})
-    return (f"Computed {date.today().isoformat()} from the {runs} runs of `{campaign}` on {os.cpu_count()} cores "
-            f"({platform.machine()}, Python {platform.python_version()}), load average {os.getloadavg()[0]:.1f} "
-            f"when the table was written.")
+    return (f"Computed {date.today().isoformat()} from the {runs} runs of `{campaign}` on {machine()}, "
+            f"{load_average()} when the table was written.")
 
 
 def _campaign_order(campaign: str, results: Path) -> tuple[list[str], list[str]]:
@@ -270,9 +267,7 @@ def _run_times(members) -> str:
 
 def peers_table(members, comparison) -> str:
     runs = len({m.report.run for m in members})
-    head = (f"Computed {date.today().isoformat()} from the {runs} runs of `{CAMPAIGN}` on {os.cpu_count()} cores "
-            f"({platform.machine()}, Python {platform.python_version()}), load average {os.getloadavg()[0]:.1f} when "
-            f"the table was written. {_run_times(members)}")
+    head = f"{_computed(members, CAMPAIGN)} {_run_times(members)}"
     left = [f"not compared: {run} ({why})" for run, why in comparison.skipped]
     return "\n\n".join([head, comparison_render.medians_side_by_side(comparison).strip(), *left])
 
@@ -341,7 +336,7 @@ def ask_cost_table(members) -> str:
     return "\n\n".join([
         f"Computed {date.today().isoformat()} from the {runs} runs of `{CAMPAIGN}` on {ASK_PROBLEM} at {AT[-1]} "
         f"evaluations, as the campaign timed each ask in its runs (`ask_seconds` of trial {ASK_TRIAL}), on "
-        f"{os.cpu_count()} cores ({platform.machine()}, Python {platform.python_version()}) shared with other work.",
+        f"{machine()} shared with other work.",
         f"| optimiser | median of {seeds} seeds | fastest .. slowest |\n|---|---|---|\n" + "\n".join(rows)])
 
 

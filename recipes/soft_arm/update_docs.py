@@ -11,8 +11,6 @@ the reproduction's witness (recipes/soft_arm/witness.json, gaitctl/apps/witness.
 from __future__ import annotations
 
 import argparse
-import os
-import platform
 import shutil
 import sys
 from datetime import date
@@ -24,7 +22,7 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
 from gaitctl.apps import witness  # noqa: E402
-from gaitctl.report.docsections import replace_section  # noqa: E402
+from gaitctl.report.docsections import load_average, machine, replace_section  # noqa: E402
 from gaitctl.systems.soft_arm import calibrate, measure  # noqa: E402
 from gaitctl.systems.soft_arm.plant import Plant  # noqa: E402
 
@@ -145,10 +143,8 @@ def reproduction() -> str | None:
             print(f"docs/{shown} left as it was: the report drew none of {', '.join(candidates)}", file=sys.stderr)
         else:
             shutil.copy(out / made, ROOT / "docs" / shown)
-    load = os.getloadavg()[0]
-    head = (f"Computed {date.today().isoformat()} by `bash recipes/soft_arm/reproduce.sh` on "
-            f"{os.cpu_count()} cores ({platform.machine()}, Python {platform.python_version()}), load average "
-            f"{load:.1f} when the tables were written; {len(found.runs)} runs.")
+    head = (f"Computed {date.today().isoformat()} by `bash recipes/soft_arm/reproduce.sh` on {machine()}, "
+            f"{load_average()} when the tables were written; {len(found.runs)} runs.")
     body = report.markdown(found).split("\n", 1)[1]  # the page has its own heading
     return f"{head}\n{body.replace('### ', '#### ')}"
 
