@@ -13,7 +13,7 @@ from matplotlib.ticker import MaxNLocator
 from typer.testing import CliRunner
 
 from gaitctl.apps.cli import app
-from gaitctl.report.render import fit_titles, legend_below
+from gaitctl.report.render import fit_titles, legend_below, markdown_table
 
 LONG = "a-rather-long-project-folder/experiments-on-the-bench"
 
@@ -249,6 +249,15 @@ def test_a_title_wider_than_its_figure_is_broken_at_spaces_and_kept_whole():
     short.subplots().set_title("learned policy")
     fit_titles(short)
     assert short.axes[0].get_title() == "learned policy"
+
+
+def test_a_markdown_cell_holding_a_bar_keeps_the_rows_cells():
+    import re
+
+    lines = markdown_table(["claim", "measured", "met"], [["no slip", "learned: max |F_t|/N 0.80", "no"]])
+    cells = [re.split(r"(?<!\\)\|", line)[1:-1] for line in lines]
+    assert [len(c) for c in cells] == [3, 3, 3]  # an unescaped "|" would split the measurement in three
+    assert cells[2][1].strip() == "learned: max \\|F_t\\|/N 0.80"
 
 
 def _millirobot_runs(tmp_path, seeds):

@@ -17,7 +17,7 @@ import numpy as np
 from gaitctl.runs.online import RECENT
 
 from .comparison import BEST, RECENT_MEAN, Comparison, Curve, Pair, Rank
-from .render import integer_ticks, legend_below, score_label
+from .render import integer_ticks, legend_below, markdown_table, score_label
 
 RANK_HEADS = ("problem", "trials", "optimiser", "runs", "median best", "IQR best", "median regret of measured best",
               "median P_LR", "mean rank")
@@ -59,11 +59,6 @@ def _judged(comparison: Comparison):
             yield statistic, ranks, [p for p in comparison.pairs if p.statistic == statistic]
 
 
-def _md_table(heads, rows) -> list[str]:
-    lines = ["| " + " | ".join(heads) + " |", "|" + "---|" * len(heads)]
-    return lines + ["| " + " | ".join(cell.replace("|", "\\|") for cell in row) + " |" for row in rows]
-
-
 def markdown(comparison: Comparison) -> str:
     unit = f" (scores in {comparison.score_unit})" if comparison.score_unit else ""
     units = "; ".join(f"{problem}: {found}" for problem, found in comparison.problem_units.items() if found)
@@ -75,11 +70,11 @@ def markdown(comparison: Comparison) -> str:
                    [medians_side_by_side(comparison).strip()]]
     for statistic, ranks, _ in judged:
         blocks += [[_INTRO[statistic]],
-                   _md_table(RANK_HEADS if statistic == BEST else RECENT_HEADS, [_rank_cells(r) for r in ranks])]
+                   markdown_table(RANK_HEADS if statistic == BEST else RECENT_HEADS, [_rank_cells(r) for r in ranks])]
     for statistic, _, pairs in judged:
         if pairs:
             blocks += [[f"### Mann-Whitney U, two-sided, on {_TESTED_ON[statistic]}"],
-                       _md_table(PAIR_HEADS, _pair_cells(pairs))]
+                       markdown_table(PAIR_HEADS, _pair_cells(pairs))]
     blocks += [[f"Not ranked together: {note}."] for note in comparison.notes]
     blocks += [[f"not compared: {run} ({why})"] for run, why in comparison.skipped]
     return "\n\n".join("\n".join(block) for block in blocks) + "\n"
@@ -96,7 +91,7 @@ def medians_side_by_side(comparison: Comparison) -> str:
         best = max(found.values())
         rows.append([problem, str(budget), *(("**{}**" if found[o] == best else "{}").format(_number(found[o]))
                                              if o in found else "" for o in optimisers)])
-    return "\n".join(_md_table(("problem", "trials", *optimisers), rows)) + "\n"
+    return "\n".join(markdown_table(("problem", "trials", *optimisers), rows)) + "\n"
 
 
 def _csv(heads, rows) -> str:

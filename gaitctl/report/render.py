@@ -103,11 +103,14 @@ def rows(reports: list[RunReport]) -> list[tuple[str, ...]]:
              *((r.score_unit,) if units else ())) for r in reports]
 
 
+def markdown_table(heads, rows) -> list[str]:
+    """A markdown table's lines; a "|" inside a cell (|F_t|/N) is escaped, or it would end the cell."""
+    return (["| " + " | ".join(heads) + " |", "|" + "---|" * len(heads)]
+            + ["| " + " | ".join(str(cell).replace("|", "\\|") for cell in row) + " |" for row in rows])
+
+
 def markdown(reports: list[RunReport]) -> str:
-    heads = columns(reports)
-    lines = ["| " + " | ".join(heads) + " |", "|" + "---|" * len(heads)]
-    lines += ["| " + " | ".join(cell.replace("|", "\\|") for cell in row) + " |" for row in rows(reports)]
-    return "\n".join(lines) + "\n"
+    return "\n".join(markdown_table(columns(reports), rows(reports))) + "\n"
 
 
 def csv_text(reports: list[RunReport]) -> str:

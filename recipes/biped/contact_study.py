@@ -41,6 +41,7 @@ sys.path.insert(0, str(ROOT))
 
 from gaitctl.apps import witness  # noqa: E402
 from gaitctl.report.docsections import load_average, machine, replace_section, section_body  # noqa: E402
+from gaitctl.report.render import markdown_table  # noqa: E402
 from gaitctl.systems.biped.body3d import calibrated  # noqa: E402
 from gaitctl.systems.biped.feedback import BipedFeedback, BipedFeedbackConfig  # noqa: E402
 from gaitctl.systems.biped.model import FLAT  # noqa: E402
@@ -262,8 +263,7 @@ def from_logs(root: Path) -> dict[str, dict]:
 
 
 def _table(header, rows) -> str:
-    return "\n".join(["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-                      + ["| " + " | ".join(str(c) for c in row) + " |" for row in rows])
+    return "\n".join(markdown_table(header, rows))
 
 
 def _share(part: int, whole: int) -> str:

@@ -26,6 +26,7 @@ sys.path.insert(0, str(ROOT))
 
 from gaitctl.apps import witness  # noqa: E402
 from gaitctl.report.docsections import load_average, machine, replace_section  # noqa: E402
+from gaitctl.report.render import markdown_table  # noqa: E402
 from gaitctl.systems.biped import body3d  # noqa: E402
 from gaitctl.systems.biped.actor_critic import ActorCriticConfig  # noqa: E402
 from gaitctl.systems.biped.analysis import AIRTIME_SHARE, WALKING_LIFT_MM, passive_swing_s  # noqa: E402
@@ -124,8 +125,7 @@ OPTIONS = {"gamma": ("", "the paper: best with 0 <= gamma <= 0.2; below 1, since
 
 
 def _table(header: str, rows: list[tuple]) -> str:
-    return "\n".join([header, "|" + "---|" * header.count(" | ") + "---|"]
-                      + ["| " + " | ".join(row) + " |" for row in rows])
+    return "\n".join(markdown_table(header.strip("| ").split(" | "), rows))
 
 
 def frontal_parameters(root: Path = ROOT) -> str:

@@ -22,6 +22,7 @@ import numpy as np
 from gaitctl.core import cache
 from gaitctl.core.space import ParameterSpace, Structured
 from gaitctl.report.progress import working
+from gaitctl.report.render import markdown_table
 from gaitctl.runs.sources import SourceRun
 
 from .actor_critic import ActorCritic, ActorCriticConfig, learned
@@ -553,8 +554,7 @@ def _section(title: str, columns: list[str], rows: list[list[str]]) -> list[str]
     """A markdown table under its heading, or nothing when there are no rows."""
     if not rows:
         return []
-    return ["", f"## {title}", "", "| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)] + \
-        ["| " + " | ".join(row) + " |" for row in rows]
+    return ["", f"## {title}", "", *markdown_table(columns, rows)]
 
 
 TERRAIN_WINDOW = 100

@@ -18,7 +18,7 @@ from typing import Any
 
 from gaitctl.report import explore
 from gaitctl.report.intervals import format_interval, mean_ci, mean_of_means_ci
-from gaitctl.report.render import integer_ticks, legend_below
+from gaitctl.report.render import integer_ticks, legend_below, markdown_table
 from gaitctl.runs.sources import SourceRun
 
 from .space import HAND_CODED_BODY_LENGTHS_PER_MIN, ROBOT_TABLE1, SCORE_UNIT, SINE5, STRATEGY_TITLES
@@ -116,8 +116,7 @@ def table(report: QuadratotReport) -> list[list[str]]:
 def markdown(report: QuadratotReport) -> str:
     head = ["", *(v.upper() for v in report.vectors), "Average"]
     lines = [f"## Table 1: the best gaits found for each starting vector and strategy ({_unit(report)})", "",
-             "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    lines += ["| " + " | ".join(row) + " |" for row in table(report)]
+             *markdown_table(head, table(report))]
     lines += ["", "## Fig. 5: average best gait over the starting vectors (± standard error of the runs)", "",
               "| strategy | average | standard error | runs |", "|---|---|---|---|"]
     for strategy in report.best:
