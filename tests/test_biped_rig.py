@@ -474,3 +474,130 @@ def test_on_ax12s_the_angle_limits_hold_the_range_and_the_guardian_turns_torque_
     assert eventually(lambda: not any(servos.torque(i) for i in AX12_IDS), 10)  # the guardian's torque off
     trials = trials_of(run_dir)
     assert trials[0]["status"] == "completed" and "late_ticks" in trials[0]["repeats"][0]["observations"]
+
+
+# -- the safe paths' order and where a ramp starts ---------------------------------------------
+
+class FakeMaestro:
+    """The rig's servo link as RigWalk sees it: positions read back, targets recorded."""
+
+    def __init__(self, present: list[int]):
+        self.present, self.written, self.limped = list(present), [], 0
+
+    def read(self):
+        return list(self.present)
+
+    def write(self, targets):
+        self.written.append(list(targets))
+        self.present = list(targets)
+
+    def limp(self):
+        self.limped += 1
+
+
+def rig_walk(present: list[int]):
+    from types import SimpleNamespace
+
+    from gaitctl.systems.biped.robot import ResetConfig
+    from gaitctl.systems.biped.rigrobot import RigWalk
+
+    profile = shipped()
+    biped = SimpleNamespace(config=SimpleNamespace(reset=ResetConfig(), target_roll_velocity=1.0), since_reset=0.0,
+                            steps=0, crossing_cost=lambda roll, rate: 0.0)
+    walk = RigWalk(profile, biped)
+    walk.servos.bus = FakeMaestro(present)
+    return walk
+
+
+def late_step(outcome: str):
+    from gaitctl.systems.biped.rigloop import RigStep
+
+    return RigStep(outcome, 0.4 if outcome == "fell" else 0.0, 0.9, 0.0, 0.9, 1.0, [], 100,
+                   lateness_ms=[500.0] * 100)
+
+
+@pytest.mark.parametrize("outcome", ["fell", "halted"])
+def test_a_fall_or_halt_on_a_late_loop_is_the_operators_not_a_fault_retried_at_once(outcome):
+    from gaitctl.core.errors import RobotLost
+
+    walk = rig_walk([ZERO] * 4)
+    walk.parked = False
+    with pytest.raises(RobotLost, match=f"the robot {outcome}.*loop was late on 100 ticks.*stand the robot up"):
+        walk._finish(late_step(outcome))
+    assert walk.parked and walk.servos.bus.limped == 1
+
+
+def test_a_late_crossing_is_a_fault_and_its_retry_begins_with_the_operators_reset():
+    from gaitctl.core.errors import RobotFault, RobotLost
+
+    walk = rig_walk([ZERO] * 4)
+    walk.parked = False
+    with pytest.raises(RobotFault, match="loop was late on 100 ticks"):
+        walk._finish(late_step("crossed"))
+    assert walk.parked
+    moves = len(walk.servos.bus.written)
+    policy = TilePolicy(Axis(-0.3, 0.3, 5), Axis(-2.0, 2.0, 7), [0.0] * 35).as_params()
+    with pytest.raises(RobotLost, match="reset \\(the loop was late\\): stand the robot up"):
+        walk.execute({"policy": policy})  # the runner's retry
+    assert len(walk.servos.bus.written) == moves  # parked already: nothing drives a limp ankle
+
+
+def test_unparking_ramps_from_where_the_operator_left_the_ankles():
+    profile = shipped()
+    step_units = profile.limits.rate_rad_s / profile.limits.control_hz * 2546
+    moved = [ZERO + 600, ZERO - 500, ZERO + 300, ZERO]  # the feet turned by hand while limp
+    walk = rig_walk(moved)
+    walk._unpark()
+    path = np.array([moved, *walk.servos.bus.written])
+    assert np.max(np.abs(np.diff(path, axis=0))) <= step_units + 1  # no jump from an assumed zero
+    lean = [int(round(a.units(r))) for a, r in zip(profile.servos.ankles, [0.0, profile.limits.pitch_lean_rad] * 2)]
+    assert path[-1].tolist() == lean and not walk.parked
+
+
+class BlindImu(ScriptedImu):
+    """Rolls as a walking robot does, then gives nothing but NaN from `after_s` on."""
+
+    after_s = 0.1
+
+    def read(self):
+        t, roll, rate = super().read()
+        return (t, math.nan, math.nan) if time.monotonic() - self.start > self.after_s else (t, roll, rate)
+
+
+def test_an_imu_that_stops_giving_numbers_ends_the_step_as_a_fault_not_a_blind_walk():
+    from gaitctl.core.errors import RobotFault
+    from gaitctl.systems.biped.rigloop import MAX_BLIND_S, ImuReading
+
+    profile = shipped()
+    sent = []
+    servos = type("Servos", (), {"write": lambda self, targets: sent.append(targets)})()
+    policy = TilePolicy(Axis(-0.3, 0.3, 5), Axis(-2.0, 2.0, 7), [0.05] * 35)
+    imu = BlindImu(period_s=4.0)  # no crossing before it goes blind
+    with pytest.raises(RobotFault, match=f"no roll that is a number for {MAX_BLIND_S * 1000:g} ms"):
+        walk_step(ImuReading(imu, profile), servos, AnkleChokePoint(profile), policy, profile)
+    assert sent  # it walked while it could see
+    # a single reading that is not a number is held, and the step goes on
+    class OneGlitch(ScriptedImu):
+        reads = 0
+
+        def read(self):
+            self.reads += 1
+            t, roll, rate = super().read()
+            return (t, math.nan, math.nan) if self.reads == 5 else (t, roll, rate)
+
+    imu = OneGlitch(period_s=0.25)
+    step = walk_step(ImuReading(imu, profile), servos, AnkleChokePoint(profile), policy, profile)
+    assert step.outcome == "crossed" and imu.reads > 5
+
+
+def test_calibration_jogs_move_at_the_rate_limit():
+    profile = shipped()
+    choke = AnkleChokePoint(profile)
+    with pytest.raises(RuntimeError):
+        choke.jog(0, ZERO + 10)
+    choke.to_zero()
+    step_units = profile.limits.rate_rad_s / profile.limits.control_hz * 2546
+    ticks = np.array(choke.jog(2, ZERO + 900))
+    assert ticks[-1, 2] == min(ZERO + 900, profile.servos.ankles[2].max)
+    assert np.max(np.abs(np.diff(ticks[:, 2]))) <= step_units + 1 and len(ticks) > 1
+    assert np.all(ticks[:, [0, 1, 3]] == ticks[0, [0, 1, 3]])  # the others held

@@ -11,7 +11,7 @@ from conftest import ROOT
 from gaitctl.core.errors import GaitctlError, InputError
 from gaitctl.core.profiles import load_profile
 from gaitctl.core.recipe import load_recipe
-from gaitctl.rigs.ax12_emulator import CW_LIMIT, AX12Emulator
+from gaitctl.rigs.ax12_emulator import CW_LIMIT, GOAL_POSITION, AX12Emulator
 from gaitctl.rigs.dynamixel import DynamixelBus
 from gaitctl.rigs.servo_profile import ServoProfile
 from gaitctl.rigs.trackers.wiitrack import WiiTrackServer
@@ -69,6 +69,26 @@ def test_opening_writes_the_limits_into_the_servos_and_turns_torque_on(bus_emula
         assert bus.torque_off() == []
         assert not any(bus_emulator.torque(s.id) for s in profile.servos)
     finally:
+        bus.close()
+
+
+def test_arming_holds_each_servo_where_a_hand_left_it_not_at_its_last_goal(bus_emulator, tmp_path):
+    profile = load_profile(rig_profile(tmp_path, bus_emulator.port), ServoProfile)
+    bus = DynamixelBus(profile)
+    bus.open()
+    try:
+        bus.write([600] * 9)
+        assert settles(bus, [600] * 9)
+        assert bus.torque_off() == []
+        moved = {s.id: 420 + i for i, s in enumerate(profile.servos)}
+        for servo_id, position in moved.items():  # limp, each leg turned by hand
+            bus_emulator._present[servo_id] = float(position)
+        bus.arm()
+        for servo in profile.servos:
+            assert bus_emulator.torque(servo.id)
+            assert bus_emulator.word(servo.id, GOAL_POSITION) == moved[servo.id]  # holds there, not at 600
+    finally:
+        bus.torque_off()
         bus.close()
 
 

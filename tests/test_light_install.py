@@ -139,3 +139,34 @@ def test_every_extra_named_is_in_pyproject_in_all_and_blocked_above():
                   TORCH):
         assert extra.name in in_all, extra
         assert set(extra.modules) <= set(EXTRA_MODULES), extra
+
+
+def test_every_data_file_in_the_package_is_installed_with_it():
+    """A wheel holds a package's .py files and what pyproject.toml's package-data names: a data
+    file left out (a calibration) is missing from every non-editable install."""
+    import fnmatch
+    import tomllib
+
+    declared = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]
+    data = [p for p in (ROOT / "gaitctl").rglob("*") if p.is_file() and p.suffix not in (".py", ".pyc")
+            and "__pycache__" not in p.parts]
+    assert data  # the calibrations, at least
+    missing = []
+    for path in data:
+        package = path.parent
+        while not (package / "__init__.py").exists():
+            package = package.parent
+        name = ".".join(package.relative_to(ROOT).parts)
+        inside = path.relative_to(package).as_posix()
+        if not any(fnmatch.fnmatch(inside, pattern) for pattern in declared.get(name, [])):
+            missing.append(f"{path.relative_to(ROOT)} (package {name})")
+    assert not missing, f"not in [tool.setuptools.package-data]: {missing}"
+
+
+def test_the_3d_biped_refuses_to_run_without_its_calibration(monkeypatch, tmp_path):
+    from gaitctl.core.errors import GaitctlError
+    from gaitctl.systems.biped import body3d
+
+    monkeypatch.setattr(body3d, "CALIBRATION", tmp_path / "calibration3d.json")
+    with pytest.raises(GaitctlError, match="calibration .* cannot be read .*calibrate_3d.py"):
+        body3d.calibrated()

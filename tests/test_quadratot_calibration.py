@@ -18,7 +18,6 @@ from gaitctl.apps.cli import app
 from gaitctl.report.docsections import section_body
 from gaitctl.rigs.servo_profile import ServoProfile
 from gaitctl.core.profiles import load_profile
-from gaitctl.systems.quadratot import calibration as cal
 from gaitctl.systems.quadratot import simulator
 from gaitctl.systems.quadratot.simulator import CALIBRATION, Body, calibrated_body
 

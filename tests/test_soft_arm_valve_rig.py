@@ -239,3 +239,10 @@ def test_the_profile_driver_chooses_the_driver(tmp_path):
     path.write_text(yaml.safe_dump(data))
     checked = gaitctl("rig", "check", str(path))
     assert checked.returncode == 2 and "driver valve_board needs its options under valve_board:" in checked.stderr
+    # a host limit above the firmware's would be refused by the board mid-trial: refused first
+    data = {**valve_profile("/dev/ttyACM0", max_kpa=MAX_KPA - 10), "tracker": yaml.safe_load(text)["tracker"]}
+    path.write_text(yaml.safe_dump(data))
+    checked = gaitctl("rig", "check", str(path))
+    assert checked.returncode == 2, checked.stdout + checked.stderr
+    assert f"limits.max_kpa {MAX_KPA:g} is above the valve board firmware's valve_board.max_kpa {MAX_KPA - 10:g}" \
+        in checked.stderr and "Traceback" not in checked.stderr

@@ -145,8 +145,16 @@ class DynamixelBus(Link):
         self.arm()
 
     def arm(self) -> None:
-        """Torque on in every servo, each confirmed; GaitctlError if one refuses (an alarm)."""
-        for servo_id in self.ids:
+        """Torque on in every servo where it is, each confirmed; GaitctlError if one refuses (an
+        alarm). Each goal is first set to the servo's present position: a servo turned on holds
+        its last goal, which a hand may have moved it far from while it was limp, and it would go
+        there at its own full speed, past every ramp of the host's."""
+        for servo_id, offset in zip(self.ids, self.offsets):
+            present = self._present(servo_id, offset)
+            if present is None:
+                self.broken = True
+                raise RobotFault(f"servo bus link: servo {servo_id} did not report its position to arm at")
+            self._write2(servo_id, GOAL_POSITION, present + offset)
             self._write1(servo_id, TORQUE_ENABLE, 1)
         self.armed = True
 

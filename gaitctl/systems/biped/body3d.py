@@ -31,6 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
+from gaitctl.core.errors import GaitctlError
+
 from .model import G_EARTH, Terrain
 
 CALIBRATION = Path(__file__).with_name("calibration3d.json")
@@ -97,8 +99,13 @@ class Body3D:
 
 
 def calibrated(**changes) -> Body3D:
-    """The body with the calibration's fitted values (defaults before a fit is written), then `changes`."""
-    fitted = json.loads(CALIBRATION.read_text())["body"] if CALIBRATION.exists() else {}
+    """The body with the calibration's fitted values, then `changes`. A missing calibration is an
+    error, never the unfitted body in its place: a run on it would measure another robot."""
+    try:
+        fitted = json.loads(CALIBRATION.read_text())["body"]
+    except (OSError, ValueError, KeyError) as exc:
+        raise GaitctlError(f"the 3-D biped's calibration {CALIBRATION} cannot be read ({exc}): reinstall gaitctl, "
+                           "or write it again with recipes/biped/calibrate_3d.py") from None
     known = {f.name for f in fields(Body3D)}
     return Body3D(**{k: float(v) for k, v in fitted.items() if k in known}, **changes)
 

@@ -75,7 +75,9 @@ def calibrate_zeros(path: str | Path, ask: Ask, tell: Callable[[str], None]) -> 
     bus.open()
     zeros = {}
     try:
-        bus.write(choke.to_zero()[-1])
+        bus.arm()
+        choke.start_at(bus.present_rad())
+        bus.play(choke.to_zero())
         for index, name in enumerate(ANKLES):
             servo = profile.servos.ankles[index]
             target = int(round(servo.zero))
@@ -88,10 +90,9 @@ def calibrate_zeros(path: str | Path, ask: Ask, tell: Callable[[str], None]) -> 
                     continue
                 if move is None:
                     break
-                target = choke.jogged(index, target + move)
-                targets = choke.to_zero()[-1]
-                targets[index] = target
-                bus.write(targets)
+                ticks = choke.jog(index, target + move)
+                bus.play(ticks)
+                target = ticks[-1][index]
             zeros[name] = target
     finally:
         try:

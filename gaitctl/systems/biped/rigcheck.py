@@ -5,7 +5,6 @@ serial timeout seen to send every channel home."""
 
 from __future__ import annotations
 
-import time
 
 from gaitctl.core.errors import GaitctlError
 from gaitctl.rigs.check import Check
@@ -41,7 +40,7 @@ def _servo_checks(profile: BipedProfile, actuate: bool) -> list[Check]:
                                             f"before: {', '.join(error_names(bits)) or 'none'}"))
         checks += _positions(profile, bus.read())
         if actuate and all(c.ok for c in checks):
-            checks.append(_to_zero(profile, bus))
+            checks.append(_to_zero(profile, ankles))
             zeros = [int(round(a.zero)) for a in s.ankles]
             ok, detail = bus.check_timeout(s.serial_timeout_s, homes=zeros)
             checks.append(Check("serial timeout", ok, detail))
@@ -72,15 +71,11 @@ def _positions(profile: BipedProfile, found: list[int]) -> list[Check]:
     return checks
 
 
-def _to_zero(profile: BipedProfile, bus) -> Check:
+def _to_zero(profile: BipedProfile, bus: AnkleBus) -> Check:
     """From where each ankle is to zero through the choke point, at the rate limit."""
     choke = AnkleChokePoint(profile)
-    present = bus.read()
-    choke.start_at([a.rad(p) if p else 0.0 for a, p in zip(profile.servos.ankles, present)])
-    period = 1.0 / profile.limits.control_hz
-    for targets in choke.to_zero():
-        bus.write(targets)
-        time.sleep(period)
+    choke.start_at(bus.present_rad())
+    bus.play(choke.to_zero())
     zeros = [int(round(a.zero)) for a in profile.servos.ankles]
     return Check("actuate", True, f"every ankle moved to zero ({zeros}) at {profile.limits.rate_rad_s:g} rad/s")
 
@@ -109,7 +104,7 @@ def _ax12_checks(profile: BipedProfile, actuate: bool) -> list[Check]:
         if actuate and all(c.ok for c in checks):
             dxl.close()
             bus.open()  # writes the angle limits, torque on, the guardian started
-            checks.append(_to_zero(profile, bus.bus))
+            checks.append(_to_zero(profile, bus))
     except GaitctlError as exc:
         checks.append(Check("servos", False, str(exc)))
     finally:

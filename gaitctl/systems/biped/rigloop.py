@@ -17,6 +17,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from gaitctl.core.errors import RobotFault
+
 from .rigprofile import BipedProfile
 from .rigsafety import AnkleChokePoint
 from .tiles import TilePolicy
@@ -24,6 +26,10 @@ from .tiles import TilePolicy
 # The end's crossing counts only once the roll has been this far below zero in the step: a step
 # begins at a crossing, and the noise of the reading around it is not the next one.
 ARMING_ROLL = 0.01  # rad
+# A reading that is not a number holds the last good one for at most this long: at the gait's
+# 1 rad/s the roll moves 0.05 rad meanwhile, a third of the ankles' range, with the fall check
+# blind. Longer, the IMU is failing, and the step is a fault (the ankles parked).
+MAX_BLIND_S = 0.05
 
 
 @dataclass
@@ -71,7 +77,7 @@ def walk_step(imu: ImuReading, servos, choke: AnkleChokePoint, policy: TilePolic
     start = time.monotonic()
     _, roll, rate = imu.read()
     step = RigStep("halted", roll, rate, roll, rate, 0.0, [], 0)
-    previous = roll
+    previous, good = (roll if math.isfinite(roll) else 0.0), start  # blind from the start at worst
     armed = roll < -ARMING_ROLL
     tick = 0
     while True:
@@ -79,7 +85,12 @@ def walk_step(imu: ImuReading, servos, choke: AnkleChokePoint, policy: TilePolic
         t, roll, rate = imu.read()
         step.readings.append((t, roll, rate))
         step.roll, step.roll_velocity, step.ticks = roll, rate, tick + 1
-        if not (math.isfinite(roll) and math.isfinite(rate)):
+        if math.isfinite(roll) and math.isfinite(rate):
+            good = time.monotonic()
+        elif time.monotonic() - good > MAX_BLIND_S:
+            raise RobotFault(f"the IMU gave no roll that is a number for {MAX_BLIND_S * 1000:g} ms (its last "
+                             f"reading: roll {roll}, rate {rate}); the ankles are parked")
+        else:
             roll, rate = previous, 0.0  # a reading that is not a number holds the last one
         if abs(roll) > limits.fall_roll_rad:
             step.outcome = "fell"

@@ -9,7 +9,6 @@ before the next step.
 
 from __future__ import annotations
 
-import time
 from typing import Any
 
 import numpy as np
@@ -81,6 +80,9 @@ class RigWalk:
         try:
             step = walk_step(ImuReading(self.imu, self.profile), self.servos, self.choke, policy, self.profile)
         except BaseException:
+            # parked mid-step, the robot comes to rest on the floor or its feet: whatever retries
+            # this step first has the operator stand it up
+            self.pending = "stopped mid-step"
             self.safe_state()
             raise
         return self._finish(step)
@@ -88,19 +90,22 @@ class RigWalk:
     def _finish(self, step: RigStep) -> Execution:
         limits, reset = self.profile.limits, self.biped.config.reset
         timing = step.lateness_summary(limits.late_tick_ms)
-        if timing["late_ticks"] > limits.late_ticks_allowed:
+        late = timing["late_ticks"] > limits.late_ticks_allowed
+        lateness = (f"the {limits.control_hz:g} Hz loop was late on {timing['late_ticks']} ticks, worst "
+                    f"{timing['max_late_ms']:.1f} ms (more than {limits.late_tick_ms:g} ms late on more than "
+                    f"{limits.late_ticks_allowed} ticks)")
+        # a fall or a halt first: however late the loop was, the robot is down and only the
+        # operator can stand it up (a fault would be retried at once, on a robot on the floor)
+        if step.outcome in ("fell", "halted"):
             self.safe_state()
-            raise RobotFault(f"the {limits.control_hz:g} Hz loop was late on {timing['late_ticks']} ticks, worst "
-                             f"{timing['max_late_ms']:.1f} ms (more than {limits.late_tick_ms:g} ms late on more than "
-                             f"{limits.late_ticks_allowed} ticks); the ankles are parked")
-        if step.outcome == "fell":
+            self.biped.since_reset, self.reset_done = 0.0, step.outcome
+            what = (f"the robot fell (roll {step.roll:+.2f} rad, beyond {limits.fall_roll_rad:g})"
+                    if step.outcome == "fell" else f"the robot halted (no crossing in {limits.max_step_s:g} s)")
+            raise RobotLost(f"{what}{'; ' + lateness if late else ''}: {STAND_UP}")
+        if late:
+            self.pending = "the loop was late"  # parked mid-walk: the retry starts from the operator's reset
             self.safe_state()
-            self.biped.since_reset, self.reset_done = 0.0, "fell"
-            raise RobotLost(f"the robot fell (roll {step.roll:+.2f} rad, beyond {limits.fall_roll_rad:g}): {STAND_UP}")
-        if step.outcome == "halted":
-            self.safe_state()
-            self.biped.since_reset, self.reset_done = 0.0, "halted"
-            raise RobotLost(f"the robot halted (no crossing in {limits.max_step_s:g} s): {STAND_UP}")
+            raise RobotFault(f"{lateness}; the ankles are parked")
         target = self.biped.config.target_roll_velocity
         g = self.biped.crossing_cost(step.roll, step.roll_velocity)
         self.biped.steps += 1
@@ -139,28 +144,23 @@ class RigWalk:
                 self.parked = True
 
     def _unpark(self) -> None:
-        """From zero to the walking pose (the pitch lean) at the rate limit, torque on."""
+        """Torque on where the ankles are (the operator may have moved them while they were
+        limp), then to the walking pose (the pitch lean) at the rate limit."""
         self.servos.arm()
-        self._move(self.choke.to_walking_pose())
+        self.choke.start_at(self.servos.present_rad())
+        self.servos.play(self.choke.to_walking_pose())
         self.parked = False
 
-    def _move(self, ticks: list[list[int]]) -> None:
-        period = 1.0 / self.profile.limits.control_hz
-        start = time.monotonic()
-        for i, targets in enumerate(ticks):
-            self.servos.write(targets)
-            delay = start + (i + 1) * period - time.monotonic()
-            if delay > 0:
-                time.sleep(delay)
-
     def safe_state(self) -> None:
-        """Every ankle to zero at the rate limit, then limp; each half tried even if the other failed."""
+        """Every ankle to zero at the rate limit, then limp; each half tried even if the other failed
+        (a parked rig is only limped again)."""
         if self.servos.bus is None:
             return
         failure = None
-        if not getattr(self.servos.bus, "broken", False):
+        # parked already: limp, and a target now would drive a limp ankle again
+        if not self.parked and not getattr(self.servos.bus, "broken", False):
             try:
-                self._move(self.choke.to_zero())
+                self.servos.play(self.choke.to_zero())
             except GaitctlError as exc:
                 failure = exc
         try:

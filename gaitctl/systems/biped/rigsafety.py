@@ -1,6 +1,7 @@
 """The one choke point every ankle command on the biped's rig passes: clamp to the profile's
 range, limit the rate per control tick, map to device units (zero, sign, units per radian),
-clamp to the servo's min-max. A command that is not a number holds the ankle where it is."""
+clamp to the servo's min-max. A command that is not a number holds the ankle where it is. A ramp
+that starts where the servos were found outside the range (`start_at`) moves inward from there."""
 
 from __future__ import annotations
 
@@ -17,10 +18,17 @@ class AnkleChokePoint:
         self.step = limits.rate_rad_s / limits.control_hz  # rad per tick
         self.lean = limits.pitch_lean_rad
         self.current = [0.0, 0.0, 0.0, 0.0]  # rad: where each ankle was last sent
+        self.sent: list[int] | None = None  # the device targets of the last tick
 
     def start_at(self, rad: list[float]) -> None:
-        """Where the ankles are now (read back from the servos), so the first tick moves from there."""
-        self.current = [min(max(r, -s), s) if math.isfinite(r) else 0.0 for r, s in zip(rad, self.span)]
+        """Where the ankles are now (read back from the servos), so the first tick moves from
+        there: an ankle outside the profile's range (turned by hand while limp) is ramped into
+        it from where it is, not sent to its edge in one tick. Inside the servo's min-max."""
+        current = []
+        for r, servo in zip(rad, self.servos):
+            low, high = sorted((servo.rad(servo.min), servo.rad(servo.max)))
+            current.append(min(max(r, low), high) if math.isfinite(r) else 0.0)
+        self.current = current
 
     def walking(self, left_roll: float, right_roll: float) -> list[int]:
         """A tick of the walk: the roll commands, the pitch servos at the profile's lean."""
@@ -40,12 +48,26 @@ class AnkleChokePoint:
             moved = self.current[i] + min(max(wanted - self.current[i], -self.step), self.step)
             self.current[i] = moved
             out.append(int(round(min(max(servo.units(moved), servo.min), servo.max))))
+        self.sent = out
         return out
 
-    def jogged(self, index: int, units: float) -> int:
-        """A calibration jog's target in device units (the zero is what it finds), inside min-max."""
-        servo = self.servos[index]
-        return int(round(min(max(units, servo.min), servo.max)))
+    def jog(self, index: int, units: float) -> list[list[int]]:
+        """The ticks of a calibration jog: ankle `index` from its last target to `units` (device
+        units: the zero is what the jog finds; inside min-max) at the rate limit, the others held.
+        Call after a ramp (`to_zero`) has set every target."""
+        if self.sent is None:
+            raise RuntimeError("jog before any target was sent: ramp the ankles to zero first")
+        servo, held = self.servos[index], list(self.sent)
+        goal = int(round(min(max(units, servo.min), servo.max)))
+        per_tick = max(1.0, self.step * servo.units_per_rad)
+        ticks = max(1, math.ceil(abs(goal - held[index]) / per_tick))
+        out = []
+        for k in range(1, ticks + 1):
+            row = list(held)
+            row[index] = int(round(held[index] + (goal - held[index]) * k / ticks))
+            out.append(row)
+        self.sent = out[-1]
+        return out
 
     def to_pose(self, rad: list[float]) -> list[list[int]]:
         """The ticks that bring the ankles to `rad` at the rate limit, at least one."""

@@ -8,6 +8,8 @@ no watchdog, so a `Guardian` child turns their torque off if this process dies.
 
 from __future__ import annotations
 
+import time
+
 from gaitctl.core.errors import GaitctlError
 from gaitctl.rigs.servo_profile import ServoProfile
 
@@ -62,6 +64,24 @@ class AnkleBus:
 
     def read(self) -> list[int]:
         return list(self.bus.read())
+
+    def present_rad(self) -> list[float]:
+        """Where each ankle is, in rad, read back from the servos: a choke point starts its ramps
+        there (`AnkleChokePoint.start_at`). A Maestro channel that is off reads 0 and its place
+        is unknown: it counts as zero, and the Maestro sends a channel's first target after off
+        at once, whatever its speed limit, so the operator levels the feet before the rig arms."""
+        return [a.rad(p) if p else 0.0 for a, p in zip(self.profile.servos.ankles, self.read())]
+
+    def play(self, ticks: list[list[int]]) -> None:
+        """Send a choke point's ticks (`AnkleChokePoint.to_pose`, `jog`) one a control period, each
+        deadline a whole number of periods from the first: the one way the ankles move between poses."""
+        period = 1.0 / self.profile.limits.control_hz
+        start = time.monotonic()
+        for i, targets in enumerate(ticks):
+            self.write(targets)
+            delay = start + (i + 1) * period - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
 
     def arm(self) -> None:
         """Torque on again after a limp (AX-12s; a Maestro drives again on its next target)."""

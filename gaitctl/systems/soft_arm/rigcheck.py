@@ -115,7 +115,7 @@ def _actuate(profile: SoftArmProfile, driver, offsets: np.ndarray) -> list[Check
             back = float(driver.read()[channel] - offsets[channel])
             if back <= _TOLERANCE_KPA:
                 break
-            driver.command(np.zeros(6))
+            driver.command(safety.limit(np.zeros(6)))
             time.sleep(1.0 / limits.rate_hz)
         chamber = profile.channels[channel]
         ok = abs(reached - level) <= _TOLERANCE_KPA and back <= _TOLERANCE_KPA

@@ -95,7 +95,7 @@ class ArmRig:
             if not self.driver.armed:
                 self.driver.arm()
             sent, send_t, delay, measured, late = self._play(u, limits)
-            self.driver.command(np.zeros(len(self.order)))  # falling is always safe; stays armed
+            self.driver.command(self.safety.limit(np.zeros(len(self.order))))  # vented, still armed
             self.safety.vented()
             self._check_status()
         except BaseException:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
-from pydantic import Field, field_validator, model_validator
+from pydantic import Field, ValidationInfo, field_validator, model_validator
 
 from gaitctl.core.profiles import RigProfile, _Strict
 from gaitctl.rigs.modbus_regulators import ModbusOptions
@@ -64,6 +64,20 @@ class SoftArmProfile(RigProfile):
         if options is not None:
             valve_board_options().model_validate(options)
         return options
+
+    @field_validator("limits")
+    @classmethod
+    def _below_the_firmware(cls, limits: PressureLimits, info: ValidationInfo) -> PressureLimits:
+        """The host's limit inside the valve board's own: the board refuses a setpoint above its
+        compiled-in MAX_KPA, so a host limit above it would fault trials mid-play."""
+        board = info.data.get("valve_board")
+        if info.data.get("driver") == "valve_board" and board is not None:
+            firmware = valve_board_options().model_validate(board).max_kpa
+            if limits.max_kpa > firmware:
+                raise ValueError(f"limits.max_kpa {limits.max_kpa:g} is above the valve board firmware's "
+                                 f"valve_board.max_kpa {firmware:g}: the board would refuse every command above "
+                                 f"{firmware:g} kPa mid-trial; set limits.max_kpa at most {firmware:g}")
+        return limits
 
     @field_validator("tracker")
     @classmethod
