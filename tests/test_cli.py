@@ -309,3 +309,29 @@ def test_a_target_module_that_exits_on_import_is_the_recipes_problem(tmp_path, m
     result = invoke("validate", recipe)
     assert result.exit_code == 2, result.output + result.stderr
     assert f"{recipe}:3:" in result.stderr and "its module raised SystemExit: 3" in result.stderr
+
+
+@pytest.mark.parametrize("args, said", [
+    (["--output", "{file}"], "--output: {file} is a file, not a folder"),
+    (["--output", "{file}/sub"], "--output: {file}/sub is under {file}, a file, not a folder"),
+    (["--rig-wait", "-5"], "--rig-wait: -5 is not a time in seconds"),
+    (["--rig-wait", "nan"], "--rig-wait: nan is not a time in seconds"),
+])
+def test_an_output_that_is_a_file_or_a_bad_rig_wait_is_refused_at_its_option(tmp_path, write, args, said):
+    recipe = write(BASIC)
+    file = tmp_path / "notes.txt"
+    file.write_text("mine\n")
+    args = [a.format(file=file) for a in args]
+    result = CliRunner().invoke(app, ["run", str(recipe), *args] + ([] if "--output" in args else
+                                                                    ["--output", str(tmp_path / "run")]))
+    assert result.exit_code == 2 and said.format(file=file) in result.stderr, result.output
+    assert "Traceback" not in result.output and file.read_text() == "mine\n" and not (tmp_path / "run").exists()
+
+
+def test_a_report_out_that_is_a_file_is_refused_at_its_option(tmp_path, write):
+    recipe = write(BASIC.replace("trials: 12", "trials: 2"))
+    assert CliRunner().invoke(app, ["run", str(recipe), "--output", str(tmp_path / "run"), "-q"]).exit_code == 0
+    file = tmp_path / "notes.txt"
+    file.write_text("mine\n")
+    result = CliRunner().invoke(app, ["report", str(tmp_path / "run"), "--out", str(file)])
+    assert result.exit_code == 2 and f"--out: {file} is a file, not a folder" in result.stderr, result.output

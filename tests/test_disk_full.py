@@ -196,8 +196,8 @@ def test_a_disk_filling_at_any_byte_of_any_record_loses_nothing_and_the_resume_r
 def test_a_log_that_refused_a_write_takes_no_more_records_and_leaves_nothing_to_write_later(tmp_path, disk):
     log = RunLog.open(tmp_path)
     try:
-        log.append("header", recipe={"name": "x"})
-        log.append("trial_start", durable=False, trial=0)
+        log.append("header", recipe={"name": "x"}, recipe_hash="0" * 64)
+        log.append("trial_start", durable=False, trial=0, attempt=0, params={"x": 0.5})
         before = (tmp_path / LOG_NAME).read_bytes()
         disk.fill_after(0, 0.6)
         with pytest.raises(LogWriteFailed, match="the disk is full"):
@@ -216,10 +216,10 @@ def test_a_log_that_refused_a_write_takes_no_more_records_and_leaves_nothing_to_
 
 def test_a_refused_fsync_cuts_the_log_back_to_its_last_fsynced_record(tmp_path, disk):
     log = RunLog.open(tmp_path)
-    log.append("header", recipe={"name": "x"})
+    log.append("header", recipe={"name": "x"}, recipe_hash="0" * 64)
     synced = (tmp_path / LOG_NAME).read_bytes()
     disk.fill_after(0, fsync=True)  # the writes get through; the fsyncs then report ENOSPC
-    log.append("trial_start", durable=False, trial=0)
+    log.append("trial_start", durable=False, trial=0, attempt=0, params={"x": 0.5})
     with pytest.raises(LogWriteFailed, match="the disk is full"):
         log.close()
     disk.free()

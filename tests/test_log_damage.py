@@ -264,3 +264,49 @@ def test_repair_refuses_a_seq_that_would_leave_more_records_lost_than_kept(tmp_p
     offset = sum(map(len, lines[:-1]))
     assert result.exit_code == 2 and f"the record at byte {offset} has seq 1000000" in result.stderr
     assert (run_dir / LOG_NAME).read_bytes() == b"".join(edited) and not (run_dir / "quarantine").exists()
+
+
+def edit_record(run_dir, seq, change):
+    """Edit record `seq` by hand and write its CRC anew, as a careful edit would: the line is valid."""
+    from gaitctl.runs.log import decode_record, encode_record
+
+    path = run_dir / LOG_NAME
+    lines = path.read_bytes().splitlines(keepends=True)
+    record = decode_record(lines[seq].rstrip(b"\n"))
+    record.pop("crc", None)
+    change(record)
+    lines[seq] = encode_record(record)
+    path.write_bytes(b"".join(lines))
+
+
+@pytest.mark.parametrize("change, said", [
+    (lambda r: r.pop("score"), "a completed trial record whose score is None, not a number"),
+    (lambda r: r.update(score="high"), "a completed trial record whose score is 'high', not a number"),
+    (lambda r: r.update(status="weird"), "a trial record whose status is 'weird'"),
+    (lambda r: r.update(type="bogus"), "a record of unknown type 'bogus'"),
+    (lambda r: r.update(params=[1, 2]), "a trial record whose params is [1, 2], not a dict"),
+])
+def test_a_record_whose_crc_holds_but_whose_fields_do_not_is_damage_not_an_internal_error(tmp_path, write, change,
+                                                                                          said):
+    recipe, run_dir = completed_run(tmp_path, write, trials=8)
+    seq = trial_seq(run_dir, 3)
+    edit_record(run_dir, seq, change)
+    before = (run_dir / LOG_NAME).read_bytes()
+    resumed = invoke("resume", run_dir)
+    assert resumed.exit_code == 2 and said in resumed.stderr and f"damaged at record {seq}" in resumed.stderr
+    reported = invoke("report", run_dir)
+    assert reported.exit_code == 0 and said in reported.stderr and "only the records before it" in reported.stderr
+    assert (run_dir / LOG_NAME).read_bytes() == before  # neither changed the log
+    repaired = invoke("repair", run_dir)
+    assert repaired.exit_code == 0 and said in repaired.output, repaired.output
+    assert invoke("resume", run_dir).exit_code == 0  # the lost trial run again
+    trials = [r for r in read_log(run_dir / LOG_NAME).records if r["type"] == "trial"]
+    assert sorted({r["trial"] for r in trials}) == list(range(8))
+
+
+def test_a_header_without_its_recipe_is_a_damaged_header(tmp_path, write):
+    recipe, run_dir = completed_run(tmp_path, write, trials=4)
+    edit_record(run_dir, 0, lambda r: r.pop("recipe"))
+    for command in (["report", run_dir], ["resume", run_dir], ["repair", run_dir]):
+        result = invoke(*command)
+        assert result.exit_code == 2 and "a header record without its field 'recipe'" in result.stderr, result.output

@@ -12,9 +12,9 @@ from gaitctl.runs.log import LOG_NAME, RunLog, decode_record, encode_record, loa
 
 def write_log(run_dir, n):
     log = RunLog.open(run_dir)
-    log.append("header", recipe={"name": "x"})
+    log.append("header", recipe={"name": "x"}, recipe_hash="0" * 64)
     for i in range(n):
-        log.append("trial", trial=i, score=i * 0.5, params={"x": i / 10})
+        log.append("trial", trial=i, attempt=0, status="completed", score=i * 0.5, params={"x": i / 10})
     log.close()
     return (run_dir / LOG_NAME).read_bytes()
 

@@ -45,6 +45,7 @@ from gaitctl.core.errors import (
     first_step,
     os_error_words,
 )
+from gaitctl.core.trial import TrialStatus
 
 from .lockwait import acquire, holder_of
 from .provenance import FORMAT
@@ -179,7 +180,7 @@ def parse_records(data: bytes, offset: int, seq: int, attempts: AttemptCheck,
     for index, (position, line, complete) in enumerate(lines):
         record, reason = try_decode(line, complete)
         if record is not None:
-            reason = sequence_problem(record, seq + len(records)) or attempts.problem(record)
+            reason = sequence_problem(record, seq + len(records)) or shape_problem(record) or attempts.problem(record)
             record = None if reason else record
         if record is None:
             after = [r for r, _ in (try_decode(l, c) for _, l, c in lines[index:]) if r is not None]
@@ -255,6 +256,53 @@ class LogFollower:
             return False
         fh.seek(self.offset - len(self._last))
         return fh.read(len(self._last)) == self._last
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _is_index(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool) and value >= 0
+
+
+# What each record type must carry for the code that reads it (runs/state, identity, report):
+# a record whose CRC holds but whose fields do not (an edit by hand, another tool's line) is
+# damage, like a CRC mismatch, never an internal error in whatever reads it next.
+_CHECKS: dict[str, Callable[[Any], bool]] = {"dict": lambda v: isinstance(v, dict), "str": lambda v: isinstance(v, str),
+                                             "index": _is_index, "list": lambda v: isinstance(v, list)}
+_FIELDS = {"header": {"recipe": "dict", "recipe_hash": "str"},
+           "trial_start": {"trial": "index", "attempt": "index", "params": "dict"},
+           "trial": {"trial": "index", "attempt": "index", "status": "str", "params": "dict"},
+           "learnt": {"trial": "index"}, "confirm": {}, "end": {}, "event": {"event": "str"}}
+_EVENT_FIELDS = {"force": {"recipe": "dict", "recipe_hash": "str"}, "repaired": {"lost_seqs": "list"}}
+_STATUSES = tuple(status.value for status in TrialStatus)
+
+
+def shape_problem(record: dict[str, Any]) -> str:
+    """Why a decoded record cannot be read as its type's record ("" if it can): a field missing
+    or of the wrong type, an unknown type or status, a completed trial without a score."""
+    kind = record.get("type")
+    if kind not in _FIELDS:
+        return f"a record of unknown type {kind!r} (the types are {', '.join(_FIELDS)})"
+    if not _is_number(record.get("t")):
+        return f"its time t is {record.get('t')!r}, not a number"
+    fields = {**_FIELDS[kind], **(_EVENT_FIELDS.get(record.get("event"), {}) if kind == "event" else {})}
+    for name, check in fields.items():
+        if name not in record:
+            return f"a {kind} record without its field {name!r}"
+        if not _CHECKS[check](record[name]):
+            return f"a {kind} record whose {name} is {record[name]!r}, not {'an' if check == 'index' else 'a'} {check}"
+    if kind == "trial":
+        if record["status"] not in _STATUSES:
+            return f"a trial record whose status is {record['status']!r}, not one of {', '.join(_STATUSES)}"
+        if record["status"] == "completed" and not _is_number(record.get("score")):
+            return f"a completed trial record whose score is {record.get('score')!r}, not a number"
+        if not isinstance(record.get("repeats", []), list) or not all(
+                isinstance(r, dict) and (r.get("score") is None or _is_number(r.get("score")))
+                for r in record.get("repeats", [])):
+            return "a trial record whose repeats are not a list of measurements with number scores"
+    return ""
 
 
 def sequence_problem(record: dict[str, Any], expected: int) -> str:

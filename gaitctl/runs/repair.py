@@ -27,6 +27,7 @@ from .log import (
     check_format,
     encode_record,
     quarantine,
+    shape_problem,
     split_lines,
     try_decode,
     write_whole,
@@ -76,14 +77,16 @@ def plan(data: bytes, where: str = LOG_NAME) -> Repair:
     if not valid and not repair.removed:  # an empty log: nothing to repair
         return repair
     header = valid.get(0)
-    if header is None or header.record.get("type") != "header":
+    if header is None or header.record.get("type") != "header" or shape_problem(header.record):
+        if header is not None and header.record.get("type") == "header":
+            repair.removed.insert(0, {"offset": 0, "bytes": len(header.line) + 1, "reason": shape_problem(header.record)})
         raise _damaged_header(repair, where)
     check_format(header.record, where)
     _refuse_implausible(valid, where)
     attempts, furthest, after, last_t = AttemptCheck(), -1, 0, None
     for seq in range(max(valid) + 1):
         found = valid.get(seq)
-        problem = attempts.problem(found.record) if found else ""
+        problem = (shape_problem(found.record) or attempts.problem(found.record)) if found else ""
         if found and problem:
             repair.removed.append({"offset": found.offset, "bytes": len(found.line) + 1, "reason": problem})
         if found and not problem:

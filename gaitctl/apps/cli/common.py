@@ -4,13 +4,14 @@ and running an experiment with the progress display."""
 from __future__ import annotations
 
 import functools
+import math
 import traceback
 from pathlib import Path
 from typing import Annotated, Callable, Optional
 
 import typer
 
-from gaitctl.core.errors import EXIT_FAILURE, GaitctlError, InputError
+from gaitctl.core.errors import EXIT_FAILURE, GaitctlError, InputError, Problem
 
 state = {"debug": False}
 _MAX_PROBLEMS = 20
@@ -49,6 +50,25 @@ def _describe(exc: GaitctlError) -> str:
         return "\n".join(lines)
     notes = "".join(f"\n  {note}" for note in getattr(exc, "__notes__", []))
     return f"error: {exc}{notes}"
+
+
+def folder_option(path: Path | None, option: str) -> None:
+    """Refuse an output folder option (`--output`, `--out`) that names a file, or a folder under
+    one, before anything is run or written."""
+    if path is None:
+        return
+    for place in (path, *path.parents):
+        if place.exists():
+            if not place.is_dir():
+                where = "is a file" if place == path else f"is under {place}, a file"
+                raise InputError(Problem(option, f"{path} {where}, not a folder: name a folder (it is made if missing)"))
+            return
+
+
+def seconds_option(value: float, option: str) -> None:
+    """Refuse a time in seconds (`--rig-wait`) that is negative or not a number."""
+    if not (math.isfinite(value) and value >= 0):
+        raise InputError(Problem(option, f"{value:g} is not a time in seconds: give 0 or more"))
 
 
 def version_callback(value: bool) -> None:

@@ -11,7 +11,7 @@ from typing import Annotated, Optional
 import typer
 
 from .app import app
-from .common import At, errors_to_exit_codes, evaluations_at
+from .common import At, errors_to_exit_codes, evaluations_at, folder_option
 
 
 class Format(str, Enum):
@@ -48,6 +48,7 @@ def report(
     from gaitctl.report.progress import shown_by
     from gaitctl.runs.progress import counted, status
 
+    folder_option(out, "--out")
     with shown_by(status, counted):  # long computations say so on standard error
         _report(paths, format, out, trials, raw, compare, at)
 

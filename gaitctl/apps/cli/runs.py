@@ -12,7 +12,7 @@ import typer
 from gaitctl.core.errors import InputError
 
 from .app import app
-from .common import Force, Quiet, errors_to_exit_codes, run_experiment, say_warnings
+from .common import Force, Quiet, errors_to_exit_codes, folder_option, run_experiment, say_warnings, seconds_option
 
 Sets = Annotated[Optional[list[str]], typer.Option("--set", metavar="PATH=VALUE",
                                                    help="Override a recipe value: dotted.path=YAML (repeatable), "
@@ -36,6 +36,8 @@ def run(
     Ask the optimiser, run the robot, measure, tell, log; trial after trial."""
     from gaitctl.core.recipe import load_recipe, run_dir_for
 
+    folder_option(output, "--output")
+    seconds_option(rig_wait, "--rig-wait")
     overrides, origins = _overrides(sets)
     if seed is not None:
         overrides["seed"], origins["seed"] = seed, f"--seed {seed}"
@@ -240,6 +242,7 @@ def explore_dimensions(
     from gaitctl.core.yamlsource import load_yaml
     from gaitctl.optimisers.explore import sweep_points
 
+    folder_option(output, "--output")
     base = load_recipe(recipe)
     centre = best_parameters([around.removeprefix("best-of:")]) if around.startswith("best-of:") else _assignments(around)
     doc = load_yaml(recipe, "recipe (YAML)")

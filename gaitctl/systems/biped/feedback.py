@@ -25,13 +25,14 @@ from gaitctl.core.optimiser import Optimiser
 
 from .actor_critic import ActorCritic
 from .model import FLAT, G_EARTH, Body, Plant
+from .servo import Servo
 from .tiles import Axis, TilePolicy
 
 
 class BipedFeedbackConfig(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
     gain: float = Field(0.1, ge=0, description="k, rad of ankle per rad/s of crossing-velocity error")
-    limit: float = Field(0.05, ge=0, le=0.15, description="u_max, rad")
+    limit: float = Field(0.05, ge=0, le=Servo.limit, description="u_max, rad (at most the servo's range)")
     target_roll_velocity: float = Field(1.0, gt=0, description="v_d, rad/s")
     roll_tiles: int = Field(41, ge=5, le=400, description="tiles over roll the law is sampled on")
     velocity_tiles: int = Field(41, ge=5, le=400, description="tiles over roll velocity")

@@ -10,6 +10,9 @@ from pydantic import Field, ValidationInfo, field_validator, model_validator
 
 from gaitctl.core.profiles import RigProfile, _Strict
 
+from .servo import Servo
+from .walker import MAX_STEP_S
+
 ANKLES = ("left_roll", "left_pitch", "right_roll", "right_pitch")  # the order of every command and target
 
 
@@ -104,7 +107,7 @@ class Imu(_Strict):
 
 
 class BipedLimits(_Strict):
-    roll_rad: float = Field(0.15, gt=0, le=0.5, description="ankle roll range +-, as the walker's Servo.limit")
+    roll_rad: float = Field(Servo.limit, gt=0, le=0.5, description="ankle roll range +-, as the walker's Servo.limit")
     pitch_rad: float = Field(0.2, gt=0, le=0.5, description="ankle pitch range +-")
     rate_rad_s: float = Field(gt=0, le=50, description="fastest ankle move (the servo's datasheet speed)")
     pitch_lean_rad: float = Field(0.0, description="the sagittal lean the pitch servos hold while walking")
@@ -112,7 +115,8 @@ class BipedLimits(_Strict):
     control_hz: float = Field(100.0, ge=10, le=1000)
     late_tick_ms: float = Field(5.0, gt=0, description="a tick this much behind its deadline is late")
     late_ticks_allowed: int = Field(3, ge=0, description="a step with more late ticks than this is a fault")
-    max_step_s: float = Field(4.0, gt=0, le=60, description="a step that reaches no crossing in this long halted")
+    max_step_s: float = Field(MAX_STEP_S, gt=0, le=60, description="a step that reaches no crossing in this long "
+                                                                   "halted, as the walker's MAX_STEP_S")
 
     @model_validator(mode="after")
     def _lean_inside(self) -> BipedLimits:

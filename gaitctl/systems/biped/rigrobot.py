@@ -61,8 +61,7 @@ class RigWalk:
             raise
         except GaitctlError as exc:
             raise RigDeviceError(f"{exc} (hardware profile {self.profile.rig}: `gaitctl rig check` says more)") from None
-        if self.biped.since_reset >= self.biped.config.reset.every_s:
-            self.pending = f"{self.biped.config.reset.every_s:g} s of walking"
+        self.pending = self.biped.walking_reset()
 
     def execute(self, params: dict[str, Any]) -> Execution:
         try:
@@ -88,7 +87,7 @@ class RigWalk:
         return self._finish(step)
 
     def _finish(self, step: RigStep) -> Execution:
-        limits, reset = self.profile.limits, self.biped.config.reset
+        limits = self.profile.limits
         timing = step.lateness_summary(limits.late_tick_ms)
         late = timing["late_ticks"] > limits.late_ticks_allowed
         lateness = (f"the {limits.control_hz:g} Hz loop was late on {timing['late_ticks']} ticks, worst "
@@ -108,12 +107,8 @@ class RigWalk:
             raise RobotFault(f"{lateness}; the ankles are parked")
         target = self.biped.config.target_roll_velocity
         g = self.biped.crossing_cost(step.roll, step.roll_velocity)
-        self.biped.steps += 1
-        self.biped.since_reset += step.duration
-        if reset.too_slow and step.roll_velocity < reset.halt_speed:
-            self.pending = "too slow"
-        elif self.biped.since_reset >= reset.every_s:
-            self.pending = f"{reset.every_s:g} s of walking"
+        self.biped.walked(step.duration)
+        self.pending = self.biped.reset_reason(step.outcome, step.roll_velocity)
         events = []
         if self.reset_done:
             events.append({"event": "reset", "when": "before", "reason": self.reset_done, "by": "operator"})

@@ -6,7 +6,7 @@ A trial's `policy` parameter is a tile-coded ankle-roll law (`gaitctl.systems.bi
 runs it at 100 Hz for one step, from one crossing of theta_roll = 0 (rolling onto the left
 foot) to the next, and keeps walking into the next trial. The reset controller places the robot
 at a random return-map state, most likely the least visited so far, whenever it halts, falls
-or has walked for `reset_every_s`: each reset is an `event`, after the step that ended (or,
+or has walked for `reset.every_s`: each reset is an `event`, after the step that ended (or,
 the first, before the first step). The score is -g(x^), the cost of
 the crossing it reached as the robot's own state estimate sees it (the paper's x^).
 
@@ -281,12 +281,11 @@ class Biped(Robot):
             events.append({"event": "terrain", "when": "before", **self._terrain_config(self.steps).model_dump()})
         start, start_estimate = self.state, self.estimate
         step, end = self.walker.step(start, policy, self.terrain(self.steps), rng)
-        self.steps += 1
-        self.since_reset += step.duration
+        self.walked(step.duration)
         self.state, self.estimate = end, (step.roll, step.roll_velocity)
         self._visit(step.roll_velocity)
         g = cost(step.roll, step.roll_velocity, self.config.target_roll_velocity)
-        reason = self._reset_reason(step)
+        reason = self.reset_reason(step.outcome, step.true_roll_velocity)
         if reason:
             slow = {"crossing_velocity": float(step.true_roll_velocity)} if reason == "too slow" else {}
             events.append(self._reset(rng, reason, "after", **slow))
@@ -315,16 +314,26 @@ class Biped(Robot):
         self.since_reset = observations["since_reset_s"]
 
     # -- resets ----------------------------------------------------------------------------
-    def _reset_reason(self, step) -> str | None:
-        """The step's own outcome when it halted or fell; with `reset.too_slow`, "too slow" for a
-        crossing below `reset.halt_speed`, which would halt soon after."""
-        if step.outcome in ("fell", "halted"):
-            return step.outcome
-        if self.config.reset.too_slow and step.true_roll_velocity < self.config.reset.halt_speed:
+    def walked(self, duration: float) -> None:
+        """A step was walked (in the simulator or on the rig): counted, and its time since the last reset."""
+        self.steps += 1
+        self.since_reset += duration
+
+    def reset_reason(self, outcome: str, crossing_velocity: float) -> str | None:
+        """Why the robot is reset after a step, or None: the step's own outcome when it halted or
+        fell; with `reset.too_slow`, "too slow" for a crossing below `reset.halt_speed`, which
+        would halt soon after (the simulator's true velocity, the rig's measured one); then
+        `walking_reset`. The simulator makes the reset, the rig asks its operator."""
+        if outcome in ("fell", "halted"):
+            return outcome
+        if self.config.reset.too_slow and crossing_velocity < self.config.reset.halt_speed:
             return "too slow"
-        if self.since_reset >= self.config.reset.every_s:
-            return f"{self.config.reset.every_s:g} s of walking"
-        return None
+        return self.walking_reset()
+
+    def walking_reset(self) -> str | None:
+        """The reason "N s of walking" once the robot has walked `reset.every_s` since its last reset."""
+        every = self.config.reset.every_s
+        return f"{every:g} s of walking" if self.since_reset >= every else None
 
     def _reset(self, rng: np.random.Generator, reason: str, when: str, **why: float) -> dict[str, Any]:
         """Most likely the least visited bin: weights max(visits) - visits + 1, uniform inside."""

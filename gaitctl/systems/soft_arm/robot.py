@@ -4,7 +4,8 @@ One execution plays the base gait beta (the trial's 48 parameters, kPa) for `set
 cycles, then `measure_cycles` more on which the performance error is measured, then
 `babbling_cycles` of motor babbling (beta plus Gaussian noise per cycle, chamber and phase).
 The CPG phase runs open loop (omega = 4.5 rad/s) and the commands follow eq. 7-8; every
-command is clipped to the chambers' 0-90 kPa here, the one place commands are made.
+command is clipped to the chambers' 0-90 kPa in `plan`, which makes the commands the simulator
+and the rig both play (the rig's `PressureSafety` then holds them to its profile's limits).
 
 Artifacts (the recording R of Section IV-B): `gaits` (cycles, 6, K) the embeddings played,
 `commands` (t, phase, u1..u6) and `tips` (t, x1, y1, x2, y2) at `rate_hz`, the tips as the
