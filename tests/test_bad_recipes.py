@@ -210,6 +210,8 @@ def test_a_target_module_that_fails_on_import_is_the_recipes_problem(tmp_path, m
     (["--seed", "-1"], "--seed -1: seed: Input should be greater than or equal to 0"),
     (["--set", "optimiser.kind=actor_critic"], "--set optimiser.kind=actor_critic: optimiser: actor_critic searches"),
     (["--set", "robot={kind: biped}"], "--set robot={kind: biped}: robot: the biped runs a tile-coded ankle policy"),
+    (["--set", "space.dimensions.x.low=2"], "--set space.dimensions.x.low=2: space.dimensions.x: `low < high` must hold"),
+    (["--set", "space.dimensions.x.step=0"], "--set space.dimensions.x.step=0: space.dimensions.x: `step > 0` must hold"),
 ])
 def test_option_errors_name_the_option_not_a_line_of_the_recipe(tmp_path, monkeypatch, option, fragment):
     monkeypatch.chdir(tmp_path)
@@ -246,3 +248,21 @@ def test_around_errors_name_the_option(tmp_path, monkeypatch, around, fragment):
     assert f"error: {fragment}" in result.stderr, result.stderr
     assert str(path) not in result.stderr
     assert not (tmp_path / "results").exists()
+
+
+def test_a_hardware_profile_a_recipe_names_is_checked_with_its_own_lines_and_fields(tmp_path):
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    profile = tmp_path / "coil.yaml"
+    profile.write_text((root / "hardware_profiles" / "millirobot_sim.yaml").read_text()
+                       .replace("coil_current_a: 6.0", "coil_curent_a: 6.0"))
+    recipe_path = tmp_path / "milli.yaml"
+    recipe_path.write_text((root / "recipes" / "bo_prior.yaml").read_text()
+                           .replace("robot: {kind: millirobot, replica: 2}",
+                                    f"robot: {{kind: millirobot, replica: 2, profile: {profile}}}"))
+    result = invoke(["validate", str(recipe_path)])
+    assert result.exit_code == 2, result.output
+    for said in (f"robot.profile: {profile}:15:3: limits.coil_curent_a: unknown field 'coil_curent_a'; "
+                 "did you mean 'coil_current_a'?", f"robot.profile: {profile}:15:3: limits: missing required field"):
+        assert said in result.stderr, result.stderr

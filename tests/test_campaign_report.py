@@ -132,6 +132,16 @@ def test_at_compares_every_run_after_its_first_n_evaluations(root, tmp_path):
     assert CliRunner().invoke(app, ["report", *runs, "--at", "2"]).exit_code == 2  # --at goes with --compare
 
 
+def test_at_beyond_every_run_is_refused_and_the_last_report_is_kept(root, tmp_path):
+    out = tmp_path / "report"
+    assert CliRunner().invoke(app, ["campaign", "report", str(root), "--out", str(out)]).exit_code == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    result = CliRunner().invoke(app, ["campaign", "report", str(root), "--at", "100", "--out", str(out)])
+    assert result.exit_code == 2 and f"--at 100: no run of {root} has 100 evaluations to compare (their budgets: 4)" \
+        in result.stderr and "nothing was written" in result.stderr, result.output
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+
+
 def test_report_compare_keeps_two_configurations_of_one_kind_apart(root, tmp_path):
     recipe = root / "scripted.yaml"
     for step in (0.1, 0.5):

@@ -102,6 +102,12 @@ def load_profile(path: str | Path, kind: type[RigProfile] | None = None) -> RigP
     return profile
 
 
+def profile_problems(exc: InputError) -> list[tuple[tuple, str]]:
+    """A hardware profile's problems as its robot's `check` reports them, at the recipe's
+    `profile`: every one, each with the profile's own file, line and field."""
+    return [(("profile",), str(problem)) for problem in exc.problems]
+
+
 def profile_model(doc) -> type[RigProfile]:
     """The model of the profile in `doc`, by its `kind` (built in or a plugin's); InputError at
     the kind for a missing, unknown, clashing or broken one."""

@@ -109,6 +109,11 @@ class Document:
         for cut in range(len(path), 0, -1):
             if path[:cut] in self.origins:
                 return Problem(self.origins[path[:cut]], message, dotted(path))
+        # a check of a whole mapping (a dimension's low < high) that an option set a part of:
+        # that option is what changed, so it is named rather than the recipe's line
+        inside = dict.fromkeys(o for p, o in self.origins.items() if path and len(p) > len(path) and p[:len(path)] == path)
+        if inside:
+            return Problem(" and ".join(inside), message, dotted(path))
         return Problem(self.path, message, dotted(path), line, column)
 
 

@@ -28,7 +28,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from gaitctl.core.errors import InputError, RobotFault
 from gaitctl.core.extras import Extra
-from gaitctl.core.profiles import load_profile
+from gaitctl.core.profiles import load_profile, profile_problems
 from gaitctl.core.robot import Robot
 from gaitctl.core.space import Structured
 from gaitctl.core.trial import Execution, FinishedTrial
@@ -221,7 +221,7 @@ class Biped(Robot):
             try:
                 _load_rig_profile(config.profile)
             except InputError as exc:
-                return [(("profile",), "; ".join(str(p) for p in exc.problems))]
+                return profile_problems(exc)
         return []
 
     def __init__(self, config: BipedConfig, *, space, seed: int = 0):

@@ -19,7 +19,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from gaitctl.core.errors import InputError, RobotFault
-from gaitctl.core.profiles import load_profile
+from gaitctl.core.profiles import load_profile, profile_problems
 from gaitctl.core.robot import Robot
 from gaitctl.core.trial import Execution, Series
 
@@ -64,7 +64,7 @@ class Millirobot(Robot):
         try:
             load_profile(config.profile, CoilProfile)
         except InputError as exc:
-            problems.append((("profile",), f"{config.profile}: {exc.problems[0].message}"))
+            problems.extend(profile_problems(exc))
         return problems
 
     def connect(self) -> None:

@@ -22,7 +22,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from gaitctl.core.errors import GaitctlError, InputError, RobotFault, RobotLost
 from gaitctl.core.extras import Extra
-from gaitctl.core.profiles import load_profile
+from gaitctl.core.profiles import load_profile, profile_problems
 from gaitctl.core.robot import Robot
 from gaitctl.core.trial import Execution, Series
 from gaitctl.rigs.dynamixel import DYNAMIXEL_SDK
@@ -104,7 +104,7 @@ class Quadratot(Robot):
             if [s.name for s in profile.servos] != motion.SERVOS:
                 problems.append((("profile",), f"the servos must be {motion.SERVOS}, in that order"))
         except InputError as exc:
-            problems.append((("profile",), f"{config.profile}: {exc.problems[0].message}"))
+            problems.extend(profile_problems(exc))
         return problems
 
     @classmethod

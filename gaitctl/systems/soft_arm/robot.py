@@ -32,7 +32,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from gaitctl.core.errors import InputError, RobotFault
-from gaitctl.core.profiles import load_profile
+from gaitctl.core.profiles import load_profile, profile_problems
 from gaitctl.core.registry import Inapplicable
 from gaitctl.core.robot import Robot
 from gaitctl.core.trial import Execution, FinishedTrial, TrialStatus
@@ -114,7 +114,7 @@ class SoftArm(Robot):
                     problems.append((("rate_hz",), f"{config.rate_hz:g} Hz differs from the profile's limits.rate_hz "
                                                    f"{profile.limits.rate_hz:g} Hz ({config.profile})"))
             except InputError as exc:
-                problems.append((("profile",), f"{config.profile}: {exc.problems[0].message}"))
+                problems.extend(profile_problems(exc))
         return problems
 
     @classmethod
