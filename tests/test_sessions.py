@@ -489,3 +489,21 @@ def test_a_notify_section_naming_no_service_is_refused(workdir):
     result = CliRunner().invoke(app, ["session", "run", str(path), "--dry-run"])
     assert result.exit_code == 2 and "night.yaml:6" in result.stderr
     assert "name the services to notify: urls (apprise URLs) or config (an apprise file)" in result.stderr
+
+
+def test_a_session_run_again_the_same_day_keeps_the_earlier_summary(tmp_path):
+    import json as json_
+
+    from gaitctl.apps.session import summary
+
+    folder = tmp_path / "2026-12-25" / "bench"
+    first = {"name": "bench", "rig": "r.yaml", "started": "2026-12-25T01:00:00", "ended": "2026-12-25T02:00:00",
+             "window": "", "exit_code": 0}
+    summary.write(folder, first, [])
+    summary.write(folder, {**first, "started": "2026-12-25T09:30:00", "ended": "2026-12-25T09:31:00", "exit_code": 1}, [])
+    kept = folder / "earlier" / "2026-12-25T010000"
+    assert sorted(p.name for p in kept.iterdir()) == ["report.html", "summary.json", "summary.md"]
+    assert json_.loads((kept / "summary.json").read_text())["started"] == "2026-12-25T01:00:00"
+    assert json_.loads((folder / "summary.json").read_text())["started"] == "2026-12-25T09:30:00"
+    summary.write(folder, {**first, "started": "2026-12-25T09:30:00", "exit_code": 0}, [])  # the same session again
+    assert sorted(p.name for p in (folder / "earlier").iterdir()) == ["2026-12-25T010000"]

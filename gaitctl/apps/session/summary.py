@@ -30,14 +30,35 @@ def needs_attention(outcomes: list[dict[str, Any]], exit_code: int = EXIT_OK) ->
 
 
 def write(folder: Path, session: dict[str, Any], outcomes: list[dict[str, Any]]) -> list[Path]:
+    """The summary's three files in `folder`; those of an earlier session of the same name and
+    date (the session run again that day) are first moved into `earlier/<its start>/`."""
     folder.mkdir(parents=True, exist_ok=True)
     data = {**session, "needs_attention": needs_attention(outcomes, session["exit_code"]), "runs": outcomes}
     paths = [folder / "summary.json", folder / "summary.md", folder / "report.html"]
+    keep_earlier(paths, session["started"])
     reports = _reports(data)  # each run's log read once, for both pages
     paths[0].write_text(json.dumps(data, indent=2) + "\n")
     paths[1].write_text(_markdown(data, reports))
     paths[2].write_text(_html(data, reports))
     return paths
+
+
+def keep_earlier(paths: list[Path], started: str) -> Path | None:
+    """Move an earlier session's summary files (its summary.json names another start) into
+    `earlier/<that start>/` beside them: a session run twice in a day keeps both summaries.
+    The folder they went to, or None when there were none."""
+    try:
+        before = json.loads(paths[0].read_text()).get("started")
+    except (OSError, ValueError, AttributeError):  # none yet; or unreadable, kept all the same
+        before = None if not paths[0].exists() else "unreadable"
+    if not paths[0].exists() or before == started:
+        return None
+    kept = paths[0].parent / "earlier" / str(before).replace(":", "")
+    kept.mkdir(parents=True, exist_ok=True)
+    for path in paths:
+        if path.exists():
+            path.replace(kept / path.name)
+    return kept
 
 
 def _reports(data: dict[str, Any]) -> dict[str, Any]:
