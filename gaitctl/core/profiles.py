@@ -14,7 +14,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from .errors import InputError, Problem
-from .validation import Checks, non_finite_problems, validation_problems
+from .validation import Checks, coerced_problems, non_finite_problems, validation_problems
 from .yamlsource import load_yaml
 
 
@@ -93,6 +93,7 @@ def load_profile(path: str | Path, kind: type[RigProfile] | None = None) -> RigP
         except ValidationError as exc:
             raise InputError(validation_problems(doc, exc, model)) from None
         checks.problems.extend(non_finite_problems(doc, profile))
+        checks.problems.extend(coerced_problems(doc, doc.data, profile))
         if profile.tracker is not None:
             _check_tracker(doc, profile.tracker)
     checks.raise_any()

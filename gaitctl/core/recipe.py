@@ -25,7 +25,7 @@ from .errors import InputError, Problem
 from .feasibility import room_problem
 from .profiles import RigProfile, load_profile
 from .space import ConstraintError, ParameterSpace, SpaceSpec
-from .validation import Checks, non_finite_problems, validation_problems
+from .validation import Checks, coerced_problems, non_finite_problems, validation_problems
 from .yamlsource import Document, load_yaml
 
 _OUTPUT_FIELDS = {"name", "seed", "date", "time"}
@@ -270,9 +270,13 @@ def experiment_from(doc: Document, logged: bool = False) -> Experiment:
         checks.problems.extend(_online_problems(doc, recipe, parts["optimiser"]))
     if recipe is not None:
         checks.problems.extend(non_finite_problems(doc, recipe.model_dump(exclude=set(parts))))
+        if not logged:
+            checks.problems.extend(coerced_problems(doc, {k: v for k, v in doc.data.items() if k not in parts}, recipe))
     for name, part in parts.items():
         if part is not None:
             checks.problems.extend(non_finite_problems(doc, part.config, (name,)))
+            if not logged and isinstance(doc.data.get(name), dict):
+                checks.problems.extend(coerced_problems(doc, doc.data[name], part.config, (name,)))
     checks.problems = [_kind_set_elsewhere(doc, p) for p in checks.problems]
     warnings = [_kind_set_elsewhere(doc, p) for p in warnings]
     checks.raise_any()

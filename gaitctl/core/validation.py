@@ -113,6 +113,44 @@ def non_finite_problems(doc: Document, data: Any, prefix: tuple = ()) -> list[Pr
     return []
 
 
+def coerced_problems(doc: Document, raw: Any, validated: Any, prefix: tuple = ()) -> list[Problem]:
+    """A problem for every value pydantic's lax mode converted between kinds: true or false
+    read as a number, quoted text as a number, or anything but true or false as one. The
+    recipe's JSON Schema (`gaitctl schema`) refuses each of these, and a `trials: true` that
+    runs one trial is a mistake, not a value; a field that parses text on purpose (a
+    duration such as "8h") is left alone."""
+    if isinstance(validated, BaseModel) and isinstance(raw, dict):
+        fields = type(validated).model_fields
+        return [p for key, value in raw.items() if key in fields and not _parses_text(fields[key].annotation,
+                                                                                       fields[key].metadata)
+                for p in coerced_problems(doc, value, getattr(validated, key), prefix + (key,))]
+    if isinstance(raw, dict) and isinstance(validated, dict):
+        return [p for key, value in raw.items() if key in validated
+                for p in coerced_problems(doc, value, validated[key], prefix + (key,))]
+    if isinstance(raw, list) and isinstance(validated, (list, tuple)) and len(raw) == len(validated):
+        return [p for i, (r, v) in enumerate(zip(raw, validated)) for p in coerced_problems(doc, r, v, prefix + (i,))]
+    number = isinstance(validated, (int, float)) and not isinstance(validated, bool)
+    if isinstance(raw, bool) and number:
+        return [doc.problem(prefix, f"expected a number, not {str(raw).lower()} (true and false are not numbers)")]
+    if isinstance(raw, str) and number:
+        return [doc.problem(prefix, f"expected a number, not the text {raw!r}: write the number without quotes")]
+    if isinstance(validated, bool) and not isinstance(raw, bool):
+        return [doc.problem(prefix, f"expected true or false, not {raw!r}")]
+    return []
+
+
+def _parses_text(annotation: Any, metadata: list[Any]) -> bool:
+    """Whether a field's type has a validator of its own before or instead of pydantic's (it
+    reads text such as "8h" into a number on purpose)."""
+    from pydantic.functional_validators import BeforeValidator, PlainValidator, WrapValidator
+
+    if any(isinstance(m, (BeforeValidator, PlainValidator, WrapValidator)) for m in metadata):
+        return True
+    if typing.get_origin(annotation) is Annotated:
+        return _parses_text(typing.get_args(annotation)[0], list(annotation.__metadata__))
+    return any(_parses_text(arg, []) for arg in typing.get_args(annotation))
+
+
 def _unwrap(annotation: Any) -> Any:
     while typing.get_origin(annotation) in (Annotated, typing.Union):
         args = [a for a in typing.get_args(annotation) if a is not type(None)]
@@ -138,6 +176,10 @@ def load_model(path, model: type[BaseModel], what: str, shape: str,
     for key, (value, origin) in (overrides or {}).items():
         doc.override(tuple(key.split(".")), value, origin)
     try:
-        return doc, model.model_validate(doc.data)
+        validated = model.model_validate(doc.data)
     except ValidationError as exc:
         raise InputError(validation_problems(doc, exc, model)) from None
+    coerced = coerced_problems(doc, doc.data, validated)
+    if coerced:
+        raise InputError(coerced)
+    return doc, validated

@@ -11,6 +11,7 @@ from __future__ import annotations
 import difflib
 import functools
 import math
+import re
 from dataclasses import dataclass, field
 from itertools import islice
 from pathlib import Path
@@ -281,7 +282,14 @@ def _construct(loader: yaml.SafeLoader, node: yaml.Node, path: tuple, doc: Docum
     return out
 
 
+# YAML 1.2 reads 1e-3 as a number; PyYAML's YAML 1.1 rules need a dot (1.0e-3) and read it
+# as text, which a number field would then take only by converting text
+_EXPONENT = re.compile(r"[-+]?(\.[0-9]+|[0-9]+(\.[0-9]*)?)[eE][-+]?[0-9]+")
+
+
 def _scalar(loader: yaml.SafeLoader, node: yaml.ScalarNode) -> Any:
+    if node.tag == _TAG + "str" and node.style is None and _EXPONENT.fullmatch(node.value):
+        node = yaml.ScalarNode(_TAG + "float", node.value, node.start_mark, node.end_mark)
     if node.tag == _TAG + "timestamp":
         return node.value  # dates stay text; nothing in gaitctl wants datetime objects
     if node.tag not in _SCALAR_TAGS:
@@ -300,7 +308,7 @@ def _scalar(loader: yaml.SafeLoader, node: yaml.ScalarNode) -> Any:
 
 
 def _too_large(node: yaml.ScalarNode) -> _Located:
-    return _Located(f"integer {_short(node.value)} is too large (at most {MAX_INTEGER:,} in magnitude)",
+    return _Located(f"integer {_short(node.value)} is too large (its magnitude must be below {MAX_INTEGER:,})",
                     node.start_mark)
 
 
