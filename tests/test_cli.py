@@ -49,9 +49,15 @@ def test_report_out_dir_gets_tables_and_figures(tmp_path, basic_recipe):
     assert len(json.loads((tmp_path / "out" / "report.json").read_text())["runs"]) == 2
 
 
-def test_report_of_a_non_run_is_bad_input(tmp_path):
+def test_report_of_a_non_run_is_bad_input(tmp_path, write):
     result = invoke("report", tmp_path)
-    assert result.exit_code == 2 and "not a run directory" in result.stderr
+    assert result.exit_code == 2 and "a folder, not a run directory (no log.jsonl), and holds no run" in result.stderr
+    missing = invoke("report", tmp_path / "gone")
+    assert missing.exit_code == 2 and f"{tmp_path / 'gone'}: no such file or directory" in missing.stderr
+    recipe = write(BASIC.replace("trials: 12", "trials: 2"))
+    assert invoke("run", recipe, "--output", tmp_path / "run", "-q").exit_code == 0
+    log = invoke("report", tmp_path / "run" / "log.jsonl")
+    assert log.exit_code == 2 and f"is a run's log: give its run directory, {tmp_path / 'run'}" in log.stderr
 
 
 def test_report_warns_about_a_damaged_tail_and_reports_the_prefix(tmp_path, basic_recipe):

@@ -58,6 +58,10 @@ def test_a_misspelt_recipe_file_gets_the_close_names_of_its_folder(tmp_path, wri
     assert "quickstart" not in result.stderr
     nothing_close = invoke("validate", tmp_path / "walker.yaml")
     assert nothing_close.exit_code == 2 and "did you mean" not in nothing_close.stderr
+    write(BASIC, "list.yaml")  # close to "nonexist.yaml" only by the suffix they share
+    assert "did you mean" not in invoke("validate", tmp_path / "nonexist.yaml").stderr
+    other_suffix = invoke("validate", tmp_path / "quickstart.yml")
+    assert f"did you mean {tmp_path / 'quickstart.yaml'}?" in other_suffix.stderr
 
 
 def _options_line(output: str, component: str) -> str:

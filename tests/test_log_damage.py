@@ -66,10 +66,13 @@ def test_a_damaged_header_is_refused_and_never_starts_a_new_run(tmp_path, write)
         assert "damaged at record 0 (byte 0, the header)" in result.stderr or command[0] == "repair"
         # advice that can be followed: never the repair that refuses a header
         assert "gaitctl repair" not in result.stderr.replace("`gaitctl repair` cannot mend it", "")
-        assert "from a backup of the run" in result.stderr and f"{run_dir}/quarantine/" in result.stderr
+        assert "from a backup of the run" in result.stderr and "quarantine" not in result.stderr  # it has none
         assert "start a new run in another directory" in result.stderr
     assert "the header (record 0, byte 0) is damaged" in result.stderr
     assert (run_dir / LOG_NAME).read_bytes() == before and not (run_dir / "quarantine").exists()
+    (run_dir / "quarantine").mkdir()  # what an earlier repair left: a copy that may hold the header
+    (run_dir / "quarantine" / "log.jsonl.1").write_bytes(before)
+    assert f"from a copy in {run_dir}/quarantine/ whose header is intact" in invoke("resume", run_dir).stderr
 
 
 def test_repair_keeps_every_valid_record_and_the_resume_reruns_only_the_lost_trial(tmp_path, write):
@@ -310,3 +313,14 @@ def test_a_header_without_its_recipe_is_a_damaged_header(tmp_path, write):
     for command in (["report", run_dir], ["resume", run_dir], ["repair", run_dir]):
         result = invoke(*command)
         assert result.exit_code == 2 and "a header record without its field 'recipe'" in result.stderr, result.output
+
+
+def test_a_torn_tail_after_a_complete_run_is_said_on_resume_and_left_as_it_is(tmp_path, write):
+    recipe, run_dir = completed_run(tmp_path, write, trials=3)
+    with open(run_dir / LOG_NAME, "ab") as log:
+        log.write(b"\xff\xfe\x00garbage")
+    before = (run_dir / LOG_NAME).read_bytes()
+    result = invoke("resume", run_dir)
+    assert result.exit_code == 0 and "already complete" in result.output
+    assert "torn at record" in result.stderr and f"gaitctl repair {run_dir}` cuts it" in result.stderr
+    assert (run_dir / LOG_NAME).read_bytes() == before

@@ -75,7 +75,7 @@ class DamagedLog(RunStateError):
     def __init__(self, run_dir, damage):  # noqa: ANN001 - a Path and a runs.log.Damage
         self.run_dir, self.damage = run_dir, damage
         super().__init__(f"{run_dir}/log.jsonl is {damage}.\n"
-                         + (HEADER_ADVICE.format(run_dir=run_dir) if damage.record == 0 else
+                         + (header_advice(run_dir) if damage.record == 0 else
                             _REPAIR_ADVICE.format(run_dir=run_dir)))
 
 
@@ -83,12 +83,18 @@ _REPAIR_ADVICE = ("  This is not a torn tail, so nothing was cut, written or run
                   "  See what a repair would keep:  gaitctl repair {run_dir} --dry-run\n"
                   "  Keep every valid record (the damaged lines go to quarantine/), then resume:  "
                   "gaitctl repair {run_dir}")
-# `gaitctl repair` cannot mend a header: it holds the recipe and its hash, which no other record repeats
-HEADER_ADVICE = ("  The header holds the run's recipe and its hash, which no other record repeats, so nothing was "
-                 "changed and `gaitctl repair` cannot mend it.\n"
-                 "  Restore the log's first line from a backup of the run (or from a copy in {run_dir}/quarantine/ "
-                 "whose header is intact),\n"
-                 "  or start a new run in another directory:  gaitctl run RECIPE --output NEW_DIR")
+def header_advice(run_dir) -> str:
+    """What to do about a damaged header, which `gaitctl repair` cannot mend: it holds the recipe
+    and its hash, which no other record repeats. A copy in quarantine/ is named only when an
+    earlier repair left one there."""
+    from pathlib import Path
+
+    kept = Path(run_dir) / "quarantine"
+    copy = f" (or from a copy in {kept}/ whose header is intact)" if kept.is_dir() and any(kept.iterdir()) else ""
+    return ("  The header holds the run's recipe and its hash, which no other record repeats, so nothing was "
+            "changed and `gaitctl repair` cannot mend it.\n"
+            f"  Restore the log's first line from a backup of the run{copy},\n"
+            "  or start a new run in another directory:  gaitctl run RECIPE --output NEW_DIR")
 
 
 class NewerFormat(RunStateError):

@@ -244,7 +244,12 @@ def _close_names(path: Path, most: int = 3) -> str:
                        if entry.is_file())
     except (OSError, ValueError):
         return ""
-    close = difflib.get_close_matches(path.name, names, n=most, cutoff=0.6)
+    # names compared without their suffixes: a shared ".yaml" would make any two names close
+    stems: dict[str, list[str]] = {}
+    for name in names:
+        stems.setdefault(Path(name).stem, []).append(name)
+    close = [name for stem in difflib.get_close_matches(path.stem, list(stems), n=most, cutoff=0.6)
+             for name in stems[stem]][:most]
     return f"; did you mean {' or '.join(str(path.with_name(c)) for c in close)}?" if close else ""
 
 

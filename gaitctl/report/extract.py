@@ -70,9 +70,14 @@ def find_runs(path: str | Path) -> list[Path]:
     path = Path(path)
     if (path / LOG_NAME).is_file():
         return [path]
+    if path.name == LOG_NAME and path.is_file():
+        raise InputError(Problem(str(path), f"is a run's log: give its run directory, {path.parent}"))
+    if not path.exists():
+        raise InputError(Problem(str(path), "no such file or directory"))
     found = sorted(p.parent for p in path.rglob(LOG_NAME)) if path.is_dir() else []
     if not found:
-        raise InputError(Problem(str(path), f"not a run directory (no {LOG_NAME}) and holds none"))
+        what = "a folder" if path.is_dir() else "a file"
+        raise InputError(Problem(str(path), f"{what}, not a run directory (no {LOG_NAME}), and holds no run"))
     return found
 
 

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from gaitctl.core.errors import HEADER_ADVICE, RunStateError, StorageError, first_step, os_error_words
+from gaitctl.core.errors import RunStateError, StorageError, first_step, header_advice, os_error_words
 
 from .log import (
     LOG_NAME,
@@ -141,7 +141,7 @@ def _valid_lines(data: bytes, repair: Repair, where: str) -> dict[int, _Line]:
 def _damaged_header(repair: Repair, where: str) -> RunStateError:
     reason = repair.removed[0]["reason"] if repair.removed else "the first record is not a header"
     return RunStateError(f"{where}: the header (record 0, byte 0) is damaged: {reason}.\n"
-                         + HEADER_ADVICE.format(run_dir=Path(where).parent))
+                         + header_advice(Path(where).parent))
 
 
 def repair(run_dir: Path, *, dry_run: bool = False) -> Repair:

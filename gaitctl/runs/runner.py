@@ -187,8 +187,12 @@ def _run(experiment: Experiment, run_dir: Path, *, resume: bool, force: bool, ob
     # locked before the log is read: a busy run is refused at once, however long its log
     lock = lock or RunLock(run_dir, wait=wait_for_dir, on_wait=observer.warn)
     try:
-        before = read_state(run_dir, intact=True).state  # read-only: nothing written yet
+        logged = read_state(run_dir, intact=True)  # read-only: nothing written yet
+        before = logged.state
         if is_complete(before, experiment):  # run again, or resumed: nothing to do, and it is said
+            if logged.contents.damage is not None:  # a torn tail after the end: left as it is, said
+                observer.warn(f"{run_dir}/{LOG_NAME}: {logged.contents.damage}; the run is complete without it, "
+                              f"and the log is left as it is (`gaitctl repair {run_dir}` cuts it)")
             lock.release()
             return RunResult(run_dir, "completed", "the run was already complete", EXIT_OK, before.best,
                              tuple(before.recent))
