@@ -341,3 +341,10 @@ def test_a_report_out_that_is_a_file_is_refused_at_its_option(tmp_path, write):
     file.write_text("mine\n")
     result = CliRunner().invoke(app, ["report", str(tmp_path / "run"), "--out", str(file)])
     assert result.exit_code == 2 and f"--out: {file} is a file, not a folder" in result.stderr, result.output
+
+
+def test_validate_shows_the_defaults_paper_mode_computes_as_the_run_uses_them(tmp_path):
+    result = invoke("validate", ROOT / "recipes" / "bo_prior.yaml")
+    assert result.exit_code == 0, result.output
+    shown = " ".join(result.stdout.split())
+    assert "mode: paper, xi: 0.1," in shown and "signal_variance: 1.85," in shown and "xi: null" not in shown

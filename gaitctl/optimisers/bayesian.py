@@ -86,6 +86,11 @@ class BayesianConfig(_Options):
     def resolved_xi(self) -> float:
         return self.xi if self.xi is not None else (0.1 if self.mode == "paper" else 0.0)
 
+    @property
+    def resolved_signal_variance(self) -> float:
+        """Paper mode's signal variance: as given, else half the body length."""
+        return self.signal_variance if self.signal_variance is not None else self.body_length / 2
+
 
 class BayesianOptimisation(Optimiser):
     Config = BayesianConfig
@@ -139,7 +144,10 @@ class BayesianOptimisation(Optimiser):
     @classmethod
     def options_in_use(cls, config: BayesianConfig) -> dict[str, Any]:
         other = PAPER_ONLY if config.mode == "fitted" else FITTED_ONLY
-        return {k: v for k, v in config.model_dump(mode="json").items() if k not in other}
+        options = {k: v for k, v in config.model_dump(mode="json").items() if k not in other}
+        # the defaults each mode computes, as the run uses them (length scales need the space)
+        resolved = {"xi": config.resolved_xi, "signal_variance": config.resolved_signal_variance}
+        return {k: resolved.get(k, v) if v is None else v for k, v in options.items()}
 
     @classmethod
     def preparation(cls, config: BayesianConfig, space: ParameterSpace) -> str:
@@ -174,7 +182,7 @@ class BayesianOptimisation(Optimiser):
         else:  # paper: a quarter of each dimension's range (fixed dimensions: any positive value)
             scales = [(lv[-1] - lv[0]) / 4 if lv[-1] > lv[0] else 1.0 for lv in levels]
         self.length_scales = dict(zip(space.names, map(float, scales)))
-        self.signal_variance = c.signal_variance if c.signal_variance is not None else c.body_length / 2
+        self.signal_variance = c.resolved_signal_variance
         self.noise_variance = (max_repeat_variance(run_path(c.noise_variance.from_repeats))
                                if isinstance(c.noise_variance, FromRepeats) else float(c.noise_variance))
         self.prior = (transferred_prior([run_path(r) for r in c.prior_mean.from_runs], space)
