@@ -82,3 +82,15 @@ def test_the_optimisers_named_are_those_whose_check_accepts_the_space():
     assert structured_problem(hyperneat).endswith("structured dimensions, which hyperneat searches")
     assert structured_problem(ParameterSpace({"net": Structured(structured=True)})).endswith(
         "which no registered optimiser searches")
+
+
+def test_a_hand_designed_law_pumping_to_another_target_than_the_robot_scores_is_refused():
+    from conftest import ROOT
+
+    path = ROOT / "recipes" / "biped" / "feedback.yaml"
+    refused(invoke("validate", path, "--set", "robot.target_roll_velocity=0.8"),
+            "the law's target_roll_velocity is 1 rad/s, but the robot's is 0.8 rad/s",
+            "optimiser.target_roll_velocity is not in the recipe, so this is its default")
+    agreed = invoke("validate", path, "--set", "robot.target_roll_velocity=0.8", "--set",
+                    "optimiser.target_roll_velocity=0.8")
+    assert agreed.exit_code == 0, agreed.output + agreed.stderr

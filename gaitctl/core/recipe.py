@@ -268,6 +268,12 @@ def experiment_from(doc: Document, logged: bool = False) -> Experiment:
                                                "ground truth, but this robot has none; choose a tracker that measures the rig"))
     if recipe is not None and parts["optimiser"] is not None and not logged:
         checks.problems.extend(_online_problems(doc, recipe, parts["optimiser"]))
+    if None not in parts.values() and not logged:
+        for name, part in parts.items():
+            others = {n: (p.kind, p.config) for n, p in parts.items() if n != name}
+            with checks.part(name):
+                checks.problems.extend(doc.problem((name, *loc), _at_default(name, part.config, loc, message))
+                                       for loc, message in part.cls.check_with(part.config, others))
     if recipe is not None:
         checks.problems.extend(non_finite_problems(doc, recipe.model_dump(exclude=set(parts))))
         if not logged:

@@ -84,6 +84,13 @@ class Component:
         return []
 
     @classmethod
+    def check_with(cls, config: BaseModel, others: dict[str, tuple[str, BaseModel]]) -> list[tuple[tuple, str]]:
+        """Problems of `config` with the recipe's other components (`others`: part name ->
+        (kind, options), such as "robot" -> ("biped", its config)): (field path, message).
+        Recipe files only; a run log's recipe is read as it ran."""
+        return []
+
+    @classmethod
     def inapplicable(cls, config: BaseModel) -> list[Inapplicable]:
         """The options `config` gives (`model_fields_set`) that do nothing with its other options.
         A recipe file that gives one is refused at it, as a mistake (or, `refused=False`, warned);

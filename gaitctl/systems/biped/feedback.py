@@ -58,6 +58,16 @@ class BipedFeedback(Optimiser):
     handles_structured = True  # ask() builds the policy and noise itself
     online = True  # one step a trial, as the learner it is compared with
 
+    @classmethod
+    def check_with(cls, config: BipedFeedbackConfig, others) -> list[tuple[tuple, str]]:
+        kind, robot = others.get("robot", ("", None))
+        target = getattr(robot, "target_roll_velocity", None)
+        if kind != "biped" or target is None or target == config.target_roll_velocity:
+            return []
+        return [(("target_roll_velocity",), f"the law's target_roll_velocity is {config.target_roll_velocity:g} "
+                 f"rad/s, but the robot's is {target:g} rad/s: the law would pump towards another crossing velocity "
+                 "than the one each step is scored against; set them alike")]
+
     def policy(self) -> TilePolicy:
         c = self.config
         return TilePolicy.of(law(c), Axis(-0.3, 0.3, c.roll_tiles), Axis(-2.0, 2.0, c.velocity_tiles))
