@@ -214,8 +214,6 @@ def test_a_target_module_that_fails_on_import_is_the_recipes_problem(tmp_path, m
     (["--seed", "-1"], "--seed -1: seed: Input should be greater than or equal to 0"),
     (["--set", "optimiser.kind=actor_critic"], "--set optimiser.kind=actor_critic: optimiser: actor_critic searches"),
     (["--set", "robot={kind: biped}"], "--set robot={kind: biped}: robot: the biped runs a tile-coded ankle policy"),
-    (["--set", "space.dimensions.x.low=2"], "--set space.dimensions.x.low=2: space.dimensions.x: `low < high` must hold"),
-    (["--set", "space.dimensions.x.step=0"], "--set space.dimensions.x.step=0: space.dimensions.x: `step > 0` must hold"),
 ])
 def test_option_errors_name_the_option_not_a_line_of_the_recipe(tmp_path, monkeypatch, option, fragment):
     monkeypatch.chdir(tmp_path)
@@ -270,3 +268,30 @@ def test_a_hardware_profile_a_recipe_names_is_checked_with_its_own_lines_and_fie
     for said in (f"robot.profile: {profile}:15:3: limits.coil_curent_a: unknown field 'coil_curent_a'; "
                  "did you mean 'coil_current_a'?", f"robot.profile: {profile}:15:3: limits: missing required field"):
         assert said in result.stderr, result.stderr
+
+
+@pytest.mark.parametrize("option, said", [
+    ("space.dimensions.x.low=2", "space.dimensions.x: `low < high` must hold"),
+    ("space.dimensions.x.step=0", "space.dimensions.x: `step > 0` must hold"),
+])
+def test_a_set_inside_a_mapping_a_check_refuses_is_named_beside_the_line_of_the_mapping(tmp_path, monkeypatch,
+                                                                                        option, said):
+    monkeypatch.chdir(tmp_path)
+    path = tmp_path / "good.yaml"
+    path.write_text(recipe())
+    result = invoke(["validate", str(path), "--set", option])
+    assert result.exit_code == 2, result.output + result.stderr
+    assert f"error: {path}:5:" in result.stderr and said in result.stderr and f"(with --set {option})" in result.stderr
+
+
+def test_a_profile_s_tracker_refuses_values_of_the_wrong_kind_as_a_recipe_s_does(tmp_path):
+    from pathlib import Path
+
+    from gaitctl.core.errors import InputError
+    from gaitctl.core.profiles import load_profile
+
+    root = Path(__file__).resolve().parents[1]
+    path = tmp_path / "rig.yaml"
+    path.write_text((root / "hardware_profiles" / "millirobot_rig.yaml").read_text().replace("device: 0", "device: false"))
+    with pytest.raises(InputError, match=r"rig.yaml:30:\d+: tracker.device: expected a number, not false"):
+        load_profile(path)

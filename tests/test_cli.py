@@ -322,6 +322,7 @@ def test_a_target_module_that_exits_on_import_is_the_recipes_problem(tmp_path, m
     (["--output", "{file}/sub"], "--output: {file}/sub is under {file}, a file, not a folder"),
     (["--rig-wait", "-5"], "--rig-wait: -5 is not a time in seconds"),
     (["--rig-wait", "nan"], "--rig-wait: nan is not a time in seconds"),
+    (["--output", "{file}x" + "y" * 300], "File name too long"),
 ])
 def test_an_output_that_is_a_file_or_a_bad_rig_wait_is_refused_at_its_option(tmp_path, write, args, said):
     recipe = write(BASIC)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from conftest import ROOT
 
-from gaitctl.core.errors import GaitctlError, InputError
+from gaitctl.core.errors import GaitctlError, InputError, RobotLost
 from gaitctl.core.profiles import load_profile
 from gaitctl.core.recipe import load_recipe
 from gaitctl.rigs.ax12_emulator import CW_LIMIT, GOAL_POSITION, AX12Emulator
@@ -87,6 +87,13 @@ def test_arming_holds_each_servo_where_a_hand_left_it_not_at_its_last_goal(bus_e
         for servo in profile.servos:
             assert bus_emulator.torque(servo.id)
             assert bus_emulator.word(servo.id, GOAL_POSITION) == moved[servo.id]  # holds there, not at 600
+        assert bus.torque_off() == []
+        first = profile.servos[0]
+        bus_emulator._present[first.id] = float(first.min - 20)  # pushed past its range while limp
+        with pytest.raises(RobotLost, match=f"servo {first.name} \\(id {first.id}\\) is at {first.min - 20}, outside "
+                                            f"its range {first.min}-{first.max}: move it inside by hand"):
+            bus.arm()
+        assert not any(bus_emulator.torque(s.id) for s in profile.servos)  # none was armed
     finally:
         bus.torque_off()
         bus.close()

@@ -194,7 +194,9 @@ def renumber_pair(lines, records):  # trial 5's start and record both claim tria
 
 
 def newer_format(lines, records):
-    return [_reencoded({**records[0], "format": 2, "wire_schema": "v2"})] + lines[1:]
+    # a newer format may reshape its header too: it is refused as newer, never called damaged
+    header = {k: v for k, v in records[0].items() if k != "recipe_hash"}
+    return [_reencoded({**header, "format": 2, "wire_schema": "v2"})] + lines[1:]
 
 
 # edit, what the repair says, what the report's repair line says, whether trial 5 runs again

@@ -507,3 +507,9 @@ def test_a_session_run_again_the_same_day_keeps_the_earlier_summary(tmp_path):
     assert json_.loads((folder / "summary.json").read_text())["started"] == "2026-12-25T09:30:00"
     summary.write(folder, {**first, "started": "2026-12-25T09:30:00", "exit_code": 0}, [])  # the same session again
     assert sorted(p.name for p in (folder / "earlier").iterdir()) == ["2026-12-25T010000"]
+    for night in ("night 1", "night 2"):  # summaries that cannot be read are kept, each in a folder of its own
+        (folder / "summary.json").write_text("{not json")
+        (folder / "summary.md").write_text(night)
+        summary.write(folder, {**first, "started": "2026-12-25T12:00:00"}, [])
+    kept = sorted((folder / "earlier").rglob("summary.md"))
+    assert sorted(p.read_text() for p in kept if p.read_text().startswith("night")) == ["night 1", "night 2"]

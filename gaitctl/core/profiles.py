@@ -136,7 +136,11 @@ def _check_tracker(doc, tracker: dict[str, Any]) -> None:
         cls = registry.resolve("trackers", tracker["kind"])
     except LookupError as exc:
         raise InputError([doc.problem(("tracker", "kind"), str(exc))]) from None
+    options = {k: v for k, v in tracker.items() if k != "kind"}
     try:
-        cls.Config.model_validate({k: v for k, v in tracker.items() if k != "kind"})
+        config = cls.Config.model_validate(options)
     except ValidationError as exc:
         raise InputError(validation_problems(doc, exc, cls.Config, prefix=("tracker",))) from None
+    coerced = coerced_problems(doc, options, config, ("tracker",))
+    if coerced:
+        raise InputError(coerced)

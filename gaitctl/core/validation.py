@@ -62,6 +62,8 @@ def validation_problems(doc: Document, exc: ValidationError, model: type[BaseMod
             message = error["msg"].removeprefix("Value error, ")
             if "input" in error and "got" not in message and kind != "union_tag_invalid":
                 message += f"; found {_short(error['input'])}"
+            if kind == "string_type" and isinstance(error.get("input"), (int, float, bool)):
+                message += " (YAML reads it as a number or true/false: quote it to give text)"
             problems.append(doc.problem(loc, message))
     return problems
 

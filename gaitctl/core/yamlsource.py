@@ -45,6 +45,13 @@ class _NoAliasLoader(yaml.SafeLoader):
             self.depth -= 1
 
 
+# YAML 1.2 reads a plain 1e-3 as a number; PyYAML's YAML 1.1 rules need a dot (1.0e-3) and
+# read it as text, which a number field would then take only by converting text. A resolver,
+# so a quoted or !!str-tagged one stays text (PyYAML copies SafeLoader's table for the subclass).
+_NoAliasLoader.add_implicit_resolver(_TAG + "float", re.compile(r"^[-+]?(\.[0-9]+|[0-9]+(\.[0-9]*)?)[eE][-+]?[0-9]+$"),
+                                     list("-+.0123456789"))
+
+
 class _Located(Exception):
     def __init__(self, message: str, mark: yaml.Mark | None):
         super().__init__(message)
@@ -111,10 +118,10 @@ class Document:
             if path[:cut] in self.origins:
                 return Problem(self.origins[path[:cut]], message, dotted(path))
         # a check of a whole mapping (a dimension's low < high) that an option set a part of:
-        # that option is what changed, so it is named rather than the recipe's line
+        # the file's line (where the mapping is written) with the options that changed it
         inside = dict.fromkeys(o for p, o in self.origins.items() if path and len(p) > len(path) and p[:len(path)] == path)
         if inside:
-            return Problem(" and ".join(inside), message, dotted(path))
+            message += f" (with {' and '.join(inside)})"
         return Problem(self.path, message, dotted(path), line, column)
 
 
@@ -287,14 +294,7 @@ def _construct(loader: yaml.SafeLoader, node: yaml.Node, path: tuple, doc: Docum
     return out
 
 
-# YAML 1.2 reads 1e-3 as a number; PyYAML's YAML 1.1 rules need a dot (1.0e-3) and read it
-# as text, which a number field would then take only by converting text
-_EXPONENT = re.compile(r"[-+]?(\.[0-9]+|[0-9]+(\.[0-9]*)?)[eE][-+]?[0-9]+")
-
-
 def _scalar(loader: yaml.SafeLoader, node: yaml.ScalarNode) -> Any:
-    if node.tag == _TAG + "str" and node.style is None and _EXPONENT.fullmatch(node.value):
-        node = yaml.ScalarNode(_TAG + "float", node.value, node.start_mark, node.end_mark)
     if node.tag == _TAG + "timestamp":
         return node.value  # dates stay text; nothing in gaitctl wants datetime objects
     if node.tag not in _SCALAR_TAGS:
@@ -308,7 +308,7 @@ def _scalar(loader: yaml.SafeLoader, node: yaml.ScalarNode) -> Any:
     if isinstance(value, int) and abs(value) >= MAX_INTEGER:  # hexadecimal escapes Python's digit limit
         raise _too_large(node)
     if isinstance(value, float) and not math.isfinite(value):
-        raise _Located(f"numbers must be finite, but got {node.value}", node.start_mark)
+        raise _Located(f"numbers must be finite, but got {node.value} (quote it if it is text)", node.start_mark)
     return value
 
 

@@ -20,7 +20,7 @@ import time
 import numpy as np
 import serial
 
-from gaitctl.core.errors import GaitctlError, RobotFault
+from gaitctl.core.errors import GaitctlError, RobotFault, RobotLost
 from gaitctl.core.extras import Extra, require
 
 from .link import LINK_ERRORS, Link
@@ -30,7 +30,8 @@ CW_LIMIT, CCW_LIMIT, TORQUE_ENABLE, GOAL_POSITION, PRESENT_POSITION = 6, 8, 24, 
 DYNAMIXEL_SDK = Extra("servo", ("dynamixel_sdk",), "the Dynamixel SDK")
 ATTEMPTS = 3  # a status packet lost to noise on a half-duplex bus is asked for again
 _FIRST_READ_GUESS_S = 0.002  # one AX-12 status round trip at 1 Mbit/s through a low-latency adapter
-ALARMS = {0x01: "input voltage out of range", 0x04: "overheating", 0x20: "overload"}  # status error bits
+ALARMS = {0x01: "input voltage out of range", 0x02: "goal outside the angle limits", 0x04: "overheating",
+          0x20: "overload"}  # status error bits
 
 
 def _port_handler(name: str, read_timeout: float, write_timeout: float):
@@ -149,12 +150,18 @@ class DynamixelBus(Link):
         alarm). Each goal is first set to the servo's present position: a servo turned on holds
         its last goal, which a hand may have moved it far from while it was limp, and it would go
         there at its own full speed, past every ramp of the host's."""
-        for servo_id, offset in zip(self.ids, self.offsets):
-            present = self._present(servo_id, offset)
-            if present is None:
+        present = []
+        for servo, offset in zip(self.profile.servos, self.offsets):
+            found = self._present(servo.id, offset)
+            if found is None:
                 self.broken = True
-                raise RobotFault(f"servo bus link: servo {servo_id} did not report its position to arm at")
-            self._write2(servo_id, GOAL_POSITION, present + offset)
+                raise RobotFault(f"servo bus link: servo {servo.id} did not report its position to arm at")
+            if not servo.min <= found <= servo.max:  # a goal there is an angle-limit error in the servo
+                raise RobotLost(f"servo {servo.name} (id {servo.id}) is at {found}, outside its range {servo.min}-"
+                                f"{servo.max}: move it inside by hand, then retry")
+            present.append(found)
+        for servo_id, offset, found in zip(self.ids, self.offsets, present):
+            self._write2(servo_id, GOAL_POSITION, found + offset)
             self._write1(servo_id, TORQUE_ENABLE, 1)
         self.armed = True
 

@@ -179,6 +179,8 @@ def parse_records(data: bytes, offset: int, seq: int, attempts: AttemptCheck,
     lines = split_lines(data)
     for index, (position, line, complete) in enumerate(lines):
         record, reason = try_decode(line, complete)
+        if record is not None and seq + len(records) == 0 and record.get("seq") == 0:
+            check_format(record, path)  # a newer format's header is refused as such, before its shape is judged
         if record is not None:
             reason = sequence_problem(record, seq + len(records)) or shape_problem(record) or attempts.problem(record)
             record = None if reason else record

@@ -77,6 +77,8 @@ def plan(data: bytes, where: str = LOG_NAME) -> Repair:
     if not valid and not repair.removed:  # an empty log: nothing to repair
         return repair
     header = valid.get(0)
+    if header is not None and header.record.get("type") == "header":
+        check_format(header.record, where)  # a newer format's header is refused as such, before its shape
     if header is None or header.record.get("type") != "header" or shape_problem(header.record):
         if header is not None and header.record.get("type") == "header":
             repair.removed.insert(0, {"offset": 0, "bytes": len(header.line) + 1, "reason": shape_problem(header.record)})

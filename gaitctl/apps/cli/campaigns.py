@@ -133,12 +133,11 @@ def campaign_report(
     members, missing = members_of_campaign(root)
     found = members
     members, skipped = comparable(members, evaluations_at(at))
-    if not members:  # a report of nothing would overwrite the last one: refused, nothing written
+    if not members and at:  # a report of nothing would overwrite the last one: refused, nothing written
         budgets = ", ".join(str(b) for b in sorted({m.budget for m in found})) or "none"
         short = f"; {len(skipped)} unfinished short of it" if skipped else ""
-        why = (f"--at {at}: no run of {root} has {at} evaluations to compare (their budgets: {budgets}{short})" if at else
-               f"{root}: none of its {len(found)} runs has ended completed, so there is nothing to compare yet")
-        raise InputError(f"{why}; nothing was written")
+        raise InputError(f"--at {at}: no run of {root} has {at} evaluations to compare (their budgets: "
+                         f"{budgets}{short}); nothing was written")
     comparison = compare(members, missing + skipped)
     show = {"md": comparison_render.markdown, "csv": comparison_render.ranks_csv, "latex": comparison_render.latex}
     typer.echo(show[format.value](comparison), nl=False)

@@ -58,8 +58,12 @@ def folder_option(path: Path | None, option: str) -> None:
     if path is None:
         return
     for place in (path, *path.parents):
-        if place.exists():
-            if not place.is_dir():
+        try:
+            exists, folder = place.exists(), place.is_dir()
+        except OSError as exc:  # a name too long, a path the system refuses
+            raise InputError(Problem(option, f"{path}: {exc.strerror or exc}")) from None
+        if exists:
+            if not folder:
                 where = "is a file" if place == path else f"is under {place}, a file"
                 raise InputError(Problem(option, f"{path} {where}, not a folder: name a folder (it is made if missing)"))
             return

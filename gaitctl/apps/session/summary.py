@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import base64
+import datetime as dt
 import html
 import json
 from pathlib import Path
@@ -47,17 +48,26 @@ def keep_earlier(paths: list[Path], started: str) -> Path | None:
     """Move an earlier session's summary files (its summary.json names another start) into
     `earlier/<that start>/` beside them: a session run twice in a day keeps both summaries.
     The folder they went to, or None when there were none."""
+    there = [p for p in paths if p.exists()]
+    if not there:
+        return None
     try:
         before = json.loads(paths[0].read_text()).get("started")
-    except (OSError, ValueError, AttributeError):  # none yet; or unreadable, kept all the same
-        before = None if not paths[0].exists() else "unreadable"
-    if not paths[0].exists() or before == started:
+    except (OSError, ValueError, AttributeError):  # missing or unreadable: named by its files' time
+        before = None
+    if before == started:
         return None
-    kept = paths[0].parent / "earlier" / str(before).replace(":", "")
-    kept.mkdir(parents=True, exist_ok=True)
-    for path in paths:
-        if path.exists():
-            path.replace(kept / path.name)
+    if not isinstance(before, str):
+        when = dt.datetime.fromtimestamp(max(p.stat().st_mtime for p in there))
+        before = when.isoformat(timespec="seconds")
+    name = before.replace(":", "")
+    kept, n = paths[0].parent / "earlier" / name, 1
+    while kept.exists():  # never over an earlier one kept before
+        n += 1
+        kept = paths[0].parent / "earlier" / f"{name}-{n}"
+    kept.mkdir(parents=True)
+    for path in there:
+        path.replace(kept / path.name)
     return kept
 
 

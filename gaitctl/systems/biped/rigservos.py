@@ -70,7 +70,8 @@ class AnkleBus:
         there (`AnkleChokePoint.start_at`). A Maestro channel that is off reads 0 and its place
         is unknown: it counts as zero, and the Maestro sends a channel's first target after off
         at once, whatever its speed limit, so the operator levels the feet before the rig arms."""
-        return [a.rad(p) if p else 0.0 for a, p in zip(self.profile.servos.ankles, self.read())]
+        off = 0 if self.driver == "maestro" else None  # an AX-12's 0 is a position like any other
+        return [0.0 if p == off else a.rad(p) for a, p in zip(self.profile.servos.ankles, self.read())]
 
     def play(self, ticks: list[list[int]]) -> None:
         """Send a choke point's ticks (`AnkleChokePoint.to_pose`, `jog`) one a control period, each
