@@ -147,9 +147,10 @@ class DynamixelBus(Link):
 
     def arm(self) -> None:
         """Torque on in every servo where it is, each confirmed; GaitctlError if one refuses (an
-        alarm). Each goal is first set to the servo's present position: a servo turned on holds
-        its last goal, which a hand may have moved it far from while it was limp, and it would go
-        there at its own full speed, past every ramp of the host's."""
+        alarm), RobotLost (the operator's to move) if one is outside its range. Each goal is first
+        set to the servo's present position: a servo turned on holds its last goal, which a hand
+        may have moved it far from while it was limp, and it would go there at its own full speed,
+        past every ramp of the host's."""
         present = []
         for servo, offset in zip(self.profile.servos, self.offsets):
             found = self._present(servo.id, offset)
