@@ -78,6 +78,28 @@ def test_the_source_hash_names_each_file_by_its_place_and_not_by_where_it_is_ins
     assert sha("b") != sha("a", ("walker.py", "calibration.json"))
 
 
+def test_a_comment_or_docstring_edited_leaves_the_source_hash_and_a_code_edit_changes_it(tmp_path):
+    (tmp_path / "pkg").mkdir()
+    model = tmp_path / "pkg" / "model.py"
+
+    def sha(text):
+        model.write_text(text)
+        return sourcehash.source_sha256([model], tmp_path)
+
+    code = '"""The model."""\n\nGAIN = 2.0  # fitted\n\n\ndef step(x):\n    """One step."""\n    return GAIN * x\n'
+    reference = sha(code)
+    assert sha(code.replace("# fitted", "# fitted to Table I").replace("One step.", "One step\n    of the model.")) \
+        == reference
+    assert sha(code.replace("\n\n\ndef", "\n\n\n\n# a note\ndef")) == reference  # blank lines and comments added
+    assert sha(code.replace("GAIN = 2.0", "GAIN = 2.5")) != reference
+    assert sha(code.replace('return GAIN * x', 'return "GAIN" and GAIN * x')) != reference  # a string in code counts
+    calibration = tmp_path / "pkg" / "calibration.json"  # data files are hashed as bytes
+    calibration.write_text('{"gain": 2.0}')
+    first = sourcehash.source_sha256([calibration], tmp_path)
+    calibration.write_text('{"gain": 2.0} ')
+    assert sourcehash.source_sha256([calibration], tmp_path) != first
+
+
 @pytest.mark.parametrize("kind, reads", [("quadratot", ["systems/quadratot/simulator.py",
                                                        "systems/quadratot/calibration.json"]),
                                          ("millirobot", ["systems/millirobot/model.py",
