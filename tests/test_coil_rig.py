@@ -19,7 +19,7 @@ from conftest import ROOT
 from typer.testing import CliRunner
 
 from gaitctl.apps.cli import app
-from gaitctl.core.errors import GaitctlError, InputError, RobotFault
+from gaitctl.core.errors import GaitctlError, InputError, RobotFault, RobotLost
 from gaitctl.core.profiles import load_profile
 from gaitctl.core.recipe import load_recipe
 from gaitctl.rigs.trackers.camera import render_video
@@ -465,8 +465,8 @@ def test_the_estop_input_zeroes_latches_and_rebauds_the_drivers_after_release(bo
         board.command("estop 1")
         assert board.until(lambda: controller.heartbeat().state == coil.STATE_ESTOP, board_s=1.0)
         assert controller.heartbeat().duty == (0,) * 6
-        with pytest.raises(RobotFault, match="e-stop is pressed"):
-            controller.arm()
+        with pytest.raises(RobotLost, match="the e-stop was pressed: the coils are zeroed; release it"):
+            controller.arm()  # the operator's: never a fault a run would retry, arming by itself
         board.command("estop 0")  # the drivers' supply returns: they start deaf, then need bauding
         assert board.until(lambda: len(powered_and_bauded()[1]) == 3, board_s=5.0)
         power, bauded = powered_and_bauded()
@@ -545,7 +545,7 @@ def test_a_hung_firmware_is_reset_by_its_watchdog_and_its_next_banner_says_so(fi
         assert board.until(lambda: any(board.values_at(float("inf"))), board_s=1.0)
         controller._send(MSG_TEST_HANG)  # the main loop never resets the watchdog again
         hung = board.clock()
-        with pytest.raises(RobotFault, match=r"restarted \(its watchdog\)"):
+        with pytest.raises(RobotLost, match=r"restarted by its watchdog \(the firmware hung\)"):
             # heartbeats, as during a trial, until the board's own banner comes; the watchdog needs
             # 0.26 s of the board's time, however long the machine takes to simulate it
             while board.clock() - hung < 5.0:

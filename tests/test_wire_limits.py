@@ -9,6 +9,7 @@ import time
 import numpy as np
 import pytest
 import yaml
+from conftest import ROOT
 from coilboard import REPLY_TIMEOUT_S, CoilBoard, build
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
@@ -65,6 +66,8 @@ def test_the_servo_safety_layer_keeps_any_commands_inside_the_limits(limits, com
 @settings(PROPERTY, max_examples=8)
 def test_no_servo_command_outside_the_profile_reaches_the_bus(tmp_path, limits, params):
     with AX12Emulator(list(range(1, 10)), speed=5000) as emulator:
+        for servo in limits["servos"]:  # at rest inside its range: one outside it is the operator's (arm)
+            emulator._present[servo["id"]] = float(servo["home"] + servo["offset"])
         path = tmp_path / "rig.yaml"
         path.write_text(yaml.safe_dump({**limits, "port": emulator.port, "read_timeout_s": 1.0}))  # a Python thread
         robot = Quadratot(QuadratotConfig(profile=str(path), duration_s=0.2), space=None)
@@ -216,3 +219,24 @@ def test_a_gait_pointing_the_field_past_180_deg_is_refused_before_it_is_sent(alp
 
     with pytest.raises(RobotFault, match=r"beyond \+-180 deg, which the coil controller refuses"):
         coil.Gait(10.0, 5.0, alpha1, alpha2, periods=1).payload()
+
+
+def test_a_servo_command_that_is_infinite_is_held_like_one_that_is_not_a_number():
+    profile = ServoProfile.model_validate({**yaml.safe_load((ROOT / "hardware_profiles" / "quadratot_sim.yaml")
+                                                            .read_text()), "simulated": True})
+    safety = ServoSafety(profile)
+    start = np.array([s.home for s in profile.servos], dtype=float)
+    wanted = np.tile(start, (5, 1))
+    wanted[:, 0], wanted[:, 1], wanted[:, 2] = -np.inf, np.inf, np.nan
+    held = safety.limit(wanted, start=start)
+    assert np.all(held[:, :3] == start[:3])  # none driven to a limit
+
+
+def test_a_servo_profile_with_an_id_or_a_name_twice_is_refused():
+    data = yaml.safe_load((ROOT / "hardware_profiles" / "quadratot_sim.yaml").read_text())
+    twice = {**data, "servos": [*data["servos"][:-1], {**data["servos"][-1], "id": data["servos"][0]["id"]}]}
+    with pytest.raises(ValueError, match=f"id {data['servos'][0]['id']} is given twice"):
+        ServoProfile.model_validate(twice)
+    named = {**data, "servos": [*data["servos"][:-1], {**data["servos"][-1], "name": data["servos"][0]["name"]}]}
+    with pytest.raises(ValueError, match="is given twice"):
+        ServoProfile.model_validate(named)

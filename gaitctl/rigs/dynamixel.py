@@ -133,17 +133,26 @@ class DynamixelBus(Link):
         self.port = None
         self.armed = False
         self.alarms: dict[int, int] = {}  # servo id -> alarm bits of its last status packet
+        self.guardian = None  # turns torque off if this process dies holding the bus (rigs/guardian.py)
 
     def open(self) -> None:
-        """Connect, write the profile's limits into the servos, turn torque on."""
+        """Connect, write the profile's limits into the servos, start the guardian, turn torque on."""
+        from .guardian import Guardian, ax12_torque_off
+
         self.connect()
-        missing = [f"{name} (id {servo_id})" for name, servo_id, position in self.probe() if position is None]
-        if missing:
-            raise GaitctlError(f"no answer on {self.profile.port} from servo {', '.join(missing)}")
-        for servo in self.profile.servos:
-            self._write2(servo.id, CW_LIMIT, servo.min + servo.offset)
-            self._write2(servo.id, CCW_LIMIT, servo.max + servo.offset)
-        self.arm()
+        try:
+            missing = [f"{name} (id {servo_id})" for name, servo_id, position in self.probe() if position is None]
+            if missing:
+                raise GaitctlError(f"no answer on {self.profile.port} from servo {', '.join(missing)}")
+            for servo in self.profile.servos:
+                self._write2(servo.id, CW_LIMIT, servo.min + servo.offset)
+                self._write2(servo.id, CCW_LIMIT, servo.max + servo.offset)
+            if self.guardian is None:  # before any torque: AX-12s have no watchdog of their own
+                self.guardian = Guardian(self.profile.port, self.profile.baud, ax12_torque_off()).start()
+            self.arm()
+        except BaseException:
+            self.close()  # the guardian and the port with it: an open that failed holds nothing
+            raise
 
     def arm(self) -> None:
         """Torque on in every servo where it is, each confirmed; GaitctlError if one refuses (an
@@ -298,6 +307,9 @@ class DynamixelBus(Link):
         return unconfirmed
 
     def close(self) -> None:
+        if self.guardian is not None:
+            self.guardian.close()  # the host leaves in order: the guardian writes nothing
+            self.guardian = None
         if self.port is not None:
             try:
                 self.port.closePort()

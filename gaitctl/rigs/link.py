@@ -4,7 +4,7 @@ import termios
 
 import serial
 
-from gaitctl.core.errors import GaitctlError
+from gaitctl.core.errors import GaitctlError, RobotLost
 
 # What a serial port raises when its adapter is unplugged mid-run: pyserial's own errors, the
 # OS's, and termios' (from flushing a port whose device has gone).
@@ -29,6 +29,8 @@ class Link:
         self.broken = False
         try:
             self.open()
+        except RobotLost:
+            raise  # it answered, and what it said is the operator's to mend (a servo outside its range)
         except GaitctlError as exc:
             raise GaitctlError(f"the {self.device} at {self.where} is gone: {exc}") from None
 

@@ -54,4 +54,12 @@ class ServoProfile(SerialRig):
             if not servo.min <= servo.home <= servo.max:
                 raise ValueError(f"servo {servo.name}: min <= home <= max must hold, but got "
                                  f"{servo.min}, {servo.home}, {servo.max}")
+        ids = [servo.id for servo in servos]
+        twice = sorted({i for i in ids if ids.count(i) > 1})
+        if twice:  # one servo would get both entries' limits, and the other never be armed or watched
+            raise ValueError(f"each servo needs an id of its own, but id {', '.join(map(str, twice))} is given twice")
+        names = [servo.name for servo in servos]
+        named_twice = sorted({n for n in names if names.count(n) > 1})
+        if named_twice:
+            raise ValueError(f"each servo needs a name of its own, but {', '.join(named_twice)} is given twice")
         return servos

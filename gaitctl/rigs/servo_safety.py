@@ -38,8 +38,9 @@ class ServoSafety:
 
     def limit(self, wanted: np.ndarray, start: np.ndarray | None = None) -> np.ndarray:
         """Clamp every row, then move at most max_step per tick from the previous row; a
-        servo whose command is not a number holds its position."""
-        wanted = np.clip(np.asarray(wanted, dtype=float), self.low, self.high)
+        servo whose command is not a finite number holds its position."""
+        raw = np.asarray(wanted, dtype=float)
+        wanted = np.clip(np.where(np.isfinite(raw), raw, np.nan), self.low, self.high)  # NaN, and so held, stays NaN
         out = np.empty_like(wanted)
         current = self.home if start is None else np.clip(start, self.low, self.high)
         for i, row in enumerate(wanted):

@@ -23,7 +23,7 @@ import numpy as np
 import serial
 from pydantic import BaseModel, ConfigDict, Field
 
-from gaitctl.core.errors import GaitctlError, RobotFault
+from gaitctl.core.errors import Aborted, GaitctlError, RobotFault
 
 from .framing import (  # noqa: F401 (the board's protocol names)
     ESC, FLAG, MAX_PAYLOAD, RESET_CAUSE_UNKNOWN, RESET_CAUSE_WATCHDOG, STOP, Deframer, Frame, encode)
@@ -219,8 +219,11 @@ class ValveBoard(PressureDriver):
     def close(self) -> None:
         if self.port is None:
             return
+        interrupted = None
         try:
             self.vent()
+        except Aborted as exc:
+            interrupted = exc  # a second signal: the port is still closed, then the signal goes on
         except (GaitctlError, *LINK_ERRORS):
             pass  # the firmware vents by itself once the host has been silent for its deadline
         try:
@@ -228,6 +231,8 @@ class ValveBoard(PressureDriver):
         except LINK_ERRORS:
             pass  # a port whose device has gone is closed enough
         self.port = None
+        if interrupted is not None:
+            raise interrupted
 
     # -- pressure channels ---------------------------------------------------------------------
     def arm(self) -> None:

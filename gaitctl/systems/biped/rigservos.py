@@ -3,7 +3,8 @@
 Both hold limits of their own: the Maestro its speed limit (set on opening) and its
 channels' range and serial timeout (its settings, checked by `gaitctl rig check`); AX-12s
 their angle-limit registers, which `DynamixelBus.open` writes from the profile. AX-12s have
-no watchdog, so a `Guardian` child turns their torque off if this process dies.
+no watchdog, so `DynamixelBus` starts a `Guardian` child that turns their torque off if this
+process dies.
 """
 
 from __future__ import annotations
@@ -27,13 +28,12 @@ def ax12_bus_profile(profile: BipedProfile) -> ServoProfile:
 
 
 class AnkleBus:
-    """open, write (targets in ANKLES order), read, limp, close; `guarded` AX-12s."""
+    """open, write (targets in ANKLES order), read, limp, close."""
 
     def __init__(self, profile: BipedProfile):
         self.profile = profile
         self.driver = profile.servos.driver
         self.bus = None
-        self.guardian = None
 
     @property
     def port(self) -> str:
@@ -53,11 +53,9 @@ class AnkleBus:
             self.bus.set_speed_acceleration(max(1, int(fastest / 100.0)), 0)
         else:
             from gaitctl.rigs.dynamixel import DynamixelBus
-            from gaitctl.rigs.guardian import Guardian, ax12_torque_off
 
-            self.bus = DynamixelBus(ax12_bus_profile(self.profile))
+            self.bus = DynamixelBus(ax12_bus_profile(self.profile))  # it starts its guardian before torque on
             self.bus.open()
-            self.guardian = Guardian(s.port, s.line_rate, ax12_torque_off()).start()
 
     def write(self, targets: list[int]) -> None:
         self.bus.write(targets)
@@ -105,6 +103,3 @@ class AnkleBus:
         if self.bus is not None:
             self.bus.close()
             self.bus = None
-        if self.guardian is not None:
-            self.guardian.close()
-            self.guardian = None

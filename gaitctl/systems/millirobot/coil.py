@@ -19,7 +19,7 @@ from typing import Callable
 import numpy as np
 import serial
 
-from gaitctl.core.errors import GaitctlError, RobotFault
+from gaitctl.core.errors import Aborted, GaitctlError, RobotFault, RobotLost
 from gaitctl.rigs.framing import (  # noqa: F401 (the board's protocol names)
     ESC, FLAG, MAX_PAYLOAD, RESET_CAUSE_UNKNOWN, RESET_CAUSE_WATCHDOG, STOP, Deframer, Frame, encode)
 from gaitctl.rigs.link import LINK_ERRORS, Link
@@ -32,6 +32,9 @@ PROTOCOL_VERSION = 2
 MSG_QUERY, MSG_CALIBRATE, MSG_ARM, MSG_GAIT, MSG_DRIVE, MSG_HEARTBEAT, MSG_ZERO = b"QCRGDHZ"
 MSG_BANNER, MSG_ACK, MSG_TELEMETRY, MSG_FAULT, MSG_ERROR = b"BATFE"
 STATE_IDLE, STATE_PLAYING, STATE_DONE, STATE_TRIPPED, STATE_STOPPED, STATE_ESTOP, STATE_HOT = range(7)
+# The e-stop is a person's: the run never arms the coils again by itself after it (a retry
+# would, some 2 s after its release); the operator is asked, and an unattended run pauses.
+ESTOP = "the e-stop was pressed: the coils are zeroed; release it when the rig is safe, then retry"
 FLAG_FIELD_CLAMPED, FLAG_FREQUENCY_CLAMPED, FLAG_CURRENT_CLAMPED, FLAG_RX_OVERFLOW = 0x01, 0x02, 0x04, 0x08
 ERR_CRC, ERR_LENGTH, ERR_TYPE, ERR_NOT_CALIBRATED, ERR_VALUE, ERR_STOPPED, ERR_ESTOP, ERR_HOT = range(1, 9)
 
@@ -277,6 +280,8 @@ class CoilController(Link):
             self.port.write(bytes([STOP]))
             self.port.flush()
             self.request(MSG_ZERO, b"", MSG_ACK)
+        except Aborted:
+            raise  # a second signal while zeroing: the STOP went first, and the signal is the run's to end it
         except (GaitctlError, *LINK_ERRORS):
             pass
 
@@ -326,8 +331,10 @@ class CoilController(Link):
         frame = self._receive(lambda f: f.seq == seq and f.kind in (reply, MSG_ERROR),
                               time.monotonic() + self.profile.read_timeout_s)
         if self.reset is not None:
-            cause = "its watchdog" if self.reset.watchdog_reset else "a reset"
-            raise RobotFault(f"the coil controller restarted ({cause}): the coils were zeroed and it must be "
+            if self.reset.watchdog_reset:  # the firmware hung: as `rig check` does, a person looks first
+                raise RobotLost("the coil controller restarted by its watchdog (the firmware hung): the coils were "
+                                "zeroed; look at the rig, then retry")
+            raise RobotFault("the coil controller restarted (a reset): the coils were zeroed and it must be "
                              "calibrated and armed again")
         if frame is None:
             self.broken = True
@@ -335,6 +342,8 @@ class CoilController(Link):
                              f"({self.deframer.rejected} corrupt frames so far)")
         if frame.kind == MSG_ERROR:
             code = frame.payload[1] if len(frame.payload) > 1 else 0
+            if code == ERR_ESTOP:
+                raise RobotLost(ESTOP)
             raise RobotFault(f"the coil controller refused {chr(kind)!r}: {ERRORS.get(code, code)}")
         return frame.payload
 
@@ -368,6 +377,8 @@ class CoilController(Link):
             flags |= telemetry.flags
             if telemetry.samples != samples:
                 samples, progressed = telemetry.samples, time.monotonic()
+            if STATE_ESTOP in (self.fault, telemetry.state):
+                raise RobotLost(ESTOP)
             if self.fault is not None:
                 raise RobotFault(f"the coil controller zeroed the coils mid-trial: {STATES.get(self.fault, self.fault)}")
             if telemetry.state == STATE_DONE:
