@@ -50,6 +50,10 @@ CASES = [
      "budget.trials: Input should be greater than or equal to 1", 5),
     ("set-unknown-field", session(queue="queue:\n  - recipe: r.yaml\n    set:\n      optimiser.xii: 1"),
      "optimiser.xii: unknown field 'xii'", 6),
+    ("time-with-offset", session() + "window: {start: '22:00+02:00'}\n", "a local time without a UTC offset", 5),
+    ("window-empty", session() + "window: {start: '22:00', stop: '22:00'}\n", "start and stop are both 22:00", 5),
+    ("output-dated", session(queue="queue:\n  - recipe: r.yaml\n    set: {output: 'results/{date}/x'}"),
+     "names a new directory each time", 4),
 ]
 
 

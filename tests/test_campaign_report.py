@@ -219,3 +219,31 @@ def test_the_comparison_png_draws_each_median_best_so_far_as_steps(root, tmp_pat
     for kind, label in LABELS.items():  # a best so far holds until a better trial: a step, no slope
         assert list(lines[label].get_ydata()) == pytest.approx(MEDIAN_CURVE[kind])
         assert lines[label].get_drawstyle() == "steps-post"
+
+
+def test_at_counts_each_seed_once_though_its_runs_of_two_budgets_share_their_first_trials():
+    from dataclasses import dataclass, field
+
+    from gaitctl.report.comparison import Member, at_evaluations
+
+    @dataclass
+    class Report:  # the fields at_evaluations reads of a run's report
+        run: str
+        trials: int
+        status: str = "completed"
+        online: bool = False
+        trial_index: list = field(default_factory=list)
+        scores: list = field(default_factory=list)
+        best_so_far: list = field(default_factory=list)
+        moving_mean: list = field(default_factory=list)
+        recent: dict | None = None
+
+    def member(seed, budget):
+        trials = list(range(budget))
+        return Member("p", "rs", budget, seed, None, Report(f"trials-{budget}/seed-{seed}", budget, trial_index=trials,
+                                                             scores=[0.0] * budget, best_so_far=[0.0] * budget))
+
+    compared, skipped = at_evaluations([member(seed, budget) for seed in (1, 2, 3) for budget in (4, 6)], [2, 4, 6])
+    assert sorted((m.budget, m.report.run) for m in compared) == sorted(
+        [(n, f"trials-{4 if n <= 4 else 6}/seed-{s}") for n in (2, 4, 6) for s in (1, 2, 3)])
+    assert skipped == []

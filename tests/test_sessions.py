@@ -293,6 +293,12 @@ def test_install_list_and_uninstall_with_cron(workdir, monkeypatch):
     assert "night: '30 21 * * 1-5', next " in listing and "last: ok" in listing
     bad = runner.invoke(app, ["session", "install", str(path), "--cron", "every night"])
     assert bad.exit_code == 2 and "not a cron schedule" in bad.stderr
+    seconds = runner.invoke(app, ["session", "install", str(path), "--cron", "0 22 * * * *"])  # croniter's sixth field
+    assert seconds.exit_code == 2 and "not a cron schedule" in seconds.stderr
+    summary = next(Path(workdir).rglob("night/summary.json"))
+    summary.write_text(summary.read_text()[:40])  # a session killed while writing it
+    listed = runner.invoke(app, ["session", "list"])
+    assert listed.exit_code == 0 and "night: '30 21 * * 1-5'" in listed.stdout and "unreadable:" in listed.stdout
     assert runner.invoke(app, ["session", "uninstall", "night"]).exit_code == 0
     assert "no sessions installed" in runner.invoke(app, ["session", "list"]).stdout
     assert runner.invoke(app, ["session", "uninstall", "night"]).exit_code == 2

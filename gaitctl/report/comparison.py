@@ -134,15 +134,23 @@ def at_evaluations(members: list[Member], counts: list[int]) -> tuple[list[Membe
     """Each run read after its first N trials, for every N in `counts` its budget reaches, and
     labelled with budget N: one campaign of 50-trial runs compared at 20 and at 50. (An optimiser
     that does not plan by its budget proposes the same first 20 trials in a run of 20 as in
-    one of 50.) A run short of N trials that has not ended completed is listed as skipped."""
+    one of 50.) Each seed counts once at N: of its runs, the one of the smallest budget that
+    reaches N. A seed whose runs are all short of N trials and unfinished is listed as skipped."""
     out, skipped = [], []
     for count in counts:
+        # one sample per seed: a campaign with budgets 20 and 50 has two runs of each seed whose
+        # first 20 trials are alike, and counting both would double the seeds a test sees
+        runs: dict[tuple, list[Member]] = {}
         for m in members:
-            if m.budget < count:
-                continue
-            if m.report.trials < count and m.report.status != "completed":
+            if m.budget >= count:
+                runs.setdefault((m.problem, m.optimiser, m.seed), []).append(m)
+        for same in runs.values():
+            reached = [m for m in same if m.report.trials >= count or m.report.status == "completed"]
+            if not reached:
+                m = min(same, key=lambda m: m.budget)
                 skipped.append((m.report.run, f"at {count}: {m.report.trials} of {count} trials"))
                 continue
+            m = min(reached, key=lambda m: m.budget)  # the run planned for this budget, else the next
             out.append(replace(m, budget=count, report=_first_trials(m.report, count)))
     return out, skipped
 

@@ -104,9 +104,13 @@ def rows(reports: list[RunReport]) -> list[tuple[str, ...]]:
 
 
 def markdown_table(heads, rows) -> list[str]:
-    """A markdown table's lines; a "|" inside a cell (|F_t|/N) is escaped, or it would end the cell."""
+    """A markdown table's lines; a "|" inside a cell (|F_t|/N) is escaped, or it would end the
+    cell, and a line break is written as a space, or it would end the row."""
+    def cell(value) -> str:
+        return " ".join(str(value).split("\n")).replace("|", "\\|")
+
     return (["| " + " | ".join(heads) + " |", "|" + "---|" * len(heads)]
-            + ["| " + " | ".join(str(cell).replace("|", "\\|") for cell in row) + " |" for row in rows])
+            + ["| " + " | ".join(cell(value) for value in row) + " |" for row in rows])
 
 
 def markdown(reports: list[RunReport]) -> str:

@@ -11,7 +11,7 @@ import typer
 from gaitctl.core.errors import InputError
 
 from .app import campaign_app
-from .common import At, Force, Quiet, errors_to_exit_codes, evaluations_at, say_warnings
+from .common import At, Force, Quiet, errors_to_exit_codes, evaluations_at, folder_option, say_warnings
 
 
 @campaign_app.command("run")
@@ -130,6 +130,7 @@ def campaign_report(
     from gaitctl.report import comparison_render
     from gaitctl.report.comparison import comparable, compare
 
+    folder_option(out, "--out")
     members, missing = members_of_campaign(root)
     found = members
     members, skipped = comparable(members, evaluations_at(at))

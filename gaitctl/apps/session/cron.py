@@ -112,20 +112,36 @@ def installed(now: dt.datetime | None = None) -> list[Installed]:
 _ENDINGS = {EXIT_BUSY: "rig busy", EXIT_INTERRUPTED: "interrupted", EXIT_TERMINATED: "terminated"}
 
 
+def _read(path: Path) -> dict | None:
+    """A session's JSON file, or None when it cannot be read (cut short by a kill, edited)."""
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) else None
+
+
 def _last_outcome(name: str, results: str) -> str:
     start = _latest(results, name, START)
     if start is not None:
-        begun = json.loads(start.read_text())
+        begun = _read(start)
+        if begun is None or not {"started", "pid"} <= begun.keys():
+            return f"unreadable: {start} (remove it, or run the session again)"
         ended = start.with_name("summary.json")
+        summary = _read(ended) if ended.exists() else None
+        if ended.exists() and summary is None:
+            return f"unreadable: {ended} (a session killed while writing it, or an edit)"
         # its summary, if it has one, names the same start; else the session is running or was killed
-        if not ended.exists() or json.loads(ended.read_text()).get("started") != begun["started"]:
+        if summary is None or summary.get("started") != begun["started"]:
             if _alive(begun):
                 return f"running since {begun['started']} (pid {begun['pid']})"
             return f"started {begun['started']}, did not finish (no summary: the process was killed or crashed)"
     summary = _latest(results, name, "summary.json")
     if summary is None:
         return "never run"
-    data = json.loads(summary.read_text())
+    data = _read(summary)
+    if data is None or not {"exit_code", "needs_attention", "ended"} <= data.keys():
+        return f"unreadable: {summary} (a session killed while writing it, or an edit)"
     verdict = _ENDINGS.get(data["exit_code"], "needs attention" if data["needs_attention"] else "ok")
     return f"{verdict} ({data['ended']}, exit {data['exit_code']})"
 
@@ -157,5 +173,6 @@ def _comment(session: Session) -> str:
 def _check_schedule(schedule: str) -> None:
     from croniter import croniter
 
-    if not croniter.is_valid(schedule):
+    # five fields, as crontab takes them: croniter also takes a sixth (seconds), which crontab does not
+    if len(schedule.split()) != 5 or not croniter.is_valid(schedule):
         raise InputError(f"--cron {schedule!r} is not a cron schedule; e.g. \"0 22 * * *\" for 22:00 every day")

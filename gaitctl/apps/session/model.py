@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, model_validator
 
 from gaitctl.core.errors import InputError, Problem
 from gaitctl.core.profiles import load_profile
@@ -23,9 +23,12 @@ def _clock_time(value: Any) -> Any:
         raise ValueError(f"write times of day in quotes, e.g. '22:00' (YAML read {value} as a number)")
     if isinstance(value, str):
         try:
-            return dt.time.fromisoformat(value.strip())
+            parsed = dt.time.fromisoformat(value.strip())
         except ValueError:
             raise ValueError(f"expected a local time such as '22:00' or '06:30', but got {value!r}") from None
+        if parsed.tzinfo is not None:  # the window is the rig's local clock, which has no offset to compare
+            raise ValueError(f"expected a local time without a UTC offset, such as '22:00', but got {value!r}")
+        return parsed
     return value
 
 
@@ -47,6 +50,13 @@ class QueueItem(_Strict):
 class Window(_Strict):
     start: ClockTime | None = Field(None, description="do not start before this local time")
     stop: ClockTime | None = Field(None, description="start no trial that would end after this local time")
+
+    @model_validator(mode="after")
+    def _not_empty(self) -> Window:
+        if self.start is not None and self.start == self.stop:
+            raise ValueError(f"start and stop are both {self.start.isoformat('minutes')}: a window from a time to "
+                             "itself is empty or a whole day; give different times, or leave stop out")
+        return self
 
 
 class Failure(_Strict):
@@ -92,6 +102,11 @@ def load_session(path: str | Path) -> Session:
             problems.append(doc.problem(("queue", index, "recipe"), f"{item.recipe} is not a valid recipe:"))
             problems.extend(exc.problems)
             continue
+        output = experiment.recipe.output
+        if any(field in output for field in ("{date}", "{time}")):  # a new directory each night: never resumed
+            problems.append(doc.problem(("queue", index, "recipe"), f"{item.recipe}'s output {output!r} names a new "
+                                        "directory each time, so a run the window or a signal stopped would never "
+                                        "be resumed: set an output without {date} or {time} (in set: output)"))
         needs = experiment.rig()
         if needs and rig is not None and needs.rig != rig.rig:
             problems.append(doc.problem(("queue", index, "recipe"), f"{item.recipe} runs on rig "

@@ -38,9 +38,10 @@ def write(folder: Path, session: dict[str, Any], outcomes: list[dict[str, Any]])
     paths = [folder / "summary.json", folder / "summary.md", folder / "report.html"]
     keep_earlier(paths, session["started"])
     reports = _reports(data)  # each run's log read once, for both pages
-    paths[0].write_text(json.dumps(data, indent=2) + "\n")
-    paths[1].write_text(_markdown(data, reports))
-    paths[2].write_text(_html(data, reports))
+    for path, text in zip(paths, (json.dumps(data, indent=2) + "\n", _markdown(data, reports), _html(data, reports))):
+        partial = path.with_name(path.name + ".part")
+        partial.write_text(text)
+        partial.replace(path)  # whole or absent, whenever the process dies
     return paths
 
 
