@@ -519,3 +519,18 @@ def test_a_session_run_again_the_same_day_keeps_the_earlier_summary(tmp_path):
         summary.write(folder, {**first, "started": "2026-12-25T12:00:00"}, [])
     kept = sorted((folder / "earlier").rglob("summary.md"))
     assert sorted(p.read_text() for p in kept if p.read_text().startswith("night")) == ["night 1", "night 2"]
+
+
+def test_a_summary_is_written_though_a_run_s_log_cannot_be_read(tmp_path):
+    from gaitctl.apps.session import summary
+
+    run_dir = tmp_path / "runs" / "a"
+    run_dir.mkdir(parents=True)
+    (run_dir / "log.jsonl").write_bytes(b'{"seq":0')  # a log another process is beginning to write
+    record = {"name": "night", "rig": "r.yaml", "started": "2026-12-25T01:00:00", "ended": "2026-12-25T01:00:01",
+              "window": "", "exit_code": 1}
+    outcome = {"job": "a.yaml", "outcome": "failed", "reason": "its log cannot be read", "trials": 0, "budget": 2,
+               "best": None, "run_dir": str(run_dir)}
+    written = summary.write(tmp_path / "s", record, [outcome])
+    assert [p.name for p in written] == ["summary.json", "summary.md", "report.html"]
+    assert "its log cannot be read" in written[1].read_text()

@@ -26,6 +26,7 @@ from gaitctl.runs.progress import PlainObserver
 from gaitctl.runs.riglock import rig_lock
 from gaitctl.runs.runner import RunResult, run, run_prerequisites
 from gaitctl.runs.signals import SignalGuard
+from gaitctl.runs.state import RunState
 
 from ..notify import Notifier, NotifyingObserver
 from . import summary
@@ -128,7 +129,13 @@ def _run_queue(session: Session, out: _Tee, say: Callable[[str], None], deadline
     queue = jobs(session)
     try:
         for number, job in enumerate(queue, start=1):
-            status = job.status()
+            try:
+                status = job.status()
+            except Aborted:
+                raise
+            except GaitctlError as exc:  # a log another process is beginning, or a damaged one: this run's
+                outcomes.append(_outcome(job, "failed", f"its log cannot be read: {exc}"))
+                continue
             if status == "complete":
                 outcomes.append(_outcome(job, "complete", "already complete"))
                 continue
@@ -193,7 +200,10 @@ def _attempts(session: Session, job: Job, out: _Tee, say: Callable[[str], None],
 
 def _outcome(job: Job, outcome: str, reason: str, result: RunResult | None = None,
              errors: list[str] | None = None) -> dict[str, Any]:
-    state = job.state()
+    try:
+        state = job.state()
+    except GaitctlError:  # a log that cannot be read: the outcome says why, with nothing of the run's
+        state = RunState()
     best = state.best
     return {"job": job.label(), "recipe": job.recipe, "seed": job.seed, "repeat": job.repeat,
             "run_dir": str(job.run_dir), "outcome": outcome, "reason": reason,

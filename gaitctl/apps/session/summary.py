@@ -9,7 +9,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from gaitctl.core.errors import EXIT_OK
+from gaitctl.core.errors import EXIT_OK, GaitctlError
 from gaitctl.report import extract, render
 
 ATTENTION = ("failed", "paused")
@@ -73,8 +73,16 @@ def keep_earlier(paths: list[Path], started: str) -> Path | None:
 
 
 def _reports(data: dict[str, Any]) -> dict[str, Any]:
-    """Each run's report, for the runs that have a log."""
-    return {o["run_dir"]: extract(o["run_dir"]) for o in data["runs"] if Path(o["run_dir"], "log.jsonl").exists()}
+    """Each run's report, for the runs that have a readable log: one another process is just
+    beginning, or one damaged, leaves its row to the outcome's own best, never the summary unwritten."""
+    reports = {}
+    for o in data["runs"]:
+        if Path(o["run_dir"], "log.jsonl").exists():
+            try:
+                reports[o["run_dir"]] = extract(o["run_dir"])
+            except GaitctlError:
+                pass
+    return reports
 
 
 def _rows(data: dict[str, Any], reports: dict[str, Any]) -> list[list[str]]:
