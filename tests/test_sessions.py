@@ -119,6 +119,10 @@ def test_unfinished_runs_are_resumed_first_and_complete_ones_skipped(workdir):
     plan = CliRunner().invoke(app, ["session", "run", str(path), "--dry-run"]).stdout
     assert "1. b.yaml (seed 3) -> runs/b/seed-3: resume at 3/6 trials, about" in plan
     assert "2. a.yaml (seed 3) -> runs/a/seed-3: new run, duration unknown" in plan  # nothing of a logged yet
+    windowed = session_file(workdir, "windowed", ["{recipe: a.yaml}", "{recipe: b.yaml}"],
+                            extra="window: {start: '00:00', stop: '23:59'}\n")
+    timed = CliRunner().invoke(app, ["session", "run", str(windowed), "--dry-run"]).stdout
+    assert "whether the others do is unknown" in timed and "; fits in the" not in timed  # a's run has no estimate
     assert not Path("runs/a").exists() and not Path("summaries").exists()  # a dry run touches nothing
     outcomes = run_session(load_session(path), quiet=True).outcomes
     assert [o["run_dir"] for o in outcomes] == ["runs/b/seed-3", "runs/a/seed-3"]
@@ -284,6 +288,9 @@ def test_install_list_and_uninstall_with_cron(workdir, monkeypatch):
     assert shown.exit_code == 0 and shown.stdout.startswith("0 22 * * * mkdir -p ")
     assert f"cd {workdir}" in shown.stdout and f"{sys.executable} -m gaitctl session run {path.resolve()}" in shown.stdout
     assert "PATH=" in shown.stdout and "cron-night.log 2>&1" in shown.stdout
+    monkeypatch.setenv("PYTHONPATH", "/opt/lab/gaitctl")  # a checkout the lab runs its sessions from
+    carried = runner.invoke(app, ["session", "install", str(path), "--cron", "0 22 * * *", "--print"])
+    assert "PYTHONPATH=/opt/lab/gaitctl " in carried.stdout
     assert not (workdir / "crontab").exists() or "night" not in (workdir / "crontab").read_text()
     assert runner.invoke(app, ["session", "install", str(path), "--cron", "0 22 * * *"]).exit_code == 0
     assert runner.invoke(app, ["session", "install", str(path), "--cron", "30 21 * * 1-5"]).exit_code == 0

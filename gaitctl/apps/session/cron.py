@@ -22,7 +22,7 @@ from .model import Session
 from .summary import START
 
 _TAG = "gaitctl-session:"
-_ENVIRONMENT = ("PATH", "HOME", "LANG", "GAITCTL_LOCK_DIR", "VIRTUAL_ENV")
+_ENVIRONMENT = ("PATH", "HOME", "LANG", "GAITCTL_LOCK_DIR", "VIRTUAL_ENV", "PYTHONPATH")  # the gaitctl it imports
 
 
 def _tab():

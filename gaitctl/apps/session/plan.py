@@ -125,8 +125,12 @@ def describe(session: Session, now: dt.datetime, force: bool = False) -> list[st
         fits = "no end of window"
     else:
         room = (closing - begin).total_seconds()
-        fits = f"fits in the {_duration(room)} window" if elapsed <= room else \
-            f"does not fit in the {_duration(room)} window: runs that do not fit are left resumable"
+        if elapsed > room:
+            fits = f"does not fit in the {_duration(room)} window: runs that do not fit are left resumable"
+        elif unknown:  # what has no estimate cannot be said to fit
+            fits = f"the runs estimated fit in the {_duration(room)} window; whether the others do is unknown"
+        else:
+            fits = f"fits in the {_duration(room)} window"
     lines.append(f"total {total}; {fits}")
     return lines
 
