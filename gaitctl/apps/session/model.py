@@ -11,7 +11,7 @@ from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, model_valida
 
 from gaitctl.core.errors import InputError, Problem
 from gaitctl.core.profiles import load_profile
-from gaitctl.core.recipe import Experiment, Seconds, load_recipe
+from gaitctl.core.recipe import Experiment, Seconds, load_recipe, run_dir_for
 from gaitctl.core.validation import load_model
 
 from ..notify import NotifySpec, notify_problems
@@ -112,9 +112,30 @@ def load_session(path: str | Path) -> Session:
             problems.append(doc.problem(("queue", index, "recipe"), f"{item.recipe} runs on rig "
                                         f"{needs.rig!r}, but this session holds rig {rig.rig!r}"))
         experiments.append(experiment)
+    if not problems:
+        problems += _one_run_a_directory(doc, spec, experiments)
     if problems:
         raise InputError(problems)
     return Session(spec, doc.path, experiments)
+
+
+def _one_run_a_directory(doc, spec: SessionSpec, experiments: list[Experiment]) -> list[Problem]:
+    """Two queue entries (or one seed given twice) that make the same run directory would run
+    and force-resume one log in turn: refused at the second, naming the first."""
+    first: dict[Path, int] = {}
+    problems = []
+    for index, (item, experiment) in enumerate(zip(spec.queue, experiments)):
+        for seed in item.seeds or [experiment.recipe.seed]:
+            base = run_dir_for(experiment.recipe.model_copy(update={"seed": seed}))
+            for repeat in range(1, item.repeats + 1):
+                run_dir = base / f"repeat-{repeat}" if item.repeats > 1 else base
+                if run_dir in first:
+                    where = "this entry" if first[run_dir] == index else f"queue entry {first[run_dir] + 1}"
+                    problems.append(doc.problem(("queue", index), f"seed {seed} makes {run_dir}, as {where} does: "
+                                                "give each run its own seed, or its own output in set:"))
+                    break
+                first[run_dir] = index
+    return problems
 
 
 def _origins(doc, index: int, overrides: dict[str, Any]) -> dict[str, str]:
