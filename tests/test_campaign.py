@@ -400,3 +400,13 @@ def test_a_campaigns_rig_faults_and_its_end_reach_the_operator(workdir):
     assert all("link dropped" in n["message"] for n in faults)
     (end,) = [n for n in receiver.received if n["title"].startswith("gaitctl: campaign small")]
     assert end["title"] == "gaitctl: campaign small: all complete" and "4 completed" in end["message"]
+
+
+def test_two_problems_whose_folders_coincide_are_refused(workdir):
+    from gaitctl.core.errors import InputError
+
+    text = CAMPAIGN.replace("  - recipe: hill.yaml\n", "  - {recipe: hill.yaml, name: a}\n  - {recipe: hill.yaml, name: a-b}\n")
+    text += "variants:\n  - {name: c, set: {robot.noise_std: 0.0}}\n  - {name: b-c, set: {robot.noise_std: 0.1}}\n"
+    with pytest.raises(InputError, match="problem a-b with variant c makes the folder a-b-c, as problem a with "
+                                         "variant b-c does: give one of them another name"):
+        load_campaign(campaign_file(workdir, text))

@@ -131,9 +131,16 @@ def _problem_names(doc: Document, spec: CampaignSpec, problems: list[Problem]) -
 
 def _expand(doc: Document, spec: CampaignSpec, root: Path, names: list[str], problems: list[Problem]) -> list[PlannedRun]:
     runs = []
+    folders: dict[str, str] = {}  # a problem's folder -> the problem (and variant) that makes it
     for p, problem in enumerate(spec.problems):
         for v, variant in enumerate(spec.variants or [None]):
             label = f"{names[p]}-{variant.name}" if variant else names[p]
+            made_by = f"problem {names[p]}" + (f" with variant {variant.name}" if variant else "")
+            if label in folders:  # its runs would share another's logs: run and resume one log in turn
+                problems.append(doc.problem(("problems", p), f"{made_by} makes the folder {label}, as {folders[label]} "
+                                            "does: give one of them another name"))
+                continue
+            folders[label] = made_by
             for o, optimiser in enumerate(spec.optimisers):
                 if problem.optimisers is not None and optimiser.label not in problem.optimisers:
                     continue
