@@ -420,24 +420,23 @@ def test_quadratot_s_bus_turns_its_torque_off_when_the_process_holding_it_is_kil
     import subprocess
     import sys
 
+    from test_maestro import eventually  # waits on what the emulated servos report
+
     profile_path = rig_profile(tmp_path, bus_emulator.port)
     holder = subprocess.Popen(
-        [sys.executable, "-c", "import sys, time\n"
+        [sys.executable, "-c", "import sys\n"
          "from gaitctl.core.profiles import load_profile\n"
          "from gaitctl.rigs.dynamixel import DynamixelBus\n"
          "from gaitctl.rigs.servo_profile import ServoProfile\n"
          "bus = DynamixelBus(load_profile(sys.argv[1], ServoProfile))\n"
          "bus.open()\n"
          "print('armed', flush=True)\n"
-         "time.sleep(600)\n", str(profile_path)],
-        stdout=subprocess.PIPE, text=True, env={**os.environ, "PYTHONPATH": str(ROOT)})
+         "sys.stdin.read()\n", str(profile_path)],  # holds the bus until killed
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env={**os.environ, "PYTHONPATH": str(ROOT)})
     try:
         assert holder.stdout.readline().strip() == "armed"
         assert all(bus_emulator.torque(s.id) for s in SIM.servos)
     finally:
         holder.send_signal(signal.SIGKILL)
         holder.wait()
-    deadline = time.monotonic() + 30.0  # the guardian's wake-up on a loaded machine
-    while time.monotonic() < deadline and any(bus_emulator.torque(s.id) for s in SIM.servos):
-        time.sleep(0.02)
-    assert not any(bus_emulator.torque(s.id) for s in SIM.servos)
+    assert eventually(lambda: not any(bus_emulator.torque(s.id) for s in SIM.servos), 30.0)  # a loaded machine
