@@ -77,11 +77,12 @@ def _reports(data: dict[str, Any]) -> dict[str, Any]:
     beginning, or one damaged, leaves its row to the outcome's own best, never the summary unwritten."""
     reports = {}
     for o in data["runs"]:
-        if Path(o["run_dir"], "log.jsonl").exists():
-            try:
-                reports[o["run_dir"]] = extract(o["run_dir"])
-            except GaitctlError:
-                pass
+        if not Path(o["run_dir"], "log.jsonl").exists():
+            continue
+        try:
+            reports[o["run_dir"]] = extract(o["run_dir"])
+        except GaitctlError:
+            continue  # its row shows the outcome's own best and reason
     return reports
 
 
