@@ -54,6 +54,7 @@ CASES = [
     ("window-empty", session() + "window: {start: '22:00', stop: '22:00'}\n", "start and stop are both 22:00", 5),
     ("output-dated", session(queue="queue:\n  - recipe: r.yaml\n    set: {output: 'results/{date}/x'}"),
      "names a new directory each time", 4),
+    ("results-under-a-file", session() + "results: r.yaml/summaries\n", "r.yaml/summaries is under", 5),
     ("seed-twice", session(queue="queue:\n  - {recipe: r.yaml, seeds: [7, 7]}"), "as this entry does", 4),
     ("same-run-twice", session(queue="queue:\n  - {recipe: r.yaml, seeds: [7]}\n  - {recipe: r.yaml, seeds: [7]}"),
      "as queue entry 1 does", 5),

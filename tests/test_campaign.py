@@ -336,7 +336,7 @@ def test_a_root_that_is_a_file_is_exit_2_naming_the_option_and_writes_nothing(wo
     before = sorted(workdir.rglob("*"))
     result = CliRunner().invoke(app, ["campaign", "run", str(path), "--root", "taken/camp"])
     assert result.exit_code == 2, result.output
-    assert "--root: taken/camp:" in result.stderr and "is not a folder" in result.stderr
+    assert "--root: taken/camp is under" in result.stderr and "taken, a file, not a folder" in result.stderr
     assert "Traceback" not in result.output and sorted(workdir.rglob("*")) == before
 
 

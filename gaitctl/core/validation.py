@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import difflib
 import math
+import os
 import typing
 from contextlib import contextmanager
+from pathlib import Path
 from typing import Annotated, Any
 
 from pydantic import BaseModel, Tag, ValidationError
@@ -113,6 +115,21 @@ def non_finite_problems(doc: Document, data: Any, prefix: tuple = ()) -> list[Pr
     if isinstance(data, float) and not math.isfinite(data):
         return [doc.problem(prefix, f"must be a finite number, but got {data}")]
     return []
+
+
+def folder_problem(folder: Path) -> str | None:
+    """Why runs or reports cannot be written into `folder` (made if missing), or None: the
+    nearest part of it that exists is a file or a folder not writable, or the system refuses
+    the path (a name too long). Found before anything is written."""
+    try:
+        existing = next(p for p in (folder, *folder.absolute().parents) if p.exists() or p == Path(p.anchor))
+        is_folder, writable = existing.is_dir(), os.access(existing, os.W_OK | os.X_OK)
+    except OSError as exc:
+        return f"{folder}: {exc.strerror or exc}"
+    if not is_folder:
+        return f"{folder} is a file, not a folder" if existing is folder else \
+            f"{folder} is under {existing}, a file, not a folder"
+    return None if writable else f"{folder}: {existing} is not writable"
 
 
 def coerced_problems(doc: Document, raw: Any, validated: Any, prefix: tuple = ()) -> list[Problem]:

@@ -8,7 +8,6 @@ layout does not change when a value is added to a list it already has.
 from __future__ import annotations
 
 import copy
-import os
 import string
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -17,7 +16,7 @@ from typing import Any
 from gaitctl.core import extras
 from gaitctl.core.errors import InputError, Problem
 from gaitctl.core.recipe import Experiment, load_recipe
-from gaitctl.core.validation import load_model
+from gaitctl.core.validation import folder_problem, load_model
 from gaitctl.core.yamlsource import Document
 from gaitctl.systems.functions.robot import load_target
 
@@ -96,11 +95,9 @@ def _root(doc: Document, spec: CampaignSpec, problems: list[Problem]) -> Path | 
 def _check_root(folder: Path, problems: list[Problem], doc: Document | None) -> None:
     """The root is a folder that can be made and written to: found before anything is written.
     `doc` is None when --root names it."""
-    existing = next(p for p in (folder, *folder.absolute().parents) if p.exists() or p == Path(p.anchor))
-    why = (f"{existing} is not a folder" if not existing.is_dir() else
-           f"{existing} is not writable" if not os.access(existing, os.W_OK | os.X_OK) else None)
+    why = folder_problem(folder)
     if why:
-        message = f"{folder}: {why}; name a folder the runs can be written to"
+        message = f"{why}; name a folder the runs can be written to"
         problems.append(Problem(None, message, "--root") if doc is None else doc.problem(("root",), message))
 
 

@@ -12,6 +12,7 @@ from typing import Annotated, Callable, Optional
 import typer
 
 from gaitctl.core.errors import EXIT_FAILURE, GaitctlError, InputError, Problem
+from gaitctl.core.validation import folder_problem
 
 state = {"debug": False}
 _MAX_PROBLEMS = 20
@@ -55,18 +56,9 @@ def _describe(exc: GaitctlError) -> str:
 def folder_option(path: Path | None, option: str) -> None:
     """Refuse an output folder option (`--output`, `--out`) that names a file, or a folder under
     one, before anything is run or written."""
-    if path is None:
-        return
-    for place in (path, *path.parents):
-        try:
-            exists, folder = place.exists(), place.is_dir()
-        except OSError as exc:  # a name too long, a path the system refuses
-            raise InputError(Problem(option, f"{path}: {exc.strerror or exc}")) from None
-        if exists:
-            if not folder:
-                where = "is a file" if place == path else f"is under {place}, a file"
-                raise InputError(Problem(option, f"{path} {where}, not a folder: name a folder (it is made if missing)"))
-            return
+    problem = folder_problem(path) if path is not None else None
+    if problem:
+        raise InputError(Problem(option, f"{problem}: name a folder (it is made if missing)"))
 
 
 def seconds_option(value: float, option: str) -> None:

@@ -12,7 +12,7 @@ from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, model_valida
 from gaitctl.core.errors import InputError, Problem
 from gaitctl.core.profiles import load_profile
 from gaitctl.core.recipe import Experiment, Seconds, load_recipe, run_dir_for
-from gaitctl.core.validation import load_model
+from gaitctl.core.validation import folder_problem, load_model
 
 from ..notify import NotifySpec, notify_problems
 
@@ -92,6 +92,9 @@ def load_session(path: str | Path) -> Session:
     except InputError as exc:
         problems.append(doc.problem(("rig",), f"{exc.problems[0]}"))
         rig = None
+    unwritable = folder_problem(Path(spec.results))
+    if unwritable:
+        problems.append(doc.problem(("results",), f"{unwritable}; name a folder the summaries can be written to"))
     if spec.notify is not None:
         problems += [doc.problem(("notify", *path), message) for path, message in notify_problems(spec.notify)]
     experiments = []
